@@ -1,0 +1,172 @@
+//! The film: per-pixel accumulation of `AovSample`s over a data window.
+//!
+//! Pixels are box-filtered (the mean of their samples), so a pixel depends
+//! only on its own samples: crops and farm tiles assemble bit-identically.
+
+use crate::Rgb;
+
+/// Everything one camera sample returns. Integrators fill this, never a bare
+/// colour, so that no AOV can drift from the beauty.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AovSample {
+    /// Final radiance: `surface + emission + single_scatter + subsurface`,
+    /// plus the transmitted background.
+    pub beauty: Rgb,
+    /// Camera-ray transmittance from the eye to the first surface (or out).
+    pub transmittance: Rgb,
+    /// Emission-only volume term (pbrt's `Lv·Δ` of the emission integrator).
+    pub emission: Rgb,
+    /// In-scattered direct light (single-scattering integrator).
+    pub single_scatter: Rgb,
+    /// Surface radiance attenuated by the volume in front of it.
+    pub surface: Rgb,
+    /// Subsurface exitance Mo at the first hit (Jensen & Buhler 2002).
+    pub mo: Rgb,
+    /// Contribution of subsurface scattering to the beauty (attenuated).
+    pub subsurface: Rgb,
+    /// Camera distance to the first surface, `f32::INFINITY` when none.
+    pub z: f32,
+}
+
+impl AovSample {
+    pub fn empty() -> Self {
+        AovSample {
+            transmittance: Rgb::ONE,
+            z: f32::INFINITY,
+            ..Default::default()
+        }
+    }
+}
+
+/// One named output plane group. `Beauty` writes `R,G,B,A`, `Z` one channel,
+/// the others `NAME.R/G/B`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Aov {
+    Beauty,
+    Transmittance,
+    Emission,
+    SingleScatter,
+    Surface,
+    Mo,
+    Subsurface,
+    Z,
+}
+
+impl Aov {
+    /// Layer name as written into the EXR (`""` for the beauty).
+    pub fn layer_name(self) -> &'static str {
+        match self {
+            Aov::Beauty => "",
+            Aov::Transmittance => "transmittance",
+            Aov::Emission => "emission",
+            Aov::SingleScatter => "single_scatter",
+            Aov::Surface => "surface",
+            Aov::Mo => "Mo",
+            Aov::Subsurface => "subsurface",
+            Aov::Z => "Z",
+        }
+    }
+}
+
+/// Accumulated pixels of a rectangular data window inside the full frame.
+#[derive(Clone, Debug)]
+pub struct Film {
+    /// Full frame (display window) size in pixels.
+    pub full_width: u32,
+    pub full_height: u32,
+    /// Data window: pixels `x0..x1`, `y0..y1` of the full frame (row 0 is the top).
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+    /// Which AOVs the render produced (the EXR writes exactly these).
+    pub aovs: Vec<Aov>,
+    /// Mean sample per pixel, row-major over the data window.
+    pub pixels: Vec<AovSample>,
+}
+
+impl Film {
+    pub fn new(full_width: u32, full_height: u32, window: [u32; 4], aovs: Vec<Aov>) -> Self {
+        let [x0, x1, y0, y1] = window;
+        let n = ((x1 - x0) * (y1 - y0)) as usize;
+        Film {
+            full_width,
+            full_height,
+            x0,
+            y0,
+            x1,
+            y1,
+            aovs,
+            pixels: vec![AovSample::empty(); n],
+        }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+
+    /// Pixel at full-frame coordinates (`x`, `y`), which must be in the window.
+    pub fn get(&self, x: u32, y: u32) -> &AovSample {
+        &self.pixels[((y - self.y0) * self.width() + (x - self.x0)) as usize]
+    }
+
+    pub fn get_mut(&mut self, x: u32, y: u32) -> &mut AovSample {
+        let w = self.width();
+        &mut self.pixels[((y - self.y0) * w + (x - self.x0)) as usize]
+    }
+}
+
+/// Running mean of one pixel's samples, in sample order (deterministic).
+#[derive(Clone, Copy, Debug)]
+pub struct PixelAccumulator {
+    sum: AovSample,
+    n: u32,
+}
+
+impl Default for PixelAccumulator {
+    fn default() -> Self {
+        PixelAccumulator {
+            sum: AovSample {
+                z: f32::INFINITY,
+                ..Default::default()
+            },
+            n: 0,
+        }
+    }
+}
+
+impl PixelAccumulator {
+    pub fn add(&mut self, s: &AovSample) {
+        let a = &mut self.sum;
+        a.beauty += s.beauty;
+        a.transmittance += s.transmittance;
+        a.emission += s.emission;
+        a.single_scatter += s.single_scatter;
+        a.surface += s.surface;
+        a.mo += s.mo;
+        a.subsurface += s.subsurface;
+        // Depth is not averaged: the nearest surface seen by any sample, as
+        // renderers' "closest" Z filter does, so edges never float in between.
+        a.z = a.z.min(s.z);
+        self.n += 1;
+    }
+
+    pub fn mean(&self) -> AovSample {
+        let inv = 1.0 / self.n.max(1) as f32;
+        let a = &self.sum;
+        AovSample {
+            beauty: a.beauty * inv,
+            transmittance: a.transmittance * inv,
+            emission: a.emission * inv,
+            single_scatter: a.single_scatter * inv,
+            surface: a.surface * inv,
+            mo: a.mo * inv,
+            subsurface: a.subsurface * inv,
+            z: a.z,
+        }
+    }
+}

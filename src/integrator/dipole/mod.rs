@@ -1,0 +1,1 @@
+//! Dipole subsurface integrator: pre-pass and shading.

@@ -1,0 +1,25 @@
+//! murk: a converter and renderer for participating media.
+//!
+//! Data flows one way: `import` turns files into the scene IR (`scene`),
+//! `render::prepare` builds what rendering needs, `render` runs an
+//! integrator per pixel sample into a `film::Film`, and `output` writes it.
+
+pub mod accel;
+pub mod bssrdf;
+pub mod camera;
+pub mod cli;
+pub mod error;
+pub mod film;
+pub mod import;
+pub mod integrator;
+pub mod light;
+pub mod math;
+pub mod output;
+pub mod phase;
+pub mod render;
+pub mod sampler;
+pub mod scene;
+pub mod volume;
+
+/// RGB colour, linear, as three `f32` lanes (the fourth lane is padding).
+pub type Rgb = glam::Vec3A;

@@ -1,0 +1,119 @@
+//! Rays, boxes and affine transforms in world or object space.
+
+use glam::{Affine3A, Vec3A};
+
+/// A ray `o + t·d`; `d` need not be normalised (object-space rays keep the
+/// world ray's parametrisation, as pbrt's transformed rays do).
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub o: Vec3A,
+    pub d: Vec3A,
+}
+
+impl Ray {
+    #[inline]
+    pub fn new(o: Vec3A, d: Vec3A) -> Self {
+        Ray { o, d }
+    }
+
+    #[inline]
+    pub fn at(&self, t: f32) -> Vec3A {
+        self.o + self.d * t
+    }
+
+    #[inline]
+    pub fn transformed(&self, m: &Affine3A) -> Ray {
+        Ray {
+            o: m.transform_point3a(self.o),
+            d: m.transform_vector3a(self.d),
+        }
+    }
+}
+
+/// Axis-aligned box, inclusive of its faces.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds3 {
+    pub min: Vec3A,
+    pub max: Vec3A,
+}
+
+impl Bounds3 {
+    pub const EMPTY: Bounds3 = Bounds3 {
+        min: Vec3A::splat(f32::INFINITY),
+        max: Vec3A::splat(f32::NEG_INFINITY),
+    };
+
+    pub fn new(min: Vec3A, max: Vec3A) -> Self {
+        Bounds3 { min, max }
+    }
+
+    #[inline]
+    pub fn inside(&self, p: Vec3A) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.min.cmpgt(self.max).any()
+    }
+
+    pub fn union_point(&self, p: Vec3A) -> Bounds3 {
+        Bounds3::new(self.min.min(p), self.max.max(p))
+    }
+
+    pub fn union(&self, b: &Bounds3) -> Bounds3 {
+        Bounds3::new(self.min.min(b.min), self.max.max(b.max))
+    }
+
+    pub fn diagonal(&self) -> Vec3A {
+        self.max - self.min
+    }
+
+    pub fn center(&self) -> Vec3A {
+        (self.min + self.max) * 0.5
+    }
+
+    /// World bounds of this box under `m` (the box of its eight corners).
+    pub fn transformed(&self, m: &Affine3A) -> Bounds3 {
+        let mut b = Bounds3::EMPTY;
+        for i in 0..8 {
+            let c = Vec3A::new(
+                if i & 1 == 0 { self.min.x } else { self.max.x },
+                if i & 2 == 0 { self.min.y } else { self.max.y },
+                if i & 4 == 0 { self.min.z } else { self.max.z },
+            );
+            b = b.union_point(m.transform_point3a(c));
+        }
+        b
+    }
+
+    /// Slab test: the parametric range `[t0, t1]` of `ray` inside the box,
+    /// clipped to `[tmin, tmax]` (pbrt's BBox::IntersectP).
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
+        let inv = ray.d.recip();
+        let ta = (self.min - ray.o) * inv;
+        let tb = (self.max - ray.o) * inv;
+        // NaN (0·∞ for a ray in a face plane) is dropped by min/max below.
+        let t_near = ta.min(tb);
+        let t_far = ta.max(tb);
+        let t0 = tmin.max(t_near.max_element());
+        let t1 = tmax.min(t_far.min_element());
+        if t0 <= t1 {
+            Some((t0, t1))
+        } else {
+            None
+        }
+    }
+}
+
+/// Relative luminance of linear Rec.709 RGB (pbrt-v2's Spectrum::y()).
+#[inline]
+pub fn luminance(c: Vec3A) -> f32 {
+    0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z
+}
+
+/// `exp` per channel.
+#[inline]
+pub fn exp3(v: Vec3A) -> Vec3A {
+    Vec3A::new(v.x.exp(), v.y.exp(), v.z.exp())
+}

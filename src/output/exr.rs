@@ -1,0 +1,1 @@
+//! Layered OpenEXR output.

@@ -1,0 +1,4 @@
+//! Writers: EXR images and OpenVDB grids.
+
+pub mod exr;
+pub mod vdb;

@@ -1,0 +1,57 @@
+//! Triangle meshes and their materials in the IR.
+
+use serde::{Deserialize, Serialize};
+
+/// Surface material of a mesh.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Material {
+    /// Lambertian reflector of the given albedo.
+    Diffuse { color: [f32; 3] },
+    /// Dipole-diffusion translucent material (subsurface issue).
+    Subsurface(SubsurfaceSettings),
+}
+
+/// `material = { kind = "subsurface", ... }` or glTF
+/// `extras.murk.subsurface`: either a Jensen et al. 2001 preset or explicit
+/// coefficients in mm⁻¹, converted to scene units by `scale`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SubsurfaceSettings {
+    pub preset: Option<String>,
+    pub sigma_a: Option<[f32; 3]>,
+    pub sigma_prime_s: Option<[f32; 3]>,
+    pub eta: Option<f32>,
+    pub scale: Option<f32>,
+}
+
+/// An indexed triangle mesh in world space (transforms already applied).
+#[derive(Clone, Debug)]
+pub struct TriangleMesh {
+    /// Object/mesh name from the file (or `file#index` when unnamed).
+    pub name: String,
+    pub positions: Vec<[f32; 3]>,
+    /// Per-vertex unit normals, the same length as `positions`.
+    pub normals: Vec<[f32; 3]>,
+    pub indices: Vec<[u32; 3]>,
+    pub material: Material,
+    /// Name of the material in the file ("" when none).
+    pub material_name: String,
+    /// The glTF material's `extras`, untouched (None for OBJ).
+    pub material_extras: Option<serde_json::Value>,
+    /// The glTF node's `extras`, untouched.
+    pub node_extras: Option<serde_json::Value>,
+}
+
+impl TriangleMesh {
+    /// Total surface area.
+    pub fn area(&self) -> f64 {
+        self.indices
+            .iter()
+            .map(|t| {
+                let p = |i: u32| glam::DVec3::from(self.positions[i as usize].map(|v| v as f64));
+                let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+                0.5 * (b - a).cross(c - a).length()
+            })
+            .sum()
+    }
+}

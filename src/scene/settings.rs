@@ -1,0 +1,267 @@
+//! Plain settings structs, mapped 1:1 from the scene file's tables and from
+//! the CLI's flags. Each has `validate()`; errors name the field.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// `[camera]`: pbrt's LookAt plus a perspective projection (CONVENTIONS.md).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSettings {
+    pub from: [f32; 3],
+    pub to: [f32; 3],
+    #[serde(default = "default_up")]
+    pub up: [f32; 3],
+    /// Full field of view in degrees across the shorter image axis.
+    #[serde(default = "default_fov")]
+    pub fov: f32,
+}
+
+fn default_up() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_fov() -> f32 {
+    40.0
+}
+
+impl CameraSettings {
+    pub fn validate(&self) -> Result<()> {
+        finite3("camera.from", self.from)?;
+        finite3("camera.to", self.to)?;
+        finite3("camera.up", self.up)?;
+        if !(self.fov > 0.0 && self.fov < 180.0) {
+            return Err(Error::setting(
+                "camera.fov",
+                format!("must be in (0, 180) degrees, got {}", self.fov),
+            ));
+        }
+        let dir = glam::Vec3::from(self.to) - glam::Vec3::from(self.from);
+        if dir.length_squared() == 0.0 {
+            return Err(Error::setting("camera.to", "equals camera.from"));
+        }
+        if dir.cross(glam::Vec3::from(self.up)).length_squared() == 0.0 {
+            return Err(Error::setting(
+                "camera.up",
+                "is parallel to the viewing direction",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `[film]`: image size and samples per pixel.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FilmSettings {
+    pub width: u32,
+    pub height: u32,
+    #[serde(default = "default_spp")]
+    pub spp: u32,
+    /// Seed of every random number of the render (`--seed` overrides it).
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn default_spp() -> u32 {
+    16
+}
+
+impl FilmSettings {
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::setting(
+                "film.width",
+                format!(
+                    "image size must be positive, got {}x{}",
+                    self.width, self.height
+                ),
+            ));
+        }
+        if self.width > 1 << 16 || self.height > 1 << 16 {
+            return Err(Error::setting("film.width", "image larger than 65536"));
+        }
+        if self.spp == 0 {
+            return Err(Error::setting("film.spp", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Which volume integrator renders the scene.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorKind {
+    /// pbrt-v2's EmissionIntegrator.
+    Emission,
+    /// pbrt-v2's SingleScatteringIntegrator.
+    Single,
+}
+
+/// `[integrator]`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorSettings {
+    pub kind: IntegratorKind,
+    /// Camera-ray march step in world units.
+    #[serde(default = "default_step")]
+    pub step: f32,
+    /// Shadow-ray march step; pbrt-v2 uses 4× the camera step.
+    #[serde(default)]
+    pub shadow_step: Option<f32>,
+    /// Solid-angle criterion of the hierarchical Mo evaluation.
+    #[serde(default = "default_max_error")]
+    pub max_error: f32,
+    /// Minimum distance between Poisson-disk irradiance samples (None: derived
+    /// from the translucent meshes' mean free path).
+    #[serde(default)]
+    pub min_sample_distance: Option<f32>,
+}
+
+fn default_step() -> f32 {
+    0.05
+}
+fn default_max_error() -> f32 {
+    0.05
+}
+
+impl Default for IntegratorSettings {
+    fn default() -> Self {
+        IntegratorSettings {
+            kind: IntegratorKind::Emission,
+            step: default_step(),
+            shadow_step: None,
+            max_error: default_max_error(),
+            min_sample_distance: None,
+        }
+    }
+}
+
+impl IntegratorSettings {
+    pub fn shadow_step(&self) -> f32 {
+        self.shadow_step.unwrap_or(4.0 * self.step)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        positive("integrator.step", self.step)?;
+        if let Some(s) = self.shadow_step {
+            positive("integrator.shadow_step", s)?;
+        }
+        if !(self.max_error >= 0.0 && self.max_error.is_finite()) {
+            return Err(Error::setting(
+                "integrator.max_error",
+                format!("must be >= 0, got {}", self.max_error),
+            ));
+        }
+        if let Some(d) = self.min_sample_distance {
+            positive("integrator.min_sample_distance", d)?;
+        }
+        Ok(())
+    }
+}
+
+/// `[background]`: radiance seen where a camera ray leaves the scene.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BackgroundSettings {
+    #[serde(default)]
+    pub radiance: [f32; 3],
+}
+
+impl BackgroundSettings {
+    pub fn validate(&self) -> Result<()> {
+        non_negative3("background.radiance", self.radiance)
+    }
+}
+
+/// `transform = { translate, rotate, scale }` or `{ matrix = [16] }`.
+/// Applied as `translate · rotate · scale`; `rotate` is Euler degrees about
+/// X, then Y, then Z. `matrix` is row-major with the translation in the
+/// last column, as pbrt's `Transform [...]` reads when transposed.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TransformSettings {
+    pub translate: Option<[f32; 3]>,
+    pub rotate: Option<[f32; 3]>,
+    pub scale: Option<[f32; 3]>,
+    pub matrix: Option<Vec<f32>>,
+}
+
+impl TransformSettings {
+    /// The object-to-world affine map, validated.
+    pub fn to_affine(&self, field: &str) -> Result<glam::Affine3A> {
+        use glam::{Affine3A, Mat4, Quat, Vec3};
+        if let Some(m) = &self.matrix {
+            if self.translate.is_some() || self.rotate.is_some() || self.scale.is_some() {
+                return Err(Error::setting(
+                    format!("{field}.matrix"),
+                    "cannot be combined with translate/rotate/scale",
+                ));
+            }
+            if m.len() != 16 {
+                return Err(Error::setting(
+                    format!("{field}.matrix"),
+                    format!("needs 16 numbers, got {}", m.len()),
+                ));
+            }
+            if m.iter().any(|v| !v.is_finite()) {
+                return Err(Error::setting(format!("{field}.matrix"), "not finite"));
+            }
+            let mut a = [0f32; 16];
+            a.copy_from_slice(m);
+            let mat = Mat4::from_cols_array(&a).transpose();
+            let aff = Affine3A::from_mat4(mat);
+            if aff.matrix3.determinant().abs() < 1e-12 {
+                return Err(Error::setting(format!("{field}.matrix"), "is singular"));
+            }
+            return Ok(aff);
+        }
+        let t = self.translate.unwrap_or([0.0; 3]);
+        let r = self.rotate.unwrap_or([0.0; 3]);
+        let s = self.scale.unwrap_or([1.0; 3]);
+        finite3(&format!("{field}.translate"), t)?;
+        finite3(&format!("{field}.rotate"), r)?;
+        finite3(&format!("{field}.scale"), s)?;
+        if s.iter().any(|v| *v == 0.0) {
+            return Err(Error::setting(format!("{field}.scale"), "has a zero factor"));
+        }
+        let q = Quat::from_euler(
+            glam::EulerRot::ZYX,
+            r[2].to_radians(),
+            r[1].to_radians(),
+            r[0].to_radians(),
+        );
+        Ok(Affine3A::from_scale_rotation_translation(
+            Vec3::from(s),
+            q,
+            Vec3::from(t),
+        ))
+    }
+}
+
+pub fn finite3(field: &str, v: [f32; 3]) -> Result<()> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::setting(field, format!("must be finite, got {v:?}")))
+    }
+}
+
+pub fn non_negative3(field: &str, v: [f32; 3]) -> Result<()> {
+    if v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        Ok(())
+    } else {
+        Err(Error::setting(
+            field,
+            format!("must be finite and >= 0, got {v:?}"),
+        ))
+    }
+}
+
+pub fn positive(field: &str, v: f32) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::setting(field, format!("must be > 0, got {v}")))
+    }
+}

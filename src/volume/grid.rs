@@ -1,0 +1,96 @@
+//! VolumeGrid: a dense nx·ny·nz density array with trilinear lookups
+//! (lecture, "VolumeGrid"; pbrt-v2 volumes/volumegrid.cpp).
+
+use glam::Vec3A;
+
+use crate::error::{Error, Result};
+use crate::math::Bounds3;
+
+/// Dense densities over `extent`, stored x fastest: `z·nx·ny + y·nx + x`.
+#[derive(Clone, Debug)]
+pub struct DenseGrid {
+    pub nx: usize,
+    pub ny: usize,
+    pub nz: usize,
+    pub data: Vec<f32>,
+}
+
+impl DenseGrid {
+    /// A grid from its values; errors name `field` when the size or a value is off.
+    pub fn new(dims: [usize; 3], data: Vec<f32>, field: &str) -> Result<Self> {
+        let [nx, ny, nz] = dims;
+        if nx == 0 || ny == 0 || nz == 0 {
+            return Err(Error::setting(
+                format!("{field}.dims"),
+                format!("must be positive, got {dims:?}"),
+            ));
+        }
+        let want = nx * ny * nz;
+        if data.len() != want {
+            return Err(Error::setting(
+                field,
+                format!(
+                    "dims {dims:?} need {want} values, the data holds {}",
+                    data.len()
+                ),
+            ));
+        }
+        if let Some(i) = data.iter().position(|v| !v.is_finite() || *v < 0.0) {
+            return Err(Error::setting(
+                field,
+                format!("density at index {i} is {} (must be finite and >= 0)", data[i]),
+            ));
+        }
+        Ok(DenseGrid { nx, ny, nz, data })
+    }
+
+    #[inline]
+    fn d(&self, x: i32, y: i32, z: i32) -> f32 {
+        // Clamped lookups (CONVENTIONS.md): the border voxel extends to the extent.
+        let x = x.clamp(0, self.nx as i32 - 1) as usize;
+        let y = y.clamp(0, self.ny as i32 - 1) as usize;
+        let z = z.clamp(0, self.nz as i32 - 1) as usize;
+        self.data[(z * self.ny + y) * self.nx + x]
+    }
+
+    /// Trilinear density at `p` in volume space; 0 outside `extent`.
+    #[inline]
+    pub fn density(&self, extent: &Bounds3, p: Vec3A) -> f32 {
+        if !extent.inside(p) {
+            return 0.0;
+        }
+        // Voxel centres sit at (i + 0.5)/n of the extent.
+        let n = Vec3A::new(self.nx as f32, self.ny as f32, self.nz as f32);
+        let v = (p - extent.min) / (extent.max - extent.min) * n - Vec3A::splat(0.5);
+        self.lookup(v)
+    }
+
+    /// Trilinear interpolation at continuous voxel coordinate `v`.
+    #[inline]
+    pub fn lookup(&self, v: Vec3A) -> f32 {
+        let f = v.floor();
+        let (dx, dy, dz) = (v.x - f.x, v.y - f.y, v.z - f.z);
+        let (vx, vy, vz) = (f.x as i32, f.y as i32, f.z as i32);
+        let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
+        let d00 = lerp(dx, self.d(vx, vy, vz), self.d(vx + 1, vy, vz));
+        let d10 = lerp(dx, self.d(vx, vy + 1, vz), self.d(vx + 1, vy + 1, vz));
+        let d01 = lerp(dx, self.d(vx, vy, vz + 1), self.d(vx + 1, vy, vz + 1));
+        let d11 = lerp(dx, self.d(vx, vy + 1, vz + 1), self.d(vx + 1, vy + 1, vz + 1));
+        lerp(dz, lerp(dy, d00, d10), lerp(dy, d01, d11))
+    }
+
+    /// Largest value over the voxels `lo..=hi` (clamped to the grid).
+    pub fn max_in(&self, lo: [i32; 3], hi: [i32; 3]) -> f32 {
+        let c = |v: i32, n: usize| v.clamp(0, n as i32 - 1) as usize;
+        let mut m = 0f32;
+        for z in c(lo[2], self.nz)..=c(hi[2], self.nz) {
+            for y in c(lo[1], self.ny)..=c(hi[1], self.ny) {
+                let row = (z * self.ny + y) * self.nx;
+                for x in c(lo[0], self.nx)..=c(hi[0], self.nx) {
+                    m = m.max(self.data[row + x]);
+                }
+            }
+        }
+        m
+    }
+}

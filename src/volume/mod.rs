@@ -1,0 +1,276 @@
+//! Volume regions (lecture, "Pbrt implementation"; pbrt-v2 core/volume.h).
+//!
+//! A `Region` is pbrt's DensityRegion: the grid types only answer
+//! `density(p)`, and σa, σs, Le, phase and transform are shared. Regions are
+//! a closed enum matched in the hot loop; `Medium` is pbrt's AggregateVolume.
+
+pub mod exponential;
+pub mod grid;
+pub mod majorant;
+pub mod sparse;
+
+use glam::{Affine3A, Vec3A};
+
+use crate::math::{Bounds3, Ray};
+use crate::phase::PhaseFunction;
+use crate::Rgb;
+
+pub use exponential::ExponentialDensity;
+pub use grid::DenseGrid;
+pub use majorant::MajorantGrid;
+pub use sparse::SparseGrid;
+
+/// How density varies over a region's extent (in volume space).
+#[derive(Clone, Debug)]
+pub enum Density {
+    /// Homogeneous: density 1 everywhere inside the extent.
+    Constant,
+    /// VolumeGrid: dense trilinear grid over the extent.
+    Dense(DenseGrid),
+    /// Sparse VDB-style grid; volume space is the grid's world space.
+    Sparse(SparseGrid),
+    /// ExponentialDensity: a·e^(−b·h).
+    Exponential(ExponentialDensity),
+}
+
+impl Density {
+    /// Density at `p` in volume space.
+    #[inline]
+    pub fn at(&self, extent: &Bounds3, p: Vec3A) -> f32 {
+        match self {
+            Density::Constant => {
+                if extent.inside(p) {
+                    1.0
+                } else {
+                    0.0
+                }
+            }
+            Density::Dense(g) => g.density(extent, p),
+            Density::Sparse(g) => {
+                if extent.inside(p) {
+                    g.sample_index(g.index_to_world.inverse().transform_point3a(p))
+                } else {
+                    0.0
+                }
+            }
+            Density::Exponential(e) => e.density(extent, p),
+        }
+    }
+
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            Density::Constant => "homogeneous",
+            Density::Dense(_) => "grid",
+            Density::Sparse(_) => "vdb",
+            Density::Exponential(_) => "exponential",
+        }
+    }
+}
+
+/// A volume region of the scene IR: density × base coefficients.
+#[derive(Clone, Debug)]
+pub struct Region {
+    pub density: Density,
+    /// Optional second grid that scales `le` instead of the density
+    /// (a VDB's `heat` or `temperature`).
+    pub emission: Option<Density>,
+    /// Extent in volume space; density is 0 outside it.
+    pub extent: Bounds3,
+    pub to_world: Affine3A,
+    pub sigma_a: Rgb,
+    pub sigma_s: Rgb,
+    /// Emitted radiance per unit length.
+    pub le: Rgb,
+    pub phase: PhaseFunction,
+}
+
+impl Region {
+    /// A homogeneous box.
+    pub fn homogeneous(extent: Bounds3, sigma_a: Rgb, sigma_s: Rgb, le: Rgb) -> Region {
+        Region {
+            density: Density::Constant,
+            emission: None,
+            extent,
+            to_world: Affine3A::IDENTITY,
+            sigma_a,
+            sigma_s,
+            le,
+            phase: PhaseFunction::Isotropic,
+        }
+    }
+
+    pub fn sigma_t(&self) -> Rgb {
+        self.sigma_a + self.sigma_s
+    }
+
+    pub fn world_bounds(&self) -> Bounds3 {
+        self.extent.transformed(&self.to_world)
+    }
+}
+
+/// Per-region data derived once for rendering: inverse transform and the
+/// coarse max-density grid used to skip empty space.
+#[derive(Clone, Debug)]
+pub struct PreparedRegion {
+    pub region: Region,
+    pub to_volume: Affine3A,
+    pub sigma_t: Rgb,
+    pub majorant: Option<MajorantGrid>,
+}
+
+impl PreparedRegion {
+    pub fn new(region: Region) -> Self {
+        let to_volume = region.to_world.inverse();
+        let majorant = MajorantGrid::build(&region);
+        PreparedRegion {
+            sigma_t: region.sigma_t(),
+            to_volume,
+            majorant,
+            region,
+        }
+    }
+
+    /// The parametric range of a world ray inside the region's extent.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
+        let r = ray.transformed(&self.to_volume);
+        self.region.extent.intersect(&r, tmin, tmax)
+    }
+
+    /// Density at a world-space point.
+    #[inline]
+    pub fn density(&self, p: Vec3A) -> f32 {
+        let q = self.to_volume.transform_point3a(p);
+        self.region.density.at(&self.region.extent, q)
+    }
+
+    /// Emitted radiance per unit length at a world-space point.
+    #[inline]
+    pub fn lve(&self, p: Vec3A) -> Rgb {
+        if self.region.le == Rgb::ZERO {
+            return Rgb::ZERO;
+        }
+        let q = self.to_volume.transform_point3a(p);
+        let d = match &self.region.emission {
+            Some(e) => e.at(&self.region.extent, q),
+            None => self.region.density.at(&self.region.extent, q),
+        };
+        self.region.le * d
+    }
+
+    /// Optical depth τ along `ray` (unit direction) over `[tmin, tmax]`:
+    /// closed form for homogeneous and exponential regions, else ray marching
+    /// with step `step` and first sample at `offset·step` (CONVENTIONS.md).
+    pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: f32, offset: f32) -> Rgb {
+        let Some((t0, t1)) = self.intersect(ray, tmin, tmax) else {
+            return Rgb::ZERO;
+        };
+        match &self.region.density {
+            // Beer's law: τ = σt · length inside the region.
+            Density::Constant => self.sigma_t * (t1 - t0),
+            Density::Exponential(e) => {
+                let r = ray.transformed(&self.to_volume);
+                // The integral is in volume-space length; world length per
+                // unit t is 1 (unit world ray), volume length is |d_vol|.
+                let vol_len = r.d.length();
+                self.sigma_t * (e.integral(&self.region.extent, &r, t0, t1) / vol_len)
+            }
+            Density::Dense(_) | Density::Sparse(_) => {
+                let r = ray.transformed(&self.to_volume);
+                let sum = match &self.majorant {
+                    Some(m) => m.march(&self.region, &r, t0, t1, step, offset),
+                    None => march_plain(&self.region, &r, t0, t1, step, offset),
+                };
+                self.sigma_t * sum
+            }
+        }
+    }
+}
+
+/// ∑ density(t_i)·Δ over `t_i = t0 + (offset + i)·step < t1` (pbrt-v2
+/// DensityRegion::tau), on a ray already in volume space.
+pub fn march_plain(region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
+    let mut t = t0 + offset * step;
+    let mut sum = 0.0;
+    while t < t1 {
+        sum += region.density.at(&region.extent, r.at(t));
+        t += step;
+    }
+    sum * step
+}
+
+/// pbrt's AggregateVolume: overlapping regions whose coefficients add.
+#[derive(Clone, Debug, Default)]
+pub struct Medium {
+    pub regions: Vec<PreparedRegion>,
+    pub bounds: Option<Bounds3>,
+}
+
+impl Medium {
+    pub fn new(regions: Vec<Region>) -> Self {
+        let regions: Vec<PreparedRegion> = regions.into_iter().map(PreparedRegion::new).collect();
+        let bounds = regions
+            .iter()
+            .map(|r| r.region.world_bounds())
+            .reduce(|a, b| a.union(&b));
+        Medium { regions, bounds }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.regions.is_empty()
+    }
+
+    /// The union of the regions' ranges along `ray` within `[tmin, tmax]`.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
+        let mut out: Option<(f32, f32)> = None;
+        for r in &self.regions {
+            if let Some((a, b)) = r.intersect(ray, tmin, tmax) {
+                out = Some(match out {
+                    Some((x, y)) => (x.min(a), y.max(b)),
+                    None => (a, b),
+                });
+            }
+        }
+        out
+    }
+
+    /// σt at a world point, summed over regions.
+    #[inline]
+    pub fn sigma_t(&self, p: Vec3A) -> Rgb {
+        let mut s = Rgb::ZERO;
+        for r in &self.regions {
+            s += r.sigma_t * r.density(p);
+        }
+        s
+    }
+
+    /// σs at a world point, summed over regions.
+    #[inline]
+    pub fn sigma_s(&self, p: Vec3A) -> Rgb {
+        let mut s = Rgb::ZERO;
+        for r in &self.regions {
+            s += r.region.sigma_s * r.density(p);
+        }
+        s
+    }
+
+    /// Lve at a world point, summed over regions.
+    #[inline]
+    pub fn lve(&self, p: Vec3A) -> Rgb {
+        let mut s = Rgb::ZERO;
+        for r in &self.regions {
+            s += r.lve(p);
+        }
+        s
+    }
+
+    /// Optical depth summed over regions (τ is additive).
+    pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: f32, offset: f32) -> Rgb {
+        let mut s = Rgb::ZERO;
+        for r in &self.regions {
+            s += r.tau(ray, tmin, tmax, step, offset);
+        }
+        s
+    }
+}
