@@ -1,1 +1,258 @@
-//! Lights.
+//! Lights (pbrt-v2 lights/point.cpp, spot.cpp, distant.cpp): a closed enum
+//! matched in the hot loop. All are delta lights, so sampling has pdf 1.
+
+use glam::Vec3A;
+
+use crate::error::{Error, Result};
+use crate::scene::settings::{finite3, non_negative3};
+use crate::scene::LightSettings;
+use crate::Rgb;
+
+#[derive(Clone, Copy, Debug)]
+pub enum Light {
+    /// Radiant intensity `i` (W/sr) from `position`.
+    Point { position: Vec3A, i: Rgb },
+    /// A point light limited to a cone around `axis`.
+    Spot {
+        position: Vec3A,
+        axis: Vec3A,
+        i: Rgb,
+        cos_total: f32,
+        cos_falloff_start: f32,
+    },
+    /// Parallel light travelling along `direction` with radiance·solid angle `l`.
+    Distant { direction: Vec3A, l: Rgb },
+}
+
+/// Incident light at a point: unit direction towards the light, the radiance
+/// arriving (before shadowing) and the distance to the light (∞ for distant).
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    pub wi: Vec3A,
+    pub li: Rgb,
+    pub dist: f32,
+}
+
+/// Check a light's settings; `field` is like `light[0]`.
+pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
+    let f = |k: &str| format!("{field}.{k}");
+    let scale_ok = |scale: f32| {
+        if scale.is_finite() && scale >= 0.0 {
+            Ok(())
+        } else {
+            Err(Error::setting(
+                f("scale"),
+                format!("must be >= 0, got {scale}"),
+            ))
+        }
+    };
+    match s {
+        LightSettings::Point {
+            position,
+            intensity,
+            scale,
+        } => {
+            finite3(&f("position"), *position)?;
+            non_negative3(&f("intensity"), *intensity)?;
+            scale_ok(*scale)
+        }
+        LightSettings::Spot {
+            from,
+            to,
+            intensity,
+            coneangle,
+            conedelta,
+            scale,
+        } => {
+            finite3(&f("from"), *from)?;
+            finite3(&f("to"), *to)?;
+            non_negative3(&f("intensity"), *intensity)?;
+            if Vec3A::from(*to) == Vec3A::from(*from) {
+                return Err(Error::setting(f("to"), "equals from"));
+            }
+            if !(*coneangle > 0.0 && *coneangle <= 180.0) {
+                return Err(Error::setting(
+                    f("coneangle"),
+                    format!("must be in (0, 180], got {coneangle}"),
+                ));
+            }
+            if !(*conedelta >= 0.0 && conedelta <= coneangle) {
+                return Err(Error::setting(
+                    f("conedelta"),
+                    format!("must be in [0, coneangle], got {conedelta}"),
+                ));
+            }
+            scale_ok(*scale)
+        }
+        LightSettings::Distant {
+            direction,
+            from,
+            to,
+            l,
+            scale,
+        } => {
+            non_negative3(&f("L"), *l)?;
+            if direction.is_some() && (from.is_some() || to.is_some()) {
+                return Err(Error::setting(
+                    f("direction"),
+                    "give direction or from/to, not both",
+                ));
+            }
+            let d = distant_direction(*direction, *from, *to);
+            if !d.is_finite() || d.length_squared() == 0.0 {
+                return Err(Error::setting(
+                    f("direction"),
+                    "must be a non-zero finite vector",
+                ));
+            }
+            scale_ok(*scale)
+        }
+    }
+}
+
+fn distant_direction(
+    direction: Option<[f32; 3]>,
+    from: Option<[f32; 3]>,
+    to: Option<[f32; 3]>,
+) -> Vec3A {
+    match direction {
+        Some(d) => Vec3A::from(d),
+        // pbrt's distant light: from (0,0,0) to (0,0,1) by default.
+        None => Vec3A::from(to.unwrap_or([0.0, 0.0, 1.0])) - Vec3A::from(from.unwrap_or([0.0; 3])),
+    }
+}
+
+/// pbrt's spot falloff between the cone's full width and the start of its
+/// falloff: smoothstep in cosθ (pbrt-v4 SpotLight::I; v2 used delta⁴).
+#[inline]
+pub fn spot_falloff(cos_theta: f32, cos_total: f32, cos_falloff_start: f32) -> f32 {
+    if cos_theta < cos_total {
+        return 0.0;
+    }
+    if cos_theta >= cos_falloff_start {
+        return 1.0;
+    }
+    let t = ((cos_theta - cos_total) / (cos_falloff_start - cos_total)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+impl Light {
+    /// The render-time light of validated settings.
+    pub fn new(s: &LightSettings) -> Light {
+        match *s {
+            LightSettings::Point {
+                position,
+                intensity,
+                scale,
+            } => Light::Point {
+                position: Vec3A::from(position),
+                i: Vec3A::from(intensity) * scale,
+            },
+            LightSettings::Spot {
+                from,
+                to,
+                intensity,
+                coneangle,
+                conedelta,
+                scale,
+            } => Light::Spot {
+                position: Vec3A::from(from),
+                axis: (Vec3A::from(to) - Vec3A::from(from)).normalize(),
+                i: Vec3A::from(intensity) * scale,
+                cos_total: coneangle.to_radians().cos(),
+                cos_falloff_start: (coneangle - conedelta).to_radians().cos(),
+            },
+            LightSettings::Distant {
+                direction,
+                from,
+                to,
+                l,
+                scale,
+            } => Light::Distant {
+                direction: distant_direction(direction, from, to).normalize(),
+                l: Vec3A::from(l) * scale,
+            },
+        }
+    }
+
+    /// Light arriving at `p` (pbrt's Sample_L for delta lights).
+    #[inline]
+    pub fn sample_li(&self, p: Vec3A) -> LightSample {
+        match *self {
+            Light::Point { position, i } => {
+                let d = position - p;
+                let d2 = d.length_squared();
+                let dist = d2.sqrt();
+                LightSample {
+                    wi: d / dist,
+                    li: i / d2,
+                    dist,
+                }
+            }
+            Light::Spot {
+                position,
+                axis,
+                i,
+                cos_total,
+                cos_falloff_start,
+            } => {
+                let d = position - p;
+                let d2 = d.length_squared();
+                let dist = d2.sqrt();
+                let wi = d / dist;
+                let f = spot_falloff((-wi).dot(axis), cos_total, cos_falloff_start);
+                LightSample {
+                    wi,
+                    li: i * (f / d2),
+                    dist,
+                }
+            }
+            Light::Distant { direction, l } => LightSample {
+                wi: -direction,
+                li: l,
+                dist: f32::INFINITY,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn point_light_falls_off_with_square_distance() {
+        let l = Light::new(&LightSettings::Point {
+            position: [0.0, 2.0, 0.0],
+            intensity: [8.0; 3],
+            scale: 0.5,
+        });
+        let s = l.sample_li(Vec3A::ZERO);
+        assert_eq!(s.wi, Vec3A::Y);
+        assert_eq!(s.dist, 2.0);
+        assert!((s.li.x - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn spot_falloff_is_smoothstep_between_edges() {
+        let (ct, cs) = (30f32.to_radians().cos(), 25f32.to_radians().cos());
+        assert_eq!(spot_falloff(1.0, ct, cs), 1.0);
+        assert_eq!(spot_falloff(31f32.to_radians().cos(), ct, cs), 0.0);
+        let mid = spot_falloff(((ct.acos() + cs.acos()) * 0.5).cos(), ct, cs);
+        assert!(mid > 0.3 && mid < 0.7, "{mid}");
+    }
+
+    #[test]
+    fn bad_lights_name_their_field() {
+        let bad = LightSettings::Spot {
+            from: [0.0; 3],
+            to: [0.0, 0.0, 1.0],
+            intensity: [1.0; 3],
+            coneangle: 10.0,
+            conedelta: 20.0,
+            scale: 1.0,
+        };
+        let e = validate(&bad, "light[2]").unwrap_err().to_string();
+        assert!(e.contains("light[2].conedelta"), "{e}");
+    }
+}

@@ -27,3 +27,15 @@ impl PhaseFunction {
         1.0 / (4.0 * std::f32::consts::PI)
     }
 }
+
+impl PhaseFunction {
+    pub fn schlick_from_g(g: f32) -> Self {
+        PhaseFunction::Schlick {
+            k: 1.55 * g - 0.55 * g * g * g,
+        }
+    }
+
+    pub fn validate(&self) -> crate::error::Result<()> {
+        Ok(())
+    }
+}

@@ -1,1 +1,270 @@
-//! raw importer.
+//! Raw voxel grids: a headerless binary file plus a sidecar `NAME.raw.json`
+//! (or the same keys inline in the scene file).
+//!
+//! Defaults follow pbrt's density arrays: f32, little endian, x fastest, and
+//! the unit cube as extent. Integer types are normalised to [0, 1].
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::volume::DenseGrid;
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum RawDtype {
+    #[default]
+    F32,
+    F16,
+    U8,
+    U16,
+}
+
+impl RawDtype {
+    pub fn size(self) -> usize {
+        match self {
+            RawDtype::F32 => 4,
+            RawDtype::F16 | RawDtype::U16 => 2,
+            RawDtype::U8 => 1,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ByteOrder {
+    #[default]
+    Little,
+    Big,
+}
+
+/// Which axis varies fastest in the file: `xyz` (x fastest, pbrt's order)
+/// or `zyx` (z fastest, C order of a numpy `[x][y][z]` array).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisOrder {
+    #[default]
+    Xyz,
+    Zyx,
+}
+
+/// The sidecar's keys; everything but `dims` is optional.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RawSpec {
+    pub dims: Option<[i64; 3]>,
+    pub dtype: Option<RawDtype>,
+    pub byte_order: Option<ByteOrder>,
+    pub axis_order: Option<AxisOrder>,
+    /// World extent of the grid (the unit cube when absent).
+    pub min: Option<[f32; 3]>,
+    pub max: Option<[f32; 3]>,
+}
+
+impl RawSpec {
+    /// `self`'s keys where set, else `base`'s (inline keys override the sidecar).
+    pub fn over(&self, base: &RawSpec) -> RawSpec {
+        RawSpec {
+            dims: self.dims.or(base.dims),
+            dtype: self.dtype.or(base.dtype),
+            byte_order: self.byte_order.or(base.byte_order),
+            axis_order: self.axis_order.or(base.axis_order),
+            min: self.min.or(base.min),
+            max: self.max.or(base.max),
+        }
+    }
+}
+
+/// The sidecar path of a raw file: `NAME.raw` → `NAME.raw.json`.
+pub fn sidecar_path(raw: &Path) -> PathBuf {
+    let mut s = raw.as_os_str().to_owned();
+    s.push(".json");
+    PathBuf::from(s)
+}
+
+/// The sidecar next to `raw`, if there is one.
+pub fn read_sidecar(raw: &Path) -> Result<Option<RawSpec>> {
+    let p = sidecar_path(raw);
+    if !p.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| Error::invalid(&p, "sidecar", e.to_string()))
+}
+
+/// A loaded raw grid: dense values (x fastest) and its extent.
+#[derive(Clone, Debug)]
+pub struct RawGrid {
+    pub grid: DenseGrid,
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+}
+
+/// Read `path` as described by `spec` (already merged with the sidecar).
+/// `field` names the scene-file field for errors (`volume[0].density`).
+pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
+    let dims = spec.dims.ok_or_else(|| {
+        Error::invalid(
+            path,
+            format!("{field}.dims"),
+            "missing (give it inline or in the .raw.json sidecar)",
+        )
+    })?;
+    if dims.iter().any(|d| *d <= 0 || *d > 1 << 16) {
+        return Err(Error::invalid(
+            path,
+            format!("{field}.dims"),
+            format!("must be positive, got {dims:?}"),
+        ));
+    }
+    let dims = dims.map(|d| d as usize);
+    let dtype = spec.dtype.unwrap_or_default();
+    let n = dims[0] * dims[1] * dims[2];
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let want = n * dtype.size();
+    if bytes.len() != want {
+        return Err(Error::invalid(
+            path,
+            format!("{field}.dims"),
+            format!(
+                "dims {dims:?} of {dtype:?} need {want} bytes, the file has {}",
+                bytes.len()
+            ),
+        ));
+    }
+    let big = spec.byte_order.unwrap_or_default() == ByteOrder::Big;
+    let values: Vec<f32> = match dtype {
+        RawDtype::F32 => bytes
+            .chunks_exact(4)
+            .map(|c| {
+                let a = [c[0], c[1], c[2], c[3]];
+                if big {
+                    f32::from_be_bytes(a)
+                } else {
+                    f32::from_le_bytes(a)
+                }
+            })
+            .collect(),
+        RawDtype::F16 | RawDtype::U16 => bytes
+            .chunks_exact(2)
+            .map(|c| {
+                let a = [c[0], c[1]];
+                let bits = if big {
+                    u16::from_be_bytes(a)
+                } else {
+                    u16::from_le_bytes(a)
+                };
+                if dtype == RawDtype::F16 {
+                    half::f16::from_bits(bits).to_f32()
+                } else {
+                    bits as f32 / u16::MAX as f32
+                }
+            })
+            .collect(),
+        RawDtype::U8 => bytes.iter().map(|b| *b as f32 / 255.0).collect(),
+    };
+    let values = match spec.axis_order.unwrap_or_default() {
+        AxisOrder::Xyz => values,
+        AxisOrder::Zyx => {
+            // File index x·ny·nz + y·nz + z → murk's z·nx·ny + y·nx + x.
+            let [nx, ny, nz] = dims;
+            let mut out = vec![0f32; n];
+            for x in 0..nx {
+                for y in 0..ny {
+                    for z in 0..nz {
+                        out[(z * ny + y) * nx + x] = values[(x * ny + y) * nz + z];
+                    }
+                }
+            }
+            out
+        }
+    };
+    let grid = DenseGrid::new(dims, values, field).map_err(|e| e.in_file(path))?;
+    let min = spec.min.unwrap_or([0.0; 3]);
+    let max = spec.max.unwrap_or([1.0; 3]);
+    if (0..3).any(|i| !(max[i] > min[i]) || !min[i].is_finite() || !max[i].is_finite()) {
+        return Err(Error::invalid(
+            path,
+            format!("{field}.min"),
+            format!("extent must have min < max, got {min:?}..{max:?}"),
+        ));
+    }
+    Ok(RawGrid { grid, min, max })
+}
+
+/// Write dense values (x fastest) as f32 little endian plus a sidecar.
+pub fn write_raw(
+    path: &Path,
+    dims: [usize; 3],
+    data: &[f32],
+    min: [f32; 3],
+    max: [f32; 3],
+) -> Result<()> {
+    let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+    crate::output::write_atomic(path, &bytes)?;
+    let spec = RawSpec {
+        dims: Some(dims.map(|d| d as i64)),
+        dtype: Some(RawDtype::F32),
+        byte_order: Some(ByteOrder::Little),
+        axis_order: Some(AxisOrder::Xyz),
+        min: Some(min),
+        max: Some(max),
+    };
+    let json = serde_json::to_string_pretty(&spec).expect("spec serialises");
+    crate::output::write_atomic(&sidecar_path(path), json.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_all_dtypes_orders_and_checks_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("g.raw");
+        // 2×1×2 grid, values v(x, z) = x + 2z.
+        let xyz = [0.0f32, 1.0, 2.0, 3.0];
+        std::fs::write(
+            &p,
+            xyz.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<_>>(),
+        )
+        .unwrap();
+        let spec = RawSpec {
+            dims: Some([2, 1, 2]),
+            ..Default::default()
+        };
+        let g = load_raw(&p, &spec, "density").unwrap();
+        assert_eq!(g.grid.data, xyz);
+        // Same data, z fastest, big-endian u16.
+        let zyx = [0u16, 2, 1, 3].map(|v| v * 1000);
+        std::fs::write(
+            &p,
+            zyx.iter().flat_map(|v| v.to_be_bytes()).collect::<Vec<_>>(),
+        )
+        .unwrap();
+        let spec = RawSpec {
+            dims: Some([2, 1, 2]),
+            dtype: Some(RawDtype::U16),
+            byte_order: Some(ByteOrder::Big),
+            axis_order: Some(AxisOrder::Zyx),
+            ..Default::default()
+        };
+        let g = load_raw(&p, &spec, "density").unwrap();
+        let want: Vec<f32> = xyz.iter().map(|v| v * 1000.0 / 65535.0).collect();
+        assert_eq!(g.grid.data, want);
+        let err = load_raw(
+            &p,
+            &RawSpec {
+                dims: Some([4, 4, 4]),
+                ..Default::default()
+            },
+            "density",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("256 bytes") && err.contains("has 8"), "{err}");
+    }
+}

@@ -1,1 +1,199 @@
-//! render
+//! Rendering: `prepare` builds what rendering needs from the IR once, then
+//! `render` splits the data window into tiles, runs them on rayon and calls
+//! the integrator per pixel sample with a sampler keyed by (seed, pixel,
+//! sample). Progress goes through a callback; nothing here prints.
+
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::film::{Aov, AovSample, Film, PixelAccumulator};
+use crate::integrator::emission::{self, VolumeResult};
+use crate::light::Light;
+use crate::math::Ray;
+use crate::sampler::Sampler;
+use crate::scene::{IntegratorKind, IntegratorSettings, Scene};
+use crate::volume::Medium;
+use crate::Rgb;
+
+/// Immutable render-time scene, shared by reference across threads.
+pub struct Prepared {
+    pub camera: Camera,
+    pub medium: Medium,
+    pub lights: Vec<Light>,
+    pub integrator: IntegratorSettings,
+    pub background: Rgb,
+    pub width: u32,
+    pub height: u32,
+    pub hash: u64,
+}
+
+impl Prepared {
+    pub fn new(scene: &Scene) -> Result<Prepared> {
+        scene.validate()?;
+        Ok(Prepared {
+            camera: Camera::new(&scene.camera, scene.film.width, scene.film.height),
+            medium: Medium::new(scene.volumes.clone()),
+            lights: scene.lights.iter().map(Light::new).collect(),
+            integrator: scene.integrator.clone(),
+            background: Rgb::from(scene.background.radiance),
+            width: scene.film.width,
+            height: scene.film.height,
+            hash: scene.hash,
+        })
+    }
+
+    /// The AOVs this scene's render produces.
+    pub fn aovs(&self) -> Vec<Aov> {
+        let mut v = vec![Aov::Beauty, Aov::Transmittance, Aov::Emission];
+        if self.integrator.kind == IntegratorKind::Single {
+            v.push(Aov::SingleScatter);
+        }
+        v
+    }
+}
+
+/// Per-render settings that are not part of the scene (CLI flags).
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    pub spp: u32,
+    pub seed: u64,
+    /// pbrt's cropwindow: fractions `[x0, x1, y0, y1]` of the frame.
+    pub crop: Option<[f32; 4]>,
+    /// Pixel window override (farm tiles), `[x0, x1, y0, y1]`.
+    pub window: Option<[u32; 4]>,
+}
+
+impl RenderSettings {
+    pub fn validate(&self) -> Result<()> {
+        if self.spp == 0 {
+            return Err(Error::setting("spp", "must be at least 1"));
+        }
+        if let Some(c) = self.crop {
+            let ok = c.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v))
+                && c[0] < c[1]
+                && c[2] < c[3];
+            if !ok {
+                return Err(Error::setting(
+                    "crop",
+                    format!("needs 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1, got {c:?}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The pixel window of a crop, as pbrt-v2's Film computes it.
+pub fn crop_window(width: u32, height: u32, crop: [f32; 4]) -> [u32; 4] {
+    let x0 = (width as f32 * crop[0]).ceil() as u32;
+    let x1 = ((width as f32 * crop[1]).ceil() as u32)
+        .max(x0 + 1)
+        .min(width);
+    let y0 = (height as f32 * crop[2]).ceil() as u32;
+    let y1 = ((height as f32 * crop[3]).ceil() as u32)
+        .max(y0 + 1)
+        .min(height);
+    [x0.min(width - 1), x1, y0.min(height - 1), y1]
+}
+
+/// Counters for benchmarks.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RenderStats {
+    pub samples: u64,
+    pub steps: u64,
+}
+
+/// Tile edge in pixels.
+const TILE: u32 = 16;
+
+/// Render the window into a film; `progress(done, total)` counts pixels.
+pub fn render(
+    prep: &Prepared,
+    rs: &RenderSettings,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<(Film, RenderStats)> {
+    rs.validate()?;
+    let window = match (rs.window, rs.crop) {
+        (Some(w), _) => w,
+        (None, Some(c)) => crop_window(prep.width, prep.height, c),
+        (None, None) => [0, prep.width, 0, prep.height],
+    };
+    let [x0, x1, y0, y1] = window;
+    let mut tiles = Vec::new();
+    for ty in (y0..y1).step_by(TILE as usize) {
+        for tx in (x0..x1).step_by(TILE as usize) {
+            tiles.push([tx, (tx + TILE).min(x1), ty, (ty + TILE).min(y1)]);
+        }
+    }
+    let total = ((x1 - x0) * (y1 - y0)) as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let results: Vec<(Vec<AovSample>, RenderStats)> = tiles
+        .par_iter()
+        .map(|&[tx0, tx1, ty0, ty1]| {
+            let mut out = Vec::with_capacity(((tx1 - tx0) * (ty1 - ty0)) as usize);
+            let mut stats = RenderStats::default();
+            for y in ty0..ty1 {
+                for x in tx0..tx1 {
+                    let mut acc = PixelAccumulator::default();
+                    for i in 0..rs.spp {
+                        let mut s = Sampler::new(rs.seed, x, y, i);
+                        let (sample, steps) = sample_pixel(prep, x, y, &mut s);
+                        acc.add(&sample);
+                        stats.steps += steps as u64;
+                    }
+                    stats.samples += rs.spp as u64;
+                    out.push(acc.mean());
+                }
+            }
+            let n = out.len() as u64;
+            let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+            progress(d, total);
+            (out, stats)
+        })
+        .collect();
+    let mut film = Film::new(prep.width, prep.height, window, prep.aovs());
+    let mut stats = RenderStats::default();
+    for (tile, (pixels, st)) in tiles.iter().zip(results) {
+        let [tx0, tx1, ty0, _] = *tile;
+        let w = tx1 - tx0;
+        for (i, p) in pixels.into_iter().enumerate() {
+            let (x, y) = (tx0 + i as u32 % w, ty0 + i as u32 / w);
+            *film.get_mut(x, y) = p;
+        }
+        stats.samples += st.samples;
+        stats.steps += st.steps;
+    }
+    Ok((film, stats))
+}
+
+/// One camera sample of pixel (`x`, `y`): jittered ray, then the integrator.
+#[inline]
+pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSample, u32) {
+    let (jx, jy) = s.next_2d();
+    let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
+    li(prep, &ray, s)
+}
+
+/// Radiance and AOVs along a camera ray, and the ray-march steps it took.
+pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, u32) {
+    let tmax = f32::INFINITY;
+    let v: VolumeResult = if prep.medium.is_empty() {
+        VolumeResult::VACUUM
+    } else {
+        match prep.integrator.kind {
+            IntegratorKind::Emission => {
+                emission::integrate(&prep.medium, ray, tmax, prep.integrator.step, s)
+            }
+            IntegratorKind::Single => {
+                emission::integrate(&prep.medium, ray, tmax, prep.integrator.step, s)
+            }
+        }
+    };
+    let mut out = AovSample::empty();
+    out.transmittance = v.tr;
+    out.emission = v.emission;
+    out.single_scatter = v.scatter;
+    out.beauty = v.tr * prep.background + v.emission + v.scatter;
+    (out, v.steps)
+}

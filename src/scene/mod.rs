@@ -7,3 +7,41 @@ pub mod settings;
 pub use light::LightSettings;
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
+
+use crate::volume::Region;
+
+/// Everything a render needs, as plain data.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub camera: CameraSettings,
+    pub film: FilmSettings,
+    pub integrator: IntegratorSettings,
+    pub background: BackgroundSettings,
+    pub volumes: Vec<Region>,
+    pub lights: Vec<LightSettings>,
+    pub meshes: Vec<TriangleMesh>,
+    /// Hash of the scene's text and of every file it references: tiles and
+    /// caches from different scenes never mix.
+    pub hash: u64,
+}
+
+impl Scene {
+    pub fn validate(&self) -> crate::error::Result<()> {
+        self.camera.validate()?;
+        self.film.validate()?;
+        self.integrator.validate()?;
+        self.background.validate()
+    }
+}
+
+/// FNV-1a, a stable 64-bit hash for scene identity (not for security).
+pub fn fnv1a(hash: u64, bytes: &[u8]) -> u64 {
+    let mut h = hash;
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x100_0000_01b3);
+    }
+    h
+}
+
+pub const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;

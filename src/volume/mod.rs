@@ -8,6 +8,8 @@ pub mod exponential;
 pub mod grid;
 pub mod majorant;
 pub mod sparse;
+#[cfg(test)]
+mod tests;
 
 use glam::{Affine3A, Vec3A};
 
@@ -190,11 +192,17 @@ impl PreparedRegion {
 /// ∑ density(t_i)·Δ over `t_i = t0 + (offset + i)·step < t1` (pbrt-v2
 /// DensityRegion::tau), on a ray already in volume space.
 pub fn march_plain(region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
-    let mut t = t0 + offset * step;
     let mut sum = 0.0;
-    while t < t1 {
+    let mut i = 0u32;
+    loop {
+        // Each sample from its index, not by accumulation, so the majorant
+        // march lands on exactly the same points.
+        let t = t0 + (offset + i as f32) * step;
+        if t >= t1 {
+            break;
+        }
         sum += region.density.at(&region.extent, r.at(t));
-        t += step;
+        i += 1;
     }
     sum * step
 }

@@ -1,0 +1,170 @@
+//! Closed-form and property tests of the volume regions.
+
+use glam::{Affine3A, Vec3, Vec3A};
+
+use super::*;
+use crate::sampler::Sampler;
+
+fn unit_box() -> Bounds3 {
+    Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0))
+}
+
+fn grid_region(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> f32) -> Region {
+    let mut data = Vec::new();
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                data.push(f(x, y, z));
+            }
+        }
+    }
+    let mut r = Region::homogeneous(unit_box(), Rgb::splat(0.5), Rgb::splat(1.0), Rgb::ZERO);
+    r.density = Density::Dense(DenseGrid::new(dims, data, "test").unwrap());
+    r
+}
+
+fn random_ray(s: &mut Sampler) -> Ray {
+    let o = Vec3A::new(s.next_1d() - 0.5, s.next_1d() - 0.5, -3.0) * Vec3A::new(2.0, 2.0, 1.0);
+    let target = Vec3A::new(s.next_1d() - 0.5, s.next_1d() - 0.5, s.next_1d() - 0.5) * 1.6;
+    Ray::new(o, (target - o).normalize())
+}
+
+#[test]
+fn homogeneous_tau_is_beer_lambert() {
+    let mut r = Region::homogeneous(
+        unit_box(),
+        Rgb::new(0.1, 0.2, 0.3),
+        Rgb::splat(0.4),
+        Rgb::ZERO,
+    );
+    r.to_world = Affine3A::from_scale_rotation_translation(
+        Vec3::new(2.0, 1.0, 1.0),
+        glam::Quat::from_rotation_y(0.3),
+        Vec3::new(0.5, 0.0, 0.0),
+    );
+    let p = PreparedRegion::new(r);
+    let ray = Ray::new(Vec3A::new(0.5, 0.0, -10.0), Vec3A::Z);
+    let (t0, t1) = p.intersect(&ray, 0.0, f32::INFINITY).unwrap();
+    let tau = p.tau(&ray, 0.0, f32::INFINITY, 0.1, 0.5);
+    assert!(((tau - p.sigma_t * (t1 - t0)).abs()).max_element() < 1e-5);
+    // The rotated, x-stretched box is longer than 2 along z.
+    assert!(t1 - t0 > 2.0);
+}
+
+#[test]
+fn exponential_tau_matches_quadrature() {
+    let mut r = Region::homogeneous(unit_box(), Rgb::splat(0.3), Rgb::splat(0.2), Rgb::ZERO);
+    r.density = Density::Exponential(ExponentialDensity {
+        a: 2.0,
+        b: 1.5,
+        up: Vec3A::new(0.2, 1.0, 0.1).normalize(),
+    });
+    let p = PreparedRegion::new(r);
+    let mut s = Sampler::for_domain(1, 0, 0);
+    for _ in 0..50 {
+        let ray = random_ray(&mut s);
+        let closed = p.tau(&ray, 0.0, f32::INFINITY, 0.1, 0.5).x;
+        let Some((t0, t1)) = p.intersect(&ray, 0.0, f32::INFINITY) else {
+            continue;
+        };
+        let n = 20_000;
+        let dt = (t1 - t0) as f64 / n as f64;
+        let quad: f64 = (0..n)
+            .map(|i| p.density(ray.at(t0 + ((i as f64 + 0.5) * dt) as f32)) as f64 * dt)
+            .sum::<f64>()
+            * 0.5;
+        assert!(
+            (closed as f64 - quad).abs() <= 1e-3 * quad.max(1e-3),
+            "{closed} vs {quad}"
+        );
+    }
+}
+
+#[test]
+fn constant_grid_equals_homogeneous() {
+    let g = PreparedRegion::new(grid_region([5, 6, 7], |_, _, _| 1.0));
+    let h = PreparedRegion::new(Region::homogeneous(
+        unit_box(),
+        Rgb::splat(0.5),
+        Rgb::splat(1.0),
+        Rgb::ZERO,
+    ));
+    let mut s = Sampler::for_domain(2, 0, 0);
+    for _ in 0..100 {
+        let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
+        assert!((g.density(p) - 1.0).abs() < 1e-6);
+        let ray = random_ray(&mut s);
+        let (a, b) = (
+            g.tau(&ray, 0.0, f32::INFINITY, 0.001, 0.5).x,
+            h.tau(&ray, 0.0, f32::INFINITY, 0.1, 0.5).x,
+        );
+        assert!((a - b).abs() < 2e-3 * b.max(1.0), "{a} vs {b}");
+    }
+}
+
+#[test]
+fn trilinear_is_exact_on_linear_ramps() {
+    let n = [8usize, 9, 10];
+    let ramp = |v: Vec3A| 0.5 + 2.0 * v.x + 3.0 * v.y - 1.0 * v.z + 20.0;
+    let g = grid_region(n, |x, y, z| ramp(Vec3A::new(x as f32, y as f32, z as f32)));
+    let mut s = Sampler::for_domain(3, 0, 0);
+    let e = unit_box();
+    for _ in 0..1000 {
+        // Interior: voxel coordinates in [0, n−1] so no clamping applies.
+        let v = Vec3A::new(s.next_1d() * 7.0, s.next_1d() * 8.0, s.next_1d() * 9.0);
+        let nf = Vec3A::new(8.0, 9.0, 10.0);
+        let p = e.min + (v + Vec3A::splat(0.5)) / nf * (e.max - e.min);
+        let d = g.density.at(&e, p);
+        assert!((d - ramp(v)).abs() < 1e-4, "{d} vs {}", ramp(v));
+    }
+    assert_eq!(g.density.at(&e, Vec3A::splat(1.5)), 0.0);
+}
+
+#[test]
+fn majorant_skipping_is_bit_identical_to_plain_march() {
+    // A sparse blob: most cells empty, the march must give the same bits.
+    let g = grid_region([40, 40, 40], |x, y, z| {
+        let d = Vec3A::new(x as f32 - 25.0, y as f32 - 12.0, z as f32 - 20.0).length();
+        if d < 6.0 {
+            1.0 - d / 6.0
+        } else {
+            0.0
+        }
+    });
+    let p = PreparedRegion::new(g);
+    let m = p.majorant.as_ref().expect("grid has a majorant");
+    assert!(m.empty_fraction() > 0.5);
+    let mut s = Sampler::for_domain(4, 0, 0);
+    let mut nonzero = 0;
+    for _ in 0..2000 {
+        let ray = random_ray(&mut s);
+        let Some((t0, t1)) = p.intersect(&ray, 0.0, f32::INFINITY) else {
+            continue;
+        };
+        let r = ray.transformed(&p.to_volume);
+        let off = s.next_1d();
+        let a = march_plain(&p.region, &r, t0, t1, 0.013, off);
+        let b = m.march(&p.region, &r, t0, t1, 0.013, off);
+        assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
+        nonzero += (a > 0.0) as u32;
+    }
+    assert!(nonzero > 50, "{nonzero}");
+}
+
+#[test]
+fn medium_adds_overlapping_regions() {
+    let a = Region::homogeneous(
+        unit_box(),
+        Rgb::splat(0.2),
+        Rgb::splat(0.1),
+        Rgb::splat(1.0),
+    );
+    let mut b = a.clone();
+    b.to_world = Affine3A::from_translation(Vec3::new(0.5, 0.0, 0.0));
+    let m = Medium::new(vec![a, b]);
+    let ray = Ray::new(Vec3A::new(0.75, 0.0, -5.0), Vec3A::Z);
+    let tau = m.tau(&ray, 0.0, f32::INFINITY, 0.1, 0.5);
+    assert!((tau.x - 2.0 * 0.3 * 2.0).abs() < 1e-5);
+    assert!((m.sigma_t(Vec3A::new(0.75, 0.0, 0.0)).x - 0.6).abs() < 1e-6);
+    assert!((m.lve(Vec3A::new(-0.75, 0.0, 0.0)).x - 1.0).abs() < 1e-6);
+}
