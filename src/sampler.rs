@@ -38,10 +38,24 @@ impl Sampler {
     /// The next dimension, uniform in [0, 1).
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
-        let h = mix64(self.key ^ self.dim.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let v = self.get(self.dim);
         self.dim += 1;
+        v
+    }
+
+    /// Dimension `dim` of this stream, uniform in [0, 1), without moving the
+    /// cursor: ray marchers key each step's numbers by the step index, so
+    /// skipping empty steps leaves every other step's numbers unchanged.
+    #[inline]
+    pub fn get(&self, dim: u64) -> f32 {
+        let h = mix64(self.key ^ dim.wrapping_mul(0x9e37_79b9_7f4a_7c15));
         // 24 high bits give every f32 in [0, 1) on a 2^-24 lattice, never 1.0.
         (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+    }
+
+    /// Move the cursor to `dim` (the next `next_1d` returns `get(dim)`).
+    pub fn seek(&mut self, dim: u64) {
+        self.dim = dim;
     }
 
     #[inline]

@@ -1,1 +1,87 @@
-//! Single-scattering integrator.
+//! pbrt-v2's SingleScatteringIntegrator (lecture, "Single scattering";
+//! CONVENTIONS.md): the shared march plus, at each step with σs ≠ 0, direct
+//! light from one light picked uniformly, attenuated along a shadow ray.
+
+use glam::Vec3A;
+
+use super::{march, Source, StepRandom, VolumeResult};
+use crate::light::{Light, LightSample};
+use crate::math::{exp3, Ray};
+use crate::sampler::Sampler;
+use crate::volume::Medium;
+use crate::Rgb;
+
+/// Transmittance from `p` towards a sampled light: 0 when a surface blocks
+/// it, else e^(−τ) through every volume, τ marched with `step` (closed form
+/// through homogeneous and exponential regions).
+#[inline]
+pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    occluded: &O,
+    p: Vec3A,
+    ls: &LightSample,
+    step: f32,
+    u: f32,
+) -> Rgb {
+    let shadow = Ray::new(p, ls.wi);
+    if occluded(&shadow, ls.dist) {
+        return Rgb::ZERO;
+    }
+    if medium.is_empty() {
+        return Rgb::ONE;
+    }
+    exp3(-medium.tau(&shadow, 0.0, ls.dist, step, u))
+}
+
+/// The single-scattering source term at a march step.
+pub struct SingleScatter<'a, O> {
+    pub medium: &'a Medium,
+    pub lights: &'a [Light],
+    pub shadow_step: f32,
+    /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
+    pub occluded: O,
+}
+
+impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
+    #[inline]
+    fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
+        let n = self.lights.len();
+        if n == 0 {
+            return (Rgb::ZERO, 0);
+        }
+        let ss = self.medium.sigma_s(p);
+        if ss == Rgb::ZERO {
+            return (Rgb::ZERO, 0);
+        }
+        let light = &self.lights[((r.u0 * n as f32) as usize).min(n - 1)];
+        let ls = light.sample_li(p);
+        if ls.li == Rgb::ZERO {
+            return (Rgb::ZERO, 0);
+        }
+        let tr = light_transmittance(self.medium, &self.occluded, p, &ls, self.shadow_step, r.u1);
+        // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
+        let phase = self.medium.phase(p, dir.dot(ls.wi));
+        // Delta lights: pdf 1; the uniform light choice weighs by n.
+        (ss * phase * ls.li * tr * n as f32, 1)
+    }
+}
+
+/// Single-scattering integration of `ray` (unit direction) over `[0, tmax]`.
+pub fn integrate<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: O,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    shadow_step: f32,
+    s: &Sampler,
+) -> VolumeResult {
+    let mut src = SingleScatter {
+        medium,
+        lights,
+        shadow_step,
+        occluded,
+    };
+    march(medium, ray, tmax, step, s, &mut src, !lights.is_empty())
+}

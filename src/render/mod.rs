@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::film::{Aov, AovSample, Film, PixelAccumulator};
-use crate::integrator::emission::{self, VolumeResult};
+use crate::integrator::{emission, single, VolumeResult};
 use crate::light::Light;
 use crate::math::Ray;
 use crate::sampler::Sampler;
@@ -102,6 +102,7 @@ pub fn crop_window(width: u32, height: u32, crop: [f32; 4]) -> [u32; 4] {
 pub struct RenderStats {
     pub samples: u64,
     pub steps: u64,
+    pub shadow_rays: u64,
 }
 
 /// Tile edge in pixels.
@@ -138,9 +139,10 @@ pub fn render(
                     let mut acc = PixelAccumulator::default();
                     for i in 0..rs.spp {
                         let mut s = Sampler::new(rs.seed, x, y, i);
-                        let (sample, steps) = sample_pixel(prep, x, y, &mut s);
+                        let (sample, v) = sample_pixel(prep, x, y, &mut s);
                         acc.add(&sample);
-                        stats.steps += steps as u64;
+                        stats.steps += v.steps as u64;
+                        stats.shadow_rays += v.shadow_rays as u64;
                     }
                     stats.samples += rs.spp as u64;
                     out.push(acc.mean());
@@ -163,31 +165,39 @@ pub fn render(
         }
         stats.samples += st.samples;
         stats.steps += st.steps;
+        stats.shadow_rays += st.shadow_rays;
     }
     Ok((film, stats))
 }
 
 /// One camera sample of pixel (`x`, `y`): jittered ray, then the integrator.
 #[inline]
-pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSample, u32) {
+pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSample, VolumeResult) {
     let (jx, jy) = s.next_2d();
     let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
     li(prep, &ray, s)
 }
 
-/// Radiance and AOVs along a camera ray, and the ray-march steps it took.
-pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, u32) {
+/// Radiance and AOVs along a camera ray, with the volume integrator's counters.
+pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResult) {
     let tmax = f32::INFINITY;
-    let v: VolumeResult = if prep.medium.is_empty() {
+    let occluded = |_: &Ray, _: f32| false;
+    let it = &prep.integrator;
+    let v = if prep.medium.is_empty() {
         VolumeResult::VACUUM
     } else {
-        match prep.integrator.kind {
-            IntegratorKind::Emission => {
-                emission::integrate(&prep.medium, ray, tmax, prep.integrator.step, s)
-            }
-            IntegratorKind::Single => {
-                emission::integrate(&prep.medium, ray, tmax, prep.integrator.step, s)
-            }
+        match it.kind {
+            IntegratorKind::Emission => emission::integrate(&prep.medium, ray, tmax, it.step, s),
+            IntegratorKind::Single => single::integrate(
+                &prep.medium,
+                &prep.lights,
+                occluded,
+                ray,
+                tmax,
+                it.step,
+                it.shadow_step(),
+                s,
+            ),
         }
     };
     let mut out = AovSample::empty();
@@ -195,5 +205,5 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, u32) {
     out.emission = v.emission;
     out.single_scatter = v.scatter;
     out.beauty = v.tr * prep.background + v.emission + v.scatter;
-    (out, v.steps)
+    (out, v)
 }

@@ -119,6 +119,64 @@ impl MajorantGrid {
         (idx, t_exit)
     }
 
+    /// Volume space → continuous cell coordinates.
+    pub fn to_cell(&self) -> &Affine3A {
+        &self.to_cell
+    }
+
+    /// The first `t' ≥ t` before `tend` where the cell-space ray `cr` enters a
+    /// non-empty cell (∞ when none): density is exactly 0 on `[t, t')`.
+    /// A 3D DDA over the cells (Amanatides & Woo 1987).
+    pub fn next_nonempty(&self, cr: &Ray, t: f32, tend: f32) -> f32 {
+        let c = cr.at(t).floor();
+        let mut ci = [c.x as i32, c.y as i32, c.z as i32];
+        let mut t_next = [f32::INFINITY; 3];
+        let mut delta = [f32::INFINITY; 3];
+        let mut stepv = [0i32; 3];
+        for a in 0..3 {
+            ci[a] = ci[a].clamp(0, self.dims[a] - 1);
+            let d = cr.d[a];
+            if d > 0.0 {
+                stepv[a] = 1;
+                delta[a] = 1.0 / d;
+                if ci[a] < self.dims[a] - 1 {
+                    t_next[a] = ((ci[a] + 1) as f32 - cr.o[a]) / d;
+                }
+            } else if d < 0.0 {
+                stepv[a] = -1;
+                delta[a] = -1.0 / d;
+                if ci[a] > 0 {
+                    t_next[a] = (ci[a] as f32 - cr.o[a]) / d;
+                }
+            }
+        }
+        let mut t_cur = t;
+        loop {
+            let idx = ((ci[2] * self.dims[1] + ci[1]) * self.dims[0] + ci[0]) as usize;
+            if self.max[idx] != 0.0 {
+                return t_cur;
+            }
+            let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
+                0
+            } else if t_next[1] <= t_next[2] {
+                1
+            } else {
+                2
+            };
+            if t_next[a] >= tend {
+                return f32::INFINITY;
+            }
+            t_cur = t_cur.max(t_next[a]);
+            ci[a] += stepv[a];
+            let border = if stepv[a] > 0 { self.dims[a] - 1 } else { 0 };
+            t_next[a] = if ci[a] == border {
+                f32::INFINITY
+            } else {
+                t_next[a] + delta[a]
+            };
+        }
+    }
+
     /// The plain march's sum (see `march_plain`) with empty cells skipped.
     pub fn march(&self, region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
         if self.dims.iter().any(|d| *d <= 0) {

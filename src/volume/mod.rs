@@ -116,6 +116,8 @@ impl Region {
 pub struct PreparedRegion {
     pub region: Region,
     pub to_volume: Affine3A,
+    /// World → majorant cell coordinates (grids only).
+    pub to_cell: Affine3A,
     pub sigma_t: Rgb,
     pub majorant: Option<MajorantGrid>,
 }
@@ -124,9 +126,13 @@ impl PreparedRegion {
     pub fn new(region: Region) -> Self {
         let to_volume = region.to_world.inverse();
         let majorant = MajorantGrid::build(&region);
+        let to_cell = majorant
+            .as_ref()
+            .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_volume);
         PreparedRegion {
             sigma_t: region.sigma_t(),
             to_volume,
+            to_cell,
             majorant,
             region,
         }
@@ -137,6 +143,26 @@ impl PreparedRegion {
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
         let r = ray.transformed(&self.to_volume);
         self.region.extent.intersect(&r, tmin, tmax)
+    }
+
+    /// The first `t' ≥ t` where this region may have non-zero density along
+    /// the world ray, within `[t, tmax]`; ∞ when it has none there.
+    #[inline]
+    pub fn next_nonempty(&self, ray: &Ray, t: f32, tmax: f32) -> f32 {
+        let Some((a, b)) = self.intersect(ray, t, tmax) else {
+            return f32::INFINITY;
+        };
+        match &self.majorant {
+            Some(m) => {
+                let t_ne = m.next_nonempty(&ray.transformed(&self.to_cell), a, b);
+                if t_ne > b {
+                    f32::INFINITY
+                } else {
+                    t_ne
+                }
+            }
+            None => a,
+        }
     }
 
     /// Density at a world-space point.
@@ -241,6 +267,42 @@ impl Medium {
             }
         }
         out
+    }
+
+    /// The first `t' ≥ t` where any region may have non-zero density (∞ if
+    /// none before `tmax`): the medium is exactly empty on `[t, t')`.
+    #[inline]
+    pub fn next_nonempty(&self, ray: &Ray, t: f32, tmax: f32) -> f32 {
+        let mut best = f32::INFINITY;
+        for r in &self.regions {
+            best = best.min(r.next_nonempty(ray, t, tmax));
+            if best <= t {
+                return t;
+            }
+        }
+        best
+    }
+
+    /// σs-weighted mix of the regions' phase functions at `p` (pbrt's
+    /// AggregateVolume::p), for cosθ between the propagation directions.
+    #[inline]
+    pub fn phase(&self, p: Vec3A, cos_theta: f32) -> f32 {
+        if let [only] = self.regions.as_slice() {
+            return only.region.phase.eval(cos_theta);
+        }
+        let (mut num, mut den) = (0.0, 0.0);
+        for r in &self.regions {
+            let w = crate::math::luminance(r.region.sigma_s) * r.density(p);
+            if w > 0.0 {
+                num += w * r.region.phase.eval(cos_theta);
+                den += w;
+            }
+        }
+        if den > 0.0 {
+            num / den
+        } else {
+            0.0
+        }
     }
 
     /// σt at a world point, summed over regions.

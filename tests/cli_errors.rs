@@ -1,0 +1,149 @@
+//! Bad input through the CLI: one line naming the file and field, exit 2,
+//! no panic, and no output file left behind.
+
+mod common;
+
+use std::path::Path;
+use std::process::Command;
+
+const GOOD: &str = r#"
+[camera]
+from = [0, 0, -5]
+to = [0, 0, 0]
+[film]
+width = 8
+height = 8
+spp = 1
+[[volume]]
+kind = "homogeneous"
+min = [-1, -1, -1]
+max = [1, 1, 1]
+sigma_a = [1, 1, 1]
+le = [0.5, 0.5, 0.5]
+"#;
+
+/// Run `murk render` on `scene` text and return (status, stderr, output exists).
+fn render(dir: &Path, scene: &str, out: &Path) -> (i32, String, bool) {
+    let sp = dir.join("scene.toml");
+    std::fs::write(&sp, scene).unwrap();
+    let o = Command::new(common::murk_bin())
+        .args(["render", sp.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    (o.status.code().unwrap_or(-1), err, out.exists())
+}
+
+fn expect_error(scene: &str, needles: &[&str]) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.exr");
+    let (code, err, exists) = render(dir.path(), scene, &out);
+    assert_eq!(code, 2, "stderr: {err}");
+    assert!(!exists, "output left behind");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    for n in needles {
+        assert!(err.contains(n), "expected {n:?} in: {err}");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n != "scene.toml" && !n.ends_with(".raw"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn good_scene_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.exr");
+    let (code, err, exists) = render(dir.path(), GOOD, &out);
+    assert_eq!(code, 0, "{err}");
+    assert!(exists);
+}
+
+#[test]
+fn missing_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(common::murk_bin())
+        .args(["render", "no/such/scene.toml", "-o"])
+        .arg(dir.path().join("o.exr"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no/such/scene.toml"), "{err}");
+}
+
+#[test]
+fn unknown_and_misspelt_keys() {
+    expect_error(
+        &GOOD.replace("sigma_a", "sigma_aa"),
+        &["scene.toml", "sigma_aa"],
+    );
+    expect_error(
+        &GOOD.replace("[film]", "[film]\nwidht = 3"),
+        &["scene.toml", "widht"],
+    );
+    expect_error(
+        &format!("{GOOD}\n[bogus]\nx = 1\n"),
+        &["scene.toml", "bogus"],
+    );
+}
+
+#[test]
+fn wrong_array_length() {
+    expect_error(
+        &GOOD.replace("sigma_a = [1, 1, 1]", "sigma_a = [1, 1]"),
+        &["scene.toml", "length"],
+    );
+}
+
+#[test]
+fn nan_and_negative_coefficients() {
+    expect_error(
+        &GOOD.replace("sigma_a = [1, 1, 1]", "sigma_a = [nan, 1, 1]"),
+        &["scene.toml", "volume[0].sigma_a"],
+    );
+    expect_error(
+        &GOOD.replace("sigma_a = [1, 1, 1]", "sigma_a = [1, -1, 1]"),
+        &["scene.toml", "volume[0].sigma_a"],
+    );
+    expect_error(
+        &GOOD.replace("le = [0.5, 0.5, 0.5]", "le = [0.5, inf, 0.5]"),
+        &["scene.toml", "volume[0].le"],
+    );
+}
+
+#[test]
+fn bad_grid_dims_and_sizes() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("d.raw");
+    std::fs::write(&raw, vec![0u8; 4 * 8]).unwrap();
+    let grid = |dims: &str| {
+        GOOD.replace("kind = \"homogeneous\"", "kind = \"grid\"")
+            .replace(
+                "le = [0.5, 0.5, 0.5]",
+                &format!(
+                    "le = [0.5, 0.5, 0.5]\ndensity = {{ raw = {:?}, dims = {dims} }}",
+                    raw
+                ),
+            )
+    };
+    expect_error(&grid("[0, 2, 2]"), &["volume[0].density.dims", "d.raw"]);
+    expect_error(&grid("[-2, 2, 2]"), &["d.raw", "volume[0].density.dims"]);
+    expect_error(
+        &grid("[4, 4, 4]"),
+        &["volume[0].density.dims", "256 bytes", "has 32"],
+    );
+}
+
+#[test]
+fn unwritable_output_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("missing-folder").join("out.exr");
+    let (code, err, exists) = render(dir.path(), GOOD, &out);
+    assert_eq!(code, 2);
+    assert!(!exists);
+    assert!(err.contains("missing-folder"), "{err}");
+}
