@@ -1,1 +1,414 @@
-//! Layered OpenEXR output.
+//! Layered OpenEXR output: one single-part scanline file, ZIP16, beauty `R,G,B,A`
+//! plus `layer.R/G/B` per AOV and a float `Z`, with camera and provenance metadata.
+//!
+//! Crops follow pbrt's cropwindow semantics: the display window is always the
+//! full frame and the data window is the rendered rectangle, so tiles and crops
+//! line up in any compositor.
+
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use exr::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::film::{Aov, AovSample, Film};
+use crate::math::luminance;
+
+/// Metadata stored in the EXR header.
+///
+/// Matrices are row-major `m[row][col]` in the column-vector convention
+/// (`p_camera = M · p_world`, translation in `m[i][3]`), like glam's
+/// `Mat4::to_cols_array_2d` transposed. The writer transposes them into
+/// Imath's row-vector layout (translation in the last row), which is what
+/// OpenEXR's standard `worldToCamera`/`worldToNDC` attributes mean and what
+/// Nuke, Arnold and RenderMan read.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExrMetadata {
+    pub world_to_camera: [[f32; 4]; 4],
+    pub world_to_ndc: [[f32; 4]; 4],
+    /// Samples per pixel (`murk:spp`, an EXR int).
+    pub spp: u32,
+    /// Sampler seed (`murk:seed`, a decimal string: EXR has no 64-bit int).
+    pub seed: u64,
+    /// `murk:version`.
+    pub murk_version: String,
+    /// `murk:sceneHash`, written as 16 lowercase hex digits.
+    pub scene_hash: u64,
+    /// Extra string attributes, written under their own names.
+    pub extra: Vec<(String, String)>,
+}
+
+impl Default for ExrMetadata {
+    fn default() -> Self {
+        let id = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        ExrMetadata {
+            world_to_camera: id,
+            world_to_ndc: id,
+            spp: 0,
+            seed: 0,
+            murk_version: env!("CARGO_PKG_VERSION").to_string(),
+            scene_hash: 0,
+            extra: Vec::new(),
+        }
+    }
+}
+
+/// Attribute names murk writes; `extra` may not reuse them.
+pub const ATTR_SPP: &str = "murk:spp";
+pub const ATTR_SEED: &str = "murk:seed";
+pub const ATTR_VERSION: &str = "murk:version";
+pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
+
+/// The exr crate's in-memory form of a flat multi-layer image.
+pub(crate) type FlatImage = Image<Layers<AnyChannels<FlatSamples>>>;
+
+/// Write `film` to `path` (f32 colour, or f16 when `half`; `Z` stays f32).
+pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Result<()> {
+    check_film(path, film)?;
+    let mut channels: Vec<AnyChannel<FlatSamples>> = Vec::new();
+    for (i, &aov) in film.aovs.iter().enumerate() {
+        if film.aovs[..i].contains(&aov) {
+            return Err(Error::invalid(
+                path,
+                "aovs",
+                format!("AOV {aov:?} listed twice"),
+            ));
+        }
+        match aov {
+            Aov::Z => channels.push(AnyChannel::new(
+                "Z",
+                FlatSamples::F32(film.pixels.iter().map(|p| p.z).collect()),
+            )),
+            Aov::Beauty => {
+                for (c, name) in ["R", "G", "B"].iter().enumerate() {
+                    channels.push(colour_channel(name, film, half, |p| p.beauty[c]));
+                }
+                // Coverage alpha: how much of the background the volume hides.
+                channels.push(colour_channel("A", film, half, |p| {
+                    1.0 - luminance(p.transmittance)
+                }));
+            }
+            _ => {
+                for (c, comp) in ["R", "G", "B"].iter().enumerate() {
+                    let name = format!("{}.{comp}", aov.layer_name());
+                    channels.push(colour_channel(&name, film, half, |p| aov_rgb(aov, p)[c]));
+                }
+            }
+        }
+    }
+    let mut attrs = LayerAttributes {
+        layer_position: Vec2(film.x0 as i32, film.y0 as i32),
+        world_to_camera: Some(imath_matrix(&meta.world_to_camera)),
+        world_to_normalized_device: Some(imath_matrix(&meta.world_to_ndc)),
+        software_name: Some(text(
+            path,
+            "software",
+            &format!("murk {}", meta.murk_version),
+        )?),
+        ..LayerAttributes::default()
+    };
+    let spp = i32::try_from(meta.spp)
+        .map_err(|_| Error::invalid(path, ATTR_SPP, "does not fit an EXR int"))?;
+    let other = &mut attrs.other;
+    other.insert(Text::from(ATTR_SPP), AttributeValue::I32(spp));
+    let strings = [
+        (ATTR_SEED, meta.seed.to_string()),
+        (ATTR_VERSION, meta.murk_version.clone()),
+        (ATTR_SCENE_HASH, format!("{:016x}", meta.scene_hash)),
+    ];
+    for (k, v) in strings {
+        other.insert(Text::from(k), AttributeValue::Text(text(path, k, &v)?));
+    }
+    for (k, v) in &meta.extra {
+        if k.is_empty() || is_reserved(k) || other.contains_key(k.as_bytes()) {
+            return Err(Error::invalid(
+                path,
+                format!("extra.{k}"),
+                "empty, reserved or duplicate attribute name",
+            ));
+        }
+        let key = text(path, &format!("extra.{k}"), k)?;
+        other.insert(key, AttributeValue::Text(text(path, k, v)?));
+    }
+    let layer = Layer::new(
+        Vec2(film.width() as usize, film.height() as usize),
+        attrs,
+        Encoding {
+            compression: Compression::ZIP16,
+            blocks: Blocks::ScanLines,
+            line_order: LineOrder::Increasing,
+        },
+        AnyChannels::sort(SmallVec::from_vec(channels)),
+    );
+    let mut image = Image::from_layers(ImageAttributes::new(full_frame(film)), vec![layer]);
+    image.attributes.pixel_aspect = 1.0;
+    write_image_atomic(path, &image)
+}
+
+/// Write an exr-crate image to a temp file beside `path`, then rename it into
+/// place, so a failed write never leaves a partial file behind.
+pub(crate) fn write_image_atomic(path: &Path, image: &FlatImage) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| Error::io(path, e))?;
+    let mut out = BufWriter::new(tmp.as_file_mut());
+    image
+        .write()
+        .to_buffered(&mut out)
+        .map_err(|e| exr_error(path, e))?;
+    out.flush().map_err(|e| Error::io(path, e))?;
+    drop(out);
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
+}
+
+/// Map an exr crate error to the crate error, naming the file.
+pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> Error {
+    match e {
+        exr::error::Error::Io(io) => Error::io(path, io),
+        other => Error::invalid(path, "exr", other.to_string()),
+    }
+}
+
+/// Names the header itself uses (OpenEXR's required and standard attributes).
+const RESERVED: [&str; 16] = [
+    "channels",
+    "compression",
+    "dataWindow",
+    "displayWindow",
+    "lineOrder",
+    "pixelAspectRatio",
+    "screenWindowCenter",
+    "screenWindowWidth",
+    "worldToCamera",
+    "worldToNDC",
+    "software",
+    "name",
+    "type",
+    "tiles",
+    "chunkCount",
+    "version",
+];
+
+fn is_reserved(k: &str) -> bool {
+    [ATTR_SPP, ATTR_SEED, ATTR_VERSION, ATTR_SCENE_HASH].contains(&k) || RESERVED.contains(&k)
+}
+
+fn check_film(path: &Path, film: &Film) -> Result<()> {
+    if film.x0 >= film.x1 || film.y0 >= film.y1 {
+        return Err(Error::invalid(path, "data window", "empty window"));
+    }
+    if film.x1 > film.full_width || film.y1 > film.full_height {
+        return Err(Error::invalid(
+            path,
+            "data window",
+            format!(
+                "[{}, {}) x [{}, {}) exceeds the {}x{} frame",
+                film.x0, film.x1, film.y0, film.y1, film.full_width, film.full_height
+            ),
+        ));
+    }
+    let n = film.width() as usize * film.height() as usize;
+    if film.pixels.len() != n {
+        return Err(Error::invalid(
+            path,
+            "pixels",
+            format!("{} pixels for a {n}-pixel window", film.pixels.len()),
+        ));
+    }
+    if film.aovs.is_empty() {
+        return Err(Error::invalid(path, "aovs", "no AOV to write"));
+    }
+    if i32::try_from(film.full_width.max(film.full_height)).is_err() {
+        return Err(Error::invalid(path, "display window", "too large for EXR"));
+    }
+    Ok(())
+}
+
+fn full_frame(film: &Film) -> IntegerBounds {
+    IntegerBounds::new(
+        Vec2(0, 0),
+        Vec2(film.full_width as usize, film.full_height as usize),
+    )
+}
+
+fn aov_rgb(aov: Aov, p: &AovSample) -> crate::Rgb {
+    match aov {
+        Aov::Beauty => p.beauty,
+        Aov::Transmittance => p.transmittance,
+        Aov::Emission => p.emission,
+        Aov::SingleScatter => p.single_scatter,
+        Aov::Surface => p.surface,
+        Aov::Mo => p.mo,
+        Aov::Subsurface => p.subsurface,
+        Aov::Z => crate::Rgb::splat(p.z),
+    }
+}
+
+fn colour_channel(
+    name: &str,
+    film: &Film,
+    half: bool,
+    f: impl Fn(&AovSample) -> f32,
+) -> AnyChannel<FlatSamples> {
+    let samples = if half {
+        FlatSamples::F16(film.pixels.iter().map(|p| f16::from_f32(f(p))).collect())
+    } else {
+        FlatSamples::F32(film.pixels.iter().map(f).collect())
+    };
+    AnyChannel::new(name, samples)
+}
+
+/// Column-vector row-major matrix → Imath's row-vector layout (the transpose).
+fn imath_matrix(m: &[[f32; 4]; 4]) -> [f32; 16] {
+    let mut out = [0.0; 16];
+    for r in 0..4 {
+        for c in 0..4 {
+            out[r * 4 + c] = m[c][r];
+        }
+    }
+    out
+}
+
+/// EXR text is Latin-1 bytes; anything else is refused, naming the field.
+fn text(path: &Path, field: &str, s: &str) -> Result<Text> {
+    Text::new_or_none(s)
+        .ok_or_else(|| Error::invalid(path, field, "only Latin-1 text fits an EXR attribute"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Rgb;
+
+    fn film() -> Film {
+        let mut f = Film::new(6, 4, [1, 5, 1, 3], vec![Aov::Beauty, Aov::Mo, Aov::Z]);
+        for y in 1..3 {
+            for x in 1..5 {
+                let p = f.get_mut(x, y);
+                p.beauty = Rgb::new(x as f32, y as f32, 0.25);
+                p.transmittance = Rgb::splat(0.25);
+                p.mo = Rgb::new(0.5, 1.5, x as f32 * 0.1);
+                p.z = if x == 4 { f32::INFINITY } else { y as f32 };
+            }
+        }
+        f
+    }
+
+    fn read_back(path: &Path) -> FlatImage {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .all_layers()
+            .all_attributes()
+            .from_file(path)
+            .unwrap()
+    }
+
+    #[test]
+    fn writes_windows_channels_and_attributes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.exr");
+        let meta = ExrMetadata {
+            world_to_camera: [
+                [1.0, 0.0, 0.0, 7.0],
+                [0.0, 1.0, 0.0, 8.0],
+                [0.0, 0.0, 1.0, 9.0],
+                [0.0, 0.0, 0.0, 1.0],
+            ],
+            spp: 16,
+            seed: u64::MAX,
+            scene_hash: 0xabc,
+            extra: vec![("murk:scene".into(), "x.toml".into())],
+            ..Default::default()
+        };
+        write_exr(&path, &film(), &meta, true).unwrap();
+        let img = read_back(&path);
+        assert_eq!(
+            img.attributes.display_window,
+            IntegerBounds::new((0, 0), (6, 4))
+        );
+        assert_eq!(img.layer_data.len(), 1);
+        let l = &img.layer_data[0];
+        assert_eq!(l.attributes.layer_position, Vec2(1, 1));
+        assert_eq!(l.size, Vec2(4, 2));
+        assert_eq!(l.encoding.compression, Compression::ZIP16);
+        let names: Vec<String> = l
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        assert_eq!(names, ["A", "B", "G", "Mo.B", "Mo.G", "Mo.R", "R", "Z"]);
+        let ch = |n: &str| {
+            &l.channel_data
+                .list
+                .iter()
+                .find(|c| c.name == *n)
+                .unwrap()
+                .sample_data
+        };
+        assert!(matches!(ch("R"), FlatSamples::F16(_)));
+        match ch("Z") {
+            FlatSamples::F32(z) => assert_eq!(
+                z,
+                &[1.0, 1.0, 1.0, f32::INFINITY, 2.0, 2.0, 2.0, f32::INFINITY]
+            ),
+            _ => panic!("Z must stay f32"),
+        }
+        let a: Vec<f32> = ch("A").values_as_f32().collect();
+        assert!(a.iter().all(|&v| v == 0.75), "{a:?}");
+        let r: Vec<f32> = ch("R").values_as_f32().collect();
+        assert_eq!(r, [1.0, 2.0, 3.0, 4.0, 1.0, 2.0, 3.0, 4.0]);
+        let wtc = l.attributes.world_to_camera.unwrap();
+        assert_eq!(
+            &wtc[12..],
+            &[7.0, 8.0, 9.0, 1.0],
+            "translation in Imath's last row"
+        );
+        let o = &l.attributes.other;
+        assert_eq!(o.get(ATTR_SPP.as_bytes()), Some(&AttributeValue::I32(16)));
+        let txt = |k: &str| match o.get(k.as_bytes()) {
+            Some(AttributeValue::Text(t)) => t.to_string(),
+            v => panic!("{k}: {v:?}"),
+        };
+        assert_eq!(txt(ATTR_SEED), u64::MAX.to_string());
+        assert_eq!(txt(ATTR_SCENE_HASH), "0000000000000abc");
+        assert_eq!(txt("murk:scene"), "x.toml");
+    }
+
+    #[test]
+    fn unwritable_directory_names_path_and_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("missing").join("a.exr");
+        let err = write_exr(&path, &film(), &ExrMetadata::default(), false).unwrap_err();
+        assert!(matches!(err, Error::Io { .. }));
+        assert!(err.to_string().contains("missing"), "{err}");
+        // A bad film fails before anything is created: the folder stays empty.
+        let mut bad = film();
+        bad.pixels.pop();
+        let path = dir.path().join("b.exr");
+        let err = write_exr(&path, &bad, &ExrMetadata::default(), false).unwrap_err();
+        assert!(err.to_string().contains("pixels"), "{err}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn reserved_extra_names_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let meta = ExrMetadata {
+            extra: vec![("worldToCamera".into(), "x".into())],
+            ..Default::default()
+        };
+        let err = write_exr(&dir.path().join("a.exr"), &film(), &meta, false).unwrap_err();
+        assert!(err.to_string().contains("extra.worldToCamera"), "{err}");
+    }
+}

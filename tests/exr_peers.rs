@@ -1,0 +1,213 @@
+//! Peer check: a cropped, all-layer murk EXR as OpenImageIO's `oiiotool` and
+//! OpenEXR's own Python bindings see it. Skips (printing why) when the peer
+//! Python is missing, unless MURK_REQUIRE_PEERS=1.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use murk::film::{Aov, Film};
+use murk::output::exr::{write_exr, ExrMetadata};
+use murk::Rgb;
+
+const ALL: [Aov; 8] = [
+    Aov::Beauty,
+    Aov::Transmittance,
+    Aov::Emission,
+    Aov::SingleScatter,
+    Aov::Surface,
+    Aov::Mo,
+    Aov::Subsurface,
+    Aov::Z,
+];
+
+/// The peer Python (env MURK_PY, else /opt/murk-venv/bin/python), or None to skip.
+fn peer_python() -> Option<PathBuf> {
+    let py = std::env::var_os("MURK_PY")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
+    let ok = Command::new(&py)
+        .args(["-c", "import OpenEXR, OpenImageIO"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        return Some(py);
+    }
+    let why = format!("{}: no python with OpenEXR and OpenImageIO", py.display());
+    if std::env::var("MURK_REQUIRE_PEERS").as_deref() == Ok("1") {
+        panic!("{why} (MURK_REQUIRE_PEERS=1)");
+    }
+    eprintln!("SKIP: {why}");
+    None
+}
+
+/// Values exactly representable in f16, different per pixel, channel and layer.
+fn film() -> Film {
+    let mut f = Film::new(9, 7, [2, 7, 1, 5], ALL.to_vec());
+    for y in 1..5 {
+        for x in 2..7 {
+            let v = |k: f32| (x as f32) * 0.25 + (y as f32) * 0.0625 + k;
+            let p = f.get_mut(x, y);
+            p.beauty = Rgb::new(v(0.0), v(1.0), v(2.0));
+            p.transmittance = Rgb::new(0.5, 0.25, 0.125);
+            p.emission = Rgb::new(v(3.0), v(4.0), v(5.0));
+            p.single_scatter = Rgb::new(v(6.0), v(7.0), v(8.0));
+            p.surface = Rgb::new(v(9.0), v(10.0), v(11.0));
+            p.mo = Rgb::new(v(12.0), v(13.0), v(14.0));
+            p.subsurface = Rgb::new(v(15.0), v(16.0), v(17.0));
+            p.z = if x == 6 { f32::INFINITY } else { v(100.0) };
+        }
+    }
+    f
+}
+
+fn meta() -> ExrMetadata {
+    ExrMetadata {
+        world_to_camera: [
+            [1.0, 0.0, 0.0, 3.0],
+            [0.0, 2.0, 0.0, 4.0],
+            [0.0, 0.0, 1.0, 5.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ],
+        spp: 64,
+        seed: 1234567890123,
+        scene_hash: 0xdeadbeef,
+        extra: vec![("murk:scene".into(), "smoke.toml".into())],
+        ..Default::default()
+    }
+}
+
+/// Expected channels as (name, values row-major over the data window).
+fn expected(film: &Film) -> Vec<(String, Vec<f32>)> {
+    let mut out = Vec::new();
+    let px = &film.pixels;
+    let rgb = |name: &str, f: &dyn Fn(&murk::film::AovSample) -> Rgb, out: &mut Vec<_>| {
+        for (c, comp) in ["R", "G", "B"].iter().enumerate() {
+            let n = if name.is_empty() {
+                comp.to_string()
+            } else {
+                format!("{name}.{comp}")
+            };
+            out.push((n, px.iter().map(|p| f(p)[c]).collect::<Vec<f32>>()));
+        }
+    };
+    rgb("", &|p| p.beauty, &mut out);
+    out.push((
+        "A".into(),
+        px.iter()
+            .map(|p| 1.0 - murk::math::luminance(p.transmittance))
+            .collect(),
+    ));
+    rgb("transmittance", &|p| p.transmittance, &mut out);
+    rgb("emission", &|p| p.emission, &mut out);
+    rgb("single_scatter", &|p| p.single_scatter, &mut out);
+    rgb("surface", &|p| p.surface, &mut out);
+    rgb("Mo", &|p| p.mo, &mut out);
+    rgb("subsurface", &|p| p.subsurface, &mut out);
+    out.push(("Z".into(), px.iter().map(|p| p.z).collect()));
+    out
+}
+
+fn check_with_openexr(py: &Path, exr: &Path, film: &Film, half: bool) {
+    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/exr_check.py");
+    let mut channels = serde_json::Map::new();
+    for (name, vals) in expected(film) {
+        let is_half = half && name != "Z";
+        let vals: Vec<serde_json::Value> = vals
+            .iter()
+            .map(|&v| {
+                let v = if is_half {
+                    half::f16::from_f32(v).to_f32()
+                } else {
+                    v
+                };
+                if v.is_infinite() {
+                    "inf".into()
+                } else {
+                    serde_json::json!(v as f64)
+                }
+            })
+            .collect();
+        let ty = if is_half { "half" } else { "float" };
+        channels.insert(name, serde_json::json!({"type": ty, "values": vals}));
+    }
+    let want = serde_json::json!({
+        "display": [film.full_width, film.full_height],
+        "data": [film.x0, film.x1, film.y0, film.y1],
+        "channels": channels,
+        "attributes": {
+            "murk:spp": 64,
+            "murk:seed": "1234567890123",
+            "murk:sceneHash": "00000000deadbeef",
+            "murk:scene": "smoke.toml",
+            "worldToCamera": [1.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 3.0, 4.0, 5.0, 1.0],
+        },
+    });
+    let json = exr.with_extension("json");
+    std::fs::write(&json, serde_json::to_string(&want).unwrap()).unwrap();
+    let out = Command::new(py)
+        .arg(&tool)
+        .arg(exr)
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "OpenEXR check failed:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn oiiotool_info(py: &Path, exr: &Path) -> String {
+    let tool = py.parent().unwrap().join("oiiotool");
+    let out = Command::new(&tool).args(["--info", "-v"]).arg(exr).output();
+    let out = out.unwrap_or_else(|e| panic!("{}: {e}", tool.display()));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn peers_read_cropped_layered_exr() {
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let film = film();
+    for half in [false, true] {
+        let exr = dir.path().join(if half { "half.exr" } else { "float.exr" });
+        write_exr(&exr, &film, &meta(), half).unwrap();
+        check_with_openexr(&py, &exr, &film, half);
+        let info = oiiotool_info(&py, &exr);
+        let names: Vec<String> = expected(&film).into_iter().map(|(n, _)| n).collect();
+        for n in &names {
+            assert!(
+                info.contains(n.as_str()),
+                "channel {n} missing from oiiotool:\n{info}"
+            );
+        }
+        let head: Vec<&str> = info
+            .lines()
+            .find(|l| l.contains("openexr"))
+            .unwrap()
+            .split_whitespace()
+            .collect();
+        // "FILE :    5 x    4, 23 channel, float openexr"
+        assert_eq!(&head[2..7], ["5", "x", "4,", "23", "channel,"], "{info}");
+        assert!(info.contains("full/display size: 9 x 7"), "{info}");
+        assert!(info.contains("pixel data origin: x=2, y=1"), "{info}");
+        assert!(
+            info.contains("worldToCamera: 1, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1, 0, 3, 4, 5, 1"),
+            "{info}"
+        );
+        assert!(info.contains("murk:spp: 64"), "{info}");
+        assert!(info.contains("compression: \"zip\""), "{info}");
+        assert!(
+            info.contains("murk:sceneHash: \"00000000deadbeef\""),
+            "{info}"
+        );
+        assert!(info.contains("murk:seed: \"1234567890123\""), "{info}");
+        eprintln!("{info}");
+    }
+}
