@@ -1,1 +1,296 @@
-//! accel
+//! Ray–triangle acceleration: one obvhs CWBVH (compressed 8-wide BVH,
+//! Ylitie et al. 2017) over every triangle of the scene, built once in
+//! parallel by obvhs's PLOC builder (Meister & Bittner 2018) and shared read-only.
+//!
+//! Ray epsilon. Hits closer than `epsilon()` world units to the ray origin are
+//! ignored, so a ray spawned on a surface does not hit that surface again.
+//! `epsilon()` = 1e-5 · max(largest |coordinate| of the scene, 1): float
+//! rounding of a hit point grows with the coordinates' magnitude (an f32 ulp is
+//! 6e-8 relative), so 1e-5 leaves ~170 ulps of margin yet stays far below any
+//! feature size that matters to a render. Shadow rays also stop `epsilon()`
+//! short of `tmax`, so a ray aimed at a surface point is not blocked by it.
+
+use std::time::{Duration, Instant};
+
+use glam::Vec3A;
+use obvhs::cwbvh::{builder::build_cwbvh_from_tris, CwBvh};
+use obvhs::ray::RayHit;
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+use rayon::prelude::*;
+
+use crate::math::Ray;
+use crate::scene::TriangleMesh;
+
+/// Relative ray epsilon (see the module comment).
+pub const RAY_EPSILON_REL: f32 = 1e-5;
+
+/// Closest intersection of a ray with the scene's triangles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Ray parameter of the hit: `p = ray.o + t·ray.d`.
+    pub t: f32,
+    /// Index of the mesh in the slice given to `Accel::new`.
+    pub mesh: u32,
+    /// Index of the triangle in that mesh's `indices`.
+    pub prim: u32,
+    /// Hit point, interpolated from the triangle's vertices (more precise
+    /// than `o + t·d` far from the origin).
+    pub p: Vec3A,
+    /// Unit geometric normal, turned to the side of the shading normal (pbrt-v3's
+    /// rule), i.e. the winding's normal for meshes with computed normals.
+    pub ng: Vec3A,
+    /// Unit interpolated vertex normal (not flipped towards the ray).
+    pub ns: Vec3A,
+    /// Barycentric weights of vertices 1 and 2 (vertex 0 has 1 − u − v).
+    pub u: f32,
+    pub v: f32,
+}
+
+/// Vertex normals of one triangle, kept apart from the hot intersection data.
+#[derive(Clone, Copy)]
+struct Shading {
+    n: [Vec3A; 3],
+    mesh: u32,
+    prim: u32,
+}
+
+/// The scene's triangles in BVH leaf order plus the BVH.
+pub struct Accel {
+    bvh: Option<CwBvh>,
+    /// Triangles laid out in the BVH's `primitive_indices` order, so a leaf
+    /// slot indexes them directly (no indirection per test).
+    tris: Vec<RtTriangle>,
+    shading: Vec<Shading>,
+    epsilon: f32,
+    build: Duration,
+}
+
+impl Accel {
+    /// Builds the BVH over all non-degenerate triangles of `meshes`
+    /// (zero-area triangles cannot be hit and are left out).
+    pub fn new(meshes: &[TriangleMesh]) -> Accel {
+        let start = Instant::now();
+        let (tris, shading): (Vec<RtTriangle>, Vec<Shading>) = meshes
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(mi, m)| {
+                m.indices.iter().enumerate().filter_map(move |(ti, t)| {
+                    let p = t.map(|k| Vec3A::from(m.positions[k as usize]));
+                    let n = t.map(|k| Vec3A::from(m.normals[k as usize]));
+                    let rt = RtTriangle::new(p[0], p[1], p[2]);
+                    let ok = rt.ng.length_squared() > 0.0 && rt.ng.is_finite();
+                    ok.then_some((
+                        rt,
+                        Shading {
+                            n,
+                            mesh: mi as u32,
+                            prim: ti as u32,
+                        },
+                    ))
+                })
+            })
+            .unzip();
+        let max_abs = tris
+            .par_iter()
+            .map(|t| {
+                t.v0.abs()
+                    .max((t.v0 - t.e1).abs())
+                    .max((t.v0 + t.e2).abs())
+                    .max_element()
+            })
+            .reduce(|| 0.0, f32::max);
+        let epsilon = RAY_EPSILON_REL * max_abs.max(1.0);
+        if tris.is_empty() {
+            return Accel {
+                bvh: None,
+                tris,
+                shading,
+                epsilon,
+                build: start.elapsed(),
+            };
+        }
+        let plain: Vec<Triangle> = tris
+            .iter()
+            .map(|t| Triangle {
+                v0: t.v0,
+                v1: t.v0 - t.e1,
+                v2: t.v0 + t.e2,
+            })
+            .collect();
+        let bvh = build_cwbvh_from_tris(
+            &plain,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        // medium_build does no spatial splits, so primitive_indices is a permutation.
+        let tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| tris[i as usize])
+            .collect();
+        let shading = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| shading[i as usize])
+            .collect();
+        Accel {
+            bvh: Some(bvh),
+            tris,
+            shading,
+            epsilon,
+            build: start.elapsed(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.tris.is_empty()
+    }
+
+    /// Triangles in the BVH (degenerate ones excluded).
+    pub fn num_triangles(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Wall-clock time `new` took, triangle gathering included.
+    pub fn build_seconds(&self) -> f64 {
+        self.build.as_secs_f64()
+    }
+
+    /// World-space distance below which hits are ignored (module comment).
+    pub fn epsilon(&self) -> f32 {
+        self.epsilon
+    }
+
+    /// obvhs ray over `[epsilon, tmax − shrink·epsilon]` in units of `ray.d`.
+    #[inline]
+    fn bvh_ray(&self, ray: &Ray, tmax: f32, shrink: f32) -> Option<obvhs::ray::Ray> {
+        let dl = ray.d.length();
+        if !(dl > 0.0) || !ray.o.is_finite() || !ray.d.is_finite() {
+            return None;
+        }
+        let tmin = self.epsilon / dl;
+        let tmax = tmax - shrink * tmin;
+        // obvhs's CWBVH misses rays with a −0.0 direction component (it takes
+        // the octant from the sign bit); adding +0.0 turns −0.0 into +0.0.
+        let d = ray.d + Vec3A::ZERO;
+        (tmax > tmin).then(|| obvhs::ray::Ray::new(ray.o, d, tmin, tmax))
+    }
+
+    /// Closest hit with `t` in `[epsilon/|d|, tmax)`. Allocation-free: obvhs
+    /// traverses with a fixed-size stack on the call stack.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        let bvh = self.bvh.as_ref()?;
+        let r = self.bvh_ray(ray, tmax, 0.0)?;
+        let mut rh = RayHit::none();
+        if !bvh.ray_traverse(r, &mut rh, |r, slot| self.tris[slot].intersect(r)) {
+            return None;
+        }
+        let slot = rh.primitive_id as usize;
+        let tri = &self.tris[slot];
+        let s = &self.shading[slot];
+        // RtTriangle's layout (madmann91/bvh): p = (1−u−v)·v0 + u·v1 + v·v2.
+        let uv = tri.compute_barycentric(&r);
+        let (u, v) = (uv.x, uv.y);
+        let w = 1.0 - u - v;
+        let (v1, v2) = (tri.v0 - tri.e1, tri.v0 + tri.e2);
+        let p = tri.v0 * w + v1 * u + v2 * v;
+        let ns_raw = s.n[0] * w + s.n[1] * u + s.n[2] * v;
+        let ns = ns_raw.try_normalize().unwrap_or(s.n[0]);
+        let mut ng = tri.compute_normal();
+        if ng.dot(ns) < 0.0 {
+            ng = -ng;
+        }
+        Some(Hit {
+            t: rh.t,
+            mesh: s.mesh,
+            prim: s.prim,
+            p,
+            ng,
+            ns,
+            u,
+            v,
+        })
+    }
+
+    /// Whether anything lies in `[epsilon, tmax − epsilon]` (in world
+    /// distance along `ray.d`): the visibility test of shadow rays.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
+        let Some(bvh) = self.bvh.as_ref() else {
+            return false;
+        };
+        let Some(r) = self.bvh_ray(ray, tmax, 1.0) else {
+            return false;
+        };
+        !bvh.ray_traverse_miss(r, |r, slot| self.tris[slot].intersect(r))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Material;
+
+    fn tri_mesh(p: [[f32; 3]; 3], n: [[f32; 3]; 3]) -> TriangleMesh {
+        TriangleMesh {
+            name: "t".into(),
+            positions: p.to_vec(),
+            normals: n.to_vec(),
+            indices: vec![[0, 1, 2]],
+            material: Material::Diffuse { color: [0.5; 3] },
+            material_name: String::new(),
+            material_extras: None,
+            node_extras: None,
+        }
+    }
+
+    #[test]
+    fn barycentrics_weight_vertices_1_and_2() {
+        let m = tri_mesh(
+            [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        );
+        let a = Accel::new(std::slice::from_ref(&m));
+        let h = a
+            .intersect(
+                &Ray::new(Vec3A::new(0.2, 0.3, 1.0), Vec3A::new(0.0, 0.0, -2.0)),
+                f32::INFINITY,
+            )
+            .unwrap();
+        assert!((h.t - 0.5).abs() < 1e-6);
+        assert!(
+            (h.u - 0.2).abs() < 1e-6 && (h.v - 0.3).abs() < 1e-6,
+            "{h:?}"
+        );
+        assert!((h.p - Vec3A::new(0.2, 0.3, 0.0)).length() < 1e-6);
+        assert!((h.ng - Vec3A::Z).length() < 1e-6);
+        let e = Vec3A::new(0.2, 0.3, 0.5).normalize();
+        assert!((h.ns - e).length() < 1e-6);
+    }
+
+    #[test]
+    fn ng_follows_shading_normals_and_degenerates_are_dropped() {
+        let flipped = tri_mesh(
+            [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            [[0.0, 0.0, -1.0]; 3],
+        );
+        let flat = tri_mesh(
+            [[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+            [[0.0, 0.0, 1.0]; 3],
+        );
+        let a = Accel::new(&[flat, flipped]);
+        assert_eq!(a.num_triangles(), 1);
+        // −Z has −0.0 in x and y, which obvhs alone misses.
+        let h = a
+            .intersect(
+                &Ray::new(Vec3A::new(0.1, 0.1, 1.0), -Vec3A::Z),
+                f32::INFINITY,
+            )
+            .unwrap();
+        assert_eq!((h.mesh, h.prim), (1, 0));
+        assert!((h.ng + Vec3A::Z).length() < 1e-6);
+    }
+}
