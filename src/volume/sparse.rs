@@ -1,35 +1,631 @@
-//! Sparse voxel grid in 8³ leaf bricks, as OpenVDB stores fog volumes.
-//! PLACEHOLDER API (the importer issue fills it in): index space has voxel
-//! centres at integer coordinates.
+//! Sparse voxel grid in 8³ leaf bricks plus constant tiles, as OpenVDB
+//! stores fog volumes (Museth 2013, "VDB: High-resolution sparse volumes").
+//!
+//! Index-space convention: voxel (i, j, k) has its CENTRE at the integer
+//! point (i, j, k), as in OpenVDB; trilinear weights come from `p − floor(p)`.
+//! (The dense `DenseGrid` instead puts voxel centres at (i + 0.5)/n of its
+//! extent.) Away from any leaf or tile the value is the background, 0.
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hash, Hasher};
+use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
+use crate::error::{Error, Result};
 use crate::math::Bounds3;
+
+/// Leaf side (VDB LeafNode log2 = 3) and voxels per leaf.
+pub const LEAF_DIM: i32 = 8;
+pub const LEAF_VOXELS: usize = 512;
+
+/// Offset of a voxel in its leaf, VDB order (z fastest): `x·64 + y·8 + z`.
+#[inline]
+pub fn leaf_offset(x: i32, y: i32, z: i32) -> usize {
+    (((x & 7) << 6) | ((y & 7) << 3) | (z & 7)) as usize
+}
+
+/// Brick coordinate key; hashed with a multiply-xor (SipHash is too slow for
+/// one lookup per sample and DoS resistance is irrelevant here).
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+struct Key(i32, i32, i32);
+
+impl Hash for Key {
+    #[inline]
+    fn hash<H: Hasher>(&self, h: &mut H) {
+        h.write_u64(((self.0 as u32 as u64) << 32) | self.1 as u32 as u64);
+        h.write_u32(self.2 as u32);
+    }
+}
+
+#[derive(Default, Clone, Copy)]
+struct FxHasher(u64);
+
+impl Hasher for FxHasher {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(*b as u64);
+        }
+    }
+    #[inline]
+    fn write_u64(&mut self, v: u64) {
+        // FxHash step (rustc's hasher): rotate, xor, multiply.
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    #[inline]
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    #[inline]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+type FxMap<V> = HashMap<Key, V, BuildHasherDefault<FxHasher>>;
+
+/// High bit of a brick slot: the slot indexes `tile8` instead of `leaves`.
+const TILE_BIT: u32 = 1 << 31;
+
+/// One 8³ leaf: values in VDB order and the active mask (bit = offset).
+#[derive(Clone, Debug)]
+pub struct Leaf {
+    pub origin: [i32; 3],
+    pub mask: [u64; 8],
+    pub values: [f32; LEAF_VOXELS],
+}
+
+impl Leaf {
+    #[inline]
+    pub fn is_active(&self, off: usize) -> bool {
+        self.mask[off >> 6] >> (off & 63) & 1 == 1
+    }
+    pub fn active_count(&self) -> u64 {
+        self.mask.iter().map(|m| m.count_ones() as u64).sum()
+    }
+}
+
+/// A constant active region of side `1 << log2` (3: 8³, 7: 128³, 12: 4096³,
+/// VDB's internal-node and root tiles), origin aligned to its side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tile {
+    pub origin: [i32; 3],
+    pub log2: u32,
+    pub value: f32,
+}
+
+impl Tile {
+    pub fn voxels(&self) -> u64 {
+        1u64 << (3 * self.log2)
+    }
+}
+
+/// What one brick (8³ block) of index space holds.
+#[derive(Clone, Copy)]
+enum BrickRef<'a> {
+    Leaf(&'a [f32; LEAF_VOXELS]),
+    Const(f32),
+}
 
 #[derive(Clone, Debug)]
 pub struct SparseGrid {
     /// Index → world (voxel size per axis and translation).
     pub index_to_world: Affine3A,
+    /// World → index, the inverse of `index_to_world` (kept to avoid an
+    /// inverse per lookup).
+    pub world_to_index: Affine3A,
+    /// Shared so that cloning a region does not copy the voxels.
+    s: Arc<Storage>,
+}
+
+#[derive(Debug)]
+struct Storage {
+    leaves: Vec<Leaf>,
+    /// Values of the 8³ tiles (slot | TILE_BIT) and their origins.
+    tile8: Vec<(f32, [i32; 3])>,
+    bricks: FxMap<u32>,
+    /// 128³ and 4096³ tiles, keyed by `origin >> log2`.
+    tile128: FxMap<f32>,
+    tile4096: FxMap<f32>,
+    bbox: Option<([i32; 3], [i32; 3])>,
+}
+
+/// Collects voxels and tiles, then freezes them into a `SparseGrid`.
+#[derive(Default)]
+pub struct SparseGridBuilder {
+    leaves: Vec<Leaf>,
+    map: FxMap<u32>,
+    tiles: Vec<Tile>,
+}
+
+impl SparseGridBuilder {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Set voxel `ijk` active with value `v`.
+    pub fn set(&mut self, ijk: [i32; 3], v: f32) {
+        let key = Key(ijk[0] >> 3, ijk[1] >> 3, ijk[2] >> 3);
+        let n = self.leaves.len() as u32;
+        let slot = *self.map.entry(key).or_insert(n);
+        if slot == n {
+            self.leaves.push(Leaf {
+                origin: [key.0 << 3, key.1 << 3, key.2 << 3],
+                mask: [0; 8],
+                values: [0.0; LEAF_VOXELS],
+            });
+        }
+        let leaf = &mut self.leaves[slot as usize];
+        let off = leaf_offset(ijk[0], ijk[1], ijk[2]);
+        leaf.values[off] = v;
+        leaf.mask[off >> 6] |= 1 << (off & 63);
+    }
+
+    /// Add a whole 8³ leaf (values in VDB order, inactive ones ignored → 0).
+    pub fn set_leaf(&mut self, origin: [i32; 3], mask: [u64; 8], values: &[f32; LEAF_VOXELS]) {
+        let mut leaf = Leaf {
+            origin: origin.map(|c| c & !7),
+            mask,
+            values: [0.0; LEAF_VOXELS],
+        };
+        for (off, v) in values.iter().enumerate() {
+            if leaf.is_active(off) {
+                leaf.values[off] = *v;
+            }
+        }
+        let key = Key(origin[0] >> 3, origin[1] >> 3, origin[2] >> 3);
+        match self.map.get(&key) {
+            Some(&slot) => {
+                let old = &mut self.leaves[slot as usize];
+                for off in 0..LEAF_VOXELS {
+                    if leaf.is_active(off) {
+                        old.values[off] = leaf.values[off];
+                    }
+                }
+                for w in 0..8 {
+                    old.mask[w] |= leaf.mask[w];
+                }
+            }
+            None => {
+                self.map.insert(key, self.leaves.len() as u32);
+                self.leaves.push(leaf);
+            }
+        }
+    }
+
+    /// Add a constant active tile; `log2` must be 3, 7 or 12.
+    pub fn add_tile(&mut self, origin: [i32; 3], log2: u32, value: f32) -> Result<()> {
+        if !matches!(log2, 3 | 7 | 12) {
+            return Err(Error::setting(
+                "tile.log2",
+                format!("must be 3, 7 or 12, got {log2}"),
+            ));
+        }
+        let m = !((1i32 << log2) - 1);
+        self.tiles.push(Tile {
+            origin: origin.map(|c| c & m),
+            log2,
+            value,
+        });
+        Ok(())
+    }
+
+    /// Freeze: fully active constant leaves become 8³ tiles (a level set's
+    /// filled interior would otherwise cost 2 KiB per brick).
+    pub fn build(self, index_to_world: Affine3A) -> SparseGrid {
+        let mut g = Storage {
+            leaves: Vec::new(),
+            tile8: Vec::new(),
+            bricks: FxMap::default(),
+            tile128: FxMap::default(),
+            tile4096: FxMap::default(),
+            bbox: None,
+        };
+        for leaf in self.leaves {
+            if leaf.mask.iter().all(|m| *m == u64::MAX)
+                && leaf.values.iter().all(|v| *v == leaf.values[0])
+            {
+                g.push_tile8(leaf.origin, leaf.values[0]);
+            } else if leaf.mask.iter().any(|m| *m != 0) {
+                let k = Key(
+                    leaf.origin[0] >> 3,
+                    leaf.origin[1] >> 3,
+                    leaf.origin[2] >> 3,
+                );
+                g.bricks.insert(k, g.leaves.len() as u32);
+                g.leaves.push(leaf);
+            }
+        }
+        for t in self.tiles {
+            let k = Key(
+                t.origin[0] >> t.log2,
+                t.origin[1] >> t.log2,
+                t.origin[2] >> t.log2,
+            );
+            match t.log2 {
+                3 if !g.bricks.contains_key(&k) => g.push_tile8(t.origin, t.value),
+                7 => drop(g.tile128.insert(k, t.value)),
+                12 => drop(g.tile4096.insert(k, t.value)),
+                _ => {}
+            }
+        }
+        g.leaves.shrink_to_fit();
+        g.tile8.shrink_to_fit();
+        g.bricks.shrink_to_fit();
+        g.bbox = g.compute_bbox();
+        SparseGrid {
+            index_to_world,
+            world_to_index: index_to_world.inverse(),
+            s: Arc::new(g),
+        }
+    }
+}
+
+impl Storage {
+    fn push_tile8(&mut self, origin: [i32; 3], v: f32) {
+        let k = Key(origin[0] >> 3, origin[1] >> 3, origin[2] >> 3);
+        self.bricks.insert(k, self.tile8.len() as u32 | TILE_BIT);
+        self.tile8.push((v, origin));
+    }
+
+    fn compute_bbox(&self) -> Option<([i32; 3], [i32; 3])> {
+        let mut lo = [i32::MAX; 3];
+        let mut hi = [i32::MIN; 3];
+        let mut grow = |a: [i32; 3], b: [i32; 3]| {
+            for i in 0..3 {
+                lo[i] = lo[i].min(a[i]);
+                hi[i] = hi[i].max(b[i]);
+            }
+        };
+        for l in &self.leaves {
+            for o in (0..LEAF_VOXELS).filter(|o| l.is_active(*o)) {
+                let p = [
+                    l.origin[0] + (o >> 6) as i32,
+                    l.origin[1] + (o >> 3 & 7) as i32,
+                    l.origin[2] + (o & 7) as i32,
+                ];
+                grow(p, p);
+            }
+        }
+        for t in self.tiles() {
+            let s = (1i32 << t.log2) - 1;
+            grow(t.origin, t.origin.map(|c| c + s));
+        }
+        (lo[0] <= hi[0]).then_some((lo, hi))
+    }
+
+    /// Every constant tile, 8³ ones included.
+    pub fn tiles(&self) -> Vec<Tile> {
+        let mut t: Vec<Tile> = self
+            .tile8
+            .iter()
+            .map(|(v, o)| Tile {
+                origin: *o,
+                log2: 3,
+                value: *v,
+            })
+            .collect();
+        for (log2, map) in [(7, &self.tile128), (12, &self.tile4096)] {
+            for (k, v) in map.iter() {
+                t.push(Tile {
+                    origin: [k.0 << log2, k.1 << log2, k.2 << log2],
+                    log2,
+                    value: *v,
+                });
+            }
+        }
+        t
+    }
 }
 
 impl SparseGrid {
-    /// Trilinear value at `p` in index space; 0 away from active data.
-    pub fn sample_index(&self, _p: Vec3A) -> f32 {
-        0.0
+    /// An empty grid (every lookup is 0).
+    pub fn empty(index_to_world: Affine3A) -> SparseGrid {
+        SparseGridBuilder::new().build(index_to_world)
     }
 
-    /// World-space box that holds every point with a non-zero lookup.
-    pub fn world_bounds(&self) -> Bounds3 {
-        Bounds3::EMPTY
+    /// A grid whose active voxels are exactly the given ones (zeros included).
+    pub fn from_voxels(
+        voxels: impl IntoIterator<Item = ([i32; 3], f32)>,
+        index_to_world: Affine3A,
+    ) -> SparseGrid {
+        let mut b = SparseGridBuilder::new();
+        for (ijk, v) in voxels {
+            b.set(ijk, v);
+        }
+        b.build(index_to_world)
+    }
+
+    /// From a dense x-fastest block whose voxel (0,0,0) sits at index
+    /// `origin`; voxels with value 0 stay inactive (background).
+    pub fn from_dense(
+        dims: [usize; 3],
+        data: &[f32],
+        origin: [i32; 3],
+        index_to_world: Affine3A,
+    ) -> Result<SparseGrid> {
+        let n = dims[0] * dims[1] * dims[2];
+        if data.len() != n {
+            return Err(Error::setting(
+                "grid",
+                format!("dims {dims:?} need {n} values, got {}", data.len()),
+            ));
+        }
+        let mut b = SparseGridBuilder::new();
+        for (i, v) in data.iter().enumerate() {
+            if *v != 0.0 {
+                let x = (i % dims[0]) as i32;
+                let y = (i / dims[0] % dims[1]) as i32;
+                let z = (i / (dims[0] * dims[1])) as i32;
+                b.set([origin[0] + x, origin[1] + y, origin[2] + z], *v);
+            }
+        }
+        Ok(b.build(index_to_world))
+    }
+
+    /// Every constant tile, 8³ ones included.
+    pub fn tiles(&self) -> Vec<Tile> {
+        self.s.tiles()
+    }
+
+    /// Leaves (partially active bricks).
+    pub fn leaves(&self) -> &[Leaf] {
+        &self.s.leaves
+    }
+
+    /// Active voxels of the leaves, then every voxel of every tile (a 4096³
+    /// tile yields 2^36 items: use `leaves()`/`tiles()` when tiles are big).
+    pub fn active_voxels(&self) -> impl Iterator<Item = ([i32; 3], f32)> + '_ {
+        let leaf_vox = self.s.leaves.iter().flat_map(|l| {
+            (0..LEAF_VOXELS).filter(|o| l.is_active(*o)).map(move |o| {
+                let (x, y, z) = ((o >> 6) as i32, (o >> 3 & 7) as i32, (o & 7) as i32);
+                (
+                    [l.origin[0] + x, l.origin[1] + y, l.origin[2] + z],
+                    l.values[o],
+                )
+            })
+        });
+        let tile_vox = self.s.tiles().into_iter().flat_map(|t| {
+            let s = 1i32 << t.log2;
+            (0..s).flat_map(move |x| {
+                (0..s).flat_map(move |y| {
+                    (0..s).map(move |z| {
+                        ([t.origin[0] + x, t.origin[1] + y, t.origin[2] + z], t.value)
+                    })
+                })
+            })
+        });
+        leaf_vox.chain(tile_vox)
+    }
+
+    /// Number of active voxels (tiles count all the voxels they cover).
+    pub fn active_count(&self) -> u64 {
+        self.s.leaves.iter().map(Leaf::active_count).sum::<u64>()
+            + self.s.tiles().iter().map(Tile::voxels).sum::<u64>()
+    }
+
+    /// (min, max, mean) over the active voxels, `None` when there are none.
+    pub fn value_stats(&self) -> Option<(f32, f32, f64)> {
+        let (mut lo, mut hi, mut sum, mut n) = (f32::INFINITY, f32::NEG_INFINITY, 0f64, 0u64);
+        for l in &self.s.leaves {
+            for o in (0..LEAF_VOXELS).filter(|o| l.is_active(*o)) {
+                let v = l.values[o];
+                lo = lo.min(v);
+                hi = hi.max(v);
+                sum += v as f64;
+                n += 1;
+            }
+        }
+        for t in self.s.tiles() {
+            lo = lo.min(t.value);
+            hi = hi.max(t.value);
+            sum += t.value as f64 * t.voxels() as f64;
+            n += t.voxels();
+        }
+        (n > 0).then(|| (lo, hi, sum / n as f64))
+    }
+
+    /// Heap bytes held by the grid (leaves, tiles and hash tables).
+    pub fn memory_bytes(&self) -> usize {
+        let entry = |sz: usize| sz + std::mem::size_of::<Key>() + 1; // + control byte
+        std::mem::size_of::<Self>()
+            + std::mem::size_of::<Storage>()
+            + self.s.leaves.capacity() * std::mem::size_of::<Leaf>()
+            + self.s.tile8.capacity() * std::mem::size_of::<(f32, [i32; 3])>()
+            + self.s.bricks.capacity() * entry(4)
+            + (self.s.tile128.capacity() + self.s.tile4096.capacity()) * entry(4)
     }
 
     /// Inclusive index box of the active voxels, `None` when empty.
     pub fn index_bbox(&self) -> Option<([i32; 3], [i32; 3])> {
-        None
+        self.s.bbox
     }
 
-    /// Largest value over the voxels `lo..=hi` of index space.
-    pub fn max_in(&self, _lo: [i32; 3], _hi: [i32; 3]) -> f32 {
-        0.0
+    /// World-space box that holds every point with a non-zero lookup: the
+    /// active index box grown by one voxel (trilinear support).
+    pub fn world_bounds(&self) -> Bounds3 {
+        match self.s.bbox {
+            None => Bounds3::EMPTY,
+            Some((lo, hi)) => {
+                let f = |a: [i32; 3], d: f32| {
+                    Vec3A::new(a[0] as f32 + d, a[1] as f32 + d, a[2] as f32 + d)
+                };
+                Bounds3::new(f(lo, -1.0), f(hi, 1.0)).transformed(&self.index_to_world)
+            }
+        }
+    }
+
+    #[inline]
+    fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_> {
+        if let Some(&slot) = self.s.bricks.get(&Key(bx, by, bz)) {
+            return if slot & TILE_BIT == 0 {
+                BrickRef::Leaf(&self.s.leaves[slot as usize].values)
+            } else {
+                BrickRef::Const(self.s.tile8[(slot & !TILE_BIT) as usize].0)
+            };
+        }
+        if !self.s.tile128.is_empty() {
+            if let Some(v) = self.s.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)) {
+                return BrickRef::Const(*v);
+            }
+        }
+        if !self.s.tile4096.is_empty() {
+            if let Some(v) = self.s.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)) {
+                return BrickRef::Const(*v);
+            }
+        }
+        BrickRef::Const(0.0)
+    }
+
+    /// Value of voxel `(x, y, z)` (0 where inactive).
+    #[inline]
+    pub fn voxel(&self, x: i32, y: i32, z: i32) -> f32 {
+        match self.brick(x >> 3, y >> 3, z >> 3) {
+            BrickRef::Leaf(v) => v[leaf_offset(x, y, z)],
+            BrickRef::Const(c) => c,
+        }
+    }
+
+    /// Trilinear value at `p` in index space (voxel centres at integers);
+    /// 0 away from active data.
+    #[inline]
+    pub fn sample_index(&self, p: Vec3A) -> f32 {
+        // Beyond ±2^30 the i32 corner arithmetic would wrap; no data there.
+        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+            return 0.0;
+        }
+        let f = p.floor();
+        let t = p - f;
+        let (x, y, z) = (f.x as i32, f.y as i32, f.z as i32);
+        let c = if (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7 {
+            // Fast path: all 8 corners lie in one brick, one hash lookup.
+            match self.brick(x >> 3, y >> 3, z >> 3) {
+                BrickRef::Const(c) => return c,
+                BrickRef::Leaf(v) => {
+                    let o = leaf_offset(x, y, z);
+                    [
+                        v[o],
+                        v[o + 64],
+                        v[o + 8],
+                        v[o + 72],
+                        v[o + 1],
+                        v[o + 65],
+                        v[o + 9],
+                        v[o + 73],
+                    ]
+                }
+            }
+        } else {
+            [
+                self.voxel(x, y, z),
+                self.voxel(x + 1, y, z),
+                self.voxel(x, y + 1, z),
+                self.voxel(x + 1, y + 1, z),
+                self.voxel(x, y, z + 1),
+                self.voxel(x + 1, y, z + 1),
+                self.voxel(x, y + 1, z + 1),
+                self.voxel(x + 1, y + 1, z + 1),
+            ]
+        };
+        let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
+        let y0 = lerp(t.y, lerp(t.x, c[0], c[1]), lerp(t.x, c[2], c[3]));
+        let y1 = lerp(t.y, lerp(t.x, c[4], c[5]), lerp(t.x, c[6], c[7]));
+        lerp(t.z, y0, y1)
+    }
+
+    /// Trilinear value at a world-space point.
+    #[inline]
+    pub fn sample_world(&self, p: Vec3A) -> f32 {
+        self.sample_index(self.world_to_index.transform_point3a(p))
+    }
+
+    /// Largest value over the voxels `lo..=hi` of index space (0 if none).
+    pub fn max_in(&self, lo: [i32; 3], hi: [i32; 3]) -> f32 {
+        let overlaps = |o: [i32; 3], s: i32| (0..3).all(|i| o[i] <= hi[i] && o[i] + s > lo[i]);
+        let mut m = 0f32;
+        for t in self
+            .s
+            .tile128
+            .iter()
+            .map(|(k, v)| ([k.0 << 7, k.1 << 7, k.2 << 7], 128, *v))
+            .chain(
+                self.s
+                    .tile4096
+                    .iter()
+                    .map(|(k, v)| ([k.0 << 12, k.1 << 12, k.2 << 12], 4096, *v)),
+            )
+        {
+            if overlaps(t.0, t.1) {
+                m = m.max(t.2);
+            }
+        }
+        let blo = lo.map(|c| c >> 3);
+        let bhi = hi.map(|c| c >> 3);
+        let span = (0..3).map(|i| (bhi[i] as i64 - blo[i] as i64 + 1).max(0) as u64);
+        let in_range = span.product::<u64>();
+        let mut visit = |slot: u32| {
+            if slot & TILE_BIT != 0 {
+                m = m.max(self.s.tile8[(slot & !TILE_BIT) as usize].0);
+                return;
+            }
+            let l = &self.s.leaves[slot as usize];
+            for o in 0..LEAF_VOXELS {
+                let p = [
+                    l.origin[0] + (o >> 6) as i32,
+                    l.origin[1] + (o >> 3 & 7) as i32,
+                    l.origin[2] + (o & 7) as i32,
+                ];
+                if (0..3).all(|i| p[i] >= lo[i] && p[i] <= hi[i]) {
+                    m = m.max(l.values[o]);
+                }
+            }
+        };
+        // Walk the bricks of the range or all bricks, whichever is fewer.
+        if in_range <= self.s.bricks.len() as u64 {
+            for bz in blo[2]..=bhi[2] {
+                for by in blo[1]..=bhi[1] {
+                    for bx in blo[0]..=bhi[0] {
+                        if let Some(&s) = self.s.bricks.get(&Key(bx, by, bz)) {
+                            visit(s);
+                        }
+                    }
+                }
+            }
+        } else {
+            for (k, &s) in self.s.bricks.iter() {
+                if overlaps([k.0 << 3, k.1 << 3, k.2 << 3], 8) {
+                    visit(s);
+                }
+            }
+        }
+        m
+    }
+
+    /// Dense copy of the active index box, x fastest: (dims, index of
+    /// element 0, values). Errors when empty or above 2^30 voxels.
+    pub fn to_dense_active_bbox(&self) -> Result<([usize; 3], [i32; 3], Vec<f32>)> {
+        let (lo, hi) = self
+            .s
+            .bbox
+            .ok_or_else(|| Error::setting("grid", "has no active voxels"))?;
+        let dims = [0, 1, 2].map(|i| (hi[i] as i64 - lo[i] as i64 + 1) as usize);
+        let n = dims[0] as u128 * dims[1] as u128 * dims[2] as u128;
+        if n > 1 << 30 {
+            return Err(Error::setting(
+                "grid",
+                format!("active box {dims:?} is too large to densify ({n} voxels > 2^30)"),
+            ));
+        }
+        let mut out = vec![0f32; n as usize];
+        for z in 0..dims[2] {
+            for y in 0..dims[1] {
+                let row = (z * dims[1] + y) * dims[0];
+                for x in 0..dims[0] {
+                    out[row + x] = self.voxel(lo[0] + x as i32, lo[1] + y as i32, lo[2] + z as i32);
+                }
+            }
+        }
+        Ok((dims, lo, out))
     }
 }
