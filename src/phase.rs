@@ -369,15 +369,3 @@ mod tests {
         }
     }
 }
-
-impl PhaseFunction {
-    pub fn schlick_from_g(g: f32) -> Self {
-        PhaseFunction::Schlick {
-            k: 1.55 * g - 0.55 * g * g * g,
-        }
-    }
-
-    pub fn validate(&self) -> crate::error::Result<()> {
-        Ok(())
-    }
-}

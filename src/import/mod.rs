@@ -21,27 +21,73 @@ pub struct LoadedMeshes {
     pub lights: Vec<LightSettings>,
 }
 
-/// Load the file of a `[[mesh]]` entry, picked by extension.
+/// Load the file of a `[[mesh]]` entry, picked by extension, with the
+/// entry's transform and material override applied.
 pub fn load_mesh_entry(
     m: &scene_file::MeshEntry,
     field: &str,
     base: &Path,
     hash: &mut u64,
 ) -> Result<LoadedMeshes> {
-    let _ = (base, hash);
-    Err(Error::setting(
-        format!("{field}.file"),
-        format!("cannot load {} yet", m.file.display()),
-    ))
+    let path = if m.file.is_absolute() {
+        m.file.clone()
+    } else {
+        base.join(&m.file)
+    };
+    let to_world = m.transform.to_affine(&format!("{field}.transform"))?;
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    let mut loaded = match ext.as_str() {
+        "obj" => LoadedMeshes {
+            meshes: obj::load_obj(&path, &to_world)?.meshes,
+            lights: Vec::new(),
+        },
+        "gltf" | "glb" => {
+            let g = gltf::load_gltf(&path, &to_world)?;
+            LoadedMeshes {
+                meshes: g.meshes,
+                lights: g.lights,
+            }
+        }
+        _ => {
+            return Err(Error::setting(
+                format!("{field}.file"),
+                format!(
+                    "{}: unknown mesh format (want .obj, .gltf or .glb)",
+                    path.display()
+                ),
+            ))
+        }
+    };
+    scene_file::hash_file(hash, &path)?;
+    if let Some(mat) = &m.material {
+        let material = mat.to_material(&format!("{field}.material"))?;
+        for mesh in &mut loaded.meshes {
+            mesh.material = material.clone();
+        }
+    }
+    Ok(loaded)
 }
 
 /// A VDB density grid (and optional emission grid) as volume-space densities
-/// with the world box that holds them.
+/// with the world box that holds them. Volume space is the VDB's world space.
 pub fn load_vdb_density(
     path: &Path,
     grid: Option<&str>,
     emission: Option<&str>,
 ) -> Result<(Density, Option<Density>, Bounds3)> {
-    let _ = (grid, emission);
-    Err(Error::invalid(path, "vdb", "VDB import is not wired yet"))
+    let g = vdb::read_grid(path, grid)?;
+    let mut bounds = g.world_bounds();
+    let e = match emission {
+        Some(name) => {
+            let e = vdb::read_grid(path, Some(name))?;
+            bounds = bounds.union(&e.world_bounds());
+            Some(Density::Sparse(e))
+        }
+        None => None,
+    };
+    Ok((Density::Sparse(g), e, bounds))
 }

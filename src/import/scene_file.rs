@@ -169,6 +169,32 @@ pub struct MaterialSettings {
     pub subsurface: SubsurfaceSettings,
 }
 
+impl MaterialSettings {
+    /// The IR material; `field` names it in errors.
+    pub fn to_material(&self, field: &str) -> Result<Material> {
+        match self.kind {
+            MaterialKind::Diffuse => {
+                if self.subsurface != SubsurfaceSettings::default() {
+                    return Err(Error::setting(field, "a diffuse material takes only color"));
+                }
+                let color = self.color.unwrap_or([0.8; 3]);
+                non_negative3(&format!("{field}.color"), color)?;
+                Ok(Material::Diffuse { color })
+            }
+            MaterialKind::Subsurface => {
+                if self.color.is_some() {
+                    return Err(Error::setting(
+                        format!("{field}.color"),
+                        "a subsurface material has no color (give sigma_a, sigma_prime_s or a preset)",
+                    ));
+                }
+                crate::bssrdf::material::resolve(&self.subsurface, field)?;
+                Ok(Material::Subsurface(self.subsurface.clone()))
+            }
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum MaterialKind {
@@ -355,34 +381,21 @@ fn load_volume(
             load_grid(v, src, field, path, base, hash, extent_from_keys()?)?
         }
     };
-    let scale = |d: Density| -> Density { scale_density(d, v.density_scale) };
+    // σ(p) = scale·density(p)·σ_base: scaling the base values is the same
+    // and leaves shared grid data untouched. Le follows the density unless a
+    // separate emission grid drives it.
+    let k = v.density_scale;
+    let le_scale = if emission.is_some() { 1.0 } else { k };
     Ok(Region {
-        density: scale(density),
+        density,
         emission,
         extent,
         to_world,
-        sigma_a: Vec3A::from(v.sigma_a),
-        sigma_s: Vec3A::from(v.sigma_s),
-        le: Vec3A::from(v.le),
+        sigma_a: Vec3A::from(v.sigma_a) * k,
+        sigma_s: Vec3A::from(v.sigma_s) * k,
+        le: Vec3A::from(v.le) * le_scale,
         phase,
     })
-}
-
-fn scale_density(d: Density, s: f32) -> Density {
-    if s == 1.0 {
-        return d;
-    }
-    match d {
-        Density::Dense(mut g) => {
-            g.data.iter_mut().for_each(|v| *v *= s);
-            Density::Dense(g)
-        }
-        Density::Sparse(mut g) => {
-            g.scale_values(s);
-            Density::Sparse(g)
-        }
-        other => other,
-    }
 }
 
 fn load_grid(

@@ -8,6 +8,7 @@
 pub mod dipole;
 pub mod emission;
 pub mod single;
+pub mod surface;
 
 use glam::Vec3A;
 

@@ -5,14 +5,15 @@
 
 use rayon::prelude::*;
 
+use crate::accel::Accel;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::film::{Aov, AovSample, Film, PixelAccumulator};
-use crate::integrator::{emission, single, VolumeResult};
+use crate::integrator::{emission, single, surface, VolumeResult};
 use crate::light::Light;
 use crate::math::Ray;
 use crate::sampler::Sampler;
-use crate::scene::{IntegratorKind, IntegratorSettings, Scene};
+use crate::scene::{IntegratorKind, IntegratorSettings, Material, Scene};
 use crate::volume::Medium;
 use crate::Rgb;
 
@@ -21,6 +22,9 @@ pub struct Prepared {
     pub camera: Camera,
     pub medium: Medium,
     pub lights: Vec<Light>,
+    /// Every mesh triangle in one BVH; `materials[hit.mesh]` shades a hit.
+    pub accel: Accel,
+    pub materials: Vec<Material>,
     pub integrator: IntegratorSettings,
     pub background: Rgb,
     pub width: u32,
@@ -35,6 +39,8 @@ impl Prepared {
             camera: Camera::new(&scene.camera, scene.film.width, scene.film.height),
             medium: Medium::new(scene.volumes.clone()),
             lights: scene.lights.iter().map(Light::new).collect(),
+            accel: Accel::new(&scene.meshes),
+            materials: scene.meshes.iter().map(|m| m.material.clone()).collect(),
             integrator: scene.integrator.clone(),
             background: Rgb::from(scene.background.radiance),
             width: scene.film.width,
@@ -48,6 +54,10 @@ impl Prepared {
         let mut v = vec![Aov::Beauty, Aov::Transmittance, Aov::Emission];
         if self.integrator.kind == IntegratorKind::Single {
             v.push(Aov::SingleScatter);
+        }
+        if !self.accel.is_empty() {
+            v.push(Aov::Surface);
+            v.push(Aov::Z);
         }
         v
     }
@@ -179,11 +189,13 @@ pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSam
 }
 
 /// Radiance and AOVs along a camera ray, with the volume integrator's counters.
+/// Beauty = transmitted background + surface + emission + single_scatter.
 pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResult) {
-    let tmax = f32::INFINITY;
-    let occluded = |_: &Ray, _: f32| false;
+    let hit = prep.accel.intersect(ray, f32::INFINITY);
+    let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+    let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
     let it = &prep.integrator;
-    let v = if prep.medium.is_empty() {
+    let mut v = if prep.medium.is_empty() {
         VolumeResult::VACUUM
     } else {
         match it.kind {
@@ -204,6 +216,31 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
     out.transmittance = v.tr;
     out.emission = v.emission;
     out.single_scatter = v.scatter;
-    out.beauty = v.tr * prep.background + v.emission + v.scatter;
+    match hit {
+        Some(h) => {
+            let ls = match &prep.materials[h.mesh as usize] {
+                Material::Diffuse { color } => {
+                    let (l, rays) = surface::lambertian(
+                        &prep.medium,
+                        &prep.lights,
+                        &occluded,
+                        &h,
+                        ray.d,
+                        Rgb::from(*color),
+                        it.shadow_step(),
+                        s,
+                    );
+                    v.shadow_rays += rays;
+                    l
+                }
+                // Shaded by the dipole integrator (subsurface issue).
+                Material::Subsurface(_) => Rgb::ZERO,
+            };
+            out.surface = v.tr * ls;
+            out.z = h.t;
+            out.beauty = out.surface + v.emission + v.scatter;
+        }
+        None => out.beauty = v.tr * prep.background + v.emission + v.scatter,
+    }
     (out, v)
 }

@@ -50,7 +50,7 @@ impl Density {
             Density::Dense(g) => g.density(extent, p),
             Density::Sparse(g) => {
                 if extent.inside(p) {
-                    g.sample_index(g.index_to_world.inverse().transform_point3a(p))
+                    g.sample_world(p)
                 } else {
                     0.0
                 }

@@ -106,14 +106,20 @@ impl<'a> Cur<'a> {
     }
     fn seek(&mut self, pos: u64, w: &str) -> R<()> {
         if pos > self.b.len() as u64 {
-            return Err(format!("{w} offset {pos} is past the end ({} bytes)", self.b.len()));
+            return Err(format!(
+                "{w} offset {pos} is past the end ({} bytes)",
+                self.b.len()
+            ));
         }
         self.pos = pos as usize;
         Ok(())
     }
     fn mask(&mut self, bits: usize, w: &str) -> R<Vec<u64>> {
         let raw = self.take(bits as u64 / 8, w)?;
-        Ok(raw.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().unwrap())).collect())
+        Ok(raw
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+            .collect())
     }
 }
 
@@ -215,9 +221,11 @@ fn internal(c: &mut Cur, g: &GridScan, ver: u32, log2: u32, w: &str) -> R<Vec<u6
 }
 
 fn iter_ones(m: &[u64]) -> impl Iterator<Item = usize> + '_ {
-    m.iter()
-        .enumerate()
-        .flat_map(|(i, w)| (0..64).filter(move |b| w >> b & 1 == 1).map(move |b| i * 64 + b))
+    m.iter().enumerate().flat_map(|(i, w)| {
+        (0..64)
+            .filter(move |b| w >> b & 1 == 1)
+            .map(move |b| i * 64 + b)
+    })
 }
 
 fn grid(c: &mut Cur, ver: u32, g: &mut GridScan, block_pos: u64) -> R<()> {
@@ -279,13 +287,17 @@ fn grid(c: &mut Cur, ver: u32, g: &mut GridScan, block_pos: u64) -> R<()> {
 /// Walk the whole file; `Err` says what is wrong and where.
 pub fn scan(b: &[u8]) -> R<FileScan> {
     let mut c = Cur { b, pos: 0 };
-    let magic = c.u64("magic").map_err(|_| "not an OpenVDB file (too short)".to_string())?;
+    let magic = c
+        .u64("magic")
+        .map_err(|_| "not an OpenVDB file (too short)".to_string())?;
     if magic as i64 != MAGIC {
         return Err("not an OpenVDB file (bad magic number)".into());
     }
     let ver = c.u32("file version")?;
     if !(V_BOOST_UUID..=300).contains(&ver) {
-        return Err(format!("file version {ver} is not supported (218..=224 are)"));
+        return Err(format!(
+            "file version {ver} is not supported (218..=224 are)"
+        ));
     }
     c.take(8, "library version")?;
     if c.u8("header")? != 1 {
@@ -302,7 +314,10 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
     metadata(&mut c, "file metadata")?;
     let count = c.u32("grid count")?;
     if count as u64 > b.len() as u64 / 36 {
-        return Err(format!("grid count {count} is impossible for a {} byte file", b.len()));
+        return Err(format!(
+            "grid count {count} is impossible for a {} byte file",
+            b.len()
+        ));
     }
     let mut grids: Vec<GridScan> = Vec::new();
     for _ in 0..count {
@@ -310,7 +325,9 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
         let name = c.string(w)?;
         let grid_type = c.string(w)?;
         if ver >= V_GRID_INSTANCING && !c.string(w)?.is_empty() {
-            return Err(format!("grid '{name}' is an instance of another grid (not supported)"));
+            return Err(format!(
+                "grid '{name}' is an instance of another grid (not supported)"
+            ));
         }
         let (gpos, bpos, epos) = (c.u64(w)?, c.u64(w)?, c.u64(w)?);
         if grids.iter().any(|g| g.name == name) {
@@ -330,7 +347,10 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
         if ver >= V_NODE_MASK_COMPRESSION {
             g.compression = c.u32("grid compression")?;
             if g.compression > 7 {
-                return Err(format!("grid '{}': invalid compression {}", g.name, g.compression));
+                return Err(format!(
+                    "grid '{}': invalid compression {}",
+                    g.name, g.compression
+                ));
             }
         }
         g.meta = metadata(&mut c, "grid metadata")?;
@@ -341,5 +361,8 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
         c.seek(epos, "next grid descriptor")?;
         grids.push(g);
     }
-    Ok(FileScan { version: ver, grids })
+    Ok(FileScan {
+        version: ver,
+        grids,
+    })
 }

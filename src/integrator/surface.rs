@@ -1,0 +1,61 @@
+//! Direct lighting of Lambertian surfaces (pbrt-v2's DirectLightingIntegrator
+//! with delta lights: every light sampled once), with shadows through
+//! surfaces and volumes.
+
+use std::f32::consts::FRAC_1_PI;
+
+use glam::Vec3A;
+
+use super::single::light_transmittance;
+use crate::accel::Hit;
+use crate::light::Light;
+use crate::math::Ray;
+use crate::sampler::Sampler;
+use crate::volume::Medium;
+use crate::Rgb;
+
+/// Sampler dimensions of the surface shadow rays (far from the march's).
+pub const DIM_SURFACE: u64 = 1 << 40;
+
+/// Outgoing radiance of a Lambertian surface of `albedo` at `hit`, seen
+/// along `wo_dir` (the camera ray's direction): Σ (ρ/π)·Li·|cos θi|·Tr.
+#[allow(clippy::too_many_arguments)]
+pub fn lambertian<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: &O,
+    hit: &Hit,
+    wo_dir: Vec3A,
+    albedo: Rgb,
+    shadow_step: f32,
+    s: &Sampler,
+) -> (Rgb, u32) {
+    // Shade the side the camera sees.
+    let n = if hit.ng.dot(wo_dir) > 0.0 {
+        -hit.ng
+    } else {
+        hit.ng
+    };
+    let ns = if hit.ns.dot(n) < 0.0 { -hit.ns } else { hit.ns };
+    let mut l = Rgb::ZERO;
+    let mut rays = 0;
+    for (j, light) in lights.iter().enumerate() {
+        let ls = light.sample_li(hit.p);
+        let cos = ns.dot(ls.wi);
+        // Light below the geometric surface cannot reach this side.
+        if cos <= 0.0 || n.dot(ls.wi) <= 0.0 || ls.li == Rgb::ZERO {
+            continue;
+        }
+        let tr = light_transmittance(
+            medium,
+            occluded,
+            hit.p,
+            &ls,
+            shadow_step,
+            s.get(DIM_SURFACE + j as u64),
+        );
+        rays += 1;
+        l += albedo * FRAC_1_PI * ls.li * cos * tr;
+    }
+    (l, rays)
+}
