@@ -167,37 +167,41 @@ impl Grid {
         false
     }
 
-    /// Index of the nearest point: search shells of cells r = 1, 2, … until
+    /// Index of the nearest point: search shells of cells r = 0, 1, … until
     /// the best distance found is ≤ r·cell, which no unvisited cell can beat.
-    fn nearest(&self, pts: &[SurfacePoint], p: Vec3A, max_ring: i32) -> u32 {
+    /// Dart throwing leaves no gap much wider than d, so a few shells nearly
+    /// always suffice; past `MAX_RING` (a part of the surface no dart hit)
+    /// a linear scan bounds the cost instead of ever-growing shells.
+    fn nearest(&self, pts: &[SurfacePoint], p: Vec3A) -> u32 {
+        const MAX_RING: i32 = 4;
         let k = self.key(p);
         let mut best = (f32::INFINITY, u32::MAX);
-        let visit = |c: [i32; 3], best: &mut (f32, u32)| {
-            if let Some(v) = self.cells.get(&c) {
-                for &i in v {
-                    let d2 = pts[i as usize].p.distance_squared(p);
-                    // Ties go to the lower index, whatever the visiting order.
-                    if d2 < best.0 || (d2 == best.0 && i < best.1) {
-                        *best = (d2, i);
-                    }
-                }
+        let consider = |i: u32, best: &mut (f32, u32)| {
+            let d2 = pts[i as usize].p.distance_squared(p);
+            // Ties go to the lower index, whatever the visiting order.
+            if d2 < best.0 || (d2 == best.0 && i < best.1) {
+                *best = (d2, i);
             }
         };
-        for r in 0..=max_ring {
+        for r in 0..=MAX_RING {
             for dz in -r..=r {
                 for dy in -r..=r {
                     for dx in -r..=r {
-                        if dx.abs().max(dy.abs()).max(dz.abs()) == r {
-                            visit([k[0] + dx, k[1] + dy, k[2] + dz], &mut best);
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
+                            continue;
+                        }
+                        if let Some(v) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                            v.iter().for_each(|&i| consider(i, &mut best));
                         }
                     }
                 }
             }
             let reach = r as f32 * self.cell;
             if best.1 != u32::MAX && best.0 <= reach * reach {
-                break;
+                return best.1;
             }
         }
+        (0..pts.len() as u32).for_each(|i| consider(i, &mut best));
         best.1
     }
 }
@@ -268,20 +272,12 @@ pub fn poisson_points(
     // Voronoi areas: each sample's nearest point is a pure function of the
     // sample index, and counts are integers, so the result ignores threads.
     let m = pts.len() as u64 * params.area_samples_per_point as u64;
-    let ext = surf
-        .tris
-        .iter()
-        .flatten()
-        .fold((Vec3A::INFINITY, Vec3A::NEG_INFINITY), |(lo, hi), p| {
-            (lo.min(*p), hi.max(*p))
-        });
-    let max_ring = ((ext.1 - ext.0).max_element() / d).ceil() as i32 + 2;
     let nearest: Vec<u32> = (0..m)
         .into_par_iter()
         .map(|j| {
             let mut s = Sampler::for_domain(seed, DOMAIN_AREA, j);
             let (p, _) = surf.sample([s.next_1d(), s.next_1d(), s.next_1d()]);
-            grid.nearest(&pts, p, max_ring)
+            grid.nearest(&pts, p)
         })
         .collect();
     let mut counts = vec![0u64; pts.len()];
@@ -434,6 +430,39 @@ mod tests {
         assert_eq!(a, b);
         let c = poisson_points(&[&m], &params(0.3), 6).unwrap();
         assert_ne!(a, c);
+    }
+
+    #[test]
+    fn grid_nearest_matches_linear_scan() {
+        let mut s = Sampler::for_domain(8, 0, 0);
+        let mut grid = Grid {
+            cell: 0.1,
+            cells: HashMap::new(),
+        };
+        let mut pts = Vec::new();
+        for i in 0..200 {
+            let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d());
+            grid.insert(p, i);
+            pts.push(SurfacePoint {
+                p,
+                n: Vec3A::Z,
+                area: 0.0,
+            });
+        }
+        // Queries up to 20 cells away exercise the shells and the fallback.
+        for _ in 0..2000 {
+            let q = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 3.0 - 1.0;
+            let brute = (0..pts.len())
+                .min_by(|&a, &b| {
+                    pts[a]
+                        .p
+                        .distance_squared(q)
+                        .total_cmp(&pts[b].p.distance_squared(q))
+                })
+                .unwrap();
+            let got = grid.nearest(&pts, q) as usize;
+            assert_eq!(pts[got].p.distance(q), pts[brute].p.distance(q), "{q}");
+        }
     }
 
     #[test]
