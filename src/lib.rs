@@ -4,6 +4,9 @@
 //! `render::prepare` builds what rendering needs, `render` runs an
 //! integrator per pixel sample into a `film::Film`, and `output` writes it.
 
+// `!(a > b)` is how validation rejects NaN along with out-of-range values.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod accel;
 pub mod bssrdf;
 pub mod camera;

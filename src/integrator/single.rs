@@ -67,6 +67,7 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
 }
 
 /// Single-scattering integration of `ray` (unit direction) over `[0, tmax]`.
+#[allow(clippy::too_many_arguments)]
 pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     medium: &Medium,
     lights: &[Light],

@@ -222,7 +222,7 @@ impl TransformSettings {
         finite3(&format!("{field}.translate"), t)?;
         finite3(&format!("{field}.rotate"), r)?;
         finite3(&format!("{field}.scale"), s)?;
-        if s.iter().any(|v| *v == 0.0) {
+        if s.contains(&0.0) {
             return Err(Error::setting(
                 format!("{field}.scale"),
                 "has a zero factor",

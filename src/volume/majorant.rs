@@ -90,6 +90,7 @@ impl MajorantGrid {
     /// Cell index and the ray parameter where the ray leaves that cell.
     /// Border cells extend to infinity: lookups outside clamp into them.
     #[inline]
+    #[allow(clippy::needless_range_loop)]
     fn cell_exit(&self, cr: &Ray, t: f32) -> (usize, f32) {
         let c = cr.at(t).floor();
         let ci = [
@@ -127,6 +128,7 @@ impl MajorantGrid {
     /// The first `t' ≥ t` before `tend` where the cell-space ray `cr` enters a
     /// non-empty cell (∞ when none): density is exactly 0 on `[t, t')`.
     /// A 3D DDA over the cells (Amanatides & Woo 1987).
+    #[allow(clippy::needless_range_loop)]
     pub fn next_nonempty(&self, cr: &Ray, t: f32, tend: f32) -> f32 {
         let c = cr.at(t).floor();
         let mut ci = [c.x as i32, c.y as i32, c.z as i32];
