@@ -138,7 +138,7 @@ fn emission_box_converges_to_closed_form() {
         for x in 0..48 {
             let rays = pixel_rays(&cam, 5, x, y, spp);
             let lens: Vec<f32> = rays.iter().map(|ray| box_length(&scene, ray)).collect();
-            if lens.iter().any(|d| *d == 0.0) {
+            if lens.contains(&0.0) {
                 continue;
             }
             // Le·(1 − e^(−σt·d))/σt averaged over the pixel's own rays.
