@@ -2,6 +2,9 @@
 //! extras, camera, KHR lights with unit conversion, hierarchy transforms,
 //! subsurface extras, `mesh_info`, and corrupt copies (errors, not panics).
 
+// Numbers are copied verbatim from the fixture's JSON.
+#![allow(clippy::excessive_precision)]
+
 use std::path::{Path, PathBuf};
 
 use glam::{Affine3A, Vec3A};
@@ -30,7 +33,10 @@ fn counts(p: &Path) -> (usize, usize, usize, usize) {
     let i = s.meshes.iter().map(|m| 3 * m.indices.len()).sum();
     for m in &s.meshes {
         assert_eq!(m.normals.len(), m.positions.len());
-        assert!(m.normals.iter().all(|n| (Vec3A::from(*n).length() - 1.0).abs() < 1e-4));
+        assert!(m
+            .normals
+            .iter()
+            .all(|n| (Vec3A::from(*n).length() - 1.0).abs() < 1e-4));
     }
     (s.meshes.len(), v, i, s.materials.len())
 }
@@ -41,7 +47,10 @@ fn fixture_counts_match_sources_md() {
     assert_eq!(counts(&d.join("Box/Box.gltf")), (1, 24, 36, 1));
     assert_eq!(counts(&d.join("Box/Box.glb")), (1, 24, 36, 1));
     assert_eq!(counts(&d.join("Cube/Cube.gltf")), (1, 36, 36, 1));
-    assert_eq!(counts(&d.join("extras_issue261/issue-261.gltf")), (1, 8, 36, 1));
+    assert_eq!(
+        counts(&d.join("extras_issue261/issue-261.gltf")),
+        (1, 8, 36, 1)
+    );
     let (n, v, i, _) = counts(&d.join("box01/box01.glb"));
     assert_eq!((n, v, i), (1, 32, 36));
 }
@@ -51,7 +60,9 @@ fn box_root_matrix_is_applied() {
     let Some(d) = fixtures() else { return };
     // The root node's matrix maps file z to world −y and file y to world z.
     let s = load_gltf(&d.join("Box/Box.gltf"), &Affine3A::IDENTITY).unwrap();
-    let b = s.meshes[0].positions.iter().fold([f32::MIN; 3], |a, p| [a[0].max(p[0]), a[1].max(p[1]), a[2].max(p[2])]);
+    let b = s.meshes[0].positions.iter().fold([f32::MIN; 3], |a, p| {
+        [a[0].max(p[0]), a[1].max(p[1]), a[2].max(p[2])]
+    });
     assert!(b.iter().all(|v| (v - 0.5).abs() < 1e-6), "{b:?}");
     // Box's file normals are axis aligned; with the rotation they must stay so.
     for n in &s.meshes[0].normals {
@@ -60,19 +71,31 @@ fn box_root_matrix_is_applied() {
     // glb and gltf agree.
     let g = load_gltf(&d.join("Box/Box.glb"), &Affine3A::IDENTITY).unwrap();
     assert_eq!(g.meshes[0].positions, s.meshes[0].positions);
-    assert!(matches!(s.meshes[0].material, Material::Diffuse { color } if (color[0] - 0.8).abs() < 1e-6));
+    assert!(
+        matches!(s.meshes[0].material, Material::Diffuse { color } if (color[0] - 0.8).abs() < 1e-6)
+    );
 }
 
 #[test]
 fn issue_261_extras_camera_and_light() {
     let Some(d) = fixtures() else { return };
-    let s = load_gltf(&d.join("extras_issue261/issue-261.gltf"), &Affine3A::IDENTITY).unwrap();
+    let s = load_gltf(
+        &d.join("extras_issue261/issue-261.gltf"),
+        &Affine3A::IDENTITY,
+    )
+    .unwrap();
     let m = &s.meshes[0];
     assert_eq!(m.material_extras, Some(json!({"mdl_shader": 1})));
     assert_eq!(m.material_name, "cube_instance_material");
     assert_eq!(
         m.material,
-        Material::Diffuse { color: [0.0055217444896698, 0.36859095096588135, 0.0041161770932376385] }
+        Material::Diffuse {
+            color: [
+                0.0055217444896698,
+                0.36859095096588135,
+                0.0041161770932376385
+            ]
+        }
     );
     let cam = s.camera.as_ref().unwrap();
     assert_eq!(cam.extras, Some(json!({"resolution": [640, 480]})));
@@ -84,16 +107,29 @@ fn issue_261_extras_camera_and_light() {
     let fwd = -Vec3A::new(0.290254840694694, 0.48551237507207207, 0.8246392308792816);
     assert!((Vec3A::from(cam.forward) - fwd.normalize()).length() < 1e-5);
     // It looks at the NV_Iray "interest" point, roughly.
-    let to_interest = (Vec3A::new(0.1342654824256897, -0.14356137812137604, 0.037264324724674225) - pos).normalize();
+    let to_interest = (Vec3A::new(
+        0.1342654824256897,
+        -0.14356137812137604,
+        0.037264324724674225,
+    ) - pos)
+        .normalize();
     assert!(to_interest.dot(Vec3A::from(cam.forward)) > 0.999);
     // One point light: 1000 cd white → 1000/683 W/sr.
     assert_eq!(s.lights.len(), 1);
-    let LightSettings::Point { intensity, .. } = &s.lights[0] else { panic!("{:?}", s.lights[0]) };
+    let LightSettings::Point { intensity, .. } = &s.lights[0] else {
+        panic!("{:?}", s.lights[0])
+    };
     assert!((intensity[0] - 1000.0 / 683.0).abs() < 1e-5);
     let info = mesh_info(&d.join("extras_issue261/issue-261.gltf")).unwrap();
-    assert_eq!(info.materials[0].extras_keys, vec!["mdl_shader".to_string()]);
+    assert_eq!(
+        info.materials[0].extras_keys,
+        vec!["mdl_shader".to_string()]
+    );
     assert_eq!(info.cameras.len(), 1);
-    assert!(info.extras.iter().any(|e| e.owner.starts_with("camera") && e.keys == ["resolution"]));
+    assert!(info
+        .extras
+        .iter()
+        .any(|e| e.owner.starts_with("camera") && e.keys == ["resolution"]));
     assert_eq!(info.meshes[0].triangles, 12);
     serde_json::to_string(&info).unwrap();
 }
@@ -101,14 +137,22 @@ fn issue_261_extras_camera_and_light() {
 #[test]
 fn camera_settings_fov_is_across_the_shorter_axis() {
     let Some(d) = fixtures() else { return };
-    let s = load_gltf(&d.join("extras_issue261/issue-261.gltf"), &Affine3A::IDENTITY).unwrap();
+    let s = load_gltf(
+        &d.join("extras_issue261/issue-261.gltf"),
+        &Affine3A::IDENTITY,
+    )
+    .unwrap();
     let cam = s.camera.unwrap();
     let land = cam.to_camera_settings(640.0 / 480.0);
     assert!((land.fov - cam.yfov_degrees).abs() < 1e-5);
     land.validate().unwrap();
     // Portrait 480×640: tan(x/2) = tan(y/2)·0.75 → y = 53.13° (tan 0.5), x = 2·atan(0.375).
     let port = cam.to_camera_settings(0.75);
-    assert!((port.fov - 2.0 * 0.375f32.atan().to_degrees()).abs() < 1e-3, "{}", port.fov);
+    assert!(
+        (port.fov - 2.0 * 0.375f32.atan().to_degrees()).abs() < 1e-3,
+        "{}",
+        port.fov
+    );
     let dir = Vec3A::from(land.to) - Vec3A::from(land.from);
     assert!((dir - Vec3A::from(cam.forward)).length() < 1e-6);
 }
@@ -116,7 +160,14 @@ fn camera_settings_fov_is_across_the_shorter_axis() {
 /// A generated file: a quad (no normals, no indices) under a translated and
 /// scaled parent, a camera under a rotated node, and three KHR lights.
 fn write_generated(dir: &Path, extras: serde_json::Value) -> PathBuf {
-    let pos: [[f32; 3]; 6] = [[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 0., 0.], [1., 1., 0.], [0., 1., 0.]];
+    let pos: [[f32; 3]; 6] = [
+        [0., 0., 0.],
+        [1., 0., 0.],
+        [1., 1., 0.],
+        [0., 0., 0.],
+        [1., 1., 0.],
+        [0., 1., 0.],
+    ];
     let bin: Vec<u8> = pos.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
     std::fs::write(dir.join("g.bin"), &bin).unwrap();
     let s = std::f32::consts::FRAC_1_SQRT_2;
@@ -168,21 +219,53 @@ fn generated_hierarchy_lights_camera_and_extras() {
     assert!((Vec3A::from(m.positions[2]) - Vec3A::new(4.0, 12.0, 5.0)).length() < 1e-5);
     assert!((m.area() - 4.0).abs() < 1e-5);
     // Computed normals of a CCW quad in z = const: +Z.
-    assert!(m.normals.iter().all(|n| (Vec3A::from(*n) - Vec3A::Z).length() < 1e-6));
+    assert!(m
+        .normals
+        .iter()
+        .all(|n| (Vec3A::from(*n) - Vec3A::Z).length() < 1e-6));
     assert_eq!(m.node_extras, Some(json!({"id": 7})));
-    assert_eq!(m.material, Material::Diffuse { color: [0.1, 0.2, 0.3] });
+    assert_eq!(
+        m.material,
+        Material::Diffuse {
+            color: [0.1, 0.2, 0.3]
+        }
+    );
     assert_eq!(s.lights.len(), 3);
-    let LightSettings::Spot { from, to, intensity, coneangle, conedelta, .. } = &s.lights[0] else { panic!() };
+    let LightSettings::Spot {
+        from,
+        to,
+        intensity,
+        coneangle,
+        conedelta,
+        ..
+    } = &s.lights[0]
+    else {
+        panic!()
+    };
     assert!((Vec3A::from(*from) - Vec3A::new(0.0, 10.0, 5.0)).length() < 1e-5);
     let dir = (Vec3A::from(*to) - Vec3A::from(*from)).normalize();
     assert!((dir + Vec3A::Y).length() < 1e-5, "{dir}");
     assert!((Vec3A::from(*intensity) - Vec3A::new(1.0, 0.5, 0.25)).length() < 1e-6);
     assert!((coneangle - 0.5f32.to_degrees()).abs() < 1e-4);
     assert!((conedelta - 0.3f32.to_degrees()).abs() < 1e-4);
-    let LightSettings::Distant { direction: Some(d), l, .. } = &s.lights[1] else { panic!() };
+    let LightSettings::Distant {
+        direction: Some(d),
+        l,
+        ..
+    } = &s.lights[1]
+    else {
+        panic!()
+    };
     assert!((Vec3A::from(*d) + Vec3A::Z).length() < 1e-6);
     assert!((Vec3A::from(*l) - Vec3A::splat(2.0)).length() < 1e-6);
-    let LightSettings::Point { position, intensity, .. } = &s.lights[2] else { panic!() };
+    let LightSettings::Point {
+        position,
+        intensity,
+        ..
+    } = &s.lights[2]
+    else {
+        panic!()
+    };
     assert!((Vec3A::from(*position) - Vec3A::new(0.0, 13.0, 0.0)).length() < 1e-6);
     assert!((Vec3A::from(*intensity) - Vec3A::new(0.0, 0.1, 0.0)).length() < 1e-6);
     let cam = s.camera.unwrap();
@@ -195,15 +278,26 @@ fn generated_hierarchy_lights_camera_and_extras() {
 #[test]
 fn subsurface_extras_parse_or_name_the_material() {
     let tmp = tempfile::tempdir().unwrap();
-    let p = write_generated(tmp.path(), json!({"murk": {"subsurface": {"preset": "Skimmilk", "scale": 0.1}}}));
+    let p = write_generated(
+        tmp.path(),
+        json!({"murk": {"subsurface": {"preset": "Skimmilk", "scale": 0.1}}}),
+    );
     let s = load_gltf(&p, &Affine3A::IDENTITY).unwrap();
-    let Material::Subsurface(ss) = &s.meshes[0].material else { panic!("{:?}", s.meshes[0].material) };
+    let Material::Subsurface(ss) = &s.meshes[0].material else {
+        panic!("{:?}", s.meshes[0].material)
+    };
     assert_eq!(ss.preset.as_deref(), Some("Skimmilk"));
     assert_eq!(ss.scale, Some(0.1));
     assert_eq!(s.materials[0].kind, "subsurface");
-    let p = write_generated(tmp.path(), json!({"murk": {"subsurface": {"presett": "Skimmilk"}}}));
+    let p = write_generated(
+        tmp.path(),
+        json!({"murk": {"subsurface": {"presett": "Skimmilk"}}}),
+    );
     let e = load_gltf(&p, &Affine3A::IDENTITY).unwrap_err().to_string();
-    assert!(e.contains("g.gltf") && e.contains("\"skin\"") && e.contains("murk.subsurface"), "{e}");
+    assert!(
+        e.contains("g.gltf") && e.contains("\"skin\"") && e.contains("murk.subsurface"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -213,7 +307,9 @@ fn missing_buffer_and_wrong_extension_are_errors() {
     std::fs::remove_file(tmp.path().join("g.bin")).unwrap();
     let e = load_gltf(&p, &Affine3A::IDENTITY).unwrap_err().to_string();
     assert!(e.contains("g.gltf"), "{e}");
-    let e = mesh_info(&tmp.path().join("x.ply")).unwrap_err().to_string();
+    let e = mesh_info(&tmp.path().join("x.ply"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("x.ply") && e.contains("extension"), "{e}");
     assert!(load_gltf(&tmp.path().join("none.glb"), &Affine3A::IDENTITY).is_err());
 }
@@ -223,7 +319,12 @@ fn corrupt_copies_error_or_load_never_panic() {
     let Some(d) = fixtures() else { return };
     let tmp = tempfile::tempdir().unwrap();
     let mut errors = 0;
-    for rel in ["Box/Box.glb", "box01/box01.glb", "Box/Box.gltf", "extras_issue261/issue-261.gltf"] {
+    for rel in [
+        "Box/Box.glb",
+        "box01/box01.glb",
+        "Box/Box.gltf",
+        "extras_issue261/issue-261.gltf",
+    ] {
         let src = d.join(rel);
         let bytes = std::fs::read(&src).unwrap();
         // .gltf files need their .bin beside them.
@@ -235,7 +336,9 @@ fn corrupt_copies_error_or_load_never_panic() {
         }
         let name = src.file_name().unwrap();
         let p = tmp.path().join(name);
-        let mut variants: Vec<Vec<u8>> = (0..8).map(|k| bytes[..bytes.len() * k / 8].to_vec()).collect();
+        let mut variants: Vec<Vec<u8>> = (0..8)
+            .map(|k| bytes[..bytes.len() * k / 8].to_vec())
+            .collect();
         let mut x: u32 = 0x1234_5677;
         for _ in 0..60 {
             let mut b = bytes.clone();
@@ -251,7 +354,11 @@ fn corrupt_copies_error_or_load_never_panic() {
             match load_gltf(&p, &Affine3A::IDENTITY) {
                 Ok(s) => {
                     for m in &s.meshes {
-                        assert!(m.indices.iter().flatten().all(|&k| (k as usize) < m.positions.len()));
+                        assert!(m
+                            .indices
+                            .iter()
+                            .flatten()
+                            .all(|&k| (k as usize) < m.positions.len()));
                         assert!(m.positions.iter().flatten().all(|v| v.is_finite()));
                     }
                 }

@@ -45,7 +45,11 @@ fn check_unit_normals(meshes: &[murk::scene::TriangleMesh]) {
     for m in meshes {
         assert_eq!(m.normals.len(), m.positions.len(), "{}", m.name);
         for n in &m.normals {
-            assert!((Vec3A::from(*n).length() - 1.0).abs() < 1e-5, "{}: {n:?}", m.name);
+            assert!(
+                (Vec3A::from(*n).length() - 1.0).abs() < 1e-5,
+                "{}: {n:?}",
+                m.name
+            );
         }
     }
 }
@@ -58,7 +62,10 @@ fn cube_obj_six_quads_five_materials() {
     assert_eq!(s.meshes.len(), 6);
     assert_eq!(s.materials.len(), 5);
     assert!(s.meshes.iter().all(|m| m.indices.len() == 2));
-    assert_eq!(s.meshes.iter().map(|m| m.indices.len()).sum::<usize>(), triangles_in_file(&p));
+    assert_eq!(
+        s.meshes.iter().map(|m| m.indices.len()).sum::<usize>(),
+        triangles_in_file(&p)
+    );
     // Faces of the 2-unit cube: area 4 each.
     for m in &s.meshes {
         assert!((m.area() - 4.0).abs() < 1e-5, "{}", m.name);
@@ -68,7 +75,10 @@ fn cube_obj_six_quads_five_materials() {
     let front = &s.meshes[0];
     assert_eq!(front.material_name, "white");
     assert_eq!(front.material, Material::Diffuse { color: [1.0; 3] });
-    assert!(s.meshes.iter().any(|m| m.material == Material::Diffuse { color: [1.0, 0.0, 0.0] }));
+    assert!(s.meshes.iter().any(|m| m.material
+        == Material::Diffuse {
+            color: [1.0, 0.0, 0.0]
+        }));
 }
 
 #[test]
@@ -79,9 +89,17 @@ fn cornell_box_eight_objects_with_faces() {
     // 9 `o` statements, but front_wall's only face is commented out.
     assert_eq!(s.meshes.len(), 8);
     assert_eq!(s.materials.len(), 5);
-    assert_eq!(s.meshes.iter().map(|m| m.indices.len()).sum::<usize>(), triangles_in_file(&p));
+    assert_eq!(
+        s.meshes.iter().map(|m| m.indices.len()).sum::<usize>(),
+        triangles_in_file(&p)
+    );
     let green = s.meshes.iter().find(|m| m.name == "green_wall").unwrap();
-    assert_eq!(green.material, Material::Diffuse { color: [0.0, 1.0, 0.0] });
+    assert_eq!(
+        green.material,
+        Material::Diffuse {
+            color: [0.0, 1.0, 0.0]
+        }
+    );
     check_unit_normals(&s.meshes);
 }
 
@@ -152,9 +170,14 @@ fn missing_mtl_and_missing_file() {
     let s = load_obj(&p, &Affine3A::IDENTITY).unwrap();
     assert_eq!(s.meshes.len(), 6);
     assert!(s.materials.is_empty());
-    assert!(s.meshes.iter().all(|m| m.material == Material::Diffuse { color: [0.8; 3] }));
+    assert!(s
+        .meshes
+        .iter()
+        .all(|m| m.material == Material::Diffuse { color: [0.8; 3] }));
     let missing = tmp.path().join("nope.obj");
-    let e = load_obj(&missing, &Affine3A::IDENTITY).unwrap_err().to_string();
+    let e = load_obj(&missing, &Affine3A::IDENTITY)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nope.obj"), "{e}");
 }
 
@@ -163,10 +186,17 @@ fn corrupt_copies_error_or_load_never_panic() {
     let Some(dir) = fixtures() else { return };
     let tmp = tempfile::tempdir().unwrap();
     let mut errors = 0;
-    for name in ["cube.obj", "cornell_box.obj", "catmark_torus_creases0.obj", "issue-295-trianguation-failure.obj"] {
+    for name in [
+        "cube.obj",
+        "cornell_box.obj",
+        "catmark_torus_creases0.obj",
+        "issue-295-trianguation-failure.obj",
+    ] {
         let bytes = std::fs::read(dir.join(name)).unwrap();
         let p = tmp.path().join(name);
-        let mut variants: Vec<Vec<u8>> = (1..8).map(|k| bytes[..bytes.len() * k / 8].to_vec()).collect();
+        let mut variants: Vec<Vec<u8>> = (1..8)
+            .map(|k| bytes[..bytes.len() * k / 8].to_vec())
+            .collect();
         // Deterministic byte flips (xorshift over positions).
         let mut x: u32 = 0x9e37_79b9;
         for _ in 0..40 {
@@ -189,7 +219,11 @@ fn corrupt_copies_error_or_load_never_panic() {
             match load_obj(&p, &Affine3A::IDENTITY) {
                 Ok(s) => {
                     for m in &s.meshes {
-                        assert!(m.indices.iter().flatten().all(|&k| (k as usize) < m.positions.len()));
+                        assert!(m
+                            .indices
+                            .iter()
+                            .flatten()
+                            .all(|&k| (k as usize) < m.positions.len()));
                     }
                 }
                 Err(e) => {

@@ -167,7 +167,7 @@ impl Accel {
     #[inline]
     fn bvh_ray(&self, ray: &Ray, tmax: f32, shrink: f32) -> Option<obvhs::ray::Ray> {
         let dl = ray.d.length();
-        if !(dl > 0.0) || !ray.o.is_finite() || !ray.d.is_finite() {
+        if !ray.o.is_finite() || !ray.d.is_finite() || dl <= 0.0 {
             return None;
         }
         let tmin = self.epsilon / dl;
@@ -185,7 +185,7 @@ impl Accel {
         let bvh = self.bvh.as_ref()?;
         let r = self.bvh_ray(ray, tmax, 0.0)?;
         let mut rh = RayHit::none();
-        if !bvh.ray_traverse(r, &mut rh, |r, slot| self.tris[slot].intersect(r)) {
+        if !bvh.ray_traverse(r, &mut rh, |r, slot| hit_t(&self.tris[slot], r)) {
             return None;
         }
         let slot = rh.primitive_id as usize;
@@ -225,7 +225,28 @@ impl Accel {
         let Some(r) = self.bvh_ray(ray, tmax, 1.0) else {
             return false;
         };
-        !bvh.ray_traverse_miss(r, |r, slot| self.tris[slot].intersect(r))
+        !bvh.ray_traverse_miss(r, |r, slot| hit_t(&self.tris[slot], r))
+    }
+}
+
+/// Möller–Trumbore (1997) on obvhs's RtTriangle layout (e1 = v0 − v1,
+/// e2 = v2 − v0, ng = e1 × e2), as RtTriangle::intersect but with a closed
+/// edge test: obvhs rejects barycentrics of −0.0 by their sign bit, which
+/// lets a ray through the shared diagonal of a quad miss both triangles.
+#[inline(always)]
+fn hit_t(tri: &RtTriangle, r: &obvhs::ray::Ray) -> f32 {
+    let c = tri.v0 - r.origin;
+    let rc = r.direction.cross(c);
+    let det = tri.ng.dot(r.direction);
+    let inv = 1.0 / det;
+    let u = rc.dot(tri.e2) * inv;
+    let v = rc.dot(tri.e1) * inv;
+    let t = tri.ng.dot(c) * inv;
+    // Written so NaN (det = 0) fails every comparison.
+    if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t >= r.tmin && t <= r.tmax {
+        t
+    } else {
+        f32::INFINITY
     }
 }
 

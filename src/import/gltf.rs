@@ -434,7 +434,7 @@ impl Walk<'_> {
                     "accessor runs past its buffer",
                 ));
             }
-            if flat.len() % 3 != 0 {
+            if !flat.len().is_multiple_of(3) {
                 return Err(Error::invalid(
                     self.path,
                     format!("{field}.indices"),
