@@ -164,8 +164,15 @@ pub(crate) fn to_world_mesh(
     for p in &mut mesh.positions {
         *p = m.transform_point3a(Vec3A::from(*p)).into();
     }
-    // A mirroring transform flips the winding's normal; inverse-transpose keeps
-    // file normals right, computed ones follow the (unchanged) winding.
+    // A mirroring map (det < 0) reverses the winding; swap two corners so
+    // counter-clockwise stays front-facing and computed normals stay outward
+    // (pbrt's SwapsHandedness; glTF 2.0 spec, "Meshes": winding follows the
+    // determinant). File normals need only the inverse-transpose.
+    if m.matrix3.determinant() < 0.0 {
+        for t in &mut mesh.indices {
+            t.swap(1, 2);
+        }
+    }
     let nm = m.matrix3.inverse().transpose();
     mesh.normals = match normals {
         Some(ns) => ns
@@ -244,5 +251,26 @@ mod tests {
         let e = Vec3A::new(1.0, 2.0, 0.0).normalize();
         assert!((Vec3A::from(w.normals[0]) - e).length() < 1e-6);
         assert_eq!(w.positions[0], [2.0, -1.0, 0.0]);
+    }
+
+    #[test]
+    fn mirroring_keeps_computed_normals_outward() {
+        let mesh = TriangleMesh {
+            name: "t".into(),
+            positions: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0]],
+            normals: vec![],
+            indices: vec![[0, 1, 2]],
+            material: Material::Diffuse {
+                color: DEFAULT_GREY,
+            },
+            material_name: String::new(),
+            material_extras: None,
+            node_extras: None,
+        };
+        // Mirror in x: the +Z-facing triangle must still face +Z.
+        let m = Affine3A::from_scale(glam::Vec3::new(-1.0, 1.0, 1.0));
+        let w = to_world_mesh(mesh, None, &m);
+        assert_eq!(w.normals[0], [0.0, 0.0, 1.0]);
+        assert_eq!(w.indices[0], [0, 2, 1]);
     }
 }
