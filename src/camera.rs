@@ -24,9 +24,16 @@ impl Camera {
     pub fn new(s: &CameraSettings, width: u32, height: u32) -> Self {
         let from = Vec3A::from(s.from);
         let forward = (Vec3A::from(s.to) - from).normalize();
-        // pbrt's LookAt: camera x = normalize(cross(up, dir)) is the image's right.
-        let right = Vec3A::from(s.up).normalize().cross(forward).normalize();
-        let up = forward.cross(right);
+        // pbrt's LookAt: camera x = normalize(cross(up, dir)) is the image's
+        // right; glTF cameras (+X right, looking down −Z) use the mirror.
+        let up0 = Vec3A::from(s.up).normalize();
+        let (right, up) = if s.right_handed {
+            let r = forward.cross(up0).normalize();
+            (r, r.cross(forward))
+        } else {
+            let r = up0.cross(forward).normalize();
+            (r, forward.cross(r))
+        };
         let tan_half = (s.fov.to_radians() * 0.5).tan();
         // pbrt-v2 screen window: [-1, 1] across the shorter axis.
         let aspect = width as f32 / height as f32;
@@ -101,6 +108,7 @@ mod tests {
             to: [0.0, 0.0, 0.0],
             up: [0.0, 1.0, 0.0],
             fov: 40.0,
+            right_handed: false,
         }
     }
 
@@ -116,6 +124,15 @@ mod tests {
         let top = c.ray(100.0, 0.0).d;
         let half = top.y.atan2(top.z).to_degrees();
         assert!((half - 20.0).abs() < 1e-3, "{half}");
+    }
+
+    #[test]
+    fn right_handed_cameras_mirror_pbrt() {
+        let mut s = settings();
+        s.right_handed = true;
+        let c = Camera::new(&s, 200, 100);
+        assert!(c.ray(200.0, 50.0).d.x < 0.0);
+        assert!(c.ray(100.0, 0.0).d.y > 0.0);
     }
 
     #[test]

@@ -73,6 +73,7 @@ impl GltfCamera {
             to: (p + Vec3A::from(self.forward)).into(),
             up: self.up,
             fov,
+            right_handed: true,
         }
     }
 }

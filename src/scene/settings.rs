@@ -16,6 +16,10 @@ pub struct CameraSettings {
     /// Full field of view in degrees across the shorter image axis.
     #[serde(default = "default_fov")]
     pub fov: f32,
+    /// The image's right is `cross(dir, up)` (glTF's right-handed camera)
+    /// instead of pbrt's `cross(up, dir)`; false for pbrt-style scenes.
+    #[serde(default)]
+    pub right_handed: bool,
 }
 
 fn default_up() -> [f32; 3] {
