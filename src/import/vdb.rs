@@ -176,8 +176,11 @@ pub fn read_grid(path: impl AsRef<Path>, name: Option<&str>) -> Result<SparseGri
         .or_else(|| s.grids.iter().find(|g| display_name(&g.name) == want))
         .or_else(|| (name.is_none() && s.grids.len() == 1).then(|| &s.grids[0]));
     let Some(g) = found else {
-        let names: Vec<String> =
-            s.grids.iter().map(|g| format!("'{}'", display_name(&g.name))).collect();
+        let names: Vec<String> = s
+            .grids
+            .iter()
+            .map(|g| format!("'{}'", display_name(&g.name)))
+            .collect();
         return Err(Error::invalid(
             path,
             "grid",
@@ -216,6 +219,13 @@ fn read_scanned(
 ) -> Result<(SparseGrid, [f64; 3])> {
     let shown = display_name(&g.name);
     let field = format!("grid '{shown}'");
+    let fixed;
+    let bytes = if s.inserts.is_empty() {
+        bytes
+    } else {
+        fixed = scan::normalized(bytes, s);
+        &fixed[..]
+    };
     let r = guarded(|| {
         let mut rd = vdb_rs::VdbReader::new(Cursor::new(bytes)).map_err(|e| e.to_string())?;
         let grid = rd.read_grid::<f32>(&g.name).map_err(|e| e.to_string())?;
@@ -258,7 +268,9 @@ fn convert(grid: &vdb_rs::Grid<f32>, version: u32, g: &GridScan) -> (SparseGrid,
         if version >= scan::V_NODE_MASK_COMPRESSION {
             data[idx]
         } else {
-            let zeros_before = (0..idx).filter(|i| child[i / 64] >> (i % 64) & 1 == 0).count();
+            let zeros_before = (0..idx)
+                .filter(|i| child[i / 64] >> (i % 64) & 1 == 0)
+                .count();
             data[zeros_before]
         }
     };
@@ -275,13 +287,21 @@ fn convert(grid: &vdb_rs::Grid<f32>, version: u32, g: &GridScan) -> (SparseGrid,
     }
     for n5 in &grid.tree.root_nodes {
         let c5 = n5.child_mask.as_raw_slice();
-        for idx in n5.value_mask.iter_ones().filter(|i| c5[i / 64] >> (i % 64) & 1 == 0) {
+        for idx in n5
+            .value_mask
+            .iter_ones()
+            .filter(|i| c5[i / 64] >> (i % 64) & 1 == 0)
+        {
             let o = n5.offset_to_global_coord(vdb_rs::Index(idx as u32)).0;
             add_tile(&mut b, [o.x, o.y, o.z], 7, tile(c5, &n5.data, idx));
         }
         for n4 in n5.nodes.values() {
             let c4 = n4.child_mask.as_raw_slice();
-            for idx in n4.value_mask.iter_ones().filter(|i| c4[i / 64] >> (i % 64) & 1 == 0) {
+            for idx in n4
+                .value_mask
+                .iter_ones()
+                .filter(|i| c4[i / 64] >> (i % 64) & 1 == 0)
+            {
                 let o = n4.offset_to_global_coord(vdb_rs::Index(idx as u32)).0;
                 add_tile(&mut b, [o.x, o.y, o.z], 3, tile(c4, &n4.data, idx));
             }
@@ -293,7 +313,11 @@ fn convert(grid: &vdb_rs::Grid<f32>, version: u32, g: &GridScan) -> (SparseGrid,
                 let o = [n3.origin.x, n3.origin.y, n3.origin.z];
                 if level_set {
                     for off in n3.value_mask.iter_ones() {
-                        let p = [o[0] + (off >> 6) as i32, o[1] + (off >> 3 & 7) as i32, o[2] + (off & 7) as i32];
+                        let p = [
+                            o[0] + (off >> 6) as i32,
+                            o[1] + (off >> 3 & 7) as i32,
+                            o[2] + (off & 7) as i32,
+                        ];
                         signs.push((p, vals[off] < 0.0));
                     }
                 } else {

@@ -41,6 +41,8 @@ pub struct GridScan {
     /// Root tiles: origin, value bits, active.
     pub root_tiles: Vec<([i32; 3], u32, bool)>,
     pub leaves: u64,
+    /// Where this grid's (grid, block, end) offsets are stored.
+    pub offsets_at: usize,
 }
 
 impl GridScan {
@@ -63,11 +65,16 @@ impl GridScan {
 pub struct FileScan {
     pub version: u32,
     pub grids: Vec<GridScan>,
+    /// Positions where vdb-rs expects an 8-byte size that OpenVDB omits:
+    /// half-float blocks with no values (io::HalfWriter writes nothing for
+    /// count 0; vdb-rs always reads a size). See `normalized`.
+    pub inserts: Vec<usize>,
 }
 
 struct Cur<'a> {
     b: &'a [u8],
     pos: usize,
+    inserts: Vec<usize>,
 }
 
 type R<T> = std::result::Result<T, String>;
@@ -106,14 +113,20 @@ impl<'a> Cur<'a> {
     }
     fn seek(&mut self, pos: u64, w: &str) -> R<()> {
         if pos > self.b.len() as u64 {
-            return Err(format!("{w} offset {pos} is past the end ({} bytes)", self.b.len()));
+            return Err(format!(
+                "{w} offset {pos} is past the end ({} bytes)",
+                self.b.len()
+            ));
         }
         self.pos = pos as usize;
         Ok(())
     }
     fn mask(&mut self, bits: usize, w: &str) -> R<Vec<u64>> {
         let raw = self.take(bits as u64 / 8, w)?;
-        Ok(raw.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().unwrap())).collect())
+        Ok(raw
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().unwrap()))
+            .collect())
     }
 }
 
@@ -172,7 +185,9 @@ fn values(c: &mut Cur, ver: u32, comp: u32, elem: u64, num: u64, vmask: &[u64], 
         num
     };
     let want = count * elem;
-    if comp & (BLOSC | ZIP) != 0 {
+    if comp & (BLOSC | ZIP) != 0 && elem == 2 && count == 0 {
+        c.inserts.push(c.pos);
+    } else if comp & (BLOSC | ZIP) != 0 {
         let n = c.u64(w)? as i64;
         if n <= 0 {
             if n.unsigned_abs() != want {
@@ -215,9 +230,11 @@ fn internal(c: &mut Cur, g: &GridScan, ver: u32, log2: u32, w: &str) -> R<Vec<u6
 }
 
 fn iter_ones(m: &[u64]) -> impl Iterator<Item = usize> + '_ {
-    m.iter()
-        .enumerate()
-        .flat_map(|(i, w)| (0..64).filter(move |b| w >> b & 1 == 1).map(move |b| i * 64 + b))
+    m.iter().enumerate().flat_map(|(i, w)| {
+        (0..64)
+            .filter(move |b| w >> b & 1 == 1)
+            .map(move |b| i * 64 + b)
+    })
 }
 
 fn grid(c: &mut Cur, ver: u32, g: &mut GridScan, block_pos: u64) -> R<()> {
@@ -278,14 +295,22 @@ fn grid(c: &mut Cur, ver: u32, g: &mut GridScan, block_pos: u64) -> R<()> {
 
 /// Walk the whole file; `Err` says what is wrong and where.
 pub fn scan(b: &[u8]) -> R<FileScan> {
-    let mut c = Cur { b, pos: 0 };
-    let magic = c.u64("magic").map_err(|_| "not an OpenVDB file (too short)".to_string())?;
+    let mut c = Cur {
+        b,
+        pos: 0,
+        inserts: Vec::new(),
+    };
+    let magic = c
+        .u64("magic")
+        .map_err(|_| "not an OpenVDB file (too short)".to_string())?;
     if magic as i64 != MAGIC {
         return Err("not an OpenVDB file (bad magic number)".into());
     }
     let ver = c.u32("file version")?;
     if !(V_BOOST_UUID..=300).contains(&ver) {
-        return Err(format!("file version {ver} is not supported (218..=224 are)"));
+        return Err(format!(
+            "file version {ver} is not supported (218..=224 are)"
+        ));
     }
     c.take(8, "library version")?;
     if c.u8("header")? != 1 {
@@ -302,7 +327,10 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
     metadata(&mut c, "file metadata")?;
     let count = c.u32("grid count")?;
     if count as u64 > b.len() as u64 / 36 {
-        return Err(format!("grid count {count} is impossible for a {} byte file", b.len()));
+        return Err(format!(
+            "grid count {count} is impossible for a {} byte file",
+            b.len()
+        ));
     }
     let mut grids: Vec<GridScan> = Vec::new();
     for _ in 0..count {
@@ -310,8 +338,11 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
         let name = c.string(w)?;
         let grid_type = c.string(w)?;
         if ver >= V_GRID_INSTANCING && !c.string(w)?.is_empty() {
-            return Err(format!("grid '{name}' is an instance of another grid (not supported)"));
+            return Err(format!(
+                "grid '{name}' is an instance of another grid (not supported)"
+            ));
         }
+        let offsets_at = c.pos;
         let (gpos, bpos, epos) = (c.u64(w)?, c.u64(w)?, c.u64(w)?);
         if grids.iter().any(|g| g.name == name) {
             return Err(format!("two grids are named '{name}'"));
@@ -325,12 +356,16 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
             background: 0,
             root_tiles: Vec::new(),
             leaves: 0,
+            offsets_at,
         };
         c.seek(gpos, "grid")?;
         if ver >= V_NODE_MASK_COMPRESSION {
             g.compression = c.u32("grid compression")?;
             if g.compression > 7 {
-                return Err(format!("grid '{}': invalid compression {}", g.name, g.compression));
+                return Err(format!(
+                    "grid '{}': invalid compression {}",
+                    g.name, g.compression
+                ));
             }
         }
         g.meta = metadata(&mut c, "grid metadata")?;
@@ -341,5 +376,35 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
         c.seek(epos, "next grid descriptor")?;
         grids.push(g);
     }
-    Ok(FileScan { version: ver, grids })
+    let mut inserts = c.inserts;
+    inserts.sort_unstable();
+    Ok(FileScan {
+        version: ver,
+        grids,
+        inserts,
+    })
+}
+
+/// A copy of the file with an 8-byte zero size at every `inserts` position
+/// and the grid offsets moved to match: the layout vdb-rs reads, with the
+/// same values.
+pub fn normalized(b: &[u8], s: &FileScan) -> Vec<u8> {
+    let shift = |v: u64| v + 8 * s.inserts.partition_point(|p| (*p as u64) < v) as u64;
+    let mut out = Vec::with_capacity(b.len() + 8 * s.inserts.len());
+    let mut last = 0;
+    for &p in &s.inserts {
+        out.extend_from_slice(&b[last..p]);
+        out.extend_from_slice(&[0; 8]);
+        last = p;
+    }
+    out.extend_from_slice(&b[last..]);
+    for g in &s.grids {
+        let at = shift(g.offsets_at as u64) as usize;
+        for k in 0..3 {
+            let r = at + 8 * k..at + 8 * k + 8;
+            let v = u64::from_le_bytes(out[r.clone()].try_into().unwrap());
+            out[r].copy_from_slice(&shift(v).to_le_bytes());
+        }
+    }
+    out
 }
