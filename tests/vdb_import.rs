@@ -1,24 +1,10 @@
 //! Every shared .vdb fixture: murk's import matches the figures OpenVDB
 //! reports in shared/fixtures/SOURCES.md, or fails with the documented error.
 
-use std::path::PathBuf;
+mod vdb_common;
 
 use murk::import::vdb::{list_grids, read_grid};
-
-/// shared/fixtures/vdb, or None (test skips) unless MURK_REQUIRE_PEERS=1.
-pub fn fixtures() -> Option<PathBuf> {
-    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/vdb");
-    for d in [beside, PathBuf::from("/work/shared/fixtures/vdb")] {
-        if d.is_dir() {
-            return Some(d);
-        }
-    }
-    if std::env::var("MURK_REQUIRE_PEERS").as_deref() == Ok("1") {
-        panic!("shared/fixtures/vdb not found and MURK_REQUIRE_PEERS=1");
-    }
-    eprintln!("SKIP: shared/fixtures/vdb not found");
-    None
-}
+use vdb_common::fixtures;
 
 fn check(
     file: &str,

@@ -1,0 +1,137 @@
+//! Helpers shared by the VDB integration tests: locating shared fixtures
+//! and driving tools/vdb_pyopenvdb.py (the reference OpenVDB).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use glam::Vec3;
+use murk::import::vdb::read_grid;
+use serde_json::Value;
+
+/// shared/fixtures/vdb, or None (test skips) unless MURK_REQUIRE_PEERS=1.
+pub fn fixtures() -> Option<PathBuf> {
+    let beside = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/vdb");
+    for d in [beside, PathBuf::from("/work/shared/fixtures/vdb")] {
+        if d.is_dir() {
+            return Some(d);
+        }
+    }
+    if std::env::var("MURK_REQUIRE_PEERS").as_deref() == Ok("1") {
+        panic!("shared/fixtures/vdb not found and MURK_REQUIRE_PEERS=1");
+    }
+    eprintln!("SKIP: shared/fixtures/vdb not found");
+    None
+}
+
+/// True when /usr/bin/python3 has pyopenvdb; else skip (or fail if required).
+pub fn have_pyopenvdb() -> bool {
+    let ok = Command::new("/usr/bin/python3")
+        .args(["-c", "import pyopenvdb"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !ok {
+        if std::env::var("MURK_REQUIRE_PEERS").as_deref() == Ok("1") {
+            panic!(
+                "pyopenvdb missing and MURK_REQUIRE_PEERS=1 (apt-get install -y python3-openvdb)"
+            );
+        }
+        eprintln!("SKIP: /usr/bin/python3 cannot import pyopenvdb");
+    }
+    ok
+}
+
+pub fn tool(args: &[&str]) -> String {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tools/vdb_pyopenvdb.py");
+    let o = Command::new("/usr/bin/python3")
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "tool {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8(o.stdout).unwrap()
+}
+
+pub fn probe(f: &Path) -> Vec<Value> {
+    serde_json::from_str::<Value>(&tool(&["probe", f.to_str().unwrap()]))
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .clone()
+}
+
+fn ivec(v: &Value) -> [i32; 3] {
+    [0, 1, 2].map(|i| v[i].as_i64().unwrap() as i32)
+}
+
+/// Compare murk's grid with OpenVDB's probe of the same grid; returns the
+/// number of voxel values compared.
+pub fn compare(f: &Path, p: &Value) -> usize {
+    let name = p["name"].as_str().unwrap();
+    let g = match read_grid(f, Some(name)) {
+        Ok(g) => g,
+        Err(e) => panic!("{}: grid '{name}': {e}", f.display()),
+    };
+    let level_set = p["class"].as_str() == Some("level set");
+    let what = format!("{} '{name}'", f.display());
+    let (lo, hi) = g.index_bbox().unwrap();
+    let bb = &p["bbox"];
+    if level_set {
+        // Fog of a level set lies inside OpenVDB's narrow-band box.
+        assert!(
+            (0..3).all(|i| lo[i] >= ivec(&bb[0])[i] && hi[i] <= ivec(&bb[1])[i]),
+            "{what}"
+        );
+    } else {
+        assert_eq!(
+            g.active_count(),
+            p["active"].as_u64().unwrap(),
+            "{what} active count"
+        );
+        assert_eq!((lo, hi), (ivec(&bb[0]), ivec(&bb[1])), "{what} bbox");
+    }
+    let mut n = 0;
+    for v in p["voxels"].as_array().unwrap() {
+        let (ijk, val) = (ivec(v), v[3].as_f64().unwrap() as f32);
+        let want = if level_set {
+            (val < 0.0) as u8 as f32
+        } else {
+            val
+        };
+        assert_eq!(
+            g.voxel(ijk[0], ijk[1], ijk[2]),
+            want,
+            "{what} voxel {ijk:?}"
+        );
+        n += 1;
+    }
+    for t in p["tiles"].as_array().unwrap() {
+        for c in [ivec(&t[0]), ivec(&t[1])] {
+            assert_eq!(
+                g.voxel(c[0], c[1], c[2]) as f64,
+                t[2].as_f64().unwrap(),
+                "{what} tile at {c:?}"
+            );
+        }
+    }
+    for (idx, key) in [
+        ([1.0, 2.0, 3.0], "world_of_123"),
+        ([0.0; 3], "world_of_000"),
+    ] {
+        let w = g.index_to_world.transform_point3(Vec3::from_array(idx));
+        let want = &p[key];
+        for i in 0..3 {
+            let e = want[i].as_f64().unwrap() as f32;
+            assert!(
+                (w[i] - e).abs() <= 1e-5 * e.abs().max(1.0),
+                "{what} {key}: {w} vs {want}"
+            );
+        }
+    }
+    n
+}
