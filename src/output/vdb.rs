@@ -134,7 +134,7 @@ pub fn write_vdb(
     if [c[1], c[2], c[3], c[5], c[6], c[7]]
         .iter()
         .any(|v| *v != 0.0)
-        || [c[0], c[4], c[8]].iter().any(|v| *v == 0.0)
+        || [c[0], c[4], c[8]].contains(&0.0)
     {
         return Err(Error::invalid(
             path,
