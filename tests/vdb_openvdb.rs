@@ -27,6 +27,12 @@ fn openvdb_written_files_match() {
             compare(&f, &p);
         }
     }
+    // Inactive voxels read as background 0, whatever the file stores.
+    let g = read_grid(d.join("half_inactive.vdb"), None).unwrap();
+    assert_eq!(
+        (g.voxel(5, 1, 0), g.voxel(5, 0, 0)),
+        (0.0, half::f16::from_f32(0.3).to_f32())
+    );
     // Root, 128³ and 8³ tiles all count.
     let g = read_grid(d.join("tiles.vdb"), None).unwrap();
     assert_eq!(g.tiles().len(), 3);

@@ -46,6 +46,17 @@ def make(out):
                 acc.setValueOn((i, j, k), field(i, j, k))
     vdb.write(out + "/nonuniform_half.vdb", grids=[g])
 
+    # Half floats with inactive non-background values (leaf metadata 4:
+    # one stored inactive value plus a selection mask).
+    g = vdb.FloatGrid()
+    g.name = "density"
+    g.saveFloatAsHalf = True
+    acc = g.getAccessor()
+    for i in range(40):
+        acc.setValueOn((i, 0, 0), 0.25 + i / 100.0)
+        acc.setValueOff((i, 1, 0), 0.5)
+    vdb.write(out + "/half_inactive.vdb", grids=[g])
+
     # Several grids, one unnamed.
     grids = []
     for name, off in (("density", 0), ("heat", 5), ("", 9)):
