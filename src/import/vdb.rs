@@ -219,6 +219,13 @@ fn read_scanned(
 ) -> Result<(SparseGrid, [f64; 3])> {
     let shown = display_name(&g.name);
     let field = format!("grid '{shown}'");
+    let fixed;
+    let bytes = if s.inserts.is_empty() {
+        bytes
+    } else {
+        fixed = scan::normalized(bytes, s);
+        &fixed[..]
+    };
     let r = guarded(|| {
         let mut rd = vdb_rs::VdbReader::new(Cursor::new(bytes)).map_err(|e| e.to_string())?;
         let grid = rd.read_grid::<f32>(&g.name).map_err(|e| e.to_string())?;

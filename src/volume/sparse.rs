@@ -629,8 +629,3 @@ impl SparseGrid {
         Ok((dims, lo, out))
     }
 }
-
-impl SparseGrid {
-    /// Multiply every stored value (voxels and tiles) by `s`.
-    pub fn scale_values(&mut self, _s: f32) {}
-}

@@ -41,6 +41,8 @@ pub struct GridScan {
     /// Root tiles: origin, value bits, active.
     pub root_tiles: Vec<([i32; 3], u32, bool)>,
     pub leaves: u64,
+    /// Where this grid's (grid, block, end) offsets are stored.
+    pub offsets_at: usize,
 }
 
 impl GridScan {
@@ -63,11 +65,16 @@ impl GridScan {
 pub struct FileScan {
     pub version: u32,
     pub grids: Vec<GridScan>,
+    /// Positions where vdb-rs expects an 8-byte size that OpenVDB omits:
+    /// half-float blocks with no values (io::HalfWriter writes nothing for
+    /// count 0; vdb-rs always reads a size). See `normalized`.
+    pub inserts: Vec<usize>,
 }
 
 struct Cur<'a> {
     b: &'a [u8],
     pos: usize,
+    inserts: Vec<usize>,
 }
 
 type R<T> = std::result::Result<T, String>;
@@ -178,7 +185,9 @@ fn values(c: &mut Cur, ver: u32, comp: u32, elem: u64, num: u64, vmask: &[u64], 
         num
     };
     let want = count * elem;
-    if comp & (BLOSC | ZIP) != 0 {
+    if comp & (BLOSC | ZIP) != 0 && elem == 2 && count == 0 {
+        c.inserts.push(c.pos);
+    } else if comp & (BLOSC | ZIP) != 0 {
         let n = c.u64(w)? as i64;
         if n <= 0 {
             if n.unsigned_abs() != want {
@@ -286,7 +295,11 @@ fn grid(c: &mut Cur, ver: u32, g: &mut GridScan, block_pos: u64) -> R<()> {
 
 /// Walk the whole file; `Err` says what is wrong and where.
 pub fn scan(b: &[u8]) -> R<FileScan> {
-    let mut c = Cur { b, pos: 0 };
+    let mut c = Cur {
+        b,
+        pos: 0,
+        inserts: Vec::new(),
+    };
     let magic = c
         .u64("magic")
         .map_err(|_| "not an OpenVDB file (too short)".to_string())?;
@@ -329,6 +342,7 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
                 "grid '{name}' is an instance of another grid (not supported)"
             ));
         }
+        let offsets_at = c.pos;
         let (gpos, bpos, epos) = (c.u64(w)?, c.u64(w)?, c.u64(w)?);
         if grids.iter().any(|g| g.name == name) {
             return Err(format!("two grids are named '{name}'"));
@@ -342,6 +356,7 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
             background: 0,
             root_tiles: Vec::new(),
             leaves: 0,
+            offsets_at,
         };
         c.seek(gpos, "grid")?;
         if ver >= V_NODE_MASK_COMPRESSION {
@@ -361,8 +376,35 @@ pub fn scan(b: &[u8]) -> R<FileScan> {
         c.seek(epos, "next grid descriptor")?;
         grids.push(g);
     }
+    let mut inserts = c.inserts;
+    inserts.sort_unstable();
     Ok(FileScan {
         version: ver,
         grids,
+        inserts,
     })
+}
+
+/// A copy of the file with an 8-byte zero size at every `inserts` position
+/// and the grid offsets moved to match: the layout vdb-rs reads, with the
+/// same values.
+pub fn normalized(b: &[u8], s: &FileScan) -> Vec<u8> {
+    let shift = |v: u64| v + 8 * s.inserts.partition_point(|p| (*p as u64) < v) as u64;
+    let mut out = Vec::with_capacity(b.len() + 8 * s.inserts.len());
+    let mut last = 0;
+    for &p in &s.inserts {
+        out.extend_from_slice(&b[last..p]);
+        out.extend_from_slice(&[0; 8]);
+        last = p;
+    }
+    out.extend_from_slice(&b[last..]);
+    for g in &s.grids {
+        let at = shift(g.offsets_at as u64) as usize;
+        for k in 0..3 {
+            let r = at + 8 * k..at + 8 * k + 8;
+            let v = u64::from_le_bytes(out[r.clone()].try_into().unwrap());
+            out[r].copy_from_slice(&shift(v).to_le_bytes());
+        }
+    }
+    out
 }
