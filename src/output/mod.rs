@@ -1,4 +1,5 @@
 //! Writers: EXR images and OpenVDB grids.
 
 pub mod exr;
+pub mod exr_read;
 pub mod vdb;
