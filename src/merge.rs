@@ -1,1 +1,227 @@
+//! `murk merge TILES... -o FULL.exr`: assemble farm tiles (EXRs sharing a
+//! display window, with disjoint data windows) into one EXR.
+//!
+//! Pixels are box-filtered per pixel (see `film`), so copying each tile's
+//! samples unchanged gives exactly the file a single render would write.
 
+use std::path::{Path, PathBuf};
+
+use exr::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::output::exr::{
+    exr_error, write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP,
+};
+
+/// A tile's data window as `[x0, y0, x1, y1)` in file coordinates.
+type Window = [i64; 4];
+
+struct Tile {
+    path: PathBuf,
+    image: FlatImage,
+    window: Window,
+}
+
+fn read_tile(path: &Path) -> Result<Tile> {
+    let image: FlatImage = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| exr_error(path, e))?;
+    if image.layer_data.len() != 1 {
+        return Err(Error::invalid(
+            path,
+            "parts",
+            format!(
+                "{} parts; tiles are single-part files",
+                image.layer_data.len()
+            ),
+        ));
+    }
+    let l = &image.layer_data[0];
+    let p = l.attributes.layer_position;
+    let window = [
+        p.x() as i64,
+        p.y() as i64,
+        p.x() as i64 + l.size.x() as i64,
+        p.y() as i64 + l.size.y() as i64,
+    ];
+    Ok(Tile {
+        path: path.to_path_buf(),
+        image,
+        window,
+    })
+}
+
+/// Refuse a tile that differs from the first in anything but its window.
+fn check_same(first: &Tile, t: &Tile) -> Result<()> {
+    let mismatch = |field: &str, what: String| {
+        Err(Error::invalid(
+            &t.path,
+            field,
+            format!("{what} differs from {}", first.path.display()),
+        ))
+    };
+    let (a, b) = (&first.image, &t.image);
+    if a.attributes.display_window != b.attributes.display_window {
+        return mismatch(
+            "display window",
+            format!("{:?}", b.attributes.display_window),
+        );
+    }
+    let (la, lb) = (&a.layer_data[0], &b.layer_data[0]);
+    let chans = |l: &Layer<AnyChannels<FlatSamples>>| -> Vec<(String, &'static str, Vec2<usize>)> {
+        l.channel_data
+            .list
+            .iter()
+            .map(|c| (c.name.to_string(), kind(&c.sample_data), c.sampling))
+            .collect()
+    };
+    if chans(la) != chans(lb) {
+        return mismatch("channels", format!("{:?}", chans(lb)));
+    }
+    if la.encoding != lb.encoding {
+        return mismatch("compression", format!("{:?}", lb.encoding));
+    }
+    for key in [ATTR_SCENE_HASH, ATTR_SPP, ATTR_SEED] {
+        let (va, vb) = (
+            la.attributes.other.get(key.as_bytes()),
+            lb.attributes.other.get(key.as_bytes()),
+        );
+        if va != vb {
+            return mismatch(key, format!("{vb:?}"));
+        }
+    }
+    Ok(())
+}
+
+fn kind(s: &FlatSamples) -> &'static str {
+    match s {
+        FlatSamples::F16(_) => "half",
+        FlatSamples::F32(_) => "float",
+        FlatSamples::U32(_) => "uint",
+    }
+}
+
+fn area(w: &Window) -> i64 {
+    (w[2] - w[0]) * (w[3] - w[1])
+}
+
+/// The tiles' windows must be pairwise disjoint and fill their bounding box.
+fn check_cover(tiles: &[Tile]) -> Result<Window> {
+    for (i, a) in tiles.iter().enumerate() {
+        for b in &tiles[i + 1..] {
+            let (wa, wb) = (&a.window, &b.window);
+            if wa[0].max(wb[0]) < wa[2].min(wb[2]) && wa[1].max(wb[1]) < wa[3].min(wb[3]) {
+                return Err(Error::invalid(
+                    &b.path,
+                    "data window",
+                    format!("{wb:?} overlaps {wa:?} of {}", a.path.display()),
+                ));
+            }
+        }
+    }
+    let mut u = tiles[0].window;
+    for t in tiles {
+        u = [
+            u[0].min(t.window[0]),
+            u[1].min(t.window[1]),
+            u[2].max(t.window[2]),
+            u[3].max(t.window[3]),
+        ];
+    }
+    let covered: i64 = tiles.iter().map(|t| area(&t.window)).sum();
+    if covered != area(&u) {
+        let names: Vec<String> = tiles.iter().map(|t| t.path.display().to_string()).collect();
+        return Err(Error::invalid(
+            &tiles[0].path,
+            "data window",
+            format!(
+                "tiles cover {covered} of the {} pixels of their union [x {}..{}, y {}..{}]; \
+                 missing coverage among {}",
+                area(&u),
+                u[0],
+                u[2],
+                u[1],
+                u[3],
+                names.join(", ")
+            ),
+        ));
+    }
+    Ok(u)
+}
+
+/// Copy the rows of `src` (a `sw`-wide plane at (`ox`, `oy`)) into `dst` (`dw` wide).
+fn blit(dst: &mut FlatSamples, dw: usize, src: &FlatSamples, sw: usize, ox: usize, oy: usize) {
+    fn rows<T: Copy>(d: &mut [T], dw: usize, s: &[T], sw: usize, ox: usize, oy: usize) {
+        for (y, row) in s.chunks_exact(sw).enumerate() {
+            let at = (oy + y) * dw + ox;
+            d[at..at + sw].copy_from_slice(row);
+        }
+    }
+    match (dst, src) {
+        (FlatSamples::F16(d), FlatSamples::F16(s)) => rows(d, dw, s, sw, ox, oy),
+        (FlatSamples::F32(d), FlatSamples::F32(s)) => rows(d, dw, s, sw, ox, oy),
+        (FlatSamples::U32(d), FlatSamples::U32(s)) => rows(d, dw, s, sw, ox, oy),
+        _ => unreachable!("sample types were checked equal"),
+    }
+}
+
+/// Merge `tiles` into `out`: values copied bit for bit, the first tile's
+/// attributes, compression and channel types kept.
+pub fn merge(tiles: &[PathBuf], out: &Path) -> Result<()> {
+    if tiles.is_empty() {
+        return Err(Error::setting("tiles", "no tile to merge"));
+    }
+    let tiles: Vec<Tile> = tiles.iter().map(|p| read_tile(p)).collect::<Result<_>>()?;
+    for t in &tiles[1..] {
+        check_same(&tiles[0], t)?;
+    }
+    let u = check_cover(&tiles)?;
+    let (w, h) = ((u[2] - u[0]) as usize, (u[3] - u[1]) as usize);
+    let first = &tiles[0].image.layer_data[0];
+    let mut channels: Vec<AnyChannel<FlatSamples>> = first
+        .channel_data
+        .list
+        .iter()
+        .map(|c| {
+            let n = w * h;
+            let data = match c.sample_data {
+                FlatSamples::F16(_) => FlatSamples::F16(vec![f16::ZERO; n]),
+                FlatSamples::F32(_) => FlatSamples::F32(vec![0.0; n]),
+                FlatSamples::U32(_) => FlatSamples::U32(vec![0; n]),
+            };
+            AnyChannel {
+                sample_data: data,
+                ..c.clone()
+            }
+        })
+        .collect();
+    for t in &tiles {
+        let l = &t.image.layer_data[0];
+        let (ox, oy) = ((t.window[0] - u[0]) as usize, (t.window[1] - u[1]) as usize);
+        for (dst, src) in channels.iter_mut().zip(&l.channel_data.list) {
+            blit(
+                &mut dst.sample_data,
+                w,
+                &src.sample_data,
+                l.size.x(),
+                ox,
+                oy,
+            );
+        }
+    }
+    let mut attributes = first.attributes.clone();
+    attributes.layer_position = Vec2(u[0] as i32, u[1] as i32);
+    let layer = Layer::new(
+        Vec2(w, h),
+        attributes,
+        first.encoding,
+        AnyChannels::sort(SmallVec::from_vec(channels)),
+    );
+    let image = Image::from_layers(tiles[0].image.attributes.clone(), vec![layer]);
+    write_image_atomic(out, &image)
+}
