@@ -211,3 +211,100 @@ fn peers_read_cropped_layered_exr() {
         eprintln!("{info}");
     }
 }
+
+/// idiff's verdict (exit status 0/1/2), warn/fail pixel counts and max-error line.
+fn idiff(py: &Path, a: &Path, b: &Path, args: &[&str]) -> (i32, Vec<u64>, String) {
+    let tool = py.parent().unwrap().join("idiff");
+    let out = Command::new(&tool)
+        .arg("-v")
+        .args(args)
+        .arg(a)
+        .arg(b)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    // "3 pixels (1.56%) over 1e-06", once for warn and once for fail.
+    let counts = text
+        .lines()
+        .filter(|l| l.contains("pixels") && l.contains("over"))
+        .map(|l| l.split_whitespace().next().unwrap().parse().unwrap())
+        .collect();
+    let max = text
+        .lines()
+        .find(|l| l.contains("Max error"))
+        .unwrap_or("")
+        .to_string();
+    (out.status.code().unwrap(), counts, max)
+}
+
+#[test]
+fn diff_agrees_with_idiff() {
+    use murk::diff::{diff, DiffSettings};
+    use murk::output::exr_read::read_exr;
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let f = film();
+    let mut g = f.clone();
+    g.get_mut(3, 2).emission.y += 0.01;
+    g.get_mut(5, 4).mo.x += 0.5;
+    g.get_mut(2, 1).beauty.z += 2e-6;
+    let (pa, pb) = (dir.path().join("a.exr"), dir.path().join("b.exr"));
+    write_exr(&pa, &f, &meta(), false).unwrap();
+    write_exr(&pb, &g, &meta(), false).unwrap();
+    let (a, b) = (read_exr(&pa).unwrap(), read_exr(&pb).unwrap());
+    let cases: [(&[&str], DiffSettings); 5] = [
+        (&[], DiffSettings::default()),
+        (
+            &["-fail", "0.1", "-warn", "1e-3"],
+            DiffSettings {
+                fail: 0.1,
+                warn: 1e-3,
+                ..Default::default()
+            },
+        ),
+        (
+            &["-fail", "1", "-warn", "1"],
+            DiffSettings {
+                fail: 1.0,
+                warn: 1.0,
+                ..Default::default()
+            },
+        ),
+        (
+            &["-failpercent", "20"],
+            DiffSettings {
+                fail_percent: 20.0,
+                ..Default::default()
+            },
+        ),
+        (
+            &["-failpercent", "20", "-hardfail", "0.1"],
+            DiffSettings {
+                fail_percent: 20.0,
+                hard_fail: 0.1,
+                ..Default::default()
+            },
+        ),
+    ];
+    for (args, s) in cases {
+        let ours = diff(&a, &b, &s).unwrap();
+        let (code, counts, max) = idiff(&py, &pa, &pb, args);
+        assert_eq!(ours.verdict.exit_code(), code, "idiff {args:?}\n{ours}");
+        assert_eq!(counts.len(), 2, "idiff {args:?} printed no pixel counts");
+        {
+            assert_eq!(
+                counts,
+                [ours.warn_pixels, ours.fail_pixels],
+                "idiff {args:?}\n{ours}"
+            );
+        }
+        // "Max error  = 0.5 @ (5, 4, Mo.R)": same value and full-frame pixel.
+        assert!(max.contains("= 0.5 @ (5, 4, Mo.R)"), "{max}");
+        let mo = ours.layers.iter().find(|l| l.layer == "Mo").unwrap();
+        assert_eq!(
+            (mo.channels[2].max_error, mo.channels[2].max_at),
+            (0.5, (5, 4))
+        );
+    }
+    assert_eq!(idiff(&py, &pa, &pa, &[]).0, 0);
+}
