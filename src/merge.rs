@@ -195,8 +195,10 @@ pub fn merge(tiles: &[PathBuf], out: &Path) -> Result<()> {
                 FlatSamples::U32(_) => FlatSamples::U32(vec![0; n]),
             };
             AnyChannel {
+                name: c.name.clone(),
                 sample_data: data,
-                ..c.clone()
+                quantize_linearly: c.quantize_linearly,
+                sampling: c.sampling,
             }
         })
         .collect();

@@ -82,7 +82,11 @@ fn perturbation_warns_or_fails_by_threshold() {
     assert!((g_ch.mean_abs - 0.03 / 192.0).abs() < 1e-7);
     assert!((g_ch.rmse - 0.01 * (3.0f64 / 192.0).sqrt()).abs() < 1e-6);
     assert_eq!(
-        r.layers.iter().find(|l| l.layer.is_empty()).unwrap().verdict,
+        r.layers
+            .iter()
+            .find(|l| l.layer.is_empty())
+            .unwrap()
+            .verdict,
         Verdict::Pass
     );
 
