@@ -223,10 +223,7 @@ impl TransformSettings {
         finite3(&format!("{field}.rotate"), r)?;
         finite3(&format!("{field}.scale"), s)?;
         if s.iter().any(|v| *v == 0.0) {
-            return Err(Error::setting(
-                format!("{field}.scale"),
-                "has a zero factor",
-            ));
+            return Err(Error::setting(format!("{field}.scale"), "has a zero factor"));
         }
         let q = Quat::from_euler(
             glam::EulerRot::ZYX,

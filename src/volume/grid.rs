@@ -38,10 +38,7 @@ impl DenseGrid {
         if let Some(i) = data.iter().position(|v| !v.is_finite() || *v < 0.0) {
             return Err(Error::setting(
                 field,
-                format!(
-                    "density at index {i} is {} (must be finite and >= 0)",
-                    data[i]
-                ),
+                format!("density at index {i} is {} (must be finite and >= 0)", data[i]),
             ));
         }
         Ok(DenseGrid { nx, ny, nz, data })
@@ -78,11 +75,7 @@ impl DenseGrid {
         let d00 = lerp(dx, self.d(vx, vy, vz), self.d(vx + 1, vy, vz));
         let d10 = lerp(dx, self.d(vx, vy + 1, vz), self.d(vx + 1, vy + 1, vz));
         let d01 = lerp(dx, self.d(vx, vy, vz + 1), self.d(vx + 1, vy, vz + 1));
-        let d11 = lerp(
-            dx,
-            self.d(vx, vy + 1, vz + 1),
-            self.d(vx + 1, vy + 1, vz + 1),
-        );
+        let d11 = lerp(dx, self.d(vx, vy + 1, vz + 1), self.d(vx + 1, vy + 1, vz + 1));
         lerp(dz, lerp(dy, d00, d10), lerp(dy, d01, d11))
     }
 
