@@ -1,6 +1,7 @@
 //! Writers: EXR images and OpenVDB grids.
 
 pub mod exr;
+pub mod exr_read;
 pub mod vdb;
 
 use std::io::Write;
