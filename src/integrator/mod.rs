@@ -14,7 +14,7 @@ use glam::Vec3A;
 
 use crate::math::{exp3, luminance, Ray};
 use crate::sampler::Sampler;
-use crate::volume::Medium;
+use crate::volume::{Medium, MediumRay};
 use crate::Rgb;
 
 /// What a volume integrator returns for one camera ray up to `tmax`.
@@ -105,8 +105,9 @@ pub fn march<S: Source>(
     let mut lv = Rgb::ZERO;
     let mut scatter = Rgb::ZERO;
     let mut t_prev = t0;
+    let mray = MediumRay::new(medium, ray);
     // Where the next non-empty stretch of the medium starts.
-    let mut next_dense = medium.next_nonempty(ray, t0, t1);
+    let mut next_dense = mray.next_nonempty(t0, t1);
     for i in 0..n {
         let t = at(i);
         let base = DIM_STEP0 + i as u64 * DIMS_PER_STEP;
@@ -118,7 +119,7 @@ pub fn march<S: Source>(
         };
         let empty = t < next_dense;
         if !empty {
-            tr *= exp3(-medium.tau(ray, t_prev, t, 0.5 * step, r.tau));
+            tr *= exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau));
             out.steps += 1;
         }
         if luminance(tr) < RR_THRESHOLD {
@@ -138,13 +139,13 @@ pub fn march<S: Source>(
                 scatter += tr * ld;
                 out.shadow_rays += rays;
             }
-            next_dense = medium.next_nonempty(ray, t, t1);
+            next_dense = mray.next_nonempty(t, t1);
         }
         t_prev = t;
     }
     // The stretch from the last sample to the exit (see above).
     if t_prev < t1 && next_dense < t1 {
-        tr *= exp3(-medium.tau(ray, t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
+        tr *= exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
     }
     out.tr = tr;
     out.emission = lv * dt;

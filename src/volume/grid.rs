@@ -1,7 +1,7 @@
 //! VolumeGrid: a dense nx·ny·nz density array with trilinear lookups
 //! (lecture, "VolumeGrid"; pbrt-v2 volumes/volumegrid.cpp).
 
-use glam::Vec3A;
+use glam::{Affine3A, Vec3, Vec3A};
 
 use crate::error::{Error, Result};
 use crate::math::Bounds3;
@@ -47,7 +47,7 @@ impl DenseGrid {
         Ok(DenseGrid { nx, ny, nz, data })
     }
 
-    #[inline]
+    #[inline(always)]
     fn d(&self, x: i32, y: i32, z: i32) -> f32 {
         // Clamped lookups (CONVENTIONS.md): the border voxel extends to the extent.
         let x = x.clamp(0, self.nx as i32 - 1) as usize;
@@ -56,33 +56,74 @@ impl DenseGrid {
         self.data[(z * self.ny + y) * self.nx + x]
     }
 
+    /// Volume space → continuous voxel coordinates: v = (p − min)/(max − min)·n − 0.5,
+    /// so voxel centres sit at (i + 0.5)/n of the extent (CONVENTIONS.md).
+    pub fn volume_to_voxel(&self, extent: &Bounds3) -> Affine3A {
+        let n = Vec3::new(self.nx as f32, self.ny as f32, self.nz as f32);
+        let scale = n / Vec3::from(extent.max - extent.min);
+        Affine3A::from_translation(Vec3::splat(-0.5))
+            * Affine3A::from_scale(scale)
+            * Affine3A::from_translation(-Vec3::from(extent.min))
+    }
+
     /// Trilinear density at `p` in volume space; 0 outside `extent`.
     #[inline]
     pub fn density(&self, extent: &Bounds3, p: Vec3A) -> f32 {
         if !extent.inside(p) {
             return 0.0;
         }
-        // Voxel centres sit at (i + 0.5)/n of the extent.
         let n = Vec3A::new(self.nx as f32, self.ny as f32, self.nz as f32);
         let v = (p - extent.min) / (extent.max - extent.min) * n - Vec3A::splat(0.5);
         self.lookup(v)
     }
 
-    /// Trilinear interpolation at continuous voxel coordinate `v`.
-    #[inline]
+    /// Trilinear density at voxel coordinate `v`; 0 outside the extent,
+    /// which in voxel space is [−0.5, n − 0.5] on each axis.
+    #[inline(always)]
+    pub fn density_voxel(&self, v: Vec3A) -> f32 {
+        let hi = Vec3A::new(self.nx as f32, self.ny as f32, self.nz as f32) - Vec3A::splat(0.5);
+        if v.cmplt(Vec3A::splat(-0.5)).any() || v.cmpgt(hi).any() {
+            return 0.0;
+        }
+        self.lookup(v)
+    }
+
+    /// Trilinear interpolation at continuous voxel coordinate `v`
+    /// (lecture, "VolumeGrid"; pbrt-v2 VolumeGrid::Density).
+    #[inline(always)]
     pub fn lookup(&self, v: Vec3A) -> f32 {
         let f = v.floor();
         let (dx, dy, dz) = (v.x - f.x, v.y - f.y, v.z - f.z);
         let (vx, vy, vz) = (f.x as i32, f.y as i32, f.z as i32);
         let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
-        let d00 = lerp(dx, self.d(vx, vy, vz), self.d(vx + 1, vy, vz));
-        let d10 = lerp(dx, self.d(vx, vy + 1, vz), self.d(vx + 1, vy + 1, vz));
-        let d01 = lerp(dx, self.d(vx, vy, vz + 1), self.d(vx + 1, vy, vz + 1));
-        let d11 = lerp(
-            dx,
-            self.d(vx, vy + 1, vz + 1),
-            self.d(vx + 1, vy + 1, vz + 1),
-        );
+        let interior = vx >= 0
+            && vy >= 0
+            && vz >= 0
+            && vx < self.nx as i32 - 1
+            && vy < self.ny as i32 - 1
+            && vz < self.nz as i32 - 1;
+        let [d000, d100, d010, d110, d001, d101, d011, d111] = if interior {
+            // No clamping needed: the eight neighbours by strides.
+            let (sy, sz) = (self.nx, self.nx * self.ny);
+            let i = (vz as usize * self.ny + vy as usize) * self.nx + vx as usize;
+            let c = &self.data[i..i + sz + sy + 2];
+            [c[0], c[1], c[sy], c[sy + 1], c[sz], c[sz + 1], c[sz + sy], c[sz + sy + 1]]
+        } else {
+            [
+                self.d(vx, vy, vz),
+                self.d(vx + 1, vy, vz),
+                self.d(vx, vy + 1, vz),
+                self.d(vx + 1, vy + 1, vz),
+                self.d(vx, vy, vz + 1),
+                self.d(vx + 1, vy, vz + 1),
+                self.d(vx, vy + 1, vz + 1),
+                self.d(vx + 1, vy + 1, vz + 1),
+            ]
+        };
+        let d00 = lerp(dx, d000, d100);
+        let d10 = lerp(dx, d010, d110);
+        let d01 = lerp(dx, d001, d101);
+        let d11 = lerp(dx, d011, d111);
         lerp(dz, lerp(dy, d00, d10), lerp(dy, d01, d11))
     }
 

@@ -6,7 +6,7 @@
 //! sample lattice `t0 + (offset + i)·step`, so the sum — and the image — is
 //! bit-identical to the plain march; only the zero terms are not computed.
 
-use glam::{Affine3A, Vec3, Vec3A};
+use glam::{Affine3A, Vec3};
 
 use crate::math::Ray;
 use crate::volume::{march_plain, Density, Region};
@@ -18,7 +18,8 @@ const MAX_CELLS: usize = 1 << 21;
 
 #[derive(Clone, Debug)]
 pub struct MajorantGrid {
-    /// Volume space → continuous cell coordinates.
+    /// The density's lookup space (voxel/index coordinates) → continuous
+    /// cell coordinates.
     to_cell: Affine3A,
     dims: [i32; 3],
     max: Vec<f32>,
@@ -30,21 +31,14 @@ impl MajorantGrid {
         match &region.density {
             Density::Dense(g) => {
                 let n = [g.nx as i32, g.ny as i32, g.nz as i32];
-                // Voxel coordinate v = (p − min)/(max − min)·n − 0.5 (CONVENTIONS.md).
-                let size = region.extent.max - region.extent.min;
-                let scale = Vec3A::new(n[0] as f32, n[1] as f32, n[2] as f32) / size;
-                let to_voxel = Affine3A::from_scale(Vec3::from(scale))
-                    * Affine3A::from_translation(-Vec3::from(region.extent.min));
-                let to_voxel = Affine3A::from_translation(Vec3::splat(-0.5)) * to_voxel;
-                Some(Self::from_fn(to_voxel, [0; 3], n, |lo, hi| {
+                Some(Self::from_fn([0; 3], n, |lo, hi| {
                     g.max_in(lo, hi)
                 }))
             }
             Density::Sparse(g) => {
                 let (lo, hi) = g.index_bbox()?;
                 let n = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
-                let to_index = g.index_to_world.inverse();
-                Some(Self::from_fn(to_index, lo, n, |a, b| g.max_in(a, b)))
+                Some(Self::from_fn(lo, n, |a, b| g.max_in(a, b)))
             }
             Density::Constant | Density::Exponential(_) => None,
         }
@@ -53,7 +47,6 @@ impl MajorantGrid {
     /// Cells over voxels `origin .. origin + n`, each holding `max_in` over
     /// its padded voxel range.
     fn from_fn(
-        to_voxel: Affine3A,
         origin: [i32; 3],
         n: [i32; 3],
         max_in: impl Fn([i32; 3], [i32; 3]) -> f32,
@@ -76,9 +69,8 @@ impl MajorantGrid {
             }
         }
         let o = Vec3::new(origin[0] as f32, origin[1] as f32, origin[2] as f32);
-        let to_cell = Affine3A::from_scale(Vec3::splat(1.0 / cell as f32))
-            * Affine3A::from_translation(-o)
-            * to_voxel;
+        let to_cell =
+            Affine3A::from_scale(Vec3::splat(1.0 / cell as f32)) * Affine3A::from_translation(-o);
         MajorantGrid { to_cell, dims, max }
     }
 
@@ -120,7 +112,7 @@ impl MajorantGrid {
         (idx, t_exit)
     }
 
-    /// Volume space → continuous cell coordinates.
+    /// Lookup space → continuous cell coordinates.
     pub fn to_cell(&self) -> &Affine3A {
         &self.to_cell
     }
@@ -205,7 +197,7 @@ impl MajorantGrid {
             }
             // Accumulate the same terms, in the same order, as march_plain.
             loop {
-                sum += region.density.at(&region.extent, r.at(t));
+                sum += region.density.at_lookup(&region.extent, r.at(t));
                 i += 1;
                 t = t0 + (offset + i as f32) * step;
                 if t >= t1 || t >= t_exit {

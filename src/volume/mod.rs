@@ -7,6 +7,7 @@
 pub mod exponential;
 pub mod grid;
 pub mod majorant;
+pub mod ray;
 pub mod sparse;
 #[cfg(test)]
 mod tests;
@@ -20,6 +21,7 @@ use crate::Rgb;
 pub use exponential::ExponentialDensity;
 pub use grid::DenseGrid;
 pub use majorant::MajorantGrid;
+pub use ray::MediumRay;
 pub use sparse::SparseGrid;
 
 /// How density varies over a region's extent (in volume space).
@@ -56,6 +58,26 @@ impl Density {
                 }
             }
             Density::Exponential(e) => e.density(extent, p),
+        }
+    }
+
+    /// Volume space → this density's lookup space: voxel coordinates for a
+    /// dense grid, index space for a sparse one, volume space otherwise.
+    pub fn lookup_space(&self, extent: &Bounds3) -> Affine3A {
+        match self {
+            Density::Dense(g) => g.volume_to_voxel(extent),
+            Density::Sparse(g) => g.world_to_index,
+            Density::Constant | Density::Exponential(_) => Affine3A::IDENTITY,
+        }
+    }
+
+    /// Density at `v` in lookup space (see `lookup_space`).
+    #[inline(always)]
+    pub fn at_lookup(&self, extent: &Bounds3, v: Vec3A) -> f32 {
+        match self {
+            Density::Dense(g) => g.density_voxel(v),
+            Density::Sparse(g) => g.sample_index(v),
+            Density::Constant | Density::Exponential(_) => self.at(extent, v),
         }
     }
 
@@ -116,6 +138,11 @@ impl Region {
 pub struct PreparedRegion {
     pub region: Region,
     pub to_volume: Affine3A,
+    /// World → the density's lookup space (voxel or index coordinates), so
+    /// the march transforms a ray once and then reads voxels directly.
+    pub to_lookup: Affine3A,
+    /// World → the emission grid's lookup space.
+    pub to_emission: Affine3A,
     /// World → majorant cell coordinates (grids only).
     pub to_cell: Affine3A,
     pub sigma_t: Rgb,
@@ -125,13 +152,20 @@ pub struct PreparedRegion {
 impl PreparedRegion {
     pub fn new(region: Region) -> Self {
         let to_volume = region.to_world.inverse();
+        let to_lookup = region.density.lookup_space(&region.extent) * to_volume;
+        let to_emission = region
+            .emission
+            .as_ref()
+            .map_or(to_volume, |e| e.lookup_space(&region.extent) * to_volume);
         let majorant = MajorantGrid::build(&region);
         let to_cell = majorant
             .as_ref()
-            .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_volume);
+            .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
         PreparedRegion {
             sigma_t: region.sigma_t(),
             to_volume,
+            to_lookup,
+            to_emission,
             to_cell,
             majorant,
             region,
@@ -168,8 +202,8 @@ impl PreparedRegion {
     /// Density at a world-space point.
     #[inline]
     pub fn density(&self, p: Vec3A) -> f32 {
-        let q = self.to_volume.transform_point3a(p);
-        self.region.density.at(&self.region.extent, q)
+        let q = self.to_lookup.transform_point3a(p);
+        self.region.density.at_lookup(&self.region.extent, q)
     }
 
     /// Emitted radiance per unit length at a world-space point.
@@ -178,10 +212,9 @@ impl PreparedRegion {
         if self.region.le == Rgb::ZERO {
             return Rgb::ZERO;
         }
-        let q = self.to_volume.transform_point3a(p);
         let d = match &self.region.emission {
-            Some(e) => e.at(&self.region.extent, q),
-            None => self.region.density.at(&self.region.extent, q),
+            Some(e) => e.at_lookup(&self.region.extent, self.to_emission.transform_point3a(p)),
+            None => self.density(p),
         };
         self.region.le * d
     }
@@ -204,7 +237,7 @@ impl PreparedRegion {
                 self.sigma_t * (e.integral(&self.region.extent, &r, t0, t1) / vol_len)
             }
             Density::Dense(_) | Density::Sparse(_) => {
-                let r = ray.transformed(&self.to_volume);
+                let r = ray.transformed(&self.to_lookup);
                 let sum = match &self.majorant {
                     Some(m) => m.march(&self.region, &r, t0, t1, step, offset),
                     None => march_plain(&self.region, &r, t0, t1, step, offset),
@@ -216,7 +249,7 @@ impl PreparedRegion {
 }
 
 /// ∑ density(t_i)·Δ over `t_i = t0 + (offset + i)·step < t1` (pbrt-v2
-/// DensityRegion::tau), on a ray already in volume space.
+/// DensityRegion::tau), on a ray already in the density's lookup space.
 pub fn march_plain(region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
     let mut sum = 0.0;
     let mut i = 0u32;
@@ -227,7 +260,7 @@ pub fn march_plain(region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset
         if t >= t1 {
             break;
         }
-        sum += region.density.at(&region.extent, r.at(t));
+        sum += region.density.at_lookup(&region.extent, r.at(t));
         i += 1;
     }
     sum * step

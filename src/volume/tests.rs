@@ -141,7 +141,7 @@ fn majorant_skipping_is_bit_identical_to_plain_march() {
         let Some((t0, t1)) = p.intersect(&ray, 0.0, f32::INFINITY) else {
             continue;
         };
-        let r = ray.transformed(&p.to_volume);
+        let r = ray.transformed(&p.to_lookup);
         let off = s.next_1d();
         let a = march_plain(&p.region, &r, t0, t1, 0.013, off);
         let b = m.march(&p.region, &r, t0, t1, 0.013, off);

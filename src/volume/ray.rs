@@ -1,0 +1,140 @@
+//! A world ray prepared against every region of a medium once, so that the
+//! camera march's many short segments neither re-transform the ray nor
+//! re-intersect the extents. Every query returns exactly what the
+//! corresponding `Medium` method returns for the same world ray.
+
+use crate::math::Ray;
+use crate::volume::{march_plain, Density, Medium, PreparedRegion};
+use crate::Rgb;
+
+/// Regions handled without falling back to `Medium`'s per-call path.
+const MAX_REGIONS: usize = 8;
+
+#[derive(Clone, Copy, Debug)]
+struct RegionRay {
+    /// The ray in the density's lookup space (same `t`).
+    lookup: Ray,
+    /// The ray in majorant cell coordinates.
+    cell: Ray,
+    /// The ray's parametric range inside the region's extent.
+    t0: f32,
+    t1: f32,
+    hit: bool,
+}
+
+const NONE: RegionRay = RegionRay {
+    lookup: Ray {
+        o: glam::Vec3A::ZERO,
+        d: glam::Vec3A::ZERO,
+    },
+    cell: Ray {
+        o: glam::Vec3A::ZERO,
+        d: glam::Vec3A::ZERO,
+    },
+    t0: 0.0,
+    t1: 0.0,
+    hit: false,
+};
+
+pub struct MediumRay<'a> {
+    medium: &'a Medium,
+    ray: Ray,
+    regions: [RegionRay; MAX_REGIONS],
+    /// More regions than `MAX_REGIONS`: every query goes to `Medium`.
+    slow: bool,
+}
+
+impl<'a> MediumRay<'a> {
+    /// `ray` against each region over `[0, ∞)`.
+    pub fn new(medium: &'a Medium, ray: &Ray) -> Self {
+        let mut regions = [NONE; MAX_REGIONS];
+        let slow = medium.regions.len() > MAX_REGIONS;
+        if !slow {
+            for (rr, r) in regions.iter_mut().zip(&medium.regions) {
+                if let Some((t0, t1)) = r.intersect(ray, 0.0, f32::INFINITY) {
+                    *rr = RegionRay {
+                        lookup: ray.transformed(&r.to_lookup),
+                        cell: ray.transformed(&r.to_cell),
+                        t0,
+                        t1,
+                        hit: true,
+                    };
+                }
+            }
+        }
+        MediumRay {
+            medium,
+            ray: *ray,
+            regions,
+            slow,
+        }
+    }
+
+    #[inline]
+    fn each(&self) -> impl Iterator<Item = (&PreparedRegion, &RegionRay)> {
+        self.medium
+            .regions
+            .iter()
+            .zip(&self.regions)
+            .filter(|(_, rr)| rr.hit)
+    }
+
+    /// `Medium::tau` over `[ta, tb]` of this ray (`ta ≥ 0`).
+    #[inline]
+    pub fn tau(&self, ta: f32, tb: f32, step: f32, offset: f32) -> Rgb {
+        if self.slow {
+            return self.medium.tau(&self.ray, ta, tb, step, offset);
+        }
+        let mut tau = Rgb::ZERO;
+        for (r, rr) in self.each() {
+            // The same clip as the extent's slab test over [ta, tb].
+            let (a, b) = (ta.max(rr.t0), tb.min(rr.t1));
+            if a > b {
+                continue;
+            }
+            tau += match &r.region.density {
+                Density::Constant => r.sigma_t * (b - a),
+                Density::Exponential(e) => {
+                    let len = rr.lookup.d.length();
+                    r.sigma_t * (e.integral(&r.region.extent, &rr.lookup, a, b) / len)
+                }
+                Density::Dense(_) | Density::Sparse(_) => {
+                    // Identical to the majorant march (which only skips zeros).
+                    r.sigma_t * march_plain(&r.region, &rr.lookup, a, b, step, offset)
+                }
+            };
+        }
+        tau
+    }
+
+    /// `Medium::next_nonempty` from `t` to `tmax`.
+    #[inline]
+    pub fn next_nonempty(&self, t: f32, tmax: f32) -> f32 {
+        if self.slow {
+            return self.medium.next_nonempty(&self.ray, t, tmax);
+        }
+        let mut best = f32::INFINITY;
+        for (r, rr) in self.each() {
+            let (a, b) = (t.max(rr.t0), tmax.min(rr.t1));
+            if a > b {
+                continue;
+            }
+            let t_ne = match &r.majorant {
+                Some(m) => {
+                    let v = m.next_nonempty(&rr.cell, a, b);
+                    if v > b {
+                        f32::INFINITY
+                    } else {
+                        v
+                    }
+                }
+                None => a,
+            };
+            best = best.min(t_ne);
+            if best <= t {
+                return t;
+            }
+        }
+        best
+    }
+}
