@@ -1,6 +1,9 @@
 //! The command line: clap arguments mapped onto IR settings and nothing more.
 //! Every error prints as one line and exits with status 2.
 
+pub mod convert;
+pub mod direct;
+pub mod info;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +25,10 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene file to a layered OpenEXR.
     Render(render::RenderArgs),
+    /// Describe a .vdb, .raw, .gltf, .glb or .obj file.
+    Info(info::InfoArgs),
+    /// Convert .vdb → .raw (+ .raw.json sidecar) or .raw → .vdb.
+    Convert(convert::ConvertArgs),
 }
 
 /// Run the CLI; returns the process exit status.
@@ -46,5 +53,7 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<i32> {
     match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Info(a) => info::run(a),
+        Command::Convert(a) => convert::run(a),
     }
 }

@@ -12,7 +12,7 @@ use crate::render::{render, Prepared, RenderSettings};
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Scene file (.toml).
+    /// Scene file (.toml), or a .vdb / .raw grid to render directly.
     pub scene: PathBuf,
     /// Output EXR path.
     #[arg(short, long)]
@@ -32,6 +32,9 @@ pub struct RenderArgs {
     /// Write 16-bit half floats instead of 32-bit floats.
     #[arg(long)]
     pub half: bool,
+    /// Direct-render flags (.vdb/.raw input), see cli/direct.rs.
+    #[command(flatten)]
+    pub direct: super::direct::DirectArgs,
 }
 
 fn parse_crop(s: &str) -> std::result::Result<[f32; 4], String> {
@@ -100,7 +103,7 @@ impl Progress {
 }
 
 pub fn run(a: RenderArgs) -> Result<i32> {
-    let scene = crate::import::scene_file::load_scene(&a.scene)?;
+    let scene = super::direct::load_render_input(&a.scene, &a.direct)?;
     let prep = Prepared::new(&scene)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),

@@ -1,0 +1,278 @@
+//! `murk info FILE [--json]`: what is in a .vdb, .raw (+ sidecar), .gltf,
+//! .glb or .obj, as text or as JSON for scripts (the same figures).
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::import::gltf::{mesh_info, MeshFileInfo};
+use crate::import::raw::{self, AxisOrder, ByteOrder, RawDtype};
+use crate::import::vdb::{list_grids, GridInfo};
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// A .vdb, .raw (with its .raw.json sidecar), .gltf, .glb or .obj file.
+    pub file: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Said of every VDB: what the vdb-rs 0.6 reader cannot tell murk.
+pub const VDB_READER_NOTES: [&str; 2] = [
+    "vdb-rs 0.6 drops root-level tiles; murk's own pre-scan adds the active ones back",
+    "vdb-rs 0.6 does not expose the background value; murk reads it from the file and uses 0 away from active voxels",
+];
+
+#[derive(Clone, Debug, Serialize)]
+pub struct VdbFileInfo {
+    pub file: String,
+    /// Always "vdb".
+    pub format: String,
+    pub grids: Vec<GridInfo>,
+    pub reader_notes: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RawFileInfo {
+    pub file: String,
+    /// Always "raw".
+    pub format: String,
+    pub sidecar: String,
+    pub dims: [usize; 3],
+    pub dtype: RawDtype,
+    pub byte_order: ByteOrder,
+    pub axis_order: AxisOrder,
+    /// World extent (the unit cube when the sidecar has none).
+    pub min: [f32; 3],
+    pub max: [f32; 3],
+    pub voxel_size: [f32; 3],
+    pub voxels: u64,
+    pub nonzero_voxels: u64,
+    pub value_min: f32,
+    pub value_max: f32,
+    pub value_mean: f64,
+    /// Bytes murk's dense f32 grid holds.
+    pub memory_bytes: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct MeshReport {
+    pub file: String,
+    #[serde(flatten)]
+    pub info: MeshFileInfo,
+}
+
+/// Everything `murk info` reports about one file.
+#[derive(Clone, Debug, Serialize)]
+#[serde(untagged)]
+pub enum FileInfo {
+    Vdb(VdbFileInfo),
+    Raw(RawFileInfo),
+    Mesh(MeshReport),
+}
+
+/// Read `path` (kind picked by extension) into its report.
+pub fn file_info(path: &Path) -> Result<FileInfo> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    let file = path.display().to_string();
+    match ext.as_str() {
+        "vdb" => Ok(FileInfo::Vdb(VdbFileInfo {
+            file,
+            format: "vdb".into(),
+            grids: list_grids(path)?,
+            reader_notes: VDB_READER_NOTES.iter().map(|s| s.to_string()).collect(),
+        })),
+        "raw" => raw_info(path).map(FileInfo::Raw),
+        "gltf" | "glb" | "obj" => Ok(FileInfo::Mesh(MeshReport {
+            file,
+            info: mesh_info(path)?,
+        })),
+        e => Err(Error::invalid(
+            path,
+            "extension",
+            format!("{e:?}: info reads .vdb, .raw, .gltf, .glb and .obj"),
+        )),
+    }
+}
+
+fn raw_info(path: &Path) -> Result<RawFileInfo> {
+    let side = raw::sidecar_path(path);
+    let spec = raw::read_sidecar(path)?.ok_or_else(|| {
+        Error::invalid(
+            &side,
+            "sidecar",
+            "missing: a .raw needs NAME.raw.json with at least dims",
+        )
+    })?;
+    let g = raw::load_raw(path, &spec, "sidecar")?;
+    let d = &g.grid.data;
+    let dims = [g.grid.nx, g.grid.ny, g.grid.nz];
+    let (mut lo, mut hi, mut sum) = (f32::INFINITY, f32::NEG_INFINITY, 0f64);
+    for v in d {
+        lo = lo.min(*v);
+        hi = hi.max(*v);
+        sum += *v as f64;
+    }
+    Ok(RawFileInfo {
+        file: path.display().to_string(),
+        format: "raw".into(),
+        sidecar: side.display().to_string(),
+        dims,
+        dtype: spec.dtype.unwrap_or_default(),
+        byte_order: spec.byte_order.unwrap_or_default(),
+        axis_order: spec.axis_order.unwrap_or_default(),
+        min: g.min,
+        max: g.max,
+        voxel_size: [0, 1, 2].map(|i| (g.max[i] - g.min[i]) / dims[i] as f32),
+        voxels: d.len() as u64,
+        nonzero_voxels: d.iter().filter(|v| **v != 0.0).count() as u64,
+        value_min: lo,
+        value_max: hi,
+        value_mean: sum / d.len() as f64,
+        memory_bytes: std::mem::size_of_val(&d[..]),
+    })
+}
+
+pub fn run(a: InfoArgs) -> Result<i32> {
+    let info = file_info(&a.file)?;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&info).expect("info serialises")
+        );
+    } else {
+        print!("{}", text(&info));
+    }
+    Ok(0)
+}
+
+fn bytes(n: usize) -> String {
+    match n {
+        n if n >= 1 << 20 => format!("{:.1} MiB", n as f64 / (1 << 20) as f64),
+        n if n >= 1 << 10 => format!("{:.1} KiB", n as f64 / 1024.0),
+        n => format!("{n} B"),
+    }
+}
+
+fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map_or("-".into(), |v| v.to_string())
+}
+
+/// The human-readable report.
+pub fn text(info: &FileInfo) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    match info {
+        FileInfo::Vdb(v) => {
+            let _ = writeln!(s, "{}: OpenVDB, {} grid(s)", v.file, v.grids.len());
+            for g in &v.grids {
+                let _ = writeln!(s, "grid {:?}", g.name);
+                let _ = writeln!(
+                    s,
+                    "  type         {} ({}), {}",
+                    g.value_type, g.grid_type, g.class
+                );
+                let _ = writeln!(s, "  voxel size   {:?}", g.voxel_size);
+                match g.index_bbox {
+                    Some((a, b)) => writeln!(s, "  index bbox   {a:?} .. {b:?} (inclusive)"),
+                    None => writeln!(s, "  index bbox   - (empty)"),
+                }
+                .ok();
+                match g.world_bbox {
+                    Some((a, b)) => writeln!(
+                        s,
+                        "  world bbox   {a:?} .. {b:?} (index box ±1 voxel: trilinear support)"
+                    ),
+                    None => writeln!(s, "  world bbox   -"),
+                }
+                .ok();
+                let _ = writeln!(s, "  active       {} voxels", g.active_voxels);
+                let _ = writeln!(
+                    s,
+                    "  values       min {}  max {}  mean {}",
+                    opt(g.value_min),
+                    opt(g.value_max),
+                    opt(g.value_mean)
+                );
+                let _ = writeln!(
+                    s,
+                    "  murk memory  {}",
+                    g.memory_bytes.map_or("- (not readable)".into(), bytes)
+                );
+                for n in &g.notes {
+                    let _ = writeln!(s, "  note         {n}");
+                }
+            }
+            for n in &v.reader_notes {
+                let _ = writeln!(s, "note: {n}");
+            }
+        }
+        FileInfo::Raw(r) => {
+            let _ = writeln!(s, "{}: raw grid, sidecar {}", r.file, r.sidecar);
+            let _ = writeln!(
+                s,
+                "  dims         {} x {} x {} ({:?}, {:?} endian, {:?} order)",
+                r.dims[0], r.dims[1], r.dims[2], r.dtype, r.byte_order, r.axis_order
+            );
+            let _ = writeln!(s, "  extent       {:?} .. {:?}", r.min, r.max);
+            let _ = writeln!(s, "  voxel size   {:?}", r.voxel_size);
+            let _ = writeln!(
+                s,
+                "  voxels       {} ({} non-zero)",
+                r.voxels, r.nonzero_voxels
+            );
+            let _ = writeln!(
+                s,
+                "  values       min {}  max {}  mean {}",
+                r.value_min, r.value_max, r.value_mean
+            );
+            let _ = writeln!(s, "  murk memory  {}", bytes(r.memory_bytes));
+        }
+        FileInfo::Mesh(m) => {
+            let i = &m.info;
+            let tris: usize = i.meshes.iter().map(|x| x.triangles).sum();
+            let _ = writeln!(
+                s,
+                "{}: {}, {} mesh(es), {} triangles, {} material(s), {} camera(s), {} light(s)",
+                m.file,
+                i.format,
+                i.meshes.len(),
+                tris,
+                i.materials.len(),
+                i.cameras.len(),
+                i.lights.len()
+            );
+            for x in &i.meshes {
+                let _ = writeln!(
+                    s,
+                    "mesh {:?}: {} triangles, {} vertices, material {:?}",
+                    x.name, x.triangles, x.vertices, x.material
+                );
+            }
+            for x in &i.materials {
+                let _ = writeln!(s, "material {:?}: {} color {:?}", x.name, x.kind, x.color);
+            }
+            for c in &i.cameras {
+                let _ = writeln!(
+                    s,
+                    "camera {:?}: at {:?} looking {:?}, yfov {} deg",
+                    c.name, c.position, c.forward, c.yfov_degrees
+                );
+            }
+            for l in &i.lights {
+                let _ = writeln!(s, "light {}", serde_json::to_string(l).unwrap_or_default());
+            }
+            for e in &i.extras {
+                let _ = writeln!(s, "extras of {}: {}", e.owner, e.keys.join(", "));
+            }
+        }
+    }
+    s
+}
