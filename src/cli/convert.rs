@@ -40,7 +40,7 @@ pub struct ConvertArgs {
     #[arg(long, value_enum)]
     pub compression: Option<CompressionArg>,
     /// raw → VDB: voxels at or below this value stay inactive [0: only exact zeros].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub threshold: Option<f32>,
 }
 

@@ -47,13 +47,13 @@ pub struct DirectArgs {
     #[arg(long, value_enum)]
     pub view: Option<View>,
     /// Direct render: absorption coefficient per world unit at density 1, `A` or `R,G,B` [1].
-    #[arg(long, value_parser = parse_rgb)]
+    #[arg(long, value_parser = parse_rgb, allow_hyphen_values = true)]
     pub sigma_a: Option<[f32; 3]>,
     /// Direct render: scattering coefficient, `S` or `R,G,B` [0]; > 0 selects single scattering.
-    #[arg(long, value_parser = parse_rgb)]
+    #[arg(long, value_parser = parse_rgb, allow_hyphen_values = true)]
     pub sigma_s: Option<[f32; 3]>,
     /// Direct render: multiplies every density value [1].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub density_scale: Option<f32>,
     /// Direct render: Henyey–Greenstein asymmetry g in (−1, 1) [0, isotropic].
     #[arg(long, allow_hyphen_values = true)]
