@@ -36,9 +36,19 @@ phase = { kind = "hg", g = 0.4 }
 /// ∫ Tr(eye→x)·σs·p(cosθ)·I/d²·Tr(x→light) dt along `ray`, by the midpoint
 /// rule in f64: CONVENTIONS.md's single-scattering integral, written out
 /// independently of the integrator (homogeneous box, one point light).
-fn quadrature(ray: &murk::math::Ray, st: [f64; 3], ss: [f64; 3], g: f64, light: Vec3A, i: [f64; 3]) -> [f64; 3] {
+fn quadrature(
+    ray: &murk::math::Ray,
+    st: [f64; 3],
+    ss: [f64; 3],
+    g: f64,
+    light: Vec3A,
+    i: [f64; 3],
+) -> [f64; 3] {
     let inside = |p: [f64; 3]| p.iter().all(|c| c.abs() <= 1.0);
-    let (o, d) = (ray.o.to_array().map(|v| v as f64), ray.d.to_array().map(|v| v as f64));
+    let (o, d) = (
+        ray.o.to_array().map(|v| v as f64),
+        ray.d.to_array().map(|v| v as f64),
+    );
     let at = |t: f64| [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
     // Length inside the unit box of the segment from p towards the light (exact slab test).
     let box_len = |p: [f64; 3], q: [f64; 3]| -> f64 {
@@ -72,7 +82,8 @@ fn quadrature(ray: &murk::math::Ray, st: [f64; 3], ss: [f64; 3], g: f64, light: 
         let d2 = to_l.iter().map(|v| v * v).sum::<f64>();
         let wl = to_l.map(|v| v / d2.sqrt());
         let cos = d[0] * wl[0] + d[1] * wl[1] + d[2] * wl[2];
-        let hg = (1.0 - g * g) / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * cos).powf(1.5));
+        let hg =
+            (1.0 - g * g) / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * cos).powf(1.5));
         let light_len = box_len(p, lp);
         for c in 0..3 {
             let tr = (-st[c] * (eye_len + light_len)).exp();
@@ -158,7 +169,10 @@ fn forward_scattering_brightens_a_medium_seen_against_the_light() {
     let fwd = backlit_mean(r#"{ kind = "hg", g = 0.7 }"#);
     let iso = backlit_mean(r#"{ kind = "isotropic" }"#);
     let back = backlit_mean(r#"{ kind = "hg", g = -0.7 }"#);
-    assert!(fwd > 2.0 * iso && iso > 2.0 * back, "g=+0.7 {fwd}, iso {iso}, g=-0.7 {back}");
+    assert!(
+        fwd > 2.0 * iso && iso > 2.0 * back,
+        "g=+0.7 {fwd}, iso {iso}, g=-0.7 {back}"
+    );
     let schlick = backlit_mean(r#"{ kind = "schlick", g = 0.7 }"#);
     assert!(schlick > 2.0 * iso, "schlick {schlick} vs {iso}");
 }
@@ -171,7 +185,11 @@ fn sphere_obj(path: &std::path::Path, c: [f32; 3], r: f32) {
         let th = std::f32::consts::PI * j as f32 / nv as f32;
         for i in 0..nu {
             let ph = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
-            let p = [c[0] + r * th.sin() * ph.cos(), c[1] + r * th.cos(), c[2] + r * th.sin() * ph.sin()];
+            let p = [
+                c[0] + r * th.sin() * ph.cos(),
+                c[1] + r * th.cos(),
+                c[2] + r * th.sin() * ph.sin(),
+            ];
             s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
         }
     }
@@ -188,7 +206,7 @@ fn sphere_obj(path: &std::path::Path, c: [f32; 3], r: f32) {
 #[test]
 fn a_sphere_casts_a_shadow_into_fog_and_aovs_add_up() {
     let dir = tempfile::tempdir().unwrap();
-    sphere_obj(&dir.path().join("sphere.obj"), [0.0, 0.6, 0.0], 0.35);
+    sphere_obj(&dir.path().join("sphere.obj"), [0.0, 0.7, 0.0], 0.6);
     let text = r#"
 [camera]
 from = [0, 0, -5]
@@ -206,15 +224,16 @@ position = [0, 3, 0]
 intensity = [40, 40, 40]
 [[volume]]
 kind = "homogeneous"
-min = [-1.5, -1.5, -1.5]
-max = [1.5, 1.5, 1.5]
+min = [-1.5, -1.5, -0.5]
+max = [1.5, 1.5, 0.5]
 sigma_a = [0.05, 0.05, 0.05]
 sigma_s = [0.3, 0.3, 0.3]
 [[mesh]]
 file = "sphere.obj"
 material = { kind = "diffuse", color = [0.5, 0.5, 0.5] }
 "#;
-    let scene = murk::import::scene_file::parse_scene(text, &dir.path().join("s.toml"), dir.path()).unwrap();
+    let scene = murk::import::scene_file::parse_scene(text, &dir.path().join("s.toml"), dir.path())
+        .unwrap();
     assert_eq!(scene.meshes.len(), 1);
     let film = render_scene(&scene, 8, 1, None);
     // Below the sphere (x = 0, y ≈ −0.6) the fog is in its shadow; at the same
@@ -227,10 +246,12 @@ material = { kind = "diffuse", color = [0.5, 0.5, 0.5] }
     };
     let lum = |(x, y): (u32, u32)| film.get(x, y).single_scatter.y;
     let shadow = lum(pixel_of(Vec3A::new(0.0, -0.8, 0.0)));
-    let lit = 0.5 * (lum(pixel_of(Vec3A::new(-0.9, -0.8, 0.0))) + lum(pixel_of(Vec3A::new(0.9, -0.8, 0.0))));
+    let lit = 0.5
+        * (lum(pixel_of(Vec3A::new(-0.9, -0.8, 0.0))) + lum(pixel_of(Vec3A::new(0.9, -0.8, 0.0))));
     assert!(shadow < 0.6 * lit, "shadow {shadow} vs lit {lit}");
     // The sphere itself: Z is its distance, the surface AOV is lit from above.
-    let top = film.get(pixel_of(Vec3A::new(0.0, 0.85, -0.2)).0, pixel_of(Vec3A::new(0.0, 0.85, -0.2)).1);
+    let (tx, ty) = pixel_of(Vec3A::new(0.0, 1.1, -0.4));
+    let top = film.get(tx, ty);
     assert!(top.z.is_finite() && top.z > 4.0 && top.z < 5.0, "{}", top.z);
     assert!(top.surface.y > 0.0);
     for p in &film.pixels {

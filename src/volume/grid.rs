@@ -107,7 +107,16 @@ impl DenseGrid {
             let (sy, sz) = (self.nx, self.nx * self.ny);
             let i = (vz as usize * self.ny + vy as usize) * self.nx + vx as usize;
             let c = &self.data[i..i + sz + sy + 2];
-            [c[0], c[1], c[sy], c[sy + 1], c[sz], c[sz + 1], c[sz + sy], c[sz + sy + 1]]
+            [
+                c[0],
+                c[1],
+                c[sy],
+                c[sy + 1],
+                c[sz],
+                c[sz + 1],
+                c[sz + sy],
+                c[sz + sy + 1],
+            ]
         } else {
             [
                 self.d(vx, vy, vz),

@@ -31,9 +31,7 @@ impl MajorantGrid {
         match &region.density {
             Density::Dense(g) => {
                 let n = [g.nx as i32, g.ny as i32, g.nz as i32];
-                Some(Self::from_fn([0; 3], n, |lo, hi| {
-                    g.max_in(lo, hi)
-                }))
+                Some(Self::from_fn([0; 3], n, |lo, hi| g.max_in(lo, hi)))
             }
             Density::Sparse(g) => {
                 let (lo, hi) = g.index_bbox()?;
@@ -46,11 +44,7 @@ impl MajorantGrid {
 
     /// Cells over voxels `origin .. origin + n`, each holding `max_in` over
     /// its padded voxel range.
-    fn from_fn(
-        origin: [i32; 3],
-        n: [i32; 3],
-        max_in: impl Fn([i32; 3], [i32; 3]) -> f32,
-    ) -> Self {
+    fn from_fn(origin: [i32; 3], n: [i32; 3], max_in: impl Fn([i32; 3], [i32; 3]) -> f32) -> Self {
         let mut cell = CELL;
         let count = |c: i32| -> [i32; 3] { n.map(|v| (v + c - 1) / c) };
         while count(cell).iter().map(|&d| d as usize).product::<usize>() > MAX_CELLS {
