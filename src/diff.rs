@@ -97,8 +97,17 @@ pub enum Verdict {
 
 impl Verdict {
     /// idiff's exit status: 0 pass, 1 warning, 2 failure.
-    pub fn exit_code(self) -> i32 {
+    pub fn idiff_code(self) -> i32 {
         self as i32
+    }
+
+    /// `murk diff`'s exit status (the issue's, not idiff's): 0 pass or
+    /// warning, 1 failure; 2 is kept for errors (size or layer mismatch).
+    pub fn exit_code(self) -> i32 {
+        match self {
+            Verdict::Pass | Verdict::Warn => 0,
+            Verdict::Fail => 1,
+        }
     }
 }
 

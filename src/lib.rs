@@ -13,6 +13,7 @@ pub mod camera;
 pub mod cli;
 pub mod diff;
 pub mod error;
+pub mod farm;
 pub mod film;
 pub mod import;
 pub mod integrator;

@@ -10,7 +10,7 @@ use exr::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::output::exr::{
-    exr_error, write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP,
+    exr_error, write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
 };
 
 /// A tile's data window as `[x0, y0, x1, y1)` in file coordinates.
@@ -98,6 +98,79 @@ fn check_same(first: &Tile, t: &Tile) -> Result<()> {
     Ok(())
 }
 
+/// `murk:tile` of a tile: `Some((i, n))`, `None` for files not written by `--tile`.
+fn tile_attr(t: &Tile) -> Result<Option<(u32, u32)>> {
+    let attrs = &t.image.layer_data[0].attributes.other;
+    let Some(v) = attrs.get(&Text::from(ATTR_TILE)) else {
+        return Ok(None);
+    };
+    let bad = || Error::invalid(&t.path, ATTR_TILE, format!("expected text I/N, got {v:?}"));
+    let AttributeValue::Text(s) = v else {
+        return Err(bad());
+    };
+    let s = s.to_string();
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    match (i.parse::<u32>(), n.parse::<u32>()) {
+        (Ok(i), Ok(n)) if i < n => Ok(Some((i, n))),
+        _ => Err(bad()),
+    }
+}
+
+/// Farm tiles (`murk:tile = I/N`) must be all N of one split, each once:
+/// a missing edge band would otherwise merge into a smaller, valid-looking image.
+fn check_tile_indices(tiles: &[Tile]) -> Result<()> {
+    let tags: Vec<Option<(u32, u32)>> = tiles.iter().map(tile_attr).collect::<Result<_>>()?;
+    let Some(&Some((_, n))) = tags.iter().find(|t| t.is_some()) else {
+        return Ok(());
+    };
+    let mut seen: Vec<Option<&Path>> = vec![None; n as usize];
+    for (t, tag) in tiles.iter().zip(&tags) {
+        match *tag {
+            None => {
+                return Err(Error::invalid(
+                    &t.path,
+                    ATTR_TILE,
+                    format!("missing, while the other tiles are a {n}-tile split"),
+                ))
+            }
+            Some((_, m)) if m != n => {
+                return Err(Error::invalid(
+                    &t.path,
+                    ATTR_TILE,
+                    format!("a {m}-tile split, the others are a {n}-tile split"),
+                ))
+            }
+            Some((i, _)) => {
+                if let Some(prev) = seen[i as usize] {
+                    return Err(Error::invalid(
+                        &t.path,
+                        ATTR_TILE,
+                        format!("tile {i}/{n} given twice (also {})", prev.display()),
+                    ));
+                }
+                seen[i as usize] = Some(&t.path);
+            }
+        }
+    }
+    let missing: Vec<String> = (0..n)
+        .filter(|&i| seen[i as usize].is_none())
+        .map(|i| format!("{i}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        let names: Vec<String> = tiles.iter().map(|t| t.path.display().to_string()).collect();
+        return Err(Error::invalid(
+            &tiles[0].path,
+            ATTR_TILE,
+            format!(
+                "missing tiles {} (given: {})",
+                missing.join(", "),
+                names.join(", ")
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn kind(s: &FlatSamples) -> &'static str {
     match s {
         FlatSamples::F16(_) => "half",
@@ -180,6 +253,7 @@ pub fn merge(tiles: &[PathBuf], out: &Path) -> Result<()> {
     for t in &tiles[1..] {
         check_same(&tiles[0], t)?;
     }
+    check_tile_indices(&tiles)?;
     let u = check_cover(&tiles)?;
     let (w, h) = ((u[2] - u[0]) as usize, (u[3] - u[1]) as usize);
     let first = &tiles[0].image.layer_data[0];
@@ -218,6 +292,8 @@ pub fn merge(tiles: &[PathBuf], out: &Path) -> Result<()> {
     }
     let mut attributes = first.attributes.clone();
     attributes.layer_position = Vec2(u[0] as i32, u[1] as i32);
+    // The merged file is the whole render, not a tile.
+    attributes.other.remove(&Text::from(ATTR_TILE));
     let layer = Layer::new(
         Vec2(w, h),
         attributes,

@@ -289,7 +289,7 @@ fn diff_agrees_with_idiff() {
     for (args, s) in cases {
         let ours = diff(&a, &b, &s).unwrap();
         let (code, counts, max) = idiff(&py, &pa, &pb, args);
-        assert_eq!(ours.verdict.exit_code(), code, "idiff {args:?}\n{ours}");
+        assert_eq!(ours.verdict.idiff_code(), code, "idiff {args:?}\n{ours}");
         assert_eq!(counts.len(), 2, "idiff {args:?} printed no pixel counts");
         {
             assert_eq!(

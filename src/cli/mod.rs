@@ -1,6 +1,10 @@
 //! The command line: clap arguments mapped onto IR settings and nothing more.
 //! Every error prints as one line and exits with status 2.
 
+mod diff;
+mod farm;
+mod merge;
+mod preview;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +26,14 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene file to a layered OpenEXR.
     Render(render::RenderArgs),
+    /// Compare two EXRs per layer and channel (exit 0 pass, 1 fail, 2 error).
+    Diff(diff::DiffArgs),
+    /// Assemble farm tiles into one EXR.
+    Merge(merge::MergeArgs),
+    /// Write a PNG contact sheet with one panel per EXR layer.
+    Preview(preview::PreviewArgs),
+    /// Write job descriptions (OpenJD, Slurm, Kubernetes) for a tiled render.
+    Farm(farm::FarmArgs),
 }
 
 /// Run the CLI; returns the process exit status.
@@ -46,5 +58,9 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<i32> {
     match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Diff(a) => diff::run(a),
+        Command::Merge(a) => merge::run(a),
+        Command::Preview(a) => preview::run(a),
+        Command::Farm(a) => farm::run(a),
     }
 }

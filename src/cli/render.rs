@@ -32,6 +32,25 @@ pub struct RenderArgs {
     /// Write 16-bit half floats instead of 32-bit floats.
     #[arg(long)]
     pub half: bool,
+    /// Farm tile: the 0-based I-th of N row bands as `I/N`, or only `N`
+    /// with --tile-env. `{tile}` in --output becomes I.
+    #[arg(long, conflicts_with = "crop")]
+    pub tile: Option<String>,
+    /// Environment variable holding the tile index I (SLURM_ARRAY_TASK_ID,
+    /// JOB_COMPLETION_INDEX, a farm's task index).
+    #[arg(long, requires = "tile")]
+    pub tile_env: Option<String>,
+}
+
+/// The tile of `--tile`/`--tile-env`, its pixel window and output path.
+fn tile_of(
+    a: &RenderArgs,
+    prep: &Prepared,
+) -> Result<Option<(crate::farm::TileIndex, [u32; 4], PathBuf)>> {
+    let Some(t) = &a.tile else { return Ok(None) };
+    let t = crate::farm::tile_from_args(t, a.tile_env.as_deref(), |k| std::env::var(k).ok())?;
+    let window = t.window(prep.width, prep.height)?;
+    Ok(Some((t, window, crate::farm::tile_path(&a.output, t))))
 }
 
 fn parse_crop(s: &str) -> std::result::Result<[f32; 4], String> {
@@ -102,20 +121,28 @@ impl Progress {
 pub fn run(a: RenderArgs) -> Result<i32> {
     let scene = crate::import::scene_file::load_scene(&a.scene)?;
     let prep = Prepared::new(&scene)?;
+    let tile = tile_of(&a, &prep)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),
         seed: a.seed.unwrap_or(scene.film.seed),
         crop: a.crop,
-        window: None,
+        window: tile.as_ref().map(|t| t.1),
     };
     rs.validate()?;
-    check_output_dir(&a.output)?;
+    let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
+    check_output_dir(&output)?;
     let pool = pool(a.threads)?;
     let progress = Progress::new((prep.width * prep.height) as u64);
     let (film, _stats) = pool.install(|| render(&prep, &rs, &|d, t| progress.update(d, t)))?;
     progress.finish();
-    let meta = exr_metadata(&prep, &rs);
-    write_exr(&a.output, &film, &meta, a.half)?;
+    let mut meta = exr_metadata(&prep, &rs);
+    if let Some((t, _, _)) = &tile {
+        meta.extra
+            .push((crate::output::exr::ATTR_TILE.to_string(), t.to_string()));
+    }
+    // write_exr renders into a temp file and renames it: a re-run task
+    // replaces its tile whole, a killed one leaves none.
+    write_exr(&output, &film, &meta, a.half)?;
     Ok(0)
 }
 

@@ -63,6 +63,8 @@ pub const ATTR_SPP: &str = "murk:spp";
 pub const ATTR_SEED: &str = "murk:seed";
 pub const ATTR_VERSION: &str = "murk:version";
 pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
+/// `I/N` of a farm tile (`murk render --tile`); `murk merge` checks and drops it.
+pub const ATTR_TILE: &str = "murk:tile";
 
 /// The exr crate's in-memory form of a flat multi-layer image.
 pub(crate) type FlatImage = Image<Layers<AnyChannels<FlatSamples>>>;
