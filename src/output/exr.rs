@@ -159,7 +159,9 @@ pub(crate) fn write_image_atomic(path: &Path, image: &FlatImage) -> Result<()> {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| Error::io(path, e))?;
+    let mut tmp = temp_builder()
+        .tempfile_in(&dir)
+        .map_err(|e| Error::io(path, e))?;
     let mut out = BufWriter::new(tmp.as_file_mut());
     image
         .write()
@@ -169,6 +171,18 @@ pub(crate) fn write_image_atomic(path: &Path, image: &FlatImage) -> Result<()> {
     drop(out);
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+/// Temp files are 0600 by default; an image must stay readable by the farm
+/// nodes and compositors that read it after the rename (0644 before umask).
+fn temp_builder() -> tempfile::Builder<'static, 'static> {
+    let mut b = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o644));
+    }
+    b
 }
 
 /// Map an exr crate error to the crate error, naming the file.
