@@ -1,0 +1,85 @@
+//! Helpers of the farm tests: running murk, and comparing EXRs bit for bit.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use exr::prelude::*;
+
+pub fn murk() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_murk"))
+}
+
+/// A scene with volume, mesh (surface, Z) and a spot light.
+pub fn scene() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_fog_shadow.toml")
+}
+
+pub fn run(args: &[&str]) -> Output {
+    run_env(args, &[])
+}
+
+pub fn run_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(murk());
+    c.args(args);
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+pub fn ok(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "murk failed: {err}");
+    err
+}
+
+fn read_flat(p: &Path) -> Image<Layers<AnyChannels<FlatSamples>>> {
+    read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(p)
+        .unwrap()
+}
+
+fn bits(s: &FlatSamples) -> Vec<u32> {
+    match s {
+        FlatSamples::F16(v) => v.iter().map(|x| x.to_bits() as u32).collect(),
+        FlatSamples::F32(v) => v.iter().map(|x| x.to_bits()).collect(),
+        FlatSamples::U32(v) => v.clone(),
+    }
+}
+
+/// Same windows, encoding, header attributes and every sample's bits.
+/// (Byte equality of the files is not asked: the exr crate writes custom
+/// attributes in HashMap order, which varies between processes.)
+pub fn assert_identical(a: &Path, b: &Path) {
+    let (ia, ib) = (read_flat(a), read_flat(b));
+    assert_eq!(ia.attributes, ib.attributes, "image attributes");
+    assert_eq!(ia.layer_data.len(), ib.layer_data.len());
+    let (la, lb) = (&ia.layer_data[0], &ib.layer_data[0]);
+    assert_eq!(la.size, lb.size);
+    assert_eq!(la.encoding, lb.encoding);
+    assert!(
+        la.attributes == lb.attributes,
+        "layer attributes differ:\n{:?}\n{:?}",
+        la.attributes,
+        lb.attributes
+    );
+    let names = |l: &Layer<AnyChannels<FlatSamples>>| -> Vec<String> {
+        l.channel_data.list.iter().map(|c| c.name.to_string()).collect()
+    };
+    assert_eq!(names(la), names(lb));
+    for (ca, cb) in la.channel_data.list.iter().zip(&lb.channel_data.list) {
+        assert!(
+            bits(&ca.sample_data) == bits(&cb.sample_data),
+            "channel {} differs between {} and {}",
+            ca.name,
+            a.display(),
+            b.display()
+        );
+    }
+}
