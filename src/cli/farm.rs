@@ -54,7 +54,6 @@ fn common_ancestor(a: &Path, b: &Path) -> PathBuf {
 pub fn run(a: FarmArgs) -> Result<i32> {
     // Load once so a broken scene fails here, not on N farm nodes.
     let scene = crate::import::scene_file::load_scene(&a.scene)?;
-    crate::farm::TileIndex::new(0, a.tiles.max(1))?;
     if a.tiles == 0 || a.tiles > scene.film.height {
         return Err(Error::setting(
             "tiles",
