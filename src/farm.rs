@@ -89,7 +89,10 @@ pub fn tile_from_args(
             }
             let n = parse_u32("tile", tile)?;
             let v = lookup(name).ok_or_else(|| {
-                Error::setting("tile-env", format!("environment variable {name} is not set"))
+                Error::setting(
+                    "tile-env",
+                    format!("environment variable {name} is not set"),
+                )
             })?;
             let i = parse_u32(&format!("tile-env {name}"), &v)?;
             TileIndex::new(i, n)
@@ -144,7 +147,12 @@ impl FarmJob {
 
     /// `murk render` arguments after the binary, with `tile` and `out` as given.
     fn render_args(&self, tile: &str, env: Option<&str>, out: &str) -> Vec<String> {
-        let mut a = vec!["render".into(), s(&self.scene), "--tile".into(), tile.into()];
+        let mut a = vec![
+            "render".into(),
+            s(&self.scene),
+            "--tile".into(),
+            tile.into(),
+        ];
         if let Some(e) = env {
             a.extend(["--tile-env".into(), e.into()]);
         }
@@ -231,11 +239,7 @@ pub fn slurm_scripts(job: &FarmJob) -> (String, String, String) {
     let logs = s(&job.out_dir.join("logs"));
     let out = s(&job.out_dir.join("tile_{tile}.exr"));
     let mut render_cmd = vec![s(&job.murk)];
-    render_cmd.extend(job.render_args(
-        &job.tiles.to_string(),
-        Some("SLURM_ARRAY_TASK_ID"),
-        &out,
-    ));
+    render_cmd.extend(job.render_args(&job.tiles.to_string(), Some("SLURM_ARRAY_TASK_ID"), &out));
     let render = format!(
         "#!/bin/bash\n\
          #SBATCH --job-name={name}-render\n\
@@ -291,11 +295,7 @@ pub fn k8s_jobs(job: &FarmJob) -> (String, String) {
         })
     };
     let mut render_cmd = vec!["murk".to_string()];
-    render_cmd.extend(job.render_args(
-        &job.tiles.to_string(),
-        Some("JOB_COMPLETION_INDEX"),
-        &out,
-    ));
+    render_cmd.extend(job.render_args(&job.tiles.to_string(), Some("JOB_COMPLETION_INDEX"), &out));
     let render = json!({
         "apiVersion": "batch/v1",
         "kind": "Job",

@@ -20,7 +20,16 @@ fn s(p: &Path) -> &str {
 /// `murk farm` into `dir/job`, and the single render it must reproduce.
 fn setup(dir: &Path) -> (PathBuf, PathBuf) {
     let whole = dir.join("whole.exr");
-    ok(&run(&["render", s(&scene()), "--spp", "2", "--seed", "5", "-o", s(&whole)]));
+    ok(&run(&[
+        "render",
+        s(&scene()),
+        "--spp",
+        "2",
+        "--seed",
+        "5",
+        "-o",
+        s(&whole),
+    ]));
     let job = dir.join("job");
     let o = run(&[
         "farm",
@@ -67,7 +76,10 @@ fn openjd_template_checks_and_runs_end_to_end() {
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&t).unwrap()).unwrap();
     let render = &v["steps"][0];
     let p = &render["parameterSpace"]["taskParameterDefinitions"][0];
-    assert_eq!((p["type"].as_str(), p["range"].as_str()), (Some("INT"), Some("0-2")));
+    assert_eq!(
+        (p["type"].as_str(), p["range"].as_str()),
+        (Some("INT"), Some("0-2"))
+    );
     assert_eq!(v["steps"][1]["dependencies"][0]["dependsOn"], "Render");
 
     let o = Command::new(&openjd).arg("check").arg(&t).output().unwrap();
@@ -91,12 +103,27 @@ fn slurm_array_scripts_run_with_the_array_index() {
     let d = tempfile::tempdir().unwrap();
     let (job, whole) = setup(d.path());
     let render = std::fs::read_to_string(job.join("render.sbatch")).unwrap();
-    assert!(render.contains(&format!("#SBATCH --array=0-{}", N - 1)), "{render}");
-    assert!(render.contains("--tile-env SLURM_ARRAY_TASK_ID"), "{render}");
+    assert!(
+        render.contains(&format!("#SBATCH --array=0-{}", N - 1)),
+        "{render}"
+    );
+    assert!(
+        render.contains("--tile-env SLURM_ARRAY_TASK_ID"),
+        "{render}"
+    );
     let submit = std::fs::read_to_string(job.join("submit-slurm.sh")).unwrap();
     assert!(submit.contains("--dependency=afterok:"), "{submit}");
-    for f in ["render.sbatch", "merge.sbatch", "submit-slurm.sh", "submit-k8s.sh"] {
-        let o = Command::new("bash").arg("-n").arg(job.join(f)).output().unwrap();
+    for f in [
+        "render.sbatch",
+        "merge.sbatch",
+        "submit-slurm.sh",
+        "submit-k8s.sh",
+    ] {
+        let o = Command::new("bash")
+            .arg("-n")
+            .arg(job.join(f))
+            .output()
+            .unwrap();
         assert!(o.status.success(), "{f}: {o:?}");
     }
     // What Slurm does: run the batch script once per array index, then the merge.
@@ -108,7 +135,10 @@ fn slurm_array_scripts_run_with_the_array_index() {
             .unwrap();
         assert!(o.status.success(), "task {i}: {o:?}");
     }
-    let o = Command::new("bash").arg(job.join("merge.sbatch")).output().unwrap();
+    let o = Command::new("bash")
+        .arg(job.join("merge.sbatch"))
+        .output()
+        .unwrap();
     assert!(o.status.success(), "merge: {o:?}");
     assert_identical(&job.join("full.exr"), &whole);
 }
@@ -135,7 +165,11 @@ fn kubernetes_indexed_job_commands_run_with_the_completion_index() {
             .collect()
     };
     let rc = cmd(&render);
-    assert!(rc.windows(2).any(|w| w == ["--tile-env", "JOB_COMPLETION_INDEX"]), "{rc:?}");
+    assert!(
+        rc.windows(2)
+            .any(|w| w == ["--tile-env", "JOB_COMPLETION_INDEX"]),
+        "{rc:?}"
+    );
     // What the Job controller does: one pod per index with JOB_COMPLETION_INDEX set.
     assert_eq!(rc[0], "murk");
     for i in 0..N {
@@ -161,7 +195,14 @@ fn farm_refuses_bad_tile_counts_and_scenes() {
         assert_eq!(o.status.code(), Some(2));
         assert!(String::from_utf8_lossy(&o.stderr).contains(what));
     }
-    let o = run(&["farm", "/nonexistent/scene.toml", "--tiles", "2", "--out-dir", s(&out)]);
+    let o = run(&[
+        "farm",
+        "/nonexistent/scene.toml",
+        "--tiles",
+        "2",
+        "--out-dir",
+        s(&out),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/scene.toml"));
     assert!(!out.exists());

@@ -138,23 +138,62 @@ fn missing_overlapping_and_mismatched_tiles_are_refused() {
     // An edge band missing would still be a rectangle: murk:tile catches it.
     let e = refused(&t[..3], &out, &["t4_0.exr", "missing tiles 3/4"]);
     assert!(e.contains("t4_2.exr"), "{e}");
-    refused(&[&t[..], &t[1..2]].concat(), &out, &["t4_1.exr", "given twice"]);
+    refused(
+        &[&t[..], &t[1..2]].concat(),
+        &out,
+        &["t4_1.exr", "given twice"],
+    );
     let (seven, _) = tile(dir, 1, 7);
-    refused(&[&t[..], &[seven]].concat(), &out, &["t7_1.exr", "7-tile split"]);
+    refused(
+        &[&t[..], &[seven]].concat(),
+        &out,
+        &["t7_1.exr", "7-tile split"],
+    );
     // Another seed, spp or scene: refused by name.
     let other = dir.join("seed.exr");
     ok(&run(&[
-        "render", s(&scene()), "--spp", SPP, "--seed", "9", "--tile", "3/4", "-o", s(&other),
+        "render",
+        s(&scene()),
+        "--spp",
+        SPP,
+        "--seed",
+        "9",
+        "--tile",
+        "3/4",
+        "-o",
+        s(&other),
     ]));
-    refused(&[&t[..3], &[other]].concat(), &out, &["seed.exr", "murk:seed"]);
+    refused(
+        &[&t[..3], &[other]].concat(),
+        &out,
+        &["seed.exr", "murk:seed"],
+    );
     let spp = dir.join("spp.exr");
-    ok(&run(&["render", s(&scene()), "--spp", "3", "--tile", "3/4", "-o", s(&spp)]));
+    ok(&run(&[
+        "render",
+        s(&scene()),
+        "--spp",
+        "3",
+        "--tile",
+        "3/4",
+        "-o",
+        s(&spp),
+    ]));
     refused(&[&t[..3], &[spp]].concat(), &out, &["spp.exr", "murk:spp"]);
     // A tile of a different scene of another size.
-    let box_scene = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/scenes/golden_emission_box.toml");
+    let box_scene =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_emission_box.toml");
     let alien = dir.join("alien.exr");
-    ok(&run(&["render", s(&box_scene), "--spp", "1", "--tile", "3/4", "-o", s(&alien)]));
+    ok(&run(&[
+        "render",
+        s(&box_scene),
+        "--spp",
+        "1",
+        "--tile",
+        "3/4",
+        "-o",
+        s(&alien),
+    ]));
     refused(&[&t[..3], &[alien]].concat(), &out, &["alien.exr"]);
     // Bad task arguments exit non-zero and write nothing.
     let bad = dir.join("bad.exr");

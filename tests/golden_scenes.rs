@@ -92,7 +92,10 @@ fn every_golden_has_a_scene_and_thresholds() {
             root().join(format!("scenes/{name}.toml")).is_file(),
             "golden {name}.exr has no scene"
         );
-        assert!(t.contains_key(name), "golden {name} has no thresholds entry");
+        assert!(
+            t.contains_key(name),
+            "golden {name} has no thresholds entry"
+        );
     }
     for name in t.keys() {
         assert!(g.contains(name), "thresholds for {name} but no golden");
@@ -115,7 +118,11 @@ fn renders_match_goldens_noise_passes_and_changes_fail() {
         check(&name, Verdict::Pass, &r, "committed seed");
 
         let seed = load_scene(&scene).unwrap().film.seed + 1;
-        let mut other = render_to(&scene, Some(seed), &dir.path().join(format!("{name}.1.exr")));
+        let mut other = render_to(
+            &scene,
+            Some(seed),
+            &dir.path().join(format!("{name}.1.exr")),
+        );
         let r = diff(&golden, &other, &s).unwrap();
         check(&name, Verdict::Pass, &r, "another seed (noise)");
 

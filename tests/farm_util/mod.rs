@@ -70,7 +70,11 @@ pub fn assert_identical(a: &Path, b: &Path) {
         lb.attributes
     );
     let names = |l: &Layer<AnyChannels<FlatSamples>>| -> Vec<String> {
-        l.channel_data.list.iter().map(|c| c.name.to_string()).collect()
+        l.channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect()
     };
     assert_eq!(names(la), names(lb));
     for (ca, cb) in la.channel_data.list.iter().zip(&lb.channel_data.list) {
