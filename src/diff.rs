@@ -5,7 +5,9 @@
 //! (and by more than `fail_relative` times the mean of the two magnitudes);
 //! the comparison fails when more than `fail_percent` % of the pixels (and
 //! more than `allow_failures` pixels) fail, or any difference exceeds
-//! `hard_fail`. Warnings work the same way. Defaults are idiff's.
+//! `hard_fail`. Warnings work the same way. Defaults are idiff's; the exit
+//! status is not: `murk diff` exits 0 on pass or warning, 1 on failure and
+//! 2 on error (see `Verdict::exit_code`), idiff 0/1/2 for pass/warn/fail.
 
 use std::fmt;
 use std::path::Path;

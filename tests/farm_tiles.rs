@@ -180,6 +180,30 @@ fn missing_overlapping_and_mismatched_tiles_are_refused() {
         s(&spp),
     ]));
     refused(&[&t[..3], &[spp]].concat(), &out, &["spp.exr", "murk:spp"]);
+    // The same frame of an edited scene: another scene hash.
+    let edited = dir.join("edited.toml");
+    let mesh = scene().parent().unwrap().join("../meshes/sphere.obj");
+    let text = std::fs::read_to_string(scene())
+        .unwrap()
+        .replace("../meshes/sphere.obj", s(&mesh))
+        .replace("sigma_s = [0.12, 0.12, 0.12]", "sigma_s = [0.2, 0.2, 0.2]");
+    std::fs::write(&edited, text).unwrap();
+    let hash = dir.join("hash.exr");
+    ok(&run(&[
+        "render",
+        s(&edited),
+        "--spp",
+        SPP,
+        "--tile",
+        "3/4",
+        "-o",
+        s(&hash),
+    ]));
+    refused(
+        &[&t[..3], &[hash]].concat(),
+        &out,
+        &["hash.exr", "murk:sceneHash"],
+    );
     // A tile of a different scene of another size.
     let box_scene =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_emission_box.toml");

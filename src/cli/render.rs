@@ -132,7 +132,11 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
     check_output_dir(&output)?;
     let pool = pool(a.threads)?;
-    let progress = Progress::new((prep.width * prep.height) as u64);
+    let pixels = tile.as_ref().map_or(prep.width * prep.height, |t| {
+        let [x0, x1, y0, y1] = t.1;
+        (x1 - x0) * (y1 - y0)
+    });
+    let progress = Progress::new(pixels as u64);
     let (film, _stats) = pool.install(|| render(&prep, &rs, &|d, t| progress.update(d, t)))?;
     progress.finish();
     let mut meta = exr_metadata(&prep, &rs);
