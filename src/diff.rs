@@ -5,7 +5,9 @@
 //! (and by more than `fail_relative` times the mean of the two magnitudes);
 //! the comparison fails when more than `fail_percent` % of the pixels (and
 //! more than `allow_failures` pixels) fail, or any difference exceeds
-//! `hard_fail`. Warnings work the same way. Defaults are idiff's.
+//! `hard_fail`. Warnings work the same way. Defaults are idiff's; the exit
+//! status is not: `murk diff` exits 0 on pass or warning, 1 on failure and
+//! 2 on error (see `Verdict::exit_code`), idiff 0/1/2 for pass/warn/fail.
 
 use std::fmt;
 use std::path::Path;
@@ -97,8 +99,17 @@ pub enum Verdict {
 
 impl Verdict {
     /// idiff's exit status: 0 pass, 1 warning, 2 failure.
-    pub fn exit_code(self) -> i32 {
+    pub fn idiff_code(self) -> i32 {
         self as i32
+    }
+
+    /// `murk diff`'s exit status (the issue's, not idiff's): 0 pass or
+    /// warning, 1 failure; 2 is kept for errors (size or layer mismatch).
+    pub fn exit_code(self) -> i32 {
+        match self {
+            Verdict::Pass | Verdict::Warn => 0,
+            Verdict::Fail => 1,
+        }
     }
 }
 

@@ -2,7 +2,7 @@
 //! EXR, each panel tonemapped and labelled with a tiny bitmap font.
 
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::output::exr_read::{read_exr, ExrImage};
@@ -286,11 +286,7 @@ pub fn preview(path_in: &Path, path_out: &Path, exposure: f32) -> Result<()> {
 }
 
 fn write_png(path: &Path, c: &Canvas) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| Error::io(path, e))?;
+    let mut tmp = crate::output::temp_file_beside(path)?;
     let png_err = |e: png::EncodingError| match e {
         png::EncodingError::IoError(io) => Error::io(path, io),
         other => Error::invalid(path, "png", other.to_string()),

@@ -2,8 +2,12 @@
 //! Every error prints as one line and exits with status 2.
 
 pub mod convert;
+mod diff;
 pub mod direct;
+mod farm;
 pub mod info;
+mod merge;
+mod preview;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -29,6 +33,14 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Convert .vdb → .raw (+ .raw.json sidecar) or .raw → .vdb.
     Convert(convert::ConvertArgs),
+    /// Compare two EXRs per layer and channel (exit 0 pass, 1 fail, 2 error).
+    Diff(diff::DiffArgs),
+    /// Assemble farm tiles into one EXR.
+    Merge(merge::MergeArgs),
+    /// Write a PNG contact sheet with one panel per EXR layer.
+    Preview(preview::PreviewArgs),
+    /// Write job descriptions (OpenJD, Slurm, Kubernetes) for a tiled render.
+    Farm(farm::FarmArgs),
 }
 
 /// Run the CLI; returns the process exit status.
@@ -55,5 +67,9 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Render(a) => render::run(a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
+        Command::Diff(a) => diff::run(a),
+        Command::Merge(a) => merge::run(a),
+        Command::Preview(a) => preview::run(a),
+        Command::Farm(a) => farm::run(a),
     }
 }

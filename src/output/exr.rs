@@ -6,7 +6,7 @@
 //! line up in any compositor.
 
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use exr::prelude::*;
 
@@ -63,6 +63,8 @@ pub const ATTR_SPP: &str = "murk:spp";
 pub const ATTR_SEED: &str = "murk:seed";
 pub const ATTR_VERSION: &str = "murk:version";
 pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
+/// `I/N` of a farm tile (`murk render --tile`); `murk merge` checks and drops it.
+pub const ATTR_TILE: &str = "murk:tile";
 
 /// The exr crate's in-memory form of a flat multi-layer image.
 pub(crate) type FlatImage = Image<Layers<AnyChannels<FlatSamples>>>;
@@ -153,11 +155,7 @@ pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Re
 /// Write an exr-crate image to a temp file beside `path`, then rename it into
 /// place, so a failed write never leaves a partial file behind.
 pub(crate) fn write_image_atomic(path: &Path, image: &FlatImage) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(&dir).map_err(|e| Error::io(path, e))?;
+    let mut tmp = crate::output::temp_file_beside(path)?;
     let mut out = BufWriter::new(tmp.as_file_mut());
     image
         .write()

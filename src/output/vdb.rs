@@ -278,14 +278,7 @@ pub fn write_vdb(
         o.b[offsets_at + 8 * k..offsets_at + 8 * k + 8].copy_from_slice(&(*v as i64).to_le_bytes());
     }
 
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| Error::io(dir, e))?;
-    tmp.write_all(&o.b).map_err(|e| Error::io(path, e))?;
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
+    crate::output::write_atomic(path, &o.b)
 }
 
 /// A UUID-shaped tag from an FNV-1a hash of the content (deterministic
