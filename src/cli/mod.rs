@@ -1,6 +1,7 @@
 //! The command line: clap arguments mapped onto IR settings and nothing more.
 //! Every error prints as one line and exits with status 2.
 
+mod prepass;
 mod render;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,8 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene file to a layered OpenEXR.
     Render(render::RenderArgs),
+    /// Compute the subsurface (dipole) pre-pass of a scene once, for `render --prepass`.
+    Prepass(prepass::PrepassArgs),
 }
 
 /// Run the CLI; returns the process exit status.
@@ -46,5 +49,6 @@ pub fn main() -> i32 {
 fn run(cli: Cli) -> Result<i32> {
     match cli.command {
         Command::Render(a) => render::run(a),
+        Command::Prepass(a) => prepass::run(a),
     }
 }

@@ -32,6 +32,9 @@ pub struct RenderArgs {
     /// Write 16-bit half floats instead of 32-bit floats.
     #[arg(long)]
     pub half: bool,
+    /// Reuse the subsurface pre-pass written by `murk prepass` (same scene and seed).
+    #[arg(long)]
+    pub prepass: Option<PathBuf>,
 }
 
 fn parse_crop(s: &str) -> std::result::Result<[f32; 4], String> {
@@ -101,7 +104,6 @@ impl Progress {
 
 pub fn run(a: RenderArgs) -> Result<i32> {
     let scene = crate::import::scene_file::load_scene(&a.scene)?;
-    let prep = Prepared::new(&scene)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),
         seed: a.seed.unwrap_or(scene.film.seed),
@@ -111,6 +113,8 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     rs.validate()?;
     check_output_dir(&a.output)?;
     let pool = pool(a.threads)?;
+    // The subsurface pre-pass runs on the same pool and seed as the render.
+    let prep = pool.install(|| Prepared::with_prepass(&scene, rs.seed, a.prepass.as_deref()))?;
     let progress = Progress::new((prep.width * prep.height) as u64);
     let (film, _stats) = pool.install(|| render(&prep, &rs, &|d, t| progress.update(d, t)))?;
     progress.finish();

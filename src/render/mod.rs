@@ -30,12 +30,24 @@ pub struct Prepared {
     pub width: u32,
     pub height: u32,
     pub hash: u64,
+    /// Irradiance samples of the translucent meshes (None when there are none).
+    pub dipole: Option<crate::integrator::dipole::DipoleState>,
 }
 
 impl Prepared {
     pub fn new(scene: &Scene) -> Result<Prepared> {
+        Prepared::with_prepass(scene, scene.film.seed, None)
+    }
+
+    /// As `new`, with the dipole pre-pass made with `seed`, or read from the
+    /// `prepass` file of `murk prepass` (refused if made for another scene).
+    pub fn with_prepass(
+        scene: &Scene,
+        seed: u64,
+        prepass: Option<&std::path::Path>,
+    ) -> Result<Prepared> {
         scene.validate()?;
-        Ok(Prepared {
+        let mut prep = Prepared {
             camera: Camera::new(&scene.camera, scene.film.width, scene.film.height),
             medium: Medium::new(scene.volumes.clone()),
             lights: scene.lights.iter().map(Light::new).collect(),
@@ -46,7 +58,10 @@ impl Prepared {
             width: scene.film.width,
             height: scene.film.height,
             hash: scene.hash,
-        })
+            dipole: None,
+        };
+        prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        Ok(prep)
     }
 
     /// The AOVs this scene's render produces.
@@ -58,6 +73,10 @@ impl Prepared {
         if !self.accel.is_empty() {
             v.push(Aov::Surface);
             v.push(Aov::Z);
+        }
+        if self.dipole.is_some() {
+            v.push(Aov::Mo);
+            v.push(Aov::Subsurface);
         }
         v
     }
@@ -233,12 +252,19 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                     v.shadow_rays += rays;
                     l
                 }
-                // Shaded by the dipole integrator (subsurface issue).
-                Material::Subsurface(_) => Rgb::ZERO,
+                // The dipole's Lo is the material's whole radiance (pbrt-v2).
+                Material::Subsurface(_) => {
+                    if let Some(d) = &prep.dipole {
+                        let (mo, lo) = d.shade(&h, ray.d);
+                        out.mo = mo;
+                        out.subsurface = v.tr * lo;
+                    }
+                    Rgb::ZERO
+                }
             };
             out.surface = v.tr * ls;
             out.z = h.t;
-            out.beauty = out.surface + v.emission + v.scatter;
+            out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }
         None => out.beauty = v.tr * prep.background + v.emission + v.scatter,
     }

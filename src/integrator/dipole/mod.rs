@@ -1,7 +1,207 @@
-//! Dipole subsurface integrator: pre-pass and shading.
+//! Dipole subsurface integrator (lecture, "Subsurface scattering" and
+//! "Three main components"; pbrt-v2's DipoleSubsurfaceIntegrator).
 //!
-//! `poisson` places the irradiance sample points on translucent meshes and
-//! `octree` clusters them for Jensen & Buhler 2002's hierarchical Mo.
+//! `poisson` places the irradiance sample points on translucent meshes,
+//! `prepass` lights them (direct lighting only, as the lecture says), `octree`
+//! clusters them for Jensen & Buhler 2002's hierarchical Mo and `cache`
+//! stores a pre-pass on disk so farm tiles of one frame share it.
+//!
+//! One deliberate difference from pbrt-v2: translucent meshes are grouped by
+//! their resolved coefficients and each group gets its own points and octree,
+//! so light never diffuses from a marble bust into a milk glass beside it and
+//! each group's Rd is evaluated only over its own samples.
 
+pub mod cache;
 pub mod octree;
 pub mod poisson;
+pub mod prepass;
+
+use std::f32::consts::FRAC_1_PI;
+use std::path::Path;
+
+use glam::Vec3A;
+
+use crate::accel::Hit;
+use crate::bssrdf::{fresnel_dielectric, resolve, DiffusionReflectance, SubsurfaceParams};
+use crate::error::Result;
+use crate::render::Prepared;
+use crate::scene::{Material, Scene, TriangleMesh};
+use crate::Rgb;
+
+pub use octree::{IrradianceOctree, IrradiancePoint};
+pub use poisson::{poisson_points, PoissonParams, SurfacePoint};
+pub use prepass::PrepassStats;
+
+/// At most about this many irradiance samples when min_sample_distance is
+/// derived (the brute-force pre-pass cost and the cache size grow with it).
+pub const DERIVED_MAX_POINTS: f64 = 200_000.0;
+/// Dart throwing until 2000 rejections in a row fills a surface with about
+/// A/(0.67·d²) points (measured on a plane; see `derived_distance`).
+pub const POINTS_PER_AREA_D2: f64 = 1.0 / 0.67;
+
+/// The translucent meshes of one medium and their irradiance samples.
+#[derive(Clone, Debug)]
+pub struct Group {
+    /// Name for messages: the first member's material (or mesh) name.
+    pub name: String,
+    pub params: SubsurfaceParams,
+    pub rd: DiffusionReflectance,
+    /// Minimum distance between this group's sample points.
+    pub min_dist: f32,
+    /// Indices of the member meshes in `Scene::meshes`.
+    pub meshes: Vec<u32>,
+    pub octree: IrradianceOctree,
+}
+
+/// Everything the dipole shading needs at render time.
+#[derive(Clone, Debug)]
+pub struct DipoleState {
+    pub groups: Vec<Group>,
+    /// `mesh_group[mesh]` = index into `groups`, `u32::MAX` when opaque.
+    mesh_group: Vec<u32>,
+    pub max_error: f32,
+    /// The seed the points and their irradiance were made with.
+    pub seed: u64,
+    pub stats: PrepassStats,
+}
+
+/// The name a mesh's material goes by in messages.
+fn material_name(m: &TriangleMesh) -> &str {
+    if m.material_name.is_empty() {
+        &m.name
+    } else {
+        &m.material_name
+    }
+}
+
+/// Groups without samples: translucent meshes by resolved coefficients (in
+/// order of first appearance), with each group's min_sample_distance.
+/// Bad subsurface settings are errors naming the material.
+pub fn plan_groups(scene: &Scene) -> Result<Vec<Group>> {
+    let mut groups: Vec<Group> = Vec::new();
+    for (i, m) in scene.meshes.iter().enumerate() {
+        let Material::Subsurface(s) = &m.material else {
+            continue;
+        };
+        let params = resolve(s, material_name(m))?;
+        match groups.iter_mut().find(|g| g.params == params) {
+            Some(g) => g.meshes.push(i as u32),
+            None => groups.push(Group {
+                name: material_name(m).to_string(),
+                params,
+                rd: DiffusionReflectance::new(params.sigma_a, params.sigma_prime_s, params.eta),
+                min_dist: 0.0,
+                meshes: vec![i as u32],
+                octree: IrradianceOctree::build(Vec::new()),
+            }),
+        }
+    }
+    let total_area: f64 = groups
+        .iter()
+        .flat_map(|g| &g.meshes)
+        .map(|&i| scene.meshes[i as usize].area())
+        .sum();
+    for g in &mut groups {
+        g.min_dist = scene
+            .integrator
+            .min_sample_distance
+            .unwrap_or_else(|| derived_distance(&g.params, total_area));
+    }
+    Ok(groups)
+}
+
+/// Default min_sample_distance: the smallest mean free path 1/σ't over the
+/// channels (Jensen & Buhler 2002 space samples by the mean free path; Rd
+/// peaks within zr = 1/σ't of the entry point), raised where needed so that
+/// all translucent surfaces together get at most ~DERIVED_MAX_POINTS points.
+/// pbrt-v2 instead defaults to a fixed 0.25 scene units.
+pub fn derived_distance(p: &SubsurfaceParams, total_area: f64) -> f32 {
+    let mfp = 1.0 / (p.sigma_a + p.sigma_prime_s).max_element();
+    let floor = (POINTS_PER_AREA_D2 * total_area / DERIVED_MAX_POINTS).sqrt() as f32;
+    mfp.max(floor)
+}
+
+impl DipoleState {
+    /// The pre-pass of `prep`'s scene: loaded from `cache` (checked against
+    /// the scene, seed and settings) or computed. None without translucent meshes.
+    pub fn prepare(
+        scene: &Scene,
+        prep: &Prepared,
+        seed: u64,
+        cache: Option<&Path>,
+    ) -> Result<Option<DipoleState>> {
+        let mut groups = plan_groups(scene)?;
+        let (stats, points) = match cache {
+            Some(path) => {
+                let points = cache::read(path, scene.hash, seed, &groups)?;
+                (PrepassStats::default(), points)
+            }
+            None if groups.is_empty() => return Ok(None),
+            None => prepass::run(scene, prep, &groups, seed)?,
+        };
+        if groups.is_empty() {
+            return Ok(None);
+        }
+        let t = std::time::Instant::now();
+        // Independent trees built side by side, kept in group order.
+        let trees: Vec<IrradianceOctree> = {
+            use rayon::prelude::*;
+            points
+                .into_par_iter()
+                .map(IrradianceOctree::build)
+                .collect()
+        };
+        for (g, tree) in groups.iter_mut().zip(trees) {
+            g.octree = tree;
+        }
+        let mut mesh_group = vec![u32::MAX; scene.meshes.len()];
+        for (gi, g) in groups.iter().enumerate() {
+            for &m in &g.meshes {
+                mesh_group[m as usize] = gi as u32;
+            }
+        }
+        let stats = PrepassStats {
+            octree_seconds: t.elapsed().as_secs_f64(),
+            ..stats
+        };
+        Ok(Some(DipoleState {
+            groups,
+            mesh_group,
+            max_error: prep.integrator.max_error,
+            seed,
+            stats,
+        }))
+    }
+
+    /// The group shading mesh `mesh`, if it is translucent.
+    #[inline]
+    pub fn group_of(&self, mesh: u32) -> Option<&Group> {
+        self.groups
+            .get(*self.mesh_group.get(mesh as usize)? as usize)
+    }
+
+    /// Every irradiance sample, in group then leaf order.
+    pub fn num_points(&self) -> usize {
+        self.groups.iter().map(|g| g.octree.len()).sum()
+    }
+
+    /// Write the samples to `path` (see `cache`) for `murk render --prepass`.
+    pub fn write(&self, path: &Path, scene_hash: u64) -> Result<()> {
+        cache::write(path, scene_hash, self.seed, &self.groups)
+    }
+
+    /// Mo at `hit` and the outgoing radiance towards the camera,
+    /// Lo = (1/π)·Ft(η, ωo)·Fdt·Mo (lecture, "Li"; CONVENTIONS.md). Opaque
+    /// meshes give zeros. `wo_dir` is the camera ray's direction.
+    #[inline]
+    pub fn shade(&self, hit: &Hit, wo_dir: Vec3A) -> (Rgb, Rgb) {
+        let Some(g) = self.group_of(hit.mesh) else {
+            return (Rgb::ZERO, Rgb::ZERO);
+        };
+        let mo = g.octree.mo(hit.p, &g.rd, self.max_error);
+        // pbrt-v2: Ft = 1 − FresnelDielectric(1, η).Evaluate(|ωo·n|).
+        let cos_o = hit.ns.dot(wo_dir).abs();
+        let ft = 1.0 - fresnel_dielectric(cos_o, 1.0, g.params.eta);
+        (mo, mo * (FRAC_1_PI * ft * g.rd.fdt()))
+    }
+}

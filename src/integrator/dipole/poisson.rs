@@ -216,7 +216,7 @@ pub fn poisson_points(
     let d = params.min_dist;
     if !d.is_finite() || d <= 0.0 {
         return Err(Error::setting(
-            "dipole.min_dist",
+            "integrator.min_sample_distance",
             format!("must be a positive finite distance, got {d}"),
         ));
     }
@@ -241,7 +241,7 @@ pub fn poisson_points(
     let bound = 2.0 * surf.total / (std::f64::consts::PI * 0.25 * (d as f64).powi(2));
     if bound > params.max_points as f64 {
         return Err(Error::setting(
-            "dipole.min_dist",
+            "integrator.min_sample_distance",
             format!(
                 "{d} is too small for {:.4} units² of translucent surface (up to {bound:.0} points, limit {})",
                 surf.total, params.max_points
@@ -470,7 +470,10 @@ mod tests {
         let m = quad(1.0, 1);
         for d in [0.0, -1.0, f32::NAN] {
             let e = poisson_points(&[&m], &params(d), 1).unwrap_err();
-            assert!(e.to_string().starts_with("dipole.min_dist"), "{e}");
+            assert!(
+                e.to_string().starts_with("integrator.min_sample_distance"),
+                "{e}"
+            );
         }
         let e = poisson_points(&[&m], &params(1e-5), 1).unwrap_err();
         assert!(e.to_string().contains("too small"), "{e}");

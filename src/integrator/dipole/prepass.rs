@@ -1,0 +1,127 @@
+//! The dipole pre-pass (lecture, "Preprocess"): Poisson-disk points on each
+//! group's meshes, then the direct irradiance at every point from every
+//! light, E = Σ Li·max(0, n·ωi)·Tr, shadowed by surfaces and volumes
+//! (lecture, "Compute irradiance values at sample points": direct lighting
+//! only, as pbrt-v2).
+//!
+//! Determinism: points come from `poisson_points` (sequential darts keyed by
+//! candidate index, order-independent area estimate); each point's shadow-ray
+//! offsets are keyed by (seed, group, point index); the parallel loops are
+//! indexed and collected in order, so nothing depends on threads or timing.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::octree::IrradiancePoint;
+use super::poisson::{poisson_points, PoissonParams, SurfacePoint};
+use super::Group;
+use crate::error::Result;
+use crate::integrator::single::light_transmittance;
+use crate::math::Ray;
+use crate::render::Prepared;
+use crate::sampler::{mix64, Sampler};
+use crate::scene::Scene;
+use crate::Rgb;
+
+/// Sampler domain of the irradiance shadow rays (plus the group index).
+const DOMAIN_IRRADIANCE: u64 = 0x6972_7261_6400_0000;
+
+/// Timings and counts of one pre-pass (zero when loaded from a cache).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PrepassStats {
+    pub points: usize,
+    pub poisson_seconds: f64,
+    pub irradiance_seconds: f64,
+    pub octree_seconds: f64,
+    pub shadow_rays: u64,
+}
+
+/// The seed of group `g`'s dart throwing: groups get unrelated streams.
+pub fn group_seed(seed: u64, g: usize) -> u64 {
+    mix64(seed ^ mix64(0x7373_7300 + g as u64))
+}
+
+/// Points and irradiance of every group, in group order.
+pub fn run(
+    scene: &Scene,
+    prep: &Prepared,
+    groups: &[Group],
+    seed: u64,
+) -> Result<(PrepassStats, Vec<Vec<IrradiancePoint>>)> {
+    let mut stats = PrepassStats::default();
+    let mut out = Vec::with_capacity(groups.len());
+    for (gi, g) in groups.iter().enumerate() {
+        if prep.lights.is_empty() {
+            // pbrt-v2 skips the pre-pass without lights: Mo is 0 everywhere.
+            out.push(Vec::new());
+            continue;
+        }
+        let t = Instant::now();
+        let meshes: Vec<_> = g
+            .meshes
+            .iter()
+            .map(|&i| &scene.meshes[i as usize])
+            .collect();
+        let params = PoissonParams {
+            min_dist: g.min_dist,
+            ..PoissonParams::default()
+        };
+        let pts = poisson_points(&meshes, &params, group_seed(seed, gi))?;
+        stats.poisson_seconds += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (lit, rays) = irradiance(prep, &pts, seed, gi);
+        stats.irradiance_seconds += t.elapsed().as_secs_f64();
+        stats.shadow_rays += rays;
+        stats.points += lit.len();
+        out.push(lit);
+    }
+    Ok((stats, out))
+}
+
+/// Direct irradiance at each point from all of `prep`'s lights, and the
+/// number of shadow rays traced.
+pub fn irradiance(
+    prep: &Prepared,
+    pts: &[SurfacePoint],
+    seed: u64,
+    group: usize,
+) -> (Vec<IrradiancePoint>, u64) {
+    let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
+    // Start shadow rays just off the surface: the accel ignores hits within
+    // epsilon of the origin, the offset keeps grazing rays off neighbours.
+    let lift = 2.0 * prep.accel.epsilon();
+    let step = prep.integrator.shadow_step();
+    let res: Vec<(IrradiancePoint, u32)> = pts
+        .par_iter()
+        .enumerate()
+        .map(|(i, sp)| {
+            let s = Sampler::for_domain(seed, DOMAIN_IRRADIANCE + group as u64, i as u64);
+            let p = sp.p + sp.n * lift;
+            let mut e = Rgb::ZERO;
+            let mut rays = 0;
+            for (j, light) in prep.lights.iter().enumerate() {
+                let ls = light.sample_li(p);
+                let cos = sp.n.dot(ls.wi);
+                if cos <= 0.0 || ls.li == Rgb::ZERO {
+                    continue;
+                }
+                let tr =
+                    light_transmittance(&prep.medium, &occluded, p, &ls, step, s.get(j as u64));
+                rays += 1;
+                e += ls.li * cos * tr;
+            }
+            (
+                IrradiancePoint {
+                    p: sp.p,
+                    n: sp.n,
+                    e,
+                    area: sp.area,
+                },
+                rays,
+            )
+        })
+        .collect();
+    let rays = res.iter().map(|r| r.1 as u64).sum();
+    (res.into_iter().map(|r| r.0).collect(), rays)
+}
