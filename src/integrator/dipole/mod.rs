@@ -36,8 +36,8 @@ pub use prepass::PrepassStats;
 /// derived (the brute-force pre-pass cost and the cache size grow with it).
 pub const DERIVED_MAX_POINTS: f64 = 200_000.0;
 /// Dart throwing until 2000 rejections in a row fills a surface with about
-/// A/(0.67·d²) points (measured on a plane; see `derived_distance`).
-pub const POINTS_PER_AREA_D2: f64 = 1.0 / 0.67;
+/// A/(0.6·d²) points (measured: 0.60 on the slab test, 0.62 on the sphere).
+pub const POINTS_PER_AREA_D2: f64 = 1.0 / 0.6;
 
 /// The translucent meshes of one medium and their irradiance samples.
 #[derive(Clone, Debug)]
@@ -110,15 +110,16 @@ pub fn plan_groups(scene: &Scene) -> Result<Vec<Group>> {
     Ok(groups)
 }
 
-/// Default min_sample_distance: the smallest mean free path 1/σ't over the
-/// channels (Jensen & Buhler 2002 space samples by the mean free path; Rd
-/// peaks within zr = 1/σ't of the entry point), raised where needed so that
+/// Default min_sample_distance: half the smallest mean free path 1/σ't over
+/// the channels (Jensen & Buhler 2002 space samples by the mean free path; Rd
+/// peaks within zr = 1/σ't of the entry point, and a full mean free path
+/// measured 4% low on the slab test), raised where needed so that
 /// all translucent surfaces together get at most ~DERIVED_MAX_POINTS points.
 /// pbrt-v2 instead defaults to a fixed 0.25 scene units.
 pub fn derived_distance(p: &SubsurfaceParams, total_area: f64) -> f32 {
-    let mfp = 1.0 / (p.sigma_a + p.sigma_prime_s).max_element();
+    let half_mfp = 0.5 / (p.sigma_a + p.sigma_prime_s).max_element();
     let floor = (POINTS_PER_AREA_D2 * total_area / DERIVED_MAX_POINTS).sqrt() as f32;
-    mfp.max(floor)
+    half_mfp.max(floor)
 }
 
 impl DipoleState {

@@ -54,6 +54,32 @@ impl Default for PoissonParams {
 }
 
 const DOMAIN_DARTS: u64 = 0x6461_7274;
+/// Candidates tested in parallel per round of dart throwing.
+const DART_BATCH: u64 = 2048;
+
+/// FNV-style hash of a cell key, finished by splitmix: the std SipHash
+/// dominated the dart loop (27 lookups per candidate).
+#[derive(Default)]
+struct CellHasher(u64);
+
+impl std::hash::Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        crate::sampler::mix64(self.0)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.0 = (self.0 ^ *b as u64).wrapping_mul(0x100_0000_01b3);
+        }
+    }
+    fn write_i32(&mut self, v: i32) {
+        self.0 = (self.0 ^ v as u32 as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    }
+    fn write_usize(&mut self, v: usize) {
+        self.0 ^= v as u64;
+    }
+}
+
+type CellMap = HashMap<[i32; 3], Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>;
 const DOMAIN_AREA: u64 = 0x6172_6561;
 
 /// All triangles of the translucent meshes, with an area CDF for picking.
@@ -134,7 +160,7 @@ impl Surface {
 /// Uniform hash grid of cell size `cell` over accepted point indices.
 struct Grid {
     cell: f32,
-    cells: HashMap<[i32; 3], Vec<u32>>,
+    cells: CellMap,
 }
 
 impl Grid {
@@ -251,22 +277,37 @@ pub fn poisson_points(
 
     let mut grid = Grid {
         cell: d,
-        cells: HashMap::new(),
+        cells: CellMap::default(),
     };
     let mut pts: Vec<SurfacePoint> = Vec::new();
     let mut rejections = 0u32;
-    let mut candidate = 0u64;
-    while rejections < params.max_rejections {
-        let mut s = Sampler::for_domain(seed, DOMAIN_DARTS, candidate);
-        candidate += 1;
-        let (p, n) = surf.sample([s.next_1d(), s.next_1d(), s.next_1d()]);
-        if grid.any_within(&pts, p, d) {
-            rejections += 1;
-            continue;
+    // Darts in batches: candidates are tested in parallel against the points
+    // accepted before the batch, then the survivors in candidate order
+    // against everything accepted so far. That accepts exactly the points
+    // the sequential loop would, stopping at the same candidate.
+    let mut base = 0u64;
+    'darts: loop {
+        let batch: Vec<(Vec3A, Vec3A, bool)> = (base..base + DART_BATCH)
+            .into_par_iter()
+            .map(|c| {
+                let mut s = Sampler::for_domain(seed, DOMAIN_DARTS, c);
+                let (p, n) = surf.sample([s.next_1d(), s.next_1d(), s.next_1d()]);
+                (p, n, !grid.any_within(&pts, p, d))
+            })
+            .collect();
+        base += DART_BATCH;
+        for (p, n, free) in batch {
+            if !free || grid.any_within(&pts, p, d) {
+                rejections += 1;
+                if rejections >= params.max_rejections {
+                    break 'darts;
+                }
+                continue;
+            }
+            rejections = 0;
+            grid.insert(p, pts.len() as u32);
+            pts.push(SurfacePoint { p, n, area: 0.0 });
         }
-        rejections = 0;
-        grid.insert(p, pts.len() as u32);
-        pts.push(SurfacePoint { p, n, area: 0.0 });
     }
 
     // Voronoi areas: each sample's nearest point is a pure function of the
@@ -437,7 +478,7 @@ mod tests {
         let mut s = Sampler::for_domain(8, 0, 0);
         let mut grid = Grid {
             cell: 0.1,
-            cells: HashMap::new(),
+            cells: CellMap::default(),
         };
         let mut pts = Vec::new();
         for i in 0..200 {

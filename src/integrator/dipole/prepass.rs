@@ -27,6 +27,12 @@ use crate::Rgb;
 /// Sampler domain of the irradiance shadow rays (plus the group index).
 const DOMAIN_IRRADIANCE: u64 = 0x6972_7261_6400_0000;
 
+/// Uniform area samples per point for the Voronoi areas: each area is off
+/// by ~1/sqrt(64) = 12%, but Mo sums tens of points and those errors
+/// average out (the slab test holds 3% with it); the nearest-point search
+/// dominates the pre-pass, so 4× fewer samples is ~4× faster than 256.
+pub const AREA_SAMPLES: u32 = 64;
+
 /// Timings and counts of one pre-pass (zero when loaded from a cache).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PrepassStats {
@@ -65,6 +71,7 @@ pub fn run(
             .collect();
         let params = PoissonParams {
             min_dist: g.min_dist,
+            area_samples_per_point: AREA_SAMPLES,
             ..PoissonParams::default()
         };
         let pts = poisson_points(&meshes, &params, group_seed(seed, gi))?;
