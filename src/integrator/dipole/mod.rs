@@ -35,9 +35,10 @@ pub use prepass::PrepassStats;
 /// At most about this many irradiance samples when min_sample_distance is
 /// derived (the brute-force pre-pass cost and the cache size grow with it).
 pub const DERIVED_MAX_POINTS: f64 = 200_000.0;
-/// Dart throwing until 2000 rejections in a row fills a surface with about
-/// A/(0.6·d²) points (measured: 0.60 on the slab test, 0.62 on the sphere).
-pub const POINTS_PER_AREA_D2: f64 = 1.0 / 0.6;
+/// Dart throwing until 2000 rejections in a row fills a surface of area A
+/// with about 0.6·A/d² points (measured: 0.60 on the slab test, 0.61 on the
+/// sphere fixture).
+pub const POINTS_PER_AREA_D2: f64 = 0.6;
 
 /// The translucent meshes of one medium and their irradiance samples.
 #[derive(Clone, Debug)]
