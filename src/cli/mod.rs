@@ -7,6 +7,7 @@ pub mod direct;
 mod farm;
 pub mod info;
 mod merge;
+mod prepass;
 mod preview;
 mod render;
 
@@ -41,6 +42,8 @@ pub enum Command {
     Preview(preview::PreviewArgs),
     /// Write job descriptions (OpenJD, Slurm, Kubernetes) for a tiled render.
     Farm(farm::FarmArgs),
+    /// Compute the subsurface (dipole) pre-pass of a scene once, for `render --prepass`.
+    Prepass(prepass::PrepassArgs),
 }
 
 /// Run the CLI; returns the process exit status.
@@ -71,5 +74,6 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Merge(a) => merge::run(a),
         Command::Preview(a) => preview::run(a),
         Command::Farm(a) => farm::run(a),
+        Command::Prepass(a) => prepass::run(a),
     }
 }

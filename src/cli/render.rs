@@ -43,16 +43,20 @@ pub struct RenderArgs {
     /// JOB_COMPLETION_INDEX, a farm's task index).
     #[arg(long, requires = "tile")]
     pub tile_env: Option<String>,
+    /// Reuse the subsurface pre-pass written by `murk prepass` (same scene and seed).
+    #[arg(long)]
+    pub prepass: Option<PathBuf>,
 }
 
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
 fn tile_of(
     a: &RenderArgs,
-    prep: &Prepared,
+    width: u32,
+    height: u32,
 ) -> Result<Option<(crate::farm::TileIndex, [u32; 4], PathBuf)>> {
     let Some(t) = &a.tile else { return Ok(None) };
     let t = crate::farm::tile_from_args(t, a.tile_env.as_deref(), |k| std::env::var(k).ok())?;
-    let window = t.window(prep.width, prep.height)?;
+    let window = t.window(width, height)?;
     Ok(Some((t, window, crate::farm::tile_path(&a.output, t))))
 }
 
@@ -123,8 +127,7 @@ impl Progress {
 
 pub fn run(a: RenderArgs) -> Result<i32> {
     let scene = super::direct::load_render_input(&a.scene, &a.direct)?;
-    let prep = Prepared::new(&scene)?;
-    let tile = tile_of(&a, &prep)?;
+    let tile = tile_of(&a, scene.film.width, scene.film.height)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),
         seed: a.seed.unwrap_or(scene.film.seed),
@@ -135,6 +138,8 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
     check_output_dir(&output)?;
     let pool = pool(a.threads)?;
+    // The subsurface pre-pass runs on the same pool and seed as the render.
+    let prep = pool.install(|| Prepared::with_prepass(&scene, rs.seed, a.prepass.as_deref()))?;
     let pixels = tile.as_ref().map_or(prep.width * prep.height, |t| {
         let [x0, x1, y0, y1] = t.1;
         (x1 - x0) * (y1 - y0)
