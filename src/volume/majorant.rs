@@ -9,7 +9,7 @@
 use glam::{Affine3A, Vec3};
 
 use crate::math::Ray;
-use crate::volume::{march_plain, Density, Region};
+use crate::volume::{Density, Region};
 
 /// Voxels per cell edge at the finest; coarsened for huge index boxes.
 const CELL: i32 = 8;
@@ -73,39 +73,6 @@ impl MajorantGrid {
         self.max.iter().filter(|v| **v == 0.0).count() as f32 / self.max.len().max(1) as f32
     }
 
-    /// Cell index and the ray parameter where the ray leaves that cell.
-    /// Border cells extend to infinity: lookups outside clamp into them.
-    #[inline]
-    #[allow(clippy::needless_range_loop)]
-    fn cell_exit(&self, cr: &Ray, t: f32) -> (usize, f32) {
-        let c = cr.at(t).floor();
-        let ci = [
-            (c.x as i32).clamp(0, self.dims[0] - 1),
-            (c.y as i32).clamp(0, self.dims[1] - 1),
-            (c.z as i32).clamp(0, self.dims[2] - 1),
-        ];
-        let mut t_exit = f32::INFINITY;
-        for a in 0..3 {
-            let d = cr.d[a];
-            let bound = if d > 0.0 {
-                if ci[a] == self.dims[a] - 1 {
-                    continue;
-                }
-                (ci[a] + 1) as f32
-            } else if d < 0.0 {
-                if ci[a] == 0 {
-                    continue;
-                }
-                ci[a] as f32
-            } else {
-                continue;
-            };
-            t_exit = t_exit.min((bound - cr.o[a]) / d);
-        }
-        let idx = ((ci[2] * self.dims[1] + ci[1]) * self.dims[0] + ci[0]) as usize;
-        (idx, t_exit)
-    }
-
     /// Lookup space → continuous cell coordinates.
     pub fn to_cell(&self) -> &Affine3A {
         &self.to_cell
@@ -113,92 +80,138 @@ impl MajorantGrid {
 
     /// The first `t' ≥ t` before `tend` where the cell-space ray `cr` enters a
     /// non-empty cell (∞ when none): density is exactly 0 on `[t, t')`.
-    /// A 3D DDA over the cells (Amanatides & Woo 1987).
-    #[allow(clippy::needless_range_loop)]
     pub fn next_nonempty(&self, cr: &Ray, t: f32, tend: f32) -> f32 {
-        let c = cr.at(t).floor();
-        let mut ci = [c.x as i32, c.y as i32, c.z as i32];
-        let mut t_next = [f32::INFINITY; 3];
-        let mut delta = [f32::INFINITY; 3];
-        let mut stepv = [0i32; 3];
-        for a in 0..3 {
-            ci[a] = ci[a].clamp(0, self.dims[a] - 1);
-            let d = cr.d[a];
-            if d > 0.0 {
-                stepv[a] = 1;
-                delta[a] = 1.0 / d;
-                if ci[a] < self.dims[a] - 1 {
-                    t_next[a] = ((ci[a] + 1) as f32 - cr.o[a]) / d;
-                }
-            } else if d < 0.0 {
-                stepv[a] = -1;
-                delta[a] = -1.0 / d;
-                if ci[a] > 0 {
-                    t_next[a] = (ci[a] as f32 - cr.o[a]) / d;
-                }
-            }
-        }
+        let mut dda = Dda::new(self, cr, t);
         let mut t_cur = t;
         loop {
-            let idx = ((ci[2] * self.dims[1] + ci[1]) * self.dims[0] + ci[0]) as usize;
-            if self.max[idx] != 0.0 {
+            if self.max[dda.index(self)] != 0.0 {
                 return t_cur;
             }
-            let a = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
-                0
-            } else if t_next[1] <= t_next[2] {
-                1
-            } else {
-                2
-            };
-            if t_next[a] >= tend {
+            let exit = dda.exit();
+            if exit >= tend {
                 return f32::INFINITY;
             }
-            t_cur = t_cur.max(t_next[a]);
-            ci[a] += stepv[a];
-            let border = if stepv[a] > 0 { self.dims[a] - 1 } else { 0 };
-            t_next[a] = if ci[a] == border {
-                f32::INFINITY
-            } else {
-                t_next[a] + delta[a]
-            };
+            t_cur = t_cur.max(exit);
+            dda.advance(self);
         }
     }
 
-    /// The plain march's sum (see `march_plain`) with empty cells skipped.
+    /// The plain march's sum (see `march_plain`) with empty cells skipped:
+    /// the same terms in the same order, so the same bits.
     pub fn march(&self, region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
-        if self.dims.iter().any(|d| *d <= 0) {
-            return march_plain(region, r, t0, t1, step, offset);
-        }
         let cr = r.transformed(&self.to_cell);
+        let inv_step = 1.0 / step;
         let mut i = 0u32;
         let mut sum = 0.0;
-        loop {
-            let mut t = t0 + (offset + i as f32) * step;
-            if t >= t1 {
-                break;
+        let mut t = t0 + offset * step;
+        let mut dda = Dda::new(self, &cr, t);
+        while t < t1 {
+            // Cells the lattice jumps over hold no sample.
+            while dda.exit() <= t {
+                dda.advance(self);
             }
-            let (cell, t_exit) = self.cell_exit(&cr, t);
-            if self.max[cell] == 0.0 {
+            let t_exit = dda.exit();
+            if self.max[dda.index(self)] == 0.0 {
                 // First lattice sample at or past the exit; always advance.
-                let next = ((t_exit - t0) / step - offset).ceil();
+                let next = ((t_exit - t0) * inv_step - offset).ceil();
                 i = if next.is_finite() && next > (i + 1) as f32 {
                     next as u32
                 } else {
                     i + 1
                 };
-                continue;
+            } else {
+                loop {
+                    sum += region.density.at_lookup(&region.extent, r.at(t));
+                    i += 1;
+                    t = t0 + (offset + i as f32) * step;
+                    if t >= t1 || t >= t_exit {
+                        break;
+                    }
+                }
             }
-            // Accumulate the same terms, in the same order, as march_plain.
-            loop {
-                sum += region.density.at_lookup(&region.extent, r.at(t));
-                i += 1;
-                t = t0 + (offset + i as f32) * step;
-                if t >= t1 || t >= t_exit {
-                    break;
+            t = t0 + (offset + i as f32) * step;
+        }
+        sum * step
+    }
+}
+
+/// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells
+/// extend to infinity, as lookups outside the grid clamp into them.
+struct Dda {
+    ci: [i32; 3],
+    t_next: [f32; 3],
+    delta: [f32; 3],
+    stepv: [i32; 3],
+}
+
+impl Dda {
+    #[inline]
+    #[allow(clippy::needless_range_loop)]
+    fn new(g: &MajorantGrid, cr: &Ray, t: f32) -> Dda {
+        let c = cr.at(t).floor();
+        let mut dda = Dda {
+            ci: [c.x as i32, c.y as i32, c.z as i32],
+            t_next: [f32::INFINITY; 3],
+            delta: [f32::INFINITY; 3],
+            stepv: [0; 3],
+        };
+        for a in 0..3 {
+            let ci = dda.ci[a].clamp(0, g.dims[a] - 1);
+            dda.ci[a] = ci;
+            let d = cr.d[a];
+            if d > 0.0 {
+                dda.stepv[a] = 1;
+                dda.delta[a] = 1.0 / d;
+                if ci < g.dims[a] - 1 {
+                    dda.t_next[a] = ((ci + 1) as f32 - cr.o[a]) / d;
+                }
+            } else if d < 0.0 {
+                dda.stepv[a] = -1;
+                dda.delta[a] = -1.0 / d;
+                if ci > 0 {
+                    dda.t_next[a] = (ci as f32 - cr.o[a]) / d;
                 }
             }
         }
-        sum * step
+        dda
+    }
+
+    #[inline]
+    fn index(&self, g: &MajorantGrid) -> usize {
+        ((self.ci[2] * g.dims[1] + self.ci[1]) * g.dims[0] + self.ci[0]) as usize
+    }
+
+    #[inline]
+    fn axis(&self) -> usize {
+        let t = &self.t_next;
+        if t[0] <= t[1] && t[0] <= t[2] {
+            0
+        } else if t[1] <= t[2] {
+            1
+        } else {
+            2
+        }
+    }
+
+    /// Where the ray leaves the current cell.
+    #[inline]
+    fn exit(&self) -> f32 {
+        self.t_next[self.axis()]
+    }
+
+    /// Step into the next cell along the ray (a no-op past the last one).
+    #[inline]
+    fn advance(&mut self, g: &MajorantGrid) {
+        let a = self.axis();
+        if self.t_next[a] == f32::INFINITY {
+            return;
+        }
+        self.ci[a] += self.stepv[a];
+        let border = if self.stepv[a] > 0 { g.dims[a] - 1 } else { 0 };
+        self.t_next[a] = if self.ci[a] == border {
+            f32::INFINITY
+        } else {
+            self.t_next[a] + self.delta[a]
+        };
     }
 }
