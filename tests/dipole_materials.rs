@@ -64,3 +64,26 @@ fn gltf_fixture_resolves_and_bad_settings_name_the_material() {
     });
     assert!(e.contains("subsurface.sigma_prime_s: missing"), "{e}");
 }
+
+#[test]
+fn bad_gltf_extras_name_the_file_and_the_material() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("fixtures/gltf/translucent_sphere.gltf")).unwrap();
+    assert!(text.contains("\"Skimmilk\""));
+    let dir = tempfile::tempdir().unwrap();
+    let bad = text.replacen("\"preset\": \"Skimmilk\"", "\"preset\": \"Milk\"", 1);
+    assert_ne!(bad, text, "fixture layout changed");
+    std::fs::write(dir.path().join("bad.gltf"), bad).unwrap();
+    let scene = std::fs::read_to_string(root.join("fixtures/scenes/translucent_sphere.toml"))
+        .unwrap()
+        .replace("../gltf/translucent_sphere.gltf", "bad.gltf");
+    assert!(scene.contains("bad.gltf"), "scene layout changed");
+    std::fs::write(dir.path().join("s.toml"), scene).unwrap();
+    let e = load_scene(&dir.path().join("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bad.gltf") && e.contains("material \"Skimmilk\": subsurface.preset"),
+        "{e}"
+    );
+}

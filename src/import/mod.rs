@@ -63,6 +63,15 @@ pub fn load_mesh_entry(
         }
     };
     scene_file::hash_file(hash, &path)?;
+    // Check translucent materials here, where the file they came from is known.
+    for mesh in &loaded.meshes {
+        if let crate::scene::Material::Subsurface(s) = &mesh.material {
+            if m.material.is_none() {
+                crate::bssrdf::material::resolve(s, &mesh.material_name)
+                    .map_err(|e| e.in_file(&path))?;
+            }
+        }
+    }
     if let Some(mat) = &m.material {
         let material = mat.to_material(&format!("{field}.material"))?;
         for mesh in &mut loaded.meshes {
