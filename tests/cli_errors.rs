@@ -147,3 +147,28 @@ fn unwritable_output_leaves_nothing() {
     assert!(!exists);
     assert!(err.contains("missing-folder"), "{err}");
 }
+
+#[test]
+fn degenerate_settings_are_refused() {
+    expect_error(
+        &GOOD.replace("height = 8", "height = 0"),
+        &["scene.toml", "film.height"],
+    );
+    expect_error(
+        &GOOD.replace(
+            "spp = 1",
+            "spp = 1\n[integrator]\nkind = \"emission\"\nstep = 1e-30",
+        ),
+        &["scene.toml", "integrator.step"],
+    );
+    let m = "transform = { matrix = [1,0,0,0, 0,1,0,0, 0,0,1,0, 1,0,0,1] }";
+    expect_error(
+        &GOOD.replace("sigma_a = [1, 1, 1]", &format!("sigma_a = [1, 1, 1]\n{m}")),
+        &["volume[0].transform.matrix", "last row"],
+    );
+    let s = "transform = { scale = [1e-30, 1, 1] }";
+    expect_error(
+        &GOOD.replace("sigma_a = [1, 1, 1]", &format!("sigma_a = [1, 1, 1]\n{s}")),
+        &["volume[0].transform.scale"],
+    );
+}

@@ -49,6 +49,7 @@ fn film() -> Film {
             let p = f.get_mut(x, y);
             p.beauty = Rgb::new(v(0.0), v(1.0), v(2.0));
             p.transmittance = Rgb::new(0.5, 0.25, 0.125);
+            p.alpha = 1.0 - murk::math::luminance(p.transmittance);
             p.emission = Rgb::new(v(3.0), v(4.0), v(5.0));
             p.single_scatter = Rgb::new(v(6.0), v(7.0), v(8.0));
             p.surface = Rgb::new(v(9.0), v(10.0), v(11.0));
@@ -91,12 +92,7 @@ fn expected(film: &Film) -> Vec<(String, Vec<f32>)> {
         }
     };
     rgb("", &|p| p.beauty, &mut out);
-    out.push((
-        "A".into(),
-        px.iter()
-            .map(|p| 1.0 - murk::math::luminance(p.transmittance))
-            .collect(),
-    ));
+    out.push(("A".into(), px.iter().map(|p| p.alpha).collect()));
     rgb("transmittance", &|p| p.transmittance, &mut out);
     rgb("emission", &|p| p.emission, &mut out);
     rgb("single_scatter", &|p| p.single_scatter, &mut out);

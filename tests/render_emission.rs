@@ -243,3 +243,44 @@ fn same_seed_is_bit_identical_across_threads_and_crops() {
     let other_seed = render_scene(&scene, 3, 12, None);
     assert_ne!(bits(&one), bits(&other_seed));
 }
+
+#[test]
+fn emission_grid_glows_where_the_density_is_empty() {
+    use murk::math::Ray;
+    use murk::volume::{Density, Medium, Region, SparseGrid};
+    // Density in a block at x = 0..3, heat in a block at x = 30..33: the
+    // majorant of the density must not hide the heat.
+    let block = |x0: i32| {
+        let mut v = Vec::new();
+        for x in x0..x0 + 4 {
+            for y in 0..4 {
+                for z in 0..4 {
+                    v.push(([x, y, z], 1.0f32));
+                }
+            }
+        }
+        v
+    };
+    let xf = glam::Affine3A::from_scale(glam::Vec3::splat(0.1));
+    let density = SparseGrid::from_voxels(block(0), xf);
+    let heat = SparseGrid::from_voxels(block(30), xf);
+    let extent = density.world_bounds().union(&heat.world_bounds());
+    let mut r = Region::homogeneous(extent, Rgb::splat(0.5), Rgb::ZERO, Rgb::splat(2.0));
+    r.density = Density::Sparse(density);
+    r.emission = Some(Density::Sparse(heat));
+    let medium = Medium::new(vec![r]);
+    let ray = Ray::new(glam::Vec3A::new(3.15, 0.15, -1.0), glam::Vec3A::Z);
+    let s = Sampler::new(1, 0, 0, 0);
+    let got = murk::integrator::emission::integrate(&medium, &ray, f32::INFINITY, 0.01, &s)
+        .emission
+        .x;
+    // No density along this ray: emission = ∫ Le·heat dt, by fine quadrature.
+    let n = 100_000;
+    let (t0, t1) = (0.5f32, 1.6f32);
+    let dt = (t1 - t0) / n as f32;
+    let want: f32 = (0..n)
+        .map(|i| medium.lve(ray.at(t0 + (i as f32 + 0.5) * dt)).x * dt)
+        .sum();
+    assert!(want > 0.2, "{want}");
+    assert!((got - want).abs() < 0.02 * want, "{got} vs {want}");
+}

@@ -134,3 +134,21 @@ fn written_files_read_back_in_openvdb() {
         len(&raw)
     );
 }
+
+#[test]
+fn nan_and_negative_densities_are_refused_on_read() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, v) in [("nan", f32::NAN), ("neg", -1.0)] {
+        let g = SparseGrid::from_voxels(
+            [([0, 0, 0], 1.0), ([1, 2, 3], v)],
+            Affine3A::from_scale(Vec3::splat(0.5)),
+        );
+        let p = dir.path().join(format!("{name}.vdb"));
+        write_vdb(&p, "density", &g, Compression::Zip).unwrap();
+        let e = read_grid(&p, None).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("{name}.vdb")) && e.contains("[1, 2, 3]"),
+            "{e}"
+        );
+    }
+}

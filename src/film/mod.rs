@@ -26,6 +26,9 @@ pub struct AovSample {
     pub subsurface: Rgb,
     /// Camera distance to the first surface, `f32::INFINITY` when none.
     pub z: f32,
+    /// Coverage: 1 where the sample hits a surface, else how much of the
+    /// background the volume hides, 1 − luminance(transmittance).
+    pub alpha: f32,
 }
 
 impl AovSample {
@@ -149,6 +152,7 @@ impl PixelAccumulator {
         a.surface += s.surface;
         a.mo += s.mo;
         a.subsurface += s.subsurface;
+        a.alpha += s.alpha;
         // Depth is not averaged: the nearest surface seen by any sample, as
         // renderers' "closest" Z filter does, so edges never float in between.
         a.z = a.z.min(s.z);
@@ -167,6 +171,7 @@ impl PixelAccumulator {
             mo: a.mo * inv,
             subsurface: a.subsurface * inv,
             z: a.z,
+            alpha: a.alpha * inv,
         }
     }
 }

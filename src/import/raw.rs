@@ -113,11 +113,18 @@ pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
             "missing (give it inline or in the .raw.json sidecar)",
         )
     })?;
-    if dims.iter().any(|d| *d <= 0 || *d > 1 << 16) {
+    if dims.iter().any(|d| *d <= 0) {
         return Err(Error::invalid(
             path,
             format!("{field}.dims"),
             format!("must be positive, got {dims:?}"),
+        ));
+    }
+    if dims.iter().any(|d| *d > 1 << 16) || dims.iter().product::<i64>() > 1 << 34 {
+        return Err(Error::invalid(
+            path,
+            format!("{field}.dims"),
+            format!("{dims:?} is too large (at most 65536 per axis, 2^34 voxels)"),
         ));
     }
     let dims = dims.map(|d| d as usize);

@@ -359,6 +359,18 @@ fn load_volume(
                     format!("must be finite, got {b}"),
                 ));
             }
+            // A density growing with height must stay within f32 over the extent.
+            let reach = ext.diagonal().length();
+            if b < 0.0 && -b * reach > 80.0 {
+                return Err(Error::invalid(
+                    path,
+                    set("b"),
+                    format!(
+                        "{b} grows the density by e^{:.0} across the extent (limit e^80)",
+                        -b * reach
+                    ),
+                ));
+            }
             let up = Vec3A::from(v.up.unwrap_or([0.0, 1.0, 0.0]));
             if !up.is_finite() || up.length_squared() == 0.0 {
                 return Err(Error::invalid(path, set("up"), "must be a non-zero vector"));

@@ -207,6 +207,14 @@ pub fn read_grid(path: impl AsRef<Path>, name: Option<&str>) -> Result<SparseGri
             format!("grid '{shown}' in {} has no active voxels", path.display()),
         ));
     }
+    // Densities scale σ and Le: a NaN or negative one would poison the image.
+    if let Some((ijk, v)) = grid.first_invalid() {
+        return Err(Error::invalid(
+            path,
+            format!("grid '{shown}'"),
+            format!("voxel {ijk:?} holds {v}; densities must be finite and >= 0"),
+        ));
+    }
     Ok(grid)
 }
 

@@ -12,7 +12,6 @@ use exr::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::film::{Aov, AovSample, Film};
-use crate::math::luminance;
 
 /// Metadata stored in the EXR header.
 ///
@@ -90,10 +89,8 @@ pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Re
                 for (c, name) in ["R", "G", "B"].iter().enumerate() {
                     channels.push(colour_channel(name, film, half, |p| p.beauty[c]));
                 }
-                // Coverage alpha: how much of the background the volume hides.
-                channels.push(colour_channel("A", film, half, |p| {
-                    1.0 - luminance(p.transmittance)
-                }));
+                // Coverage alpha (see AovSample::alpha).
+                channels.push(colour_channel("A", film, half, |p| p.alpha));
             }
             _ => {
                 for (c, comp) in ["R", "G", "B"].iter().enumerate() {
@@ -293,6 +290,7 @@ mod tests {
                 let p = f.get_mut(x, y);
                 p.beauty = Rgb::new(x as f32, y as f32, 0.25);
                 p.transmittance = Rgb::splat(0.25);
+                p.alpha = 0.75;
                 p.mo = Rgb::new(0.5, 1.5, x as f32 * 0.1);
                 p.z = if x == 4 { f32::INFINITY } else { y as f32 };
             }

@@ -158,7 +158,10 @@ pub fn render(
     }
     let total = ((x1 - x0) * (y1 - y0)) as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
-    let results: Vec<(Vec<AovSample>, RenderStats)> = tiles
+    // Each finished tile is copied into the film under a lock (a short
+    // copy per tile), so memory holds one film, not a film's worth of tiles.
+    let film = std::sync::Mutex::new(Film::new(prep.width, prep.height, window, prep.aovs()));
+    let stats = tiles
         .par_iter()
         .map(|&[tx0, tx1, ty0, ty1]| {
             let mut out = Vec::with_capacity(((tx1 - tx0) * (ty1 - ty0)) as usize);
@@ -177,25 +180,28 @@ pub fn render(
                     out.push(acc.mean());
                 }
             }
+            {
+                let mut f = film
+                    .lock()
+                    .expect("no render thread panics holding the film");
+                let w = tx1 - tx0;
+                for (i, p) in out.iter().enumerate() {
+                    *f.get_mut(tx0 + i as u32 % w, ty0 + i as u32 / w) = *p;
+                }
+            }
             let n = out.len() as u64;
             let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
             progress(d, total);
-            (out, stats)
+            stats
         })
-        .collect();
-    let mut film = Film::new(prep.width, prep.height, window, prep.aovs());
-    let mut stats = RenderStats::default();
-    for (tile, (pixels, st)) in tiles.iter().zip(results) {
-        let [tx0, tx1, ty0, _] = *tile;
-        let w = tx1 - tx0;
-        for (i, p) in pixels.into_iter().enumerate() {
-            let (x, y) = (tx0 + i as u32 % w, ty0 + i as u32 / w);
-            *film.get_mut(x, y) = p;
-        }
-        stats.samples += st.samples;
-        stats.steps += st.steps;
-        stats.shadow_rays += st.shadow_rays;
-    }
+        .reduce(RenderStats::default, |a, b| RenderStats {
+            samples: a.samples + b.samples,
+            steps: a.steps + b.steps,
+            shadow_rays: a.shadow_rays + b.shadow_rays,
+        });
+    let film = film
+        .into_inner()
+        .expect("no render thread panics holding the film");
     Ok((film, stats))
 }
 
@@ -264,9 +270,13 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
             };
             out.surface = v.tr * ls;
             out.z = h.t;
+            out.alpha = 1.0;
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }
-        None => out.beauty = v.tr * prep.background + v.emission + v.scatter,
+        None => {
+            out.beauty = v.tr * prep.background + v.emission + v.scatter;
+            out.alpha = 1.0 - crate::math::luminance(v.tr);
+        }
     }
     (out, v)
 }

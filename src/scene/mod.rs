@@ -30,7 +30,35 @@ impl Scene {
         self.camera.validate()?;
         self.film.validate()?;
         self.integrator.validate()?;
-        self.background.validate()
+        self.background.validate()?;
+        self.validate_steps()
+    }
+
+    /// A march step so small that one ray through the volumes takes more
+    /// than 10⁷ steps is a typo, not a render: refuse it instead of hanging.
+    fn validate_steps(&self) -> crate::error::Result<()> {
+        let Some(b) = self
+            .volumes
+            .iter()
+            .map(|v| v.world_bounds())
+            .reduce(|a, b| a.union(&b))
+        else {
+            return Ok(());
+        };
+        let reach = b.diagonal().length();
+        let it = &self.integrator;
+        for (field, step) in [
+            ("integrator.step", it.step),
+            ("integrator.shadow_step", it.shadow_step()),
+        ] {
+            if reach / step > 1e7 {
+                return Err(crate::error::Error::setting(
+                    field,
+                    format!("{step:e} takes over 10^7 steps across the volumes ({reach} wide)"),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 

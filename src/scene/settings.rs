@@ -73,17 +73,13 @@ fn default_spp() -> u32 {
 
 impl FilmSettings {
     pub fn validate(&self) -> Result<()> {
-        if self.width == 0 || self.height == 0 {
-            return Err(Error::setting(
-                "film.width",
-                format!(
-                    "image size must be positive, got {}x{}",
-                    self.width, self.height
-                ),
-            ));
-        }
-        if self.width > 1 << 16 || self.height > 1 << 16 {
-            return Err(Error::setting("film.width", "image larger than 65536"));
+        for (field, v) in [("film.width", self.width), ("film.height", self.height)] {
+            if v == 0 {
+                return Err(Error::setting(field, "must be at least 1 pixel"));
+            }
+            if v > 1 << 16 {
+                return Err(Error::setting(field, format!("{v} is larger than 65536")));
+            }
         }
         if self.spp == 0 {
             return Err(Error::setting("film.spp", "must be at least 1"));
@@ -211,6 +207,13 @@ impl TransformSettings {
             if m.iter().any(|v| !v.is_finite()) {
                 return Err(Error::setting(format!("{field}.matrix"), "not finite"));
             }
+            // An affine map: the last row must be 0 0 0 1 (no projection).
+            if m[12..16] != [0.0, 0.0, 0.0, 1.0] {
+                return Err(Error::setting(
+                    format!("{field}.matrix"),
+                    format!("last row must be [0, 0, 0, 1], got {:?}", &m[12..16]),
+                ));
+            }
             let mut a = [0f32; 16];
             a.copy_from_slice(m);
             let mat = Mat4::from_cols_array(&a).transpose();
@@ -226,10 +229,11 @@ impl TransformSettings {
         finite3(&format!("{field}.translate"), t)?;
         finite3(&format!("{field}.rotate"), r)?;
         finite3(&format!("{field}.scale"), s)?;
-        if s.contains(&0.0) {
+        // The same singularity test as `matrix` (a zero or vanishing factor).
+        if (s[0] * s[1] * s[2]).abs() < 1e-12 {
             return Err(Error::setting(
                 format!("{field}.scale"),
-                "has a zero factor",
+                format!("{s:?} is singular"),
             ));
         }
         let q = Quat::from_euler(

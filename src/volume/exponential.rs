@@ -34,17 +34,48 @@ impl ExponentialDensity {
         if len == 0.0 || t1 <= t0 {
             return 0.0;
         }
-        let l = (t1 - t0) * len;
-        let h0 = (ray.at(t0) - extent.min).dot(self.up);
-        let c = ray.d.dot(self.up) / len;
-        let d0 = self.a * (-self.b * h0).exp();
-        let bc = self.b * c;
-        // The series of (1 − e^(−x))/x keeps small b·c·L accurate.
-        let x = bc * l;
-        if x.abs() < 1e-4 {
-            d0 * l * (1.0 - 0.5 * x + x * x / 6.0)
+        // In f64, and as a difference of two exponentials that are each at
+        // most 1 inside the extent (b ≥ 0), so a steep falloff underflows to 0
+        // instead of forming 0·∞.
+        let l = ((t1 - t0) * len) as f64;
+        let h0 = (ray.at(t0) - extent.min).dot(self.up) as f64;
+        let c = (ray.d.dot(self.up) / len) as f64;
+        let (a, b) = (self.a as f64, self.b as f64);
+        let x = b * c * l;
+        let v = if x.abs() < 1e-4 {
+            // The series of (1 − e^(−x))/x keeps small b·c·L accurate.
+            a * (-b * h0).exp() * l * (1.0 - 0.5 * x + x * x / 6.0)
         } else {
-            d0 * (-(-x).exp_m1()) / bc
-        }
+            a * ((-b * h0).exp() - (-b * (h0 + c * l)).exp()) / (b * c)
+        };
+        v as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steep_falloff_stays_finite() {
+        let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+        let e = ExponentialDensity {
+            a: 1.0,
+            b: 1e30,
+            up: Vec3A::Y,
+        };
+        let down = Ray::new(Vec3A::new(0.0, 0.9, 0.0), -Vec3A::Y);
+        let v = e.integral(&ext, &down, 0.0, 1.9);
+        assert!(v.is_finite() && v >= 0.0, "{v}");
+        let e = ExponentialDensity {
+            a: 2.0,
+            b: 60.0,
+            up: Vec3A::Y,
+        };
+        // ∫ 2e^(−60h) dh over h ∈ [0, 2] = (2/60)(1 − e^(−120)), downwards or up.
+        let want = 2.0 / 60.0;
+        assert!((e.integral(&ext, &down, -0.1, 1.9) - want).abs() < 1e-6);
+        let up = Ray::new(Vec3A::new(0.0, -1.0, 0.0), Vec3A::Y);
+        assert!((e.integral(&ext, &up, 0.0, 2.0) - want).abs() < 1e-6);
     }
 }

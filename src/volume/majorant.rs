@@ -9,7 +9,7 @@
 use glam::{Affine3A, Vec3};
 
 use crate::math::Ray;
-use crate::volume::{Density, Region};
+use crate::volume::{Density, PreparedRegion, Region};
 
 /// Voxels per cell edge at the finest; coarsened for huge index boxes.
 const CELL: i32 = 8;
@@ -98,7 +98,16 @@ impl MajorantGrid {
 
     /// The plain march's sum (see `march_plain`) with empty cells skipped:
     /// the same terms in the same order, so the same bits.
-    pub fn march(&self, region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
+    pub fn march(
+        &self,
+        region: &PreparedRegion,
+        r: &Ray,
+        t0: f32,
+        t1: f32,
+        step: f32,
+        offset: f32,
+    ) -> f32 {
+        let (density, extent) = (&region.region.density, &region.lookup_extent);
         let cr = r.transformed(&self.to_cell);
         let inv_step = 1.0 / step;
         let mut i = 0u32;
@@ -121,7 +130,7 @@ impl MajorantGrid {
                 };
             } else {
                 loop {
-                    sum += region.density.at_lookup(&region.extent, r.at(t));
+                    sum += density.at_lookup(extent, r.at(t));
                     i += 1;
                     t = t0 + (offset + i as f32) * step;
                     if t >= t1 || t >= t_exit {

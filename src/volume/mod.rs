@@ -71,12 +71,19 @@ impl Density {
         }
     }
 
-    /// Density at `v` in lookup space (see `lookup_space`).
+    /// Density at `v` in lookup space (see `lookup_space`); `extent` is the
+    /// region's extent in that space (the dense grid checks its own).
     #[inline(always)]
     pub fn at_lookup(&self, extent: &Bounds3, v: Vec3A) -> f32 {
         match self {
             Density::Dense(g) => g.density_voxel(v),
-            Density::Sparse(g) => g.sample_index(v),
+            Density::Sparse(g) => {
+                if extent.inside(v) {
+                    g.sample_index(v)
+                } else {
+                    0.0
+                }
+            }
             Density::Constant | Density::Exponential(_) => self.at(extent, v),
         }
     }
@@ -141,8 +148,12 @@ pub struct PreparedRegion {
     /// World → the density's lookup space (voxel or index coordinates), so
     /// the march transforms a ray once and then reads voxels directly.
     pub to_lookup: Affine3A,
-    /// World → the emission grid's lookup space.
+    /// The extent in lookup space (index space is an axis-aligned scaling
+    /// of a VDB's world space, so the box stays a box).
+    pub lookup_extent: Bounds3,
+    /// World → the emission grid's lookup space, and the extent there.
     pub to_emission: Affine3A,
+    pub emission_extent: Bounds3,
     /// World → majorant cell coordinates (grids only).
     pub to_cell: Affine3A,
     pub sigma_t: Rgb,
@@ -157,6 +168,9 @@ impl PreparedRegion {
             .emission
             .as_ref()
             .map_or(to_volume, |e| e.lookup_space(&region.extent) * to_volume);
+        let in_space = |d: &Density| region.extent.transformed(&d.lookup_space(&region.extent));
+        let lookup_extent = in_space(&region.density);
+        let emission_extent = region.emission.as_ref().map_or(region.extent, in_space);
         let majorant = MajorantGrid::build(&region);
         let to_cell = majorant
             .as_ref()
@@ -165,7 +179,9 @@ impl PreparedRegion {
             sigma_t: region.sigma_t(),
             to_volume,
             to_lookup,
+            lookup_extent,
             to_emission,
+            emission_extent,
             to_cell,
             majorant,
             region,
@@ -186,6 +202,11 @@ impl PreparedRegion {
         let Some((a, b)) = self.intersect(ray, t, tmax) else {
             return f32::INFINITY;
         };
+        // The majorant bounds the density only; a separate emission grid
+        // may glow where the density is zero, so nothing is skipped.
+        if self.region.emission.is_some() {
+            return a;
+        }
         match &self.majorant {
             Some(m) => {
                 let t_ne = m.next_nonempty(&ray.transformed(&self.to_cell), a, b);
@@ -203,7 +224,7 @@ impl PreparedRegion {
     #[inline]
     pub fn density(&self, p: Vec3A) -> f32 {
         let q = self.to_lookup.transform_point3a(p);
-        self.region.density.at_lookup(&self.region.extent, q)
+        self.region.density.at_lookup(&self.lookup_extent, q)
     }
 
     /// Emitted radiance per unit length at a world-space point.
@@ -213,7 +234,7 @@ impl PreparedRegion {
             return Rgb::ZERO;
         }
         let d = match &self.region.emission {
-            Some(e) => e.at_lookup(&self.region.extent, self.to_emission.transform_point3a(p)),
+            Some(e) => e.at_lookup(&self.emission_extent, self.to_emission.transform_point3a(p)),
             None => self.density(p),
         };
         self.region.le * d
@@ -239,8 +260,8 @@ impl PreparedRegion {
             Density::Dense(_) | Density::Sparse(_) => {
                 let r = ray.transformed(&self.to_lookup);
                 let sum = match &self.majorant {
-                    Some(m) => m.march(&self.region, &r, t0, t1, step, offset),
-                    None => march_plain(&self.region, &r, t0, t1, step, offset),
+                    Some(m) => m.march(self, &r, t0, t1, step, offset),
+                    None => march_plain(self, &r, t0, t1, step, offset),
                 };
                 self.sigma_t * sum
             }
@@ -250,7 +271,15 @@ impl PreparedRegion {
 
 /// ∑ density(t_i)·Δ over `t_i = t0 + (offset + i)·step < t1` (pbrt-v2
 /// DensityRegion::tau), on a ray already in the density's lookup space.
-pub fn march_plain(region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset: f32) -> f32 {
+pub fn march_plain(
+    region: &PreparedRegion,
+    r: &Ray,
+    t0: f32,
+    t1: f32,
+    step: f32,
+    offset: f32,
+) -> f32 {
+    let (density, extent) = (&region.region.density, &region.lookup_extent);
     let mut sum = 0.0;
     let mut i = 0u32;
     loop {
@@ -260,7 +289,7 @@ pub fn march_plain(region: &Region, r: &Ray, t0: f32, t1: f32, step: f32, offset
         if t >= t1 {
             break;
         }
-        sum += region.density.at_lookup(&region.extent, r.at(t));
+        sum += density.at_lookup(extent, r.at(t));
         i += 1;
     }
     sum * step

@@ -100,7 +100,7 @@ impl<'a> MediumRay<'a> {
                 }
                 Density::Dense(_) | Density::Sparse(_) => {
                     // Identical to the majorant march (which only skips zeros).
-                    r.sigma_t * march_plain(&r.region, &rr.lookup, a, b, step, offset)
+                    r.sigma_t * march_plain(r, &rr.lookup, a, b, step, offset)
                 }
             };
         }
@@ -120,6 +120,8 @@ impl<'a> MediumRay<'a> {
                 continue;
             }
             let t_ne = match &r.majorant {
+                // See PreparedRegion::next_nonempty: emission grids are not bounded.
+                Some(_) if r.region.emission.is_some() => a,
                 Some(m) => {
                     let v = m.next_nonempty(&rr.cell, a, b);
                     if v > b {

@@ -374,6 +374,26 @@ impl SparseGrid {
         &self.s.leaves
     }
 
+    /// The first stored value (leaf voxel, active or not, or tile) that is
+    /// not a valid density: NaN, infinite or negative.
+    pub fn first_invalid(&self) -> Option<([i32; 3], f32)> {
+        let bad = |v: f32| !(v.is_finite() && v >= 0.0);
+        for l in &self.s.leaves {
+            if let Some(o) = (0..LEAF_VOXELS).find(|o| bad(l.values[*o])) {
+                let (x, y, z) = ((o >> 6) as i32, (o >> 3 & 7) as i32, (o & 7) as i32);
+                return Some((
+                    [l.origin[0] + x, l.origin[1] + y, l.origin[2] + z],
+                    l.values[o],
+                ));
+            }
+        }
+        self.s
+            .tiles()
+            .into_iter()
+            .find(|t| bad(t.value))
+            .map(|t| (t.origin, t.value))
+    }
+
     /// Active voxels of the leaves, then every voxel of every tile (a 4096³
     /// tile yields 2^36 items: use `leaves()`/`tiles()` when tiles are big).
     pub fn active_voxels(&self) -> impl Iterator<Item = ([i32; 3], f32)> + '_ {

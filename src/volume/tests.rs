@@ -143,8 +143,8 @@ fn majorant_skipping_is_bit_identical_to_plain_march() {
         };
         let r = ray.transformed(&p.to_lookup);
         let off = s.next_1d();
-        let a = march_plain(&p.region, &r, t0, t1, 0.013, off);
-        let b = m.march(&p.region, &r, t0, t1, 0.013, off);
+        let a = march_plain(&p, &r, t0, t1, 0.013, off);
+        let b = m.march(&p, &r, t0, t1, 0.013, off);
         assert_eq!(a.to_bits(), b.to_bits(), "{a} vs {b}");
         nonzero += (a > 0.0) as u32;
     }
