@@ -10,7 +10,7 @@ use exr::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::output::exr::{
-    exr_error, write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
+    write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
 };
 
 /// A tile's data window as `[x0, y0, x1, y1)` in file coordinates.
@@ -23,14 +23,7 @@ struct Tile {
 }
 
 fn read_tile(path: &Path) -> Result<Tile> {
-    let image: FlatImage = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .all_layers()
-        .all_attributes()
-        .from_file(path)
-        .map_err(|e| exr_error(path, e))?;
+    let image: FlatImage = crate::output::exr_read::read_flat(path)?;
     if image.layer_data.len() != 1 {
         return Err(Error::invalid(
             path,

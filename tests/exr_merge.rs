@@ -9,16 +9,6 @@ use murk::merge::merge;
 use murk::output::exr::{write_exr, ExrMetadata};
 use murk::Rgb;
 
-const ALL: [Aov; 8] = [
-    Aov::Beauty,
-    Aov::Transmittance,
-    Aov::Emission,
-    Aov::SingleScatter,
-    Aov::Surface,
-    Aov::Mo,
-    Aov::Subsurface,
-    Aov::Z,
-];
 const W: u32 = 23;
 const H: u32 = 17;
 
@@ -35,7 +25,7 @@ fn value(x: u32, y: u32, k: u32) -> f32 {
 
 /// The render of `window`: every pixel depends only on its coordinates.
 fn render(window: [u32; 4]) -> Film {
-    let mut f = Film::new(W, H, window, ALL.to_vec());
+    let mut f = Film::new(W, H, window, Aov::ALL.to_vec());
     for y in window[2]..window[3] {
         for x in window[0]..window[1] {
             let v = |k| Rgb::new(value(x, y, k), value(x, y, k + 1), value(x, y, k + 2));

@@ -9,17 +9,6 @@ use murk::film::{Aov, Film};
 use murk::output::exr::{write_exr, ExrMetadata};
 use murk::Rgb;
 
-const ALL: [Aov; 8] = [
-    Aov::Beauty,
-    Aov::Transmittance,
-    Aov::Emission,
-    Aov::SingleScatter,
-    Aov::Surface,
-    Aov::Mo,
-    Aov::Subsurface,
-    Aov::Z,
-];
-
 /// The peer Python (env MURK_PY, else /opt/murk-venv/bin/python), or None to skip.
 fn peer_python() -> Option<PathBuf> {
     let py = std::env::var_os("MURK_PY")
@@ -42,7 +31,7 @@ fn peer_python() -> Option<PathBuf> {
 
 /// Values exactly representable in f16, different per pixel, channel and layer.
 fn film() -> Film {
-    let mut f = Film::new(9, 7, [2, 7, 1, 5], ALL.to_vec());
+    let mut f = Film::new(9, 7, [2, 7, 1, 5], Aov::ALL.to_vec());
     for y in 1..5 {
         for x in 2..7 {
             let v = |k: f32| (x as f32) * 0.25 + (y as f32) * 0.0625 + k;

@@ -5,17 +5,6 @@ use murk::output::exr::{write_exr, ExrMetadata};
 use murk::preview::{label_height, preview, GAP};
 use murk::Rgb;
 
-const ALL: [Aov; 8] = [
-    Aov::Beauty,
-    Aov::Transmittance,
-    Aov::Emission,
-    Aov::SingleScatter,
-    Aov::Surface,
-    Aov::Mo,
-    Aov::Subsurface,
-    Aov::Z,
-];
-
 fn decode(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
     let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
     let mut r = dec.read_info().unwrap();
@@ -32,7 +21,7 @@ fn sheet_has_one_panel_per_layer() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (40u32, 30u32);
     // Crop: rows 10..30, columns 0..40; panels show it in place.
-    let mut film = Film::new(w, h, [0, w, 10, h], ALL.to_vec());
+    let mut film = Film::new(w, h, [0, w, 10, h], Aov::ALL.to_vec());
     for y in 10..h {
         for x in 0..w {
             let p = film.get_mut(x, y);

@@ -56,6 +56,18 @@ pub enum Aov {
 }
 
 impl Aov {
+    /// Every AOV, in the order the EXR and the contact sheet list them.
+    pub const ALL: [Aov; 8] = [
+        Aov::Beauty,
+        Aov::Transmittance,
+        Aov::Emission,
+        Aov::SingleScatter,
+        Aov::Surface,
+        Aov::Mo,
+        Aov::Subsurface,
+        Aov::Z,
+    ];
+
     /// Layer name as written into the EXR (`""` for the beauty).
     pub fn layer_name(self) -> &'static str {
         match self {

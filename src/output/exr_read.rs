@@ -74,18 +74,24 @@ pub fn layer_of(channel: &str) -> &str {
     }
 }
 
-/// Read `path`. Multi-part files are flattened: channels of a named part are
-/// called `part.channel`, and parts with different data windows are placed in
-/// their union, zero outside each part's own window (as compositors treat it).
-pub fn read_exr(path: &Path) -> Result<ExrImage> {
-    let image: FlatImage = read()
+/// Every part, channel and attribute of `path`, samples in their stored type
+/// (merge copies them bit for bit; `read_exr` converts to f32).
+pub(crate) fn read_flat(path: &Path) -> Result<FlatImage> {
+    read()
         .no_deep_data()
         .largest_resolution_level()
         .all_channels()
         .all_layers()
         .all_attributes()
         .from_file(path)
-        .map_err(|e| exr_error(path, e))?;
+        .map_err(|e| exr_error(path, e))
+}
+
+/// Read `path`. Multi-part files are flattened: channels of a named part are
+/// called `part.channel`, and parts with different data windows are placed in
+/// their union, zero outside each part's own window (as compositors treat it).
+pub fn read_exr(path: &Path) -> Result<ExrImage> {
+    let image = read_flat(path)?;
     let disp = image.attributes.display_window;
     let (dx, dy) = (disp.position.x(), disp.position.y());
     let mut attributes = BTreeMap::new();
