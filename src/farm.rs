@@ -244,7 +244,7 @@ pub fn slurm_scripts(job: &FarmJob) -> (String, String, String) {
         "#!/bin/bash\n\
          #SBATCH --job-name={name}-render\n\
          #SBATCH --array=0-{last}\n\
-         #SBATCH --output={logs}/render_%a.log\n\
+         #SBATCH --output=\"{logs}/render_%a.log\"\n\
          # One task per row band; murk reads its index from SLURM_ARRAY_TASK_ID.\n\
          set -euo pipefail\n\
          exec {cmd}\n",
@@ -256,7 +256,7 @@ pub fn slurm_scripts(job: &FarmJob) -> (String, String, String) {
     let merge = format!(
         "#!/bin/bash\n\
          #SBATCH --job-name={name}-merge\n\
-         #SBATCH --output={logs}/merge.log\n\
+         #SBATCH --output=\"{logs}/merge.log\"\n\
          set -euo pipefail\n\
          exec {cmd}\n",
         cmd = sh_line(&merge_cmd),
@@ -328,16 +328,30 @@ pub fn write_farm(job: &FarmJob) -> Result<Vec<PathBuf>> {
     if job.tiles == 0 {
         return Err(Error::setting("tiles", "must be at least 1"));
     }
+    // #SBATCH lines are parsed by sbatch, not a shell: paths go in double
+    // quotes there, so they may not hold one (or a line break).
+    if s(&job.out_dir).contains(['"', '\n', '\r']) {
+        return Err(Error::setting(
+            "out-dir",
+            format!("{:?} holds a double quote or line break", job.out_dir),
+        ));
+    }
     std::fs::create_dir_all(&job.out_dir).map_err(|e| Error::io(&job.out_dir, e))?;
     let (render, merge, submit) = slurm_scripts(job);
     let (k_render, k_merge) = k8s_jobs(job);
     let name = job.name();
     let k_submit = format!(
         "#!/bin/bash\n\
-         # Run the Indexed Job, wait until every index completed, then merge.\n\
+         # Run the Indexed Job, wait until every index completed (or one\n\
+         # failed past its retries: then stop with an error), then merge.\n\
          set -euo pipefail\n\
          kubectl apply -f {dir}/k8s-render.yaml\n\
-         kubectl wait --for=condition=complete --timeout=-1s job/{name}-render\n\
+         while true; do\n\
+         \x20 if kubectl wait --for=condition=complete --timeout=30s job/{name}-render 2>/dev/null; then break; fi\n\
+         \x20 if kubectl wait --for=condition=failed --timeout=1s job/{name}-render 2>/dev/null; then\n\
+         \x20   echo \"job/{name}-render failed\" >&2; exit 1\n\
+         \x20 fi\n\
+         done\n\
          kubectl apply -f {dir}/k8s-merge.yaml\n",
         dir = sh(&s(&job.out_dir)),
     );

@@ -116,6 +116,16 @@ fn check_tile_indices(tiles: &[Tile]) -> Result<()> {
     let Some(&Some((_, n))) = tags.iter().find(|t| t.is_some()) else {
         return Ok(());
     };
+    // N comes from a file: bound it (each band has at least one row) before
+    // allocating.
+    let rows = tiles[0].image.attributes.display_window.size.height();
+    if n as usize > rows {
+        return Err(Error::invalid(
+            &tiles[0].path,
+            ATTR_TILE,
+            format!("split into {n} row bands, more than the frame's {rows} rows"),
+        ));
+    }
     let mut seen: Vec<Option<&Path>> = vec![None; n as usize];
     for (t, tag) in tiles.iter().zip(&tags) {
         match *tag {

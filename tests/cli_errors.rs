@@ -172,3 +172,29 @@ fn degenerate_settings_are_refused() {
         &["volume[0].transform.scale"],
     );
 }
+
+#[test]
+fn tile_env_without_tile_placeholder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let sp = dir.path().join("scene.toml");
+    std::fs::write(&sp, GOOD).unwrap();
+    let out = dir.path().join("same.exr");
+    let o = Command::new(common::murk_bin())
+        .args([
+            "render",
+            sp.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--tile",
+            "2",
+            "--tile-env",
+            "MURK_TEST_TILE",
+        ])
+        .env("MURK_TEST_TILE", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("{tile}") && err.contains("output"), "{err}");
+    assert!(!out.exists());
+}

@@ -371,3 +371,28 @@ fn corrupt_copies_error_or_load_never_panic() {
     }
     assert!(errors > 0);
 }
+
+#[test]
+fn shared_children_are_refused_not_walked_exponentially() {
+    // 41 nodes each listing the next one twice: 2^40 paths if walked.
+    let nodes: Vec<_> = (0..41)
+        .map(|i| {
+            if i < 40 {
+                json!({"children": [i + 1, i + 1]})
+            } else {
+                json!({})
+            }
+        })
+        .collect();
+    let doc = json!({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": nodes});
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("dag.gltf");
+    std::fs::write(&p, doc.to_string()).unwrap();
+    let e = load_gltf(&p, &Affine3A::IDENTITY).unwrap_err().to_string();
+    assert!(
+        e.contains("dag.gltf") && e.contains("nodes[0].children"),
+        "{e}"
+    );
+    let e = mesh_info(&p).unwrap_err().to_string();
+    assert!(e.contains("more than one parent"), "{e}");
+}

@@ -55,6 +55,17 @@ fn tile_of(
     height: u32,
 ) -> Result<Option<(crate::farm::TileIndex, [u32; 4], PathBuf)>> {
     let Some(t) = &a.tile else { return Ok(None) };
+    // Every task of an array runs the same command: without {tile} in the
+    // output they would all write, and overwrite, one file.
+    if a.tile_env.is_some() && !a.output.to_string_lossy().contains("{tile}") {
+        return Err(Error::setting(
+            "output",
+            format!(
+                "{} needs {{tile}} with --tile-env (e.g. tile_{{tile}}.exr)",
+                a.output.display()
+            ),
+        ));
+    }
     let t = crate::farm::tile_from_args(t, a.tile_env.as_deref(), |k| std::env::var(k).ok())?;
     let window = t.window(width, height)?;
     Ok(Some((t, window, crate::farm::tile_path(&a.output, t))))

@@ -206,6 +206,40 @@ fn kind_name(m: &Material) -> &'static str {
     }
 }
 
+/// glTF 2.0 §3.5.3: nodes form strict trees (no node has two parents, and
+/// scene roots have none). A file that shares children would make the walk
+/// visit a node once per path, exponentially many times, so it is refused.
+fn check_tree(path: &Path, doc: &gltf::Document, scene: &gltf::Scene) -> Result<()> {
+    let mut parent = vec![false; doc.nodes().len()];
+    let mut claim = |i: usize, field: String| {
+        if std::mem::replace(&mut parent[i], true) {
+            Err(Error::invalid(
+                path,
+                field,
+                format!("node {i} has more than one parent (glTF nodes form trees)"),
+            ))
+        } else {
+            Ok(())
+        }
+    };
+    for n in doc.nodes() {
+        for c in n.children() {
+            claim(c.index(), format!("nodes[{}].children", n.index()))?;
+        }
+    }
+    let mut roots = vec![false; doc.nodes().len()];
+    for n in scene.nodes() {
+        if parent[n.index()] || std::mem::replace(&mut roots[n.index()], true) {
+            return Err(Error::invalid(
+                path,
+                format!("scenes[{}].nodes", scene.index()),
+                format!("node {} is listed twice or also has a parent", n.index()),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Everything of the default scene, plus every camera met (for `murk info`)
 /// and the extras of each object that has some.
 fn read_scene(
@@ -245,6 +279,7 @@ fn read_scene(
     };
     let ex = extras_value(path, "scene", scene.extras())?;
     w.note_extras("scene".into(), &ex);
+    check_tree(path, &doc, &scene)?;
     // Explicit stack with a depth bound: a corrupt file may hold a node cycle.
     let limit = doc.nodes().len() + 1;
     let mut stack: Vec<(gltf::Node, Affine3A, usize)> =

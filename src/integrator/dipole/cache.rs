@@ -186,21 +186,28 @@ pub fn read(
     for (gi, &c) in counts.iter().enumerate() {
         let mut v = Vec::with_capacity(c as usize);
         for i in 0..c {
-            let f = format!("groups[{gi}].points[{i}]");
+            // The length was checked above; the field is named only on error.
+            let f = "points";
             let ip = IrradiancePoint {
-                p: r.vec3(&f)?,
-                n: r.vec3(&f)?,
-                e: r.vec3(&f)?,
-                area: r.f32(&f)?,
+                p: r.vec3(f)?,
+                n: r.vec3(f)?,
+                e: r.vec3(f)?,
+                area: r.f32(f)?,
             };
-            let ok = ip.p.is_finite()
+            // Finite and below 1e30, so Σ Rd·E·A cannot overflow to ∞.
+            let sane = |v: f32| v.is_finite() && v.abs() < 1e30;
+            let ok = ip.p.to_array().into_iter().all(sane)
                 && ip.n.is_finite()
-                && ip.e.is_finite()
+                && ip.e.to_array().into_iter().all(sane)
                 && ip.e.min_element() >= 0.0
-                && ip.area.is_finite()
+                && sane(ip.area)
                 && ip.area >= 0.0;
             if !ok {
-                return Err(Error::invalid(path, f, "non-finite or negative value"));
+                return Err(Error::invalid(
+                    path,
+                    format!("groups[{gi}].points[{i}]"),
+                    "non-finite, negative or huge (>= 1e30) value",
+                ));
             }
             v.push(ip);
         }
