@@ -119,6 +119,9 @@ pub struct FarmJob {
     /// PersistentVolumeClaim mounted at `mount` in the Kubernetes pods.
     pub pvc: String,
     pub mount: PathBuf,
+    /// The scene has translucent meshes: one `murk prepass` task runs
+    /// first and every render task reuses its file (`--prepass`).
+    pub prepass: bool,
 }
 
 impl FarmJob {
@@ -145,6 +148,20 @@ impl FarmJob {
         self.out_dir.join("full.exr")
     }
 
+    pub fn prepass_file(&self) -> PathBuf {
+        self.out_dir.join("prepass.irr")
+    }
+
+    /// `murk prepass` arguments after the binary (same seed as the renders).
+    fn prepass_args(&self) -> Vec<String> {
+        let mut a = vec!["prepass".into(), s(&self.scene)];
+        if let Some(seed) = self.seed {
+            a.extend(["--seed".into(), seed.to_string()]);
+        }
+        a.extend(["-o".into(), s(&self.prepass_file())]);
+        a
+    }
+
     /// `murk render` arguments after the binary, with `tile` and `out` as given.
     fn render_args(&self, tile: &str, env: Option<&str>, out: &str) -> Vec<String> {
         let mut a = vec![
@@ -161,6 +178,9 @@ impl FarmJob {
         }
         if let Some(seed) = self.seed {
             a.extend(["--seed".into(), seed.to_string()]);
+        }
+        if self.prepass {
+            a.extend(["--prepass".into(), s(&self.prepass_file())]);
         }
         a.extend(["-o".into(), out.into()]);
         a
@@ -202,7 +222,7 @@ pub fn openjd_template(job: &FarmJob) -> String {
     let n = job.tiles;
     let out = format!("{}/tile_{{{{Task.Param.Tile}}}}.exr", s(&job.out_dir));
     let tile = format!("{{{{Task.Param.Tile}}}}/{n}");
-    let t = json!({
+    let mut t = json!({
         "specificationVersion": "jobtemplate-2023-09",
         "name": job.name(),
         "steps": [
@@ -228,6 +248,21 @@ pub fn openjd_template(job: &FarmJob) -> String {
             }
         ]
     });
+    if job.prepass {
+        // One pre-pass task first; every render task depends on its file.
+        let steps = t["steps"].as_array_mut().expect("steps");
+        steps[0]["dependencies"] = json!([{"dependsOn": "Prepass"}]);
+        steps.insert(
+            0,
+            json!({
+                "name": "Prepass",
+                "script": {"actions": {"onRun": {
+                    "command": s(&job.murk),
+                    "args": job.prepass_args(),
+                }}}
+            }),
+        );
+    }
     serde_json::to_string_pretty(&t).expect("json of strings") + "\n"
 }
 
@@ -262,12 +297,25 @@ pub fn slurm_scripts(job: &FarmJob) -> (String, String, String) {
         cmd = sh_line(&merge_cmd),
     );
     let dir = s(&job.out_dir);
+    // With a pre-pass, the render array waits for it.
+    let (pre, after) = if job.prepass {
+        (
+            format!(
+                "pid=$(sbatch --parsable {})\n",
+                sh(&format!("{dir}/prepass.sbatch"))
+            ),
+            "--dependency=afterok:\"${pid%%;*}\" ".to_string(),
+        )
+    } else {
+        (String::new(), String::new())
+    };
     let submit = format!(
         "#!/bin/bash\n\
          # Submit the render array, then the merge once every task succeeded.\n\
          set -euo pipefail\n\
          mkdir -p {logs}\n\
-         jid=$(sbatch --parsable {render})\n\
+         {pre}\
+         jid=$(sbatch --parsable {after}{render})\n\
          sbatch --dependency=afterok:\"${{jid%%;*}}\" {merge}\n",
         logs = sh(&logs),
         render = sh(&format!("{dir}/render.sbatch")),
@@ -276,10 +324,26 @@ pub fn slurm_scripts(job: &FarmJob) -> (String, String, String) {
     (render, merge, submit)
 }
 
+/// Slurm: the single pre-pass job of a scene with translucent meshes.
+pub fn slurm_prepass(job: &FarmJob) -> String {
+    let mut cmd = vec![s(&job.murk)];
+    cmd.extend(job.prepass_args());
+    format!(
+        "#!/bin/bash\n\
+         #SBATCH --job-name={name}-prepass\n\
+         #SBATCH --output=\"{logs}/prepass.log\"\n\
+         set -euo pipefail\n\
+         exec {cmd}\n",
+        name = job.name(),
+        logs = s(&job.out_dir.join("logs")),
+        cmd = sh_line(&cmd),
+    )
+}
+
 /// Kubernetes: an Indexed Job (`completionMode: Indexed`, I from
-/// `JOB_COMPLETION_INDEX`) and a plain merge Job, both mounting the PVC
-/// that holds the scene and the output folder.
-pub fn k8s_jobs(job: &FarmJob) -> (String, String) {
+/// `JOB_COMPLETION_INDEX`), a plain merge Job and, for translucent scenes, a
+/// pre-pass Job, all mounting the PVC that holds the scene and the output.
+pub fn k8s_jobs(job: &FarmJob) -> (String, String, Option<String>) {
     let name = job.name();
     let out = s(&job.out_dir.join("tile_{tile}.exr"));
     let volume = |cmd: Vec<String>| {
@@ -316,11 +380,19 @@ pub fn k8s_jobs(job: &FarmJob) -> (String, String) {
         "metadata": {"name": format!("{name}-merge")},
         "spec": {"backoffLimit": 2, "template": {"spec": volume(merge_cmd)}},
     });
+    let prepass = job.prepass.then(|| {
+        let mut cmd = vec!["murk".to_string()];
+        cmd.extend(job.prepass_args());
+        json!({
+            "apiVersion": "batch/v1",
+            "kind": "Job",
+            "metadata": {"name": format!("{name}-prepass")},
+            "spec": {"backoffLimit": 2, "template": {"spec": volume(cmd)}},
+        })
+    });
     // JSON is YAML: kubectl takes these as .yaml files.
-    (
-        serde_json::to_string_pretty(&render).expect("json") + "\n",
-        serde_json::to_string_pretty(&merge).expect("json") + "\n",
-    )
+    let yaml = |v: &serde_json::Value| serde_json::to_string_pretty(v).expect("json") + "\n";
+    (yaml(&render), yaml(&merge), prepass.as_ref().map(yaml))
 }
 
 /// Write every job description into `job.out_dir`; returns the files written.
@@ -338,24 +410,39 @@ pub fn write_farm(job: &FarmJob) -> Result<Vec<PathBuf>> {
     }
     std::fs::create_dir_all(&job.out_dir).map_err(|e| Error::io(&job.out_dir, e))?;
     let (render, merge, submit) = slurm_scripts(job);
-    let (k_render, k_merge) = k8s_jobs(job);
+    let (k_render, k_merge, k_prepass) = k8s_jobs(job);
     let name = job.name();
+    // Wait for a Job to complete; stop with an error if it failed past its retries.
+    let wait = |job_name: &str| {
+        format!(
+            "until kubectl wait --for=condition=complete --timeout=30s job/{job_name} 2>/dev/null; do\n\
+             \x20 if kubectl wait --for=condition=failed --timeout=1s job/{job_name} 2>/dev/null; then\n\
+             \x20   echo \"job/{job_name} failed\" >&2; exit 1\n\
+             \x20 fi\n\
+             done\n"
+        )
+    };
+    let dir = sh(&s(&job.out_dir));
+    let pre = if job.prepass {
+        format!(
+            "kubectl apply -f {dir}/k8s-prepass.yaml\n{}",
+            wait(&format!("{name}-prepass"))
+        )
+    } else {
+        String::new()
+    };
     let k_submit = format!(
         "#!/bin/bash\n\
-         # Run the Indexed Job, wait until every index completed (or one\n\
-         # failed past its retries: then stop with an error), then merge.\n\
+         # Run the Indexed Job (after the pre-pass Job, if any), wait until every\n\
+         # index completed, then merge.\n\
          set -euo pipefail\n\
+         {pre}\
          kubectl apply -f {dir}/k8s-render.yaml\n\
-         while true; do\n\
-         \x20 if kubectl wait --for=condition=complete --timeout=30s job/{name}-render 2>/dev/null; then break; fi\n\
-         \x20 if kubectl wait --for=condition=failed --timeout=1s job/{name}-render 2>/dev/null; then\n\
-         \x20   echo \"job/{name}-render failed\" >&2; exit 1\n\
-         \x20 fi\n\
-         done\n\
+         {render_wait}\
          kubectl apply -f {dir}/k8s-merge.yaml\n",
-        dir = sh(&s(&job.out_dir)),
+        render_wait = wait(&format!("{name}-render")),
     );
-    let files = [
+    let mut files = vec![
         ("job.template.json", openjd_template(job)),
         ("render.sbatch", render),
         ("merge.sbatch", merge),
@@ -364,6 +451,10 @@ pub fn write_farm(job: &FarmJob) -> Result<Vec<PathBuf>> {
         ("k8s-merge.yaml", k_merge),
         ("submit-k8s.sh", k_submit),
     ];
+    if let Some(k) = k_prepass {
+        files.push(("prepass.sbatch", slurm_prepass(job)));
+        files.push(("k8s-prepass.yaml", k));
+    }
     let mut written = Vec::new();
     for (f, text) in files {
         let p = job.out_dir.join(f);

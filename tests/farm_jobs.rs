@@ -207,3 +207,49 @@ fn farm_refuses_bad_tile_counts_and_scenes() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/scene.toml"));
     assert!(!out.exists());
 }
+
+#[test]
+fn translucent_scenes_share_one_prepass_across_tiles() {
+    let Some(openjd) = openjd() else { return };
+    let d = tempfile::tempdir().unwrap();
+    let sc = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/translucent_sphere.toml");
+    let whole = d.path().join("whole.exr");
+    ok(&run(&["render", s(&sc), "--spp", "2", "-o", s(&whole)]));
+    let job = d.path().join("job");
+    let o = run(&[
+        "farm",
+        s(&sc),
+        "--tiles",
+        "2",
+        "--spp",
+        "2",
+        "--out-dir",
+        s(&job),
+    ]);
+    ok(&o);
+    let listed = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        listed.contains("prepass.sbatch") && listed.contains("k8s-prepass.yaml"),
+        "{listed}"
+    );
+    let submit = std::fs::read_to_string(job.join("submit-slurm.sh")).unwrap();
+    assert!(
+        submit.contains("prepass.sbatch") && submit.contains("afterok:\"${pid"),
+        "{submit}"
+    );
+    let t = job.join("job.template.json");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&t).unwrap()).unwrap();
+    assert_eq!(v["steps"][0]["name"], "Prepass");
+    assert_eq!(v["steps"][1]["dependencies"][0]["dependsOn"], "Prepass");
+    let o = Command::new(&openjd)
+        .arg("run")
+        .arg(&t)
+        .args(["--step", "Merge", "--run-dependencies"])
+        .current_dir(d.path())
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "openjd run failed:\n{log}");
+    assert!(job.join("prepass.irr").is_file());
+    assert_identical(&job.join("full.exr"), &whole);
+}

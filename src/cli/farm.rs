@@ -83,6 +83,10 @@ pub fn run(a: FarmArgs) -> Result<i32> {
         image: a.image,
         pvc: a.pvc,
         mount,
+        prepass: scene
+            .meshes
+            .iter()
+            .any(|m| matches!(m.material, crate::scene::Material::Subsurface(_))),
     };
     for p in write_farm(&job)? {
         println!("{}", p.display());
