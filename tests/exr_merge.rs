@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use exr::prelude::*;
 use murk::film::{Aov, Film};
 use murk::merge::merge;
 use murk::output::exr::{write_exr, ExrMetadata};
@@ -62,28 +61,12 @@ fn write(dir: &Path, name: &str, window: [u32; 4], half: bool) -> PathBuf {
     p
 }
 
-fn read_flat(p: &Path) -> Image<Layers<AnyChannels<FlatSamples>>> {
-    read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .all_layers()
-        .all_attributes()
-        .from_file(p)
-        .unwrap()
-}
-
-fn bits(s: &FlatSamples) -> Vec<u32> {
-    match s {
-        FlatSamples::F16(v) => v.iter().map(|x| x.to_bits() as u32).collect(),
-        FlatSamples::F32(v) => v.iter().map(|x| x.to_bits()).collect(),
-        FlatSamples::U32(v) => v.clone(),
-    }
-}
-
 /// Same windows, channels, types, compression, attributes and sample bits.
 fn assert_identical(a: &Path, b: &Path) {
-    let (ia, ib) = (read_flat(a), read_flat(b));
+    let (ia, ib) = (
+        murk::output::exr_read::read_flat(a).unwrap(),
+        murk::output::exr_read::read_flat(b).unwrap(),
+    );
     assert_eq!(ia.attributes.display_window, ib.attributes.display_window);
     let (la, lb) = (&ia.layer_data[0], &ib.layer_data[0]);
     assert_eq!(
@@ -100,7 +83,8 @@ fn assert_identical(a: &Path, b: &Path) {
             std::mem::discriminant(&cb.sample_data)
         );
         assert!(
-            bits(&ca.sample_data) == bits(&cb.sample_data),
+            murk::output::exr_read::sample_bits(&ca.sample_data)
+                == murk::output::exr_read::sample_bits(&cb.sample_data),
             "channel {} differs",
             ca.name
         );

@@ -5,6 +5,8 @@
 // Numbers are copied verbatim from the fixture's JSON.
 #![allow(clippy::excessive_precision)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use glam::{Affine3A, Vec3A};
@@ -13,18 +15,7 @@ use murk::scene::{LightSettings, Material};
 use serde_json::json;
 
 fn fixtures() -> Option<PathBuf> {
-    let here = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/gltf");
-    for d in [here, PathBuf::from("/work/shared/fixtures/gltf")] {
-        if d.is_dir() {
-            return Some(d);
-        }
-    }
-    assert!(
-        std::env::var("MURK_REQUIRE_PEERS").as_deref() != Ok("1"),
-        "shared fixtures missing and MURK_REQUIRE_PEERS=1"
-    );
-    eprintln!("SKIP: shared/fixtures/gltf not found");
-    None
+    common::shared_dir().map(|d| d.join("fixtures/gltf"))
 }
 
 fn counts(p: &Path) -> (usize, usize, usize, usize) {

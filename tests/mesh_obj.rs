@@ -1,6 +1,8 @@
 //! OBJ fixtures from /work/shared (SOURCES.md): counts, materials, transforms,
 //! and corrupt copies that must give errors, not panics.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use glam::{Affine3A, Vec3, Vec3A};
@@ -10,18 +12,7 @@ use murk::scene::Material;
 /// `$CARGO_MANIFEST_DIR/../shared/fixtures/obj`, else /work/shared; None (with
 /// a printed reason) when absent, a failure when MURK_REQUIRE_PEERS=1.
 fn fixtures() -> Option<PathBuf> {
-    let here = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/obj");
-    for d in [here, PathBuf::from("/work/shared/fixtures/obj")] {
-        if d.is_dir() {
-            return Some(d);
-        }
-    }
-    assert!(
-        std::env::var("MURK_REQUIRE_PEERS").as_deref() != Ok("1"),
-        "shared fixtures missing and MURK_REQUIRE_PEERS=1"
-    );
-    eprintln!("SKIP: shared/fixtures/obj not found");
-    None
+    common::shared_dir().map(|d| d.join("fixtures/obj"))
 }
 
 /// Independent oracle: Σ(n − 2) over the file's `f` lines (fan triangulation).

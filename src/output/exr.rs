@@ -66,7 +66,7 @@ pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
 pub const ATTR_TILE: &str = "murk:tile";
 
 /// The exr crate's in-memory form of a flat multi-layer image.
-pub(crate) type FlatImage = Image<Layers<AnyChannels<FlatSamples>>>;
+pub type FlatImage = Image<Layers<AnyChannels<FlatSamples>>>;
 
 /// Write `film` to `path` (f32 colour, or f16 when `half`; `Z` stays f32).
 pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Result<()> {

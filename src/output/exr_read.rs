@@ -76,7 +76,7 @@ pub fn layer_of(channel: &str) -> &str {
 
 /// Every part, channel and attribute of `path`, samples in their stored type
 /// (merge copies them bit for bit; `read_exr` converts to f32).
-pub(crate) fn read_flat(path: &Path) -> Result<FlatImage> {
+pub fn read_flat(path: &Path) -> Result<FlatImage> {
     read()
         .no_deep_data()
         .largest_resolution_level()
@@ -85,6 +85,16 @@ pub(crate) fn read_flat(path: &Path) -> Result<FlatImage> {
         .all_attributes()
         .from_file(path)
         .map_err(|e| exr_error(path, e))
+}
+
+/// The bit patterns of a channel's samples, whatever their type: what
+/// "bit-identical" compares (f16 widened, not converted).
+pub fn sample_bits(s: &FlatSamples) -> Vec<u32> {
+    match s {
+        FlatSamples::F16(v) => v.iter().map(|x| x.to_bits() as u32).collect(),
+        FlatSamples::F32(v) => v.iter().map(|x| x.to_bits()).collect(),
+        FlatSamples::U32(v) => v.clone(),
+    }
 }
 
 /// Read `path`. Multi-part files are flattened: channels of a named part are

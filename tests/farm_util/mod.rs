@@ -34,30 +34,14 @@ pub fn ok(o: &Output) -> String {
     err
 }
 
-fn read_flat(p: &Path) -> Image<Layers<AnyChannels<FlatSamples>>> {
-    read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .all_layers()
-        .all_attributes()
-        .from_file(p)
-        .unwrap()
-}
-
-fn bits(s: &FlatSamples) -> Vec<u32> {
-    match s {
-        FlatSamples::F16(v) => v.iter().map(|x| x.to_bits() as u32).collect(),
-        FlatSamples::F32(v) => v.iter().map(|x| x.to_bits()).collect(),
-        FlatSamples::U32(v) => v.clone(),
-    }
-}
-
 /// Same windows, encoding, header attributes and every sample's bits.
 /// (Byte equality of the files is not asked: the exr crate writes custom
 /// attributes in HashMap order, which varies between processes.)
 pub fn assert_identical(a: &Path, b: &Path) {
-    let (ia, ib) = (read_flat(a), read_flat(b));
+    let (ia, ib) = (
+        murk::output::exr_read::read_flat(a).unwrap(),
+        murk::output::exr_read::read_flat(b).unwrap(),
+    );
     assert_eq!(ia.attributes, ib.attributes, "image attributes");
     assert_eq!(ia.layer_data.len(), ib.layer_data.len());
     let (la, lb) = (&ia.layer_data[0], &ib.layer_data[0]);
@@ -79,7 +63,8 @@ pub fn assert_identical(a: &Path, b: &Path) {
     assert_eq!(names(la), names(lb));
     for (ca, cb) in la.channel_data.list.iter().zip(&lb.channel_data.list) {
         assert!(
-            bits(&ca.sample_data) == bits(&cb.sample_data),
+            murk::output::exr_read::sample_bits(&ca.sample_data)
+                == murk::output::exr_read::sample_bits(&cb.sample_data),
             "channel {} differs between {} and {}",
             ca.name,
             a.display(),
