@@ -67,6 +67,20 @@ fn openjd() -> Option<PathBuf> {
     None
 }
 
+/// `openjd run` of the template's Merge step with its dependencies; the log.
+fn openjd_run(openjd: &Path, template: &Path, dir: &Path) -> String {
+    let o = Command::new(openjd)
+        .arg("run")
+        .arg(template)
+        .args(["--step", "Merge", "--run-dependencies"])
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "openjd run failed:\n{log}");
+    log
+}
+
 #[test]
 fn openjd_template_checks_and_runs_end_to_end() {
     let Some(openjd) = openjd() else { return };
@@ -84,15 +98,7 @@ fn openjd_template_checks_and_runs_end_to_end() {
 
     let o = Command::new(&openjd).arg("check").arg(&t).output().unwrap();
     assert!(o.status.success(), "openjd check: {o:?}");
-    let o = Command::new(&openjd)
-        .arg("run")
-        .arg(&t)
-        .args(["--step", "Merge", "--run-dependencies"])
-        .current_dir(d.path())
-        .output()
-        .unwrap();
-    let log = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "openjd run failed:\n{log}");
+    let log = openjd_run(&openjd, &t, d.path());
     // Each render task printed parseable progress into the session log.
     assert!(log.contains("progress: 100.0%"), "{log}");
     assert_identical(&job.join("full.exr"), &whole);
@@ -241,15 +247,7 @@ fn translucent_scenes_share_one_prepass_across_tiles() {
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&t).unwrap()).unwrap();
     assert_eq!(v["steps"][0]["name"], "Prepass");
     assert_eq!(v["steps"][1]["dependencies"][0]["dependsOn"], "Prepass");
-    let o = Command::new(&openjd)
-        .arg("run")
-        .arg(&t)
-        .args(["--step", "Merge", "--run-dependencies"])
-        .current_dir(d.path())
-        .output()
-        .unwrap();
-    let log = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "openjd run failed:\n{log}");
+    openjd_run(&openjd, &t, d.path());
     assert!(job.join("prepass.irr").is_file());
     assert_identical(&job.join("full.exr"), &whole);
 }
