@@ -202,6 +202,13 @@ impl PreparedRegion {
         let Some((a, b)) = self.intersect(ray, t, tmax) else {
             return f32::INFINITY;
         };
+        self.next_nonempty_in(&ray.transformed(&self.to_cell), a, b)
+    }
+
+    /// `next_nonempty` over `[a, b]`, already clipped to the extent, given
+    /// the ray in majorant cell coordinates.
+    #[inline]
+    pub fn next_nonempty_in(&self, cell_ray: &Ray, a: f32, b: f32) -> f32 {
         // The majorant bounds the density only; a separate emission grid
         // may glow where the density is zero, so nothing is skipped.
         if self.region.emission.is_some() {
@@ -209,7 +216,7 @@ impl PreparedRegion {
         }
         match &self.majorant {
             Some(m) => {
-                let t_ne = m.next_nonempty(&ray.transformed(&self.to_cell), a, b);
+                let t_ne = m.next_nonempty(cell_ray, a, b);
                 if t_ne > b {
                     f32::INFINITY
                 } else {
@@ -247,21 +254,47 @@ impl PreparedRegion {
         let Some((t0, t1)) = self.intersect(ray, tmin, tmax) else {
             return Rgb::ZERO;
         };
+        if let Density::Constant = self.region.density {
+            // No lookup ray needed (shadow rays through fog take this path).
+            return self.sigma_t * (t1 - t0);
+        }
+        self.tau_in(
+            &ray.transformed(&self.to_lookup),
+            t0,
+            t1,
+            step,
+            offset,
+            true,
+        )
+    }
+
+    /// τ over `[t0, t1]`, already clipped to the extent, given the ray in
+    /// lookup space. `skip_empty` marches grids through the majorant; the
+    /// sum is the same either way, skipping only pays on long segments.
+    #[inline]
+    pub fn tau_in(
+        &self,
+        lookup: &Ray,
+        t0: f32,
+        t1: f32,
+        step: f32,
+        offset: f32,
+        skip_empty: bool,
+    ) -> Rgb {
         match &self.region.density {
             // Beer's law: τ = σt · length inside the region.
             Density::Constant => self.sigma_t * (t1 - t0),
             Density::Exponential(e) => {
-                let r = ray.transformed(&self.to_volume);
-                // The integral is in volume-space length; world length per
-                // unit t is 1 (unit world ray), volume length is |d_vol|.
-                let vol_len = r.d.length();
-                self.sigma_t * (e.integral(&self.region.extent, &r, t0, t1) / vol_len)
+                // Lookup space is volume space here. The integral is in
+                // volume-space length; per unit t the world length is 1 (unit
+                // world ray) and the volume length |d_vol|.
+                let vol_len = lookup.d.length();
+                self.sigma_t * (e.integral(&self.region.extent, lookup, t0, t1) / vol_len)
             }
             Density::Dense(_) | Density::Sparse(_) => {
-                let r = ray.transformed(&self.to_lookup);
                 let sum = match &self.majorant {
-                    Some(m) => m.march(self, &r, t0, t1, step, offset),
-                    None => march_plain(self, &r, t0, t1, step, offset),
+                    Some(m) if skip_empty => m.march(self, lookup, t0, t1, step, offset),
+                    _ => march_plain(self, lookup, t0, t1, step, offset),
                 };
                 self.sigma_t * sum
             }

@@ -4,7 +4,7 @@
 //! corresponding `Medium` method returns for the same world ray.
 
 use crate::math::Ray;
-use crate::volume::{march_plain, Density, Medium, PreparedRegion};
+use crate::volume::{Medium, PreparedRegion};
 use crate::Rgb;
 
 /// Regions handled without falling back to `Medium`'s per-call path.
@@ -92,17 +92,8 @@ impl<'a> MediumRay<'a> {
             if a > b {
                 continue;
             }
-            tau += match &r.region.density {
-                Density::Constant => r.sigma_t * (b - a),
-                Density::Exponential(e) => {
-                    let len = rr.lookup.d.length();
-                    r.sigma_t * (e.integral(&r.region.extent, &rr.lookup, a, b) / len)
-                }
-                Density::Dense(_) | Density::Sparse(_) => {
-                    // Identical to the majorant march (which only skips zeros).
-                    r.sigma_t * march_plain(r, &rr.lookup, a, b, step, offset)
-                }
-            };
+            // Camera-ray segments are a step or two long: no skipping.
+            tau += r.tau_in(&rr.lookup, a, b, step, offset, false);
         }
         tau
     }
@@ -119,20 +110,7 @@ impl<'a> MediumRay<'a> {
             if a > b {
                 continue;
             }
-            let t_ne = match &r.majorant {
-                // See PreparedRegion::next_nonempty: emission grids are not bounded.
-                Some(_) if r.region.emission.is_some() => a,
-                Some(m) => {
-                    let v = m.next_nonempty(&rr.cell, a, b);
-                    if v > b {
-                        f32::INFINITY
-                    } else {
-                        v
-                    }
-                }
-                None => a,
-            };
-            best = best.min(t_ne);
+            best = best.min(r.next_nonempty_in(&rr.cell, a, b));
             if best <= t {
                 return t;
             }
