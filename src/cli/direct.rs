@@ -150,9 +150,11 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             p
         }
     };
+    // Read once: the grid is parsed from these bytes and they go into the hash.
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let (density, extent, voxel) = match extension(path).as_str() {
         "vdb" => {
-            let g = crate::import::vdb::read_grid(path, a.grid.as_deref())?;
+            let g = crate::import::vdb::read_grid_from(path, &bytes, a.grid.as_deref())?;
             let d = g.index_to_world.matrix3;
             let voxel = [d.x_axis.length(), d.y_axis.length(), d.z_axis.length()];
             let b = g.world_bounds();
@@ -172,7 +174,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
                     "missing: a direct render of a .raw needs NAME.raw.json with dims",
                 )
             })?;
-            let g = raw::load_raw(path, &spec, "sidecar")?;
+            let g = raw::load_raw_from(path, &bytes, &spec, "sidecar")?;
             let n = [g.grid.nx, g.grid.ny, g.grid.nz];
             let voxel = [0, 1, 2].map(|i| (g.max[i] - g.min[i]) / n[i] as f32);
             let b = Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max));
@@ -219,7 +221,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     };
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, b"murk direct render");
     hash = crate::scene::fnv1a(hash, format!("{a:?}").as_bytes());
-    crate::import::scene_file::hash_file(&mut hash, path)?;
+    hash = crate::scene::fnv1a(hash, &bytes);
     let scene = Scene {
         camera,
         film,

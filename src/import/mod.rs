@@ -85,14 +85,15 @@ pub fn load_mesh_entry(
 /// with the world box that holds them. Volume space is the VDB's world space.
 pub fn load_vdb_density(
     path: &Path,
+    bytes: &[u8],
     grid: Option<&str>,
     emission: Option<&str>,
 ) -> Result<(Density, Option<Density>, Bounds3)> {
-    let g = vdb::read_grid(path, grid)?;
+    let g = vdb::read_grid_from(path, bytes, grid)?;
     let mut bounds = g.world_bounds();
     let e = match emission {
         Some(name) => {
-            let e = vdb::read_grid(path, Some(name))?;
+            let e = vdb::read_grid_from(path, bytes, Some(name))?;
             bounds = bounds.union(&e.world_bounds());
             Some(Density::Sparse(e))
         }

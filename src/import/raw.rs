@@ -106,6 +106,12 @@ pub struct RawGrid {
 /// Read `path` as described by `spec` (already merged with the sidecar).
 /// `field` names the scene-file field for errors (`volume[0].density`).
 pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    load_raw_from(path, &bytes, spec, field)
+}
+
+/// `load_raw` of a file already in memory (`path` names it in errors).
+pub fn load_raw_from(path: &Path, bytes: &[u8], spec: &RawSpec, field: &str) -> Result<RawGrid> {
     let dims = spec.dims.ok_or_else(|| {
         Error::invalid(
             path,
@@ -130,7 +136,6 @@ pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
     let dims = dims.map(|d| d as usize);
     let dtype = spec.dtype.unwrap_or_default();
     let n = dims[0] * dims[1] * dims[2];
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let want = n * dtype.size();
     if bytes.len() != want {
         return Err(Error::invalid(

@@ -264,9 +264,14 @@ fn resolve(base: &Path, p: &Path) -> PathBuf {
 
 /// Fold a referenced file's bytes into the scene hash.
 pub fn hash_file(hash: &mut u64, path: &Path) -> Result<()> {
+    read_hashed(hash, path).map(|_| ())
+}
+
+/// Read a referenced file once: its bytes, folded into the scene hash too.
+pub fn read_hashed(hash: &mut u64, path: &Path) -> Result<Vec<u8>> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     *hash = crate::scene::fnv1a(*hash, &bytes);
-    Ok(())
+    Ok(bytes)
 }
 
 fn load_volume(
@@ -432,8 +437,8 @@ fn load_grid(
             let rp = resolve(base, raw_path);
             let side = raw::read_sidecar(&rp)?.unwrap_or_default();
             let spec = src.spec.over(&side);
-            let g = raw::load_raw(&rp, &spec, &dfield)?;
-            hash_file(hash, &rp)?;
+            let bytes = read_hashed(hash, &rp)?;
+            let g = raw::load_raw_from(&rp, &bytes, &spec, &dfield)?;
             let ext = extent.unwrap_or(Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max)));
             Ok((Density::Dense(g.grid), None, ext))
         }
@@ -446,12 +451,13 @@ fn load_grid(
                 ));
             }
             let vp = resolve(base, vdb_path);
+            let bytes = read_hashed(hash, &vp)?;
             let (d, e, b) = crate::import::load_vdb_density(
                 &vp,
+                &bytes,
                 src.grid.as_deref(),
                 v.emission_grid.as_deref(),
             )?;
-            hash_file(hash, &vp)?;
             Ok((d, e, extent.unwrap_or(b)))
         }
         _ => Err(Error::invalid(

@@ -167,7 +167,14 @@ pub fn list_grids(path: impl AsRef<Path>) -> Result<Vec<GridInfo>> {
 /// with exactly one grid yields that grid, else the error lists the names.
 pub fn read_grid(path: impl AsRef<Path>, name: Option<&str>) -> Result<SparseGrid> {
     let path = path.as_ref();
-    let (bytes, s) = open(path)?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    read_grid_from(path, &bytes, name)
+}
+
+/// `read_grid` of a file already in memory (`path` names it in errors), so
+/// a caller that also hashes the file, or reads a second grid, reads it once.
+pub fn read_grid_from(path: &Path, bytes: &[u8], name: Option<&str>) -> Result<SparseGrid> {
+    let s = scan::scan(bytes).map_err(|m| Error::invalid(path, "vdb", m))?;
     let want = name.unwrap_or("density");
     let found = s
         .grids
@@ -199,7 +206,7 @@ pub fn read_grid(path: impl AsRef<Path>, name: Option<&str>) -> Result<SparseGri
             ),
         ));
     }
-    let (grid, _) = read_scanned(path, &bytes, &s, g)?;
+    let (grid, _) = read_scanned(path, bytes, &s, g)?;
     if grid.active_count() == 0 {
         return Err(Error::invalid(
             path,
