@@ -21,5 +21,5 @@ impl Source for NoScatter {
 
 /// Emission-only integration of `ray` (unit direction) over `[0, tmax]`.
 pub fn integrate(medium: &Medium, ray: &Ray, tmax: f32, step: f32, s: &Sampler) -> VolumeResult {
-    march(medium, ray, tmax, step, s, &mut NoScatter, false)
+    march(medium, ray, tmax, step, s, &mut NoScatter)
 }

@@ -88,7 +88,6 @@ pub fn march<S: Source>(
     step: f32,
     s: &Sampler,
     source: &mut S,
-    scatters: bool,
 ) -> VolumeResult {
     let Some((t0, t1)) = medium.intersect(ray, 0.0, tmax) else {
         return VolumeResult::VACUUM;
@@ -134,11 +133,10 @@ pub fn march<S: Source>(
         if !empty {
             let p = ray.at(t);
             lv += tr * medium.lve(p);
-            if scatters {
-                let (ld, rays) = source.scatter(p, ray.d, &r);
-                scatter += tr * ld;
-                out.shadow_rays += rays;
-            }
+            // Monomorphic: the emission integrator's source is a constant zero.
+            let (ld, rays) = source.scatter(p, ray.d, &r);
+            scatter += tr * ld;
+            out.shadow_rays += rays;
             next_dense = mray.next_nonempty(t, t1);
         }
         t_prev = t;

@@ -84,5 +84,5 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
         shadow_step,
         occluded,
     };
-    march(medium, ray, tmax, step, s, &mut src, !lights.is_empty())
+    march(medium, ray, tmax, step, s, &mut src)
 }
