@@ -132,7 +132,10 @@ fn emission_box_converges_to_closed_form() {
     let film = render_scene(&scene, spp, 5, None);
     let cam = Camera::new(&scene.camera, 48, 40);
     let r = &scene.volumes[0];
-    let (st, le) = (r.sigma_t(), r.le);
+    let st = r.sigma_t();
+    let murk::volume::Emission::Density { le } = r.emission else {
+        panic!("le × density expected: {:?}", r.emission)
+    };
     let (mut err, mut n) = (0.0f64, 0);
     for y in 0..40 {
         for x in 0..48 {
@@ -247,7 +250,7 @@ fn same_seed_is_bit_identical_across_threads_and_crops() {
 #[test]
 fn emission_grid_glows_where_the_density_is_empty() {
     use murk::math::Ray;
-    use murk::volume::{Density, Medium, Region, SparseGrid};
+    use murk::volume::{Density, Emission, Medium, Region, SparseGrid};
     // Density in a block at x = 0..3, heat in a block at x = 30..33: the
     // majorant of the density must not hide the heat.
     let block = |x0: i32| {
@@ -265,9 +268,9 @@ fn emission_grid_glows_where_the_density_is_empty() {
     let density = SparseGrid::from_voxels(block(0), xf);
     let heat = SparseGrid::from_voxels(block(30), xf);
     let extent = density.world_bounds().union(&heat.world_bounds());
-    let mut r = Region::homogeneous(extent, Rgb::splat(0.5), Rgb::ZERO, Rgb::splat(2.0));
+    let mut r = Region::homogeneous(extent, Rgb::splat(0.5), Rgb::ZERO, Rgb::ZERO);
     r.density = Density::Sparse(density);
-    r.emission = Some(Density::Sparse(heat));
+    r.emission = Emission::grid(Rgb::splat(2.0), Density::Sparse(heat));
     let medium = Medium::new(vec![r]);
     let ray = Ray::new(glam::Vec3A::new(3.15, 0.15, -1.0), glam::Vec3A::Z);
     let s = Sampler::new(1, 0, 0, 0);

@@ -210,13 +210,12 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     let le = if scattering { [0.0; 3] } else { sigma_a };
     let region = Region {
         density,
-        emission: None,
+        emission: crate::volume::Emission::density(Vec3A::from(le) * k),
         extent,
         to_world: glam::Affine3A::IDENTITY,
         // σ(p) = scale·density(p)·σ_base, as a scene file's density_scale.
         sigma_a: Vec3A::from(sigma_a) * k,
         sigma_s: Vec3A::from(sigma_s) * k,
-        le: Vec3A::from(le) * k,
         phase,
     };
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, b"murk direct render");

@@ -81,23 +81,14 @@ pub fn load_mesh_entry(
     Ok(loaded)
 }
 
-/// A VDB density grid (and optional emission grid) as volume-space densities
-/// with the world box that holds them. Volume space is the VDB's world space.
+/// A VDB density grid as a volume-space density with the world box that
+/// holds it. Volume space is the VDB's world space.
 pub fn load_vdb_density(
     path: &Path,
     bytes: &[u8],
     grid: Option<&str>,
-    emission: Option<&str>,
-) -> Result<(Density, Option<Density>, Bounds3)> {
+) -> Result<(Density, Bounds3)> {
     let g = vdb::read_grid_from(path, bytes, grid)?;
-    let mut bounds = g.world_bounds();
-    let e = match emission {
-        Some(name) => {
-            let e = vdb::read_grid_from(path, bytes, Some(name))?;
-            bounds = bounds.union(&e.world_bounds());
-            Some(Density::Sparse(e))
-        }
-        None => None,
-    };
-    Ok((Density::Sparse(g), e, bounds))
+    let bounds = g.world_bounds();
+    Ok((Density::Sparse(g), bounds))
 }

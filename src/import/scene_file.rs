@@ -13,7 +13,7 @@ use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
-use crate::volume::{Density, ExponentialDensity, Region};
+use crate::volume::{Density, Emission, ExponentialDensity, Region};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -62,7 +62,10 @@ pub struct VolumeEntry {
     /// Grids: multiplies every density value.
     #[serde(default = "one")]
     pub density_scale: f32,
-    /// VDB grids: a second grid of the same file that scales `le`.
+    /// The emission model; without one the volume emits `le × density`.
+    pub emission: Option<EmissionSettings>,
+    /// VDB grids: a second grid of the same file that scales `le` (the
+    /// older spelling of `emission = { kind = "grid", grid = ... }`).
     pub emission_grid: Option<String>,
     /// Exponential: d(h) = a·e^(−b·h) along `up`.
     pub a: Option<f32>,
@@ -337,12 +340,13 @@ fn load_volume(
             )),
         }
     };
-    let (density, emission, extent) = match v.kind {
+    // `grow`: the extent is the file's default, which a glowing grid widens.
+    let (density, vdb, extent, grow) = match v.kind {
         VolumeKind::Homogeneous => {
             let ext = extent_from_keys()?.ok_or_else(|| {
                 Error::invalid(path, set("min"), "a homogeneous volume needs min and max")
             })?;
-            (Density::Constant, None, ext)
+            (Density::Constant, None, ext, false)
         }
         VolumeKind::Exponential => {
             let ext = extent_from_keys()?.ok_or_else(|| {
@@ -385,7 +389,7 @@ fn load_volume(
                 b,
                 up: up.normalize(),
             };
-            (Density::Exponential(e), None, ext)
+            (Density::Exponential(e), None, ext, false)
         }
         VolumeKind::Grid => {
             let src = v.density.as_ref().ok_or_else(|| {
@@ -395,14 +399,53 @@ fn load_volume(
                     "a grid volume needs density = { raw = ... } or { vdb = ... }",
                 )
             })?;
-            load_grid(v, src, field, path, base, hash, extent_from_keys()?)?
+            let user = extent_from_keys()?;
+            let (d, vdb, file_ext) = load_grid(v, src, field, path, base, hash)?;
+            (d, vdb, user.unwrap_or(file_ext), user.is_none())
         }
     };
     // σ(p) = scale·density(p)·σ_base: scaling the base values is the same
-    // and leaves shared grid data untouched. Le follows the density unless a
-    // separate emission grid drives it.
+    // and leaves shared grid data untouched. Le follows the density (and its
+    // scale) unless the emission model reads another grid.
     let k = v.density_scale;
-    let le_scale = if emission.is_some() { 1.0 } else { k };
+    let le = Vec3A::from(v.le);
+    let settings = match (&v.emission, &v.emission_grid) {
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid(
+                path,
+                set("emission_grid"),
+                "give emission = { ... } or emission_grid, not both",
+            ))
+        }
+        (Some(e), None) => Some(e.clone()),
+        (None, Some(name)) => Some(EmissionSettings::grid(name)),
+        (None, None) => None,
+    };
+    let emission = match settings {
+        None => Emission::density(le * k),
+        Some(e) => {
+            let load =
+                |name: &str, key: &str| -> Result<Density> {
+                    match &vdb {
+                        Some((vp, bytes)) => Ok(Density::Sparse(
+                            crate::import::vdb::read_grid_from(vp, bytes, Some(name))?,
+                        )),
+                        None => Err(Error::invalid(
+                            path,
+                            key,
+                            "grid names belong to vdb sources (a homogeneous, exponential or raw \
+                         volume takes temperature = K)",
+                        )),
+                    }
+                };
+            e.to_emission(field, le, k, load).map_err(wrap)?
+        }
+    };
+    // A grid that glows where the density is zero widens the default extent.
+    let extent = match emission.glow_grid() {
+        Some(Density::Sparse(g)) if grow => extent.union(&g.world_bounds()),
+        _ => extent,
+    };
     Ok(Region {
         density,
         emission,
@@ -410,10 +453,12 @@ fn load_volume(
         to_world,
         sigma_a: Vec3A::from(v.sigma_a) * k,
         sigma_s: Vec3A::from(v.sigma_s) * k,
-        le: Vec3A::from(v.le) * le_scale,
         phase,
     })
 }
+
+/// A grid volume's VDB file and its bytes, for the emission's grids.
+type VdbBytes = (PathBuf, Vec<u8>);
 
 fn load_grid(
     v: &VolumeEntry,
@@ -422,8 +467,7 @@ fn load_grid(
     path: &Path,
     base: &Path,
     hash: &mut u64,
-    extent: Option<Bounds3>,
-) -> Result<(Density, Option<Density>, Bounds3)> {
+) -> Result<(Density, Option<VdbBytes>, Bounds3)> {
     let dfield = format!("{field}.density");
     match (&src.raw, &src.vdb) {
         (Some(raw_path), None) => {
@@ -439,7 +483,7 @@ fn load_grid(
             let spec = src.spec.over(&side);
             let bytes = read_hashed(hash, &rp)?;
             let g = raw::load_raw_from(&rp, &bytes, &spec, &dfield)?;
-            let ext = extent.unwrap_or(Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max)));
+            let ext = Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max));
             Ok((Density::Dense(g.grid), None, ext))
         }
         (None, Some(vdb_path)) => {
@@ -452,13 +496,9 @@ fn load_grid(
             }
             let vp = resolve(base, vdb_path);
             let bytes = read_hashed(hash, &vp)?;
-            let (d, e, b) = crate::import::load_vdb_density(
-                &vp,
-                &bytes,
-                src.grid.as_deref(),
-                v.emission_grid.as_deref(),
-            )?;
-            Ok((d, e, extent.unwrap_or(b)))
+            // The emission's grids are read from the same bytes later.
+            let (d, b) = crate::import::load_vdb_density(&vp, &bytes, src.grid.as_deref())?;
+            Ok((d, Some((vp, bytes)), b))
         }
         _ => Err(Error::invalid(
             path,

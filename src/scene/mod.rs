@@ -1,9 +1,11 @@
 //! The scene IR: plain, validated data, no I/O and no rendering state.
 
+pub mod emission;
 pub mod light;
 pub mod mesh;
 pub mod settings;
 
+pub use emission::{EmissionKind, EmissionSettings};
 pub use light::LightSettings;
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;

@@ -1,9 +1,12 @@
 //! Volume regions (lecture, "Pbrt implementation"; pbrt-v2 core/volume.h).
 //!
 //! A `Region` is pbrt's DensityRegion: the grid types only answer
-//! `density(p)`, and σa, σs, Le, phase and transform are shared. Regions are
+//! `density(p)`, and σa, σs, phase and transform are shared; what it emits
+//! is an `Emission` (le × density, le × a grid, or a blackbody). Regions are
 //! a closed enum matched in the hot loop; `Medium` is pbrt's AggregateVolume.
 
+pub mod blackbody;
+pub mod emission;
 pub mod exponential;
 pub mod grid;
 pub mod majorant;
@@ -18,6 +21,7 @@ use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::Rgb;
 
+pub use emission::{BlackbodyEmission, Emission};
 pub use exponential::ExponentialDensity;
 pub use grid::DenseGrid;
 pub use majorant::MajorantGrid;
@@ -102,30 +106,26 @@ impl Density {
 #[derive(Clone, Debug)]
 pub struct Region {
     pub density: Density,
-    /// Optional second grid that scales `le` instead of the density
-    /// (a VDB's `heat` or `temperature`).
-    pub emission: Option<Density>,
+    /// Emitted radiance per unit length (Lve).
+    pub emission: Emission,
     /// Extent in volume space; density is 0 outside it.
     pub extent: Bounds3,
     pub to_world: Affine3A,
     pub sigma_a: Rgb,
     pub sigma_s: Rgb,
-    /// Emitted radiance per unit length.
-    pub le: Rgb,
     pub phase: PhaseFunction,
 }
 
 impl Region {
-    /// A homogeneous box.
+    /// A homogeneous box emitting `le` per unit length.
     pub fn homogeneous(extent: Bounds3, sigma_a: Rgb, sigma_s: Rgb, le: Rgb) -> Region {
         Region {
             density: Density::Constant,
-            emission: None,
+            emission: Emission::density(le),
             extent,
             to_world: Affine3A::IDENTITY,
             sigma_a,
             sigma_s,
-            le,
             phase: PhaseFunction::Isotropic,
         }
     }
@@ -137,6 +137,13 @@ impl Region {
     pub fn world_bounds(&self) -> Bounds3 {
         self.extent.transformed(&self.to_world)
     }
+}
+
+/// World → a field's lookup space, and the region's extent there.
+#[derive(Clone, Copy, Debug)]
+pub struct FieldSpace {
+    pub to_lookup: Affine3A,
+    pub extent: Bounds3,
 }
 
 /// Per-region data derived once for rendering: inverse transform and the
@@ -151,9 +158,12 @@ pub struct PreparedRegion {
     /// The extent in lookup space (index space is an axis-aligned scaling
     /// of a VDB's world space, so the box stays a box).
     pub lookup_extent: Bounds3,
-    /// World → the emission grid's lookup space, and the extent there.
-    pub to_emission: Affine3A,
-    pub emission_extent: Bounds3,
+    /// The emission's fields (`Emission::fields`): the grid or temperature,
+    /// then the intensity grid (unused slots repeat volume space).
+    pub emission_space: [FieldSpace; 2],
+    /// The emission is zero wherever the density is (majorant skipping
+    /// holds for it too).
+    pub emission_follows_density: bool,
     /// World → majorant cell coordinates (grids only).
     pub to_cell: Affine3A,
     pub sigma_t: Rgb,
@@ -164,13 +174,16 @@ impl PreparedRegion {
     pub fn new(region: Region) -> Self {
         let to_volume = region.to_world.inverse();
         let to_lookup = region.density.lookup_space(&region.extent) * to_volume;
-        let to_emission = region
-            .emission
-            .as_ref()
-            .map_or(to_volume, |e| e.lookup_space(&region.extent) * to_volume);
         let in_space = |d: &Density| region.extent.transformed(&d.lookup_space(&region.extent));
         let lookup_extent = in_space(&region.density);
-        let emission_extent = region.emission.as_ref().map_or(region.extent, in_space);
+        let emission_space = region.emission.fields().map(|f| FieldSpace {
+            to_lookup: f.map_or(to_volume, |e| e.lookup_space(&region.extent) * to_volume),
+            extent: f.map_or(region.extent, in_space),
+        });
+        if let Emission::Blackbody(_) = region.emission {
+            // Build the colour table here, not inside the first ray.
+            std::sync::LazyLock::force(&blackbody::TABLE);
+        }
         let majorant = MajorantGrid::build(&region);
         let to_cell = majorant
             .as_ref()
@@ -180,8 +193,8 @@ impl PreparedRegion {
             to_volume,
             to_lookup,
             lookup_extent,
-            to_emission,
-            emission_extent,
+            emission_space,
+            emission_follows_density: region.emission.follows_density(),
             to_cell,
             majorant,
             region,
@@ -211,7 +224,7 @@ impl PreparedRegion {
     pub fn next_nonempty_in(&self, cell_ray: &Ray, a: f32, b: f32) -> f32 {
         // The majorant bounds the density only; a separate emission grid
         // may glow where the density is zero, so nothing is skipped.
-        if self.region.emission.is_some() {
+        if !self.emission_follows_density {
             return a;
         }
         match &self.majorant {
@@ -234,17 +247,37 @@ impl PreparedRegion {
         self.region.density.at_lookup(&self.lookup_extent, q)
     }
 
+    /// Emission field `i` (see `emission_space`) at a world-space point.
+    #[inline(always)]
+    fn field(&self, i: usize, f: &Density, p: Vec3A) -> f32 {
+        let s = &self.emission_space[i];
+        f.at_lookup(&s.extent, s.to_lookup.transform_point3a(p))
+    }
+
     /// Emitted radiance per unit length at a world-space point.
     #[inline]
     pub fn lve(&self, p: Vec3A) -> Rgb {
-        if self.region.le == Rgb::ZERO {
-            return Rgb::ZERO;
+        match &self.region.emission {
+            Emission::None => Rgb::ZERO,
+            Emission::Density { le } => *le * self.density(p),
+            Emission::Grid { le, grid } => *le * self.field(0, grid, p),
+            Emission::Blackbody(b) => {
+                // Weight first: outside the smoke (or flame) the temperature
+                // lookup and the table are skipped.
+                let w = match &b.intensity_grid {
+                    Some(g) => self.field(1, g, p),
+                    None => self.density(p),
+                };
+                if !(w > 0.0) {
+                    return Rgb::ZERO;
+                }
+                let t = b.scale * self.field(0, &b.temperature, p) + b.offset;
+                if !(t >= b.cutoff) {
+                    return Rgb::ZERO;
+                }
+                blackbody::TABLE.rgb(t, b.normalize) * (b.intensity * w)
+            }
         }
-        let d = match &self.region.emission {
-            Some(e) => e.at_lookup(&self.emission_extent, self.to_emission.transform_point3a(p)),
-            None => self.density(p),
-        };
-        self.region.le * d
     }
 
     /// Optical depth τ along `ray` (unit direction) over `[tmin, tmax]`:
@@ -333,6 +366,8 @@ pub fn march_plain(
 pub struct Medium {
     pub regions: Vec<PreparedRegion>,
     pub bounds: Option<Bounds3>,
+    /// Some region emits: else `lve` is zero without a lookup.
+    pub emissive: bool,
 }
 
 impl Medium {
@@ -342,7 +377,12 @@ impl Medium {
             .iter()
             .map(|r| r.region.world_bounds())
             .reduce(|a, b| a.union(&b));
-        Medium { regions, bounds }
+        let emissive = regions.iter().any(|r| !r.region.emission.is_none());
+        Medium {
+            regions,
+            bounds,
+            emissive,
+        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -424,6 +464,9 @@ impl Medium {
     #[inline]
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
+        if !self.emissive {
+            return s;
+        }
         for r in &self.regions {
             s += r.lve(p);
         }

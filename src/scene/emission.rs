@@ -1,0 +1,194 @@
+//! `[[volume]] emission = { kind = "grid" | "blackbody", ... }`: the settings
+//! of a region's emission model (`volume::Emission`), validated, and turned
+//! into the IR given a loader for the grids they name.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::volume::{BlackbodyEmission, Density, Emission};
+use crate::Rgb;
+
+/// Kelvin below which a blackbody emits nothing unless `cutoff` says
+/// otherwise: the pyro convention (ambient air and cooling smoke stay dark).
+pub const DEFAULT_CUTOFF: f32 = 500.0;
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum EmissionKind {
+    /// `le × grid(p)`.
+    Grid,
+    /// Planck's law at the grid's temperature.
+    Blackbody,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct EmissionSettings {
+    pub kind: EmissionKind,
+    /// grid: the grid that scales `le`; blackbody: the temperature grid.
+    pub grid: Option<String>,
+    /// blackbody: a constant temperature (kelvin before scale and offset)
+    /// instead of a grid, for any volume kind.
+    pub temperature: Option<f32>,
+    /// blackbody: T_K = scale · T(p) + offset (defaults 1 and 0).
+    pub scale: Option<f32>,
+    pub offset: Option<f32>,
+    /// blackbody: no emission below this many kelvin (default 500).
+    pub cutoff: Option<f32>,
+    /// blackbody: multiplies the colour (default 1).
+    pub intensity: Option<f32>,
+    /// blackbody: a grid (flame, heat) that multiplies the colour instead of
+    /// the density.
+    pub intensity_grid: Option<String>,
+    /// blackbody: luminance 1 at every temperature (default), or physical
+    /// radiance in W·sr⁻¹·m⁻² when false.
+    pub normalize: Option<bool>,
+}
+
+impl EmissionSettings {
+    /// `le × grid` (the scene file's `emission_grid = "heat"`).
+    pub fn grid(name: &str) -> EmissionSettings {
+        EmissionSettings {
+            kind: EmissionKind::Grid,
+            grid: Some(name.to_string()),
+            temperature: None,
+            scale: None,
+            offset: None,
+            cutoff: None,
+            intensity: None,
+            intensity_grid: None,
+            normalize: None,
+        }
+    }
+
+    /// Checks the keys alone; `field` names the table (`volume[0].emission`).
+    pub fn validate(&self, field: &str) -> Result<()> {
+        let key = |k: &str| format!("{field}.{k}");
+        match self.kind {
+            EmissionKind::Grid => {
+                let extra = [
+                    ("temperature", self.temperature.is_some()),
+                    ("scale", self.scale.is_some()),
+                    ("offset", self.offset.is_some()),
+                    ("cutoff", self.cutoff.is_some()),
+                    ("intensity", self.intensity.is_some()),
+                    ("intensity_grid", self.intensity_grid.is_some()),
+                    ("normalize", self.normalize.is_some()),
+                ];
+                if let Some((k, _)) = extra.iter().find(|(_, present)| *present) {
+                    return Err(Error::setting(
+                        key(k),
+                        "is a blackbody key; grid emission takes only grid (and the volume's le)",
+                    ));
+                }
+                if self.grid.is_none() {
+                    return Err(Error::setting(
+                        key("grid"),
+                        "grid emission needs grid = \"NAME\" (a grid of the volume's VDB)",
+                    ));
+                }
+            }
+            EmissionKind::Blackbody => {
+                match (&self.grid, self.temperature) {
+                    (Some(_), Some(_)) => {
+                        return Err(Error::setting(
+                            key("temperature"),
+                            "give grid = \"NAME\" or a constant temperature, not both",
+                        ))
+                    }
+                    (None, None) => {
+                        return Err(Error::setting(
+                            key("grid"),
+                            "blackbody emission needs grid = \"temperature\" (or temperature = K)",
+                        ))
+                    }
+                    (None, Some(t)) if !(t.is_finite() && t > 0.0) => {
+                        return Err(Error::setting(
+                            key("temperature"),
+                            format!("must be finite and > 0 kelvin, got {t}"),
+                        ))
+                    }
+                    _ => {}
+                }
+                let check = |k: &str, v: Option<f32>, ok: fn(f32) -> bool, want: &str| match v {
+                    Some(x) if !(x.is_finite() && ok(x)) => Err(Error::setting(
+                        key(k),
+                        format!("must be finite{want}, got {x}"),
+                    )),
+                    _ => Ok(()),
+                };
+                check("scale", self.scale, |x| x > 0.0, " and > 0")?;
+                check("offset", self.offset, |_| true, "")?;
+                check("cutoff", self.cutoff, |x| x >= 0.0, " and >= 0 kelvin")?;
+                check("intensity", self.intensity, |x| x >= 0.0, " and >= 0")?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The IR emission of the volume `volume` (`volume[0]`) whose base
+    /// emission is `le` and density scale `k`. `load(name, key)` returns the
+    /// grid `name` of the volume's file (`key` names the field asking).
+    pub fn to_emission(
+        &self,
+        volume: &str,
+        le: Rgb,
+        k: f32,
+        mut load: impl FnMut(&str, &str) -> Result<Density>,
+    ) -> Result<Emission> {
+        let field = &format!("{volume}.emission");
+        self.validate(field)?;
+        let key = |k: &str| format!("{field}.{k}");
+        match self.kind {
+            EmissionKind::Grid => {
+                if le == Rgb::ZERO {
+                    return Err(Error::setting(
+                        format!("{volume}.le"),
+                        "grid emission scales le, which is 0: set le = [r, g, b]",
+                    ));
+                }
+                let g = load(self.grid.as_deref().unwrap_or_default(), &key("grid"))?;
+                Ok(Emission::grid(le, g))
+            }
+            EmissionKind::Blackbody => {
+                if le != Rgb::ZERO {
+                    return Err(Error::setting(
+                        format!("{volume}.le"),
+                        "blackbody emission takes its colour from the temperature: \
+                         drop le and set emission.intensity",
+                    ));
+                }
+                let scale = self.scale.unwrap_or(1.0);
+                let (temperature, scale) = match (&self.grid, self.temperature) {
+                    (Some(name), _) => (load(name, &key("grid"))?, scale),
+                    // Density::Constant is 1 inside the extent: T rides on scale.
+                    (None, t) => (Density::Constant, scale * t.unwrap_or(0.0)),
+                };
+                let intensity_grid = match &self.intensity_grid {
+                    Some(name) => Some(load(name, &key("intensity_grid"))?),
+                    None => None,
+                };
+                let intensity = self.intensity.unwrap_or(1.0);
+                let b = BlackbodyEmission {
+                    temperature,
+                    scale,
+                    offset: self.offset.unwrap_or(0.0),
+                    cutoff: self.cutoff.unwrap_or(DEFAULT_CUTOFF),
+                    // Density-weighted, as σ: the density scale applies.
+                    intensity: if intensity_grid.is_some() {
+                        intensity
+                    } else {
+                        intensity * k
+                    },
+                    intensity_grid,
+                    normalize: self.normalize.unwrap_or(true),
+                };
+                Ok(if b.intensity == 0.0 {
+                    Emission::None
+                } else {
+                    Emission::Blackbody(b)
+                })
+            }
+        }
+    }
+}
