@@ -6,7 +6,10 @@
 use crate::volume::Density;
 use crate::Rgb;
 
+/// `repr(u8)`: a plain tag byte, so the per-step `match` is one compare
+/// (with the niche layout it decoded Density's tag: 12 instructions).
 #[derive(Clone, Debug, Default)]
+#[repr(u8)]
 pub enum Emission {
     /// Emits nothing: the march skips every emission lookup.
     #[default]
