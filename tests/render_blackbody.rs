@@ -9,7 +9,7 @@ mod vdb_common;
 
 use std::path::{Path, PathBuf};
 
-use common::{render_scene, scene};
+use common::{pixel_rays, render_scene, scene};
 use murk::camera::Camera;
 use murk::math::{exp3, Bounds3, Ray};
 use murk::sampler::Sampler;
@@ -43,17 +43,6 @@ emission = {emission}
     )
 }
 
-/// The camera rays of pixel (x, y), replayed from the sampler's first two dimensions.
-fn pixel_rays_of(cam: &Camera, seed: u64, x: u32, y: u32, spp: u32) -> Vec<Ray> {
-    (0..spp)
-        .map(|i| {
-            let mut s = Sampler::new(seed, x, y, i);
-            let (jx, jy) = s.next_2d();
-            cam.ray(x as f32 + jx, y as f32 + jy)
-        })
-        .collect()
-}
-
 fn rgb(c: [f64; 3]) -> Rgb {
     Rgb::new(c[0] as f32, c[1] as f32, c[2] as f32)
 }
@@ -77,7 +66,7 @@ fn constant_temperature_box_matches_the_closed_form_per_pixel() {
         let (mut worst, mut n) = (0.0f32, 0);
         for y in 0..40 {
             for x in 0..48 {
-                let lens: Vec<f32> = pixel_rays_of(&cam, 5, x, y, 16)
+                let lens: Vec<f32> = pixel_rays(&cam, 5, x, y, 16)
                     .iter()
                     .map(|ray| {
                         let l = ray.transformed(&local);

@@ -29,17 +29,6 @@ sigma_s = [0.2, 0.1, 0.0]
 le = [0.5, 0.25, 1.0]
 "#;
 
-/// The camera rays of pixel (x, y), replayed from the sampler's first two dimensions.
-fn pixel_rays(cam: &Camera, seed: u64, x: u32, y: u32, spp: u32) -> Vec<murk::math::Ray> {
-    (0..spp)
-        .map(|i| {
-            let mut s = Sampler::new(seed, x, y, i);
-            let (jx, jy) = s.next_2d();
-            cam.ray(x as f32 + jx, y as f32 + jy)
-        })
-        .collect()
-}
-
 /// Path length of a world ray through the box of the BOX scene.
 fn box_length(scene: &murk::scene::Scene, ray: &murk::math::Ray) -> f32 {
     let r = &scene.volumes[0];

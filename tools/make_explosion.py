@@ -25,25 +25,9 @@ import sys
 import numpy as np
 import pyopenvdb as vdb
 
+from make_cloud import value_noise  # tools/make_cloud.py, beside this file
+
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-
-
-def value_noise(res, cells, rng):
-    """Smooth value noise on a res^3 grid: a (cells+1)^3 random lattice,
-    interpolated with smoothstep weights along each axis."""
-    lattice = rng.random((cells + 1,) * 3, dtype=np.float32)
-    t = (np.arange(res, dtype=np.float32) + 0.5) * (cells / res)
-    i = np.minimum(t.astype(np.int64), cells - 1)
-    f = t - i
-    w = f * f * (3.0 - 2.0 * f)
-    out = lattice
-    for axis in range(3):
-        a = np.take(out, i, axis=axis)
-        b = np.take(out, i + 1, axis=axis)
-        shape = [1, 1, 1]
-        shape[axis] = res
-        out = a + (b - a) * w.reshape(shape)
-    return out.astype(np.float32)
 
 
 def smoothstep(e0, e1, x):

@@ -23,6 +23,23 @@ pub fn render_scene(scene: &Scene, spp: u32, seed: u64, crop: Option<[f32; 4]>) 
     render(&prep, &rs, &|_, _| {}).unwrap().0
 }
 
+/// The camera rays of pixel (x, y), replayed from the sampler's first two dimensions.
+pub fn pixel_rays(
+    cam: &murk::camera::Camera,
+    seed: u64,
+    x: u32,
+    y: u32,
+    spp: u32,
+) -> Vec<murk::math::Ray> {
+    (0..spp)
+        .map(|i| {
+            let mut s = murk::sampler::Sampler::new(seed, x, y, i);
+            let (jx, jy) = s.next_2d();
+            cam.ray(x as f32 + jx, y as f32 + jy)
+        })
+        .collect()
+}
+
 pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
