@@ -34,9 +34,9 @@ pub const H: f64 = 6.626_070_15e-34;
 pub const C: f64 = 299_792_458.0;
 pub const K: f64 = 1.380_649e-23;
 
-/// The CIE's official table, unchanged (see data/README.md for its source
-/// and licence): rows `λ [nm], x̄, ȳ, z̄`, 360–830 nm at 1 nm.
-const CMF_CSV: &str = include_str!("../../data/CIE_xyz_1931_2deg.csv");
+/// The CIE's table (source and licence in its header; written by
+/// tools/make_cie_cmf.py): rows `λ [nm], x̄, ȳ, z̄`, 360–830 nm at 1 nm.
+pub(crate) const CMF_CSV: &str = include_str!("cie1931_2deg.csv");
 
 /// pbrt-v2's XYZToRGB: sRGB primaries, D65 white (IEC 61966-2-1).
 pub const XYZ_TO_REC709: [[f64; 3]; 3] = [
@@ -71,7 +71,7 @@ pub fn cmf() -> &'static [(f64, [f64; 3])] {
     static CMF: LazyLock<Vec<(f64, [f64; 3])>> = LazyLock::new(|| {
         CMF_CSV
             .lines()
-            .filter(|l| !l.trim().is_empty())
+            .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
             .map(|l| {
                 let v: Vec<f64> = l
                     .trim()

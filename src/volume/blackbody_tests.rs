@@ -5,9 +5,9 @@ use super::*;
 
 /// The CIE table, parsed here on its own (not through `cmf()`).
 fn cie_rows() -> Vec<[f64; 4]> {
-    include_str!("../../data/CIE_xyz_1931_2deg.csv")
-        .split("\r\n")
-        .filter(|l| !l.is_empty())
+    include_str!("cie1931_2deg.csv")
+        .split('\n')
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
             [v[0], v[1], v[2], v[3]]
