@@ -199,7 +199,7 @@ fn openvdb_reads_converted_files() {
         }
         // murk reads the same values and transform.
         let mg = read_grid(&v, None).unwrap();
-        assert_eq!(vdb_common::compare(&v, g), voxels.len());
+        assert!(vdb_common::compare(&v, g) >= voxels.len());
         let w = mg.index_to_world.transform_point3(Vec3::ZERO);
         assert!((w.x as f64 - (MIN[0] as f64 + 0.5 * s_[0])).abs() < 1e-6);
     }

@@ -10,10 +10,17 @@ use std::process::Command;
 use serde_json::{json, Value};
 
 fn info(path: &Path, json: bool) -> (i32, String, String) {
+    info_args(path, json, false)
+}
+
+fn info_args(path: &Path, json: bool, stats: bool) -> (i32, String, String) {
     let mut c = Command::new(common::murk_bin());
     c.arg("info").arg(path);
     if json {
         c.arg("--json");
+    }
+    if stats {
+        c.arg("--stats");
     }
     let o = c.output().unwrap();
     (
@@ -24,14 +31,17 @@ fn info(path: &Path, json: bool) -> (i32, String, String) {
 }
 
 fn info_json(path: &Path) -> Value {
-    let (code, out, err) = info(path, true);
+    info_json_with(path, false)
+}
+
+fn info_json_with(path: &Path, stats: bool) -> Value {
+    let (code, out, err) = info_args(path, true, stats);
     assert_eq!(code, 0, "{}: {err}", path.display());
     serde_json::from_str(&out).unwrap_or_else(|e| panic!("{}: {e}\n{out}", path.display()))
 }
 
-/// (file, [(grid, value type, class, active, index bbox)]) from SOURCES.md.
-/// Level sets are read as fog: their active count is that of the fog, so
-/// only the type, class and that the box lies in OpenVDB's are checked.
+/// (file, [(grid, value type, class, active, index bbox)]) from SOURCES.md:
+/// OpenVDB's own active counts and boxes, level sets included.
 #[allow(clippy::type_complexity)]
 fn vdb_expectations() -> Vec<(
     &'static str,
@@ -50,7 +60,7 @@ fn vdb_expectations() -> Vec<(
                 "ls_sphere",
                 "half",
                 "level set",
-                None,
+                Some(270638),
                 Some([[-62; 3], [62; 3]]),
             )],
         ),
@@ -100,7 +110,7 @@ fn vdb_expectations() -> Vec<(
                 "",
                 "float",
                 "level set",
-                None,
+                Some(40404),
                 Some([[-27, 17, -22], [20, 64, 25]]),
             )],
         ),
@@ -166,40 +176,40 @@ fn every_shared_vdb_matches_sources_md() {
             let what = format!("{file} {name:?}");
             assert_eq!(g["value_type"], vt, "{what}");
             assert_eq!(g["class"], class, "{what}");
-            match (active, bbox) {
-                (Some(n), b) => {
-                    assert_eq!(g["active_voxels"].as_u64(), Some(n), "{what}");
-                    assert_eq!(
-                        g["index_bbox"],
-                        b.map_or(Value::Null, |b| json!(b)),
-                        "{what}"
-                    );
-                }
-                (None, Some(b)) => {
-                    let ib = &g["index_bbox"];
-                    for i in 0..3 {
-                        assert!(ib[0][i].as_i64().unwrap() >= b[0][i] as i64, "{what}");
-                        assert!(ib[1][i].as_i64().unwrap() <= b[1][i] as i64, "{what}");
-                    }
-                    assert!(g["active_voxels"].as_u64().unwrap() > 0);
-                }
-                (None, None) => unreachable!(),
-            }
-            if vt == "float" || vt == "half" {
-                assert!(g["memory_bytes"].as_u64().unwrap() > 0, "{what}");
+            assert_eq!(g["active_voxels"].as_u64(), active, "{what}");
+            assert_eq!(
+                g["index_bbox"],
+                bbox.map_or(Value::Null, |b| json!(b)),
+                "{what}"
+            );
+            let read = matches!(vt, "float" | "half" | "vec3s");
+            if read {
+                // Real voxel sizes for every grid murk reads, vec3 included.
                 assert!(g["voxel_size"][0].as_f64().unwrap() > 0.0, "{what}");
-            } else {
-                assert!(g["memory_bytes"].is_null(), "{what}");
-                let notes = g["notes"].to_string();
-                assert!(notes.contains("not readable"), "{what}: {notes}");
             }
+            if read && class != "level set" {
+                assert!(g["memory_bytes"].as_u64().unwrap() > 0, "{what}");
+                assert_eq!(g["memory_exact"], false, "{what}");
+            } else {
+                // A level set's fog needs --stats; other types murk lists only.
+                assert!(g["memory_bytes"].is_null(), "{what}");
+            }
+            if !read {
+                let notes = g["notes"].to_string();
+                assert!(notes.contains("listed only"), "{what}: {notes}");
+            }
+            // Values are decoded only with --stats.
+            assert!(
+                g["value_min"].is_null() && g["magnitude_min"].is_null(),
+                "{what}"
+            );
         }
         let notes = j["reader_notes"].to_string();
-        assert!(notes.contains("root-level tiles") && notes.contains("background"));
+        assert!(notes.contains("streaming") && notes.contains("background"));
         seen += 1;
     }
     // Value ranges where SOURCES.md gives them (fog volumes read exactly).
-    let j = info_json(&dir.join("houdini_v222_half_fog_smoke.vdb"));
+    let j = info_json_with(&dir.join("houdini_v222_half_fog_smoke.vdb"), true);
     let g = &j["grids"][0];
     assert!((g["value_min"].as_f64().unwrap() - 1.00136e-05).abs() < 1e-9);
     assert!((g["value_max"].as_f64().unwrap() - 5.71484).abs() < 1e-4);
@@ -207,7 +217,7 @@ fn every_shared_vdb_matches_sources_md() {
     assert!(m > 1.00136e-05 && m < 5.71484);
     // Voxel sizes from the transforms.
     assert!((g["voxel_size"][0].as_f64().unwrap() - 0.476).abs() < 1e-3);
-    let j = info_json(&dir.join("usd_densityAndHeat.vdb"));
+    let j = info_json_with(&dir.join("usd_densityAndHeat.vdb"), true);
     let vs = &j["grids"][0]["voxel_size"];
     assert!((vs[0].as_f64().unwrap() - 0.703).abs() < 1e-3);
     assert!((vs[2].as_f64().unwrap() - 0.716).abs() < 1e-3);
@@ -235,12 +245,82 @@ fn vdb_text_says_the_same() {
         "6124 voxels",
         "5224 voxels",
         "[1, 1, 31] .. [23, 23, 72]",
-        "drops root-level tiles",
-        "does not expose the background",
-        "murk memory",
+        "streaming VDB decoder",
+        "background 0",
+        "murk memory  at most",
+        "6124 voxels (OpenVDB's count)",
+        "(murk info --stats decodes the values)",
+        // f32 precision, not 0.7033765912055969.
+        "voxel size   [0.7033766, 0.7033766, 0.7164551] (ScaleTranslateMap)",
     ] {
         assert!(out.contains(needle), "{needle:?} missing from\n{out}");
     }
+}
+
+#[test]
+fn vdb_stats_level_sets_vec3_and_warnings() {
+    let Some(shared) = common::shared_dir() else {
+        return;
+    };
+    let d = shared.join("fixtures/vdb");
+    // Level set: OpenVDB's narrow band next to murk's interior, labelled.
+    let f = d.join("houdini_v222_half_ls_sphere.vdb");
+    let (code, out, err) = info_args(&f, false, true);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("active       270638 voxels (OpenVDB's count)"),
+        "{out}"
+    );
+    let j = info_json_with(&f, true);
+    let g = &j["grids"][0];
+    let inside = g["inside_voxels"].as_u64().unwrap();
+    // The r = 60-voxel ball (radius 3, voxel 0.05).
+    let ball = 4.0 / 3.0 * std::f64::consts::PI * 60f64.powi(3);
+    assert!((inside as f64 / ball - 1.0).abs() < 0.01, "{inside}");
+    assert!(out.contains(&format!(
+        "inside       {inside} voxels (murk's fog: phi < 0)"
+    )));
+    assert!((g["value_min"].as_f64().unwrap() + 0.149536).abs() < 1e-5);
+    assert_eq!(g["memory_exact"], true);
+    let (_, out, _) = info(&f, false);
+    assert!(out.contains("inside       - (murk info --stats"), "{out}");
+    // Vec3: real voxel size, box, count and |v| (15 everywhere).
+    let f = d.join("houdini185_v224_vec3s_vel.vdb");
+    let (_, out, _) = info_args(&f, false, true);
+    for needle in [
+        "voxel size   [0.04, 0.04, 0.04]",
+        "index bbox   [0, 0, 0] .. [99, 99, 99]",
+        "active       1000000 voxels",
+        "|v|          min 15  max 15",
+        "469 leaves",
+        "1728 active tiles",
+    ] {
+        assert!(out.contains(needle), "{needle:?} missing from\n{out}");
+    }
+    // All-zero and empty grids are warned about.
+    let (_, out, _) = info_args(
+        &d.join("houdini175_v224_blosc_sphere-div1.vdb"),
+        false,
+        true,
+    );
+    assert!(
+        out.contains("warning      all 19 active values are 0"),
+        "{out}"
+    );
+    let (_, out, _) = info(&d.join("blender_smoke_4grids_empty.vdb"), false);
+    assert_eq!(
+        out.matches("warning      no active voxels").count(),
+        4,
+        "{out}"
+    );
+    // Double and int grids get their figures from the masks, values with --stats.
+    let j = info_json_with(&d.join("ovdb70_v224_double_smoke.vdb"), true);
+    let g = &j["grids"][0];
+    assert_eq!(g["nodes"]["leaves"], 1024);
+    assert_eq!(
+        (g["value_min"].as_f64(), g["value_max"].as_f64()),
+        (Some(0.0), Some(1.0))
+    );
 }
 
 /// (file, meshes, triangles, materials, cameras, lights, extras owner → keys)
@@ -351,7 +431,7 @@ fn raw_file_with_sidecar() {
     assert_eq!(j["voxels"], 48 * 48 * 48);
     assert_eq!(j["memory_bytes"], 48 * 48 * 48 * 4);
     // Same non-zero count as the VDB made from it has active voxels.
-    let v = info_json(&f.with_file_name("../vdb/smoke_blob.vdb"));
+    let v = info_json_with(&f.with_file_name("../vdb/smoke_blob.vdb"), true);
     assert_eq!(j["nonzero_voxels"], v["grids"][0]["active_voxels"]);
     assert_eq!(j["value_max"], v["grids"][0]["value_max"]);
     let (code, out, _) = info(&f, false);

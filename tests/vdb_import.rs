@@ -72,7 +72,7 @@ fn transforms_are_honoured() {
     let s = g.index_to_world.matrix3.x_axis.x;
     assert!((s - 0.05).abs() < 1e-6, "uniform voxel 0.05, got {s}");
     let info = list_grids(d.join("usd_densityAndHeat.vdb")).unwrap();
-    let v = info[0].voxel_size;
+    let v = info[0].voxel_size.unwrap();
     assert!(
         (v[0] - 0.703).abs() < 1e-3 && (v[1] - 0.703).abs() < 1e-3 && (v[2] - 0.716).abs() < 1e-3,
         "{v:?}"

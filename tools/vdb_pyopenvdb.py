@@ -68,11 +68,42 @@ def make(out):
         grids.append(g)
     vdb.write(out + "/multi.vdb", grids=grids)
 
-    # A vec3 grid: murk must refuse it.
+    # A vec3 grid: murk refuses it as a density, reads it as vec3.
     g = vdb.Vec3SGrid()
     g.name = "vel"
     g.fill((0, 0, 0), (9, 9, 9), (1.0, 2.0, 3.0), True)
     vdb.write(out + "/vec3.vdb", grids=[g])
+
+    # Vec3 tiles at all three levels, loose voxels with inactive neighbours,
+    # a non-uniform transform; once as float, once saved as half.
+    for half in (False, True):
+        g = vdb.Vec3SGrid()
+        g.name = "Cd"
+        t = vdb.createLinearTransform(voxelSize=1.0)
+        t.scale((0.5, 0.25, 2.0))
+        t.translate((-3.0, 1.0, 0.5))
+        g.transform = t
+        g.fill((0, 0, 0), (127, 127, 127), (0.25, 0.5, 0.75), True)
+        g.fill((128, 8, 0), (135, 15, 7), (1.0, 0.0, -2.0), True)
+        g.fill((-4096, 0, 0), (-1, 4095, 4095), (0.0, 0.125, 0.0), True)
+        acc = g.getAccessor()
+        for n in range(500):
+            i, j, k = 200 + n % 23, -40 + 3 * (n % 11), -n
+            acc.setValueOn((i, j, k), (field(i, j, k), -field(j, k, i), 2.0 * field(k, i, j)))
+            acc.setValueOff((i, j + 1, k), (9.0, 9.0, 9.0))
+        g.saveFloatAsHalf = half
+        vdb.write(out + ("/vec3_half.vdb" if half else "/vec3_mixed.vdb"), grids=[g])
+
+    # A rotated (affine) transform: murk reads AffineMap itself.
+    g = vdb.FloatGrid()
+    g.name = "density"
+    c, s = 0.8, 0.6
+    g.transform = vdb.createLinearTransform(
+        [[0.5 * c, 0.5 * s, 0, 0], [-0.5 * s, 0.5 * c, 0, 0], [0, 0, 0.5, 0], [1.0, 2.0, 3.0, 1]])
+    acc = g.getAccessor()
+    for n in range(200):
+        acc.setValueOn((n % 9, n // 9 % 5, n // 45), field(n, 3, 1))
+    vdb.write(out + "/affine.vdb", grids=[g])
 
     # A frustum transform: vdb-rs has no reader for it.
     g = vdb.FloatGrid()
@@ -113,7 +144,7 @@ def probe(path):
         info["world_of_123"] = list(g.transform.indexToWorld((1, 2, 3)))
         info["world_of_000"] = list(g.transform.indexToWorld((0, 0, 0)))
         voxels, tiles = [], []
-        if info["type"] == "float":
+        if info["type"] in ("float", "vec3s"):
             n = 0
             for it in g.citerOnValues():
                 if it["count"] == 1:
@@ -124,6 +155,21 @@ def probe(path):
                     tiles.append([list(it["min"]), list(it["max"]), it["value"]])
         info["voxels"] = voxels
         info["tiles"] = tiles
+        if info["type"] in ("float", "vec3s") and g.activeVoxelCount() > 0:
+            # A lattice over the box (±2 voxels), active or not: inactive
+            # values too (a level set's interior lives there).
+            lo, hi = g.evalActiveVoxelBoundingBox()
+            acc = g.getConstAccessor()
+            pts = []
+            for a in range(9):
+                for b in range(9):
+                    for c in range(9):
+                        p = tuple(lo[d] - 2 + ((hi[d] - lo[d] + 4) * q) // 8
+                                  for d, q in enumerate((a, b, c)))
+                        v = acc.getValue(p)
+                        pts.append(list(p) + [v if isinstance(v, float) else list(v),
+                                              bool(acc.isValueOn(p))])
+            info["samples"] = pts
         out.append(info)
     print(json.dumps(out))
 

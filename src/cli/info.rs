@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::import::gltf::{mesh_info, MeshFileInfo};
 use crate::import::raw::{self, AxisOrder, ByteOrder, RawDtype};
-use crate::import::vdb::{list_grids, GridInfo};
+use crate::import::vdb::{list_grids_with, GridInfo};
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
@@ -18,12 +18,16 @@ pub struct InfoArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// VDB: also decode the values (ranges, level-set interiors, exact
+    /// memory); without it only metadata and node masks are read.
+    #[arg(long)]
+    pub stats: bool,
 }
 
-/// Said of every VDB: what the vdb-rs 0.6 reader cannot tell murk.
+/// Said of every VDB: how murk reads it.
 pub const VDB_READER_NOTES: [&str; 2] = [
-    "vdb-rs 0.6 drops root-level tiles; murk's own pre-scan adds the active ones back",
-    "vdb-rs 0.6 does not expose the background value; murk reads it from the file and uses 0 away from active voxels",
+    "read by murk's streaming VDB decoder, node by node (root tiles and the background included)",
+    "inactive voxels read as 0 in fog volumes; murk's density away from active voxels is 0, whatever the file's background",
 ];
 
 #[derive(Clone, Debug, Serialize)]
@@ -76,6 +80,11 @@ pub enum FileInfo {
 
 /// Read `path` (kind picked by extension) into its report.
 pub fn file_info(path: &Path) -> Result<FileInfo> {
+    file_info_with(path, false)
+}
+
+/// `file_info`; `stats` decodes VDB values too.
+pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -86,7 +95,7 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
         "vdb" => Ok(FileInfo::Vdb(VdbFileInfo {
             file,
             format: "vdb".into(),
-            grids: list_grids(path)?,
+            grids: list_grids_with(path, stats)?,
             reader_notes: VDB_READER_NOTES.iter().map(|s| s.to_string()).collect(),
         })),
         "raw" => raw_info(path).map(FileInfo::Raw),
@@ -141,7 +150,7 @@ fn raw_info(path: &Path) -> Result<RawFileInfo> {
 }
 
 pub fn run(a: InfoArgs) -> Result<i32> {
-    let info = file_info(&a.file)?;
+    let info = file_info_with(&a.file, a.stats)?;
     if a.json {
         println!(
             "{}",
@@ -165,6 +174,95 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
     v.map_or("-".into(), |v| v.to_string())
 }
 
+/// One VDB grid of the text report.
+fn vdb_grid_text(s: &mut String, g: &GridInfo) {
+    use std::fmt::Write;
+    let _ = writeln!(s, "grid {:?}", g.name);
+    let _ = writeln!(
+        s,
+        "  type         {} ({}), {}",
+        g.value_type, g.grid_type, g.class
+    );
+    match g.voxel_size {
+        Some(v) => writeln!(s, "  voxel size   {v:?} ({})", g.map),
+        None => writeln!(s, "  voxel size   - ({})", g.map),
+    }
+    .ok();
+    match g.index_bbox {
+        Some((a, b)) => writeln!(s, "  index bbox   {a:?} .. {b:?} (inclusive)"),
+        None => writeln!(s, "  index bbox   - (empty)"),
+    }
+    .ok();
+    if let Some((a, b)) = g.world_bbox {
+        let _ = writeln!(
+            s,
+            "  world bbox   {a:?} .. {b:?} (index box ±1 voxel: trilinear support)"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  active       {} voxels (OpenVDB's count)",
+        g.active_voxels
+    );
+    let stats_hint = "- (murk info --stats decodes the values)";
+    if g.class == "level set" {
+        let inside = g.inside_voxels.map_or(stats_hint.into(), |n| {
+            format!("{n} voxels (murk's fog: phi < 0)")
+        });
+        let _ = writeln!(s, "  inside       {inside}");
+    }
+    if let Some(n) = &g.nodes {
+        let _ = writeln!(
+            s,
+            "  nodes        {} leaves, {} + {} internal, {} root tiles, {} active tiles",
+            n.leaves, n.internal_32, n.internal_16, n.root_tiles, n.active_tiles
+        );
+    }
+    let vec3 = g.value_type.starts_with("vec3");
+    match (vec3, g.value_min, g.magnitude_min) {
+        (false, Some(_), _) => writeln!(
+            s,
+            "  values       min {}  max {}  mean {}",
+            opt(g.value_min),
+            opt(g.value_max),
+            opt(g.value_mean)
+        ),
+        (true, _, Some(_)) => writeln!(
+            s,
+            "  |v|          min {}  max {}  mean {}",
+            opt(g.magnitude_min),
+            opt(g.magnitude_max),
+            opt(g.magnitude_mean)
+        ),
+        _ if g.nodes.is_some() && g.active_voxels > 0 => {
+            writeln!(
+                s,
+                "  {:<13}{stats_hint}",
+                if vec3 { "|v|" } else { "values" }
+            )
+        }
+        _ => Ok(()),
+    }
+    .ok();
+    let read = matches!(
+        g.value_type.as_str(),
+        "float" | "half" | "vec3s" | "vec3d" | "vec3h"
+    );
+    let mem = match (g.memory_bytes, g.memory_exact) {
+        (None, _) if read => stats_hint.into(),
+        (None, _) => "- (not read by murk)".into(),
+        (Some(n), true) => bytes(n),
+        (Some(n), false) => format!("at most {} (--stats: exact)", bytes(n)),
+    };
+    let _ = writeln!(s, "  murk memory  {mem}");
+    for w in &g.warnings {
+        let _ = writeln!(s, "  warning      {w}");
+    }
+    for n in &g.notes {
+        let _ = writeln!(s, "  note         {n}");
+    }
+}
+
 /// The human-readable report.
 pub fn text(info: &FileInfo) -> String {
     use std::fmt::Write;
@@ -173,42 +271,7 @@ pub fn text(info: &FileInfo) -> String {
         FileInfo::Vdb(v) => {
             let _ = writeln!(s, "{}: OpenVDB, {} grid(s)", v.file, v.grids.len());
             for g in &v.grids {
-                let _ = writeln!(s, "grid {:?}", g.name);
-                let _ = writeln!(
-                    s,
-                    "  type         {} ({}), {}",
-                    g.value_type, g.grid_type, g.class
-                );
-                let _ = writeln!(s, "  voxel size   {:?}", g.voxel_size);
-                match g.index_bbox {
-                    Some((a, b)) => writeln!(s, "  index bbox   {a:?} .. {b:?} (inclusive)"),
-                    None => writeln!(s, "  index bbox   - (empty)"),
-                }
-                .ok();
-                match g.world_bbox {
-                    Some((a, b)) => writeln!(
-                        s,
-                        "  world bbox   {a:?} .. {b:?} (index box ±1 voxel: trilinear support)"
-                    ),
-                    None => writeln!(s, "  world bbox   -"),
-                }
-                .ok();
-                let _ = writeln!(s, "  active       {} voxels", g.active_voxels);
-                let _ = writeln!(
-                    s,
-                    "  values       min {}  max {}  mean {}",
-                    opt(g.value_min),
-                    opt(g.value_max),
-                    opt(g.value_mean)
-                );
-                let _ = writeln!(
-                    s,
-                    "  murk memory  {}",
-                    g.memory_bytes.map_or("- (not readable)".into(), bytes)
-                );
-                for n in &g.notes {
-                    let _ = writeln!(s, "  note         {n}");
-                }
+                vdb_grid_text(&mut s, g);
             }
             for n in &v.reader_notes {
                 let _ = writeln!(s, "note: {n}");

@@ -1,27 +1,35 @@
-//! OpenVDB importer: float (and half-float) grids into `SparseGrid`, read by
-//! vdb-rs 0.6 behind a bounds-checked pre-scan (`scan`) and `catch_unwind`.
+//! OpenVDB importer: murk's own streaming reader. A bounds-checked
+//! pre-scan (`scan`) finds each grid; the tree walk (`tree`) decodes leaf
+//! and tile buffers one node at a time (`block`: zip, blosc, half floats)
+//! straight into murk's bricks (`sinks`), so the reader never holds more
+//! than the grid murk keeps. Reading from a path streams the file a
+//! window at a time; `*_from` variants read a file already in memory.
 //!
-//! Level sets become fog: density 1 where φ < 0, 0 elsewhere. vdb-rs
-//! returns the interior's inactive −background values as 0, so the interior
-//! is rebuilt by a scanline fill: along each z column, the voxels between two
-//! consecutive active voxels that are both negative are inside.
+//! Float grids (half storage included) are densities; vec3 grids
+//! (velocity, colour) come out as `SparseVec3Grid`. Level sets become fog:
+//! density 1 where φ < 0, inactive interior tiles included. vdb-rs 0.6
+//! stays in the build as the tests' reference reader (`reference`).
 
+mod block;
+pub mod reference;
 mod scan;
+mod sinks;
+mod source;
+mod tree;
 
-use std::cell::Cell;
-use std::io::Cursor;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
-use std::sync::Once;
 
-use glam::{Affine3A, Quat, Vec3};
+use glam::{Affine3A, DAffine3};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::volume::sparse::SparseGridBuilder;
+use crate::volume::sparse::{GridBuilder, SparseVec3Grid};
 use crate::volume::SparseGrid;
 
 pub use scan::{FileScan, GridScan};
+use sinks::{Fog, Interior, Tally, Tee};
+use source::Src;
+pub use tree::Counts;
 
 /// What `murk info` prints for one grid.
 #[derive(Clone, Debug, Serialize)]
@@ -31,49 +39,42 @@ pub struct GridInfo {
     pub grid_type: String,
     /// "float", "half", "double", "vec3s", ...: the voxel value type.
     pub value_type: String,
-    /// "fog volume", "level set" or "unknown".
+    /// "fog volume", "level set", "staggered", ... or "unknown".
     pub class: String,
-    pub voxel_size: [f64; 3],
+    /// The transform's map type, e.g. "ScaleTranslateMap".
+    pub map: String,
+    /// Index → world scale per axis, rounded to f32 (None: not a linear map).
+    pub voxel_size: Option<[f32; 3]>,
+    /// Inclusive index box of the active voxels (OpenVDB's
+    /// evalActiveVoxelBoundingBox).
     pub index_bbox: Option<([i32; 3], [i32; 3])>,
+    /// The index box ± 1 voxel, in world space (trilinear support).
     pub world_bbox: Option<([f32; 3], [f32; 3])>,
+    /// OpenVDB's activeVoxelCount (for level sets: the narrow band).
     pub active_voxels: u64,
+    /// Level sets: voxels of murk's fog (φ < 0), with `--stats`.
+    pub inside_voxels: Option<u64>,
+    /// Node counts (None for trees murk cannot walk).
+    pub nodes: Option<Counts>,
+    /// Scalars, with `--stats`: over the active voxels (level sets: φ).
     pub value_min: Option<f32>,
     pub value_max: Option<f32>,
     pub value_mean: Option<f64>,
-    /// Bytes murk's `SparseGrid` holds for this grid (None if unreadable).
+    /// Vec3 grids, with `--stats`: |v| over the active voxels.
+    pub magnitude_min: Option<f32>,
+    pub magnitude_max: Option<f32>,
+    pub magnitude_mean: Option<f64>,
+    /// Bytes murk's grid holds for this one (None if murk does not read it).
     pub memory_bytes: Option<usize>,
+    /// False: an upper bound from the node counts (every leaf a leaf).
+    pub memory_exact: bool,
+    pub warnings: Vec<String>,
     pub notes: Vec<String>,
-}
-
-thread_local!(static QUIET: Cell<bool> = const { Cell::new(false) });
-
-/// Run `f`, turning a panic inside vdb-rs into `Err(message)`; the default
-/// panic message is silenced for this thread only (other threads' panics
-/// still print).
-fn guarded<T>(f: impl FnOnce() -> T) -> std::result::Result<T, String> {
-    static HOOK: Once = Once::new();
-    HOOK.call_once(|| {
-        let prev = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if !QUIET.with(Cell::get) {
-                prev(info)
-            }
-        }));
-    });
-    QUIET.with(|q| q.set(true));
-    let r = catch_unwind(AssertUnwindSafe(f));
-    QUIET.with(|q| q.set(false));
-    r.map_err(|p| {
-        p.downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| p.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into())
-    })
 }
 
 /// The user-facing name: OpenVDB stores duplicates and "" with a
 /// "\x1e<n>" suffix (GridDescriptor::addSuffix), "" as "\x1e0".
-fn display_name(stored: &str) -> &str {
+pub fn display_name(stored: &str) -> &str {
     match stored.find('\x1e') {
         Some(i) if stored[i + 1..].bytes().all(|b| b.is_ascii_digit()) => &stored[..i],
         _ => stored,
@@ -81,124 +82,266 @@ fn display_name(stored: &str) -> &str {
 }
 
 fn value_type(g: &GridScan) -> String {
-    if g.is_float() {
-        return if g.half() { "half" } else { "float" }.into();
-    }
     let t = g.grid_type.trim_start_matches("Tree_");
-    t.split('_').next().unwrap_or(t).to_string()
+    let t = t.split('_').next().unwrap_or(t);
+    match t {
+        "float" if g.half() => "half".into(),
+        "vec3s" if g.half() => "vec3h".into(),
+        t => t.into(),
+    }
 }
 
-/// Read the file and walk it; every later step trusts the sizes.
-fn open(path: &Path) -> Result<(Vec<u8>, FileScan)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let s = scan::scan(&bytes).map_err(|m| Error::invalid(path, "vdb", m))?;
-    Ok((bytes, s))
+fn open_scan<'a>(path: &Path, mut src: Src<'a>) -> Result<(Src<'a>, FileScan)> {
+    let s = scan::scan(&mut src).map_err(|m| Error::invalid(path, "vdb", m))?;
+    Ok((src, s))
 }
 
-/// Every grid in the file with its figures (float grids are read fully).
+fn open_file(path: &Path) -> Result<(Src<'static>, FileScan)> {
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    open_scan(path, Src::file(f).map_err(|e| Error::io(path, e))?)
+}
+
+/// Grid `name` (stored or display name); without a name, `default`, else
+/// the only grid that `fits`; else an error listing the names.
+fn find<'s>(
+    path: &Path,
+    s: &'s FileScan,
+    name: Option<&str>,
+    default: &str,
+    fits: impl Fn(&GridScan) -> bool,
+) -> Result<&'s GridScan> {
+    let want = name.unwrap_or(default);
+    let fitting: Vec<&GridScan> = s.grids.iter().filter(|g| fits(g)).collect();
+    s.grids
+        .iter()
+        .find(|g| g.name == want)
+        .or_else(|| s.grids.iter().find(|g| display_name(&g.name) == want))
+        .or_else(|| (name.is_none() && fitting.len() == 1).then(|| fitting[0]))
+        .ok_or_else(|| {
+            let names: Vec<String> = s
+                .grids
+                .iter()
+                .map(|g| format!("'{}'", display_name(&g.name)))
+                .collect();
+            Error::invalid(
+                path,
+                "grid",
+                format!("no grid named '{want}'; the file has {}", names.join(", ")),
+            )
+        })
+}
+
+/// Index → world of a grid whose map murk reads.
+fn affine(path: &Path, g: &GridScan) -> Result<Affine3A> {
+    let m: &DAffine3 = g.transform.as_ref().map_err(|e| {
+        Error::invalid(path, format!("grid '{}'", display_name(&g.name)), e.clone())
+    })?;
+    Ok(m.as_affine3a())
+}
+
+fn voxel_size(g: &GridScan) -> Option<[f32; 3]> {
+    let m = g.transform.as_ref().ok()?.matrix3;
+    Some([m.x_axis, m.y_axis, m.z_axis].map(|c| c.length() as f32))
+}
+
+/// Every grid in the file: metadata and node counts, values untouched.
 pub fn list_grids(path: impl AsRef<Path>) -> Result<Vec<GridInfo>> {
+    list_grids_with(path, false)
+}
+
+/// `list_grids`; with `stats`, every readable grid's values are decoded
+/// (streamed, never built) for value ranges, level-set interiors and
+/// exact memory.
+pub fn list_grids_with(path: impl AsRef<Path>, stats: bool) -> Result<Vec<GridInfo>> {
     let path = path.as_ref();
-    let (bytes, s) = open(path)?;
+    let (mut src, s) = open_file(path)?;
     let mut out = Vec::new();
     for g in &s.grids {
-        let mut info = GridInfo {
-            name: display_name(&g.name).to_string(),
-            grid_type: g.grid_type.clone(),
-            value_type: value_type(g),
-            class: g.class().to_string(),
-            voxel_size: [0.0; 3],
-            index_bbox: None,
-            world_bbox: None,
-            active_voxels: 0,
-            value_min: None,
-            value_max: None,
-            value_mean: None,
-            memory_bytes: None,
-            notes: Vec::new(),
-        };
-        if !g.is_float() {
-            // OpenVDB's own per-grid metadata, written by Grid::addStatsMetadata.
-            if let Some(scan::Meta::I64(n)) = g.meta.get("file_voxel_count") {
-                info.active_voxels = *n as u64;
-            }
-            if let (Some(scan::Meta::Vec3i(a)), Some(scan::Meta::Vec3i(b))) =
-                (g.meta.get("file_bbox_min"), g.meta.get("file_bbox_max"))
-            {
-                info.index_bbox = (info.active_voxels > 0).then_some((*a, *b));
-            }
-            info.notes.push(format!(
-                "{} grids are not readable by murk (vdb-rs returns no voxels); figures from file metadata",
-                info.value_type
-            ));
-            out.push(info);
-            continue;
-        }
-        let (grid, size) = read_scanned(path, &bytes, &s, g)?;
-        info.voxel_size = size;
-        info.index_bbox = grid.index_bbox();
-        let wb = grid.world_bounds();
-        info.world_bbox = (!wb.is_empty()).then(|| (wb.min.to_array(), wb.max.to_array()));
-        info.active_voxels = grid.active_count();
-        if let Some((lo, hi, mean)) = grid.value_stats() {
-            (info.value_min, info.value_max, info.value_mean) = (Some(lo), Some(hi), Some(mean));
-        }
-        info.memory_bytes = Some(grid.memory_bytes());
-        info.notes.push(format!(
-            "background {} (murk uses 0 away from active voxels)",
-            f32::from_bits(g.background)
-        ));
-        if g.class() == "level set" {
-            info.notes.push(
-                "level set: read as fog, density 1 where phi < 0 (figures are of that fog)".into(),
-            );
-        }
-        if !g.root_tiles.is_empty() {
-            info.notes.push(format!(
-                "{} root-level tiles (vdb-rs drops them; murk adds the active ones)",
-                g.root_tiles.len()
-            ));
-        }
-        out.push(info);
+        out.push(grid_info(path, &mut src, s.version, g, stats)?);
     }
     Ok(out)
 }
 
+fn grid_info(path: &Path, src: &mut Src, ver: u32, g: &GridScan, stats: bool) -> Result<GridInfo> {
+    let shown = display_name(&g.name);
+    let err = |m: String| Error::invalid(path, format!("grid '{shown}'"), m);
+    let level_set = g.class() == "level set";
+    let mut info = GridInfo {
+        name: shown.to_string(),
+        grid_type: g.grid_type.clone(),
+        value_type: value_type(g),
+        class: g.class().to_string(),
+        map: g.map.clone(),
+        voxel_size: voxel_size(g),
+        index_bbox: None,
+        world_bbox: None,
+        active_voxels: 0,
+        inside_voxels: None,
+        nodes: None,
+        value_min: None,
+        value_max: None,
+        value_mean: None,
+        magnitude_min: None,
+        magnitude_max: None,
+        magnitude_mean: None,
+        memory_bytes: None,
+        memory_exact: false,
+        warnings: Vec::new(),
+        notes: Vec::new(),
+    };
+    if let Err(e) = &g.transform {
+        info.notes.push(e.clone());
+    }
+    if g.kind.is_none() || g.topology_at.is_none() {
+        info.notes.push(format!(
+            "{} trees are not read by murk; metadata only",
+            info.value_type
+        ));
+        if let Some(scan::Meta::I64(n)) = g.meta.get("file_voxel_count") {
+            info.active_voxels = *n as u64;
+        }
+        return Ok(info);
+    }
+    let counts = tree::walk::<f32>(src, ver, g, None).map_err(err)?.counts;
+    info.active_voxels = counts.active_voxels;
+    info.index_bbox = counts.bbox;
+    if let (Some((lo, hi)), Ok(m)) = (counts.bbox, &g.transform) {
+        let b = crate::math::Bounds3::new(
+            glam::Vec3A::from(lo.map(|c| c as f32 - 1.0)),
+            glam::Vec3A::from(hi.map(|c| c as f32 + 1.0)),
+        )
+        .transformed(&m.as_affine3a());
+        info.world_bbox = Some((b.min.to_array(), b.max.to_array()));
+    }
+    let readable = g.is_float() || g.is_vec3();
+    if readable && !level_set {
+        let t = &counts.active_tiles_by_level;
+        info.memory_bytes = Some(if g.is_vec3() {
+            crate::volume::sparse::memory_estimate::<[f32; 3]>(
+                counts.leaves as usize,
+                t[0] as usize,
+                t[1] as usize,
+                t[2] as usize,
+            )
+        } else {
+            crate::volume::sparse::memory_estimate::<f32>(
+                counts.leaves as usize,
+                t[0] as usize,
+                t[1] as usize,
+                t[2] as usize,
+            )
+        });
+    }
+    if stats {
+        let kind = g.kind.expect("walkable");
+        if kind.comps == 3 {
+            let mut t = Tally::new();
+            tree::walk::<[f32; 3]>(src, ver, g, Some(&mut Fog(&mut t))).map_err(err)?;
+            if let Some((a, b, m)) = t.stats() {
+                (info.magnitude_min, info.magnitude_max, info.magnitude_mean) =
+                    (Some(a), Some(b), Some(m));
+            }
+            zero_warning(&mut info, &t);
+            if readable {
+                (info.memory_bytes, info.memory_exact) = (Some(t.memory::<[f32; 3]>()), true);
+            }
+        } else {
+            let (mut raw, mut fog) = (Tally::new(), Tally::new());
+            if level_set && g.is_float() {
+                let mut inside = Interior(&mut fog);
+                let mut vals = Fog(&mut raw);
+                tree::walk::<f32>(src, ver, g, Some(&mut Tee(&mut vals, &mut inside)))
+                    .map_err(err)?;
+                info.inside_voxels = Some(fog.active);
+                (info.memory_bytes, info.memory_exact) = (Some(fog.memory::<f32>()), true);
+                if fog.active == 0 && raw.active > 0 {
+                    info.warnings
+                        .push("no voxel has phi < 0: the level set's fog is empty".into());
+                }
+            } else {
+                tree::walk::<f32>(src, ver, g, Some(&mut Fog(&mut raw))).map_err(err)?;
+                zero_warning(&mut info, &raw);
+                if readable {
+                    (info.memory_bytes, info.memory_exact) = (Some(raw.memory::<f32>()), true);
+                }
+            }
+            if let Some((a, b, m)) = raw.stats() {
+                (info.value_min, info.value_max, info.value_mean) = (Some(a), Some(b), Some(m));
+            }
+        }
+    }
+    if info.active_voxels == 0 {
+        info.warnings
+            .push("no active voxels: the grid is empty".into());
+    }
+    info.nodes = Some(counts);
+    if let Some(bg) = background_note(src, g) {
+        info.notes.push(bg);
+    }
+    if !g.is_float() && !g.is_vec3() {
+        info.notes.push(format!(
+            "{} grids are listed only: murk renders float and half grids",
+            info.value_type
+        ));
+    } else if g.is_vec3() {
+        info.notes
+            .push("vec3 grid: read by read_vec3_grid (not renderable as a density)".into());
+    }
+    if level_set {
+        info.notes.push(
+            "level set: rendered as fog, density 1 where phi < 0 (inactive interior tiles included)"
+                .into(),
+        );
+    }
+    Ok(info)
+}
+
+fn zero_warning(info: &mut GridInfo, t: &Tally) {
+    if t.active > 0 && t.nonzero == 0 {
+        info.warnings.push(format!(
+            "all {} active values are 0: the grid renders as empty",
+            t.active
+        ));
+    }
+}
+
+/// "background B (murk uses 0 away from active voxels)" for float grids.
+fn background_note(src: &mut Src, g: &GridScan) -> Option<String> {
+    if !g.is_float() {
+        return None;
+    }
+    src.seek(g.topology_at? + 4, "background").ok()?;
+    let b = src.take(4, "background").ok()?;
+    let bg = f32::from_le_bytes(b.try_into().ok()?);
+    Some(format!(
+        "background {bg} (murk uses 0 away from active voxels)"
+    ))
+}
+
 /// Read one float grid. `name` defaults to "density"; without it, a file
 /// with exactly one grid yields that grid, else the error lists the names.
+/// The file is streamed, never read whole.
 pub fn read_grid(path: impl AsRef<Path>, name: Option<&str>) -> Result<SparseGrid> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    read_grid_from(path, &bytes, name)
+    let (src, s) = open_file(path)?;
+    density(path, src, &s, name)
 }
 
 /// `read_grid` of a file already in memory (`path` names it in errors), so
 /// a caller that also hashes the file, or reads a second grid, reads it once.
 pub fn read_grid_from(path: &Path, bytes: &[u8], name: Option<&str>) -> Result<SparseGrid> {
-    let s = scan::scan(bytes).map_err(|m| Error::invalid(path, "vdb", m))?;
-    let want = name.unwrap_or("density");
-    let found = s
-        .grids
-        .iter()
-        .find(|g| g.name == want)
-        .or_else(|| s.grids.iter().find(|g| display_name(&g.name) == want))
-        .or_else(|| (name.is_none() && s.grids.len() == 1).then(|| &s.grids[0]));
-    let Some(g) = found else {
-        let names: Vec<String> = s
-            .grids
-            .iter()
-            .map(|g| format!("'{}'", display_name(&g.name)))
-            .collect();
-        return Err(Error::invalid(
-            path,
-            "grid",
-            format!("no grid named '{want}'; the file has {}", names.join(", ")),
-        ));
-    };
+    let (src, s) = open_scan(path, Src::mem(bytes))?;
+    density(path, src, &s, name)
+}
+
+fn density(path: &Path, mut src: Src, s: &FileScan, name: Option<&str>) -> Result<SparseGrid> {
+    let g = find(path, s, name, "density", |_| true)?;
     let shown = display_name(&g.name);
+    let field = format!("grid '{shown}'");
     if !g.is_float() {
         return Err(Error::invalid(
             path,
-            format!("grid '{shown}'"),
+            &field,
             format!(
                 "type {} ({}) is not supported: murk reads float and half-float grids only",
                 g.grid_type,
@@ -206,11 +349,19 @@ pub fn read_grid_from(path: &Path, bytes: &[u8], name: Option<&str>) -> Result<S
             ),
         ));
     }
-    let (grid, _) = read_scanned(path, bytes, &s, g)?;
+    let xf = affine(path, g)?;
+    let mut b = GridBuilder::<f32>::new();
+    let r = if g.class() == "level set" {
+        tree::walk::<f32>(&mut src, s.version, g, Some(&mut Interior(&mut b)))
+    } else {
+        tree::walk::<f32>(&mut src, s.version, g, Some(&mut Fog(&mut b)))
+    };
+    r.map_err(|m| Error::invalid(path, &field, m))?;
+    let grid = b.build(xf);
     if grid.active_count() == 0 {
         return Err(Error::invalid(
             path,
-            format!("grid '{shown}'"),
+            &field,
             format!("grid '{shown}' in {} has no active voxels", path.display()),
         ));
     }
@@ -218,150 +369,70 @@ pub fn read_grid_from(path: &Path, bytes: &[u8], name: Option<&str>) -> Result<S
     if let Some((ijk, v)) = grid.first_invalid() {
         return Err(Error::invalid(
             path,
-            format!("grid '{shown}'"),
+            &field,
             format!("voxel {ijk:?} holds {v}; densities must be finite and >= 0"),
         ));
     }
     Ok(grid)
 }
 
-/// vdb-rs read of a grid the scan accepted, then conversion.
-fn read_scanned(
+/// Read one vec3 grid (vec3s, vec3d or half; velocity, colour) into index
+/// space: `sample_index` returns the stored vector. Without `name`, the
+/// file's only vec3 grid. An empty grid is returned empty (a colour grid
+/// may legitimately be); NaN components are an error.
+pub fn read_vec3_grid(path: impl AsRef<Path>, name: Option<&str>) -> Result<SparseVec3Grid> {
+    let path = path.as_ref();
+    let (src, s) = open_file(path)?;
+    vec3(path, src, &s, name)
+}
+
+/// `read_vec3_grid` of a file already in memory.
+pub fn read_vec3_grid_from(
     path: &Path,
     bytes: &[u8],
-    s: &FileScan,
-    g: &GridScan,
-) -> Result<(SparseGrid, [f64; 3])> {
-    let shown = display_name(&g.name);
-    let field = format!("grid '{shown}'");
-    let fixed;
-    let bytes = if s.inserts.is_empty() {
-        bytes
-    } else {
-        fixed = scan::normalized(bytes, s);
-        &fixed[..]
-    };
-    let r = guarded(|| {
-        let mut rd = vdb_rs::VdbReader::new(Cursor::new(bytes)).map_err(|e| e.to_string())?;
-        let grid = rd.read_grid::<f32>(&g.name).map_err(|e| e.to_string())?;
-        Ok::<_, String>(convert(&grid, s.version, g))
+    name: Option<&str>,
+) -> Result<SparseVec3Grid> {
+    let (src, s) = open_scan(path, Src::mem(bytes))?;
+    vec3(path, src, &s, name)
+}
+
+fn vec3(path: &Path, mut src: Src, s: &FileScan, name: Option<&str>) -> Result<SparseVec3Grid> {
+    let g = find(path, s, name, "", GridScan::is_vec3)?;
+    let field = format!("grid '{}'", display_name(&g.name));
+    if !g.is_vec3() {
+        return Err(Error::invalid(
+            path,
+            &field,
+            format!(
+                "type {} ({}) is not a vec3 grid (vec3s, vec3d)",
+                g.grid_type,
+                value_type(g)
+            ),
+        ));
+    }
+    let xf = affine(path, g)?;
+    let mut b = GridBuilder::<[f32; 3]>::new();
+    tree::walk::<[f32; 3]>(&mut src, s.version, g, Some(&mut Fog(&mut b)))
+        .map_err(|m| Error::invalid(path, &field, m))?;
+    let grid = b.build(xf);
+    let bad = |v: &[f32; 3]| !v.iter().all(|c| c.is_finite());
+    let leaf_bad = grid.leaves().iter().find_map(|l| {
+        (0..512)
+            .find(|o| l.is_active(*o) && bad(&l.values[*o]))
+            .map(|o| (l.coord(o), l.values[o]))
     });
-    match r {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(m)) => Err(Error::invalid(path, field, format!("vdb-rs: {m}"))),
-        Err(m) => Err(Error::invalid(path, field, format!("vdb-rs panicked: {m}"))),
-    }
-}
-
-/// Index → world from vdb-rs's map (OpenVDB ScaleTranslateMap: w = s·i + t).
-fn transform(map: &vdb_rs::Map) -> (Affine3A, [f64; 3]) {
-    let (s, t) = match map {
-        vdb_rs::Map::UniformScaleMap { scale_values, .. } => (scale_values.to_array(), [0.0; 3]),
-        vdb_rs::Map::ScaleTranslateMap {
-            scale_values,
-            translation,
-            ..
-        } => (scale_values.to_array(), translation.to_array()),
+    let tile_bad = || {
+        grid.tiles()
+            .into_iter()
+            .find(|t| bad(&t.value))
+            .map(|t| (t.origin, t.value))
     };
-    let v = |a: [f64; 3]| Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32);
-    (
-        Affine3A::from_scale_rotation_translation(v(s), Quat::IDENTITY, v(t)),
-        s,
-    )
-}
-
-/// Walk vdb-rs's tree directly (its `iter()` yields one float triple per
-/// voxel, far slower) into the sparse builder.
-fn convert(grid: &vdb_rs::Grid<f32>, version: u32, g: &GridScan) -> (SparseGrid, [f64; 3]) {
-    use vdb_rs::Node;
-    let (xf, size) = transform(&grid.transform);
-    let level_set = g.class() == "level set";
-    let mut b = SparseGridBuilder::new();
-    let mut signs: Vec<([i32; 3], bool)> = Vec::new();
-    // Tile value of slot `idx`: before v222 only non-child slots are stored.
-    let tile = |child: &[u64], data: &[f32], idx: usize| -> f32 {
-        if version >= scan::V_NODE_MASK_COMPRESSION {
-            data[idx]
-        } else {
-            let zeros_before = (0..idx)
-                .filter(|i| child[i / 64] >> (i % 64) & 1 == 0)
-                .count();
-            data[zeros_before]
-        }
-    };
-    let add_tile = |b: &mut SparseGridBuilder, o: [i32; 3], log2: u32, v: f32| {
-        let v = if level_set { (v < 0.0) as u8 as f32 } else { v };
-        if !level_set || v > 0.0 {
-            b.add_tile(o, log2, v).expect("log2 is 3, 7 or 12");
-        }
-    };
-    for (o, v, active) in &g.root_tiles {
-        if *active {
-            add_tile(&mut b, *o, 12, f32::from_bits(*v));
-        }
+    if let Some((ijk, v)) = leaf_bad.or_else(tile_bad) {
+        return Err(Error::invalid(
+            path,
+            &field,
+            format!("voxel {ijk:?} holds {v:?}; vec3 values must be finite"),
+        ));
     }
-    for n5 in &grid.tree.root_nodes {
-        let c5 = n5.child_mask.as_raw_slice();
-        for idx in n5
-            .value_mask
-            .iter_ones()
-            .filter(|i| c5[i / 64] >> (i % 64) & 1 == 0)
-        {
-            let o = n5.offset_to_global_coord(vdb_rs::Index(idx as u32)).0;
-            add_tile(&mut b, [o.x, o.y, o.z], 7, tile(c5, &n5.data, idx));
-        }
-        for n4 in n5.nodes.values() {
-            let c4 = n4.child_mask.as_raw_slice();
-            for idx in n4
-                .value_mask
-                .iter_ones()
-                .filter(|i| c4[i / 64] >> (i % 64) & 1 == 0)
-            {
-                let o = n4.offset_to_global_coord(vdb_rs::Index(idx as u32)).0;
-                add_tile(&mut b, [o.x, o.y, o.z], 3, tile(c4, &n4.data, idx));
-            }
-            for n3 in n4.nodes.values() {
-                let m: [u64; 8] = n3.value_mask.as_raw_slice().try_into().unwrap_or([0; 8]);
-                let Ok(vals) = <&[f32; 512]>::try_from(n3.buffer.as_slice()) else {
-                    continue;
-                };
-                let o = [n3.origin.x, n3.origin.y, n3.origin.z];
-                if level_set {
-                    for off in n3.value_mask.iter_ones() {
-                        let p = [
-                            o[0] + (off >> 6) as i32,
-                            o[1] + (off >> 3 & 7) as i32,
-                            o[2] + (off & 7) as i32,
-                        ];
-                        signs.push((p, vals[off] < 0.0));
-                    }
-                } else {
-                    b.set_leaf(o, m, vals);
-                }
-            }
-        }
-    }
-    if level_set {
-        fill_interior(&mut b, signs);
-    }
-    (b.build(xf), size)
-}
-
-/// Level set → fog: active voxels with φ < 0 and the gaps between two
-/// negative active voxels on one z column get density 1.
-fn fill_interior(b: &mut SparseGridBuilder, mut signs: Vec<([i32; 3], bool)>) {
-    signs.sort_unstable_by_key(|(p, _)| (p[0], p[1], p[2]));
-    for (i, (p, neg)) in signs.iter().enumerate() {
-        if !neg {
-            continue;
-        }
-        b.set(*p, 1.0);
-        if let Some((q, true)) = signs.get(i + 1) {
-            if q[0] == p[0] && q[1] == p[1] {
-                for z in p[2] + 1..q[2] {
-                    b.set([p[0], p[1], z], 1.0);
-                }
-            }
-        }
-    }
+    Ok(grid)
 }

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use glam::Vec3;
-use murk::import::vdb::read_grid;
+use glam::{Vec3, Vec3A};
+use murk::import::vdb::{read_grid, read_vec3_grid};
 use serde_json::Value;
 
 /// shared/fixtures/vdb, or None (test skips) unless MURK_REQUIRE_PEERS=1.
@@ -119,11 +119,32 @@ pub fn compare(f: &Path, p: &Value) -> usize {
             );
         }
     }
+    // OpenVDB's values on a lattice over the box, active or not: a level
+    // set's fog is 1 exactly where phi < 0 (its interior tiles included).
+    for s in p["samples"].as_array().into_iter().flatten() {
+        let (ijk, val, on) = (ivec(s), s[3].as_f64().unwrap() as f32, s[4] == true);
+        let want = match (level_set, on) {
+            (true, _) => (val < 0.0) as u8 as f32,
+            (false, true) => val,
+            (false, false) => 0.0,
+        };
+        assert_eq!(
+            g.voxel(ijk[0], ijk[1], ijk[2]),
+            want,
+            "{what} sample {ijk:?}"
+        );
+        n += 1;
+    }
+    check_transform(&what, g.index_to_world, p);
+    n
+}
+
+fn check_transform(what: &str, m: glam::Affine3A, p: &Value) {
     for (idx, key) in [
         ([1.0, 2.0, 3.0], "world_of_123"),
         ([0.0; 3], "world_of_000"),
     ] {
-        let w = g.index_to_world.transform_point3(Vec3::from_array(idx));
+        let w = m.transform_point3(Vec3::from_array(idx));
         let want = &p[key];
         for i in 0..3 {
             let e = want[i].as_f64().unwrap() as f32;
@@ -133,5 +154,73 @@ pub fn compare(f: &Path, p: &Value) -> usize {
             );
         }
     }
+}
+
+fn vec3_of(v: &Value) -> Vec3A {
+    Vec3A::new(
+        v[0].as_f64().unwrap() as f32,
+        v[1].as_f64().unwrap() as f32,
+        v[2].as_f64().unwrap() as f32,
+    )
+}
+
+/// Compare murk's vec3 grid with OpenVDB's probe of it: count, box,
+/// sampled voxels, tiles, lattice values and transform. Returns the number
+/// of values compared.
+pub fn compare_vec3(f: &Path, p: &Value) -> usize {
+    let name = p["name"].as_str().unwrap();
+    let what = format!("{} '{name}'", f.display());
+    let g = read_vec3_grid(f, Some(name)).unwrap_or_else(|e| panic!("{what}: {e}"));
+    assert_eq!(
+        g.active_count(),
+        p["active"].as_u64().unwrap(),
+        "{what} active"
+    );
+    match p.get("bbox") {
+        Some(bb) => assert_eq!(
+            g.index_bbox(),
+            Some((ivec(&bb[0]), ivec(&bb[1]))),
+            "{what} bbox"
+        ),
+        None => assert_eq!(g.index_bbox(), None, "{what} bbox"),
+    }
+    let mut n = 0;
+    for v in p["voxels"].as_array().unwrap() {
+        let ijk = ivec(v);
+        assert_eq!(
+            g.voxel(ijk[0], ijk[1], ijk[2]),
+            vec3_of(&v[3]),
+            "{what} {ijk:?}"
+        );
+        n += 1;
+    }
+    for t in p["tiles"].as_array().unwrap() {
+        for c in [ivec(&t[0]), ivec(&t[1])] {
+            assert_eq!(
+                g.voxel(c[0], c[1], c[2]),
+                vec3_of(&t[2]),
+                "{what} tile {c:?}"
+            );
+            n += 1;
+        }
+    }
+    for s in p["samples"].as_array().into_iter().flatten() {
+        let ijk = ivec(s);
+        let want = if s[4] == true {
+            vec3_of(&s[3])
+        } else {
+            Vec3A::ZERO
+        };
+        assert_eq!(
+            g.voxel(ijk[0], ijk[1], ijk[2]),
+            want,
+            "{what} sample {ijk:?}"
+        );
+        // At a voxel centre the trilinear lookup is the voxel.
+        let c = Vec3A::new(ijk[0] as f32, ijk[1] as f32, ijk[2] as f32);
+        assert_eq!(g.sample_index(c), want, "{what} lookup {ijk:?}");
+        n += 1;
+    }
+    check_transform(&what, g.index_to_world, p);
     n
 }

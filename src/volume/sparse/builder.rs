@@ -1,78 +1,81 @@
-//! Building a `SparseGrid`: voxels, whole leaves and tiles are collected,
-//! then frozen into the hashed brick storage.
+//! Building a sparse grid: voxels, whole leaves and tiles are collected,
+//! then frozen in place into the hashed brick storage (no second copy of
+//! the leaves: a dense cloud's leaves are most of the process's memory).
 
 use std::sync::Arc;
 
 use glam::Affine3A;
 
-use super::{leaf_offset, FxMap, Key, Leaf, SparseGrid, Storage, Tile, LEAF_VOXELS};
+use super::storage::{FxMap, Key, Storage, Voxel};
+use super::{leaf_offset, Leaf, SparseGrid, SparseVec3Grid, Tile, LEAF_VOXELS};
 use crate::error::{Error, Result};
 
-/// Collects voxels and tiles, then freezes them into a `SparseGrid`.
+/// Collects voxels and tiles, then freezes them into a grid.
 #[derive(Default)]
-pub struct SparseGridBuilder {
-    leaves: Vec<Leaf>,
+pub struct GridBuilder<V = f32> {
+    leaves: Vec<Leaf<V>>,
     map: FxMap<u32>,
-    tiles: Vec<Tile>,
+    tiles: Vec<Tile<V>>,
 }
 
-impl SparseGridBuilder {
+/// The scalar (density) builder.
+pub type SparseGridBuilder = GridBuilder<f32>;
+
+impl<V: Voxel> GridBuilder<V> {
     pub fn new() -> Self {
-        Self::default()
+        GridBuilder {
+            leaves: Vec::new(),
+            map: FxMap::default(),
+            tiles: Vec::new(),
+        }
     }
 
-    /// Set voxel `ijk` active with value `v`.
-    pub fn set(&mut self, ijk: [i32; 3], v: f32) {
-        let key = Key(ijk[0] >> 3, ijk[1] >> 3, ijk[2] >> 3);
+    /// Room for `n` more leaves, so that a reader that knows its leaf count
+    /// allocates them once, exactly.
+    pub fn reserve_leaves(&mut self, n: usize) {
+        self.leaves.reserve_exact(n);
+        self.map.reserve(n);
+    }
+
+    fn slot(&mut self, origin: [i32; 3]) -> &mut Leaf<V> {
+        let key = Key::of(origin, 3);
         let n = self.leaves.len() as u32;
         let slot = *self.map.entry(key).or_insert(n);
         if slot == n {
             self.leaves.push(Leaf {
                 origin: [key.0 << 3, key.1 << 3, key.2 << 3],
                 mask: [0; 8],
-                values: [0.0; LEAF_VOXELS],
+                values: [V::default(); LEAF_VOXELS],
             });
         }
-        let leaf = &mut self.leaves[slot as usize];
+        &mut self.leaves[slot as usize]
+    }
+
+    /// Set voxel `ijk` active with value `v`.
+    pub fn set(&mut self, ijk: [i32; 3], v: V) {
+        let leaf = self.slot(ijk);
         let off = leaf_offset(ijk[0], ijk[1], ijk[2]);
         leaf.values[off] = v;
         leaf.mask[off >> 6] |= 1 << (off & 63);
     }
 
-    /// Add a whole 8³ leaf (values in VDB order, inactive ones ignored → 0).
-    pub fn set_leaf(&mut self, origin: [i32; 3], mask: [u64; 8], values: &[f32; LEAF_VOXELS]) {
-        let mut leaf = Leaf {
-            origin: origin.map(|c| c & !7),
-            mask,
-            values: [0.0; LEAF_VOXELS],
-        };
-        for (off, v) in values.iter().enumerate() {
-            if leaf.is_active(off) {
-                leaf.values[off] = *v;
+    /// Add a whole 8³ leaf (values in VDB order; inactive ones are ignored
+    /// and read as the background).
+    pub fn set_leaf(&mut self, origin: [i32; 3], mask: [u64; 8], values: &[V; LEAF_VOXELS]) {
+        let leaf = self.slot(origin);
+        for (w, bits) in mask.iter().enumerate() {
+            let mut b = *bits;
+            while b != 0 {
+                let off = w * 64 + b.trailing_zeros() as usize;
+                leaf.values[off] = values[off];
+                b &= b - 1;
             }
-        }
-        let key = Key(origin[0] >> 3, origin[1] >> 3, origin[2] >> 3);
-        match self.map.get(&key) {
-            Some(&slot) => {
-                let old = &mut self.leaves[slot as usize];
-                for off in 0..LEAF_VOXELS {
-                    if leaf.is_active(off) {
-                        old.values[off] = leaf.values[off];
-                    }
-                }
-                for w in 0..8 {
-                    old.mask[w] |= leaf.mask[w];
-                }
-            }
-            None => {
-                self.map.insert(key, self.leaves.len() as u32);
-                self.leaves.push(leaf);
-            }
+            leaf.mask[w] |= bits;
         }
     }
 
     /// Add a constant active tile; `log2` must be 3, 7 or 12.
-    pub fn add_tile(&mut self, origin: [i32; 3], log2: u32, value: f32) -> Result<()> {
+    pub fn add_tile(&mut self, origin: [i32; 3], log2: u32, value: V) -> Result<()> {
         if !matches!(log2, 3 | 7 | 12) {
             return Err(Error::setting(
                 "tile.log2",
@@ -89,37 +92,41 @@ impl SparseGridBuilder {
     }
 
     /// Freeze: fully active constant leaves become 8³ tiles (a level set's
-    /// filled interior would otherwise cost 2 KiB per brick).
-    pub fn build(self, index_to_world: Affine3A) -> SparseGrid {
+    /// filled interior would otherwise cost 2 KiB per brick), empty leaves
+    /// go; the rest stay where they are.
+    fn freeze(self) -> Storage<V> {
+        let GridBuilder {
+            mut leaves,
+            map,
+            tiles,
+        } = self;
+        drop(map);
+        let mut const_leaves = Vec::new();
+        leaves.retain(|l| {
+            if l.mask.iter().all(|m| *m == u64::MAX) && l.values.iter().all(|v| *v == l.values[0]) {
+                const_leaves.push((l.values[0], l.origin));
+                return false;
+            }
+            l.mask.iter().any(|m| *m != 0)
+        });
+        leaves.shrink_to_fit();
         let mut g = Storage {
-            leaves: Vec::new(),
-            tile8: Vec::new(),
             bricks: FxMap::default(),
+            leaves,
+            tile8: Vec::new(),
             tile128: FxMap::default(),
             tile4096: FxMap::default(),
             bbox: None,
         };
-        for leaf in self.leaves {
-            if leaf.mask.iter().all(|m| *m == u64::MAX)
-                && leaf.values.iter().all(|v| *v == leaf.values[0])
-            {
-                g.push_tile8(leaf.origin, leaf.values[0]);
-            } else if leaf.mask.iter().any(|m| *m != 0) {
-                let k = Key(
-                    leaf.origin[0] >> 3,
-                    leaf.origin[1] >> 3,
-                    leaf.origin[2] >> 3,
-                );
-                g.bricks.insert(k, g.leaves.len() as u32);
-                g.leaves.push(leaf);
-            }
+        g.bricks.reserve(g.leaves.len() + const_leaves.len());
+        for (i, l) in g.leaves.iter().enumerate() {
+            g.bricks.insert(Key::of(l.origin, 3), i as u32);
         }
-        for t in self.tiles {
-            let k = Key(
-                t.origin[0] >> t.log2,
-                t.origin[1] >> t.log2,
-                t.origin[2] >> t.log2,
-            );
+        for (v, o) in const_leaves {
+            g.push_tile8(o, v);
+        }
+        for t in tiles {
+            let k = Key::of(t.origin, t.log2);
             match t.log2 {
                 3 if !g.bricks.contains_key(&k) => g.push_tile8(t.origin, t.value),
                 7 => drop(g.tile128.insert(k, t.value)),
@@ -127,14 +134,23 @@ impl SparseGridBuilder {
                 _ => {}
             }
         }
-        g.leaves.shrink_to_fit();
         g.tile8.shrink_to_fit();
         g.bricks.shrink_to_fit();
+        g.tile128.shrink_to_fit();
+        g.tile4096.shrink_to_fit();
         g.bbox = g.compute_bbox();
-        SparseGrid {
-            index_to_world,
-            world_to_index: index_to_world.inverse(),
-            s: Arc::new(g),
-        }
+        g
+    }
+}
+
+impl GridBuilder<f32> {
+    pub fn build(self, index_to_world: Affine3A) -> SparseGrid {
+        SparseGrid::from_storage(Arc::new(self.freeze()), index_to_world)
+    }
+}
+
+impl GridBuilder<[f32; 3]> {
+    pub fn build(self, index_to_world: Affine3A) -> SparseVec3Grid {
+        SparseVec3Grid::from_storage(Arc::new(self.freeze()), index_to_world)
     }
 }

@@ -6,8 +6,6 @@
 //! (The dense `DenseGrid` instead puts voxel centres at (i + 0.5)/n of its
 //! extent.) Away from any leaf or tile the value is the background, 0.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hash, Hasher};
 use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
@@ -16,7 +14,12 @@ use crate::error::{Error, Result};
 use crate::math::Bounds3;
 
 mod builder;
-pub use builder::SparseGridBuilder;
+mod storage;
+mod vec3;
+pub use builder::{GridBuilder, SparseGridBuilder};
+pub use storage::{mask_bbox, memory_estimate, Leaf, Tile, Voxel};
+use storage::{BrickRef, Key, Storage, TILE_BIT};
+pub use vec3::SparseVec3Grid;
 
 /// Leaf side (VDB LeafNode log2 = 3) and voxels per leaf.
 pub const LEAF_DIM: i32 = 8;
@@ -28,87 +31,16 @@ pub fn leaf_offset(x: i32, y: i32, z: i32) -> usize {
     (((x & 7) << 6) | ((y & 7) << 3) | (z & 7)) as usize
 }
 
-/// Brick coordinate key; hashed with a multiply-xor (SipHash is too slow for
-/// one lookup per sample and DoS resistance is irrelevant here).
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-struct Key(i32, i32, i32);
-
-impl Hash for Key {
-    #[inline]
-    fn hash<H: Hasher>(&self, h: &mut H) {
-        h.write_u64(((self.0 as u32 as u64) << 32) | self.1 as u32 as u64);
-        h.write_u32(self.2 as u32);
-    }
-}
-
-#[derive(Default, Clone, Copy)]
-struct FxHasher(u64);
-
-impl Hasher for FxHasher {
-    #[inline]
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.write_u64(*b as u64);
+/// The world box of an inclusive index box grown by one voxel (the
+/// trilinear support), through `m`.
+fn world_box(bbox: Option<([i32; 3], [i32; 3])>, m: &Affine3A) -> Bounds3 {
+    match bbox {
+        None => Bounds3::EMPTY,
+        Some((lo, hi)) => {
+            let f = |a: [i32; 3], d: f32| Vec3A::from(a.map(|c| c as f32 + d));
+            Bounds3::new(f(lo, -1.0), f(hi, 1.0)).transformed(m)
         }
     }
-    #[inline]
-    fn write_u64(&mut self, v: u64) {
-        // FxHash step (rustc's hasher): rotate, xor, multiply.
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-    #[inline]
-    fn write_u32(&mut self, v: u32) {
-        self.write_u64(v as u64);
-    }
-    #[inline]
-    fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
-type FxMap<V> = HashMap<Key, V, BuildHasherDefault<FxHasher>>;
-
-/// High bit of a brick slot: the slot indexes `tile8` instead of `leaves`.
-const TILE_BIT: u32 = 1 << 31;
-
-/// One 8³ leaf: values in VDB order and the active mask (bit = offset).
-#[derive(Clone, Debug)]
-pub struct Leaf {
-    pub origin: [i32; 3],
-    pub mask: [u64; 8],
-    pub values: [f32; LEAF_VOXELS],
-}
-
-impl Leaf {
-    #[inline]
-    pub fn is_active(&self, off: usize) -> bool {
-        self.mask[off >> 6] >> (off & 63) & 1 == 1
-    }
-    pub fn active_count(&self) -> u64 {
-        self.mask.iter().map(|m| m.count_ones() as u64).sum()
-    }
-}
-
-/// A constant active region of side `1 << log2` (3: 8³, 7: 128³, 12: 4096³,
-/// VDB's internal-node and root tiles), origin aligned to its side.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Tile {
-    pub origin: [i32; 3],
-    pub log2: u32,
-    pub value: f32,
-}
-
-impl Tile {
-    pub fn voxels(&self) -> u64 {
-        1u64 << (3 * self.log2)
-    }
-}
-
-/// What one brick (8³ block) of index space holds.
-#[derive(Clone, Copy)]
-enum BrickRef<'a> {
-    Leaf(&'a [f32; LEAF_VOXELS]),
-    Const(f32),
 }
 
 #[derive(Clone, Debug)]
@@ -119,79 +51,18 @@ pub struct SparseGrid {
     /// inverse per lookup).
     pub world_to_index: Affine3A,
     /// Shared so that cloning a region does not copy the voxels.
-    s: Arc<Storage>,
-}
-
-#[derive(Debug)]
-struct Storage {
-    leaves: Vec<Leaf>,
-    /// Values of the 8³ tiles (slot | TILE_BIT) and their origins.
-    tile8: Vec<(f32, [i32; 3])>,
-    bricks: FxMap<u32>,
-    /// 128³ and 4096³ tiles, keyed by `origin >> log2`.
-    tile128: FxMap<f32>,
-    tile4096: FxMap<f32>,
-    bbox: Option<([i32; 3], [i32; 3])>,
-}
-
-impl Storage {
-    fn push_tile8(&mut self, origin: [i32; 3], v: f32) {
-        let k = Key(origin[0] >> 3, origin[1] >> 3, origin[2] >> 3);
-        self.bricks.insert(k, self.tile8.len() as u32 | TILE_BIT);
-        self.tile8.push((v, origin));
-    }
-
-    fn compute_bbox(&self) -> Option<([i32; 3], [i32; 3])> {
-        let mut lo = [i32::MAX; 3];
-        let mut hi = [i32::MIN; 3];
-        let mut grow = |a: [i32; 3], b: [i32; 3]| {
-            for i in 0..3 {
-                lo[i] = lo[i].min(a[i]);
-                hi[i] = hi[i].max(b[i]);
-            }
-        };
-        for l in &self.leaves {
-            for o in (0..LEAF_VOXELS).filter(|o| l.is_active(*o)) {
-                let p = [
-                    l.origin[0] + (o >> 6) as i32,
-                    l.origin[1] + (o >> 3 & 7) as i32,
-                    l.origin[2] + (o & 7) as i32,
-                ];
-                grow(p, p);
-            }
-        }
-        for t in self.tiles() {
-            let s = (1i32 << t.log2) - 1;
-            grow(t.origin, t.origin.map(|c| c + s));
-        }
-        (lo[0] <= hi[0]).then_some((lo, hi))
-    }
-
-    /// Every constant tile, 8³ ones included.
-    pub fn tiles(&self) -> Vec<Tile> {
-        let mut t: Vec<Tile> = self
-            .tile8
-            .iter()
-            .map(|(v, o)| Tile {
-                origin: *o,
-                log2: 3,
-                value: *v,
-            })
-            .collect();
-        for (log2, map) in [(7, &self.tile128), (12, &self.tile4096)] {
-            for (k, v) in map.iter() {
-                t.push(Tile {
-                    origin: [k.0 << log2, k.1 << log2, k.2 << log2],
-                    log2,
-                    value: *v,
-                });
-            }
-        }
-        t
-    }
+    s: Arc<Storage<f32>>,
 }
 
 impl SparseGrid {
+    fn from_storage(s: Arc<Storage<f32>>, index_to_world: Affine3A) -> SparseGrid {
+        SparseGrid {
+            index_to_world,
+            world_to_index: index_to_world.inverse(),
+            s,
+        }
+    }
+
     /// An empty grid (every lookup is 0).
     pub fn empty(index_to_world: Affine3A) -> SparseGrid {
         SparseGridBuilder::new().build(index_to_world)
@@ -293,8 +164,7 @@ impl SparseGrid {
 
     /// Number of active voxels (tiles count all the voxels they cover).
     pub fn active_count(&self) -> u64 {
-        self.s.leaves.iter().map(Leaf::active_count).sum::<u64>()
-            + self.s.tiles().iter().map(Tile::voxels).sum::<u64>()
+        self.s.active_count()
     }
 
     /// (min, max, mean) over the active voxels, `None` when there are none.
@@ -320,13 +190,7 @@ impl SparseGrid {
 
     /// Heap bytes held by the grid (leaves, tiles and hash tables).
     pub fn memory_bytes(&self) -> usize {
-        let entry = |sz: usize| sz + std::mem::size_of::<Key>() + 1; // + control byte
-        std::mem::size_of::<Self>()
-            + std::mem::size_of::<Storage>()
-            + self.s.leaves.capacity() * std::mem::size_of::<Leaf>()
-            + self.s.tile8.capacity() * std::mem::size_of::<(f32, [i32; 3])>()
-            + self.s.bricks.capacity() * entry(4)
-            + (self.s.tile128.capacity() + self.s.tile4096.capacity()) * entry(4)
+        self.s.memory_bytes()
     }
 
     /// Inclusive index box of the active voxels, `None` when empty.
@@ -337,37 +201,12 @@ impl SparseGrid {
     /// World-space box that holds every point with a non-zero lookup: the
     /// active index box grown by one voxel (trilinear support).
     pub fn world_bounds(&self) -> Bounds3 {
-        match self.s.bbox {
-            None => Bounds3::EMPTY,
-            Some((lo, hi)) => {
-                let f = |a: [i32; 3], d: f32| {
-                    Vec3A::new(a[0] as f32 + d, a[1] as f32 + d, a[2] as f32 + d)
-                };
-                Bounds3::new(f(lo, -1.0), f(hi, 1.0)).transformed(&self.index_to_world)
-            }
-        }
+        world_box(self.s.bbox, &self.index_to_world)
     }
 
     #[inline]
-    fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_> {
-        if let Some(&slot) = self.s.bricks.get(&Key(bx, by, bz)) {
-            return if slot & TILE_BIT == 0 {
-                BrickRef::Leaf(&self.s.leaves[slot as usize].values)
-            } else {
-                BrickRef::Const(self.s.tile8[(slot & !TILE_BIT) as usize].0)
-            };
-        }
-        if !self.s.tile128.is_empty() {
-            if let Some(v) = self.s.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)) {
-                return BrickRef::Const(*v);
-            }
-        }
-        if !self.s.tile4096.is_empty() {
-            if let Some(v) = self.s.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)) {
-                return BrickRef::Const(*v);
-            }
-        }
-        BrickRef::Const(0.0)
+    fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, f32> {
+        self.s.brick(bx, by, bz)
     }
 
     /// Value of voxel `(x, y, z)` (0 where inactive).

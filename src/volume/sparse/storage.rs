@@ -1,0 +1,290 @@
+//! The brick storage shared by the scalar and the vec3 sparse grids: 8³
+//! leaves in one vector, a hash from brick coordinate to leaf (or 8³ tile),
+//! and the 128³ / 4096³ tiles of VDB's internal and root nodes (Museth 2013,
+//! "VDB", §3: the same three tile levels).
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hash, Hasher};
+
+use super::LEAF_VOXELS;
+
+/// A value a sparse grid can hold; `Default` is the background (0).
+pub trait Voxel: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static {}
+impl Voxel for f32 {}
+impl Voxel for [f32; 3] {}
+
+/// Brick coordinate key; hashed with a multiply-xor (SipHash is too slow for
+/// one lookup per sample and DoS resistance is irrelevant here).
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+pub(super) struct Key(pub i32, pub i32, pub i32);
+
+impl Key {
+    /// Key of the `1 << log2` block holding `p`.
+    #[inline]
+    pub fn of(p: [i32; 3], log2: u32) -> Key {
+        Key(p[0] >> log2, p[1] >> log2, p[2] >> log2)
+    }
+}
+
+impl Hash for Key {
+    #[inline]
+    fn hash<H: Hasher>(&self, h: &mut H) {
+        h.write_u64(((self.0 as u32 as u64) << 32) | self.1 as u32 as u64);
+        h.write_u32(self.2 as u32);
+    }
+}
+
+#[derive(Default, Clone, Copy)]
+pub(super) struct FxHasher(u64);
+
+impl Hasher for FxHasher {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(*b as u64);
+        }
+    }
+    #[inline]
+    fn write_u64(&mut self, v: u64) {
+        // FxHash step (rustc's hasher): rotate, xor, multiply.
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+    #[inline]
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    #[inline]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+pub(super) type FxMap<V> = HashMap<Key, V, BuildHasherDefault<FxHasher>>;
+
+/// High bit of a brick slot: the slot indexes `tile8` instead of `leaves`.
+pub(super) const TILE_BIT: u32 = 1 << 31;
+
+/// One 8³ leaf: values in VDB order and the active mask (bit = offset).
+#[derive(Clone, Debug)]
+pub struct Leaf<V = f32> {
+    pub origin: [i32; 3],
+    pub mask: [u64; 8],
+    pub values: [V; LEAF_VOXELS],
+}
+
+impl<V> Leaf<V> {
+    #[inline]
+    pub fn is_active(&self, off: usize) -> bool {
+        self.mask[off >> 6] >> (off & 63) & 1 == 1
+    }
+    pub fn active_count(&self) -> u64 {
+        self.mask.iter().map(|m| m.count_ones() as u64).sum()
+    }
+    /// Index coordinate of offset `o` (VDB order, z fastest).
+    #[inline]
+    pub fn coord(&self, o: usize) -> [i32; 3] {
+        [
+            self.origin[0] + (o >> 6) as i32,
+            self.origin[1] + (o >> 3 & 7) as i32,
+            self.origin[2] + (o & 7) as i32,
+        ]
+    }
+}
+
+/// A constant active region of side `1 << log2` (3: 8³, 7: 128³, 12: 4096³,
+/// VDB's internal-node and root tiles), origin aligned to its side.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tile<V = f32> {
+    pub origin: [i32; 3],
+    pub log2: u32,
+    pub value: V,
+}
+
+impl<V> Tile<V> {
+    pub fn voxels(&self) -> u64 {
+        1u64 << (3 * self.log2)
+    }
+}
+
+/// What one brick (8³ block) of index space holds.
+#[derive(Clone, Copy)]
+pub(super) enum BrickRef<'a, V> {
+    Leaf(&'a [V; LEAF_VOXELS]),
+    Const(V),
+}
+
+#[derive(Debug)]
+pub(super) struct Storage<V> {
+    pub leaves: Vec<Leaf<V>>,
+    /// Values of the 8³ tiles (slot | TILE_BIT) and their origins.
+    pub tile8: Vec<(V, [i32; 3])>,
+    pub bricks: FxMap<u32>,
+    /// 128³ and 4096³ tiles, keyed by `origin >> log2`.
+    pub tile128: FxMap<V>,
+    pub tile4096: FxMap<V>,
+    pub bbox: Option<([i32; 3], [i32; 3])>,
+}
+
+/// Heap bytes of a storage with these container capacities (what
+/// `memory_bytes` reports; `memory_estimate` predicts it from counts).
+fn bytes_for<V>(leaves: usize, tile8: usize, bricks: usize, big_tiles: usize) -> usize {
+    // A hashbrown slot is the (key, value) pair plus one control byte.
+    let entry = |sz: usize| sz + 1;
+    // The grid's own handle (transforms + Arc), the same for both grid types.
+    std::mem::size_of::<super::SparseGrid>()
+        + std::mem::size_of::<Storage<V>>()
+        + leaves * std::mem::size_of::<Leaf<V>>()
+        + tile8 * std::mem::size_of::<(V, [i32; 3])>()
+        + bricks * entry(std::mem::size_of::<(Key, u32)>())
+        + big_tiles * entry(std::mem::size_of::<(Key, V)>())
+}
+
+/// The bytes a grid of `leaves` leaves and `tile8`, `tile128`, `tile4096`
+/// tiles will hold once built (the builder shrinks every container to fit),
+/// so `murk info` can say it without building the grid.
+pub fn memory_estimate<V>(leaves: usize, tile8: usize, tile128: usize, tile4096: usize) -> usize {
+    let cap = |n: usize| FxMap::<u32>::with_capacity_and_hasher(n, Default::default()).capacity();
+    bytes_for::<V>(
+        leaves,
+        tile8,
+        cap(leaves + tile8),
+        cap(tile128) + cap(tile4096),
+    )
+}
+
+impl<V: Voxel> Storage<V> {
+    pub fn push_tile8(&mut self, origin: [i32; 3], v: V) {
+        self.bricks
+            .insert(Key::of(origin, 3), self.tile8.len() as u32 | TILE_BIT);
+        self.tile8.push((v, origin));
+    }
+
+    pub fn compute_bbox(&self) -> Option<([i32; 3], [i32; 3])> {
+        let mut lo = [i32::MAX; 3];
+        let mut hi = [i32::MIN; 3];
+        let mut grow = |a: [i32; 3], b: [i32; 3]| {
+            for i in 0..3 {
+                lo[i] = lo[i].min(a[i]);
+                hi[i] = hi[i].max(b[i]);
+            }
+        };
+        for l in &self.leaves {
+            if let Some((a, b)) = mask_bbox(&l.mask) {
+                grow(
+                    [0, 1, 2].map(|i| l.origin[i] + a[i]),
+                    [0, 1, 2].map(|i| l.origin[i] + b[i]),
+                );
+            }
+        }
+        for t in self.tiles() {
+            let s = (1i32 << t.log2) - 1;
+            grow(t.origin, t.origin.map(|c| c + s));
+        }
+        (lo[0] <= hi[0]).then_some((lo, hi))
+    }
+
+    /// Every constant tile, 8³ ones included.
+    pub fn tiles(&self) -> Vec<Tile<V>> {
+        let mut t: Vec<Tile<V>> = self
+            .tile8
+            .iter()
+            .map(|(v, o)| Tile {
+                origin: *o,
+                log2: 3,
+                value: *v,
+            })
+            .collect();
+        for (log2, map) in [(7, &self.tile128), (12, &self.tile4096)] {
+            for (k, v) in map.iter() {
+                t.push(Tile {
+                    origin: [k.0 << log2, k.1 << log2, k.2 << log2],
+                    log2,
+                    value: *v,
+                });
+            }
+        }
+        t
+    }
+
+    /// Active voxels (tiles count all the voxels they cover).
+    pub fn active_count(&self) -> u64 {
+        self.leaves.iter().map(Leaf::active_count).sum::<u64>()
+            + self.tile8.len() as u64 * 512
+            + self.tile128.len() as u64 * (1 << 21)
+            + self.tile4096.len() as u64 * (1 << 36)
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        bytes_for::<V>(
+            self.leaves.capacity(),
+            self.tile8.capacity(),
+            self.bricks.capacity(),
+            self.tile128.capacity() + self.tile4096.capacity(),
+        )
+    }
+
+    #[inline]
+    pub fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, V> {
+        if let Some(&slot) = self.bricks.get(&Key(bx, by, bz)) {
+            return if slot & TILE_BIT == 0 {
+                BrickRef::Leaf(&self.leaves[slot as usize].values)
+            } else {
+                BrickRef::Const(self.tile8[(slot & !TILE_BIT) as usize].0)
+            };
+        }
+        if !self.tile128.is_empty() {
+            if let Some(v) = self.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)) {
+                return BrickRef::Const(*v);
+            }
+        }
+        if !self.tile4096.is_empty() {
+            if let Some(v) = self.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)) {
+                return BrickRef::Const(*v);
+            }
+        }
+        BrickRef::Const(V::default())
+    }
+}
+
+/// Inclusive box of the set bits of a leaf mask, in leaf coordinates:
+/// word w holds x = w, and bit b of a word is y = b / 8, z = b % 8.
+pub fn mask_bbox(m: &[u64; 8]) -> Option<([i32; 3], [i32; 3])> {
+    let x0 = m.iter().position(|w| *w != 0)? as i32;
+    let x1 = m.iter().rposition(|w| *w != 0)? as i32;
+    let yz = m.iter().fold(0u64, |a, w| a | w);
+    let ys = (0..8).filter(|y| yz >> (8 * y) & 0xff != 0);
+    let (y0, y1) = (ys.clone().min()?, ys.max()?);
+    let zs = (0..8).fold(0u64, |a, y| a | (yz >> (8 * y)) & 0xff);
+    let (z0, z1) = (zs.trailing_zeros() as i32, 63 - zs.leading_zeros() as i32);
+    Some(([x0, y0, z0], [x1, y1, z1]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mask_bbox_matches_a_scan_of_the_bits() {
+        let mut h = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..200 {
+            let mut m = [0u64; 8];
+            for _ in 0..(h % 5) {
+                h ^= h << 13;
+                h ^= h >> 7;
+                h ^= h << 17;
+                let o = (h % 512) as usize;
+                m[o >> 6] |= 1 << (o & 63);
+            }
+            let mut want: Option<([i32; 3], [i32; 3])> = None;
+            for o in (0..512).filter(|o| m[o >> 6] >> (o & 63) & 1 == 1) {
+                let p = [(o >> 6) as i32, (o >> 3 & 7) as i32, (o & 7) as i32];
+                let (a, b) = want.get_or_insert((p, p));
+                for i in 0..3 {
+                    a[i] = a[i].min(p[i]);
+                    b[i] = b[i].max(p[i]);
+                }
+            }
+            assert_eq!(mask_bbox(&m), want, "{m:?}");
+        }
+    }
+}
