@@ -81,6 +81,39 @@ pub fn load_mesh_entry(
     Ok(loaded)
 }
 
+/// `load_vdb_density` streamed from the file, never held whole (a dense
+/// cloud's file is most of its grid's size again); its bytes are folded
+/// into `hash` as `scene::fnv1a` over the whole file would.
+pub fn load_vdb_density_file(
+    path: &Path,
+    grid: Option<&str>,
+    emission: Option<&str>,
+    hash: &mut u64,
+) -> Result<(Density, Option<Density>, Bounds3)> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        *hash = crate::scene::fnv1a(*hash, &buf[..n]);
+    }
+    drop(buf);
+    let g = vdb::read_grid(path, grid)?;
+    let mut bounds = g.world_bounds();
+    let e = match emission {
+        Some(name) => {
+            let e = vdb::read_grid(path, Some(name))?;
+            bounds = bounds.union(&e.world_bounds());
+            Some(Density::Sparse(e))
+        }
+        None => None,
+    };
+    Ok((Density::Sparse(g), e, bounds))
+}
+
 /// A VDB density grid (and optional emission grid) as volume-space densities
 /// with the world box that holds them. Volume space is the VDB's world space.
 pub fn load_vdb_density(

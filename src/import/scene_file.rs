@@ -451,12 +451,11 @@ fn load_grid(
                 ));
             }
             let vp = resolve(base, vdb_path);
-            let bytes = read_hashed(hash, &vp)?;
-            let (d, e, b) = crate::import::load_vdb_density(
+            let (d, e, b) = crate::import::load_vdb_density_file(
                 &vp,
-                &bytes,
                 src.grid.as_deref(),
                 v.emission_grid.as_deref(),
+                hash,
             )?;
             Ok((d, e, extent.unwrap_or(b)))
         }

@@ -136,7 +136,17 @@ fn affine(path: &Path, g: &GridScan) -> Result<Affine3A> {
     let m: &DAffine3 = g.transform.as_ref().map_err(|e| {
         Error::invalid(path, format!("grid '{}'", display_name(&g.name)), e.clone())
     })?;
-    Ok(m.as_affine3a())
+    let a = m.as_affine3a();
+    // A corrupt map (NaN, zero scale) would poison every lookup.
+    let det = a.matrix3.determinant();
+    if !(a.is_finite() && det.is_finite() && det.abs() > 0.0) {
+        return Err(Error::invalid(
+            path,
+            format!("grid '{}'", display_name(&g.name)),
+            format!("transform {} is singular or not finite", g.map),
+        ));
+    }
+    Ok(a)
 }
 
 fn voxel_size(g: &GridScan) -> Option<[f32; 3]> {
