@@ -81,6 +81,34 @@ pub fn load_mesh_entry(
     Ok(loaded)
 }
 
+/// `load_vdb_density` streamed from the file, never held whole (a dense
+/// cloud's file is most of its grid's size again); its bytes are folded
+/// into `hash` as `scene::fnv1a` over the whole file would.
+pub fn load_vdb_density_file(
+    path: &Path,
+    grid: Option<&str>,
+    hash: &mut u64,
+) -> Result<(Density, Bounds3)> {
+    hash_file_streamed(path, hash)?;
+    let g = vdb::read_grid(path, grid)?;
+    let bounds = g.world_bounds();
+    Ok((Density::Sparse(g), bounds))
+}
+
+/// Fold a file's bytes into `hash` (`scene::fnv1a`) in 1 MiB chunks.
+pub fn hash_file_streamed(path: &Path, hash: &mut u64) -> Result<()> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            return Ok(());
+        }
+        *hash = crate::scene::fnv1a(*hash, &buf[..n]);
+    }
+}
+
 /// A VDB density grid as a volume-space density with the world box that
 /// holds it. Volume space is the VDB's world space.
 pub fn load_vdb_density(

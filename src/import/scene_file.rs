@@ -424,20 +424,20 @@ fn load_volume(
     let emission = match settings {
         None => Emission::density(le * k),
         Some(e) => {
-            let load =
-                |name: &str, key: &str| -> Result<Density> {
-                    match &vdb {
-                        Some((vp, bytes)) => Ok(Density::Sparse(
-                            crate::import::vdb::read_grid_from(vp, bytes, Some(name))?,
-                        )),
-                        None => Err(Error::invalid(
-                            path,
-                            key,
-                            "grid names belong to vdb sources (a homogeneous, exponential or raw \
+            let load = |name: &str, key: &str| -> Result<Density> {
+                match &vdb {
+                    Some(vp) => Ok(Density::Sparse(crate::import::vdb::read_grid(
+                        vp,
+                        Some(name),
+                    )?)),
+                    None => Err(Error::invalid(
+                        path,
+                        key,
+                        "grid names belong to vdb sources (a homogeneous, exponential or raw \
                          volume takes temperature = K)",
-                        )),
-                    }
-                };
+                    )),
+                }
+            };
             e.to_emission(field, le, k, load).map_err(wrap)?
         }
     };
@@ -457,9 +457,6 @@ fn load_volume(
     })
 }
 
-/// A grid volume's VDB file and its bytes, for the emission's grids.
-type VdbBytes = (PathBuf, Vec<u8>);
-
 fn load_grid(
     v: &VolumeEntry,
     src: &DensitySource,
@@ -467,7 +464,7 @@ fn load_grid(
     path: &Path,
     base: &Path,
     hash: &mut u64,
-) -> Result<(Density, Option<VdbBytes>, Bounds3)> {
+) -> Result<(Density, Option<PathBuf>, Bounds3)> {
     let dfield = format!("{field}.density");
     match (&src.raw, &src.vdb) {
         (Some(raw_path), None) => {
@@ -495,10 +492,10 @@ fn load_grid(
                 ));
             }
             let vp = resolve(base, vdb_path);
-            let bytes = read_hashed(hash, &vp)?;
-            // The emission's grids are read from the same bytes later.
-            let (d, b) = crate::import::load_vdb_density(&vp, &bytes, src.grid.as_deref())?;
-            Ok((d, Some((vp, bytes)), b))
+            // Streamed: the file is never held whole; the emission's grids
+            // are streamed from the same file later.
+            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)?;
+            Ok((d, Some(vp), b))
         }
         _ => Err(Error::invalid(
             path,
