@@ -83,7 +83,9 @@ fn main() {
     }
     let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bench/smoke64.toml");
     match load_scene(&shared) {
-        Ok(smoke) => {
+        Ok(mut smoke) => {
+            // pbrt-v2's LookAt, as the pbrt-v2 timing (`render --handedness left`).
+            smoke.camera.handedness = murk::scene::Handedness::Left;
             for t in [1, 2] {
                 bench("single, shared smoke64", &smoke, t);
             }

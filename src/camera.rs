@@ -1,9 +1,10 @@
-//! Perspective camera placed with pbrt's LookAt (CONVENTIONS.md, "Camera").
+//! The camera: LookAt placement with either handedness, perspective or
+//! orthographic projection (CONVENTIONS.md, "Camera").
 
 use glam::{Mat4, Vec3, Vec3A, Vec4};
 
 use crate::math::Ray;
-use crate::scene::CameraSettings;
+use crate::scene::{CameraSettings, Projection};
 
 /// Camera rays for a `width × height` image.
 #[derive(Clone, Debug)]
@@ -12,45 +13,48 @@ pub struct Camera {
     right: Vec3A,
     up: Vec3A,
     forward: Vec3A,
-    /// Screen window half-extents times tan(fov/2): the camera-space x and y
-    /// of the image's right and top edges at z = 1.
+    projection: Projection,
+    /// Perspective: the camera-space x and y of the image's right and top
+    /// edges at z = 1 (screen window × tan(fov/2)). Orthographic: the
+    /// view's half-width and half-height in world units.
     half_x: f32,
     half_y: f32,
     width: f32,
     height: f32,
+    /// Stops, and 2^exposure, applied to the radiance AOVs of every pixel.
+    exposure: f32,
+    exposure_scale: f32,
 }
 
 impl Camera {
     pub fn new(s: &CameraSettings, width: u32, height: u32) -> Self {
-        let from = Vec3A::from(s.from);
-        let forward = (Vec3A::from(s.to) - from).normalize();
-        // pbrt's LookAt: camera x = normalize(cross(up, dir)) is the image's
-        // right; glTF cameras (+X right, looking down −Z) use the mirror.
-        let up0 = Vec3A::from(s.up).normalize();
-        let (right, up) = if s.right_handed {
-            let r = forward.cross(up0).normalize();
-            (r, r.cross(forward))
-        } else {
-            let r = up0.cross(forward).normalize();
-            (r, forward.cross(r))
-        };
-        let tan_half = (s.fov.to_radians() * 0.5).tan();
-        // pbrt-v2 screen window: [-1, 1] across the shorter axis.
+        let (right, up, forward) = s.basis();
         let aspect = width as f32 / height as f32;
-        let (sx, sy) = if aspect > 1.0 {
-            (aspect, 1.0)
-        } else {
-            (1.0, 1.0 / aspect)
+        let (half_x, half_y) = match s.projection {
+            Projection::Perspective => {
+                let tan_half = (s.fov.to_radians() * 0.5).tan();
+                // pbrt-v2 screen window: [-1, 1] across the shorter axis.
+                let (sx, sy) = if aspect > 1.0 {
+                    (aspect, 1.0)
+                } else {
+                    (1.0, 1.0 / aspect)
+                };
+                (sx * tan_half, sy * tan_half)
+            }
+            Projection::Orthographic => s.ortho_half_extents(aspect),
         };
         Camera {
-            origin: from,
+            origin: Vec3A::from(s.from),
             right,
             up,
             forward,
-            half_x: sx * tan_half,
-            half_y: sy * tan_half,
+            projection: s.projection,
+            half_x,
+            half_y,
             width: width as f32,
             height: height as f32,
+            exposure: s.exposure,
+            exposure_scale: s.exposure_scale(),
         }
     }
 
@@ -60,11 +64,47 @@ impl Camera {
     pub fn ray(&self, rx: f32, ry: f32) -> Ray {
         let cx = (2.0 * rx / self.width - 1.0) * self.half_x;
         let cy = (1.0 - 2.0 * ry / self.height) * self.half_y;
-        let d = (self.right * cx + self.up * cy + self.forward).normalize();
-        Ray::new(self.origin, d)
+        match self.projection {
+            Projection::Perspective => {
+                let d = (self.right * cx + self.up * cy + self.forward).normalize();
+                Ray::new(self.origin, d)
+            }
+            Projection::Orthographic => {
+                Ray::new(self.origin + self.right * cx + self.up * cy, self.forward)
+            }
+        }
     }
 
-    /// World → camera (pbrt's left-handed camera space: +x right, +y up, +z forward).
+    /// The unit viewing direction (camera-space +z).
+    pub fn forward(&self) -> Vec3A {
+        self.forward
+    }
+
+    /// The exposure in stops.
+    pub fn exposure(&self) -> f32 {
+        self.exposure
+    }
+
+    /// 2^exposure (exactly 1 at exposure 0).
+    pub fn exposure_scale(&self) -> f32 {
+        self.exposure_scale
+    }
+
+    /// Planar depth of the point at distance `t` along a camera ray of unit
+    /// direction `d`: its distance along the view axis from the camera
+    /// (perspective) or from the image plane through `from` (orthographic),
+    /// as Nuke's ZDefocus and DepthToPoints read Z.
+    #[inline]
+    pub fn planar_depth(&self, d: Vec3A, t: f32) -> f32 {
+        match self.projection {
+            Projection::Perspective => t * d.dot(self.forward),
+            Projection::Orthographic => t,
+        }
+    }
+
+    /// World → camera in OpenEXR's camera space (its standard attributes:
+    /// +x the image's right, +y up, +z the viewing direction; left-handed
+    /// when the world is right-handed, as RenderMan's).
     pub fn world_to_camera(&self) -> Mat4 {
         let cam_to_world = Mat4::from_cols(
             Vec4::from((Vec3::from(self.right), 0.0)),
@@ -75,18 +115,27 @@ impl Camera {
         cam_to_world.inverse()
     }
 
-    /// World → NDC as pbrt-v4 writes it into EXR headers: screen space
-    /// (perspective divide, screen window of the frame) remapped to [0, 1]²,
-    /// with (0, 0) at the top-left of the image.
+    /// World → NDC as OpenEXR defines it (and pbrt-v4 writes it): the image
+    /// plane remapped to [0, 1]², (0, 0) the top-left and (1, 1) the
+    /// bottom-right corner of the display window; z is discarded by readers.
     pub fn world_to_ndc(&self) -> Mat4 {
         let (near, far) = (1e-2f32, 1000.0f32);
-        // Perspective projection to screen space x/z, y/z in units of the window.
-        let persp = Mat4::from_cols(
-            Vec4::new(1.0 / self.half_x, 0.0, 0.0, 0.0),
-            Vec4::new(0.0, 1.0 / self.half_y, 0.0, 0.0),
-            Vec4::new(0.0, 0.0, far / (far - near), 1.0),
-            Vec4::new(0.0, 0.0, -far * near / (far - near), 0.0),
-        );
+        // Camera space → screen space in units of the window: a perspective
+        // divide by z, or none for an orthographic view.
+        let project = match self.projection {
+            Projection::Perspective => Mat4::from_cols(
+                Vec4::new(1.0 / self.half_x, 0.0, 0.0, 0.0),
+                Vec4::new(0.0, 1.0 / self.half_y, 0.0, 0.0),
+                Vec4::new(0.0, 0.0, far / (far - near), 1.0),
+                Vec4::new(0.0, 0.0, -far * near / (far - near), 0.0),
+            ),
+            Projection::Orthographic => Mat4::from_cols(
+                Vec4::new(1.0 / self.half_x, 0.0, 0.0, 0.0),
+                Vec4::new(0.0, 1.0 / self.half_y, 0.0, 0.0),
+                Vec4::new(0.0, 0.0, 1.0 / far, 0.0),
+                Vec4::new(0.0, 0.0, 0.0, 1.0),
+            ),
+        };
         // x: [-1, 1] → [0, 1]; y: [1, -1] → [0, 1] (row 0 is the top).
         let to_ndc = Mat4::from_cols(
             Vec4::new(0.5, 0.0, 0.0, 0.0),
@@ -94,21 +143,19 @@ impl Camera {
             Vec4::new(0.0, 0.0, 1.0, 0.0),
             Vec4::new(0.5, 0.5, 0.0, 1.0),
         );
-        to_ndc * persp * self.world_to_camera()
+        to_ndc * project * self.world_to_camera()
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::Handedness;
 
     fn settings() -> CameraSettings {
         CameraSettings {
-            from: [0.0, 0.0, -5.0],
-            to: [0.0, 0.0, 0.0],
-            up: [0.0, 1.0, 0.0],
-            fov: 40.0,
-            right_handed: false,
+            handedness: Handedness::Left,
+            ..CameraSettings::look_at([0.0, 0.0, -5.0], [0.0; 3], [0.0, 1.0, 0.0], 40.0)
         }
     }
 
@@ -129,7 +176,7 @@ mod tests {
     #[test]
     fn right_handed_cameras_mirror_pbrt() {
         let mut s = settings();
-        s.right_handed = true;
+        s.handedness = Handedness::Right;
         let c = Camera::new(&s, 200, 100);
         assert!(c.ray(200.0, 50.0).d.x < 0.0);
         assert!(c.ray(100.0, 0.0).d.y > 0.0);
@@ -145,5 +192,67 @@ mod tests {
             (p.x - 0.25).abs() < 1e-4 && (p.y - 0.25).abs() < 1e-4,
             "{p}"
         );
+    }
+
+    #[test]
+    fn right_handed_world_to_camera_x_follows_the_image() {
+        // glTF's default view: from +Z down −Z, +Y up; +X is the image's right.
+        let s = CameraSettings::look_at([0.0, 0.0, 5.0], [0.0; 3], [0.0, 1.0, 0.0], 40.0);
+        let c = Camera::new(&s, 64, 64);
+        let m = c.world_to_camera();
+        let p = m.transform_point3(Vec3::new(-0.6, 0.0, 0.0));
+        assert!(p.x < 0.0 && p.z > 0.0, "{p}");
+        assert!(c.world_to_ndc().project_point3(Vec3::new(-0.6, 0.0, 0.0)).x < 0.5);
+        // The camera frame is left-handed (OpenEXR's) in a right-handed world.
+        assert!(m.determinant() < 0.0);
+        assert!(c.ray(64.0, 32.0).d.x > 0.0);
+    }
+
+    #[test]
+    fn orthographic_rays_are_parallel_and_span_the_window() {
+        let mut s = settings();
+        s.projection = Projection::Orthographic;
+        s.ymag = Some(2.0);
+        let c = Camera::new(&s, 200, 100);
+        let (a, b) = (c.ray(0.0, 0.0), c.ray(200.0, 100.0));
+        assert_eq!(a.d, Vec3A::Z);
+        assert_eq!(b.d, Vec3A::Z);
+        // xmag defaults to ymag·aspect = 4; left-handed: image right is +x.
+        assert!(
+            (a.o - Vec3A::new(-4.0, 2.0, -5.0)).length() < 1e-5,
+            "{}",
+            a.o
+        );
+        assert!(
+            (b.o - Vec3A::new(4.0, -2.0, -5.0)).length() < 1e-5,
+            "{}",
+            b.o
+        );
+        let q = c
+            .world_to_ndc()
+            .project_point3(Vec3::from(c.ray(50.0, 75.0).at(7.0)));
+        assert!(
+            (q.x - 0.25).abs() < 1e-5 && (q.y - 0.75).abs() < 1e-5,
+            "{q}"
+        );
+        assert_eq!(c.planar_depth(a.d, 3.5), 3.5);
+    }
+
+    #[test]
+    fn planar_depth_is_the_view_axis_distance() {
+        let c = Camera::new(&settings(), 64, 48);
+        let r = c.ray(3.0, 40.0);
+        let p = r.at(6.0);
+        let z = c.world_to_camera().transform_point3(Vec3::from(p)).z;
+        assert!((c.planar_depth(r.d, 6.0) - z).abs() < 1e-5);
+        assert!(c.planar_depth(r.d, 6.0) < 6.0);
+    }
+
+    #[test]
+    fn exposure_scale_is_exact_at_zero() {
+        let mut s = settings();
+        assert_eq!(Camera::new(&s, 4, 4).exposure_scale(), 1.0);
+        s.exposure = -3.0;
+        assert_eq!(Camera::new(&s, 4, 4).exposure_scale(), 0.125);
     }
 }

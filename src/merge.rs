@@ -10,7 +10,7 @@ use exr::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::output::exr::{
-    write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
+    write_image_atomic, FlatImage, ATTR_EXPOSURE, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
 };
 
 /// A tile's data window as `[x0, y0, x1, y1)` in file coordinates.
@@ -79,7 +79,14 @@ fn check_same(first: &Tile, t: &Tile) -> Result<()> {
     if la.encoding != lb.encoding {
         return mismatch("compression", format!("{:?}", lb.encoding));
     }
-    for key in [ATTR_SCENE_HASH, ATTR_SPP, ATTR_SEED] {
+    // The camera (a --handedness override changes it, not the scene hash).
+    if la.attributes.world_to_camera != lb.attributes.world_to_camera {
+        return mismatch(
+            "worldToCamera",
+            format!("{:?}", lb.attributes.world_to_camera),
+        );
+    }
+    for key in [ATTR_SCENE_HASH, ATTR_SPP, ATTR_SEED, ATTR_EXPOSURE] {
         let (va, vb) = (
             la.attributes.other.get(key.as_bytes()),
             lb.attributes.other.get(key.as_bytes()),

@@ -114,7 +114,8 @@ fn single_scattering_of_the_key_light_matches_quadrature() {
     let film = common::render_scene(&scene, 8, 3, CENTRE);
     let got = mean(&film, |p| p.single_scatter[0]);
     // ∫ Tr(eye→x)·σs·p_HG(cosθ)·I/r²·Tr(x→light) dz along the central ray
-    // (+Z through x = y = 0.5), cosθ = dot(ray dir, ω to light) (pbrt-v2).
+    // (the front view looks down −Z through x = y = 0.5, entering at z = 1),
+    // cosθ = dot(ray dir, ω to light) (pbrt-v2).
     let st = sa + ss;
     let light = Vec3A::from(position);
     let n = 20_000;
@@ -125,9 +126,9 @@ fn single_scattering_of_the_key_light_matches_quadrature() {
         let to_l = light - x;
         let r = to_l.length();
         let wi = to_l / r;
-        let cos = wi.z;
+        let cos = -wi.z;
         let p = (1.0 - g * g) / (4.0 * PI * (1.0 + g * g - 2.0 * g * cos).powf(1.5));
-        let tr = (-st * z).exp() * (-st * inside_len(x, wi, r)).exp();
+        let tr = (-st * (1.0 - z)).exp() * (-st * inside_len(x, wi, r)).exp();
         want += (tr * ss * p * intensity[0] / (r * r)) as f64 / n as f64;
     }
     let want = want as f32;
@@ -183,7 +184,7 @@ fn vdb_direct_render_through_the_cli() {
         sigma_s: Some([2.0, 3.0, 4.0]),
         g: Some(-0.2),
         density_scale: Some(2.0),
-        grid: None,
+        ..Default::default()
     };
     let scene = build_scene(&vdb, &a).unwrap();
     let film = common::render_scene(&scene, 2, 0, Some([0.4, 0.6, 0.4, 0.6]));
@@ -259,6 +260,19 @@ fn flag_errors_are_one_line_exit_2() {
             vec![s(&vdb), "--grid", "heat"],
             "smoke_blob.vdb: grid: no grid named 'heat'",
         ),
+        (
+            vec![s(&raw), "--emission-grid", "heat"],
+            "emission-grid: names a grid of a .vdb",
+        ),
+        (
+            vec![s(&vdb), "--emission-grid", "heat"],
+            "no grid named 'heat'",
+        ),
+        (vec![s(&vdb), "--width", "0"], "width: must be in 1..=65536"),
+        (
+            vec![s(&scene), "--width", "64"],
+            "--width applies to a direct render",
+        ),
     ];
     for (extra, needle) in cases {
         let mut args = vec!["render"];
@@ -270,4 +284,50 @@ fn flag_errors_are_one_line_exit_2() {
         assert!(err.contains(needle), "{args:?}: {err:?} lacks {needle:?}");
         assert!(!out.exists());
     }
+}
+
+#[test]
+fn size_up_axis_and_emission_grid_flags() {
+    let vdb = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/vdb/smoke_blob.vdb");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("e.exr");
+    let args = [
+        "render",
+        s(&vdb),
+        "-o",
+        s(&out),
+        "--spp",
+        "1",
+        "--width",
+        "40",
+        "--height",
+        "24",
+        "--up",
+        "z",
+        "--emission-grid",
+        "density",
+    ];
+    let (code, err) = murk(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.lines().last().unwrap().contains("e.exr: 40x24, 1 spp"),
+        "{err}"
+    );
+    let img = read_exr(&out).unwrap();
+    assert_eq!(img.display, (40, 24));
+    assert!(img.channel("emission.R").unwrap().iter().sum::<f32>() > 0.0);
+    // Z up: the front view looks along +Y with +Z at the image's top.
+    let a = DirectArgs {
+        up: Some(murk::cli::direct::Up::Z),
+        emission_grid: Some("density".into()),
+        ..Default::default()
+    };
+    let scene = build_scene(&vdb, &a).unwrap();
+    let (right, up, fwd) = scene.camera.basis();
+    assert!((fwd - Vec3A::Y).length() < 1e-6 && (up - Vec3A::Z).length() < 1e-6);
+    assert!((right - Vec3A::X).length() < 1e-6);
+    // The grid drives Le (white), the density σ.
+    let v = &scene.volumes[0];
+    assert!(v.emission.is_some());
+    assert_eq!(v.le, Vec3A::ONE);
 }

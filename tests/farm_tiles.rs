@@ -74,10 +74,17 @@ fn refused(tiles: &[PathBuf], out: &Path, names: &[&str]) -> String {
     err
 }
 
-/// Progress on a non-terminal stderr: `progress: P%` lines, rising, ending at 100.
+/// Progress on a non-terminal stderr: `progress: P%` lines, rising, ending at
+/// 100, then the one success line naming the output and its tile of the frame.
 fn check_progress(stderr: &str) {
     let mut last = -1.0f64;
-    for line in stderr.lines() {
+    let mut lines: Vec<&str> = stderr.lines().collect();
+    let done = lines.pop().unwrap_or_default();
+    assert!(
+        done.starts_with("murk: wrote ") && done.contains(" of ") && done.contains(" spp, "),
+        "success line {done:?}"
+    );
+    for line in lines {
         let p: f64 = line
             .strip_prefix("progress: ")
             .and_then(|r| r.strip_suffix('%'))

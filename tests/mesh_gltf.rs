@@ -10,9 +10,16 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use glam::{Affine3A, Vec3A};
-use murk::import::gltf::{load_gltf, mesh_info};
+use murk::import::gltf::{load_gltf, mesh_info, CameraProjection, GltfCamera};
 use murk::scene::{LightSettings, Material};
 use serde_json::json;
+
+fn yfov(c: &GltfCamera) -> f32 {
+    match c.projection {
+        CameraProjection::Perspective { yfov_degrees, .. } => yfov_degrees,
+        p => panic!("{p:?}"),
+    }
+}
 
 fn fixtures() -> Option<PathBuf> {
     common::shared_dir().map(|d| d.join("fixtures/gltf"))
@@ -93,7 +100,7 @@ fn issue_261_extras_camera_and_light() {
     // Camera node translation from its matrix; yfov 0.9273 rad = 53.13°.
     let pos = Vec3A::new(0.9729073377709113, 1.2592438262175363, 2.419918748461627);
     assert!((Vec3A::from(cam.position) - pos).length() < 1e-5);
-    assert!((cam.yfov_degrees - 53.130104).abs() < 1e-3);
+    assert!((yfov(cam) - 53.130104).abs() < 1e-3);
     // −Z of the node = −(third column of its matrix).
     let fwd = -Vec3A::new(0.290254840694694, 0.48551237507207207, 0.8246392308792816);
     assert!((Vec3A::from(cam.forward) - fwd.normalize()).length() < 1e-5);
@@ -135,7 +142,7 @@ fn camera_settings_fov_is_across_the_shorter_axis() {
     .unwrap();
     let cam = s.camera.unwrap();
     let land = cam.to_camera_settings(640.0 / 480.0);
-    assert!((land.fov - cam.yfov_degrees).abs() < 1e-5);
+    assert!((land.fov - yfov(&cam)).abs() < 1e-5);
     land.validate().unwrap();
     // Portrait 480×640: tan(x/2) = tan(y/2)·0.75 → y = 53.13° (tan 0.5), x = 2·atan(0.375).
     let port = cam.to_camera_settings(0.75);
@@ -263,7 +270,7 @@ fn generated_hierarchy_lights_camera_and_extras() {
     assert!((Vec3A::from(cam.forward) + Vec3A::X).length() < 1e-6);
     assert!((Vec3A::from(cam.up) - Vec3A::Y).length() < 1e-6);
     assert!((Vec3A::from(cam.position) - Vec3A::new(4.0, 10.0, 0.0)).length() < 1e-6);
-    assert!((cam.yfov_degrees - 0.5f32.to_degrees()).abs() < 1e-5);
+    assert!((yfov(&cam) - 0.5f32.to_degrees()).abs() < 1e-5);
 }
 
 #[test]

@@ -7,9 +7,10 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::import::gltf::{mesh_info, MeshFileInfo};
+use crate::import::gltf::{mesh_info, CameraProjection, MeshFileInfo};
 use crate::import::raw::{self, AxisOrder, ByteOrder, RawDtype};
 use crate::import::vdb::{list_grids, GridInfo};
+use crate::scene::LightSettings;
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
@@ -257,22 +258,111 @@ pub fn text(info: &FileInfo) -> String {
                 );
             }
             for x in &i.materials {
-                let _ = writeln!(s, "material {:?}: {} color {:?}", x.name, x.kind, x.color);
+                match &x.subsurface {
+                    Some(ss) => {
+                        let _ = write!(s, "material {:?}: subsurface", x.name);
+                        if let Some(p) = &ss.preset {
+                            let _ = write!(s, " preset {p}");
+                        }
+                        if let (Some(a), Some(p)) = (ss.sigma_a, ss.sigma_prime_s) {
+                            let _ = write!(s, " sigma_a {a:?} sigma_prime_s {p:?}");
+                        }
+                        if let Some(e) = ss.eta {
+                            let _ = write!(s, " eta {e}");
+                        }
+                        if let Some(k) = ss.scale {
+                            let _ = write!(s, " scale {k}");
+                        }
+                        let src = x.source.as_deref().unwrap_or("");
+                        let _ = writeln!(s, " (from {src}), base color {:?}", x.color);
+                    }
+                    None => {
+                        let _ =
+                            writeln!(s, "material {:?}: {} color {:?}", x.name, x.kind, x.color);
+                    }
+                }
             }
             for c in &i.cameras {
+                let proj = match c.projection {
+                    CameraProjection::Perspective {
+                        yfov_degrees,
+                        aspect_ratio,
+                    } => match aspect_ratio {
+                        Some(a) => format!("perspective, yfov {yfov_degrees} deg, aspect {a}"),
+                        None => format!("perspective, yfov {yfov_degrees} deg"),
+                    },
+                    CameraProjection::Orthographic { xmag, ymag } => {
+                        format!("orthographic, xmag {xmag} ymag {ymag}")
+                    }
+                };
                 let _ = writeln!(
                     s,
-                    "camera {:?}: at {:?} looking {:?}, yfov {} deg",
-                    c.name, c.position, c.forward, c.yfov_degrees
+                    "camera {:?}: {proj}, at {:?} looking {:?} up {:?}",
+                    c.name, c.position, c.forward, c.up
                 );
             }
             for l in &i.lights {
-                let _ = writeln!(s, "light {}", serde_json::to_string(l).unwrap_or_default());
+                let _ = writeln!(s, "light {}", light_line(l));
             }
             for e in &i.extras {
                 let _ = writeln!(s, "extras of {}: {}", e.owner, e.keys.join(", "));
             }
+            for w in &i.warnings {
+                let _ = writeln!(s, "warning: {w}");
+            }
         }
     }
     s
+}
+
+/// One light in words, in murk's (radiometric) units.
+fn light_line(l: &LightSettings) -> String {
+    let times = |scale: f32| {
+        if scale == 1.0 {
+            String::new()
+        } else {
+            format!(" × {scale}")
+        }
+    };
+    match l {
+        LightSettings::Point {
+            position,
+            intensity,
+            scale,
+        } => format!(
+            "point at {position:?}: intensity {intensity:?}{} W/sr",
+            times(*scale)
+        ),
+        LightSettings::Spot {
+            from,
+            to,
+            intensity,
+            coneangle,
+            conedelta,
+            scale,
+        } => format!(
+            "spot at {from:?} towards {to:?}: intensity {intensity:?}{} W/sr, cone {coneangle} deg, falloff {conedelta} deg",
+            times(*scale)
+        ),
+        LightSettings::Distant {
+            direction,
+            from,
+            to,
+            l,
+            scale,
+        } => {
+            let dir = match (direction, from, to) {
+                (Some(d), _, _) => format!("travelling {d:?}"),
+                (None, f, t) => format!(
+                    "from {:?} to {:?}",
+                    f.unwrap_or([0.0; 3]),
+                    t.unwrap_or([0.0, 0.0, 1.0])
+                ),
+            };
+            format!(
+                "distant {dir}: irradiance {l:?}{} W/m²",
+                times(*scale)
+            )
+        }
+    }
 }

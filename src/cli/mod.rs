@@ -4,7 +4,9 @@
 pub mod convert;
 mod diff;
 pub mod direct;
+pub mod direct_mesh;
 mod farm;
+pub mod framing;
 pub mod info;
 mod merge;
 mod prepass;
@@ -28,7 +30,7 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    /// Render a scene file to a layered OpenEXR.
+    /// Render a scene file (or a .vdb/.raw/.gltf/.glb directly) to a layered OpenEXR.
     Render(render::RenderArgs),
     /// Describe a .vdb, .raw, .gltf, .glb or .obj file.
     Info(info::InfoArgs),

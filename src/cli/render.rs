@@ -7,8 +7,13 @@ use std::sync::Mutex;
 use clap::Args;
 
 use crate::error::{Error, Result};
-use crate::output::exr::{write_exr, ExrMetadata};
+use crate::output::exr::{write_exr, ExrMetadata, ATTR_EXPOSURE};
 use crate::render::{render, Prepared, RenderSettings};
+use crate::scene::{Handedness, Scene};
+
+fn parse_handedness(s: &str) -> std::result::Result<Handedness, String> {
+    s.parse()
+}
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
@@ -32,6 +37,12 @@ pub struct RenderArgs {
     /// Write 16-bit half floats instead of 32-bit floats.
     #[arg(long)]
     pub half: bool,
+    /// Camera handedness, overriding the scene's: right (USD, glTF, DCCs) or left (pbrt).
+    #[arg(long, value_parser = parse_handedness)]
+    pub handedness: Option<Handedness>,
+    /// Exposure in stops, overriding `[camera] exposure`: radiance layers × 2^STOPS.
+    #[arg(long, allow_hyphen_values = true)]
+    pub exposure: Option<f32>,
     /// Direct-render flags (.vdb/.raw input), see cli/direct.rs.
     #[command(flatten)]
     pub direct: super::direct::DirectArgs,
@@ -136,8 +147,29 @@ impl Progress {
     }
 }
 
+/// The scene `render` draws: the input with the camera flags applied, its
+/// warnings printed.
+pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
+    let mut scene = super::direct::load_render_input(&a.scene, &a.direct)?;
+    if let Some(h) = a.handedness {
+        scene.camera.handedness = h;
+    }
+    if let Some(e) = a.exposure {
+        scene.camera.exposure = e;
+        scene.camera.validate().map_err(|e| match e {
+            Error::Setting { message, .. } => Error::setting("exposure", message),
+            other => other,
+        })?;
+    }
+    for w in &scene.warnings {
+        eprintln!("murk: warning: {w}");
+    }
+    Ok(scene)
+}
+
 pub fn run(a: RenderArgs) -> Result<i32> {
-    let scene = super::direct::load_render_input(&a.scene, &a.direct)?;
+    let start = std::time::Instant::now();
+    let scene = load_scene(&a)?;
     let tile = tile_of(&a, scene.film.width, scene.film.height)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),
@@ -166,6 +198,19 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     // write_exr renders into a temp file and renames it: a re-run task
     // replaces its tile whole, a killed one leaves none.
     write_exr(&output, &film, &meta, a.half)?;
+    let of = if (film.width(), film.height()) == (prep.width, prep.height) {
+        String::new()
+    } else {
+        format!(" of {}x{}", prep.width, prep.height)
+    };
+    eprintln!(
+        "murk: wrote {}: {}x{}{of}, {} spp, {:.2} s",
+        output.display(),
+        film.width(),
+        film.height(),
+        rs.spp,
+        start.elapsed().as_secs_f64()
+    );
     Ok(0)
 }
 
@@ -184,8 +229,9 @@ pub fn check_output_dir(out: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-/// The EXR header of a render: camera matrices (row-major), spp, seed,
-/// version and scene hash.
+/// The EXR header of a render: camera matrices (row-major; OpenEXR's
+/// camera space, `Camera::world_to_camera`), spp, seed, version, scene hash
+/// and exposure.
 pub fn exr_metadata(prep: &Prepared, rs: &RenderSettings) -> ExrMetadata {
     ExrMetadata {
         world_to_camera: prep.camera.world_to_camera().transpose().to_cols_array_2d(),
@@ -194,6 +240,9 @@ pub fn exr_metadata(prep: &Prepared, rs: &RenderSettings) -> ExrMetadata {
         seed: rs.seed,
         murk_version: env!("CARGO_PKG_VERSION").to_string(),
         scene_hash: prep.hash,
-        extra: Vec::new(),
+        extra: vec![(
+            ATTR_EXPOSURE.to_string(),
+            prep.camera.exposure().to_string(),
+        )],
     }
 }

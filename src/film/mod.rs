@@ -24,7 +24,8 @@ pub struct AovSample {
     pub mo: Rgb,
     /// Contribution of subsurface scattering to the beauty (attenuated).
     pub subsurface: Rgb,
-    /// Camera distance to the first surface, `f32::INFINITY` when none.
+    /// Planar depth of the first surface: its distance along the camera's
+    /// view axis (`Camera::planar_depth`), `f32::INFINITY` when none.
     pub z: f32,
     /// Coverage: 1 where the sample hits a surface, else how much of the
     /// background the volume hides, 1 − luminance(transmittance).
@@ -37,6 +38,30 @@ impl AovSample {
             transmittance: Rgb::ONE,
             z: f32::INFINITY,
             ..Default::default()
+        }
+    }
+
+    /// Multiplies every radiance AOV by `k` (the camera's 2^exposure):
+    /// beauty, emission, single_scatter, surface, subsurface, and the
+    /// exitance Mo, which is linear in the lights like the subsurface term it
+    /// drives (so `subsurface = Ft·Fdt·Mo/π·Tr` keeps holding). Transmittance,
+    /// alpha and Z are not light and never scale. A radiance AOV added to
+    /// `AovSample` must be added here.
+    #[inline]
+    pub fn scale_radiance(&mut self, k: f32) {
+        let AovSample {
+            beauty,
+            transmittance: _,
+            emission,
+            single_scatter,
+            surface,
+            mo,
+            subsurface,
+            z: _,
+            alpha: _,
+        } = self;
+        for c in [beauty, emission, single_scatter, surface, mo, subsurface] {
+            *c *= k;
         }
     }
 }
@@ -185,5 +210,39 @@ impl PixelAccumulator {
             z: a.z,
             alpha: a.alpha * inv,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Exposure scales exactly the radiance AOVs, Mo included.
+    #[test]
+    fn scale_radiance_leaves_transmittance_alpha_and_z() {
+        let c = Rgb::new(1.0, 2.0, 4.0);
+        let mut s = AovSample {
+            beauty: c,
+            transmittance: c,
+            emission: c,
+            single_scatter: c,
+            surface: c,
+            mo: c,
+            subsurface: c,
+            z: 3.0,
+            alpha: 0.5,
+        };
+        s.scale_radiance(0.25);
+        for v in [
+            s.beauty,
+            s.emission,
+            s.single_scatter,
+            s.surface,
+            s.mo,
+            s.subsurface,
+        ] {
+            assert_eq!(v, c * 0.25);
+        }
+        assert_eq!((s.transmittance, s.z, s.alpha), (c, 3.0, 0.5));
     }
 }

@@ -19,6 +19,9 @@ use crate::volume::Density;
 pub struct LoadedMeshes {
     pub meshes: Vec<TriangleMesh>,
     pub lights: Vec<LightSettings>,
+    /// The file's first camera (glTF), in world space.
+    pub camera: Option<gltf::GltfCamera>,
+    pub warnings: Vec<String>,
 }
 
 /// Load the file of a `[[mesh]]` entry, picked by extension, with the
@@ -43,13 +46,15 @@ pub fn load_mesh_entry(
     let mut loaded = match ext.as_str() {
         "obj" => LoadedMeshes {
             meshes: obj::load_obj(&path, &to_world)?.meshes,
-            lights: Vec::new(),
+            ..LoadedMeshes::default()
         },
         "gltf" | "glb" => {
             let g = gltf::load_gltf(&path, &to_world)?;
             LoadedMeshes {
                 meshes: g.meshes,
                 lights: g.lights,
+                camera: g.camera,
+                warnings: g.warnings,
             }
         }
         _ => {
@@ -63,14 +68,8 @@ pub fn load_mesh_entry(
         }
     };
     scene_file::hash_file(hash, &path)?;
-    // Check translucent materials here, where the file they came from is known.
-    for mesh in &loaded.meshes {
-        if let crate::scene::Material::Subsurface(s) = &mesh.material {
-            if m.material.is_none() {
-                crate::bssrdf::material::resolve(s, &mesh.material_name)
-                    .map_err(|e| e.in_file(&path))?;
-            }
-        }
+    if m.material.is_none() {
+        check_subsurface(&loaded.meshes, &path)?;
     }
     if let Some(mat) = &m.material {
         let material = mat.to_material(&format!("{field}.material"))?;
@@ -79,6 +78,18 @@ pub fn load_mesh_entry(
         }
     }
     Ok(loaded)
+}
+
+/// Check the file's translucent materials where the file they came from is
+/// known, so the error names it.
+pub fn check_subsurface(meshes: &[TriangleMesh], path: &Path) -> Result<()> {
+    for mesh in meshes {
+        if let crate::scene::Material::Subsurface(s) = &mesh.material {
+            crate::bssrdf::material::resolve(s, &mesh.material_name)
+                .map_err(|e| e.in_file(path))?;
+        }
+    }
+    Ok(())
 }
 
 /// A VDB density grid (and optional emission grid) as volume-space densities

@@ -18,7 +18,8 @@ use crate::volume::{Density, ExponentialDensity, Region};
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SceneFile {
-    camera: CameraSettings,
+    /// May be left out when a `[[mesh]]` glTF brings a camera.
+    camera: Option<CameraSettings>,
     film: FilmSettings,
     #[serde(default)]
     integrator: IntegratorSettings,
@@ -230,18 +231,36 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     }
     let mut meshes = Vec::new();
     let mut lights = file.light.clone();
+    let mut warnings = Vec::new();
+    let mut file_camera = None;
     for (i, m) in file.mesh.iter().enumerate() {
         let field = format!("mesh[{i}]");
         let loaded = crate::import::load_mesh_entry(m, &field, base, &mut hash)
             .map_err(|e| e.in_file(path))?;
         meshes.extend(loaded.meshes);
         lights.extend(loaded.lights);
+        warnings.extend(loaded.warnings);
+        file_camera = file_camera.or(loaded.camera);
     }
+    // Without [camera], the first glTF camera of the [[mesh]] entries.
+    let camera = match (file.camera, file_camera) {
+        (Some(c), _) => c,
+        (None, Some(c)) => {
+            c.to_camera_settings(file.film.width as f32 / file.film.height.max(1) as f32)
+        }
+        (None, None) => {
+            return Err(Error::invalid(
+                path,
+                "camera",
+                "missing: give [camera], or a [[mesh]] glTF file that has a camera",
+            ))
+        }
+    };
     for (i, l) in lights.iter().enumerate() {
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
     }
     let scene = Scene {
-        camera: file.camera,
+        camera,
         film: file.film,
         integrator: file.integrator,
         background: file.background,
@@ -249,6 +268,7 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         lights,
         meshes,
         hash,
+        warnings,
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)

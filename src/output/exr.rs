@@ -62,6 +62,9 @@ pub const ATTR_SPP: &str = "murk:spp";
 pub const ATTR_SEED: &str = "murk:seed";
 pub const ATTR_VERSION: &str = "murk:version";
 pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
+/// The camera's exposure in stops (`[camera] exposure`, `--exposure`), the
+/// radiance layers already scaled by 2^exposure; a decimal string.
+pub const ATTR_EXPOSURE: &str = "murk:exposure";
 /// `I/N` of a farm tile (`murk render --tile`); `murk merge` checks and drops it.
 pub const ATTR_TILE: &str = "murk:tile";
 

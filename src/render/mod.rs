@@ -161,6 +161,7 @@ pub fn render(
     // Each finished tile is copied into the film under a lock (a short
     // copy per tile), so memory holds one film, not a film's worth of tiles.
     let film = std::sync::Mutex::new(Film::new(prep.width, prep.height, window, prep.aovs()));
+    let k = prep.camera.exposure_scale();
     let stats = tiles
         .par_iter()
         .map(|&[tx0, tx1, ty0, ty1]| {
@@ -177,7 +178,12 @@ pub fn render(
                         stats.shadow_rays += v.shadow_rays as u64;
                     }
                     stats.samples += rs.spp as u64;
-                    out.push(acc.mean());
+                    let mut px = acc.mean();
+                    // Exposure: once per pixel, the one place it applies.
+                    if k != 1.0 {
+                        px.scale_radiance(k);
+                    }
+                    out.push(px);
                 }
             }
             {
@@ -269,7 +275,7 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                 }
             };
             out.surface = v.tr * ls;
-            out.z = h.t;
+            out.z = prep.camera.planar_depth(ray.d, h.t);
             out.alpha = 1.0;
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }

@@ -23,6 +23,9 @@ pub struct Scene {
     /// Hash of the scene's text and of every file it references: tiles and
     /// caches from different scenes never mix.
     pub hash: u64,
+    /// What an importer read but renders otherwise than the file says
+    /// (`file: field: message`); the CLI prints each as a warning.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {

@@ -5,7 +5,46 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
-/// `[camera]`: pbrt's LookAt plus a perspective projection (CONVENTIONS.md).
+/// `[camera] handedness`: which side of the view the image's right lies on
+/// (CONVENTIONS.md, "Camera").
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Handedness {
+    /// The image's right is `normalize(cross(to − from, up))`: USD, glTF,
+    /// Houdini, Blender, Nuke, Mitsuba.
+    #[default]
+    Right,
+    /// pbrt's LookAt: the image's right is `normalize(cross(up, to − from))`.
+    Left,
+}
+
+impl std::str::FromStr for Handedness {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "right" => Ok(Handedness::Right),
+            "left" => Ok(Handedness::Left),
+            _ => Err(format!("{s:?} is not \"right\" or \"left\"")),
+        }
+    }
+}
+
+/// `[camera] projection`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Projection {
+    /// Pinhole: rays from `from` through a screen window spanning `fov`.
+    #[default]
+    Perspective,
+    /// Parallel rays along the view axis from a window of half-width
+    /// `xmag` and half-height `ymag` (world units) centred on `from`, as
+    /// glTF's orthographic camera.
+    Orthographic,
+}
+
+/// `[camera]`: LookAt placement, projection and exposure (CONVENTIONS.md,
+/// "Camera"). Every camera source (scene file, glTF, USD, direct render)
+/// fills this struct; `Camera::new` is the one way from it to rays.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSettings {
@@ -13,13 +52,23 @@ pub struct CameraSettings {
     pub to: [f32; 3],
     #[serde(default = "default_up")]
     pub up: [f32; 3],
-    /// Full field of view in degrees across the shorter image axis.
+    /// Perspective: full field of view in degrees across the shorter image axis.
     #[serde(default = "default_fov")]
     pub fov: f32,
-    /// The image's right is `cross(dir, up)` (glTF's right-handed camera)
-    /// instead of pbrt's `cross(up, dir)`; false for pbrt-style scenes.
     #[serde(default)]
-    pub right_handed: bool,
+    pub handedness: Handedness,
+    #[serde(default)]
+    pub projection: Projection,
+    /// Orthographic: half-width of the view in world units (default
+    /// `ymag` × width/height).
+    #[serde(default)]
+    pub xmag: Option<f32>,
+    /// Orthographic: half-height of the view (default `xmag` × height/width).
+    #[serde(default)]
+    pub ymag: Option<f32>,
+    /// Stops: every radiance AOV is multiplied by 2^exposure (default 0).
+    #[serde(default)]
+    pub exposure: f32,
 }
 
 fn default_up() -> [f32; 3] {
@@ -29,15 +78,105 @@ fn default_fov() -> f32 {
     40.0
 }
 
+/// |exposure| beyond this overflows or flushes f32 radiance: a typo.
+pub const MAX_EXPOSURE: f32 = 64.0;
+
 impl CameraSettings {
+    /// A right-handed perspective camera, exposure 0: the base every
+    /// importer and framing fills in before changing what it knows.
+    pub fn look_at(from: [f32; 3], to: [f32; 3], up: [f32; 3], fov: f32) -> Self {
+        CameraSettings {
+            from,
+            to,
+            up,
+            fov,
+            handedness: Handedness::Right,
+            projection: Projection::Perspective,
+            xmag: None,
+            ymag: None,
+            exposure: 0.0,
+        }
+    }
+
+    /// The camera frame: unit (image right, image up, view direction).
+    pub fn basis(&self) -> (glam::Vec3A, glam::Vec3A, glam::Vec3A) {
+        use glam::Vec3A;
+        let forward = (Vec3A::from(self.to) - Vec3A::from(self.from)).normalize();
+        let up0 = Vec3A::from(self.up).normalize();
+        match self.handedness {
+            Handedness::Right => {
+                let r = forward.cross(up0).normalize();
+                (r, r.cross(forward), forward)
+            }
+            Handedness::Left => {
+                let r = up0.cross(forward).normalize();
+                (r, forward.cross(r), forward)
+            }
+        }
+    }
+
+    /// 2^exposure, exactly 1 at exposure 0.
+    pub fn exposure_scale(&self) -> f32 {
+        if self.exposure == 0.0 {
+            1.0
+        } else {
+            self.exposure.exp2()
+        }
+    }
+
+    /// Orthographic half-extents (x, y) of the view for an image of
+    /// `aspect` = width/height.
+    pub fn ortho_half_extents(&self, aspect: f32) -> (f32, f32) {
+        match (self.xmag, self.ymag) {
+            (Some(x), Some(y)) => (x, y),
+            (Some(x), None) => (x, x / aspect),
+            (None, Some(y)) => (y * aspect, y),
+            (None, None) => (aspect, 1.0),
+        }
+    }
+
     pub fn validate(&self) -> Result<()> {
         finite3("camera.from", self.from)?;
         finite3("camera.to", self.to)?;
         finite3("camera.up", self.up)?;
-        if !(self.fov > 0.0 && self.fov < 180.0) {
+        match self.projection {
+            Projection::Perspective => {
+                if !(self.fov > 0.0 && self.fov < 180.0) {
+                    return Err(Error::setting(
+                        "camera.fov",
+                        format!("must be in (0, 180) degrees, got {}", self.fov),
+                    ));
+                }
+                for (field, v) in [("camera.xmag", self.xmag), ("camera.ymag", self.ymag)] {
+                    if v.is_some() {
+                        return Err(Error::setting(
+                            field,
+                            "belongs to projection = \"orthographic\"",
+                        ));
+                    }
+                }
+            }
+            Projection::Orthographic => {
+                if self.xmag.is_none() && self.ymag.is_none() {
+                    return Err(Error::setting(
+                        "camera.ymag",
+                        "an orthographic camera needs ymag or xmag (half the view's height or width)",
+                    ));
+                }
+                for (field, v) in [("camera.xmag", self.xmag), ("camera.ymag", self.ymag)] {
+                    if let Some(v) = v {
+                        positive(field, v)?;
+                    }
+                }
+            }
+        }
+        if !(self.exposure.is_finite() && self.exposure.abs() <= MAX_EXPOSURE) {
             return Err(Error::setting(
-                "camera.fov",
-                format!("must be in (0, 180) degrees, got {}", self.fov),
+                "camera.exposure",
+                format!(
+                    "must be within ±{MAX_EXPOSURE} stops, got {}",
+                    self.exposure
+                ),
             ));
         }
         let dir = glam::Vec3::from(self.to) - glam::Vec3::from(self.from);

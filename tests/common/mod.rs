@@ -54,3 +54,16 @@ pub fn skip_or_fail<T>(reason: &str) -> Option<T> {
 pub fn murk_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_murk"))
 }
+
+/// Run the murk binary: (exit status, stdout, stderr).
+pub fn run_murk(args: &[&str]) -> (i32, String, String) {
+    let o = std::process::Command::new(murk_bin())
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}

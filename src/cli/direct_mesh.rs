@@ -1,0 +1,91 @@
+//! Direct render of a glTF scene: `murk render scene.gltf -o out.exr`, no
+//! scene file. The file's meshes, materials and KHR_lights_punctual lights
+//! as authored, seen by its first camera (or one framed on its bounds with
+//! `--view`, or when it has none); film and integrator from the flags.
+
+use std::path::Path;
+
+use glam::{Affine3A, Vec3A};
+
+use super::direct::{DirectArgs, DIRECT_FOV};
+use super::framing::{frame_camera, key_light};
+use crate::error::{Error, Result};
+use crate::math::Bounds3;
+use crate::scene::{BackgroundSettings, FilmSettings, IntegratorKind, IntegratorSettings, Scene};
+
+/// The scene of a direct render of a .gltf or .glb.
+pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
+    if let Some(f) = a.grid_flags().first() {
+        return Err(Error::setting(
+            f.trim_start_matches('-'),
+            format!(
+                "{f} applies to a direct render of a .vdb/.raw grid, not to the glTF file {}",
+                path.display()
+            ),
+        ));
+    }
+    let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, b"murk direct gltf render");
+    hash = crate::scene::fnv1a(hash, format!("{a:?}").as_bytes());
+    crate::import::scene_file::hash_file(&mut hash, path)?;
+    let g = crate::import::gltf::load_gltf(path, &Affine3A::IDENTITY)?;
+    let Some(bounds) = g
+        .meshes
+        .iter()
+        .flat_map(|m| m.positions.iter())
+        .map(|p| Bounds3::new(Vec3A::from(*p), Vec3A::from(*p)))
+        .reduce(|a, b| a.union(&b))
+    else {
+        return Err(Error::invalid(
+            path,
+            "meshes",
+            "the default scene has no triangles to render",
+        ));
+    };
+    crate::import::check_subsurface(&g.meshes, path)?;
+    let file_camera = g.camera.filter(|_| a.view.is_none());
+    let (width, height) = a.size(file_camera.as_ref().and_then(|c| c.aspect()))?;
+    let camera = match &file_camera {
+        Some(c) => c.to_camera_settings(width as f32 / height as f32),
+        None => frame_camera(
+            &bounds,
+            a.view.unwrap_or_default(),
+            a.up.unwrap_or_default(),
+            DIRECT_FOV,
+        ),
+    };
+    let mut warnings = g.warnings;
+    let mut lights = g.lights;
+    if lights.is_empty() {
+        // Irradiance π at the centre: a white Lambertian facing the light
+        // shows radiance 1.
+        lights.push(key_light(&bounds, &camera, std::f32::consts::PI));
+        warnings.push(format!(
+            "{}: extensions.KHR_lights_punctual: the file has no lights; lit by murk's key light",
+            path.display()
+        ));
+    }
+    for (i, l) in lights.iter().enumerate() {
+        crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
+    }
+    let scene = Scene {
+        camera,
+        film: FilmSettings {
+            width,
+            height,
+            spp: 16,
+            seed: 0,
+        },
+        integrator: IntegratorSettings {
+            kind: a.integrator.unwrap_or(IntegratorKind::Single),
+            ..IntegratorSettings::default()
+        },
+        background: BackgroundSettings::default(),
+        volumes: Vec::new(),
+        lights,
+        meshes: g.meshes,
+        hash,
+        warnings,
+    };
+    scene.validate().map_err(|e| e.in_file(path))?;
+    Ok(scene)
+}
