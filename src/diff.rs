@@ -12,12 +12,11 @@
 use std::fmt;
 use std::path::Path;
 
-use exr::prelude::*;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::output::exr::write_image_atomic;
 use crate::output::exr_read::{layer_of, ExrImage};
+use crate::output::exr_scanline::{Channel, Compression, Samples, ScanlineImage};
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct DiffSettings {
@@ -409,7 +408,7 @@ impl fmt::Display for DiffReport {
 pub fn write_diff_image(path: &Path, a: &ExrImage, b: &ExrImage) -> Result<()> {
     let layers = selected_layers(a, b, &DiffSettings::default())?;
     check_compatible(a, b, &layers)?;
-    let channels: Vec<AnyChannel<FlatSamples>> = a
+    let channels: Vec<Channel> = a
         .channels
         .iter()
         .filter(|(n, _)| layers.iter().any(|l| l == layer_of(n)))
@@ -420,23 +419,16 @@ pub fn write_diff_image(path: &Path, a: &ExrImage, b: &ExrImage) -> Result<()> {
                 .zip(pb)
                 .map(|(&x, &y)| sample_diff(x, y))
                 .collect();
-            AnyChannel::new(n.as_str(), FlatSamples::F32(d))
+            Channel::new(n.as_str(), Samples::F32(d))
         })
         .collect();
-    let [x0, _, y0, _] = a.data_window;
-    let layer = Layer::new(
-        Vec2(a.width(), a.height()),
-        LayerAttributes::default().with_position(Vec2(x0, y0)),
-        Encoding {
-            compression: Compression::ZIP16,
-            blocks: Blocks::ScanLines,
-            line_order: LineOrder::Increasing,
-        },
-        AnyChannels::sort(SmallVec::from_vec(channels)),
-    );
-    let display = IntegerBounds::new((0, 0), (a.display.0 as usize, a.display.1 as usize));
-    write_image_atomic(
-        path,
-        &Image::from_layers(ImageAttributes::new(display), vec![layer]),
-    )
+    let [x0, x1, y0, y1] = a.data_window;
+    ScanlineImage {
+        display: [0, 0, a.display.0 as i32 - 1, a.display.1 as i32 - 1],
+        data: [x0, y0, x1 - 1, y1 - 1],
+        compression: Compression::Zip,
+        channels,
+        attributes: Vec::new(),
+    }
+    .write(path)
 }

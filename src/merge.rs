@@ -2,15 +2,19 @@
 //! display window, with disjoint data windows) into one EXR.
 //!
 //! Pixels are box-filtered per pixel (see `film`), so copying each tile's
-//! samples unchanged gives exactly the file a single render would write.
+//! samples unchanged, and its header attributes byte for byte (less
+//! `murk:tile`), gives exactly the file a single render would write: the
+//! same bytes, since both go through `exr_scanline`.
 
 use std::path::{Path, PathBuf};
 
 use exr::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::output::exr::{
-    write_image_atomic, FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
+use crate::output::exr::{FlatImage, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE};
+use crate::output::exr_header::{read_header, RawHeader};
+use crate::output::exr_scanline::{
+    Channel, Compression as Packing, Samples, ScanlineImage, STRUCTURAL,
 };
 
 /// A tile's data window as `[x0, y0, x1, y1)` in file coordinates.
@@ -19,6 +23,8 @@ type Window = [i64; 4];
 struct Tile {
     path: PathBuf,
     image: FlatImage,
+    /// The header as stored, so attributes are copied byte for byte.
+    header: RawHeader,
     window: Window,
 }
 
@@ -42,9 +48,11 @@ fn read_tile(path: &Path) -> Result<Tile> {
         p.x() as i64 + l.size.x() as i64,
         p.y() as i64 + l.size.y() as i64,
     ];
+    let header = read_header(path)?;
     Ok(Tile {
         path: path.to_path_buf(),
         image,
+        header,
         window,
     })
 }
@@ -293,16 +301,50 @@ pub fn merge(tiles: &[PathBuf], out: &Path) -> Result<()> {
             );
         }
     }
-    let mut attributes = first.attributes.clone();
-    attributes.layer_position = Vec2(u[0] as i32, u[1] as i32);
+    let head = &tiles[0].header;
+    let code = head
+        .get("compression")
+        .and_then(|a| a.value.first().copied())
+        .unwrap_or(u8::MAX);
+    let compression = Packing::from_code(code).ok_or_else(|| {
+        Error::invalid(
+            &tiles[0].path,
+            "compression",
+            format!("code {code}: merge writes only ZIP, ZIPS or uncompressed tiles (murk's)"),
+        )
+    })?;
     // The merged file is the whole render, not a tile.
-    attributes.other.remove(&Text::from(ATTR_TILE));
-    let layer = Layer::new(
-        Vec2(w, h),
+    let attributes = head
+        .attributes
+        .iter()
+        .filter(|a| a.name != ATTR_TILE && !STRUCTURAL.contains(&a.name.as_str()))
+        .cloned()
+        .collect();
+    let channels = channels
+        .into_iter()
+        .map(|c| Channel {
+            name: c.name.to_string(),
+            samples: match c.sample_data {
+                FlatSamples::F16(v) => Samples::F16(v),
+                FlatSamples::F32(v) => Samples::F32(v),
+                FlatSamples::U32(v) => Samples::U32(v),
+            },
+            linear: c.quantize_linearly,
+        })
+        .collect();
+    let d = tiles[0].image.attributes.display_window;
+    let (dx, dy) = (d.position.x(), d.position.y());
+    ScanlineImage {
+        display: [
+            dx,
+            dy,
+            dx + d.size.width() as i32 - 1,
+            dy + d.size.height() as i32 - 1,
+        ],
+        data: [u[0] as i32, u[1] as i32, u[2] as i32 - 1, u[3] as i32 - 1],
+        compression,
+        channels,
         attributes,
-        first.encoding,
-        AnyChannels::sort(SmallVec::from_vec(channels)),
-    );
-    let image = Image::from_layers(tiles[0].image.attributes.clone(), vec![layer]);
-    write_image_atomic(out, &image)
+    }
+    .write(out)
 }

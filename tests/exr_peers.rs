@@ -293,3 +293,45 @@ fn diff_agrees_with_idiff() {
     }
     assert_eq!(idiff(&py, &pa, &pa, &[]).0, 0);
 }
+
+/// OpenEXR's own writer (libOpenEXR through its Python bindings) re-saving
+/// murk's file lists the same attributes, in the same order, with the same
+/// value bytes: murk's `strcmp` order is the reference library's. (It adds
+/// `type`, which single-part scanline files may omit.)
+#[test]
+fn openexr_rewrites_the_header_in_murks_order() {
+    use murk::output::exr_header::read_header;
+    let Some(py) = peer_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let ours = dir.path().join("ours.exr");
+    let theirs = dir.path().join("theirs.exr");
+    let mut m = meta();
+    m.extra.push(("Zcapital".into(), "sorts first".into()));
+    m.extra
+        .push(("cryptomatte/3ae39a5/name".into(), "CryptoObject".into()));
+    write_exr(&ours, &film(), &m, false).unwrap();
+    let script = "import sys, OpenEXR\nOpenEXR.File(sys.argv[1]).write(sys.argv[2])";
+    let out = Command::new(&py)
+        .args(["-c", script])
+        .arg(&ours)
+        .arg(&theirs)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (a, b) = (read_header(&ours).unwrap(), read_header(&theirs).unwrap());
+    let b: Vec<_> = b
+        .attributes
+        .into_iter()
+        .filter(|x| x.name != "type")
+        .collect();
+    let names = |v: &[murk::output::exr_header::Attribute]| -> Vec<String> {
+        v.iter().map(|x| x.name.clone()).collect()
+    };
+    assert_eq!(names(&a.attributes), names(&b));
+    assert_eq!(a.attributes, b, "same names, types and value bytes");
+    assert_eq!(a.attributes[0].name, "Zcapital");
+}

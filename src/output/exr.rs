@@ -1,17 +1,23 @@
-//! Layered OpenEXR output: one single-part scanline file, ZIP16, beauty `R,G,B,A`
-//! plus `layer.R/G/B` per AOV and a float `Z`, with camera and provenance metadata.
+//! Layered OpenEXR output: one single-part scanline file, ZIP (16 lines),
+//! beauty `R,G,B,A` plus `layer.R/G/B` per AOV and a float `Z`, with camera
+//! and provenance metadata.
 //!
 //! Crops follow pbrt's cropwindow semantics: the display window is always the
 //! full frame and the data window is the rendered rectangle, so tiles and crops
 //! line up in any compositor.
+//!
+//! Files go through murk's own writer (`exr_scanline`), attributes in the
+//! reference library's `strcmp` order (`exr_header`), so the same film and
+//! metadata give the same bytes on every run and at any thread count.
 
-use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use exr::prelude::*;
+use half::f16;
 
 use crate::error::{Error, Result};
 use crate::film::{Aov, AovSample, Film};
+use crate::output::exr_header::Attribute;
+use crate::output::exr_scanline::{Channel, Compression, Samples, ScanlineImage};
 
 /// Metadata stored in the EXR header.
 ///
@@ -65,13 +71,27 @@ pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
 /// `I/N` of a farm tile (`murk render --tile`); `murk merge` checks and drops it.
 pub const ATTR_TILE: &str = "murk:tile";
 
-/// The exr crate's in-memory form of a flat multi-layer image.
-pub type FlatImage = Image<Layers<AnyChannels<FlatSamples>>>;
+/// The exr crate's in-memory form of a flat multi-layer image (what the
+/// readers return).
+pub type FlatImage =
+    exr::prelude::Image<exr::prelude::Layers<exr::prelude::AnyChannels<exr::prelude::FlatSamples>>>;
 
 /// Write `film` to `path` (f32 colour, or f16 when `half`; `Z` stays f32).
 pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Result<()> {
+    film_image(path, film, meta, half)?.write(path)
+}
+
+/// The image `write_exr` writes, for callers that add channels and
+/// attributes of their own first (Cryptomatte layers, say) and then call
+/// `ScanlineImage::write`. `path` only names errors.
+pub fn film_image(
+    path: &Path,
+    film: &Film,
+    meta: &ExrMetadata,
+    half: bool,
+) -> Result<ScanlineImage> {
     check_film(path, film)?;
-    let mut channels: Vec<AnyChannel<FlatSamples>> = Vec::new();
+    let mut channels = Vec::new();
     for (i, &aov) in film.aovs.iter().enumerate() {
         if film.aovs[..i].contains(&aov) {
             return Err(Error::invalid(
@@ -81,9 +101,9 @@ pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Re
             ));
         }
         match aov {
-            Aov::Z => channels.push(AnyChannel::new(
+            Aov::Z => channels.push(Channel::new(
                 "Z",
-                FlatSamples::F32(film.pixels.iter().map(|p| p.z).collect()),
+                Samples::F32(film.pixels.iter().map(|p| p.z).collect()),
             )),
             Aov::Beauty => {
                 for (c, name) in ["R", "G", "B"].iter().enumerate() {
@@ -100,76 +120,44 @@ pub fn write_exr(path: &Path, film: &Film, meta: &ExrMetadata, half: bool) -> Re
             }
         }
     }
-    let mut attrs = LayerAttributes {
-        layer_position: Vec2(film.x0 as i32, film.y0 as i32),
-        world_to_camera: Some(imath_matrix(&meta.world_to_camera)),
-        world_to_normalized_device: Some(imath_matrix(&meta.world_to_ndc)),
-        software_name: Some(text(
-            path,
-            "software",
-            &format!("murk {}", meta.murk_version),
-        )?),
-        ..LayerAttributes::default()
-    };
     let spp = i32::try_from(meta.spp)
         .map_err(|_| Error::invalid(path, ATTR_SPP, "does not fit an EXR int"))?;
-    let other = &mut attrs.other;
-    other.insert(Text::from(ATTR_SPP), AttributeValue::I32(spp));
-    let strings = [
-        (ATTR_SEED, meta.seed.to_string()),
-        (ATTR_VERSION, meta.murk_version.clone()),
-        (ATTR_SCENE_HASH, format!("{:016x}", meta.scene_hash)),
+    let mut attributes = vec![
+        Attribute::m44f("worldToCamera", imath_matrix(&meta.world_to_camera)),
+        Attribute::m44f("worldToNDC", imath_matrix(&meta.world_to_ndc)),
+        Attribute::string("software", &format!("murk {}", meta.murk_version)),
+        Attribute::int(ATTR_SPP, spp),
+        Attribute::string(ATTR_SEED, &meta.seed.to_string()),
+        Attribute::string(ATTR_VERSION, &meta.murk_version),
+        Attribute::string(ATTR_SCENE_HASH, &format!("{:016x}", meta.scene_hash)),
     ];
-    for (k, v) in strings {
-        other.insert(Text::from(k), AttributeValue::Text(text(path, k, &v)?));
-    }
     for (k, v) in &meta.extra {
-        if k.is_empty() || is_reserved(k) || other.contains_key(k.as_bytes()) {
+        if k.is_empty() || is_reserved(k) || attributes.iter().any(|a| a.name == *k) {
             return Err(Error::invalid(
                 path,
                 format!("extra.{k}"),
                 "empty, reserved or duplicate attribute name",
             ));
         }
-        let key = text(path, &format!("extra.{k}"), k)?;
-        other.insert(key, AttributeValue::Text(text(path, k, v)?));
+        attributes.push(Attribute::string(k, v));
     }
-    let layer = Layer::new(
-        Vec2(film.width() as usize, film.height() as usize),
-        attrs,
-        Encoding {
-            compression: Compression::ZIP16,
-            blocks: Blocks::ScanLines,
-            line_order: LineOrder::Increasing,
-        },
-        AnyChannels::sort(SmallVec::from_vec(channels)),
-    );
-    let mut image = Image::from_layers(ImageAttributes::new(full_frame(film)), vec![layer]);
-    image.attributes.pixel_aspect = 1.0;
-    write_image_atomic(path, &image)
-}
-
-/// Write an exr-crate image to a temp file beside `path`, then rename it into
-/// place, so a failed write never leaves a partial file behind.
-pub(crate) fn write_image_atomic(path: &Path, image: &FlatImage) -> Result<()> {
-    let mut tmp = crate::output::temp_file_beside(path)?;
-    let mut out = BufWriter::new(tmp.as_file_mut());
-    image
-        .write()
-        .to_buffered(&mut out)
-        .map_err(|e| exr_error(path, e))?;
-    out.flush().map_err(|e| Error::io(path, e))?;
-    drop(out);
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
-}
-
-/// Map an exr crate error to the crate error, naming the file.
-pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> Error {
-    match e {
-        exr::error::Error::Io(io) => Error::io(path, io),
-        other => Error::invalid(path, "exr", other.to_string()),
-    }
+    Ok(ScanlineImage {
+        display: [
+            0,
+            0,
+            film.full_width as i32 - 1,
+            film.full_height as i32 - 1,
+        ],
+        data: [
+            film.x0 as i32,
+            film.y0 as i32,
+            film.x1 as i32 - 1,
+            film.y1 as i32 - 1,
+        ],
+        compression: Compression::Zip,
+        channels,
+        attributes,
+    })
 }
 
 /// Names the header itself uses (OpenEXR's required and standard attributes).
@@ -227,13 +215,6 @@ fn check_film(path: &Path, film: &Film) -> Result<()> {
     Ok(())
 }
 
-fn full_frame(film: &Film) -> IntegerBounds {
-    IntegerBounds::new(
-        Vec2(0, 0),
-        Vec2(film.full_width as usize, film.full_height as usize),
-    )
-}
-
 fn aov_rgb(aov: Aov, p: &AovSample) -> crate::Rgb {
     match aov {
         Aov::Beauty => p.beauty,
@@ -247,18 +228,13 @@ fn aov_rgb(aov: Aov, p: &AovSample) -> crate::Rgb {
     }
 }
 
-fn colour_channel(
-    name: &str,
-    film: &Film,
-    half: bool,
-    f: impl Fn(&AovSample) -> f32,
-) -> AnyChannel<FlatSamples> {
+fn colour_channel(name: &str, film: &Film, half: bool, f: impl Fn(&AovSample) -> f32) -> Channel {
     let samples = if half {
-        FlatSamples::F16(film.pixels.iter().map(|p| f16::from_f32(f(p))).collect())
+        Samples::F16(film.pixels.iter().map(|p| f16::from_f32(f(p))).collect())
     } else {
-        FlatSamples::F32(film.pixels.iter().map(f).collect())
+        Samples::F32(film.pixels.iter().map(f).collect())
     };
-    AnyChannel::new(name, samples)
+    Channel::new(name, samples)
 }
 
 /// Column-vector row-major matrix → Imath's row-vector layout (the transpose).
@@ -272,16 +248,11 @@ fn imath_matrix(m: &[[f32; 4]; 4]) -> [f32; 16] {
     out
 }
 
-/// EXR text is Latin-1 bytes; anything else is refused, naming the field.
-fn text(path: &Path, field: &str, s: &str) -> Result<Text> {
-    Text::new_or_none(s)
-        .ok_or_else(|| Error::invalid(path, field, "only Latin-1 text fits an EXR attribute"))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::Rgb;
+    use exr::prelude::{AttributeValue, FlatSamples, IntegerBounds, Vec2};
 
     fn film() -> Film {
         let mut f = Film::new(6, 4, [1, 5, 1, 3], vec![Aov::Beauty, Aov::Mo, Aov::Z]);
@@ -299,14 +270,7 @@ mod tests {
     }
 
     fn read_back(path: &Path) -> FlatImage {
-        read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .all_layers()
-            .all_attributes()
-            .from_file(path)
-            .unwrap()
+        crate::output::exr_read::read_flat(path).unwrap()
     }
 
     #[test]
@@ -336,7 +300,7 @@ mod tests {
         let l = &img.layer_data[0];
         assert_eq!(l.attributes.layer_position, Vec2(1, 1));
         assert_eq!(l.size, Vec2(4, 2));
-        assert_eq!(l.encoding.compression, Compression::ZIP16);
+        assert_eq!(l.encoding.compression, exr::prelude::Compression::ZIP16);
         let names: Vec<String> = l
             .channel_data
             .list

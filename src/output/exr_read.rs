@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use exr::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::output::exr::{exr_error, FlatImage};
+use crate::output::exr::FlatImage;
 
 /// An EXR as f32 planes over its data window.
 #[derive(Clone, Debug, PartialEq)]
@@ -71,6 +71,14 @@ pub fn layer_of(channel: &str) -> &str {
         Some(i) => &channel[..i],
         None if matches!(channel, "R" | "G" | "B" | "A") => "",
         None => channel,
+    }
+}
+
+/// Map an exr crate error to the crate error, naming the file.
+pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> Error {
+    match e {
+        exr::error::Error::Io(io) => Error::io(path, io),
+        other => Error::invalid(path, "exr", other.to_string()),
     }
 }
 
@@ -252,7 +260,8 @@ pub fn attribute_string(v: &AttributeValue) -> String {
             .join(" ")
     };
     match v {
-        AttributeValue::Text(t) => t.to_string(),
+        // murk writes text as UTF-8 (the exr crate reads it as Latin-1).
+        AttributeValue::Text(t) => String::from_utf8_lossy(t.bytes()).into_owned(),
         AttributeValue::I32(i) => i.to_string(),
         AttributeValue::F32(f) => f.to_string(),
         AttributeValue::F64(f) => f.to_string(),
@@ -260,7 +269,7 @@ pub fn attribute_string(v: &AttributeValue) -> String {
         AttributeValue::Matrix3x3(m) => join(m),
         AttributeValue::TextVector(t) => t
             .iter()
-            .map(|t| t.to_string())
+            .map(|t| String::from_utf8_lossy(t.bytes()).into_owned())
             .collect::<Vec<_>>()
             .join(", "),
         other => format!("{other:?}"),

@@ -1,7 +1,9 @@
-//! Writers: EXR images and OpenVDB grids.
+//! Writers: EXR images (flat, deep, Cryptomatte layers) and OpenVDB grids.
 
 pub mod exr;
+pub mod exr_header;
 pub mod exr_read;
+pub mod exr_scanline;
 pub mod vdb;
 
 use std::io::Write;

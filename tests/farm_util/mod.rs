@@ -34,9 +34,9 @@ pub fn ok(o: &Output) -> String {
     err
 }
 
-/// Same windows, encoding, header attributes and every sample's bits.
-/// (Byte equality of the files is not asked: the exr crate writes custom
-/// attributes in HashMap order, which varies between processes.)
+/// Same windows, encoding, header attributes and every sample's bits
+/// (compared decoded first, for a message that says what differs), and
+/// then the same bytes: murk writes attributes in a fixed order.
 pub fn assert_identical(a: &Path, b: &Path) {
     let (ia, ib) = (
         murk::output::exr_read::read_flat(a).unwrap(),
@@ -71,4 +71,10 @@ pub fn assert_identical(a: &Path, b: &Path) {
             b.display()
         );
     }
+    assert!(
+        std::fs::read(a).unwrap() == std::fs::read(b).unwrap(),
+        "{} and {} decode alike but differ in bytes",
+        a.display(),
+        b.display()
+    );
 }
