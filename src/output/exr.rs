@@ -120,6 +120,28 @@ pub fn film_image(
             }
         }
     }
+    let attributes = meta_attributes(path, meta)?;
+    Ok(ScanlineImage {
+        display: [
+            0,
+            0,
+            film.full_width as i32 - 1,
+            film.full_height as i32 - 1,
+        ],
+        data: [
+            film.x0 as i32,
+            film.y0 as i32,
+            film.x1 as i32 - 1,
+            film.y1 as i32 - 1,
+        ],
+        compression: Compression::Zip,
+        channels,
+        attributes,
+    })
+}
+
+/// The header attributes of `meta` (shared by the flat and deep writers).
+pub(crate) fn meta_attributes(path: &Path, meta: &ExrMetadata) -> Result<Vec<Attribute>> {
     let spp = i32::try_from(meta.spp)
         .map_err(|_| Error::invalid(path, ATTR_SPP, "does not fit an EXR int"))?;
     let mut attributes = vec![
@@ -141,27 +163,12 @@ pub fn film_image(
         }
         attributes.push(Attribute::string(k, v));
     }
-    Ok(ScanlineImage {
-        display: [
-            0,
-            0,
-            film.full_width as i32 - 1,
-            film.full_height as i32 - 1,
-        ],
-        data: [
-            film.x0 as i32,
-            film.y0 as i32,
-            film.x1 as i32 - 1,
-            film.y1 as i32 - 1,
-        ],
-        compression: Compression::Zip,
-        channels,
-        attributes,
-    })
+    Ok(attributes)
 }
 
 /// Names the header itself uses (OpenEXR's required and standard attributes).
-const RESERVED: [&str; 16] = [
+const RESERVED: [&str; 17] = [
+    "deepImageState",
     "channels",
     "compression",
     "dataWindow",

@@ -1,5 +1,7 @@
 //! Writers: EXR images (flat, deep, Cryptomatte layers) and OpenVDB grids.
 
+pub mod deep;
+pub mod deep_pixel;
 pub mod exr;
 pub mod exr_header;
 pub mod exr_read;
