@@ -1,5 +1,6 @@
 //! Writers: EXR images (flat, deep, Cryptomatte layers) and OpenVDB grids.
 
+pub mod cryptomatte;
 pub mod deep;
 pub mod deep_pixel;
 pub mod exr;
