@@ -6,7 +6,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use murk::film::{Aov, Film};
@@ -14,21 +14,6 @@ use murk::output::cryptomatte::{murmur3_32, name_id, CryptoLayer, CryptoPixel};
 use murk::output::exr::{film_image, ExrMetadata};
 
 const SPP: u32 = 16;
-
-fn peer_python() -> Option<PathBuf> {
-    let py = std::env::var_os("MURK_PY")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
-    let ok = Command::new(&py)
-        .args(["-c", "import OpenEXR, mmh3, numpy"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        Some(py)
-    } else {
-        common::skip_or_fail(&format!("{}: no OpenEXR/mmh3 python", py.display()))
-    }
-}
 
 /// What sample `s` of pixel (x, y) sees, as (object, coverage share): a fog
 /// in front of two boxes takes its opacity share 1 − T, a box behind it the
@@ -54,7 +39,9 @@ fn hits(x: u32, y: u32, s: u32) -> Vec<(usize, f32)> {
 
 #[test]
 fn an_independent_decoder_recovers_every_matte_and_name() {
-    let Some(py) = peer_python() else { return };
+    let Some(py) = common::peer_python("OpenEXR, mmh3, numpy") else {
+        return;
+    };
     let names = ["box_a", "box \"b\", ü", "/World/fog", "never_seen"];
     let (full, window) = ((12u32, 9u32), [1u32, 11, 0, 9]);
     let mut film = Film::new(full.0, full.1, window, vec![Aov::Beauty]);

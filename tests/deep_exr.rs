@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use murk::output::deep::{write_deep, DeepImage};
@@ -260,22 +260,6 @@ fn tiles_assemble_into_the_frame_and_bad_images_are_refused() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
 
-/// The peer Python (MURK_PY), or None to skip (fail under MURK_REQUIRE_PEERS=1).
-fn peer_python() -> Option<PathBuf> {
-    let py = std::env::var_os("MURK_PY")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
-    let ok = Command::new(&py)
-        .args(["-c", "import OpenEXR, OpenImageIO"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        Some(py)
-    } else {
-        common::skip_or_fail(&format!("{}: no OpenEXR/OpenImageIO python", py.display()))
-    }
-}
-
 fn run(cmd: &mut Command) -> String {
     let out = cmd.output().unwrap();
     assert!(
@@ -319,7 +303,9 @@ fn stored(img: &DeepImage, half: bool) -> Vec<Vec<DeepSample>> {
 fn peers_read_deep_samples_and_flatten_like_murk() {
     use murk::output::deep::encode_deep;
     use murk::output::exr_scanline::Compression;
-    let Some(py) = peer_python() else { return };
+    let Some(py) = common::peer_python("OpenEXR, OpenImageIO") else {
+        return;
+    };
     let bin = py.parent().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let img = synthetic((13, 24), [2, 11, 1, 21], 8);

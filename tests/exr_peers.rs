@@ -2,32 +2,14 @@
 //! OpenEXR's own Python bindings see it. Skips (printing why) when the peer
 //! Python is missing, unless MURK_REQUIRE_PEERS=1.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::Command;
 
 use murk::film::{Aov, Film};
 use murk::output::exr::{write_exr, ExrMetadata};
 use murk::Rgb;
-
-/// The peer Python (env MURK_PY, else /opt/murk-venv/bin/python), or None to skip.
-fn peer_python() -> Option<PathBuf> {
-    let py = std::env::var_os("MURK_PY")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
-    let ok = Command::new(&py)
-        .args(["-c", "import OpenEXR, OpenImageIO"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        return Some(py);
-    }
-    let why = format!("{}: no python with OpenEXR and OpenImageIO", py.display());
-    if std::env::var("MURK_REQUIRE_PEERS").as_deref() == Ok("1") {
-        panic!("{why} (MURK_REQUIRE_PEERS=1)");
-    }
-    eprintln!("SKIP: {why}");
-    None
-}
 
 /// Values exactly representable in f16, different per pixel, channel and layer.
 fn film() -> Film {
@@ -157,7 +139,9 @@ fn oiiotool_info(py: &Path, exr: &Path) -> String {
 
 #[test]
 fn peers_read_cropped_layered_exr() {
-    let Some(py) = peer_python() else { return };
+    let Some(py) = common::peer_python("OpenEXR, OpenImageIO") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let film = film();
     for half in [false, true] {
@@ -226,7 +210,9 @@ fn idiff(py: &Path, a: &Path, b: &Path, args: &[&str]) -> (i32, Vec<u64>, String
 fn diff_agrees_with_idiff() {
     use murk::diff::{diff, DiffSettings};
     use murk::output::exr_read::read_exr;
-    let Some(py) = peer_python() else { return };
+    let Some(py) = common::peer_python("OpenEXR, OpenImageIO") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let f = film();
     let mut g = f.clone();
@@ -301,7 +287,9 @@ fn diff_agrees_with_idiff() {
 #[test]
 fn openexr_rewrites_the_header_in_murks_order() {
     use murk::output::exr_header::read_header;
-    let Some(py) = peer_python() else { return };
+    let Some(py) = common::peer_python("OpenEXR, OpenImageIO") else {
+        return;
+    };
     let dir = tempfile::tempdir().unwrap();
     let ours = dir.path().join("ours.exr");
     let theirs = dir.path().join("theirs.exr");

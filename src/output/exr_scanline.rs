@@ -11,7 +11,7 @@
 //! defers to ("Compressed data": "see the source code for the OpenEXR
 //! library").
 
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 use half::f16;
@@ -82,10 +82,13 @@ pub fn pack(c: Compression, raw: &[u8]) -> Vec<u8> {
 /// difference to the previous one plus 128 (mod 256), then zlib. Float bytes
 /// of neighbouring pixels differ little, so the deltas compress well.
 fn zip(raw: &[u8]) -> Vec<u8> {
-    let half = raw.len().div_ceil(2);
     let mut t = vec![0u8; raw.len()];
-    for (i, &b) in raw.iter().enumerate() {
-        t[if i % 2 == 0 { i / 2 } else { half + i / 2 }] = b;
+    let (even, odd) = t.split_at_mut(raw.len().div_ceil(2));
+    for (e, &b) in even.iter_mut().zip(raw.iter().step_by(2)) {
+        *e = b;
+    }
+    for (o, &b) in odd.iter_mut().zip(raw.iter().skip(1).step_by(2)) {
+        *o = b;
     }
     let mut prev = t[0];
     for b in &mut t[1..] {
@@ -305,7 +308,7 @@ impl ScanlineImage {
     /// Encode and write atomically (temp file beside `path`, then rename).
     pub fn write(&self, path: &Path) -> Result<()> {
         let bytes = self.encode().map_err(|e| e.in_file(path))?;
-        write_atomic(path, &bytes)
+        crate::output::write_atomic(path, &bytes)
     }
 }
 
@@ -324,17 +327,6 @@ pub fn assemble(header: Vec<u8>, chunks: &[Vec<u8>]) -> Vec<u8> {
         out.extend_from_slice(c);
     }
     out
-}
-
-/// Write `bytes` to a temp file beside `path` and rename it into place.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let mut tmp = crate::output::temp_file_beside(path)?;
-    let mut out = BufWriter::new(tmp.as_file_mut());
-    out.write_all(bytes).map_err(|e| Error::io(path, e))?;
-    out.flush().map_err(|e| Error::io(path, e))?;
-    drop(out);
-    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
-    Ok(())
 }
 
 #[cfg(test)]

@@ -54,3 +54,21 @@ pub fn skip_or_fail<T>(reason: &str) -> Option<T> {
 pub fn murk_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_murk"))
 }
+
+/// The peer Python (env MURK_PY, default /opt/murk-venv/bin/python) if it
+/// imports `modules` (e.g. "OpenEXR, OpenImageIO"); else None with the
+/// reason printed, or a failure under MURK_REQUIRE_PEERS=1.
+pub fn peer_python(modules: &str) -> Option<PathBuf> {
+    let py = std::env::var_os("MURK_PY")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
+    let ok = std::process::Command::new(&py)
+        .args(["-c", &format!("import {modules}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        Some(py)
+    } else {
+        skip_or_fail(&format!("{}: no python with {modules}", py.display()))
+    }
+}
