@@ -1,7 +1,12 @@
-//! Writers: EXR images and OpenVDB grids.
+//! Writers: EXR images (flat, deep, Cryptomatte layers) and OpenVDB grids.
 
+pub mod cryptomatte;
+pub mod deep;
+pub mod deep_pixel;
 pub mod exr;
+pub mod exr_header;
 pub mod exr_read;
+pub mod exr_scanline;
 pub mod vdb;
 
 use std::io::Write;

@@ -84,3 +84,21 @@ pub fn run_murk(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&o.stderr).to_string(),
     )
 }
+
+/// The peer Python (env MURK_PY, default /opt/murk-venv/bin/python) if it
+/// imports `modules` (e.g. "OpenEXR, OpenImageIO"); else None with the
+/// reason printed, or a failure under MURK_REQUIRE_PEERS=1.
+pub fn peer_python(modules: &str) -> Option<PathBuf> {
+    let py = std::env::var_os("MURK_PY")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
+    let ok = std::process::Command::new(&py)
+        .args(["-c", &format!("import {modules}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        Some(py)
+    } else {
+        skip_or_fail(&format!("{}: no python with {modules}", py.display()))
+    }
+}
