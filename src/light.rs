@@ -1,14 +1,22 @@
-//! Lights (pbrt-v2 lights/point.cpp, spot.cpp, distant.cpp): a closed enum
-//! matched in the hot loop. All are delta lights, so sampling has pdf 1.
+//! Lights (pbrt-v2 lights/point.cpp, spot.cpp, distant.cpp, and an
+//! environment light, `environment`): a closed enum matched in the hot loop.
+//! Point, spot and distant are delta lights (sampling has pdf 1); the
+//! environment is sampled with a density (`sample`, `pdf_li`).
+
+pub mod environment;
+
+use std::sync::Arc;
 
 use glam::Vec3A;
+
+pub use environment::Environment;
 
 use crate::error::{Error, Result};
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::LightSettings;
 use crate::Rgb;
 
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub enum Light {
     /// Radiant intensity `i` (W/sr) from `position`.
     Point { position: Vec3A, i: Rgb },
@@ -22,6 +30,21 @@ pub enum Light {
     },
     /// Parallel light travelling along `direction` with radiance·solid angle `l`.
     Distant { direction: Vec3A, l: Rgb },
+    /// Radiance from every direction at infinity. The pbrt-v2 integrators
+    /// (`sample_li`) see it only as the camera's background.
+    Environment(Arc<Environment>),
+}
+
+/// A light sample for any light: direction towards it, radiance arriving
+/// (delta lights: radiance × solid angle), distance (∞ at infinity), the
+/// solid-angle density (1 for delta lights) and whether it is a delta light.
+#[derive(Clone, Copy, Debug)]
+pub struct LiSample {
+    pub wi: Vec3A,
+    pub li: Rgb,
+    pub dist: f32,
+    pub pdf: f32,
+    pub delta: bool,
 }
 
 /// Incident light at a point: unit direction towards the light, the radiance
@@ -107,7 +130,43 @@ pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
             }
             scale_ok(*scale)
         }
+        LightSettings::Environment {
+            radiance,
+            map,
+            rotate,
+            scale,
+            image,
+        } => {
+            match (radiance, map) {
+                (Some(_), Some(_)) => {
+                    return Err(Error::setting(f("map"), "give radiance or map, not both"))
+                }
+                (None, None) => return Err(Error::setting(f("radiance"), "give radiance or map")),
+                (Some(r), None) => non_negative3(&f("radiance"), *r)?,
+                (None, Some(_)) => {
+                    if image.is_none() {
+                        return Err(Error::setting(f("map"), "was not read"));
+                    }
+                }
+            }
+            if let Some(r) = rotate {
+                finite3(&f("rotate"), *r)?;
+            }
+            scale_ok(*scale)
+        }
     }
+}
+
+/// The environment's frame → world: Euler degrees about X, then Y, then Z
+/// (the convention of a volume's `transform.rotate`).
+pub fn environment_rotation(rotate: Option<[f32; 3]>) -> glam::Mat3A {
+    let r = rotate.unwrap_or([0.0; 3]);
+    glam::Mat3A::from_quat(glam::Quat::from_euler(
+        glam::EulerRot::ZYX,
+        r[2].to_radians(),
+        r[1].to_radians(),
+        r[0].to_radians(),
+    ))
 }
 
 fn distant_direction(
@@ -140,6 +199,18 @@ impl Light {
     /// The render-time light of validated settings.
     pub fn new(s: &LightSettings) -> Light {
         match *s {
+            LightSettings::Environment {
+                radiance,
+                rotate,
+                scale,
+                ref image,
+                ..
+            } => Light::Environment(Arc::new(Environment::new(
+                Vec3A::from(radiance.unwrap_or([0.0; 3])),
+                image.as_deref(),
+                scale,
+                environment_rotation(rotate),
+            ))),
             LightSettings::Point {
                 position,
                 intensity,
@@ -212,6 +283,63 @@ impl Light {
                 li: l,
                 dist: f32::INFINITY,
             },
+            // No delta direction to offer: nothing arrives this way.
+            Light::Environment(_) => LightSample {
+                wi: Vec3A::Y,
+                li: Rgb::ZERO,
+                dist: f32::INFINITY,
+            },
+        }
+    }
+
+    pub fn is_delta(&self) -> bool {
+        !matches!(self, Light::Environment(_))
+    }
+
+    /// Light arriving at `p` from a direction sampled with `u` (pbrt-v4
+    /// Light::SampleLi): delta lights ignore `u`.
+    #[inline]
+    pub fn sample(&self, p: Vec3A, u: (f32, f32)) -> LiSample {
+        match self {
+            Light::Environment(e) => {
+                let es = e.sample(u);
+                LiSample {
+                    wi: es.wi,
+                    li: es.le,
+                    dist: f32::INFINITY,
+                    pdf: es.pdf,
+                    delta: false,
+                }
+            }
+            _ => {
+                let ls = self.sample_li(p);
+                LiSample {
+                    wi: ls.wi,
+                    li: ls.li,
+                    dist: ls.dist,
+                    pdf: 1.0,
+                    delta: true,
+                }
+            }
+        }
+    }
+
+    /// Solid-angle density of `sample` choosing `wi` (0 for delta lights,
+    /// which no other sampling can hit).
+    #[inline]
+    pub fn pdf_li(&self, wi: Vec3A) -> f32 {
+        match self {
+            Light::Environment(e) => e.pdf(wi),
+            _ => 0.0,
+        }
+    }
+
+    /// Radiance reaching a ray that travels in direction `d` to infinity.
+    #[inline]
+    pub fn le(&self, d: Vec3A) -> Rgb {
+        match self {
+            Light::Environment(e) => e.le(d),
+            _ => Rgb::ZERO,
         }
     }
 }

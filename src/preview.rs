@@ -36,11 +36,12 @@ pub fn grid(n: u32) -> (u32, u32) {
 
 /// Layers in murk's AOV order, then any others by name.
 fn ordered_layers(img: &ExrImage) -> Vec<String> {
-    const ORDER: [&str; 8] = [
+    const ORDER: [&str; 9] = [
         "",
         "transmittance",
         "emission",
         "single_scatter",
+        "multiple_scatter",
         "surface",
         "Mo",
         "subsurface",

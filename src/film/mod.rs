@@ -9,15 +9,20 @@ use crate::Rgb;
 /// colour, so that no AOV can drift from the beauty.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct AovSample {
-    /// Final radiance: `surface + emission + single_scatter + subsurface`,
+    /// Final radiance: `surface + emission + single_scatter +
+    /// multiple_scatter + subsurface`,
     /// plus the transmitted background.
     pub beauty: Rgb,
     /// Camera-ray transmittance from the eye to the first surface (or out).
     pub transmittance: Rgb,
     /// Emission-only volume term (pbrt's `Lv·Δ` of the emission integrator).
     pub emission: Rgb,
-    /// In-scattered direct light (single-scattering integrator).
+    /// In-scattered direct light (single-scattering integrator); volpath:
+    /// light scattered once in the medium on its way to the camera.
     pub single_scatter: Rgb,
+    /// volpath: light scattered two or more times (medium or surfaces)
+    /// after its first scattering in the medium.
+    pub multiple_scatter: Rgb,
     /// Surface radiance attenuated by the volume in front of it.
     pub surface: Rgb,
     /// Subsurface exitance Mo at the first hit (Jensen & Buhler 2002).
@@ -49,6 +54,7 @@ pub enum Aov {
     Transmittance,
     Emission,
     SingleScatter,
+    MultipleScatter,
     Surface,
     Mo,
     Subsurface,
@@ -57,11 +63,12 @@ pub enum Aov {
 
 impl Aov {
     /// Every AOV, in the order the EXR and the contact sheet list them.
-    pub const ALL: [Aov; 8] = [
+    pub const ALL: [Aov; 9] = [
         Aov::Beauty,
         Aov::Transmittance,
         Aov::Emission,
         Aov::SingleScatter,
+        Aov::MultipleScatter,
         Aov::Surface,
         Aov::Mo,
         Aov::Subsurface,
@@ -75,6 +82,7 @@ impl Aov {
             Aov::Transmittance => "transmittance",
             Aov::Emission => "emission",
             Aov::SingleScatter => "single_scatter",
+            Aov::MultipleScatter => "multiple_scatter",
             Aov::Surface => "surface",
             Aov::Mo => "Mo",
             Aov::Subsurface => "subsurface",
@@ -161,6 +169,7 @@ impl PixelAccumulator {
         a.transmittance += s.transmittance;
         a.emission += s.emission;
         a.single_scatter += s.single_scatter;
+        a.multiple_scatter += s.multiple_scatter;
         a.surface += s.surface;
         a.mo += s.mo;
         a.subsurface += s.subsurface;
@@ -179,6 +188,7 @@ impl PixelAccumulator {
             transmittance: a.transmittance * inv,
             emission: a.emission * inv,
             single_scatter: a.single_scatter * inv,
+            multiple_scatter: a.multiple_scatter * inv,
             surface: a.surface * inv,
             mo: a.mo * inv,
             subsurface: a.subsurface * inv,

@@ -1,6 +1,7 @@
 //! Importers: each turns one file kind into IR values and nothing else.
 //! Meshes and grids are picked by file extension.
 
+pub mod envmap;
 pub mod gltf;
 pub mod obj;
 pub mod raw;

@@ -237,7 +237,17 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         meshes.extend(loaded.meshes);
         lights.extend(loaded.lights);
     }
-    for (i, l) in lights.iter().enumerate() {
+    for (i, l) in lights.iter_mut().enumerate() {
+        if let LightSettings::Environment {
+            map: Some(m),
+            image,
+            ..
+        } = l
+        {
+            let field = format!("light[{i}].map");
+            let img = crate::import::envmap::load_envmap(&resolve(base, m), &field, &mut hash)?;
+            *image = Some(std::sync::Arc::new(img));
+        }
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
     }
     let scene = Scene {

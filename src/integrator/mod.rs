@@ -9,6 +9,7 @@ pub mod dipole;
 pub mod emission;
 pub mod single;
 pub mod surface;
+pub mod volpath;
 
 use glam::Vec3A;
 

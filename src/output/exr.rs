@@ -240,6 +240,7 @@ fn aov_rgb(aov: Aov, p: &AovSample) -> crate::Rgb {
         Aov::Transmittance => p.transmittance,
         Aov::Emission => p.emission,
         Aov::SingleScatter => p.single_scatter,
+        Aov::MultipleScatter => p.multiple_scatter,
         Aov::Surface => p.surface,
         Aov::Mo => p.mo,
         Aov::Subsurface => p.subsurface,

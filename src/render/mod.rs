@@ -32,6 +32,8 @@ pub struct Prepared {
     pub hash: u64,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
+    /// The volpath integrator's tracking setup (None for other integrators).
+    pub volpath: Option<crate::integrator::volpath::VolpathState>,
 }
 
 impl Prepared {
@@ -59,16 +61,37 @@ impl Prepared {
             height: scene.film.height,
             hash: scene.hash,
             dipole: None,
+            volpath: None,
         };
-        prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        prep.volpath = crate::integrator::volpath::VolpathState::prepare(scene, &prep.medium)?;
+        // MCRT subsurface needs no irradiance pre-pass.
+        let mcrt = prep.volpath.is_some()
+            && scene.integrator.subsurface == crate::scene::SubsurfaceMode::Mcrt;
+        if !mcrt {
+            prep.dipole =
+                crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        }
         Ok(prep)
+    }
+
+    /// What a camera ray leaving the scene in direction `d` sees: the
+    /// background plus every environment light.
+    #[inline]
+    pub fn background_radiance(&self, d: glam::Vec3A) -> Rgb {
+        let mut l = self.background;
+        for light in &self.lights {
+            l += light.le(d);
+        }
+        l
     }
 
     /// The AOVs this scene's render produces.
     pub fn aovs(&self) -> Vec<Aov> {
         let mut v = vec![Aov::Beauty, Aov::Transmittance, Aov::Emission];
-        if self.integrator.kind == IntegratorKind::Single {
-            v.push(Aov::SingleScatter);
+        match self.integrator.kind {
+            IntegratorKind::Single => v.push(Aov::SingleScatter),
+            IntegratorKind::Volpath => v.extend([Aov::SingleScatter, Aov::MultipleScatter]),
+            IntegratorKind::Emission => {}
         }
         if !self.accel.is_empty() {
             v.push(Aov::Surface);
@@ -76,6 +99,8 @@ impl Prepared {
         }
         if self.dipole.is_some() {
             v.push(Aov::Mo);
+            v.push(Aov::Subsurface);
+        } else if self.volpath.as_ref().is_some_and(|s| s.has_interiors()) {
             v.push(Aov::Subsurface);
         }
         v
@@ -216,6 +241,9 @@ pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSam
 /// Radiance and AOVs along a camera ray, with the volume integrator's counters.
 /// Beauty = transmitted background + surface + emission + single_scatter.
 pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResult) {
+    if prep.integrator.kind == IntegratorKind::Volpath {
+        return crate::integrator::volpath::li(prep, ray, s);
+    }
     let hit = prep.accel.intersect(ray, f32::INFINITY);
     let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
     let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
@@ -225,6 +253,7 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
     } else {
         match it.kind {
             IntegratorKind::Emission => emission::integrate(&prep.medium, ray, tmax, it.step, s),
+            IntegratorKind::Volpath => unreachable!("volpath returned above"),
             IntegratorKind::Single => single::integrate(
                 &prep.medium,
                 &prep.lights,
@@ -274,7 +303,7 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }
         None => {
-            out.beauty = v.tr * prep.background + v.emission + v.scatter;
+            out.beauty = v.tr * prep.background_radiance(ray.d) + v.emission + v.scatter;
             out.alpha = 1.0 - crate::math::luminance(v.tr);
         }
     }

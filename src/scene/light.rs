@@ -1,4 +1,8 @@
-//! `[[light]]` tables: pbrt-v2's point, spot and distant lights.
+//! `[[light]]` tables: pbrt-v2's point, spot and distant lights, and an
+//! environment (infinite) light.
+
+use std::path::PathBuf;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -37,6 +41,27 @@ pub enum LightSettings {
         #[serde(default = "one")]
         scale: f32,
     },
+    /// Radiance arriving from infinitely far away in every direction: a
+    /// constant `radiance`, or a lat-long `map` (+Y up, Mitsuba's layout).
+    Environment {
+        radiance: Option<[f32; 3]>,
+        map: Option<PathBuf>,
+        /// Euler degrees about X, then Y, then Z (as a volume's `rotate`).
+        rotate: Option<[f32; 3]>,
+        #[serde(default = "one")]
+        scale: f32,
+        /// The map's pixels, read by the importer (not a scene-file key).
+        #[serde(skip)]
+        image: Option<Arc<EnvImage>>,
+    },
+}
+
+/// A lat-long environment image: row 0 looks up (+Y), RGB, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvImage {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<[f32; 3]>,
 }
 
 fn one() -> f32 {

@@ -4,7 +4,7 @@ pub mod light;
 pub mod mesh;
 pub mod settings;
 
-pub use light::LightSettings;
+pub use light::{EnvImage, LightSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
 

@@ -96,6 +96,21 @@ pub enum IntegratorKind {
     Emission,
     /// pbrt-v2's SingleScatteringIntegrator.
     Single,
+    /// Multiple scattering: pbrt-v4's VolPathIntegrator (null-scattering
+    /// delta and ratio tracking), see `integrator::volpath`.
+    Volpath,
+}
+
+/// How volpath shades translucent (subsurface) meshes.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SubsurfaceMode {
+    /// The dipole BSSRDF and its pre-pass (Jensen et al. 2001).
+    #[default]
+    Dipole,
+    /// Monte Carlo radiative transfer: a homogeneous medium inside the mesh
+    /// behind a smooth dielectric boundary.
+    Mcrt,
 }
 
 /// `[integrator]`.
@@ -116,7 +131,21 @@ pub struct IntegratorSettings {
     /// from the translucent meshes' mean free path).
     #[serde(default)]
     pub min_sample_distance: Option<f32>,
+    /// volpath: the most real scattering events (medium or surface) a path may have.
+    #[serde(default = "default_max_depth")]
+    pub max_depth: u32,
+    /// volpath: how translucent meshes are shaded.
+    #[serde(default)]
+    pub subsurface: SubsurfaceMode,
 }
+
+/// pbrt-v4's VolPathIntegrator default is 5; clouds need far more bounces.
+fn default_max_depth() -> u32 {
+    128
+}
+
+/// Bounce indices key sampler dimensions (`integrator::volpath::dims`).
+pub const MAX_DEPTH_LIMIT: u32 = 1 << 20;
 
 fn default_step() -> f32 {
     0.05
@@ -133,6 +162,8 @@ impl Default for IntegratorSettings {
             shadow_step: None,
             max_error: default_max_error(),
             min_sample_distance: None,
+            max_depth: default_max_depth(),
+            subsurface: SubsurfaceMode::Dipole,
         }
     }
 }
@@ -155,6 +186,12 @@ impl IntegratorSettings {
         }
         if let Some(d) = self.min_sample_distance {
             positive("integrator.min_sample_distance", d)?;
+        }
+        if self.max_depth > MAX_DEPTH_LIMIT {
+            return Err(Error::setting(
+                "integrator.max_depth",
+                format!("must be at most {MAX_DEPTH_LIMIT}, got {}", self.max_depth),
+            ));
         }
         Ok(())
     }

@@ -73,6 +73,12 @@ impl MajorantGrid {
         self.max.iter().filter(|v| **v == 0.0).count() as f32 / self.max.len().max(1) as f32
     }
 
+    /// The largest density in cell `index` (a `Dda::index`).
+    #[inline]
+    pub fn cell_max(&self, index: usize) -> f32 {
+        self.max[index]
+    }
+
     /// Lookup space → continuous cell coordinates.
     pub fn to_cell(&self) -> &Affine3A {
         &self.to_cell
@@ -146,7 +152,9 @@ impl MajorantGrid {
 
 /// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells
 /// extend to infinity, as lookups outside the grid clamp into them.
-struct Dda {
+/// Public for the volpath trackers, which walk the same cells.
+#[derive(Clone, Copy, Debug)]
+pub struct Dda {
     ci: [i32; 3],
     t_next: [f32; 3],
     delta: [f32; 3],
@@ -156,7 +164,7 @@ struct Dda {
 impl Dda {
     #[inline]
     #[allow(clippy::needless_range_loop)]
-    fn new(g: &MajorantGrid, cr: &Ray, t: f32) -> Dda {
+    pub fn new(g: &MajorantGrid, cr: &Ray, t: f32) -> Dda {
         let c = cr.at(t).floor();
         let mut dda = Dda {
             ci: [c.x as i32, c.y as i32, c.z as i32],
@@ -186,7 +194,7 @@ impl Dda {
     }
 
     #[inline]
-    fn index(&self, g: &MajorantGrid) -> usize {
+    pub fn index(&self, g: &MajorantGrid) -> usize {
         ((self.ci[2] * g.dims[1] + self.ci[1]) * g.dims[0] + self.ci[0]) as usize
     }
 
@@ -204,13 +212,13 @@ impl Dda {
 
     /// Where the ray leaves the current cell.
     #[inline]
-    fn exit(&self) -> f32 {
+    pub fn exit(&self) -> f32 {
         self.t_next[self.axis()]
     }
 
     /// Step into the next cell along the ray (a no-op past the last one).
     #[inline]
-    fn advance(&mut self, g: &MajorantGrid) {
+    pub fn advance(&mut self, g: &MajorantGrid) {
         let a = self.axis();
         if self.t_next[a] == f32::INFINITY {
             return;

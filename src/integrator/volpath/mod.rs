@@ -1,0 +1,276 @@
+//! Multiple scattering: a volumetric path tracer (pbrt-v4 §14.3
+//! VolPathIntegrator; Novák et al. 2018, "Monte Carlo methods for
+//! volumetric light transport simulation"; CONVENTIONS.md, "Media beyond
+//! pbrt-v2").
+//!
+//! - `tracking`: null-scattering delta tracking (free flights, emission)
+//!   and ratio tracking (transmittance) over the medium's majorants, the
+//!   grids' walked with `volume/majorant.rs`'s DDA, closed forms for
+//!   homogeneous and exponential regions.
+//! - `path`: the path loop; `nee`: light sampling with MIS;
+//!   `dielectric`: MCRT subsurface behind a smooth dielectric.
+//!
+//! One camera sample runs up to three estimators, whose sum is the beauty:
+//! ratio tracking of the camera ray gives `transmittance` (and the
+//! background behind it); a delta-tracked path from the camera gives
+//! `emission` (before its first real collision), `single_scatter` (light
+//! scattered once in the medium) and `multiple_scatter` (after a second
+//! event); a path from the first surface hit, weighted by the camera-ray
+//! transmittance, gives `surface` (and `subsurface` through translucent
+//! meshes). Chromatic σt is handled with a hero channel picked per camera
+//! sample and spectral MIS over the three channels (pbrt-v4's hero
+//! wavelength), never a path per channel.
+
+pub mod dielectric;
+pub mod nee;
+pub mod path;
+pub mod tracking;
+
+use crate::error::{Error, Result};
+use crate::film::AovSample;
+use crate::integrator::VolumeResult;
+use crate::math::{luminance, Ray};
+use crate::render::Prepared;
+use crate::sampler::Sampler;
+use crate::scene::{IntegratorKind, Material, Scene, SubsurfaceMode};
+use crate::volume::{Density, Medium};
+use crate::Rgb;
+
+pub use dielectric::Interior;
+use path::{Ctx, PathState, Radiance, Segment, Slot};
+use tracking::{RegionTrack, MAX_REGIONS};
+
+/// Channel average (pbrt's SampledSpectrum::Average).
+#[inline]
+pub fn avg(v: Rgb) -> f32 {
+    (v.x + v.y + v.z) * (1.0 / 3.0)
+}
+
+/// Sampler dimensions: every random number is keyed by (path, segment,
+/// what it decides), so a pixel's value never depends on what other
+/// pixels, tiles or threads did. Dimensions 0–1 are the camera jitter.
+pub mod dims {
+    /// The hero colour channel of the camera sample.
+    pub const HERO: u64 = 2;
+    /// The path from the camera through the medium, the path from the
+    /// first surface hit, and the camera ray's ratio tracking.
+    pub const PATH_MEDIUM: u64 = 1;
+    pub const PATH_SURFACE: u64 = 2;
+    pub const PATH_CAMERA_TR: u64 = 3;
+    /// Fixed decisions of one segment's vertex.
+    pub const LIGHT: u64 = 0;
+    pub const LIGHT_U0: u64 = 1;
+    pub const LIGHT_U1: u64 = 2;
+    pub const DIR_U0: u64 = 3;
+    pub const DIR_U1: u64 = 4;
+    /// Phase-mixture component or Fresnel reflect/refract.
+    pub const PICK: u64 = 5;
+    pub const ROULETTE: u64 = 6;
+    const SLOTS: u64 = 8;
+    /// Open-ended streams of a segment: its tracker, its shadow rays.
+    pub const STREAM_TRACK: u64 = 0;
+    pub const STREAM_SHADOW: u64 = 1;
+    /// Shadow rays through face plane `i` of a translucent mesh.
+    pub const fn stream_plane(i: u64) -> u64 {
+        2 + i
+    }
+
+    /// Fixed slot `k` of segment `seg` of `path` (low dimensions first, for
+    /// samplers that stratify them).
+    #[inline]
+    pub fn slot(path: u64, seg: u32, k: u64) -> u64 {
+        3 + (seg as u64 * 3 + path - 1) * SLOTS + k
+    }
+
+    /// Number `k` (mod 2³²) of stream `stream` (< 32) of segment `seg`
+    /// (mod 2²²) of `path`.
+    #[inline]
+    pub fn stream(path: u64, seg: u32, stream: u64, k: u64) -> u64 {
+        (1 << 62)
+            | (path << 59)
+            | ((seg as u64 & 0x3f_ffff) << 37)
+            | ((stream & 31) << 32)
+            | (k & 0xffff_ffff)
+    }
+}
+
+/// What volpath prepares once per scene: how each region is tracked and
+/// the interiors of translucent meshes (MCRT).
+#[derive(Clone, Debug, Default)]
+pub struct VolpathState {
+    pub tracks: Vec<RegionTrack>,
+    /// `interiors[mesh]` (MCRT subsurface only).
+    pub interiors: Vec<Option<Interior>>,
+}
+
+impl VolpathState {
+    /// None unless the scene renders with volpath.
+    pub fn prepare(scene: &Scene, medium: &Medium) -> Result<Option<VolpathState>> {
+        let it = &scene.integrator;
+        if it.kind != IntegratorKind::Volpath {
+            return Ok(None);
+        }
+        if medium.regions.len() > MAX_REGIONS {
+            return Err(Error::setting(
+                "volume",
+                format!(
+                    "volpath tracks at most {MAX_REGIONS} volumes, the scene has {}",
+                    medium.regions.len()
+                ),
+            ));
+        }
+        // Emission where σt·density does not bound it is found by null
+        // collisions at one per march step.
+        let floor = 1.0 / it.step;
+        let tracks = medium
+            .regions
+            .iter()
+            .map(|r| {
+                let emits = r.region.le != Rgb::ZERO;
+                let st = r.sigma_t.max_element();
+                match r.region.density {
+                    Density::Constant | Density::Exponential(_) => RegionTrack {
+                        exact: st > 0.0,
+                        grid: false,
+                        floor: if emits && st == 0.0 { floor } else { 0.0 },
+                    },
+                    Density::Dense(_) | Density::Sparse(_) => {
+                        // A separate emission grid glows where the density
+                        // (and so the majorant) may be zero.
+                        let unbounded = emission_outside_density(r);
+                        RegionTrack {
+                            exact: false,
+                            grid: r.majorant.is_some() && st > 0.0,
+                            floor: if emits && (unbounded || st == 0.0) {
+                                floor
+                            } else {
+                                0.0
+                            },
+                        }
+                    }
+                }
+            })
+            .collect();
+        let mut interiors = vec![None; scene.meshes.len()];
+        if it.subsurface == SubsurfaceMode::Mcrt {
+            for (i, m) in scene.meshes.iter().enumerate() {
+                let Material::Subsurface(s) = &m.material else {
+                    continue;
+                };
+                let name = if m.material_name.is_empty() {
+                    &m.name
+                } else {
+                    &m.material_name
+                };
+                let p = crate::bssrdf::resolve(s, name)?;
+                // Similarity theory: σs = σ's with an isotropic phase.
+                interiors[i] = Some(Interior {
+                    sigma_a: p.sigma_a,
+                    sigma_s: p.sigma_prime_s,
+                    sigma_t: p.sigma_a + p.sigma_prime_s,
+                    eta: p.eta,
+                    planes: dielectric::face_planes(m),
+                });
+            }
+        }
+        Ok(Some(VolpathState { tracks, interiors }))
+    }
+
+    #[inline]
+    pub fn interior(&self, mesh: u32) -> Option<&Interior> {
+        self.interiors.get(mesh as usize)?.as_ref()
+    }
+
+    /// Whether any mesh renders as MCRT subsurface.
+    pub fn has_interiors(&self) -> bool {
+        self.interiors.iter().any(Option::is_some)
+    }
+}
+
+/// A separate emission grid drives `le` instead of the density.
+fn emission_outside_density(r: &crate::volume::PreparedRegion) -> bool {
+    r.region.emission.is_some()
+}
+
+/// Radiance and AOVs of one camera ray (see the module comment).
+pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) {
+    let default = VolpathState::default();
+    let vs = prep.volpath.as_ref().unwrap_or(&default);
+    let hero = ((s.get(dims::HERO) * 3.0) as usize).min(2);
+    let mut ctx = Ctx {
+        prep,
+        vs,
+        s,
+        hero,
+        steps: 0,
+        shadow_rays: 0,
+    };
+    let hit = prep.accel.intersect(ray, f32::INFINITY);
+    let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+    let (t_ray, r_l, _) = nee::transmittance(&mut ctx, ray, tmax, |k| {
+        dims::stream(dims::PATH_CAMERA_TR, 0, dims::STREAM_TRACK, k)
+    });
+    let t_cam = if t_ray == Rgb::ZERO {
+        Rgb::ZERO
+    } else {
+        t_ray / avg(r_l)
+    };
+    let mut rad = Radiance::default();
+    // The path through the medium: only what scatters (or glows) before
+    // the first surface; the surface path below carries the rest.
+    if !prep.medium.is_empty() {
+        let mut st = PathState::new(dims::PATH_MEDIUM, Slot::ByDepth);
+        if let Segment::Scattered(next) =
+            path::medium_segment(&mut ctx, ray, tmax, &mut st, &mut rad)
+        {
+            st.seg += 1;
+            path::trace(&mut ctx, next, &mut st, None, &mut rad);
+        }
+    }
+    let mut out = AovSample::empty();
+    let mut background = Rgb::ZERO;
+    match hit {
+        Some(h) => {
+            let dipole = matches!(prep.materials[h.mesh as usize], Material::Subsurface(_))
+                && prep.integrator.subsurface == SubsurfaceMode::Dipole;
+            if dipole {
+                if let Some(d) = &prep.dipole {
+                    let (mo, lo) = d.shade(&h, ray.d);
+                    out.mo = mo;
+                    rad.subsurface += t_cam * lo;
+                }
+            } else if t_cam != Rgb::ZERO {
+                let mut st = PathState::new(dims::PATH_SURFACE, Slot::Surface);
+                st.beta = t_cam;
+                st.first_surface = true;
+                path::trace(&mut ctx, *ray, &mut st, Some(h), &mut rad);
+            }
+            out.z = h.t;
+            out.alpha = 1.0;
+        }
+        None => {
+            background = t_cam * prep.background_radiance(ray.d);
+            out.alpha = 1.0 - luminance(t_cam);
+        }
+    }
+    out.transmittance = t_cam;
+    out.emission = rad.by_depth[0];
+    out.single_scatter = rad.by_depth[1];
+    out.multiple_scatter = rad.by_depth[2];
+    out.surface = rad.surface;
+    out.subsurface = rad.subsurface;
+    out.beauty = out.emission
+        + out.single_scatter
+        + out.multiple_scatter
+        + out.surface
+        + out.subsurface
+        + background;
+    let v = VolumeResult {
+        emission: out.emission,
+        scatter: out.single_scatter + out.multiple_scatter,
+        tr: t_cam,
+        steps: ctx.steps,
+        shadow_rays: ctx.shadow_rays,
+    };
+    (out, v)
+}

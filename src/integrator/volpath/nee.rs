@@ -1,0 +1,167 @@
+//! Next-event estimation: one light picked uniformly, its transmittance by
+//! ratio tracking, and the weights of pbrt-v4's `SampleLd` — spectral MIS
+//! by the balance heuristic over the colour channels, then the power
+//! heuristic (Veach 1997, §9.2.4) between light sampling and phase/BSDF
+//! sampling on the channel-averaged densities (only the environment can be
+//! reached both ways; delta lights only by light sampling).
+
+use std::f32::consts::FRAC_1_PI;
+
+use glam::Vec3A;
+
+use super::path::{Ctx, PathState};
+use super::tracking::{PhaseMix, Step, Tracker};
+use super::{avg, dims};
+use crate::math::{exp3, Ray};
+use crate::Rgb;
+
+/// What scatters light at a path vertex.
+#[derive(Clone, Copy, Debug)]
+pub enum Scatter {
+    /// A medium collision: the phase mixture and the path's direction of
+    /// travel into the vertex (so cosθ = dot(d, ωlight), CONVENTIONS.md).
+    Phase { mix: PhaseMix, d: Vec3A },
+    /// A Lambertian surface: shading and geometric normals on the side the
+    /// path arrived from.
+    Lambert { ns: Vec3A, ng: Vec3A, albedo: Rgb },
+}
+
+impl Scatter {
+    /// f (phase value or BRDF × cosine) towards `wi` and the density with
+    /// which phase/BSDF sampling would pick `wi`.
+    #[inline]
+    pub fn eval(&self, wi: Vec3A) -> (Rgb, f32) {
+        match *self {
+            Scatter::Phase { mix, d } => {
+                let p = mix.eval(d.dot(wi));
+                (Rgb::splat(p), p)
+            }
+            Scatter::Lambert { ns, ng, albedo } => {
+                let c = ns.dot(wi);
+                if c <= 0.0 || ng.dot(wi) <= 0.0 {
+                    return (Rgb::ZERO, 0.0);
+                }
+                (albedo * (c * FRAC_1_PI), c * FRAC_1_PI)
+            }
+        }
+    }
+}
+
+/// Power heuristic on channel-averaged ratios: the weight of the technique
+/// with ratio `a` against one with `b`, divided by `a` (the estimator's 1/p).
+#[inline]
+pub fn power_over(a: f32, b: f32) -> f32 {
+    let d = a * a + b * b;
+    if d > 0.0 {
+        a / d
+    } else {
+        0.0
+    }
+}
+
+/// Ratio-tracking transmittance along `ray` over `[0, tmax]` through the
+/// global medium: `(T_ray, r_l, r_u)` as pbrt-v4's SampleLd keeps them
+/// (closed-form regions multiply T_ray and r_u by e^(−τ) and leave r_l).
+/// `dim(k)` keys the k-th random number.
+pub fn transmittance(
+    ctx: &mut Ctx,
+    ray: &Ray,
+    tmax: f32,
+    dim: impl Fn(u64) -> u64,
+) -> (Rgb, Rgb, Rgb) {
+    let medium = &ctx.prep.medium;
+    if medium.is_empty() {
+        return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
+    }
+    let mut tr = Tracker::new(medium, &ctx.vs.tracks, ray, 0.0, tmax, ctx.hero, false);
+    if tr.is_empty() {
+        return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
+    }
+    let h = ctx.hero;
+    let te = exp3(-tr.exact_tau());
+    let (mut t_ray, mut r_l, mut r_u) = (te, Rgb::ONE, te);
+    let mut k = 0u64;
+    let out = loop {
+        match tr.next(ctx.s.get(dim(2 * k))) {
+            Step::End { t_maj_tracked, .. } => {
+                let th = t_maj_tracked[h];
+                let w = t_maj_tracked / th;
+                t_ray *= w;
+                r_l *= w;
+                r_u *= w;
+                break (t_ray, r_l, r_u);
+            }
+            Step::Collision(c) => {
+                let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
+                let wn = c.t_maj_tracked * c.sigma_n / pdf;
+                t_ray *= wn;
+                r_u *= wn;
+                r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
+                // pbrt-v4's roulette on the MIS-weighted estimate.
+                let est = t_ray / avg(r_l + r_u);
+                if est.max_element() < 0.05 {
+                    if ctx.s.get(dim(2 * k + 1)) < 0.75 {
+                        t_ray = Rgb::ZERO;
+                    } else {
+                        t_ray /= 0.25;
+                    }
+                }
+                if t_ray == Rgb::ZERO {
+                    break (Rgb::ZERO, r_l, r_u);
+                }
+            }
+        }
+        k += 1;
+    };
+    ctx.steps += tr.steps;
+    out
+}
+
+/// Direct light at vertex `p` of a path outside translucent meshes
+/// (`st.inside` is None), already weighted: add it to the radiance.
+pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Rgb {
+    let lights = &ctx.prep.lights;
+    let n = lights.len();
+    if n == 0 {
+        return Rgb::ZERO;
+    }
+    let s = ctx.s;
+    let j = ((s.get(dims::slot(st.path, st.seg, dims::LIGHT)) * n as f32) as usize).min(n - 1);
+    let pmf = 1.0 / n as f32;
+    let light = &lights[j];
+    if let Some(m) = st.inside {
+        return super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf);
+    }
+    let u = (
+        s.get(dims::slot(st.path, st.seg, dims::LIGHT_U0)),
+        s.get(dims::slot(st.path, st.seg, dims::LIGHT_U1)),
+    );
+    let ls = light.sample(p, u);
+    if ls.pdf <= 0.0 || ls.li == Rgb::ZERO {
+        return Rgb::ZERO;
+    }
+    let (f, scatter_pdf) = sc.eval(ls.wi);
+    if f == Rgb::ZERO {
+        return Rgb::ZERO;
+    }
+    let shadow = Ray::new(p, ls.wi);
+    ctx.shadow_rays += 1;
+    if ctx.prep.accel.occluded(&shadow, ls.dist) {
+        return Rgb::ZERO;
+    }
+    let (path, seg) = (st.path, st.seg);
+    let (t_ray, mut r_l, mut r_u) = transmittance(ctx, &shadow, ls.dist, |k| {
+        dims::stream(path, seg, dims::STREAM_SHADOW, k)
+    });
+    if t_ray == Rgb::ZERO {
+        return Rgb::ZERO;
+    }
+    r_l *= st.r_u * (pmf * ls.pdf);
+    r_u *= st.r_u * scatter_pdf;
+    let base = st.beta * f * t_ray * ls.li;
+    if ls.delta {
+        base / avg(r_l)
+    } else {
+        base * power_over(avg(r_l), avg(r_u))
+    }
+}

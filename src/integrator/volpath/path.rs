@@ -1,0 +1,396 @@
+//! The path loop of pbrt-v4's VolPathIntegrator::Li (§14.3): delta tracking
+//! through the medium (absorb, scatter or null at each tentative collision,
+//! emission collected at every one), next-event estimation at each real
+//! vertex, phase/BSDF sampling for the next direction, environment light on
+//! escape with MIS, Russian roulette.
+//!
+//! `beta` is the path throughput over the hero channel's density, `r_u`
+//! and `r_l` the rescaled densities of unidirectional and light sampling
+//! per channel (pbrt-v4 §14.3.3); every estimate divides by their channel
+//! average, which is spectral MIS by the balance heuristic.
+
+use std::f32::consts::{FRAC_1_PI, PI};
+
+use glam::Vec3A;
+
+use super::nee::{power_over, sample_ld, Scatter};
+use super::tracking::{Step, Tracker};
+use super::{avg, dims, VolpathState};
+use crate::accel::Hit;
+use crate::math::Ray;
+use crate::phase::orthonormal_basis;
+use crate::render::Prepared;
+use crate::sampler::Sampler;
+use crate::scene::{Material, SubsurfaceMode};
+use crate::Rgb;
+
+/// Per camera sample: the scene, the sampler, the hero channel and counters.
+pub struct Ctx<'a> {
+    pub prep: &'a Prepared,
+    pub vs: &'a VolpathState,
+    pub s: &'a Sampler,
+    pub hero: usize,
+    /// Tentative collisions of every tracker (paths and shadow rays).
+    pub steps: u32,
+    pub shadow_rays: u32,
+}
+
+/// Where a path's contributions go.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Slot {
+    /// By depth: 0 emission, 1 single_scatter, ≥ 2 multiple_scatter.
+    ByDepth,
+    Surface,
+    Subsurface,
+}
+
+/// Radiance gathered by a camera sample's paths, per AOV.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Radiance {
+    pub by_depth: [Rgb; 3],
+    pub surface: Rgb,
+    pub subsurface: Rgb,
+}
+
+impl Radiance {
+    #[inline]
+    pub fn add(&mut self, slot: Slot, depth: u32, v: Rgb) {
+        // A NaN or ∞ from a degenerate sample would poison the pixel.
+        if !v.is_finite() {
+            return;
+        }
+        match slot {
+            Slot::ByDepth => self.by_depth[(depth as usize).min(2)] += v,
+            Slot::Surface => self.surface += v,
+            Slot::Subsurface => self.subsurface += v,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct PathState {
+    pub beta: Rgb,
+    pub r_u: Rgb,
+    pub r_l: Rgb,
+    /// Real scattering events so far (medium and surface).
+    pub depth: u32,
+    /// Segment index: keys this segment's sampler dimensions.
+    pub seg: u32,
+    /// Which path of the camera sample (`dims::PATH_*`).
+    pub path: u64,
+    /// The last vertex could not sample lights for what comes next (a
+    /// specular boundary, or a vertex inside a translucent mesh): an
+    /// environment hit then takes the whole weight.
+    pub specular: bool,
+    /// Radiance scaling by refraction, undone for Russian roulette.
+    pub eta_scale: f32,
+    /// The translucent mesh whose interior the path is in (MCRT).
+    pub inside: Option<u32>,
+    pub slot: Slot,
+    /// The next dielectric event picks `Surface` (reflection) or
+    /// `Subsurface` (refraction) for everything after it.
+    pub first_surface: bool,
+}
+
+impl PathState {
+    pub fn new(path: u64, slot: Slot) -> PathState {
+        PathState {
+            beta: Rgb::ONE,
+            r_u: Rgb::ONE,
+            r_l: Rgb::ONE,
+            depth: 0,
+            seg: 0,
+            path,
+            specular: false,
+            eta_scale: 1.0,
+            inside: None,
+            slot,
+            first_surface: false,
+        }
+    }
+
+    #[inline]
+    pub fn alive(&self) -> bool {
+        self.beta != Rgb::ZERO && self.r_u != Rgb::ZERO && self.beta.is_finite()
+    }
+
+    #[inline]
+    pub fn u(&self, s: &Sampler, slot: u64) -> f32 {
+        s.get(dims::slot(self.path, self.seg, slot))
+    }
+}
+
+/// How a ray segment through a medium ended.
+pub enum Segment {
+    /// A real scattering event: continue along this ray.
+    Scattered(Ray),
+    /// Absorbed or stopped (depth, zero weight).
+    Terminated,
+    /// Reached `tmax` with no real collision.
+    Passed,
+}
+
+/// Track `ray` over `[0, tmax]` through the medium the path is in.
+pub fn medium_segment(
+    ctx: &mut Ctx,
+    ray: &Ray,
+    tmax: f32,
+    st: &mut PathState,
+    out: &mut Radiance,
+) -> Segment {
+    if let Some(m) = st.inside {
+        return super::dielectric::interior_segment(ctx, m, ray, tmax, st, out);
+    }
+    let prep = ctx.prep;
+    if prep.medium.is_empty() {
+        return Segment::Passed;
+    }
+    let mut tr = Tracker::new(&prep.medium, &ctx.vs.tracks, ray, 0.0, tmax, ctx.hero, true);
+    if tr.is_empty() {
+        return Segment::Passed;
+    }
+    let h = ctx.hero;
+    let max_depth = prep.integrator.max_depth;
+    let emits = tr.emits();
+    let mut k = 0u64;
+    let result = loop {
+        let u = ctx
+            .s
+            .get(dims::stream(st.path, st.seg, dims::STREAM_TRACK, 2 * k));
+        let um = ctx
+            .s
+            .get(dims::stream(st.path, st.seg, dims::STREAM_TRACK, 2 * k + 1));
+        k += 1;
+        let c = match tr.next(u) {
+            Step::End {
+                t_maj,
+                t_maj_tracked,
+            } => {
+                let th = t_maj[h];
+                st.beta *= t_maj / th;
+                st.r_u *= t_maj / th;
+                st.r_l *= t_maj_tracked / th;
+                break Segment::Passed;
+            }
+            Step::Collision(c) => c,
+        };
+        let pdf_event = c.t_maj[h] * c.sigma_maj[h];
+        if emits && st.depth < max_depth {
+            // The collision estimator of emission (pbrt-v4: L += β'·Le/r_e).
+            let le = tr.lve(c.p);
+            if le != Rgb::ZERO {
+                let w = c.t_maj / pdf_event;
+                let r_e = avg(st.r_u * c.sigma_maj * w);
+                if r_e > 0.0 {
+                    out.add(st.slot, st.depth, st.beta * w * le / r_e);
+                }
+            }
+        }
+        let p_absorb = c.sigma_a[h] / c.sigma_maj[h];
+        let p_scatter = c.sigma_s[h] / c.sigma_maj[h];
+        if um < p_absorb {
+            break Segment::Terminated;
+        }
+        if um < p_absorb + p_scatter {
+            if st.depth >= max_depth {
+                break Segment::Terminated;
+            }
+            st.depth += 1;
+            let pdf = c.t_maj[h] * c.sigma_s[h];
+            let w = c.t_maj * c.sigma_s / pdf;
+            st.beta *= w;
+            st.r_u *= w;
+            if !st.alive() {
+                break Segment::Terminated;
+            }
+            let mix = tr.phase_mix();
+            let ld = sample_ld(ctx, st, c.p, &Scatter::Phase { mix, d: ray.d });
+            out.add(st.slot, st.depth, ld);
+            let (wi, pdf) = mix.sample(
+                ray.d,
+                st.u(ctx.s, dims::PICK),
+                (st.u(ctx.s, dims::DIR_U0), st.u(ctx.s, dims::DIR_U1)),
+            );
+            if !(pdf > 0.0) {
+                break Segment::Terminated;
+            }
+            // The mixture samples its own density: p/pdf = 1.
+            st.r_l = st.r_u / pdf;
+            st.specular = false;
+            break Segment::Scattered(Ray::new(c.p, wi));
+        }
+        // Null collision.
+        let pdf = c.t_maj[h] * c.sigma_n[h];
+        if !(pdf > 0.0) {
+            break Segment::Terminated;
+        }
+        let w = c.t_maj * c.sigma_n / pdf;
+        st.beta *= w;
+        st.r_u *= w;
+        st.r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
+        if !st.alive() {
+            break Segment::Terminated;
+        }
+    };
+    ctx.steps += tr.steps;
+    result
+}
+
+/// Environment light reaching a ray that left the scene.
+fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
+    let lights = &ctx.prep.lights;
+    let pmf = 1.0 / lights.len().max(1) as f32;
+    for light in lights {
+        if light.is_delta() {
+            continue;
+        }
+        let le = light.le(ray.d);
+        if le == Rgb::ZERO {
+            continue;
+        }
+        let ru = avg(st.r_u);
+        let v = if st.specular || st.depth == 0 {
+            st.beta * le / ru
+        } else {
+            let rl = avg(st.r_l * (pmf * light.pdf_li(ray.d)));
+            st.beta * le * power_over(ru, rl)
+        };
+        out.add(st.slot, st.depth, v);
+    }
+}
+
+/// Cosine-weighted direction about `n` (Malley's method).
+#[inline]
+fn cosine_hemisphere(n: Vec3A, u: (f32, f32)) -> (Vec3A, f32) {
+    let r = u.0.sqrt();
+    let (s, c) = (2.0 * PI * u.1).sin_cos();
+    let z = (1.0 - u.0).max(0.0).sqrt();
+    let (a, b) = orthonormal_basis(n);
+    (
+        (a * (r * c) + b * (r * s) + n * z).normalize(),
+        z * FRAC_1_PI,
+    )
+}
+
+/// Scatter at a surface hit; the next ray, or None when the path ends.
+fn surface(
+    ctx: &mut Ctx,
+    ray: &Ray,
+    hit: &Hit,
+    st: &mut PathState,
+    out: &mut Radiance,
+) -> Option<Ray> {
+    let prep = ctx.prep;
+    match &prep.materials[hit.mesh as usize] {
+        Material::Diffuse { color } => {
+            if st.depth >= prep.integrator.max_depth {
+                return None;
+            }
+            st.depth += 1;
+            // The side the path arrived from (as `surface::lambertian`).
+            let ng = if hit.ng.dot(ray.d) > 0.0 {
+                -hit.ng
+            } else {
+                hit.ng
+            };
+            let ns = if hit.ns.dot(ng) < 0.0 {
+                -hit.ns
+            } else {
+                hit.ns
+            };
+            let albedo = Rgb::from(*color);
+            let p = hit.p + ng * (2.0 * prep.accel.epsilon());
+            let sc = Scatter::Lambert { ns, ng, albedo };
+            let ld = sample_ld(ctx, st, p, &sc);
+            out.add(st.slot, st.depth, ld);
+            let (wi, pdf) =
+                cosine_hemisphere(ns, (st.u(ctx.s, dims::DIR_U0), st.u(ctx.s, dims::DIR_U1)));
+            if ng.dot(wi) <= 0.0 || !(pdf > 0.0) {
+                return None;
+            }
+            // f·cos/pdf = albedo for the cosine-sampled Lambertian.
+            st.beta *= albedo;
+            st.r_l = st.r_u / pdf;
+            st.specular = false;
+            Some(Ray::new(p, wi))
+        }
+        Material::Subsurface(_) => match prep.integrator.subsurface {
+            SubsurfaceMode::Dipole => {
+                // The dipole's Lo is the material's whole radiance (pbrt-v2):
+                // light that entered and left it, one bounce deeper.
+                if let Some(d) = &prep.dipole {
+                    let (_, lo) = d.shade(hit, ray.d);
+                    out.add(st.slot, st.depth + 1, st.beta * lo);
+                }
+                None
+            }
+            SubsurfaceMode::Mcrt => super::dielectric::scatter(ctx, ray, hit, st),
+        },
+    }
+}
+
+/// pbrt-v4's Russian roulette on β·η²/avg(r_u) after the second bounce.
+#[inline]
+fn survives_roulette(ctx: &Ctx, st: &mut PathState) -> bool {
+    if st.depth <= 1 {
+        return true;
+    }
+    let rr = (st.beta * st.eta_scale / avg(st.r_u)).max_element();
+    if rr >= 1.0 || !rr.is_finite() {
+        return rr.is_finite();
+    }
+    let q = (1.0 - rr).max(0.0);
+    if st.u(ctx.s, dims::ROULETTE) < q {
+        return false;
+    }
+    st.beta /= 1.0 - q;
+    true
+}
+
+/// Continue a path along `ray`. With `first`, the ray has already reached
+/// that hit (its medium segment accounted for): start by scattering there.
+pub fn trace(
+    ctx: &mut Ctx,
+    mut ray: Ray,
+    st: &mut PathState,
+    mut first: Option<Hit>,
+    out: &mut Radiance,
+) {
+    let max_segments = ctx.prep.integrator.max_depth as u64 * 4 + 64;
+    loop {
+        if st.seg as u64 > max_segments {
+            return;
+        }
+        let (hit, skip_medium) = match first.take() {
+            Some(h) => (Some(h), true),
+            None => (ctx.prep.accel.intersect(&ray, f32::INFINITY), false),
+        };
+        if !skip_medium {
+            let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+            match medium_segment(ctx, &ray, tmax, st, out) {
+                Segment::Terminated => return,
+                Segment::Scattered(next) => {
+                    ray = next;
+                    if !survives_roulette(ctx, st) {
+                        return;
+                    }
+                    st.seg += 1;
+                    continue;
+                }
+                Segment::Passed => {}
+            }
+        }
+        let Some(h) = hit else {
+            escape(ctx, &ray, st, out);
+            return;
+        };
+        match surface(ctx, &ray, &h, st, out) {
+            Some(next) => ray = next,
+            None => return,
+        }
+        if !st.alive() || !survives_roulette(ctx, st) {
+            return;
+        }
+        st.seg += 1;
+    }
+}
