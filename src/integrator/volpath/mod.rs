@@ -126,13 +126,14 @@ impl VolpathState {
             .regions
             .iter()
             .map(|r| {
-                let emits = r.region.le != Rgb::ZERO;
+                let emits = region_emits(r);
                 let st = r.sigma_t.max_element();
                 match r.region.density {
                     Density::Constant | Density::Exponential(_) => RegionTrack {
                         exact: st > 0.0,
                         grid: false,
                         floor: if emits && st == 0.0 { floor } else { 0.0 },
+                        emits,
                     },
                     Density::Dense(_) | Density::Sparse(_) => {
                         // A separate emission grid glows where the density
@@ -146,6 +147,7 @@ impl VolpathState {
                             } else {
                                 0.0
                             },
+                            emits,
                         }
                     }
                 }
@@ -187,7 +189,16 @@ impl VolpathState {
     }
 }
 
-/// A separate emission grid drives `le` instead of the density.
+// The only two places volpath reads how a region emits (everything else
+// goes through `PreparedRegion::lve`).
+
+/// The region's emission is not identically zero.
+fn region_emits(r: &crate::volume::PreparedRegion) -> bool {
+    r.region.le != Rgb::ZERO
+}
+
+/// A separate emission grid drives `le` instead of the density, so it may
+/// glow where the density (and the majorant) is zero.
 fn emission_outside_density(r: &crate::volume::PreparedRegion) -> bool {
     r.region.emission.is_some()
 }

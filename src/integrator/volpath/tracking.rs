@@ -38,6 +38,8 @@ pub struct RegionTrack {
     /// Constant null-collision rate over the extent, so that emission is
     /// sampled where σt·density does not reach (0: none).
     pub floor: f32,
+    /// The region emits (its `lve` is not identically zero).
+    pub emits: bool,
 }
 
 impl RegionTrack {
@@ -76,6 +78,7 @@ struct Entry {
     lookup: Ray,
     sigma_t: Rgb,
     floor: f32,
+    emits: bool,
     kind: Kind,
 }
 
@@ -214,6 +217,7 @@ impl<'a> Tracker<'a> {
             lookup: *ray,
             sigma_t: Rgb::ZERO,
             floor: 0.0,
+            emits: false,
             kind: Kind::Floor,
         };
         let mut tr = Tracker {
@@ -262,6 +266,7 @@ impl<'a> Tracker<'a> {
                 lookup,
                 sigma_t: r.sigma_t,
                 floor: track.floor,
+                emits: track.emits,
                 kind,
             };
             tr.n += 1;
@@ -463,7 +468,7 @@ impl<'a> Tracker<'a> {
     /// Emitted radiance per unit length at the last collision point `p`.
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut l = Rgb::ZERO;
-        for e in &self.entries[..self.n] {
+        for e in self.entries[..self.n].iter().filter(|e| e.emits) {
             l += self.medium.regions[e.region as usize].lve(p);
         }
         l
@@ -471,9 +476,7 @@ impl<'a> Tracker<'a> {
 
     /// Whether any region along the ray emits.
     pub fn emits(&self) -> bool {
-        self.entries[..self.n]
-            .iter()
-            .any(|e| self.medium.regions[e.region as usize].region.le != Rgb::ZERO)
+        self.entries[..self.n].iter().any(|e| e.emits)
     }
 
     /// The phase-function mixture at the last collision.
