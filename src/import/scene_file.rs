@@ -238,8 +238,10 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         lights.extend(loaded.lights);
     }
     for (i, l) in lights.iter_mut().enumerate() {
+        // With radiance too, validation below reports the clash instead.
         if let LightSettings::Environment {
             map: Some(m),
+            radiance: None,
             image,
             ..
         } = l

@@ -31,6 +31,17 @@ impl Scene {
         self.film.validate()?;
         self.integrator.validate()?;
         self.background.validate()?;
+        if self.integrator.kind == IntegratorKind::Volpath
+            && self.volumes.len() > VOLPATH_MAX_VOLUMES
+        {
+            return Err(crate::error::Error::setting(
+                "volume",
+                format!(
+                    "volpath renders at most {VOLPATH_MAX_VOLUMES} volumes, the scene has {}",
+                    self.volumes.len()
+                ),
+            ));
+        }
         self.validate_steps()
     }
 

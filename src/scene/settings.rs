@@ -147,6 +147,10 @@ fn default_max_depth() -> u32 {
 /// Bounce indices key sampler dimensions (`integrator::volpath::dims`).
 pub const MAX_DEPTH_LIMIT: u32 = 1 << 20;
 
+/// volpath tracks a ray through at most this many volumes (a fixed array
+/// per ray: no allocation in the hot loop).
+pub const VOLPATH_MAX_VOLUMES: usize = 16;
+
 fn default_step() -> f32 {
     0.05
 }

@@ -111,12 +111,10 @@ impl VolpathState {
             return Ok(None);
         }
         if medium.regions.len() > MAX_REGIONS {
+            // `Scene::validate` refuses such scenes; a medium built by hand too.
             return Err(Error::setting(
                 "volume",
-                format!(
-                    "volpath tracks at most {MAX_REGIONS} volumes, the scene has {}",
-                    medium.regions.len()
-                ),
+                format!("volpath renders at most {MAX_REGIONS} volumes"),
             ));
         }
         // Emission where σt·density does not bound it is found by null

@@ -24,8 +24,8 @@ use crate::volume::majorant::Dda;
 use crate::volume::{Density, Medium};
 use crate::Rgb;
 
-/// Regions one ray can be tracked through (`VolpathState` refuses more).
-pub const MAX_REGIONS: usize = 16;
+/// Regions one ray can be tracked through (`Scene::validate` refuses more).
+pub const MAX_REGIONS: usize = crate::scene::VOLPATH_MAX_VOLUMES;
 
 /// How a region takes part in tracking, fixed when the scene is prepared.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -179,6 +179,8 @@ pub struct Tracker<'a> {
     entries: [Entry; MAX_REGIONS],
     /// Densities of the entries at the last collision.
     density: [f32; MAX_REGIONS],
+    /// Scratch for `piece`'s exponential terms (kept to avoid a fill per step).
+    exps: [(Rgb, f64); MAX_REGIONS],
     t: f32,
     tmax: f32,
     hero: usize,
@@ -226,6 +228,7 @@ impl<'a> Tracker<'a> {
             n: 0,
             entries: [none; MAX_REGIONS],
             density: [0.0; MAX_REGIONS],
+            exps: [(Rgb::ZERO, 0.0); MAX_REGIONS],
             t: tmin,
             tmax,
             hero,
@@ -304,7 +307,7 @@ impl<'a> Tracker<'a> {
     /// rates (all sampled regions, and the tracked ones alone), and the
     /// exponential terms `(σt·a·e^(−b·h(t)), q)` whose rate is A·e^(−q·s).
     #[inline]
-    fn piece(&mut self, t: f32, exps: &mut [(Rgb, f64); MAX_REGIONS]) -> (f32, Rgb, Rgb, usize) {
+    fn piece(&mut self, t: f32) -> (f32, Rgb, Rgb, usize) {
         let mut end = self.tmax;
         let mut c = Rgb::ZERO;
         let mut c_tr = Rgb::ZERO;
@@ -328,7 +331,7 @@ impl<'a> Tracker<'a> {
                 Kind::Exponential { a, b, up, min } => {
                     let h = (e.lookup.at(t) - *min).dot(*up);
                     let a_t = *a * (-*b * h).exp();
-                    exps[ne] = (e.sigma_t * a_t, (*b * e.lookup.d.dot(*up)) as f64);
+                    self.exps[ne] = (e.sigma_t * a_t, (*b * e.lookup.d.dot(*up)) as f64);
                     ne += 1;
                 }
                 Kind::Grid { dda } => {
@@ -361,19 +364,21 @@ impl<'a> Tracker<'a> {
     /// the hero channel is −ln(1 − u)), or to the end of the ray.
     pub fn next(&mut self, u: f32) -> Step {
         let h = self.hero;
-        let mut remaining = -((1.0 - u as f64).max(1e-300)).ln();
+        // u < 1 on the sampler's 2^-24 lattice, so 1 − u ≥ 2^-24: finite.
+        let mut remaining = -((1.0 - u).max(f32::MIN_POSITIVE).ln()) as f64;
         let mut tau = Rgb::ZERO;
         let mut tau_tr = Rgb::ZERO;
-        let mut exps = [(Rgb::ZERO, 0.0f64); MAX_REGIONS];
         loop {
             let t = self.t;
             if t >= self.tmax {
+                let (t_maj, t_maj_tracked) = transmittances(tau, tau_tr);
                 return Step::End {
-                    t_maj: exp3(-tau),
-                    t_maj_tracked: exp3(-tau_tr),
+                    t_maj,
+                    t_maj_tracked,
                 };
             }
-            let (end, c, c_tr, ne) = self.piece(t, &mut exps);
+            let (end, c, c_tr, ne) = self.piece(t);
+            let exps = &self.exps[..ne];
             if ne == 0 && c == Rgb::ZERO {
                 // Nothing to collide with up to `end` (∞: past every region).
                 self.t = if end.is_finite() && end > t {
@@ -388,14 +393,14 @@ impl<'a> Tracker<'a> {
             let len = (end - t) as f64;
             // Hero optical depth of the whole piece.
             let mut tau_h = c[h] as f64 * len;
-            for (a, q) in &exps[..ne] {
+            for (a, q) in exps {
                 tau_h += a[h] as f64 * exp_integral(*q, len);
             }
             if tau_h <= remaining {
                 remaining -= tau_h;
                 tau += c * len as f32;
                 tau_tr += c_tr * len as f32;
-                for (a, q) in &exps[..ne] {
+                for (a, q) in exps {
                     tau += *a * exp_integral(*q, len) as f32;
                 }
                 if !end.is_finite() {
@@ -406,14 +411,14 @@ impl<'a> Tracker<'a> {
                 self.t = if end > t { end } else { next_up(t) };
                 continue;
             }
-            let x = solve_depth(c[h] as f64, &exps[..ne], h, remaining, len);
+            let x = solve_depth(c[h] as f64, exps, h, remaining, len);
             let te = (t as f64 + x) as f32;
             let te = if te > t { te } else { next_up(t) }.min(end);
             let x = (te - t) as f64;
             tau += c * x as f32;
             tau_tr += c_tr * x as f32;
             let mut maj = c;
-            for (a, q) in &exps[..ne] {
+            for (a, q) in exps {
                 tau += *a * exp_integral(*q, x) as f32;
                 maj += *a * (-q * x).exp() as f32;
             }
@@ -452,6 +457,7 @@ impl<'a> Tracker<'a> {
                 st_tracked += e.sigma_t * d;
             }
         }
+        let (t_maj, t_maj_tracked) = transmittances(tau, tau_tr);
         Collision {
             t,
             p,
@@ -460,8 +466,8 @@ impl<'a> Tracker<'a> {
             sigma_maj: maj,
             sigma_maj_tracked: maj_tr,
             sigma_n: (maj_tr - st_tracked).max(Rgb::ZERO),
-            t_maj: exp3(-tau),
-            t_maj_tracked: exp3(-tau_tr),
+            t_maj,
+            t_maj_tracked,
         }
     }
 
@@ -506,6 +512,21 @@ impl<'a> Tracker<'a> {
         }
         m
     }
+}
+
+/// e^(−τ) of all and of the tracked regions: one `exp` when the channels
+/// agree (grey media) and the two depths are the same (no exact regions).
+#[inline]
+fn transmittances(tau: Rgb, tau_tr: Rgb) -> (Rgb, Rgb) {
+    let e = |v: Rgb| {
+        if v.x == v.y && v.y == v.z {
+            Rgb::splat((-v.x).exp())
+        } else {
+            exp3(-v)
+        }
+    };
+    let t = e(tau);
+    (t, if tau_tr == tau { t } else { e(tau_tr) })
 }
 
 /// The next f32 above `t` (so a walk always moves).
