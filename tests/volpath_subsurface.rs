@@ -137,3 +137,41 @@ fn mcrt_slab_matches_chandrasekhar_with_fresnel_boundary() {
         }
     }
 }
+
+#[test]
+fn the_dipole_prepass_is_lit_by_the_environment() {
+    // Under a constant sky of radiance L a flat top face gets E = π·L, so the
+    // slab centre's Mo is π·L·Rd (the dipole path of volpath, default mode).
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("slab.obj"), box_obj([-20.0, -10.0, -20.0], [20.0, 0.0, 20.0]))
+        .unwrap();
+    let (sa, sps) = ([0.1f32, 0.05, 0.2], [1.0f32, 1.0, 0.8]);
+    let text = format!(
+        r#"
+[camera]
+from = [0, 5, -5]
+to = [0, 0, 0]
+[film]
+width = 4
+height = 4
+[integrator]
+kind = "volpath"
+min_sample_distance = 0.6
+[[light]]
+kind = "environment"
+radiance = [0.7, 0.7, 0.7]
+[[mesh]]
+file = "slab.obj"
+material = {{ kind = "subsurface", sigma_a = {sa:?}, sigma_prime_s = {sps:?}, eta = 1.3 }}
+"#
+    );
+    let s = parse_scene(&text, &dir.path().join("s.toml"), dir.path()).unwrap();
+    let prep = Prepared::new(&s).unwrap();
+    let ray = Ray::new(Vec3A::new(0.0, 3.0, 0.0), -Vec3A::Y);
+    let (out, _) = li(&prep, &ray, &mut Sampler::new(0, 0, 0, 0));
+    let rd = DiffusionReflectance::new(Rgb::from(sa), Rgb::from(sps), 1.3);
+    let want = rd.total_reflectance() * (std::f32::consts::PI * 0.7);
+    let rel = ((out.mo - want) / want).abs().max_element();
+    eprintln!("Mo {} vs π·L·Rd {want} ({rel})", out.mo);
+    assert!(rel < 0.05, "Mo {} vs π·L·Rd {want}", out.mo);
+}

@@ -1,6 +1,7 @@
 //! The dipole pre-pass (lecture, "Preprocess"): Poisson-disk points on each
 //! group's meshes, then the direct irradiance at every point from every
-//! light, E = Σ Li·max(0, n·ωi)·Tr, shadowed by surfaces and volumes
+//! light, E = Σ Li·max(0, n·ωi)·Tr, shadowed by surfaces and volumes (an
+//! environment light by Monte Carlo over its sampled directions)
 //! (lecture, "Compute irradiance values at sample points": direct lighting
 //! only, as pbrt-v2).
 //!
@@ -18,6 +19,7 @@ use super::poisson::{poisson_points, PoissonParams, SurfacePoint};
 use super::Group;
 use crate::error::Result;
 use crate::integrator::single::light_transmittance;
+use crate::light::LightSample;
 use crate::math::Ray;
 use crate::render::Prepared;
 use crate::sampler::{mix64, Sampler};
@@ -26,6 +28,12 @@ use crate::Rgb;
 
 /// Sampler domain of the irradiance shadow rays (plus the group index).
 const DOMAIN_IRRADIANCE: u64 = 0x6972_7261_6400_0000;
+
+/// Directions per point for an environment light (its density importance
+/// samples the map; the octree then averages over many points).
+pub const ENV_SAMPLES: u64 = 16;
+/// Sampler dimensions of the environment samples (past the delta lights').
+const DIM_ENV: u64 = 1 << 20;
 
 /// Uniform area samples per point for the Voronoi areas: each area is off
 /// by ~1/sqrt(64) = 12%, but Mo sums tens of points and those errors
@@ -108,6 +116,33 @@ pub fn irradiance(
             let mut e = Rgb::ZERO;
             let mut rays = 0;
             for (j, light) in prep.lights.iter().enumerate() {
+                if !light.is_delta() {
+                    // An environment: ENV_SAMPLES directions by its own density.
+                    for k in 0..ENV_SAMPLES {
+                        let d = DIM_ENV + (j as u64 * ENV_SAMPLES + k) * 3;
+                        let ls = light.sample(p, (s.get(d), s.get(d + 1)));
+                        let cos = sp.n.dot(ls.wi);
+                        if cos <= 0.0 || ls.li == Rgb::ZERO || !(ls.pdf > 0.0) {
+                            continue;
+                        }
+                        let one = LightSample {
+                            wi: ls.wi,
+                            li: ls.li,
+                            dist: ls.dist,
+                        };
+                        let tr = light_transmittance(
+                            &prep.medium,
+                            &occluded,
+                            p,
+                            &one,
+                            step,
+                            s.get(d + 2),
+                        );
+                        rays += 1;
+                        e += ls.li * (cos / (ls.pdf * ENV_SAMPLES as f32)) * tr;
+                    }
+                    continue;
+                }
                 let ls = light.sample_li(p);
                 let cos = sp.n.dot(ls.wi);
                 if cos <= 0.0 || ls.li == Rgb::ZERO {
