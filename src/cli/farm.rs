@@ -83,10 +83,7 @@ pub fn run(a: FarmArgs) -> Result<i32> {
         image: a.image,
         pvc: a.pvc,
         mount,
-        prepass: scene
-            .meshes
-            .iter()
-            .any(|m| matches!(m.material, crate::scene::Material::Subsurface(_))),
+        prepass: scene.uses_dipole(),
     };
     for p in write_farm(&job)? {
         println!("{}", p.display());

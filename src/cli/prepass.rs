@@ -32,11 +32,22 @@ pub fn run(a: PrepassArgs) -> Result<i32> {
     let pool = pool(a.threads)?;
     let prep = pool.install(|| Prepared::with_prepass(&scene, seed, None))?;
     let Some(d) = &prep.dipole else {
-        return Err(Error::invalid(
-            &a.scene,
-            "mesh",
-            "no mesh has a subsurface material: there is nothing to pre-compute",
-        ));
+        let why = if scene
+            .meshes
+            .iter()
+            .any(|m| matches!(m.material, crate::scene::Material::Subsurface(_)))
+        {
+            (
+                "integrator.subsurface",
+                "is \"mcrt\", which needs no pre-pass",
+            )
+        } else {
+            (
+                "mesh",
+                "no mesh has a subsurface material: there is nothing to pre-compute",
+            )
+        };
+        return Err(Error::invalid(&a.scene, why.0, why.1));
     };
     d.write(&a.output, prep.hash)?;
     let s = &d.stats;

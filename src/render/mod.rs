@@ -65,9 +65,7 @@ impl Prepared {
         };
         prep.volpath = crate::integrator::volpath::VolpathState::prepare(scene, &prep.medium)?;
         // MCRT subsurface needs no irradiance pre-pass.
-        let mcrt = prep.volpath.is_some()
-            && scene.integrator.subsurface == crate::scene::SubsurfaceMode::Mcrt;
-        if !mcrt {
+        if scene.uses_dipole() {
             prep.dipole =
                 crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
         }

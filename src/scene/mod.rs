@@ -45,6 +45,18 @@ impl Scene {
         self.validate_steps()
     }
 
+    /// Translucent meshes are shaded with the dipole and its pre-pass (not
+    /// volpath's MCRT subsurface).
+    pub fn uses_dipole(&self) -> bool {
+        let mcrt = self.integrator.kind == IntegratorKind::Volpath
+            && self.integrator.subsurface == SubsurfaceMode::Mcrt;
+        !mcrt
+            && self
+                .meshes
+                .iter()
+                .any(|m| matches!(m.material, Material::Subsurface(_)))
+    }
+
     /// A march step so small that one ray through the volumes takes more
     /// than 10⁷ steps is a typo, not a render: refuse it instead of hanging.
     fn validate_steps(&self) -> crate::error::Result<()> {
