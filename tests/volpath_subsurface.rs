@@ -143,8 +143,11 @@ fn the_dipole_prepass_is_lit_by_the_environment() {
     // Under a constant sky of radiance L a flat top face gets E = π·L, so the
     // slab centre's Mo is π·L·Rd (the dipole path of volpath, default mode).
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("slab.obj"), box_obj([-20.0, -10.0, -20.0], [20.0, 0.0, 20.0]))
-        .unwrap();
+    std::fs::write(
+        dir.path().join("slab.obj"),
+        box_obj([-20.0, -10.0, -20.0], [20.0, 0.0, 20.0]),
+    )
+    .unwrap();
     let (sa, sps) = ([0.1f32, 0.05, 0.2], [1.0f32, 1.0, 0.8]);
     let text = format!(
         r#"
