@@ -36,6 +36,7 @@ fn render(window: [u32; 4]) -> Film {
             p.surface = v(12);
             p.mo = v(15);
             p.subsurface = v(18);
+            p.multiple_scatter = v(23);
             p.z = if value(x, y, 21) < 1.0 {
                 f32::INFINITY
             } else {

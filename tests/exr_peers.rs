@@ -44,6 +44,7 @@ fn film() -> Film {
             p.surface = Rgb::new(v(9.0), v(10.0), v(11.0));
             p.mo = Rgb::new(v(12.0), v(13.0), v(14.0));
             p.subsurface = Rgb::new(v(15.0), v(16.0), v(17.0));
+            p.multiple_scatter = Rgb::new(v(18.0), v(19.0), v(20.0));
             p.z = if x == 6 { f32::INFINITY } else { v(100.0) };
         }
     }
@@ -85,6 +86,7 @@ fn expected(film: &Film) -> Vec<(String, Vec<f32>)> {
     rgb("transmittance", &|p| p.transmittance, &mut out);
     rgb("emission", &|p| p.emission, &mut out);
     rgb("single_scatter", &|p| p.single_scatter, &mut out);
+    rgb("multiple_scatter", &|p| p.multiple_scatter, &mut out);
     rgb("surface", &|p| p.surface, &mut out);
     rgb("Mo", &|p| p.mo, &mut out);
     rgb("subsurface", &|p| p.subsurface, &mut out);
@@ -178,8 +180,8 @@ fn peers_read_cropped_layered_exr() {
             .unwrap()
             .split_whitespace()
             .collect();
-        // "FILE :    5 x    4, 23 channel, float openexr"
-        assert_eq!(&head[2..7], ["5", "x", "4,", "23", "channel,"], "{info}");
+        // "FILE :    5 x    4, 26 channel, float openexr"
+        assert_eq!(&head[2..7], ["5", "x", "4,", "26", "channel,"], "{info}");
         assert!(info.contains("full/display size: 9 x 7"), "{info}");
         assert!(info.contains("pixel data origin: x=2, y=1"), "{info}");
         assert!(
