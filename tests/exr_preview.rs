@@ -36,7 +36,7 @@ fn sheet_has_one_panel_per_layer() {
     let png_path = dir.path().join("sheet.png");
     preview(&exr, &png_path, 0.0).unwrap();
     let (sw, sh, px) = decode(&png_path);
-    // 8 layers → 3×3 grid of 40×30 panels under an 11-pixel label strip.
+    // 9 layers → 3×3 grid of 40×30 panels under an 11-pixel label strip.
     let lh = label_height(w);
     assert_eq!(lh, 11);
     assert_eq!((sw, sh), (3 * w + 4 * GAP, 3 * (h + lh) + 4 * GAP));
@@ -57,10 +57,10 @@ fn sheet_has_one_panel_per_layer() {
     assert_eq!(panel(3, 5, 20), [0, 0, 0], "single scatter is 0");
     assert_eq!(panel(0, 5, 5), [40, 40, 40], "outside the crop: background");
     // Z normalised over 0..39: left black, right white.
-    assert_eq!(panel(7, 0, 20), [0, 0, 0]);
-    assert_eq!(panel(7, 39, 20), [255, 255, 255]);
+    assert_eq!(panel(8, 0, 20), [0, 0, 0]);
+    assert_eq!(panel(8, 39, 20), [255, 255, 255]);
     // Each label strip carries some lit glyph pixels.
-    for k in 0..8 {
+    for k in 0..9 {
         let (x0, y0) = (GAP + (k % 3) * (w + GAP), GAP + (k / 3) * (h + lh + GAP));
         let lit = (0..w)
             .flat_map(|x| (0..lh).map(move |y| (x, y)))
