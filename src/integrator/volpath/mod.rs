@@ -249,10 +249,15 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) 
                     rad.subsurface += t_cam * lo;
                 }
             } else if t_cam != Rgb::ZERO {
+                // The surface's radiance towards the camera, then × Tr (so
+                // that roulette judges the path, not the fog in front).
                 let mut st = PathState::new(dims::PATH_SURFACE, Slot::Surface);
-                st.beta = t_cam;
-                st.first_surface = true;
-                path::trace(&mut ctx, *ray, &mut st, Some(h), &mut rad);
+                st.first_surface =
+                    matches!(prep.materials[h.mesh as usize], Material::Subsurface(_));
+                let mut lo = Radiance::default();
+                path::trace(&mut ctx, *ray, &mut st, Some(h), &mut lo);
+                rad.surface += t_cam * lo.surface;
+                rad.subsurface += t_cam * lo.subsurface;
             }
             out.z = h.t;
             out.alpha = 1.0;
