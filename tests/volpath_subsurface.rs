@@ -178,3 +178,38 @@ material = {{ kind = "subsurface", sigma_a = {sa:?}, sigma_prime_s = {sps:?}, et
     eprintln!("Mo {} vs π·L·Rd {want} ({rel})", out.mo);
     assert!(rel < 0.05, "Mo {} vs π·L·Rd {want}", out.mo);
 }
+
+#[test]
+fn a_translucent_sphere_renders_by_mcrt() {
+    // The dipole golden's glTF sphere (Skimmilk) under a point light:
+    // through a curved mesh the point light enters by the tangent-plane
+    // connection. MCRT lands above the dipole, as on the slab, and the
+    // AOVs add up to the beauty.
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/translucent_sphere.toml");
+    let mut s = murk::import::scene_file::load_scene(&p).unwrap();
+    s.film.width = 12;
+    s.film.height = 12;
+    s.integrator.kind = murk::scene::IntegratorKind::Volpath;
+    let dipole = common::render_scene(&s, 8, 1, None);
+    s.integrator.subsurface = murk::scene::SubsurfaceMode::Mcrt;
+    s.integrator.max_depth = 20_000;
+    let mcrt = common::render_scene(&s, 32, 1, None);
+    let mean = |f: &murk::film::Film| {
+        f.pixels.iter().map(|p| p.subsurface.y as f64).sum::<f64>() / f.pixels.len() as f64
+    };
+    let (d, m) = (mean(&dipole), mean(&mcrt));
+    eprintln!(
+        "sphere subsurface: dipole {d:.5}, MCRT {m:.5} ({:.2}x)",
+        m / d
+    );
+    assert!(m > 1.1 * d && m < 3.0 * d, "dipole {d}, MCRT {m}");
+    for p in &mcrt.pixels {
+        let sum = p.surface + p.subsurface + p.emission + p.single_scatter + p.multiple_scatter;
+        assert!((sum - p.beauty).abs().max_element() <= 1e-5 * (1.0 + p.beauty.max_element()));
+        assert_eq!(p.mo, Rgb::ZERO);
+    }
+    assert!(
+        mcrt.aovs.contains(&murk::film::Aov::Subsurface)
+            && !mcrt.aovs.contains(&murk::film::Aov::Mo)
+    );
+}
