@@ -252,6 +252,26 @@ mod tests {
         }
     }
 
+    /// ∫ f dω by a fine midpoint rule in (θ, φ) of the world frame.
+    fn sphere_integral(f: impl Fn(Vec3A) -> f32) -> f64 {
+        let (nt, np) = (400, 800);
+        let (dt, dp) = (PI as f64 / nt as f64, 2.0 * PI as f64 / np as f64);
+        let mut total = 0.0f64;
+        for a in 0..nt {
+            let th = (a as f64 + 0.5) * dt;
+            for b in 0..np {
+                let ph = (b as f64 + 0.5) * dp;
+                let d = Vec3A::new(
+                    (th.sin() * ph.cos()) as f32,
+                    (th.sin() * ph.sin()) as f32,
+                    th.cos() as f32,
+                );
+                total += f(d) as f64 * th.sin() * dt * dp;
+            }
+        }
+        total
+    }
+
     fn rotated() -> Mat3A {
         Mat3A::from_euler(glam::EulerRot::ZYX, 0.3, 1.1, -0.4)
     }
@@ -271,24 +291,7 @@ mod tests {
     fn pdf_integrates_to_one_and_matches_samples() {
         for img in [None, Some(map())] {
             let env = Environment::new(Rgb::splat(0.7), img.as_ref(), 2.0, rotated());
-            // ∫ pdf dω by a fine midpoint rule in (θ, φ) of the world frame.
-            let (nt, np) = (400, 800);
-            let mut total = 0.0f64;
-            for a in 0..nt {
-                let th = (a as f64 + 0.5) / nt as f64 * std::f64::consts::PI;
-                for b in 0..np {
-                    let ph = (b as f64 + 0.5) / np as f64 * 2.0 * std::f64::consts::PI;
-                    let d = Vec3A::new(
-                        (th.sin() * ph.cos()) as f32,
-                        (th.sin() * ph.sin()) as f32,
-                        th.cos() as f32,
-                    );
-                    total += env.pdf(d) as f64
-                        * th.sin()
-                        * (std::f64::consts::PI / nt as f64)
-                        * (2.0 * std::f64::consts::PI / np as f64);
-                }
-            }
+            let total = sphere_integral(|d| env.pdf(d));
             assert!((total - 1.0).abs() < 0.01, "∫pdf = {total}");
             // Samples report the pdf and radiance of where they point, and the
             // estimator Le/pdf integrates the radiance over the sphere.
@@ -306,22 +309,7 @@ mod tests {
                 est += luminance(es.le) as f64 / es.pdf as f64;
             }
             est /= n as f64;
-            let mut exact = 0.0f64;
-            for a in 0..nt {
-                let th = (a as f64 + 0.5) / nt as f64 * std::f64::consts::PI;
-                for b in 0..np {
-                    let ph = (b as f64 + 0.5) / np as f64 * 2.0 * std::f64::consts::PI;
-                    let d = Vec3A::new(
-                        (th.sin() * ph.cos()) as f32,
-                        (th.sin() * ph.sin()) as f32,
-                        th.cos() as f32,
-                    );
-                    exact += luminance(env.le(d)) as f64
-                        * th.sin()
-                        * (std::f64::consts::PI / nt as f64)
-                        * (2.0 * std::f64::consts::PI / np as f64);
-                }
-            }
+            let exact = sphere_integral(|d| luminance(env.le(d)));
             assert!((est - exact).abs() < 0.01 * exact, "{est} vs {exact}");
         }
     }
