@@ -24,6 +24,9 @@
 pub mod dielectric;
 pub mod nee;
 pub mod path;
+pub mod phase_mix;
+#[cfg(test)]
+mod tests;
 pub mod tracking;
 
 use crate::error::{Error, Result};

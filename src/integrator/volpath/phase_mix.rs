@@ -1,0 +1,67 @@
+//! The phase function at a point where regions overlap: pbrt-v2's
+//! AggregateVolume::p, a mixture weighted by luminance(σs)·density (as
+//! `Medium::phase`), sampled by picking a component and inverting it.
+
+use glam::Vec3A;
+
+use super::tracking::MAX_REGIONS;
+use crate::phase::PhaseFunction;
+
+/// The σs-weighted phase-function mixture at a collision (pbrt's
+/// AggregateVolume::p, weights luminance(σs)·density as `Medium::phase`).
+#[derive(Clone, Copy, Debug)]
+pub struct PhaseMix {
+    pub(super) n: usize,
+    pub(super) w: [f32; MAX_REGIONS],
+    pub(super) p: [PhaseFunction; MAX_REGIONS],
+    pub(super) total: f32,
+}
+
+impl PhaseMix {
+    pub fn single(p: PhaseFunction) -> PhaseMix {
+        let mut m = PhaseMix {
+            n: 1,
+            w: [0.0; MAX_REGIONS],
+            p: [PhaseFunction::Isotropic; MAX_REGIONS],
+            total: 1.0,
+        };
+        m.w[0] = 1.0;
+        m.p[0] = p;
+        m
+    }
+
+    /// p(cosθ) of the mixture, which is also its sampling density.
+    #[inline]
+    pub fn eval(&self, cos_theta: f32) -> f32 {
+        if self.n == 1 {
+            return self.p[0].eval(cos_theta);
+        }
+        let mut s = 0.0;
+        for k in 0..self.n {
+            s += self.w[k] * self.p[k].eval(cos_theta);
+        }
+        if self.total > 0.0 {
+            s / self.total
+        } else {
+            0.0
+        }
+    }
+
+    /// A propagation direction around `w`: one component picked by weight
+    /// with `pick`, then sampled exactly; returns it with the mixture's pdf.
+    #[inline]
+    pub fn sample(&self, w: Vec3A, pick: f32, u: (f32, f32)) -> (Vec3A, f32) {
+        if self.n == 1 {
+            let s = self.p[0].sample(w, u);
+            return (s.wi, s.pdf);
+        }
+        let mut x = pick * self.total;
+        let mut k = 0;
+        while k + 1 < self.n && x >= self.w[k] {
+            x -= self.w[k];
+            k += 1;
+        }
+        let s = self.p[k].sample(w, u);
+        (s.wi, self.eval(s.wi.dot(w)))
+    }
+}
