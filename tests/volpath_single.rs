@@ -105,3 +105,42 @@ fn aovs_sum_to_the_beauty_and_depth_adds_light() {
     assert!((s1 - s2).abs() <= 1e-3 * s1, "{s1} vs {s2}");
     assert!(total(&deep, &|p| p.multiple_scatter.y) > 0.2 * s1);
 }
+
+#[test]
+fn emission_follows_the_closed_form() {
+    // One ray through the centre of a unit-thick glowing slab: absorbing
+    // (Lve·(1 − e^(−σt·d))/σt), and non-absorbing (σt = 0: Lve·d, found by
+    // the floor rate's null collisions).
+    for (sigma_a, want) in [
+        (1.5f32, 0.8 * (1.0 - (-1.5f32 * 2.0).exp()) / 1.5),
+        (0.0, 0.8 * 2.0),
+    ] {
+        let toml = format!(
+            r#"
+[camera]
+from = [0, 0, -5]
+to = [0, 0, 0]
+fov = 1
+[film]
+width = 1
+height = 1
+[integrator]
+kind = "volpath"
+step = 0.1
+[[volume]]
+kind = "homogeneous"
+min = [-1, -1, -1]
+max = [1, 1, 1]
+sigma_a = [{sigma_a}, {sigma_a}, {sigma_a}]
+le = [0.8, 0.8, 0.8]
+"#
+        );
+        let f = render_scene(&scene(&toml), 20_000, 4, None);
+        let got = f.pixels[0].emission.y;
+        assert!(
+            (got - want).abs() < 0.02 * want,
+            "σa {sigma_a}: {got} vs {want}"
+        );
+        assert_eq!(f.pixels[0].beauty, f.pixels[0].emission);
+    }
+}
