@@ -42,7 +42,7 @@ pub struct DirectArgs {
     /// Direct render: image height in pixels [512].
     #[arg(long)]
     pub height: Option<u32>,
-    /// Direct render: volume integrator, emission or single [a grid: single when σs > 0; a glTF: single].
+    /// Direct render: volume integrator, emission, single or volpath [a grid: single when σs > 0; a glTF: single].
     #[arg(long, value_parser = parse_integrator)]
     pub integrator: Option<IntegratorKind>,
     /// Direct render: absorption coefficient per world unit at density 1, `A` or `R,G,B` [1].
@@ -69,7 +69,8 @@ fn parse_integrator(s: &str) -> std::result::Result<IntegratorKind, String> {
     match s {
         "emission" => Ok(IntegratorKind::Emission),
         "single" => Ok(IntegratorKind::Single),
-        _ => Err(format!("{s:?} is not emission or single")),
+        "volpath" => Ok(IntegratorKind::Volpath),
+        _ => Err(format!("{s:?} is not emission, single or volpath")),
     }
 }
 
