@@ -52,6 +52,27 @@ impl Error {
         }
     }
 
+    /// Name the scene key that asked for a file's field (`key: field`; a
+    /// bare "grid" becomes the key).
+    pub fn for_key(self, key: &str) -> Self {
+        match self {
+            Error::Invalid {
+                path,
+                field,
+                message,
+            } => Error::Invalid {
+                path,
+                field: if field == "grid" {
+                    key.to_string()
+                } else {
+                    format!("{key}: {field}")
+                },
+                message,
+            },
+            other => other,
+        }
+    }
+
     /// Attach a file to a setting error (validation of a scene read from `path`).
     pub fn in_file(self, path: impl Into<PathBuf>) -> Self {
         match self {

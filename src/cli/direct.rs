@@ -307,6 +307,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         sigma_a: Vec3A::from(sigma_a) * k,
         sigma_s: Vec3A::from(sigma_s) * k,
         phase,
+        colour: crate::volume::ColourGrids::default(),
     };
     let scene = Scene {
         camera,

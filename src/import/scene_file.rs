@@ -13,7 +13,7 @@ use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
-use crate::volume::{Density, Emission, ExponentialDensity, Region};
+use crate::volume::{ColourGrids, Density, Emission, ExponentialDensity, Region};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -68,6 +68,10 @@ pub struct VolumeEntry {
     /// VDB grids: a second grid of the same file that scales `le` (the
     /// older spelling of `emission = { kind = "grid", grid = ... }`).
     pub emission_grid: Option<String>,
+    /// VDB grids: a vec3 grid (`Cd`) tinting σs per channel, σt unchanged.
+    pub albedo_grid: Option<String>,
+    /// VDB grids: a vec3 grid multiplying the emission per channel.
+    pub emission_color_grid: Option<String>,
     /// Exponential: d(h) = a·e^(−b·h) along `up`.
     pub a: Option<f32>,
     pub b: Option<f32>,
@@ -337,6 +341,12 @@ fn load_volume(
     if v.kind != VolumeKind::Grid {
         only("density", v.density.is_some(), "non-grid")?;
         only("emission_grid", v.emission_grid.is_some(), "non-grid")?;
+        only("albedo_grid", v.albedo_grid.is_some(), "non-grid")?;
+        only(
+            "emission_color_grid",
+            v.emission_color_grid.is_some(),
+            "non-grid",
+        )?;
     }
     let extent_from_keys = || -> Result<Option<Bounds3>> {
         match (v.min, v.max) {
@@ -446,10 +456,10 @@ fn load_volume(
         Some(e) => {
             let load = |name: &str, key: &str| -> Result<Density> {
                 match &vdb {
-                    Some(vp) => Ok(Density::Sparse(crate::import::vdb::read_grid(
-                        vp,
-                        Some(name),
-                    )?)),
+                    Some(vp) => Ok(Density::Sparse(
+                        crate::import::vdb::read_grid(vp, Some(name))
+                            .map_err(|e| e.for_key(key))?,
+                    )),
                     None => Err(Error::invalid(
                         path,
                         key,
@@ -461,6 +471,7 @@ fn load_volume(
             e.to_emission(field, le, k, load).map_err(wrap)?
         }
     };
+    let colour = load_colour(v, vdb.as_deref(), &emission, field, path)?;
     // A grid that glows where the density is zero widens the default extent.
     let extent = match emission.glow_grid() {
         Some(Density::Sparse(g)) if grow => extent.union(&g.world_bounds()),
@@ -474,7 +485,54 @@ fn load_volume(
         sigma_a: Vec3A::from(v.sigma_a) * k,
         sigma_s: Vec3A::from(v.sigma_s) * k,
         phase,
+        colour,
     })
+}
+
+/// `albedo_grid` and `emission_color_grid`: vec3 grids of the volume's VDB
+/// (`volume::colour`), the same grid read once when both name it.
+fn load_colour(
+    v: &VolumeEntry,
+    vdb: Option<&Path>,
+    emission: &Emission,
+    field: &str,
+    path: &Path,
+) -> Result<ColourGrids> {
+    let key = |k: &str| format!("{field}.{k}");
+    // A tint of nothing is a mistake, as grid emission of le = 0 is.
+    if v.albedo_grid.is_some() && v.sigma_s == [0.0; 3] {
+        return Err(Error::invalid(
+            path,
+            key("albedo_grid"),
+            "tints sigma_s, which is 0",
+        ));
+    }
+    if v.emission_color_grid.is_some() && emission.is_none() {
+        return Err(Error::invalid(
+            path,
+            key("emission_color_grid"),
+            "tints the emission, which is 0 (set le or emission)",
+        ));
+    }
+    let read = |name: &str, k: &str| match vdb {
+        Some(vp) => crate::import::vdb::read_colour_grid(vp, name, &key(k)),
+        None => Err(Error::invalid(
+            path,
+            key(k),
+            "colour grids are vec3 grids of a vdb source (density = { vdb = ... })",
+        )),
+    };
+    let albedo = v
+        .albedo_grid
+        .as_deref()
+        .map(|n| read(n, "albedo_grid"))
+        .transpose()?;
+    let emission = match (&v.emission_color_grid, &v.albedo_grid) {
+        (Some(e), Some(a)) if e == a => albedo.clone(),
+        (Some(e), _) => Some(read(e, "emission_color_grid")?),
+        (None, _) => None,
+    };
+    Ok(ColourGrids { albedo, emission })
 }
 
 fn load_grid(
@@ -514,7 +572,8 @@ fn load_grid(
             let vp = resolve(base, vdb_path);
             // Streamed: the file is never held whole; the emission's grids
             // are streamed from the same file later.
-            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)?;
+            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)
+                .map_err(|e| e.for_key(&dfield))?;
             Ok((d, Some(vp), b))
         }
         _ => Err(Error::invalid(

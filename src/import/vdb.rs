@@ -294,8 +294,10 @@ fn grid_info(path: &Path, src: &mut Src, ver: u32, g: &GridScan, stats: bool) ->
             info.value_type
         ));
     } else if g.is_vec3() {
-        info.notes
-            .push("vec3 grid: read by read_vec3_grid (not renderable as a density)".into());
+        info.notes.push(
+            "vec3 grid: renders as a colour (albedo_grid, emission_color_grid), not as a density"
+                .into(),
+        );
     }
     if level_set {
         info.notes.push(
@@ -353,9 +355,15 @@ fn density(path: &Path, mut src: Src, s: &FileScan, name: Option<&str>) -> Resul
             path,
             &field,
             format!(
-                "type {} ({}) is not supported: murk reads float and half-float grids only",
+                "type {} ({}) is not supported: murk reads float and half-float grids \
+                 only{}",
                 g.grid_type,
-                value_type(g)
+                value_type(g),
+                if g.is_vec3() {
+                    " (a colour grid goes in albedo_grid or emission_color_grid)"
+                } else {
+                    ""
+                }
             ),
         ));
     }
@@ -406,6 +414,41 @@ pub fn read_vec3_grid_from(
     vec3(path, src, &s, name)
 }
 
+/// A colour grid (`Cd`, `color`, `albedo`) for the scene key `key`: a vec3
+/// grid with active voxels, every component finite and >= 0. Errors name
+/// the file, the key and the grid.
+pub fn read_colour_grid(path: &Path, name: &str, key: &str) -> Result<SparseVec3Grid> {
+    let field = format!("{key}: grid '{name}'");
+    let (src, s) = open_file(path)?;
+    let g = vec3(path, src, &s, Some(name)).map_err(|e| match e {
+        Error::Invalid { message, .. } if message.starts_with("no grid named") => {
+            Error::invalid(path, key, message)
+        }
+        Error::Invalid { message, .. } if message.contains("not a vec3") => Error::invalid(
+            path,
+            &field,
+            format!("{message}: a colour grid holds RGB triples"),
+        ),
+        Error::Invalid { message, .. } => Error::invalid(path, &field, message),
+        other => other,
+    })?;
+    if g.active_count() == 0 {
+        return Err(Error::invalid(
+            path,
+            &field,
+            "has no active voxels: the colour would be 0 everywhere",
+        ));
+    }
+    if let Some((ijk, v)) = crate::volume::colour::first_invalid(&g) {
+        return Err(Error::invalid(
+            path,
+            &field,
+            format!("voxel {ijk:?} holds {v:?}; colours must be finite and >= 0"),
+        ));
+    }
+    Ok(g)
+}
+
 fn vec3(path: &Path, mut src: Src, s: &FileScan, name: Option<&str>) -> Result<SparseVec3Grid> {
     let g = find(path, s, name, "", GridScan::is_vec3)?;
     let field = format!("grid '{}'", display_name(&g.name));
@@ -425,19 +468,7 @@ fn vec3(path: &Path, mut src: Src, s: &FileScan, name: Option<&str>) -> Result<S
     tree::walk::<[f32; 3]>(&mut src, s.version, g, Some(&mut Fog(&mut b)))
         .map_err(|m| Error::invalid(path, &field, m))?;
     let grid = b.build(xf);
-    let bad = |v: &[f32; 3]| !v.iter().all(|c| c.is_finite());
-    let leaf_bad = grid.leaves().iter().find_map(|l| {
-        (0..512)
-            .find(|o| l.is_active(*o) && bad(&l.values[*o]))
-            .map(|o| (l.coord(o), l.values[o]))
-    });
-    let tile_bad = || {
-        grid.tiles()
-            .into_iter()
-            .find(|t| bad(&t.value))
-            .map(|t| (t.origin, t.value))
-    };
-    if let Some((ijk, v)) = leaf_bad.or_else(tile_bad) {
+    if let Some((ijk, v)) = grid.find_value(|v| !v.iter().all(|c| c.is_finite())) {
         return Err(Error::invalid(
             path,
             &field,

@@ -2,10 +2,13 @@
 //!
 //! A `Region` is pbrt's DensityRegion: the grid types only answer
 //! `density(p)`, and σa, σs, phase and transform are shared; what it emits
-//! is an `Emission` (le × density, le × a grid, or a blackbody). Regions are
-//! a closed enum matched in the hot loop; `Medium` is pbrt's AggregateVolume.
+//! is an `Emission` (le × density, le × a grid, or a blackbody), and colour
+//! grids may tint its scattering and emission per channel (`colour`).
+//! Regions are a closed enum matched in the hot loop; `Medium` is pbrt's
+//! AggregateVolume.
 
 pub mod blackbody;
+pub mod colour;
 pub mod emission;
 pub mod exponential;
 pub mod grid;
@@ -21,12 +24,13 @@ use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::Rgb;
 
+pub use colour::{ColourField, ColourGrids};
 pub use emission::{BlackbodyEmission, Emission};
 pub use exponential::ExponentialDensity;
 pub use grid::DenseGrid;
 pub use majorant::MajorantGrid;
 pub use ray::MediumRay;
-pub use sparse::SparseGrid;
+pub use sparse::{SparseGrid, SparseVec3Grid};
 
 /// How density varies over a region's extent (in volume space).
 #[derive(Clone, Debug)]
@@ -114,6 +118,8 @@ pub struct Region {
     pub sigma_a: Rgb,
     pub sigma_s: Rgb,
     pub phase: PhaseFunction,
+    /// Per-channel albedo and emission colour grids (RGB media).
+    pub colour: ColourGrids,
 }
 
 impl Region {
@@ -127,6 +133,7 @@ impl Region {
             sigma_a,
             sigma_s,
             phase: PhaseFunction::Isotropic,
+            colour: ColourGrids::default(),
         }
     }
 
@@ -168,6 +175,10 @@ pub struct PreparedRegion {
     pub to_cell: Affine3A,
     pub sigma_t: Rgb,
     pub majorant: Option<MajorantGrid>,
+    /// The albedo colour grid (σs tint, σt unchanged) and the emission
+    /// colour grid, ready for world-point lookups.
+    pub albedo: Option<ColourField>,
+    pub emission_color: Option<ColourField>,
 }
 
 impl PreparedRegion {
@@ -188,7 +199,11 @@ impl PreparedRegion {
         let to_cell = majorant
             .as_ref()
             .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
+        let colour =
+            |g: &Option<SparseVec3Grid>| g.as_ref().map(|g| ColourField::new(g, to_volume));
         PreparedRegion {
+            albedo: colour(&region.colour.albedo),
+            emission_color: colour(&region.colour.emission),
             sigma_t: region.sigma_t(),
             to_volume,
             to_lookup,
@@ -254,9 +269,73 @@ impl PreparedRegion {
         f.at_lookup(&s.extent, s.to_lookup.transform_point3a(p))
     }
 
-    /// Emitted radiance per unit length at a world-space point.
+    /// σt at a world-space point (colour grids never change it).
+    #[inline]
+    pub fn sigma_t_at(&self, p: Vec3A) -> Rgb {
+        self.sigma_t * self.density(p)
+    }
+
+    /// σs at a world-space point, the albedo colour applied (`colour.rs`).
+    #[inline]
+    pub fn sigma_s_at(&self, p: Vec3A) -> Rgb {
+        self.sigma_s_given(p, self.density(p))
+    }
+
+    /// σs at `p` where the density is already known to be `d` (a tracker's
+    /// collision): one colour lookup, none without an albedo grid.
+    #[inline]
+    pub fn sigma_s_given(&self, p: Vec3A, d: f32) -> Rgb {
+        match &self.albedo {
+            None => self.region.sigma_s * d,
+            Some(_) if d == 0.0 => Rgb::ZERO,
+            Some(c) => colour::tinted_sigma_s(self.region.sigma_s, self.sigma_t, c.at(p)) * d,
+        }
+    }
+
+    /// (σa, σs) at `p` of density `d`; their sum is σt·d, coloured or not.
+    #[inline]
+    pub fn coefficients_given(&self, p: Vec3A, d: f32) -> (Rgb, Rgb) {
+        match &self.albedo {
+            None => (self.region.sigma_a * d, self.region.sigma_s * d),
+            Some(_) if d == 0.0 => (Rgb::ZERO, Rgb::ZERO),
+            Some(c) => {
+                let s = colour::tinted_sigma_s(self.region.sigma_s, self.sigma_t, c.at(p));
+                ((self.sigma_t - s) * d, s * d)
+            }
+        }
+    }
+
+    /// Single-scattering albedo σs/σt per channel at a world point (0 where
+    /// σt is 0): the base ratio, tinted by the albedo grid, ≤ 1.
+    #[inline]
+    pub fn albedo_at(&self, p: Vec3A) -> Rgb {
+        let s = match &self.albedo {
+            None => self.region.sigma_s,
+            Some(c) => {
+                if self.density(p) == 0.0 {
+                    return Rgb::ZERO;
+                }
+                colour::tinted_sigma_s(self.region.sigma_s, self.sigma_t, c.at(p))
+            }
+        };
+        let t = self.sigma_t;
+        Rgb::select(t.cmpgt(Rgb::ZERO), s / t, Rgb::ZERO)
+    }
+
+    /// Emitted radiance per unit length at a world-space point, tinted by
+    /// the emission colour grid where there is one.
     #[inline]
     pub fn lve(&self, p: Vec3A) -> Rgb {
+        let l = self.lve_untinted(p);
+        match &self.emission_color {
+            Some(c) if l != Rgb::ZERO => l * c.at(p),
+            _ => l,
+        }
+    }
+
+    /// `lve` before the emission colour.
+    #[inline(always)]
+    fn lve_untinted(&self, p: Vec3A) -> Rgb {
         match &self.region.emission {
             Emission::None => Rgb::ZERO,
             Emission::Density { le } => *le * self.density(p),
@@ -419,7 +498,8 @@ impl Medium {
     }
 
     /// σs-weighted mix of the regions' phase functions at `p` (pbrt's
-    /// AggregateVolume::p), for cosθ between the propagation directions.
+    /// AggregateVolume::p; σs as tinted by albedo colours), for cosθ between
+    /// the propagation directions.
     #[inline]
     pub fn phase(&self, p: Vec3A, cos_theta: f32) -> f32 {
         if let [only] = self.regions.as_slice() {
@@ -427,7 +507,7 @@ impl Medium {
         }
         let (mut num, mut den) = (0.0, 0.0);
         for r in &self.regions {
-            let w = crate::math::luminance(r.region.sigma_s) * r.density(p);
+            let w = crate::math::luminance(r.sigma_s_at(p));
             if w > 0.0 {
                 num += w * r.region.phase.eval(cos_theta);
                 den += w;
@@ -445,17 +525,17 @@ impl Medium {
     pub fn sigma_t(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
         for r in &self.regions {
-            s += r.sigma_t * r.density(p);
+            s += r.sigma_t_at(p);
         }
         s
     }
 
-    /// σs at a world point, summed over regions.
+    /// σs at a world point, summed over regions (albedo colours applied).
     #[inline]
     pub fn sigma_s(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
         for r in &self.regions {
-            s += r.region.sigma_s * r.density(p);
+            s += r.sigma_s_at(p);
         }
         s
     }

@@ -91,6 +91,22 @@ impl SparseVec3Grid {
         (lo <= hi).then_some((lo, hi))
     }
 
+    /// The first active voxel, else tile origin, whose value `bad` flags.
+    pub fn find_value(&self, bad: impl Fn(&[f32; 3]) -> bool) -> Option<([i32; 3], [f32; 3])> {
+        let leaf = self.s.leaves.iter().find_map(|l| {
+            (0..512)
+                .find(|o| l.is_active(*o) && bad(&l.values[*o]))
+                .map(|o| (l.coord(o), l.values[o]))
+        });
+        leaf.or_else(|| {
+            self.s
+                .tiles()
+                .into_iter()
+                .find(|t| bad(&t.value))
+                .map(|t| (t.origin, t.value))
+        })
+    }
+
     /// Value of voxel `(x, y, z)` (0 where inactive).
     #[inline]
     pub fn voxel(&self, x: i32, y: i32, z: i32) -> Vec3A {
