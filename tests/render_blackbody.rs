@@ -318,7 +318,7 @@ fn explosion_fixture_reads_as_openvdb_writes_it() {
     let probe = vdb_common::probe(&f);
     let mut names: Vec<&str> = probe.iter().map(|p| p["name"].as_str().unwrap()).collect();
     names.sort();
-    assert_eq!(names, ["density", "flame", "temperature", "vel"]);
+    assert_eq!(names, ["Cd", "density", "flame", "temperature", "vel"]);
     for p in &probe {
         if p["type"] == "float" {
             assert!(vdb_common::compare(&f, p) > 10, "{}", p["name"]);

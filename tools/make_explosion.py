@@ -14,6 +14,10 @@ the world box [-1, 1]^3 (voxel size 2/res, voxel centres at s*(i + 1/2) - 1):
   flame        0..1 where the gas burns (temperature above 700 K)
   vel          vec3, half resolution: the outward and upward flow (murk
                lists it and renders without it)
+  Cd           vec3 colour where there is smoke, stored as half floats (as
+               Houdini writes colour): rust-orange soot low in the stem,
+               turning blue-violet up in the cap, in [0.15, 0.95]
+               (fixtures/scenes/golden_colour_smoke.toml tints with it)
 
 Deterministic values for a seed (numpy's PCG64 noise lattices); each write
 gets a new file UUID, as every OpenVDB write does. Zero voxels stay inactive,
@@ -62,7 +66,14 @@ def explosion(res, seed):
     vel = np.stack([2.0 * X, 2.0 * Y + lift, 2.0 * Z], axis=-1).astype(np.float32)
     d_half = density[::2, ::2, ::2]
     vel[d_half <= 0.0] = 0.0
-    return density.astype(np.float32), temperature, flame, vel
+    # Colour: a blend from low to high, broken up by the same noise (no new
+    # random draws: the other grids stay exactly as they were).
+    u = smoothstep(-0.5, 0.5, y + 0.6 * (n - 0.5))[..., None]
+    low = np.array([0.95, 0.45, 0.15], dtype=np.float32)
+    high = np.array([0.25, 0.35, 0.9], dtype=np.float32)
+    cd = (low * (1.0 - u) + high * u).astype(np.float32)
+    cd[density <= 0.0] = 0.0
+    return density.astype(np.float32), temperature, flame, vel, cd
 
 
 def float_grid(name, values, res):
@@ -88,7 +99,7 @@ def main():
     a = ap.parse_args()
     if a.res < 4 or a.res % 2:
         sys.exit("--res must be even and >= 4")
-    density, temperature, flame, vel = explosion(a.res, a.seed)
+    density, temperature, flame, vel, cd = explosion(a.res, a.seed)
     grids = [
         float_grid("density", density, a.res),
         float_grid("temperature", temperature, a.res),
@@ -100,6 +111,13 @@ def main():
     v.gridClass = vdb.GridClass.UNKNOWN
     v.transform = transform(4.0 / a.res)
     grids.append(v)
+    c = vdb.Vec3SGrid()
+    c.copyFromArray(cd, ijk=(0, 0, 0), tolerance=(0.0, 0.0, 0.0))
+    c.name = "Cd"
+    c.gridClass = vdb.GridClass.UNKNOWN
+    c.transform = transform(2.0 / a.res)
+    c.saveFloatAsHalf = True
+    grids.append(c)
     vdb.write(a.out, grids=grids)
     for g in grids:
         print(f"{a.out}: {g.name}: {g.activeVoxelCount()} active voxels, "
