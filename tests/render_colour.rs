@@ -106,6 +106,35 @@ fn constant_albedo_colour_is_scattering_moved_into_absorption() {
     assert!((sum.z / sum.y - 4.0).abs() < 1e-3, "{sum}");
 }
 
+/// volpath reads σa/σs at its collisions through the region, so the tint
+/// reaches its paths too: the same dyadic case gives the same image.
+#[test]
+fn volpath_sees_the_albedo_colour() {
+    let vp = |s: String| s.replace("kind = \"single\"", "kind = \"volpath\"");
+    let tinted = {
+        let mut sc = scene(&vp(smoke("sigma_a = [0.5, 0.5, 0.5]\nsigma_s = [2, 2, 2]")));
+        let c = constant_colour(Rgb::new(0.5, 0.25, 1.0), density_xf(&sc));
+        sc.volumes[0].colour.albedo = Some(c);
+        render_scene(&sc, 2, 7, None)
+    };
+    let scaled = scene(&vp(smoke(
+        "sigma_a = [1.5, 2.0, 0.5]\nsigma_s = [1, 0.5, 2]",
+    )));
+    let scaled = render_scene(&scaled, 2, 7, None);
+    same_image(&tinted, &scaled, "volpath albedo");
+    let ms = |f: &Film| {
+        f.pixels
+            .iter()
+            .fold(Rgb::ZERO, |s, p| s + p.multiple_scatter)
+    };
+    let (a, b) = (ms(&tinted), ms(&scaled));
+    assert!(a.max_element() > 0.0, "no multiple scattering: {a}");
+    assert!(
+        (a - b).abs().max_element() <= 1e-4 * a.max_element(),
+        "{a} vs {b}"
+    );
+}
+
 #[test]
 fn constant_emission_colour_scales_every_emission_model() {
     let k = Rgb::new(0.5, 2.0, 0.125);

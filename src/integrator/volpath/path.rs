@@ -203,7 +203,7 @@ pub fn medium_segment(
             if !st.alive() {
                 break Segment::Terminated;
             }
-            let mix = tr.phase_mix();
+            let mix = tr.phase_mix(c.p);
             let ld = sample_ld(ctx, st, c.p, &Scatter::Phase { mix, d: ray.d });
             out.add(st.slot, st.depth, ld);
             let (wi, pdf) = mix.sample(

@@ -393,9 +393,10 @@ impl<'a> Tracker<'a> {
             if d == 0.0 {
                 continue;
             }
-            let r = &self.medium.regions[e.region as usize].region;
-            sigma_a += r.sigma_a * d;
-            sigma_s += r.sigma_s * d;
+            // Through the region, so an albedo grid tints σs (σt stays).
+            let (a, sc) = self.medium.regions[e.region as usize].coefficients_given(p, d);
+            sigma_a += a;
+            sigma_s += sc;
             if e.sampled && !matches!(e.kind, Kind::Constant | Kind::Exponential { .. }) {
                 st_tracked += e.sigma_t * d;
             }
@@ -428,8 +429,8 @@ impl<'a> Tracker<'a> {
         self.entries[..self.n].iter().any(|e| e.emits)
     }
 
-    /// The phase-function mixture at the last collision.
-    pub fn phase_mix(&self) -> PhaseMix {
+    /// The phase-function mixture at the last collision, at `p`.
+    pub fn phase_mix(&self, p: Vec3A) -> PhaseMix {
         if self.n == 1 {
             return PhaseMix::single(
                 self.medium.regions[self.entries[0].region as usize]
@@ -441,11 +442,12 @@ impl<'a> Tracker<'a> {
         m.n = 0;
         m.total = 0.0;
         for k in 0..self.n {
-            let r = &self.medium.regions[self.entries[k].region as usize].region;
-            let w = crate::math::luminance(r.sigma_s) * self.density[k];
+            let r = &self.medium.regions[self.entries[k].region as usize];
+            // Weighted by the tinted σs, as `Medium::phase`.
+            let w = crate::math::luminance(r.sigma_s_given(p, self.density[k]));
             if w > 0.0 {
                 m.w[m.n] = w;
-                m.p[m.n] = r.phase;
+                m.p[m.n] = r.region.phase;
                 m.total += w;
                 m.n += 1;
             }
