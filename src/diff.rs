@@ -139,6 +139,9 @@ pub struct LayerDiff {
     /// Pixels where any channel of the layer warns / fails.
     pub warn_pixels: u64,
     pub fail_pixels: u64,
+    /// Pixels where a channel is NaN, or infinite but not the same infinity
+    /// in both: any fails the layer, whatever the tolerances.
+    pub non_finite_pixels: u64,
     pub verdict: Verdict,
 }
 
@@ -155,11 +158,12 @@ pub struct DiffReport {
     pub verdict: Verdict,
 }
 
-/// Difference of two samples: identical values (including equal infinities,
-/// or two NaNs) differ by 0; a non-finite value against anything else by inf.
+/// Difference of two samples: identical values (equal infinities too)
+/// differ by 0; a NaN (even against a NaN) or an infinity against anything
+/// else by inf, which fails the comparison outright (`non_finite`).
 #[inline]
 fn sample_diff(a: f32, b: f32) -> f32 {
-    if a == b || (a.is_nan() && b.is_nan()) {
+    if a == b {
         0.0
     } else if !a.is_finite() || !b.is_finite() {
         f32::INFINITY
@@ -258,10 +262,12 @@ pub fn diff(a: &ExrImage, b: &ExrImage, s: &DiffSettings) -> Result<DiffReport> 
     let (w, n) = (a.width(), a.width() * a.height());
     let mut any_warn = vec![false; n];
     let mut any_fail = vec![false; n];
+    let mut any_non_finite = 0u64;
     let mut out_layers = Vec::new();
     for l in &layers {
         let mut l_warn = vec![false; n];
         let mut l_fail = vec![false; n];
+        let mut l_bad = vec![false; n];
         let mut channels = Vec::new();
         for name in a.layer_channels(l) {
             let (pa, pb) = (a.channel(name).unwrap(), b.channel(name).unwrap());
@@ -270,6 +276,9 @@ pub fn diff(a: &ExrImage, b: &ExrImage, s: &DiffSettings) -> Result<DiffReport> 
             for i in 0..n {
                 let (x, y) = (pa[i], pb[i]);
                 let d = sample_diff(x, y);
+                if d == f32::INFINITY && !(x.is_finite() && y.is_finite()) {
+                    l_bad[i] = true;
+                }
                 let dd = d as f64;
                 sum += dd;
                 sum_sq += dd * dd;
@@ -306,8 +315,14 @@ pub fn diff(a: &ExrImage, b: &ExrImage, s: &DiffSettings) -> Result<DiffReport> 
         }
         let count = |v: &[bool]| v.iter().filter(|&&x| x).count() as u64;
         let (warn_pixels, fail_pixels) = (count(&l_warn), count(&l_fail));
+        let non_finite_pixels = count(&l_bad);
+        any_non_finite += non_finite_pixels;
         let max = channels.iter().map(|c| c.max_error).fold(0.0, f64::max);
-        let v = judge(s, n as u64, warn_pixels, fail_pixels, max);
+        let v = if non_finite_pixels > 0 {
+            Verdict::Fail
+        } else {
+            judge(s, n as u64, warn_pixels, fail_pixels, max)
+        };
         for i in 0..n {
             any_warn[i] |= l_warn[i];
             any_fail[i] |= l_fail[i];
@@ -317,6 +332,7 @@ pub fn diff(a: &ExrImage, b: &ExrImage, s: &DiffSettings) -> Result<DiffReport> 
             channels,
             warn_pixels,
             fail_pixels,
+            non_finite_pixels,
             verdict: v,
         });
     }
@@ -330,7 +346,11 @@ pub fn diff(a: &ExrImage, b: &ExrImage, s: &DiffSettings) -> Result<DiffReport> 
         file_a: a.path.display().to_string(),
         file_b: b.path.display().to_string(),
         pixels: n as u64,
-        verdict: judge(s, n as u64, warn_pixels, fail_pixels, max_error),
+        verdict: if any_non_finite > 0 {
+            Verdict::Fail
+        } else {
+            judge(s, n as u64, warn_pixels, fail_pixels, max_error)
+        },
         layers: out_layers,
         warn_pixels,
         fail_pixels,
@@ -380,6 +400,14 @@ impl fmt::Display for DiffReport {
                 l.fail_pixels,
                 l.verdict
             )?;
+            if l.non_finite_pixels > 0 {
+                writeln!(
+                    f,
+                    "  layer {}: {} pixels hold NaN or an unmatched infinity",
+                    shown(&l.layer),
+                    l.non_finite_pixels
+                )?;
+            }
         }
         let pct = |k: u64| 100.0 * k as f64 / self.pixels.max(1) as f64;
         writeln!(

@@ -122,9 +122,17 @@ pub struct FarmJob {
     /// The scene has translucent meshes: one `murk prepass` task runs
     /// first and every render task reuses its file (`--prepass`).
     pub prepass: bool,
+    /// `--asset-root` folders every task passes on (absolute).
+    pub asset_roots: Vec<PathBuf>,
 }
 
 impl FarmJob {
+    fn asset_root_args(&self, a: &mut Vec<String>) {
+        for r in &self.asset_roots {
+            a.extend(["--asset-root".into(), s(r)]);
+        }
+    }
+
     /// Job name: the scene's stem as a DNS label (Kubernetes' rule, fine elsewhere).
     pub fn name(&self) -> String {
         let stem = self
@@ -155,6 +163,7 @@ impl FarmJob {
     /// `murk prepass` arguments after the binary (same seed as the renders).
     fn prepass_args(&self) -> Vec<String> {
         let mut a = vec!["prepass".into(), s(&self.scene)];
+        self.asset_root_args(&mut a);
         if let Some(seed) = self.seed {
             a.extend(["--seed".into(), seed.to_string()]);
         }
@@ -173,6 +182,7 @@ impl FarmJob {
         if let Some(e) = env {
             a.extend(["--tile-env".into(), e.into()]);
         }
+        self.asset_root_args(&mut a);
         if let Some(spp) = self.spp {
             a.extend(["--spp".into(), spp.to_string()]);
         }

@@ -18,6 +18,7 @@ pub mod film;
 pub mod import;
 pub mod integrator;
 pub mod light;
+pub mod limits;
 pub mod math;
 pub mod merge;
 pub mod output;

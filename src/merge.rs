@@ -59,42 +59,66 @@ fn read_tile(path: &Path) -> Result<Tile> {
     })
 }
 
-/// Refuse a tile that differs from the first in anything but its window.
+/// Refuse a tile that differs from the first in anything but its window,
+/// with a sentence saying what each file holds.
 fn check_same(first: &Tile, t: &Tile) -> Result<()> {
-    let mismatch = |field: &str, what: String| {
+    let mismatch = |field: &str, here: String, there: String| {
         Err(Error::invalid(
             &t.path,
             field,
-            format!("{what} differs from {}", first.path.display()),
+            format!(
+                "is {here} here but {there} in {}; tiles of one render share it",
+                first.path.display()
+            ),
         ))
     };
     let (a, b) = (&first.image, &t.image);
+    let bounds = |w: &IntegerBounds| {
+        let m = w.max();
+        format!(
+            "({}, {})..({}, {})",
+            w.position.x(),
+            w.position.y(),
+            m.x(),
+            m.y()
+        )
+    };
     if a.attributes.display_window != b.attributes.display_window {
         return mismatch(
-            "display window",
-            format!("{:?}", b.attributes.display_window),
+            "displayWindow",
+            bounds(&b.attributes.display_window),
+            bounds(&a.attributes.display_window),
         );
     }
     let (la, lb) = (&a.layer_data[0], &b.layer_data[0]);
-    let chans = |l: &Layer<AnyChannels<FlatSamples>>| -> Vec<(String, &'static str, Vec2<usize>)> {
+    let chans = |l: &Layer<AnyChannels<FlatSamples>>| -> String {
         l.channel_data
             .list
             .iter()
-            .map(|c| (c.name.to_string(), kind(&c.sample_data), c.sampling))
-            .collect()
+            .map(|c| format!("{} ({})", c.name, kind(&c.sample_data)))
+            .collect::<Vec<_>>()
+            .join(", ")
     };
     if chans(la) != chans(lb) {
-        return mismatch("channels", format!("{:?}", chans(lb)));
+        return mismatch("channels", chans(lb), chans(la));
     }
     if la.encoding != lb.encoding {
-        return mismatch("compression", format!("{:?}", lb.encoding));
+        let enc = |l: &Layer<AnyChannels<FlatSamples>>| format!("{}", l.encoding.compression);
+        return mismatch("compression", enc(lb), enc(la));
     }
     // The camera (a --handedness override changes it, not the scene hash).
     if la.attributes.world_to_camera != lb.attributes.world_to_camera {
-        return mismatch(
-            "worldToCamera",
-            format!("{:?}", lb.attributes.world_to_camera),
-        );
+        let m = |l: &Layer<AnyChannels<FlatSamples>>| match l.attributes.world_to_camera {
+            Some(m) => format!(
+                "[{}]",
+                m.iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ),
+            None => "missing".into(),
+        };
+        return mismatch("worldToCamera", m(lb), m(la));
     }
     for key in [ATTR_SCENE_HASH, ATTR_SPP, ATTR_SEED, ATTR_EXPOSURE] {
         let (va, vb) = (
@@ -102,7 +126,12 @@ fn check_same(first: &Tile, t: &Tile) -> Result<()> {
             lb.attributes.other.get(key.as_bytes()),
         );
         if va != vb {
-            return mismatch(key, format!("{vb:?}"));
+            let show = |v: Option<&AttributeValue>| {
+                v.map_or("missing".to_string(), |v| {
+                    format!("{:?}", crate::output::exr_read::attribute_string(v))
+                })
+            };
+            return mismatch(key, show(vb), show(va));
         }
     }
     Ok(())
@@ -269,6 +298,9 @@ pub fn merge(tiles: &[PathBuf], out: &Path) -> Result<()> {
     if tiles.is_empty() {
         return Err(Error::setting("tiles", "no tile to merge"));
     }
+    crate::import::assets::check_extension(out, &["exr"], "merge")?;
+    let inputs: Vec<&Path> = tiles.iter().map(|p| p.as_path()).collect();
+    crate::import::assets::refuse_overwrite(out, &inputs)?;
     let tiles: Vec<Tile> = tiles.iter().map(|p| read_tile(p)).collect::<Result<_>>()?;
     for t in &tiles[1..] {
         check_same(&tiles[0], t)?;

@@ -244,6 +244,8 @@ pub fn preview(path_in: &Path, path_out: &Path, exposure: f32) -> Result<()> {
             format!("must be finite, got {exposure}"),
         ));
     }
+    crate::import::assets::check_extension(path_out, &["png"], "preview")?;
+    crate::import::assets::refuse_overwrite(path_out, &[path_in])?;
     let img = read_exr(path_in)?;
     let layers = ordered_layers(&img);
     let (pw, ph) = img.display;

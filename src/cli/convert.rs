@@ -120,6 +120,8 @@ pub fn run(a: ConvertArgs) -> Result<i32> {
 
 /// Do the conversion; returns the summary line.
 pub fn convert(a: &ConvertArgs) -> Result<String> {
+    let side = crate::import::raw::sidecar_path(&a.input);
+    crate::import::assets::refuse_overwrite(&a.output, &[a.input.as_path(), side.as_path()])?;
     match (ext(&a.input).as_str(), ext(&a.output).as_str()) {
         ("vdb", "raw") => {
             for (given, flag) in [

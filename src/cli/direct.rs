@@ -151,7 +151,11 @@ impl DirectArgs {
 
 /// What `murk render INPUT` renders: a scene file (.toml), or a direct
 /// render of a .vdb or .raw grid or a .gltf/.glb scene built from the flags.
-pub fn load_render_input(path: &Path, a: &DirectArgs) -> Result<Scene> {
+pub fn load_render_input(
+    path: &Path,
+    a: &DirectArgs,
+    root: &crate::import::assets::AssetRoot,
+) -> Result<Scene> {
     match extension(path).as_str() {
         "toml" => {
             if let Some(f) = a.given().first() {
@@ -163,10 +167,10 @@ pub fn load_render_input(path: &Path, a: &DirectArgs) -> Result<Scene> {
                     ),
                 ));
             }
-            crate::import::scene_file::load_scene(path)
+            crate::import::scene_file::load_scene_in(path, root)
         }
         "vdb" | "raw" => build_scene(path, a),
-        "gltf" | "glb" => super::direct_mesh::build_scene(path, a),
+        "gltf" | "glb" => super::direct_mesh::build_scene(path, a, root),
         e => Err(Error::invalid(
             path,
             "extension",
@@ -248,7 +252,8 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
                     "missing: a direct render of a .raw needs NAME.raw.json with dims",
                 )
             })?;
-            let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+            let want = raw::check_size(path, &spec, "sidecar")?;
+            let bytes = crate::import::assets::read_capped(path, want)?;
             hash = crate::scene::fnv1a(hash, &bytes);
             let g = raw::load_raw_from(path, &bytes, &spec, "sidecar")?;
             let n = [g.grid.nx, g.grid.ny, g.grid.nz];

@@ -14,7 +14,11 @@ use crate::math::Bounds3;
 use crate::scene::{BackgroundSettings, FilmSettings, IntegratorKind, IntegratorSettings, Scene};
 
 /// The scene of a direct render of a .gltf or .glb.
-pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
+pub fn build_scene(
+    path: &Path,
+    a: &DirectArgs,
+    root: &crate::import::assets::AssetRoot,
+) -> Result<Scene> {
     if let Some(f) = a.grid_flags().first() {
         return Err(Error::setting(
             f.trim_start_matches('-'),
@@ -27,7 +31,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, b"murk direct gltf render");
     hash = crate::scene::fnv1a(hash, format!("{a:?}").as_bytes());
     crate::import::scene_file::hash_file(&mut hash, path)?;
-    let g = crate::import::gltf::load_gltf(path, &Affine3A::IDENTITY)?;
+    let g = crate::import::gltf::load_gltf_in(path, &Affine3A::IDENTITY, root)?;
     let Some(bounds) = g
         .meshes
         .iter()

@@ -37,6 +37,9 @@ pub struct FarmArgs {
     /// both the scene and the output folder).
     #[arg(long)]
     pub mount: Option<PathBuf>,
+    /// Also read assets from under DIR (passed on to every task).
+    #[arg(long, value_name = "DIR")]
+    pub asset_root: Vec<PathBuf>,
 }
 
 fn absolute(p: &Path) -> Result<PathBuf> {
@@ -53,7 +56,8 @@ fn common_ancestor(a: &Path, b: &Path) -> PathBuf {
 
 pub fn run(a: FarmArgs) -> Result<i32> {
     // Load once so a broken scene fails here, not on N farm nodes.
-    let scene = crate::import::scene_file::load_scene(&a.scene)?;
+    let root = super::asset_root(&a.scene, &a.asset_root)?;
+    let scene = crate::import::scene_file::load_scene_in(&a.scene, &root)?;
     if a.tiles == 0 || a.tiles > scene.film.height {
         return Err(Error::setting(
             "tiles",
@@ -84,6 +88,11 @@ pub fn run(a: FarmArgs) -> Result<i32> {
         pvc: a.pvc,
         mount,
         prepass: scene.uses_dipole(),
+        asset_roots: a
+            .asset_root
+            .iter()
+            .map(|r| absolute(r))
+            .collect::<Result<_>>()?,
     };
     for p in write_farm(&job)? {
         println!("{}", p.display());

@@ -50,21 +50,54 @@ pub enum Command {
 
 /// Run the CLI; returns the process exit status.
 pub fn main() -> i32 {
+    // A panic left anywhere (a bug, or a dependency's) must still end as one
+    // error line: its default text and backtrace are silenced, and the guard
+    // below reports it.
+    crate::error::silence_panics();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return code;
-        }
+        Err(e) => return usage_error(&e),
     };
-    match run(cli) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("murk: error: {e}");
+    match crate::error::catch_panic(|| run(cli)) {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => {
+            eprintln!("murk: error: {}", crate::error::one_line(&e.to_string()));
+            2
+        }
+        Err(panic) => {
+            eprintln!(
+                "murk: error: internal error (a bug; please report it with the input): {}",
+                crate::error::one_line(&panic)
+            );
             2
         }
     }
+}
+
+/// clap's message in clap's own format, its first line starting with
+/// `murk: error:` like every other error (help and version print as is).
+fn usage_error(e: &clap::Error) -> i32 {
+    if !e.use_stderr() {
+        let _ = e.print();
+        return 0;
+    }
+    let text = e.render().to_string();
+    let text = text.strip_prefix("error: ").unwrap_or(&text);
+    eprint!("murk: error: {text}");
+    2
+}
+
+/// The asset root of a top-level input: its folder, widened by every
+/// `--asset-root DIR`.
+pub fn asset_root(
+    input: &std::path::Path,
+    extra: &[std::path::PathBuf],
+) -> Result<crate::import::assets::AssetRoot> {
+    let mut root = crate::import::assets::AssetRoot::of_input(input)?;
+    for d in extra {
+        root.widen(d)?;
+    }
+    Ok(root)
 }
 
 fn run(cli: Cli) -> Result<i32> {

@@ -23,11 +23,16 @@ pub struct PrepassArgs {
     /// Worker threads (default: all cores); the result does not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Also read assets from under DIR (default: only the scene's folder).
+    #[arg(long, value_name = "DIR")]
+    pub asset_root: Vec<PathBuf>,
 }
 
 pub fn run(a: PrepassArgs) -> Result<i32> {
-    let scene = crate::import::scene_file::load_scene(&a.scene)?;
+    let root = super::asset_root(&a.scene, &a.asset_root)?;
+    let scene = crate::import::scene_file::load_scene_in(&a.scene, &root)?;
     check_output_dir(&a.output)?;
+    crate::import::assets::refuse_overwrite(&a.output, &[a.scene.as_path()])?;
     let seed = a.seed.unwrap_or(scene.film.seed);
     let pool = pool(a.threads)?;
     let prep = pool.install(|| Prepared::with_prepass(&scene, seed, None))?;

@@ -57,6 +57,10 @@ pub struct RenderArgs {
     /// Reuse the subsurface pre-pass written by `murk prepass` (same scene and seed).
     #[arg(long)]
     pub prepass: Option<PathBuf>,
+    /// Also read assets from under DIR (default: only the input's folder;
+    /// repeatable).
+    #[arg(long, value_name = "DIR")]
+    pub asset_root: Vec<PathBuf>,
 }
 
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
@@ -94,6 +98,12 @@ fn parse_crop(s: &str) -> std::result::Result<[f32; 4], String> {
 pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     if threads == Some(0) {
         return Err(Error::setting("threads", "must be at least 1"));
+    }
+    if let Some(n) = threads.filter(|&n| n > crate::limits::MAX_THREADS) {
+        return Err(Error::setting(
+            "threads",
+            format!("{n} is more than {}", crate::limits::MAX_THREADS),
+        ));
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads.unwrap_or(0))
@@ -150,7 +160,8 @@ impl Progress {
 /// The scene `render` draws: the input with the camera flags applied, its
 /// warnings printed.
 pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
-    let mut scene = super::direct::load_render_input(&a.scene, &a.direct)?;
+    let root = super::asset_root(&a.scene, &a.asset_root)?;
+    let mut scene = super::direct::load_render_input(&a.scene, &a.direct, &root)?;
     if let Some(h) = a.handedness {
         scene.camera.handedness = h;
     }
@@ -162,7 +173,7 @@ pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
         })?;
     }
     for w in &scene.warnings {
-        eprintln!("murk: warning: {w}");
+        eprintln!("murk: warning: {}", crate::error::one_line(w));
     }
     Ok(scene)
 }
@@ -177,9 +188,13 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         crop: a.crop,
         window: tile.as_ref().map(|t| t.1),
     };
-    rs.validate()?;
+    rs.validate_frame(scene.film.width, scene.film.height)?;
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
     check_output_dir(&output)?;
+    crate::import::assets::check_extension(&output, &["exr"], "render")?;
+    let mut inputs = vec![a.scene.as_path()];
+    inputs.extend(a.prepass.as_deref());
+    crate::import::assets::refuse_overwrite(&output, &inputs)?;
     let pool = pool(a.threads)?;
     // The subsurface pre-pass runs on the same pool and seed as the render.
     let prep = pool.install(|| Prepared::with_prepass(&scene, rs.seed, a.prepass.as_deref()))?;

@@ -109,6 +109,14 @@ impl Aov {
         Aov::Z,
     ];
 
+    /// The layer's name in messages (`beauty` for the beauty).
+    pub fn display_name(self) -> &'static str {
+        match self {
+            Aov::Beauty => "beauty",
+            a => a.layer_name(),
+        }
+    }
+
     /// Layer name as written into the EXR (`""` for the beauty).
     pub fn layer_name(self) -> &'static str {
         match self {
@@ -171,9 +179,45 @@ impl Film {
         &self.pixels[((y - self.y0) * self.width() + (x - self.x0)) as usize]
     }
 
+    /// The first pixel holding a NaN or an infinity in one of the film's
+    /// AOVs (Z's +inf, no surface, excepted): (AOV, x, y, value).
+    pub fn first_non_finite(&self) -> Option<(Aov, u32, u32, f32)> {
+        let w = self.width().max(1);
+        for (i, p) in self.pixels.iter().enumerate() {
+            for &aov in &self.aovs {
+                let bad = match aov {
+                    Aov::Z => (p.z.is_nan() || p.z == f32::NEG_INFINITY).then_some(p.z),
+                    _ => aov_values(p, aov).into_iter().find(|v| !v.is_finite()),
+                };
+                if let Some(v) = bad {
+                    let (x, y) = (self.x0 + i as u32 % w, self.y0 + i as u32 / w);
+                    return Some((aov, x, y, v));
+                }
+            }
+        }
+        None
+    }
+
     pub fn get_mut(&mut self, x: u32, y: u32) -> &mut AovSample {
         let w = self.width();
         &mut self.pixels[((y - self.y0) * w + (x - self.x0)) as usize]
+    }
+}
+
+/// The values one AOV writes for pixel `p` (Beauty: R, G, B, A; the
+/// others padded with 0).
+fn aov_values(p: &AovSample, aov: Aov) -> [f32; 4] {
+    let rgb = |c: Rgb| [c.x, c.y, c.z, 0.0];
+    match aov {
+        Aov::Beauty => [p.beauty.x, p.beauty.y, p.beauty.z, p.alpha],
+        Aov::Transmittance => rgb(p.transmittance),
+        Aov::Emission => rgb(p.emission),
+        Aov::SingleScatter => rgb(p.single_scatter),
+        Aov::MultipleScatter => rgb(p.multiple_scatter),
+        Aov::Surface => rgb(p.surface),
+        Aov::Mo => rgb(p.mo),
+        Aov::Subsurface => rgb(p.subsurface),
+        Aov::Z => [p.z, 0.0, 0.0, 0.0],
     }
 }
 

@@ -1,6 +1,7 @@
 //! Importers: each turns one file kind into IR values and nothing else.
 //! Meshes and grids are picked by file extension.
 
+pub mod assets;
 pub mod envmap;
 pub mod gltf;
 pub mod obj;
@@ -31,13 +32,10 @@ pub fn load_mesh_entry(
     m: &scene_file::MeshEntry,
     field: &str,
     base: &Path,
+    root: &assets::AssetRoot,
     hash: &mut u64,
 ) -> Result<LoadedMeshes> {
-    let path = if m.file.is_absolute() {
-        m.file.clone()
-    } else {
-        base.join(&m.file)
-    };
+    let path = root.resolve(base, &m.file, Path::new(""), &format!("{field}.file"))?;
     let to_world = m.transform.to_affine(&format!("{field}.transform"))?;
     let ext = path
         .extension()
@@ -46,11 +44,11 @@ pub fn load_mesh_entry(
         .unwrap_or_default();
     let mut loaded = match ext.as_str() {
         "obj" => LoadedMeshes {
-            meshes: obj::load_obj(&path, &to_world)?.meshes,
+            meshes: obj::load_obj_in(&path, &to_world, root)?.meshes,
             ..LoadedMeshes::default()
         },
         "gltf" | "glb" => {
-            let g = gltf::load_gltf(&path, &to_world)?;
+            let g = gltf::load_gltf_in(&path, &to_world, root)?;
             LoadedMeshes {
                 meshes: g.meshes,
                 lights: g.lights,
@@ -98,7 +96,7 @@ pub fn load_vdb_density_file(
 /// Fold a file's bytes into `hash` (`scene::fnv1a`) in 1 MiB chunks.
 pub fn hash_file_streamed(path: &Path, hash: &mut u64) -> Result<()> {
     use std::io::Read;
-    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut f = assets::open(path)?;
     let mut buf = vec![0u8; 1 << 20];
     loop {
         let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;

@@ -5,6 +5,7 @@ use std::path::Path;
 use glam::{Affine3A, Vec3A};
 
 use crate::error::{Error, Result};
+use crate::import::assets::AssetRoot;
 use crate::scene::{Material, TriangleMesh};
 
 /// Albedo of a mesh whose material is absent or has no `Kd`.
@@ -23,7 +24,12 @@ pub struct ObjScene {
 /// are computed (area-weighted). Each object's `usemtl` maps to
 /// `Material::Diffuse { color: Kd }`, or 0.8 grey when there is none.
 pub fn load_obj(path: &Path, to_world: &Affine3A) -> Result<ObjScene> {
-    let (models, materials) = read_tobj(path)?;
+    load_obj_in(path, to_world, &AssetRoot::of_input(path)?)
+}
+
+/// `load_obj` with its `mtllib` files allowed anywhere under `root`.
+pub fn load_obj_in(path: &Path, to_world: &Affine3A, root: &AssetRoot) -> Result<ObjScene> {
+    let (models, materials) = read_tobj(path, root)?;
     // A missing or broken .mtl is not fatal: OBJ readers fall back to grey.
     let materials = materials.unwrap_or_default();
     let mut meshes = Vec::with_capacity(models.len());
@@ -114,23 +120,78 @@ pub fn load_obj(path: &Path, to_world: &Affine3A) -> Result<ObjScene> {
 
 type TobjResult = (Vec<tobj::Model>, Option<Vec<tobj::Material>>);
 
-/// Runs tobj with panics caught (ARCHITECTURE: a dependency's panic is caught
-/// at the importer boundary) and its error mapped to the OBJ keyword at fault.
-pub(crate) fn read_tobj(path: &Path) -> Result<TobjResult> {
-    if let Err(e) = std::fs::metadata(path) {
-        return Err(Error::io(path, e));
-    }
+/// Runs tobj on the file's text, read here (a regular file of bounded size)
+/// and checked first (`precheck`), with panics caught (ARCHITECTURE: a
+/// dependency's panic is caught at the importer boundary) and its error
+/// mapped to the OBJ keyword at fault. `mtllib` files resolve inside `root`.
+pub(crate) fn read_tobj(path: &Path, root: &AssetRoot) -> Result<TobjResult> {
+    let text = crate::import::assets::read_text(path)?;
+    precheck(path, &text)?;
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: true,
         ..Default::default()
     };
-    let res = std::panic::catch_unwind(|| tobj::load_obj(path, &opts))
-        .map_err(|_| Error::invalid(path, "obj", "the OBJ parser panicked (corrupt file)"))?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    let refused = std::cell::RefCell::new(None);
+    let load_mtl = |p: &Path| {
+        let read = root
+            .resolve(dir, p, path, "mtllib")
+            .and_then(|mp| crate::import::assets::read_text(&mp));
+        match read {
+            Ok(t) => tobj::load_mtl_buf(&mut t.as_bytes()),
+            Err(e) => {
+                // A missing .mtl falls back to grey, as OBJ readers do; one
+                // outside the root or of the wrong kind is refused.
+                if !matches!(e, Error::Io { .. }) {
+                    refused.borrow_mut().get_or_insert(e);
+                }
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+        }
+    };
+    let res =
+        crate::error::catch_panic(|| tobj::load_obj_buf(&mut text.as_bytes(), &opts, load_mtl))
+            .map_err(|_| Error::invalid(path, "obj", "the OBJ parser panicked (corrupt file)"))?;
+    if let Some(e) = refused.into_inner() {
+        return Err(e);
+    }
     match res {
         Ok((models, mats)) => Ok((models, mats.ok())),
         Err(e) => Err(Error::invalid(path, tobj_field(&e), e.to_string())),
     }
+}
+
+/// What tobj would read wrongly, checked on the text first: a face index
+/// beyond the vertices given so far (or beyond u32, which would wrap to a
+/// valid-looking small index) or zero.
+fn precheck(path: &Path, text: &str) -> Result<()> {
+    let mut vertices: i64 = 0;
+    for (n, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => vertices += 1,
+            Some("f") => {
+                for w in words {
+                    let first = w.split('/').next().unwrap_or("");
+                    let Ok(k) = first.parse::<i64>() else {
+                        continue; // tobj reports the malformed face
+                    };
+                    if k == 0 || k > vertices || k < -vertices {
+                        return Err(Error::invalid(
+                            path,
+                            format!("f (line {})", n + 1),
+                            format!(
+                                "vertex index {first} out of range ({vertices} vertices so far)"
+                            ),
+                        ));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// The OBJ statement a tobj error is about (tobj reports no line numbers).

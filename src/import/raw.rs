@@ -89,7 +89,7 @@ pub fn read_sidecar(raw: &Path) -> Result<Option<RawSpec>> {
     if !p.exists() {
         return Ok(None);
     }
-    let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+    let text = crate::import::assets::read_text(&p)?;
     serde_json::from_str(&text)
         .map(Some)
         .map_err(|e| Error::invalid(&p, "sidecar", e.to_string()))
@@ -106,12 +106,47 @@ pub struct RawGrid {
 /// Read `path` as described by `spec` (already merged with the sidecar).
 /// `field` names the scene-file field for errors (`volume[0].density`).
 pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let want = check_size(path, spec, field)?;
+    let bytes = crate::import::assets::read_capped(path, want)?;
     load_raw_from(path, &bytes, spec, field)
 }
 
-/// `load_raw` of a file already in memory (`path` names it in errors).
-pub fn load_raw_from(path: &Path, bytes: &[u8], spec: &RawSpec, field: &str) -> Result<RawGrid> {
+/// The bytes `spec`'s dims and dtype need, checked against the file's size
+/// before it is read (a 1 GiB file for 8³ voxels is refused unread).
+pub fn check_size(path: &Path, spec: &RawSpec, field: &str) -> Result<u64> {
+    let dims = checked_dims(path, spec, field)?;
+    let want = dims.iter().product::<usize>() as u64 * spec.dtype.unwrap_or_default().size() as u64;
+    let len = crate::import::assets::regular_file(path)?;
+    if len != want {
+        return Err(size_error(
+            path,
+            field,
+            dims,
+            spec.dtype.unwrap_or_default(),
+            want,
+            len,
+        ));
+    }
+    Ok(want)
+}
+
+fn size_error(
+    path: &Path,
+    field: &str,
+    dims: [usize; 3],
+    dtype: RawDtype,
+    want: u64,
+    len: u64,
+) -> Error {
+    Error::invalid(
+        path,
+        format!("{field}.dims"),
+        format!("dims {dims:?} of {dtype:?} need {want} bytes, the file has {len}"),
+    )
+}
+
+/// `spec.dims`, present, positive and within `limits::MAX_DENSE_VOXELS`.
+fn checked_dims(path: &Path, spec: &RawSpec, field: &str) -> Result<[usize; 3]> {
     let dims = spec.dims.ok_or_else(|| {
         Error::invalid(
             path,
@@ -126,25 +161,36 @@ pub fn load_raw_from(path: &Path, bytes: &[u8], spec: &RawSpec, field: &str) -> 
             format!("must be positive, got {dims:?}"),
         ));
     }
-    if dims.iter().any(|d| *d > 1 << 16) || dims.iter().product::<i64>() > 1 << 34 {
+    let max = crate::limits::MAX_DENSE_VOXELS as i64;
+    if dims.iter().any(|d| *d > 1 << 16)
+        || dims
+            .iter()
+            .try_fold(1i64, |a, &d| a.checked_mul(d))
+            .is_none_or(|n| n > max)
+    {
         return Err(Error::invalid(
             path,
             format!("{field}.dims"),
-            format!("{dims:?} is too large (at most 65536 per axis, 2^34 voxels)"),
+            format!("{dims:?} is too large (at most 65536 per axis, 2^30 voxels)"),
         ));
     }
-    let dims = dims.map(|d| d as usize);
+    Ok(dims.map(|d| d as usize))
+}
+
+/// `load_raw` of a file already in memory (`path` names it in errors).
+pub fn load_raw_from(path: &Path, bytes: &[u8], spec: &RawSpec, field: &str) -> Result<RawGrid> {
+    let dims = checked_dims(path, spec, field)?;
     let dtype = spec.dtype.unwrap_or_default();
     let n = dims[0] * dims[1] * dims[2];
     let want = n * dtype.size();
     if bytes.len() != want {
-        return Err(Error::invalid(
+        return Err(size_error(
             path,
-            format!("{field}.dims"),
-            format!(
-                "dims {dims:?} of {dtype:?} need {want} bytes, the file has {}",
-                bytes.len()
-            ),
+            field,
+            dims,
+            dtype,
+            want as u64,
+            bytes.len() as u64,
         ));
     }
     let big = spec.byte_order.unwrap_or_default() == ByteOrder::Big;

@@ -8,6 +8,7 @@ use glam::Vec3A;
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
+use crate::import::assets::AssetRoot;
 use crate::import::raw::{self, RawSpec};
 use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
@@ -138,8 +139,10 @@ impl PhaseSettings {
                 (g, None) => PhaseFunction::schlick_from_g(g.unwrap_or(0.0)),
             },
         };
+        // Blame the key the user gave: k for a Schlick k, else g.
+        let key = if self.k.is_some() { "k" } else { "g" };
         p.validate().map_err(|e| match e {
-            Error::Setting { message, .. } => Error::setting(format!("{field}.g"), message),
+            Error::Setting { message, .. } => Error::setting(format!("{field}.{key}"), message),
             other => other,
         })?;
         Ok(p)
@@ -210,31 +213,40 @@ pub enum MaterialKind {
     Subsurface,
 }
 
-/// Read and validate a scene file into the IR.
+/// Read and validate a scene file into the IR; its assets must lie in its
+/// own folder.
 pub fn load_scene(path: &Path) -> Result<Scene> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let base = path.parent().unwrap_or(Path::new(""));
-    parse_scene(&text, path, base)
+    load_scene_in(path, &AssetRoot::of_input(path)?)
 }
 
-/// Parse scene text; `path` names it in errors, `base` resolves relative paths.
+/// `load_scene` with assets allowed anywhere under `root`.
+pub fn load_scene_in(path: &Path, root: &AssetRoot) -> Result<Scene> {
+    let text = crate::import::assets::read_text(path)?;
+    let base = path.parent().unwrap_or(Path::new(""));
+    parse_scene_in(&text, path, base, root)
+}
+
+/// Parse scene text; `path` names it in errors, `base` resolves relative
+/// paths and is the asset root.
 pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
-    let file: SceneFile = toml::from_str(text).map_err(|e| {
-        let msg = e.message().to_string();
-        let loc = e
-            .span()
-            .map(|s| {
-                let line = text[..s.start].matches('\n').count() + 1;
-                format!(" (line {line})")
-            })
-            .unwrap_or_default();
-        Error::invalid(path, "scene", format!("{msg}{loc}"))
-    })?;
+    let dir = if base.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        base
+    };
+    parse_scene_in(text, path, base, &AssetRoot::new(dir)?)
+}
+
+/// `parse_scene` with assets allowed anywhere under `root`.
+pub fn parse_scene_in(text: &str, path: &Path, base: &Path, root: &AssetRoot) -> Result<Scene> {
+    let value: toml::Table = toml::from_str(text).map_err(|e| toml_error(e, text, path))?;
+    check_array_lengths(&toml::Value::Table(value), "", path)?;
+    let file: SceneFile = toml::from_str(text).map_err(|e| toml_error(e, text, path))?;
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, text.as_bytes());
     let mut volumes = Vec::new();
     for (i, v) in file.volume.iter().enumerate() {
         let field = format!("volume[{i}]");
-        volumes.push(load_volume(v, &field, path, base, &mut hash)?);
+        volumes.push(load_volume(v, &field, path, base, root, &mut hash)?);
     }
     let mut meshes = Vec::new();
     let mut lights = file.light.clone();
@@ -242,7 +254,7 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     let mut file_camera = None;
     for (i, m) in file.mesh.iter().enumerate() {
         let field = format!("mesh[{i}]");
-        let loaded = crate::import::load_mesh_entry(m, &field, base, &mut hash)
+        let loaded = crate::import::load_mesh_entry(m, &field, base, root, &mut hash)
             .map_err(|e| e.in_file(path))?;
         meshes.extend(loaded.meshes);
         lights.extend(loaded.lights);
@@ -273,7 +285,8 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         } = l
         {
             let field = format!("light[{i}].map");
-            let img = crate::import::envmap::load_envmap(&resolve(base, m), &field, &mut hash)?;
+            let mp = root.resolve(base, m, path, &field)?;
+            let img = crate::import::envmap::load_envmap(&mp, &field, &mut hash)?;
             *image = Some(std::sync::Arc::new(img));
         }
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
@@ -293,12 +306,50 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     Ok(scene)
 }
 
-fn resolve(base: &Path, p: &Path) -> PathBuf {
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        base.join(p)
+/// A TOML error as one line with its line number.
+fn toml_error(e: toml::de::Error, text: &str, path: &Path) -> Error {
+    let msg = e.message().trim().replace('\n', "; ");
+    let loc = e
+        .span()
+        .map(|s| {
+            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+            format!(" (line {line})")
+        })
+        .unwrap_or_default();
+    Error::invalid(path, "scene", format!("{msg}{loc}"))
+}
+
+/// Every key takes at most 3 numbers but a transform's `matrix` (16): serde
+/// reads the first 3 of a longer array and drops the rest, so a 4th value
+/// (a typo, or RGBA where RGB is meant) is refused here, naming the key.
+fn check_array_lengths(v: &toml::Value, key: &str, path: &Path) -> Result<()> {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                let sub = if key.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{key}.{k}")
+                };
+                check_array_lengths(x, &sub, path)?;
+            }
+        }
+        toml::Value::Array(a) => {
+            let tables = a.iter().all(|x| x.is_table());
+            if !tables && a.len() > 3 && !key.ends_with("matrix") {
+                return Err(Error::invalid(
+                    path,
+                    key,
+                    format!("takes at most 3 values, got {}", a.len()),
+                ));
+            }
+            for (i, x) in a.iter().enumerate() {
+                check_array_lengths(x, &format!("{key}[{i}]"), path)?;
+            }
+        }
+        _ => {}
     }
+    Ok(())
 }
 
 /// Fold a referenced file's bytes into the scene hash.
@@ -308,7 +359,7 @@ pub fn hash_file(hash: &mut u64, path: &Path) -> Result<()> {
 
 /// Read a referenced file once: its bytes, folded into the scene hash too.
 pub fn read_hashed(hash: &mut u64, path: &Path) -> Result<Vec<u8>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::import::assets::read_capped(path, crate::limits::MAX_BINARY_BYTES)?;
     *hash = crate::scene::fnv1a(*hash, &bytes);
     Ok(bytes)
 }
@@ -318,6 +369,7 @@ fn load_volume(
     field: &str,
     path: &Path,
     base: &Path,
+    root: &AssetRoot,
     hash: &mut u64,
 ) -> Result<Region> {
     let set = |f: &str| format!("{field}.{f}");
@@ -325,12 +377,21 @@ fn load_volume(
     non_negative3(&set("sigma_a"), v.sigma_a).map_err(wrap)?;
     non_negative3(&set("sigma_s"), v.sigma_s).map_err(wrap)?;
     non_negative3(&set("le"), v.le).map_err(wrap)?;
-    if !(v.density_scale.is_finite() && v.density_scale >= 0.0) {
-        return Err(Error::invalid(
-            path,
-            set("density_scale"),
-            format!("must be finite and >= 0, got {}", v.density_scale),
-        ));
+    crate::scene::settings::scale_factor(&set("density_scale"), v.density_scale).map_err(wrap)?;
+    // The products the render uses, not only the inputs.
+    for (key, c) in [("sigma_a", v.sigma_a), ("sigma_s", v.sigma_s), ("le", v.le)] {
+        let scaled = c.map(|x| x * v.density_scale);
+        if scaled.iter().any(|x| !(*x <= crate::limits::MAX_VALUE)) {
+            return Err(Error::invalid(
+                path,
+                set("density_scale"),
+                format!(
+                    "{} × {key} {c:?} exceeds {:e}",
+                    v.density_scale,
+                    crate::limits::MAX_VALUE
+                ),
+            ));
+        }
     }
     let phase = v.phase.to_phase(&set("phase")).map_err(wrap)?;
     let to_world = v.transform.to_affine(&set("transform")).map_err(wrap)?;
@@ -442,7 +503,7 @@ fn load_volume(
                 )
             })?;
             let user = extent_from_keys()?;
-            let (d, vdb, file_ext) = load_grid(v, src, field, path, base, hash)?;
+            let (d, vdb, file_ext) = load_grid(v, src, field, path, base, root, hash)?;
             (d, vdb, user.unwrap_or(file_ext), user.is_none())
         }
     };
@@ -489,7 +550,7 @@ fn load_volume(
         Some(Density::Sparse(g)) if grow => extent.union(&g.world_bounds()),
         _ => extent,
     };
-    Ok(Region {
+    let region = Region {
         density,
         emission,
         extent,
@@ -498,7 +559,83 @@ fn load_volume(
         sigma_s: Vec3A::from(v.sigma_s) * k,
         phase,
         colour,
-    })
+    };
+    check_region_range(&region, v, field, path)?;
+    Ok(region)
+}
+
+/// Derived values of a volume within range: its world box (the transform's
+/// scale and translation applied), and σt and le at its densest point, and
+/// the optical depth across it, which tracking pays for in steps per ray.
+fn check_region_range(r: &Region, v: &VolumeEntry, field: &str, path: &Path) -> Result<()> {
+    use crate::limits::{MAX_COORD, MAX_OPTICAL_DEPTH, MAX_VALUE};
+    let set = |f: &str| format!("{field}.{f}");
+    let ext = r.extent;
+    if !(ext.min.abs().max_element() <= MAX_COORD && ext.max.abs().max_element() <= MAX_COORD) {
+        let key = if v.min.is_some() { "max" } else { "density" };
+        return Err(Error::invalid(
+            path,
+            set(key),
+            format!("the volume's extent reaches beyond ±{MAX_COORD:e}"),
+        ));
+    }
+    let wb = r.world_bounds();
+    if !(wb.min.abs().max_element() <= MAX_COORD && wb.max.abs().max_element() <= MAX_COORD) {
+        return Err(Error::invalid(
+            path,
+            set("transform"),
+            format!("places the volume beyond ±{MAX_COORD:e}"),
+        ));
+    }
+    let dmax = max_density(&r.density, &ext);
+    let sigma_t = r.sigma_t().max_element() * dmax;
+    let le = Vec3A::from(v.le).max_element() * v.density_scale * dmax;
+    let key = if v.density_scale != 1.0 {
+        "density_scale"
+    } else if r.sigma_s.max_element() >= r.sigma_a.max_element() {
+        "sigma_s"
+    } else {
+        "sigma_a"
+    };
+    if !(sigma_t <= MAX_VALUE && le <= MAX_VALUE) {
+        return Err(Error::invalid(
+            path,
+            set(if le > MAX_VALUE { "le" } else { key }),
+            format!("σt or le at the densest point (density {dmax}) exceeds {MAX_VALUE:e}"),
+        ));
+    }
+    let depth = sigma_t * wb.diagonal().length();
+    if !(depth <= MAX_OPTICAL_DEPTH) {
+        return Err(Error::invalid(
+            path,
+            set(key),
+            format!(
+                "optical depth {depth:e} across the volume is over {MAX_OPTICAL_DEPTH:e} \
+                 (a ray would take that many tracking steps; the volume is opaque long before)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The largest density value of a field over its extent.
+fn max_density(d: &Density, ext: &Bounds3) -> f32 {
+    match d {
+        Density::Constant => 1.0,
+        Density::Dense(g) => g.data.iter().fold(0.0, |m, &x| m.max(x)),
+        Density::Sparse(g) => g.value_stats().map_or(0.0, |s| s.1.max(0.0)),
+        Density::Exponential(e) => {
+            // a·e^(−b·h) is largest at a corner of the box (h is linear).
+            let corners = (0..8).map(|i| {
+                Vec3A::new(
+                    if i & 1 == 0 { ext.min.x } else { ext.max.x },
+                    if i & 2 == 0 { ext.min.y } else { ext.max.y },
+                    if i & 4 == 0 { ext.min.z } else { ext.max.z },
+                )
+            });
+            corners.map(|c| e.density(ext, c)).fold(0.0, f32::max)
+        }
+    }
 }
 
 /// `albedo_grid` and `emission_color_grid`: vec3 grids of the volume's VDB
@@ -553,6 +690,7 @@ fn load_grid(
     field: &str,
     path: &Path,
     base: &Path,
+    root: &AssetRoot,
     hash: &mut u64,
 ) -> Result<(Density, Option<PathBuf>, Bounds3)> {
     let dfield = format!("{field}.density");
@@ -565,9 +703,11 @@ fn load_grid(
                     "grid names belong to vdb sources",
                 ));
             }
-            let rp = resolve(base, raw_path);
+            let rp = root.resolve(base, raw_path, path, &format!("{dfield}.raw"))?;
             let side = raw::read_sidecar(&rp)?.unwrap_or_default();
             let spec = src.spec.over(&side);
+            // The file's size against its dims before a byte is read.
+            raw::check_size(&rp, &spec, &dfield)?;
             let bytes = read_hashed(hash, &rp)?;
             let g = raw::load_raw_from(&rp, &bytes, &spec, &dfield)?;
             let ext = Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max));
@@ -581,7 +721,7 @@ fn load_grid(
                     "raw keys (dims, dtype, ...) do not apply to a vdb source",
                 ));
             }
-            let vp = resolve(base, vdb_path);
+            let vp = root.resolve(base, vdb_path, path, &format!("{dfield}.vdb"))?;
             // Streamed: the file is never held whole; the emission's grids
             // are streamed from the same file later.
             let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)

@@ -97,7 +97,7 @@ fn open_scan<'a>(path: &Path, mut src: Src<'a>) -> Result<(Src<'a>, FileScan)> {
 }
 
 fn open_file(path: &Path) -> Result<(Src<'static>, FileScan)> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = crate::import::assets::open(path)?;
     open_scan(path, Src::file(f).map_err(|e| Error::io(path, e))?)
 }
 

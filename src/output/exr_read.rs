@@ -85,6 +85,7 @@ pub(crate) fn exr_error(path: &Path, e: exr::error::Error) -> Error {
 /// Every part, channel and attribute of `path`, samples in their stored type
 /// (merge copies them bit for bit; `read_exr` converts to f32).
 pub fn read_flat(path: &Path) -> Result<FlatImage> {
+    check_header(path)?;
     read()
         .no_deep_data()
         .largest_resolution_level()
@@ -93,6 +94,103 @@ pub fn read_flat(path: &Path) -> Result<FlatImage> {
         .all_attributes()
         .from_file(path)
         .map_err(|e| exr_error(path, e))
+}
+
+/// The sizes a file's headers claim, checked before its pixels are read:
+/// windows not inverted (the exr crate swaps an inverted box's corners and
+/// reads on), within `limits::MAX_IMAGE_PIXELS`, all channels as f32 within
+/// `limits::MAX_IMAGE_BYTES`, and no more decoded bytes than any EXR
+/// compression could pack into the file (a one-byte change to a window
+/// would otherwise allocate gigabytes).
+pub fn check_header(path: &Path) -> Result<()> {
+    use crate::limits::{MAX_EXR_RATIO, MAX_IMAGE_BYTES, MAX_IMAGE_PIXELS};
+    let len = crate::import::assets::regular_file(path)?;
+    let raw = crate::output::exr_header::read_header(path)?;
+    for name in ["displayWindow", "dataWindow"] {
+        let Some(a) = raw.get(name) else { continue };
+        if a.value.len() != 16 {
+            return Err(Error::invalid(path, name, "is not a box2i (16 bytes)"));
+        }
+        let v: Vec<i64> = a
+            .value
+            .chunks_exact(4)
+            .map(|c| i32::from_le_bytes([c[0], c[1], c[2], c[3]]) as i64)
+            .collect();
+        let (w, h) = (v[2] - v[0] + 1, v[3] - v[1] + 1);
+        if w < 1 || h < 1 {
+            return Err(Error::invalid(
+                path,
+                name,
+                format!(
+                    "is inverted ({} {} {} {}: the maximum is below the minimum)",
+                    v[0], v[1], v[2], v[3]
+                ),
+            ));
+        }
+        if (w * h) as u64 > MAX_IMAGE_PIXELS {
+            return Err(Error::invalid(
+                path,
+                name,
+                format!("{w}x{h} is more than {MAX_IMAGE_PIXELS} pixels"),
+            ));
+        }
+    }
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| exr_error(path, e))?;
+    let (mut decoded, mut stored) = (0u64, 0u64);
+    let mut union: Option<(i64, i64, i64, i64)> = None;
+    for (i, h) in meta.headers.iter().enumerate() {
+        let px = h.layer_size.x() as u64 * h.layer_size.y() as u64;
+        if px > MAX_IMAGE_PIXELS {
+            return Err(Error::invalid(
+                path,
+                format!("part {i} dataWindow"),
+                format!(
+                    "{}x{} is more than {MAX_IMAGE_PIXELS} pixels",
+                    h.layer_size.x(),
+                    h.layer_size.y()
+                ),
+            ));
+        }
+        let n = h.channels.list.len() as u64;
+        decoded += px * n * 4;
+        stored += px
+            * h.channels
+                .list
+                .iter()
+                .map(|c| c.sample_type.bytes_per_sample() as u64)
+                .sum::<u64>();
+        let p = h.own_attributes.layer_position;
+        let (x0, y0) = (p.x() as i64, p.y() as i64);
+        let (x1, y1) = (x0 + h.layer_size.x() as i64, y0 + h.layer_size.y() as i64);
+        union = Some(match union {
+            None => (x0, y0, x1, y1),
+            Some(u) => (u.0.min(x0), u.1.min(y0), u.2.max(x1), u.3.max(y1)),
+        });
+    }
+    // Parts of different windows are placed in their union (`read_exr`).
+    if let Some((x0, y0, x1, y1)) = union {
+        let channels: u64 = meta
+            .headers
+            .iter()
+            .map(|h| h.channels.list.len() as u64)
+            .sum();
+        decoded = decoded.max(((x1 - x0) * (y1 - y0)) as u64 * channels * 4);
+    }
+    if decoded > MAX_IMAGE_BYTES {
+        return Err(Error::invalid(
+            path,
+            "dataWindow",
+            format!("the channels take {decoded} bytes decoded, more than {MAX_IMAGE_BYTES}"),
+        ));
+    }
+    if stored > len.saturating_mul(MAX_EXR_RATIO) {
+        return Err(Error::invalid(
+            path,
+            "dataWindow",
+            format!("claims {stored} bytes of pixels, more than a {len}-byte file can hold"),
+        ));
+    }
+    Ok(())
 }
 
 /// The bit patterns of a channel's samples, whatever their type: what

@@ -121,6 +121,12 @@ impl RenderSettings {
         if self.spp == 0 {
             return Err(Error::setting("spp", "must be at least 1"));
         }
+        if self.spp > crate::limits::MAX_SPP {
+            return Err(Error::setting(
+                "spp",
+                format!("{} is more than {}", self.spp, crate::limits::MAX_SPP),
+            ));
+        }
         if let Some(c) = self.crop {
             let ok = c.iter().all(|v| v.is_finite() && (0.0..=1.0).contains(v))
                 && c[0] < c[1]
@@ -131,6 +137,36 @@ impl RenderSettings {
                     format!("needs 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1, got {c:?}"),
                 ));
             }
+        }
+        Ok(())
+    }
+}
+
+impl RenderSettings {
+    /// The pixel window of this render of a `width`×`height` frame.
+    pub fn window(&self, width: u32, height: u32) -> [u32; 4] {
+        match (self.window, self.crop) {
+            (Some(w), _) => w,
+            (None, Some(c)) => crop_window(width, height, c),
+            (None, None) => [0, width, 0, height],
+        }
+    }
+
+    /// `validate`, and the render's total camera samples (spp × window
+    /// pixels) within `limits::MAX_SAMPLES`.
+    pub fn validate_frame(&self, width: u32, height: u32) -> Result<()> {
+        self.validate()?;
+        let [x0, x1, y0, y1] = self.window(width, height);
+        let pixels = (x1.saturating_sub(x0)) as u64 * (y1.saturating_sub(y0)) as u64;
+        let samples = pixels * self.spp as u64;
+        if samples > crate::limits::MAX_SAMPLES {
+            return Err(Error::setting(
+                "spp",
+                format!(
+                    "{} spp × {pixels} pixels is {samples} camera samples, more than 2^40",
+                    self.spp
+                ),
+            ));
         }
         Ok(())
     }
@@ -166,12 +202,8 @@ pub fn render(
     rs: &RenderSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<(Film, RenderStats)> {
-    rs.validate()?;
-    let window = match (rs.window, rs.crop) {
-        (Some(w), _) => w,
-        (None, Some(c)) => crop_window(prep.width, prep.height, c),
-        (None, None) => [0, prep.width, 0, prep.height],
-    };
+    rs.validate_frame(prep.width, prep.height)?;
+    let window = rs.window(prep.width, prep.height);
     let [x0, x1, y0, y1] = window;
     let mut tiles = Vec::new();
     for ty in (y0..y1).step_by(TILE as usize) {
@@ -231,6 +263,18 @@ pub fn render(
     let film = film
         .into_inner()
         .expect("no render thread panics holding the film");
+    // The last guard: no render ends "successfully" with a NaN or an
+    // infinity in any AOV (Z's +inf, "no surface", is a value).
+    if let Some((aov, x, y, v)) = film.first_non_finite() {
+        return Err(Error::setting(
+            "render",
+            format!(
+                "AOV {} is {v} at pixel ({x}, {y}): the scene's values overflow f32 \
+                 (lower the coefficients, radiances or scales)",
+                aov.display_name()
+            ),
+        ));
+    }
     Ok((film, stats))
 }
 

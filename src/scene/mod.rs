@@ -47,7 +47,35 @@ impl Scene {
                 ),
             ));
         }
+        self.validate_meshes()?;
         self.validate_steps()
+    }
+
+    /// Vertices finite and within `limits::MAX_COORD` (the BVH builder and
+    /// every intersection square coordinates), indices in range.
+    fn validate_meshes(&self) -> crate::error::Result<()> {
+        use crate::limits::MAX_COORD;
+        for m in &self.meshes {
+            let field = || format!("mesh {:?}", m.name);
+            if let Some(p) = m
+                .positions
+                .iter()
+                .find(|p| !p.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORD))
+            {
+                return Err(crate::error::Error::setting(
+                    field(),
+                    format!("vertex {p:?} is not finite or beyond ±{MAX_COORD:e}"),
+                ));
+            }
+            let n = m.positions.len();
+            if let Some(k) = m.indices.iter().flatten().find(|&&k| k as usize >= n) {
+                return Err(crate::error::Error::setting(
+                    field(),
+                    format!("index {k} out of range ({n} vertices)"),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Translucent meshes are shaded with the dipole and its pre-pass (not

@@ -166,6 +166,7 @@ impl CameraSettings {
                 for (field, v) in [("camera.xmag", self.xmag), ("camera.ymag", self.ymag)] {
                     if let Some(v) = v {
                         positive(field, v)?;
+                        finite3(field, [v; 3])?;
                     }
                 }
             }
@@ -187,6 +188,15 @@ impl CameraSettings {
             return Err(Error::setting(
                 "camera.up",
                 "is parallel to the viewing direction",
+            ));
+        }
+        // Derived values, not only inputs: a frame that does not normalise
+        // (vectors too small or too far apart in scale) gives NaN rays.
+        let (r, u, f) = self.basis();
+        if !(r.is_finite() && u.is_finite() && f.is_finite()) {
+            return Err(Error::setting(
+                "camera.up",
+                "gives no finite camera frame with camera.from and camera.to",
             ));
         }
         Ok(())
@@ -212,19 +222,50 @@ fn default_spp() -> u32 {
 
 impl FilmSettings {
     pub fn validate(&self) -> Result<()> {
+        use crate::limits::{MAX_FILM_AXIS, MAX_FILM_BYTES, MAX_SPP};
         for (field, v) in [("film.width", self.width), ("film.height", self.height)] {
             if v == 0 {
                 return Err(Error::setting(field, "must be at least 1 pixel"));
             }
-            if v > 1 << 16 {
-                return Err(Error::setting(field, format!("{v} is larger than 65536")));
+            if v > MAX_FILM_AXIS {
+                return Err(Error::setting(
+                    field,
+                    format!("{v} is larger than {MAX_FILM_AXIS}"),
+                ));
             }
+        }
+        // The total, not each axis: the film's samples and the planes written
+        // from them.
+        let bytes = self.width as u64 * self.height as u64 * film_bytes_per_pixel();
+        if bytes > MAX_FILM_BYTES {
+            return Err(Error::setting(
+                "film.width",
+                format!(
+                    "{}x{} needs {:.1} GiB of film (limit {} GiB)",
+                    self.width,
+                    self.height,
+                    bytes as f64 / (1u64 << 30) as f64,
+                    MAX_FILM_BYTES >> 30
+                ),
+            ));
         }
         if self.spp == 0 {
             return Err(Error::setting("film.spp", "must be at least 1"));
         }
+        if self.spp > MAX_SPP {
+            return Err(Error::setting(
+                "film.spp",
+                format!("{} is more than {MAX_SPP}", self.spp),
+            ));
+        }
         Ok(())
     }
+}
+
+/// Film bytes per pixel: one accumulated sample and every AOV channel as f32
+/// (at most 32 channels in the EXR).
+pub fn film_bytes_per_pixel() -> u64 {
+    std::mem::size_of::<crate::film::AovSample>() as u64 + 32 * 4
 }
 
 /// Which volume integrator renders the scene.
@@ -430,21 +471,46 @@ impl TransformSettings {
     }
 }
 
+/// A finite point or vector within `limits::MAX_COORD` (a coordinate of
+/// 1e20 overflows every product of two coordinates to inf).
 pub fn finite3(field: &str, v: [f32; 3]) -> Result<()> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::setting(field, format!("must be finite, got {v:?}")))
+    use crate::limits::MAX_COORD;
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(Error::setting(field, format!("must be finite, got {v:?}")));
     }
+    if v.iter().any(|x| x.abs() > MAX_COORD) {
+        return Err(Error::setting(
+            field,
+            format!("must be finite and within ±{MAX_COORD:e}, got {v:?}"),
+        ));
+    }
+    Ok(())
 }
 
+/// A coefficient or radiance: finite, >= 0 and at most `limits::MAX_VALUE`.
 pub fn non_negative3(field: &str, v: [f32; 3]) -> Result<()> {
-    if v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+    use crate::limits::MAX_VALUE;
+    if v.iter()
+        .all(|x| x.is_finite() && *x >= 0.0 && *x <= MAX_VALUE)
+    {
         Ok(())
     } else {
         Err(Error::setting(
             field,
-            format!("must be finite and >= 0, got {v:?}"),
+            format!("must be finite, >= 0 and at most {MAX_VALUE:e}, got {v:?}"),
+        ))
+    }
+}
+
+/// A scale factor: finite, >= 0 and at most `limits::MAX_VALUE`.
+pub fn scale_factor(field: &str, v: f32) -> Result<()> {
+    use crate::limits::MAX_VALUE;
+    if v.is_finite() && (0.0..=MAX_VALUE).contains(&v) {
+        Ok(())
+    } else {
+        Err(Error::setting(
+            field,
+            format!("must be finite, >= 0 and at most {MAX_VALUE:e}, got {v}"),
         ))
     }
 }

@@ -20,6 +20,7 @@ pub use extensions::{HONOURED as HONOURED_EXTENSIONS, READ as READ_EXTENSIONS};
 pub use materials::{subsurface_from_volume, MaterialInfo};
 
 use crate::error::{Error, Result};
+use crate::import::assets::AssetRoot;
 use crate::import::obj::{read_tobj, to_world_mesh, DEFAULT_GREY};
 use crate::scene::{LightSettings, TriangleMesh};
 
@@ -42,14 +43,22 @@ pub struct GltfScene {
 /// and are computed (area-weighted) when a primitive has none. Triangle
 /// lists, strips and fans are read; images are never decoded.
 pub fn load_gltf(path: &Path, to_world: &Affine3A) -> Result<GltfScene> {
-    Ok(read_scene(path, to_world)?.0)
+    load_gltf_in(path, to_world, &AssetRoot::of_input(path)?)
+}
+
+/// `load_gltf` with its buffer files allowed anywhere under `root`.
+pub fn load_gltf_in(path: &Path, to_world: &Affine3A, root: &AssetRoot) -> Result<GltfScene> {
+    Ok(read_scene(path, to_world, root)?.0)
 }
 
 /// Parses the document, checks its extensions and loads its buffers, with
 /// panics caught (a dependency's panic is caught at the importer boundary,
 /// ARCHITECTURE.md). Returns the warnings about unread extensions.
-fn open(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>, Vec<String>)> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+fn open(
+    path: &Path,
+    root: &AssetRoot,
+) -> Result<(gltf::Document, Vec<gltf::buffer::Data>, Vec<String>)> {
+    let bytes = crate::import::assets::read_capped(path, crate::limits::MAX_BINARY_BYTES)?;
     let base = path.parent().unwrap_or(Path::new("."));
     let caught = |what: &str| {
         Error::invalid(
@@ -58,18 +67,70 @@ fn open(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>, Vec<Str
             format!("the glTF {what} panicked (corrupt file)"),
         )
     };
-    let g = std::panic::catch_unwind(|| gltf::Gltf::from_slice_without_validation(&bytes))
+    let g = crate::error::catch_panic(|| gltf::Gltf::from_slice_without_validation(&bytes))
         .map_err(|_| caught("parser"))?
         .map_err(|e| Error::invalid(path, gltf_field(&e), e.to_string()))?;
-    std::panic::catch_unwind(|| extensions::validate(path, &g.document))
+    crate::error::catch_panic(|| extensions::validate(path, &g.document))
         .map_err(|_| caught("validator"))??;
     let warnings = extensions::check(path, &g.document)?;
     let doc = g.document;
     let blob = g.blob;
-    let buffers = std::panic::catch_unwind(|| gltf::import_buffers(&doc, Some(base), blob))
+    check_buffer_uris(path, &doc, base, root)?;
+    let buffers = crate::error::catch_panic(|| gltf::import_buffers(&doc, Some(base), blob))
         .map_err(|_| caught("buffer loader"))?
         .map_err(|e| Error::invalid(path, gltf_field(&e), e.to_string()))?;
     Ok((doc, buffers, warnings))
+}
+
+/// Every external buffer lies inside the asset root and is a regular file
+/// no larger than murk reads whole, checked before the crate opens it.
+fn check_buffer_uris(
+    path: &Path,
+    doc: &gltf::Document,
+    base: &Path,
+    root: &AssetRoot,
+) -> Result<()> {
+    for b in doc.buffers() {
+        let gltf::buffer::Source::Uri(uri) = b.source() else {
+            continue;
+        };
+        if uri.starts_with("data:") {
+            continue;
+        }
+        let field = format!("buffers[{}].uri", b.index());
+        let decoded = percent_decode(uri);
+        let p = root.resolve(base, Path::new(&decoded), path, &field)?;
+        let len = crate::import::assets::regular_file(&p)?;
+        if len > crate::limits::MAX_BINARY_BYTES {
+            return Err(Error::invalid(
+                path,
+                field,
+                format!("{len} bytes is too large"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// RFC 3986 percent-decoding of a relative URI reference (glTF 2.0 §3.1:
+/// buffer URIs are URIs, so `%20` is a space).
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
 }
 
 fn gltf_field(e: &gltf::Error) -> String {
@@ -142,20 +203,19 @@ fn check_tree(path: &Path, doc: &gltf::Document, scene: &gltf::Scene) -> Result<
 fn read_scene(
     path: &Path,
     to_world: &Affine3A,
+    root: &AssetRoot,
 ) -> Result<(GltfScene, Vec<GltfCamera>, Vec<ExtrasInfo>)> {
-    let (doc, buffers, warnings) = open(path)?;
+    let (doc, buffers, warnings) = open(path, root)?;
     // Belt and braces: the accessors are checked before the crate reads
     // them, and a panic left in its readers is still an error, not a crash.
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        walk_scene(path, to_world, &doc, &buffers, warnings)
-    }))
-    .unwrap_or_else(|_| {
-        Err(Error::invalid(
-            path,
-            "gltf",
-            "the glTF reader panicked (corrupt file)",
-        ))
-    })
+    crate::error::catch_panic(|| walk_scene(path, to_world, &doc, &buffers, warnings))
+        .unwrap_or_else(|_| {
+            Err(Error::invalid(
+                path,
+                "gltf",
+                "the glTF reader panicked (corrupt file)",
+            ))
+        })
 }
 
 /// One node's local transform, or an error naming it: matrices must be
@@ -426,7 +486,7 @@ pub fn mesh_info(path: &Path) -> Result<MeshFileInfo> {
     match ext.as_str() {
         "obj" => {
             let scene = crate::import::obj::load_obj(path, &Affine3A::IDENTITY)?;
-            let (_, mats) = read_tobj(path)?;
+            let (_, mats) = read_tobj(path, &AssetRoot::of_input(path)?)?;
             let materials = mats
                 .unwrap_or_default()
                 .into_iter()
@@ -443,7 +503,8 @@ pub fn mesh_info(path: &Path) -> Result<MeshFileInfo> {
             })
         }
         "gltf" | "glb" => {
-            let (scene, cameras, extras) = read_scene(path, &Affine3A::IDENTITY)?;
+            let (scene, cameras, extras) =
+                read_scene(path, &Affine3A::IDENTITY, &AssetRoot::of_input(path)?)?;
             Ok(MeshFileInfo {
                 format: ext,
                 meshes: scene.meshes.iter().map(summary).collect(),

@@ -9,12 +9,9 @@
 //! half-float blocks get one (`scan::normalized`); it drops root-level
 //! tiles, so those come from the walk; it panics on some input, caught here.
 
-use std::cell::Cell;
 use std::collections::BTreeMap;
 use std::io::Cursor;
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
-use std::sync::Once;
 
 use super::scan::{self, V_NODE_MASK_COMPRESSION};
 use super::source::Src;
@@ -70,29 +67,9 @@ pub fn streamed(path: &Path, bytes: &[u8], name: &str) -> Result<ActiveTree> {
     Ok(t)
 }
 
-thread_local!(static QUIET: Cell<bool> = const { Cell::new(false) });
-
-/// Run `f`, turning a panic inside vdb-rs into `Err(message)`; the default
-/// panic message is silenced for this thread only.
+/// Run `f`, turning a panic inside vdb-rs into `Err(message)`, silenced.
 fn guarded<T>(f: impl FnOnce() -> T) -> std::result::Result<T, String> {
-    static HOOK: Once = Once::new();
-    HOOK.call_once(|| {
-        let prev = std::panic::take_hook();
-        std::panic::set_hook(Box::new(move |info| {
-            if !QUIET.with(Cell::get) {
-                prev(info)
-            }
-        }));
-    });
-    QUIET.with(|q| q.set(true));
-    let r = catch_unwind(AssertUnwindSafe(f));
-    QUIET.with(|q| q.set(false));
-    r.map_err(|p| {
-        p.downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| p.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into())
-    })
+    crate::error::catch_panic(f)
 }
 
 /// vdb-rs's `ActiveTree` of float grid `name`, after the streaming walk

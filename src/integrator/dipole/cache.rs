@@ -103,7 +103,7 @@ pub fn read(
     seed: u64,
     groups: &[Group],
 ) -> Result<Vec<Vec<IrradiancePoint>>> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = crate::import::assets::read_capped(path, crate::limits::MAX_BINARY_BYTES)?;
     let mut r = Reader {
         b: &bytes,
         at: 0,

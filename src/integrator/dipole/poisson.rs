@@ -48,7 +48,7 @@ impl Default for PoissonParams {
             min_dist: 0.25,
             max_rejections: 2000,
             area_samples_per_point: 256,
-            max_points: 4_000_000,
+            max_points: crate::limits::MAX_PREPASS_POINTS as usize,
         }
     }
 }
@@ -269,7 +269,8 @@ pub fn poisson_points(
         return Err(Error::setting(
             "integrator.min_sample_distance",
             format!(
-                "{d} is too small for {:.4} units² of translucent surface (up to {bound:.0} points, limit {})",
+                "{d} is too small for {:.4} units² of translucent surface (up to {bound:.0} points, limit {}): \
+                 set a larger min_sample_distance, or check the subsurface material's scale (it shrinks the mean free path the default derives from)",
                 surf.total, params.max_points
             ),
         ));

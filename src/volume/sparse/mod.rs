@@ -342,7 +342,7 @@ impl SparseGrid {
             .ok_or_else(|| Error::setting("grid", "has no active voxels"))?;
         let dims = [0, 1, 2].map(|i| (hi[i] as i64 - lo[i] as i64 + 1) as usize);
         let n = dims[0] as u128 * dims[1] as u128 * dims[2] as u128;
-        if n > 1 << 30 {
+        if n > crate::limits::MAX_DENSE_VOXELS as u128 {
             return Err(Error::setting(
                 "grid",
                 format!("active box {dims:?} is too large to densify ({n} voxels > 2^30)"),

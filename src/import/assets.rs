@@ -1,0 +1,231 @@
+//! Where an input may be read from: regular files only (never a FIFO or a
+//! device such as /dev/zero), of a size checked before reading, and, for a
+//! file another file names (a grid, a mesh, a glTF buffer, an OBJ mtllib),
+//! inside the asset root: the folder of the top-level input, widened with
+//! `--asset-root DIR`.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// The size of `path`, refused unless it is a regular file (after symlinks).
+pub fn regular_file(path: &Path) -> Result<u64> {
+    let m = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !m.is_file() {
+        let what = if m.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a device, FIFO or socket)"
+        };
+        return Err(Error::invalid(path, "file", format!("is {what}")));
+    }
+    Ok(m.len())
+}
+
+/// Open a regular file for streaming.
+pub fn open(path: &Path) -> Result<std::fs::File> {
+    regular_file(path)?;
+    std::fs::File::open(path).map_err(|e| Error::io(path, e))
+}
+
+/// Read a regular file whole, refusing one over `cap` bytes before reading.
+pub fn read_capped(path: &Path, cap: u64) -> Result<Vec<u8>> {
+    let len = regular_file(path)?;
+    if len > cap {
+        return Err(Error::invalid(
+            path,
+            "file",
+            format!("is {len} bytes, more than the {cap} murk reads whole"),
+        ));
+    }
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut bytes = Vec::with_capacity(len as usize);
+    // `take`: a file growing while read still stops at the cap.
+    f.take(cap)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    Ok(bytes)
+}
+
+/// A text input read whole (capped at `limits::MAX_TEXT_BYTES`).
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = read_capped(path, crate::limits::MAX_TEXT_BYTES)?;
+    String::from_utf8(bytes).map_err(|e| {
+        Error::invalid(
+            path,
+            "file",
+            format!("is not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        )
+    })
+}
+
+/// The folders assets may be read from (canonical paths).
+#[derive(Clone, Debug)]
+pub struct AssetRoot {
+    dirs: Vec<PathBuf>,
+}
+
+impl AssetRoot {
+    /// The folder `dir` alone.
+    pub fn new(dir: &Path) -> Result<AssetRoot> {
+        Ok(AssetRoot {
+            dirs: vec![canonical_dir(dir)?],
+        })
+    }
+
+    /// The default root of a top-level input: its folder.
+    pub fn of_input(input: &Path) -> Result<AssetRoot> {
+        AssetRoot::new(parent(input))
+    }
+
+    /// Also allow assets under `dir` (`--asset-root DIR`).
+    pub fn widen(&mut self, dir: &Path) -> Result<()> {
+        self.dirs.push(canonical_dir(dir)?);
+        Ok(())
+    }
+
+    /// The path of an asset `p` named by field `field` of `file`, relative
+    /// to `base` when not absolute; refused when it is a URI, does not exist,
+    /// is not a regular file or lies (after symlinks) outside the root.
+    /// An empty `file` makes the error a setting error, for the caller to
+    /// attach its file (`Error::in_file`).
+    pub fn resolve(&self, base: &Path, p: &Path, file: &Path, field: &str) -> Result<PathBuf> {
+        let err = |msg: String| {
+            if file.as_os_str().is_empty() {
+                Error::setting(field, msg)
+            } else {
+                Error::invalid(file, field, msg)
+            }
+        };
+        let text = p.to_string_lossy();
+        if text.contains("://") || text.starts_with("file:") {
+            return Err(err(format!(
+                "{text:?} is a URI; give a path inside the asset root"
+            )));
+        }
+        let joined = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            base.join(p)
+        };
+        let real = joined.canonicalize().map_err(|e| Error::io(&joined, e))?;
+        if !self.dirs.iter().any(|d| real.starts_with(d)) {
+            return Err(err(format!(
+                "{} is outside the asset root {} (widen it with --asset-root DIR)",
+                p.display(),
+                self.describe()
+            )));
+        }
+        regular_file(&joined)?;
+        Ok(joined)
+    }
+
+    fn describe(&self) -> String {
+        self.dirs
+            .iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+fn parent(p: &Path) -> &Path {
+    match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+fn canonical_dir(dir: &Path) -> Result<PathBuf> {
+    let d = dir.canonicalize().map_err(|e| Error::io(dir, e))?;
+    if !d.is_dir() {
+        return Err(Error::invalid(dir, "asset root", "is not a folder"));
+    }
+    Ok(d)
+}
+
+/// Refuse writing `out` when it is one of `inputs` (the same file by
+/// canonical path, or by device and inode through another name).
+pub fn refuse_overwrite(out: &Path, inputs: &[&Path]) -> Result<()> {
+    let Ok(o) = std::fs::metadata(out) else {
+        return Ok(()); // a new file overwrites nothing
+    };
+    for i in inputs {
+        let same = match (out.canonicalize(), i.canonicalize()) {
+            (Ok(a), Ok(b)) if a == b => true,
+            _ => same_inode(&o, i),
+        };
+        if same {
+            return Err(Error::invalid(
+                out,
+                "output",
+                format!("is the input {}; write elsewhere", i.display()),
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(unix)]
+fn same_inode(o: &std::fs::Metadata, i: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    std::fs::metadata(i).is_ok_and(|m| m.dev() == o.dev() && m.ino() == o.ino())
+}
+
+#[cfg(not(unix))]
+fn same_inode(_: &std::fs::Metadata, _: &Path) -> bool {
+    false
+}
+
+/// Refuse an output path whose extension is not one of `exts` (lowercase).
+pub fn check_extension(out: &Path, exts: &[&str], what: &str) -> Result<()> {
+    let ext = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    if exts.contains(&ext.as_str()) {
+        return Ok(());
+    }
+    let want: Vec<String> = exts.iter().map(|e| format!(".{e}")).collect();
+    Err(Error::invalid(
+        out,
+        "output",
+        format!("{what} writes {}, not {:?}", want.join(" or "), ext),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn root_refuses_escapes_and_special_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("show");
+        std::fs::create_dir(&sub).unwrap();
+        std::fs::write(sub.join("a.raw"), b"x").unwrap();
+        std::fs::write(dir.path().join("secret"), b"x").unwrap();
+        let root = AssetRoot::new(&sub).unwrap();
+        let f = sub.join("s.toml");
+        assert!(root.resolve(&sub, Path::new("a.raw"), &f, "k").is_ok());
+        for bad in [
+            "../secret",
+            "/etc/passwd",
+            "file:///etc/passwd",
+            "/dev/zero",
+        ] {
+            let e = root
+                .resolve(&sub, Path::new(bad), &f, "volume[0].density.raw")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("volume[0].density.raw"), "{bad}: {e}");
+        }
+        let mut wide = root.clone();
+        wide.widen(dir.path()).unwrap();
+        assert!(wide.resolve(&sub, Path::new("../secret"), &f, "k").is_ok());
+        assert!(regular_file(Path::new("/dev/zero")).is_err());
+        assert!(read_capped(&sub.join("a.raw"), 0).is_err());
+    }
+}

@@ -1,0 +1,41 @@
+//! Size caps, checked on totals before anything is allocated or read, so a
+//! corrupt header or a typo is refused with its field named instead of
+//! aborting on a huge allocation or running for days (README "Limits").
+
+/// Film pixels per axis.
+pub const MAX_FILM_AXIS: u32 = 1 << 16;
+/// Bytes the film may take: the accumulated samples plus the EXR planes
+/// written from them (every AOV channel as f32).
+pub const MAX_FILM_BYTES: u64 = 8 << 30;
+/// Samples per pixel.
+pub const MAX_SPP: u32 = 1 << 20;
+/// Camera samples of one render: spp × pixels of the window.
+pub const MAX_SAMPLES: u64 = 1 << 40;
+/// Worker threads (`--threads`).
+pub const MAX_THREADS: usize = 4096;
+/// |coordinate| of anything placed in the world (camera, vertices, boxes,
+/// lights): beyond this, products of two coordinates leave f32's range.
+pub const MAX_COORD: f32 = 1e12;
+/// Any coefficient, radiance or intensity after its scale (σa, σs, le,
+/// light intensities): beyond this a pixel's sum can overflow f32.
+pub const MAX_VALUE: f32 = 1e15;
+/// Optical depth of a volume's densest point across its extent (σt·diagonal):
+/// tracking takes about that many steps per ray through it.
+pub const MAX_OPTICAL_DEPTH: f32 = 1e7;
+/// Voxels of a dense grid (a .raw file, or a VDB converted to one): 4 GiB of f32.
+pub const MAX_DENSE_VOXELS: u64 = 1 << 30;
+/// Bytes of a text input read whole (scene TOML, sidecar, OBJ, MTL, glTF JSON).
+pub const MAX_TEXT_BYTES: u64 = 1 << 30;
+/// Bytes of a binary input read whole (a GLB, a glTF buffer, a cache).
+pub const MAX_BINARY_BYTES: u64 = 4 << 30;
+/// Pixels of an EXR read by merge, diff or preview.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 28;
+/// Decoded bytes of an EXR read by merge, diff or preview (all channels as f32).
+pub const MAX_IMAGE_BYTES: u64 = 4 << 30;
+/// No EXR compression packs more than this many decoded bytes into one
+/// stored byte (deflate's limit is 1032:1): a header claiming more is corrupt.
+pub const MAX_EXR_RATIO: u64 = 2048;
+/// Irradiance points of the dipole pre-pass, as bounded from the surface
+/// area and the minimum distance before any dart is thrown (about a minute
+/// of pre-pass on two cores).
+pub const MAX_PREPASS_POINTS: u64 = 1 << 18;
