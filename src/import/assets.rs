@@ -1,8 +1,9 @@
 //! Where an input may be read from: regular files only (never a FIFO or a
 //! device such as /dev/zero), of a size checked before reading, and, for a
 //! file another file names (a grid, a mesh, a glTF buffer, an OBJ mtllib),
-//! inside the asset root: the folder of the top-level input, widened with
-//! `--asset-root DIR`.
+//! inside the asset root: by default the folder holding the top-level
+//! input's folder (so `job/scenes/s.toml` reads `job/vdb/x.vdb`, the layout
+//! of `fixtures/`), widened with `--asset-root DIR`.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -74,9 +75,14 @@ impl AssetRoot {
         })
     }
 
-    /// The default root of a top-level input: its folder.
+    /// The default root of a top-level input: the folder above its own
+    /// (sibling asset folders resolve; `../../` and absolute paths
+    /// elsewhere do not).
     pub fn of_input(input: &Path) -> Result<AssetRoot> {
-        AssetRoot::new(parent(input))
+        let dir = canonical_dir(parent(input))?;
+        Ok(AssetRoot {
+            dirs: vec![dir.parent().map_or(dir.clone(), Path::to_path_buf)],
+        })
     }
 
     /// Also allow assets under `dir` (`--asset-root DIR`).

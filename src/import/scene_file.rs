@@ -227,14 +227,9 @@ pub fn load_scene_in(path: &Path, root: &AssetRoot) -> Result<Scene> {
 }
 
 /// Parse scene text; `path` names it in errors, `base` resolves relative
-/// paths and is the asset root.
+/// paths and gives the default asset root (`AssetRoot::of_input`).
 pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
-    let dir = if base.as_os_str().is_empty() {
-        Path::new(".")
-    } else {
-        base
-    };
-    parse_scene_in(text, path, base, &AssetRoot::new(dir)?)
+    parse_scene_in(text, path, base, &AssetRoot::of_input(&base.join("scene"))?)
 }
 
 /// `parse_scene` with assets allowed anywhere under `root`.
