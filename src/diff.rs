@@ -139,8 +139,8 @@ pub struct LayerDiff {
     /// Pixels where any channel of the layer warns / fails.
     pub warn_pixels: u64,
     pub fail_pixels: u64,
-    /// Pixels where a channel is NaN, or infinite but not the same infinity
-    /// in both: any fails the layer, whatever the tolerances.
+    /// Pixels where a channel is NaN in either image: any fails the layer,
+    /// whatever the tolerances (an unmatched infinity fails its pixel).
     pub non_finite_pixels: u64,
     pub verdict: Verdict,
 }
@@ -160,7 +160,7 @@ pub struct DiffReport {
 
 /// Difference of two samples: identical values (equal infinities too)
 /// differ by 0; a NaN (even against a NaN) or an infinity against anything
-/// else by inf, which fails the comparison outright (`non_finite`).
+/// else by inf, which fails the pixel (a NaN the whole comparison).
 #[inline]
 fn sample_diff(a: f32, b: f32) -> f32 {
     if a == b {
@@ -276,7 +276,9 @@ pub fn diff(a: &ExrImage, b: &ExrImage, s: &DiffSettings) -> Result<DiffReport> 
             for i in 0..n {
                 let (x, y) = (pa[i], pb[i]);
                 let d = sample_diff(x, y);
-                if d == f32::INFINITY && !(x.is_finite() && y.is_finite()) {
+                // NaN fails outright; an unmatched infinity (Z's "no
+                // surface" against a hit at a silhouette) fails the pixel.
+                if x.is_nan() || y.is_nan() {
                     l_bad[i] = true;
                 }
                 let dd = d as f64;
@@ -403,7 +405,7 @@ impl fmt::Display for DiffReport {
             if l.non_finite_pixels > 0 {
                 writeln!(
                     f,
-                    "  layer {}: {} pixels hold NaN or an unmatched infinity",
+                    "  layer {}: {} pixels hold NaN",
                     shown(&l.layer),
                     l.non_finite_pixels
                 )?;

@@ -85,7 +85,7 @@ fn check_same(first: &Tile, t: &Tile) -> Result<()> {
     };
     if a.attributes.display_window != b.attributes.display_window {
         return mismatch(
-            "displayWindow",
+            "display window",
             bounds(&b.attributes.display_window),
             bounds(&a.attributes.display_window),
         );

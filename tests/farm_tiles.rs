@@ -196,6 +196,8 @@ fn missing_overlapping_and_mismatched_tiles_are_refused() {
         .replace("sigma_s = [0.12, 0.12, 0.12]", "sigma_s = [0.2, 0.2, 0.2]");
     std::fs::write(&edited, text).unwrap();
     let hash = dir.join("hash.exr");
+    // In a temp folder, naming the fixture mesh: widen the asset root.
+    let fixtures = scene().parent().unwrap().parent().unwrap().to_path_buf();
     ok(&run(&[
         "render",
         s(&edited),
@@ -205,6 +207,8 @@ fn missing_overlapping_and_mismatched_tiles_are_refused() {
         "3/4",
         "-o",
         s(&hash),
+        "--asset-root",
+        s(&fixtures),
     ]));
     refused(
         &[&t[..3], &[hash]].concat(),

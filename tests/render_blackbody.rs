@@ -294,11 +294,15 @@ fn bad_emission_keys_name_the_field() {
     let d = tempfile::tempdir().unwrap();
     let (toml, out) = (d.path().join("fire.toml"), d.path().join("out.exr"));
     std::fs::write(&toml, bb("grid = \"temperature\", cutoff = -1")).unwrap();
+    // The scene sits in a temp folder and names the fixture VDB: widen the root.
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
     let o = farm_util::run(&[
         "render",
         toml.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
+        "--asset-root",
+        fixtures,
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");

@@ -431,11 +431,14 @@ albedo_grid = "Cd"
     let d = tempfile::tempdir().unwrap();
     let (toml, out) = (d.path().join("rgb.toml"), d.path().join("out.exr"));
     std::fs::write(&toml, smoke("sigma_s = [1, 1, 1]\nalbedo_grid = \"flame\"")).unwrap();
+    // The scene sits in a temp folder and names the fixture VDB: widen the root.
     let (code, _, err) = common::run_murk(&[
         "render",
         toml.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
+        "--asset-root",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures"),
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(

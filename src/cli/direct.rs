@@ -193,12 +193,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     non_negative3("sigma-a", sigma_a)?;
     non_negative3("sigma-s", sigma_s)?;
     let k = a.density_scale.unwrap_or(1.0);
-    if !(k.is_finite() && k >= 0.0) {
-        return Err(Error::setting(
-            "density-scale",
-            format!("must be finite and >= 0, got {k}"),
-        ));
-    }
+    crate::scene::settings::scale_factor("density-scale", k)?;
     let phase = match a.g {
         None => PhaseFunction::Isotropic,
         Some(g) => {

@@ -93,6 +93,9 @@ pub fn asset_root(
     input: &std::path::Path,
     extra: &[std::path::PathBuf],
 ) -> Result<crate::import::assets::AssetRoot> {
+    // The input itself first: a missing file is named as such, and a FIFO
+    // or device is refused before anything opens it.
+    crate::import::assets::regular_file(input)?;
     let mut root = crate::import::assets::AssetRoot::of_input(input)?;
     for d in extra {
         root.widen(d)?;

@@ -61,13 +61,19 @@ pub fn read_text(path: &Path) -> Result<String> {
     })
 }
 
-/// The folders assets may be read from (canonical paths).
+/// The folders assets may be read from (canonical paths); none: anywhere.
 #[derive(Clone, Debug)]
 pub struct AssetRoot {
     dirs: Vec<PathBuf>,
 }
 
 impl AssetRoot {
+    /// No containment (the library's `parse_scene`/`load_scene`, whose
+    /// caller chose the files): only URIs and special files are refused.
+    pub fn any() -> AssetRoot {
+        AssetRoot { dirs: Vec::new() }
+    }
+
     /// The folder `dir` alone.
     pub fn new(dir: &Path) -> Result<AssetRoot> {
         Ok(AssetRoot {
@@ -115,8 +121,10 @@ impl AssetRoot {
         } else {
             base.join(p)
         };
-        let real = joined.canonicalize().map_err(|e| Error::io(&joined, e))?;
-        if !self.dirs.iter().any(|d| real.starts_with(d)) {
+        let real = joined
+            .canonicalize()
+            .map_err(|e| err(format!("{}: {e}", joined.display())))?;
+        if !self.dirs.is_empty() && !self.dirs.iter().any(|d| real.starts_with(d)) {
             return Err(err(format!(
                 "{} is outside the asset root {} (widen it with --asset-root DIR)",
                 p.display(),

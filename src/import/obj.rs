@@ -24,7 +24,7 @@ pub struct ObjScene {
 /// are computed (area-weighted). Each object's `usemtl` maps to
 /// `Material::Diffuse { color: Kd }`, or 0.8 grey when there is none.
 pub fn load_obj(path: &Path, to_world: &Affine3A) -> Result<ObjScene> {
-    load_obj_in(path, to_world, &AssetRoot::of_input(path)?)
+    load_obj_in(path, to_world, &AssetRoot::any())
 }
 
 /// `load_obj` with its `mtllib` files allowed anywhere under `root`.

@@ -213,10 +213,10 @@ pub enum MaterialKind {
     Subsurface,
 }
 
-/// Read and validate a scene file into the IR; its assets must lie in its
-/// own folder.
+/// Read and validate a scene file into the IR, its assets wherever it says
+/// (the CLI confines them with `load_scene_in`).
 pub fn load_scene(path: &Path) -> Result<Scene> {
-    load_scene_in(path, &AssetRoot::of_input(path)?)
+    load_scene_in(path, &AssetRoot::any())
 }
 
 /// `load_scene` with assets allowed anywhere under `root`.
@@ -227,9 +227,9 @@ pub fn load_scene_in(path: &Path, root: &AssetRoot) -> Result<Scene> {
 }
 
 /// Parse scene text; `path` names it in errors, `base` resolves relative
-/// paths and gives the default asset root (`AssetRoot::of_input`).
+/// paths (assets anywhere, as `load_scene`).
 pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
-    parse_scene_in(text, path, base, &AssetRoot::of_input(&base.join("scene"))?)
+    parse_scene_in(text, path, base, &AssetRoot::any())
 }
 
 /// `parse_scene` with assets allowed anywhere under `root`.

@@ -497,7 +497,7 @@ pub fn non_negative3(field: &str, v: [f32; 3]) -> Result<()> {
     } else {
         Err(Error::setting(
             field,
-            format!("must be finite, >= 0 and at most {MAX_VALUE:e}, got {v:?}"),
+            format!("must be finite and >= 0, at most {MAX_VALUE:e}, got {v:?}"),
         ))
     }
 }
@@ -510,7 +510,7 @@ pub fn scale_factor(field: &str, v: f32) -> Result<()> {
     } else {
         Err(Error::setting(
             field,
-            format!("must be finite, >= 0 and at most {MAX_VALUE:e}, got {v}"),
+            format!("must be finite and >= 0, at most {MAX_VALUE:e}, got {v}"),
         ))
     }
 }

@@ -43,7 +43,7 @@ pub struct GltfScene {
 /// and are computed (area-weighted) when a primitive has none. Triangle
 /// lists, strips and fans are read; images are never decoded.
 pub fn load_gltf(path: &Path, to_world: &Affine3A) -> Result<GltfScene> {
-    load_gltf_in(path, to_world, &AssetRoot::of_input(path)?)
+    load_gltf_in(path, to_world, &AssetRoot::any())
 }
 
 /// `load_gltf` with its buffer files allowed anywhere under `root`.
