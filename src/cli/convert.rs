@@ -1,4 +1,5 @@
-//! `murk convert IN OUT`: VDB → raw (+ sidecar) and raw → VDB.
+//! `murk convert IN OUT`: VDB → raw (+ sidecar) and raw → VDB; to .usda in
+//! `convert_usda.rs`.
 //!
 //! Extent convention. A dense raw grid of n voxels over [min, max] puts
 //! voxel i's centre at min + (i + 0.5)·(max − min)/n (CONVENTIONS.md,
@@ -42,6 +43,9 @@ pub struct ConvertArgs {
     /// raw → VDB: voxels at or below this value stay inactive [0: only exact zeros].
     #[arg(long, allow_hyphen_values = true)]
     pub threshold: Option<f32>,
+    /// VDB sequence → .usda: frames FIRST-LAST of the input's #### pattern.
+    #[arg(long)]
+    pub frames: Option<String>,
 }
 
 /// A dense grid with its world extent, x fastest.
@@ -120,7 +124,30 @@ pub fn run(a: ConvertArgs) -> Result<i32> {
 
 /// Do the conversion; returns the summary line.
 pub fn convert(a: &ConvertArgs) -> Result<String> {
-    match (ext(&a.input).as_str(), ext(&a.output).as_str()) {
+    let (i, o) = (ext(&a.input), ext(&a.output));
+    if a.frames.is_some() && (i.as_str(), o.as_str()) != ("vdb", "usda") {
+        return Err(Error::setting(
+            "frames",
+            "applies to a VDB sequence → .usda",
+        ));
+    }
+    if o == "usda" {
+        for (given, flag) in [
+            (a.grid.is_some(), "grid"),
+            (a.compression.is_some(), "compression"),
+            (a.threshold.is_some(), "threshold"),
+        ] {
+            if given {
+                return Err(Error::setting(
+                    flag,
+                    "does not apply to a conversion to .usda",
+                ));
+            }
+        }
+    }
+    match (i.as_str(), o.as_str()) {
+        ("vdb", "usda") => super::convert_usda::vdb_to_usda(&a.input, &a.output, a.frames.as_deref()),
+        ("toml", "usda") => super::convert_usda::scene_to_usda(&a.input, &a.output),
         ("vdb", "raw") => {
             for (given, flag) in [
                 (a.compression.is_some(), "compression"),
@@ -191,13 +218,13 @@ pub fn convert(a: &ConvertArgs) -> Result<String> {
             ))
         }
         (i, o) => Err(Error::invalid(
-            if matches!(i, "vdb" | "raw") {
+            if matches!(i, "vdb" | "raw" | "toml") {
                 &a.output
             } else {
                 &a.input
             },
             "extension",
-            format!("cannot convert .{i} to .{o}: supported are .vdb → .raw and .raw → .vdb"),
+            format!("cannot convert .{i} to .{o}: supported are .vdb → .raw, .raw → .vdb, .vdb → .usda and .toml → .usda"),
         )),
     }
 }

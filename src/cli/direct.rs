@@ -77,7 +77,7 @@ fn parse_rgb(s: &str) -> std::result::Result<[f32; 3], String> {
 
 impl DirectArgs {
     /// The flags given, by name (for the error when a scene file is used).
-    fn given(&self) -> Vec<&'static str> {
+    pub(crate) fn given(&self) -> Vec<&'static str> {
         let mut v = Vec::new();
         let flags = [
             (self.view.is_some(), "--view"),

@@ -18,6 +18,9 @@ pub struct InfoArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// USD stage flags (--frame: the time code read).
+    #[command(flatten)]
+    pub usd: super::usd::UsdArgs,
 }
 
 /// Said of every VDB: what the vdb-rs 0.6 reader cannot tell murk.
@@ -72,6 +75,8 @@ pub enum FileInfo {
     Vdb(VdbFileInfo),
     Raw(RawFileInfo),
     Mesh(MeshReport),
+    #[cfg(feature = "usd")]
+    Usd(Box<crate::import::usd::StageInfo>),
 }
 
 /// Read `path` (kind picked by extension) into its report.
@@ -94,10 +99,14 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
             file,
             info: mesh_info(path)?,
         })),
+        #[cfg(feature = "usd")]
+        "usd" | "usda" | "usdc" | "usdz" => usd_info(path, &Default::default()),
+        #[cfg(not(feature = "usd"))]
+        "usd" | "usda" | "usdc" | "usdz" => Err(super::usd::not_built(path)),
         e => Err(Error::invalid(
             path,
             "extension",
-            format!("{e:?}: info reads .vdb, .raw, .gltf, .glb and .obj"),
+            format!("{e:?}: info reads .vdb, .raw, .gltf, .glb, .obj and USD stages (.usd, .usda, .usdc, .usdz)"),
         )),
     }
 }
@@ -140,8 +149,29 @@ fn raw_info(path: &Path) -> Result<RawFileInfo> {
     })
 }
 
+/// A stage's report at the `--frame` of `usd`.
+#[cfg(feature = "usd")]
+fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
+    crate::import::usd::stage_info(path, &usd.options()).map(|i| FileInfo::Usd(Box::new(i)))
+}
+
 pub fn run(a: InfoArgs) -> Result<i32> {
-    let info = file_info(&a.file)?;
+    let info = if super::usd::is_usd(&a.file) {
+        if a.usd.camera.is_some() {
+            return Err(Error::setting(
+                "camera",
+                "--camera applies to render, not to info",
+            ));
+        }
+        #[cfg(feature = "usd")]
+        let i = usd_info(&a.file, &a.usd)?;
+        #[cfg(not(feature = "usd"))]
+        let i = file_info(&a.file)?;
+        i
+    } else {
+        a.usd.only_for_usd(&a.file)?;
+        file_info(&a.file)?
+    };
     if a.json {
         println!(
             "{}",
@@ -235,6 +265,8 @@ pub fn text(info: &FileInfo) -> String {
             );
             let _ = writeln!(s, "  murk memory  {}", bytes(r.memory_bytes));
         }
+        #[cfg(feature = "usd")]
+        FileInfo::Usd(u) => s.push_str(&crate::import::usd::info_text(u)),
         FileInfo::Mesh(m) => {
             let i = &m.info;
             let tris: usize = i.meshes.iter().map(|x| x.triangles).sum();

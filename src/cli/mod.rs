@@ -2,6 +2,7 @@
 //! Every error prints as one line and exits with status 2.
 
 pub mod convert;
+mod convert_usda;
 mod diff;
 pub mod direct;
 mod farm;
@@ -10,6 +11,7 @@ mod merge;
 mod prepass;
 mod preview;
 mod render;
+pub mod usd;
 
 use clap::{Parser, Subcommand};
 
@@ -30,9 +32,9 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene file to a layered OpenEXR.
     Render(render::RenderArgs),
-    /// Describe a .vdb, .raw, .gltf, .glb or .obj file.
+    /// Describe a .vdb, .raw, .gltf, .glb, .obj file or a USD stage.
     Info(info::InfoArgs),
-    /// Convert .vdb → .raw (+ .raw.json sidecar) or .raw → .vdb.
+    /// Convert .vdb → .raw (+ .raw.json sidecar), .raw → .vdb, .vdb (sequence) or .toml → .usda.
     Convert(convert::ConvertArgs),
     /// Compare two EXRs per layer and channel (exit 0 pass, 1 fail, 2 error).
     Diff(diff::DiffArgs),

@@ -12,7 +12,7 @@ use crate::render::{render, Prepared, RenderSettings};
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Scene file (.toml), or a .vdb / .raw grid to render directly.
+    /// Scene file (.toml), a USD stage (.usd, .usda, .usdc, .usdz), or a .vdb / .raw grid to render directly.
     pub scene: PathBuf,
     /// Output EXR path.
     #[arg(short, long)]
@@ -35,6 +35,9 @@ pub struct RenderArgs {
     /// Direct-render flags (.vdb/.raw input), see cli/direct.rs.
     #[command(flatten)]
     pub direct: super::direct::DirectArgs,
+    /// USD stage flags (--frame, --camera), see cli/usd.rs.
+    #[command(flatten)]
+    pub usd: super::usd::UsdArgs,
     /// Farm tile: the 0-based I-th of N row bands as `I/N`, or only `N`
     /// with --tile-env. `{tile}` in --output becomes I.
     #[arg(long, conflicts_with = "crop")]
@@ -137,7 +140,7 @@ impl Progress {
 }
 
 pub fn run(a: RenderArgs) -> Result<i32> {
-    let scene = super::direct::load_render_input(&a.scene, &a.direct)?;
+    let scene = super::usd::load_render_input(&a.scene, &a.direct, &a.usd)?;
     let tile = tile_of(&a, scene.film.width, scene.film.height)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),

@@ -5,6 +5,8 @@ pub mod gltf;
 pub mod obj;
 pub mod raw;
 pub mod scene_file;
+#[cfg(feature = "usd")]
+pub mod usd;
 pub mod vdb;
 
 use std::path::Path;

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::Vec3A;
+use glam::{Affine3A, Vec3A};
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
@@ -15,21 +15,22 @@ use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
 use crate::volume::{Density, ExponentialDensity, Region};
 
+/// The scene file's tables as written (before any file they name is read).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SceneFile {
-    camera: CameraSettings,
-    film: FilmSettings,
+pub struct SceneFile {
+    pub camera: CameraSettings,
+    pub film: FilmSettings,
     #[serde(default)]
-    integrator: IntegratorSettings,
+    pub integrator: IntegratorSettings,
     #[serde(default)]
-    background: BackgroundSettings,
+    pub background: BackgroundSettings,
     #[serde(default)]
-    volume: Vec<VolumeEntry>,
+    pub volume: Vec<VolumeEntry>,
     #[serde(default)]
-    light: Vec<LightSettings>,
+    pub light: Vec<LightSettings>,
     #[serde(default)]
-    mesh: Vec<MeshEntry>,
+    pub mesh: Vec<MeshEntry>,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
@@ -85,7 +86,7 @@ pub struct PhaseSettings {
     pub k: Option<f32>,
 }
 
-#[derive(Clone, Copy, Debug, Deserialize, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, serde::Serialize, Default, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum PhaseKind {
     #[default]
@@ -211,17 +212,7 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
 
 /// Parse scene text; `path` names it in errors, `base` resolves relative paths.
 pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
-    let file: SceneFile = toml::from_str(text).map_err(|e| {
-        let msg = e.message().to_string();
-        let loc = e
-            .span()
-            .map(|s| {
-                let line = text[..s.start].matches('\n').count() + 1;
-                format!(" (line {line})")
-            })
-            .unwrap_or_default();
-        Error::invalid(path, "scene", format!("{msg}{loc}"))
-    })?;
+    let file = parse_tables(text, path)?;
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, text.as_bytes());
     let mut volumes = Vec::new();
     for (i, v) in file.volume.iter().enumerate() {
@@ -254,6 +245,21 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     Ok(scene)
 }
 
+/// The scene file's tables (`path` names it in errors), nothing read yet.
+pub fn parse_tables(text: &str, path: &Path) -> Result<SceneFile> {
+    toml::from_str(text).map_err(|e| {
+        let msg = e.message().to_string();
+        let loc = e
+            .span()
+            .map(|s| {
+                let line = text[..s.start].matches('\n').count() + 1;
+                format!(" (line {line})")
+            })
+            .unwrap_or_default();
+        Error::invalid(path, "scene", format!("{msg}{loc}"))
+    })
+}
+
 fn resolve(base: &Path, p: &Path) -> PathBuf {
     if p.is_absolute() {
         p.to_path_buf()
@@ -274,7 +280,9 @@ pub fn read_hashed(hash: &mut u64, path: &Path) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-fn load_volume(
+/// One `[[volume]]` entry into a region; `field` names it in errors, `base`
+/// resolves its grid paths, and every file read goes into `hash`.
+pub fn load_volume(
     v: &VolumeEntry,
     field: &str,
     path: &Path,
@@ -282,19 +290,7 @@ fn load_volume(
     hash: &mut u64,
 ) -> Result<Region> {
     let set = |f: &str| format!("{field}.{f}");
-    let wrap = |e: Error| e.in_file(path);
-    non_negative3(&set("sigma_a"), v.sigma_a).map_err(wrap)?;
-    non_negative3(&set("sigma_s"), v.sigma_s).map_err(wrap)?;
-    non_negative3(&set("le"), v.le).map_err(wrap)?;
-    if !(v.density_scale.is_finite() && v.density_scale >= 0.0) {
-        return Err(Error::invalid(
-            path,
-            set("density_scale"),
-            format!("must be finite and >= 0, got {}", v.density_scale),
-        ));
-    }
-    let phase = v.phase.to_phase(&set("phase")).map_err(wrap)?;
-    let to_world = v.transform.to_affine(&set("transform")).map_err(wrap)?;
+    let (phase, to_world) = check_volume(v, field, path)?;
     let only = |name: &str, present: bool, kind: &str| -> Result<()> {
         if present {
             Err(Error::invalid(
@@ -315,28 +311,7 @@ fn load_volume(
         only("density", v.density.is_some(), "non-grid")?;
         only("emission_grid", v.emission_grid.is_some(), "non-grid")?;
     }
-    let extent_from_keys = || -> Result<Option<Bounds3>> {
-        match (v.min, v.max) {
-            (None, None) => Ok(None),
-            (Some(lo), Some(hi)) => {
-                finite3(&set("min"), lo).map_err(wrap)?;
-                finite3(&set("max"), hi).map_err(wrap)?;
-                if (0..3).any(|i| !(hi[i] > lo[i])) {
-                    return Err(Error::invalid(
-                        path,
-                        set("max"),
-                        format!("must exceed min on every axis: min {lo:?}, max {hi:?}"),
-                    ));
-                }
-                Ok(Some(Bounds3::new(Vec3A::from(lo), Vec3A::from(hi))))
-            }
-            _ => Err(Error::invalid(
-                path,
-                set(if v.min.is_none() { "min" } else { "max" }),
-                "min and max go together",
-            )),
-        }
-    };
+    let extent_from_keys = || extent_keys(v, field, path);
     let (density, emission, extent) = match v.kind {
         VolumeKind::Homogeneous => {
             let ext = extent_from_keys()?.ok_or_else(|| {
@@ -398,12 +373,76 @@ fn load_volume(
             load_grid(v, src, field, path, base, hash, extent_from_keys()?)?
         }
     };
+    Ok(assemble_region(
+        v, phase, to_world, density, emission, extent,
+    ))
+}
+
+/// The checks of an entry's coefficients, phase and transform, done before
+/// any grid is read: its phase function and volume → world map.
+pub fn check_volume(
+    v: &VolumeEntry,
+    field: &str,
+    path: &Path,
+) -> Result<(PhaseFunction, Affine3A)> {
+    let set = |f: &str| format!("{field}.{f}");
+    let wrap = |e: Error| e.in_file(path);
+    non_negative3(&set("sigma_a"), v.sigma_a).map_err(wrap)?;
+    non_negative3(&set("sigma_s"), v.sigma_s).map_err(wrap)?;
+    non_negative3(&set("le"), v.le).map_err(wrap)?;
+    if !(v.density_scale.is_finite() && v.density_scale >= 0.0) {
+        return Err(Error::invalid(
+            path,
+            set("density_scale"),
+            format!("must be finite and >= 0, got {}", v.density_scale),
+        ));
+    }
+    let phase = v.phase.to_phase(&set("phase")).map_err(wrap)?;
+    let to_world = v.transform.to_affine(&set("transform")).map_err(wrap)?;
+    Ok((phase, to_world))
+}
+
+/// The entry's `min`/`max` extent, checked (None when neither is given).
+pub fn extent_keys(v: &VolumeEntry, field: &str, path: &Path) -> Result<Option<Bounds3>> {
+    let set = |f: &str| format!("{field}.{f}");
+    let wrap = |e: Error| e.in_file(path);
+    match (v.min, v.max) {
+        (None, None) => Ok(None),
+        (Some(lo), Some(hi)) => {
+            finite3(&set("min"), lo).map_err(wrap)?;
+            finite3(&set("max"), hi).map_err(wrap)?;
+            if (0..3).any(|i| !(hi[i] > lo[i])) {
+                return Err(Error::invalid(
+                    path,
+                    set("max"),
+                    format!("must exceed min on every axis: min {lo:?}, max {hi:?}"),
+                ));
+            }
+            Ok(Some(Bounds3::new(Vec3A::from(lo), Vec3A::from(hi))))
+        }
+        _ => Err(Error::invalid(
+            path,
+            set(if v.min.is_none() { "min" } else { "max" }),
+            "min and max go together",
+        )),
+    }
+}
+
+/// The region of a checked entry (`check_volume`) and its loaded densities.
+pub fn assemble_region(
+    v: &VolumeEntry,
+    phase: PhaseFunction,
+    to_world: Affine3A,
+    density: Density,
+    emission: Option<Density>,
+    extent: Bounds3,
+) -> Region {
     // σ(p) = scale·density(p)·σ_base: scaling the base values is the same
     // and leaves shared grid data untouched. Le follows the density unless a
     // separate emission grid drives it.
     let k = v.density_scale;
     let le_scale = if emission.is_some() { 1.0 } else { k };
-    Ok(Region {
+    Region {
         density,
         emission,
         extent,
@@ -412,7 +451,7 @@ fn load_volume(
         sigma_s: Vec3A::from(v.sigma_s) * k,
         le: Vec3A::from(v.le) * le_scale,
         phase,
-    })
+    }
 }
 
 fn load_grid(

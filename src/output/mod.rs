@@ -1,7 +1,8 @@
-//! Writers: EXR images and OpenVDB grids.
+//! Writers: EXR images, OpenVDB grids and USD text layers.
 
 pub mod exr;
 pub mod exr_read;
+pub mod usda;
 pub mod vdb;
 
 use std::io::Write;

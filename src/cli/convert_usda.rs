@@ -1,0 +1,225 @@
+//! `murk convert` to `.usda`: a VDB (or a `####` sequence with `--frames`)
+//! becomes a UsdVolVolume layer, a scene file a whole stage. Grid paths are
+//! written relative to the output's folder.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::output::usda::{self, GridField, VdbFrame};
+
+/// `1001-1010` (inclusive), or one frame.
+pub fn parse_frames(s: &str) -> Result<(i64, i64)> {
+    let bad = || Error::setting("frames", format!("{s:?}: want FIRST-LAST, e.g. 1001-1010"));
+    let (a, b) = match s.split_once('-') {
+        Some((a, b)) if !a.is_empty() => (a, b),
+        _ => (s, s),
+    };
+    let (a, b) = (
+        a.trim().parse::<i64>().map_err(|_| bad())?,
+        b.trim().parse::<i64>().map_err(|_| bad())?,
+    );
+    if b < a || b - a > 100_000 {
+        return Err(bad());
+    }
+    Ok((a, b))
+}
+
+/// The file of frame `n` of a `name.####.vdb` pattern: the run of `#` is the
+/// frame number, zero-padded to its length (Houdini's `$F4`).
+pub fn frame_path(pattern: &Path, n: i64) -> Result<PathBuf> {
+    let s = pattern.to_string_lossy();
+    let start = s.find('#').ok_or_else(|| {
+        Error::setting(
+            "frames",
+            format!(
+                "{}: --frames needs a #### pattern in the input name",
+                pattern.display()
+            ),
+        )
+    })?;
+    let len = s[start..].chars().take_while(|c| *c == '#').count();
+    if s[start + len..].contains('#') {
+        return Err(Error::setting(
+            "frames",
+            format!("{}: more than one run of #", pattern.display()),
+        ));
+    }
+    let num = if n < 0 {
+        format!("-{:0w$}", -n, w = len.saturating_sub(1))
+    } else {
+        format!("{n:0len$}")
+    };
+    Ok(PathBuf::from(format!(
+        "{}{num}{}",
+        &s[..start],
+        &s[start + len..]
+    )))
+}
+
+fn out_dir(output: &Path) -> Result<PathBuf> {
+    let dir = match output.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::canonicalize(&dir).map_err(|e| Error::io(output, e))
+}
+
+/// The fields and box of one VDB file.
+fn vdb_frame(path: &Path, time: f64, dir: &Path) -> Result<(Vec<GridField>, VdbFrame)> {
+    let grids = crate::import::vdb::list_grids(path)?;
+    if grids.is_empty() {
+        return Err(Error::invalid(path, "grids", "the file has no grids"));
+    }
+    let mut b = crate::math::Bounds3::EMPTY;
+    let mut fields = Vec::new();
+    for g in &grids {
+        if let Some((lo, hi)) = g.world_bbox {
+            b = b.union(&crate::math::Bounds3::new(lo.into(), hi.into()));
+        }
+        fields.push(GridField {
+            name: g.name.clone(),
+            data_type: usda::field_data_type(&g.value_type),
+            class: usda::field_class(&g.class).to_string(),
+        });
+    }
+    if b.is_empty() {
+        b = crate::math::Bounds3::new(glam::Vec3A::ZERO, glam::Vec3A::ZERO);
+    }
+    let abs = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
+    Ok((
+        fields,
+        VdbFrame {
+            time,
+            file: usda::relative(&abs, dir),
+            extent: b,
+        },
+    ))
+}
+
+/// `murk convert smoke.vdb smoke.usda` and `'smoke.####.vdb' --frames A-B`.
+pub fn vdb_to_usda(input: &Path, output: &Path, frames: Option<&str>) -> Result<String> {
+    let dir = out_dir(output)?;
+    let stem = output
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("volume");
+    let (fields, list) = match frames {
+        None => {
+            if input.to_string_lossy().contains('#') {
+                return Err(Error::setting(
+                    "frames",
+                    format!(
+                        "{}: a #### pattern needs --frames FIRST-LAST",
+                        input.display()
+                    ),
+                ));
+            }
+            let (f, fr) = vdb_frame(input, 1.0, &dir)?;
+            (f, vec![fr])
+        }
+        Some(s) => {
+            let (a, b) = parse_frames(s)?;
+            let paths: Vec<(i64, PathBuf)> = (a..=b)
+                .map(|n| frame_path(input, n).map(|p| (n, p)))
+                .collect::<Result<_>>()?;
+            let missing: Vec<String> = paths
+                .iter()
+                .filter(|(_, p)| !p.is_file())
+                .map(|(n, p)| format!("{n} ({})", p.display()))
+                .collect();
+            if !missing.is_empty() {
+                return Err(Error::invalid(
+                    input,
+                    "frames",
+                    format!(
+                        "{} of {} frames missing: {}",
+                        missing.len(),
+                        paths.len(),
+                        missing.join(", ")
+                    ),
+                ));
+            }
+            let mut fields: Option<(i64, Vec<GridField>)> = None;
+            let mut list = Vec::new();
+            for (n, p) in &paths {
+                let (f, fr) = vdb_frame(p, *n as f64, &dir)?;
+                match &fields {
+                    None => fields = Some((*n, f)),
+                    Some((first, g)) if *g != f => {
+                        let names = |v: &[GridField]| {
+                            v.iter()
+                                .map(|g| g.name.clone())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        };
+                        return Err(Error::invalid(
+                            p,
+                            "grids",
+                            format!(
+                                "frame {n} has grids [{}], frame {first} has [{}]",
+                                names(&f),
+                                names(g)
+                            ),
+                        ));
+                    }
+                    _ => {}
+                }
+                list.push(fr);
+            }
+            (fields.expect("at least one frame").1, list)
+        }
+    };
+    let text = usda::volume_layer(stem, &fields, &list, frames.is_some());
+    crate::output::write_atomic(output, text.as_bytes())?;
+    Ok(format!(
+        "wrote {} (Volume {:?}, {} field(s), {} frame(s))",
+        output.display(),
+        usda::identifier(stem),
+        fields.len(),
+        list.len()
+    ))
+}
+
+/// `murk convert scene.toml scene.usda`.
+pub fn scene_to_usda(input: &Path, output: &Path) -> Result<String> {
+    let dir = out_dir(output)?;
+    let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
+    let file = crate::import::scene_file::parse_tables(&text, input)?;
+    let scene = crate::import::scene_file::load_scene(input)?;
+    let base = input
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let base = std::fs::canonicalize(base).map_err(|e| Error::io(input, e))?;
+    let layer =
+        usda::scene::scene_layer(&scene, &file, &base, &dir).map_err(|e| e.in_file(input))?;
+    crate::output::write_atomic(output, layer.as_bytes())?;
+    Ok(format!(
+        "wrote {} ({} volume(s), {} mesh(es), {} light(s), camera /World/Camera)",
+        output.display(),
+        scene.volumes.len(),
+        scene.meshes.len(),
+        scene.lights.len()
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_patterns() {
+        assert_eq!(
+            frame_path(Path::new("a/s.####.vdb"), 7).unwrap(),
+            PathBuf::from("a/s.0007.vdb")
+        );
+        assert_eq!(
+            frame_path(Path::new("s.#.vdb"), 1001).unwrap(),
+            PathBuf::from("s.1001.vdb")
+        );
+        assert!(frame_path(Path::new("s.vdb"), 1).is_err());
+        assert_eq!(parse_frames("1001-1010").unwrap(), (1001, 1010));
+        assert_eq!(parse_frames("12").unwrap(), (12, 12));
+        assert!(parse_frames("10-1").is_err());
+    }
+}

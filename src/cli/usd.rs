@@ -1,0 +1,112 @@
+//! USD stages on the command line: `murk render shot.usd [--frame F]
+//! [--camera /path]` and `murk info shot.usd [--frame F]`. Warnings of the
+//! stage reader print here, one line each.
+
+use std::path::Path;
+
+use clap::Args;
+
+use crate::error::{Error, Result};
+use crate::scene::Scene;
+
+/// The flags of a USD stage; each is an error with any other input.
+#[derive(Args, Debug, Clone, Default)]
+pub struct UsdArgs {
+    /// USD: time code to read (time-sampled filePaths, transforms) [the stage's startTimeCode].
+    #[arg(long, allow_hyphen_values = true)]
+    pub frame: Option<f64>,
+    /// USD: path of the Camera prim to render through [RenderSettings' camera, else the first].
+    #[arg(long)]
+    pub camera: Option<String>,
+}
+
+impl UsdArgs {
+    fn given(&self) -> Option<&'static str> {
+        if self.frame.is_some() {
+            Some("--frame")
+        } else if self.camera.is_some() {
+            Some("--camera")
+        } else {
+            None
+        }
+    }
+
+    /// Refuse the flags for an input that is not a stage.
+    pub fn only_for_usd(&self, path: &Path) -> Result<()> {
+        match self.given() {
+            Some(f) => Err(Error::setting(
+                f.trim_start_matches('-'),
+                format!(
+                    "{f} applies to USD stages (.usd, .usda, .usdc, .usdz), not to {}",
+                    path.display()
+                ),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    #[cfg(feature = "usd")]
+    pub fn options(&self) -> crate::import::usd::UsdOptions {
+        crate::import::usd::UsdOptions {
+            frame: self.frame,
+            camera: self.camera.clone(),
+        }
+    }
+}
+
+/// `.usd`, `.usda`, `.usdc` or `.usdz`.
+pub fn is_usd(path: &Path) -> bool {
+    let e = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    matches!(e.as_str(), "usd" | "usda" | "usdc" | "usdz")
+}
+
+/// What `murk render INPUT` renders: a stage, or whatever the direct
+/// render's loader takes (scene files, grids).
+pub fn load_render_input(
+    path: &Path,
+    direct: &super::direct::DirectArgs,
+    usd: &UsdArgs,
+) -> Result<Scene> {
+    if !is_usd(path) {
+        usd.only_for_usd(path)?;
+        return super::direct::load_render_input(path, direct);
+    }
+    if let Some(f) = direct.given().first() {
+        return Err(Error::setting(
+            f.trim_start_matches('-'),
+            format!(
+                "{f} applies to a direct render of a .vdb/.raw file, not to the stage {} (author murk:* attributes instead)",
+                path.display()
+            ),
+        ));
+    }
+    load_stage(path, usd)
+}
+
+#[cfg(feature = "usd")]
+fn load_stage(path: &Path, usd: &UsdArgs) -> Result<Scene> {
+    let (scene, warnings) = crate::import::usd::load_stage(path, &usd.options())?;
+    for w in warnings {
+        eprintln!("murk: warning: {w}");
+    }
+    Ok(scene)
+}
+
+#[cfg(not(feature = "usd"))]
+fn load_stage(path: &Path, _: &UsdArgs) -> Result<Scene> {
+    Err(not_built(path))
+}
+
+/// The error of a murk built without the `usd` feature.
+#[cfg(not(feature = "usd"))]
+pub fn not_built(path: &Path) -> Error {
+    Error::invalid(
+        path,
+        "usd",
+        "this murk was built without the `usd` feature (cargo build --features usd)",
+    )
+}

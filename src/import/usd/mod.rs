@@ -1,0 +1,643 @@
+//! USD stages (.usda, .usdc, .usdz) → scene IR, read with the pure-Rust
+//! `openusd` 0.6 crate (feature `usd`). README.md, "USD", maps every schema
+//! and attribute; in short:
+//! - UsdVolVolume → one region (`volume.rs`), UsdGeomMesh → triangles with a
+//!   UsdPreviewSurface or `murk:subsurface:*` material (`mesh.rs`),
+//!   UsdGeomCamera → the camera (`camera.rs`), SphereLight / DistantLight →
+//!   point, spot and distant lights (`light.rs`), RenderSettings →
+//!   resolution, camera and `murk:*` film and integrator settings;
+//! - other prims murk cannot render are skipped with one warning line each;
+//! - murk renders in stage space (so the EXR's worldToCamera matches the
+//!   stage); `upAxis` orients the camera that frames a stage without one,
+//!   `metersPerUnit` sets the default subsurface `scale` (mm⁻¹ → stage units).
+//!
+//! openusd 0.6's gaps, handled here: a text layer with asset-valued time
+//! samples does not parse (a clear error suggests .usdc); resolved paths of
+//! time-sampled assets come back empty (resolved against the authoring
+//! layer in `read.rs`); only local-to-parent matrices exist (world
+//! transforms are composed in `read.rs`); a panic inside it is caught.
+
+mod camera;
+mod light;
+mod mesh;
+mod read;
+mod volume;
+
+use std::cell::Cell;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+use glam::Vec3A;
+use openusd::usd;
+use serde::Serialize;
+
+pub use camera::{camera_settings, CameraPrim, UsdLens};
+pub use light::{distant_factor, light_frame, LightPrim};
+pub use mesh::MeshPrim;
+pub use volume::{FieldPrim, VolumePrim, EMISSION_FIELDS};
+
+use crate::error::{Error, Result};
+use crate::math::Bounds3;
+use crate::scene::*;
+use read::Reader;
+
+/// What `murk info` says of every stage: openusd 0.6's limits.
+pub const USD_READER_NOTES: [&str; 3] = [
+    "openusd 0.6 cannot parse asset-valued time samples in a .usda layer: keep time-sampled filePaths in .usdc",
+    "openusd 0.6 leaves time-sampled asset paths unresolved; murk resolves them against the layer that authored them",
+    "openusd 0.6 gives local-to-parent transforms only; murk composes world transforms itself",
+];
+
+/// `--frame` and `--camera`.
+#[derive(Clone, Debug, Default)]
+pub struct UsdOptions {
+    /// Time code to read (default: the stage's startTimeCode).
+    pub frame: Option<f64>,
+    /// Camera prim path (default: RenderSettings' camera, else the first).
+    pub camera: Option<String>,
+}
+
+/// A RenderSettings prim's resolution, camera and murk:* settings.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RenderSettingsPrim {
+    pub path: String,
+    pub resolution: Option<[u32; 2]>,
+    pub camera: Option<String>,
+    pub aspect_ratio_conform_policy: String,
+    pub spp: Option<u32>,
+    pub seed: Option<u64>,
+    pub integrator: Option<String>,
+    pub step: Option<f32>,
+    pub shadow_step: Option<f32>,
+    pub max_error: Option<f32>,
+    pub min_sample_distance: Option<f32>,
+    pub background: Option<[f32; 3]>,
+}
+
+/// Everything murk reads from a stage, as `murk info` prints it.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageInfo {
+    pub file: String,
+    /// Always "usd".
+    pub format: String,
+    pub layers: Vec<String>,
+    pub up_axis: String,
+    pub meters_per_unit: f64,
+    pub start_time_code: f64,
+    pub end_time_code: f64,
+    /// The time code read.
+    pub time: f64,
+    pub default_prim: Option<String>,
+    pub volumes: Vec<VolumePrim>,
+    pub meshes: Vec<MeshPrim>,
+    pub cameras: Vec<CameraPrim>,
+    pub lights: Vec<LightPrim>,
+    pub render_settings: Option<RenderSettingsPrim>,
+    pub warnings: Vec<String>,
+    pub reader_notes: Vec<String>,
+}
+
+thread_local!(static QUIET: Cell<bool> = const { Cell::new(false) });
+
+/// Run `f`, turning a panic inside openusd into an error on `path` (the
+/// default panic message is silenced on this thread only).
+fn guard<T>(path: &Path, f: impl FnOnce() -> T) -> Result<T> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let prev = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |i| {
+            if !QUIET.with(Cell::get) {
+                prev(i)
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let r = catch_unwind(AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(false));
+    r.map_err(|p| {
+        let m = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".into());
+        Error::invalid(
+            path,
+            "usd",
+            format!("the USD reader (openusd 0.6) failed: {m}"),
+        )
+    })
+}
+
+/// The clear error for openusd 0.6's text-layer gap, or the parse error.
+fn open_error(layer: &Path, message: &str) -> Error {
+    if message.contains("AssetRef") {
+        return Error::invalid(
+            layer,
+            "timeSamples",
+            "asset-valued time samples (a time-sampled filePath) in a text layer are not readable \
+             by openusd 0.6, murk's USD reader; save this layer as .usdc (usdcat IN.usda -o OUT.usdc) \
+             and point to that",
+        );
+    }
+    Error::invalid(layer, "usd", message.to_string())
+}
+
+/// Open `path` and read every prim murk maps, at the options' time.
+pub fn read_stage(path: &Path, opts: &UsdOptions) -> Result<(Reader, StageInfo)> {
+    std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    let abs = std::path::absolute(path).map_err(|e| Error::io(path, e))?;
+    let s = abs.to_string_lossy().into_owned();
+    let stage =
+        guard(path, || usd::Stage::open(&s))?.map_err(|e| open_error(path, &format!("{e:#}")))?;
+    let time = opts.frame.unwrap_or_else(|| stage.start_time_code());
+    if !time.is_finite() {
+        return Err(Error::setting(
+            "frame",
+            format!("must be finite, got {time}"),
+        ));
+    }
+    let mut r = Reader::new(stage, abs.clone(), time);
+    let info = guard(path, || collect(&mut r, path))??;
+    Ok((r, info))
+}
+
+fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
+    let meta = |k: &str| r.stage.stage_metadata(k).ok().flatten();
+    let up_axis = match meta("upAxis") {
+        Some(openusd::sdf::Value::Token(t)) => t.as_str().to_string(),
+        Some(openusd::sdf::Value::String(t)) => t,
+        _ => "Y".into(),
+    };
+    // UsdGeom's fallback: centimetres.
+    let meters_per_unit = meta("metersPerUnit")
+        .as_ref()
+        .and_then(read::scalar)
+        .unwrap_or(0.01);
+    let mut prims = Vec::new();
+    r.stage
+        .traverse(usd::PrimPredicate::DEFAULT_PROXIES, |p| {
+            prims.push(p.as_str().to_string())
+        })
+        .map_err(|e| Error::invalid(path, "usd", format!("{e:#}")))?;
+    composition_errors(r)?;
+    let mut info = StageInfo {
+        file: path.display().to_string(),
+        format: "usd".into(),
+        layers: r.stage.layer_identifiers(),
+        up_axis,
+        meters_per_unit,
+        start_time_code: r.stage.start_time_code(),
+        end_time_code: r.stage.end_time_code(),
+        time: r.time,
+        default_prim: r.stage.default_prim().map(|t| t.as_str().to_string()),
+        volumes: Vec::new(),
+        meshes: Vec::new(),
+        cameras: Vec::new(),
+        lights: Vec::new(),
+        render_settings: None,
+        warnings: Vec::new(),
+        reader_notes: USD_READER_NOTES.iter().map(|s| s.to_string()).collect(),
+    };
+    let settings_path = match meta("renderSettingsPrimPath") {
+        Some(openusd::sdf::Value::String(s)) => Some(s),
+        _ => None,
+    };
+    let mut hidden: Vec<String> = Vec::new();
+    let mut subdivided = Vec::new();
+    for p in prims {
+        if hidden
+            .iter()
+            .any(|h| p.starts_with(h.as_str()) && p[h.len()..].starts_with('/'))
+        {
+            continue;
+        }
+        let vis = r.token(&p, "visibility")?;
+        let purpose = r.token(&p, "purpose")?;
+        if vis.as_deref() == Some("invisible")
+            || matches!(purpose.as_deref(), Some("guide" | "proxy"))
+        {
+            hidden.push(p);
+            continue;
+        }
+        let t = r.type_name(&p)?;
+        let apis = r.api_schemas(&p)?;
+        if !t.ends_with("Light")
+            && apis
+                .iter()
+                .any(|a| a.ends_with("LightAPI") && a != "LightListAPI")
+        {
+            r.warn(&p, "light APIs on geometry (mesh and volume lights) are not supported; it renders unlit");
+        }
+        match t.as_str() {
+            "Volume" => info.volumes.push(volume::read(r, &p)?),
+            "Mesh" => {
+                let m = mesh::read(r, &p)?;
+                if m.subdivision_scheme != "none" {
+                    subdivided.push(p.clone());
+                }
+                info.meshes.push(m);
+            }
+            "Camera" => info.cameras.push(camera::read(r, &p)?),
+            t if light::supported(t) => info.lights.push(light::read(r, &p, t)?),
+            "DomeLight" | "DomeLight_1" => r.warn(
+                &p,
+                "DomeLight: environment lighting comes with a later issue; skipped",
+            ),
+            t if t.ends_with("Light") => r.warn(
+                &p,
+                format!("{t}: murk has point, spot and distant lights only; skipped"),
+            ),
+            "RenderSettings" => {
+                let take = settings_path
+                    .as_ref()
+                    .map_or(info.render_settings.is_none(), |s| *s == p);
+                if take {
+                    info.render_settings = Some(render_settings(r, &p)?);
+                }
+            }
+            "" | "Xform" | "Scope" | "Material" | "Shader" | "NodeGraph" | "GeomSubset"
+            | "OpenVDBAsset" | "RenderProduct" | "RenderVar" | "RenderPass"
+            | "RenderSettingsBase" | "LightFilter" => {}
+            t => r.warn(
+                &p,
+                format!("{t} prims are not supported (murk renders Mesh and Volume); skipped"),
+            ),
+        }
+    }
+    if let Some(first) = subdivided.first().cloned() {
+        let n = subdivided.len();
+        r.warn(
+            &first,
+            format!("{n} mesh(es) ask for subdivision (subdivisionScheme); murk renders the control cage"),
+        );
+    }
+    composition_errors(r)?;
+    info.warnings = r.warnings.clone();
+    Ok(info)
+}
+
+/// A layer that did not load, or an arc that did not compose: one line
+/// naming the layer that introduced it and the prim.
+fn composition_errors(r: &Reader) -> Result<()> {
+    use openusd::pcp::Error as E;
+    let Some(e) = r.stage.composition_errors().into_iter().next() else {
+        return Ok(());
+    };
+    Err(match &e {
+        E::MalformedLayer {
+            asset_path,
+            introduced_by,
+            site_path,
+            reason,
+            ..
+        } if reason.contains("AssetRef") => {
+            let err = open_error(Path::new(asset_path), reason);
+            let msg = err.to_string();
+            Error::invalid(
+                introduced_by,
+                site_path.as_str(),
+                format!(
+                    "@{asset_path}@: {}",
+                    msg.split_once(": ").map_or(msg.as_str(), |x| x.1)
+                ),
+            )
+        }
+        E::UnresolvedLayer {
+            asset_path,
+            introduced_by,
+            site_path,
+            arc,
+        } => Error::invalid(
+            introduced_by,
+            site_path.as_str(),
+            format!("{arc:?} @{asset_path}@ not found"),
+        ),
+        E::MalformedLayer {
+            asset_path,
+            introduced_by,
+            site_path,
+            reason,
+            ..
+        } => Error::invalid(
+            introduced_by,
+            site_path.as_str(),
+            format!("@{asset_path}@ could not be read: {reason}"),
+        ),
+        other => Error::invalid(&r.root, "composition", other.to_string()),
+    })
+}
+
+fn render_settings(r: &Reader, p: &str) -> Result<RenderSettingsPrim> {
+    let resolution = match r.value(p, "resolution")? {
+        None => None,
+        Some(openusd::sdf::Value::Vec2i(v)) if v.x > 0 && v.y > 0 => Some([v.x as u32, v.y as u32]),
+        Some(_) => {
+            return Err(r.err(
+                &format!("{p}.resolution"),
+                "must be an int2 of positive sizes",
+            ))
+        }
+    };
+    let count = |name: &str| -> Result<Option<u64>> {
+        match r.int(p, name)? {
+            Some(v) if v < 0 => {
+                Err(r.err(&format!("{p}.{name}"), format!("must be >= 0, got {v}")))
+            }
+            v => Ok(v.map(|v| v as u64)),
+        }
+    };
+    Ok(RenderSettingsPrim {
+        path: p.to_string(),
+        resolution,
+        camera: r.targets(p, "camera")?.into_iter().next(),
+        aspect_ratio_conform_policy: r
+            .token(p, "aspectRatioConformPolicy")?
+            .unwrap_or_else(|| "expandAperture".into()),
+        spp: count("murk:spp")?.map(|v| v.min(u32::MAX as u64) as u32),
+        seed: count("murk:seed")?,
+        integrator: r.token(p, "murk:integrator")?,
+        step: r.f32(p, "murk:step")?,
+        shadow_step: r.f32(p, "murk:shadow_step")?,
+        max_error: r.f32(p, "murk:max_error")?,
+        min_sample_distance: r.f32(p, "murk:min_sample_distance")?,
+        background: r.rgb(p, "murk:background")?,
+    })
+}
+
+/// `murk info` of a stage (no grid is read).
+pub fn stage_info(path: &Path, opts: &UsdOptions) -> Result<StageInfo> {
+    read_stage(path, opts).map(|(_, i)| i)
+}
+
+/// The scene IR of a stage, and the warnings to print (one line each).
+pub fn load_stage(path: &Path, opts: &UsdOptions) -> Result<(Scene, Vec<String>)> {
+    let (r, info) = read_stage(path, opts)?;
+    let scene = guard(path, || to_scene(&r, &info, opts))??;
+    Ok((scene, info.warnings))
+}
+
+fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
+    let root = r.root.as_path();
+    let rs = info.render_settings.clone().unwrap_or_default();
+    let cam = pick_camera(r, info, opts, &rs)?;
+    let (width, height) = match (rs.resolution, cam) {
+        (Some([w, h]), _) => (w, h),
+        // The camera's film back at 512 pixels along its longer side.
+        (None, Some(c)) => {
+            let (h, v) = (c.lens.horizontal_aperture, c.lens.vertical_aperture);
+            let k = 512.0 / h.max(v);
+            (
+                ((h * k).round() as u32).max(1),
+                ((v * k).round() as u32).max(1),
+            )
+        }
+        (None, None) => (512, 512),
+    };
+    let mut hash = fnv1a(FNV_OFFSET, b"murk usd stage");
+    hash = fnv1a(hash, format!("{:?} {:?}", r.time, opts.camera).as_bytes());
+    for id in &info.layers {
+        hash = fnv1a(hash, &r.layer_bytes(id)?);
+    }
+    let lights: Vec<LightSettings> = info.lights.iter().map(|l| l.light.clone()).collect();
+    // The direct render's opacity preview (Le = σa) when nothing lights or
+    // emits; an emission grid glows at Le = 1 unless murk:le says otherwise.
+    let emits =
+        |v: &VolumePrim| v.murk.le.is_some() || v.fields.iter().any(|f| f.role == "emission");
+    let preview = lights.is_empty() && !info.volumes.iter().any(emits);
+    let mut volumes = Vec::new();
+    for v in &info.volumes {
+        let le = v
+            .murk
+            .le
+            .unwrap_or(if v.fields.iter().any(|f| f.role == "emission") {
+                [1.0; 3]
+            } else if preview {
+                v.murk.sigma_a
+            } else {
+                [0.0; 3]
+            });
+        volumes.push(volume::region(r, v, le, &mut hash)?);
+    }
+    let meshes: Vec<TriangleMesh> = info.meshes.iter().map(|m| m.mesh.clone()).collect();
+    let mut bounds: Option<Bounds3> = volumes
+        .iter()
+        .map(|v| v.world_bounds())
+        .reduce(|a, b| a.union(&b));
+    for p in meshes.iter().flat_map(|m| m.positions.iter()) {
+        let p = Vec3A::from(*p);
+        bounds = Some(bounds.map_or(Bounds3::new(p, p), |b| b.union_point(p)));
+    }
+    let camera = match cam {
+        Some(c) => {
+            let s = camera_settings(
+                &c.world_m,
+                &c.lens,
+                width,
+                height,
+                &rs.aspect_ratio_conform_policy,
+            )
+            .map_err(|m| r.err(&c.path, m))?;
+            match &c.hint {
+                Some(h) => camera::with_hint(s, h),
+                None => s,
+            }
+        }
+        None => {
+            let b = bounds.ok_or_else(|| {
+                Error::invalid(root, "stage", "nothing to render: no Volume or Mesh prim")
+            })?;
+            frame_stage(&b, &info.up_axis)
+        }
+    };
+    let scattering = volumes.iter().any(|v| v.sigma_s.max_element() > 0.0);
+    let kind = match rs.integrator.as_deref() {
+        None if scattering => IntegratorKind::Single,
+        None | Some("emission") => IntegratorKind::Emission,
+        Some("single") => IntegratorKind::Single,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:integrator", rs.path),
+                format!("{k:?}: want \"emission\" or \"single\""),
+            ))
+        }
+    };
+    let voxel = volumes
+        .iter()
+        .filter_map(volume::voxel_size)
+        .fold(f32::INFINITY, f32::min);
+    let defaults = IntegratorSettings::default();
+    let integrator = IntegratorSettings {
+        kind,
+        // The direct render's step: one voxel of the finest grid.
+        step: rs.step.unwrap_or(if voxel.is_finite() {
+            voxel
+        } else {
+            defaults.step
+        }),
+        shadow_step: rs.shadow_step,
+        max_error: rs.max_error.unwrap_or(defaults.max_error),
+        min_sample_distance: rs.min_sample_distance,
+    };
+    let scene = Scene {
+        camera,
+        film: FilmSettings {
+            width,
+            height,
+            spp: rs.spp.unwrap_or(16),
+            seed: rs.seed.unwrap_or(0),
+        },
+        integrator,
+        background: BackgroundSettings {
+            radiance: rs.background.unwrap_or([0.0; 3]),
+        },
+        volumes,
+        lights,
+        meshes,
+        hash,
+    };
+    scene.validate().map_err(|e| e.in_file(root))?;
+    Ok(scene)
+}
+
+fn pick_camera<'a>(
+    r: &Reader,
+    info: &'a StageInfo,
+    opts: &UsdOptions,
+    rs: &RenderSettingsPrim,
+) -> Result<Option<&'a CameraPrim>> {
+    let find = |p: &str| info.cameras.iter().find(|c| c.path == p);
+    if let Some(p) = &opts.camera {
+        let names: Vec<&str> = info.cameras.iter().map(|c| c.path.as_str()).collect();
+        return find(p).map(Some).ok_or_else(|| {
+            Error::invalid(
+                &r.root,
+                "--camera",
+                format!(
+                    "no Camera prim at {p} (the stage's cameras: {})",
+                    names.join(", ")
+                ),
+            )
+        });
+    }
+    if let Some(p) = &rs.camera {
+        return find(p).map(Some).ok_or_else(|| {
+            r.err(
+                &format!("{}.camera", rs.path),
+                format!("{p} is not a Camera"),
+            )
+        });
+    }
+    Ok(info.cameras.first())
+}
+
+/// The camera of a stage without one: usdview's front view (looking down
+/// −Z with +Y up; along +Y with +Z up on a Z-up stage), holding the bounding
+/// sphere as the direct render's framing does.
+fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
+    let (dir, up) = if up_axis == "Z" {
+        (Vec3A::Y, Vec3A::Z)
+    } else {
+        (Vec3A::NEG_Z, Vec3A::Y)
+    };
+    let fov = crate::cli::direct::DIRECT_FOV;
+    let c = b.center();
+    let radius = (0.5 * b.diagonal().length()).max(1e-6);
+    let dist = radius / (0.5 * fov.to_radians()).sin();
+    CameraSettings {
+        from: (c - dir * dist).into(),
+        to: c.into(),
+        up: up.into(),
+        fov,
+        right_handed: true,
+    }
+}
+
+/// The text `murk info` prints for a stage.
+pub fn info_text(i: &StageInfo) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{}: USD stage, {} layer(s), upAxis {}, metersPerUnit {}, time codes {}..{} (reading {})",
+        i.file,
+        i.layers.len(),
+        i.up_axis,
+        i.meters_per_unit,
+        i.start_time_code,
+        i.end_time_code,
+        i.time
+    );
+    for v in &i.volumes {
+        let _ = writeln!(s, "volume {} ({})", v.path, v.murk.kind);
+        for f in &v.fields {
+            let file = f.file.as_ref().map_or("-".into(), |a| {
+                format!("@{}@ -> {}", a.authored, a.resolved)
+            });
+            let _ = writeln!(
+                s,
+                "  field:{} ({}) {} grid {:?} file {file}",
+                f.binding,
+                f.role,
+                f.path,
+                f.field_name.as_deref().unwrap_or(&f.binding)
+            );
+        }
+        let m = &v.murk;
+        let _ = writeln!(
+            s,
+            "  sigma_a {:?} sigma_s {:?} le {} density_scale {}",
+            m.sigma_a,
+            m.sigma_s,
+            m.le.map_or("(default)".into(), |l| format!("{l:?}")),
+            m.density_scale
+        );
+    }
+    for m in &i.meshes {
+        let _ = writeln!(
+            s,
+            "mesh {}: {} points, {} faces, {} triangles, {} {}",
+            m.path,
+            m.points,
+            m.faces,
+            m.triangles,
+            m.material_kind,
+            m.material.as_deref().unwrap_or("(no material)")
+        );
+    }
+    for c in &i.cameras {
+        let l = &c.lens;
+        let _ = writeln!(
+            s,
+            "camera {}: {} focalLength {} aperture {} x {} clipping {:?}",
+            c.path,
+            l.projection,
+            l.focal_length,
+            l.horizontal_aperture,
+            l.vertical_aperture,
+            l.clipping_range
+        );
+    }
+    for l in &i.lights {
+        let _ = writeln!(
+            s,
+            "light {} ({}): {}",
+            l.path,
+            l.kind,
+            serde_json::to_string(&l.light).unwrap_or_default()
+        );
+    }
+    if let Some(rs) = &i.render_settings {
+        let _ = writeln!(
+            s,
+            "render settings {}: resolution {:?}, camera {:?}",
+            rs.path, rs.resolution, rs.camera
+        );
+    }
+    for w in &i.warnings {
+        let _ = writeln!(s, "warning: {w}");
+    }
+    for n in &i.reader_notes {
+        let _ = writeln!(s, "note: {n}");
+    }
+    s
+}

@@ -1,0 +1,489 @@
+//! A murk scene file as a USD stage (`murk convert scene.toml scene.usda`):
+//! the camera, lights, meshes (as Mesh geometry) and volumes as UsdGeom,
+//! UsdLux and UsdVol prims, grid files by relative path, film and integrator
+//! settings on a RenderSettings prim. murk reads it back to the same IR:
+//! values that USD's schemas cannot carry exactly (a LookAt, a spot's
+//! direction and falloff) ride along as `murk:*` attributes, which the
+//! reader uses only while they agree with the prim's USD values.
+
+use std::path::Path;
+
+use glam::{Affine3A, Vec3, Vec3A};
+
+use super::{
+    asset, d3, extent, f, f3, field_class, field_data_type, matrix, quote, relative, Header, Usda,
+};
+use crate::error::{Error, Result};
+use crate::import::scene_file::{PhaseKind, SceneFile, VolumeEntry, VolumeKind};
+use crate::scene::{CameraSettings, FilmSettings, LightSettings, Material, Scene, TriangleMesh};
+use crate::volume::Region;
+
+/// The focal length murk writes; the film back sets the field of view.
+const FOCAL: f32 = 50.0;
+
+/// The stage of `scene`, loaded from `file` (its tables) in `scene_dir`,
+/// with asset paths relative to `out_dir`, the output's folder.
+pub fn scene_layer(
+    scene: &Scene,
+    file: &SceneFile,
+    scene_dir: &Path,
+    out_dir: &Path,
+) -> Result<String> {
+    let mut u = Usda::new(&Header {
+        default_prim: "World".into(),
+        start: 1.0,
+        end: 1.0,
+        up_axis: "Y".into(),
+        meters_per_unit: 1.0,
+        render_settings: Some("/Render/Settings".into()),
+        doc: "written by murk convert from a murk scene file".into(),
+    });
+    u.open("Xform", "World", &[]);
+    camera(&mut u, &scene.camera, &scene.film);
+    if !scene.lights.is_empty() {
+        u.open("Scope", "Lights", &[]);
+        for (i, l) in scene.lights.iter().enumerate() {
+            light(&mut u, &format!("light{i}"), l);
+        }
+        u.close();
+    }
+    if !file.volume.is_empty() {
+        u.open("Scope", "Volumes", &[]);
+        for (i, (v, r)) in file.volume.iter().zip(&scene.volumes).enumerate() {
+            volume(&mut u, &format!("volume{i}"), v, r, scene_dir, out_dir)?;
+        }
+        u.close();
+    }
+    if !scene.meshes.is_empty() {
+        u.open("Scope", "Meshes", &[]);
+        for (i, m) in scene.meshes.iter().enumerate() {
+            mesh(
+                &mut u,
+                &format!("mesh{i}"),
+                m,
+                &format!("/World/Looks/material{i}"),
+            );
+        }
+        u.close();
+        u.open("Scope", "Looks", &[]);
+        for (i, m) in scene.meshes.iter().enumerate() {
+            material(&mut u, &format!("material{i}"), &m.material);
+        }
+        u.close();
+    }
+    u.close();
+    render_settings(&mut u, scene);
+    Ok(u.finish())
+}
+
+/// The image's right and up of a LookAt, as `Camera::new` builds them.
+fn frame(c: &CameraSettings) -> (Vec3A, Vec3A, Vec3A) {
+    let from = Vec3A::from(c.from);
+    let forward = (Vec3A::from(c.to) - from).normalize();
+    let up0 = Vec3A::from(c.up).normalize();
+    if c.right_handed {
+        let r = forward.cross(up0).normalize();
+        (r, r.cross(forward), forward)
+    } else {
+        let r = up0.cross(forward).normalize();
+        (r, forward.cross(r), forward)
+    }
+}
+
+/// The USD camera: local +X = image right, +Y = up, −Z = forward (a
+/// left-handed LookAt becomes a mirroring transform), 50 mm lens and a film
+/// back whose shorter side spans `fov`.
+fn camera(u: &mut Usda, c: &CameraSettings, film: &FilmSettings) {
+    let (right, up, forward) = frame(c);
+    let m = Affine3A::from_cols(right, up, -forward, Vec3A::from(c.from));
+    let s = 2.0 * FOCAL * (c.fov.to_radians() * 0.5).tan();
+    let (w, h) = (film.width as f32, film.height as f32);
+    let (ha, va) = if w >= h {
+        (s * w / h, s)
+    } else {
+        (s, s * h / w)
+    };
+    u.open("Camera", "Camera", &[]);
+    u.attr("float focalLength", &f(FOCAL));
+    u.attr("float horizontalAperture", &f(ha));
+    u.attr("custom float3 murk:camera:from", &f3(c.from));
+    u.attr("custom float murk:camera:fov", &f(c.fov));
+    u.attr("custom float3 murk:camera:to", &f3(c.to));
+    u.attr("custom float3 murk:camera:up", &f3(c.up));
+    u.attr("float verticalAperture", &f(va));
+    u.attr("matrix4d xformOp:transform", &matrix(&m));
+    u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+    u.close();
+}
+
+/// The transform of a light at `position` shining along `dir`: its local
+/// −Z onto `dir`, +Y as close to world +Y as it can be (+Z when `dir` is
+/// vertical).
+pub fn light_frame(position: [f32; 3], dir: Vec3) -> Affine3A {
+    let fw = dir.normalize();
+    let up = if fw.y.abs() > 0.999 { Vec3::Z } else { Vec3::Y };
+    let x = fw.cross(up).normalize();
+    let y = x.cross(fw);
+    Affine3A::from_cols(x.into(), y.into(), (-fw).into(), Vec3A::from(position))
+}
+
+/// UsdLux lights that read back to `l` exactly: `normalize` makes a sphere's
+/// intensity I = L/4 (so intensity 4·scale and color = I) and a distant
+/// light's irradiance E = L (intensity = scale, color = L).
+fn light(u: &mut Usda, name: &str, l: &LightSettings) {
+    let v = |a: [f32; 3]| Vec3::from(a);
+    match l {
+        LightSettings::Point {
+            position,
+            intensity,
+            scale,
+        } => {
+            u.open("SphereLight", name, &[]);
+            u.attr("color3f inputs:color", &f3(*intensity));
+            u.attr("float inputs:intensity", &f(4.0 * scale));
+            u.attr("bool inputs:normalize", "1");
+            u.attr("bool treatAsPoint", "1");
+            u.attr("double3 xformOp:translate", &d3(*position));
+            u.attr("uniform token[] xformOpOrder", "[\"xformOp:translate\"]");
+        }
+        LightSettings::Spot {
+            from,
+            to,
+            intensity,
+            coneangle,
+            conedelta,
+            scale,
+        } => {
+            u.open("SphereLight", name, &["ShapingAPI"]);
+            u.attr("color3f inputs:color", &f3(*intensity));
+            u.attr("float inputs:intensity", &f(4.0 * scale));
+            u.attr("bool inputs:normalize", "1");
+            u.attr("float inputs:shaping:cone:angle", &f(*coneangle));
+            u.attr(
+                "float inputs:shaping:cone:softness",
+                &f(conedelta / coneangle),
+            );
+            u.attr("custom float murk:light:conedelta", &f(*conedelta));
+            u.attr("custom float3 murk:light:from", &f3(*from));
+            u.attr("custom float3 murk:light:to", &f3(*to));
+            u.attr("bool treatAsPoint", "1");
+            u.attr(
+                "matrix4d xformOp:transform",
+                &matrix(&light_frame(*from, v(*to) - v(*from))),
+            );
+            u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+        }
+        LightSettings::Distant {
+            direction,
+            from,
+            to,
+            l,
+            scale,
+        } => {
+            let dir = match direction {
+                Some(d) => v(*d),
+                None => v(to.unwrap_or([0.0, 0.0, 1.0])) - v(from.unwrap_or([0.0; 3])),
+            };
+            u.open("DistantLight", name, &[]);
+            u.attr("color3f inputs:color", &f3(*l));
+            u.attr("float inputs:intensity", &f(*scale));
+            u.attr("bool inputs:normalize", "1");
+            if let Some(d) = direction {
+                u.attr("custom float3 murk:light:direction", &f3(*d));
+            }
+            if let (Some(a), Some(b)) = (from, to) {
+                u.attr("custom float3 murk:light:from", &f3(*a));
+                u.attr("custom float3 murk:light:to", &f3(*b));
+            }
+            u.attr(
+                "matrix4d xformOp:transform",
+                &matrix(&light_frame([0.0; 3], dir)),
+            );
+            u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+        }
+    }
+    u.close();
+}
+
+fn token_of<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|j| j.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// A grid of a VDB with its USD field type and class; `name` None is the
+/// scene file's default (`density`, or the only grid).
+fn grid_of(path: &Path, name: Option<&str>) -> Result<(String, Option<String>, &'static str)> {
+    let grids = crate::import::vdb::list_grids(path)?;
+    let g = match name {
+        Some(n) => grids.iter().find(|g| g.name == n),
+        None => grids
+            .iter()
+            .find(|g| g.name == "density")
+            .or_else(|| (grids.len() == 1).then(|| &grids[0])),
+    }
+    .ok_or_else(|| {
+        Error::invalid(
+            path,
+            "grid",
+            format!("no grid {:?}", name.unwrap_or("density")),
+        )
+    })?;
+    Ok((
+        g.name.clone(),
+        field_data_type(&g.value_type),
+        field_class(&g.class),
+    ))
+}
+
+fn volume(
+    u: &mut Usda,
+    name: &str,
+    v: &VolumeEntry,
+    r: &Region,
+    dir: &Path,
+    out: &Path,
+) -> Result<()> {
+    let abs = |p: &Path| -> Result<std::path::PathBuf> {
+        let p = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            dir.join(p)
+        };
+        std::fs::canonicalize(&p).map_err(|e| Error::io(&p, e))
+    };
+    let path = format!("/World/Volumes/{name}");
+    u.open("Volume", name, &[]);
+    u.attr("float3[] extent", &extent(&r.extent));
+    let mut fields = Vec::new();
+    if let Some(src) = &v.density {
+        if let Some(vdb) = &src.vdb {
+            let file = abs(vdb)?;
+            let rel_path = relative(&file, out);
+            let (g, t, c) = grid_of(&file, src.grid.as_deref())?;
+            u.rel("custom rel field:density", &format!("{path}/density"));
+            fields.push(("density".to_string(), g, t, c, rel_path.clone()));
+            if let Some(e) = &v.emission_grid {
+                let (g, t, c) = grid_of(&file, Some(e))?;
+                let binding = if super::EMISSION_FIELDS.contains(&g.as_str()) {
+                    g.clone()
+                } else {
+                    "temperature".to_string()
+                };
+                u.rel(
+                    &format!("custom rel field:{binding}"),
+                    &format!("{path}/{binding}"),
+                );
+                fields.push((binding, g, t, c, rel_path));
+            }
+        }
+        if let Some(raw) = &src.raw {
+            let file = abs(raw)?;
+            u.attr(
+                "custom asset murk:density:raw",
+                &asset(&relative(&file, out)),
+            );
+            let s = &src.spec;
+            if let Some(dm) = s.dims {
+                u.attr(
+                    "custom int3 murk:density:dims",
+                    &format!("({}, {}, {})", dm[0], dm[1], dm[2]),
+                );
+            }
+            for (key, val) in [
+                ("dtype", s.dtype.as_ref().map(token_of)),
+                ("byte_order", s.byte_order.as_ref().map(token_of)),
+                ("axis_order", s.axis_order.as_ref().map(token_of)),
+            ] {
+                if let Some(val) = val {
+                    u.attr(&format!("custom token murk:density:{key}"), &quote(&val));
+                }
+            }
+            if let (Some(lo), Some(hi)) = (s.min, s.max) {
+                u.attr("custom float3 murk:density:max", &f3(hi));
+                u.attr("custom float3 murk:density:min", &f3(lo));
+            }
+        }
+    }
+    let kind = match v.kind {
+        VolumeKind::Homogeneous => "homogeneous",
+        VolumeKind::Exponential => "exponential",
+        VolumeKind::Grid => "grid",
+    };
+    if let Some(a) = v.a {
+        u.attr("custom float murk:a", &f(a));
+    }
+    if let Some(b) = v.b {
+        u.attr("custom float murk:b", &f(b));
+    }
+    u.attr("custom float murk:density_scale", &f(v.density_scale));
+    u.attr("custom token murk:kind", &quote(kind));
+    u.attr("custom color3f murk:le", &f3(v.le));
+    if let (Some(lo), Some(hi)) = (v.min, v.max) {
+        u.attr("custom float3 murk:max", &f3(hi));
+        u.attr("custom float3 murk:min", &f3(lo));
+    }
+    let phase = token_of(&v.phase.kind);
+    u.attr("custom token murk:phase", &quote(&phase));
+    if let Some(g) = v.phase.g {
+        u.attr("custom float murk:phase:g", &f(g));
+    }
+    if let Some(k) = v.phase.k {
+        u.attr("custom float murk:phase:k", &f(k));
+    }
+    u.attr("custom color3f murk:sigma_a", &f3(v.sigma_a));
+    u.attr("custom color3f murk:sigma_s", &f3(v.sigma_s));
+    if let Some(up) = v.up {
+        u.attr("custom float3 murk:up", &f3(up));
+    }
+    debug_assert!(v.phase.kind != PhaseKind::Hg || v.phase.k.is_none());
+    u.attr("matrix4d xformOp:transform", &matrix(&r.to_world));
+    u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+    for (binding, grid, t, c, file) in fields {
+        u.open("OpenVDBAsset", &binding, &[]);
+        u.attr("token fieldClass", &quote(c));
+        if let Some(t) = t {
+            u.attr("token fieldDataType", &quote(&t));
+        }
+        u.attr("token fieldName", &quote(&grid));
+        u.attr("asset filePath", &asset(&file));
+        u.close();
+    }
+    u.close();
+    Ok(())
+}
+
+fn list3(v: &[[f32; 3]]) -> String {
+    let items: Vec<String> = v.iter().map(|p| f3(*p)).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// World-space triangles as a Mesh (no transform, no subdivision), normals
+/// per vertex, bound to `look`.
+fn mesh(u: &mut Usda, name: &str, m: &TriangleMesh, look: &str) {
+    let b = m
+        .positions
+        .iter()
+        .fold(crate::math::Bounds3::EMPTY, |b, p| {
+            b.union_point(Vec3A::from(*p))
+        });
+    let b = if b.is_empty() {
+        crate::math::Bounds3::new(Vec3A::ZERO, Vec3A::ZERO)
+    } else {
+        b
+    };
+    u.open("Mesh", name, &["MaterialBindingAPI"]);
+    u.attr("float3[] extent", &extent(&b));
+    let counts = vec!["3"; m.indices.len()].join(", ");
+    u.attr("int[] faceVertexCounts", &format!("[{counts}]"));
+    let idx: Vec<String> = m.indices.iter().flatten().map(|i| i.to_string()).collect();
+    u.attr("int[] faceVertexIndices", &format!("[{}]", idx.join(", ")));
+    u.rel("rel material:binding", look);
+    u.attr_meta(
+        "normal3f[] normals",
+        &list3(&m.normals),
+        "interpolation = \"vertex\"",
+    );
+    u.attr("point3f[] points", &list3(&m.positions));
+    u.attr("uniform token subdivisionScheme", "\"none\"");
+    u.close();
+}
+
+/// A Material with a UsdPreviewSurface; a subsurface material's settings
+/// are `murk:subsurface:*` on the Material (its preview surface is grey).
+fn material(u: &mut Usda, name: &str, m: &Material) {
+    let path = format!("/World/Looks/{name}");
+    u.open("Material", name, &[]);
+    if let Material::Subsurface(s) = m {
+        if let Some(e) = s.eta {
+            u.attr("custom float murk:subsurface:eta", &f(e));
+        }
+        if let Some(p) = &s.preset {
+            u.attr("custom string murk:subsurface:preset", &quote(p));
+        }
+        // Explicit: an unauthored scale follows the stage's metersPerUnit.
+        u.attr(
+            "custom float murk:subsurface:scale",
+            &f(s.scale.unwrap_or(1.0)),
+        );
+        if let Some(a) = s.sigma_a {
+            u.attr("custom color3f murk:subsurface:sigma_a", &f3(a));
+        }
+        if let Some(a) = s.sigma_prime_s {
+            u.attr("custom color3f murk:subsurface:sigma_prime_s", &f3(a));
+        }
+    }
+    u.rel(
+        "token outputs:surface.connect",
+        &format!("{path}/Surface.outputs:surface"),
+    );
+    u.open("Shader", "Surface", &[]);
+    u.attr("uniform token info:id", "\"UsdPreviewSurface\"");
+    let c = match m {
+        Material::Diffuse { color } => *color,
+        Material::Subsurface(_) => [0.8; 3],
+    };
+    u.attr("color3f inputs:diffuseColor", &f3(c));
+    u.decl("token outputs:surface");
+    u.close();
+    u.close();
+}
+
+fn render_settings(u: &mut Usda, s: &Scene) {
+    u.open("Scope", "Render", &[]);
+    u.open("RenderSettings", "Settings", &[]);
+    u.rel("rel camera", "/World/Camera");
+    let it = &s.integrator;
+    let kind = token_of(&it.kind);
+    u.attr("custom color3f murk:background", &f3(s.background.radiance));
+    u.attr("custom token murk:integrator", &quote(&kind));
+    u.attr("custom float murk:max_error", &f(it.max_error));
+    if let Some(m) = it.min_sample_distance {
+        u.attr("custom float murk:min_sample_distance", &f(m));
+    }
+    u.attr("custom int64 murk:seed", &s.film.seed.to_string());
+    if let Some(st) = it.shadow_step {
+        u.attr("custom float murk:shadow_step", &f(st));
+    }
+    u.attr("custom int murk:spp", &s.film.spp.to_string());
+    u.attr("custom float murk:step", &f(it.step));
+    u.attr(
+        "uniform int2 resolution",
+        &format!("({}, {})", s.film.width, s.film.height),
+    );
+    u.close();
+    u.close();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn light_frames_shine_down_minus_z() {
+        let d = Vec3::new(0.3, -1.0, 0.2);
+        let m = light_frame([1.0, 2.0, 3.0], d);
+        let z = Vec3::from(m.transform_vector3a(Vec3A::NEG_Z));
+        assert!((z - d.normalize()).length() < 1e-6);
+        assert!((m.matrix3.determinant() - 1.0).abs() < 1e-6);
+        let m = light_frame([0.0; 3], Vec3::NEG_Y);
+        assert!((Vec3::from(m.transform_vector3a(Vec3A::NEG_Z)) - Vec3::NEG_Y).length() < 1e-6);
+    }
+
+    #[test]
+    fn camera_frames_match_the_renderers() {
+        let mut c = CameraSettings {
+            from: [0.0, 1.0, -5.0],
+            to: [0.5, 0.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            fov: 40.0,
+            right_handed: true,
+        };
+        let (r, up, fw) = frame(&c);
+        assert!((r - fw.cross(up)).length() < 1e-6);
+        c.right_handed = false;
+        let (r, up, fw) = frame(&c);
+        assert!((r - up.cross(fw)).length() < 1e-6);
+    }
+}

@@ -1,0 +1,446 @@
+//! Reading USD: stages Pixar's usd-core writes (.usda, .usdc, .usdz, and a
+//! shot with a sublayer, a reference, a payload, a variant and a
+//! time-sampled VDB sequence) read by murk as usd-core composes them;
+//! openusd 0.6's text-layer gap gives its clear error; bad stages are one
+//! line naming the layer and the prim, exit 2.
+#![cfg(feature = "usd")]
+
+mod common;
+mod usd_common;
+
+use std::f64::consts::PI;
+use std::path::Path;
+
+use serde_json::Value;
+use usd_common::{close, info, murk, s, stages};
+
+/// murk's list entry of `kind` with path `p`.
+fn by_path<'a>(murk: &'a Value, kind: &str, p: &str) -> &'a Value {
+    murk[kind]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["path"] == p)
+        .unwrap_or_else(|| panic!("murk reports no {kind} at {p}: {murk:#}"))
+}
+
+fn resolved(p: &str) -> String {
+    if p.contains('[') {
+        p.to_string()
+    } else {
+        std::fs::canonicalize(p).unwrap().display().to_string()
+    }
+}
+
+fn compare(name: &str, want: &Value, got: &Value) {
+    let ctx = |what: &str| format!("{name}: {what}");
+    for k in [
+        "up_axis",
+        "meters_per_unit",
+        "start_time_code",
+        "end_time_code",
+    ] {
+        assert!(
+            close(&want[k], &got[k], 1e-12),
+            "{}: {} vs {}",
+            ctx(k),
+            want[k],
+            got[k]
+        );
+    }
+    for kind in ["volumes", "meshes", "cameras", "lights"] {
+        let (w, g) = (
+            want[kind].as_array().unwrap(),
+            got[kind].as_array().unwrap(),
+        );
+        assert_eq!(w.len(), g.len(), "{}", ctx(kind));
+        for e in w {
+            let p = e["path"].as_str().unwrap();
+            let m = by_path(got, kind, p);
+            assert!(
+                close(&e["world"], &m["world"], 1e-9),
+                "{}: world {} vs {}",
+                ctx(p),
+                e["world"],
+                m["world"]
+            );
+            match kind {
+                "volumes" => {
+                    for f in e["fields"].as_array().unwrap() {
+                        let mf = m["fields"]
+                            .as_array()
+                            .unwrap()
+                            .iter()
+                            .find(|x| x["binding"] == f["binding"])
+                            .unwrap_or_else(|| panic!("{}: field {}", ctx(p), f["binding"]));
+                        assert_eq!(f["path"], mf["path"], "{}", ctx(p));
+                        assert_eq!(f["field_name"], mf["field_name"], "{}", ctx(p));
+                        assert_eq!(f["file_path"], mf["file"]["authored"], "{}", ctx(p));
+                        let r = resolved(mf["file"]["resolved"].as_str().unwrap());
+                        assert_eq!(f["resolved"].as_str().unwrap(), r, "{}", ctx(p));
+                    }
+                }
+                "meshes" => {
+                    for k in ["points", "triangles", "material"] {
+                        assert_eq!(e[k], m[k], "{}: {k}", ctx(p));
+                    }
+                    let color = if e["diffuse_color"].is_null() {
+                        &e["display_color"]
+                    } else {
+                        &e["diffuse_color"]
+                    };
+                    assert!(close(color, &m["diffuse_color"], 1e-7), "{}: color", ctx(p));
+                }
+                "cameras" => {
+                    let l = &m["lens"];
+                    for k in [
+                        "focal_length",
+                        "horizontal_aperture",
+                        "vertical_aperture",
+                        "clipping_range",
+                        "projection",
+                    ] {
+                        assert!(
+                            close(&e[k], &l[k], 1e-6),
+                            "{}: {k} {} vs {}",
+                            ctx(p),
+                            e[k],
+                            l[k]
+                        );
+                    }
+                }
+                _ => {
+                    for k in [
+                        "type",
+                        "intensity",
+                        "exposure",
+                        "color",
+                        "normalize",
+                        "radius",
+                        "angle",
+                        "cone_angle",
+                        "cone_softness",
+                    ] {
+                        if !e[k].is_null() {
+                            assert!(
+                                close(&e[k], &m[k], 1e-7),
+                                "{}: {k} {} vs {}",
+                                ctx(p),
+                                e[k],
+                                m[k]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn stages_read_as_usd_core_composes_them() {
+    let Some(dir) = stages() else { return };
+    let expected: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("expected.json")).unwrap()).unwrap();
+    for (name, frame) in [
+        ("basic.usda", None),
+        ("basic.usdc", None),
+        ("basic.usdz", None),
+        ("shot.usdc", Some(1002.0)),
+    ] {
+        let got = info(&dir.join(name), frame);
+        compare(name, &expected[name], &got);
+    }
+    // The shot's composition: the sublayer's light, the referenced mesh with
+    // its variant's colour, the payload's volume.
+    let shot = info(&dir.join("shot.usdc"), Some(1002.0));
+    assert_eq!(
+        shot["layers"].as_array().unwrap().len(),
+        4,
+        "{:#}",
+        shot["layers"]
+    );
+    let tri = by_path(&shot, "meshes", "/World/Asset/Tri");
+    assert!(close(
+        &tri["diffuse_color"],
+        &serde_json::json!([0.1, 0.1, 0.9]),
+        1e-7
+    ));
+}
+
+#[test]
+fn lights_convert_to_radiometric_units() {
+    let Some(dir) = stages() else { return };
+    let got = info(&dir.join("basic.usda"), None);
+    let light = |p: &str| by_path(&got, "lights", p)["light"].clone();
+    // SphereLight: I = intensity·2^exposure·color·π r².
+    let key = light("/World/Key");
+    let i = |c: f64| 30.0 * 2.0 * c * PI * 0.25 * 0.25;
+    assert_eq!(key["kind"], "point");
+    assert!(
+        close(
+            &key["intensity"],
+            &serde_json::json!([i(1.0), i(0.9), i(0.8)]),
+            1e-4
+        ),
+        "{key}"
+    );
+    // DistantLight: E = L·π sin²(angle/2), angle 0.53°.
+    let sun = light("/World/Sun");
+    let e = 2.0 * PI * (0.53f64.to_radians() / 2.0).sin().powi(2);
+    assert!(
+        close(&sun["L"], &serde_json::json!([e, e, e]), 1e-9),
+        "{sun}"
+    );
+    // A ShapingAPI cone makes a spot: softness 0.2 of 30°.
+    let spot = light("/World/Spot");
+    assert_eq!(spot["kind"], "spot");
+    assert!(close(&spot["coneangle"], &serde_json::json!(30.0), 1e-6));
+    assert!(close(&spot["conedelta"], &serde_json::json!(6.0), 1e-5));
+    assert!(
+        close(&spot["to"], &serde_json::json!([0.0, 0.0, 7.0]), 1e-6),
+        "{spot}"
+    );
+}
+
+#[test]
+fn time_sampled_file_paths_follow_the_frame() {
+    let Some(dir) = stages() else { return };
+    let file = |frame: Option<f64>| {
+        let i = info(&dir.join("shot.usdc"), frame);
+        let f = &i["volumes"][0]["fields"][0]["file"];
+        assert_eq!(f["time_sampled"], true);
+        // Resolved against fx/fx.usdc, the layer that authored the samples.
+        assert!(f["layer"].as_str().unwrap().ends_with("fx/fx.usdc"), "{f}");
+        f["resolved"].as_str().unwrap().to_string()
+    };
+    assert!(
+        file(None).ends_with("fx/cache/smoke.1001.vdb"),
+        "start time code"
+    );
+    assert!(file(Some(1001.0)).ends_with("fx/cache/smoke.1001.vdb"));
+    assert!(file(Some(1002.0)).ends_with("fx/cache/smoke.1002.vdb"));
+    // Both frames render (small crops), to different images.
+    let out = tempfile::tempdir().unwrap();
+    let mut exrs = Vec::new();
+    for f in ["1001", "1002"] {
+        let o = out.path().join(format!("{f}.exr"));
+        let (code, _, err) = murk(&[
+            "render",
+            s(&dir.join("shot.usdc")),
+            "-o",
+            s(&o),
+            "--frame",
+            f,
+            "--spp",
+            "1",
+            "--crop",
+            "0.4,0.6,0.4,0.6",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        exrs.push(o);
+    }
+    let (code, _, _) = murk(&["diff", s(&exrs[0]), s(&exrs[1]), "--layer", "transmittance"]);
+    assert_eq!(code, 1, "frames 1001 and 1002 read different VDBs");
+}
+
+#[test]
+fn the_text_layer_time_sample_gap_gives_its_clear_error() {
+    let Some(dir) = stages() else { return };
+    let out = tempfile::tempdir().unwrap();
+    let o = out.path().join("x.exr");
+    for stage in ["shot_text.usda", "fx/fx.usda"] {
+        let (code, _, err) = murk(&["render", s(&dir.join(stage)), "-o", s(&o)]);
+        assert_eq!(code, 2, "{stage}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("fx.usda") && err.contains("save this layer as .usdc"),
+            "{err}"
+        );
+        assert!(!o.exists());
+    }
+    let (_, _, err) = murk(&["render", s(&dir.join("shot_text.usda")), "-o", s(&o)]);
+    assert!(
+        err.contains("/Fx"),
+        "names the prim whose payload failed: {err}"
+    );
+}
+
+#[test]
+fn usdz_packages_render_their_packed_vdb() {
+    let Some(dir) = stages() else { return };
+    let out = tempfile::tempdir().unwrap();
+    let o = out.path().join("z.exr");
+    let (code, _, err) = murk(&[
+        "render",
+        s(&dir.join("basic.usdz")),
+        "-o",
+        s(&o),
+        "--spp",
+        "1",
+        "--crop",
+        "0.45,0.55,0.45,0.55",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let img = murk::output::exr_read::read_exr(&o).unwrap();
+    let tr = img.channel("transmittance.R").unwrap();
+    assert!(tr.iter().any(|t| *t < 0.99), "the packed smoke absorbs");
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const VOLUME: &str = r#"
+def Volume "V" {
+  custom rel field:density = </V/density>
+  def OpenVDBAsset "density" { asset filePath = @./smoke_blob.vdb@ FIELD }
+}
+"#;
+
+#[test]
+fn bad_stages_are_one_line_errors_naming_layer_and_prim() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(
+        repo.join("fixtures/vdb/smoke_blob.vdb"),
+        d.join("smoke_blob.vdb"),
+    )
+    .unwrap();
+    let cases = [
+        (
+            "sub.usda",
+            "#usda 1.0\n(\n    subLayers = [@missing_sub.usda@]\n)\n".to_string(),
+            vec!["sub.usda", "missing_sub.usda"],
+        ),
+        (
+            "ref.usda",
+            "#usda 1.0\ndef Xform \"W\" {\n  def \"A\" ( prepend references = @./missing_asset.usda@ ) {}\n}\n".into(),
+            vec!["ref.usda", "/W/A", "missing_asset.usda", "not found"],
+        ),
+        (
+            "asset.usda",
+            format!("#usda 1.0\n{}", VOLUME.replace("smoke_blob", "missing").replace("FIELD", "")),
+            vec!["asset.usda", "/V/density.filePath", "missing.vdb", "not found"],
+        ),
+        (
+            "grid.usda",
+            format!("#usda 1.0\n{}", VOLUME.replace("FIELD", "token fieldName = \"nope\"")),
+            vec!["grid.usda", "/V/density.filePath", "smoke_blob.vdb", "'nope'"],
+        ),
+        (
+            "f3d.usda",
+            format!("#usda 1.0\n{}", VOLUME.replace("OpenVDBAsset", "Field3DAsset").replace("FIELD", "")),
+            vec!["f3d.usda", "/V/density", "Field3DAsset"],
+        ),
+        (
+            "empty.usda",
+            "#usda 1.0\ndef Volume \"V\" {}\n".into(),
+            vec!["empty.usda", "/V", "murk:kind"],
+        ),
+        (
+            "mesh.usda",
+            "#usda 1.0\ndef Mesh \"M\" { point3f[] points = [(0,0,0)]\n int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0, 1, 2] }\n".into(),
+            vec!["mesh.usda", "/M.faceVertexIndices", "outside the 1 points"],
+        ),
+        (
+            "type.usda",
+            format!("#usda 1.0\n{}", VOLUME.replace("FIELD", "").replace("def Volume \"V\" {", "def Volume \"V\" {\n  custom string murk:sigma_a = \"red\"")),
+            vec!["type.usda", "/V.murk:sigma_a", "3-vector"],
+        ),
+        ("garbage.usdc", "PXR-USDC not really".into(), vec!["garbage.usdc"]),
+    ];
+    for (name, text, want) in cases {
+        let p = write(d, name, &text);
+        let o = d.join(format!("{name}.exr"));
+        let (code, _, err) = murk(&["render", s(&p), "-o", s(&o), "--spp", "1"]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert_eq!(err.lines().count(), 1, "{name}: {err}");
+        assert!(err.starts_with("murk: error: "), "{name}: {err}");
+        for w in want {
+            assert!(err.contains(w), "{name}: {w:?} not in {err}");
+        }
+        assert!(!o.exists(), "{name}: no output");
+    }
+    // --camera must name a Camera prim.
+    let p = write(
+        d,
+        "ok.usda",
+        &format!("#usda 1.0\n{}", VOLUME.replace("FIELD", "")),
+    );
+    let (code, _, err) = murk(&[
+        "render",
+        s(&p),
+        "-o",
+        s(&d.join("c.exr")),
+        "--camera",
+        "/Nope",
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--camera") && err.contains("/Nope"), "{err}");
+    // USD flags on other inputs, and direct-render flags on a stage.
+    let (code, _, err) = murk(&[
+        "render",
+        s(&repo.join("fixtures/scenes/emissive_box.toml")),
+        "-o",
+        "x.exr",
+        "--frame",
+        "3",
+    ]);
+    assert!(
+        code == 2 && err.contains("--frame applies to USD stages"),
+        "{err}"
+    );
+    let (code, _, err) = murk(&["render", s(&p), "-o", "x.exr", "--sigma-a", "3"]);
+    assert!(code == 2 && err.contains("murk:*"), "{err}");
+}
+
+#[test]
+fn unsupported_prims_warn_once_each_and_render_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(
+        repo.join("fixtures/vdb/smoke_blob.vdb"),
+        d.join("smoke_blob.vdb"),
+    )
+    .unwrap();
+    let text = format!(
+        "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {{\n  def Cube \"C\" {{}}\n  def RectLight \"R\" {{}}\n  def DomeLight \"D\" {{}}\n  def Sphere \"Guide\" {{ uniform token purpose = \"guide\" }}\n}}\n{}",
+        VOLUME.replace("FIELD", "")
+    );
+    let p = write(d, "warn.usda", &text);
+    let o = d.join("w.exr");
+    let (code, _, err) = murk(&[
+        "render",
+        s(&p),
+        "-o",
+        s(&o),
+        "--spp",
+        "1",
+        "--crop",
+        "0.45,0.55,0.45,0.55",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let warnings: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("murk: warning:"))
+        .collect();
+    assert_eq!(warnings.len(), 3, "{err}");
+    for prim in ["/W/C: Cube", "/W/R: RectLight", "/W/D: DomeLight"] {
+        assert!(
+            warnings
+                .iter()
+                .any(|w| w.contains(prim) && w.contains("warn.usda")),
+            "{prim}: {err}"
+        );
+    }
+    // The volume alone, unlit and not emitting: the direct render's opacity
+    // preview (Le = σa), framed as usdview's front view of a Z-up stage.
+    let img = murk::output::exr_read::read_exr(&o).unwrap();
+    let r = img.channel("R").unwrap();
+    assert!(r.iter().any(|v| *v > 0.01), "the preview shows the smoke");
+}
