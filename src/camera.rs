@@ -109,6 +109,7 @@ mod tests {
             up: [0.0, 1.0, 0.0],
             fov: 40.0,
             right_handed: false,
+            clip: None,
         }
     }
 

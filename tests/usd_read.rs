@@ -444,3 +444,185 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
     let r = img.channel("R").unwrap();
     assert!(r.iter().any(|v| *v > 0.01), "the preview shows the smoke");
 }
+
+#[test]
+fn an_authored_clipping_range_clips_camera_rays() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // An emitting, absorbing unit-σ box seen head on: the centre pixel shows
+    // Le·(1 − e^(−σt·L))/σt over the length L between the clipping planes.
+    let stage = |clip: &str| {
+        format!(
+            r#"#usda 1.0
+def Camera "Cam" {{
+    {clip}
+    double3 xformOp:translate = (0, 0, 5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def Volume "Box" {{
+    custom token murk:kind = "homogeneous"
+    custom float3 murk:min = (-1, -1, -1)
+    custom float3 murk:max = (1, 1, 1)
+    custom color3f murk:le = (1, 1, 1)
+}}
+def Scope "Render" {{
+    def RenderSettings "Settings" {{
+        uniform int2 resolution = (9, 9)
+        custom int murk:spp = 8
+        custom float murk:step = 0.01
+    }}
+}}
+"#
+        )
+    };
+    for (clip, length) in [
+        ("", 2.0f32),
+        ("float2 clippingRange = (5, 100)", 1.0),
+        ("float2 clippingRange = (0.1, 4.5)", 0.5),
+        ("float2 clippingRange = (4.5, 5.25)", 0.75),
+    ] {
+        let p = write(d, "clip.usda", &stage(clip));
+        let o = d.join("clip.exr");
+        let (code, _, err) = murk(&["render", s(&p), "-o", s(&o)]);
+        assert_eq!(code, 0, "{err}");
+        let img = murk::output::exr_read::read_exr(&o).unwrap();
+        let got = img.channel("R").unwrap()[4 * 9 + 4];
+        let want = 1.0 - (-length).exp();
+        assert!(
+            (got - want).abs() < 0.01 * want,
+            "{clip:?}: {got} vs {want}"
+        );
+    }
+}
+
+#[test]
+fn field_index_picks_among_grids_of_one_name() {
+    let ok = std::process::Command::new("/usr/bin/python3")
+        .args(["-c", "import pyopenvdb"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        common::skip_or_fail::<()>("/usr/bin/python3 cannot import pyopenvdb");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // OpenVDB writes two grids both named "density" (stored "density\x1e0",
+    // "density\x1e1"): a small cube and a larger one.
+    let st = std::process::Command::new("/usr/bin/python3")
+        .arg("-c")
+        .arg(
+            "import sys, pyopenvdb as vdb\n\
+             gs = []\n\
+             for n in (3, 9):\n\
+             \x20   g = vdb.FloatGrid(); g.name = 'density'; g.fill((0, 0, 0), (n, n, n), 1.0, True); gs.append(g)\n\
+             vdb.write(sys.argv[1], grids=gs)\n",
+        )
+        .arg(d.join("dup.vdb"))
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let mut transmittance = Vec::new();
+    for index in ["0", "1", "2"] {
+        let field = format!("token fieldName = \"density\"\n int fieldIndex = {index}");
+        let text = format!(
+            "#usda 1.0\n{}",
+            VOLUME.replace("smoke_blob", "dup").replace("FIELD", &field)
+        );
+        let p = write(d, "dup.usda", &text);
+        let o = d.join(format!("dup{index}.exr"));
+        let (code, _, err) = murk(&[
+            "render",
+            s(&p),
+            "-o",
+            s(&o),
+            "--spp",
+            "1",
+            "--crop",
+            "0.3,0.7,0.3,0.7",
+        ]);
+        if index == "2" {
+            assert_eq!(code, 2, "{err}");
+            assert!(
+                err.contains("fieldIndex 2") && err.contains("/V/density.filePath"),
+                "{err}"
+            );
+            continue;
+        }
+        assert_eq!(code, 0, "{err}");
+        let img = murk::output::exr_read::read_exr(&o).unwrap();
+        transmittance.push(img.channel("transmittance.R").unwrap().to_vec());
+    }
+    // Two different grids (the framing camera holds each one's box).
+    let covered = |t: &[f32]| t.iter().filter(|v| **v < 0.99).count();
+    assert!(covered(&transmittance[0]) > 0 && covered(&transmittance[1]) > 0);
+    assert_ne!(transmittance[0], transmittance[1]);
+}
+
+#[test]
+fn subsurface_scale_defaults_to_the_stage_unit_in_mm() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let stage = |mpu: &str, scale: &str| {
+        format!(
+            r#"#usda 1.0
+(
+    metersPerUnit = {mpu}
+)
+def Camera "Cam" {{
+    double3 xformOp:translate = (0, 0, 3)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def Mesh "Quad" (
+    prepend apiSchemas = ["MaterialBindingAPI"]
+) {{
+    point3f[] points = [(-0.5, -0.5, 0), (0.5, -0.5, 0), (0.5, 0.5, 0), (-0.5, 0.5, 0)]
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+    rel material:binding = </Looks/Skin>
+}}
+def Scope "Looks" {{
+    def Material "Skin" {{
+        custom string murk:subsurface:preset = "Skin1"
+        {scale}
+    }}
+}}
+def SphereLight "Key" {{
+    float inputs:intensity = 50
+    double3 xformOp:translate = (1, 1, 2)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def Scope "Render" {{
+    def RenderSettings "Settings" {{
+        uniform int2 resolution = (8, 8)
+        custom int murk:spp = 1
+        custom float murk:min_sample_distance = 0.05
+    }}
+}}
+"#
+        )
+    };
+    let mut out = Vec::new();
+    for (name, mpu, scale) in [
+        ("cm", "0.01", ""),
+        ("explicit", "1", "custom float murk:subsurface:scale = 10"),
+        ("m", "1", ""),
+    ] {
+        let p = write(d, &format!("{name}.usda"), &stage(mpu, scale));
+        let o = d.join(format!("{name}.exr"));
+        let (code, _, err) = murk(&["render", s(&p), "-o", s(&o)]);
+        assert_eq!(code, 0, "{name}: {err}");
+        out.push(
+            murk::output::exr_read::read_exr(&o)
+                .unwrap()
+                .channel("Mo.G")
+                .unwrap()
+                .to_vec(),
+        );
+    }
+    assert_eq!(
+        out[0], out[1],
+        "a centimetre stage scales mm⁻¹ coefficients by 10"
+    );
+    assert_ne!(out[0], out[2], "a metre stage by 1000");
+}

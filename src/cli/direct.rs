@@ -260,6 +260,7 @@ pub fn frame_camera(b: &Bounds3, view: View, fov: f32) -> CameraSettings {
         up: up.into(),
         fov,
         right_handed: false,
+        clip: None,
     }
 }
 

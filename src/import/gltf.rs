@@ -74,6 +74,7 @@ impl GltfCamera {
             up: self.up,
             fov,
             right_handed: true,
+            clip: None,
         }
     }
 }

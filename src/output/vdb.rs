@@ -9,7 +9,6 @@
 //! read back as the background, 0.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::Path;
 
 use crate::error::{Error, Result};
@@ -89,9 +88,9 @@ impl Out {
         self.b.push(0);
         let raw: Vec<u8> = active.iter().flat_map(|v| v.to_le_bytes()).collect();
         if self.zip {
-            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
-            z.write_all(&raw).expect("writing to a Vec");
-            let zipped = z.finish().expect("writing to a Vec");
+            // miniz_oxide itself, not flate2: a dependency that turns on
+            // flate2's zlib-rs backend (openusd's zip) would change the bytes.
+            let zipped = miniz_oxide::deflate::compress_to_vec_zlib(&raw, 6);
             if !raw.is_empty() && zipped.len() < raw.len() {
                 self.i64(zipped.len() as i64);
                 self.bytes(&zipped);

@@ -32,6 +32,8 @@ pub struct Prepared {
     pub hash: u64,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
+    /// The camera's near and far clipping distances and its unit view axis.
+    pub clip: Option<(f32, f32, glam::Vec3A)>,
 }
 
 impl Prepared {
@@ -59,6 +61,11 @@ impl Prepared {
             height: scene.film.height,
             hash: scene.hash,
             dipole: None,
+            clip: scene.camera.clip.map(|[near, far]| {
+                let c = &scene.camera;
+                let axis = (glam::Vec3A::from(c.to) - glam::Vec3A::from(c.from)).normalize();
+                (near, far, axis)
+            }),
         };
         prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
         Ok(prep)
@@ -210,14 +217,33 @@ pub fn render(
 pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSample, VolumeResult) {
     let (jx, jy) = s.next_2d();
     let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
-    li(prep, &ray, s)
+    let Some((near, far, axis)) = prep.clip else {
+        return li(prep, &ray, s);
+    };
+    // Clipping planes are planar distances along the view axis.
+    let c = ray.d.dot(axis);
+    let (t0, t1) = (near / c, far / c);
+    let (mut out, v) = li_within(prep, &Ray::new(ray.at(t0), ray.d), t1 - t0, s);
+    out.z += t0;
+    (out, v)
 }
 
 /// Radiance and AOVs along a camera ray, with the volume integrator's counters.
 /// Beauty = transmitted background + surface + emission + single_scatter.
 pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResult) {
-    let hit = prep.accel.intersect(ray, f32::INFINITY);
-    let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+    li_within(prep, ray, f32::INFINITY, s)
+}
+
+/// `li` up to distance `tmax` (a far clipping plane): beyond it the ray has
+/// left the scene.
+pub fn li_within(
+    prep: &Prepared,
+    ray: &Ray,
+    tmax: f32,
+    s: &mut Sampler,
+) -> (AovSample, VolumeResult) {
+    let hit = prep.accel.intersect(ray, tmax);
+    let tmax = hit.as_ref().map_or(tmax, |h| h.t);
     let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
     let it = &prep.integrator;
     let mut v = if prep.medium.is_empty() {

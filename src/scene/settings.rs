@@ -20,6 +20,11 @@ pub struct CameraSettings {
     /// instead of pbrt's `cross(up, dir)`; false for pbrt-style scenes.
     #[serde(default)]
     pub right_handed: bool,
+    /// Near and far clipping distances along the view axis (USD's
+    /// clippingRange): camera rays start at the near plane and end at the far
+    /// one. None: nothing is clipped.
+    #[serde(default)]
+    pub clip: Option<[f32; 2]>,
 }
 
 fn default_up() -> [f32; 3] {
@@ -39,6 +44,14 @@ impl CameraSettings {
                 "camera.fov",
                 format!("must be in (0, 180) degrees, got {}", self.fov),
             ));
+        }
+        if let Some([near, far]) = self.clip {
+            if !(near >= 0.0 && far > near && far.is_finite()) {
+                return Err(Error::setting(
+                    "camera.clip",
+                    format!("needs 0 <= near < far, finite, got [{near}, {far}]"),
+                ));
+            }
         }
         let dir = glam::Vec3::from(self.to) - glam::Vec3::from(self.from);
         if dir.length_squared() == 0.0 {

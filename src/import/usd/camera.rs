@@ -167,6 +167,9 @@ pub fn camera_settings(
         up: up.as_vec3().into(),
         fov: fov.to_degrees() as f32,
         right_handed: world.determinant() > 0.0,
+        // Only an authored range clips: USD's fallback (1, 10⁶) would cut
+        // into stages modelled in metres or closer than one unit.
+        clip: lens.clipping_authored.then_some(lens.clipping_range),
     })
 }
 

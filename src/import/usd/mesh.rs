@@ -9,7 +9,8 @@
 //! renders). The material is the closest `material:binding:full` or
 //! `material:binding` up the namespace; its UsdPreviewSurface `diffuseColor`
 //! (fallback 0.18) makes a diffuse surface, `murk:subsurface:*` on the
-//! Material a translucent one.
+//! Material a translucent one (an unauthored `scale` is the stage unit in
+//! mm, 1000·metersPerUnit).
 
 use glam::{Affine3A, DMat4, Mat4, Vec3A};
 use openusd::sdf::Value;
@@ -263,14 +264,19 @@ fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Opt
         ));
     }
     let key = |k: &str| format!("murk:subsurface:{k}");
-    let sss = SubsurfaceSettings {
+    let mut sss = SubsurfaceSettings {
         preset: r.token(&mat, &key("preset"))?,
         sigma_a: r.vec3(&mat, &key("sigma_a"))?,
         sigma_prime_s: r.vec3(&mat, &key("sigma_prime_s"))?,
         eta: r.f32(&mat, &key("eta"))?,
-        scale: r.f32(&mat, &key("scale"))?,
+        scale: None,
     };
     if sss != SubsurfaceSettings::default() {
+        // Coefficients are per mm: the stage's unit is 1000·metersPerUnit mm.
+        sss.scale = Some(
+            r.f32(&mat, &key("scale"))?
+                .unwrap_or((1000.0 * r.meters_per_unit) as f32),
+        );
         crate::bssrdf::material::resolve(&sss, &format!("{mat}.murk:subsurface"))
             .map_err(|e| r.err(&mat, e.to_string()))?;
         return Ok((Material::Subsurface(sss), Some(mat), None));

@@ -173,6 +173,7 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
         .as_ref()
         .and_then(read::scalar)
         .unwrap_or(0.01);
+    r.meters_per_unit = meters_per_unit;
     let mut prims = Vec::new();
     r.stage
         .traverse(usd::PrimPredicate::DEFAULT_PROXIES, |p| {
@@ -549,6 +550,7 @@ fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
         up: up.into(),
         fov,
         right_handed: true,
+        clip: None,
     }
 }
 

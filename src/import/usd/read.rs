@@ -46,6 +46,8 @@ pub struct Reader {
     /// The root layer, named in errors about the stage as a whole.
     pub root: PathBuf,
     pub time: f64,
+    /// The stage's `metersPerUnit` (UsdGeom's fallback: 0.01).
+    pub meters_per_unit: f64,
     resolver: ar::DefaultResolver,
     worlds: HashMap<String, DMat4>,
     pub warnings: Vec<String>,
@@ -61,6 +63,7 @@ impl Reader {
             stage,
             root,
             time,
+            meters_per_unit: 0.01,
             resolver: ar::DefaultResolver::new(),
             worlds: HashMap::new(),
             warnings: Vec::new(),

@@ -415,7 +415,11 @@ fn at_field(r: &Reader, f: &FieldPrim, e: Error) -> Error {
     let at = format!("{}.filePath", f.path);
     let mut msg = e.to_string();
     if let Some(i) = f.field_index.filter(|i| *i > 0) {
-        msg = msg.replace('\x1e', &format!(" (fieldIndex {i}) #"));
+        let name = f.field_name.as_deref().unwrap_or(&f.binding);
+        msg = msg.replace(
+            &format!("{name}\x1e{i}'"),
+            &format!("{name}' with fieldIndex {i}"),
+        );
     }
     let layer = f
         .file

@@ -104,6 +104,12 @@ fn camera(u: &mut Usda, c: &CameraSettings, film: &FilmSettings) {
         (s, s * h / w)
     };
     u.open("Camera", "Camera", &[]);
+    if let Some([near, far]) = c.clip {
+        u.attr(
+            "float2 clippingRange",
+            &format!("({}, {})", f(near), f(far)),
+        );
+    }
     u.attr("float focalLength", &f(FOCAL));
     u.attr("float horizontalAperture", &f(ha));
     u.attr("custom float3 murk:camera:from", &f3(c.from));
@@ -479,6 +485,7 @@ mod tests {
             up: [0.0, 1.0, 0.0],
             fov: 40.0,
             right_handed: true,
+            clip: None,
         };
         let (r, up, fw) = frame(&c);
         assert!((r - fw.cross(up)).length() < 1e-6);
