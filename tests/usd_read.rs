@@ -99,6 +99,7 @@ fn compare(name: &str, want: &Value, got: &Value) {
                         "vertical_aperture",
                         "clipping_range",
                         "projection",
+                        "exposure",
                     ] {
                         assert!(
                             close(&e[k], &l[k], 1e-6),
@@ -108,6 +109,14 @@ fn compare(name: &str, want: &Value, got: &Value) {
                             l[k]
                         );
                     }
+                    // Exposure in stops: usd-core's ComputeLinearExposureScale.
+                    let stops = m["exposure_stops"].as_f64().unwrap();
+                    let want = e["linear_exposure_scale"].as_f64().unwrap();
+                    assert!(
+                        (stops.exp2() - want).abs() < 1e-5 * want,
+                        "{}: 2^{stops} vs {want}",
+                        ctx(p)
+                    );
                 }
                 _ => {
                     for k in [
@@ -449,13 +458,16 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
 fn an_authored_clipping_range_clips_camera_rays() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    // An emitting, absorbing unit-σ box seen head on: the centre pixel shows
-    // Le·(1 − e^(−σt·L))/σt over the length L between the clipping planes.
-    let stage = |clip: &str| {
+    // An emitting, absorbing unit-σ box seen head on from z = 5, an unlit
+    // quad behind it at z = −3: the centre pixel shows Le·(1 − e^(−σt·L))/σt
+    // over the length L between the clipping planes, and Z is the quad's
+    // planar depth 8 in every pixel that sees it (inf when it is clipped).
+    let stage = |clip: &str, projection: &str| {
         format!(
             r#"#usda 1.0
 def Camera "Cam" {{
     {clip}
+    {projection}
     double3 xformOp:translate = (0, 0, 5)
     uniform token[] xformOpOrder = ["xformOp:translate"]
 }}
@@ -465,33 +477,47 @@ def Volume "Box" {{
     custom float3 murk:max = (1, 1, 1)
     custom color3f murk:le = (1, 1, 1)
 }}
+def Mesh "Back" {{
+    point3f[] points = [(-3, -3, -3), (3, -3, -3), (3, 3, -3), (-3, 3, -3)]
+    int[] faceVertexCounts = [4]
+    int[] faceVertexIndices = [0, 1, 2, 3]
+}}
 def Scope "Render" {{
     def RenderSettings "Settings" {{
         uniform int2 resolution = (9, 9)
         custom int murk:spp = 8
         custom float murk:step = 0.01
+        custom token murk:integrator = "emission"
     }}
 }}
 "#
         )
     };
-    for (clip, length) in [
-        ("", 2.0f32),
-        ("float2 clippingRange = (5, 100)", 1.0),
-        ("float2 clippingRange = (0.1, 4.5)", 0.5),
-        ("float2 clippingRange = (4.5, 5.25)", 0.75),
-    ] {
-        let p = write(d, "clip.usda", &stage(clip));
-        let o = d.join("clip.exr");
-        let (code, _, err) = murk(&["render", s(&p), "-o", s(&o)]);
-        assert_eq!(code, 0, "{err}");
-        let img = murk::output::exr_read::read_exr(&o).unwrap();
-        let got = img.channel("R").unwrap()[4 * 9 + 4];
-        let want = 1.0 - (-length).exp();
-        assert!(
-            (got - want).abs() < 0.01 * want,
-            "{clip:?}: {got} vs {want}"
-        );
+    for projection in ["", "token projection = \"orthographic\""] {
+        for (clip, length, quad) in [
+            ("", 2.0f32, true),
+            ("float2 clippingRange = (5, 100)", 1.0, true),
+            ("float2 clippingRange = (0.1, 4.5)", 0.5, false),
+            ("float2 clippingRange = (4.5, 5.25)", 0.75, false),
+            ("float2 clippingRange = (5.5, 8.5)", 0.5, true),
+        ] {
+            let p = write(d, "clip.usda", &stage(clip, projection));
+            let o = d.join("clip.exr");
+            let (code, _, err) = murk(&["render", s(&p), "-o", s(&o)]);
+            assert_eq!(code, 0, "{err}");
+            let img = murk::output::exr_read::read_exr(&o).unwrap();
+            let got = img.channel("R").unwrap()[4 * 9 + 4];
+            let want = 1.0 - (-length).exp();
+            let at = format!("{projection:?} {clip:?}");
+            assert!((got - want).abs() < 0.01 * want, "{at}: {got} vs {want}");
+            for (i, z) in img.channel("Z").unwrap().iter().enumerate() {
+                if quad {
+                    assert!((z - 8.0).abs() < 1e-4, "{at}: pixel {i}: Z {z}");
+                } else {
+                    assert_eq!(*z, f32::INFINITY, "{at}: pixel {i}");
+                }
+            }
+        }
     }
 }
 
@@ -625,4 +651,168 @@ def Scope "Render" {{
         "a centimetre stage scales mm⁻¹ coefficients by 10"
     );
     assert_ne!(out[0], out[2], "a metre stage by 1000");
+}
+
+#[test]
+fn fire_fields_render_as_the_scene_files_emission() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(repo.join("fixtures/vdb/explosion.vdb"), d.join("x.vdb")).unwrap();
+    // One camera for both (the murk:camera hint keeps the LookAt exact), the
+    // explosion's fields bound by name.
+    let stage = |fields: &[&str], attrs: &str| {
+        let rels: String = fields
+            .iter()
+            .map(|f| format!("    custom rel field:{f} = </Fire/{f}>\n"))
+            .collect();
+        let assets: String = fields
+            .iter()
+            .map(|f| {
+                format!(
+                    "    def OpenVDBAsset \"{f}\" {{\n        asset filePath = @./x.vdb@\n        token fieldName = \"{f}\"\n    }}\n"
+                )
+            })
+            .collect();
+        format!(
+            r#"#usda 1.0
+def Camera "Cam" {{
+    float focalLength = 50
+    float horizontalAperture = 36.397023
+    float verticalAperture = 36.397023
+    custom float3 murk:camera:from = (0, 0, 3.5)
+    custom float murk:camera:fov = 40
+    custom float3 murk:camera:to = (0, 0, 0)
+    custom float3 murk:camera:up = (0, 1, 0)
+    double3 xformOp:translate = (0, 0, 3.5)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}}
+def Volume "Fire" {{
+{rels}    {attrs}
+{assets}}}
+def Scope "Render" {{
+    def RenderSettings "Settings" {{
+        uniform int2 resolution = (24, 24)
+        custom int murk:spp = 2
+        custom int64 murk:seed = 5
+        custom token murk:integrator = "emission"
+        custom float murk:step = 0.05
+    }}
+}}
+"#
+        )
+    };
+    let scene = |volume: &str| {
+        format!(
+            r#"
+[camera]
+from = [0, 0, 3.5]
+to = [0, 0, 0]
+fov = 40
+[film]
+width = 24
+height = 24
+spp = 2
+seed = 5
+[integrator]
+kind = "emission"
+step = 0.05
+[[volume]]
+kind = "grid"
+density = {{ vdb = "x.vdb", grid = "density" }}
+sigma_a = [1, 1, 1]
+{volume}
+"#
+        )
+    };
+    let cases = [
+        // The fire rule: temperature → blackbody, flame its intensity grid.
+        (
+            vec!["density", "flame", "temperature", "vel"],
+            "custom float murk:emission:intensity = 6",
+            r#"emission = { kind = "blackbody", grid = "temperature", intensity_grid = "flame", intensity = 6 }"#,
+        ),
+        // murk:emission:* over the rule's keys; "" unbinds the flame.
+        (
+            vec!["density", "flame", "temperature"],
+            "custom float murk:emission:cutoff = 900\n    custom float murk:emission:intensity = 0.00001\n    custom token murk:emission:intensity_grid = \"\"\n    custom bool murk:emission:normalize = 0",
+            r#"emission = { kind = "blackbody", grid = "temperature", cutoff = 900, intensity = 0.00001, normalize = false }"#,
+        ),
+        // flame without a temperature: Le × flame, Le 1 by default.
+        (
+            vec!["density", "flame"],
+            "",
+            "emission = { kind = \"grid\", grid = \"flame\" }\nle = [1, 1, 1]",
+        ),
+    ];
+    for (i, (fields, attrs, volume)) in cases.iter().enumerate() {
+        let usda = write(d, &format!("fire{i}.usda"), &stage(fields, attrs));
+        let toml = write(d, &format!("fire{i}.toml"), &scene(volume));
+        let mut pixels = Vec::new();
+        for input in [&usda, &toml] {
+            let o = d.join(format!("fire{i}.exr"));
+            let (code, _, err) = murk(&["render", s(input), "-o", s(&o)]);
+            assert_eq!(code, 0, "case {i}: {err}");
+            let img = murk::output::exr_read::read_exr(&o).unwrap();
+            let r = img.channel("emission.R").unwrap().to_vec();
+            assert!(r.iter().any(|v| *v > 0.0), "case {i}: it glows");
+            pixels.push(img.channels);
+        }
+        assert!(
+            pixels[0] == pixels[1],
+            "case {i}: the stage and the scene file differ"
+        );
+    }
+    // murk info names each field's part.
+    let i = info(&d.join("fire0.usda"), None);
+    let v = &i["volumes"][0];
+    let role = |b: &str| {
+        v["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|f| f["binding"] == b)
+            .unwrap()["role"]
+            .clone()
+    };
+    assert_eq!(
+        [
+            role("density"),
+            role("temperature"),
+            role("flame"),
+            role("vel")
+        ],
+        ["density", "temperature", "intensity", "unused"]
+    );
+    assert_eq!(v["murk"]["emission"]["kind"], "blackbody");
+    // le with a blackbody is the one-line error that says what to do.
+    let p = write(
+        d,
+        "bad.usda",
+        &stage(
+            &["density", "temperature"],
+            "custom color3f murk:le = (1, 1, 1)",
+        ),
+    );
+    let (code, _, err) = murk(&["render", s(&p), "-o", s(&d.join("bad.exr"))]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("/Fire.murk:le") && err.contains("murk:emission:kind = \"grid\""),
+        "{err}"
+    );
+    // Attributes that name a field the Volume does not bind.
+    let p = write(
+        d,
+        "bad.usda",
+        &stage(
+            &["density", "temperature"],
+            "custom token murk:emission:intensity_grid = \"heat\"",
+        ),
+    );
+    let (code, _, err) = murk(&["render", s(&p), "-o", s(&d.join("bad.exr"))]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("/Fire.murk:emission:intensity_grid") && err.contains("field:heat"),
+        "{err}"
+    );
 }

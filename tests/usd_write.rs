@@ -221,7 +221,7 @@ from = [30, 20, -40]
 to = [0, 10, 10]
 up = [0, 1, 0.2]
 fov = 35
-right_handed = true
+handedness = "right"
 [film]
 width = 40
 height = 30
@@ -281,6 +281,77 @@ scale = 0.75
     Some(p)
 }
 
+/// Scenes for conv's cameras and fire's emission models: orthographic
+/// (both half-extents, stretched; ymag alone), exposure, clipping, both
+/// handednesses; blackbody from a grid (with and without an intensity
+/// grid, the density as one) and at a constant temperature with every key,
+/// grid emission of a temperature grid (which the fire rule alone would
+/// make a blackbody).
+fn camera_and_fire_scenes(d: &Path) -> Vec<PathBuf> {
+    std::fs::copy(repo().join("fixtures/vdb/explosion.vdb"), d.join("x.vdb")).unwrap();
+    let cameras = [
+        (
+            "ortho_stretched",
+            r#"handedness = "left"
+projection = "orthographic"
+xmag = 1.2
+ymag = 0.5
+exposure = -1.5
+clip = [1.5, 4.0]"#,
+        ),
+        (
+            "ortho_ymag",
+            r#"projection = "orthographic"
+ymag = 0.9
+clip = [3.0, 3.4]"#,
+        ),
+        ("persp_clip", "fov = 30\nexposure = 2.25\nclip = [2.5, 3.5]"),
+    ];
+    let volumes = r#"
+[[volume]]
+kind = "grid"
+density = { vdb = "x.vdb", grid = "density" }
+sigma_a = [1, 1, 1]
+sigma_s = [1, 1, 1]
+emission = { kind = "blackbody", grid = "temperature" }
+[[volume]]
+kind = "homogeneous"
+min = [-0.3, -0.3, -0.3]
+max = [0.3, 0.3, 0.3]
+transform = { translate = [0.5, 0.2, 0] }
+sigma_a = [0.5, 0.5, 0.5]
+emission = { kind = "blackbody", temperature = 1800, scale = 0.5, offset = 100, cutoff = 600, intensity = 0.000001, normalize = false }
+[[volume]]
+kind = "grid"
+density = { vdb = "x.vdb", grid = "density" }
+density_scale = 0.5
+sigma_a = [0.2, 0.2, 0.2]
+le = [2, 1, 0.5]
+emission = { kind = "grid", grid = "temperature" }
+transform = { translate = [-0.4, 0, 0.2] }
+[[volume]]
+kind = "grid"
+density = { vdb = "x.vdb", grid = "density" }
+emission = { kind = "blackbody", grid = "temperature", intensity_grid = "density", intensity = 2 }
+transform = { translate = [0, -0.5, 0] }
+[[light]]
+kind = "point"
+position = [1, 2, -2]
+intensity = [5, 5, 5]
+"#;
+    cameras
+        .iter()
+        .map(|(name, cam)| {
+            let p = d.join(format!("{name}.toml"));
+            let text = format!(
+                "[camera]\nfrom = [0.3, 0.4, -3]\nto = [0, 0, 0]\n{cam}\n[film]\nwidth = 40\nheight = 30\nspp = 1\nseed = 3\n[integrator]\nkind = \"single\"\nstep = 0.05\n{volumes}"
+            );
+            std::fs::write(&p, text).unwrap();
+            p
+        })
+        .collect()
+}
+
 #[test]
 fn scene_files_round_trip_bit_for_bit() {
     let Some(py) = usd_python() else { return };
@@ -293,12 +364,22 @@ fn scene_files_round_trip_bit_for_bit() {
         .collect();
     scenes.sort();
     scenes.extend(extra_scene(d));
+    scenes.extend(camera_and_fire_scenes(d));
     for scene in &scenes {
         let name = scene.file_stem().unwrap().to_str().unwrap();
         let usda = d.join(format!("{name}.usda"));
         convert(&[s(scene), s(&usda)]);
         let v = check(&py, &usda, None);
         assert!(errors(&v).is_empty(), "{name}: {:?}", errors(&v));
+        if name == "ortho_stretched" {
+            // usd-core's camera: 20 × the half-extents, the clip, the stops.
+            let c = &v["cameras"][0];
+            assert_eq!(c["projection"], "orthographic");
+            assert!(close(&c["horizontal_aperture"], &json!(24.0), 1e-5), "{c}");
+            assert!(close(&c["vertical_aperture"], &json!(10.0), 1e-5), "{c}");
+            assert_eq!(c["clipping_range"], json!([1.5, 4.0]));
+            assert_eq!(c["exposure"], json!(-1.5));
+        }
         assert!(
             v["unresolved"].as_array().unwrap().is_empty(),
             "{name}: {}",
@@ -412,7 +493,7 @@ fn a_usd_core_stage_and_its_scene_file_render_alike() {
 from = [0, 0.5, 6]
 to = [0, 0.5, 5]
 fov = {fov}
-right_handed = true
+handedness = "right"
 [film]
 width = 36
 height = 24

@@ -65,6 +65,8 @@ def define_basic(stage, vdb_name):
     p.CreateAttribute("murk:le", Sdf.ValueTypeNames.Color3f).Set((4.0, 2.0, 1.0))
     p.CreateAttribute("murk:phase:g", Sdf.ValueTypeNames.Float).Set(0.3)
     p.CreateAttribute("murk:density_scale", Sdf.ValueTypeNames.Float).Set(1.5)
+    # A heat grid bound as temperature: le x grid, not the fire rule's blackbody.
+    p.CreateAttribute("murk:emission:kind", Sdf.ValueTypeNames.Token).Set("grid")
 
     a = UsdGeom.Xform.Define(stage, "/World/Geo")
     a.AddTranslateOp().Set((0.0, 0.0, -2.0))
@@ -93,6 +95,9 @@ def define_basic(stage, vdb_name):
     cam.CreateHorizontalApertureAttr(36.0)
     cam.CreateVerticalApertureAttr(24.0)
     cam.CreateClippingRangeAttr((0.1, 1000.0))
+    cam.CreateExposureAttr(0.5)
+    cam.GetExposureIsoAttr().Set(400.0)
+    cam.GetExposureFStopAttr().Set(2.8)
 
     key = UsdLux.SphereLight.Define(stage, "/World/Key")
     key.AddTranslateOp().Set((3.0, -4.0, 6.0))
@@ -282,6 +287,8 @@ def describe(path, frame):
                 "vertical_aperture": c.GetVerticalApertureAttr().Get(t),
                 "clipping_range": vec(c.GetClippingRangeAttr().Get(t)),
                 "projection": str(c.GetProjectionAttr().Get(t)),
+                "exposure": c.GetExposureAttr().Get(t),
+                "linear_exposure_scale": c.ComputeLinearExposureScale(t),
             })
         elif tn in ("SphereLight", "DistantLight"):
             l = UsdLux.LightAPI(prim)

@@ -1,6 +1,6 @@
 //! USD stages on the command line: `murk render shot.usd [--frame F]
-//! [--camera /path]` and `murk info shot.usd [--frame F]`. Warnings of the
-//! stage reader print here, one line each.
+//! [--camera /path]` and `murk info shot.usd [--frame F]`. The stage
+//! reader's warnings ride in `Scene::warnings`, which `render` prints.
 
 use std::path::Path;
 
@@ -79,7 +79,7 @@ pub fn load_render_input(
         return Err(Error::setting(
             f.trim_start_matches('-'),
             format!(
-                "{f} applies to a direct render of a .vdb/.raw file, not to the stage {} (author murk:* attributes instead)",
+                "{f} applies to a direct render of a .vdb/.raw/.gltf/.glb file, not to the stage {} (author murk:* attributes instead)",
                 path.display()
             ),
         ));
@@ -89,11 +89,7 @@ pub fn load_render_input(
 
 #[cfg(feature = "usd")]
 fn load_stage(path: &Path, usd: &UsdArgs) -> Result<Scene> {
-    let (scene, warnings) = crate::import::usd::load_stage(path, &usd.options())?;
-    for w in warnings {
-        eprintln!("murk: warning: {w}");
-    }
-    Ok(scene)
+    crate::import::usd::load_stage(path, &usd.options())
 }
 
 #[cfg(not(feature = "usd"))]

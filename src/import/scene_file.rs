@@ -13,13 +13,14 @@ use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
-use crate::volume::{Density, ExponentialDensity, Region};
+use crate::volume::{Density, Emission, ExponentialDensity, Region};
 
 /// The scene file's tables as written (before any file they name is read).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneFile {
-    pub camera: CameraSettings,
+    /// May be left out when a `[[mesh]]` glTF brings a camera.
+    pub camera: Option<CameraSettings>,
     pub film: FilmSettings,
     #[serde(default)]
     pub integrator: IntegratorSettings,
@@ -63,7 +64,10 @@ pub struct VolumeEntry {
     /// Grids: multiplies every density value.
     #[serde(default = "one")]
     pub density_scale: f32,
-    /// VDB grids: a second grid of the same file that scales `le`.
+    /// The emission model; without one the volume emits `le × density`.
+    pub emission: Option<EmissionSettings>,
+    /// VDB grids: a second grid of the same file that scales `le` (the
+    /// older spelling of `emission = { kind = "grid", grid = ... }`).
     pub emission_grid: Option<String>,
     /// Exponential: d(h) = a·e^(−b·h) along `up`.
     pub a: Option<f32>,
@@ -221,18 +225,36 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     }
     let mut meshes = Vec::new();
     let mut lights = file.light.clone();
+    let mut warnings = Vec::new();
+    let mut file_camera = None;
     for (i, m) in file.mesh.iter().enumerate() {
         let field = format!("mesh[{i}]");
         let loaded = crate::import::load_mesh_entry(m, &field, base, &mut hash)
             .map_err(|e| e.in_file(path))?;
         meshes.extend(loaded.meshes);
         lights.extend(loaded.lights);
+        warnings.extend(loaded.warnings);
+        file_camera = file_camera.or(loaded.camera);
     }
+    // Without [camera], the first glTF camera of the [[mesh]] entries.
+    let camera = match (file.camera, file_camera) {
+        (Some(c), _) => c,
+        (None, Some(c)) => {
+            c.to_camera_settings(file.film.width as f32 / file.film.height.max(1) as f32)
+        }
+        (None, None) => {
+            return Err(Error::invalid(
+                path,
+                "camera",
+                "missing: give [camera], or a [[mesh]] glTF file that has a camera",
+            ))
+        }
+    };
     for (i, l) in lights.iter().enumerate() {
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
     }
     let scene = Scene {
-        camera: file.camera,
+        camera,
         film: file.film,
         integrator: file.integrator,
         background: file.background,
@@ -240,6 +262,7 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         lights,
         meshes,
         hash,
+        warnings,
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)
@@ -281,7 +304,9 @@ pub fn read_hashed(hash: &mut u64, path: &Path) -> Result<Vec<u8>> {
 }
 
 /// One `[[volume]]` entry into a region; `field` names it in errors, `base`
-/// resolves its grid paths, and every file read goes into `hash`.
+/// resolves its grid paths, and every file read goes into `hash`. Three
+/// steps, which a stage's Volume (import/usd/volume.rs) shares:
+/// `check_volume`, the density (`volume_density` here), `assemble_region`.
 pub fn load_volume(
     v: &VolumeEntry,
     field: &str,
@@ -289,8 +314,68 @@ pub fn load_volume(
     base: &Path,
     hash: &mut u64,
 ) -> Result<Region> {
+    let c = check_volume(v, field, path)?;
+    let (density, vdb) = volume_density(&c, base, hash)?;
+    // The emission's grids are streamed from the density's file.
+    let load = |name: &str, key: &str| -> Result<Density> {
+        match &vdb {
+            Some(vp) => Ok(Density::Sparse(crate::import::vdb::read_grid(
+                vp,
+                Some(name),
+            )?)),
+            None => Err(Error::invalid(
+                path,
+                key,
+                "grid names belong to vdb sources (a homogeneous, exponential or raw \
+                 volume takes temperature = K)",
+            )),
+        }
+    };
+    assemble_region(&c, density, load)
+}
+
+/// A `[[volume]]` entry whose coefficients, phase, transform and keys passed
+/// `check_volume`; nothing it names has been read.
+pub struct CheckedVolume<'a> {
+    pub entry: &'a VolumeEntry,
+    /// The entry in errors: `volume[0]`.
+    pub field: &'a str,
+    /// The file errors name.
+    pub path: &'a Path,
+    pub phase: PhaseFunction,
+    pub to_world: Affine3A,
+}
+
+/// A volume's density and its extent in volume space.
+pub struct VolumeDensity {
+    pub density: Density,
+    pub extent: Bounds3,
+    /// The extent is the grid's own box (no min/max given), which a grid
+    /// that glows where the density is zero widens.
+    pub grow: bool,
+}
+
+/// The checks of an entry done before any file it names is read:
+/// coefficients, phase, transform, and the keys its kind takes.
+pub fn check_volume<'a>(
+    v: &'a VolumeEntry,
+    field: &'a str,
+    path: &'a Path,
+) -> Result<CheckedVolume<'a>> {
     let set = |f: &str| format!("{field}.{f}");
-    let (phase, to_world) = check_volume(v, field, path)?;
+    let wrap = |e: Error| e.in_file(path);
+    non_negative3(&set("sigma_a"), v.sigma_a).map_err(wrap)?;
+    non_negative3(&set("sigma_s"), v.sigma_s).map_err(wrap)?;
+    non_negative3(&set("le"), v.le).map_err(wrap)?;
+    if !(v.density_scale.is_finite() && v.density_scale >= 0.0) {
+        return Err(Error::invalid(
+            path,
+            set("density_scale"),
+            format!("must be finite and >= 0, got {}", v.density_scale),
+        ));
+    }
+    let phase = v.phase.to_phase(&set("phase")).map_err(wrap)?;
+    let to_world = v.transform.to_affine(&set("transform")).map_err(wrap)?;
     let only = |name: &str, present: bool, kind: &str| -> Result<()> {
         if present {
             Err(Error::invalid(
@@ -311,13 +396,63 @@ pub fn load_volume(
         only("density", v.density.is_some(), "non-grid")?;
         only("emission_grid", v.emission_grid.is_some(), "non-grid")?;
     }
+    Ok(CheckedVolume {
+        entry: v,
+        field,
+        path,
+        phase,
+        to_world,
+    })
+}
+
+/// The entry's `min`/`max` extent, checked (None when neither is given).
+pub fn extent_keys(v: &VolumeEntry, field: &str, path: &Path) -> Result<Option<Bounds3>> {
+    let set = |f: &str| format!("{field}.{f}");
+    let wrap = |e: Error| e.in_file(path);
+    match (v.min, v.max) {
+        (None, None) => Ok(None),
+        (Some(lo), Some(hi)) => {
+            finite3(&set("min"), lo).map_err(wrap)?;
+            finite3(&set("max"), hi).map_err(wrap)?;
+            if (0..3).any(|i| !(hi[i] > lo[i])) {
+                return Err(Error::invalid(
+                    path,
+                    set("max"),
+                    format!("must exceed min on every axis: min {lo:?}, max {hi:?}"),
+                ));
+            }
+            Ok(Some(Bounds3::new(Vec3A::from(lo), Vec3A::from(hi))))
+        }
+        _ => Err(Error::invalid(
+            path,
+            set(if v.min.is_none() { "min" } else { "max" }),
+            "min and max go together",
+        )),
+    }
+}
+
+/// The density of a checked entry by its kind (a grid from its `density`
+/// source), and the VDB file a grid came from (where its emission's grids
+/// are).
+pub fn volume_density(
+    c: &CheckedVolume,
+    base: &Path,
+    hash: &mut u64,
+) -> Result<(VolumeDensity, Option<PathBuf>)> {
+    let (v, field, path) = (c.entry, c.field, c.path);
+    let set = |f: &str| format!("{field}.{f}");
     let extent_from_keys = || extent_keys(v, field, path);
-    let (density, emission, extent) = match v.kind {
+    let fixed = |density: Density, extent: Bounds3| VolumeDensity {
+        density,
+        extent,
+        grow: false,
+    };
+    Ok(match v.kind {
         VolumeKind::Homogeneous => {
             let ext = extent_from_keys()?.ok_or_else(|| {
                 Error::invalid(path, set("min"), "a homogeneous volume needs min and max")
             })?;
-            (Density::Constant, None, ext)
+            (fixed(Density::Constant, ext), None)
         }
         VolumeKind::Exponential => {
             let ext = extent_from_keys()?.ok_or_else(|| {
@@ -360,7 +495,7 @@ pub fn load_volume(
                 b,
                 up: up.normalize(),
             };
-            (Density::Exponential(e), None, ext)
+            (fixed(Density::Exponential(e), ext), None)
         }
         VolumeKind::Grid => {
             let src = v.density.as_ref().ok_or_else(|| {
@@ -370,88 +505,65 @@ pub fn load_volume(
                     "a grid volume needs density = { raw = ... } or { vdb = ... }",
                 )
             })?;
-            load_grid(v, src, field, path, base, hash, extent_from_keys()?)?
+            let user = extent_from_keys()?;
+            let (density, vdb, file_ext) = load_grid(v, src, field, path, base, hash)?;
+            let d = VolumeDensity {
+                density,
+                extent: user.unwrap_or(file_ext),
+                grow: user.is_none(),
+            };
+            (d, vdb)
         }
-    };
-    Ok(assemble_region(
-        v, phase, to_world, density, emission, extent,
-    ))
+    })
 }
 
-/// The checks of an entry's coefficients, phase and transform, done before
-/// any grid is read: its phase function and volume → world map.
-pub fn check_volume(
-    v: &VolumeEntry,
-    field: &str,
-    path: &Path,
-) -> Result<(PhaseFunction, Affine3A)> {
-    let set = |f: &str| format!("{field}.{f}");
-    let wrap = |e: Error| e.in_file(path);
-    non_negative3(&set("sigma_a"), v.sigma_a).map_err(wrap)?;
-    non_negative3(&set("sigma_s"), v.sigma_s).map_err(wrap)?;
-    non_negative3(&set("le"), v.le).map_err(wrap)?;
-    if !(v.density_scale.is_finite() && v.density_scale >= 0.0) {
-        return Err(Error::invalid(
-            path,
-            set("density_scale"),
-            format!("must be finite and >= 0, got {}", v.density_scale),
-        ));
-    }
-    let phase = v.phase.to_phase(&set("phase")).map_err(wrap)?;
-    let to_world = v.transform.to_affine(&set("transform")).map_err(wrap)?;
-    Ok((phase, to_world))
-}
-
-/// The entry's `min`/`max` extent, checked (None when neither is given).
-pub fn extent_keys(v: &VolumeEntry, field: &str, path: &Path) -> Result<Option<Bounds3>> {
-    let set = |f: &str| format!("{field}.{f}");
-    let wrap = |e: Error| e.in_file(path);
-    match (v.min, v.max) {
-        (None, None) => Ok(None),
-        (Some(lo), Some(hi)) => {
-            finite3(&set("min"), lo).map_err(wrap)?;
-            finite3(&set("max"), hi).map_err(wrap)?;
-            if (0..3).any(|i| !(hi[i] > lo[i])) {
-                return Err(Error::invalid(
-                    path,
-                    set("max"),
-                    format!("must exceed min on every axis: min {lo:?}, max {hi:?}"),
-                ));
-            }
-            Ok(Some(Bounds3::new(Vec3A::from(lo), Vec3A::from(hi))))
-        }
-        _ => Err(Error::invalid(
-            path,
-            set(if v.min.is_none() { "min" } else { "max" }),
-            "min and max go together",
-        )),
-    }
-}
-
-/// The region of a checked entry (`check_volume`) and its loaded densities.
+/// The region of a checked entry and its density: the emission model
+/// (`emission = {...}`, `emission_grid`, else `le × density`) with the
+/// grids it names from `load(name, key)` (`key` names the asking field).
 pub fn assemble_region(
-    v: &VolumeEntry,
-    phase: PhaseFunction,
-    to_world: Affine3A,
-    density: Density,
-    emission: Option<Density>,
-    extent: Bounds3,
-) -> Region {
+    c: &CheckedVolume,
+    d: VolumeDensity,
+    load: impl FnMut(&str, &str) -> Result<Density>,
+) -> Result<Region> {
+    let (v, field, path) = (c.entry, c.field, c.path);
+    let set = |f: &str| format!("{field}.{f}");
     // σ(p) = scale·density(p)·σ_base: scaling the base values is the same
-    // and leaves shared grid data untouched. Le follows the density unless a
-    // separate emission grid drives it.
+    // and leaves shared grid data untouched. Le follows the density (and its
+    // scale) unless the emission model reads another grid.
     let k = v.density_scale;
-    let le_scale = if emission.is_some() { 1.0 } else { k };
-    Region {
-        density,
+    let le = Vec3A::from(v.le);
+    let settings = match (&v.emission, &v.emission_grid) {
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid(
+                path,
+                set("emission_grid"),
+                "give emission = { ... } or emission_grid, not both",
+            ))
+        }
+        (Some(e), None) => Some(e.clone()),
+        (None, Some(name)) => Some(EmissionSettings::grid(name)),
+        (None, None) => None,
+    };
+    let emission = match settings {
+        None => Emission::density(le * k),
+        Some(e) => e
+            .to_emission(field, le, k, load)
+            .map_err(|e| e.in_file(path))?,
+    };
+    // A grid that glows where the density is zero widens the default extent.
+    let extent = match emission.glow_grid() {
+        Some(Density::Sparse(g)) if d.grow => d.extent.union(&g.world_bounds()),
+        _ => d.extent,
+    };
+    Ok(Region {
+        density: d.density,
         emission,
         extent,
-        to_world,
+        to_world: c.to_world,
         sigma_a: Vec3A::from(v.sigma_a) * k,
         sigma_s: Vec3A::from(v.sigma_s) * k,
-        le: Vec3A::from(v.le) * le_scale,
-        phase,
-    }
+        phase: c.phase,
+    })
 }
 
 fn load_grid(
@@ -461,8 +573,7 @@ fn load_grid(
     path: &Path,
     base: &Path,
     hash: &mut u64,
-    extent: Option<Bounds3>,
-) -> Result<(Density, Option<Density>, Bounds3)> {
+) -> Result<(Density, Option<PathBuf>, Bounds3)> {
     let dfield = format!("{field}.density");
     match (&src.raw, &src.vdb) {
         (Some(raw_path), None) => {
@@ -478,7 +589,7 @@ fn load_grid(
             let spec = src.spec.over(&side);
             let bytes = read_hashed(hash, &rp)?;
             let g = raw::load_raw_from(&rp, &bytes, &spec, &dfield)?;
-            let ext = extent.unwrap_or(Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max)));
+            let ext = Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max));
             Ok((Density::Dense(g.grid), None, ext))
         }
         (None, Some(vdb_path)) => {
@@ -490,14 +601,10 @@ fn load_grid(
                 ));
             }
             let vp = resolve(base, vdb_path);
-            let bytes = read_hashed(hash, &vp)?;
-            let (d, e, b) = crate::import::load_vdb_density(
-                &vp,
-                &bytes,
-                src.grid.as_deref(),
-                v.emission_grid.as_deref(),
-            )?;
-            Ok((d, e, extent.unwrap_or(b)))
+            // Streamed: the file is never held whole; the emission's grids
+            // are streamed from the same file later.
+            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)?;
+            Ok((d, Some(vp), b))
         }
         _ => Err(Error::invalid(
             path,

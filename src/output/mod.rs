@@ -1,7 +1,13 @@
-//! Writers: EXR images, OpenVDB grids and USD text layers.
+//! Writers: EXR images (flat, deep, Cryptomatte layers), OpenVDB grids and
+//! USD text layers.
 
+pub mod cryptomatte;
+pub mod deep;
+pub mod deep_pixel;
 pub mod exr;
+pub mod exr_header;
 pub mod exr_read;
+pub mod exr_scanline;
 pub mod usda;
 pub mod vdb;
 

@@ -207,10 +207,6 @@ impl Usda {
     }
 }
 
-/// Volume relationships bound as the emission grid, in order of preference
-/// (Hydra's names for fire fields).
-pub const EMISSION_FIELDS: [&str; 3] = ["temperature", "flame", "heat"];
-
 /// One grid of a converted VDB: its name, USD `fieldDataType` and `fieldClass`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GridField {

@@ -32,8 +32,8 @@ pub struct Prepared {
     pub hash: u64,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
-    /// The camera's near and far clipping distances and its unit view axis.
-    pub clip: Option<(f32, f32, glam::Vec3A)>,
+    /// The camera's near and far clipping distances along its view axis.
+    pub clip: Option<[f32; 2]>,
 }
 
 impl Prepared {
@@ -61,11 +61,7 @@ impl Prepared {
             height: scene.film.height,
             hash: scene.hash,
             dipole: None,
-            clip: scene.camera.clip.map(|[near, far]| {
-                let c = &scene.camera;
-                let axis = (glam::Vec3A::from(c.to) - glam::Vec3A::from(c.from)).normalize();
-                (near, far, axis)
-            }),
+            clip: scene.camera.clip,
         };
         prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
         Ok(prep)
@@ -168,6 +164,7 @@ pub fn render(
     // Each finished tile is copied into the film under a lock (a short
     // copy per tile), so memory holds one film, not a film's worth of tiles.
     let film = std::sync::Mutex::new(Film::new(prep.width, prep.height, window, prep.aovs()));
+    let k = prep.camera.exposure_scale();
     let stats = tiles
         .par_iter()
         .map(|&[tx0, tx1, ty0, ty1]| {
@@ -184,7 +181,12 @@ pub fn render(
                         stats.shadow_rays += v.shadow_rays as u64;
                     }
                     stats.samples += rs.spp as u64;
-                    out.push(acc.mean());
+                    let mut px = acc.mean();
+                    // Exposure: once per pixel, the one place it applies.
+                    if k != 1.0 {
+                        px.scale_radiance(k);
+                    }
+                    out.push(px);
                 }
             }
             {
@@ -217,14 +219,16 @@ pub fn render(
 pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSample, VolumeResult) {
     let (jx, jy) = s.next_2d();
     let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
-    let Some((near, far, axis)) = prep.clip else {
+    let Some([near, far]) = prep.clip else {
         return li(prep, &ray, s);
     };
-    // Clipping planes are planar distances along the view axis.
-    let c = ray.d.dot(axis);
+    // Clipping planes are planar distances along the view axis (for an
+    // orthographic camera, whose rays run along it, c = 1).
+    let c = ray.d.dot(prep.camera.forward());
     let (t0, t1) = (near / c, far / c);
     let (mut out, v) = li_within(prep, &Ray::new(ray.at(t0), ray.d), t1 - t0, s);
-    out.z += t0;
+    // Z is planar too: the near plane's depth plus the depth past it.
+    out.z += near;
     (out, v)
 }
 
@@ -295,7 +299,7 @@ pub fn li_within(
                 }
             };
             out.surface = v.tr * ls;
-            out.z = h.t;
+            out.z = prep.camera.planar_depth(ray.d, h.t);
             out.alpha = 1.0;
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }

@@ -1,9 +1,11 @@
 //! The scene IR: plain, validated data, no I/O and no rendering state.
 
+pub mod emission;
 pub mod light;
 pub mod mesh;
 pub mod settings;
 
+pub use emission::{EmissionKind, EmissionSettings};
 pub use light::LightSettings;
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
@@ -23,6 +25,9 @@ pub struct Scene {
     /// Hash of the scene's text and of every file it references: tiles and
     /// caches from different scenes never mix.
     pub hash: u64,
+    /// What an importer read but renders otherwise than the file says
+    /// (`file: field: message`); the CLI prints each as a warning.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {

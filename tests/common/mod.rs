@@ -23,6 +23,23 @@ pub fn render_scene(scene: &Scene, spp: u32, seed: u64, crop: Option<[f32; 4]>) 
     render(&prep, &rs, &|_, _| {}).unwrap().0
 }
 
+/// The camera rays of pixel (x, y), replayed from the sampler's first two dimensions.
+pub fn pixel_rays(
+    cam: &murk::camera::Camera,
+    seed: u64,
+    x: u32,
+    y: u32,
+    spp: u32,
+) -> Vec<murk::math::Ray> {
+    (0..spp)
+        .map(|i| {
+            let mut s = murk::sampler::Sampler::new(seed, x, y, i);
+            let (jx, jy) = s.next_2d();
+            cam.ray(x as f32 + jx, y as f32 + jy)
+        })
+        .collect()
+}
+
 pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -53,4 +70,35 @@ pub fn skip_or_fail<T>(reason: &str) -> Option<T> {
 
 pub fn murk_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_murk"))
+}
+
+/// Run the murk binary: (exit status, stdout, stderr).
+pub fn run_murk(args: &[&str]) -> (i32, String, String) {
+    let o = std::process::Command::new(murk_bin())
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+/// The peer Python (env MURK_PY, default /opt/murk-venv/bin/python) if it
+/// imports `modules` (e.g. "OpenEXR, OpenImageIO"); else None with the
+/// reason printed, or a failure under MURK_REQUIRE_PEERS=1.
+pub fn peer_python(modules: &str) -> Option<PathBuf> {
+    let py = std::env::var_os("MURK_PY")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/opt/murk-venv/bin/python"));
+    let ok = std::process::Command::new(&py)
+        .args(["-c", &format!("import {modules}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        Some(py)
+    } else {
+        skip_or_fail(&format!("{}: no python with {modules}", py.display()))
+    }
 }

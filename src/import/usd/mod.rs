@@ -34,7 +34,7 @@ use serde::Serialize;
 pub use camera::{camera_settings, CameraPrim, UsdLens};
 pub use light::{distant_factor, light_frame, LightPrim};
 pub use mesh::MeshPrim;
-pub use volume::{FieldPrim, VolumePrim, EMISSION_FIELDS};
+pub use volume::{FieldPrim, VolumePrim};
 
 use crate::error::{Error, Result};
 use crate::math::Bounds3;
@@ -370,11 +370,11 @@ pub fn stage_info(path: &Path, opts: &UsdOptions) -> Result<StageInfo> {
     read_stage(path, opts).map(|(_, i)| i)
 }
 
-/// The scene IR of a stage, and the warnings to print (one line each).
-pub fn load_stage(path: &Path, opts: &UsdOptions) -> Result<(Scene, Vec<String>)> {
+/// The scene IR of a stage; `Scene::warnings` holds the reader's warnings
+/// (one line each).
+pub fn load_stage(path: &Path, opts: &UsdOptions) -> Result<Scene> {
     let (r, info) = read_stage(path, opts)?;
-    let scene = guard(path, || to_scene(&r, &info, opts))??;
-    Ok((scene, info.warnings))
+    guard(path, || to_scene(&r, &info, opts))?
 }
 
 fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
@@ -401,21 +401,20 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
     }
     let lights: Vec<LightSettings> = info.lights.iter().map(|l| l.light.clone()).collect();
     // The direct render's opacity preview (Le = σa) when nothing lights or
-    // emits; an emission grid glows at Le = 1 unless murk:le says otherwise.
-    let emits =
-        |v: &VolumePrim| v.murk.le.is_some() || v.fields.iter().any(|f| f.role == "emission");
+    // emits; grid emission glows at Le = 1 unless murk:le says otherwise,
+    // and a blackbody takes its colour from the temperature (Le 0).
+    let emits = |v: &VolumePrim| v.murk.le.is_some() || v.murk.emission.is_some();
     let preview = lights.is_empty() && !info.volumes.iter().any(emits);
     let mut volumes = Vec::new();
     for v in &info.volumes {
         let le = v
             .murk
             .le
-            .unwrap_or(if v.fields.iter().any(|f| f.role == "emission") {
-                [1.0; 3]
-            } else if preview {
-                v.murk.sigma_a
-            } else {
-                [0.0; 3]
+            .unwrap_or(match v.murk.emission.as_ref().map(|e| e.kind) {
+                Some(EmissionKind::Grid) => [1.0; 3],
+                Some(EmissionKind::Blackbody) => [0.0; 3],
+                None if preview => v.murk.sigma_a,
+                None => [0.0; 3],
             });
         volumes.push(volume::region(r, v, le, &mut hash)?);
     }
@@ -439,7 +438,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
             )
             .map_err(|m| r.err(&c.path, m))?;
             match &c.hint {
-                Some(h) => camera::with_hint(s, h),
+                Some(h) => camera::with_hint(s, h, width as f32 / height as f32),
                 None => s,
             }
         }
@@ -495,6 +494,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         lights,
         meshes,
         hash,
+        warnings: info.warnings.clone(),
     };
     scene.validate().map_err(|e| e.in_file(root))?;
     Ok(scene)
@@ -544,14 +544,40 @@ fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
     let c = b.center();
     let radius = (0.5 * b.diagonal().length()).max(1e-6);
     let dist = radius / (0.5 * fov.to_radians()).sin();
-    CameraSettings {
-        from: (c - dir * dist).into(),
-        to: c.into(),
-        up: up.into(),
-        fov,
-        right_handed: true,
-        clip: None,
+    CameraSettings::look_at((c - dir * dist).into(), c.into(), up.into(), fov)
+}
+
+/// A volume's emission model in one line: its kind and the keys it gives.
+fn emission_text(e: Option<&EmissionSettings>) -> String {
+    let Some(e) = e else {
+        return "le x density".into();
+    };
+    let mut s = match e.kind {
+        EmissionKind::Grid => "grid".to_string(),
+        EmissionKind::Blackbody => "blackbody".to_string(),
+    };
+    let names = [("grid", &e.grid), ("intensity_grid", &e.intensity_grid)];
+    for (k, v) in names {
+        if let Some(v) = v {
+            s += &format!(" {k} field:{v}");
+        }
     }
+    let numbers = [
+        ("temperature", e.temperature),
+        ("scale", e.scale),
+        ("offset", e.offset),
+        ("cutoff", e.cutoff),
+        ("intensity", e.intensity),
+    ];
+    for (k, v) in numbers {
+        if let Some(v) = v {
+            s += &format!(" {k} {v}");
+        }
+    }
+    if let Some(n) = e.normalize {
+        s += &format!(" normalize {n}");
+    }
+    s
 }
 
 /// The text `murk info` prints for a stage.
@@ -593,6 +619,7 @@ pub fn info_text(i: &StageInfo) -> String {
             m.le.map_or("(default)".into(), |l| format!("{l:?}")),
             m.density_scale
         );
+        let _ = writeln!(s, "  emission {}", emission_text(m.emission.as_ref()));
     }
     for m in &i.meshes {
         let _ = writeln!(
@@ -610,13 +637,20 @@ pub fn info_text(i: &StageInfo) -> String {
         let l = &c.lens;
         let _ = writeln!(
             s,
-            "camera {}: {} focalLength {} aperture {} x {} clipping {:?}",
+            "camera {}: {} focalLength {} aperture {} x {} clipping {:?}{} exposure {}",
             c.path,
             l.projection,
             l.focal_length,
             l.horizontal_aperture,
             l.vertical_aperture,
-            l.clipping_range
+            l.clipping_range,
+            if l.clipping_authored {
+                ""
+            } else {
+                " (fallback, not clipped)"
+            },
+            l.exposure_stops()
+                .map_or_else(|e| e, |x| format!("{x} stops"))
         );
     }
     for l in &i.lights {

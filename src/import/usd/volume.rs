@@ -1,12 +1,18 @@
 //! UsdVolVolume → one region, bound as Hydra's render delegates bind fields:
-//! by relationship name. `field:density` (else the first other float field)
-//! is the density; `field:temperature`, `field:flame` or `field:heat` the
-//! emission grid (Le × grid, the scene file's `emission_grid`). Each field
-//! is an OpenVDBAsset: `filePath` (resolved against the layer that authored
-//! it, time samples at the render time), `fieldName` (default: the binding's
+//! by relationship name. `field:density` (else the first other float field
+//! that is not a fire field) is the density. The emission follows
+//! `scene::emission::emission_from_fields` over the bindings:
+//! `field:temperature` → blackbody (its intensity grid `field:flame` or
+//! `field:heat`), `field:flame`/`field:heat` alone → Le × grid; the
+//! `murk:emission:*` attributes override it key by key (the scene file's
+//! `emission = {...}`, grids named by binding). Each field is an
+//! OpenVDBAsset: `filePath` (resolved against the layer that authored it,
+//! time samples at the render time), `fieldName` (default: the binding's
 //! name) and `fieldIndex` (among grids of that name). Coefficients are the
-//! scene file's `[[volume]]` keys as `murk:*` attributes on the Volume.
+//! scene file's `[[volume]]` keys as `murk:*` attributes on the Volume, and
+//! the region goes through the scene file's own checks and assembly.
 
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use glam::{DMat4, Vec3A};
@@ -17,19 +23,19 @@ use super::read::{Asset, Reader};
 use crate::error::{Error, Result};
 use crate::import::raw::{AxisOrder, ByteOrder, RawDtype, RawSpec};
 use crate::import::scene_file::{
-    self, DensitySource, PhaseKind, PhaseSettings, VolumeEntry, VolumeKind,
+    self, DensitySource, PhaseKind, PhaseSettings, VolumeDensity, VolumeEntry, VolumeKind,
 };
-use crate::scene::TransformSettings;
-use crate::volume::{Density, Region};
-
-pub use crate::output::usda::EMISSION_FIELDS;
+use crate::scene::emission::{emission_from_fields, INTENSITY_FIELDS, TEMPERATURE_FIELD};
+use crate::scene::{EmissionKind, EmissionSettings, TransformSettings};
+use crate::volume::{Density, Region, SparseGrid};
 
 /// One field of a Volume.
 #[derive(Clone, Debug, Serialize)]
 pub struct FieldPrim {
     /// The relationship's name after `field:`.
     pub binding: String,
-    /// "density", "emission" or "unused".
+    /// "density", "emission" (le × grid), "temperature" (blackbody),
+    /// "intensity" (the blackbody's intensity grid) or "unused".
     pub role: String,
     pub path: String,
     #[serde(rename = "type")]
@@ -51,8 +57,12 @@ pub struct MurkVolume {
     pub kind: String,
     pub sigma_a: [f32; 3],
     pub sigma_s: [f32; 3],
-    /// None: unauthored (0, 1 with an emission grid, or the opacity preview).
+    /// None: unauthored (1 with grid emission, 0 with blackbody, else 0 or
+    /// the opacity preview).
     pub le: Option<[f32; 3]>,
+    /// The emission model: the fire fields' (`emission_from_fields`) with
+    /// the `murk:emission:*` attributes over it; None: le × density.
+    pub emission: Option<EmissionSettings>,
     pub phase: Option<String>,
     pub g: Option<f32>,
     pub k: Option<f32>,
@@ -101,24 +111,24 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
             .as_deref()
             .is_none_or(|t| matches!(t, "float" | "half" | "double"))
     };
+    let fire = |b: &str| b == TEMPERATURE_FIELD || INTENSITY_FIELDS.contains(&b);
     let density = fields
         .iter()
         .position(|f| f.binding == "density")
-        .or_else(|| {
-            fields
-                .iter()
-                .position(|f| !EMISSION_FIELDS.contains(&f.binding.as_str()) && is_float(f))
-        });
-    let emission = EMISSION_FIELDS
-        .iter()
-        .find_map(|e| fields.iter().position(|f| f.binding == *e));
+        .or_else(|| fields.iter().position(|f| !fire(&f.binding) && is_float(f)));
+    let bindings: Vec<&str> = fields.iter().map(|f| f.binding.as_str()).collect();
+    let murk = murk_attrs(r, prim, &bindings)?;
+    let e = murk.emission.as_ref();
+    let named = |n: &Option<String>, b: &str| n.as_deref() == Some(b);
     for (i, f) in fields.iter_mut().enumerate() {
-        f.role = if Some(i) == density {
-            "density"
-        } else if Some(i) == emission {
-            "emission"
-        } else {
-            "unused"
+        f.role = match e {
+            _ if Some(i) == density => "density",
+            Some(e) if named(&e.grid, &f.binding) => match e.kind {
+                EmissionKind::Grid => "emission",
+                EmissionKind::Blackbody => "temperature",
+            },
+            Some(e) if named(&e.intensity_grid, &f.binding) => "intensity",
+            _ => "unused",
         }
         .into();
     }
@@ -131,12 +141,11 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
         r.warn(
             prim,
             format!(
-                "{} not used (murk reads a density and an emission grid)",
+                "{} not used (murk reads the density and the fields its emission names)",
                 unused.join(", ")
             ),
         );
     }
-    let murk = murk_attrs(r, prim, !fields.is_empty())?;
     if murk.kind == "grid" && murk.raw.is_none() && density.is_none() {
         return Err(r.err(
             prim,
@@ -185,11 +194,11 @@ fn field(r: &mut Reader, volume: &str, binding: &str, target: &str) -> Result<Fi
     })
 }
 
-fn murk_attrs(r: &mut Reader, prim: &str, has_fields: bool) -> Result<MurkVolume> {
+fn murk_attrs(r: &mut Reader, prim: &str, bindings: &[&str]) -> Result<MurkVolume> {
     let m = |k: &str| format!("murk:{k}");
     let raw = r.asset(prim, "murk:density:raw")?;
     let kind = r.token(prim, &m("kind"))?.unwrap_or_else(|| {
-        if has_fields || raw.is_some() {
+        if !bindings.is_empty() || raw.is_some() {
             "grid".into()
         } else {
             String::new()
@@ -235,6 +244,7 @@ fn murk_attrs(r: &mut Reader, prim: &str, has_fields: bool) -> Result<MurkVolume
         sigma_a: r.rgb(prim, &m("sigma_a"))?.unwrap_or([1.0; 3]),
         sigma_s: r.rgb(prim, &m("sigma_s"))?.unwrap_or([0.0; 3]),
         le: r.rgb(prim, &m("le"))?,
+        emission: emission(r, prim, bindings)?,
         phase: token(r, "phase")?,
         g: r.f32(prim, &m("phase:g"))?,
         k: r.f32(prim, &m("phase:k"))?,
@@ -247,6 +257,57 @@ fn murk_attrs(r: &mut Reader, prim: &str, has_fields: bool) -> Result<MurkVolume
         raw,
         raw_spec,
     })
+}
+
+/// The emission of a Volume with field bindings `bindings`: the fire
+/// fields' model (`emission_from_fields`, forced to `murk:emission:kind`
+/// when authored) with each authored `murk:emission:*` attribute over its
+/// key. An authored `temperature` without `grid` replaces the temperature
+/// field; an empty `grid` or `intensity_grid` token unbinds it.
+fn emission(r: &Reader, prim: &str, bindings: &[&str]) -> Result<Option<EmissionSettings>> {
+    let e = |k: &str| format!("murk:emission:{k}");
+    let kind = parse_enum::<EmissionKind>(r, prim, &e("kind"), r.token(prim, &e("kind"))?)?;
+    let grid = r.token(prim, &e("grid"))?;
+    let intensity_grid = r.token(prim, &e("intensity_grid"))?;
+    let temperature = r.f32(prim, &e("temperature"))?;
+    let scale = r.f32(prim, &e("scale"))?;
+    let offset = r.f32(prim, &e("offset"))?;
+    let cutoff = r.f32(prim, &e("cutoff"))?;
+    let intensity = r.f32(prim, &e("intensity"))?;
+    let normalize = r.bool(prim, &e("normalize"))?;
+    let authored = grid.is_some()
+        || intensity_grid.is_some()
+        || [temperature, scale, offset, cutoff, intensity]
+            .iter()
+            .any(Option::is_some)
+        || normalize.is_some();
+    let Some(mut s) = emission_from_fields(bindings, kind) else {
+        if authored {
+            return Err(r.err(
+                &format!("{prim}.{}", e("kind")),
+                "murk:emission:* attributes need murk:emission:kind = \"grid\" or \"blackbody\" \
+                 (no field:temperature, field:flame or field:heat picks one)",
+            ));
+        }
+        return Ok(None);
+    };
+    let binding = |t: String| (!t.is_empty()).then_some(t);
+    match grid {
+        Some(g) => s.grid = binding(g),
+        None if temperature.is_some() => s.grid = None,
+        None => {}
+    }
+    if let Some(g) = intensity_grid {
+        s.intensity_grid = binding(g);
+    }
+    let over = |v: Option<f32>, d: Option<f32>| v.or(d);
+    s.temperature = over(temperature, s.temperature);
+    s.scale = over(scale, s.scale);
+    s.offset = over(offset, s.offset);
+    s.cutoff = over(cutoff, s.cutoff);
+    s.intensity = over(intensity, s.intensity);
+    s.normalize = normalize.or(s.normalize);
+    Ok(Some(s))
 }
 
 fn parse_enum<T: serde::de::DeserializeOwned>(
@@ -283,16 +344,17 @@ fn matrix16(m: &DMat4) -> Vec<f32> {
         .collect()
 }
 
-/// The region of a Volume; `le` is its emission (after the caller's
-/// defaults), grid bytes are read through the stage's resolver and folded
-/// into `hash`. The entry goes through the scene file's own checks and
-/// assembly, so the same values make the same region.
+/// The region of a Volume; `le` is its base emission (after the caller's
+/// defaults). Grids stream from their files (a .usdz's are read through the
+/// stage's resolver), each file folded into `hash` once. The entry goes
+/// through the scene file's own checks and assembly
+/// (`scene_file::check_volume`, `assemble_region`), so the same values make
+/// the same region; only the grids come from the Volume's fields.
 pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Result<Region> {
     let prim = v.path.as_str();
     let layer = r.layer_of(prim);
     let mv = &v.murk;
     let density = v.fields.iter().find(|f| f.role == "density");
-    let emission = v.fields.iter().find(|f| f.role == "emission");
     let world = density.map_or(v.world_m, |f| f.world_m);
     let mut entry = VolumeEntry {
         kind: match mv.kind.as_str() {
@@ -316,6 +378,7 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
         },
         density: None,
         density_scale: mv.density_scale,
+        emission: mv.emission.clone(),
         emission_grid: None,
         a: mv.a,
         b: mv.b,
@@ -352,50 +415,92 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
             spec: mv.raw_spec.clone(),
         });
     }
-    if entry.kind != VolumeKind::Grid || entry.density.is_some() {
-        return scene_file::load_volume(&entry, &field, &layer, Path::new(""), hash).map_err(fix);
+    let blackbody = mv.emission.as_ref().map(|e| e.kind) == Some(EmissionKind::Blackbody);
+    if blackbody && mv.le.is_some_and(|l| l != [0.0; 3]) {
+        return Err(r.err(
+            &format!("{prim}.murk:le"),
+            "blackbody emission (field:temperature) takes its colour from the temperature: \
+             drop murk:le (murk:emission:intensity scales it), or author \
+             murk:emission:kind = \"grid\" for le × the grid",
+        ));
     }
-    let (phase, to_world) = scene_file::check_volume(&entry, &field, &layer).map_err(fix)?;
-    let d = density.expect("read() refuses a grid Volume without a density");
-    let read = |f: &FieldPrim, hash: &mut u64| -> Result<(Vec<u8>, String, PathBuf)> {
+    let c = scene_file::check_volume(&entry, &field, &layer).map_err(fix)?;
+    let mut grids = FieldGrids {
+        r,
+        hash,
+        hashed: HashSet::new(),
+    };
+    let d = if entry.kind != VolumeKind::Grid || entry.density.is_some() {
+        scene_file::volume_density(&c, Path::new(""), grids.hash)
+            .map_err(fix)?
+            .0
+    } else {
+        let f = density.expect("read() refuses a grid Volume without a density");
+        let g = grids.read(f)?;
+        let user = scene_file::extent_keys(&entry, &field, &layer).map_err(fix)?;
+        VolumeDensity {
+            extent: user.unwrap_or_else(|| g.world_bounds()),
+            density: Density::Sparse(g),
+            grow: user.is_none(),
+        }
+    };
+    // The emission's grids: the Volume's fields, by binding name.
+    let load = |name: &str, key: &str| -> Result<Density> {
+        let f = v.fields.iter().find(|f| f.binding == name).ok_or_else(|| {
+            let bound: Vec<&str> = v.fields.iter().map(|f| f.binding.as_str()).collect();
+            Error::invalid(
+                &layer,
+                key,
+                format!(
+                    "names field:{name}, which the Volume does not bind (its fields: {})",
+                    if bound.is_empty() {
+                        "none".to_string()
+                    } else {
+                        bound.join(", ")
+                    }
+                ),
+            )
+        })?;
+        if !same_space(&f.world_m, &world) {
+            return Err(r.err(
+                &f.path,
+                "its transform differs from the density's (one region has one volume space)",
+            ));
+        }
+        Ok(Density::Sparse(grids.read(f)?))
+    };
+    scene_file::assemble_region(&c, d, load).map_err(fix)
+}
+
+/// Reads the grids of a Volume's fields, folding each file into the hash once.
+struct FieldGrids<'a> {
+    r: &'a Reader,
+    hash: &'a mut u64,
+    hashed: HashSet<String>,
+}
+
+impl FieldGrids<'_> {
+    /// The grid of `f`: streamed from its file, or read through the stage's
+    /// resolver when it is packaged (inside a .usdz).
+    fn read(&mut self, f: &FieldPrim) -> Result<SparseGrid> {
         let a = f.file.as_ref().expect("fields have a filePath");
-        let bytes = r.read_asset(&format!("{}.filePath", f.path), a)?;
-        *hash = crate::scene::fnv1a(*hash, &bytes);
-        Ok((bytes, grid_name(f), PathBuf::from(&a.resolved)))
-    };
-    let (bytes, name, file) = read(d, hash)?;
-    let load = |file: &Path, bytes: &[u8], f: &FieldPrim, name: &str| {
-        crate::import::vdb::read_grid_from(file, bytes, Some(name)).map_err(|e| at_field(r, f, e))
-    };
-    let (dens, em, bounds) = match emission {
-        None => {
-            let g = load(&file, &bytes, d, &name)?;
-            let b = g.world_bounds();
-            (Density::Sparse(g), None, b)
-        }
-        Some(e) => {
-            if !same_space(&e.world_m, &world) {
-                return Err(r.err(&e.path, "its transform differs from the density field's (one region has one volume space)"));
+        let file = PathBuf::from(&a.resolved);
+        let name = grid_name(f);
+        let first = self.hashed.insert(a.resolved.clone());
+        let g = if file.is_file() {
+            if first {
+                crate::import::hash_file_streamed(&file, self.hash)?;
             }
-            if e.file.as_ref().map(|a| &a.resolved) == d.file.as_ref().map(|a| &a.resolved) {
-                // One file: read as a scene file's `emission_grid` is.
-                crate::import::load_vdb_density(&file, &bytes, Some(&name), Some(&grid_name(e)))
-                    .map_err(|err| at_field(r, d, err))?
-            } else {
-                let (eb, en, ef) = read(e, hash)?;
-                let g = load(&file, &bytes, d, &name)?;
-                let eg = load(&ef, &eb, e, &en)?;
-                let b = g.world_bounds().union(&eg.world_bounds());
-                (Density::Sparse(g), Some(Density::Sparse(eg)), b)
+            crate::import::vdb::read_grid(&file, Some(&name))
+        } else {
+            let bytes = self.r.read_asset(&format!("{}.filePath", f.path), a)?;
+            if first {
+                *self.hash = crate::scene::fnv1a(*self.hash, &bytes);
             }
-        }
-    };
-    let extent = scene_file::extent_keys(&entry, &field, &layer)
-        .map_err(fix)?
-        .unwrap_or(bounds);
-    Ok(scene_file::assemble_region(
-        &entry, phase, to_world, dens, em, extent,
-    ))
+            crate::import::vdb::read_grid_from(&file, &bytes, Some(&name))
+        };
+        g.map_err(|e| at_field(self.r, f, e))
+    }
 }
 
 /// The grid a field names: `fieldName` (default: the binding's name), the

@@ -15,7 +15,10 @@ use super::{
 };
 use crate::error::{Error, Result};
 use crate::import::scene_file::{PhaseKind, SceneFile, VolumeEntry, VolumeKind};
-use crate::scene::{CameraSettings, FilmSettings, LightSettings, Material, Scene, TriangleMesh};
+use crate::scene::{
+    CameraSettings, EmissionKind, EmissionSettings, FilmSettings, LightSettings, Material,
+    Projection, Scene, TriangleMesh,
+};
 use crate::volume::Region;
 
 /// The focal length murk writes; the film back sets the field of view.
@@ -76,32 +79,29 @@ pub fn scene_layer(
     Ok(u.finish())
 }
 
-/// The image's right and up of a LookAt, as `Camera::new` builds them.
-fn frame(c: &CameraSettings) -> (Vec3A, Vec3A, Vec3A) {
-    let from = Vec3A::from(c.from);
-    let forward = (Vec3A::from(c.to) - from).normalize();
-    let up0 = Vec3A::from(c.up).normalize();
-    if c.right_handed {
-        let r = forward.cross(up0).normalize();
-        (r, r.cross(forward), forward)
-    } else {
-        let r = up0.cross(forward).normalize();
-        (r, forward.cross(r), forward)
-    }
-}
-
-/// The USD camera: local +X = image right, +Y = up, −Z = forward (a
-/// left-handed LookAt becomes a mirroring transform), 50 mm lens and a film
-/// back whose shorter side spans `fov`.
+/// The USD camera: local +X = image right, +Y = up, −Z = forward
+/// (`CameraSettings::basis`, so a left-handed camera becomes a mirroring
+/// transform). Perspective: a 50 mm lens and a film back whose shorter side
+/// spans `fov`. Orthographic: apertures of 20 × the half-extents (tenths of
+/// a unit, whole widths); `exposure` in stops; the clip as clippingRange.
+/// The exact LookAt and window ride along as `murk:camera:*`.
 fn camera(u: &mut Usda, c: &CameraSettings, film: &FilmSettings) {
-    let (right, up, forward) = frame(c);
+    let (right, up, forward) = c.basis();
     let m = Affine3A::from_cols(right, up, -forward, Vec3A::from(c.from));
-    let s = 2.0 * FOCAL * (c.fov.to_radians() * 0.5).tan();
     let (w, h) = (film.width as f32, film.height as f32);
-    let (ha, va) = if w >= h {
-        (s * w / h, s)
-    } else {
-        (s, s * h / w)
+    let (ha, va) = match c.projection {
+        Projection::Perspective => {
+            let s = 2.0 * FOCAL * (c.fov.to_radians() * 0.5).tan();
+            if w >= h {
+                (s * w / h, s)
+            } else {
+                (s, s * h / w)
+            }
+        }
+        Projection::Orthographic => {
+            let (x, y) = c.ortho_half_extents(w / h);
+            (20.0 * x, 20.0 * y)
+        }
     };
     u.open("Camera", "Camera", &[]);
     if let Some([near, far]) = c.clip {
@@ -110,16 +110,33 @@ fn camera(u: &mut Usda, c: &CameraSettings, film: &FilmSettings) {
             &format!("({}, {})", f(near), f(far)),
         );
     }
+    u.attr("float exposure", &f(c.exposure));
     u.attr("float focalLength", &f(FOCAL));
     u.attr("float horizontalAperture", &f(ha));
     u.attr("custom float3 murk:camera:from", &f3(c.from));
     u.attr("custom float murk:camera:fov", &f(c.fov));
     u.attr("custom float3 murk:camera:to", &f3(c.to));
     u.attr("custom float3 murk:camera:up", &f3(c.up));
+    if let Some(x) = c.xmag {
+        u.attr("custom float murk:camera:xmag", &f(x));
+    }
+    if let Some(y) = c.ymag {
+        u.attr("custom float murk:camera:ymag", &f(y));
+    }
+    if c.projection == Projection::Orthographic {
+        u.attr("token projection", "\"orthographic\"");
+    }
     u.attr("float verticalAperture", &f(va));
     u.attr("matrix4d xformOp:transform", &matrix(&m));
     u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
     u.close();
+}
+
+/// An orthographic window given by both xmag and ymag is stretched to the
+/// image when their ratio is not the image's: USD's
+/// `adjustPixelAspectRatio` keeps both apertures as they are.
+fn stretches(c: &CameraSettings) -> bool {
+    c.projection == Projection::Orthographic && c.xmag.is_some() && c.ymag.is_some()
 }
 
 /// The transform of a light at `position` shining along `dir`: its local
@@ -262,26 +279,38 @@ fn volume(
     let path = format!("/World/Volumes/{name}");
     u.open("Volume", name, &[]);
     u.attr("float3[] extent", &extent(&r.extent));
-    let mut fields = Vec::new();
+    // The emission model as the scene file gave it, every key explicit on
+    // the Volume, so the fire-field rule cannot pick another.
+    let emission = match (&v.emission, &v.emission_grid) {
+        (Some(e), _) => Some(e.clone()),
+        (None, Some(g)) => Some(EmissionSettings::grid(g)),
+        (None, None) => None,
+    };
+    let mut fields: Vec<(String, String, Option<String>, &str, String)> = Vec::new();
+    // Grid name → binding: the density is field:density, others their name.
+    let mut bindings: Vec<(String, String)> = Vec::new();
     if let Some(src) = &v.density {
         if let Some(vdb) = &src.vdb {
             let file = abs(vdb)?;
             let rel_path = relative(&file, out);
             let (g, t, c) = grid_of(&file, src.grid.as_deref())?;
-            u.rel("custom rel field:density", &format!("{path}/density"));
-            fields.push(("density".to_string(), g, t, c, rel_path.clone()));
-            if let Some(e) = &v.emission_grid {
-                let (g, t, c) = grid_of(&file, Some(e))?;
-                let binding = if super::EMISSION_FIELDS.contains(&g.as_str()) {
-                    g.clone()
-                } else {
-                    "temperature".to_string()
-                };
-                u.rel(
-                    &format!("custom rel field:{binding}"),
-                    &format!("{path}/{binding}"),
-                );
-                fields.push((binding, g, t, c, rel_path));
+            fields.push(("density".to_string(), g.clone(), t, c, rel_path.clone()));
+            bindings.push((g, "density".into()));
+            let named = emission.iter().flat_map(|e| [&e.grid, &e.intensity_grid]);
+            for name in named.flatten() {
+                if bindings.iter().any(|(g, _)| g == name) {
+                    continue;
+                }
+                let (g, t, c) = grid_of(&file, Some(name))?;
+                let mut b = super::identifier(&g);
+                while fields.iter().any(|f| f.0 == b) {
+                    b.push('_');
+                }
+                fields.push((b.clone(), g.clone(), t, c, rel_path.clone()));
+                bindings.push((g, b));
+            }
+            for (b, ..) in &fields {
+                u.rel(&format!("custom rel field:{b}"), &format!("{path}/{b}"));
             }
         }
         if let Some(raw) = &src.raw {
@@ -324,6 +353,17 @@ fn volume(
         u.attr("custom float murk:b", &f(b));
     }
     u.attr("custom float murk:density_scale", &f(v.density_scale));
+    if let Some(e) = &emission {
+        let binding = |g: &Option<String>| {
+            g.as_ref().map(|g| {
+                bindings
+                    .iter()
+                    .find(|(n, _)| n == g)
+                    .map_or(g.clone(), |(_, b)| b.clone())
+            })
+        };
+        emission_attrs(u, e, binding(&e.grid), binding(&e.intensity_grid));
+    }
     u.attr("custom token murk:kind", &quote(kind));
     u.attr("custom color3f murk:le", &f3(v.le));
     if let (Some(lo), Some(hi)) = (v.min, v.max) {
@@ -358,6 +398,45 @@ fn volume(
     }
     u.close();
     Ok(())
+}
+
+/// `murk:emission:*`, sorted: the model and each key the scene file gave;
+/// `grid` and `intensity_grid` are field bindings. A blackbody's
+/// intensity_grid is always written (empty: none), so a flame or heat
+/// field cannot become one.
+fn emission_attrs(
+    u: &mut Usda,
+    e: &EmissionSettings,
+    grid: Option<String>,
+    intensity_grid: Option<String>,
+) {
+    let float = |u: &mut Usda, k: &str, v: Option<f32>| {
+        if let Some(v) = v {
+            u.attr(&format!("custom float murk:emission:{k}"), &f(v));
+        }
+    };
+    float(u, "cutoff", e.cutoff);
+    if let Some(g) = grid {
+        u.attr("custom token murk:emission:grid", &quote(&g));
+    }
+    float(u, "intensity", e.intensity);
+    if e.kind == EmissionKind::Blackbody {
+        u.attr(
+            "custom token murk:emission:intensity_grid",
+            &quote(intensity_grid.as_deref().unwrap_or("")),
+        );
+    }
+    let kind = token_of(&e.kind);
+    u.attr("custom token murk:emission:kind", &quote(&kind));
+    if let Some(n) = e.normalize {
+        u.attr(
+            "custom bool murk:emission:normalize",
+            if n { "1" } else { "0" },
+        );
+    }
+    float(u, "offset", e.offset);
+    float(u, "scale", e.scale);
+    float(u, "temperature", e.temperature);
 }
 
 fn list3(v: &[[f32; 3]]) -> String {
@@ -439,6 +518,12 @@ fn material(u: &mut Usda, name: &str, m: &Material) {
 fn render_settings(u: &mut Usda, s: &Scene) {
     u.open("Scope", "Render", &[]);
     u.open("RenderSettings", "Settings", &[]);
+    if stretches(&s.camera) {
+        u.attr(
+            "uniform token aspectRatioConformPolicy",
+            "\"adjustPixelAspectRatio\"",
+        );
+    }
     u.rel("rel camera", "/World/Camera");
     let it = &s.integrator;
     let kind = token_of(&it.kind);
@@ -478,19 +563,42 @@ mod tests {
     }
 
     #[test]
-    fn camera_frames_match_the_renderers() {
-        let mut c = CameraSettings {
-            from: [0.0, 1.0, -5.0],
-            to: [0.5, 0.0, 0.0],
-            up: [0.0, 1.0, 0.0],
-            fov: 40.0,
-            right_handed: true,
-            clip: None,
+    fn left_handed_cameras_are_written_mirrored() {
+        let film = FilmSettings {
+            width: 4,
+            height: 2,
+            spp: 1,
+            seed: 0,
         };
-        let (r, up, fw) = frame(&c);
-        assert!((r - fw.cross(up)).length() < 1e-6);
-        c.right_handed = false;
-        let (r, up, fw) = frame(&c);
-        assert!((r - up.cross(fw)).length() < 1e-6);
+        let mut c =
+            CameraSettings::look_at([0.0, 1.0, -5.0], [0.5, 0.0, 0.0], [0.0, 1.0, 0.0], 40.0);
+        let det = |c: &CameraSettings| {
+            let mut u = Usda::new(&Header {
+                default_prim: "W".into(),
+                start: 1.0,
+                end: 1.0,
+                up_axis: "Y".into(),
+                meters_per_unit: 1.0,
+                render_settings: None,
+                doc: String::new(),
+            });
+            camera(&mut u, c, &film);
+            let (r, up, fw) = c.basis();
+            (u.finish(), r.cross(up).dot(-fw))
+        };
+        assert!(det(&c).1 > 0.0);
+        c.handedness = crate::scene::Handedness::Left;
+        assert!(det(&c).1 < 0.0);
+        c.projection = Projection::Orthographic;
+        c.ymag = Some(1.5);
+        let (text, _) = det(&c);
+        // xmag follows the 2:1 image: 3, a 6-unit (60-tenths) aperture.
+        assert!(text.contains("float horizontalAperture = 60\n"), "{text}");
+        assert!(text.contains("float verticalAperture = 30\n"), "{text}");
+        assert!(
+            text.contains("token projection = \"orthographic\""),
+            "{text}"
+        );
+        assert!(!text.contains("murk:camera:xmag"), "{text}");
     }
 }
