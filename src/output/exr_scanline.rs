@@ -11,7 +11,6 @@
 //! defers to ("Compressed data": "see the source code for the OpenEXR
 //! library").
 
-use std::io::Write;
 use std::path::Path;
 
 use half::f16;
@@ -60,7 +59,7 @@ impl Compression {
 }
 
 /// zlib level: OpenEXR's default ZIP level (4) trades little size for speed.
-const ZLIB_LEVEL: u32 = 4;
+const ZLIB_LEVEL: u8 = 4;
 
 /// The bytes stored for one block of `raw` data: compressed, or `raw` itself
 /// when compression does not make it smaller ("Compressed data": "whichever
@@ -96,12 +95,9 @@ fn zip(raw: &[u8]) -> Vec<u8> {
         *b = cur.wrapping_sub(prev).wrapping_add(128);
         prev = cur;
     }
-    let mut z = flate2::write::ZlibEncoder::new(
-        Vec::with_capacity(raw.len() / 2),
-        flate2::Compression::new(ZLIB_LEVEL),
-    );
-    z.write_all(&t).expect("writing to a Vec cannot fail");
-    z.finish().expect("writing to a Vec cannot fail")
+    // miniz_oxide itself, not flate2: a dependency that turns on flate2's
+    // zlib-rs backend (openusd's zip, feature `usd`) would change the bytes.
+    miniz_oxide::deflate::compress_to_vec_zlib(&t, ZLIB_LEVEL)
 }
 
 /// One channel's samples, row-major over the data window.
@@ -332,6 +328,39 @@ pub fn assemble(header: Vec<u8>, chunks: &[Vec<u8>]) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ZIP blocks are miniz_oxide's bytes at level 4 whatever backend flate2
+    /// was built with (the `usd` feature turns on its zlib-rs): pinned to the
+    /// bytes murk wrote through flate2's miniz_oxide backend before that
+    /// feature existed. A change here changes every ZIP EXR murk writes.
+    #[test]
+    fn zip_bytes_do_not_depend_on_flate2s_backend() {
+        // Half floats of a smooth ramp with a little hash noise, as film rows.
+        let raw: Vec<u8> = (0..4096u32)
+            .flat_map(|i| {
+                let noise = (i.wrapping_mul(2654435761) >> 24) as f32 / 2560.0;
+                f16::from_f32(i as f32 / 512.0 + noise).to_le_bytes()
+            })
+            .collect();
+        let z = pack(Compression::Zip, &raw);
+        assert_eq!(
+            (z.len(), crate::scene::fnv1a(crate::scene::FNV_OFFSET, &z)),
+            (1163, 4310517093382439363)
+        );
+        // Without `usd` nothing turns zlib-rs on: flate2 over the same
+        // predicted bytes must agree (cargo test --no-default-features).
+        #[cfg(not(feature = "usd"))]
+        {
+            use std::io::{Read, Write};
+            let mut t = Vec::new();
+            flate2::read::ZlibDecoder::new(&z[..])
+                .read_to_end(&mut t)
+                .unwrap();
+            let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::new(4));
+            e.write_all(&t).unwrap();
+            assert_eq!(e.finish().unwrap(), z, "flate2's miniz_oxide backend");
+        }
+    }
 
     /// Undo `zip`'s predictor and interleave (the reader's side, written
     /// here from the description above) to check the round trip.
