@@ -464,3 +464,28 @@ fn bad_input() {
         assert!(err.contains(needle), "{name}: {err}");
     }
 }
+
+/// A reader that closes the pipe first (`murk info … | head`) is no error:
+/// exit 0, no panic, in text and JSON.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let vdb = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/vdb/explosion.vdb");
+    for json in [false, true] {
+        let mut c = Command::new(common::murk_bin());
+        c.arg("info").arg(&vdb);
+        if json {
+            c.arg("--json");
+        }
+        let mut child = c
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Closed before murk has read the file, so its write finds no reader.
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "json {json}: {err}");
+        assert!(!err.contains("panicked"), "json {json}: {err}");
+    }
+}

@@ -183,14 +183,12 @@ pub fn run(a: InfoArgs) -> Result<i32> {
         a.usd.only_for_usd(&a.file)?;
         file_info_with(&a.file, a.stats)?
     };
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&info).expect("info serialises")
-        );
+    let out = if a.json {
+        serde_json::to_string_pretty(&info).expect("info serialises") + "\n"
     } else {
-        print!("{}", text(&info));
-    }
+        text(&info)
+    };
+    super::print_stdout(&out)?;
     Ok(0)
 }
 

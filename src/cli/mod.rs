@@ -81,3 +81,17 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Prepass(a) => prepass::run(a),
     }
 }
+
+/// Write a command's report to stdout. A reader that closed the pipe early
+/// (`murk info … | head`) has taken what it wanted: not an error, and no
+/// panic as `println!` gives.
+pub(crate) fn print_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(crate::error::Error::io("stdout", e))
+        }
+        _ => Ok(()),
+    }
+}
