@@ -785,34 +785,23 @@ sigma_a = [1, 1, 1]
         ["density", "temperature", "intensity", "unused"]
     );
     assert_eq!(v["murk"]["emission"]["kind"], "blackbody");
-    // le with a blackbody is the one-line error that says what to do.
-    let p = write(
-        d,
-        "bad.usda",
-        &stage(
-            &["density", "temperature"],
+    // One-line errors that say what to do: le with a blackbody, a key that
+    // names a field the Volume does not bind.
+    for (attr, at, says) in [
+        (
             "custom color3f murk:le = (1, 1, 1)",
+            "/Fire.murk:le",
+            "murk:emission:kind = \"grid\"",
         ),
-    );
-    let (code, _, err) = murk(&["render", s(&p), "-o", s(&d.join("bad.exr"))]);
-    assert_eq!(code, 2, "{err}");
-    assert!(
-        err.contains("/Fire.murk:le") && err.contains("murk:emission:kind = \"grid\""),
-        "{err}"
-    );
-    // Attributes that name a field the Volume does not bind.
-    let p = write(
-        d,
-        "bad.usda",
-        &stage(
-            &["density", "temperature"],
+        (
             "custom token murk:emission:intensity_grid = \"heat\"",
+            "/Fire.murk:emission:intensity_grid",
+            "field:heat",
         ),
-    );
-    let (code, _, err) = murk(&["render", s(&p), "-o", s(&d.join("bad.exr"))]);
-    assert_eq!(code, 2, "{err}");
-    assert!(
-        err.contains("/Fire.murk:emission:intensity_grid") && err.contains("field:heat"),
-        "{err}"
-    );
+    ] {
+        let p = write(d, "bad.usda", &stage(&["density", "temperature"], attr));
+        let (code, _, err) = murk(&["render", s(&p), "-o", s(&d.join("bad.exr"))]);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(at) && err.contains(says), "{err}");
+    }
 }
