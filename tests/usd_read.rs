@@ -418,7 +418,7 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
     )
     .unwrap();
     let text = format!(
-        "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {{\n  def Cube \"C\" {{}}\n  def RectLight \"R\" {{}}\n  def DomeLight \"D\" {{}}\n  def Sphere \"Guide\" {{ uniform token purpose = \"guide\" }}\n}}\n{}",
+        "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {{\n  def Cube \"C\" {{}}\n  def RectLight \"R\" {{}}\n  def CylinderLight \"D\" {{}}\n  def Sphere \"Guide\" {{ uniform token purpose = \"guide\" }}\n}}\n{}",
         VOLUME.replace("FIELD", "")
     );
     let p = write(d, "warn.usda", &text);
@@ -439,7 +439,7 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
         .filter(|l| l.starts_with("murk: warning:"))
         .collect();
     assert_eq!(warnings.len(), 3, "{err}");
-    for prim in ["/W/C: Cube", "/W/R: RectLight", "/W/D: DomeLight"] {
+    for prim in ["/W/C: Cube", "/W/R: RectLight", "/W/D: CylinderLight"] {
         assert!(
             warnings
                 .iter()
@@ -452,6 +452,64 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
     let img = murk::output::exr_read::read_exr(&o).unwrap();
     let r = img.channel("R").unwrap();
     assert!(r.iter().any(|v| *v > 0.01), "the preview shows the smoke");
+}
+
+#[test]
+fn dome_lights_become_environment_lights() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    exr::prelude::write_rgb_file(d.join("sky.exr"), 8, 4, |x, _| (x as f32, 1.0, 2.0)).unwrap();
+    let text = "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {\n  def DomeLight \"Sky\" {\n    asset inputs:texture:file = @sky.exr@\n    float inputs:intensity = 2\n    float inputs:exposure = 1\n    color3f inputs:color = (1, 0.5, 0.25)\n    float xformOp:rotateY = 90\n    uniform token[] xformOpOrder = [\"xformOp:rotateY\"]\n  }\n  def DomeLight_1 \"Flat\" {\n    color3f inputs:color = (0.2, 0.3, 0.4)\n    uniform token poleAxis = \"scene\"\n  }\n  def Volume \"V\" {\n    custom token murk:kind = \"homogeneous\"\n    custom float3 murk:min = (-1, -1, -1)\n    custom float3 murk:max = (1, 1, 1)\n    custom color3f murk:sigma_s = (1, 1, 1)\n  }\n}\ndef RenderSettings \"RS\" {\n  custom token murk:integrator = \"volpath\"\n  uniform int2 resolution = (16, 8)\n}\n";
+    let p = write(d, "dome.usda", text);
+    let (code, out, err) = murk(&["info", s(&p), "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: Value = serde_json::from_str(&out).unwrap();
+    let sky = &by_path(&v, "lights", "/W/Sky")["light"];
+    assert_eq!(sky["kind"], "environment", "{sky}");
+    // L = intensity · 2^exposure; the tint goes on the texels.
+    assert_eq!(sky["scale"], 4.0);
+    assert!(sky["map"].as_str().unwrap().ends_with("sky.exr"), "{sky}");
+    let r: Vec<f64> = serde_json::from_value(sky["rotate"].clone()).unwrap();
+    assert!(
+        (r[0]).abs() < 1e-4 && (r[1] - 90.0).abs() < 1e-4 && r[2].abs() < 1e-4,
+        "{r:?}"
+    );
+    // Z-up stage, poleAxis "scene": the pole turns onto +Z (+90° about X).
+    let flat = &by_path(&v, "lights", "/W/Flat")["light"];
+    let r: Vec<f64> = serde_json::from_value(flat["rotate"].clone()).unwrap();
+    assert!(
+        (r[0] - 90.0).abs() < 1e-4 && r[1].abs() < 1e-4 && r[2].abs() < 1e-4,
+        "{r:?}"
+    );
+    let rad: Vec<f64> = serde_json::from_value(flat["radiance"].clone()).unwrap();
+    assert!((rad[2] - 0.4).abs() < 1e-6, "{rad:?}");
+    // It renders under volpath (the map is read, tinted and sampled).
+    let o = d.join("dome.exr");
+    let (code, _, err) = murk(&[
+        "render",
+        s(&p),
+        "-o",
+        s(&o),
+        "--spp",
+        "1",
+        "--crop",
+        "0,0.1,0,0.1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // Other parameterisations are refused, naming the attribute.
+    let bad = write(
+        d,
+        "bad.usda",
+        &text.replace(
+            "float inputs:intensity = 2",
+            "token inputs:texture:format = \"mirroredBall\"",
+        ),
+    );
+    let (code, _, err) = murk(&["render", s(&bad), "-o", s(&o)]);
+    assert!(
+        code == 2 && err.contains("inputs:texture:format") && err.contains("bad.usda"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -352,6 +352,39 @@ intensity = [5, 5, 5]
         .collect()
 }
 
+/// volpath under environment lights: a rotated, scaled lat-long map (the
+/// DomeLight's texture) and a constant one, with max_depth and MCRT keys.
+fn environment_scenes(d: &Path) -> Vec<PathBuf> {
+    use exr::prelude::write_rgb_file;
+    let map = d.join("sky.exr");
+    write_rgb_file(&map, 16, 8, |x, y| {
+        (
+            1.0 + x as f32 * 0.25,
+            0.5 + y as f32 * 0.3,
+            2.0 - y as f32 * 0.2,
+        )
+    })
+    .unwrap();
+    let lights = [
+        (
+            "env_map",
+            "map = \"sky.exr\"\nrotate = [20, -35, 10]\nscale = 0.7",
+        ),
+        ("env_const", "radiance = [0.3, 0.5, 0.9]"),
+    ];
+    lights
+        .iter()
+        .map(|(name, l)| {
+            let p = d.join(format!("{name}.toml"));
+            let text = format!(
+                "[camera]\nfrom = [0.3, 0.4, -3]\nto = [0, 0, 0]\n[film]\nwidth = 24\nheight = 16\nspp = 1\nseed = 5\n[integrator]\nkind = \"volpath\"\nmax_depth = 7\nsubsurface = \"mcrt\"\nstep = 0.05\n[[volume]]\nkind = \"homogeneous\"\nmin = [-0.5, -0.5, -0.5]\nmax = [0.5, 0.5, 0.5]\nsigma_a = [0.2, 0.3, 0.4]\nsigma_s = [2, 1.5, 1]\n[[light]]\nkind = \"environment\"\n{l}\n"
+            );
+            std::fs::write(&p, text).unwrap();
+            p
+        })
+        .collect()
+}
+
 #[test]
 fn scene_files_round_trip_bit_for_bit() {
     let Some(py) = usd_python() else { return };
@@ -365,6 +398,7 @@ fn scene_files_round_trip_bit_for_bit() {
     scenes.sort();
     scenes.extend(extra_scene(d));
     scenes.extend(camera_and_fire_scenes(d));
+    scenes.extend(environment_scenes(d));
     for scene in &scenes {
         let name = scene.file_stem().unwrap().to_str().unwrap();
         let usda = d.join(format!("{name}.usda"));

@@ -458,5 +458,20 @@ fn light_line(l: &LightSettings) -> String {
                 times(*scale)
             )
         }
+        LightSettings::Environment {
+            radiance,
+            map,
+            rotate,
+            scale,
+            ..
+        } => {
+            let what = match (radiance, map) {
+                (Some(r), _) => format!("radiance {r:?}"),
+                (None, Some(m)) => format!("map {}", m.display()),
+                (None, None) => "no radiance".to_string(),
+            };
+            let rot = rotate.map_or(String::new(), |r| format!(", rotated {r:?} deg"));
+            format!("environment: {what}{}{rot} W/(m² sr)", times(*scale))
+        }
     }
 }

@@ -13,7 +13,7 @@ use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
-use crate::volume::{Density, Emission, ExponentialDensity, Region};
+use crate::volume::{ColourGrids, Density, Emission, ExponentialDensity, Region};
 
 /// The scene file's tables as written (before any file they name is read).
 #[derive(Debug, Deserialize)]
@@ -69,6 +69,10 @@ pub struct VolumeEntry {
     /// VDB grids: a second grid of the same file that scales `le` (the
     /// older spelling of `emission = { kind = "grid", grid = ... }`).
     pub emission_grid: Option<String>,
+    /// VDB grids: a vec3 grid (`Cd`) tinting σs per channel, σt unchanged.
+    pub albedo_grid: Option<String>,
+    /// VDB grids: a vec3 grid multiplying the emission per channel.
+    pub emission_color_grid: Option<String>,
     /// Exponential: d(h) = a·e^(−b·h) along `up`.
     pub a: Option<f32>,
     pub b: Option<f32>,
@@ -250,7 +254,19 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
             ))
         }
     };
-    for (i, l) in lights.iter().enumerate() {
+    for (i, l) in lights.iter_mut().enumerate() {
+        // With radiance too, validation below reports the clash instead.
+        if let LightSettings::Environment {
+            map: Some(m),
+            radiance: None,
+            image,
+            ..
+        } = l
+        {
+            let field = format!("light[{i}].map");
+            let img = crate::import::envmap::load_envmap(&resolve(base, m), &field, &mut hash)?;
+            *image = Some(std::sync::Arc::new(img));
+        }
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
     }
     let scene = Scene {
@@ -319,10 +335,9 @@ pub fn load_volume(
     // The emission's grids are streamed from the density's file.
     let load = |name: &str, key: &str| -> Result<Density> {
         match &vdb {
-            Some(vp) => Ok(Density::Sparse(crate::import::vdb::read_grid(
-                vp,
-                Some(name),
-            )?)),
+            Some(vp) => Ok(Density::Sparse(
+                crate::import::vdb::read_grid(vp, Some(name)).map_err(|e| e.for_key(key))?,
+            )),
             None => Err(Error::invalid(
                 path,
                 key,
@@ -331,7 +346,7 @@ pub fn load_volume(
             )),
         }
     };
-    assemble_region(&c, density, load)
+    assemble_region(&c, density, vdb.as_deref(), load)
 }
 
 /// A `[[volume]]` entry whose coefficients, phase, transform and keys passed
@@ -395,6 +410,12 @@ pub fn check_volume<'a>(
     if v.kind != VolumeKind::Grid {
         only("density", v.density.is_some(), "non-grid")?;
         only("emission_grid", v.emission_grid.is_some(), "non-grid")?;
+        only("albedo_grid", v.albedo_grid.is_some(), "non-grid")?;
+        only(
+            "emission_color_grid",
+            v.emission_color_grid.is_some(),
+            "non-grid",
+        )?;
     }
     Ok(CheckedVolume {
         entry: v,
@@ -523,6 +544,7 @@ pub fn volume_density(
 pub fn assemble_region(
     c: &CheckedVolume,
     d: VolumeDensity,
+    vdb: Option<&Path>,
     load: impl FnMut(&str, &str) -> Result<Density>,
 ) -> Result<Region> {
     let (v, field, path) = (c.entry, c.field, c.path);
@@ -550,6 +572,7 @@ pub fn assemble_region(
             .to_emission(field, le, k, load)
             .map_err(|e| e.in_file(path))?,
     };
+    let colour = load_colour(v, vdb, &emission, field, path)?;
     // A grid that glows where the density is zero widens the default extent.
     let extent = match emission.glow_grid() {
         Some(Density::Sparse(g)) if d.grow => d.extent.union(&g.world_bounds()),
@@ -563,7 +586,54 @@ pub fn assemble_region(
         sigma_a: Vec3A::from(v.sigma_a) * k,
         sigma_s: Vec3A::from(v.sigma_s) * k,
         phase: c.phase,
+        colour,
     })
+}
+
+/// `albedo_grid` and `emission_color_grid`: vec3 grids of the volume's VDB
+/// (`volume::colour`), the same grid read once when both name it.
+fn load_colour(
+    v: &VolumeEntry,
+    vdb: Option<&Path>,
+    emission: &Emission,
+    field: &str,
+    path: &Path,
+) -> Result<ColourGrids> {
+    let key = |k: &str| format!("{field}.{k}");
+    // A tint of nothing is a mistake, as grid emission of le = 0 is.
+    if v.albedo_grid.is_some() && v.sigma_s == [0.0; 3] {
+        return Err(Error::invalid(
+            path,
+            key("albedo_grid"),
+            "tints sigma_s, which is 0",
+        ));
+    }
+    if v.emission_color_grid.is_some() && emission.is_none() {
+        return Err(Error::invalid(
+            path,
+            key("emission_color_grid"),
+            "tints the emission, which is 0 (set le or emission)",
+        ));
+    }
+    let read = |name: &str, k: &str| match vdb {
+        Some(vp) => crate::import::vdb::read_colour_grid(vp, name, &key(k)),
+        None => Err(Error::invalid(
+            path,
+            key(k),
+            "colour grids are vec3 grids of a vdb source (density = { vdb = ... })",
+        )),
+    };
+    let albedo = v
+        .albedo_grid
+        .as_deref()
+        .map(|n| read(n, "albedo_grid"))
+        .transpose()?;
+    let emission = match (&v.emission_color_grid, &v.albedo_grid) {
+        (Some(e), Some(a)) if e == a => albedo.clone(),
+        (Some(e), _) => Some(read(e, "emission_color_grid")?),
+        (None, _) => None,
+    };
+    Ok(ColourGrids { albedo, emission })
 }
 
 fn load_grid(
@@ -603,7 +673,8 @@ fn load_grid(
             let vp = resolve(base, vdb_path);
             // Streamed: the file is never held whole; the emission's grids
             // are streamed from the same file later.
-            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)?;
+            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)
+                .map_err(|e| e.for_key(&dfield))?;
             Ok((d, Some(vp), b))
         }
         _ => Err(Error::invalid(

@@ -234,6 +234,7 @@ pub fn field_data_type(value_type: &str) -> Option<String> {
         "vec2i" => "int2",
         "vec3s" => "float3",
         "vec3d" => "double3",
+        "vec3h" => "half3",
         "vec3i" => "int3",
         "mask" => "mask",
         _ => return None,

@@ -34,6 +34,8 @@ pub struct Prepared {
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
     /// The camera's near and far clipping distances along its view axis.
     pub clip: Option<[f32; 2]>,
+    /// The volpath integrator's tracking setup (None for other integrators).
+    pub volpath: Option<crate::integrator::volpath::VolpathState>,
 }
 
 impl Prepared {
@@ -62,16 +64,35 @@ impl Prepared {
             hash: scene.hash,
             dipole: None,
             clip: scene.camera.clip,
+            volpath: None,
         };
-        prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        prep.volpath = crate::integrator::volpath::VolpathState::prepare(scene, &prep.medium)?;
+        // MCRT subsurface needs no irradiance pre-pass.
+        if scene.uses_dipole() {
+            prep.dipole =
+                crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        }
         Ok(prep)
+    }
+
+    /// What a camera ray leaving the scene in direction `d` sees: the
+    /// background plus every environment light.
+    #[inline]
+    pub fn background_radiance(&self, d: glam::Vec3A) -> Rgb {
+        let mut l = self.background;
+        for light in &self.lights {
+            l += light.le(d);
+        }
+        l
     }
 
     /// The AOVs this scene's render produces.
     pub fn aovs(&self) -> Vec<Aov> {
         let mut v = vec![Aov::Beauty, Aov::Transmittance, Aov::Emission];
-        if self.integrator.kind == IntegratorKind::Single {
-            v.push(Aov::SingleScatter);
+        match self.integrator.kind {
+            IntegratorKind::Single => v.push(Aov::SingleScatter),
+            IntegratorKind::Volpath => v.extend([Aov::SingleScatter, Aov::MultipleScatter]),
+            IntegratorKind::Emission => {}
         }
         if !self.accel.is_empty() {
             v.push(Aov::Surface);
@@ -79,6 +100,8 @@ impl Prepared {
         }
         if self.dipole.is_some() {
             v.push(Aov::Mo);
+            v.push(Aov::Subsurface);
+        } else if self.volpath.as_ref().is_some_and(|s| s.has_interiors()) {
             v.push(Aov::Subsurface);
         }
         v
@@ -246,6 +269,9 @@ pub fn li_within(
     tmax: f32,
     s: &mut Sampler,
 ) -> (AovSample, VolumeResult) {
+    if prep.integrator.kind == IntegratorKind::Volpath {
+        return crate::integrator::volpath::li(prep, ray, tmax, s);
+    }
     let hit = prep.accel.intersect(ray, tmax);
     let tmax = hit.as_ref().map_or(tmax, |h| h.t);
     let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
@@ -255,6 +281,7 @@ pub fn li_within(
     } else {
         match it.kind {
             IntegratorKind::Emission => emission::integrate(&prep.medium, ray, tmax, it.step, s),
+            IntegratorKind::Volpath => unreachable!("volpath returned above"),
             IntegratorKind::Single => single::integrate(
                 &prep.medium,
                 &prep.lights,
@@ -304,7 +331,7 @@ pub fn li_within(
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }
         None => {
-            out.beauty = v.tr * prep.background + v.emission + v.scatter;
+            out.beauty = v.tr * prep.background_radiance(ray.d) + v.emission + v.scatter;
             out.alpha = 1.0 - crate::math::luminance(v.tr);
         }
     }

@@ -6,7 +6,7 @@ pub mod mesh;
 pub mod settings;
 
 pub use emission::{EmissionKind, EmissionSettings};
-pub use light::LightSettings;
+pub use light::{EnvImage, LightSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
 
@@ -36,7 +36,30 @@ impl Scene {
         self.film.validate()?;
         self.integrator.validate()?;
         self.background.validate()?;
+        if self.integrator.kind == IntegratorKind::Volpath
+            && self.volumes.len() > VOLPATH_MAX_VOLUMES
+        {
+            return Err(crate::error::Error::setting(
+                "volume",
+                format!(
+                    "volpath renders at most {VOLPATH_MAX_VOLUMES} volumes, the scene has {}",
+                    self.volumes.len()
+                ),
+            ));
+        }
         self.validate_steps()
+    }
+
+    /// Translucent meshes are shaded with the dipole and its pre-pass (not
+    /// volpath's MCRT subsurface).
+    pub fn uses_dipole(&self) -> bool {
+        let mcrt = self.integrator.kind == IntegratorKind::Volpath
+            && self.integrator.subsurface == SubsurfaceMode::Mcrt;
+        !mcrt
+            && self
+                .meshes
+                .iter()
+                .any(|m| matches!(m.material, Material::Subsurface(_)))
     }
 
     /// A march step so small that one ray through the volumes takes more

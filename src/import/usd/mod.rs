@@ -18,6 +18,7 @@
 //! transforms are composed in `read.rs`); a panic inside it is caught.
 
 mod camera;
+mod dome;
 mod light;
 mod mesh;
 mod read;
@@ -72,6 +73,8 @@ pub struct RenderSettingsPrim {
     pub max_error: Option<f32>,
     pub min_sample_distance: Option<f32>,
     pub background: Option<[f32; 3]>,
+    pub max_depth: Option<u32>,
+    pub subsurface: Option<String>,
 }
 
 /// Everything murk reads from a stage, as `murk info` prints it.
@@ -240,13 +243,10 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
             }
             "Camera" => info.cameras.push(camera::read(r, &p)?),
             t if light::supported(t) => info.lights.push(light::read(r, &p, t)?),
-            "DomeLight" | "DomeLight_1" => r.warn(
-                &p,
-                "DomeLight: environment lighting comes with a later issue; skipped",
-            ),
+            t if dome::is_dome(t) => info.lights.push(dome::read(r, &p, t, &info.up_axis)?),
             t if t.ends_with("Light") => r.warn(
                 &p,
-                format!("{t}: murk has point, spot and distant lights only; skipped"),
+                format!("{t}: murk has point, spot, distant and dome lights only; skipped"),
             ),
             "RenderSettings" => {
                 let take = settings_path
@@ -362,6 +362,8 @@ fn render_settings(r: &Reader, p: &str) -> Result<RenderSettingsPrim> {
         max_error: r.f32(p, "murk:max_error")?,
         min_sample_distance: r.f32(p, "murk:min_sample_distance")?,
         background: r.rgb(p, "murk:background")?,
+        max_depth: count("murk:max_depth")?.map(|v| v.min(u32::MAX as u64) as u32),
+        subsurface: r.token(p, "murk:subsurface")?,
     })
 }
 
@@ -399,7 +401,13 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
     for id in &info.layers {
         hash = fnv1a(hash, &r.layer_bytes(id)?);
     }
-    let lights: Vec<LightSettings> = info.lights.iter().map(|l| l.light.clone()).collect();
+    let mut lights: Vec<LightSettings> = Vec::new();
+    for l in &info.lights {
+        let mut l = l.clone();
+        dome::load_map(&mut l, &mut hash)?;
+        crate::light::validate(&l.light, &l.path).map_err(|e| r.err(&l.path, e.to_string()))?;
+        lights.push(l.light);
+    }
     // The direct render's opacity preview (Le = σa) when nothing lights or
     // emits; grid emission glows at Le = 1 unless murk:le says otherwise,
     // and a blackbody takes its colour from the temperature (Le 0).
@@ -454,10 +462,21 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         None if scattering => IntegratorKind::Single,
         None | Some("emission") => IntegratorKind::Emission,
         Some("single") => IntegratorKind::Single,
+        Some("volpath") => IntegratorKind::Volpath,
         Some(k) => {
             return Err(r.err(
                 &format!("{}.murk:integrator", rs.path),
-                format!("{k:?}: want \"emission\" or \"single\""),
+                format!("{k:?}: want \"emission\", \"single\" or \"volpath\""),
+            ))
+        }
+    };
+    let subsurface = match rs.subsurface.as_deref() {
+        None | Some("dipole") => SubsurfaceMode::Dipole,
+        Some("mcrt") => SubsurfaceMode::Mcrt,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:subsurface", rs.path),
+                format!("{k:?}: want \"dipole\" or \"mcrt\""),
             ))
         }
     };
@@ -477,6 +496,8 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         shadow_step: rs.shadow_step,
         max_error: rs.max_error.unwrap_or(defaults.max_error),
         min_sample_distance: rs.min_sample_distance,
+        max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
+        subsurface,
     };
     let scene = Scene {
         camera,

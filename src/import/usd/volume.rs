@@ -35,7 +35,8 @@ pub struct FieldPrim {
     /// The relationship's name after `field:`.
     pub binding: String,
     /// "density", "emission" (le × grid), "temperature" (blackbody),
-    /// "intensity" (the blackbody's intensity grid) or "unused".
+    /// "intensity" (the blackbody's intensity grid), "albedo" or
+    /// "emission_color" (colour grids) or "unused".
     pub role: String,
     pub path: String,
     #[serde(rename = "type")]
@@ -72,6 +73,10 @@ pub struct MurkVolume {
     pub a: Option<f32>,
     pub b: Option<f32>,
     pub up: Option<[f32; 3]>,
+    /// `murk:albedo_grid`, `murk:emission_color_grid`: field bindings of
+    /// vec3 colour grids (RGB media, as the scene file's keys).
+    pub albedo_grid: Option<String>,
+    pub emission_color_grid: Option<String>,
     /// `murk:density:raw` and its sidecar keys.
     pub raw: Option<Asset>,
     #[serde(skip)]
@@ -128,6 +133,8 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
                 EmissionKind::Blackbody => "temperature",
             },
             Some(e) if named(&e.intensity_grid, &f.binding) => "intensity",
+            _ if named(&murk.albedo_grid, &f.binding) => "albedo",
+            _ if named(&murk.emission_color_grid, &f.binding) => "emission_color",
             _ => "unused",
         }
         .into();
@@ -254,6 +261,8 @@ fn murk_attrs(r: &mut Reader, prim: &str, bindings: &[&str]) -> Result<MurkVolum
         a: r.f32(prim, &m("a"))?,
         b: r.f32(prim, &m("b"))?,
         up: r.vec3(prim, &m("up"))?,
+        albedo_grid: token(r, "albedo_grid")?,
+        emission_color_grid: token(r, "emission_color_grid")?,
         raw,
         raw_spec,
     })
@@ -380,6 +389,8 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
         density_scale: mv.density_scale,
         emission: mv.emission.clone(),
         emission_grid: None,
+        albedo_grid: None,
+        emission_color_grid: None,
         a: mv.a,
         b: mv.b,
         up: mv.up,
@@ -423,6 +434,38 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
              drop murk:le (murk:emission:intensity scales it), or author \
              murk:emission:kind = \"grid\" for le × the grid",
         ));
+    }
+    // Colour grids: the bound fields' grids, read from their file (one
+    // file for both, as a scene file's colour keys read the density's).
+    let mut colour_file: Option<std::path::PathBuf> = None;
+    for (key, binding) in [
+        ("albedo_grid", &mv.albedo_grid),
+        ("emission_color_grid", &mv.emission_color_grid),
+    ] {
+        let Some(b) = binding else { continue };
+        let at = format!("{prim}.murk:{key}");
+        let f = v.fields.iter().find(|f| &f.binding == b).ok_or_else(|| {
+            r.err(
+                &at,
+                format!("names field:{b}, which the Volume does not bind"),
+            )
+        })?;
+        if !same_space(&f.world_m, &world) {
+            return Err(r.err(
+                &f.path,
+                "its transform differs from the density's (one region has one volume space)",
+            ));
+        }
+        let file = std::path::PathBuf::from(&f.file.as_ref().expect("fields have files").resolved);
+        match &colour_file {
+            Some(c) if *c != file => return Err(r.err(&at, "colour grids must come from one file")),
+            _ => colour_file = Some(file),
+        }
+        let name = Some(f.field_name.clone().unwrap_or_else(|| b.clone()));
+        match key {
+            "albedo_grid" => entry.albedo_grid = name,
+            _ => entry.emission_color_grid = name,
+        }
     }
     let c = scene_file::check_volume(&entry, &field, &layer).map_err(fix)?;
     let mut grids = FieldGrids {
@@ -469,7 +512,7 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
         }
         Ok(Density::Sparse(grids.read(f)?))
     };
-    scene_file::assemble_region(&c, d, load).map_err(fix)
+    scene_file::assemble_region(&c, d, colour_file.as_deref(), load).map_err(fix)
 }
 
 /// Reads the grids of a Volume's fields, folding each file into the hash once.

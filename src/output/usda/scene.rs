@@ -46,7 +46,7 @@ pub fn scene_layer(
     if !scene.lights.is_empty() {
         u.open("Scope", "Lights", &[]);
         for (i, l) in scene.lights.iter().enumerate() {
-            light(&mut u, &format!("light{i}"), l);
+            light(&mut u, &format!("light{i}"), l, scene_dir, out_dir)?;
         }
         u.close();
     }
@@ -153,9 +153,36 @@ pub fn light_frame(position: [f32; 3], dir: Vec3) -> Affine3A {
 /// UsdLux lights that read back to `l` exactly: `normalize` makes a sphere's
 /// intensity I = L/4 (so intensity 4·scale and color = I) and a distant
 /// light's irradiance E = L (intensity = scale, color = L).
-fn light(u: &mut Usda, name: &str, l: &LightSettings) {
+fn light(u: &mut Usda, name: &str, l: &LightSettings, dir: &Path, out: &Path) -> Result<()> {
     let v = |a: [f32; 3]| Vec3::from(a);
     match l {
+        // UsdLux's dome follows OpenEXR's latlong layout, as murk's map does;
+        // rotateXYZ turns about X, then Y, then Z, as murk's `rotate`.
+        LightSettings::Environment {
+            radiance,
+            map,
+            rotate,
+            scale,
+            ..
+        } => {
+            u.open("DomeLight", name, &[]);
+            u.attr("color3f inputs:color", &f3(radiance.unwrap_or([1.0; 3])));
+            u.attr("float inputs:intensity", &f(*scale));
+            if let Some(m) = map {
+                let p = if m.is_absolute() {
+                    m.clone()
+                } else {
+                    dir.join(m)
+                };
+                let p = std::fs::canonicalize(&p).map_err(|e| Error::io(&p, e))?;
+                u.attr("asset inputs:texture:file", &asset(&relative(&p, out)));
+                u.attr("token inputs:texture:format", "\"latlong\"");
+            }
+            if let Some(r) = rotate {
+                u.attr("float3 xformOp:rotateXYZ", &f3(*r));
+                u.attr("uniform token[] xformOpOrder", "[\"xformOp:rotateXYZ\"]");
+            }
+        }
         LightSettings::Point {
             position,
             intensity,
@@ -226,6 +253,7 @@ fn light(u: &mut Usda, name: &str, l: &LightSettings) {
         }
     }
     u.close();
+    Ok(())
 }
 
 fn token_of<T: serde::Serialize>(v: &T) -> String {
@@ -296,7 +324,10 @@ fn volume(
             let (g, t, c) = grid_of(&file, src.grid.as_deref())?;
             fields.push(("density".to_string(), g.clone(), t, c, rel_path.clone()));
             bindings.push((g, "density".into()));
-            let named = emission.iter().flat_map(|e| [&e.grid, &e.intensity_grid]);
+            let named = emission
+                .iter()
+                .flat_map(|e| [&e.grid, &e.intensity_grid])
+                .chain([&v.albedo_grid, &v.emission_color_grid]);
             for name in named.flatten() {
                 if bindings.iter().any(|(g, _)| g == name) {
                     continue;
@@ -363,6 +394,16 @@ fn volume(
             })
         };
         emission_attrs(u, e, binding(&e.grid), binding(&e.intensity_grid));
+    }
+    // Colour grids (RGB media) by binding, as the emission's grids are.
+    for (key, g) in [
+        ("albedo_grid", &v.albedo_grid),
+        ("emission_color_grid", &v.emission_color_grid),
+    ] {
+        if let Some(g) = g {
+            let b = bindings.iter().find(|(n, _)| n == g).map_or(g, |(_, b)| b);
+            u.attr(&format!("custom token murk:{key}"), &quote(b));
+        }
     }
     u.attr("custom token murk:kind", &quote(kind));
     u.attr("custom color3f murk:le", &f3(v.le));
@@ -530,6 +571,7 @@ fn render_settings(u: &mut Usda, s: &Scene) {
     u.attr("custom color3f murk:background", &f3(s.background.radiance));
     u.attr("custom token murk:integrator", &quote(&kind));
     u.attr("custom float murk:max_error", &f(it.max_error));
+    u.attr("custom int murk:max_depth", &it.max_depth.to_string());
     if let Some(m) = it.min_sample_distance {
         u.attr("custom float murk:min_sample_distance", &f(m));
     }
@@ -539,6 +581,10 @@ fn render_settings(u: &mut Usda, s: &Scene) {
     }
     u.attr("custom int murk:spp", &s.film.spp.to_string());
     u.attr("custom float murk:step", &f(it.step));
+    u.attr(
+        "custom token murk:subsurface",
+        &quote(&token_of(&it.subsurface)),
+    );
     u.attr(
         "uniform int2 resolution",
         &format!("({}, {})", s.film.width, s.film.height),
