@@ -333,3 +333,101 @@ fn size_up_axis_and_emission_grid_flags() {
         e => panic!("want a grid emission, got {e:?}"),
     }
 }
+
+#[test]
+fn a_pyro_vdb_renders_as_fire_with_one_note() {
+    let vdb = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/vdb/explosion.vdb");
+    // The fire-field rule: blackbody from `temperature`, × `flame`, with the
+    // pyro defaults, and the flags on top.
+    let a = DirectArgs::default();
+    let scene = build_scene(&vdb, &a).unwrap();
+    assert_eq!(scene.notes.len(), 1, "{:?}", scene.notes);
+    assert!(
+        scene.notes[0].contains("blackbody") && scene.notes[0].contains("flame"),
+        "{:?}",
+        scene.notes
+    );
+    match &scene.volumes[0].emission {
+        murk::volume::Emission::Blackbody(b) => {
+            assert_eq!(
+                (b.scale, b.offset, b.cutoff, b.intensity),
+                (1.0, 0.0, 500.0, 1.0)
+            );
+            assert!(b.intensity_grid.is_some() && b.normalize);
+        }
+        e => panic!("want a blackbody, got {e:?}"),
+    }
+    let a = DirectArgs {
+        temperature_scale: Some(1.5),
+        intensity: Some(3.0),
+        ..Default::default()
+    };
+    match &build_scene(&vdb, &a).unwrap().volumes[0].emission {
+        murk::volume::Emission::Blackbody(b) => assert_eq!((b.scale, b.intensity), (1.5, 3.0)),
+        e => panic!("want a blackbody, got {e:?}"),
+    }
+    // --no-emission: the density alone, the opacity preview, no note.
+    let a = DirectArgs {
+        no_emission: true,
+        ..Default::default()
+    };
+    let off = build_scene(&vdb, &a).unwrap();
+    assert!(off.notes.is_empty());
+    assert!(matches!(
+        off.volumes[0].emission,
+        murk::volume::Emission::Density { .. }
+    ));
+    // Through the CLI: the note is one stderr line, and the picture glows.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fire.exr");
+    let (code, err) = murk(&[
+        "render",
+        s(&vdb),
+        "-o",
+        s(&out),
+        "--spp",
+        "1",
+        "--width",
+        "32",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let notes: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("murk: note:"))
+        .collect();
+    assert_eq!(notes.len(), 1, "{err}");
+    let img = read_exr(&out).unwrap();
+    let (r, b) = (
+        img.channel("emission.R").unwrap(),
+        img.channel("emission.B").unwrap(),
+    );
+    assert!(
+        r.iter().sum::<f32>() > 2.0 * b.iter().sum::<f32>(),
+        "fire is warm"
+    );
+    // Flags that need fire, or contradict --no-emission, name themselves.
+    let blob = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/vdb/smoke_blob.vdb");
+    for (input, extra, want) in [
+        (&blob, vec!["--intensity", "2"], "intensity: "),
+        (
+            &vdb,
+            vec!["--no-emission", "--intensity", "2"],
+            "contradicts --no-emission",
+        ),
+        (
+            &vdb,
+            vec!["--temperature-scale", "-1"],
+            "temperature-scale: must be finite and > 0",
+        ),
+        (
+            &vdb,
+            vec!["--emission-grid", "flame", "--temperature-scale", "2"],
+            "blackbody",
+        ),
+    ] {
+        let mut args = vec!["render", s(input), "-o", s(&out)];
+        args.extend(extra);
+        let (code, err) = murk(&args);
+        assert!(code == 2 && err.contains(want), "{args:?}: {err}");
+    }
+}

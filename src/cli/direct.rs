@@ -63,6 +63,15 @@ pub struct DirectArgs {
     /// Direct render: a second VDB grid (heat, temperature) whose value is the emitted radiance per unit length, white.
     #[arg(long)]
     pub emission_grid: Option<String>,
+    /// Direct render: blackbody temperature scale, T_K = S · temperature [1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub temperature_scale: Option<f32>,
+    /// Direct render: fire brightness, the blackbody's intensity (or the emission grid's Le) [1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub intensity: Option<f32>,
+    /// Direct render: no emission from fire grids (temperature, flame, heat): the file renders as density alone.
+    #[arg(long)]
+    pub no_emission: bool,
 }
 
 fn parse_integrator(s: &str) -> std::result::Result<IntegratorKind, String> {
@@ -116,6 +125,9 @@ impl DirectArgs {
             (self.g.is_some(), "--g"),
             (self.grid.is_some(), "--grid"),
             (self.emission_grid.is_some(), "--emission-grid"),
+            (self.temperature_scale.is_some(), "--temperature-scale"),
+            (self.intensity.is_some(), "--intensity"),
+            (self.no_emission, "--no-emission"),
         ];
         for (on, name) in flags {
             if on {
@@ -204,6 +216,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             p
         }
     };
+    let mut notes = Vec::new();
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, b"murk direct render");
     hash = crate::scene::fnv1a(hash, format!("{a:?}").as_bytes());
     let (density, emission, extent, voxel) = match extension(path).as_str() {
@@ -211,14 +224,11 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             // Streamed: a dense cloud's file is never held whole.
             let (density, mut b) =
                 crate::import::load_vdb_density_file(path, a.grid.as_deref(), &mut hash)?;
-            let emission = match a.emission_grid.as_deref() {
-                Some(name) => {
-                    let e = crate::import::vdb::read_grid(path, Some(name))?;
-                    b = b.union(&e.world_bounds());
-                    Some(Density::Sparse(e))
-                }
-                None => None,
-            };
+            let (emission, glow, note) = fire_emission(path, a, k)?;
+            if let Some(g) = glow {
+                b = b.union(&g);
+            }
+            notes.extend(note);
             let voxel = match &density {
                 Density::Sparse(g) => {
                     let d = g.index_to_world.matrix3;
@@ -233,6 +243,8 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             for (flag, on) in [
                 ("grid", a.grid.is_some()),
                 ("emission-grid", a.emission_grid.is_some()),
+                ("temperature-scale", a.temperature_scale.is_some()),
+                ("intensity", a.intensity.is_some()),
             ] {
                 if on {
                     return Err(Error::setting(
@@ -291,11 +303,10 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     // Irradiance 4π at the centre: an optically thin, white, isotropic
     // medium then shows radiance ≈ its scattering optical depth.
     let lights = vec![key_light(&extent, &camera, 4.0 * std::f32::consts::PI)];
-    // An emission grid drives Le (white, per unit length) instead of the
-    // opacity preview's Le = σa·density; density_scale leaves it alone, as
-    // a scene file's `emission_grid`.
+    // Fire (a blackbody, or an emission grid's white Le) replaces the
+    // opacity preview's Le = σa·density.
     let emission = match (emission, scattering) {
-        (Some(grid), _) => crate::volume::Emission::grid(Rgb::ONE, grid),
+        (Some(e), _) => e,
         (None, true) => crate::volume::Emission::None,
         (None, false) => crate::volume::Emission::density(Vec3A::from(sigma_a) * k),
     };
@@ -320,7 +331,136 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         meshes: Vec::new(),
         hash,
         warnings: Vec::new(),
+        notes,
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)
+}
+
+/// The fire of a direct VDB render: `--emission-grid` (Le = intensity ×
+/// grid, white), else the fire-field rule (`emission_from_fields`: a
+/// `temperature` grid → blackbody with the pyro defaults, `flame`/`heat`
+/// its intensity grid; `flame`/`heat` alone → grid emission) over the
+/// file's grids other than the density; none with `--no-emission`.
+/// Returns the emission, the bounds of the grid that glows, and the note
+/// saying what was picked.
+fn fire_emission(
+    path: &Path,
+    a: &DirectArgs,
+    k: f32,
+) -> Result<(
+    Option<crate::volume::Emission>,
+    Option<Bounds3>,
+    Option<String>,
+)> {
+    use crate::scene::emission::{emission_from_fields, EmissionKind, EmissionSettings};
+    for (flag, v, positive) in [
+        ("temperature-scale", a.temperature_scale, true),
+        ("intensity", a.intensity, false),
+    ] {
+        if let Some(x) = v {
+            if !(x.is_finite() && (x > 0.0 || (!positive && x == 0.0))) {
+                let want = if positive { "> 0" } else { ">= 0" };
+                return Err(Error::setting(
+                    flag,
+                    format!("must be finite and {want}, got {x}"),
+                ));
+            }
+        }
+    }
+    if a.no_emission {
+        for (flag, on) in [
+            ("emission-grid", a.emission_grid.is_some()),
+            ("temperature-scale", a.temperature_scale.is_some()),
+            ("intensity", a.intensity.is_some()),
+        ] {
+            if on {
+                return Err(Error::setting(flag, "contradicts --no-emission"));
+            }
+        }
+        return Ok((None, None, None));
+    }
+    let density = a.grid.as_deref().unwrap_or("density");
+    let names: Vec<String> = crate::import::vdb::list_grids(path)?
+        .into_iter()
+        .map(|g| g.name)
+        .filter(|n| n != density)
+        .collect();
+    let picked = a.emission_grid.is_none();
+    let settings = match &a.emission_grid {
+        Some(g) => Some(EmissionSettings::grid(g)),
+        None => {
+            let refs: Vec<&str> = names.iter().map(String::as_str).collect();
+            emission_from_fields(&refs, None)
+        }
+    };
+    let Some(mut e) = settings else {
+        for (flag, on) in [
+            ("temperature-scale", a.temperature_scale.is_some()),
+            ("intensity", a.intensity.is_some()),
+        ] {
+            if on {
+                return Err(Error::setting(
+                    flag,
+                    format!(
+                        "{} has no temperature, flame or heat grid to emit (give --emission-grid NAME)",
+                        path.display()
+                    ),
+                ));
+            }
+        }
+        return Ok((None, None, None));
+    };
+    let mut le = Rgb::ZERO;
+    match e.kind {
+        EmissionKind::Blackbody => {
+            e.scale = a.temperature_scale;
+            e.intensity = a.intensity;
+        }
+        EmissionKind::Grid => {
+            if a.temperature_scale.is_some() {
+                return Err(Error::setting(
+                    "temperature-scale",
+                    "applies to blackbody emission from a temperature grid, not to grid emission",
+                ));
+            }
+            le = Rgb::splat(a.intensity.unwrap_or(1.0));
+        }
+    }
+    let load = |name: &str, _key: &str| -> Result<Density> {
+        Ok(Density::Sparse(crate::import::vdb::read_grid(
+            path,
+            Some(name),
+        )?))
+    };
+    let emission = if le == Rgb::ZERO && e.kind == EmissionKind::Grid {
+        // --intensity 0: a dark fire, not an error.
+        crate::volume::Emission::None
+    } else {
+        e.to_emission("fire", le, k, load)
+            .map_err(|err| err.in_file(path))?
+    };
+    let glow = match emission.glow_grid() {
+        Some(Density::Sparse(g)) => Some(g.world_bounds()),
+        _ => None,
+    };
+    let note = picked.then(|| {
+        let file = path.file_name().unwrap_or_default().to_string_lossy();
+        match e.kind {
+            EmissionKind::Blackbody => format!(
+                "{file}: blackbody emission from its temperature grid (kelvin × {}, cutoff 500 K, intensity {}{}); --no-emission turns it off",
+                e.scale.unwrap_or(1.0),
+                e.intensity.unwrap_or(1.0),
+                e.intensity_grid
+                    .as_ref()
+                    .map_or(" × density".to_string(), |g| format!(" × {g}")),
+            ),
+            EmissionKind::Grid => format!(
+                "{file}: grid emission from its {} grid (Le {} × grid, white); --no-emission turns it off",
+                e.grid.as_deref().unwrap_or_default(),
+                le.x
+            ),
+        }
+    });
+    Ok((Some(emission), glow, note))
 }

@@ -85,6 +85,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         meshes: g.meshes,
         hash,
         warnings,
+        notes: Vec::new(),
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)

@@ -167,6 +167,9 @@ pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
     for w in &scene.warnings {
         eprintln!("murk: warning: {w}");
     }
+    for n in &scene.notes {
+        eprintln!("murk: note: {n}");
+    }
     Ok(scene)
 }
 

@@ -279,6 +279,7 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         meshes,
         hash,
         warnings,
+        notes: Vec::new(),
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)

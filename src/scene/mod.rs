@@ -28,6 +28,9 @@ pub struct Scene {
     /// What an importer read but renders otherwise than the file says
     /// (`file: field: message`); the CLI prints each as a warning.
     pub warnings: Vec<String>,
+    /// What the importer chose on the user's behalf (one line each; `render`
+    /// prints them as `murk: note:`).
+    pub notes: Vec<String>,
 }
 
 impl Scene {

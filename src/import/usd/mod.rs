@@ -516,6 +516,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         meshes,
         hash,
         warnings: info.warnings.clone(),
+        notes: Vec::new(),
     };
     scene.validate().map_err(|e| e.in_file(root))?;
     Ok(scene)
