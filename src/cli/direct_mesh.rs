@@ -89,6 +89,7 @@ pub fn build_scene(
         meshes: g.meshes,
         hash,
         warnings,
+        notes: Vec::new(),
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)

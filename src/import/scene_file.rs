@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use glam::Vec3A;
+use glam::{Affine3A, Vec3A};
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
@@ -16,22 +16,23 @@ use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
 use crate::volume::{ColourGrids, Density, Emission, ExponentialDensity, Region};
 
+/// The scene file's tables as written (before any file they name is read).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct SceneFile {
+pub struct SceneFile {
     /// May be left out when a `[[mesh]]` glTF brings a camera.
-    camera: Option<CameraSettings>,
-    film: FilmSettings,
+    pub camera: Option<CameraSettings>,
+    pub film: FilmSettings,
     #[serde(default)]
-    integrator: IntegratorSettings,
+    pub integrator: IntegratorSettings,
     #[serde(default)]
-    background: BackgroundSettings,
+    pub background: BackgroundSettings,
     #[serde(default)]
-    volume: Vec<VolumeEntry>,
+    pub volume: Vec<VolumeEntry>,
     #[serde(default)]
-    light: Vec<LightSettings>,
+    pub light: Vec<LightSettings>,
     #[serde(default)]
-    mesh: Vec<MeshEntry>,
+    pub mesh: Vec<MeshEntry>,
 }
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
@@ -94,7 +95,7 @@ pub struct PhaseSettings {
     pub k: Option<f32>,
 }
 
-#[derive(Clone, Copy, Debug, Deserialize, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, serde::Serialize, Default, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum PhaseKind {
     #[default]
@@ -219,7 +220,7 @@ pub fn load_scene(path: &Path) -> Result<Scene> {
     load_scene_in(path, &AssetRoot::any())
 }
 
-/// `load_scene` with assets allowed anywhere under `root`.
+/// `load_scene` with assets allowed only under `root`.
 pub fn load_scene_in(path: &Path, root: &AssetRoot) -> Result<Scene> {
     let text = crate::import::assets::read_text(path)?;
     let base = path.parent().unwrap_or(Path::new(""));
@@ -232,11 +233,9 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     parse_scene_in(text, path, base, &AssetRoot::any())
 }
 
-/// `parse_scene` with assets allowed anywhere under `root`.
+/// `parse_scene` with assets allowed only under `root`.
 pub fn parse_scene_in(text: &str, path: &Path, base: &Path, root: &AssetRoot) -> Result<Scene> {
-    let value: toml::Table = toml::from_str(text).map_err(|e| toml_error(e, text, path))?;
-    check_array_lengths(&toml::Value::Table(value), "", path)?;
-    let file: SceneFile = toml::from_str(text).map_err(|e| toml_error(e, text, path))?;
+    let file = parse_tables(text, path)?;
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, text.as_bytes());
     let mut volumes = Vec::new();
     for (i, v) in file.volume.iter().enumerate() {
@@ -296,9 +295,18 @@ pub fn parse_scene_in(text: &str, path: &Path, base: &Path, root: &AssetRoot) ->
         meshes,
         hash,
         warnings,
+        notes: Vec::new(),
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)
+}
+
+/// The scene file's tables (`path` names it in errors), nothing read yet;
+/// arrays longer than their keys take are refused (`check_array_lengths`).
+pub fn parse_tables(text: &str, path: &Path) -> Result<SceneFile> {
+    let value: toml::Table = toml::from_str(text).map_err(|e| toml_error(e, text, path))?;
+    check_array_lengths(&toml::Value::Table(value), "", path)?;
+    toml::from_str(text).map_err(|e| toml_error(e, text, path))
 }
 
 /// A TOML error as one line with its line number.
@@ -359,7 +367,11 @@ pub fn read_hashed(hash: &mut u64, path: &Path) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-fn load_volume(
+/// One `[[volume]]` entry into a region; `field` names it in errors, `base`
+/// resolves its grid paths, and every file read goes into `hash`. Three
+/// steps, which a stage's Volume (import/usd/volume.rs) shares:
+/// `check_volume`, the density (`volume_density` here), `assemble_region`.
+pub fn load_volume(
     v: &VolumeEntry,
     field: &str,
     path: &Path,
@@ -367,6 +379,53 @@ fn load_volume(
     root: &AssetRoot,
     hash: &mut u64,
 ) -> Result<Region> {
+    let c = check_volume(v, field, path)?;
+    let (density, vdb) = volume_density_in(&c, base, root, hash)?;
+    // The emission's grids are streamed from the density's file.
+    let load = |name: &str, key: &str| -> Result<Density> {
+        match &vdb {
+            Some(vp) => Ok(Density::Sparse(
+                crate::import::vdb::read_grid(vp, Some(name)).map_err(|e| e.for_key(key))?,
+            )),
+            None => Err(Error::invalid(
+                path,
+                key,
+                "grid names belong to vdb sources (a homogeneous, exponential or raw \
+                 volume takes temperature = K)",
+            )),
+        }
+    };
+    assemble_region(&c, density, vdb.as_deref(), load)
+}
+
+/// A `[[volume]]` entry whose coefficients, phase, transform and keys passed
+/// `check_volume`; nothing it names has been read.
+pub struct CheckedVolume<'a> {
+    pub entry: &'a VolumeEntry,
+    /// The entry in errors: `volume[0]`.
+    pub field: &'a str,
+    /// The file errors name.
+    pub path: &'a Path,
+    pub phase: PhaseFunction,
+    pub to_world: Affine3A,
+}
+
+/// A volume's density and its extent in volume space.
+pub struct VolumeDensity {
+    pub density: Density,
+    pub extent: Bounds3,
+    /// The extent is the grid's own box (no min/max given), which a grid
+    /// that glows where the density is zero widens.
+    pub grow: bool,
+}
+
+/// The checks of an entry done before any file it names is read:
+/// coefficients, phase, transform, and the keys its kind takes.
+pub fn check_volume<'a>(
+    v: &'a VolumeEntry,
+    field: &'a str,
+    path: &'a Path,
+) -> Result<CheckedVolume<'a>> {
     let set = |f: &str| format!("{field}.{f}");
     let wrap = |e: Error| e.in_file(path);
     non_negative3(&set("sigma_a"), v.sigma_a).map_err(wrap)?;
@@ -416,35 +475,73 @@ fn load_volume(
             "non-grid",
         )?;
     }
-    let extent_from_keys = || -> Result<Option<Bounds3>> {
-        match (v.min, v.max) {
-            (None, None) => Ok(None),
-            (Some(lo), Some(hi)) => {
-                finite3(&set("min"), lo).map_err(wrap)?;
-                finite3(&set("max"), hi).map_err(wrap)?;
-                if (0..3).any(|i| !(hi[i] > lo[i])) {
-                    return Err(Error::invalid(
-                        path,
-                        set("max"),
-                        format!("must exceed min on every axis: min {lo:?}, max {hi:?}"),
-                    ));
-                }
-                Ok(Some(Bounds3::new(Vec3A::from(lo), Vec3A::from(hi))))
+    Ok(CheckedVolume {
+        entry: v,
+        field,
+        path,
+        phase,
+        to_world,
+    })
+}
+
+/// The entry's `min`/`max` extent, checked (None when neither is given).
+pub fn extent_keys(v: &VolumeEntry, field: &str, path: &Path) -> Result<Option<Bounds3>> {
+    let set = |f: &str| format!("{field}.{f}");
+    let wrap = |e: Error| e.in_file(path);
+    match (v.min, v.max) {
+        (None, None) => Ok(None),
+        (Some(lo), Some(hi)) => {
+            finite3(&set("min"), lo).map_err(wrap)?;
+            finite3(&set("max"), hi).map_err(wrap)?;
+            if (0..3).any(|i| !(hi[i] > lo[i])) {
+                return Err(Error::invalid(
+                    path,
+                    set("max"),
+                    format!("must exceed min on every axis: min {lo:?}, max {hi:?}"),
+                ));
             }
-            _ => Err(Error::invalid(
-                path,
-                set(if v.min.is_none() { "min" } else { "max" }),
-                "min and max go together",
-            )),
+            Ok(Some(Bounds3::new(Vec3A::from(lo), Vec3A::from(hi))))
         }
+        _ => Err(Error::invalid(
+            path,
+            set(if v.min.is_none() { "min" } else { "max" }),
+            "min and max go together",
+        )),
+    }
+}
+
+/// The density of a checked entry by its kind (a grid from its `density`
+/// source), and the VDB file a grid came from (where its emission's grids
+/// are).
+pub fn volume_density(
+    c: &CheckedVolume,
+    base: &Path,
+    hash: &mut u64,
+) -> Result<(VolumeDensity, Option<PathBuf>)> {
+    volume_density_in(c, base, &AssetRoot::any(), hash)
+}
+
+/// `volume_density` with grid files allowed only under `root`.
+pub fn volume_density_in(
+    c: &CheckedVolume,
+    base: &Path,
+    root: &AssetRoot,
+    hash: &mut u64,
+) -> Result<(VolumeDensity, Option<PathBuf>)> {
+    let (v, field, path) = (c.entry, c.field, c.path);
+    let set = |f: &str| format!("{field}.{f}");
+    let extent_from_keys = || extent_keys(v, field, path);
+    let fixed = |density: Density, extent: Bounds3| VolumeDensity {
+        density,
+        extent,
+        grow: false,
     };
-    // `grow`: the extent is the file's default, which a glowing grid widens.
-    let (density, vdb, extent, grow) = match v.kind {
+    Ok(match v.kind {
         VolumeKind::Homogeneous => {
             let ext = extent_from_keys()?.ok_or_else(|| {
                 Error::invalid(path, set("min"), "a homogeneous volume needs min and max")
             })?;
-            (Density::Constant, None, ext, false)
+            (fixed(Density::Constant, ext), None)
         }
         VolumeKind::Exponential => {
             let ext = extent_from_keys()?.ok_or_else(|| {
@@ -487,7 +584,7 @@ fn load_volume(
                 b,
                 up: up.normalize(),
             };
-            (Density::Exponential(e), None, ext, false)
+            (fixed(Density::Exponential(e), ext), None)
         }
         VolumeKind::Grid => {
             let src = v.density.as_ref().ok_or_else(|| {
@@ -498,10 +595,28 @@ fn load_volume(
                 )
             })?;
             let user = extent_from_keys()?;
-            let (d, vdb, file_ext) = load_grid(v, src, field, path, base, root, hash)?;
-            (d, vdb, user.unwrap_or(file_ext), user.is_none())
+            let (density, vdb, file_ext) = load_grid(v, src, field, path, base, root, hash)?;
+            let d = VolumeDensity {
+                density,
+                extent: user.unwrap_or(file_ext),
+                grow: user.is_none(),
+            };
+            (d, vdb)
         }
-    };
+    })
+}
+
+/// The region of a checked entry and its density: the emission model
+/// (`emission = {...}`, `emission_grid`, else `le × density`) with the
+/// grids it names from `load(name, key)` (`key` names the asking field).
+pub fn assemble_region(
+    c: &CheckedVolume,
+    d: VolumeDensity,
+    vdb: Option<&Path>,
+    load: impl FnMut(&str, &str) -> Result<Density>,
+) -> Result<Region> {
+    let (v, field, path) = (c.entry, c.field, c.path);
+    let set = |f: &str| format!("{field}.{f}");
     // σ(p) = scale·density(p)·σ_base: scaling the base values is the same
     // and leaves shared grid data untouched. Le follows the density (and its
     // scale) unless the emission model reads another grid.
@@ -521,38 +636,24 @@ fn load_volume(
     };
     let emission = match settings {
         None => Emission::density(le * k),
-        Some(e) => {
-            let load = |name: &str, key: &str| -> Result<Density> {
-                match &vdb {
-                    Some(vp) => Ok(Density::Sparse(
-                        crate::import::vdb::read_grid(vp, Some(name))
-                            .map_err(|e| e.for_key(key))?,
-                    )),
-                    None => Err(Error::invalid(
-                        path,
-                        key,
-                        "grid names belong to vdb sources (a homogeneous, exponential or raw \
-                         volume takes temperature = K)",
-                    )),
-                }
-            };
-            e.to_emission(field, le, k, load).map_err(wrap)?
-        }
+        Some(e) => e
+            .to_emission(field, le, k, load)
+            .map_err(|e| e.in_file(path))?,
     };
-    let colour = load_colour(v, vdb.as_deref(), &emission, field, path)?;
+    let colour = load_colour(v, vdb, &emission, field, path)?;
     // A grid that glows where the density is zero widens the default extent.
     let extent = match emission.glow_grid() {
-        Some(Density::Sparse(g)) if grow => extent.union(&g.world_bounds()),
-        _ => extent,
+        Some(Density::Sparse(g)) if d.grow => d.extent.union(&g.world_bounds()),
+        _ => d.extent,
     };
     let region = Region {
-        density,
+        density: d.density,
         emission,
         extent,
-        to_world,
+        to_world: c.to_world,
         sigma_a: Vec3A::from(v.sigma_a) * k,
         sigma_s: Vec3A::from(v.sigma_s) * k,
-        phase,
+        phase: c.phase,
         colour,
     };
     check_region_range(&region, v, field, path)?;

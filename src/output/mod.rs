@@ -1,4 +1,5 @@
-//! Writers: EXR images (flat, deep, Cryptomatte layers) and OpenVDB grids.
+//! Writers: EXR images (flat, deep, Cryptomatte layers), OpenVDB grids and
+//! USD text layers.
 
 pub mod cryptomatte;
 pub mod deep;
@@ -7,6 +8,7 @@ pub mod exr;
 pub mod exr_header;
 pub mod exr_read;
 pub mod exr_scanline;
+pub mod usda;
 pub mod vdb;
 
 use std::io::Write;

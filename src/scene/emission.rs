@@ -45,6 +45,53 @@ pub struct EmissionSettings {
     pub normalize: Option<bool>,
 }
 
+/// The fire fields a volume's emission is picked from, as Houdini's pyro
+/// solver names them and Hydra's render delegates bind them: the
+/// temperature (kelvin) and the grids that say how hard it burns.
+pub const TEMPERATURE_FIELD: &str = "temperature";
+pub const INTENSITY_FIELDS: [&str; 2] = ["flame", "heat"];
+
+/// THE field → emission rule, for a volume whose grids are named `fields`
+/// (a UsdVol Volume's field bindings, a VDB's grid names):
+/// - `temperature` → blackbody emission at that temperature with the pyro
+///   defaults (kelvin as stored, cutoff 500 K, normalised colour,
+///   intensity 1), `flame` or `heat` (first present) its intensity grid;
+/// - `flame` or `heat` without a temperature → `le × grid`;
+/// - neither → None (`le × density`).
+///
+/// `kind` forces the model (USD's `murk:emission:kind`); its grids are
+/// picked from the same names (grid emission: flame, heat, then
+/// temperature), and may be missing (`grid: None`) for the caller's keys
+/// to fill in. Keys other than the grids stay None: their defaults are
+/// `to_emission`'s.
+pub fn emission_from_fields(
+    fields: &[&str],
+    kind: Option<EmissionKind>,
+) -> Option<EmissionSettings> {
+    let has = |n: &str| fields.contains(&n);
+    let temperature = has(TEMPERATURE_FIELD).then_some(TEMPERATURE_FIELD);
+    let intensity = INTENSITY_FIELDS.iter().copied().find(|n| has(n));
+    let kind = match kind {
+        Some(k) => k,
+        None if temperature.is_some() => EmissionKind::Blackbody,
+        None if intensity.is_some() => EmissionKind::Grid,
+        None => return None,
+    };
+    let name = |n: Option<&str>| n.map(str::to_string);
+    Some(match kind {
+        EmissionKind::Blackbody => EmissionSettings {
+            kind,
+            grid: name(temperature),
+            intensity_grid: name(intensity),
+            ..EmissionSettings::grid("")
+        },
+        EmissionKind::Grid => EmissionSettings {
+            grid: name(intensity.or(temperature)),
+            ..EmissionSettings::grid("")
+        },
+    })
+}
+
 impl EmissionSettings {
     /// `le × grid` (the scene file's `emission_grid = "heat"`).
     pub fn grid(name: &str) -> EmissionSettings {
@@ -190,5 +237,40 @@ impl EmissionSettings {
                 })
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fire_fields_pick_the_emission() {
+        let b = emission_from_fields(&["density", "flame", "temperature"], None).unwrap();
+        assert_eq!(b.kind, EmissionKind::Blackbody);
+        assert_eq!(b.grid.as_deref(), Some("temperature"));
+        assert_eq!(b.intensity_grid.as_deref(), Some("flame"));
+        // Pyro defaults: every other key left to to_emission.
+        assert_eq!(
+            (b.scale, b.offset, b.cutoff, b.intensity, b.normalize),
+            (None, None, None, None, None)
+        );
+        b.validate("v").unwrap();
+        let t = emission_from_fields(&["temperature", "density"], None).unwrap();
+        assert_eq!(t.intensity_grid, None);
+        let h = emission_from_fields(&["heat", "density"], None).unwrap();
+        assert_eq!(h, EmissionSettings::grid("heat"));
+        // flame before heat.
+        let f = emission_from_fields(&["heat", "flame"], None).unwrap();
+        assert_eq!(f.grid.as_deref(), Some("flame"));
+        assert_eq!(emission_from_fields(&["density", "vel"], None), None);
+    }
+
+    #[test]
+    fn a_forced_kind_picks_its_grids_from_the_same_names() {
+        let g = emission_from_fields(&["temperature"], Some(EmissionKind::Grid)).unwrap();
+        assert_eq!(g, EmissionSettings::grid("temperature"));
+        let b = emission_from_fields(&["density"], Some(EmissionKind::Blackbody)).unwrap();
+        assert_eq!((b.kind, b.grid), (EmissionKind::Blackbody, None));
     }
 }
