@@ -175,7 +175,8 @@ fn sample_diff(a: f32, b: f32) -> f32 {
 /// idiff's test: over the absolute threshold and over the relative one.
 #[inline]
 fn exceeds(d: f32, a: f32, b: f32, abs: f32, rel: f32) -> bool {
-    d > abs && d > rel * 0.5 * (a.abs() + b.abs())
+    // An infinite difference exceeds any relative bound (rel·inf is NaN or inf).
+    d > abs && (d.is_infinite() || d > rel * 0.5 * (a.abs() + b.abs()))
 }
 
 fn verdict(n: u64, n_pix: u64, percent: f32, allowed: u64, max: f64, hard: f32) -> bool {

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use glam::Affine3A;
 use murk::render::{render, Prepared, RenderSettings};
 
-/// Cases per target in CI (about a second each in release on 2 cores).
-const CI_CASES: u64 = 150;
+/// Cases per target in CI (a few seconds in all, release, 2 cores).
+const CI_CASES: u64 = 1500;
 
 fn cases() -> u64 {
     std::env::var("MURK_FUZZ_CASES")
@@ -375,5 +375,49 @@ fn fuzz_prepass_cache() {
     campaign("prepass cache", &seed, 20, cases(), |b| {
         std::fs::write(&p, b).unwrap();
         render_small(&scene, Some(&p))
+    });
+}
+
+const USDA: &str = r#"#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1
+    startTimeCode = 1
+)
+
+def Xform "World"
+{
+    def Mesh "tri"
+    {
+        point3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]
+        int[] faceVertexCounts = [3]
+        int[] faceVertexIndices = [0, 1, 2]
+    }
+
+    def Camera "cam"
+    {
+        float focalLength = 35
+        double3 xformOp:translate = (0.2, 0.3, 5)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+
+    def SphereLight "key"
+    {
+        float inputs:intensity = 10
+        double3 xformOp:translate = (1, 2, 3)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+}
+"#;
+
+#[test]
+fn fuzz_usd_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("s.usda");
+    campaign("usda", USDA.as_bytes(), 0, cases(), |b| {
+        std::fs::write(&p, b).unwrap();
+        let s = murk::import::usd::load_stage(&p, &murk::import::usd::UsdOptions::default())
+            .map_err(|e| e.to_string())?;
+        render_small(&s, None)
     });
 }

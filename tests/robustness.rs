@@ -40,6 +40,12 @@ fn refused(args: &[&str], needles: &[&str], out: Option<&Path>) {
     let before = out.map(|o| std::fs::read(o).ok());
     let (code, _, err) = run_murk(args);
     assert_eq!(code, 2, "{args:?}: {err}");
+    // Progress lines come first when the refusal follows the render.
+    let err: String = err
+        .lines()
+        .filter(|l| !l.starts_with("progress: "))
+        .map(|l| format!("{l}\n"))
+        .collect();
     assert!(err.starts_with("murk: error: "), "{args:?}: {err}");
     assert_eq!(
         err.trim_end().lines().count(),

@@ -423,8 +423,19 @@ fn scene_files_round_trip_bit_for_bit() {
             d.join(format!("{name}.a.exr")),
             d.join(format!("{name}.b.exr")),
         );
+        // The .usda in the temp folder names the fixtures' grids and meshes.
+        let fixtures = repo().join("fixtures");
         for (input, o) in [(scene, &a), (&usda, &b)] {
-            let (code, _, err) = murk(&["render", s(input), "-o", s(o), "--spp", "1"]);
+            let (code, _, err) = murk(&[
+                "render",
+                s(input),
+                "-o",
+                s(o),
+                "--spp",
+                "1",
+                "--asset-root",
+                s(&fixtures),
+            ]);
             assert_eq!(code, 0, "{name}: {err}");
         }
         assert_same_pixels(&a, &b);

@@ -135,17 +135,18 @@ pub(crate) fn read_tobj(path: &Path, root: &AssetRoot) -> Result<TobjResult> {
     let dir = path.parent().unwrap_or(Path::new(""));
     let refused = std::cell::RefCell::new(None);
     let load_mtl = |p: &Path| {
+        if !dir.join(p).exists() {
+            // A missing .mtl falls back to grey, as OBJ readers do.
+            return Err(tobj::LoadError::OpenFileFailed);
+        }
         let read = root
             .resolve(dir, p, path, "mtllib")
             .and_then(|mp| crate::import::assets::read_text(&mp));
         match read {
             Ok(t) => tobj::load_mtl_buf(&mut t.as_bytes()),
             Err(e) => {
-                // A missing .mtl falls back to grey, as OBJ readers do; one
-                // outside the root or of the wrong kind is refused.
-                if !matches!(e, Error::Io { .. }) {
-                    refused.borrow_mut().get_or_insert(e);
-                }
+                // One outside the root or of the wrong kind is refused.
+                refused.borrow_mut().get_or_insert(e);
                 Err(tobj::LoadError::OpenFileFailed)
             }
         }
@@ -180,9 +181,10 @@ fn precheck(path: &Path, text: &str) -> Result<()> {
                     if k == 0 || k > vertices || k < -vertices {
                         return Err(Error::invalid(
                             path,
-                            format!("f (line {})", n + 1),
+                            "f",
                             format!(
-                                "vertex index {first} out of range ({vertices} vertices so far)"
+                                "line {}: vertex index {first} out of range ({vertices} vertices so far)",
+                                n + 1
                             ),
                         ));
                     }
