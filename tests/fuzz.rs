@@ -214,7 +214,7 @@ fn fuzz_gltf_and_glb() {
     });
     // GLB: the same document in the binary container (header, JSON chunk).
     let mut json = TRIANGLE_GLTF.as_bytes().to_vec();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut glb = Vec::new();
@@ -339,7 +339,7 @@ fn fuzz_exr_for_merge_diff_preview() {
             // diff never panics on what it was given, whatever the values.
             let _ = murk::diff::diff(&golden, img, &murk::diff::DiffSettings::default());
         }
-        let m = murk::merge::merge(&[p.clone()], &merged);
+        let m = murk::merge::merge(std::slice::from_ref(&p), &merged);
         let v = murk::preview::preview(&p, &png, 0.0);
         img.and(m.map_err(|e| e.to_string()))
             .and(v.map_err(|e| e.to_string()))
