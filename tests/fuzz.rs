@@ -118,6 +118,12 @@ fn campaign(
                 String::from_utf8_lossy(&input)
             ),
         }
+        if (i + 1) % 10_000 == 0 {
+            eprintln!(
+                "fuzz {name}: {} cases, {ok} accepted, {refused} refused, 0 panics",
+                i + 1
+            );
+        }
     }
     eprintln!("fuzz {name}: {n} cases, {ok} accepted, {refused} refused, 0 panics");
 }
