@@ -265,12 +265,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         }
     };
     let (width, height) = a.size(None)?;
-    let film = FilmSettings {
-        width,
-        height,
-        spp: 16,
-        seed: 0,
-    };
+    let film = FilmSettings::new(width, height);
     let camera = frame_camera(
         &extent,
         a.view.unwrap_or_default(),
@@ -309,6 +304,10 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         sigma_s: Vec3A::from(sigma_s) * k,
         phase,
         colour: crate::volume::ColourGrids::default(),
+        name: path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
     };
     let scene = Scene {
         camera,
@@ -317,6 +316,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         background: BackgroundSettings::default(),
         volumes: vec![region],
         lights,
+        light_names: Vec::new(),
         meshes: Vec::new(),
         hash,
         warnings: Vec::new(),

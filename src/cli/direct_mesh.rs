@@ -55,6 +55,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     };
     let mut warnings = g.warnings;
     let mut lights = g.lights;
+    let light_names = g.light_names;
     if lights.is_empty() {
         // Irradiance π at the centre: a white Lambertian facing the light
         // shows radiance 1.
@@ -69,12 +70,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     }
     let scene = Scene {
         camera,
-        film: FilmSettings {
-            width,
-            height,
-            spp: 16,
-            seed: 0,
-        },
+        film: FilmSettings::new(width, height),
         integrator: IntegratorSettings {
             kind: a.integrator.unwrap_or(IntegratorKind::Single),
             ..IntegratorSettings::default()
@@ -82,6 +78,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         background: BackgroundSettings::default(),
         volumes: Vec::new(),
         lights,
+        light_names,
         meshes: g.meshes,
         hash,
         warnings,

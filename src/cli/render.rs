@@ -8,7 +8,7 @@ use clap::Args;
 
 use crate::error::{Error, Result};
 use crate::output::exr::{write_exr, ExrMetadata, ATTR_EXPOSURE};
-use crate::render::{render, Prepared, RenderSettings};
+use crate::render::{render_with, Prepared, RenderSettings};
 use crate::scene::{Handedness, Scene};
 
 fn parse_handedness(s: &str) -> std::result::Result<Handedness, String> {
@@ -57,6 +57,18 @@ pub struct RenderArgs {
     /// Reuse the subsurface pre-pass written by `murk prepass` (same scene and seed).
     #[arg(long)]
     pub prepass: Option<PathBuf>,
+    /// Write `<aov>.<group>` layers per light group (`[film] light_groups`).
+    #[arg(long)]
+    pub light_groups: bool,
+    /// Write CryptoObject and CryptoMaterial layers (`[film] cryptomatte`).
+    #[arg(long)]
+    pub cryptomatte: bool,
+    /// Also write a deep scanline EXR here (emission and single integrators).
+    #[arg(long)]
+    pub deep: Option<PathBuf>,
+    /// Most samples per deep pixel (overrides film.deep_samples, default 32).
+    #[arg(long)]
+    pub deep_samples: Option<u32>,
 }
 
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
@@ -161,6 +173,15 @@ pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
             other => other,
         })?;
     }
+    scene.film.light_groups |= a.light_groups;
+    scene.film.cryptomatte |= a.cryptomatte;
+    if let Some(n) = a.deep_samples {
+        scene.film.deep_samples = n;
+        scene.film.validate().map_err(|e| match e {
+            Error::Setting { message, .. } => Error::setting("deep-samples", message),
+            other => other,
+        })?;
+    }
     for w in &scene.warnings {
         eprintln!("murk: warning: {w}");
     }
@@ -180,6 +201,16 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     rs.validate()?;
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
     check_output_dir(&output)?;
+    let deep = a.deep.as_ref().map(|d| match &tile {
+        Some((t, _, _)) => crate::farm::tile_path(d, *t),
+        None => d.clone(),
+    });
+    if let Some(d) = &deep {
+        check_output_dir(d)?;
+        if *d == output {
+            return Err(Error::setting("deep", "is the same path as --output"));
+        }
+    }
     let pool = pool(a.threads)?;
     // The subsurface pre-pass runs on the same pool and seed as the render.
     let prep = pool.install(|| Prepared::with_prepass(&scene, rs.seed, a.prepass.as_deref()))?;
@@ -188,7 +219,9 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         (x1 - x0) * (y1 - y0)
     });
     let progress = Progress::new(pixels as u64);
-    let (film, _stats) = pool.install(|| render(&prep, &rs, &|d, t| progress.update(d, t)))?;
+    let deep_samples = deep.as_ref().map(|_| scene.film.deep_samples as usize);
+    let (film, deep_image, _stats) =
+        pool.install(|| render_with(&prep, &rs, deep_samples, &|d, t| progress.update(d, t)))?;
     progress.finish();
     let mut meta = exr_metadata(&prep, &rs);
     if let Some((t, _, _)) = &tile {
@@ -198,6 +231,10 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     // write_exr renders into a temp file and renames it: a re-run task
     // replaces its tile whole, a killed one leaves none.
     write_exr(&output, &film, &meta, a.half)?;
+    if let (Some(d), Some(img)) = (&deep, &deep_image) {
+        crate::output::deep::write_deep(d, img, &meta, a.half)?;
+        eprintln!("murk: wrote {}: deep", d.display());
+    }
     let of = if (film.width(), film.height()) == (prep.width, prep.height) {
         String::new()
     } else {

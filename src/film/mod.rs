@@ -125,6 +125,37 @@ impl Aov {
     }
 }
 
+/// Light groups one render may write (`other` included).
+pub const MAX_LIGHT_GROUPS: usize = 16;
+
+/// The AOVs that light drives, in the order of a light group's four slots.
+pub const LIT_AOVS: [Aov; 4] = [
+    Aov::SingleScatter,
+    Aov::MultipleScatter,
+    Aov::Surface,
+    Aov::Subsurface,
+];
+pub const LIT_SINGLE: usize = 0;
+pub const LIT_MULTIPLE: usize = 1;
+pub const LIT_SURFACE: usize = 2;
+pub const LIT_SUBSURFACE: usize = 3;
+
+/// Cryptomatte ranks written per layer (3 RGBA layers of 2 ranks).
+pub const CRYPTO_RANKS: usize = 6;
+
+/// One pixel's Cryptomatte ranks, (ID, coverage) by falling coverage, of
+/// `CryptoObject` and `CryptoMaterial`.
+pub type CryptoRanks = [[(f32, f32); CRYPTO_RANKS]; 2];
+
+/// The Cryptomatte layers of a film: names for the manifests, and ranks.
+#[derive(Clone, Debug, Default)]
+pub struct CryptoFilm {
+    pub objects: Vec<String>,
+    pub materials: Vec<String>,
+    /// Row-major over the data window.
+    pub ranks: Vec<CryptoRanks>,
+}
+
 /// Accumulated pixels of a rectangular data window inside the full frame.
 #[derive(Clone, Debug)]
 pub struct Film {
@@ -140,6 +171,12 @@ pub struct Film {
     pub aovs: Vec<Aov>,
     /// Mean sample per pixel, row-major over the data window.
     pub pixels: Vec<AovSample>,
+    /// Light groups (`<aov>.<group>` layers); empty when off.
+    pub light_groups: Vec<String>,
+    /// Per pixel, per group, the lit AOVs `single_scatter`,
+    /// `multiple_scatter`, `surface`, `subsurface` (their sum is the AOV).
+    pub group_pixels: Vec<Rgb>,
+    pub crypto: Option<CryptoFilm>,
 }
 
 impl Film {
@@ -155,6 +192,9 @@ impl Film {
             y1,
             aovs,
             pixels: vec![AovSample::empty(); n],
+            light_groups: Vec::new(),
+            group_pixels: Vec::new(),
+            crypto: None,
         }
     }
 
@@ -169,6 +209,11 @@ impl Film {
     /// Pixel at full-frame coordinates (`x`, `y`), which must be in the window.
     pub fn get(&self, x: u32, y: u32) -> &AovSample {
         &self.pixels[((y - self.y0) * self.width() + (x - self.x0)) as usize]
+    }
+
+    /// Row-major index of full-frame pixel (`x`, `y`) in the window.
+    pub fn index(&self, x: u32, y: u32) -> usize {
+        ((y - self.y0) * self.width() + (x - self.x0)) as usize
     }
 
     pub fn get_mut(&mut self, x: u32, y: u32) -> &mut AovSample {

@@ -20,6 +20,8 @@ use crate::volume::Density;
 pub struct LoadedMeshes {
     pub meshes: Vec<TriangleMesh>,
     pub lights: Vec<LightSettings>,
+    /// Names of `lights` (glTF node names).
+    pub light_names: Vec<crate::scene::LightName>,
     /// The file's first camera (glTF), in world space.
     pub camera: Option<gltf::GltfCamera>,
     pub warnings: Vec<String>,
@@ -54,6 +56,7 @@ pub fn load_mesh_entry(
             LoadedMeshes {
                 meshes: g.meshes,
                 lights: g.lights,
+                light_names: g.light_names,
                 camera: g.camera,
                 warnings: g.warnings,
             }
@@ -76,6 +79,11 @@ pub fn load_mesh_entry(
         let material = mat.to_material(&format!("{field}.material"))?;
         for mesh in &mut loaded.meshes {
             mesh.material = material.clone();
+        }
+    }
+    if let Some(name) = &m.name {
+        for mesh in &mut loaded.meshes {
+            mesh.name = name.clone();
         }
     }
     Ok(loaded)

@@ -28,7 +28,7 @@ struct SceneFile {
     #[serde(default)]
     volume: Vec<VolumeEntry>,
     #[serde(default)]
-    light: Vec<LightSettings>,
+    light: Vec<LightEntry>,
     #[serde(default)]
     mesh: Vec<MeshEntry>,
 }
@@ -46,6 +46,8 @@ pub enum VolumeKind {
 #[serde(deny_unknown_fields)]
 pub struct VolumeEntry {
     pub kind: VolumeKind,
+    /// Object name (Cryptomatte); default `volume<i>`.
+    pub name: Option<String>,
     pub min: Option<[f32; 3]>,
     pub max: Option<[f32; 3]>,
     #[serde(default)]
@@ -162,6 +164,9 @@ pub struct DensitySource {
 #[serde(deny_unknown_fields)]
 pub struct MeshEntry {
     pub file: PathBuf,
+    /// Object name (Cryptomatte) for every mesh of the file; default: the
+    /// file's own object/node names.
+    pub name: Option<String>,
     #[serde(default)]
     pub transform: TransformSettings,
     pub material: Option<MaterialSettings>,
@@ -237,7 +242,15 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         volumes.push(load_volume(v, &field, path, base, &mut hash)?);
     }
     let mut meshes = Vec::new();
-    let mut lights = file.light.clone();
+    let mut lights: Vec<LightSettings> = file.light.iter().map(|l| l.light.clone()).collect();
+    let mut light_names: Vec<LightName> = file
+        .light
+        .iter()
+        .map(|l| LightName {
+            name: l.name.clone(),
+            group: l.group.clone(),
+        })
+        .collect();
     let mut warnings = Vec::new();
     let mut file_camera = None;
     for (i, m) in file.mesh.iter().enumerate() {
@@ -245,7 +258,10 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         let loaded = crate::import::load_mesh_entry(m, &field, base, &mut hash)
             .map_err(|e| e.in_file(path))?;
         meshes.extend(loaded.meshes);
+        light_names.resize(lights.len(), LightName::default());
+        light_names.extend(loaded.light_names);
         lights.extend(loaded.lights);
+        light_names.resize(lights.len(), LightName::default());
         warnings.extend(loaded.warnings);
         file_camera = file_camera.or(loaded.camera);
     }
@@ -285,6 +301,7 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         background: file.background,
         volumes,
         lights,
+        light_names,
         meshes,
         hash,
         warnings,
@@ -498,6 +515,7 @@ fn load_volume(
         sigma_s: Vec3A::from(v.sigma_s) * k,
         phase,
         colour,
+        name: v.name.clone().unwrap_or_default(),
     })
 }
 

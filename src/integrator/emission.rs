@@ -23,3 +23,20 @@ impl Source for NoScatter {
 pub fn integrate(medium: &Medium, ray: &Ray, tmax: f32, step: f32, s: &Sampler) -> VolumeResult {
     march(medium, ray, tmax, step, s, &mut NoScatter)
 }
+
+/// As `integrate`, feeding a pixel's deep samples.
+pub fn integrate_with(
+    medium: &Medium,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    s: &Sampler,
+    (ex, setup): super::single::Taps,
+) -> VolumeResult {
+    let mut t = super::Tapped {
+        inner: NoScatter,
+        ex,
+        setup,
+    };
+    march(medium, ray, tmax, step, s, &mut t)
+}

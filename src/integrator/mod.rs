@@ -68,6 +68,48 @@ pub struct StepRandom {
 /// the shadow rays it traced.
 pub trait Source {
     fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32);
+
+    /// Whether the march reports each step to `tap` (extra outputs); a
+    /// constant, so plain renders compile the calls away.
+    const TAPPED: bool = false;
+
+    /// The light the last `scatter` drew (`usize::MAX`: none).
+    #[inline]
+    fn light(&self) -> usize {
+        usize::MAX
+    }
+
+    /// A non-empty step over `[t0, t1)` of transmittance `step_tr`, adding
+    /// `dl` to the camera's radiance, `ds` of it in-scattered (both × Δ);
+    /// `t0 == t1` with `step_tr = 0`: roulette ended the march at `t0`.
+    #[inline]
+    fn tap(&mut self, _t0: f32, _t1: f32, _step_tr: Rgb, _dl: Rgb, _ds: Rgb) {}
+}
+
+/// A source whose steps also feed a pixel's light groups and deep samples.
+pub struct Tapped<'a, S> {
+    pub inner: S,
+    pub ex: &'a mut crate::render::extras::PixelExtras,
+    pub setup: &'a crate::render::extras::ExtrasSetup,
+}
+
+impl<S: Source> Source for Tapped<'_, S> {
+    const TAPPED: bool = true;
+
+    #[inline]
+    fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
+        self.inner.scatter(p, dir, r)
+    }
+
+    #[inline]
+    fn tap(&mut self, t0: f32, t1: f32, step_tr: Rgb, dl: Rgb, ds: Rgb) {
+        let j = self.inner.light();
+        if j != usize::MAX && ds != Rgb::ZERO {
+            let g = self.setup.group(j);
+            self.ex.add_group(g, crate::render::extras::LIT_SINGLE, ds);
+        }
+        self.ex.deep_step(t0, t1, step_tr, dl);
+    }
 }
 
 /// pbrt-v2's volume march (lecture, "EmissionIntegrator::Li"; CONVENTIONS.md):
@@ -118,12 +160,17 @@ pub fn march<S: Source>(
             u1: s.get(base + 3),
         };
         let empty = t < next_dense;
+        let mut step_tr = Rgb::ONE;
         if !empty {
-            tr *= exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau));
+            step_tr = exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau));
+            tr *= step_tr;
             out.steps += 1;
         }
         if luminance(tr) < RR_THRESHOLD {
             if r.roulette > RR_CONTINUE {
+                if S::TAPPED {
+                    source.tap(t, t, Rgb::ZERO, Rgb::ZERO, Rgb::ZERO);
+                }
                 out.tr = Rgb::ZERO;
                 out.emission = lv * dt;
                 out.scatter = scatter * dt;
@@ -133,18 +180,27 @@ pub fn march<S: Source>(
         }
         if !empty {
             let p = ray.at(t);
-            lv += tr * medium.lve(p);
+            let le = tr * medium.lve(p);
+            lv += le;
             // Monomorphic: the emission integrator's source is a constant zero.
             let (ld, rays) = source.scatter(p, ray.d, &r);
-            scatter += tr * ld;
+            let ls = tr * ld;
+            scatter += ls;
             out.shadow_rays += rays;
+            if S::TAPPED {
+                source.tap(t_prev, t, step_tr, (le + ls) * dt, ls * dt);
+            }
             next_dense = mray.next_nonempty(t, t1);
         }
         t_prev = t;
     }
     // The stretch from the last sample to the exit (see above).
     if t_prev < t1 && next_dense < t1 {
-        tr *= exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
+        let step_tr = exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
+        tr *= step_tr;
+        if S::TAPPED {
+            source.tap(t_prev, t1, step_tr, Rgb::ZERO, Rgb::ZERO);
+        }
     }
     out.tr = tr;
     out.emission = lv * dt;

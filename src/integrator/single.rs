@@ -40,6 +40,8 @@ pub struct SingleScatter<'a, O> {
     pub shadow_step: f32,
     /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
     pub occluded: O,
+    /// The light the last step drew (light groups).
+    pub last_light: usize,
 }
 
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
@@ -53,7 +55,8 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let light = &self.lights[((r.u0 * n as f32) as usize).min(n - 1)];
+        self.last_light = ((r.u0 * n as f32) as usize).min(n - 1);
+        let light = &self.lights[self.last_light];
         let ls = light.sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
@@ -64,7 +67,18 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         // Delta lights: pdf 1; the uniform light choice weighs by n.
         (ss * phase * ls.li * tr * n as f32, 1)
     }
+
+    #[inline]
+    fn light(&self) -> usize {
+        self.last_light
+    }
 }
+
+/// A pixel's extra outputs and their setup, for the march to feed.
+pub type Taps<'a> = (
+    &'a mut crate::render::extras::PixelExtras,
+    &'a crate::render::extras::ExtrasSetup,
+);
 
 /// Single-scattering integration of `ray` (unit direction) over `[0, tmax]`.
 #[allow(clippy::too_many_arguments)]
@@ -78,11 +92,48 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     shadow_step: f32,
     s: &Sampler,
 ) -> VolumeResult {
+    integrate_with(
+        medium,
+        lights,
+        occluded,
+        ray,
+        tmax,
+        step,
+        shadow_step,
+        s,
+        None,
+    )
+}
+
+/// As `integrate`, feeding a pixel's light groups and deep samples.
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: O,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    shadow_step: f32,
+    s: &Sampler,
+    ex: Option<Taps>,
+) -> VolumeResult {
     let mut src = SingleScatter {
         medium,
         lights,
         shadow_step,
         occluded,
+        last_light: usize::MAX,
     };
-    march(medium, ray, tmax, step, s, &mut src)
+    match ex {
+        None => march(medium, ray, tmax, step, s, &mut src),
+        Some((ex, setup)) => {
+            let mut t = super::Tapped {
+                inner: src,
+                ex,
+                setup,
+            };
+            march(medium, ray, tmax, step, s, &mut t)
+        }
+    }
 }

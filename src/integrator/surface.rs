@@ -30,6 +30,34 @@ pub fn lambertian<O: Fn(&Ray, f32) -> bool>(
     shadow_step: f32,
     s: &Sampler,
 ) -> (Rgb, u32) {
+    lambertian_with(
+        medium,
+        lights,
+        occluded,
+        hit,
+        wo_dir,
+        albedo,
+        shadow_step,
+        s,
+        |_, _| {},
+    )
+}
+
+/// As `lambertian`, also giving each light's term to `per_light(j, L)`
+/// (light groups).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn lambertian_with<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: &O,
+    hit: &Hit,
+    wo_dir: Vec3A,
+    albedo: Rgb,
+    shadow_step: f32,
+    s: &Sampler,
+    mut per_light: impl FnMut(usize, Rgb),
+) -> (Rgb, u32) {
     // Shade the side the camera sees.
     let n = if hit.ng.dot(wo_dir) > 0.0 {
         -hit.ng
@@ -55,7 +83,9 @@ pub fn lambertian<O: Fn(&Ray, f32) -> bool>(
             s.get(DIM_SURFACE + j as u64),
         );
         rays += 1;
-        l += albedo * FRAC_1_PI * ls.li * cos * tr;
+        let lj = albedo * FRAC_1_PI * ls.li * cos * tr;
+        per_light(j, lj);
+        l += lj;
     }
     (l, rays)
 }

@@ -20,10 +20,10 @@
 //!   uses the first 7 hex digits of the name's MurmurHash3, as Blender and
 //!   Arnold do (`CryptoObject` → `3ae39a5`), so keys match theirs.
 //!
-//! Not yet reachable from the CLI: the renderer fills one `CryptoPixel` per
-//! pixel and layer (coverage per sample: a volume's opacity share 1 − T, a
-//! surface's 1) and adds the layers with `CryptoLayer::add_to` in a
-//! follow-up.
+//! The renderer fills one `CryptoPixel` per pixel and layer
+//! (`render::extras`: coverage per sample, a volume's opacity share 1 − T,
+//! a surface the transmittance left) and `output::exr::film_image` adds
+//! the layers with `CryptoLayer::add_to`.
 
 use std::collections::BTreeMap;
 
@@ -180,6 +180,19 @@ impl CryptoLayer {
             name: name.to_string(),
             names: names.into_iter().collect(),
             ranks: vec![[(0.0, 0.0); RANKS]; pixels],
+        }
+    }
+
+    /// A layer of ready ranks (one per pixel of the data window).
+    pub fn from_ranks(
+        name: &str,
+        names: impl IntoIterator<Item = String>,
+        ranks: Vec<[(f32, f32); RANKS]>,
+    ) -> Self {
+        CryptoLayer {
+            name: name.to_string(),
+            names: names.into_iter().collect(),
+            ranks,
         }
     }
 

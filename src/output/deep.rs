@@ -27,8 +27,8 @@
 //! data" in OpenEXRCore's `validate_deep_data`: none, RLE and ZIPS only), so
 //! murk refuses to write it.
 //!
-//! Not yet reachable from the CLI: the renderer feeds `DeepPixel`s and writes
-//! a `DeepImage` in a follow-up (`murk render --deep`).
+//! `murk render --deep` feeds one `DeepPixel` per pixel from the march
+//! (`render::extras`) and writes the assembled `DeepImage` here.
 
 use std::path::Path;
 

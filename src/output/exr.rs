@@ -15,9 +15,13 @@ use std::path::Path;
 use half::f16;
 
 use crate::error::{Error, Result};
-use crate::film::{Aov, AovSample, Film};
+use crate::film::{Aov, AovSample, Film, CRYPTO_RANKS, LIT_AOVS};
+use crate::output::cryptomatte::{CryptoLayer, RANKS};
 use crate::output::exr_header::Attribute;
 use crate::output::exr_scanline::{Channel, Compression, Samples, ScanlineImage};
+
+// The film keeps as many Cryptomatte ranks as the layers write.
+const _: () = assert!(CRYPTO_RANKS == RANKS);
 
 /// Metadata stored in the EXR header.
 ///
@@ -123,8 +127,9 @@ pub fn film_image(
             }
         }
     }
+    group_channels(film, half, &mut channels);
     let attributes = meta_attributes(path, meta)?;
-    Ok(ScanlineImage {
+    let mut img = ScanlineImage {
         display: [
             0,
             0,
@@ -140,7 +145,56 @@ pub fn film_image(
         compression: Compression::Zip,
         channels,
         attributes,
-    })
+    };
+    if let Some(c) = &film.crypto {
+        if c.ranks.len() != film.pixels.len() {
+            return Err(Error::invalid(
+                path,
+                "cryptomatte",
+                "ranks do not match the pixels",
+            ));
+        }
+        for (layer, names, i) in [
+            ("CryptoObject", &c.objects, 0),
+            ("CryptoMaterial", &c.materials, 1),
+        ] {
+            let ranks = c.ranks.iter().map(|r| r[i]).collect();
+            CryptoLayer::from_ranks(layer, names.iter().cloned(), ranks)
+                .add_to(&mut img)
+                .map_err(|e| e.in_file(path))?;
+        }
+    }
+    Ok(img)
+}
+
+/// `<aov>.<group>.R/G/B` for every lit AOV the film has and every light group.
+fn group_channels(film: &Film, half: bool, channels: &mut Vec<Channel>) {
+    let per = film.light_groups.len() * LIT_AOVS.len();
+    if per == 0 || film.group_pixels.len() != per * film.pixels.len() {
+        return;
+    }
+    for (l, &aov) in LIT_AOVS.iter().enumerate() {
+        if !film.aovs.contains(&aov) {
+            continue;
+        }
+        for (g, group) in film.light_groups.iter().enumerate() {
+            for (c, comp) in ["R", "G", "B"].iter().enumerate() {
+                let v = film
+                    .group_pixels
+                    .chunks_exact(per)
+                    .map(|p| p[g * LIT_AOVS.len() + l][c]);
+                let samples = if half {
+                    Samples::F16(v.map(f16::from_f32).collect())
+                } else {
+                    Samples::F32(v.collect())
+                };
+                channels.push(Channel::new(
+                    format!("{}.{group}.{comp}", aov.layer_name()),
+                    samples,
+                ));
+            }
+        }
+    }
 }
 
 /// The header attributes of `meta` (shared by the flat and deep writers).

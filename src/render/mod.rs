@@ -3,19 +3,23 @@
 //! the integrator per pixel sample with a sampler keyed by (seed, pixel,
 //! sample). Progress goes through a callback; nothing here prints.
 
+pub mod extras;
+
 use rayon::prelude::*;
 
 use crate::accel::Accel;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
-use crate::film::{Aov, AovSample, Film, PixelAccumulator};
+use crate::film::{Aov, AovSample, CryptoFilm, Film, PixelAccumulator};
 use crate::integrator::{emission, single, surface, VolumeResult};
 use crate::light::Light;
 use crate::math::Ray;
+use crate::output::deep::DeepImage;
 use crate::sampler::Sampler;
 use crate::scene::{IntegratorKind, IntegratorSettings, Material, Scene};
 use crate::volume::Medium;
 use crate::Rgb;
+use extras::{ExtrasSetup, ExtrasTile, PixelExtras, LIT_AOVS};
 
 /// Immutable render-time scene, shared by reference across threads.
 pub struct Prepared {
@@ -34,6 +38,8 @@ pub struct Prepared {
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
     /// The volpath integrator's tracking setup (None for other integrators).
     pub volpath: Option<crate::integrator::volpath::VolpathState>,
+    /// Light groups and Cryptomatte names (`render::extras`).
+    pub extras: ExtrasSetup,
 }
 
 impl Prepared {
@@ -62,6 +68,7 @@ impl Prepared {
             hash: scene.hash,
             dipole: None,
             volpath: None,
+            extras: ExtrasSetup::new(scene)?,
         };
         prep.volpath = crate::integrator::volpath::VolpathState::prepare(scene, &prep.medium)?;
         // MCRT subsurface needs no irradiance pre-pass.
@@ -166,7 +173,25 @@ pub fn render(
     rs: &RenderSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<(Film, RenderStats)> {
+    let (film, _, stats) = render_with(prep, rs, None, progress)?;
+    Ok((film, stats))
+}
+
+/// As `render`, plus a deep image of at most `deep_samples` samples per
+/// pixel when asked (emission and single integrators).
+pub fn render_with(
+    prep: &Prepared,
+    rs: &RenderSettings,
+    deep_samples: Option<usize>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<(Film, Option<DeepImage>, RenderStats)> {
     rs.validate()?;
+    if deep_samples.is_some() && prep.integrator.kind == IntegratorKind::Volpath {
+        return Err(Error::setting(
+            "deep",
+            "deep output needs the emission or single integrator (volpath writes none yet)",
+        ));
+    }
     let window = match (rs.window, rs.crop) {
         (Some(w), _) => w,
         (None, Some(c)) => crop_window(prep.width, prep.height, c),
@@ -183,19 +208,42 @@ pub fn render(
     let done = std::sync::atomic::AtomicU64::new(0);
     // Each finished tile is copied into the film under a lock (a short
     // copy per tile), so memory holds one film, not a film's worth of tiles.
-    let film = std::sync::Mutex::new(Film::new(prep.width, prep.height, window, prep.aovs()));
+    let mut film0 = Film::new(prep.width, prep.height, window, prep.aovs());
+    let n_px = film0.pixels.len();
+    let ex = &prep.extras;
+    film0.light_groups = ex.groups.clone();
+    film0.group_pixels = vec![Rgb::ZERO; n_px * ex.groups.len() * LIT_AOVS.len()];
+    if ex.cryptomatte {
+        film0.crypto = Some(CryptoFilm {
+            objects: ex.object_names.clone(),
+            materials: ex.material_names.clone(),
+            ranks: vec![Default::default(); n_px],
+        });
+    }
+    let film = std::sync::Mutex::new(film0);
+    let deep_tiles = std::sync::Mutex::new(Vec::new());
     let k = prep.camera.exposure_scale();
     let stats = tiles
         .par_iter()
         .map(|&[tx0, tx1, ty0, ty1]| {
             let mut out = Vec::with_capacity(((tx1 - tx0) * (ty1 - ty0)) as usize);
             let mut stats = RenderStats::default();
+            let mut extras = PixelExtras::new(prep, deep_samples);
+            let mut ex_tile = ExtrasTile {
+                deep: deep_samples
+                    .map(|_| DeepImage::new(prep.width, prep.height, [tx0, tx1, ty0, ty1])),
+                ..Default::default()
+            };
             for y in ty0..ty1 {
                 for x in tx0..tx1 {
                     let mut acc = PixelAccumulator::default();
                     for i in 0..rs.spp {
                         let mut s = Sampler::new(rs.seed, x, y, i);
-                        let (sample, v) = sample_pixel(prep, x, y, &mut s);
+                        let (sample, v) = if extras.active() {
+                            sample_pixel_with(prep, x, y, &mut s, Some(&mut extras))
+                        } else {
+                            sample_pixel(prep, x, y, &mut s)
+                        };
                         acc.add(&sample);
                         stats.steps += v.steps as u64;
                         stats.shadow_rays += v.shadow_rays as u64;
@@ -206,6 +254,9 @@ pub fn render(
                     if k != 1.0 {
                         px.scale_radiance(k);
                     }
+                    if extras.active() {
+                        extras.finish_pixel(&mut px, rs.spp, k, &mut ex_tile);
+                    }
                     out.push(px);
                 }
             }
@@ -214,9 +265,25 @@ pub fn render(
                     .lock()
                     .expect("no render thread panics holding the film");
                 let w = tx1 - tx0;
+                let per = f.light_groups.len() * LIT_AOVS.len();
                 for (i, p) in out.iter().enumerate() {
-                    *f.get_mut(tx0 + i as u32 % w, ty0 + i as u32 / w) = *p;
+                    let (x, y) = (tx0 + i as u32 % w, ty0 + i as u32 / w);
+                    let j = f.index(x, y);
+                    f.pixels[j] = *p;
+                    if per > 0 {
+                        f.group_pixels[j * per..(j + 1) * per]
+                            .copy_from_slice(&ex_tile.groups[i * per..(i + 1) * per]);
+                    }
+                    if let Some(c) = &mut f.crypto {
+                        c.ranks[j] = ex_tile.crypto[i];
+                    }
                 }
+            }
+            if let Some(d) = ex_tile.deep.take() {
+                deep_tiles
+                    .lock()
+                    .expect("no render thread panics holding the deep tiles")
+                    .push(d);
             }
             let n = out.len() as u64;
             let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
@@ -231,7 +298,21 @@ pub fn render(
     let film = film
         .into_inner()
         .expect("no render thread panics holding the film");
-    Ok((film, stats))
+    let deep = match deep_samples {
+        Some(_) => {
+            let tiles = deep_tiles
+                .into_inner()
+                .expect("no render thread panics holding the deep tiles");
+            Some(DeepImage::assemble(
+                prep.width,
+                prep.height,
+                window,
+                &tiles,
+            )?)
+        }
+        None => None,
+    };
+    Ok((film, deep, stats))
 }
 
 /// One camera sample of pixel (`x`, `y`): jittered ray, then the integrator.
@@ -242,23 +323,61 @@ pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSam
     li(prep, &ray, s)
 }
 
+/// As `sample_pixel`, feeding the pixel's extra outputs (`render::extras`).
+#[inline]
+pub fn sample_pixel_with(
+    prep: &Prepared,
+    x: u32,
+    y: u32,
+    s: &mut Sampler,
+    ex: Option<&mut PixelExtras>,
+) -> (AovSample, VolumeResult) {
+    let (jx, jy) = s.next_2d();
+    let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
+    match ex {
+        Some(ex) => {
+            ex.begin_sample(prep, &ray);
+            let r = li_with(prep, &ray, s, Some(&mut *ex));
+            ex.end_sample();
+            r
+        }
+        None => li_with(prep, &ray, s, None),
+    }
+}
+
 /// Radiance and AOVs along a camera ray, with the volume integrator's counters.
 /// Beauty = transmitted background + surface + emission + single_scatter.
 pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResult) {
+    li_with(prep, ray, s, None)
+}
+
+/// As `li`, feeding a pixel's extra outputs (light groups, Cryptomatte,
+/// deep) when given.
+pub fn li_with(
+    prep: &Prepared,
+    ray: &Ray,
+    s: &mut Sampler,
+    mut ex: Option<&mut PixelExtras>,
+) -> (AovSample, VolumeResult) {
     if prep.integrator.kind == IntegratorKind::Volpath {
-        return crate::integrator::volpath::li(prep, ray, s);
+        return crate::integrator::volpath::li_with(prep, ray, s, ex);
     }
     let hit = prep.accel.intersect(ray, f32::INFINITY);
     let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
     let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
     let it = &prep.integrator;
+    let setup = &prep.extras;
     let mut v = if prep.medium.is_empty() {
         VolumeResult::VACUUM
     } else {
+        let taps = ex.as_deref_mut().map(|e| (e, setup));
         match it.kind {
-            IntegratorKind::Emission => emission::integrate(&prep.medium, ray, tmax, it.step, s),
+            IntegratorKind::Emission => match taps {
+                None => emission::integrate(&prep.medium, ray, tmax, it.step, s),
+                Some(t) => emission::integrate_with(&prep.medium, ray, tmax, it.step, s, t),
+            },
             IntegratorKind::Volpath => unreachable!("volpath returned above"),
-            IntegratorKind::Single => single::integrate(
+            IntegratorKind::Single => single::integrate_with(
                 &prep.medium,
                 &prep.lights,
                 occluded,
@@ -267,6 +386,7 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                 it.step,
                 it.shadow_step(),
                 s,
+                taps,
             ),
         }
     };
@@ -278,7 +398,8 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
         Some(h) => {
             let ls = match &prep.materials[h.mesh as usize] {
                 Material::Diffuse { color } => {
-                    let (l, rays) = surface::lambertian(
+                    let tr = v.tr;
+                    let (l, rays) = surface::lambertian_with(
                         &prep.medium,
                         &prep.lights,
                         &occluded,
@@ -287,6 +408,11 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                         Rgb::from(*color),
                         it.shadow_step(),
                         s,
+                        |j, lj| {
+                            if let Some(e) = ex.as_deref_mut() {
+                                e.add_group(setup.group(j), extras::LIT_SURFACE, tr * lj);
+                            }
+                        },
                     );
                     v.shadow_rays += rays;
                     l
@@ -297,6 +423,10 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                         let (mo, lo) = d.shade(&h, ray.d);
                         out.mo = mo;
                         out.subsurface = v.tr * lo;
+                        if let Some(e) = ex.as_deref_mut() {
+                            // The pre-pass gathered every light: no one group.
+                            e.add_group(setup.other, extras::LIT_SUBSURFACE, out.subsurface);
+                        }
                     }
                     Rgb::ZERO
                 }
@@ -305,11 +435,17 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
             out.z = prep.camera.planar_depth(ray.d, h.t);
             out.alpha = 1.0;
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
+            if let Some(e) = ex.as_deref_mut() {
+                e.deep_surface(h.t, out.surface + out.subsurface);
+            }
         }
         None => {
             out.beauty = v.tr * prep.background_radiance(ray.d) + v.emission + v.scatter;
             out.alpha = 1.0 - crate::math::luminance(v.tr);
         }
+    }
+    if let Some(e) = ex {
+        e.crypto_sample(prep, ray, tmax, v.tr, hit.map(|h| h.mesh));
     }
     (out, v)
 }

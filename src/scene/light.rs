@@ -64,6 +64,28 @@ pub struct EnvImage {
     pub texels: Vec<[f32; 3]>,
 }
 
+/// A light's name and light group (`[[light]] name`, `group`; a glTF
+/// light's node name): `<aov>.<group>` layers collect what it lights.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LightName {
+    /// Default `light<i>`, by the light's index in the scene.
+    pub name: Option<String>,
+    /// Default: the light's name.
+    pub group: Option<String>,
+}
+
+/// One `[[light]]` table: the light plus its optional name and group
+/// (the light's own keys still refuse unknown ones).
+#[derive(Clone, Debug, Deserialize)]
+pub struct LightEntry {
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub group: Option<String>,
+    #[serde(flatten)]
+    pub light: LightSettings,
+}
+
 fn one() -> f32 {
     1.0
 }

@@ -6,7 +6,7 @@ pub mod mesh;
 pub mod settings;
 
 pub use emission::{EmissionKind, EmissionSettings};
-pub use light::{EnvImage, LightSettings};
+pub use light::{EnvImage, LightEntry, LightName, LightSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
 
@@ -21,6 +21,9 @@ pub struct Scene {
     pub background: BackgroundSettings,
     pub volumes: Vec<Region>,
     pub lights: Vec<LightSettings>,
+    /// `light_names[i]` names `lights[i]`; shorter than `lights` (or empty)
+    /// when an importer knows no names: the rest default (`light_name`).
+    pub light_names: Vec<LightName>,
     pub meshes: Vec<TriangleMesh>,
     /// Hash of the scene's text and of every file it references: tiles and
     /// caches from different scenes never mix.
@@ -48,6 +51,26 @@ impl Scene {
             ));
         }
         self.validate_steps()
+    }
+
+    /// Name and light group of light `i` (defaults `light<i>`, its name).
+    pub fn light_name(&self, i: usize) -> (String, String) {
+        let n = self.light_names.get(i);
+        let name = n
+            .and_then(|n| n.name.clone())
+            .unwrap_or_else(|| format!("light{i}"));
+        let group = n
+            .and_then(|n| n.group.clone())
+            .unwrap_or_else(|| name.clone());
+        (name, group)
+    }
+
+    /// Cryptomatte object name of volume `i` (default `volume<i>`).
+    pub fn volume_name(&self, i: usize) -> String {
+        match self.volumes.get(i).map(|v| v.name.as_str()) {
+            Some(n) if !n.is_empty() => n.to_string(),
+            _ => format!("volume{i}"),
+        }
     }
 
     /// Translucent meshes are shaded with the dipole and its pre-pass (not

@@ -204,10 +204,41 @@ pub struct FilmSettings {
     /// Seed of every random number of the render (`--seed` overrides it).
     #[serde(default)]
     pub seed: u64,
+    /// Write `<aov>.<group>` layers per light group (`--light-groups`).
+    #[serde(default)]
+    pub light_groups: bool,
+    /// Write `CryptoObject` and `CryptoMaterial` layers (`--cryptomatte`).
+    #[serde(default)]
+    pub cryptomatte: bool,
+    /// Deep output (`--deep`): at most this many samples per pixel.
+    #[serde(default = "default_deep_samples")]
+    pub deep_samples: u32,
 }
 
 fn default_spp() -> u32 {
     16
+}
+
+fn default_deep_samples() -> u32 {
+    32
+}
+
+/// The most samples a deep pixel may keep (`film.deep_samples`).
+pub const MAX_DEEP_SAMPLES: u32 = 4096;
+
+impl FilmSettings {
+    /// A `width` × `height` film, every other key at its default.
+    pub fn new(width: u32, height: u32) -> Self {
+        FilmSettings {
+            width,
+            height,
+            spp: default_spp(),
+            seed: 0,
+            light_groups: false,
+            cryptomatte: false,
+            deep_samples: default_deep_samples(),
+        }
+    }
 }
 
 impl FilmSettings {
@@ -222,6 +253,15 @@ impl FilmSettings {
         }
         if self.spp == 0 {
             return Err(Error::setting("film.spp", "must be at least 1"));
+        }
+        if !(1..=MAX_DEEP_SAMPLES).contains(&self.deep_samples) {
+            return Err(Error::setting(
+                "film.deep_samples",
+                format!(
+                    "must be in 1..={MAX_DEEP_SAMPLES}, got {}",
+                    self.deep_samples
+                ),
+            ));
         }
         Ok(())
     }

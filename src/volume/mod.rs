@@ -120,6 +120,9 @@ pub struct Region {
     pub phase: PhaseFunction,
     /// Per-channel albedo and emission colour grids (RGB media).
     pub colour: ColourGrids,
+    /// Object name (`[[volume]] name`; Cryptomatte, light linking); ""
+    /// means `volume<i>` by its index in the scene.
+    pub name: String,
 }
 
 impl Region {
@@ -134,6 +137,7 @@ impl Region {
             sigma_s,
             phase: PhaseFunction::Isotropic,
             colour: ColourGrids::default(),
+            name: String::new(),
         }
     }
 

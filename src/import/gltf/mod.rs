@@ -30,6 +30,8 @@ pub struct GltfScene {
     /// The first camera met walking the default scene.
     pub camera: Option<GltfCamera>,
     pub lights: Vec<LightSettings>,
+    /// The lights' node names (KHR_lights_punctual: the node places the light).
+    pub light_names: Vec<crate::scene::LightName>,
     /// Every material of the document, by index.
     pub materials: Vec<MaterialInfo>,
     /// One line per thing read but not rendered as the file says
@@ -227,6 +229,7 @@ fn walk_scene(
         meshes: Vec::new(),
         cameras: Vec::new(),
         lights: Vec::new(),
+        light_names: Vec::new(),
         extras: Vec::new(),
         warnings,
     };
@@ -270,6 +273,7 @@ fn walk_scene(
         meshes,
         cameras,
         lights,
+        light_names,
         extras,
         warnings,
         ..
@@ -278,6 +282,7 @@ fn walk_scene(
         meshes,
         camera: cameras.first().cloned(),
         lights,
+        light_names,
         materials,
         warnings,
     };
@@ -292,6 +297,7 @@ struct Walk<'a> {
     meshes: Vec<TriangleMesh>,
     cameras: Vec<GltfCamera>,
     lights: Vec<LightSettings>,
+    light_names: Vec<crate::scene::LightName>,
     extras: Vec<ExtrasInfo>,
     warnings: Vec<String>,
 }
@@ -329,6 +335,14 @@ impl Walk<'_> {
         if let Some(light) = node.light() {
             let l = camera::light(self.path, &light, origin, minus_z)?;
             self.lights.push(l);
+            // The node's name, else the light's own (as DCCs show them).
+            let name = node
+                .name()
+                .or(light.name())
+                .map(str::to_string)
+                .or_else(|| Some(format!("light{}", light.index())));
+            self.light_names
+                .push(crate::scene::LightName { name, group: None });
         }
         if let Some(mesh) = node.mesh() {
             self.mesh(&mesh, world, &node_extras)?;

@@ -157,8 +157,8 @@ pub fn interior_segment(
     }
     let p = ray.at(t);
     let mix = super::tracking::PhaseMix::single(crate::phase::PhaseFunction::Isotropic);
-    let ld = super::nee::sample_ld(ctx, st, p, &Scatter::Phase { mix, d: ray.d });
-    out.add(st.slot, st.depth, ld);
+    let (ld, j) = super::nee::sample_ld(ctx, st, p, &Scatter::Phase { mix, d: ray.d });
+    out.add(st.slot, st.depth, ld, ctx.prep.extras.group(j));
     let (wi, pdf) = mix.sample(
         ray.d,
         0.0,

@@ -33,6 +33,7 @@ use crate::error::{Error, Result};
 use crate::film::AovSample;
 use crate::integrator::VolumeResult;
 use crate::math::{luminance, Ray};
+use crate::render::extras::{PixelExtras, LIT_SUBSURFACE, LIT_SURFACE};
 use crate::render::Prepared;
 use crate::sampler::Sampler;
 use crate::scene::{IntegratorKind, Material, Scene, SubsurfaceMode};
@@ -207,6 +208,16 @@ fn emission_outside_density(r: &crate::volume::PreparedRegion) -> bool {
 
 /// Radiance and AOVs of one camera ray (see the module comment).
 pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) {
+    li_with(prep, ray, s, None)
+}
+
+/// As `li`, feeding a pixel's light groups and Cryptomatte coverage.
+pub fn li_with(
+    prep: &Prepared,
+    ray: &Ray,
+    s: &Sampler,
+    ex: Option<&mut PixelExtras>,
+) -> (AovSample, VolumeResult) {
     let default = VolpathState::default();
     let vs = prep.volpath.as_ref().unwrap_or(&default);
     let hero = ((s.get(dims::HERO) * 3.0) as usize).min(2);
@@ -250,6 +261,9 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) 
                 if let Some(d) = &prep.dipole {
                     let (mo, lo) = d.shade(&h, ray.d);
                     out.mo = mo;
+                    // The pre-pass gathered every light: no one group.
+                    let other = prep.extras.other as usize;
+                    rad.groups[other][LIT_SUBSURFACE] += t_cam * lo;
                     rad.subsurface += t_cam * lo;
                 }
             } else if t_cam != Rgb::ZERO {
@@ -262,6 +276,10 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) 
                 path::trace(&mut ctx, *ray, &mut st, Some(h), &mut lo);
                 rad.surface += t_cam * lo.surface;
                 rad.subsurface += t_cam * lo.subsurface;
+                for (g, l) in rad.groups.iter_mut().zip(&lo.groups) {
+                    g[LIT_SURFACE] += t_cam * l[LIT_SURFACE];
+                    g[LIT_SUBSURFACE] += t_cam * l[LIT_SUBSURFACE];
+                }
             }
             out.z = h.t;
             out.alpha = 1.0;
@@ -283,6 +301,14 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) 
         + out.surface
         + out.subsurface
         + background;
+    if let Some(e) = ex {
+        for (g, r) in e.groups.iter_mut().zip(&rad.groups) {
+            for l in 0..4 {
+                g[l] += r[l];
+            }
+        }
+        e.crypto_sample(prep, ray, tmax, t_cam, hit.map(|h| h.mesh));
+    }
     let v = VolumeResult {
         emission: out.emission,
         scatter: out.single_scatter + out.multiple_scatter,

@@ -118,17 +118,21 @@ pub fn transmittance(
 }
 
 /// Direct light at vertex `p` of a path outside translucent meshes
-/// (`st.inside` is None), already weighted: add it to the radiance.
-pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Rgb {
-    let lights = &ctx.prep.lights;
-    let n = lights.len();
+/// (`st.inside` is None), already weighted: add it to the radiance. Also
+/// returns the light drawn (its light group's), `usize::MAX` for none.
+pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> (Rgb, usize) {
+    let n = ctx.prep.lights.len();
     if n == 0 {
-        return Rgb::ZERO;
+        return (Rgb::ZERO, usize::MAX);
     }
+    let j = ((ctx.s.get(dims::slot(st.path, st.seg, dims::LIGHT)) * n as f32) as usize).min(n - 1);
+    (light_ld(ctx, st, p, sc, j, 1.0 / n as f32), j)
+}
+
+/// Direct light from light `j`, drawn with probability `pmf`.
+fn light_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter, j: usize, pmf: f32) -> Rgb {
     let s = ctx.s;
-    let j = ((s.get(dims::slot(st.path, st.seg, dims::LIGHT)) * n as f32) as usize).min(n - 1);
-    let pmf = 1.0 / n as f32;
-    let light = &lights[j];
+    let light = &ctx.prep.lights[j];
     if let Some(m) = st.inside {
         return super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf);
     }

@@ -19,6 +19,9 @@ use super::{avg, dims, VolpathState};
 use crate::accel::Hit;
 use crate::math::Ray;
 use crate::phase::orthonormal_basis;
+use crate::render::extras::{
+    GroupRadiance, LIT_MULTIPLE, LIT_SINGLE, LIT_SUBSURFACE, LIT_SURFACE, MAX_LIGHT_GROUPS,
+};
 use crate::render::Prepared;
 use crate::sampler::Sampler;
 use crate::scene::{Material, SubsurfaceMode};
@@ -44,26 +47,44 @@ pub enum Slot {
     Subsurface,
 }
 
-/// Radiance gathered by a camera sample's paths, per AOV.
+/// Radiance gathered by a camera sample's paths, per AOV, and per light
+/// group of the lit AOVs (`render::extras`).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Radiance {
     pub by_depth: [Rgb; 3],
     pub surface: Rgb,
     pub subsurface: Rgb,
+    pub groups: GroupRadiance,
 }
 
 impl Radiance {
+    /// Add `v` to its AOV and to light group `group` (the group of the
+    /// light drawn; `ExtrasSetup::other` for light of no one light).
     #[inline]
-    pub fn add(&mut self, slot: Slot, depth: u32, v: Rgb) {
+    pub fn add(&mut self, slot: Slot, depth: u32, v: Rgb, group: u8) {
         // A NaN or ∞ from a degenerate sample would poison the pixel.
         if !v.is_finite() {
             return;
         }
-        match slot {
-            Slot::ByDepth => self.by_depth[(depth as usize).min(2)] += v,
-            Slot::Surface => self.surface += v,
-            Slot::Subsurface => self.subsurface += v,
-        }
+        let lit = match slot {
+            Slot::ByDepth => {
+                self.by_depth[(depth as usize).min(2)] += v;
+                match depth {
+                    0 => return,
+                    1 => LIT_SINGLE,
+                    _ => LIT_MULTIPLE,
+                }
+            }
+            Slot::Surface => {
+                self.surface += v;
+                LIT_SURFACE
+            }
+            Slot::Subsurface => {
+                self.subsurface += v;
+                LIT_SUBSURFACE
+            }
+        };
+        self.groups[group as usize % MAX_LIGHT_GROUPS][lit] += v;
     }
 }
 
@@ -182,7 +203,8 @@ pub fn medium_segment(
                 let w = c.t_maj / pdf_event;
                 let r_e = avg(st.r_u * c.sigma_maj * w);
                 if r_e > 0.0 {
-                    out.add(st.slot, st.depth, st.beta * w * le / r_e);
+                    let other = prep.extras.other;
+                    out.add(st.slot, st.depth, st.beta * w * le / r_e, other);
                 }
             }
         }
@@ -204,8 +226,8 @@ pub fn medium_segment(
                 break Segment::Terminated;
             }
             let mix = tr.phase_mix(c.p);
-            let ld = sample_ld(ctx, st, c.p, &Scatter::Phase { mix, d: ray.d });
-            out.add(st.slot, st.depth, ld);
+            let (ld, j) = sample_ld(ctx, st, c.p, &Scatter::Phase { mix, d: ray.d });
+            out.add(st.slot, st.depth, ld, prep.extras.group(j));
             let (wi, pdf) = mix.sample(
                 ray.d,
                 st.u(ctx.s, dims::PICK),
@@ -240,7 +262,7 @@ pub fn medium_segment(
 fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
     let lights = &ctx.prep.lights;
     let pmf = 1.0 / lights.len().max(1) as f32;
-    for light in lights {
+    for (j, light) in lights.iter().enumerate() {
         if light.is_delta() {
             continue;
         }
@@ -255,7 +277,7 @@ fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
             let rl = avg(st.r_l * (pmf * light.pdf_li(ray.d)));
             st.beta * le * power_over(ru, rl)
         };
-        out.add(st.slot, st.depth, v);
+        out.add(st.slot, st.depth, v, ctx.prep.extras.group(j));
     }
 }
 
@@ -301,8 +323,8 @@ fn surface(
             let albedo = Rgb::from(*color);
             let p = hit.p + ng * (2.0 * prep.accel.epsilon());
             let sc = Scatter::Lambert { ns, ng, albedo };
-            let ld = sample_ld(ctx, st, p, &sc);
-            out.add(st.slot, st.depth, ld);
+            let (ld, j) = sample_ld(ctx, st, p, &sc);
+            out.add(st.slot, st.depth, ld, prep.extras.group(j));
             let (wi, pdf) =
                 cosine_hemisphere(ns, (st.u(ctx.s, dims::DIR_U0), st.u(ctx.s, dims::DIR_U1)));
             if ng.dot(wi) <= 0.0 || !(pdf > 0.0) {
@@ -320,7 +342,8 @@ fn surface(
                 // light that entered and left it, one bounce deeper.
                 if let Some(d) = &prep.dipole {
                     let (_, lo) = d.shade(hit, ray.d);
-                    out.add(st.slot, st.depth + 1, st.beta * lo);
+                    // The pre-pass gathered every light: no one group.
+                    out.add(st.slot, st.depth + 1, st.beta * lo, prep.extras.other);
                 }
                 None
             }
