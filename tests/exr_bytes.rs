@@ -86,6 +86,18 @@ fn library_renders_and_merge_are_byte_identical() {
 
 #[test]
 fn cli_renders_at_any_thread_count_and_merge_are_byte_identical() {
+    cli_byte_identity(&[], false);
+}
+
+/// The same with light groups, Cryptomatte and a deep file (issue 15).
+#[test]
+fn cli_aov_layers_and_deep_are_byte_identical() {
+    cli_byte_identity(&["--light-groups", "--cryptomatte"], true);
+}
+
+/// Renders at 1 and 2 threads (twice) with `flags` give the same bytes, and
+/// so does `murk merge` of 4 tiles; with `deep`, so do the deep files.
+fn cli_byte_identity(flags: &[&str], deep: bool) {
     let dir = tempfile::tempdir().unwrap();
     let scene = farm_util::scene();
     let s = |p: &Path| p.to_str().unwrap().to_string();
@@ -98,7 +110,7 @@ fn cli_renders_at_any_thread_count_and_merge_are_byte_identical() {
             "-o".into(),
             s(out),
         ];
-        args.extend(extra.iter().map(|x| x.to_string()));
+        args.extend(extra.iter().chain(flags).map(|x| x.to_string()));
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         farm_util::ok(&farm_util::run(&args));
     };
@@ -106,12 +118,27 @@ fn cli_renders_at_any_thread_count_and_merge_are_byte_identical() {
         .iter()
         .map(|(name, threads)| {
             let p = dir.path().join(format!("{name}.exr"));
-            render(&p, &["--threads", threads]);
+            let d = s(&dir.path().join(format!("{name}_deep.exr")));
+            match deep {
+                true => render(&p, &["--threads", threads, "--deep", &d]),
+                false => render(&p, &["--threads", threads]),
+            }
             p
         })
         .collect();
     assert_same_file(&runs[0], &runs[1]);
     assert_same_file(&runs[1], &runs[2]);
+    if deep {
+        let d = |n: &str| dir.path().join(format!("{n}_deep.exr"));
+        assert_same_file(&d("a"), &d("b"));
+        assert_same_file(&d("b"), &d("c"));
+    }
+    if !flags.is_empty() {
+        let img = murk::output::exr_read::read_exr(&runs[0]).unwrap();
+        for ch in ["surface.light0.R", "single_scatter.light0.B", "CryptoObject02.A"] {
+            assert!(img.channel(ch).is_some(), "{ch} missing: {:?}", img.layers());
+        }
+    }
     let tiles: Vec<String> = (0..4)
         .map(|i| {
             let p = dir.path().join(format!("t_{i}.exr"));

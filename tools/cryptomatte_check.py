@@ -6,7 +6,8 @@ matte from the ranked channels.
 usage: cryptomatte_check.py FILE.exr EXPECTED.json
 EXPECTED.json: {"hashes": {"name": uint32, ...},         # murk's MurmurHash3
                 "layers": {"CryptoObject": {"names": [...],
-                                            "mattes": {"name": [row-major coverage]}}}}
+                                            "mattes": {"name": [row-major coverage]}}},
+                "tolerance": 1e-6}      # optional; a null coverage is not checked
 Exits non-zero with one line per mismatch.
 """
 import json
@@ -85,9 +86,14 @@ def main():
             for n, matte in want["mattes"].items():
                 idf = np.float32(mm3hash_float(n))
                 got = sum(np.where(r[0] == idf, r[1], 0.0) for r in ranks).ravel()
-                ref = np.array(matte, dtype=np.float64)
-                if got.shape != ref.shape or np.max(np.abs(got - ref)) > 1e-6:
-                    errors.append(f"{name}: matte {n!r} differs: {got[:6]} vs {ref[:6]}")
+                # null: a pixel whose coverage the test does not know.
+                ref = np.array([np.nan if v is None else v for v in matte], dtype=np.float64)
+                known = ~np.isnan(ref)
+                tol = exp.get("tolerance", 1e-6)
+                err = np.abs(got - ref)[known] if got.shape == ref.shape else None
+                if err is None or not known.any() or np.max(err) > tol:
+                    worst = None if err is None or not known.any() else float(np.max(err))
+                    errors.append(f"{name}: matte {n!r} differs (max {worst}, tolerance {tol})")
         if sorted(m.get("name") for m in found.values()) != sorted(exp["layers"]):
             errors.append(f"layers {sorted(m.get('name') for m in found.values())}")
     for e in errors[:20]:
