@@ -71,8 +71,11 @@ fn rendered_mattes_equal_the_known_coverage() {
     };
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    std::fs::write(d.join("boxes.mtl"), "newmtl red\nKd 0.8 0.1 0.1\nnewmtl blue\nKd 0.1 0.1 0.8\n")
-        .unwrap();
+    std::fs::write(
+        d.join("boxes.mtl"),
+        "newmtl red\nKd 0.8 0.1 0.1\nnewmtl blue\nKd 0.1 0.1 0.8\n",
+    )
+    .unwrap();
     let a = box_obj("a", "red", [-1.75, -1.75, -1.0], [-0.25, -0.25, 0.0]);
     let b = box_obj("b", "blue", [0.25, -1.75, -1.0], [1.75, -0.25, 0.0]);
     std::fs::write(d.join("a.obj"), a).unwrap();
@@ -146,7 +149,10 @@ L = [2.0, 2.0, 2.0]
             }
         }
     }
-    assert!(known.iter().all(|&n| n >= 8), "every object covers pixels: {known:?}");
+    assert!(
+        known.iter().all(|&n| n >= 8),
+        "every object covers pixels: {known:?}"
+    );
     let [ma, mb, mf, mm] = [0, 1, 2, 3].map(|k| mattes[k].clone());
     let want = serde_json::json!({
         "hashes": {},
@@ -166,7 +172,12 @@ L = [2.0, 2.0, 2.0]
     let json = d.join("want.json");
     std::fs::write(&json, want.to_string()).unwrap();
     let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools/cryptomatte_check.py");
-    let o = Command::new(&py).arg(tool).arg(&out).arg(&json).output().unwrap();
+    let o = Command::new(&py)
+        .arg(tool)
+        .arg(&out)
+        .arg(&json)
+        .output()
+        .unwrap();
     assert!(
         o.status.success(),
         "decoder disagrees:\n{}{}",

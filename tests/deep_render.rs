@@ -96,7 +96,10 @@ fn check(name: &str, text: &str, deep_samples: u32) {
     .unwrap();
     let flat_img = read_exr(&flat).unwrap();
     let pixels = flat_img.width() * flat_img.height();
-    assert!(total > pixels, "{name}: only {total} samples for {pixels} pixels");
+    assert!(
+        total > pixels,
+        "{name}: only {total} samples for {pixels} pixels"
+    );
     let flattened = dir.path().join("flattened.exr");
     run(Command::new(bin.join("oiiotool"))
         .arg(&deep)
@@ -105,9 +108,16 @@ fn check(name: &str, text: &str, deep_samples: u32) {
     let ours = read_exr(&flattened).unwrap();
     for c in ["R", "G", "B", "A"] {
         let (a, b) = (flat_img.channel(c).unwrap(), ours.channel(c).unwrap());
-        let err = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        let err = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
         eprintln!("{name} {c}: oiiotool --flatten vs flat: max error {err:e}");
-        assert!(err <= 1e-4, "{name} {c}: flatten differs from the flat beauty by {err}");
+        assert!(
+            err <= 1e-4,
+            "{name} {c}: flatten differs from the flat beauty by {err}"
+        );
         assert!(a.iter().any(|&v| v > 0.0), "{name} {c} is black");
     }
 }
@@ -119,7 +129,10 @@ fn smoke_grid_flattens_to_the_flat_beauty() {
         &[
             ("width = 128", "width = 40"),
             ("height = 128", "height = 40"),
-            ("radiance = [0.01, 0.012, 0.02]", "radiance = [0.0, 0.0, 0.0]"),
+            (
+                "radiance = [0.01, 0.012, 0.02]",
+                "radiance = [0.0, 0.0, 0.0]",
+            ),
         ],
     );
     check("smoke", &text, 32);
@@ -134,7 +147,10 @@ fn mesh_in_fog_flattens_to_the_flat_beauty() {
 #[test]
 fn deep_needs_a_march_integrator() {
     let dir = tempfile::tempdir().unwrap();
-    let text = scene_text("golden_fog_shadow.toml", &[("kind = \"single\"", "kind = \"volpath\"")]);
+    let text = scene_text(
+        "golden_fog_shadow.toml",
+        &[("kind = \"single\"", "kind = \"volpath\"")],
+    );
     let scene = dir.path().join("v.toml");
     std::fs::write(&scene, text).unwrap();
     let s = |p: &Path| p.to_str().unwrap().to_string();
@@ -147,6 +163,9 @@ fn deep_needs_a_march_integrator() {
         &s(&dir.path().join("d.exr")),
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.starts_with("murk: error:") && err.contains("deep"), "{err}");
+    assert!(
+        err.starts_with("murk: error:") && err.contains("deep"),
+        "{err}"
+    );
     assert!(!dir.path().join("f.exr").exists() && !dir.path().join("d.exr").exists());
 }

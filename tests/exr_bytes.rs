@@ -135,8 +135,16 @@ fn cli_byte_identity(flags: &[&str], deep: bool) {
     }
     if !flags.is_empty() {
         let img = murk::output::exr_read::read_exr(&runs[0]).unwrap();
-        for ch in ["surface.light0.R", "single_scatter.light0.B", "CryptoObject02.A"] {
-            assert!(img.channel(ch).is_some(), "{ch} missing: {:?}", img.layers());
+        for ch in [
+            "surface.light0.R",
+            "single_scatter.light0.B",
+            "CryptoObject02.A",
+        ] {
+            assert!(
+                img.channel(ch).is_some(),
+                "{ch} missing: {:?}",
+                img.layers()
+            );
         }
     }
     let tiles: Vec<String> = (0..4)

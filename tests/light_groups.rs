@@ -90,7 +90,10 @@ fn assert_groups_sum(img: &ExrImage, aovs: &[&str], groups: &[&str]) {
             for (i, t) in total.iter().enumerate() {
                 let sum = layers.iter().fold(0.0f32, |s, l| s + l[i]);
                 let ulps = (sum.to_bits() as i64 - t.to_bits() as i64).abs();
-                assert!(ulps <= 1, "{aov}.{c} pixel {i}: groups sum to {sum}, layer {t}");
+                assert!(
+                    ulps <= 1,
+                    "{aov}.{c} pixel {i}: groups sum to {sum}, layer {t}"
+                );
                 lit += (*t > 0.0) as usize;
             }
             assert!(lit > 0, "{aov}.{c} is black: the test proves nothing");

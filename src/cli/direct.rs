@@ -170,7 +170,7 @@ pub fn load_render_input(path: &Path, a: &DirectArgs) -> Result<Scene> {
         e => Err(Error::invalid(
             path,
             "extension",
-            format!("{e:?}: render takes a .toml scene, a .vdb, a .raw (with .raw.json sidecar), a .gltf or a .glb"),
+            format!("{e:?}: render takes a .toml scene, a USD stage (.usd, .usda, .usdc, .usdz), a .vdb, a .raw (with .raw.json sidecar), a .gltf or a .glb"),
         )),
     }
 }

@@ -1,5 +1,6 @@
 //! `murk info FILE [--json]`: what is in a .vdb, .raw (+ sidecar), .gltf,
-//! .glb or .obj, as text or as JSON for scripts (the same figures).
+//! .glb, .obj or a USD stage, as text or as JSON for scripts (the same
+//! figures).
 
 use std::path::{Path, PathBuf};
 
@@ -14,7 +15,7 @@ use crate::scene::LightSettings;
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// A .vdb, .raw (with its .raw.json sidecar), .gltf, .glb or .obj file.
+    /// A .vdb, .raw (with its .raw.json sidecar), .gltf, .glb or .obj file, or a USD stage.
     pub file: PathBuf,
     /// Print JSON instead of text.
     #[arg(long)]
@@ -23,6 +24,9 @@ pub struct InfoArgs {
     /// memory); without it only metadata and node masks are read.
     #[arg(long)]
     pub stats: bool,
+    /// USD stage flags (--frame: the time code read).
+    #[command(flatten)]
+    pub usd: super::usd::UsdArgs,
 }
 
 /// Said of every VDB: how murk reads it.
@@ -77,6 +81,8 @@ pub enum FileInfo {
     Vdb(VdbFileInfo),
     Raw(RawFileInfo),
     Mesh(MeshReport),
+    #[cfg(feature = "usd")]
+    Usd(Box<crate::import::usd::StageInfo>),
 }
 
 /// Read `path` (kind picked by extension) into its report.
@@ -104,10 +110,14 @@ pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
             file,
             info: mesh_info(path)?,
         })),
+        #[cfg(feature = "usd")]
+        "usd" | "usda" | "usdc" | "usdz" => usd_info(path, &Default::default()),
+        #[cfg(not(feature = "usd"))]
+        "usd" | "usda" | "usdc" | "usdz" => Err(super::usd::not_built(path)),
         e => Err(Error::invalid(
             path,
             "extension",
-            format!("{e:?}: info reads .vdb, .raw, .gltf, .glb and .obj"),
+            format!("{e:?}: info reads .vdb, .raw, .gltf, .glb, .obj and USD stages (.usd, .usda, .usdc, .usdz)"),
         )),
     }
 }
@@ -150,16 +160,35 @@ fn raw_info(path: &Path) -> Result<RawFileInfo> {
     })
 }
 
+/// A stage's report at the `--frame` of `usd`.
+#[cfg(feature = "usd")]
+fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
+    crate::import::usd::stage_info(path, &usd.options()).map(|i| FileInfo::Usd(Box::new(i)))
+}
+
 pub fn run(a: InfoArgs) -> Result<i32> {
-    let info = file_info_with(&a.file, a.stats)?;
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&info).expect("info serialises")
-        );
+    let info = if super::usd::is_usd(&a.file) {
+        if a.usd.camera.is_some() {
+            return Err(Error::setting(
+                "camera",
+                "--camera applies to render, not to info",
+            ));
+        }
+        #[cfg(feature = "usd")]
+        let i = usd_info(&a.file, &a.usd)?;
+        #[cfg(not(feature = "usd"))]
+        let i = file_info(&a.file)?;
+        i
     } else {
-        print!("{}", text(&info));
-    }
+        a.usd.only_for_usd(&a.file)?;
+        file_info_with(&a.file, a.stats)?
+    };
+    let out = if a.json {
+        serde_json::to_string_pretty(&info).expect("info serialises") + "\n"
+    } else {
+        text(&info)
+    };
+    super::print_stdout(&out)?;
     Ok(0)
 }
 
@@ -299,6 +328,8 @@ pub fn text(info: &FileInfo) -> String {
             );
             let _ = writeln!(s, "  murk memory  {}", bytes(r.memory_bytes));
         }
+        #[cfg(feature = "usd")]
+        FileInfo::Usd(u) => s.push_str(&crate::import::usd::info_text(u)),
         FileInfo::Mesh(m) => {
             let i = &m.info;
             let tris: usize = i.meshes.iter().map(|x| x.triangles).sum();

@@ -47,6 +47,7 @@ pub struct PixelExtras {
     /// Deep: the camera ray's transmittance so far and planar depth per t.
     t_vis: Rgb,
     zscale: f32,
+    znear: f32,
 }
 
 impl PixelExtras {
@@ -60,6 +61,7 @@ impl PixelExtras {
             deep: deep_samples.map(DeepPixel::new),
             t_vis: Rgb::ONE,
             zscale: 1.0,
+            znear: 0.0,
         }
     }
 
@@ -76,9 +78,10 @@ impl PixelExtras {
         self.crypto.is_some()
     }
 
-    /// Start a camera sample along `ray`.
+    /// Start a camera sample along `ray`, whose origin lies `near` in front
+    /// of the camera along its view axis (a near clipping plane, else 0).
     #[inline]
-    pub fn begin_sample(&mut self, prep: &Prepared, ray: &Ray) {
+    pub fn begin_sample(&mut self, prep: &Prepared, ray: &Ray, near: f32) {
         if self.groups_on {
             for g in &mut self.groups[..self.n_groups] {
                 *g = [Rgb::ZERO; 4];
@@ -86,6 +89,7 @@ impl PixelExtras {
         }
         self.t_vis = Rgb::ONE;
         self.zscale = prep.camera.planar_depth(ray.d, 1.0);
+        self.znear = near;
     }
 
     /// Add `v` to group `g`'s lit AOV `lit` (skips non-finite values, as
@@ -115,7 +119,7 @@ impl PixelExtras {
         if alpha <= 0.0 && dl == Rgb::ZERO {
             return;
         }
-        let (z0, z1) = (t0 * self.zscale, t1 * self.zscale);
+        let (z0, z1) = (self.znear + t0 * self.zscale, self.znear + t1 * self.zscale);
         d.push(DeepSample::volume(z0, z1, dl / before, alpha));
     }
 
@@ -129,7 +133,11 @@ impl PixelExtras {
         if before <= 0.0 {
             return;
         }
-        d.push(DeepSample::point(t * self.zscale, l / before, 1.0));
+        d.push(DeepSample::point(
+            self.znear + t * self.zscale,
+            l / before,
+            1.0,
+        ));
     }
 
     /// Cryptomatte: `coverage` of object `obj` and material `mat` (IDs).

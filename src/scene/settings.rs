@@ -69,6 +69,11 @@ pub struct CameraSettings {
     /// Stops: every radiance AOV is multiplied by 2^exposure (default 0).
     #[serde(default)]
     pub exposure: f32,
+    /// Near and far clipping distances along the view axis (USD's
+    /// clippingRange): camera rays start at the near plane and end at the far
+    /// one (planar, as Z is). None: nothing is clipped.
+    #[serde(default)]
+    pub clip: Option<[f32; 2]>,
 }
 
 fn default_up() -> [f32; 3] {
@@ -95,6 +100,7 @@ impl CameraSettings {
             xmag: None,
             ymag: None,
             exposure: 0.0,
+            clip: None,
         }
     }
 
@@ -178,6 +184,14 @@ impl CameraSettings {
                     self.exposure
                 ),
             ));
+        }
+        if let Some([near, far]) = self.clip {
+            if !(near >= 0.0 && far > near && far.is_finite()) {
+                return Err(Error::setting(
+                    "camera.clip",
+                    format!("needs 0 <= near < far, finite, got [{near}, {far}]"),
+                ));
+            }
         }
         let dir = glam::Vec3::from(self.to) - glam::Vec3::from(self.from);
         if dir.length_squared() == 0.0 {

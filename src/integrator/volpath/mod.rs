@@ -206,15 +206,17 @@ fn emission_outside_density(r: &crate::volume::PreparedRegion) -> bool {
     !r.emission_follows_density
 }
 
-/// Radiance and AOVs of one camera ray (see the module comment).
-pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) {
-    li_with(prep, ray, s, None)
+/// Radiance and AOVs of one camera ray up to `t_far` (a far clipping
+/// plane, else infinity; see the module comment).
+pub fn li(prep: &Prepared, ray: &Ray, t_far: f32, s: &Sampler) -> (AovSample, VolumeResult) {
+    li_with(prep, ray, t_far, s, None)
 }
 
 /// As `li`, feeding a pixel's light groups and Cryptomatte coverage.
 pub fn li_with(
     prep: &Prepared,
     ray: &Ray,
+    t_far: f32,
     s: &Sampler,
     ex: Option<&mut PixelExtras>,
 ) -> (AovSample, VolumeResult) {
@@ -229,8 +231,8 @@ pub fn li_with(
         steps: 0,
         shadow_rays: 0,
     };
-    let hit = prep.accel.intersect(ray, f32::INFINITY);
-    let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+    let hit = prep.accel.intersect(ray, t_far);
+    let tmax = hit.as_ref().map_or(t_far, |h| h.t);
     let (t_ray, r_l, _) = nee::transmittance(&mut ctx, ray, tmax, |k| {
         dims::stream(dims::PATH_CAMERA_TR, 0, dims::STREAM_TRACK, k)
     });
