@@ -59,6 +59,10 @@ intensity = [6.0, 5.0, 4.0]
 "#,
         sphere = sphere.display()
     );
+    let toml = match extra.starts_with("#nogroups") {
+        true => toml.replace("light_groups = true", "light_groups = false"),
+        false => toml,
+    };
     let scene = dir.join(format!("{name}.toml"));
     std::fs::write(&scene, toml).unwrap();
     let out = dir.join(format!("{name}.exr"));
@@ -101,11 +105,29 @@ fn assert_groups_sum(img: &ExrImage, aovs: &[&str], groups: &[&str]) {
     }
 }
 
+/// The lit AOVs with groups equal those of a render without (the same
+/// contributions summed in another order): no light is lost to the groups.
+fn assert_same_as_without_groups(img: &ExrImage, plain: &ExrImage, aovs: &[&str]) {
+    for aov in aovs {
+        for c in ["R", "G", "B"] {
+            let name = format!("{aov}.{c}");
+            for (a, b) in ch(img, &name).iter().zip(ch(plain, &name)) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * b.abs().max(1.0),
+                    "{name}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn single_groups_sum_to_each_lit_aov() {
     let dir = tempfile::tempdir().unwrap();
     let img = render(dir.path(), "s", "single", [2.0, 1.0, -2.0], "");
     assert_groups_sum(&img, &["single_scatter", "surface"], &["key", "fill"]);
+    let plain = render_without_groups(dir.path(), "single", "");
+    assert_same_as_without_groups(&img, &plain, &["single_scatter", "surface"]);
     // The single integrator has no multiple_scatter, so no groups of it.
     assert!(img.channel("multiple_scatter.key.R").is_none());
 }
@@ -113,12 +135,27 @@ fn single_groups_sum_to_each_lit_aov() {
 #[test]
 fn volpath_groups_sum_to_each_lit_aov() {
     let dir = tempfile::tempdir().unwrap();
-    let img = render(dir.path(), "v", "volpath", [2.0, 1.0, -2.0], "");
-    assert_groups_sum(
-        &img,
-        &["single_scatter", "multiple_scatter", "surface"],
-        &["key", "fill"],
+    // An emissive volume: its light scattered on the way goes to `other`.
+    let glow = "[[volume]]\nkind = \"homogeneous\"\nname = \"glow\"\nmin = [-1, 1, -1]\n\
+                max = [1, 2, 1]\nsigma_s = [0.5, 0.5, 0.5]\nle = [2.0, 1.0, 0.5]\n";
+    let img = render(dir.path(), "v", "volpath", [2.0, 1.0, -2.0], glow);
+    let aovs = ["single_scatter", "multiple_scatter", "surface"];
+    assert_groups_sum(&img, &aovs, &["key", "fill", "other"]);
+    let plain = render_without_groups(dir.path(), "volpath", glow);
+    assert_same_as_without_groups(&img, &plain, &aovs);
+}
+
+/// `render` with `light_groups = false` (and no group layers).
+fn render_without_groups(dir: &Path, integrator: &str, extra: &str) -> ExrImage {
+    let img = render(
+        dir,
+        "plain",
+        integrator,
+        [2.0, 1.0, -2.0],
+        &format!("#nogroups\n{extra}"),
     );
+    assert!(img.channel("surface.key.R").is_none());
+    img
 }
 
 #[test]
