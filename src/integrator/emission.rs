@@ -24,7 +24,9 @@ pub fn integrate(medium: &Medium, ray: &Ray, tmax: f32, step: f32, s: &Sampler) 
     march(medium, ray, tmax, step, s, &mut NoScatter)
 }
 
-/// As `integrate`, feeding a pixel's deep samples.
+/// As `integrate`, feeding a pixel's deep samples (out of line, as
+/// `single::integrate_with`).
+#[inline(never)]
 pub fn integrate_with(
     medium: &Medium,
     ray: &Ray,

@@ -45,7 +45,9 @@ pub struct SingleScatter<'a, O> {
 }
 
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
-    #[inline]
+    // Always inlined into the march, as before the tapped march existed
+    // (a second instance made LLVM call it out of line).
+    #[inline(always)]
     fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
         let n = self.lights.len();
         if n == 0 {
@@ -55,8 +57,9 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        self.last_light = ((r.u0 * n as f32) as usize).min(n - 1);
-        let light = &self.lights[self.last_light];
+        let j = ((r.u0 * n as f32) as usize).min(n - 1);
+        self.last_light = j;
+        let light = &self.lights[j];
         let ls = light.sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
@@ -92,21 +95,20 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     shadow_step: f32,
     s: &Sampler,
 ) -> VolumeResult {
-    integrate_with(
+    let mut src = SingleScatter {
         medium,
         lights,
-        occluded,
-        ray,
-        tmax,
-        step,
         shadow_step,
-        s,
-        None,
-    )
+        occluded,
+        last_light: usize::MAX,
+    };
+    march(medium, ray, tmax, step, s, &mut src)
 }
 
-/// As `integrate`, feeding a pixel's light groups and deep samples.
+/// As `integrate`, feeding a pixel's light groups and deep samples (kept
+/// out of line: the plain march stays as small as it was).
 #[allow(clippy::too_many_arguments)]
+#[inline(never)]
 pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
     medium: &Medium,
     lights: &[Light],
@@ -116,24 +118,15 @@ pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
     step: f32,
     shadow_step: f32,
     s: &Sampler,
-    ex: Option<Taps>,
+    (ex, setup): Taps,
 ) -> VolumeResult {
-    let mut src = SingleScatter {
+    let inner = SingleScatter {
         medium,
         lights,
         shadow_step,
         occluded,
         last_light: usize::MAX,
     };
-    match ex {
-        None => march(medium, ray, tmax, step, s, &mut src),
-        Some((ex, setup)) => {
-            let mut t = super::Tapped {
-                inner: src,
-                ex,
-                setup,
-            };
-            march(medium, ray, tmax, step, s, &mut t)
-        }
-    }
+    let mut t = super::Tapped { inner, ex, setup };
+    march(medium, ray, tmax, step, s, &mut t)
 }

@@ -413,17 +413,29 @@ pub fn li_within_with(
                 Some(t) => emission::integrate_with(&prep.medium, ray, tmax, it.step, s, t),
             },
             IntegratorKind::Volpath => unreachable!("volpath returned above"),
-            IntegratorKind::Single => single::integrate_with(
-                &prep.medium,
-                &prep.lights,
-                occluded,
-                ray,
-                tmax,
-                it.step,
-                it.shadow_step(),
-                s,
-                taps,
-            ),
+            IntegratorKind::Single => match taps {
+                None => single::integrate(
+                    &prep.medium,
+                    &prep.lights,
+                    occluded,
+                    ray,
+                    tmax,
+                    it.step,
+                    it.shadow_step(),
+                    s,
+                ),
+                Some(t) => single::integrate_with(
+                    &prep.medium,
+                    &prep.lights,
+                    occluded,
+                    ray,
+                    tmax,
+                    it.step,
+                    it.shadow_step(),
+                    s,
+                    t,
+                ),
+            },
         }
     };
     let mut out = AovSample::empty();

@@ -545,7 +545,7 @@ impl Medium {
     }
 
     /// Lve at a world point, summed over regions.
-    #[inline]
+    #[inline(always)]
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
         if !self.emissive {
