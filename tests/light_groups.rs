@@ -238,3 +238,58 @@ fn light_names_default_and_bad_groups_are_refused() {
         .to_string();
     assert!(err.contains("bogus"), "{err}");
 }
+
+/// UsdLux lights keep their prim names as light names and groups; a USD
+/// mesh is a Cryptomatte object by its prim path.
+#[test]
+fn usd_lights_keep_their_prim_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let stage = r#"#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1
+)
+def Xform "World" {
+    def Mesh "Quad" {
+        point3f[] points = [(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)]
+        int[] faceVertexCounts = [4]
+        int[] faceVertexIndices = [0, 1, 2, 3]
+    }
+    def SphereLight "Key" {
+        float inputs:intensity = 50
+        double3 xformOp:translate = (0, 0, 2)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+    def SphereLight "Rim" {
+        float inputs:intensity = 20
+        double3 xformOp:translate = (1, 1, -2)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+}
+def Scope "Render" {
+    def RenderSettings "Settings" {
+        uniform int2 resolution = (8, 8)
+        custom int murk:spp = 1
+    }
+}
+"#;
+    let p = dir.path().join("s.usda");
+    std::fs::write(&p, stage).unwrap();
+    let out = dir.path().join("s.exr");
+    let (code, _, err) = common::run_murk(&[
+        "render",
+        p.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--light-groups",
+        "--cryptomatte",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let img = read_exr(&out).unwrap();
+    assert_groups_sum(&img, &["surface"], &["Key", "Rim"]);
+    let manifest = img
+        .attributes
+        .iter()
+        .find(|(k, v)| k.ends_with("/manifest") && v.contains("/World/Quad"));
+    assert!(manifest.is_some(), "{:?}", img.attributes);
+}
