@@ -33,7 +33,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// Render a scene file (or a .vdb/.raw/.gltf/.glb directly) to a layered OpenEXR.
-    Render(render::RenderArgs),
+    Render(Box<render::RenderArgs>),
     /// Describe a .vdb, .raw, .gltf, .glb, .obj file or a USD stage.
     Info(info::InfoArgs),
     /// Convert .vdb → .raw (+ .raw.json sidecar), .raw → .vdb, .vdb (sequence) or .toml → .usda.
@@ -71,7 +71,7 @@ pub fn main() -> i32 {
 
 fn run(cli: Cli) -> Result<i32> {
     match cli.command {
-        Command::Render(a) => render::run(a),
+        Command::Render(a) => render::run(*a),
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Diff(a) => diff::run(a),

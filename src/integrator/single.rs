@@ -40,10 +40,14 @@ pub struct SingleScatter<'a, O> {
     pub shadow_step: f32,
     /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
     pub occluded: O,
+    /// The light the last step drew (light groups).
+    pub last_light: usize,
 }
 
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
-    #[inline]
+    // Always inlined into the march, as before the tapped march existed
+    // (a second instance made LLVM call it out of line).
+    #[inline(always)]
     fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
         let n = self.lights.len();
         if n == 0 {
@@ -53,7 +57,9 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let light = &self.lights[((r.u0 * n as f32) as usize).min(n - 1)];
+        let j = ((r.u0 * n as f32) as usize).min(n - 1);
+        self.last_light = j;
+        let light = &self.lights[j];
         let ls = light.sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
@@ -64,7 +70,18 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         // Delta lights: pdf 1; the uniform light choice weighs by n.
         (ss * phase * ls.li * tr * n as f32, 1)
     }
+
+    #[inline]
+    fn light(&self) -> usize {
+        self.last_light
+    }
 }
+
+/// A pixel's extra outputs and their setup, for the march to feed.
+pub type Taps<'a> = (
+    &'a mut crate::render::extras::PixelExtras,
+    &'a crate::render::extras::ExtrasSetup,
+);
 
 /// Single-scattering integration of `ray` (unit direction) over `[0, tmax]`.
 #[allow(clippy::too_many_arguments)]
@@ -83,6 +100,33 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
         lights,
         shadow_step,
         occluded,
+        last_light: usize::MAX,
     };
     march(medium, ray, tmax, step, s, &mut src)
+}
+
+/// As `integrate`, feeding a pixel's light groups and deep samples (kept
+/// out of line: the plain march stays as small as it was).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: O,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    shadow_step: f32,
+    s: &Sampler,
+    (ex, setup): Taps,
+) -> VolumeResult {
+    let inner = SingleScatter {
+        medium,
+        lights,
+        shadow_step,
+        occluded,
+        last_light: usize::MAX,
+    };
+    let mut t = super::Tapped { inner, ex, setup };
+    march(medium, ray, tmax, step, s, &mut t)
 }

@@ -402,7 +402,14 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         hash = fnv1a(hash, &r.layer_bytes(id)?);
     }
     let mut lights: Vec<LightSettings> = Vec::new();
+    let mut light_names = Vec::new();
     for l in &info.lights {
+        // A UsdLux light keeps its prim name (light groups).
+        let name = l.path.rsplit('/').next().filter(|n| !n.is_empty());
+        light_names.push(crate::scene::LightName {
+            name: name.map(str::to_string),
+            group: None,
+        });
         let mut l = l.clone();
         dome::load_map(&mut l, &mut hash)?;
         crate::light::validate(&l.light, &l.path).map_err(|e| r.err(&l.path, e.to_string()))?;
@@ -502,10 +509,9 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
     let scene = Scene {
         camera,
         film: FilmSettings {
-            width,
-            height,
             spp: rs.spp.unwrap_or(16),
             seed: rs.seed.unwrap_or(0),
+            ..FilmSettings::new(width, height)
         },
         integrator,
         background: BackgroundSettings {
@@ -513,6 +519,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         },
         volumes,
         lights,
+        light_names,
         meshes,
         hash,
         warnings: info.warnings.clone(),

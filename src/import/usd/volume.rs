@@ -366,6 +366,8 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
     let density = v.fields.iter().find(|f| f.role == "density");
     let world = density.map_or(v.world_m, |f| f.world_m);
     let mut entry = VolumeEntry {
+        // Cryptomatte names a USD volume by its prim path.
+        name: Some(v.path.clone()),
         kind: match mv.kind.as_str() {
             "homogeneous" => VolumeKind::Homogeneous,
             "exponential" => VolumeKind::Exponential,
