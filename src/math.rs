@@ -93,9 +93,11 @@ impl Bounds3 {
         let inv = ray.d.recip();
         let ta = (self.min - ray.o) * inv;
         let tb = (self.max - ray.o) * inv;
-        // NaN (0·∞ for a ray in a face plane) is dropped by min/max below.
-        let t_near = ta.min(tb);
-        let t_far = ta.max(tb);
+        // 0·∞ (a ray lying in a face plane, parallel to it) is NaN: that axis
+        // does not bound the ray (SIMD min/max would keep the NaN, or an ∞).
+        let nan = ta.is_nan_mask() | tb.is_nan_mask();
+        let t_near = Vec3A::select(nan, Vec3A::NEG_INFINITY, ta.min(tb));
+        let t_far = Vec3A::select(nan, Vec3A::INFINITY, ta.max(tb));
         let t0 = tmin.max(t_near.max_element());
         let t1 = tmax.min(t_far.min_element());
         if t0 <= t1 {
@@ -112,8 +114,31 @@ pub fn luminance(c: Vec3A) -> f32 {
     0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z
 }
 
-/// `exp` per channel.
+/// `exp` per channel; grey input (equal channels: a grey medium's τ, or 0)
+/// takes one `exp`, with the same bits as three.
 #[inline]
 pub fn exp3(v: Vec3A) -> Vec3A {
+    if v.x == v.y && v.y == v.z {
+        return Vec3A::splat(v.x.exp());
+    }
     Vec3A::new(v.x.exp(), v.y.exp(), v.z.exp())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A ray in a face plane, parallel to it, is inside along that axis:
+    /// the range comes from the other axes, finite (was ∞ through a NaN).
+    #[test]
+    fn ray_in_a_face_plane_is_clipped_by_the_other_axes() {
+        let b = Bounds3::new(Vec3A::ZERO, Vec3A::new(6.0, 0.1, 6.0));
+        for o in [Vec3A::new(5.9, 0.0, 6.0), Vec3A::new(0.0, 0.0, 0.0)] {
+            let r = Ray::new(o, Vec3A::Y);
+            let (t0, t1) = b.intersect(&r, 0.0, f32::INFINITY).unwrap();
+            assert_eq!((t0, t1), (0.0, 0.1), "{o}");
+        }
+        let r = Ray::new(Vec3A::new(7.0, 0.0, 6.0), Vec3A::Y);
+        assert!(b.intersect(&r, 0.0, f32::INFINITY).is_none());
+    }
 }

@@ -104,7 +104,7 @@ pub fn march<S: Source>(
     let mut lv = Rgb::ZERO;
     let mut scatter = Rgb::ZERO;
     let mut t_prev = t0;
-    let mray = MediumRay::new(medium, ray);
+    let mut mray = MediumRay::new(medium, ray);
     // Where the next non-empty stretch of the medium starts.
     let mut next_dense = mray.next_nonempty(t0, t1);
     for i in 0..n {
@@ -132,7 +132,9 @@ pub fn march<S: Source>(
         }
         if !empty {
             let p = ray.at(t);
-            lv += tr * medium.lve(p);
+            if medium.emissive {
+                lv += tr * medium.lve(p);
+            }
             // Monomorphic: the emission integrator's source is a constant zero.
             let (ld, rays) = source.scatter(p, ray.d, &r);
             scatter += tr * ld;

@@ -22,6 +22,8 @@ pub struct MajorantGrid {
     /// cell coordinates.
     to_cell: Affine3A,
     dims: [i32; 3],
+    /// Voxels per cell edge.
+    cell: i32,
     max: Vec<f32>,
 }
 
@@ -65,12 +67,33 @@ impl MajorantGrid {
         let o = Vec3::new(origin[0] as f32, origin[1] as f32, origin[2] as f32);
         let to_cell =
             Affine3A::from_scale(Vec3::splat(1.0 / cell as f32)) * Affine3A::from_translation(-o);
-        MajorantGrid { to_cell, dims, max }
+        MajorantGrid {
+            to_cell,
+            dims,
+            cell,
+            max,
+        }
     }
 
     /// Fraction of cells that are empty (for `murk info` and benchmarks).
     pub fn empty_fraction(&self) -> f32 {
         self.max.iter().filter(|v| **v == 0.0).count() as f32 / self.max.len().max(1) as f32
+    }
+
+    /// Cells along each axis.
+    pub fn dims(&self) -> [i32; 3] {
+        self.dims
+    }
+
+    /// Voxels per cell edge.
+    pub fn cell_voxels(&self) -> i32 {
+        self.cell
+    }
+
+    /// The largest density any lookup in cell (x, y, z) can return.
+    #[inline]
+    pub fn cell_max(&self, c: [i32; 3]) -> f32 {
+        self.max[((c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]) as usize]
     }
 
     /// Lookup space → continuous cell coordinates.
@@ -81,7 +104,28 @@ impl MajorantGrid {
     /// The first `t' ≥ t` before `tend` where the cell-space ray `cr` enters a
     /// non-empty cell (∞ when none): density is exactly 0 on `[t, t')`.
     pub fn next_nonempty(&self, cr: &Ray, t: f32, tend: f32) -> f32 {
-        let mut dda = Dda::new(self, cr, t);
+        self.scan(&mut Dda::new(self, cr, t), t, tend)
+    }
+
+    /// `next_nonempty` continuing a DDA left by an earlier call on the same
+    /// ray at a smaller `t` (or just made at `t`): a march's repeated queries
+    /// walk each cell once instead of restarting from the ray's start cell.
+    /// The padded majorant makes the ulp-level differences of accumulated
+    /// cell exits harmless: density is exactly 0 a voxel beyond any cell.
+    #[inline]
+    pub fn next_nonempty_from(&self, dda: &mut Dda, t: f32, tend: f32) -> f32 {
+        while dda.exit() <= t {
+            if !dda.advance(self) {
+                break;
+            }
+        }
+        self.scan(dda, t, tend)
+    }
+
+    /// From the DDA's cell on: `t` if it is non-empty, else where the first
+    /// non-empty cell before `tend` starts (∞ when none).
+    #[inline]
+    fn scan(&self, dda: &mut Dda, t: f32, tend: f32) -> f32 {
         let mut t_cur = t;
         loop {
             if self.max[dda.index(self)] != 0.0 {
@@ -92,7 +136,9 @@ impl MajorantGrid {
                 return f32::INFINITY;
             }
             t_cur = t_cur.max(exit);
-            dda.advance(self);
+            if !dda.advance(self) {
+                return f32::INFINITY;
+            }
         }
     }
 
@@ -146,7 +192,8 @@ impl MajorantGrid {
 
 /// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells
 /// extend to infinity, as lookups outside the grid clamp into them.
-struct Dda {
+#[derive(Clone, Copy, Debug)]
+pub struct Dda {
     ci: [i32; 3],
     t_next: [f32; 3],
     delta: [f32; 3],
@@ -154,9 +201,10 @@ struct Dda {
 }
 
 impl Dda {
+    /// The DDA of the cell-space ray `cr` from `t`.
     #[inline]
     #[allow(clippy::needless_range_loop)]
-    fn new(g: &MajorantGrid, cr: &Ray, t: f32) -> Dda {
+    pub fn new(g: &MajorantGrid, cr: &Ray, t: f32) -> Dda {
         let c = cr.at(t).floor();
         let mut dda = Dda {
             ci: [c.x as i32, c.y as i32, c.z as i32],
@@ -208,12 +256,13 @@ impl Dda {
         self.t_next[self.axis()]
     }
 
-    /// Step into the next cell along the ray (a no-op past the last one).
+    /// Step into the next cell along the ray; false (and no move) past the
+    /// last one.
     #[inline]
-    fn advance(&mut self, g: &MajorantGrid) {
+    fn advance(&mut self, g: &MajorantGrid) -> bool {
         let a = self.axis();
         if self.t_next[a] == f32::INFINITY {
-            return;
+            return false;
         }
         self.ci[a] += self.stepv[a];
         let border = if self.stepv[a] > 0 { g.dims[a] - 1 } else { 0 };
@@ -222,5 +271,6 @@ impl Dda {
         } else {
             self.t_next[a] + self.delta[a]
         };
+        true
     }
 }

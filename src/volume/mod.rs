@@ -227,6 +227,33 @@ impl PreparedRegion {
         }
     }
 
+    /// `next_nonempty_in` for a march's increasing `a`, keeping the DDA in
+    /// `dda` (made on the first call) across calls on the same ray.
+    #[inline]
+    pub fn next_nonempty_kept(
+        &self,
+        cell_ray: &Ray,
+        dda: &mut Option<majorant::Dda>,
+        a: f32,
+        b: f32,
+    ) -> f32 {
+        if self.region.emission.is_some() {
+            return a;
+        }
+        match &self.majorant {
+            Some(m) => {
+                let d = dda.get_or_insert_with(|| majorant::Dda::new(m, cell_ray, a));
+                let t_ne = m.next_nonempty_from(d, a, b);
+                if t_ne > b {
+                    f32::INFINITY
+                } else {
+                    t_ne
+                }
+            }
+            None => a,
+        }
+    }
+
     /// Density at a world-space point.
     #[inline]
     pub fn density(&self, p: Vec3A) -> f32 {
@@ -333,6 +360,8 @@ pub fn march_plain(
 pub struct Medium {
     pub regions: Vec<PreparedRegion>,
     pub bounds: Option<Bounds3>,
+    /// Some region emits (`le ≠ 0`): otherwise the march skips `lve`.
+    pub emissive: bool,
 }
 
 impl Medium {
@@ -342,7 +371,12 @@ impl Medium {
             .iter()
             .map(|r| r.region.world_bounds())
             .reduce(|a, b| a.union(&b));
-        Medium { regions, bounds }
+        let emissive = regions.iter().any(|r| r.region.le != Rgb::ZERO);
+        Medium {
+            regions,
+            bounds,
+            emissive,
+        }
     }
 
     pub fn is_empty(&self) -> bool {

@@ -4,6 +4,7 @@
 //! corresponding `Medium` method returns for the same world ray.
 
 use crate::math::Ray;
+use crate::volume::majorant::Dda;
 use crate::volume::{Medium, PreparedRegion};
 use crate::Rgb;
 
@@ -20,6 +21,8 @@ struct RegionRay {
     t0: f32,
     t1: f32,
     hit: bool,
+    /// The empty-space DDA, kept across `next_nonempty` calls.
+    dda: Option<Dda>,
 }
 
 const NONE: RegionRay = RegionRay {
@@ -34,6 +37,7 @@ const NONE: RegionRay = RegionRay {
     t0: 0.0,
     t1: 0.0,
     hit: false,
+    dda: None,
 };
 
 pub struct MediumRay<'a> {
@@ -58,6 +62,7 @@ impl<'a> MediumRay<'a> {
                         t0,
                         t1,
                         hit: true,
+                        dda: None,
                     };
                 }
             }
@@ -98,19 +103,23 @@ impl<'a> MediumRay<'a> {
         tau
     }
 
-    /// `Medium::next_nonempty` from `t` to `tmax`.
+    /// `Medium::next_nonempty` from `t` to `tmax`, for `t` increasing from
+    /// call to call (each region's DDA continues where the last call left it).
     #[inline]
-    pub fn next_nonempty(&self, t: f32, tmax: f32) -> f32 {
+    pub fn next_nonempty(&mut self, t: f32, tmax: f32) -> f32 {
         if self.slow {
             return self.medium.next_nonempty(&self.ray, t, tmax);
         }
         let mut best = f32::INFINITY;
-        for (r, rr) in self.each() {
+        for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {
+            if !rr.hit {
+                continue;
+            }
             let (a, b) = (t.max(rr.t0), tmax.min(rr.t1));
             if a > b {
                 continue;
             }
-            best = best.min(r.next_nonempty_in(&rr.cell, a, b));
+            best = best.min(r.next_nonempty_kept(&rr.cell, &mut rr.dda, a, b));
             if best <= t {
                 return t;
             }
