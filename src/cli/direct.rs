@@ -193,6 +193,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         height: DIRECT_HEIGHT,
         spp: 16,
         seed: 0,
+        sampler: Default::default(),
     };
     let camera = frame_camera(&extent, a.view.unwrap_or_default(), DIRECT_FOV);
     let scattering = sigma_s.iter().any(|s| *s > 0.0);
@@ -298,6 +299,7 @@ mod tests {
             height: 48,
             spp: 1,
             seed: 0,
+            sampler: Default::default(),
         };
         for view in [View::Front, View::Side, View::Top, View::Persp] {
             let s = frame_camera(&b, view, 40.0);

@@ -13,7 +13,7 @@ pub mod surface;
 use glam::Vec3A;
 
 use crate::math::{exp3, luminance, Ray};
-use crate::sampler::Sampler;
+use crate::sampler::{dim, Sampler};
 use crate::volume::{Medium, MediumRay};
 use crate::Rgb;
 
@@ -46,20 +46,49 @@ impl VolumeResult {
 pub const RR_THRESHOLD: f32 = 1e-3;
 pub const RR_CONTINUE: f32 = 0.5;
 
-/// Sampler dimensions of the march: 0–1 are the camera jitter, then the
-/// march offset, the last segment's τ offset, and four per step.
-pub const DIM_OFFSET: u64 = 2;
-pub const DIM_LAST_TAU: u64 = 3;
-pub const DIM_STEP0: u64 = 8;
-pub const DIMS_PER_STEP: u64 = 4;
+/// One march step's random numbers, read lazily by key (`sampler::dim`):
+/// a number a step does not need (roulette above the threshold, the light
+/// choice with one light, the shadow offset of a cached shadow) costs nothing,
+/// and the others do not move.
+#[derive(Clone, Copy)]
+pub struct StepRandom<'a> {
+    s: &'a Sampler,
+    block: u64,
+    i: u32,
+}
 
-/// Per-step random numbers: τ offset, roulette, and two for the source term.
-#[derive(Clone, Copy, Debug)]
-pub struct StepRandom {
-    pub tau: f32,
-    pub roulette: f32,
-    pub u0: f32,
-    pub u1: f32,
+impl<'a> StepRandom<'a> {
+    pub fn new(s: &'a Sampler, block: u64, i: u32) -> Self {
+        StepRandom { s, block, i }
+    }
+
+    #[inline]
+    fn get(&self, k: u64) -> f32 {
+        self.s.get(dim::step(self.block, self.i, k))
+    }
+
+    /// The τ offset of the segment ending at this step.
+    #[inline]
+    pub fn tau(&self) -> f32 {
+        self.get(dim::STEP_TAU)
+    }
+
+    #[inline]
+    pub fn roulette(&self) -> f32 {
+        self.get(dim::STEP_ROULETTE)
+    }
+
+    /// Picks the light.
+    #[inline]
+    pub fn light(&self) -> f32 {
+        self.get(dim::STEP_LIGHT)
+    }
+
+    /// The shadow ray's march offset.
+    #[inline]
+    pub fn shadow(&self) -> f32 {
+        self.get(dim::STEP_SHADOW)
+    }
 }
 
 /// The per-step source term: called at sample point `p` with the camera-ray
@@ -97,7 +126,7 @@ pub fn march<S: Source>(
     }
     let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
     let dt = (t1 - t0) / n as f32;
-    let u = s.get(DIM_OFFSET);
+    let u = s.get(dim::MARCH_OFFSET);
     let at = |i: u32| t0 + (u + i as f32) * dt;
     let mut out = VolumeResult::VACUUM;
     let mut tr = Rgb::ONE;
@@ -109,20 +138,14 @@ pub fn march<S: Source>(
     let mut next_dense = mray.next_nonempty(t0, t1);
     for i in 0..n {
         let t = at(i);
-        let base = DIM_STEP0 + i as u64 * DIMS_PER_STEP;
-        let r = StepRandom {
-            tau: s.get(base),
-            roulette: s.get(base + 1),
-            u0: s.get(base + 2),
-            u1: s.get(base + 3),
-        };
+        let r = StepRandom::new(s, dim::block(0), i);
         let empty = t < next_dense;
         if !empty {
-            tr *= exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau));
+            tr *= exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau()));
             out.steps += 1;
         }
         if luminance(tr) < RR_THRESHOLD {
-            if r.roulette > RR_CONTINUE {
+            if r.roulette() > RR_CONTINUE {
                 out.tr = Rgb::ZERO;
                 out.emission = lv * dt;
                 out.scatter = scatter * dt;
@@ -145,7 +168,7 @@ pub fn march<S: Source>(
     }
     // The stretch from the last sample to the exit (see above).
     if t_prev < t1 && next_dense < t1 {
-        tr *= exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
+        tr *= exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(dim::LAST_TAU)));
     }
     out.tr = tr;
     out.emission = lv * dt;

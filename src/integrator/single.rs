@@ -53,12 +53,23 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let light = &self.lights[((r.u0 * n as f32) as usize).min(n - 1)];
-        let ls = light.sample_li(p);
+        let j = if n == 1 {
+            0
+        } else {
+            ((r.light() * n as f32) as usize).min(n - 1)
+        };
+        let ls = self.lights[j].sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let tr = light_transmittance(self.medium, &self.occluded, p, &ls, self.shadow_step, r.u1);
+        let tr = light_transmittance(
+            self.medium,
+            &self.occluded,
+            p,
+            &ls,
+            self.shadow_step,
+            r.shadow(),
+        );
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
         let phase = self.medium.phase(p, dir.dot(ls.wi));
         // Delta lights: pdf 1; the uniform light choice weighs by n.

@@ -14,9 +14,6 @@ use crate::sampler::Sampler;
 use crate::volume::Medium;
 use crate::Rgb;
 
-/// Sampler dimensions of the surface shadow rays (far from the march's).
-pub const DIM_SURFACE: u64 = 1 << 40;
-
 /// Outgoing radiance of a Lambertian surface of `albedo` at `hit`, seen
 /// along `wo_dir` (the camera ray's direction): Σ (ρ/π)·Li·|cos θi|·Tr.
 #[allow(clippy::too_many_arguments)]
@@ -52,7 +49,7 @@ pub fn lambertian<O: Fn(&Ray, f32) -> bool>(
             hit.p,
             &ls,
             shadow_step,
-            s.get(DIM_SURFACE + j as u64),
+            s.get(crate::sampler::dim::SURFACE + j as u64),
         );
         rays += 1;
         l += albedo * FRAC_1_PI * ls.li * cos * tr;

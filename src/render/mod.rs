@@ -12,7 +12,7 @@ use crate::film::{Aov, AovSample, Film, PixelAccumulator};
 use crate::integrator::{emission, single, surface, VolumeResult};
 use crate::light::Light;
 use crate::math::Ray;
-use crate::sampler::Sampler;
+use crate::sampler::{Sampler, SamplerKind};
 use crate::scene::{IntegratorKind, IntegratorSettings, Material, Scene};
 use crate::volume::Medium;
 use crate::Rgb;
@@ -29,6 +29,8 @@ pub struct Prepared {
     pub background: Rgb,
     pub width: u32,
     pub height: u32,
+    /// `[film] sampler`: stratified or independent pixel samples.
+    pub sampler: SamplerKind,
     pub hash: u64,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
@@ -57,6 +59,7 @@ impl Prepared {
             background: Rgb::from(scene.background.radiance),
             width: scene.film.width,
             height: scene.film.height,
+            sampler: scene.film.sampler,
             hash: scene.hash,
             dipole: None,
         };
@@ -170,7 +173,7 @@ pub fn render(
                 for x in tx0..tx1 {
                     let mut acc = PixelAccumulator::default();
                     for i in 0..rs.spp {
-                        let mut s = Sampler::new(rs.seed, x, y, i);
+                        let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
                         let (sample, v) = sample_pixel(prep, x, y, &mut s);
                         acc.add(&sample);
                         stats.steps += v.steps as u64;

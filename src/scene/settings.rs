@@ -65,6 +65,9 @@ pub struct FilmSettings {
     /// Seed of every random number of the render (`--seed` overrides it).
     #[serde(default)]
     pub seed: u64,
+    /// `"stratified"` (default) or `"independent"` random numbers.
+    #[serde(default)]
+    pub sampler: crate::sampler::SamplerKind,
 }
 
 fn default_spp() -> u32 {
