@@ -7,6 +7,7 @@
 
 pub mod dipole;
 pub mod emission;
+pub mod shadow_cache;
 pub mod single;
 pub mod surface;
 

@@ -4,6 +4,7 @@
 
 use glam::Vec3A;
 
+use super::shadow_cache::ShadowCache;
 use super::{march, Source, StepRandom, VolumeResult};
 use crate::light::{Light, LightSample};
 use crate::math::{exp3, Ray};
@@ -38,6 +39,8 @@ pub struct SingleScatter<'a, O> {
     pub medium: &'a Medium,
     pub lights: &'a [Light],
     pub shadow_step: f32,
+    /// The volume part of shadow rays, where it covers the point.
+    pub cache: Option<&'a ShadowCache>,
     /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
     pub occluded: O,
 }
@@ -62,14 +65,25 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let tr = light_transmittance(
-            self.medium,
-            &self.occluded,
-            p,
-            &ls,
-            self.shadow_step,
-            r.shadow(),
-        );
+        let cached = self.cache.and_then(|c| c.tau(j, p));
+        let tr = match cached {
+            // Surfaces still shadow exactly; the cache holds the volume part.
+            Some(tau) => {
+                if (self.occluded)(&Ray::new(p, ls.wi), ls.dist) {
+                    Rgb::ZERO
+                } else {
+                    exp3(-tau)
+                }
+            }
+            None => light_transmittance(
+                self.medium,
+                &self.occluded,
+                p,
+                &ls,
+                self.shadow_step,
+                r.shadow(),
+            ),
+        };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
         let phase = self.medium.phase(p, dir.dot(ls.wi));
         // Delta lights: pdf 1; the uniform light choice weighs by n.
@@ -87,12 +101,14 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     tmax: f32,
     step: f32,
     shadow_step: f32,
+    cache: Option<&ShadowCache>,
     s: &Sampler,
 ) -> VolumeResult {
     let mut src = SingleScatter {
         medium,
         lights,
         shadow_step,
+        cache,
         occluded,
     };
     march(medium, ray, tmax, step, s, &mut src)

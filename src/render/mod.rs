@@ -9,6 +9,7 @@ use crate::accel::Accel;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::film::{Aov, AovSample, Film, PixelAccumulator};
+use crate::integrator::shadow_cache::ShadowCache;
 use crate::integrator::{emission, single, surface, VolumeResult};
 use crate::light::Light;
 use crate::math::Ray;
@@ -32,6 +33,9 @@ pub struct Prepared {
     /// `[film] sampler`: stratified or independent pixel samples.
     pub sampler: SamplerKind,
     pub hash: u64,
+    /// Transmittance towards each light for single scattering's shadow rays
+    /// (`[integrator] shadow_cache`; None when off or nothing to cache).
+    pub shadow_cache: Option<ShadowCache>,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
 }
@@ -61,8 +65,13 @@ impl Prepared {
             height: scene.film.height,
             sampler: scene.film.sampler,
             hash: scene.hash,
+            shadow_cache: None,
             dipole: None,
         };
+        if scene.integrator.kind == IntegratorKind::Single && scene.integrator.shadow_cache {
+            prep.shadow_cache =
+                ShadowCache::build(&prep.medium, &prep.lights, scene.integrator.shadow_step());
+        }
         prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
         Ok(prep)
     }
@@ -236,6 +245,7 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                 tmax,
                 it.step,
                 it.shadow_step(),
+                prep.shadow_cache.as_ref(),
                 s,
             ),
         }

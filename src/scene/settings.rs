@@ -119,6 +119,10 @@ pub struct IntegratorSettings {
     /// from the translucent meshes' mean free path).
     #[serde(default)]
     pub min_sample_distance: Option<f32>,
+    /// Single scattering reads the volume part of each shadow ray from a
+    /// per-light transmittance cache built at prepare time.
+    #[serde(default = "default_shadow_cache")]
+    pub shadow_cache: bool,
 }
 
 fn default_step() -> f32 {
@@ -126,6 +130,9 @@ fn default_step() -> f32 {
 }
 fn default_max_error() -> f32 {
     0.05
+}
+fn default_shadow_cache() -> bool {
+    true
 }
 
 impl Default for IntegratorSettings {
@@ -136,6 +143,7 @@ impl Default for IntegratorSettings {
             shadow_step: None,
             max_error: default_max_error(),
             min_sample_distance: None,
+            shadow_cache: default_shadow_cache(),
         }
     }
 }
