@@ -83,7 +83,7 @@ pub mod dim {
 }
 
 /// `[film] sampler`.
-#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum SamplerKind {
     /// Shuffled, Owen-scrambled Sobol (the module doc).

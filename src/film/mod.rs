@@ -9,22 +9,28 @@ use crate::Rgb;
 /// colour, so that no AOV can drift from the beauty.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct AovSample {
-    /// Final radiance: `surface + emission + single_scatter + subsurface`,
+    /// Final radiance: `surface + emission + single_scatter +
+    /// multiple_scatter + subsurface`,
     /// plus the transmitted background.
     pub beauty: Rgb,
     /// Camera-ray transmittance from the eye to the first surface (or out).
     pub transmittance: Rgb,
     /// Emission-only volume term (pbrt's `Lv·Δ` of the emission integrator).
     pub emission: Rgb,
-    /// In-scattered direct light (single-scattering integrator).
+    /// In-scattered direct light (single-scattering integrator); volpath:
+    /// light scattered once in the medium on its way to the camera.
     pub single_scatter: Rgb,
+    /// volpath: light scattered two or more times (medium or surfaces)
+    /// after its first scattering in the medium.
+    pub multiple_scatter: Rgb,
     /// Surface radiance attenuated by the volume in front of it.
     pub surface: Rgb,
     /// Subsurface exitance Mo at the first hit (Jensen & Buhler 2002).
     pub mo: Rgb,
     /// Contribution of subsurface scattering to the beauty (attenuated).
     pub subsurface: Rgb,
-    /// Camera distance to the first surface, `f32::INFINITY` when none.
+    /// Planar depth of the first surface: its distance along the camera's
+    /// view axis (`Camera::planar_depth`), `f32::INFINITY` when none.
     pub z: f32,
     /// Coverage: 1 where the sample hits a surface, else how much of the
     /// background the volume hides, 1 − luminance(transmittance).
@@ -39,6 +45,39 @@ impl AovSample {
             ..Default::default()
         }
     }
+
+    /// Multiplies every radiance AOV by `k` (the camera's 2^exposure):
+    /// beauty, emission, single_scatter, multiple_scatter, surface, subsurface, and the
+    /// exitance Mo, which is linear in the lights like the subsurface term it
+    /// drives (so `subsurface = Ft·Fdt·Mo/π·Tr` keeps holding). Transmittance,
+    /// alpha and Z are not light and never scale. A radiance AOV added to
+    /// `AovSample` must be added here.
+    #[inline]
+    pub fn scale_radiance(&mut self, k: f32) {
+        let AovSample {
+            beauty,
+            transmittance: _,
+            emission,
+            single_scatter,
+            multiple_scatter,
+            surface,
+            mo,
+            subsurface,
+            z: _,
+            alpha: _,
+        } = self;
+        for c in [
+            beauty,
+            emission,
+            single_scatter,
+            multiple_scatter,
+            surface,
+            mo,
+            subsurface,
+        ] {
+            *c *= k;
+        }
+    }
 }
 
 /// One named output plane group. `Beauty` writes `R,G,B,A`, `Z` one channel,
@@ -49,6 +88,7 @@ pub enum Aov {
     Transmittance,
     Emission,
     SingleScatter,
+    MultipleScatter,
     Surface,
     Mo,
     Subsurface,
@@ -57,11 +97,12 @@ pub enum Aov {
 
 impl Aov {
     /// Every AOV, in the order the EXR and the contact sheet list them.
-    pub const ALL: [Aov; 8] = [
+    pub const ALL: [Aov; 9] = [
         Aov::Beauty,
         Aov::Transmittance,
         Aov::Emission,
         Aov::SingleScatter,
+        Aov::MultipleScatter,
         Aov::Surface,
         Aov::Mo,
         Aov::Subsurface,
@@ -75,6 +116,7 @@ impl Aov {
             Aov::Transmittance => "transmittance",
             Aov::Emission => "emission",
             Aov::SingleScatter => "single_scatter",
+            Aov::MultipleScatter => "multiple_scatter",
             Aov::Surface => "surface",
             Aov::Mo => "Mo",
             Aov::Subsurface => "subsurface",
@@ -161,6 +203,7 @@ impl PixelAccumulator {
         a.transmittance += s.transmittance;
         a.emission += s.emission;
         a.single_scatter += s.single_scatter;
+        a.multiple_scatter += s.multiple_scatter;
         a.surface += s.surface;
         a.mo += s.mo;
         a.subsurface += s.subsurface;
@@ -179,11 +222,48 @@ impl PixelAccumulator {
             transmittance: a.transmittance * inv,
             emission: a.emission * inv,
             single_scatter: a.single_scatter * inv,
+            multiple_scatter: a.multiple_scatter * inv,
             surface: a.surface * inv,
             mo: a.mo * inv,
             subsurface: a.subsurface * inv,
             z: a.z,
             alpha: a.alpha * inv,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Exposure scales exactly the radiance AOVs, Mo included.
+    #[test]
+    fn scale_radiance_leaves_transmittance_alpha_and_z() {
+        let c = Rgb::new(1.0, 2.0, 4.0);
+        let mut s = AovSample {
+            beauty: c,
+            transmittance: c,
+            emission: c,
+            single_scatter: c,
+            multiple_scatter: c,
+            surface: c,
+            mo: c,
+            subsurface: c,
+            z: 3.0,
+            alpha: 0.5,
+        };
+        s.scale_radiance(0.25);
+        for v in [
+            s.beauty,
+            s.emission,
+            s.single_scatter,
+            s.multiple_scatter,
+            s.surface,
+            s.mo,
+            s.subsurface,
+        ] {
+            assert_eq!(v, c * 0.25);
+        }
+        assert_eq!((s.transmittance, s.z, s.alpha), (c, 3.0, 0.5));
     }
 }

@@ -1,6 +1,7 @@
 //! Importers: each turns one file kind into IR values and nothing else.
 //! Meshes and grids are picked by file extension.
 
+pub mod envmap;
 pub mod gltf;
 pub mod obj;
 pub mod raw;
@@ -19,6 +20,9 @@ use crate::volume::Density;
 pub struct LoadedMeshes {
     pub meshes: Vec<TriangleMesh>,
     pub lights: Vec<LightSettings>,
+    /// The file's first camera (glTF), in world space.
+    pub camera: Option<gltf::GltfCamera>,
+    pub warnings: Vec<String>,
 }
 
 /// Load the file of a `[[mesh]]` entry, picked by extension, with the
@@ -43,13 +47,15 @@ pub fn load_mesh_entry(
     let mut loaded = match ext.as_str() {
         "obj" => LoadedMeshes {
             meshes: obj::load_obj(&path, &to_world)?.meshes,
-            lights: Vec::new(),
+            ..LoadedMeshes::default()
         },
         "gltf" | "glb" => {
             let g = gltf::load_gltf(&path, &to_world)?;
             LoadedMeshes {
                 meshes: g.meshes,
                 lights: g.lights,
+                camera: g.camera,
+                warnings: g.warnings,
             }
         }
         _ => {
@@ -63,14 +69,8 @@ pub fn load_mesh_entry(
         }
     };
     scene_file::hash_file(hash, &path)?;
-    // Check translucent materials here, where the file they came from is known.
-    for mesh in &loaded.meshes {
-        if let crate::scene::Material::Subsurface(s) = &mesh.material {
-            if m.material.is_none() {
-                crate::bssrdf::material::resolve(s, &mesh.material_name)
-                    .map_err(|e| e.in_file(&path))?;
-            }
-        }
+    if m.material.is_none() {
+        check_subsurface(&loaded.meshes, &path)?;
     }
     if let Some(mat) = &m.material {
         let material = mat.to_material(&format!("{field}.material"))?;
@@ -81,23 +81,54 @@ pub fn load_mesh_entry(
     Ok(loaded)
 }
 
-/// A VDB density grid (and optional emission grid) as volume-space densities
-/// with the world box that holds them. Volume space is the VDB's world space.
+/// `load_vdb_density` streamed from the file, never held whole (a dense
+/// cloud's file is most of its grid's size again); its bytes are folded
+/// into `hash` as `scene::fnv1a` over the whole file would.
+pub fn load_vdb_density_file(
+    path: &Path,
+    grid: Option<&str>,
+    hash: &mut u64,
+) -> Result<(Density, Bounds3)> {
+    hash_file_streamed(path, hash)?;
+    let g = vdb::read_grid(path, grid)?;
+    let bounds = g.world_bounds();
+    Ok((Density::Sparse(g), bounds))
+}
+
+/// Fold a file's bytes into `hash` (`scene::fnv1a`) in 1 MiB chunks.
+pub fn hash_file_streamed(path: &Path, hash: &mut u64) -> Result<()> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
+        if n == 0 {
+            return Ok(());
+        }
+        *hash = crate::scene::fnv1a(*hash, &buf[..n]);
+    }
+}
+
+/// Check the file's translucent materials where the file they came from is
+/// known, so the error names it.
+pub fn check_subsurface(meshes: &[TriangleMesh], path: &Path) -> Result<()> {
+    for mesh in meshes {
+        if let crate::scene::Material::Subsurface(s) = &mesh.material {
+            crate::bssrdf::material::resolve(s, &mesh.material_name)
+                .map_err(|e| e.in_file(path))?;
+        }
+    }
+    Ok(())
+}
+
+/// A VDB density grid as a volume-space density with the world box that
+/// holds it. Volume space is the VDB's world space.
 pub fn load_vdb_density(
     path: &Path,
     bytes: &[u8],
     grid: Option<&str>,
-    emission: Option<&str>,
-) -> Result<(Density, Option<Density>, Bounds3)> {
+) -> Result<(Density, Bounds3)> {
     let g = vdb::read_grid_from(path, bytes, grid)?;
-    let mut bounds = g.world_bounds();
-    let e = match emission {
-        Some(name) => {
-            let e = vdb::read_grid_from(path, bytes, Some(name))?;
-            bounds = bounds.union(&e.world_bounds());
-            Some(Density::Sparse(e))
-        }
-        None => None,
-    };
-    Ok((Density::Sparse(g), e, bounds))
+    let bounds = g.world_bounds();
+    Ok((Density::Sparse(g), bounds))
 }

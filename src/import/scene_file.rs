@@ -13,12 +13,13 @@ use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::*;
-use crate::volume::{Density, ExponentialDensity, Region};
+use crate::volume::{ColourGrids, Density, Emission, ExponentialDensity, Region};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SceneFile {
-    camera: CameraSettings,
+    /// May be left out when a `[[mesh]]` glTF brings a camera.
+    camera: Option<CameraSettings>,
     film: FilmSettings,
     #[serde(default)]
     integrator: IntegratorSettings,
@@ -62,8 +63,15 @@ pub struct VolumeEntry {
     /// Grids: multiplies every density value.
     #[serde(default = "one")]
     pub density_scale: f32,
-    /// VDB grids: a second grid of the same file that scales `le`.
+    /// The emission model; without one the volume emits `le × density`.
+    pub emission: Option<EmissionSettings>,
+    /// VDB grids: a second grid of the same file that scales `le` (the
+    /// older spelling of `emission = { kind = "grid", grid = ... }`).
     pub emission_grid: Option<String>,
+    /// VDB grids: a vec3 grid (`Cd`) tinting σs per channel, σt unchanged.
+    pub albedo_grid: Option<String>,
+    /// VDB grids: a vec3 grid multiplying the emission per channel.
+    pub emission_color_grid: Option<String>,
     /// Exponential: d(h) = a·e^(−b·h) along `up`.
     pub a: Option<f32>,
     pub b: Option<f32>,
@@ -230,18 +238,48 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
     }
     let mut meshes = Vec::new();
     let mut lights = file.light.clone();
+    let mut warnings = Vec::new();
+    let mut file_camera = None;
     for (i, m) in file.mesh.iter().enumerate() {
         let field = format!("mesh[{i}]");
         let loaded = crate::import::load_mesh_entry(m, &field, base, &mut hash)
             .map_err(|e| e.in_file(path))?;
         meshes.extend(loaded.meshes);
         lights.extend(loaded.lights);
+        warnings.extend(loaded.warnings);
+        file_camera = file_camera.or(loaded.camera);
     }
-    for (i, l) in lights.iter().enumerate() {
+    // Without [camera], the first glTF camera of the [[mesh]] entries.
+    let camera = match (file.camera, file_camera) {
+        (Some(c), _) => c,
+        (None, Some(c)) => {
+            c.to_camera_settings(file.film.width as f32 / file.film.height.max(1) as f32)
+        }
+        (None, None) => {
+            return Err(Error::invalid(
+                path,
+                "camera",
+                "missing: give [camera], or a [[mesh]] glTF file that has a camera",
+            ))
+        }
+    };
+    for (i, l) in lights.iter_mut().enumerate() {
+        // With radiance too, validation below reports the clash instead.
+        if let LightSettings::Environment {
+            map: Some(m),
+            radiance: None,
+            image,
+            ..
+        } = l
+        {
+            let field = format!("light[{i}].map");
+            let img = crate::import::envmap::load_envmap(&resolve(base, m), &field, &mut hash)?;
+            *image = Some(std::sync::Arc::new(img));
+        }
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
     }
     let scene = Scene {
-        camera: file.camera,
+        camera,
         film: file.film,
         integrator: file.integrator,
         background: file.background,
@@ -249,6 +287,7 @@ pub fn parse_scene(text: &str, path: &Path, base: &Path) -> Result<Scene> {
         lights,
         meshes,
         hash,
+        warnings,
     };
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)
@@ -314,6 +353,12 @@ fn load_volume(
     if v.kind != VolumeKind::Grid {
         only("density", v.density.is_some(), "non-grid")?;
         only("emission_grid", v.emission_grid.is_some(), "non-grid")?;
+        only("albedo_grid", v.albedo_grid.is_some(), "non-grid")?;
+        only(
+            "emission_color_grid",
+            v.emission_color_grid.is_some(),
+            "non-grid",
+        )?;
     }
     let extent_from_keys = || -> Result<Option<Bounds3>> {
         match (v.min, v.max) {
@@ -337,12 +382,13 @@ fn load_volume(
             )),
         }
     };
-    let (density, emission, extent) = match v.kind {
+    // `grow`: the extent is the file's default, which a glowing grid widens.
+    let (density, vdb, extent, grow) = match v.kind {
         VolumeKind::Homogeneous => {
             let ext = extent_from_keys()?.ok_or_else(|| {
                 Error::invalid(path, set("min"), "a homogeneous volume needs min and max")
             })?;
-            (Density::Constant, None, ext)
+            (Density::Constant, None, ext, false)
         }
         VolumeKind::Exponential => {
             let ext = extent_from_keys()?.ok_or_else(|| {
@@ -385,7 +431,7 @@ fn load_volume(
                 b,
                 up: up.normalize(),
             };
-            (Density::Exponential(e), None, ext)
+            (Density::Exponential(e), None, ext, false)
         }
         VolumeKind::Grid => {
             let src = v.density.as_ref().ok_or_else(|| {
@@ -395,14 +441,54 @@ fn load_volume(
                     "a grid volume needs density = { raw = ... } or { vdb = ... }",
                 )
             })?;
-            load_grid(v, src, field, path, base, hash, extent_from_keys()?)?
+            let user = extent_from_keys()?;
+            let (d, vdb, file_ext) = load_grid(v, src, field, path, base, hash)?;
+            (d, vdb, user.unwrap_or(file_ext), user.is_none())
         }
     };
     // σ(p) = scale·density(p)·σ_base: scaling the base values is the same
-    // and leaves shared grid data untouched. Le follows the density unless a
-    // separate emission grid drives it.
+    // and leaves shared grid data untouched. Le follows the density (and its
+    // scale) unless the emission model reads another grid.
     let k = v.density_scale;
-    let le_scale = if emission.is_some() { 1.0 } else { k };
+    let le = Vec3A::from(v.le);
+    let settings = match (&v.emission, &v.emission_grid) {
+        (Some(_), Some(_)) => {
+            return Err(Error::invalid(
+                path,
+                set("emission_grid"),
+                "give emission = { ... } or emission_grid, not both",
+            ))
+        }
+        (Some(e), None) => Some(e.clone()),
+        (None, Some(name)) => Some(EmissionSettings::grid(name)),
+        (None, None) => None,
+    };
+    let emission = match settings {
+        None => Emission::density(le * k),
+        Some(e) => {
+            let load = |name: &str, key: &str| -> Result<Density> {
+                match &vdb {
+                    Some(vp) => Ok(Density::Sparse(
+                        crate::import::vdb::read_grid(vp, Some(name))
+                            .map_err(|e| e.for_key(key))?,
+                    )),
+                    None => Err(Error::invalid(
+                        path,
+                        key,
+                        "grid names belong to vdb sources (a homogeneous, exponential or raw \
+                         volume takes temperature = K)",
+                    )),
+                }
+            };
+            e.to_emission(field, le, k, load).map_err(wrap)?
+        }
+    };
+    let colour = load_colour(v, vdb.as_deref(), &emission, field, path)?;
+    // A grid that glows where the density is zero widens the default extent.
+    let extent = match emission.glow_grid() {
+        Some(Density::Sparse(g)) if grow => extent.union(&g.world_bounds()),
+        _ => extent,
+    };
     Ok(Region {
         density,
         emission,
@@ -410,9 +496,55 @@ fn load_volume(
         to_world,
         sigma_a: Vec3A::from(v.sigma_a) * k,
         sigma_s: Vec3A::from(v.sigma_s) * k,
-        le: Vec3A::from(v.le) * le_scale,
         phase,
+        colour,
     })
+}
+
+/// `albedo_grid` and `emission_color_grid`: vec3 grids of the volume's VDB
+/// (`volume::colour`), the same grid read once when both name it.
+fn load_colour(
+    v: &VolumeEntry,
+    vdb: Option<&Path>,
+    emission: &Emission,
+    field: &str,
+    path: &Path,
+) -> Result<ColourGrids> {
+    let key = |k: &str| format!("{field}.{k}");
+    // A tint of nothing is a mistake, as grid emission of le = 0 is.
+    if v.albedo_grid.is_some() && v.sigma_s == [0.0; 3] {
+        return Err(Error::invalid(
+            path,
+            key("albedo_grid"),
+            "tints sigma_s, which is 0",
+        ));
+    }
+    if v.emission_color_grid.is_some() && emission.is_none() {
+        return Err(Error::invalid(
+            path,
+            key("emission_color_grid"),
+            "tints the emission, which is 0 (set le or emission)",
+        ));
+    }
+    let read = |name: &str, k: &str| match vdb {
+        Some(vp) => crate::import::vdb::read_colour_grid(vp, name, &key(k)),
+        None => Err(Error::invalid(
+            path,
+            key(k),
+            "colour grids are vec3 grids of a vdb source (density = { vdb = ... })",
+        )),
+    };
+    let albedo = v
+        .albedo_grid
+        .as_deref()
+        .map(|n| read(n, "albedo_grid"))
+        .transpose()?;
+    let emission = match (&v.emission_color_grid, &v.albedo_grid) {
+        (Some(e), Some(a)) if e == a => albedo.clone(),
+        (Some(e), _) => Some(read(e, "emission_color_grid")?),
+        (None, _) => None,
+    };
+    Ok(ColourGrids { albedo, emission })
 }
 
 fn load_grid(
@@ -422,8 +554,7 @@ fn load_grid(
     path: &Path,
     base: &Path,
     hash: &mut u64,
-    extent: Option<Bounds3>,
-) -> Result<(Density, Option<Density>, Bounds3)> {
+) -> Result<(Density, Option<PathBuf>, Bounds3)> {
     let dfield = format!("{field}.density");
     match (&src.raw, &src.vdb) {
         (Some(raw_path), None) => {
@@ -439,7 +570,7 @@ fn load_grid(
             let spec = src.spec.over(&side);
             let bytes = read_hashed(hash, &rp)?;
             let g = raw::load_raw_from(&rp, &bytes, &spec, &dfield)?;
-            let ext = extent.unwrap_or(Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max)));
+            let ext = Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max));
             Ok((Density::Dense(g.grid), None, ext))
         }
         (None, Some(vdb_path)) => {
@@ -451,14 +582,11 @@ fn load_grid(
                 ));
             }
             let vp = resolve(base, vdb_path);
-            let bytes = read_hashed(hash, &vp)?;
-            let (d, e, b) = crate::import::load_vdb_density(
-                &vp,
-                &bytes,
-                src.grid.as_deref(),
-                v.emission_grid.as_deref(),
-            )?;
-            Ok((d, e, extent.unwrap_or(b)))
+            // Streamed: the file is never held whole; the emission's grids
+            // are streamed from the same file later.
+            let (d, b) = crate::import::load_vdb_density_file(&vp, src.grid.as_deref(), hash)
+                .map_err(|e| e.for_key(&dfield))?;
+            Ok((d, Some(vp), b))
         }
         _ => Err(Error::invalid(
             path,

@@ -10,6 +10,7 @@ pub mod emission;
 pub mod shadow_cache;
 pub mod single;
 pub mod surface;
+pub mod volpath;
 
 use glam::Vec3A;
 

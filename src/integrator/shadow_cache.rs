@@ -116,12 +116,9 @@ impl Lattice {
         let m = r.majorant.as_ref()?;
         let dims = m.dims();
         let mut occupied = Vec::with_capacity(dims.iter().product::<i32>() as usize);
-        for z in 0..dims[2] {
-            for y in 0..dims[1] {
-                for x in 0..dims[0] {
-                    occupied.push(m.cell_max([x, y, z]) != 0.0);
-                }
-            }
+        // Cell indices run x fastest, as the DDA's.
+        for i in 0..dims.iter().product::<i32>() as usize {
+            occupied.push(m.cell_max(i) != 0.0);
         }
         if !occupied.iter().any(|o| *o) {
             return None;

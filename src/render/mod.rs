@@ -38,6 +38,8 @@ pub struct Prepared {
     pub shadow_cache: Option<ShadowCache>,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
+    /// The volpath integrator's tracking setup (None for other integrators).
+    pub volpath: Option<crate::integrator::volpath::VolpathState>,
 }
 
 impl Prepared {
@@ -67,20 +69,39 @@ impl Prepared {
             hash: scene.hash,
             shadow_cache: None,
             dipole: None,
+            volpath: None,
         };
         if scene.integrator.kind == IntegratorKind::Single && scene.integrator.shadow_cache {
             prep.shadow_cache =
                 ShadowCache::build(&prep.medium, &prep.lights, scene.integrator.shadow_step());
         }
-        prep.dipole = crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        prep.volpath = crate::integrator::volpath::VolpathState::prepare(scene, &prep.medium)?;
+        // MCRT subsurface needs no irradiance pre-pass.
+        if scene.uses_dipole() {
+            prep.dipole =
+                crate::integrator::dipole::DipoleState::prepare(scene, &prep, seed, prepass)?;
+        }
         Ok(prep)
+    }
+
+    /// What a camera ray leaving the scene in direction `d` sees: the
+    /// background plus every environment light.
+    #[inline]
+    pub fn background_radiance(&self, d: glam::Vec3A) -> Rgb {
+        let mut l = self.background;
+        for light in &self.lights {
+            l += light.le(d);
+        }
+        l
     }
 
     /// The AOVs this scene's render produces.
     pub fn aovs(&self) -> Vec<Aov> {
         let mut v = vec![Aov::Beauty, Aov::Transmittance, Aov::Emission];
-        if self.integrator.kind == IntegratorKind::Single {
-            v.push(Aov::SingleScatter);
+        match self.integrator.kind {
+            IntegratorKind::Single => v.push(Aov::SingleScatter),
+            IntegratorKind::Volpath => v.extend([Aov::SingleScatter, Aov::MultipleScatter]),
+            IntegratorKind::Emission => {}
         }
         if !self.accel.is_empty() {
             v.push(Aov::Surface);
@@ -88,6 +109,8 @@ impl Prepared {
         }
         if self.dipole.is_some() {
             v.push(Aov::Mo);
+            v.push(Aov::Subsurface);
+        } else if self.volpath.as_ref().is_some_and(|s| s.has_interiors()) {
             v.push(Aov::Subsurface);
         }
         v
@@ -173,6 +196,7 @@ pub fn render(
     // Each finished tile is copied into the film under a lock (a short
     // copy per tile), so memory holds one film, not a film's worth of tiles.
     let film = std::sync::Mutex::new(Film::new(prep.width, prep.height, window, prep.aovs()));
+    let k = prep.camera.exposure_scale();
     let stats = tiles
         .par_iter()
         .map(|&[tx0, tx1, ty0, ty1]| {
@@ -189,7 +213,12 @@ pub fn render(
                         stats.shadow_rays += v.shadow_rays as u64;
                     }
                     stats.samples += rs.spp as u64;
-                    out.push(acc.mean());
+                    let mut px = acc.mean();
+                    // Exposure: once per pixel, the one place it applies.
+                    if k != 1.0 {
+                        px.scale_radiance(k);
+                    }
+                    out.push(px);
                 }
             }
             {
@@ -228,6 +257,9 @@ pub fn sample_pixel(prep: &Prepared, x: u32, y: u32, s: &mut Sampler) -> (AovSam
 /// Radiance and AOVs along a camera ray, with the volume integrator's counters.
 /// Beauty = transmitted background + surface + emission + single_scatter.
 pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResult) {
+    if prep.integrator.kind == IntegratorKind::Volpath {
+        return crate::integrator::volpath::li(prep, ray, s);
+    }
     let hit = prep.accel.intersect(ray, f32::INFINITY);
     let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
     let occluded = |r: &Ray, t: f32| prep.accel.occluded(r, t);
@@ -237,6 +269,7 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
     } else {
         match it.kind {
             IntegratorKind::Emission => emission::integrate(&prep.medium, ray, tmax, it.step, s),
+            IntegratorKind::Volpath => unreachable!("volpath returned above"),
             IntegratorKind::Single => single::integrate(
                 &prep.medium,
                 &prep.lights,
@@ -282,12 +315,12 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &mut Sampler) -> (AovSample, VolumeResu
                 }
             };
             out.surface = v.tr * ls;
-            out.z = h.t;
+            out.z = prep.camera.planar_depth(ray.d, h.t);
             out.alpha = 1.0;
             out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
         }
         None => {
-            out.beauty = v.tr * prep.background + v.emission + v.scatter;
+            out.beauty = v.tr * prep.background_radiance(ray.d) + v.emission + v.scatter;
             out.alpha = 1.0 - crate::math::luminance(v.tr);
         }
     }

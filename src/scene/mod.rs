@@ -1,10 +1,12 @@
 //! The scene IR: plain, validated data, no I/O and no rendering state.
 
+pub mod emission;
 pub mod light;
 pub mod mesh;
 pub mod settings;
 
-pub use light::LightSettings;
+pub use emission::{EmissionKind, EmissionSettings};
+pub use light::{EnvImage, LightSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
 
@@ -23,6 +25,9 @@ pub struct Scene {
     /// Hash of the scene's text and of every file it references: tiles and
     /// caches from different scenes never mix.
     pub hash: u64,
+    /// What an importer read but renders otherwise than the file says
+    /// (`file: field: message`); the CLI prints each as a warning.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {
@@ -31,7 +36,30 @@ impl Scene {
         self.film.validate()?;
         self.integrator.validate()?;
         self.background.validate()?;
+        if self.integrator.kind == IntegratorKind::Volpath
+            && self.volumes.len() > VOLPATH_MAX_VOLUMES
+        {
+            return Err(crate::error::Error::setting(
+                "volume",
+                format!(
+                    "volpath renders at most {VOLPATH_MAX_VOLUMES} volumes, the scene has {}",
+                    self.volumes.len()
+                ),
+            ));
+        }
         self.validate_steps()
+    }
+
+    /// Translucent meshes are shaded with the dipole and its pre-pass (not
+    /// volpath's MCRT subsurface).
+    pub fn uses_dipole(&self) -> bool {
+        let mcrt = self.integrator.kind == IntegratorKind::Volpath
+            && self.integrator.subsurface == SubsurfaceMode::Mcrt;
+        !mcrt
+            && self
+                .meshes
+                .iter()
+                .any(|m| matches!(m.material, Material::Subsurface(_)))
     }
 
     /// A march step so small that one ray through the volumes takes more

@@ -22,8 +22,6 @@ pub struct MajorantGrid {
     /// cell coordinates.
     to_cell: Affine3A,
     dims: [i32; 3],
-    /// Voxels per cell edge.
-    cell: i32,
     max: Vec<f32>,
 }
 
@@ -67,12 +65,7 @@ impl MajorantGrid {
         let o = Vec3::new(origin[0] as f32, origin[1] as f32, origin[2] as f32);
         let to_cell =
             Affine3A::from_scale(Vec3::splat(1.0 / cell as f32)) * Affine3A::from_translation(-o);
-        MajorantGrid {
-            to_cell,
-            dims,
-            cell,
-            max,
-        }
+        MajorantGrid { to_cell, dims, max }
     }
 
     /// Fraction of cells that are empty (for `murk info` and benchmarks).
@@ -80,20 +73,15 @@ impl MajorantGrid {
         self.max.iter().filter(|v| **v == 0.0).count() as f32 / self.max.len().max(1) as f32
     }
 
-    /// Cells along each axis.
+    /// Cells along each axis (x fastest in a cell index).
     pub fn dims(&self) -> [i32; 3] {
         self.dims
     }
 
-    /// Voxels per cell edge.
-    pub fn cell_voxels(&self) -> i32 {
-        self.cell
-    }
-
-    /// The largest density any lookup in cell (x, y, z) can return.
+    /// The largest density in cell `index` (a `Dda::index`).
     #[inline]
-    pub fn cell_max(&self, c: [i32; 3]) -> f32 {
-        self.max[((c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]) as usize]
+    pub fn cell_max(&self, index: usize) -> f32 {
+        self.max[index]
     }
 
     /// Lookup space → continuous cell coordinates.
@@ -192,6 +180,7 @@ impl MajorantGrid {
 
 /// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells
 /// extend to infinity, as lookups outside the grid clamp into them.
+/// Public for the volpath trackers, which walk the same cells.
 #[derive(Clone, Copy, Debug)]
 pub struct Dda {
     ci: [i32; 3],
@@ -234,7 +223,7 @@ impl Dda {
     }
 
     #[inline]
-    fn index(&self, g: &MajorantGrid) -> usize {
+    pub fn index(&self, g: &MajorantGrid) -> usize {
         ((self.ci[2] * g.dims[1] + self.ci[1]) * g.dims[0] + self.ci[0]) as usize
     }
 
@@ -252,14 +241,14 @@ impl Dda {
 
     /// Where the ray leaves the current cell.
     #[inline]
-    fn exit(&self) -> f32 {
+    pub fn exit(&self) -> f32 {
         self.t_next[self.axis()]
     }
 
     /// Step into the next cell along the ray; false (and no move) past the
     /// last one.
     #[inline]
-    fn advance(&mut self, g: &MajorantGrid) -> bool {
+    pub fn advance(&mut self, g: &MajorantGrid) -> bool {
         let a = self.axis();
         if self.t_next[a] == f32::INFINITY {
             return false;

@@ -1,9 +1,15 @@
 //! Volume regions (lecture, "Pbrt implementation"; pbrt-v2 core/volume.h).
 //!
 //! A `Region` is pbrt's DensityRegion: the grid types only answer
-//! `density(p)`, and σa, σs, Le, phase and transform are shared. Regions are
-//! a closed enum matched in the hot loop; `Medium` is pbrt's AggregateVolume.
+//! `density(p)`, and σa, σs, phase and transform are shared; what it emits
+//! is an `Emission` (le × density, le × a grid, or a blackbody), and colour
+//! grids may tint its scattering and emission per channel (`colour`).
+//! Regions are a closed enum matched in the hot loop; `Medium` is pbrt's
+//! AggregateVolume.
 
+pub mod blackbody;
+pub mod colour;
+pub mod emission;
 pub mod exponential;
 pub mod grid;
 pub mod majorant;
@@ -18,11 +24,13 @@ use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::Rgb;
 
+pub use colour::{ColourField, ColourGrids};
+pub use emission::{BlackbodyEmission, Emission};
 pub use exponential::ExponentialDensity;
 pub use grid::DenseGrid;
 pub use majorant::MajorantGrid;
 pub use ray::MediumRay;
-pub use sparse::SparseGrid;
+pub use sparse::{SparseGrid, SparseVec3Grid};
 
 /// How density varies over a region's extent (in volume space).
 #[derive(Clone, Debug)]
@@ -102,31 +110,30 @@ impl Density {
 #[derive(Clone, Debug)]
 pub struct Region {
     pub density: Density,
-    /// Optional second grid that scales `le` instead of the density
-    /// (a VDB's `heat` or `temperature`).
-    pub emission: Option<Density>,
+    /// Emitted radiance per unit length (Lve).
+    pub emission: Emission,
     /// Extent in volume space; density is 0 outside it.
     pub extent: Bounds3,
     pub to_world: Affine3A,
     pub sigma_a: Rgb,
     pub sigma_s: Rgb,
-    /// Emitted radiance per unit length.
-    pub le: Rgb,
     pub phase: PhaseFunction,
+    /// Per-channel albedo and emission colour grids (RGB media).
+    pub colour: ColourGrids,
 }
 
 impl Region {
-    /// A homogeneous box.
+    /// A homogeneous box emitting `le` per unit length.
     pub fn homogeneous(extent: Bounds3, sigma_a: Rgb, sigma_s: Rgb, le: Rgb) -> Region {
         Region {
             density: Density::Constant,
-            emission: None,
+            emission: Emission::density(le),
             extent,
             to_world: Affine3A::IDENTITY,
             sigma_a,
             sigma_s,
-            le,
             phase: PhaseFunction::Isotropic,
+            colour: ColourGrids::default(),
         }
     }
 
@@ -137,6 +144,13 @@ impl Region {
     pub fn world_bounds(&self) -> Bounds3 {
         self.extent.transformed(&self.to_world)
     }
+}
+
+/// World → a field's lookup space, and the region's extent there.
+#[derive(Clone, Copy, Debug)]
+pub struct FieldSpace {
+    pub to_lookup: Affine3A,
+    pub extent: Bounds3,
 }
 
 /// Per-region data derived once for rendering: inverse transform and the
@@ -151,37 +165,51 @@ pub struct PreparedRegion {
     /// The extent in lookup space (index space is an axis-aligned scaling
     /// of a VDB's world space, so the box stays a box).
     pub lookup_extent: Bounds3,
-    /// World → the emission grid's lookup space, and the extent there.
-    pub to_emission: Affine3A,
-    pub emission_extent: Bounds3,
+    /// The emission's fields (`Emission::fields`): the grid or temperature,
+    /// then the intensity grid (unused slots repeat volume space).
+    pub emission_space: [FieldSpace; 2],
+    /// The emission is zero wherever the density is (majorant skipping
+    /// holds for it too).
+    pub emission_follows_density: bool,
     /// World → majorant cell coordinates (grids only).
     pub to_cell: Affine3A,
     pub sigma_t: Rgb,
     pub majorant: Option<MajorantGrid>,
+    /// The albedo colour grid (σs tint, σt unchanged) and the emission
+    /// colour grid, ready for world-point lookups.
+    pub albedo: Option<ColourField>,
+    pub emission_color: Option<ColourField>,
 }
 
 impl PreparedRegion {
     pub fn new(region: Region) -> Self {
         let to_volume = region.to_world.inverse();
         let to_lookup = region.density.lookup_space(&region.extent) * to_volume;
-        let to_emission = region
-            .emission
-            .as_ref()
-            .map_or(to_volume, |e| e.lookup_space(&region.extent) * to_volume);
         let in_space = |d: &Density| region.extent.transformed(&d.lookup_space(&region.extent));
         let lookup_extent = in_space(&region.density);
-        let emission_extent = region.emission.as_ref().map_or(region.extent, in_space);
+        let emission_space = region.emission.fields().map(|f| FieldSpace {
+            to_lookup: f.map_or(to_volume, |e| e.lookup_space(&region.extent) * to_volume),
+            extent: f.map_or(region.extent, in_space),
+        });
+        if let Emission::Blackbody(_) = region.emission {
+            // Build the colour table here, not inside the first ray.
+            std::sync::LazyLock::force(&blackbody::TABLE);
+        }
         let majorant = MajorantGrid::build(&region);
         let to_cell = majorant
             .as_ref()
             .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
+        let colour =
+            |g: &Option<SparseVec3Grid>| g.as_ref().map(|g| ColourField::new(g, to_volume));
         PreparedRegion {
+            albedo: colour(&region.colour.albedo),
+            emission_color: colour(&region.colour.emission),
             sigma_t: region.sigma_t(),
             to_volume,
             to_lookup,
             lookup_extent,
-            to_emission,
-            emission_extent,
+            emission_space,
+            emission_follows_density: region.emission.follows_density(),
             to_cell,
             majorant,
             region,
@@ -211,7 +239,7 @@ impl PreparedRegion {
     pub fn next_nonempty_in(&self, cell_ray: &Ray, a: f32, b: f32) -> f32 {
         // The majorant bounds the density only; a separate emission grid
         // may glow where the density is zero, so nothing is skipped.
-        if self.region.emission.is_some() {
+        if !self.emission_follows_density {
             return a;
         }
         match &self.majorant {
@@ -237,7 +265,7 @@ impl PreparedRegion {
         a: f32,
         b: f32,
     ) -> f32 {
-        if self.region.emission.is_some() {
+        if !self.emission_follows_density {
             return a;
         }
         match &self.majorant {
@@ -261,17 +289,101 @@ impl PreparedRegion {
         self.region.density.at_lookup(&self.lookup_extent, q)
     }
 
-    /// Emitted radiance per unit length at a world-space point.
+    /// Emission field `i` (see `emission_space`) at a world-space point.
+    #[inline(always)]
+    fn field(&self, i: usize, f: &Density, p: Vec3A) -> f32 {
+        let s = &self.emission_space[i];
+        f.at_lookup(&s.extent, s.to_lookup.transform_point3a(p))
+    }
+
+    /// σt at a world-space point (colour grids never change it).
+    #[inline]
+    pub fn sigma_t_at(&self, p: Vec3A) -> Rgb {
+        self.sigma_t * self.density(p)
+    }
+
+    /// σs at a world-space point, the albedo colour applied (`colour.rs`).
+    #[inline]
+    pub fn sigma_s_at(&self, p: Vec3A) -> Rgb {
+        self.sigma_s_given(p, self.density(p))
+    }
+
+    /// σs at `p` where the density is already known to be `d` (a tracker's
+    /// collision): one colour lookup, none without an albedo grid.
+    #[inline]
+    pub fn sigma_s_given(&self, p: Vec3A, d: f32) -> Rgb {
+        match &self.albedo {
+            None => self.region.sigma_s * d,
+            Some(_) if d == 0.0 => Rgb::ZERO,
+            Some(c) => colour::tinted_sigma_s(self.region.sigma_s, self.sigma_t, c.at(p)) * d,
+        }
+    }
+
+    /// (σa, σs) at `p` of density `d`; their sum is σt·d, coloured or not.
+    #[inline]
+    pub fn coefficients_given(&self, p: Vec3A, d: f32) -> (Rgb, Rgb) {
+        match &self.albedo {
+            None => (self.region.sigma_a * d, self.region.sigma_s * d),
+            Some(_) if d == 0.0 => (Rgb::ZERO, Rgb::ZERO),
+            Some(c) => {
+                let s = colour::tinted_sigma_s(self.region.sigma_s, self.sigma_t, c.at(p));
+                ((self.sigma_t - s) * d, s * d)
+            }
+        }
+    }
+
+    /// Single-scattering albedo σs/σt per channel at a world point (0 where
+    /// σt is 0): the base ratio, tinted by the albedo grid, ≤ 1.
+    #[inline]
+    pub fn albedo_at(&self, p: Vec3A) -> Rgb {
+        let s = match &self.albedo {
+            None => self.region.sigma_s,
+            Some(c) => {
+                if self.density(p) == 0.0 {
+                    return Rgb::ZERO;
+                }
+                colour::tinted_sigma_s(self.region.sigma_s, self.sigma_t, c.at(p))
+            }
+        };
+        let t = self.sigma_t;
+        Rgb::select(t.cmpgt(Rgb::ZERO), s / t, Rgb::ZERO)
+    }
+
+    /// Emitted radiance per unit length at a world-space point, tinted by
+    /// the emission colour grid where there is one.
     #[inline]
     pub fn lve(&self, p: Vec3A) -> Rgb {
-        if self.region.le == Rgb::ZERO {
-            return Rgb::ZERO;
+        let l = self.lve_untinted(p);
+        match &self.emission_color {
+            Some(c) if l != Rgb::ZERO => l * c.at(p),
+            _ => l,
         }
-        let d = match &self.region.emission {
-            Some(e) => e.at_lookup(&self.emission_extent, self.to_emission.transform_point3a(p)),
-            None => self.density(p),
-        };
-        self.region.le * d
+    }
+
+    /// `lve` before the emission colour.
+    #[inline(always)]
+    fn lve_untinted(&self, p: Vec3A) -> Rgb {
+        match &self.region.emission {
+            Emission::None => Rgb::ZERO,
+            Emission::Density { le } => *le * self.density(p),
+            Emission::Grid { le, grid } => *le * self.field(0, grid, p),
+            Emission::Blackbody(b) => {
+                // Weight first: outside the smoke (or flame) the temperature
+                // lookup and the table are skipped.
+                let w = match &b.intensity_grid {
+                    Some(g) => self.field(1, g, p),
+                    None => self.density(p),
+                };
+                if !(w > 0.0) {
+                    return Rgb::ZERO;
+                }
+                let t = b.scale * self.field(0, &b.temperature, p) + b.offset;
+                if !(t >= b.cutoff) {
+                    return Rgb::ZERO;
+                }
+                blackbody::TABLE.rgb(t, b.normalize) * (b.intensity * w)
+            }
+        }
     }
 
     /// Optical depth τ along `ray` (unit direction) over `[tmin, tmax]`:
@@ -360,7 +472,7 @@ pub fn march_plain(
 pub struct Medium {
     pub regions: Vec<PreparedRegion>,
     pub bounds: Option<Bounds3>,
-    /// Some region emits (`le ≠ 0`): otherwise the march skips `lve`.
+    /// Some region emits: else `lve` is zero without a lookup.
     pub emissive: bool,
 }
 
@@ -371,7 +483,7 @@ impl Medium {
             .iter()
             .map(|r| r.region.world_bounds())
             .reduce(|a, b| a.union(&b));
-        let emissive = regions.iter().any(|r| r.region.le != Rgb::ZERO);
+        let emissive = regions.iter().any(|r| !r.region.emission.is_none());
         Medium {
             regions,
             bounds,
@@ -413,7 +525,8 @@ impl Medium {
     }
 
     /// σs-weighted mix of the regions' phase functions at `p` (pbrt's
-    /// AggregateVolume::p), for cosθ between the propagation directions.
+    /// AggregateVolume::p; σs as tinted by albedo colours), for cosθ between
+    /// the propagation directions.
     #[inline]
     pub fn phase(&self, p: Vec3A, cos_theta: f32) -> f32 {
         if let [only] = self.regions.as_slice() {
@@ -421,7 +534,7 @@ impl Medium {
         }
         let (mut num, mut den) = (0.0, 0.0);
         for r in &self.regions {
-            let w = crate::math::luminance(r.region.sigma_s) * r.density(p);
+            let w = crate::math::luminance(r.sigma_s_at(p));
             if w > 0.0 {
                 num += w * r.region.phase.eval(cos_theta);
                 den += w;
@@ -439,17 +552,17 @@ impl Medium {
     pub fn sigma_t(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
         for r in &self.regions {
-            s += r.sigma_t * r.density(p);
+            s += r.sigma_t_at(p);
         }
         s
     }
 
-    /// σs at a world point, summed over regions.
+    /// σs at a world point, summed over regions (albedo colours applied).
     #[inline]
     pub fn sigma_s(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
         for r in &self.regions {
-            s += r.region.sigma_s * r.density(p);
+            s += r.sigma_s_at(p);
         }
         s
     }
@@ -458,6 +571,9 @@ impl Medium {
     #[inline]
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
+        if !self.emissive {
+            return s;
+        }
         for r in &self.regions {
             s += r.lve(p);
         }
