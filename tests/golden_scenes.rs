@@ -74,35 +74,6 @@ fn render_to(scene: &Path, seed: Option<u64>, out: &Path) -> ExrImage {
     read_exr(out).unwrap()
 }
 
-/// Goldens rendered before `Z` became planar depth (issue 9) hold the camera
-/// distance of the pixel's nearest hit in Z. For them the render's planar Z
-/// is turned back into that distance along the pixel centre's ray (exact at
-/// the centre, within the noise elsewhere) before comparing. A golden
-/// rewritten by `tools/regen-goldens` carries `murk:exposure` (written
-/// since) and fails here until it leaves this list.
-const STALE_Z: [&str; 2] = ["golden_fog_shadow", "translucent_sphere"];
-
-fn stale_z(name: &str, golden: &ExrImage) -> bool {
-    let stale = STALE_Z.contains(&name);
-    assert!(
-        !(stale && golden.attributes.contains_key("murk:exposure")),
-        "{name}.exr was regenerated with planar Z: remove it from STALE_Z"
-    );
-    stale
-}
-
-fn z_as_distance(scene: &Path, img: &mut ExrImage) {
-    let s = load_scene(scene).unwrap();
-    let cam = murk::camera::Camera::new(&s.camera, s.film.width, s.film.height);
-    let w = img.width();
-    if let Some((_, z)) = img.channels.iter_mut().find(|(c, _)| c == "Z") {
-        for (i, v) in z.iter_mut().enumerate() {
-            let d = cam.ray((i % w) as f32 + 0.5, (i / w) as f32 + 0.5).d;
-            *v /= d.dot(cam.forward());
-        }
-    }
-}
-
 fn check(name: &str, want: Verdict, r: &DiffReport, what: &str) {
     let ok = match want {
         Verdict::Fail => r.verdict == Verdict::Fail,
@@ -140,12 +111,8 @@ fn renders_match_goldens_noise_passes_and_changes_fail() {
         let s = t.settings();
         let scene = root().join(format!("scenes/{name}.toml"));
         let golden = read_exr(&root().join(format!("golden/{name}.exr"))).unwrap();
-        let stale = stale_z(&name, &golden);
 
-        let mut same = render_to(&scene, None, &dir.path().join(format!("{name}.exr")));
-        if stale {
-            z_as_distance(&scene, &mut same);
-        }
+        let same = render_to(&scene, None, &dir.path().join(format!("{name}.exr")));
         let r = diff(&golden, &same, &s).unwrap();
         eprintln!("{name}:\n{r}");
         check(&name, Verdict::Pass, &r, "committed seed");
@@ -156,9 +123,6 @@ fn renders_match_goldens_noise_passes_and_changes_fail() {
             Some(seed),
             &dir.path().join(format!("{name}.1.exr")),
         );
-        if stale {
-            z_as_distance(&scene, &mut other);
-        }
         let r = diff(&golden, &other, &s).unwrap();
         check(&name, Verdict::Pass, &r, "another seed (noise)");
 
@@ -174,8 +138,8 @@ fn renders_match_goldens_noise_passes_and_changes_fail() {
 
 /// Scenes made after pbrt-v2 say `handedness = "left"` (pbrt's LookAt) and
 /// keep their images bit for bit: rendered to half floats as
-/// `tools/regen-goldens` does, every layer equals the golden's (Z aside for
-/// the STALE_Z goldens); the same scene right-handed does not.
+/// `tools/regen-goldens` does, every layer equals the golden's; the same
+/// scene right-handed does not.
 #[test]
 fn left_handed_scenes_keep_their_golden_images_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
@@ -195,13 +159,9 @@ fn left_handed_scenes_keep_their_golden_images_bit_for_bit() {
         let mut scene = load_scene(&root().join(format!("scenes/{name}.toml"))).unwrap();
         assert_eq!(scene.camera.handedness, murk::scene::Handedness::Left);
         let golden = read_exr(&root().join(format!("golden/{name}.exr"))).unwrap();
-        let stale = stale_z(name, &golden);
         let img = render_half(&scene, &dir.path().join("h.exr"));
         assert_eq!(img.layers(), golden.layers(), "{name}");
         for (ch, want) in &golden.channels {
-            if stale && ch == "Z" {
-                continue;
-            }
             let got = img.channel(ch).unwrap();
             let same = got
                 .iter()
