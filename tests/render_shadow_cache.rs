@@ -133,24 +133,7 @@ fn surfaces_still_shadow_a_cached_medium() {
     // A constant-density 8³ grid: the cache covers it, the mesh is exact.
     let ones: Vec<u8> = (0..512).flat_map(|_| 1.0f32.to_le_bytes()).collect();
     std::fs::write(dir.path().join("fog.raw"), ones).unwrap();
-    let mut obj = String::new();
-    let (nu, nv, c, r) = (24, 12, [0.0f32, 0.7, 0.0], 0.6f32);
-    for j in 0..=nv {
-        let th = std::f32::consts::PI * j as f32 / nv as f32;
-        for i in 0..nu {
-            let ph = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
-            let (x, y, z) = (th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin());
-            obj += &format!("v {} {} {}\n", c[0] + r * x, c[1] + r * y, c[2] + r * z);
-        }
-    }
-    for j in 0..nv {
-        for i in 0..nu {
-            let a = j * nu + i + 1;
-            let b = j * nu + (i + 1) % nu + 1;
-            obj += &format!("f {} {} {}\nf {} {} {}\n", a, a + nu, b, b, a + nu, b + nu);
-        }
-    }
-    std::fs::write(dir.path().join("sphere.obj"), obj).unwrap();
+    sphere_obj(&dir.path().join("sphere.obj"), [0.0, 0.7, 0.0], 0.6);
     let text = |cache: bool| {
         format!(
             r#"

@@ -177,32 +177,6 @@ fn forward_scattering_brightens_a_medium_seen_against_the_light() {
     assert!(schlick > 2.0 * iso, "schlick {schlick} vs {iso}");
 }
 
-/// A UV sphere written as OBJ.
-fn sphere_obj(path: &std::path::Path, c: [f32; 3], r: f32) {
-    let (nu, nv) = (24, 12);
-    let mut s = String::new();
-    for j in 0..=nv {
-        let th = std::f32::consts::PI * j as f32 / nv as f32;
-        for i in 0..nu {
-            let ph = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
-            let p = [
-                c[0] + r * th.sin() * ph.cos(),
-                c[1] + r * th.cos(),
-                c[2] + r * th.sin() * ph.sin(),
-            ];
-            s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
-        }
-    }
-    for j in 0..nv {
-        for i in 0..nu {
-            let a = j * nu + i + 1;
-            let b = j * nu + (i + 1) % nu + 1;
-            s += &format!("f {} {} {}\nf {} {} {}\n", a, a + nu, b, b, a + nu, b + nu);
-        }
-    }
-    std::fs::write(path, s).unwrap();
-}
-
 #[test]
 fn a_sphere_casts_a_shadow_into_fog_and_aovs_add_up() {
     let dir = tempfile::tempdir().unwrap();

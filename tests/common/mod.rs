@@ -102,3 +102,29 @@ pub fn peer_python(modules: &str) -> Option<PathBuf> {
         skip_or_fail(&format!("{}: no python with {modules}", py.display()))
     }
 }
+
+/// A UV sphere written as OBJ.
+pub fn sphere_obj(path: &std::path::Path, c: [f32; 3], r: f32) {
+    let (nu, nv) = (24, 12);
+    let mut s = String::new();
+    for j in 0..=nv {
+        let th = std::f32::consts::PI * j as f32 / nv as f32;
+        for i in 0..nu {
+            let ph = 2.0 * std::f32::consts::PI * i as f32 / nu as f32;
+            let p = [
+                c[0] + r * th.sin() * ph.cos(),
+                c[1] + r * th.cos(),
+                c[2] + r * th.sin() * ph.sin(),
+            ];
+            s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        }
+    }
+    for j in 0..nv {
+        for i in 0..nu {
+            let a = j * nu + i + 1;
+            let b = j * nu + (i + 1) % nu + 1;
+            s += &format!("f {} {} {}\nf {} {} {}\n", a, a + nu, b, b, a + nu, b + nu);
+        }
+    }
+    std::fs::write(path, s).unwrap();
+}
