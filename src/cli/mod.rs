@@ -2,6 +2,7 @@
 //! Every error prints as one line and exits with status 2.
 
 pub mod convert;
+mod convert_usda;
 mod diff;
 pub mod direct;
 pub mod direct_mesh;
@@ -12,6 +13,7 @@ mod merge;
 mod prepass;
 mod preview;
 mod render;
+pub mod usd;
 
 use clap::{Parser, Subcommand};
 
@@ -32,9 +34,9 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene file (or a .vdb/.raw/.gltf/.glb directly) to a layered OpenEXR.
     Render(render::RenderArgs),
-    /// Describe a .vdb, .raw, .gltf, .glb or .obj file.
+    /// Describe a .vdb, .raw, .gltf, .glb, .obj file or a USD stage.
     Info(info::InfoArgs),
-    /// Convert .vdb → .raw (+ .raw.json sidecar) or .raw → .vdb.
+    /// Convert .vdb → .raw (+ .raw.json sidecar), .raw → .vdb, .vdb (sequence) or .toml → .usda.
     Convert(convert::ConvertArgs),
     /// Compare two EXRs per layer and channel (exit 0 pass, 1 fail, 2 error).
     Diff(diff::DiffArgs),
@@ -77,5 +79,19 @@ fn run(cli: Cli) -> Result<i32> {
         Command::Preview(a) => preview::run(a),
         Command::Farm(a) => farm::run(a),
         Command::Prepass(a) => prepass::run(a),
+    }
+}
+
+/// Write a command's report to stdout. A reader that closed the pipe early
+/// (`murk info … | head`) has taken what it wanted: not an error, and no
+/// panic as `println!` gives.
+pub(crate) fn print_stdout(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(crate::error::Error::io("stdout", e))
+        }
+        _ => Ok(()),
     }
 }

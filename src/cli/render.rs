@@ -17,7 +17,7 @@ fn parse_handedness(s: &str) -> std::result::Result<Handedness, String> {
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Scene file (.toml), or a .vdb / .raw grid to render directly.
+    /// Scene file (.toml), a USD stage (.usd, .usda, .usdc, .usdz), or a .vdb / .raw grid to render directly.
     pub scene: PathBuf,
     /// Output EXR path.
     #[arg(short, long)]
@@ -49,6 +49,9 @@ pub struct RenderArgs {
     /// Direct-render flags (.vdb/.raw input), see cli/direct.rs.
     #[command(flatten)]
     pub direct: super::direct::DirectArgs,
+    /// USD stage flags (--frame, --camera), see cli/usd.rs.
+    #[command(flatten)]
+    pub usd: super::usd::UsdArgs,
     /// Farm tile: the 0-based I-th of N row bands as `I/N`, or only `N`
     /// with --tile-env. `{tile}` in --output becomes I.
     #[arg(long, conflicts_with = "crop")]
@@ -153,7 +156,7 @@ impl Progress {
 /// The scene `render` draws: the input with the camera flags applied, its
 /// warnings printed.
 pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
-    let mut scene = super::direct::load_render_input(&a.scene, &a.direct)?;
+    let mut scene = super::usd::load_render_input(&a.scene, &a.direct, &a.usd)?;
     if let Some(h) = a.handedness {
         scene.camera.handedness = h;
     }
@@ -169,6 +172,9 @@ pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
     }
     for w in &scene.warnings {
         eprintln!("murk: warning: {w}");
+    }
+    for n in &scene.notes {
+        eprintln!("murk: note: {n}");
     }
     Ok(scene)
 }

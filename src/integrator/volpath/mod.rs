@@ -206,8 +206,9 @@ fn emission_outside_density(r: &crate::volume::PreparedRegion) -> bool {
     !r.emission_follows_density
 }
 
-/// Radiance and AOVs of one camera ray (see the module comment).
-pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) {
+/// Radiance and AOVs of one camera ray up to `t_far` (a far clipping
+/// plane, else infinity; see the module comment).
+pub fn li(prep: &Prepared, ray: &Ray, t_far: f32, s: &Sampler) -> (AovSample, VolumeResult) {
     let default = VolpathState::default();
     let vs = prep.volpath.as_ref().unwrap_or(&default);
     let hero = ((s.get(dims::HERO) * 3.0) as usize).min(2);
@@ -219,8 +220,8 @@ pub fn li(prep: &Prepared, ray: &Ray, s: &Sampler) -> (AovSample, VolumeResult) 
         steps: 0,
         shadow_rays: 0,
     };
-    let hit = prep.accel.intersect(ray, f32::INFINITY);
-    let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+    let hit = prep.accel.intersect(ray, t_far);
+    let tmax = hit.as_ref().map_or(t_far, |h| h.t);
     let (t_ray, r_l, _) = nee::transmittance(&mut ctx, ray, tmax, |k| {
         dims::stream(dims::PATH_CAMERA_TR, 0, dims::STREAM_TRACK, k)
     });
