@@ -245,6 +245,9 @@ impl Lattice {
     /// Interpolated τ at cell-space point `q` towards light `light`.
     #[inline]
     fn tau(&self, light: usize, q: Vec3A, ch: usize) -> Option<Rgb> {
+        if self.values[light].is_empty() {
+            return None;
+        }
         if !(q.cmpge(self.lo).all() && q.cmple(self.hi).all()) {
             return None;
         }
@@ -336,9 +339,17 @@ impl ShadowCache {
                 if li > 0 && lat.points() > MAX_POINTS {
                     break;
                 }
+                // Only delta lights are cached (an environment light has no
+                // single shadow ray): the others keep no values and fall back.
                 lat.values = lights
                     .iter()
-                    .map(|l| lat.fill(medium, l, step, ch))
+                    .map(|l| {
+                        if l.is_delta() {
+                            lat.fill(medium, l, step, ch)
+                        } else {
+                            Vec::new()
+                        }
+                    })
                     .collect();
                 let err = probe(medium, lights, ri, &lat, step, ch);
                 let done = err <= TOLERANCE || li + 1 == LEVELS.len();
