@@ -31,6 +31,9 @@ pub struct RenderArgs {
     /// Random seed (overrides film.seed).
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Random numbers: stratified (default) or independent (overrides film.sampler).
+    #[arg(long, value_enum)]
+    pub sampler: Option<crate::sampler::SamplerKind>,
     /// Crop window as fractions X0,X1,Y0,Y1 (pbrt's cropwindow).
     #[arg(long, value_parser = parse_crop)]
     pub crop: Option<[f32; 4]>,
@@ -168,6 +171,9 @@ pub fn load_scene(a: &RenderArgs) -> Result<Scene> {
     let mut scene = super::usd::load_render_input(&a.scene, &a.direct, &a.usd)?;
     if let Some(h) = a.handedness {
         scene.camera.handedness = h;
+    }
+    if let Some(k) = a.sampler {
+        scene.film.sampler = k;
     }
     if let Some(e) = a.exposure {
         scene.camera.exposure = e;

@@ -7,6 +7,7 @@
 
 pub mod dipole;
 pub mod emission;
+pub mod shadow_cache;
 pub mod single;
 pub mod surface;
 pub mod volpath;
@@ -14,7 +15,7 @@ pub mod volpath;
 use glam::Vec3A;
 
 use crate::math::{exp3, luminance, Ray};
-use crate::sampler::Sampler;
+use crate::sampler::{dim, Sampler};
 use crate::volume::{Medium, MediumRay};
 use crate::Rgb;
 
@@ -47,20 +48,49 @@ impl VolumeResult {
 pub const RR_THRESHOLD: f32 = 1e-3;
 pub const RR_CONTINUE: f32 = 0.5;
 
-/// Sampler dimensions of the march: 0–1 are the camera jitter, then the
-/// march offset, the last segment's τ offset, and four per step.
-pub const DIM_OFFSET: u64 = 2;
-pub const DIM_LAST_TAU: u64 = 3;
-pub const DIM_STEP0: u64 = 8;
-pub const DIMS_PER_STEP: u64 = 4;
+/// One march step's random numbers, read lazily by key (`sampler::dim`):
+/// a number a step does not need (roulette above the threshold, the light
+/// choice with one light, the shadow offset of a cached shadow) costs nothing,
+/// and the others do not move.
+#[derive(Clone, Copy)]
+pub struct StepRandom<'a> {
+    s: &'a Sampler,
+    block: u64,
+    i: u32,
+}
 
-/// Per-step random numbers: τ offset, roulette, and two for the source term.
-#[derive(Clone, Copy, Debug)]
-pub struct StepRandom {
-    pub tau: f32,
-    pub roulette: f32,
-    pub u0: f32,
-    pub u1: f32,
+impl<'a> StepRandom<'a> {
+    pub fn new(s: &'a Sampler, block: u64, i: u32) -> Self {
+        StepRandom { s, block, i }
+    }
+
+    #[inline]
+    fn get(&self, k: u64) -> f32 {
+        self.s.get(dim::step(self.block, self.i, k))
+    }
+
+    /// The τ offset of the segment ending at this step.
+    #[inline]
+    pub fn tau(&self) -> f32 {
+        self.get(dim::STEP_TAU)
+    }
+
+    #[inline]
+    pub fn roulette(&self) -> f32 {
+        self.get(dim::STEP_ROULETTE)
+    }
+
+    /// Picks the light.
+    #[inline]
+    pub fn light(&self) -> f32 {
+        self.get(dim::STEP_LIGHT)
+    }
+
+    /// The shadow ray's march offset.
+    #[inline]
+    pub fn shadow(&self) -> f32 {
+        self.get(dim::STEP_SHADOW)
+    }
 }
 
 /// The per-step source term: called at sample point `p` with the camera-ray
@@ -140,34 +170,28 @@ pub fn march<S: Source>(
     }
     let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
     let dt = (t1 - t0) / n as f32;
-    let u = s.get(DIM_OFFSET);
+    let u = s.get(dim::MARCH_OFFSET);
     let at = |i: u32| t0 + (u + i as f32) * dt;
     let mut out = VolumeResult::VACUUM;
     let mut tr = Rgb::ONE;
     let mut lv = Rgb::ZERO;
     let mut scatter = Rgb::ZERO;
     let mut t_prev = t0;
-    let mray = MediumRay::new(medium, ray);
+    let mut mray = MediumRay::new(medium, ray);
     // Where the next non-empty stretch of the medium starts.
     let mut next_dense = mray.next_nonempty(t0, t1);
     for i in 0..n {
         let t = at(i);
-        let base = DIM_STEP0 + i as u64 * DIMS_PER_STEP;
-        let r = StepRandom {
-            tau: s.get(base),
-            roulette: s.get(base + 1),
-            u0: s.get(base + 2),
-            u1: s.get(base + 3),
-        };
+        let r = StepRandom::new(s, dim::block(0), i);
         let empty = t < next_dense;
         let mut step_tr = Rgb::ONE;
         if !empty {
-            step_tr = exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau));
+            step_tr = exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau()));
             tr *= step_tr;
             out.steps += 1;
         }
         if luminance(tr) < RR_THRESHOLD {
-            if r.roulette > RR_CONTINUE {
+            if r.roulette() > RR_CONTINUE {
                 if S::TAPPED {
                     source.tap(t, t, Rgb::ZERO, Rgb::ZERO, Rgb::ZERO);
                 }
@@ -180,7 +204,11 @@ pub fn march<S: Source>(
         }
         if !empty {
             let p = ray.at(t);
-            let le = tr * medium.lve(p);
+            let le = if medium.emissive {
+                tr * medium.lve(p)
+            } else {
+                Rgb::ZERO
+            };
             lv += le;
             // Monomorphic: the emission integrator's source is a constant zero.
             let (ld, rays) = source.scatter(p, ray.d, &r);
@@ -196,7 +224,7 @@ pub fn march<S: Source>(
     }
     // The stretch from the last sample to the exit (see above).
     if t_prev < t1 && next_dense < t1 {
-        let step_tr = exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
+        let step_tr = exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(dim::LAST_TAU)));
         tr *= step_tr;
         if S::TAPPED {
             source.tap(t_prev, t1, step_tr, Rgb::ZERO, Rgb::ZERO);

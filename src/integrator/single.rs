@@ -4,6 +4,7 @@
 
 use glam::Vec3A;
 
+use super::shadow_cache::ShadowCache;
 use super::{march, Source, StepRandom, VolumeResult};
 use crate::light::{Light, LightSample};
 use crate::math::{exp3, Ray};
@@ -38,6 +39,8 @@ pub struct SingleScatter<'a, O> {
     pub medium: &'a Medium,
     pub lights: &'a [Light],
     pub shadow_step: f32,
+    /// The volume part of shadow rays, where it covers the point.
+    pub cache: Option<&'a ShadowCache>,
     /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
     pub occluded: O,
     /// The light the last step drew (light groups).
@@ -57,14 +60,35 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let j = ((r.u0 * n as f32) as usize).min(n - 1);
+        let j = if n == 1 {
+            0
+        } else {
+            ((r.light() * n as f32) as usize).min(n - 1)
+        };
         self.last_light = j;
-        let light = &self.lights[j];
-        let ls = light.sample_li(p);
+        let ls = self.lights[j].sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let tr = light_transmittance(self.medium, &self.occluded, p, &ls, self.shadow_step, r.u1);
+        let cached = self.cache.and_then(|c| c.tau(j, p));
+        let tr = match cached {
+            // Surfaces still shadow exactly; the cache holds the volume part.
+            Some(tau) => {
+                if (self.occluded)(&Ray::new(p, ls.wi), ls.dist) {
+                    Rgb::ZERO
+                } else {
+                    exp3(-tau)
+                }
+            }
+            None => light_transmittance(
+                self.medium,
+                &self.occluded,
+                p,
+                &ls,
+                self.shadow_step,
+                r.shadow(),
+            ),
+        };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
         let phase = self.medium.phase(p, dir.dot(ls.wi));
         // Delta lights: pdf 1; the uniform light choice weighs by n.
@@ -93,12 +117,14 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     tmax: f32,
     step: f32,
     shadow_step: f32,
+    cache: Option<&ShadowCache>,
     s: &Sampler,
 ) -> VolumeResult {
     let mut src = SingleScatter {
         medium,
         lights,
         shadow_step,
+        cache,
         occluded,
         last_light: usize::MAX,
     };
@@ -117,6 +143,7 @@ pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
     tmax: f32,
     step: f32,
     shadow_step: f32,
+    cache: Option<&ShadowCache>,
     s: &Sampler,
     (ex, setup): Taps,
 ) -> VolumeResult {
@@ -124,6 +151,7 @@ pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
         medium,
         lights,
         shadow_step,
+        cache,
         occluded,
         last_light: usize::MAX,
     };

@@ -11,11 +11,12 @@ use crate::accel::Accel;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::film::{Aov, AovSample, CryptoFilm, Film, PixelAccumulator};
+use crate::integrator::shadow_cache::ShadowCache;
 use crate::integrator::{emission, single, surface, VolumeResult};
 use crate::light::Light;
 use crate::math::Ray;
 use crate::output::deep::DeepImage;
-use crate::sampler::Sampler;
+use crate::sampler::{Sampler, SamplerKind};
 use crate::scene::{IntegratorKind, IntegratorSettings, Material, Scene};
 use crate::volume::Medium;
 use crate::Rgb;
@@ -33,7 +34,12 @@ pub struct Prepared {
     pub background: Rgb,
     pub width: u32,
     pub height: u32,
+    /// `[film] sampler`: stratified or independent pixel samples.
+    pub sampler: SamplerKind,
     pub hash: u64,
+    /// Transmittance towards each light for single scattering's shadow rays
+    /// (`[integrator] shadow_cache`; None when off or nothing to cache).
+    pub shadow_cache: Option<ShadowCache>,
     /// Irradiance samples of the translucent meshes (None when there are none).
     pub dipole: Option<crate::integrator::dipole::DipoleState>,
     /// The camera's near and far clipping distances along its view axis.
@@ -67,12 +73,18 @@ impl Prepared {
             background: Rgb::from(scene.background.radiance),
             width: scene.film.width,
             height: scene.film.height,
+            sampler: scene.film.sampler,
             hash: scene.hash,
+            shadow_cache: None,
             dipole: None,
             clip: scene.camera.clip,
             volpath: None,
             extras: ExtrasSetup::new(scene)?,
         };
+        if scene.integrator.kind == IntegratorKind::Single && scene.integrator.shadow_cache {
+            prep.shadow_cache =
+                ShadowCache::build(&prep.medium, &prep.lights, scene.integrator.shadow_step());
+        }
         prep.volpath = crate::integrator::volpath::VolpathState::prepare(scene, &prep.medium)?;
         // MCRT subsurface needs no irradiance pre-pass.
         if scene.uses_dipole() {
@@ -241,7 +253,7 @@ pub fn render_with(
                 for x in tx0..tx1 {
                     let mut acc = PixelAccumulator::default();
                     for i in 0..rs.spp {
-                        let mut s = Sampler::new(rs.seed, x, y, i);
+                        let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
                         let (sample, v) = if extras.active() {
                             sample_pixel_with(prep, x, y, &mut s, Some(&mut extras))
                         } else {
@@ -422,6 +434,7 @@ pub fn li_within_with(
                     tmax,
                     it.step,
                     it.shadow_step(),
+                    prep.shadow_cache.as_ref(),
                     s,
                 ),
                 Some(t) => single::integrate_with(
@@ -432,6 +445,7 @@ pub fn li_within_with(
                     tmax,
                     it.step,
                     it.shadow_step(),
+                    prep.shadow_cache.as_ref(),
                     s,
                     t,
                 ),

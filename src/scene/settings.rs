@@ -227,6 +227,9 @@ pub struct FilmSettings {
     /// Deep output (`--deep`): at most this many samples per pixel.
     #[serde(default = "default_deep_samples")]
     pub deep_samples: u32,
+    /// `"stratified"` (default) or `"independent"` random numbers.
+    #[serde(default)]
+    pub sampler: crate::sampler::SamplerKind,
 }
 
 fn default_spp() -> u32 {
@@ -251,6 +254,7 @@ impl FilmSettings {
             light_groups: false,
             cryptomatte: false,
             deep_samples: default_deep_samples(),
+            sampler: Default::default(),
         }
     }
 }
@@ -324,6 +328,10 @@ pub struct IntegratorSettings {
     /// from the translucent meshes' mean free path).
     #[serde(default)]
     pub min_sample_distance: Option<f32>,
+    /// Single scattering reads the volume part of each shadow ray from a
+    /// per-light transmittance cache built at prepare time.
+    #[serde(default = "default_shadow_cache")]
+    pub shadow_cache: bool,
     /// volpath: the most real scattering events (medium or surface) a path may have.
     #[serde(default = "default_max_depth")]
     pub max_depth: u32,
@@ -350,6 +358,9 @@ fn default_step() -> f32 {
 fn default_max_error() -> f32 {
     0.05
 }
+fn default_shadow_cache() -> bool {
+    true
+}
 
 impl Default for IntegratorSettings {
     fn default() -> Self {
@@ -359,6 +370,7 @@ impl Default for IntegratorSettings {
             shadow_step: None,
             max_error: default_max_error(),
             min_sample_distance: None,
+            shadow_cache: default_shadow_cache(),
             max_depth: default_max_depth(),
             subsurface: SubsurfaceMode::Dipole,
         }

@@ -73,6 +73,11 @@ impl MajorantGrid {
         self.max.iter().filter(|v| **v == 0.0).count() as f32 / self.max.len().max(1) as f32
     }
 
+    /// Cells along each axis (x fastest in a cell index).
+    pub fn dims(&self) -> [i32; 3] {
+        self.dims
+    }
+
     /// The largest density in cell `index` (a `Dda::index`).
     #[inline]
     pub fn cell_max(&self, index: usize) -> f32 {
@@ -87,7 +92,28 @@ impl MajorantGrid {
     /// The first `t' ≥ t` before `tend` where the cell-space ray `cr` enters a
     /// non-empty cell (∞ when none): density is exactly 0 on `[t, t')`.
     pub fn next_nonempty(&self, cr: &Ray, t: f32, tend: f32) -> f32 {
-        let mut dda = Dda::new(self, cr, t);
+        self.scan(&mut Dda::new(self, cr, t), t, tend)
+    }
+
+    /// `next_nonempty` continuing a DDA left by an earlier call on the same
+    /// ray at a smaller `t` (or just made at `t`): a march's repeated queries
+    /// walk each cell once instead of restarting from the ray's start cell.
+    /// The padded majorant makes the ulp-level differences of accumulated
+    /// cell exits harmless: density is exactly 0 a voxel beyond any cell.
+    #[inline]
+    pub fn next_nonempty_from(&self, dda: &mut Dda, t: f32, tend: f32) -> f32 {
+        while dda.exit() <= t {
+            if !dda.advance(self) {
+                break;
+            }
+        }
+        self.scan(dda, t, tend)
+    }
+
+    /// From the DDA's cell on: `t` if it is non-empty, else where the first
+    /// non-empty cell before `tend` starts (∞ when none).
+    #[inline]
+    fn scan(&self, dda: &mut Dda, t: f32, tend: f32) -> f32 {
         let mut t_cur = t;
         loop {
             if self.max[dda.index(self)] != 0.0 {
@@ -98,7 +124,9 @@ impl MajorantGrid {
                 return f32::INFINITY;
             }
             t_cur = t_cur.max(exit);
-            dda.advance(self);
+            if !dda.advance(self) {
+                return f32::INFINITY;
+            }
         }
     }
 
@@ -162,6 +190,7 @@ pub struct Dda {
 }
 
 impl Dda {
+    /// The DDA of the cell-space ray `cr` from `t`.
     #[inline]
     #[allow(clippy::needless_range_loop)]
     pub fn new(g: &MajorantGrid, cr: &Ray, t: f32) -> Dda {
@@ -216,12 +245,13 @@ impl Dda {
         self.t_next[self.axis()]
     }
 
-    /// Step into the next cell along the ray (a no-op past the last one).
+    /// Step into the next cell along the ray; false (and no move) past the
+    /// last one.
     #[inline]
-    pub fn advance(&mut self, g: &MajorantGrid) {
+    pub fn advance(&mut self, g: &MajorantGrid) -> bool {
         let a = self.axis();
         if self.t_next[a] == f32::INFINITY {
-            return;
+            return false;
         }
         self.ci[a] += self.stepv[a];
         let border = if self.stepv[a] > 0 { g.dims[a] - 1 } else { 0 };
@@ -230,5 +260,6 @@ impl Dda {
         } else {
             self.t_next[a] + self.delta[a]
         };
+        true
     }
 }

@@ -259,6 +259,33 @@ impl PreparedRegion {
         }
     }
 
+    /// `next_nonempty_in` for a march's increasing `a`, keeping the DDA in
+    /// `dda` (made on the first call) across calls on the same ray.
+    #[inline]
+    pub fn next_nonempty_kept(
+        &self,
+        cell_ray: &Ray,
+        dda: &mut Option<majorant::Dda>,
+        a: f32,
+        b: f32,
+    ) -> f32 {
+        if !self.emission_follows_density {
+            return a;
+        }
+        match &self.majorant {
+            Some(m) => {
+                let d = dda.get_or_insert_with(|| majorant::Dda::new(m, cell_ray, a));
+                let t_ne = m.next_nonempty_from(d, a, b);
+                if t_ne > b {
+                    f32::INFINITY
+                } else {
+                    t_ne
+                }
+            }
+            None => a,
+        }
+    }
+
     /// Density at a world-space point.
     #[inline]
     pub fn density(&self, p: Vec3A) -> f32 {

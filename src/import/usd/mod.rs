@@ -505,6 +505,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         min_sample_distance: rs.min_sample_distance,
         max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
         subsurface,
+        shadow_cache: defaults.shadow_cache,
     };
     let scene = Scene {
         camera,

@@ -63,10 +63,11 @@ pub mod dims {
     pub const PATH_CAMERA_TR: u64 = 3;
     /// Fixed decisions of one segment's vertex.
     pub const LIGHT: u64 = 0;
+    /// The pairs (1, 2) and (3, 4) are read jointly (`Sampler::get_2d`):
+    /// the stratified sampler spreads a point on a light and a direction as
+    /// 2D (0,2)-sequences.
     pub const LIGHT_U0: u64 = 1;
-    pub const LIGHT_U1: u64 = 2;
     pub const DIR_U0: u64 = 3;
-    pub const DIR_U1: u64 = 4;
     /// Phase-mixture component or Fresnel reflect/refract.
     pub const PICK: u64 = 5;
     pub const ROULETTE: u64 = 6;

@@ -136,10 +136,7 @@ fn light_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter, j: usize, pmf
     if let Some(m) = st.inside {
         return super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf);
     }
-    let u = (
-        s.get(dims::slot(st.path, st.seg, dims::LIGHT_U0)),
-        s.get(dims::slot(st.path, st.seg, dims::LIGHT_U1)),
-    );
+    let u = st.u2(s, dims::LIGHT_U0);
     let ls = light.sample(p, u);
     if ls.pdf <= 0.0 || ls.li == Rgb::ZERO {
         return Rgb::ZERO;

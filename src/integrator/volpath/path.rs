@@ -139,6 +139,13 @@ impl PathState {
     pub fn u(&self, s: &Sampler, slot: u64) -> f32 {
         s.get(dims::slot(self.path, self.seg, slot))
     }
+
+    /// Slots `slot` and `slot + 1` as a jointly stratified pair (a direction
+    /// or a point on a light).
+    #[inline]
+    pub fn u2(&self, s: &Sampler, slot: u64) -> (f32, f32) {
+        s.get_2d(dims::slot(self.path, self.seg, slot))
+    }
 }
 
 /// How a ray segment through a medium ended.
@@ -228,11 +235,7 @@ pub fn medium_segment(
             let mix = tr.phase_mix(c.p);
             let (ld, j) = sample_ld(ctx, st, c.p, &Scatter::Phase { mix, d: ray.d });
             out.add(st.slot, st.depth, ld, prep.extras.group(j));
-            let (wi, pdf) = mix.sample(
-                ray.d,
-                st.u(ctx.s, dims::PICK),
-                (st.u(ctx.s, dims::DIR_U0), st.u(ctx.s, dims::DIR_U1)),
-            );
+            let (wi, pdf) = mix.sample(ray.d, st.u(ctx.s, dims::PICK), st.u2(ctx.s, dims::DIR_U0));
             if !(pdf > 0.0) {
                 break Segment::Terminated;
             }
@@ -325,8 +328,7 @@ fn surface(
             let sc = Scatter::Lambert { ns, ng, albedo };
             let (ld, j) = sample_ld(ctx, st, p, &sc);
             out.add(st.slot, st.depth, ld, prep.extras.group(j));
-            let (wi, pdf) =
-                cosine_hemisphere(ns, (st.u(ctx.s, dims::DIR_U0), st.u(ctx.s, dims::DIR_U1)));
+            let (wi, pdf) = cosine_hemisphere(ns, st.u2(ctx.s, dims::DIR_U0));
             if ng.dot(wi) <= 0.0 || !(pdf > 0.0) {
                 return None;
             }
