@@ -236,9 +236,12 @@ fn exposure_scales_radiance_layers_only() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_fog_shadow.toml");
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a.exr"), dir.path().join("b.exr"));
+    let root = common::fixtures_root();
     let base = [
         "render",
         s(&scene),
+        "--asset-root",
+        &root,
         "--spp",
         "2",
         "--crop",
@@ -268,7 +271,16 @@ fn exposure_scales_radiance_layers_only() {
     }
     // beauty RGB, surface, single_scatter, emission.
     assert_eq!(radiance, 12);
-    let (code, err) = murk(&["render", s(&scene), "-o", "x.exr", "--exposure", "nan"]);
+    let (code, err) = murk(&[
+        "render",
+        s(&scene),
+        "-o",
+        "x.exr",
+        "--exposure",
+        "nan",
+        "--asset-root",
+        &root,
+    ]);
     assert_eq!(code, 2);
     assert!(err.contains("exposure"), "{err}");
 }

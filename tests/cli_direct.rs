@@ -218,7 +218,17 @@ fn committed_vdb_smoke_scene_renders() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/vdb_smoke.toml");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("v.exr");
-    let (code, err) = murk(&["render", s(&scene), "-o", s(&out), "--spp", "1"]);
+    let root = common::fixtures_root();
+    let (code, err) = murk(&[
+        "render",
+        s(&scene),
+        "-o",
+        s(&out),
+        "--spp",
+        "1",
+        "--asset-root",
+        &root,
+    ]);
     assert_eq!(code, 0, "{err}");
     let img = read_exr(&out).unwrap();
     assert_eq!(img.display, (128, 128));

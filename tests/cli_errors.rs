@@ -36,8 +36,13 @@ fn render(dir: &Path, scene: &str, out: &Path) -> (i32, String, bool) {
 
 fn expect_error(scene: &str, needles: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out.exr");
-    let (code, err, exists) = render(dir.path(), scene, &out);
+    expect_error_in(dir.path(), scene, needles);
+}
+
+/// As `expect_error`, with the scene written into `dir` (its asset root).
+fn expect_error_in(dir: &Path, scene: &str, needles: &[&str]) {
+    let out = dir.join("out.exr");
+    let (code, err, exists) = render(dir, scene, &out);
     assert_eq!(code, 2, "stderr: {err}");
     assert!(!exists, "output left behind");
     assert!(!err.contains("panicked"), "{err}");
@@ -45,7 +50,7 @@ fn expect_error(scene: &str, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "expected {n:?} in: {err}");
     }
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
         .filter(|n| n != "scene.toml" && !n.ends_with(".raw"))
@@ -130,9 +135,18 @@ fn bad_grid_dims_and_sizes() {
                 ),
             )
     };
-    expect_error(&grid("[0, 2, 2]"), &["volume[0].density.dims", "d.raw"]);
-    expect_error(&grid("[-2, 2, 2]"), &["d.raw", "volume[0].density.dims"]);
-    expect_error(
+    expect_error_in(
+        dir.path(),
+        &grid("[0, 2, 2]"),
+        &["volume[0].density.dims", "d.raw"],
+    );
+    expect_error_in(
+        dir.path(),
+        &grid("[-2, 2, 2]"),
+        &["d.raw", "volume[0].density.dims"],
+    );
+    expect_error_in(
+        dir.path(),
         &grid("[4, 4, 4]"),
         &["volume[0].density.dims", "256 bytes", "has 32"],
     );

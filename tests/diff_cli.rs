@@ -152,7 +152,17 @@ fn preview_of_a_render_has_a_panel_per_layer() {
     let scene =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_fog_shadow.toml");
     let exr = d.path().join("r.exr");
-    let o = murk(&["render", s(&scene), "--spp", "1", "-o", s(&exr)]);
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
+    let o = murk(&[
+        "render",
+        s(&scene),
+        "--spp",
+        "1",
+        "-o",
+        s(&exr),
+        "--asset-root",
+        root,
+    ]);
     assert!(o.status.success());
     let layers = read_exr(&exr).unwrap().layers().len() as u32;
     assert_eq!(

@@ -143,7 +143,11 @@ fn cli_prepass_then_render_matches_a_plain_render() {
     let bin = dir.path().join("p.bin");
     let scene = fixture_scene();
     let run = |args: &[&std::ffi::OsStr]| {
-        let o = Command::new(murk_bin()).args(args).output().unwrap();
+        let o = Command::new(murk_bin())
+            .args(args)
+            .args(["--asset-root", &common::fixtures_root()])
+            .output()
+            .unwrap();
         (
             o.status.code(),
             String::from_utf8_lossy(&o.stderr).to_string(),

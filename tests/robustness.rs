@@ -367,14 +367,20 @@ fn paths_are_checked() {
         None,
     );
 
-    // The asset root: the folder above the scene's, widened by --asset-root.
+    // The asset root: the scene's own folder, widened by --asset-root.
     let job = dir.path().join("job");
     let scenes = job.join("scenes");
     std::fs::create_dir_all(&scenes).unwrap();
     std::fs::write(dir.path().join("secret.raw"), [0u8; 4]).unwrap();
     std::fs::write(dir.path().join("secret.raw.json"), r#"{"dims":[1,1,1]}"#).unwrap();
     let outside = s(&dir.path().join("secret.raw")).to_string();
+    std::fs::write(job.join("sibling.raw"), [0u8; 4]).unwrap();
+    std::fs::write(job.join("sibling.raw.json"), r#"{"dims":[1,1,1]}"#).unwrap();
     let cases = [
+        (
+            "density = { raw = \"../sibling.raw\" }",
+            "volume[1].density.raw",
+        ),
         (
             "density = { raw = \"../../secret.raw\" }",
             "volume[1].density.raw",

@@ -59,6 +59,7 @@ pub fn build_scene(
     };
     let mut warnings = g.warnings;
     let mut lights = g.lights;
+    let light_names = g.light_names;
     if lights.is_empty() {
         // Irradiance π at the centre: a white Lambertian facing the light
         // shows radiance 1.
@@ -73,12 +74,7 @@ pub fn build_scene(
     }
     let scene = Scene {
         camera,
-        film: FilmSettings {
-            width,
-            height,
-            spp: 16,
-            seed: 0,
-        },
+        film: FilmSettings::new(width, height),
         integrator: IntegratorSettings {
             kind: a.integrator.unwrap_or(IntegratorKind::Single),
             ..IntegratorSettings::default()
@@ -86,6 +82,7 @@ pub fn build_scene(
         background: BackgroundSettings::default(),
         volumes: Vec::new(),
         lights,
+        light_names,
         meshes: g.meshes,
         hash,
         warnings,

@@ -81,13 +81,12 @@ impl AssetRoot {
         })
     }
 
-    /// The default root of a top-level input: the folder above its own
-    /// (sibling asset folders resolve; `../../` and absolute paths
-    /// elsewhere do not).
+    /// The default root of a top-level input: its own folder and everything
+    /// under it (`../`, absolute paths and `file://` elsewhere are refused
+    /// unless `--asset-root` widens the root).
     pub fn of_input(input: &Path) -> Result<AssetRoot> {
-        let dir = canonical_dir(parent(input))?;
         Ok(AssetRoot {
-            dirs: vec![dir.parent().map_or(dir.clone(), Path::to_path_buf)],
+            dirs: vec![canonical_dir(parent(input))?],
         })
     }
 

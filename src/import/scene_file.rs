@@ -30,7 +30,7 @@ pub struct SceneFile {
     #[serde(default)]
     pub volume: Vec<VolumeEntry>,
     #[serde(default)]
-    pub light: Vec<LightSettings>,
+    pub light: Vec<LightEntry>,
     #[serde(default)]
     pub mesh: Vec<MeshEntry>,
 }
@@ -48,6 +48,8 @@ pub enum VolumeKind {
 #[serde(deny_unknown_fields)]
 pub struct VolumeEntry {
     pub kind: VolumeKind,
+    /// Object name (Cryptomatte); default `volume<i>`.
+    pub name: Option<String>,
     pub min: Option<[f32; 3]>,
     pub max: Option<[f32; 3]>,
     #[serde(default)]
@@ -166,6 +168,9 @@ pub struct DensitySource {
 #[serde(deny_unknown_fields)]
 pub struct MeshEntry {
     pub file: PathBuf,
+    /// Object name (Cryptomatte) for every mesh of the file; default: the
+    /// file's own object/node names.
+    pub name: Option<String>,
     #[serde(default)]
     pub transform: TransformSettings,
     pub material: Option<MaterialSettings>,
@@ -243,7 +248,15 @@ pub fn parse_scene_in(text: &str, path: &Path, base: &Path, root: &AssetRoot) ->
         volumes.push(load_volume(v, &field, path, base, root, &mut hash)?);
     }
     let mut meshes = Vec::new();
-    let mut lights = file.light.clone();
+    let mut lights: Vec<LightSettings> = file.light.iter().map(|l| l.light.clone()).collect();
+    let mut light_names: Vec<LightName> = file
+        .light
+        .iter()
+        .map(|l| LightName {
+            name: l.name.clone(),
+            group: l.group.clone(),
+        })
+        .collect();
     let mut warnings = Vec::new();
     let mut file_camera = None;
     for (i, m) in file.mesh.iter().enumerate() {
@@ -251,7 +264,10 @@ pub fn parse_scene_in(text: &str, path: &Path, base: &Path, root: &AssetRoot) ->
         let loaded = crate::import::load_mesh_entry(m, &field, base, root, &mut hash)
             .map_err(|e| e.in_file(path))?;
         meshes.extend(loaded.meshes);
+        light_names.resize(lights.len(), LightName::default());
+        light_names.extend(loaded.light_names);
         lights.extend(loaded.lights);
+        light_names.resize(lights.len(), LightName::default());
         warnings.extend(loaded.warnings);
         file_camera = file_camera.or(loaded.camera);
     }
@@ -292,6 +308,7 @@ pub fn parse_scene_in(text: &str, path: &Path, base: &Path, root: &AssetRoot) ->
         background: file.background,
         volumes,
         lights,
+        light_names,
         meshes,
         hash,
         warnings,
@@ -655,6 +672,7 @@ pub fn assemble_region(
         sigma_s: Vec3A::from(v.sigma_s) * k,
         phase: c.phase,
         colour,
+        name: v.name.clone().unwrap_or_default(),
     };
     check_region_range(&region, v, field, path)?;
     Ok(region)

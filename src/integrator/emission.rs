@@ -23,3 +23,22 @@ impl Source for NoScatter {
 pub fn integrate(medium: &Medium, ray: &Ray, tmax: f32, step: f32, s: &Sampler) -> VolumeResult {
     march(medium, ray, tmax, step, s, &mut NoScatter)
 }
+
+/// As `integrate`, feeding a pixel's deep samples (out of line, as
+/// `single::integrate_with`).
+#[inline(never)]
+pub fn integrate_with(
+    medium: &Medium,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    s: &Sampler,
+    (ex, setup): super::single::Taps,
+) -> VolumeResult {
+    let mut t = super::Tapped {
+        inner: NoScatter,
+        ex,
+        setup,
+    };
+    march(medium, ray, tmax, step, s, &mut t)
+}

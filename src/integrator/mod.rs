@@ -7,6 +7,7 @@
 
 pub mod dipole;
 pub mod emission;
+pub mod shadow_cache;
 pub mod single;
 pub mod surface;
 pub mod volpath;
@@ -14,7 +15,7 @@ pub mod volpath;
 use glam::Vec3A;
 
 use crate::math::{exp3, luminance, Ray};
-use crate::sampler::Sampler;
+use crate::sampler::{dim, Sampler};
 use crate::volume::{Medium, MediumRay};
 use crate::Rgb;
 
@@ -47,20 +48,49 @@ impl VolumeResult {
 pub const RR_THRESHOLD: f32 = 1e-3;
 pub const RR_CONTINUE: f32 = 0.5;
 
-/// Sampler dimensions of the march: 0–1 are the camera jitter, then the
-/// march offset, the last segment's τ offset, and four per step.
-pub const DIM_OFFSET: u64 = 2;
-pub const DIM_LAST_TAU: u64 = 3;
-pub const DIM_STEP0: u64 = 8;
-pub const DIMS_PER_STEP: u64 = 4;
+/// One march step's random numbers, read lazily by key (`sampler::dim`):
+/// a number a step does not need (roulette above the threshold, the light
+/// choice with one light, the shadow offset of a cached shadow) costs nothing,
+/// and the others do not move.
+#[derive(Clone, Copy)]
+pub struct StepRandom<'a> {
+    s: &'a Sampler,
+    block: u64,
+    i: u32,
+}
 
-/// Per-step random numbers: τ offset, roulette, and two for the source term.
-#[derive(Clone, Copy, Debug)]
-pub struct StepRandom {
-    pub tau: f32,
-    pub roulette: f32,
-    pub u0: f32,
-    pub u1: f32,
+impl<'a> StepRandom<'a> {
+    pub fn new(s: &'a Sampler, block: u64, i: u32) -> Self {
+        StepRandom { s, block, i }
+    }
+
+    #[inline]
+    fn get(&self, k: u64) -> f32 {
+        self.s.get(dim::step(self.block, self.i, k))
+    }
+
+    /// The τ offset of the segment ending at this step.
+    #[inline]
+    pub fn tau(&self) -> f32 {
+        self.get(dim::STEP_TAU)
+    }
+
+    #[inline]
+    pub fn roulette(&self) -> f32 {
+        self.get(dim::STEP_ROULETTE)
+    }
+
+    /// Picks the light.
+    #[inline]
+    pub fn light(&self) -> f32 {
+        self.get(dim::STEP_LIGHT)
+    }
+
+    /// The shadow ray's march offset.
+    #[inline]
+    pub fn shadow(&self) -> f32 {
+        self.get(dim::STEP_SHADOW)
+    }
 }
 
 /// The per-step source term: called at sample point `p` with the camera-ray
@@ -68,6 +98,48 @@ pub struct StepRandom {
 /// the shadow rays it traced.
 pub trait Source {
     fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32);
+
+    /// Whether the march reports each step to `tap` (extra outputs); a
+    /// constant, so plain renders compile the calls away.
+    const TAPPED: bool = false;
+
+    /// The light the last `scatter` drew (`usize::MAX`: none).
+    #[inline]
+    fn light(&self) -> usize {
+        usize::MAX
+    }
+
+    /// A non-empty step over `[t0, t1)` of transmittance `step_tr`, adding
+    /// `dl` to the camera's radiance, `ds` of it in-scattered (both × Δ);
+    /// `t0 == t1` with `step_tr = 0`: roulette ended the march at `t0`.
+    #[inline]
+    fn tap(&mut self, _t0: f32, _t1: f32, _step_tr: Rgb, _dl: Rgb, _ds: Rgb) {}
+}
+
+/// A source whose steps also feed a pixel's light groups and deep samples.
+pub struct Tapped<'a, S> {
+    pub inner: S,
+    pub ex: &'a mut crate::render::extras::PixelExtras,
+    pub setup: &'a crate::render::extras::ExtrasSetup,
+}
+
+impl<S: Source> Source for Tapped<'_, S> {
+    const TAPPED: bool = true;
+
+    #[inline]
+    fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
+        self.inner.scatter(p, dir, r)
+    }
+
+    #[inline]
+    fn tap(&mut self, t0: f32, t1: f32, step_tr: Rgb, dl: Rgb, ds: Rgb) {
+        let j = self.inner.light();
+        if j != usize::MAX && ds != Rgb::ZERO {
+            let g = self.setup.group(j);
+            self.ex.add_group(g, crate::render::extras::LIT_SINGLE, ds);
+        }
+        self.ex.deep_step(t0, t1, step_tr, dl);
+    }
 }
 
 /// pbrt-v2's volume march (lecture, "EmissionIntegrator::Li"; CONVENTIONS.md):
@@ -98,32 +170,31 @@ pub fn march<S: Source>(
     }
     let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
     let dt = (t1 - t0) / n as f32;
-    let u = s.get(DIM_OFFSET);
+    let u = s.get(dim::MARCH_OFFSET);
     let at = |i: u32| t0 + (u + i as f32) * dt;
     let mut out = VolumeResult::VACUUM;
     let mut tr = Rgb::ONE;
     let mut lv = Rgb::ZERO;
     let mut scatter = Rgb::ZERO;
     let mut t_prev = t0;
-    let mray = MediumRay::new(medium, ray);
+    let mut mray = MediumRay::new(medium, ray);
     // Where the next non-empty stretch of the medium starts.
     let mut next_dense = mray.next_nonempty(t0, t1);
     for i in 0..n {
         let t = at(i);
-        let base = DIM_STEP0 + i as u64 * DIMS_PER_STEP;
-        let r = StepRandom {
-            tau: s.get(base),
-            roulette: s.get(base + 1),
-            u0: s.get(base + 2),
-            u1: s.get(base + 3),
-        };
+        let r = StepRandom::new(s, dim::block(0), i);
         let empty = t < next_dense;
+        let mut step_tr = Rgb::ONE;
         if !empty {
-            tr *= exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau));
+            step_tr = exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau()));
+            tr *= step_tr;
             out.steps += 1;
         }
         if luminance(tr) < RR_THRESHOLD {
-            if r.roulette > RR_CONTINUE {
+            if r.roulette() > RR_CONTINUE {
+                if S::TAPPED {
+                    source.tap(t, t, Rgb::ZERO, Rgb::ZERO, Rgb::ZERO);
+                }
                 out.tr = Rgb::ZERO;
                 out.emission = lv * dt;
                 out.scatter = scatter * dt;
@@ -133,18 +204,31 @@ pub fn march<S: Source>(
         }
         if !empty {
             let p = ray.at(t);
-            lv += tr * medium.lve(p);
+            let le = if medium.emissive {
+                tr * medium.lve(p)
+            } else {
+                Rgb::ZERO
+            };
+            lv += le;
             // Monomorphic: the emission integrator's source is a constant zero.
             let (ld, rays) = source.scatter(p, ray.d, &r);
-            scatter += tr * ld;
+            let ls = tr * ld;
+            scatter += ls;
             out.shadow_rays += rays;
+            if S::TAPPED {
+                source.tap(t_prev, t, step_tr, (le + ls) * dt, ls * dt);
+            }
             next_dense = mray.next_nonempty(t, t1);
         }
         t_prev = t;
     }
     // The stretch from the last sample to the exit (see above).
     if t_prev < t1 && next_dense < t1 {
-        tr *= exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(DIM_LAST_TAU)));
+        let step_tr = exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(dim::LAST_TAU)));
+        tr *= step_tr;
+        if S::TAPPED {
+            source.tap(t_prev, t1, step_tr, Rgb::ZERO, Rgb::ZERO);
+        }
     }
     out.tr = tr;
     out.emission = lv * dt;

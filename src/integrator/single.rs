@@ -4,6 +4,7 @@
 
 use glam::Vec3A;
 
+use super::shadow_cache::ShadowCache;
 use super::{march, Source, StepRandom, VolumeResult};
 use crate::light::{Light, LightSample};
 use crate::math::{exp3, Ray};
@@ -38,12 +39,18 @@ pub struct SingleScatter<'a, O> {
     pub medium: &'a Medium,
     pub lights: &'a [Light],
     pub shadow_step: f32,
+    /// The volume part of shadow rays, where it covers the point.
+    pub cache: Option<&'a ShadowCache>,
     /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
     pub occluded: O,
+    /// The light the last step drew (light groups).
+    pub last_light: usize,
 }
 
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
-    #[inline]
+    // Always inlined into the march, as before the tapped march existed
+    // (a second instance made LLVM call it out of line).
+    #[inline(always)]
     fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
         let n = self.lights.len();
         if n == 0 {
@@ -53,18 +60,52 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let light = &self.lights[((r.u0 * n as f32) as usize).min(n - 1)];
-        let ls = light.sample_li(p);
+        let j = if n == 1 {
+            0
+        } else {
+            ((r.light() * n as f32) as usize).min(n - 1)
+        };
+        self.last_light = j;
+        let ls = self.lights[j].sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let tr = light_transmittance(self.medium, &self.occluded, p, &ls, self.shadow_step, r.u1);
+        let cached = self.cache.and_then(|c| c.tau(j, p));
+        let tr = match cached {
+            // Surfaces still shadow exactly; the cache holds the volume part.
+            Some(tau) => {
+                if (self.occluded)(&Ray::new(p, ls.wi), ls.dist) {
+                    Rgb::ZERO
+                } else {
+                    exp3(-tau)
+                }
+            }
+            None => light_transmittance(
+                self.medium,
+                &self.occluded,
+                p,
+                &ls,
+                self.shadow_step,
+                r.shadow(),
+            ),
+        };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
         let phase = self.medium.phase(p, dir.dot(ls.wi));
         // Delta lights: pdf 1; the uniform light choice weighs by n.
         (ss * phase * ls.li * tr * n as f32, 1)
     }
+
+    #[inline]
+    fn light(&self) -> usize {
+        self.last_light
+    }
 }
+
+/// A pixel's extra outputs and their setup, for the march to feed.
+pub type Taps<'a> = (
+    &'a mut crate::render::extras::PixelExtras,
+    &'a crate::render::extras::ExtrasSetup,
+);
 
 /// Single-scattering integration of `ray` (unit direction) over `[0, tmax]`.
 #[allow(clippy::too_many_arguments)]
@@ -76,13 +117,44 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     tmax: f32,
     step: f32,
     shadow_step: f32,
+    cache: Option<&ShadowCache>,
     s: &Sampler,
 ) -> VolumeResult {
     let mut src = SingleScatter {
         medium,
         lights,
         shadow_step,
+        cache,
         occluded,
+        last_light: usize::MAX,
     };
     march(medium, ray, tmax, step, s, &mut src)
+}
+
+/// As `integrate`, feeding a pixel's light groups and deep samples (kept
+/// out of line: the plain march stays as small as it was).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: O,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    shadow_step: f32,
+    cache: Option<&ShadowCache>,
+    s: &Sampler,
+    (ex, setup): Taps,
+) -> VolumeResult {
+    let inner = SingleScatter {
+        medium,
+        lights,
+        shadow_step,
+        cache,
+        occluded,
+        last_light: usize::MAX,
+    };
+    let mut t = super::Tapped { inner, ex, setup };
+    march(medium, ray, tmax, step, s, &mut t)
 }

@@ -14,9 +14,6 @@ use crate::sampler::Sampler;
 use crate::volume::Medium;
 use crate::Rgb;
 
-/// Sampler dimensions of the surface shadow rays (far from the march's).
-pub const DIM_SURFACE: u64 = 1 << 40;
-
 /// Outgoing radiance of a Lambertian surface of `albedo` at `hit`, seen
 /// along `wo_dir` (the camera ray's direction): Σ (ρ/π)·Li·|cos θi|·Tr.
 #[allow(clippy::too_many_arguments)]
@@ -29,6 +26,34 @@ pub fn lambertian<O: Fn(&Ray, f32) -> bool>(
     albedo: Rgb,
     shadow_step: f32,
     s: &Sampler,
+) -> (Rgb, u32) {
+    lambertian_with(
+        medium,
+        lights,
+        occluded,
+        hit,
+        wo_dir,
+        albedo,
+        shadow_step,
+        s,
+        |_, _| {},
+    )
+}
+
+/// As `lambertian`, also giving each light's term to `per_light(j, L)`
+/// (light groups).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn lambertian_with<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    occluded: &O,
+    hit: &Hit,
+    wo_dir: Vec3A,
+    albedo: Rgb,
+    shadow_step: f32,
+    s: &Sampler,
+    mut per_light: impl FnMut(usize, Rgb),
 ) -> (Rgb, u32) {
     // Shade the side the camera sees.
     let n = if hit.ng.dot(wo_dir) > 0.0 {
@@ -52,10 +77,12 @@ pub fn lambertian<O: Fn(&Ray, f32) -> bool>(
             hit.p,
             &ls,
             shadow_step,
-            s.get(DIM_SURFACE + j as u64),
+            s.get(crate::sampler::dim::SURFACE + j as u64),
         );
         rays += 1;
-        l += albedo * FRAC_1_PI * ls.li * cos * tr;
+        let lj = albedo * FRAC_1_PI * ls.li * cos * tr;
+        per_light(j, lj);
+        l += lj;
     }
     (l, rays)
 }

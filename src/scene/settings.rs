@@ -228,10 +228,45 @@ pub struct FilmSettings {
     /// Seed of every random number of the render (`--seed` overrides it).
     #[serde(default)]
     pub seed: u64,
+    /// Write `<aov>.<group>` layers per light group (`--light-groups`).
+    #[serde(default)]
+    pub light_groups: bool,
+    /// Write `CryptoObject` and `CryptoMaterial` layers (`--cryptomatte`).
+    #[serde(default)]
+    pub cryptomatte: bool,
+    /// Deep output (`--deep`): at most this many samples per pixel.
+    #[serde(default = "default_deep_samples")]
+    pub deep_samples: u32,
+    /// `"stratified"` (default) or `"independent"` random numbers.
+    #[serde(default)]
+    pub sampler: crate::sampler::SamplerKind,
 }
 
 fn default_spp() -> u32 {
     16
+}
+
+fn default_deep_samples() -> u32 {
+    32
+}
+
+/// The most samples a deep pixel may keep (`film.deep_samples`).
+pub const MAX_DEEP_SAMPLES: u32 = 4096;
+
+impl FilmSettings {
+    /// A `width` × `height` film, every other key at its default.
+    pub fn new(width: u32, height: u32) -> Self {
+        FilmSettings {
+            width,
+            height,
+            spp: default_spp(),
+            seed: 0,
+            light_groups: false,
+            cryptomatte: false,
+            deep_samples: default_deep_samples(),
+            sampler: Default::default(),
+        }
+    }
 }
 
 impl FilmSettings {
@@ -270,6 +305,15 @@ impl FilmSettings {
             return Err(Error::setting(
                 "film.spp",
                 format!("{} is more than {MAX_SPP}", self.spp),
+            ));
+        }
+        if !(1..=MAX_DEEP_SAMPLES).contains(&self.deep_samples) {
+            return Err(Error::setting(
+                "film.deep_samples",
+                format!(
+                    "must be in 1..={MAX_DEEP_SAMPLES}, got {}",
+                    self.deep_samples
+                ),
             ));
         }
         Ok(())
@@ -325,6 +369,10 @@ pub struct IntegratorSettings {
     /// from the translucent meshes' mean free path).
     #[serde(default)]
     pub min_sample_distance: Option<f32>,
+    /// Single scattering reads the volume part of each shadow ray from a
+    /// per-light transmittance cache built at prepare time.
+    #[serde(default = "default_shadow_cache")]
+    pub shadow_cache: bool,
     /// volpath: the most real scattering events (medium or surface) a path may have.
     #[serde(default = "default_max_depth")]
     pub max_depth: u32,
@@ -351,6 +399,9 @@ fn default_step() -> f32 {
 fn default_max_error() -> f32 {
     0.05
 }
+fn default_shadow_cache() -> bool {
+    true
+}
 
 impl Default for IntegratorSettings {
     fn default() -> Self {
@@ -360,6 +411,7 @@ impl Default for IntegratorSettings {
             shadow_step: None,
             max_error: default_max_error(),
             min_sample_distance: None,
+            shadow_cache: default_shadow_cache(),
             max_depth: default_max_depth(),
             subsurface: SubsurfaceMode::Dipole,
         }

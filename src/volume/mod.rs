@@ -120,6 +120,9 @@ pub struct Region {
     pub phase: PhaseFunction,
     /// Per-channel albedo and emission colour grids (RGB media).
     pub colour: ColourGrids,
+    /// Object name (`[[volume]] name`; Cryptomatte, light linking); ""
+    /// means `volume<i>` by its index in the scene.
+    pub name: String,
 }
 
 impl Region {
@@ -134,6 +137,7 @@ impl Region {
             sigma_s,
             phase: PhaseFunction::Isotropic,
             colour: ColourGrids::default(),
+            name: String::new(),
         }
     }
 
@@ -245,6 +249,33 @@ impl PreparedRegion {
         match &self.majorant {
             Some(m) => {
                 let t_ne = m.next_nonempty(cell_ray, a, b);
+                if t_ne > b {
+                    f32::INFINITY
+                } else {
+                    t_ne
+                }
+            }
+            None => a,
+        }
+    }
+
+    /// `next_nonempty_in` for a march's increasing `a`, keeping the DDA in
+    /// `dda` (made on the first call) across calls on the same ray.
+    #[inline]
+    pub fn next_nonempty_kept(
+        &self,
+        cell_ray: &Ray,
+        dda: &mut Option<majorant::Dda>,
+        a: f32,
+        b: f32,
+    ) -> f32 {
+        if !self.emission_follows_density {
+            return a;
+        }
+        match &self.majorant {
+            Some(m) => {
+                let d = dda.get_or_insert_with(|| majorant::Dda::new(m, cell_ray, a));
+                let t_ne = m.next_nonempty_from(d, a, b);
                 if t_ne > b {
                     f32::INFINITY
                 } else {
@@ -541,7 +572,7 @@ impl Medium {
     }
 
     /// Lve at a world point, summed over regions.
-    #[inline]
+    #[inline(always)]
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut s = Rgb::ZERO;
         if !self.emissive {

@@ -19,9 +19,18 @@ pub fn run(args: &[&str]) -> Output {
     run_env(args, &[])
 }
 
+/// Runs murk; `render`, `prepass` and `farm` read the fixture scenes, whose
+/// assets sit in sibling folders, so their asset root is `fixtures/`.
 pub fn run_env(args: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(murk());
     c.args(args);
+    let reads_scenes = matches!(args.first(), Some(&("render" | "prepass" | "farm")));
+    if reads_scenes && !args.contains(&"--asset-root") {
+        c.args([
+            "--asset-root",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures"),
+        ]);
+    }
     for (k, v) in env {
         c.env(k, v);
     }

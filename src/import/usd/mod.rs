@@ -409,7 +409,14 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         hash = fnv1a(hash, &r.layer_bytes(id)?);
     }
     let mut lights: Vec<LightSettings> = Vec::new();
+    let mut light_names = Vec::new();
     for l in &info.lights {
+        // A UsdLux light keeps its prim name (light groups).
+        let name = l.path.rsplit('/').next().filter(|n| !n.is_empty());
+        light_names.push(crate::scene::LightName {
+            name: name.map(str::to_string),
+            group: None,
+        });
         let mut l = l.clone();
         dome::load_map(&mut l, &mut hash)?;
         crate::light::validate(&l.light, &l.path).map_err(|e| r.err(&l.path, e.to_string()))?;
@@ -505,14 +512,14 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         min_sample_distance: rs.min_sample_distance,
         max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
         subsurface,
+        shadow_cache: defaults.shadow_cache,
     };
     let scene = Scene {
         camera,
         film: FilmSettings {
-            width,
-            height,
             spp: rs.spp.unwrap_or(16),
             seed: rs.seed.unwrap_or(0),
+            ..FilmSettings::new(width, height)
         },
         integrator,
         background: BackgroundSettings {
@@ -520,6 +527,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         },
         volumes,
         lights,
+        light_names,
         meshes,
         hash,
         warnings: info.warnings.clone(),

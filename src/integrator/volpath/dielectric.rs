@@ -157,13 +157,9 @@ pub fn interior_segment(
     }
     let p = ray.at(t);
     let mix = super::tracking::PhaseMix::single(crate::phase::PhaseFunction::Isotropic);
-    let ld = super::nee::sample_ld(ctx, st, p, &Scatter::Phase { mix, d: ray.d });
-    out.add(st.slot, st.depth, ld);
-    let (wi, pdf) = mix.sample(
-        ray.d,
-        0.0,
-        (st.u(ctx.s, dims::DIR_U0), st.u(ctx.s, dims::DIR_U1)),
-    );
+    let (ld, j) = super::nee::sample_ld(ctx, st, p, &Scatter::Phase { mix, d: ray.d });
+    out.add(st.slot, st.depth, ld, ctx.prep.extras.group(j));
+    let (wi, pdf) = mix.sample(ray.d, 0.0, st.u2(ctx.s, dims::DIR_U0));
     st.r_l = st.r_u / pdf;
     // No light sampling reaches the environment from here.
     st.specular = true;

@@ -33,6 +33,7 @@ use crate::error::{Error, Result};
 use crate::film::AovSample;
 use crate::integrator::VolumeResult;
 use crate::math::{luminance, Ray};
+use crate::render::extras::{PixelExtras, LIT_SUBSURFACE, LIT_SURFACE};
 use crate::render::Prepared;
 use crate::sampler::Sampler;
 use crate::scene::{IntegratorKind, Material, Scene, SubsurfaceMode};
@@ -62,10 +63,11 @@ pub mod dims {
     pub const PATH_CAMERA_TR: u64 = 3;
     /// Fixed decisions of one segment's vertex.
     pub const LIGHT: u64 = 0;
+    /// The pairs (1, 2) and (3, 4) are read jointly (`Sampler::get_2d`):
+    /// the stratified sampler spreads a point on a light and a direction as
+    /// 2D (0,2)-sequences.
     pub const LIGHT_U0: u64 = 1;
-    pub const LIGHT_U1: u64 = 2;
     pub const DIR_U0: u64 = 3;
-    pub const DIR_U1: u64 = 4;
     /// Phase-mixture component or Fresnel reflect/refract.
     pub const PICK: u64 = 5;
     pub const ROULETTE: u64 = 6;
@@ -208,6 +210,17 @@ fn emission_outside_density(r: &crate::volume::PreparedRegion) -> bool {
 /// Radiance and AOVs of one camera ray up to `t_far` (a far clipping
 /// plane, else infinity; see the module comment).
 pub fn li(prep: &Prepared, ray: &Ray, t_far: f32, s: &Sampler) -> (AovSample, VolumeResult) {
+    li_with(prep, ray, t_far, s, None)
+}
+
+/// As `li`, feeding a pixel's light groups and Cryptomatte coverage.
+pub fn li_with(
+    prep: &Prepared,
+    ray: &Ray,
+    t_far: f32,
+    s: &Sampler,
+    ex: Option<&mut PixelExtras>,
+) -> (AovSample, VolumeResult) {
     let default = VolpathState::default();
     let vs = prep.volpath.as_ref().unwrap_or(&default);
     let hero = ((s.get(dims::HERO) * 3.0) as usize).min(2);
@@ -251,6 +264,9 @@ pub fn li(prep: &Prepared, ray: &Ray, t_far: f32, s: &Sampler) -> (AovSample, Vo
                 if let Some(d) = &prep.dipole {
                     let (mo, lo) = d.shade(&h, ray.d);
                     out.mo = mo;
+                    // The pre-pass gathered every light: no one group.
+                    let other = prep.extras.other as usize;
+                    rad.groups[other][LIT_SUBSURFACE] += t_cam * lo;
                     rad.subsurface += t_cam * lo;
                 }
             } else if t_cam != Rgb::ZERO {
@@ -263,6 +279,10 @@ pub fn li(prep: &Prepared, ray: &Ray, t_far: f32, s: &Sampler) -> (AovSample, Vo
                 path::trace(&mut ctx, *ray, &mut st, Some(h), &mut lo);
                 rad.surface += t_cam * lo.surface;
                 rad.subsurface += t_cam * lo.subsurface;
+                for (g, l) in rad.groups.iter_mut().zip(&lo.groups) {
+                    g[LIT_SURFACE] += t_cam * l[LIT_SURFACE];
+                    g[LIT_SUBSURFACE] += t_cam * l[LIT_SUBSURFACE];
+                }
             }
             out.z = h.t;
             out.alpha = 1.0;
@@ -284,6 +304,14 @@ pub fn li(prep: &Prepared, ray: &Ray, t_far: f32, s: &Sampler) -> (AovSample, Vo
         + out.surface
         + out.subsurface
         + background;
+    if let Some(e) = ex {
+        for (g, r) in e.groups.iter_mut().zip(&rad.groups) {
+            for l in 0..4 {
+                g[l] += r[l];
+            }
+        }
+        e.crypto_sample(prep, ray, tmax, t_cam, hit.map(|h| h.mesh));
+    }
     let v = VolumeResult {
         emission: out.emission,
         scatter: out.single_scatter + out.multiple_scatter,

@@ -611,10 +611,8 @@ mod tests {
     #[test]
     fn left_handed_cameras_are_written_mirrored() {
         let film = FilmSettings {
-            width: 4,
-            height: 2,
             spp: 1,
-            seed: 0,
+            ..FilmSettings::new(4, 2)
         };
         let mut c =
             CameraSettings::look_at([0.0, 1.0, -5.0], [0.5, 0.0, 0.0], [0.0, 1.0, 0.0], 40.0);
