@@ -12,7 +12,7 @@ use exr::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::output::exr::{
-    FlatImage, ATTR_EXPOSURE, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
+    FlatImage, ATTR_EXPOSURE, ATTR_SAMPLER, ATTR_SCENE_HASH, ATTR_SEED, ATTR_SPP, ATTR_TILE,
 };
 use crate::output::exr_header::{read_header, RawHeader};
 use crate::output::exr_scanline::{
@@ -120,7 +120,13 @@ fn check_same(first: &Tile, t: &Tile) -> Result<()> {
         };
         return mismatch("worldToCamera", m(lb), m(la));
     }
-    for key in [ATTR_SCENE_HASH, ATTR_SPP, ATTR_SEED, ATTR_EXPOSURE] {
+    for key in [
+        ATTR_SCENE_HASH,
+        ATTR_SPP,
+        ATTR_SEED,
+        ATTR_EXPOSURE,
+        ATTR_SAMPLER,
+    ] {
         let (va, vb) = (
             la.attributes.other.get(key.as_bytes()),
             lb.attributes.other.get(key.as_bytes()),

@@ -93,6 +93,16 @@ pub enum SamplerKind {
     Independent,
 }
 
+impl SamplerKind {
+    /// The scene file's spelling, as written to `murk:sampler`.
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerKind::Stratified => "stratified",
+            SamplerKind::Independent => "independent",
+        }
+    }
+}
+
 /// splitmix64's finaliser: a bijective 64-bit mix with good avalanche.
 #[inline]
 pub fn mix64(mut z: u64) -> u64 {

@@ -187,6 +187,25 @@ fn missing_overlapping_and_mismatched_tiles_are_refused() {
         s(&spp),
     ]));
     refused(&[&t[..3], &[spp]].concat(), &out, &["spp.exr", "murk:spp"]);
+    // Another sampler from the command line (the scene file, so its hash, unchanged).
+    let sampler = dir.join("sampler.exr");
+    ok(&run(&[
+        "render",
+        s(&scene()),
+        "--spp",
+        SPP,
+        "--sampler",
+        "independent",
+        "--tile",
+        "3/4",
+        "-o",
+        s(&sampler),
+    ]));
+    refused(
+        &[&t[..3], &[sampler]].concat(),
+        &out,
+        &["sampler.exr", "murk:sampler"],
+    );
     // The same frame of an edited scene: another scene hash.
     let edited = dir.join("edited.toml");
     let mesh = scene().parent().unwrap().join("../meshes/sphere.obj");

@@ -235,6 +235,7 @@ shadow_step = 1.5
 radiance = [0.01, 0.02, 0.03]
 [[volume]]
 kind = "grid"
+name = "smoke"
 density = { vdb = "dh.vdb", grid = "density" }
 emission_grid = "heat"
 sigma_a = [0.5, 0.4, 0.3]
@@ -259,16 +260,20 @@ sigma_a = [0.01, 0.01, 0.01]
 sigma_s = [0.05, 0.05, 0.05]
 [[light]]
 kind = "distant"
+name = "key light"
 direction = [0.3, -1, 0.2]
 L = [2, 2, 2]
 scale = 1.5
 [[light]]
 kind = "distant"
+name = "bounce"
+group = "fill"
 from = [0, 0, 0]
 to = [-1, -1, 1]
 L = [0.5, 0.2, 0.1]
 [[light]]
 kind = "spot"
+group = "fill"
 from = [10, 30, -5]
 to = [0, 5, 5]
 intensity = [900, 800, 700]
@@ -424,6 +429,7 @@ fn scene_files_round_trip_bit_for_bit() {
             d.join(format!("{name}.b.exr")),
         );
         // The .usda in the temp folder names the fixtures' grids and meshes.
+        // Light groups: the lights' names and groups survive the round trip.
         let fixtures = repo().join("fixtures");
         for (input, o) in [(scene, &a), (&usda, &b)] {
             let (code, _, err) = murk(&[
@@ -433,12 +439,26 @@ fn scene_files_round_trip_bit_for_bit() {
                 s(o),
                 "--spp",
                 "1",
+                "--light-groups",
                 "--asset-root",
                 s(&fixtures),
             ]);
             assert_eq!(code, 0, "{name}: {err}");
         }
         assert_same_pixels(&a, &b);
+        if name == "extra" {
+            let text = std::fs::read_to_string(&usda).unwrap();
+            assert!(text.contains("def Volume \"smoke\""), "{text}");
+            assert!(text.contains("def DistantLight \"key_light\""), "{text}");
+            let layers = murk::output::exr_read::read_exr(&b).unwrap();
+            for c in ["single_scatter.fill.R", "single_scatter.key light.R"] {
+                assert!(
+                    layers.channel(c).is_some(),
+                    "{c} in {:?}",
+                    layers.channels.iter().map(|c| &c.0).collect::<Vec<_>>()
+                );
+            }
+        }
     }
 }
 
@@ -455,16 +475,20 @@ fn usd_core_reads_back_the_written_scene() {
     let v = check(&py, &usda, None);
     let at = |k: &str| v["attributes"][k].clone();
     assert_eq!(
-        at("/World/Volumes/volume0.murk:sigma_a"),
+        at("/World/Volumes/smoke.murk:sigma_a"),
         json!([0.5, 0.4000000059604645, 0.30000001192092896])
     );
-    assert_eq!(at("/World/Volumes/volume0.murk:density_scale"), json!(2.5));
-    assert_eq!(at("/World/Volumes/volume0.murk:phase"), json!("schlick"));
+    assert_eq!(at("/World/Volumes/smoke.murk:density_scale"), json!(2.5));
+    assert_eq!(at("/World/Volumes/smoke.murk:phase"), json!("schlick"));
     assert_eq!(
         at("/World/Volumes/volume1.murk:density:raw"),
         json!("../g.raw")
     );
     assert_eq!(at("/World/Volumes/volume2.murk:kind"), json!("exponential"));
+    // Light names and groups: prim names (made identifiers), the rest as murk:light:*.
+    assert_eq!(at("/World/Lights/key_light.murk:light:name"), json!("key light"));
+    assert_eq!(at("/World/Lights/bounce.murk:light:group"), json!("fill"));
+    assert_eq!(at("/World/Lights/light2.murk:light:group"), json!("fill"));
     assert_eq!(at("/Render/Settings.resolution"), json!([40, 30]));
     let fields = v["volumes"][0]["fields"].as_array().unwrap();
     let names: Vec<(&str, &str)> = fields

@@ -144,3 +144,28 @@ le = [0.8, 0.8, 0.8]
         assert_eq!(f.pixels[0].beauty, f.pixels[0].emission);
     }
 }
+
+/// volpath's Z is the planar depth along the view axis, as the single and
+/// emission integrators write it (OpenEXR's Z, what a compositor's ZDefocus
+/// and deep merge expect), not the distance along the ray.
+#[test]
+fn volpath_z_is_planar_like_single() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_fog_shadow.toml");
+    let mut s = load_scene(&p).unwrap();
+    s.film.width = 24;
+    s.film.height = 24;
+    let single = render_scene(&s, 1, 3, None);
+    s.integrator.kind = IntegratorKind::Volpath;
+    let volpath = render_scene(&s, 1, 3, None);
+    let hits: Vec<(f32, f32)> = single
+        .pixels
+        .iter()
+        .zip(&volpath.pixels)
+        .filter(|(a, _)| a.z.is_finite())
+        .map(|(a, b)| (a.z, b.z))
+        .collect();
+    assert!(hits.len() > 20, "the sphere covers pixels: {}", hits.len());
+    for (a, b) in hits {
+        assert!((a - b).abs() <= 1e-5 * a, "single Z {a}, volpath Z {b}");
+    }
+}

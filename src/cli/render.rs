@@ -7,7 +7,7 @@ use std::sync::Mutex;
 use clap::Args;
 
 use crate::error::{Error, Result};
-use crate::output::exr::{write_exr, ExrMetadata, ATTR_EXPOSURE};
+use crate::output::exr::{write_exr, ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
 use crate::render::{render_with, Prepared, RenderSettings};
 use crate::scene::{Handedness, Scene};
 
@@ -306,9 +306,12 @@ pub fn exr_metadata(prep: &Prepared, rs: &RenderSettings) -> ExrMetadata {
         seed: rs.seed,
         murk_version: env!("CARGO_PKG_VERSION").to_string(),
         scene_hash: prep.hash,
-        extra: vec![(
-            ATTR_EXPOSURE.to_string(),
-            prep.camera.exposure().to_string(),
-        )],
+        extra: vec![
+            (
+                ATTR_EXPOSURE.to_string(),
+                prep.camera.exposure().to_string(),
+            ),
+            (ATTR_SAMPLER.to_string(), prep.sampler.name().to_string()),
+        ],
     }
 }

@@ -75,6 +75,9 @@ pub const ATTR_SCENE_HASH: &str = "murk:sceneHash";
 /// The camera's exposure in stops (`[camera] exposure`, `--exposure`), the
 /// radiance layers already scaled by 2^exposure; a decimal string.
 pub const ATTR_EXPOSURE: &str = "murk:exposure";
+/// The sampler (`[film] sampler`, `--sampler`): "stratified" or
+/// "independent". Tiles of one frame must share it (`murk merge` checks).
+pub const ATTR_SAMPLER: &str = "murk:sampler";
 /// `I/N` of a farm tile (`murk render --tile`); `murk merge` checks and drops it.
 pub const ATTR_TILE: &str = "murk:tile";
 

@@ -411,11 +411,13 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
     let mut lights: Vec<LightSettings> = Vec::new();
     let mut light_names = Vec::new();
     for l in &info.lights {
-        // A UsdLux light keeps its prim name (light groups).
-        let name = l.path.rsplit('/').next().filter(|n| !n.is_empty());
+        // A UsdLux light keeps its prim name (light groups), or the name
+        // and group murk convert wrote as murk:light:name / murk:light:group.
+        let prim = l.path.rsplit('/').next().filter(|n| !n.is_empty());
+        let name = r.token(&l.path, "murk:light:name")?;
         light_names.push(crate::scene::LightName {
-            name: name.map(str::to_string),
-            group: None,
+            name: name.or(prim.map(str::to_string)),
+            group: r.token(&l.path, "murk:light:group")?,
         });
         let mut l = l.clone();
         dome::load_map(&mut l, &mut hash)?;

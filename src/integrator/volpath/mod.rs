@@ -284,7 +284,7 @@ pub fn li_with(
                     g[LIT_SUBSURFACE] += t_cam * l[LIT_SUBSURFACE];
                 }
             }
-            out.z = h.t;
+            out.z = prep.camera.planar_depth(ray.d, h.t);
             out.alpha = 1.0;
         }
         None => {

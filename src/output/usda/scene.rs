@@ -45,15 +45,28 @@ pub fn scene_layer(
     camera(&mut u, &scene.camera, &scene.film);
     if !scene.lights.is_empty() {
         u.open("Scope", "Lights", &[]);
-        for (i, l) in scene.lights.iter().enumerate() {
-            light(&mut u, &format!("light{i}"), l, scene_dir, out_dir)?;
+        let names = prim_names((0..scene.lights.len()).map(|i| scene.light_name(i).0));
+        for (i, (l, name)) in scene.lights.iter().zip(&names).enumerate() {
+            let (given, group) = scene.light_name(i);
+            // The group rides along when it is not the name (the default).
+            let group = (group != given).then_some(group);
+            light(
+                &mut u,
+                name,
+                &given,
+                group.as_deref(),
+                l,
+                scene_dir,
+                out_dir,
+            )?;
         }
         u.close();
     }
     if !file.volume.is_empty() {
         u.open("Scope", "Volumes", &[]);
-        for (i, (v, r)) in file.volume.iter().zip(&scene.volumes).enumerate() {
-            volume(&mut u, &format!("volume{i}"), v, r, scene_dir, out_dir)?;
+        let names = prim_names((0..file.volume.len()).map(|i| scene.volume_name(i)));
+        for ((v, r), name) in file.volume.iter().zip(&scene.volumes).zip(&names) {
+            volume(&mut u, name, v, r, scene_dir, out_dir)?;
         }
         u.close();
     }
@@ -153,7 +166,31 @@ pub fn light_frame(position: [f32; 3], dir: Vec3) -> Affine3A {
 /// UsdLux lights that read back to `l` exactly: `normalize` makes a sphere's
 /// intensity I = L/4 (so intensity 4·scale and color = I) and a distant
 /// light's irradiance E = L (intensity = scale, color = L).
-fn light(u: &mut Usda, name: &str, l: &LightSettings, dir: &Path, out: &Path) -> Result<()> {
+/// Sibling prim names from murk's names: valid identifiers, made unique by
+/// an `_<i>` suffix (`light_groups` and Cryptomatte read them back).
+fn prim_names(names: impl Iterator<Item = String>) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for (i, n) in names.enumerate() {
+        let mut id = crate::output::usda::identifier(&n);
+        if out.contains(&id) {
+            id = format!("{id}_{i}");
+        }
+        out.push(id);
+    }
+    out
+}
+
+/// `name` is the prim's, `given` murk's (kept as `murk:light:name` when the
+/// prim name had to change it), `group` its light group.
+fn light(
+    u: &mut Usda,
+    name: &str,
+    given: &str,
+    group: Option<&str>,
+    l: &LightSettings,
+    dir: &Path,
+    out: &Path,
+) -> Result<()> {
     let v = |a: [f32; 3]| Vec3::from(a);
     match l {
         // UsdLux's dome follows OpenEXR's latlong layout, as murk's map does;
@@ -251,6 +288,12 @@ fn light(u: &mut Usda, name: &str, l: &LightSettings, dir: &Path, out: &Path) ->
             );
             u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
         }
+    }
+    if given != name {
+        u.attr("custom string murk:light:name", &quote(given));
+    }
+    if let Some(g) = group {
+        u.attr("custom string murk:light:group", &quote(g));
     }
     u.close();
     Ok(())
