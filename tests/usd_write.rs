@@ -399,10 +399,12 @@ fn scene_files_round_trip_bit_for_bit() {
     scenes.extend(extra_scene(d));
     scenes.extend(camera_and_fire_scenes(d));
     scenes.extend(environment_scenes(d));
+    // The fixture scenes name `../vdb/` and `../meshes/`: widen the root.
+    let fixtures = repo().join("fixtures");
     for scene in &scenes {
         let name = scene.file_stem().unwrap().to_str().unwrap();
         let usda = d.join(format!("{name}.usda"));
-        convert(&[s(scene), s(&usda)]);
+        convert(&[s(scene), s(&usda), "--asset-root", s(&fixtures)]);
         let v = check(&py, &usda, None);
         assert!(errors(&v).is_empty(), "{name}: {:?}", errors(&v));
         if name == "ortho_stretched" {
@@ -424,7 +426,6 @@ fn scene_files_round_trip_bit_for_bit() {
             d.join(format!("{name}.b.exr")),
         );
         // The .usda in the temp folder names the fixtures' grids and meshes.
-        let fixtures = repo().join("fixtures");
         for (input, o) in [(scene, &a), (&usda, &b)] {
             let (code, _, err) = murk(&[
                 "render",

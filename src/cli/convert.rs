@@ -46,6 +46,10 @@ pub struct ConvertArgs {
     /// VDB sequence → .usda: frames FIRST-LAST of the input's #### pattern.
     #[arg(long)]
     pub frames: Option<String>,
+    /// .toml → .usda: also read assets from under DIR (default: only the
+    /// input's folder; repeatable).
+    #[arg(long, value_name = "DIR")]
+    pub asset_root: Vec<PathBuf>,
 }
 
 /// A dense grid with its world extent, x fastest.
@@ -149,7 +153,10 @@ pub fn convert(a: &ConvertArgs) -> Result<String> {
     }
     match (i.as_str(), o.as_str()) {
         ("vdb", "usda") => super::convert_usda::vdb_to_usda(&a.input, &a.output, a.frames.as_deref()),
-        ("toml", "usda") => super::convert_usda::scene_to_usda(&a.input, &a.output),
+        ("toml", "usda") => {
+            let root = super::asset_root(&a.input, &a.asset_root)?;
+            super::convert_usda::scene_to_usda(&a.input, &a.output, &root)
+        }
         ("vdb", "raw") => {
             for (given, flag) in [
                 (a.compression.is_some(), "compression"),

@@ -18,8 +18,21 @@ pub fn parse_frames(s: &str) -> Result<(i64, i64)> {
         a.trim().parse::<i64>().map_err(|_| bad())?,
         b.trim().parse::<i64>().map_err(|_| bad())?,
     );
-    if b < a || b - a > 100_000 {
-        return Err(bad());
+    if b < a {
+        return Err(Error::setting(
+            "frames",
+            format!("{s:?}: the last frame is before the first"),
+        ));
+    }
+    // One file per frame is read: a typo's million frames is refused.
+    if b - a >= 100_000 {
+        return Err(Error::setting(
+            "frames",
+            format!(
+                "{s:?}: {} frames, at most 100000",
+                b as i128 - a as i128 + 1
+            ),
+        ));
     }
     Ok((a, b))
 }
@@ -181,11 +194,15 @@ pub fn vdb_to_usda(input: &Path, output: &Path, frames: Option<&str>) -> Result<
 }
 
 /// `murk convert scene.toml scene.usda`.
-pub fn scene_to_usda(input: &Path, output: &Path) -> Result<String> {
+pub fn scene_to_usda(
+    input: &Path,
+    output: &Path,
+    root: &crate::import::assets::AssetRoot,
+) -> Result<String> {
     let dir = out_dir(output)?;
-    let text = std::fs::read_to_string(input).map_err(|e| Error::io(input, e))?;
+    let text = crate::import::assets::read_text(input)?;
     let file = crate::import::scene_file::parse_tables(&text, input)?;
-    let scene = crate::import::scene_file::load_scene(input)?;
+    let scene = crate::import::scene_file::load_scene_in(input, root)?;
     let base = input
         .parent()
         .filter(|p| !p.as_os_str().is_empty())

@@ -163,7 +163,10 @@ fn raw_info(path: &Path) -> Result<RawFileInfo> {
 /// A stage's report at the `--frame` of `usd`.
 #[cfg(feature = "usd")]
 fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
-    crate::import::usd::stage_info(path, &usd.options()).map(|i| FileInfo::Usd(Box::new(i)))
+    // The stage's layers and assets inside its own folder, as for glTF/OBJ.
+    let mut opts = usd.options();
+    opts.assets = Some(super::asset_root(path, &[])?);
+    crate::import::usd::stage_info(path, &opts).map(|i| FileInfo::Usd(Box::new(i)))
 }
 
 pub fn run(a: InfoArgs) -> Result<i32> {

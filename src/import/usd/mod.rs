@@ -21,7 +21,9 @@ mod camera;
 mod dome;
 mod light;
 mod mesh;
+mod names;
 mod read;
+mod rooted;
 mod volume;
 
 use std::cell::Cell;
@@ -153,8 +155,14 @@ pub fn read_stage(path: &Path, opts: &UsdOptions) -> Result<(Reader, StageInfo)>
     crate::import::assets::regular_file(path)?;
     let abs = std::path::absolute(path).map_err(|e| Error::io(path, e))?;
     let s = abs.to_string_lossy().into_owned();
-    let stage =
-        guard(path, || usd::Stage::open(&s))?.map_err(|e| open_error(path, &format!("{e:#}")))?;
+    let assets = opts
+        .assets
+        .clone()
+        .unwrap_or_else(crate::import::assets::AssetRoot::any);
+    let resolver = rooted::RootedResolver::new(assets.clone());
+    let stage = guard(path, || usd::Stage::builder().resolver(resolver).open(&s))?
+        .map_err(|e| open_error(path, &format!("{e:#}")))?;
+    guard(path, || names::check_prim_names(&stage))??;
     let time = opts.frame.unwrap_or_else(|| stage.start_time_code());
     if !time.is_finite() {
         return Err(Error::setting(
@@ -163,10 +171,7 @@ pub fn read_stage(path: &Path, opts: &UsdOptions) -> Result<(Reader, StageInfo)>
         ));
     }
     let mut r = Reader::new(stage, abs.clone(), time);
-    r.assets = opts
-        .assets
-        .clone()
-        .unwrap_or_else(crate::import::assets::AssetRoot::any);
+    r.assets = assets;
     let info = guard(path, || collect(&mut r, path))??;
     Ok((r, info))
 }
