@@ -106,6 +106,8 @@ pub fn asset_root(
 }
 
 fn run(cli: Cli) -> Result<i32> {
+    // One command per process: no output may replace a file it read.
+    crate::import::assets::guard_inputs();
     match cli.command {
         Command::Render(a) => render::run(*a),
         Command::Info(a) => info::run(a),

@@ -1,9 +1,8 @@
 //! Where an input may be read from: regular files only (never a FIFO or a
 //! device such as /dev/zero), of a size checked before reading, and, for a
 //! file another file names (a grid, a mesh, a glTF buffer, an OBJ mtllib),
-//! inside the asset root: by default the folder holding the top-level
-//! input's folder (so `job/scenes/s.toml` reads `job/vdb/x.vdb`, the layout
-//! of `fixtures/`), widened with `--asset-root DIR`.
+//! inside the asset root: by default the top-level input's own folder and
+//! everything under it, widened with `--asset-root DIR`.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -11,6 +10,8 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 
 /// The size of `path`, refused unless it is a regular file (after symlinks).
+/// Every input murk reads passes here, so it is remembered as one no output
+/// may replace (`refuse_overwriting_inputs`).
 pub fn regular_file(path: &Path) -> Result<u64> {
     let m = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if !m.is_file() {
@@ -21,7 +22,65 @@ pub fn regular_file(path: &Path) -> Result<u64> {
         };
         return Err(Error::invalid(path, "file", format!("is {what}")));
     }
+    if !GUARD_INPUTS.load(std::sync::atomic::Ordering::Relaxed) {
+        return Ok(m.len());
+    }
+    let id = (file_id(&m), path.canonicalize().ok());
+    let mut read = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    if !read.iter().any(|(i, _)| *i == id.0 && id.0.is_some()) {
+        read.push((id.0, path.to_path_buf()));
+        if let Some(c) = id.1 {
+            read.push((None, c));
+        }
+    }
     Ok(m.len())
+}
+
+/// Set by the CLI (one command per process); a library caller choosing its
+/// own paths may read a file and later rewrite it.
+static GUARD_INPUTS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// From now on, remember every input read and refuse outputs over them.
+pub fn guard_inputs() {
+    GUARD_INPUTS.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Files read by this process: (device, inode) where known, and the path.
+type Inputs = Vec<(Option<(u64, u64)>, PathBuf)>;
+static INPUTS: std::sync::Mutex<Inputs> = std::sync::Mutex::new(Vec::new());
+
+#[cfg(unix)]
+fn file_id(m: &std::fs::Metadata) -> Option<(u64, u64)> {
+    use std::os::unix::fs::MetadataExt;
+    Some((m.dev(), m.ino()))
+}
+
+#[cfg(not(unix))]
+fn file_id(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
+}
+
+/// Refuse writing `out` over any file this process has read (the top-level
+/// input or an asset it names: a mesh, a grid, a layer), by inode or by
+/// canonical path. Every output's temp file is made through here, so no
+/// command can replace its own input, whatever the path spelling.
+pub fn refuse_overwriting_inputs(out: &Path) -> Result<()> {
+    let Ok(o) = std::fs::metadata(out) else {
+        return Ok(()); // a new file overwrites nothing
+    };
+    let (oid, ocanon) = (file_id(&o), out.canonicalize().ok());
+    let read = INPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    let hit = read.iter().find(|(id, p)| {
+        (id.is_some() && *id == oid) || (id.is_none() && Some(p) == ocanon.as_ref())
+    });
+    match hit {
+        Some((_, p)) => Err(Error::invalid(
+            out,
+            "output",
+            format!("is the input {}; write elsewhere", p.display()),
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Open a regular file for streaming.
@@ -159,11 +218,13 @@ fn canonical_dir(dir: &Path) -> Result<PathBuf> {
 }
 
 /// Refuse writing `out` when it is one of `inputs` (the same file by
-/// canonical path, or by device and inode through another name).
+/// canonical path, or by device and inode through another name), or any
+/// file read so far (the assets of an already loaded scene).
 pub fn refuse_overwrite(out: &Path, inputs: &[&Path]) -> Result<()> {
     let Ok(o) = std::fs::metadata(out) else {
         return Ok(()); // a new file overwrites nothing
     };
+    refuse_overwriting_inputs(out)?;
     for i in inputs {
         let same = match (out.canonicalize(), i.canonicalize()) {
             (Ok(a), Ok(b)) if a == b => true,

@@ -31,6 +31,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// Created in the output's own folder, so the final rename stays on one
 /// file system and is atomic.
 pub fn temp_file_beside(path: &Path) -> Result<tempfile::NamedTempFile> {
+    crate::import::assets::refuse_overwriting_inputs(path)?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
