@@ -418,6 +418,13 @@ pub fn write_farm(job: &FarmJob) -> Result<Vec<PathBuf>> {
             format!("{:?} holds a double quote or line break", job.out_dir),
         ));
     }
+    if job.out_dir.exists() && !job.out_dir.is_dir() {
+        return Err(Error::invalid(
+            &job.out_dir,
+            "out-dir",
+            "is a file, not a folder",
+        ));
+    }
     std::fs::create_dir_all(&job.out_dir).map_err(|e| Error::io(&job.out_dir, e))?;
     let (render, merge, submit) = slurm_scripts(job);
     let (k_render, k_merge, k_prepass) = k8s_jobs(job);

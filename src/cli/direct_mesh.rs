@@ -32,6 +32,9 @@ pub fn build_scene(
     hash = crate::scene::fnv1a(hash, format!("{a:?}").as_bytes());
     crate::import::scene_file::hash_file(&mut hash, path)?;
     let g = crate::import::gltf::load_gltf_in(path, &Affine3A::IDENTITY, root)?;
+    // Before the bounds frame a camera and place a key light: a vertex at
+    // 1e30 is named as such, not as the NaN light derived from it.
+    crate::scene::validate_meshes(&g.meshes).map_err(|e| e.in_file(path))?;
     let Some(bounds) = g
         .meshes
         .iter()
@@ -57,10 +60,12 @@ pub fn build_scene(
             DIRECT_FOV,
         ),
     };
+    camera.validate().map_err(|e| e.in_file(path))?;
     let mut warnings = g.warnings;
     let mut lights = g.lights;
     let light_names = g.light_names;
-    if lights.is_empty() {
+    let keyed = lights.is_empty();
+    if keyed {
         // Irradiance π at the centre: a white Lambertian facing the light
         // shows radiance 1.
         lights.push(key_light(&bounds, &camera, std::f32::consts::PI));
@@ -70,7 +75,22 @@ pub fn build_scene(
         ));
     }
     for (i, l) in lights.iter().enumerate() {
-        crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
+        crate::light::validate(l, &format!("light[{i}]")).map_err(|e| {
+            if !keyed {
+                return e.in_file(path);
+            }
+            // The key light is murk's, scaled to the bounds: blame those.
+            Error::invalid(
+                path,
+                "meshes",
+                format!(
+                    "bounds {:?}..{:?} are too large for murk's key light (its intensity \
+                     would pass 1e15); add a KHR_lights_punctual light",
+                    bounds.min.to_array(),
+                    bounds.max.to_array()
+                ),
+            )
+        })?;
     }
     let scene = Scene {
         camera,

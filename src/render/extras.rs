@@ -306,11 +306,17 @@ impl ExtrasSetup {
         if scene.film.light_groups {
             for i in 0..scene.lights.len() {
                 let (_, group) = scene.light_name(i);
-                if group.is_empty() || group.contains('.') || group == OTHER_GROUP {
+                // The group becomes part of EXR channel names, which diff and merge
+                // print: no control characters.
+                if group.is_empty()
+                    || group.contains('.')
+                    || group.chars().any(char::is_control)
+                    || group == OTHER_GROUP
+                {
                     return Err(Error::setting(
                         format!("light[{i}].group"),
                         format!(
-                            "{group:?}: a light group is a non-empty name without '.', and \
+                            "{group:?}: a light group is a non-empty name without '.' or control characters, and \
                              {OTHER_GROUP:?} is reserved"
                         ),
                     ));

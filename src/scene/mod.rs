@@ -53,35 +53,8 @@ impl Scene {
                 ),
             ));
         }
-        self.validate_meshes()?;
+        validate_meshes(&self.meshes)?;
         self.validate_steps()
-    }
-
-    /// Vertices finite and within `limits::MAX_COORD` (the BVH builder and
-    /// every intersection square coordinates), indices in range.
-    fn validate_meshes(&self) -> crate::error::Result<()> {
-        use crate::limits::MAX_COORD;
-        for m in &self.meshes {
-            let field = || format!("mesh {:?}", m.name);
-            if let Some(p) = m
-                .positions
-                .iter()
-                .find(|p| !p.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORD))
-            {
-                return Err(crate::error::Error::setting(
-                    field(),
-                    format!("vertex {p:?} is not finite or beyond ±{MAX_COORD:e}"),
-                ));
-            }
-            let n = m.positions.len();
-            if let Some(k) = m.indices.iter().flatten().find(|&&k| k as usize >= n) {
-                return Err(crate::error::Error::setting(
-                    field(),
-                    format!("index {k} out of range ({n} vertices)"),
-                ));
-            }
-        }
-        Ok(())
     }
 
     /// Name and light group of light `i` (defaults `light<i>`, its name).
@@ -128,6 +101,22 @@ impl Scene {
             return Ok(());
         };
         let reach = b.diagonal().length();
+        // When even the default step is too fine, the extent is the typo (a
+        // transform's scale, a box's max), not the step: name the widest volume.
+        let widest = (0..self.volumes.len()).max_by(|&a, &b| {
+            let d = |i: usize| self.volumes[i].world_bounds().diagonal().length();
+            d(a).total_cmp(&d(b))
+        });
+        let default = settings::default_step();
+        if let Some(i) = widest.filter(|_| reach / default > 1e7) {
+            return Err(crate::error::Error::setting(
+                format!("volume[{i}]"),
+                format!(
+                    "extent: the volumes span {reach} world units (min/max and transform); \
+                     even the default integrator.step {default} takes over 10^7 steps across them"
+                ),
+            ));
+        }
         let it = &self.integrator;
         for (field, step) in [
             ("integrator.step", it.step),
@@ -142,6 +131,34 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// Vertices finite and within `limits::MAX_COORD` (the BVH builder and
+/// every intersection square coordinates), indices in range: checked before
+/// anything (framing, a key light) is derived from the meshes' bounds.
+pub fn validate_meshes(meshes: &[TriangleMesh]) -> crate::error::Result<()> {
+    use crate::limits::MAX_COORD;
+    for m in meshes {
+        let field = || format!("mesh {:?}", m.name);
+        if let Some(p) = m
+            .positions
+            .iter()
+            .find(|p| !p.iter().all(|x| x.is_finite() && x.abs() <= MAX_COORD))
+        {
+            return Err(crate::error::Error::setting(
+                field(),
+                format!("vertex {p:?} is not finite or beyond ±{MAX_COORD:e}"),
+            ));
+        }
+        let n = m.positions.len();
+        if let Some(k) = m.indices.iter().flatten().find(|&&k| k as usize >= n) {
+            return Err(crate::error::Error::setting(
+                field(),
+                format!("index {k} out of range ({n} vertices)"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// FNV-1a, a stable 64-bit hash for scene identity (not for security).

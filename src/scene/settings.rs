@@ -393,7 +393,7 @@ pub const MAX_DEPTH_LIMIT: u32 = 1 << 20;
 /// per ray: no allocation in the hot loop).
 pub const VOLPATH_MAX_VOLUMES: usize = 16;
 
-fn default_step() -> f32 {
+pub(crate) fn default_step() -> f32 {
     0.05
 }
 fn default_max_error() -> f32 {
