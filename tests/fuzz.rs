@@ -108,8 +108,15 @@ fn campaign(
     let mut rng =
         Rng(0x9e37_79b9_7f4a_7c15 ^ murk::scene::fnv1a(murk::scene::FNV_OFFSET, name.as_bytes()));
     let (mut ok, mut refused) = (0u64, 0u64);
+    // A stack overflow or an abort kills the process before the panic
+    // report: with MURK_FUZZ_LAST=DIR each case is saved first, to replay.
+    let last = std::env::var_os("MURK_FUZZ_LAST")
+        .map(|d| PathBuf::from(d).join(format!("{}.last", name.replace(' ', "_"))));
     for i in 0..n {
         let input = mutate(&mut rng, seed_bytes, from);
+        if let Some(p) = &last {
+            std::fs::write(p, &input).unwrap();
+        }
         match catch_unwind(AssertUnwindSafe(|| f(&input))) {
             Ok(Ok(())) => ok += 1,
             Ok(Err(_)) => refused += 1,

@@ -6,7 +6,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::run_murk;
+use common::{refused, run_murk};
 
 const SCENE: &str = r#"
 [camera]
@@ -32,33 +32,6 @@ fn edit(from: &str, to: &str) -> String {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// Run murk, expect a refusal: exit 2, one line starting `murk: error:`,
-/// no panic text, every needle present, and `out` (if any) not written.
-fn refused(args: &[&str], needles: &[&str], out: Option<&Path>) {
-    let before = out.map(|o| std::fs::read(o).ok());
-    let (code, _, err) = run_murk(args);
-    assert_eq!(code, 2, "{args:?}: {err}");
-    // Progress lines come first when the refusal follows the render.
-    let err: String = err
-        .lines()
-        .filter(|l| !l.starts_with("progress: "))
-        .map(|l| format!("{l}\n"))
-        .collect();
-    assert!(err.starts_with("murk: error: "), "{args:?}: {err}");
-    assert_eq!(
-        err.trim_end().lines().count(),
-        1,
-        "{args:?}: one line: {err}"
-    );
-    assert!(!err.contains("panicked"), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{args:?}: expected {n:?} in {err}");
-    }
-    if let (Some(o), Some(b)) = (out, before) {
-        assert_eq!(std::fs::read(o).ok(), b, "{} changed", o.display());
-    }
 }
 
 fn render_refused(text: &str, needles: &[&str]) {

@@ -134,3 +134,30 @@ pub fn sphere_obj(path: &std::path::Path, c: [f32; 3], r: f32) {
     }
     std::fs::write(path, s).unwrap();
 }
+
+/// Run murk, expect a refusal: exit 2, one line starting `murk: error:`,
+/// no panic text, every needle present, and `out` (if any) not written.
+pub fn refused(args: &[&str], needles: &[&str], out: Option<&Path>) {
+    let before = out.map(|o| std::fs::read(o).ok());
+    let (code, _, err) = run_murk(args);
+    assert_eq!(code, 2, "{args:?}: {err}");
+    // Progress lines come first when the refusal follows the render.
+    let err: String = err
+        .lines()
+        .filter(|l| !l.starts_with("progress: "))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(err.starts_with("murk: error: "), "{args:?}: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: one line: {err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: expected {n:?} in {err}");
+    }
+    if let (Some(o), Some(b)) = (out, before) {
+        assert_eq!(std::fs::read(o).ok(), b, "{} changed", o.display());
+    }
+}
