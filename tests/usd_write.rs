@@ -404,10 +404,12 @@ fn scene_files_round_trip_bit_for_bit() {
     scenes.extend(extra_scene(d));
     scenes.extend(camera_and_fire_scenes(d));
     scenes.extend(environment_scenes(d));
+    // The fixture scenes name `../vdb/` and `../meshes/`: widen the root.
+    let fixtures = repo().join("fixtures");
     for scene in &scenes {
         let name = scene.file_stem().unwrap().to_str().unwrap();
         let usda = d.join(format!("{name}.usda"));
-        convert(&[s(scene), s(&usda)]);
+        convert(&[s(scene), s(&usda), "--asset-root", s(&fixtures)]);
         let v = check(&py, &usda, None);
         assert!(errors(&v).is_empty(), "{name}: {:?}", errors(&v));
         if name == "ortho_stretched" {
@@ -430,7 +432,6 @@ fn scene_files_round_trip_bit_for_bit() {
         );
         // The .usda in the temp folder names the fixtures' grids and meshes.
         // Light groups: the lights' names and groups survive the round trip.
-        let fixtures = repo().join("fixtures");
         for (input, o) in [(scene, &a), (&usda, &b)] {
             let (code, _, err) = murk(&[
                 "render",
@@ -486,7 +487,10 @@ fn usd_core_reads_back_the_written_scene() {
     );
     assert_eq!(at("/World/Volumes/volume2.murk:kind"), json!("exponential"));
     // Light names and groups: prim names (made identifiers), the rest as murk:light:*.
-    assert_eq!(at("/World/Lights/key_light.murk:light:name"), json!("key light"));
+    assert_eq!(
+        at("/World/Lights/key_light.murk:light:name"),
+        json!("key light")
+    );
     assert_eq!(at("/World/Lights/bounce.murk:light:group"), json!("fill"));
     assert_eq!(at("/World/Lights/light2.murk:light:group"), json!("fill"));
     assert_eq!(at("/Render/Settings.resolution"), json!([40, 30]));
