@@ -232,6 +232,7 @@ fn grid_info(path: &Path, src: &mut Src, ver: u32, g: &GridScan, stats: bool) ->
                 t[0] as usize,
                 t[1] as usize,
                 t[2] as usize,
+                counts.bbox,
             )
         } else {
             crate::volume::sparse::memory_estimate::<f32>(
@@ -239,6 +240,7 @@ fn grid_info(path: &Path, src: &mut Src, ver: u32, g: &GridScan, stats: bool) ->
                 t[0] as usize,
                 t[1] as usize,
                 t[2] as usize,
+                counts.bbox,
             )
         });
     }

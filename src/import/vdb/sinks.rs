@@ -82,7 +82,13 @@ impl Tally {
 
     /// The bytes the built grid holds (`SparseGrid::memory_bytes`).
     pub fn memory<V>(&self) -> usize {
-        memory_estimate::<V>(self.leaves, self.tile8, self.tile128, self.tile4096)
+        memory_estimate::<V>(
+            self.leaves,
+            self.tile8,
+            self.tile128,
+            self.tile4096,
+            self.bbox,
+        )
     }
 }
 

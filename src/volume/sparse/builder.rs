@@ -117,6 +117,9 @@ impl<V: Voxel> GridBuilder<V> {
             tile128: FxMap::default(),
             tile4096: FxMap::default(),
             bbox: None,
+            index: Vec::new(),
+            index_lo: [0; 3],
+            index_dims: [0; 3],
         };
         g.bricks.reserve(g.leaves.len() + const_leaves.len());
         for (i, l) in g.leaves.iter().enumerate() {
@@ -139,6 +142,7 @@ impl<V: Voxel> GridBuilder<V> {
         g.tile128.shrink_to_fit();
         g.tile4096.shrink_to_fit();
         g.bbox = g.compute_bbox();
+        g.build_index();
         g
     }
 }

@@ -18,7 +18,7 @@ mod storage;
 mod vec3;
 pub use builder::{GridBuilder, SparseGridBuilder};
 pub use storage::{mask_bbox, memory_estimate, Leaf, Tile, Voxel};
-use storage::{BrickRef, Key, Storage, TILE_BIT};
+use storage::{BrickRef, Storage, TILE_BIT};
 pub use vec3::SparseVec3Grid;
 
 /// Leaf side (VDB LeafNode log2 = 3) and voxels per leaf.
@@ -301,14 +301,15 @@ impl SparseGrid {
                 return;
             }
             let l = &self.s.leaves[slot as usize];
-            for o in 0..LEAF_VOXELS {
-                let p = [
-                    l.origin[0] + (o >> 6) as i32,
-                    l.origin[1] + (o >> 3 & 7) as i32,
-                    l.origin[2] + (o & 7) as i32,
-                ];
-                if (0..3).all(|i| p[i] >= lo[i] && p[i] <= hi[i]) {
-                    m = m.max(l.values[o]);
+            // Only the leaf's voxels inside lo..=hi, in leaf coordinates.
+            let a = [0, 1, 2].map(|i| (lo[i] - l.origin[i]).clamp(0, 8));
+            let b = [0, 1, 2].map(|i| (hi[i] - l.origin[i] + 1).clamp(0, 8));
+            for x in a[0]..b[0] {
+                for y in a[1]..b[1] {
+                    let row = ((x << 6) | (y << 3)) as usize;
+                    for v in &l.values[row + a[2] as usize..row + b[2].max(a[2]) as usize] {
+                        m = m.max(*v);
+                    }
                 }
             }
         };
@@ -317,7 +318,7 @@ impl SparseGrid {
             for bz in blo[2]..=bhi[2] {
                 for by in blo[1]..=bhi[1] {
                     for bx in blo[0]..=bhi[0] {
-                        if let Some(&s) = self.s.bricks.get(&Key(bx, by, bz)) {
+                        if let Some(s) = self.s.slot(bx, by, bz) {
                             visit(s);
                         }
                     }

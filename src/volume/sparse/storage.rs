@@ -123,11 +123,46 @@ pub(super) struct Storage<V> {
     pub tile128: FxMap<V>,
     pub tile4096: FxMap<V>,
     pub bbox: Option<([i32; 3], [i32; 3])>,
+    /// `bricks` again as a flat table over the bricks' box (`bbox >> 3`,
+    /// x fastest; `NO_BRICK` where none), when that box is small enough
+    /// (`index_len`): an array read instead of a hash probe per lookup.
+    pub index: Vec<u32>,
+    pub index_lo: [i32; 3],
+    pub index_dims: [u32; 3],
+}
+
+/// A slot of `Storage::index` holding no brick.
+pub(super) const NO_BRICK: u32 = u32::MAX;
+
+/// The bricks' box of a grid with active box `bbox` (inclusive, brick
+/// coordinates) and the length of its flat index: 0 (hash only) when the
+/// box holds over four slots per brick, where the table would outgrow the
+/// hash map's ~17 bytes per brick.
+pub(super) fn index_box(
+    bbox: Option<([i32; 3], [i32; 3])>,
+    bricks: usize,
+) -> ([i32; 3], [u32; 3], usize) {
+    let Some((lo, hi)) = bbox else {
+        return ([0; 3], [0; 3], 0);
+    };
+    let (lo, hi) = (lo.map(|c| c >> 3), hi.map(|c| c >> 3));
+    let dims = [0, 1, 2].map(|i| (hi[i] as i64 - lo[i] as i64 + 1) as u64);
+    let n = dims.iter().product::<u64>();
+    if bricks == 0 || n > 4 * bricks as u64 + 64 || n > u32::MAX as u64 {
+        return ([0; 3], [0; 3], 0);
+    }
+    (lo, dims.map(|d| d as u32), n as usize)
 }
 
 /// Heap bytes of a storage with these container capacities (what
 /// `memory_bytes` reports; `memory_estimate` predicts it from counts).
-fn bytes_for<V>(leaves: usize, tile8: usize, bricks: usize, big_tiles: usize) -> usize {
+fn bytes_for<V>(
+    leaves: usize,
+    tile8: usize,
+    bricks: usize,
+    big_tiles: usize,
+    index: usize,
+) -> usize {
     // A hashbrown slot is the (key, value) pair plus one control byte.
     let entry = |sz: usize| sz + 1;
     // The grid's own handle (transforms + Arc), the same for both grid types.
@@ -137,18 +172,27 @@ fn bytes_for<V>(leaves: usize, tile8: usize, bricks: usize, big_tiles: usize) ->
         + tile8 * std::mem::size_of::<(V, [i32; 3])>()
         + bricks * entry(std::mem::size_of::<(Key, u32)>())
         + big_tiles * entry(std::mem::size_of::<(Key, V)>())
+        + index * std::mem::size_of::<u32>()
 }
 
 /// The bytes a grid of `leaves` leaves and `tile8`, `tile128`, `tile4096`
-/// tiles will hold once built (the builder shrinks every container to fit),
-/// so `murk info` can say it without building the grid.
-pub fn memory_estimate<V>(leaves: usize, tile8: usize, tile128: usize, tile4096: usize) -> usize {
+/// tiles and active box `bbox` will hold once built (the builder shrinks
+/// every container to fit), so `murk info` can say it without building the
+/// grid.
+pub fn memory_estimate<V>(
+    leaves: usize,
+    tile8: usize,
+    tile128: usize,
+    tile4096: usize,
+    bbox: Option<([i32; 3], [i32; 3])>,
+) -> usize {
     let cap = |n: usize| FxMap::<u32>::with_capacity_and_hasher(n, Default::default()).capacity();
     bytes_for::<V>(
         leaves,
         tile8,
         cap(leaves + tile8),
         cap(tile128) + cap(tile4096),
+        index_box(bbox, leaves + tile8).2,
     )
 }
 
@@ -220,12 +264,58 @@ impl<V: Voxel> Storage<V> {
             self.tile8.capacity(),
             self.bricks.capacity(),
             self.tile128.capacity() + self.tile4096.capacity(),
+            self.index.capacity(),
         )
+    }
+
+    /// Fill `index` from `bricks` (after `bbox` is known).
+    pub fn build_index(&mut self) {
+        let (lo, dims, n) = index_box(self.bbox, self.bricks.len());
+        self.index = vec![NO_BRICK; n];
+        self.index.shrink_to_fit();
+        (self.index_lo, self.index_dims) = (lo, dims);
+        if n == 0 {
+            return;
+        }
+        for (k, &slot) in self.bricks.iter() {
+            let i = self
+                .index_of(k.0, k.1, k.2)
+                .expect("every brick is inside bbox >> 3");
+            self.index[i] = slot;
+        }
+    }
+
+    /// Position of brick `(bx, by, bz)` in `index`, if inside its box.
+    #[inline(always)]
+    fn index_of(&self, bx: i32, by: i32, bz: i32) -> Option<usize> {
+        let [x0, y0, z0] = self.index_lo;
+        let [dx, dy, dz] = self.index_dims;
+        // Wrapping: a coordinate below the box becomes a huge u32.
+        let (x, y, z) = (
+            bx.wrapping_sub(x0) as u32,
+            by.wrapping_sub(y0) as u32,
+            bz.wrapping_sub(z0) as u32,
+        );
+        (x < dx && y < dy && z < dz)
+            .then(|| ((z as usize * dy as usize + y as usize) * dx as usize) + x as usize)
+    }
+
+    /// The `bricks` slot of brick `(bx, by, bz)`, if any.
+    #[inline]
+    pub fn slot(&self, bx: i32, by: i32, bz: i32) -> Option<u32> {
+        if self.index.is_empty() {
+            self.bricks.get(&Key(bx, by, bz)).copied()
+        } else {
+            // Every brick lies in the index's box: outside it, only tiles.
+            self.index_of(bx, by, bz)
+                .map(|i| self.index[i])
+                .filter(|&s| s != NO_BRICK)
+        }
     }
 
     #[inline]
     pub fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, V> {
-        if let Some(&slot) = self.bricks.get(&Key(bx, by, bz)) {
+        if let Some(slot) = self.slot(bx, by, bz) {
             return if slot & TILE_BIT == 0 {
                 BrickRef::Leaf(&self.leaves[slot as usize].values)
             } else {
