@@ -236,7 +236,15 @@ phase = {{ kind = "hg", g = 0.3 }}
     )
 
 
+def vdb_root(vdb):
+    """Widen the asset root to the cloud's folder (it lives under /tmp)."""
+    d = os.path.dirname(os.path.abspath(vdb))
+    if d not in ASSET_ROOTS:
+        ASSET_ROOTS.extend(["--asset-root", d])
+
+
 def cloud(a):
+    vdb_root(a.vdb)
     if not os.path.exists(a.vdb):
         subprocess.run(["/usr/bin/python3", os.path.join(ROOT, "tools", "make_cloud.py"), a.vdb], check=True)
     print(f"\n## dense cloud ({a.vdb}), single scattering, {a.size}², 16 spp, 2 threads\n")
@@ -261,6 +269,7 @@ def bias(a):
     print("\n## shadow-cache bias against exact shadow rays\n")
     print("| scene | spp | bias (cache vs exact) | 16-spp noise | bias / noise |")
     print("| --- | --- | --- | --- | --- |")
+    vdb_root(a.vdb)
     with tempfile.TemporaryDirectory() as tmp:
         scenes = [("smoke64", os.path.join(SHARED, "smoke64.toml"), 64)]
         if os.path.exists(a.vdb):
