@@ -236,12 +236,12 @@ fn exposure_scales_radiance_layers_only() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/golden_fog_shadow.toml");
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a.exr"), dir.path().join("b.exr"));
-    let root = common::fixtures_root();
+    let root = common::FIXTURES;
     let base = [
         "render",
         s(&scene),
         "--asset-root",
-        &root,
+        root,
         "--spp",
         "2",
         "--crop",
@@ -279,7 +279,7 @@ fn exposure_scales_radiance_layers_only() {
         "--exposure",
         "nan",
         "--asset-root",
-        &root,
+        root,
     ]);
     assert_eq!(code, 2);
     assert!(err.contains("exposure"), "{err}");

@@ -218,7 +218,7 @@ fn committed_vdb_smoke_scene_renders() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/vdb_smoke.toml");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("v.exr");
-    let root = common::fixtures_root();
+    let root = common::FIXTURES;
     let (code, err) = murk(&[
         "render",
         s(&scene),
@@ -227,7 +227,7 @@ fn committed_vdb_smoke_scene_renders() {
         "--spp",
         "1",
         "--asset-root",
-        &root,
+        root,
     ]);
     assert_eq!(code, 0, "{err}");
     let img = read_exr(&out).unwrap();

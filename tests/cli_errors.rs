@@ -6,21 +6,7 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-const GOOD: &str = r#"
-[camera]
-from = [0, 0, -5]
-to = [0, 0, 0]
-[film]
-width = 8
-height = 8
-spp = 1
-[[volume]]
-kind = "homogeneous"
-min = [-1, -1, -1]
-max = [1, 1, 1]
-sigma_a = [1, 1, 1]
-le = [0.5, 0.5, 0.5]
-"#;
+const GOOD: &str = common::SMALL_SCENE;
 
 /// Run `murk render` on `scene` text and return (status, stderr, output exists).
 fn render(dir: &Path, scene: &str, out: &Path) -> (i32, String, bool) {

@@ -145,7 +145,7 @@ fn cli_prepass_then_render_matches_a_plain_render() {
     let run = |args: &[&std::ffi::OsStr]| {
         let o = Command::new(murk_bin())
             .args(args)
-            .args(["--asset-root", &common::fixtures_root()])
+            .args(["--asset-root", common::FIXTURES])
             .output()
             .unwrap();
         (

@@ -70,7 +70,7 @@ intensity = [6.0, 5.0, 4.0]
         "render",
         scene.to_str().unwrap(),
         "--asset-root",
-        &common::fixtures_root(),
+        common::FIXTURES,
         "-o",
         out.to_str().unwrap(),
     ]);

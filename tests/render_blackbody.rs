@@ -295,7 +295,7 @@ fn bad_emission_keys_name_the_field() {
     let (toml, out) = (d.path().join("fire.toml"), d.path().join("out.exr"));
     std::fs::write(&toml, bb("grid = \"temperature\", cutoff = -1")).unwrap();
     // The scene sits in a temp folder and names the fixture VDB: widen the root.
-    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
+    let fixtures = common::FIXTURES;
     let o = farm_util::run(&[
         "render",
         toml.to_str().unwrap(),

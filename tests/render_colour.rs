@@ -438,7 +438,7 @@ albedo_grid = "Cd"
         "-o",
         out.to_str().unwrap(),
         "--asset-root",
-        concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures"),
+        common::FIXTURES,
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(

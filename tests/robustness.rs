@@ -8,21 +8,8 @@ use std::path::{Path, PathBuf};
 
 use common::{refused, run_murk};
 
-const SCENE: &str = r#"
-[camera]
-from = [0, 0, -5]
-to = [0, 0, 0]
-[film]
-width = 8
-height = 8
-spp = 1
-[[volume]]
-kind = "homogeneous"
-min = [-1, -1, -1]
-max = [1, 1, 1]
-sigma_a = [1, 1, 1]
-le = [0.5, 0.5, 0.5]
-"#;
+/// The smallest valid scene, which each case edits.
+const SCENE: &str = common::SMALL_SCENE;
 
 /// `SCENE` with `from` replaced by `to` (the text must occur).
 fn edit(from: &str, to: &str) -> String {

@@ -8,6 +8,24 @@ use murk::import::scene_file::parse_scene;
 use murk::render::{render, Prepared, RenderSettings};
 use murk::scene::Scene;
 
+/// An 8×8, 1-spp scene of one emissive, absorbing box: the base that the
+/// error and robustness tests edit one key of.
+pub const SMALL_SCENE: &str = r#"
+[camera]
+from = [0, 0, -5]
+to = [0, 0, 0]
+[film]
+width = 8
+height = 8
+spp = 1
+[[volume]]
+kind = "homogeneous"
+min = [-1, -1, -1]
+max = [1, 1, 1]
+sigma_a = [1, 1, 1]
+le = [0.5, 0.5, 0.5]
+"#;
+
 pub fn scene(toml: &str) -> Scene {
     parse_scene(toml, Path::new("test.toml"), Path::new(".")).expect("scene parses")
 }
@@ -70,9 +88,7 @@ pub fn skip_or_fail<T>(reason: &str) -> Option<T> {
 
 /// The repo's `fixtures/` folder, as `--asset-root` for scenes that name its
 /// sibling folders (`../vdb/…`) or that a test writes elsewhere.
-pub fn fixtures_root() -> String {
-    concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures").to_string()
-}
+pub const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
 
 pub fn murk_bin() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_murk"))
