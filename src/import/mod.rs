@@ -6,6 +6,7 @@ pub mod envmap;
 pub mod gltf;
 pub mod obj;
 pub mod raw;
+pub mod scene_checks;
 pub mod scene_file;
 #[cfg(feature = "usd")]
 pub mod usd;

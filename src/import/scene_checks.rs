@@ -1,0 +1,138 @@
+//! Scene-file checks beyond the types serde enforces (issue 11): TOML
+//! errors on one line, arrays no longer than their keys take, and a
+//! volume's derived values (world box, σt and le at its densest point,
+//! optical depth) within `limits`.
+
+use std::path::Path;
+
+use glam::Vec3A;
+
+use crate::error::{Error, Result};
+use crate::import::scene_file::VolumeEntry;
+use crate::math::Bounds3;
+use crate::volume::{Density, Region};
+
+/// A TOML error as one line with its line number.
+pub(crate) fn toml_error(e: toml::de::Error, text: &str, path: &Path) -> Error {
+    let msg = e.message().trim().replace('\n', "; ");
+    let loc = e
+        .span()
+        .map(|s| {
+            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
+            format!(" (line {line})")
+        })
+        .unwrap_or_default();
+    Error::invalid(path, "scene", format!("{msg}{loc}"))
+}
+
+/// Every key takes at most 3 numbers but a transform's `matrix` (16): serde
+/// reads the first 3 of a longer array and drops the rest, so a 4th value
+/// (a typo, or RGBA where RGB is meant) is refused here, naming the key.
+pub(crate) fn check_array_lengths(v: &toml::Value, key: &str, path: &Path) -> Result<()> {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, x) in t {
+                let sub = if key.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{key}.{k}")
+                };
+                check_array_lengths(x, &sub, path)?;
+            }
+        }
+        toml::Value::Array(a) => {
+            let tables = a.iter().all(|x| x.is_table());
+            if !tables && a.len() > 3 && !key.ends_with("matrix") {
+                return Err(Error::invalid(
+                    path,
+                    key,
+                    format!("takes at most 3 values, got {}", a.len()),
+                ));
+            }
+            for (i, x) in a.iter().enumerate() {
+                check_array_lengths(x, &format!("{key}[{i}]"), path)?;
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Derived values of a volume within range: its world box (the transform's
+/// scale and translation applied), and σt and le at its densest point, and
+/// the optical depth across it, which tracking pays for in steps per ray.
+pub(crate) fn check_region_range(
+    r: &Region,
+    v: &VolumeEntry,
+    field: &str,
+    path: &Path,
+) -> Result<()> {
+    use crate::limits::{MAX_COORD, MAX_OPTICAL_DEPTH, MAX_VALUE};
+    let set = |f: &str| format!("{field}.{f}");
+    let ext = r.extent;
+    if !(ext.min.abs().max_element() <= MAX_COORD && ext.max.abs().max_element() <= MAX_COORD) {
+        let key = if v.min.is_some() { "max" } else { "density" };
+        return Err(Error::invalid(
+            path,
+            set(key),
+            format!("the volume's extent reaches beyond ±{MAX_COORD:e}"),
+        ));
+    }
+    let wb = r.world_bounds();
+    if !(wb.min.abs().max_element() <= MAX_COORD && wb.max.abs().max_element() <= MAX_COORD) {
+        return Err(Error::invalid(
+            path,
+            set("transform"),
+            format!("places the volume beyond ±{MAX_COORD:e}"),
+        ));
+    }
+    let dmax = max_density(&r.density, &ext);
+    let sigma_t = r.sigma_t().max_element() * dmax;
+    let le = Vec3A::from(v.le).max_element() * v.density_scale * dmax;
+    let key = if v.density_scale != 1.0 {
+        "density_scale"
+    } else if r.sigma_s.max_element() >= r.sigma_a.max_element() {
+        "sigma_s"
+    } else {
+        "sigma_a"
+    };
+    if !(sigma_t <= MAX_VALUE && le <= MAX_VALUE) {
+        return Err(Error::invalid(
+            path,
+            set(if le > MAX_VALUE { "le" } else { key }),
+            format!("σt or le at the densest point (density {dmax}) exceeds {MAX_VALUE:e}"),
+        ));
+    }
+    let depth = sigma_t * wb.diagonal().length();
+    if !(depth <= MAX_OPTICAL_DEPTH) {
+        return Err(Error::invalid(
+            path,
+            set(key),
+            format!(
+                "optical depth {depth:e} across the volume is over {MAX_OPTICAL_DEPTH:e} \
+                 (a ray would take that many tracking steps; the volume is opaque long before)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The largest density value of a field over its extent.
+fn max_density(d: &Density, ext: &Bounds3) -> f32 {
+    match d {
+        Density::Constant => 1.0,
+        Density::Dense(g) => g.data.iter().fold(0.0, |m, &x| m.max(x)),
+        Density::Sparse(g) => g.value_stats().map_or(0.0, |s| s.1.max(0.0)),
+        Density::Exponential(e) => {
+            // a·e^(−b·h) is largest at a corner of the box (h is linear).
+            let corners = (0..8).map(|i| {
+                Vec3A::new(
+                    if i & 1 == 0 { ext.min.x } else { ext.max.x },
+                    if i & 2 == 0 { ext.min.y } else { ext.max.y },
+                    if i & 4 == 0 { ext.min.z } else { ext.max.z },
+                )
+            });
+            corners.map(|c| e.density(ext, c)).fold(0.0, f32::max)
+        }
+    }
+}
