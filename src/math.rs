@@ -124,9 +124,60 @@ pub fn exp3(v: Vec3A) -> Vec3A {
     Vec3A::new(v.x.exp(), v.y.exp(), v.z.exp())
 }
 
+/// ⌊v⌋ as floats and as integers, for trilinear lookups whose callers
+/// have checked |v| < 2³¹. On SSE4.1 one `roundps` and one `cvttps2dq`
+/// (glam's portable floor and Rust's saturating casts cost ~30 more
+/// instructions per lookup); elsewhere glam's floor and plain casts.
+#[inline(always)]
+pub fn floor_i(v: Vec3A) -> (Vec3A, [i32; 3]) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse4.1"))]
+    {
+        use std::arch::x86_64::{_mm_cvttps_epi32, _mm_floor_ps};
+        // SAFETY: sse4.1 is enabled for the whole build (cfg above); the
+        // transmute is __m128i → [i32; 4], same size, any bits valid.
+        let (f, i): (_, [i32; 4]) = unsafe {
+            let f = _mm_floor_ps(v.into());
+            (
+                f,
+                std::mem::transmute::<std::arch::x86_64::__m128i, [i32; 4]>(_mm_cvttps_epi32(f)),
+            )
+        };
+        (Vec3A::from(f), [i[0], i[1], i[2]])
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse4.1")))]
+    {
+        let f = v.floor();
+        (f, [f.x as i32, f.y as i32, f.z as i32])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `floor_i` agrees with glam's floor and a plain cast, at integers,
+    /// just below them and on both sides of zero.
+    #[test]
+    fn floor_i_matches_floor() {
+        for x in [
+            -3.0f32,
+            -2.5,
+            -1.0,
+            -0.999_999_9,
+            -0.0,
+            0.0,
+            0.25,
+            0.999_999_9,
+            1.0,
+            63.5,
+            1.0e6 + 0.5,
+        ] {
+            let v = Vec3A::new(x, -x, x * 0.5);
+            let (f, i) = floor_i(v);
+            assert_eq!(f, v.floor(), "{v}");
+            assert_eq!(i, [f.x as i32, f.y as i32, f.z as i32], "{v}");
+        }
+    }
 
     /// A ray in a face plane, parallel to it, is inside along that axis:
     /// the range comes from the other axes, finite (was ∞ through a NaN).

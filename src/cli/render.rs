@@ -40,6 +40,9 @@ pub struct RenderArgs {
     /// Write 16-bit half floats instead of 32-bit floats.
     #[arg(long)]
     pub half: bool,
+    /// Print pbrt-style counters after the render: camera samples, march steps and shadow rays.
+    #[arg(long)]
+    pub stats: bool,
     /// Camera handedness, overriding the scene's: right (USD, glTF, DCCs) or left (pbrt).
     #[arg(long, value_parser = parse_handedness)]
     pub handedness: Option<Handedness>,
@@ -249,7 +252,7 @@ pub fn run(a: RenderArgs) -> Result<i32> {
     });
     let progress = Progress::new(pixels as u64);
     let deep_samples = deep.as_ref().map(|_| scene.film.deep_samples as usize);
-    let (film, deep_image, _stats) =
+    let (film, deep_image, stats) =
         pool.install(|| render_with(&prep, &rs, deep_samples, &|d, t| progress.update(d, t)))?;
     progress.finish();
     let mut meta = exr_metadata(&prep, &rs);
@@ -277,6 +280,32 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         rs.spp,
         start.elapsed().as_secs_f64()
     );
+    if a.stats {
+        // pbrt's end-of-render statistics, per camera sample.
+        let per = |n: u64| n as f64 / stats.samples.max(1) as f64;
+        eprintln!(
+            "murk: stats: {} camera samples, {} march steps ({:.1} per sample), {} shadow rays ({:.1} per sample)",
+            stats.samples,
+            stats.steps,
+            per(stats.steps),
+            stats.shadow_rays,
+            per(stats.shadow_rays)
+        );
+        if let Some(c) = &prep.shadow_cache {
+            let levels: Vec<String> = c
+                .levels
+                .iter()
+                .flatten()
+                .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
+                .collect();
+            eprintln!(
+                "murk: stats: shadow cache {} points per light ({}), {:.1} MB",
+                c.points,
+                levels.join("; "),
+                c.memory_bytes() as f64 / 1e6
+            );
+        }
+    }
     Ok(0)
 }
 

@@ -75,6 +75,9 @@ struct Lattice {
     brick_of: Vec<u32>,
     /// Which majorant cells are occupied (lookups elsewhere fall back).
     occupied: Vec<bool>,
+    /// Per brick, the bricks of the owners at +(x, y, z) offsets in {0, 1}
+    /// (x fastest): a lookup's corners past its own brick, one cache line.
+    neighbours: Vec<[u32; 8]>,
     /// `values[light]`: per brick, k³ points (x fastest) × channels, each
     /// τ and its second differences along x, y, z.
     values: Vec<Vec<Vec4>>,
@@ -140,6 +143,28 @@ impl Lattice {
                 }
             }
         }
+        let mut neighbours = Vec::with_capacity(bricks as usize);
+        for z in 0..od[2] {
+            for y in 0..od[1] {
+                for x in 0..od[0] {
+                    if brick_of[((z * od[1] + y) * od[0] + x) as usize] == NONE {
+                        continue;
+                    }
+                    neighbours.push(std::array::from_fn(|n| {
+                        let c = [
+                            x + (n as i32 & 1),
+                            y + ((n as i32 >> 1) & 1),
+                            z + (n as i32 >> 2),
+                        ];
+                        if (0..3).all(|a| c[a] < od[a]) {
+                            brick_of[((c[2] * od[1] + c[1]) * od[0] + c[0]) as usize]
+                        } else {
+                            NONE
+                        }
+                    }));
+                }
+            }
+        }
         let ext = r.lookup_extent.transformed(m.to_cell());
         Some(Lattice {
             to_cell: r.to_cell,
@@ -149,6 +174,7 @@ impl Lattice {
             k,
             brick_of,
             occupied,
+            neighbours,
             values: Vec::new(),
         })
     }
@@ -252,11 +278,12 @@ impl Lattice {
             return None;
         }
         let (d, k) = (self.dims, self.k);
-        let c = q.floor();
+        // q is inside the lattice's box (checked above): finite, small.
+        let (_, c) = crate::math::floor_i(q);
         let (cx, cy, cz) = (
-            (c.x as i32).clamp(0, d[0] - 1),
-            (c.y as i32).clamp(0, d[1] - 1),
-            (c.z as i32).clamp(0, d[2] - 1),
+            c[0].clamp(0, d[0] - 1),
+            c[1].clamp(0, d[1] - 1),
+            c[2].clamp(0, d[2] - 1),
         );
         if !self.occupied[((cz * d[1] + cy) * d[0] + cx) as usize] {
             return None;
@@ -265,36 +292,38 @@ impl Lattice {
         let kf = k as f32;
         let cf = Vec3A::new(cx as f32, cy as f32, cz as f32);
         let f = (q - cf).clamp(Vec3A::ZERO, Vec3A::ONE) * kf;
-        let i = f.floor().min(Vec3A::splat(kf - 1.0));
+        let (i, _) = crate::math::floor_i(f);
+        let i = i.min(Vec3A::splat(kf - 1.0));
         let w = f - i;
         let (ix, iy, iz) = (i.x as i32, i.y as i32, i.z as i32);
         let (o0, o1) = (d[0] + 1, d[1] + 1);
         let mut idx = [0usize; 8];
+        let b = self.brick_of[((cz * o1 + cy) * o0 + cx) as usize] as usize;
+        let ku = k as usize;
         if ix + 1 < k && iy + 1 < k && iz + 1 < k {
-            // All eight corners in this cell's own brick (most lookups).
-            let b = self.brick_of[((cz * o1 + cy) * o0 + cx) as usize] as usize;
-            let ku = k as usize;
+            // All eight corners in this cell's own brick.
             let base = ((b * ku + iz as usize) * ku + iy as usize) * ku + ix as usize;
             for (n, slot) in idx.iter_mut().enumerate() {
                 *slot = base + (n & 1) + ((n >> 1) & 1) * ku + (n >> 2) * ku * ku;
             }
         } else {
-            // Per axis, the (owner cell, local index) of the two corners:
-            // past the last sub-cell the upper one is the next cell's first.
-            let axis = |c: i32, i: i32| {
+            // Per axis, the (owner offset, local index) of the two corners:
+            // past the last sub-cell the upper one is the next owner's first.
+            let axis = |i: i32| {
                 if i + 1 < k {
-                    [(c, i), (c, i + 1)]
+                    [(0, i), (0, i + 1)]
                 } else {
-                    [(c, i), (c + 1, 0)]
+                    [(0, i), (1, 0)]
                 }
             };
-            let (xs, ys, zs) = (axis(cx, ix), axis(cy, iy), axis(cz, iz));
+            let (xs, ys, zs) = (axis(ix), axis(iy), axis(iz));
+            let nb = &self.neighbours[b];
             for (n, slot) in idx.iter_mut().enumerate() {
                 let ((ox, lx), (oy, ly), (oz, lz)) = (xs[n & 1], ys[(n >> 1) & 1], zs[n >> 2]);
                 // Every owner around an occupied cell holds a brick.
-                let b = self.brick_of[((oz * o1 + oy) * o0 + ox) as usize];
+                let b = nb[(ox + 2 * oy + 4 * oz) as usize];
                 debug_assert_ne!(b, NONE);
-                *slot = ((b as i32 * k + lz) * k + ly) as usize * k as usize + lx as usize;
+                *slot = ((b as usize * ku + lz as usize) * ku + ly as usize) * ku + lx as usize;
             }
         }
         let vals = &self.values[light];
@@ -381,6 +410,7 @@ impl ShadowCache {
             .map(|l| {
                 l.values.iter().map(|v| v.len() * 16).sum::<usize>()
                     + l.brick_of.len() * 4
+                    + l.neighbours.len() * 32
                     + l.occupied.len()
             })
             .sum()

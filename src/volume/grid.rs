@@ -92,9 +92,9 @@ impl DenseGrid {
     /// (lecture, "VolumeGrid"; pbrt-v2 VolumeGrid::Density).
     #[inline(always)]
     pub fn lookup(&self, v: Vec3A) -> f32 {
-        let f = v.floor();
+        // Callers keep v inside the grid's box (or its −1 border).
+        let (f, [vx, vy, vz]) = crate::math::floor_i(v);
         let (dx, dy, dz) = (v.x - f.x, v.y - f.y, v.z - f.z);
-        let (vx, vy, vz) = (f.x as i32, f.y as i32, f.z as i32);
         let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
         let interior = vx >= 0
             && vy >= 0

@@ -260,7 +260,9 @@ impl PreparedRegion {
     }
 
     /// `next_nonempty_in` for a march's increasing `a`, keeping the DDA in
-    /// `dda` (made on the first call) across calls on the same ray.
+    /// `dda` (made on the first call) across calls on the same ray. Also
+    /// returns, when the answer is `a` itself, up to where it stays so
+    /// (the non-empty cell's exit; −∞ otherwise).
     #[inline]
     pub fn next_nonempty_kept(
         &self,
@@ -268,21 +270,29 @@ impl PreparedRegion {
         dda: &mut Option<majorant::Dda>,
         a: f32,
         b: f32,
-    ) -> f32 {
+    ) -> (f32, f32) {
         if !self.emission_follows_density {
-            return a;
+            return (a, b);
         }
         match &self.majorant {
             Some(m) => {
                 let d = dda.get_or_insert_with(|| majorant::Dda::new(m, cell_ray, a));
                 let t_ne = m.next_nonempty_from(d, a, b);
                 if t_ne > b {
-                    f32::INFINITY
+                    (f32::INFINITY, f32::NEG_INFINITY)
                 } else {
-                    t_ne
+                    // Non-empty at a: every t up to the cell's exit is too.
+                    (
+                        t_ne,
+                        if t_ne == a {
+                            d.exit().min(b)
+                        } else {
+                            f32::NEG_INFINITY
+                        },
+                    )
                 }
             }
-            None => a,
+            None => (a, b),
         }
     }
 

@@ -46,6 +46,9 @@ pub struct MediumRay<'a> {
     regions: [RegionRay; MAX_REGIONS],
     /// More regions than `MAX_REGIONS`: every query goes to `Medium`.
     slow: bool,
+    /// `next_nonempty(t)` is `t` for every `t` below this (a non-empty
+    /// majorant cell the last call found the ray in).
+    dense_until: f32,
 }
 
 impl<'a> MediumRay<'a> {
@@ -72,6 +75,7 @@ impl<'a> MediumRay<'a> {
             ray: *ray,
             regions,
             slow,
+            dense_until: f32::NEG_INFINITY,
         }
     }
 
@@ -110,6 +114,10 @@ impl<'a> MediumRay<'a> {
         if self.slow {
             return self.medium.next_nonempty(&self.ray, t, tmax);
         }
+        // Still inside the non-empty cell found last time: no DDA step.
+        if t < self.dense_until && t <= tmax {
+            return t;
+        }
         let mut best = f32::INFINITY;
         for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {
             if !rr.hit {
@@ -119,8 +127,11 @@ impl<'a> MediumRay<'a> {
             if a > b {
                 continue;
             }
-            best = best.min(r.next_nonempty_kept(&rr.cell, &mut rr.dda, a, b));
+            let (t_ne, until) = r.next_nonempty_kept(&rr.cell, &mut rr.dda, a, b);
+            best = best.min(t_ne);
             if best <= t {
+                // This region's answer is t itself (t_ne ≥ a ≥ t).
+                self.dense_until = until;
                 return t;
             }
         }

@@ -226,9 +226,8 @@ impl SparseGrid {
         if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
             return 0.0;
         }
-        let f = p.floor();
+        let (f, [x, y, z]) = crate::math::floor_i(p);
         let t = p - f;
-        let (x, y, z) = (f.x as i32, f.y as i32, f.z as i32);
         let c = if (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7 {
             // Fast path: all 8 corners lie in one brick, one hash lookup.
             match self.brick(x >> 3, y >> 3, z >> 3) {
