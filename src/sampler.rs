@@ -52,14 +52,11 @@ pub mod dim {
     pub const PIXEL: u64 = 0;
     /// 2: the march's offset of its first sample.
     pub const MARCH_OFFSET: u64 = 2;
-    /// 3: the τ offset of the last partial segment (sample to exit).
-    pub const LAST_TAU: u64 = 3;
-    /// 4–7 are free (lens, time).
+    /// 3–7 are free (lens, time; 3 was murk 0.1's last-segment τ offset).
     /// 8 + 4i + k: march step i's numbers, k one of the `STEP_*` below.
     pub const STEP0: u64 = 8;
     pub const PER_STEP: u64 = 4;
-    /// The τ offset of the segment ending at the step.
-    pub const STEP_TAU: u64 = 0;
+    /// 0 is free (murk 0.1's segment τ offset: the trapezoid needs none).
     /// Russian roulette.
     pub const STEP_ROULETTE: u64 = 1;
     /// Which light to sample.

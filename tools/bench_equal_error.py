@@ -3,7 +3,7 @@
 assertions. Needs the OpenEXR Python package (the peer venv) and a release
 build (`cargo build --release`).
 
-  $MURK_PY tools/bench_equal_error.py smoke      # ../shared/bench/smoke64.toml vs pbrt-v2 (--handedness left)
+  $MURK_PY tools/bench_equal_error.py smoke [--pbrt PBRT] # ../shared/bench/smoke64.toml vs pbrt-v2 (--handedness left)
   $MURK_PY tools/bench_equal_error.py atmosphere # benches/scenes/atmosphere_point.toml
   $MURK_PY tools/bench_equal_error.py cloud [--vdb /tmp/cloud300.vdb]
   $MURK_PY tools/bench_equal_error.py bias       # shadow-cache bias vs exact shadow rays
@@ -32,7 +32,7 @@ SHARED = os.path.join(ROOT, "..", "shared", "bench")
 MURK = os.path.join(ROOT, "target", "release", "murk")
 
 VARIANTS = [
-    ("murk 0.1 (independent, exact shadows)", "independent", False),
+    ("independent, exact shadows", "independent", False),
     ("stratified, exact shadows", "stratified", False),
     ("stratified + shadow cache (default)", "stratified", True),
 ]
@@ -160,16 +160,69 @@ def table(title, scene, ref, target, runs, variants=VARIANTS, baseline=None):
             sys.stdout.flush()
 
 
+def pbrt_v2_scene(path, exr, spp=16):
+    """smoke64.toml as a pbrt-v2 scene (the scene ../shared/bench/README.md
+    timed): pbrt's LookAt is left-handed, as `--handedness left`; its
+    VolumeGridDensity indexes x fastest, as the raw file."""
+    vals = np.fromfile(os.path.join(SHARED, "density_64.raw"), dtype="<f4")
+    assert vals.size == 64**3
+    # %.9g round-trips float32.
+    dens = "\n".join(" ".join("%.9g" % v for v in vals[i : i + 64]) for i in range(0, vals.size, 64))
+    open(path, "w").write(
+        f"""LookAt 0 0.3 -4.5  0 0 0  0 1 0
+Camera "perspective" "float fov" [26]
+Film "image" "integer xresolution" [256] "integer yresolution" [256] "string filename" ["{exr}"]
+Sampler "lowdiscrepancy" "integer pixelsamples" [{spp}]
+VolumeIntegrator "single" "float stepsize" [0.02]
+WorldBegin
+LightSource "point" "point from" [2.5 3 -2] "color I" [30 30 30]
+Volume "volumegrid" "point p0" [-1 -1 -1] "point p1" [1 1 1]
+  "integer nx" [64] "integer ny" [64] "integer nz" [64]
+  "color sigma_a" [0.5 0.5 0.5] "color sigma_s" [2 2 2] "float g" [0.3] "color Le" [0 0 0]
+  "float density" [
+{dens}
+]
+WorldEnd
+"""
+    )
+
+
+def pbrt_v2_row(pbrt, ref, runs):
+    """Times a pbrt-v2 binary built elsewhere (never by this script) on the
+    smoke64 scene at 16 spp, 1 and 2 cores; its error against `ref`."""
+    with tempfile.TemporaryDirectory() as tmp:
+        sc, exr = os.path.join(tmp, "smoke64.pbrt"), os.path.join(tmp, "smoke64.exr")
+        pbrt_v2_scene(sc, exr)
+        cells = []
+        for cores in (1, 2):
+            t = []
+            for _ in range(runs):
+                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t0 = time.perf_counter()
+                subprocess.run([pbrt, "--quiet", "--ncores", str(cores), sc], check=True, cwd=tmp,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t.append((time.perf_counter() - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)))
+            wall = statistics.median(x[0] for x in t)
+            cpu = statistics.median(x[1] for x in t)
+            cells.append(f"{wall:.2f} s ({cpu:.2f} s)")
+        e = rel_rmse(rgb(exr), ref)
+    return f"| pbrt-v2 `lowdiscrepancy`, timed here | 16 | {100 * e:.3f} % | {cells[0]} | {cells[1]} |"
+
+
 def smoke(a):
     scene = os.path.join(SHARED, "smoke64.toml")
     ref = rgb(os.path.join(SHARED, "smoke64_pbrt_v2_ref64_step01.exr"))
+    baseline = "| pbrt-v2 `lowdiscrepancy` (../shared/bench/README.md, another machine) | 16 | 0.490 % | 36.5 s | 18.5 s |"
+    if a.pbrt:
+        baseline += "\n" + pbrt_v2_row(a.pbrt, ref, a.runs)
     table(
         "smoke64 against pbrt-v2's 64-spp, half-step reference",
         scene,
         ref,
         0.0049,
         a.runs,
-        baseline="| pbrt-v2 `lowdiscrepancy` (../shared/bench/README.md) | 16 | 0.490 % | 36.5 s | 18.5 s |",
+        baseline=baseline,
     )
 
 
@@ -300,6 +353,7 @@ def main():
     p.add_argument("--size", type=int, default=512, help="cloud image size")
     p.add_argument("--exact", action="store_true", help="cloud: also time exact shadow rays (slow)")
     p.add_argument("--bias-size", type=int, default=128, help="cloud image size for the bias")
+    p.add_argument("--pbrt", help="smoke: also time this pbrt-v2 binary (built by you) on the same scene")
     a = p.parse_args()
     if not os.path.exists(MURK):
         sys.exit(f"{MURK} missing: cargo build --release")

@@ -13,8 +13,10 @@ use crate::Rgb;
 struct NoScatter;
 
 impl Source for NoScatter {
+    const SCATTERS: bool = false;
+
     #[inline]
-    fn scatter(&mut self, _: Vec3A, _: Vec3A, _: &StepRandom) -> (Rgb, u32) {
+    fn scatter(&mut self, _: Vec3A, _: Vec3A, _: Rgb, _: &StepRandom) -> (Rgb, u32) {
         (Rgb::ZERO, 0)
     }
 }

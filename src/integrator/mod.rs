@@ -69,12 +69,6 @@ impl<'a> StepRandom<'a> {
         self.s.get(dim::step(self.block, self.i, k))
     }
 
-    /// The τ offset of the segment ending at this step.
-    #[inline]
-    pub fn tau(&self) -> f32 {
-        self.get(dim::STEP_TAU)
-    }
-
     #[inline]
     pub fn roulette(&self) -> f32 {
         self.get(dim::STEP_ROULETTE)
@@ -97,7 +91,13 @@ impl<'a> StepRandom<'a> {
 /// direction; returns in-scattered radiance per unit length (before Tr) and
 /// the shadow rays it traced.
 pub trait Source {
-    fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32);
+    /// `sigma_s`: σs at `p`, read by the march with the step's density
+    /// (zero unless `SCATTERS`).
+    fn scatter(&mut self, p: Vec3A, dir: Vec3A, sigma_s: Rgb, r: &StepRandom) -> (Rgb, u32);
+
+    /// Whether `scatter` uses σs (the emission integrator's does not, so
+    /// the march skips albedo lookups for it).
+    const SCATTERS: bool = true;
 
     /// Whether the march reports each step to `tap` (extra outputs); a
     /// constant, so plain renders compile the calls away.
@@ -125,10 +125,11 @@ pub struct Tapped<'a, S> {
 
 impl<S: Source> Source for Tapped<'_, S> {
     const TAPPED: bool = true;
+    const SCATTERS: bool = S::SCATTERS;
 
     #[inline]
-    fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
-        self.inner.scatter(p, dir, r)
+    fn scatter(&mut self, p: Vec3A, dir: Vec3A, sigma_s: Rgb, r: &StepRandom) -> (Rgb, u32) {
+        self.inner.scatter(p, dir, sigma_s, r)
     }
 
     #[inline]
@@ -144,15 +145,27 @@ impl<S: Source> Source for Tapped<'_, S> {
 
 /// pbrt-v2's volume march (lecture, "EmissionIntegrator::Li"; CONVENTIONS.md):
 /// `n = ceil((t1 − t0)/step)` samples spaced Δ, the first at `t0 + u·Δ`;
-/// Tr accumulated segment by segment (each segment's τ marched at half the
-/// step, random offset); Russian roulette below 1e-3; `Lv += Tr·(Lve + S)`.
+/// Tr accumulated segment by segment; Russian roulette below 1e-3;
+/// `Lv += Tr·(Lve + S)`.
 ///
-/// Two deliberate differences, neither changing the estimator's mean:
-/// the returned Tr includes the last partial segment up to `t1` (pbrt-v2
-/// stops at the last sample, biasing the camera-ray transmittance), and steps
-/// whose whole segment lies in empty majorant cells are skipped (their τ,
-/// Lve and σs are exactly zero; only the roulette still runs), with every
-/// step's random numbers keyed by its index so skipping changes nothing else.
+/// Three deliberate differences from pbrt-v2, none changing what the
+/// estimator converges to as the step shrinks:
+/// - *Segment τ of grids by the trapezoid rule on the march's own samples*
+///   (pbrt-v2 marches each segment again at half the step with a fresh
+///   random offset). One density lookup per step serves both σt and σs, and
+///   τ stays a smooth function of the one jittered offset `u` instead of
+///   picking up independent noise at every step: smoke64 reaches pbrt-v2's
+///   16-spp error at 4 spp instead of 8 (README, "Benchmarks"). With the
+///   grid jittered by `u`, a density jump inside a segment is integrated
+///   without bias. The first and last partial segments take their midpoint
+///   (exact for a constant grid, O(Δ³) otherwise); homogeneous and
+///   exponential regions keep their closed forms.
+/// - The returned Tr includes the last partial segment up to `t1` (pbrt-v2
+///   stops at the last sample, biasing the camera-ray transmittance).
+/// - Steps whose whole segment lies in empty majorant cells are skipped
+///   (their τ, Lve and σs are exactly zero; only the roulette still runs),
+///   with every step's random numbers keyed by its index so skipping
+///   changes nothing else.
 #[inline]
 pub fn march<S: Source>(
     medium: &Medium,
@@ -180,15 +193,31 @@ pub fn march<S: Source>(
     let mut mray = MediumRay::new(medium, ray);
     // Where the next non-empty stretch of the medium starts.
     let mut next_dense = mray.next_nonempty(t0, t1);
+    // The grids' σt at the previous sample: the trapezoid's left node
+    // (exactly 0 after an empty step).
+    let mut st_prev = Rgb::ZERO;
     for i in 0..n {
         let t = at(i);
         let r = StepRandom::new(s, dim::block(0), i);
         let empty = t < next_dense;
         let mut step_tr = Rgb::ONE;
+        let p = ray.at(t);
+        let mut ss = Rgb::ZERO;
         if !empty {
-            step_tr = exp3(-mray.tau(t_prev, t, 0.5 * step, r.tau()));
+            let (st, ss_p) = mray.sample(t, p, S::SCATTERS);
+            let grid = if i == 0 {
+                // [t0, t]: its midpoint (t0 is the medium's face).
+                mray.sample(0.5 * (t0 + t), ray.at(0.5 * (t0 + t)), false).0 * (t - t0)
+            } else {
+                0.5 * (st_prev + st) * (t - t_prev)
+            };
+            step_tr = exp3(-(grid + mray.tau_closed(t_prev, t)));
             tr *= step_tr;
             out.steps += 1;
+            st_prev = st;
+            ss = ss_p;
+        } else {
+            st_prev = Rgb::ZERO;
         }
         if luminance(tr) < RR_THRESHOLD {
             if r.roulette() > RR_CONTINUE {
@@ -203,7 +232,6 @@ pub fn march<S: Source>(
             tr /= RR_CONTINUE;
         }
         if !empty {
-            let p = ray.at(t);
             let le = if medium.emissive {
                 tr * medium.lve(p)
             } else {
@@ -211,7 +239,7 @@ pub fn march<S: Source>(
             };
             lv += le;
             // Monomorphic: the emission integrator's source is a constant zero.
-            let (ld, rays) = source.scatter(p, ray.d, &r);
+            let (ld, rays) = source.scatter(p, ray.d, ss, &r);
             let ls = tr * ld;
             scatter += ls;
             out.shadow_rays += rays;
@@ -222,9 +250,11 @@ pub fn march<S: Source>(
         }
         t_prev = t;
     }
-    // The stretch from the last sample to the exit (see above).
+    // The stretch from the last sample to the exit (see above), by its midpoint.
     if t_prev < t1 && next_dense < t1 {
-        let step_tr = exp3(-mray.tau(t_prev, t1, 0.5 * step, s.get(dim::LAST_TAU)));
+        let tm = 0.5 * (t_prev + t1);
+        let grid = mray.sample(tm, ray.at(tm), false).0 * (t1 - t_prev);
+        let step_tr = exp3(-(grid + mray.tau_closed(t_prev, t1)));
         tr *= step_tr;
         if S::TAPPED {
             source.tap(t_prev, t1, step_tr, Rgb::ZERO, Rgb::ZERO);

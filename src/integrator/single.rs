@@ -51,12 +51,11 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
     // Always inlined into the march, as before the tapped march existed
     // (a second instance made LLVM call it out of line).
     #[inline(always)]
-    fn scatter(&mut self, p: Vec3A, dir: Vec3A, r: &StepRandom) -> (Rgb, u32) {
+    fn scatter(&mut self, p: Vec3A, dir: Vec3A, ss: Rgb, r: &StepRandom) -> (Rgb, u32) {
         let n = self.lights.len();
         if n == 0 {
             return (Rgb::ZERO, 0);
         }
-        let ss = self.medium.sigma_s(p);
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }

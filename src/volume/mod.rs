@@ -220,6 +220,13 @@ impl PreparedRegion {
         }
     }
 
+    /// A voxel grid (dense or sparse): its camera-ray τ is the march's
+    /// trapezoid; homogeneous and exponential regions keep their closed form.
+    #[inline]
+    pub fn is_grid(&self) -> bool {
+        matches!(self.region.density, Density::Dense(_) | Density::Sparse(_))
+    }
+
     /// The parametric range of a world ray inside the region's extent.
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {

@@ -3,6 +3,8 @@
 //! re-intersect the extents. Every query returns exactly what the
 //! corresponding `Medium` method returns for the same world ray.
 
+use glam::Vec3A;
+
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
 use crate::volume::{Medium, PreparedRegion};
@@ -88,21 +90,61 @@ impl<'a> MediumRay<'a> {
             .filter(|(_, rr)| rr.hit)
     }
 
-    /// `Medium::tau` over `[ta, tb]` of this ray (`ta ≥ 0`).
+    /// At sample `t` of this ray (world point `p`), each region's density
+    /// read once: the grid regions' σt (a node of the camera march's
+    /// trapezoid) and, with `with_ss`, every region's σs (albedo applied).
     #[inline]
-    pub fn tau(&self, ta: f32, tb: f32, step: f32, offset: f32) -> Rgb {
+    pub fn sample(&self, t: f32, p: Vec3A, with_ss: bool) -> (Rgb, Rgb) {
+        let (mut st, mut ss) = (Rgb::ZERO, Rgb::ZERO);
         if self.slow {
-            return self.medium.tau(&self.ray, ta, tb, step, offset);
+            for r in &self.medium.regions {
+                let d = r.density(p);
+                if r.is_grid() {
+                    st += r.sigma_t * d;
+                }
+                if with_ss {
+                    ss += r.sigma_s_given(p, d);
+                }
+            }
+            return (st, ss);
         }
-        let mut tau = Rgb::ZERO;
         for (r, rr) in self.each() {
-            // The same clip as the extent's slab test over [ta, tb].
-            let (a, b) = (ta.max(rr.t0), tb.min(rr.t1));
-            if a > b {
+            let d = r
+                .region
+                .density
+                .at_lookup(&r.lookup_extent, rr.lookup.at(t));
+            if d == 0.0 {
                 continue;
             }
-            // Camera-ray segments are a step or two long: no skipping.
-            tau += r.tau_in(&rr.lookup, a, b, step, offset, false);
+            if r.is_grid() {
+                st += r.sigma_t * d;
+            }
+            if with_ss {
+                ss += r.sigma_s_given(p, d);
+            }
+        }
+        (st, ss)
+    }
+
+    /// τ over `[ta, tb]` of the regions with a closed form (homogeneous and
+    /// exponential: Beer's law and its integral); grids are left to `sample`.
+    #[inline]
+    pub fn tau_closed(&self, ta: f32, tb: f32) -> Rgb {
+        let mut tau = Rgb::ZERO;
+        if self.slow {
+            for r in self.medium.regions.iter().filter(|r| !r.is_grid()) {
+                tau += r.tau(&self.ray, ta, tb, 0.0, 0.0);
+            }
+            return tau;
+        }
+        for (r, rr) in self.each() {
+            if r.is_grid() {
+                continue;
+            }
+            let (a, b) = (ta.max(rr.t0), tb.min(rr.t1));
+            if a < b {
+                tau += r.tau_in(&rr.lookup, a, b, 0.0, 0.0, false);
+            }
         }
         tau
     }
