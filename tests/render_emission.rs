@@ -191,11 +191,13 @@ fn grid_of_constant_density_renders_like_the_homogeneous_box() {
             .max((pa.transmittance - pb.transmittance).abs().max_element());
         sum += (pa.beauty - pb.beauty).x as f64;
     }
-    // Grid τ is marched with random offsets (unbiased, noisy per pixel);
-    // the homogeneous τ is closed form: no bias on average, small noise.
+    // The march's trapezoid (midpoints on the end segments) is exact on a
+    // constant grid: the same image as the box's closed form, pixel by
+    // pixel, up to float rounding (pbrt-v2's randomly offset half-step
+    // sub-march differed by up to 0.08 per pixel here).
     let bias = sum / fa.pixels.len() as f64;
-    assert!(bias.abs() < 1e-3, "mean difference {bias}");
-    assert!(worst < 0.08, "{worst}");
+    assert!(bias.abs() < 1e-5, "mean difference {bias}");
+    assert!(worst < 1e-4, "{worst}");
 }
 
 #[test]
