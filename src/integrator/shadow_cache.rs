@@ -25,9 +25,11 @@
 //!   under-estimates τ wherever the shadow ray crosses a concave core
 //!   (Σₐ ∂²τ/∂a² = ∫ Δρ ds < 0), which brightens dense media systematically.
 //! - *Resolution rule* (README, "Shadow cache"): per region, the coarsest of
-//!   k = 2, 4, 8 points per majorant-cell edge (4, 2, 1 voxels at the
-//!   finest majorant) whose error, probed against exact shadow rays at
-//!   random points of the medium, stays under `TOLERANCE`.
+//!   k = 2, 4, 8, 16 points per majorant-cell edge (4, 2, 1, ½ voxels at
+//!   the finest majorant) whose error, probed against exact shadow rays at
+//!   random points of the medium, stays under `TOLERANCE`, starting from
+//!   the finest lattice within `CHEAP_POINTS` (a small grid's lattice costs
+//!   little to build, so it is made fine: the camera march's noise is low).
 //!
 //! Only the volume part is cached: the caller still tests surfaces between
 //! the point and the light exactly.
@@ -43,11 +45,16 @@ use crate::Rgb;
 
 /// The probed error a lattice may have: the σs-weighted RMS of
 /// (cached − exact) transmittance over the σs-weighted mean transmittance.
-/// 0.15 % keeps the image bias under a third of the 16-spp noise on smoke64
-/// and on the 300³ cloud (README, "Shadow cache").
+/// With `CHEAP_POINTS`, 0.15 % keeps the image bias at most about a third
+/// of the 16-spp noise on smoke64 and on the 300³ cloud (README, "Shadow
+/// cache").
 pub const TOLERANCE: f32 = 0.0015;
+/// Lattice points per light the level search starts within: the finest
+/// level at most this size is tried first (2²¹ points: about 2 s of one
+/// core to build; smoke64's 64³ grid gets k = 16, the 300³ cloud k = 2).
+const CHEAP_POINTS: usize = 1 << 19;
 /// Points per majorant-cell edge tried, coarsest first.
-const LEVELS: [i32; 3] = [2, 4, 8];
+const LEVELS: [i32; 5] = [2, 4, 8, 12, 16];
 /// March offsets averaged per lattice point.
 const OFFSETS: usize = 4;
 /// Probe points per region and level, and offsets per probe.
@@ -361,11 +368,19 @@ impl ShadowCache {
         let mut levels = Vec::new();
         for (ri, r) in medium.regions.iter().enumerate() {
             let mut chosen = None;
-            for (li, &k) in LEVELS.iter().enumerate() {
+            // The finest level within the cheap budget (points scale as k³).
+            let start = Lattice::new(r, LEVELS[0]).map_or(0, |l| {
+                let base = l.points() / (LEVELS[0] as usize).pow(3);
+                LEVELS
+                    .iter()
+                    .rposition(|&k| base * (k as usize).pow(3) <= CHEAP_POINTS)
+                    .unwrap_or(0)
+            });
+            for (li, &k) in LEVELS.iter().enumerate().skip(start) {
                 let Some(mut lat) = Lattice::new(r, k) else {
                     break;
                 };
-                if li > 0 && lat.points() > MAX_POINTS {
+                if li > start && lat.points() > MAX_POINTS {
                     break;
                 }
                 // Only delta lights are cached (an environment light has no
