@@ -25,8 +25,8 @@
 //!   under-estimates τ wherever the shadow ray crosses a concave core
 //!   (Σₐ ∂²τ/∂a² = ∫ Δρ ds < 0), which brightens dense media systematically.
 //! - *Resolution rule* (README, "Shadow cache"): per region, the coarsest of
-//!   k = 2, 4, 8, 16 points per majorant-cell edge (4, 2, 1, ½ voxels at
-//!   the finest majorant) whose error, probed against exact shadow rays at
+//!   k = 2, 4, 8, 12, 16 points per majorant-cell edge (4, 2, 1, ⅔, ½
+//!   voxels at the finest majorant) whose error, probed against exact shadow rays at
 //!   random points of the medium, stays under `TOLERANCE`, starting from
 //!   the finest lattice within `CHEAP_POINTS` (a small grid's lattice costs
 //!   little to build, so it is made fine: the camera march's noise is low).
@@ -50,8 +50,8 @@ use crate::Rgb;
 /// cache").
 pub const TOLERANCE: f32 = 0.0015;
 /// Lattice points per light the level search starts within: the finest
-/// level at most this size is tried first (2²¹ points: about 2 s of one
-/// core to build; smoke64's 64³ grid gets k = 16, the 300³ cloud k = 2).
+/// level at most this size is tried first (2¹⁹ points, about 1.5 s of one
+/// core to build; smoke64's 64³ grid gets k = 12, the 300³ cloud k = 2).
 const CHEAP_POINTS: usize = 1 << 19;
 /// Points per majorant-cell edge tried, coarsest first.
 const LEVELS: [i32; 5] = [2, 4, 8, 12, 16];
