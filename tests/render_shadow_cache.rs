@@ -28,8 +28,8 @@ fn blob_raw(dir: &std::path::Path) {
     std::fs::write(dir.join("blob.raw"), bytes).unwrap();
 }
 
-fn blob_scene(dir: &std::path::Path, cache: bool) -> murk::scene::Scene {
-    let text = format!(
+fn blob_text(cache: bool) -> String {
+    format!(
         r#"
 [camera]
 from = [0, 0.3, -4]
@@ -59,8 +59,11 @@ sigma_s = [2.5, 2.5, 2.5]
 phase = {{ kind = "hg", g = 0.3 }}
 density = {{ raw = "blob.raw", dims = [24, 24, 24] }}
 "#
-    );
-    parse_scene(&text, &dir.join("s.toml"), dir).unwrap()
+    )
+}
+
+fn blob_scene(dir: &std::path::Path, cache: bool) -> murk::scene::Scene {
+    parse_scene(&blob_text(cache), &dir.join("s.toml"), dir).unwrap()
 }
 
 fn single_scatter(film: &murk::film::Film) -> Vec<f64> {
@@ -193,4 +196,27 @@ material = {{ kind = "diffuse", color = [0.5, 0.5, 0.5] }}
             "{p}: cached {c} vs exact {e}"
         );
     }
+}
+
+/// `murk render --stats` reports the counters of the render it made: every
+/// camera sample, and the cache's lattice with its level.
+#[test]
+fn render_stats_count_the_samples_and_the_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    blob_raw(dir.path());
+    std::fs::write(dir.path().join("s.toml"), blob_text(true)).unwrap();
+    let out = std::process::Command::new(murk_bin())
+        .args(["render", "s.toml", "-o", "s.exr", "--spp", "3", "--stats"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    // 32 × 32 pixels × 3 samples.
+    assert!(err.contains("murk: stats: 3072 camera samples,"), "{err}");
+    let cache = err
+        .lines()
+        .find(|l| l.starts_with("murk: stats: shadow cache "))
+        .expect(&err);
+    assert!(cache.contains("per cell edge, probed error"), "{cache}");
 }

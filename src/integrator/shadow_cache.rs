@@ -299,10 +299,10 @@ impl Lattice {
         let kf = k as f32;
         let cf = Vec3A::new(cx as f32, cy as f32, cz as f32);
         let f = (q - cf).clamp(Vec3A::ZERO, Vec3A::ONE) * kf;
-        let (i, _) = crate::math::floor_i(f);
-        let i = i.min(Vec3A::splat(kf - 1.0));
-        let w = f - i;
-        let (ix, iy, iz) = (i.x as i32, i.y as i32, i.z as i32);
+        // f is in [0, k]: its floor, at most k − 1 (the top face's points).
+        let (i, ii) = crate::math::floor_i(f);
+        let w = f - i.min(Vec3A::splat(kf - 1.0));
+        let [ix, iy, iz] = ii.map(|v| v.min(k - 1));
         let (o0, o1) = (d[0] + 1, d[1] + 1);
         let mut idx = [0usize; 8];
         let b = self.brick_of[((cz * o1 + cy) * o0 + cx) as usize] as usize;
