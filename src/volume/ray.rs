@@ -3,6 +3,8 @@
 //! re-intersect the extents. Every query returns exactly what the
 //! corresponding `Medium` method returns for the same world ray.
 
+use glam::Vec3A;
+
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
 use crate::volume::{Medium, PreparedRegion};
@@ -46,6 +48,9 @@ pub struct MediumRay<'a> {
     regions: [RegionRay; MAX_REGIONS],
     /// More regions than `MAX_REGIONS`: every query goes to `Medium`.
     slow: bool,
+    /// `next_nonempty(t)` is `t` for every `t` below this (a non-empty
+    /// majorant cell the last call found the ray in).
+    dense_until: f32,
 }
 
 impl<'a> MediumRay<'a> {
@@ -72,6 +77,7 @@ impl<'a> MediumRay<'a> {
             ray: *ray,
             regions,
             slow,
+            dense_until: f32::NEG_INFINITY,
         }
     }
 
@@ -84,21 +90,61 @@ impl<'a> MediumRay<'a> {
             .filter(|(_, rr)| rr.hit)
     }
 
-    /// `Medium::tau` over `[ta, tb]` of this ray (`ta ≥ 0`).
+    /// At sample `t` of this ray (world point `p`), each region's density
+    /// read once: the grid regions' σt (a node of the camera march's
+    /// trapezoid) and, with `with_ss`, every region's σs (albedo applied).
     #[inline]
-    pub fn tau(&self, ta: f32, tb: f32, step: f32, offset: f32) -> Rgb {
+    pub fn sample(&self, t: f32, p: Vec3A, with_ss: bool) -> (Rgb, Rgb) {
+        let (mut st, mut ss) = (Rgb::ZERO, Rgb::ZERO);
         if self.slow {
-            return self.medium.tau(&self.ray, ta, tb, step, offset);
+            for r in &self.medium.regions {
+                let d = r.density(p);
+                if r.is_grid() {
+                    st += r.sigma_t * d;
+                }
+                if with_ss {
+                    ss += r.sigma_s_given(p, d);
+                }
+            }
+            return (st, ss);
         }
-        let mut tau = Rgb::ZERO;
         for (r, rr) in self.each() {
-            // The same clip as the extent's slab test over [ta, tb].
-            let (a, b) = (ta.max(rr.t0), tb.min(rr.t1));
-            if a > b {
+            let d = r
+                .region
+                .density
+                .at_lookup(&r.lookup_extent, rr.lookup.at(t));
+            if d == 0.0 {
                 continue;
             }
-            // Camera-ray segments are a step or two long: no skipping.
-            tau += r.tau_in(&rr.lookup, a, b, step, offset, false);
+            if r.is_grid() {
+                st += r.sigma_t * d;
+            }
+            if with_ss {
+                ss += r.sigma_s_given(p, d);
+            }
+        }
+        (st, ss)
+    }
+
+    /// τ over `[ta, tb]` of the regions with a closed form (homogeneous and
+    /// exponential: Beer's law and its integral); grids are left to `sample`.
+    #[inline]
+    pub fn tau_closed(&self, ta: f32, tb: f32) -> Rgb {
+        let mut tau = Rgb::ZERO;
+        if self.slow {
+            for r in self.medium.regions.iter().filter(|r| !r.is_grid()) {
+                tau += r.tau(&self.ray, ta, tb, 0.0, 0.0);
+            }
+            return tau;
+        }
+        for (r, rr) in self.each() {
+            if r.is_grid() {
+                continue;
+            }
+            let (a, b) = (ta.max(rr.t0), tb.min(rr.t1));
+            if a < b {
+                tau += r.tau_in(&rr.lookup, a, b, 0.0, 0.0, false);
+            }
         }
         tau
     }
@@ -110,6 +156,10 @@ impl<'a> MediumRay<'a> {
         if self.slow {
             return self.medium.next_nonempty(&self.ray, t, tmax);
         }
+        // Still inside the non-empty cell found last time: no DDA step.
+        if t < self.dense_until && t <= tmax {
+            return t;
+        }
         let mut best = f32::INFINITY;
         for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {
             if !rr.hit {
@@ -119,8 +169,11 @@ impl<'a> MediumRay<'a> {
             if a > b {
                 continue;
             }
-            best = best.min(r.next_nonempty_kept(&rr.cell, &mut rr.dda, a, b));
+            let (t_ne, until) = r.next_nonempty_kept(&rr.cell, &mut rr.dda, a, b);
+            best = best.min(t_ne);
             if best <= t {
+                // This region's answer is t itself (t_ne ≥ a ≥ t).
+                self.dense_until = until;
                 return t;
             }
         }
