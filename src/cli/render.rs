@@ -260,6 +260,13 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         meta.extra
             .push((crate::output::exr::ATTR_TILE.to_string(), t.to_string()));
     }
+    let full = (prep.width, prep.height);
+    let cache_stats = prep.shadow_cache.as_ref().map(cache_stats);
+    // The grids (shared by the scene and the prepared medium) are freed
+    // before the EXR's channel buffers exist: peak memory is the larger of
+    // the two phases, not their sum.
+    drop(prep);
+    drop(scene);
     // write_exr renders into a temp file and renames it: a re-run task
     // replaces its tile whole, a killed one leaves none.
     write_exr(&output, &film, &meta, a.half)?;
@@ -267,10 +274,10 @@ pub fn run(a: RenderArgs) -> Result<i32> {
         crate::output::deep::write_deep(d, img, &meta, a.half)?;
         eprintln!("murk: wrote {}: deep", d.display());
     }
-    let of = if (film.width(), film.height()) == (prep.width, prep.height) {
+    let of = if (film.width(), film.height()) == full {
         String::new()
     } else {
-        format!(" of {}x{}", prep.width, prep.height)
+        format!(" of {}x{}", full.0, full.1)
     };
     eprintln!(
         "murk: wrote {}: {}x{}{of}, {} spp, {:.2} s",
@@ -291,22 +298,27 @@ pub fn run(a: RenderArgs) -> Result<i32> {
             stats.shadow_rays,
             per(stats.shadow_rays)
         );
-        if let Some(c) = &prep.shadow_cache {
-            let levels: Vec<String> = c
-                .levels
-                .iter()
-                .flatten()
-                .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
-                .collect();
-            eprintln!(
-                "murk: stats: shadow cache {} points per light ({}), {:.1} MB",
-                c.points,
-                levels.join("; "),
-                c.memory_bytes() as f64 / 1e6
-            );
+        if let Some(line) = cache_stats {
+            eprintln!("{line}");
         }
     }
     Ok(0)
+}
+
+/// `--stats`' line on the shadow cache.
+fn cache_stats(c: &crate::integrator::shadow_cache::ShadowCache) -> String {
+    let levels: Vec<String> = c
+        .levels
+        .iter()
+        .flatten()
+        .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
+        .collect();
+    format!(
+        "murk: stats: shadow cache {} points per light ({}), {:.1} MB",
+        c.points,
+        levels.join("; "),
+        c.memory_bytes() as f64 / 1e6
+    )
 }
 
 /// Fail before rendering when the output folder does not exist.
