@@ -1,7 +1,8 @@
 //! A world ray prepared against every region of a medium once, so that the
 //! camera march's many short segments neither re-transform the ray nor
-//! re-intersect the extents. Every query returns exactly what the
-//! corresponding `Medium` method returns for the same world ray.
+//! re-intersect the extents. `next_nonempty` returns exactly what
+//! `Medium::next_nonempty` returns for the same world ray; `sample` and
+//! `tau_closed` are the camera march's per-step reads.
 
 use glam::Vec3A;
 

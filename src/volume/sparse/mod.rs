@@ -247,16 +247,29 @@ impl SparseGrid {
                 }
             }
         } else {
-            [
-                self.voxel(x, y, z),
-                self.voxel(x + 1, y, z),
-                self.voxel(x, y + 1, z),
-                self.voxel(x + 1, y + 1, z),
-                self.voxel(x, y, z + 1),
-                self.voxel(x + 1, y, z + 1),
-                self.voxel(x, y + 1, z + 1),
-                self.voxel(x + 1, y + 1, z + 1),
-            ]
+            // The corners span 2, 4 or 8 bricks: fetch each distinct one
+            // once (corner n is +(n & 1, n >> 1 & 1, n >> 2) from (x, y, z)).
+            let cross = ((x & 7) == 7) as usize
+                | (((y & 7) == 7) as usize) << 1
+                | (((z & 7) == 7) as usize) << 2;
+            let mut bricks = [BrickRef::Const(0.0); 8];
+            let mut c = [0.0f32; 8];
+            for n in 0..8 {
+                let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
+                let (vx, vy, vz) = (x + dx, y + dy, z + dz);
+                // Corners differing only along axes that stay in the brick share it.
+                let first = n & cross;
+                if first == n {
+                    bricks[n] = self.brick(vx >> 3, vy >> 3, vz >> 3);
+                } else {
+                    bricks[n] = bricks[first];
+                }
+                c[n] = match bricks[n] {
+                    BrickRef::Leaf(v) => v[leaf_offset(vx, vy, vz)],
+                    BrickRef::Const(k) => k,
+                };
+            }
+            c
         };
         let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
         let y0 = lerp(t.y, lerp(t.x, c[0], c[1]), lerp(t.x, c[2], c[3]));
