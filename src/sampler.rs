@@ -173,7 +173,7 @@ impl Sampler {
     pub fn with_kind(kind: SamplerKind, seed: u64, x: u32, y: u32, index: u32) -> Self {
         let pixel = ((y as u64) << 32) | x as u64;
         match kind {
-            // murk 0.1's key: its images stay bit-identical.
+            // murk 0.1's key: its random numbers, unchanged.
             SamplerKind::Independent => Sampler {
                 key: mix64(mix64(mix64(seed ^ 0x6d75_726b) ^ pixel) ^ index as u64),
                 index,
