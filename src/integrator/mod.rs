@@ -196,6 +196,12 @@ pub fn march<S: Source>(
     // The grids' σt at the previous sample: the trapezoid's left node
     // (exactly 0 after an empty step).
     let mut st_prev = Rgb::ZERO;
+    // τ over a partial segment [a, b] at the medium's face: grids by the
+    // midpoint rule (exact for a constant grid), closed forms as they are.
+    let partial_tau = |mray: &MediumRay, a: f32, b: f32| {
+        let m = 0.5 * (a + b);
+        mray.sample(m, ray.at(m), false).0 * (b - a) + mray.tau_closed(a, b)
+    };
     for i in 0..n {
         let t = at(i);
         let r = StepRandom::new(s, dim::block(0), i);
@@ -205,13 +211,12 @@ pub fn march<S: Source>(
         let mut ss = Rgb::ZERO;
         if !empty {
             let (st, ss_p) = mray.sample(t, p, S::SCATTERS);
-            let grid = if i == 0 {
-                // [t0, t]: its midpoint (t0 is the medium's face).
-                mray.sample(0.5 * (t0 + t), ray.at(0.5 * (t0 + t)), false).0 * (t - t0)
+            let tau = if i == 0 {
+                partial_tau(&mray, t0, t)
             } else {
-                0.5 * (st_prev + st) * (t - t_prev)
+                0.5 * (st_prev + st) * (t - t_prev) + mray.tau_closed(t_prev, t)
             };
-            step_tr = exp3(-(grid + mray.tau_closed(t_prev, t)));
+            step_tr = exp3(-tau);
             tr *= step_tr;
             out.steps += 1;
             st_prev = st;
@@ -250,11 +255,9 @@ pub fn march<S: Source>(
         }
         t_prev = t;
     }
-    // The stretch from the last sample to the exit (see above), by its midpoint.
+    // The stretch from the last sample to the exit (see above).
     if t_prev < t1 && next_dense < t1 {
-        let tm = 0.5 * (t_prev + t1);
-        let grid = mray.sample(tm, ray.at(tm), false).0 * (t1 - t_prev);
-        let step_tr = exp3(-(grid + mray.tau_closed(t_prev, t1)));
+        let step_tr = exp3(-partial_tau(&mray, t_prev, t1));
         tr *= step_tr;
         if S::TAPPED {
             source.tap(t_prev, t1, step_tr, Rgb::ZERO, Rgb::ZERO);

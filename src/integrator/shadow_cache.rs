@@ -367,22 +367,26 @@ impl ShadowCache {
         let mut lattices = Vec::new();
         let mut levels = Vec::new();
         for (ri, r) in medium.regions.iter().enumerate() {
-            let mut chosen = None;
-            // The finest level within the cheap budget (points scale as k³).
-            let start = Lattice::new(r, LEVELS[0]).map_or(0, |l| {
-                let base = l.points() / (LEVELS[0] as usize).pow(3);
-                LEVELS
-                    .iter()
-                    .rposition(|&k| base * (k as usize).pow(3) <= CHEAP_POINTS)
-                    .unwrap_or(0)
-            });
+            // One lattice serves every level: its bricks follow the occupied
+            // cells whatever k is, and k³ points fill each.
+            let Some(mut lat) = Lattice::new(r, LEVELS[0]) else {
+                levels.push(None);
+                lattices.push(None);
+                continue;
+            };
+            let bricks = lat.bricks();
+            let points = |k: i32| bricks * (k as usize).pow(3);
+            // The finest level within the cheap budget.
+            let start = LEVELS
+                .iter()
+                .rposition(|&k| points(k) <= CHEAP_POINTS)
+                .unwrap_or(0);
+            let mut err = 0.0;
             for (li, &k) in LEVELS.iter().enumerate().skip(start) {
-                let Some(mut lat) = Lattice::new(r, k) else {
-                    break;
-                };
-                if li > start && lat.points() > MAX_POINTS {
+                if li > start && points(k) > MAX_POINTS {
                     break;
                 }
+                lat.k = k;
                 // Only delta lights are cached (an environment light has no
                 // single shadow ray): the others keep no values and fall back.
                 lat.values = lights
@@ -395,15 +399,13 @@ impl ShadowCache {
                         }
                     })
                     .collect();
-                let err = probe(medium, lights, ri, &lat, step, ch);
-                let done = err <= TOLERANCE || li + 1 == LEVELS.len();
-                chosen = Some((lat, err));
-                if done {
+                err = probe(medium, lights, ri, &lat, step, ch);
+                if err <= TOLERANCE {
                     break;
                 }
             }
-            levels.push(chosen.as_ref().map(|(l, e)| (l.k, *e)));
-            lattices.push(chosen.map(|(l, _)| l));
+            levels.push(Some((lat.k, err)));
+            lattices.push(Some(lat));
         }
         if lattices.iter().all(|l| l.is_none()) {
             return None;

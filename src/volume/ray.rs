@@ -97,31 +97,29 @@ impl<'a> MediumRay<'a> {
     #[inline]
     pub fn sample(&self, t: f32, p: Vec3A, with_ss: bool) -> (Rgb, Rgb) {
         let (mut st, mut ss) = (Rgb::ZERO, Rgb::ZERO);
-        if self.slow {
-            for r in &self.medium.regions {
-                let d = r.density(p);
-                if r.is_grid() {
-                    st += r.sigma_t * d;
-                }
-                if with_ss {
-                    ss += r.sigma_s_given(p, d);
-                }
-            }
-            return (st, ss);
-        }
-        for (r, rr) in self.each() {
-            let d = r
-                .region
-                .density
-                .at_lookup(&r.lookup_extent, rr.lookup.at(t));
+        let mut add = |r: &PreparedRegion, d: f32| {
             if d == 0.0 {
-                continue;
+                return;
             }
             if r.is_grid() {
                 st += r.sigma_t * d;
             }
             if with_ss {
                 ss += r.sigma_s_given(p, d);
+            }
+        };
+        if self.slow {
+            for r in &self.medium.regions {
+                add(r, r.density(p));
+            }
+        } else {
+            for (r, rr) in self.each() {
+                add(
+                    r,
+                    r.region
+                        .density
+                        .at_lookup(&r.lookup_extent, rr.lookup.at(t)),
+                );
             }
         }
         (st, ss)
