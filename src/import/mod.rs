@@ -8,6 +8,7 @@ pub mod obj;
 pub mod raw;
 pub mod scene_checks;
 pub mod scene_file;
+pub mod scene_volume;
 #[cfg(feature = "usd")]
 pub mod usd;
 pub mod vdb;

@@ -22,9 +22,8 @@ use serde::Serialize;
 use super::read::{Asset, Reader};
 use crate::error::{Error, Result};
 use crate::import::raw::{AxisOrder, ByteOrder, RawDtype, RawSpec};
-use crate::import::scene_file::{
-    self, DensitySource, PhaseKind, PhaseSettings, VolumeDensity, VolumeEntry, VolumeKind,
-};
+use crate::import::scene_file::{DensitySource, PhaseKind, PhaseSettings, VolumeEntry, VolumeKind};
+use crate::import::scene_volume::{self, VolumeDensity};
 use crate::scene::emission::{emission_from_fields, INTENSITY_FIELDS, TEMPERATURE_FIELD};
 use crate::scene::{EmissionKind, EmissionSettings, TransformSettings};
 use crate::volume::{Density, Region, SparseGrid};
@@ -357,7 +356,7 @@ fn matrix16(m: &DMat4) -> Vec<f32> {
 /// defaults). Grids stream from their files (a .usdz's are read through the
 /// stage's resolver), each file folded into `hash` once. The entry goes
 /// through the scene file's own checks and assembly
-/// (`scene_file::check_volume`, `assemble_region`), so the same values make
+/// (`scene_volume::check_volume`, `assemble_region`), so the same values make
 /// the same region; only the grids come from the Volume's fields.
 pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Result<Region> {
     let prim = v.path.as_str();
@@ -469,20 +468,20 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
             _ => entry.emission_color_grid = name,
         }
     }
-    let c = scene_file::check_volume(&entry, &field, &layer).map_err(fix)?;
+    let c = scene_volume::check_volume(&entry, &field, &layer).map_err(fix)?;
     let mut grids = FieldGrids {
         r,
         hash,
         hashed: HashSet::new(),
     };
     let d = if entry.kind != VolumeKind::Grid || entry.density.is_some() {
-        scene_file::volume_density(&c, Path::new(""), grids.hash)
+        scene_volume::volume_density(&c, Path::new(""), grids.hash)
             .map_err(fix)?
             .0
     } else {
         let f = density.expect("read() refuses a grid Volume without a density");
         let g = grids.read(f)?;
-        let user = scene_file::extent_keys(&entry, &field, &layer).map_err(fix)?;
+        let user = scene_volume::extent_keys(&entry, &field, &layer).map_err(fix)?;
         VolumeDensity {
             extent: user.unwrap_or_else(|| g.world_bounds()),
             density: Density::Sparse(g),
@@ -514,7 +513,7 @@ pub fn region(r: &Reader, v: &VolumePrim, le: [f32; 3], hash: &mut u64) -> Resul
         }
         Ok(Density::Sparse(grids.read(f)?))
     };
-    scene_file::assemble_region(&c, d, colour_file.as_deref(), load).map_err(fix)
+    scene_volume::assemble_region(&c, d, colour_file.as_deref(), load).map_err(fix)
 }
 
 /// Reads the grids of a Volume's fields, folding each file into the hash once.
