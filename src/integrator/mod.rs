@@ -196,6 +196,8 @@ pub fn march<S: Source>(
     // The grids' σt at the previous sample: the trapezoid's left node
     // (exactly 0 after an empty step).
     let mut st_prev = Rgb::ZERO;
+    // The next step's (σt, σs), read one step early (see below).
+    let mut ahead: Option<(u32, (Rgb, Rgb))> = None;
     // τ over a partial segment [a, b] at the medium's face: grids by the
     // midpoint rule (exact for a constant grid), closed forms as they are.
     let partial_tau = |mray: &MediumRay, a: f32, b: f32| {
@@ -210,7 +212,17 @@ pub fn march<S: Source>(
         let p = ray.at(t);
         let mut ss = Rgb::ZERO;
         if !empty {
-            let (st, ss_p) = mray.sample(t, p, S::SCATTERS);
+            let (st, ss_p) = match ahead {
+                Some((j, v)) if j == i => v,
+                _ => mray.sample(t, p, S::SCATTERS),
+            };
+            // The next sample, when surely non-empty, read now: its loads
+            // overlap this step's source term instead of following it.
+            ahead = None;
+            let tn = at(i + 1);
+            if i + 1 < n && tn < mray.dense_until() {
+                ahead = Some((i + 1, mray.sample(tn, ray.at(tn), S::SCATTERS)));
+            }
             let tau = if i == 0 {
                 partial_tau(&mray, t0, t)
             } else {

@@ -275,9 +275,11 @@ impl Lattice {
         out
     }
 
-    /// Interpolated τ at cell-space point `q` towards light `light`.
+    /// Interpolated τ at cell-space point `q` towards light `light`,
+    /// reading the corners from `cur` when its last lookup (lattice `id`)
+    /// was in the same lattice cell.
     #[inline]
-    fn tau(&self, light: usize, q: Vec3A, ch: usize) -> Option<Rgb> {
+    fn tau(&self, id: usize, light: usize, q: Vec3A, ch: usize, cur: &mut Cursor) -> Option<Rgb> {
         if self.values[light].is_empty() {
             return None;
         }
@@ -292,9 +294,6 @@ impl Lattice {
             c[1].clamp(0, d[1] - 1),
             c[2].clamp(0, d[2] - 1),
         );
-        if !self.occupied[((cz * d[1] + cy) * d[0] + cx) as usize] {
-            return None;
-        }
         // Clamped at the lattice's border (lookups there extend it).
         let kf = k as f32;
         let cf = Vec3A::new(cx as f32, cy as f32, cz as f32);
@@ -304,8 +303,53 @@ impl Lattice {
         let w = f - i.min(Vec3A::splat(kf - 1.0));
         let [ix, iy, iz] = ii.map(|v| v.min(k - 1));
         let (o0, o1) = (d[0] + 1, d[1] + 1);
+        let owner = ((cz * o1 + cy) * o0 + cx) as usize;
+        let sub = ((iz * k + iy) * k + ix) as usize;
+        // Unique per (lattice, light, lattice cell): owner < 2³², sub < 2¹².
+        let key = (owner as u64) << 24 | (sub as u64) << 12 | (light as u64) << 4 | id as u64;
+        if id >= 16 || light >= 256 || cur.key != key {
+            if !self.occupied[((cz * d[1] + cy) * d[0] + cx) as usize] {
+                return None;
+            }
+            self.corners(light, owner, [ix, iy, iz], ch, &mut cur.corners);
+            cur.key = if id < 16 && light < 256 {
+                key
+            } else {
+                u64::MAX
+            };
+        }
+        let mut out = [0.0f32; 3];
+        let curv = w * (Vec3A::ONE - w);
+        for (c, o) in out.iter_mut().enumerate().take(ch) {
+            // τ and its three second differences, interpolated together.
+            let v = &cur.corners[c];
+            let y0 = v[0].lerp(v[1], w.x).lerp(v[2].lerp(v[3], w.x), w.y);
+            let y1 = v[4].lerp(v[5], w.x).lerp(v[6].lerp(v[7], w.x), w.y);
+            let t = y0.lerp(y1, w.z);
+            *o = (t.x - 0.5 * (curv.x * t.y + curv.y * t.z + curv.z * t.w)).max(0.0);
+        }
+        Some(if ch == 1 {
+            Rgb::splat(out[0])
+        } else {
+            Rgb::from(out)
+        })
+    }
+
+    /// The eight corners (x fastest) of sub-cell `l` of `owner`'s brick
+    /// towards `light`, per channel, into `out`.
+    #[inline]
+    fn corners(
+        &self,
+        light: usize,
+        owner: usize,
+        l: [i32; 3],
+        ch: usize,
+        out: &mut [[Vec4; 8]; 3],
+    ) {
+        let k = self.k;
+        let [ix, iy, iz] = l;
         let mut idx = [0usize; 8];
-        let b = self.brick_of[((cz * o1 + cy) * o0 + cx) as usize] as usize;
+        let b = self.brick_of[owner] as usize;
         let ku = k as usize;
         if ix + 1 < k && iy + 1 < k && iz + 1 < k {
             // All eight corners in this cell's own brick.
@@ -334,21 +378,31 @@ impl Lattice {
             }
         }
         let vals = &self.values[light];
-        let mut out = [0.0f32; 3];
         for (c, o) in out.iter_mut().enumerate().take(ch) {
-            // τ and its three second differences, interpolated together.
-            let v = |n: usize| vals[idx[n] * ch + c];
-            let y0 = v(0).lerp(v(1), w.x).lerp(v(2).lerp(v(3), w.x), w.y);
-            let y1 = v(4).lerp(v(5), w.x).lerp(v(6).lerp(v(7), w.x), w.y);
-            let t = y0.lerp(y1, w.z);
-            let curv = w * (Vec3A::ONE - w);
-            *o = (t.x - 0.5 * (curv.x * t.y + curv.y * t.z + curv.z * t.w)).max(0.0);
+            for (n, v) in o.iter_mut().enumerate() {
+                *v = vals[idx[n] * ch + c];
+            }
         }
-        Some(if ch == 1 {
-            Rgb::splat(out[0])
-        } else {
-            Rgb::from(out)
-        })
+    }
+}
+
+/// The corners of a ray's last cache lookup: consecutive march steps
+/// mostly fall in one lattice cell (at 2 points per majorant-cell edge a
+/// cell spans ~4 voxels, a step ~1), and then only the weights change.
+/// One per camera ray; the result is the same with or without it.
+#[derive(Clone, Debug)]
+pub struct Cursor {
+    /// (owner, sub-cell, light, lattice) of the corners, `u64::MAX` if none.
+    key: u64,
+    corners: [[Vec4; 8]; 3],
+}
+
+impl Default for Cursor {
+    fn default() -> Self {
+        Cursor {
+            key: u64::MAX,
+            corners: [[Vec4::ZERO; 8]; 3],
+        }
     }
 }
 
@@ -437,10 +491,23 @@ impl ShadowCache {
     /// where no lattice covers `p` (march the shadow ray instead).
     #[inline]
     pub fn tau(&self, light: usize, p: Vec3A) -> Option<Rgb> {
-        self.lattices
-            .iter()
-            .flatten()
-            .find_map(|lat| lat.tau(light, lat.to_cell.transform_point3a(p), self.channels))
+        self.tau_at(light, p, &mut Cursor::default())
+    }
+
+    /// `tau`, reusing `cur`'s corners when `p` is in the lattice cell of
+    /// the last lookup made with it (a camera ray's consecutive steps).
+    #[inline]
+    pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        self.lattices.iter().enumerate().find_map(|(id, lat)| {
+            let lat = lat.as_ref()?;
+            lat.tau(
+                id,
+                light,
+                lat.to_cell.transform_point3a(p),
+                self.channels,
+                cur,
+            )
+        })
     }
 }
 
@@ -471,7 +538,7 @@ fn probe(medium: &Medium, lights: &[Light], ri: usize, lat: &Lattice, step: f32,
                 return None;
             }
             let l = i as usize % lights.len();
-            let cached = luminance(exp3(-lat.tau(l, q, ch)?)) as f64;
+            let cached = luminance(exp3(-lat.tau(ri, l, q, ch, &mut Cursor::default())?)) as f64;
             let exact = luminance(mean_tr(medium, &lights[l], p, step, PROBE_OFFSETS)) as f64;
             Some((w, w * (cached - exact).powi(2), w * exact))
         })

@@ -4,7 +4,7 @@
 
 use glam::Vec3A;
 
-use super::shadow_cache::ShadowCache;
+use super::shadow_cache::{Cursor, ShadowCache};
 use super::{march, Source, StepRandom, VolumeResult};
 use crate::light::{Light, LightSample};
 use crate::math::{exp3, Ray};
@@ -45,6 +45,8 @@ pub struct SingleScatter<'a, O> {
     pub occluded: O,
     /// The light the last step drew (light groups).
     pub last_light: usize,
+    /// The cache corners of the last step (consecutive steps share them).
+    pub cursor: Cursor,
 }
 
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
@@ -69,7 +71,10 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let cached = self.cache.and_then(|c| c.tau(j, p));
+        let cached = match self.cache {
+            Some(c) => c.tau_at(j, p, &mut self.cursor),
+            None => None,
+        };
         let tr = match cached {
             // Surfaces still shadow exactly; the cache holds the volume part.
             Some(tau) => {
@@ -126,6 +131,7 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
         cache,
         occluded,
         last_light: usize::MAX,
+        cursor: Cursor::default(),
     };
     march(medium, ray, tmax, step, s, &mut src)
 }
@@ -153,6 +159,7 @@ pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
         cache,
         occluded,
         last_light: usize::MAX,
+        cursor: Cursor::default(),
     };
     let mut t = super::Tapped { inner, ex, setup };
     march(medium, ray, tmax, step, s, &mut t)

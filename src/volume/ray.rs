@@ -52,6 +52,9 @@ pub struct MediumRay<'a> {
     /// `next_nonempty(t)` is `t` for every `t` below this (a non-empty
     /// majorant cell the last call found the ray in).
     dense_until: f32,
+    /// Whether the ray meets a region with a closed-form τ (grids alone:
+    /// `tau_closed` is 0 without a call per step).
+    closed: bool,
 }
 
 impl<'a> MediumRay<'a> {
@@ -73,12 +76,19 @@ impl<'a> MediumRay<'a> {
                 }
             }
         }
+        let closed = slow
+            || medium
+                .regions
+                .iter()
+                .zip(&regions)
+                .any(|(r, rr)| rr.hit && !r.is_grid());
         MediumRay {
             medium,
             ray: *ray,
             regions,
             slow,
             dense_until: f32::NEG_INFINITY,
+            closed,
         }
     }
 
@@ -130,6 +140,9 @@ impl<'a> MediumRay<'a> {
     #[inline]
     pub fn tau_closed(&self, ta: f32, tb: f32) -> Rgb {
         let mut tau = Rgb::ZERO;
+        if !self.closed {
+            return tau;
+        }
         if self.slow {
             for r in self.medium.regions.iter().filter(|r| !r.is_grid()) {
                 tau += r.tau(&self.ray, ta, tb, 0.0, 0.0);
@@ -146,6 +159,13 @@ impl<'a> MediumRay<'a> {
             }
         }
         tau
+    }
+
+    /// Every `t` below this is in a non-empty majorant cell (as far as the
+    /// last `next_nonempty` call looked).
+    #[inline]
+    pub fn dense_until(&self) -> f32 {
+        self.dense_until
     }
 
     /// `Medium::next_nonempty` from `t` to `tmax`, for `t` increasing from
