@@ -278,11 +278,8 @@ impl Lattice {
     /// Interpolated τ at cell-space point `q` towards light `light`,
     /// reading the corners from `cur` when its last lookup (lattice `id`)
     /// was in the same lattice cell.
-    #[inline]
+    #[inline(always)]
     fn tau(&self, id: usize, light: usize, q: Vec3A, ch: usize, cur: &mut Cursor) -> Option<Rgb> {
-        if self.values[light].is_empty() {
-            return None;
-        }
         if !(q.cmpge(self.lo).all() && q.cmple(self.hi).all()) {
             return None;
         }
@@ -302,21 +299,14 @@ impl Lattice {
         let (i, ii) = crate::math::floor_i(f);
         let w = f - i.min(Vec3A::splat(kf - 1.0));
         let [ix, iy, iz] = ii.map(|v| v.min(k - 1));
-        let (o0, o1) = (d[0] + 1, d[1] + 1);
-        let owner = ((cz * o1 + cy) * o0 + cx) as usize;
-        let sub = ((iz * k + iy) * k + ix) as usize;
-        // Unique per (lattice, light, lattice cell): owner < 2³², sub < 2¹².
-        let key = (owner as u64) << 24 | (sub as u64) << 12 | (light as u64) << 4 | id as u64;
-        if id >= 16 || light >= 256 || cur.key != key {
-            if !self.occupied[((cz * d[1] + cy) * d[0] + cx) as usize] {
+        let owner = ((cz * (d[1] + 1) + cy) * (d[0] + 1) + cx) as usize;
+        let cell = (owner as u64) << 12 | ((iz * k + iy) * k + ix) as u64;
+        let tag = (light as u64) << 32 | id as u64;
+        if cur.cell != cell || cur.tag != tag {
+            if !self.fetch(light, [cx, cy, cz], owner, [ix, iy, iz], ch, cur) {
                 return None;
             }
-            self.corners(light, owner, [ix, iy, iz], ch, &mut cur.corners);
-            cur.key = if id < 16 && light < 256 {
-                key
-            } else {
-                u64::MAX
-            };
+            (cur.cell, cur.tag) = (cell, tag);
         }
         let mut out = [0.0f32; 3];
         let curv = w * (Vec3A::ONE - w);
@@ -333,6 +323,28 @@ impl Lattice {
         } else {
             Rgb::from(out)
         })
+    }
+
+    /// A cursor miss: the corners of sub-cell `l` of cell `c` (owner
+    /// `owner`) into `cur`, or false where the cache does not answer (no
+    /// values for this light, an empty cell). Out of line: the hit path
+    /// above stays small.
+    #[inline(never)]
+    fn fetch(
+        &self,
+        light: usize,
+        c: [i32; 3],
+        owner: usize,
+        l: [i32; 3],
+        ch: usize,
+        cur: &mut Cursor,
+    ) -> bool {
+        let d = self.dims;
+        if self.values[light].is_empty() || !self.occupied[((c[2] * d[1] + c[1]) * d[0] + c[0]) as usize] {
+            return false;
+        }
+        self.corners(light, owner, l, ch, &mut cur.corners);
+        true
     }
 
     /// The eight corners (x fastest) of sub-cell `l` of `owner`'s brick
@@ -392,15 +404,18 @@ impl Lattice {
 /// One per camera ray; the result is the same with or without it.
 #[derive(Clone, Debug)]
 pub struct Cursor {
-    /// (owner, sub-cell, light, lattice) of the corners, `u64::MAX` if none.
-    key: u64,
+    /// The corners' lattice cell (owner << 12 | sub-cell; `u64::MAX`:
+    /// none) and light << 32 | lattice.
+    cell: u64,
+    tag: u64,
     corners: [[Vec4; 8]; 3],
 }
 
 impl Default for Cursor {
     fn default() -> Self {
         Cursor {
-            key: u64::MAX,
+            cell: u64::MAX,
+            tag: u64::MAX,
             corners: [[Vec4::ZERO; 8]; 3],
         }
     }

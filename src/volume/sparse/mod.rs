@@ -247,29 +247,49 @@ impl SparseGrid {
                 }
             }
         } else {
-            // The corners span 2, 4 or 8 bricks: fetch each distinct one
-            // once (corner n is +(n & 1, n >> 1 & 1, n >> 2) from (x, y, z)).
+            // The corners span 2, 4 or 8 bricks (corner n is +(n & 1,
+            // n >> 1 & 1, n >> 2) from (x, y, z)).
             let cross = ((x & 7) == 7) as usize
                 | (((y & 7) == 7) as usize) << 1
                 | (((z & 7) == 7) as usize) << 2;
-            let mut bricks = [BrickRef::Const(0.0); 8];
-            let mut c = [0.0f32; 8];
-            for n in 0..8 {
-                let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
-                let (vx, vy, vz) = (x + dx, y + dy, z + dz);
-                // Corners differing only along axes that stay in the brick share it.
-                let first = n & cross;
-                if first == n {
-                    bricks[n] = self.brick(vx >> 3, vy >> 3, vz >> 3);
-                } else {
-                    bricks[n] = bricks[first];
-                }
-                c[n] = match bricks[n] {
-                    BrickRef::Leaf(v) => v[leaf_offset(vx, vy, vz)],
-                    BrickRef::Const(k) => k,
+            if cross.is_power_of_two() {
+                // Across one face (nine in ten of these): the lower brick
+                // holds the corners with bit `cross` clear, the upper one
+                // the others, at the offset 8 strides back along that axis.
+                let (stride, up) = match cross {
+                    1 => (64, self.brick((x >> 3) + 1, y >> 3, z >> 3)),
+                    2 => (8, self.brick(x >> 3, (y >> 3) + 1, z >> 3)),
+                    _ => (1, self.brick(x >> 3, y >> 3, (z >> 3) + 1)),
                 };
+                let lo = self.brick(x >> 3, y >> 3, z >> 3);
+                let o = leaf_offset(x, y, z);
+                let mut c = [0.0f32; 8];
+                for (n, v) in c.iter_mut().enumerate() {
+                    let off = o + (n & 1) * 64 + (n >> 1 & 1) * 8 + (n >> 2);
+                    *v = if n & cross == 0 {
+                        lo.at(off)
+                    } else {
+                        up.at(off - 8 * stride)
+                    };
+                }
+                c
+            } else {
+                let mut bricks = [BrickRef::Const(0.0); 8];
+                let mut c = [0.0f32; 8];
+                for n in 0..8 {
+                    let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
+                    let (vx, vy, vz) = (x + dx, y + dy, z + dz);
+                    // Corners differing only along axes that stay in the brick share it.
+                    let first = n & cross;
+                    if first == n {
+                        bricks[n] = self.brick(vx >> 3, vy >> 3, vz >> 3);
+                    } else {
+                        bricks[n] = bricks[first];
+                    }
+                    c[n] = bricks[n].at(leaf_offset(vx, vy, vz));
+                }
+                c
             }
-            c
         };
         let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
         let y0 = lerp(t.y, lerp(t.x, c[0], c[1]), lerp(t.x, c[2], c[3]));

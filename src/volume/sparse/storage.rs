@@ -113,6 +113,17 @@ pub(super) enum BrickRef<'a, V> {
     Const(V),
 }
 
+impl<V: Copy> BrickRef<'_, V> {
+    /// The value at leaf offset `o` (`leaf_offset`).
+    #[inline(always)]
+    pub fn at(&self, o: usize) -> V {
+        match *self {
+            BrickRef::Leaf(v) => v[o],
+            BrickRef::Const(c) => c,
+        }
+    }
+}
+
 #[derive(Debug)]
 pub(super) struct Storage<V> {
     pub leaves: Vec<Leaf<V>>,
@@ -313,7 +324,7 @@ impl<V: Voxel> Storage<V> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, V> {
         if let Some(slot) = self.slot(bx, by, bz) {
             return if slot & TILE_BIT == 0 {
@@ -322,6 +333,13 @@ impl<V: Voxel> Storage<V> {
                 BrickRef::Const(self.tile8[(slot & !TILE_BIT) as usize].0)
             };
         }
+        self.tile_brick(bx, by, bz)
+    }
+
+    /// A brick no leaf or 8³ tile holds: inside a larger tile, or background
+    /// (out of line: lookups in a dense grid's interior never get here).
+    #[inline(never)]
+    fn tile_brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, V> {
         if !self.tile128.is_empty() {
             if let Some(v) = self.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)) {
                 return BrickRef::Const(*v);
