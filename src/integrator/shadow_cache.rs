@@ -340,7 +340,9 @@ impl Lattice {
         cur: &mut Cursor,
     ) -> bool {
         let d = self.dims;
-        if self.values[light].is_empty() || !self.occupied[((c[2] * d[1] + c[1]) * d[0] + c[0]) as usize] {
+        if self.values[light].is_empty()
+            || !self.occupied[((c[2] * d[1] + c[1]) * d[0] + c[0]) as usize]
+        {
             return false;
         }
         self.corners(light, owner, l, ch, &mut cur.corners);

@@ -125,7 +125,12 @@ impl<'a> MediumRay<'a> {
         } else if let ([r], [rr, ..]) = (self.medium.regions.as_slice(), &self.regions) {
             // One region (most scenes): no iterator over the table.
             if rr.hit {
-                add(r, r.region.density.at_lookup(&r.lookup_extent, rr.lookup.at(t)));
+                add(
+                    r,
+                    r.region
+                        .density
+                        .at_lookup(&r.lookup_extent, rr.lookup.at(t)),
+                );
             }
         } else {
             for (r, rr) in self.each() {
