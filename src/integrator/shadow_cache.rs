@@ -275,12 +275,11 @@ impl Lattice {
         out
     }
 
-    /// Interpolated τ at cell-space point `q` towards light `light`.
-    #[inline]
-    fn tau(&self, light: usize, q: Vec3A, ch: usize) -> Option<Rgb> {
-        if self.values[light].is_empty() {
-            return None;
-        }
+    /// Interpolated τ at cell-space point `q` towards light `light`,
+    /// reading the corners from `cur` when its last lookup (lattice `id`)
+    /// was in the same lattice cell.
+    #[inline(always)]
+    fn tau(&self, id: usize, light: usize, q: Vec3A, ch: usize, cur: &mut Cursor) -> Option<Rgb> {
         if !(q.cmpge(self.lo).all() && q.cmple(self.hi).all()) {
             return None;
         }
@@ -292,9 +291,6 @@ impl Lattice {
             c[1].clamp(0, d[1] - 1),
             c[2].clamp(0, d[2] - 1),
         );
-        if !self.occupied[((cz * d[1] + cy) * d[0] + cx) as usize] {
-            return None;
-        }
         // Clamped at the lattice's border (lookups there extend it).
         let kf = k as f32;
         let cf = Vec3A::new(cx as f32, cy as f32, cz as f32);
@@ -303,9 +299,71 @@ impl Lattice {
         let (i, ii) = crate::math::floor_i(f);
         let w = f - i.min(Vec3A::splat(kf - 1.0));
         let [ix, iy, iz] = ii.map(|v| v.min(k - 1));
-        let (o0, o1) = (d[0] + 1, d[1] + 1);
+        let owner = ((cz * (d[1] + 1) + cy) * (d[0] + 1) + cx) as usize;
+        let cell = (owner as u64) << 12 | ((iz * k + iy) * k + ix) as u64;
+        let tag = (light as u64) << 32 | id as u64;
+        if cur.cell != cell || cur.tag != tag {
+            if !self.fetch(light, [cx, cy, cz], owner, [ix, iy, iz], ch, cur) {
+                return None;
+            }
+            (cur.cell, cur.tag) = (cell, tag);
+        }
+        let mut out = [0.0f32; 3];
+        let curv = w * (Vec3A::ONE - w);
+        for (c, o) in out.iter_mut().enumerate().take(ch) {
+            // τ and its three second differences, interpolated together.
+            let v = &cur.corners[c];
+            let y0 = v[0].lerp(v[1], w.x).lerp(v[2].lerp(v[3], w.x), w.y);
+            let y1 = v[4].lerp(v[5], w.x).lerp(v[6].lerp(v[7], w.x), w.y);
+            let t = y0.lerp(y1, w.z);
+            *o = (t.x - 0.5 * (curv.x * t.y + curv.y * t.z + curv.z * t.w)).max(0.0);
+        }
+        Some(if ch == 1 {
+            Rgb::splat(out[0])
+        } else {
+            Rgb::from(out)
+        })
+    }
+
+    /// A cursor miss: the corners of sub-cell `l` of cell `c` (owner
+    /// `owner`) into `cur`, or false where the cache does not answer (no
+    /// values for this light, an empty cell). Out of line: the hit path
+    /// above stays small.
+    #[inline(never)]
+    fn fetch(
+        &self,
+        light: usize,
+        c: [i32; 3],
+        owner: usize,
+        l: [i32; 3],
+        ch: usize,
+        cur: &mut Cursor,
+    ) -> bool {
+        let d = self.dims;
+        if self.values[light].is_empty()
+            || !self.occupied[((c[2] * d[1] + c[1]) * d[0] + c[0]) as usize]
+        {
+            return false;
+        }
+        self.corners(light, owner, l, ch, &mut cur.corners);
+        true
+    }
+
+    /// The eight corners (x fastest) of sub-cell `l` of `owner`'s brick
+    /// towards `light`, per channel, into `out`.
+    #[inline]
+    fn corners(
+        &self,
+        light: usize,
+        owner: usize,
+        l: [i32; 3],
+        ch: usize,
+        out: &mut [[Vec4; 8]; 3],
+    ) {
+        let k = self.k;
+        let [ix, iy, iz] = l;
         let mut idx = [0usize; 8];
-        let b = self.brick_of[((cz * o1 + cy) * o0 + cx) as usize] as usize;
+        let b = self.brick_of[owner] as usize;
         let ku = k as usize;
         if ix + 1 < k && iy + 1 < k && iz + 1 < k {
             // All eight corners in this cell's own brick.
@@ -334,21 +392,34 @@ impl Lattice {
             }
         }
         let vals = &self.values[light];
-        let mut out = [0.0f32; 3];
         for (c, o) in out.iter_mut().enumerate().take(ch) {
-            // τ and its three second differences, interpolated together.
-            let v = |n: usize| vals[idx[n] * ch + c];
-            let y0 = v(0).lerp(v(1), w.x).lerp(v(2).lerp(v(3), w.x), w.y);
-            let y1 = v(4).lerp(v(5), w.x).lerp(v(6).lerp(v(7), w.x), w.y);
-            let t = y0.lerp(y1, w.z);
-            let curv = w * (Vec3A::ONE - w);
-            *o = (t.x - 0.5 * (curv.x * t.y + curv.y * t.z + curv.z * t.w)).max(0.0);
+            for (n, v) in o.iter_mut().enumerate() {
+                *v = vals[idx[n] * ch + c];
+            }
         }
-        Some(if ch == 1 {
-            Rgb::splat(out[0])
-        } else {
-            Rgb::from(out)
-        })
+    }
+}
+
+/// The corners of a ray's last cache lookup: consecutive march steps
+/// mostly fall in one lattice cell (at 2 points per majorant-cell edge a
+/// cell spans ~4 voxels, a step ~1), and then only the weights change.
+/// One per camera ray; the result is the same with or without it.
+#[derive(Clone, Debug)]
+pub struct Cursor {
+    /// The corners' lattice cell (owner << 12 | sub-cell; `u64::MAX`:
+    /// none) and light << 32 | lattice.
+    cell: u64,
+    tag: u64,
+    corners: [[Vec4; 8]; 3],
+}
+
+impl Default for Cursor {
+    fn default() -> Self {
+        Cursor {
+            cell: u64::MAX,
+            tag: u64::MAX,
+            corners: [[Vec4::ZERO; 8]; 3],
+        }
     }
 }
 
@@ -437,10 +508,23 @@ impl ShadowCache {
     /// where no lattice covers `p` (march the shadow ray instead).
     #[inline]
     pub fn tau(&self, light: usize, p: Vec3A) -> Option<Rgb> {
-        self.lattices
-            .iter()
-            .flatten()
-            .find_map(|lat| lat.tau(light, lat.to_cell.transform_point3a(p), self.channels))
+        self.tau_at(light, p, &mut Cursor::default())
+    }
+
+    /// `tau`, reusing `cur`'s corners when `p` is in the lattice cell of
+    /// the last lookup made with it (a camera ray's consecutive steps).
+    #[inline]
+    pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        self.lattices.iter().enumerate().find_map(|(id, lat)| {
+            let lat = lat.as_ref()?;
+            lat.tau(
+                id,
+                light,
+                lat.to_cell.transform_point3a(p),
+                self.channels,
+                cur,
+            )
+        })
     }
 }
 
@@ -471,7 +555,7 @@ fn probe(medium: &Medium, lights: &[Light], ri: usize, lat: &Lattice, step: f32,
                 return None;
             }
             let l = i as usize % lights.len();
-            let cached = luminance(exp3(-lat.tau(l, q, ch)?)) as f64;
+            let cached = luminance(exp3(-lat.tau(ri, l, q, ch, &mut Cursor::default())?)) as f64;
             let exact = luminance(mean_tr(medium, &lights[l], p, step, PROBE_OFFSETS)) as f64;
             Some((w, w * (cached - exact).powi(2), w * exact))
         })
