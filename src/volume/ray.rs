@@ -118,6 +118,11 @@ impl<'a> MediumRay<'a> {
                 ss += r.sigma_s_given(p, d);
             }
         };
+        let density = |r: &PreparedRegion, rr: &RegionRay| {
+            r.region
+                .density
+                .at_lookup(&r.lookup_extent, rr.lookup.at(t))
+        };
         if self.slow {
             for r in &self.medium.regions {
                 add(r, r.density(p));
@@ -125,21 +130,11 @@ impl<'a> MediumRay<'a> {
         } else if let ([r], [rr, ..]) = (self.medium.regions.as_slice(), &self.regions) {
             // One region (most scenes): no iterator over the table.
             if rr.hit {
-                add(
-                    r,
-                    r.region
-                        .density
-                        .at_lookup(&r.lookup_extent, rr.lookup.at(t)),
-                );
+                add(r, density(r, rr));
             }
         } else {
             for (r, rr) in self.each() {
-                add(
-                    r,
-                    r.region
-                        .density
-                        .at_lookup(&r.lookup_extent, rr.lookup.at(t)),
-                );
+                add(r, density(r, rr));
             }
         }
         (st, ss)

@@ -212,10 +212,7 @@ impl SparseGrid {
     /// Value of voxel `(x, y, z)` (0 where inactive).
     #[inline]
     pub fn voxel(&self, x: i32, y: i32, z: i32) -> f32 {
-        match self.brick(x >> 3, y >> 3, z >> 3) {
-            BrickRef::Leaf(v) => v[leaf_offset(x, y, z)],
-            BrickRef::Const(c) => c,
-        }
+        self.brick(x >> 3, y >> 3, z >> 3).at(leaf_offset(x, y, z))
     }
 
     /// Trilinear value at `p` in index space (voxel centres at integers);

@@ -110,10 +110,11 @@ impl SparseVec3Grid {
     /// Value of voxel `(x, y, z)` (0 where inactive).
     #[inline]
     pub fn voxel(&self, x: i32, y: i32, z: i32) -> Vec3A {
-        Vec3A::from(match self.s.brick(x >> 3, y >> 3, z >> 3) {
-            BrickRef::Leaf(v) => v[leaf_offset(x, y, z)],
-            BrickRef::Const(c) => c,
-        })
+        Vec3A::from(
+            self.s
+                .brick(x >> 3, y >> 3, z >> 3)
+                .at(leaf_offset(x, y, z)),
+        )
     }
 
     /// Trilinear value at `p` in index space (voxel centres at integers),
