@@ -99,6 +99,8 @@ pub struct ShadowCache {
     channels: usize,
     /// Lattice points per light, summed over regions.
     pub points: usize,
+    /// The first region with a lattice.
+    first: usize,
     /// The chosen points per cell edge and the probed error, per region.
     pub levels: Vec<Option<(i32, f32)>>,
 }
@@ -308,21 +310,27 @@ impl Lattice {
             }
             (cur.cell, cur.tag) = (cell, tag);
         }
-        let mut out = [0.0f32; 3];
-        let curv = w * (Vec3A::ONE - w);
-        for (c, o) in out.iter_mut().enumerate().take(ch) {
-            // τ and its three second differences, interpolated together.
-            let v = &cur.corners[c];
-            let y0 = v[0].lerp(v[1], w.x).lerp(v[2].lerp(v[3], w.x), w.y);
-            let y1 = v[4].lerp(v[5], w.x).lerp(v[6].lerp(v[7], w.x), w.y);
-            let t = y0.lerp(y1, w.z);
-            *o = (t.x - 0.5 * (curv.x * t.y + curv.y * t.z + curv.z * t.w)).max(0.0);
+        cur.origin = cf;
+        cur.sub = Vec3A::new(ix as f32, iy as f32, iz as f32);
+        Some(cur.interpolate(w, ch))
+    }
+
+    /// `tau` when `cur` holds the corners of `q`'s sub-cell (its last lookup
+    /// was made in this lattice towards the same light), else `None`: the
+    /// hit path of a camera ray's consecutive steps, without the index
+    /// arithmetic. Where it answers it returns what `tau` returns: inside
+    /// the sub-cell `tau`'s clamps do nothing and its floors give the same
+    /// cell and sub-cell.
+    #[inline(always)]
+    fn tau_in_cursor(&self, q: Vec3A, ch: usize, cur: &Cursor) -> Option<Rgb> {
+        if !(q.cmpge(self.lo).all() && q.cmple(self.hi).all()) {
+            return None;
         }
-        Some(if ch == 1 {
-            Rgb::splat(out[0])
-        } else {
-            Rgb::from(out)
-        })
+        let f = (q - cur.origin) * self.k as f32;
+        if !(f.cmpge(cur.sub).all() && f.cmplt(cur.sub + Vec3A::ONE).all()) {
+            return None;
+        }
+        Some(cur.interpolate(f - cur.sub, ch))
     }
 
     /// A cursor miss: the corners of sub-cell `l` of cell `c` (owner
@@ -411,6 +419,32 @@ pub struct Cursor {
     cell: u64,
     tag: u64,
     corners: [[Vec4; 8]; 3],
+    /// The cell's lower corner and the sub-cell's index (as floats), in
+    /// the lattice's cell space: the hit test of `Lattice::tau_in_cursor`.
+    origin: Vec3A,
+    sub: Vec3A,
+}
+
+impl Cursor {
+    /// τ at weights `w` in the sub-cell of the corners held.
+    #[inline(always)]
+    fn interpolate(&self, w: Vec3A, ch: usize) -> Rgb {
+        let mut out = [0.0f32; 3];
+        let curv = w * (Vec3A::ONE - w);
+        for (c, o) in out.iter_mut().enumerate().take(ch) {
+            // τ and its three second differences, interpolated together.
+            let v = &self.corners[c];
+            let y0 = v[0].lerp(v[1], w.x).lerp(v[2].lerp(v[3], w.x), w.y);
+            let y1 = v[4].lerp(v[5], w.x).lerp(v[6].lerp(v[7], w.x), w.y);
+            let t = y0.lerp(y1, w.z);
+            *o = (t.x - 0.5 * (curv.x * t.y + curv.y * t.z + curv.z * t.w)).max(0.0);
+        }
+        if ch == 1 {
+            Rgb::splat(out[0])
+        } else {
+            Rgb::from(out)
+        }
+    }
 }
 
 impl Default for Cursor {
@@ -419,6 +453,8 @@ impl Default for Cursor {
             cell: u64::MAX,
             tag: u64::MAX,
             corners: [[Vec4::ZERO; 8]; 3],
+            origin: Vec3A::ZERO,
+            sub: Vec3A::ZERO,
         }
     }
 }
@@ -482,7 +518,9 @@ impl ShadowCache {
             return None;
         }
         let points = lattices.iter().flatten().map(|l| l.points()).sum();
+        let first = lattices.iter().position(|l| l.is_some())?;
         Some(ShadowCache {
+            first,
             lattices,
             channels: ch,
             points,
@@ -513,8 +551,24 @@ impl ShadowCache {
 
     /// `tau`, reusing `cur`'s corners when `p` is in the lattice cell of
     /// the last lookup made with it (a camera ray's consecutive steps).
-    #[inline]
+    #[inline(always)]
     pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        // The cursor's sub-cell of the first lattice, the one `find_map`
+        // below would try first (most lookups; the search is out of line).
+        if cur.tag == (light as u64) << 32 | self.first as u64 {
+            if let Some(lat) = &self.lattices[self.first] {
+                let q = lat.to_cell.transform_point3a(p);
+                if let Some(tau) = lat.tau_in_cursor(q, self.channels, cur) {
+                    return Some(tau);
+                }
+            }
+        }
+        self.tau_search(light, p, cur)
+    }
+
+    /// `tau_at` through every lattice, refreshing `cur`.
+    #[inline(never)]
+    fn tau_search(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
         self.lattices.iter().enumerate().find_map(|(id, lat)| {
             let lat = lat.as_ref()?;
             lat.tau(

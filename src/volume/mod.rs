@@ -548,11 +548,17 @@ impl Medium {
     /// σs-weighted mix of the regions' phase functions at `p` (pbrt's
     /// AggregateVolume::p; σs as tinted by albedo colours), for cosθ between
     /// the propagation directions.
-    #[inline]
+    #[inline(always)]
     pub fn phase(&self, p: Vec3A, cos_theta: f32) -> f32 {
         if let [only] = self.regions.as_slice() {
             return only.region.phase.eval(cos_theta);
         }
+        self.phase_mix(p, cos_theta)
+    }
+
+    /// `phase` over several regions (out of line: one region is the rule).
+    #[inline(never)]
+    fn phase_mix(&self, p: Vec3A, cos_theta: f32) -> f32 {
         let (mut num, mut den) = (0.0, 0.0);
         for r in &self.regions {
             let w = crate::math::luminance(r.sigma_s_at(p));

@@ -43,6 +43,15 @@ const NONE: RegionRay = RegionRay {
     dda: None,
 };
 
+/// Region `r`'s density at `t` along its lookup-space ray (a function, not a
+/// closure: LLVM called such a closure out of line, once per march step).
+#[inline(always)]
+fn density_at(r: &PreparedRegion, rr: &RegionRay, t: f32) -> f32 {
+    r.region
+        .density
+        .at_lookup(&r.lookup_extent, rr.lookup.at(t))
+}
+
 pub struct MediumRay<'a> {
     medium: &'a Medium,
     ray: Ray,
@@ -104,7 +113,7 @@ impl<'a> MediumRay<'a> {
     /// At sample `t` of this ray (world point `p`), each region's density
     /// read once: the grid regions' σt (a node of the camera march's
     /// trapezoid) and, with `with_ss`, every region's σs (albedo applied).
-    #[inline]
+    #[inline(always)]
     pub fn sample(&self, t: f32, p: Vec3A, with_ss: bool) -> (Rgb, Rgb) {
         let (mut st, mut ss) = (Rgb::ZERO, Rgb::ZERO);
         let mut add = |r: &PreparedRegion, d: f32| {
@@ -118,11 +127,6 @@ impl<'a> MediumRay<'a> {
                 ss += r.sigma_s_given(p, d);
             }
         };
-        let density = |r: &PreparedRegion, rr: &RegionRay| {
-            r.region
-                .density
-                .at_lookup(&r.lookup_extent, rr.lookup.at(t))
-        };
         if self.slow {
             for r in &self.medium.regions {
                 add(r, r.density(p));
@@ -130,11 +134,11 @@ impl<'a> MediumRay<'a> {
         } else if let ([r], [rr, ..]) = (self.medium.regions.as_slice(), &self.regions) {
             // One region (most scenes): no iterator over the table.
             if rr.hit {
-                add(r, density(r, rr));
+                add(r, density_at(r, rr, t));
             }
         } else {
             for (r, rr) in self.each() {
-                add(r, density(r, rr));
+                add(r, density_at(r, rr, t));
             }
         }
         (st, ss)
@@ -175,14 +179,22 @@ impl<'a> MediumRay<'a> {
 
     /// `Medium::next_nonempty` from `t` to `tmax`, for `t` increasing from
     /// call to call (each region's DDA continues where the last call left it).
-    #[inline]
+    #[inline(always)]
     pub fn next_nonempty(&mut self, t: f32, tmax: f32) -> f32 {
-        if self.slow {
-            return self.medium.next_nonempty(&self.ray, t, tmax);
-        }
-        // Still inside the non-empty cell found last time: no DDA step.
+        // Still inside the non-empty cell found last time: no DDA step
+        // (most calls; inlined, the walk below is not). A slow ray's
+        // `dense_until` stays −∞.
         if t < self.dense_until && t <= tmax {
             return t;
+        }
+        self.walk(t, tmax)
+    }
+
+    /// `next_nonempty` past the last non-empty cell: each region's DDA on.
+    #[inline(never)]
+    fn walk(&mut self, t: f32, tmax: f32) -> f32 {
+        if self.slow {
+            return self.medium.next_nonempty(&self.ray, t, tmax);
         }
         let mut best = f32::INFINITY;
         for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {

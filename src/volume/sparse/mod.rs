@@ -204,7 +204,7 @@ impl SparseGrid {
         world_box(self.s.bbox, &self.index_to_world)
     }
 
-    #[inline]
+    #[inline(always)]
     fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, f32> {
         self.s.brick(bx, by, bz)
     }

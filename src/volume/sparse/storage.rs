@@ -311,17 +311,24 @@ impl<V: Voxel> Storage<V> {
             .then(|| ((z as usize * dy as usize + y as usize) * dx as usize) + x as usize)
     }
 
-    /// The `bricks` slot of brick `(bx, by, bz)`, if any.
-    #[inline]
+    /// The `bricks` slot of brick `(bx, by, bz)`, if any (inlined: one of
+    /// these per trilinear lookup; the hash probe stays out of line).
+    #[inline(always)]
     pub fn slot(&self, bx: i32, by: i32, bz: i32) -> Option<u32> {
         if self.index.is_empty() {
-            self.bricks.get(&Key(bx, by, bz)).copied()
+            self.hashed_slot(bx, by, bz)
         } else {
             // Every brick lies in the index's box: outside it, only tiles.
             self.index_of(bx, by, bz)
                 .map(|i| self.index[i])
                 .filter(|&s| s != NO_BRICK)
         }
+    }
+
+    /// `slot` for a grid too spread out for the flat index.
+    #[inline(never)]
+    fn hashed_slot(&self, bx: i32, by: i32, bz: i32) -> Option<u32> {
+        self.bricks.get(&Key(bx, by, bz)).copied()
     }
 
     #[inline(always)]
