@@ -373,7 +373,19 @@ impl Lattice {
         let mut idx = [0usize; 8];
         let b = self.brick_of[owner] as usize;
         let ku = k as usize;
-        if ix + 1 < k && iy + 1 < k && iz + 1 < k {
+        if k == 2 {
+            // Two points per edge (the coarsest level, a dense cloud's): per
+            // axis the corner's point is l + n, in the next owner when both
+            // are 1, at local index l xor n; with the three bits of l and n
+            // packed as (x, y, z) = (1, 2, 4), corner n is owner offset
+            // l & n's point l ^ n.
+            let l = (ix | iy << 1 | iz << 2) as usize;
+            let nb = &self.neighbours[b];
+            for (n, slot) in idx.iter_mut().enumerate() {
+                debug_assert_ne!(nb[l & n], NONE);
+                *slot = nb[l & n] as usize * 8 + (l ^ n);
+            }
+        } else if ix + 1 < k && iy + 1 < k && iz + 1 < k {
             // All eight corners in this cell's own brick.
             let base = ((b * ku + iz as usize) * ku + iy as usize) * ku + ix as usize;
             for (n, slot) in idx.iter_mut().enumerate() {
