@@ -1,0 +1,270 @@
+//! A per-light transmittance cache for single scattering: the volume's
+//! transmittance from the points of a lattice to each delta light, marched
+//! once at prepare time (in parallel) and read back by interpolation, so a
+//! march step's shadow ray costs a lookup instead of a march: single
+//! scattering in a dense medium goes from O(steps²) to O(steps) per camera
+//! ray. It is a deep shadow map (Lokovic & Veach 2000) kept in world space,
+//! as production volume renderers' light caches are (Wrenninge 2012,
+//! "Production Volume Rendering", ch. 10).
+//!
+//! - *Lattice.* Each grid region's majorant cells are split into k³
+//!   sub-cells; a lattice point belongs to the cell holding its lower
+//!   corner, and only cells that touch an occupied cell hold points, so
+//!   memory follows the occupied cells, never the box. Points of other
+//!   regions, of empty cells (σs = 0 there: never queried) or outside every
+//!   lattice fall back to the exact shadow ray.
+//! - *What is stored.* τ_eff = −ln(¼ Σⱼ e^(−τ̂(uⱼ))) over four stratified
+//!   march offsets uⱼ = (j + ½)/4 at the shadow step: the expectation of the
+//!   exact shadow ray's e^(−τ̂) (random offset), so the cache tracks exact
+//!   shadows including their Jensen gap, not a different estimator. τ is
+//!   interpolated rather than e^(−τ): it is an integral of the density,
+//!   smoother than its exponential.
+//! - *Interpolation.* Trilinear, plus a curvature term: with Dₐ the lattice
+//!   second difference of τ along axis a, τ(p) ≈ trilinear(τ) −
+//!   ½ Σₐ wₐ(1 − wₐ)·trilinear(Dₐ), exact for quadratics. Plain trilinear
+//!   under-estimates τ wherever the shadow ray crosses a concave core
+//!   (Σₐ ∂²τ/∂a² = ∫ Δρ ds < 0), which brightens dense media systematically.
+//! - *Resolution rule* (README, "Shadow cache"): per region, the coarsest of
+//!   k = 2, 4, 8, 12, 16 points per majorant-cell edge (4, 2, 1, ⅔, ½
+//!   voxels at the finest majorant) whose error, probed against exact shadow rays at
+//!   random points of the medium, stays under `TOLERANCE`, starting from
+//!   the finest lattice within `CHEAP_POINTS` (a small grid's lattice costs
+//!   little to build, so it is made fine: the camera march's noise is low).
+//!
+//! Only the volume part is cached: the caller still tests surfaces between
+//! the point and the light exactly.
+
+mod lattice;
+
+pub use lattice::Cursor;
+use lattice::Lattice;
+
+use glam::Vec3A;
+use rayon::prelude::*;
+
+use crate::light::Light;
+use crate::math::{exp3, luminance, Ray};
+use crate::sampler::mix64;
+use crate::volume::Medium;
+use crate::Rgb;
+
+/// The probed error a lattice may have: the σs-weighted RMS of
+/// (cached − exact) transmittance over the σs-weighted mean transmittance.
+/// With `CHEAP_POINTS`, 0.15 % keeps the image bias at most about a third
+/// of the 16-spp noise on smoke64 and on the 300³ cloud (README, "Shadow
+/// cache").
+pub const TOLERANCE: f32 = 0.0015;
+/// Lattice points per light the level search starts within: the finest
+/// level at most this size is tried first (2¹⁹ points, about 1.5 s of one
+/// core to build; smoke64's 64³ grid gets k = 12, the 300³ cloud k = 2).
+const CHEAP_POINTS: usize = 1 << 19;
+/// Points per majorant-cell edge tried, coarsest first.
+const LEVELS: [i32; 5] = [2, 4, 8, 12, 16];
+/// March offsets averaged per lattice point.
+const OFFSETS: usize = 4;
+/// Probe points per region and level, and offsets per probe.
+const PROBES: usize = 1024;
+const PROBE_OFFSETS: usize = 16;
+/// Lattice points per region and light at most (16 bytes per point and
+/// channel); a finer level that would exceed it is not tried.
+const MAX_POINTS: usize = 1 << 23;
+const NONE: u32 = u32::MAX;
+
+/// τ towards every delta light on lattices over the grid regions.
+#[derive(Debug)]
+pub struct ShadowCache {
+    /// One per medium region (`None`: no grid, no occupied cell).
+    lattices: Vec<Option<Lattice>>,
+    /// 1 when every region is grey (τ equal in all channels), else 3.
+    channels: usize,
+    /// Lattice points per light, summed over regions.
+    pub points: usize,
+    /// The first region with a lattice.
+    first: usize,
+    /// The chosen points per cell edge and the probed error, per region.
+    pub levels: Vec<Option<(i32, f32)>>,
+}
+
+/// A deterministic number in [0, 1) from a key.
+fn hash01(key: u64) -> f32 {
+    (mix64(key) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+}
+
+/// e^(−τ̂) towards `light` from `p`, averaged over `n` stratified offsets.
+fn mean_tr(medium: &Medium, light: &Light, p: Vec3A, step: f32, n: usize) -> Rgb {
+    let ls = light.sample_li(p);
+    let ray = Ray::new(p, ls.wi);
+    let mut tr = Rgb::ZERO;
+    for j in 0..n {
+        let u = (j as f32 + 0.5) / n as f32;
+        tr += exp3(-medium.tau(&ray, 0.0, ls.dist, step, u));
+    }
+    tr / n as f32
+}
+
+impl ShadowCache {
+    /// The cache of `medium` towards `lights`, marched with `step` (the
+    /// shadow step); `None` when no region has a lattice.
+    pub fn build(medium: &Medium, lights: &[Light], step: f32) -> Option<ShadowCache> {
+        if lights.is_empty() {
+            return None;
+        }
+        let grey = medium.regions.iter().all(|r| {
+            let s = r.sigma_t;
+            s.x == s.y && s.y == s.z
+        });
+        let ch = if grey { 1 } else { 3 };
+        let mut lattices = Vec::new();
+        let mut levels = Vec::new();
+        for (ri, r) in medium.regions.iter().enumerate() {
+            // One lattice serves every level: its bricks follow the occupied
+            // cells whatever k is, and k³ points fill each.
+            let Some(mut lat) = Lattice::new(r, LEVELS[0]) else {
+                levels.push(None);
+                lattices.push(None);
+                continue;
+            };
+            let bricks = lat.bricks();
+            let points = |k: i32| bricks * (k as usize).pow(3);
+            // The finest level within the cheap budget.
+            let start = LEVELS
+                .iter()
+                .rposition(|&k| points(k) <= CHEAP_POINTS)
+                .unwrap_or(0);
+            let mut err = 0.0;
+            for (li, &k) in LEVELS.iter().enumerate().skip(start) {
+                if li > start && points(k) > MAX_POINTS {
+                    break;
+                }
+                lat.k = k;
+                // Only delta lights are cached (an environment light has no
+                // single shadow ray): the others keep no values and fall back.
+                lat.values = lights
+                    .iter()
+                    .map(|l| {
+                        if l.is_delta() {
+                            lat.fill(medium, l, step, ch)
+                        } else {
+                            Vec::new()
+                        }
+                    })
+                    .collect();
+                err = probe(medium, lights, ri, &lat, step, ch);
+                if err <= TOLERANCE {
+                    break;
+                }
+            }
+            levels.push(Some((lat.k, err)));
+            lattices.push(Some(lat));
+        }
+        if lattices.iter().all(|l| l.is_none()) {
+            return None;
+        }
+        let points = lattices.iter().flatten().map(|l| l.points()).sum();
+        let first = lattices.iter().position(|l| l.is_some())?;
+        Some(ShadowCache {
+            first,
+            lattices,
+            channels: ch,
+            points,
+            levels,
+        })
+    }
+
+    /// Bytes held by the lattices.
+    pub fn memory_bytes(&self) -> usize {
+        self.lattices
+            .iter()
+            .flatten()
+            .map(|l| {
+                l.values.iter().map(|v| v.len() * 16).sum::<usize>()
+                    + l.brick_of.len() * 4
+                    + l.neighbours.len() * 32
+                    + l.occupied.len()
+            })
+            .sum()
+    }
+
+    /// τ from world point `p` to light `light` through the medium, or `None`
+    /// where no lattice covers `p` (march the shadow ray instead).
+    #[inline]
+    pub fn tau(&self, light: usize, p: Vec3A) -> Option<Rgb> {
+        self.tau_at(light, p, &mut Cursor::default())
+    }
+
+    /// `tau`, reusing `cur`'s corners when `p` is in the lattice cell of
+    /// the last lookup made with it (a camera ray's consecutive steps).
+    #[inline(always)]
+    pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        // The cursor's sub-cell of the first lattice, the one `find_map`
+        // below would try first (most lookups; the search is out of line).
+        if cur.tag == (light as u64) << 32 | self.first as u64 {
+            if let Some(lat) = &self.lattices[self.first] {
+                let q = lat.to_cell.transform_point3a(p);
+                if let Some(tau) = lat.tau_in_cursor(q, self.channels, cur) {
+                    return Some(tau);
+                }
+            }
+        }
+        self.tau_search(light, p, cur)
+    }
+
+    /// `tau_at` through every lattice, refreshing `cur`.
+    #[inline(never)]
+    fn tau_search(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        self.lattices.iter().enumerate().find_map(|(id, lat)| {
+            let lat = lat.as_ref()?;
+            lat.tau(
+                id,
+                light,
+                lat.to_cell.transform_point3a(p),
+                self.channels,
+                cur,
+            )
+        })
+    }
+}
+
+/// The probed error of region `ri`'s lattice (see `TOLERANCE`): at
+/// `PROBES` deterministic points with σs > 0 in its occupied cells, cached
+/// against exact transmittance (`PROBE_OFFSETS` stratified offsets).
+fn probe(medium: &Medium, lights: &[Light], ri: usize, lat: &Lattice, step: f32, ch: usize) -> f32 {
+    let cells: Vec<usize> = (0..lat.occupied.len())
+        .filter(|&i| lat.occupied[i])
+        .collect();
+    let from_cell = lat.to_cell.inverse();
+    let d = lat.dims;
+    let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
+        .into_par_iter()
+        .filter_map(|i| {
+            let key = (ri as u64) << 40 | i << 2;
+            let cell = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
+            let c = [
+                cell as i32 % d[0],
+                cell as i32 / d[0] % d[1],
+                cell as i32 / (d[0] * d[1]),
+            ];
+            let u = [1, 2, 3].map(|j| hash01(key | j));
+            let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+            let p = from_cell.transform_point3a(q);
+            let w = luminance(medium.sigma_s(p)) as f64;
+            if w <= 0.0 {
+                return None;
+            }
+            let l = i as usize % lights.len();
+            let cached = luminance(exp3(-lat.tau(ri, l, q, ch, &mut Cursor::default())?)) as f64;
+            let exact = luminance(mean_tr(medium, &lights[l], p, step, PROBE_OFFSETS)) as f64;
+            Some((w, w * (cached - exact).powi(2), w * exact))
+        })
+        .collect();
+    let (w, e2, tr) = rows
+        .iter()
+        .fold((0.0, 0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1, a.2 + r.2));
+    if w == 0.0 || tr == 0.0 {
+        return 0.0;
+    }
+    ((e2 / w).sqrt() / (tr / w)) as f32
+}
+
+#[cfg(test)]
+mod tests;
