@@ -157,11 +157,8 @@ impl ShadowCache {
             levels.push(Some((lat.k, err)));
             lattices.push(Some(lat));
         }
-        if lattices.iter().all(|l| l.is_none()) {
-            return None;
-        }
-        let points = lattices.iter().flatten().map(|l| l.points()).sum();
         let first = lattices.iter().position(|l| l.is_some())?;
+        let points = lattices.iter().flatten().map(|l| l.points()).sum();
         Some(ShadowCache {
             first,
             lattices,
@@ -198,7 +195,7 @@ impl ShadowCache {
     pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
         // The cursor's sub-cell of the first lattice, the one `find_map`
         // below would try first (most lookups; the search is out of line).
-        if cur.tag == (light as u64) << 32 | self.first as u64 {
+        if cur.tag == ((light as u64) << 32 | self.first as u64) {
             if let Some(lat) = &self.lattices[self.first] {
                 let q = lat.to_cell.transform_point3a(p);
                 if let Some(tau) = lat.tau_in_cursor(q, self.channels, cur) {
