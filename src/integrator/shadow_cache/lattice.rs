@@ -7,6 +7,7 @@ use rayon::prelude::*;
 
 use super::{mean_tr, NONE, OFFSETS};
 use crate::light::Light;
+use crate::math::Bounds3;
 use crate::volume::{Medium, PreparedRegion};
 use crate::Rgb;
 
@@ -16,8 +17,7 @@ pub(super) struct Lattice {
     /// World → continuous majorant cell coordinates.
     pub(super) to_cell: Affine3A,
     /// The region's extent in cell coordinates.
-    pub(super) lo: Vec3A,
-    pub(super) hi: Vec3A,
+    pub(super) ext: Bounds3,
     /// Majorant cells along each axis.
     pub(super) dims: [i32; 3],
     /// Points per cell edge.
@@ -90,8 +90,7 @@ impl Lattice {
         let ext = r.lookup_extent.transformed(m.to_cell());
         Some(Lattice {
             to_cell: r.to_cell,
-            lo: ext.min,
-            hi: ext.max,
+            ext,
             dims,
             k,
             brick_of,
@@ -202,7 +201,7 @@ impl Lattice {
         ch: usize,
         cur: &mut Cursor,
     ) -> Option<Rgb> {
-        if !(q.cmpge(self.lo).all() && q.cmple(self.hi).all()) {
+        if !self.ext.inside(q) {
             return None;
         }
         let (d, k) = (self.dims, self.k);
@@ -222,16 +221,14 @@ impl Lattice {
         let w = f - i.min(Vec3A::splat(kf - 1.0));
         let [ix, iy, iz] = ii.map(|v| v.min(k - 1));
         let owner = ((cz * (d[1] + 1) + cy) * (d[0] + 1) + cx) as usize;
-        let cell = (owner as u64) << 12 | ((iz * k + iy) * k + ix) as u64;
+        let sub = Vec3A::new(ix as f32, iy as f32, iz as f32);
         let tag = (light as u64) << 32 | id as u64;
-        if cur.cell != cell || cur.tag != tag {
+        if cur.tag != tag || cur.origin != cf || cur.sub != sub {
             if !self.fetch(light, [cx, cy, cz], owner, [ix, iy, iz], ch, cur) {
                 return None;
             }
-            (cur.cell, cur.tag) = (cell, tag);
+            (cur.tag, cur.origin, cur.sub) = (tag, cf, sub);
         }
-        cur.origin = cf;
-        cur.sub = Vec3A::new(ix as f32, iy as f32, iz as f32);
         Some(cur.interpolate(w, ch))
     }
 
@@ -243,7 +240,7 @@ impl Lattice {
     /// cell and sub-cell.
     #[inline(always)]
     pub(super) fn tau_in_cursor(&self, q: Vec3A, ch: usize, cur: &Cursor) -> Option<Rgb> {
-        if !(q.cmpge(self.lo).all() && q.cmple(self.hi).all()) {
+        if !self.ext.inside(q) {
             return None;
         }
         let f = (q - cur.origin) * self.k as f32;
@@ -300,9 +297,7 @@ impl Lattice {
             }
         }
     }
-}
 
-impl Lattice {
     /// The point indices (x fastest) of the eight corners of sub-cell `l`
     /// of `owner`'s cell, at any k.
     pub(super) fn corner_points(&self, owner: usize, l: [i32; 3]) -> [usize; 8] {
@@ -362,13 +357,11 @@ impl Lattice {
 /// One per camera ray; the result is the same with or without it.
 #[derive(Clone, Debug)]
 pub struct Cursor {
-    /// The corners' lattice cell (owner << 12 | sub-cell; `u64::MAX`:
-    /// none) and light << 32 | lattice.
-    cell: u64,
+    /// The corners' light << 32 | lattice (`u64::MAX`: none).
     pub(super) tag: u64,
     corners: [[Vec4; 8]; 3],
-    /// The cell's lower corner and the sub-cell's index (as floats), in
-    /// the lattice's cell space: the hit test of `Lattice::tau_in_cursor`.
+    /// Their cell's lower corner and their sub-cell's index (as floats),
+    /// in the lattice's cell space.
     origin: Vec3A,
     sub: Vec3A,
 }
@@ -398,7 +391,6 @@ impl Cursor {
 impl Default for Cursor {
     fn default() -> Self {
         Cursor {
-            cell: u64::MAX,
             tag: u64::MAX,
             corners: [[Vec4::ZERO; 8]; 3],
             origin: Vec3A::ZERO,
