@@ -2,6 +2,8 @@
 //! CONVENTIONS.md): the shared march plus, at each step with σs ≠ 0, direct
 //! light from one light picked uniformly, attenuated along a shadow ray.
 
+pub mod grey;
+
 use glam::Vec3A;
 
 use super::shadow_cache::{Cursor, ShadowCache};
@@ -124,6 +126,9 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     cache: Option<&ShadowCache>,
     s: &Sampler,
 ) -> VolumeResult {
+    if let Some(g) = grey::GreyScene::new(medium, lights, cache) {
+        return grey::march(&g, &occluded, ray, tmax, step, shadow_step, s);
+    }
     let mut src = SingleScatter {
         medium,
         lights,
@@ -164,3 +169,6 @@ pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
     let mut t = super::Tapped { inner, ex, setup };
     march(medium, ray, tmax, step, s, &mut t)
 }
+
+#[cfg(test)]
+mod tests;

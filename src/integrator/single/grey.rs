@@ -1,0 +1,160 @@
+//! The single-scattering march for the commonest production case, a grey
+//! grid under one light with a shadow cache (a cloud under the sun or a key
+//! light): `march` with `SingleScatter` written out for it, τ and Tr as
+//! plain floats. It takes the same samples, random numbers, roulette and
+//! cache lookups as the general march; per channel the same operations
+//! in the same order, so the same bits (tests compare the two). Measured on the 300³ cloud: README,
+//! "Shadow cache".
+
+use super::light_transmittance;
+use crate::integrator::shadow_cache::{Cursor, ShadowCache};
+use crate::integrator::{StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
+use crate::light::Light;
+use crate::math::{luminance, Bounds3, Ray};
+use crate::phase::PhaseFunction;
+use crate::sampler::{dim, Sampler};
+use crate::volume::{Density, Medium, MediumRay};
+use crate::Rgb;
+
+/// What the march needs of a medium it applies to (`GreyScene::new`).
+pub struct GreyScene<'a> {
+    medium: &'a Medium,
+    light: &'a Light,
+    cache: &'a ShadowCache,
+    density: &'a Density,
+    extent: &'a Bounds3,
+    to_lookup: &'a glam::Affine3A,
+    phase: &'a PhaseFunction,
+    sigma_t: f32,
+    sigma_s: f32,
+}
+
+impl<'a> GreyScene<'a> {
+    /// One grid region with grey σt and σs (no albedo grid), no emission,
+    /// one light and a cache; `None` otherwise (the general march).
+    #[inline]
+    pub fn new(
+        medium: &'a Medium,
+        lights: &'a [Light],
+        cache: Option<&'a ShadowCache>,
+    ) -> Option<Self> {
+        let ([r], [light], Some(cache)) = (medium.regions.as_slice(), lights, cache) else {
+            return None;
+        };
+        let grey = |c: Rgb| c.x == c.y && c.y == c.z;
+        let s = r.region.sigma_s;
+        if !r.is_grid() || medium.emissive || r.albedo.is_some() || !grey(r.sigma_t) || !grey(s) {
+            return None;
+        }
+        Some(GreyScene {
+            medium,
+            light,
+            cache,
+            density: &r.region.density,
+            extent: &r.lookup_extent,
+            to_lookup: &r.to_lookup,
+            phase: &r.region.phase,
+            sigma_t: r.sigma_t.x,
+            sigma_s: s.x,
+        })
+    }
+}
+
+/// `march(medium, ray, tmax, step, s, SingleScatter)` for a `GreyScene`.
+pub fn march<O: Fn(&Ray, f32) -> bool>(
+    g: &GreyScene,
+    occluded: &O,
+    ray: &Ray,
+    tmax: f32,
+    step: f32,
+    shadow_step: f32,
+    s: &Sampler,
+) -> VolumeResult {
+    let Some((t0, t1)) = g.medium.intersect(ray, 0.0, tmax) else {
+        return VolumeResult::VACUUM;
+    };
+    if t1 - t0 <= 0.0 {
+        return VolumeResult::VACUUM;
+    }
+    let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
+    let dt = (t1 - t0) / n as f32;
+    let u = s.get(dim::MARCH_OFFSET);
+    let at = |i: u32| t0 + (u + i as f32) * dt;
+    let lookup = ray.transformed(g.to_lookup);
+    let density = |t: f32| g.density.at_lookup(g.extent, lookup.at(t));
+    let mut out = VolumeResult::VACUUM;
+    let mut tr = 1.0f32;
+    let mut scatter = Rgb::ZERO;
+    let mut t_prev = t0;
+    let mut st_prev = 0.0f32;
+    let mut mray = MediumRay::new(g.medium, ray);
+    let mut next_dense = mray.next_nonempty(t0, t1);
+    let mut cursor = Cursor::default();
+    for i in 0..n {
+        let t = at(i);
+        let r = StepRandom::new(s, dim::block(0), i);
+        let empty = t < next_dense;
+        let mut d = 0.0;
+        if !empty {
+            d = density(t);
+            let st = g.sigma_t * d;
+            let tau = if i == 0 {
+                // The partial first segment by its midpoint (see `march`).
+                let m = 0.5 * (t0 + t);
+                g.sigma_t * density(m) * (t - t0)
+            } else {
+                0.5 * (st_prev + st) * (t - t_prev)
+            };
+            tr *= (-tau).exp();
+            out.steps += 1;
+            st_prev = st;
+        } else {
+            st_prev = 0.0;
+        }
+        if luminance(Rgb::splat(tr)) < RR_THRESHOLD {
+            if r.roulette() > RR_CONTINUE {
+                out.tr = Rgb::ZERO;
+                out.scatter = scatter * dt;
+                return out;
+            }
+            tr /= RR_CONTINUE;
+        }
+        if !empty {
+            let ss = g.sigma_s * d;
+            if ss != 0.0 {
+                let p = ray.at(t);
+                let ls = g.light.sample_li(p);
+                if ls.li != Rgb::ZERO {
+                    out.shadow_rays += 1;
+                    let tr_l = match g.cache.tau_at(0, p, &mut cursor) {
+                        Some(tau) => {
+                            if occluded(&Ray::new(p, ls.wi), ls.dist) {
+                                0.0
+                            } else {
+                                (-tau.x).exp()
+                            }
+                        }
+                        None => {
+                            light_transmittance(g.medium, occluded, p, &ls, shadow_step, r.shadow())
+                                .x
+                        }
+                    };
+                    // pbrt-v2's p(w, −wo): cosθ = dot(ray.d, ωlight).
+                    let phase = g.phase.eval(ray.d.dot(ls.wi));
+                    // `SingleScatter::scatter`'s product in its order, × Tr.
+                    let ld = Rgb::splat(ss) * phase * ls.li * tr_l;
+                    scatter += tr * ld;
+                }
+            }
+            next_dense = mray.next_nonempty(t, t1);
+        }
+        t_prev = t;
+    }
+    if t_prev < t1 && next_dense < t1 {
+        let m = 0.5 * (t_prev + t1);
+        tr *= (-(g.sigma_t * density(m) * (t1 - t_prev))).exp();
+    }
+    out.tr = Rgb::splat(tr);
+    out.scatter = scatter * dt;
+    out
+}

@@ -1,0 +1,124 @@
+//! The grey march (`grey::march`) against the general march with
+//! `SingleScatter`: the same bits for every ray, and the cases it refuses.
+
+use super::*;
+use crate::math::Bounds3;
+use crate::phase::PhaseFunction;
+use crate::volume::{DenseGrid, Density, Region};
+
+/// A smooth blob on a dense 24³ grid over [−1, 1]³ with σt = `scale`·(1, 3)
+/// (σa, σs), HG g = 0.4, under `light`.
+fn blob(scale: f32, light: Light) -> (Medium, Vec<Light>) {
+    let n = 24;
+    let mut data = Vec::new();
+    for z in 0..n {
+        for y in 0..n {
+            for x in 0..n {
+                let p = [x, y, z].map(|v| (v as f32 + 0.5) / n as f32 * 2.0 - 1.0);
+                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                let wobble = 0.15 * (5.0 * p[0]).sin() * (4.0 * p[1]).cos();
+                data.push((1.0 - r / 0.85 + wobble).clamp(0.0, 1.0));
+            }
+        }
+    }
+    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+    let mut r = Region::homogeneous(ext, Rgb::splat(scale), Rgb::splat(3.0 * scale), Rgb::ZERO);
+    r.density = Density::Dense(DenseGrid::new([n, n, n], data, "t").unwrap());
+    r.phase = PhaseFunction::HenyeyGreenstein { g: 0.4 };
+    (Medium::new(vec![r]), vec![light])
+}
+
+fn point() -> Light {
+    Light::Point {
+        position: Vec3A::new(2.0, 2.5, -1.5),
+        i: Rgb::new(10.0, 8.0, 6.0),
+    }
+}
+
+/// The general march, as `integrate` made it before the grey march.
+fn general<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    lights: &[Light],
+    cache: Option<&ShadowCache>,
+    occluded: O,
+    ray: &Ray,
+    s: &Sampler,
+) -> VolumeResult {
+    let mut src = SingleScatter {
+        medium,
+        lights,
+        shadow_step: 0.05,
+        cache,
+        occluded,
+        last_light: usize::MAX,
+        cursor: Cursor::default(),
+    };
+    march(medium, ray, f32::INFINITY, 0.03, s, &mut src)
+}
+
+/// Every ray of a fan through the blob, at several samples each: tr,
+/// scatter and the counters bit for bit (light, dense and roulette-deep
+/// media; a surface shadowing half the blob; point and distant lights).
+#[test]
+fn grey_march_matches_the_general_march_bit_for_bit() {
+    let distant = Light::Distant {
+        direction: Vec3A::new(0.3, -1.0, 0.2).normalize(),
+        l: Rgb::new(1.0, 0.9, 0.7),
+    };
+    let mut rays = 0;
+    let mut deep = 0;
+    for (scale, light) in [(1.0, point()), (6.0, point()), (2.0, distant)] {
+        let (medium, lights) = blob(scale, light);
+        let cache = ShadowCache::build(&medium, &lights, 0.05).unwrap();
+        let g = grey::GreyScene::new(&medium, &lights, Some(&cache)).expect("a grey scene");
+        // A plane at x = 0.2 blocks shadow rays that cross it.
+        let wall = |r: &Ray, t: f32| {
+            let tx = (0.2 - r.o.x) / r.d.x;
+            tx > 0.0 && tx < t
+        };
+        for iy in 0..9 {
+            for ix in 0..9 {
+                let o = Vec3A::new(-0.9 + 0.2 * ix as f32, -0.9 + 0.2 * iy as f32, -3.0);
+                let ray = Ray::new(o, (Vec3A::new(0.1, 0.05, 1.0)).normalize());
+                for k in 0..3 {
+                    let s = Sampler::new(7, ix, iy, k);
+                    let want = general(&medium, &lights, Some(&cache), wall, &ray, &s);
+                    let got = grey::march(&g, &wall, &ray, f32::INFINITY, 0.03, 0.05, &s);
+                    let bits = |v: Rgb| v.to_array().map(f32::to_bits);
+                    assert_eq!(bits(got.tr), bits(want.tr), "tr, ray {ix} {iy} {k}");
+                    assert_eq!(
+                        bits(got.scatter),
+                        bits(want.scatter),
+                        "scatter {ix} {iy} {k}"
+                    );
+                    assert_eq!(got.emission, want.emission);
+                    assert_eq!((got.steps, got.shadow_rays), (want.steps, want.shadow_rays));
+                    rays += 1;
+                    deep += (want.tr == Rgb::ZERO) as u32;
+                }
+            }
+        }
+    }
+    assert_eq!(rays, 3 * 81 * 3);
+    // Roulette ended some rays (the dense blob), so that path was compared.
+    assert!(deep > 10, "{deep}");
+}
+
+/// Coloured media, emission, two lights or no cache take the general march.
+#[test]
+fn grey_march_refuses_what_it_does_not_handle() {
+    let (medium, lights) = blob(1.0, point());
+    let cache = ShadowCache::build(&medium, &lights, 0.05).unwrap();
+    assert!(grey::GreyScene::new(&medium, &lights, Some(&cache)).is_some());
+    assert!(grey::GreyScene::new(&medium, &lights, None).is_none());
+    let two = [point(), point()];
+    assert!(grey::GreyScene::new(&medium, &two, Some(&cache)).is_none());
+    let mut r = medium.regions[0].region.clone();
+    r.sigma_a = Rgb::new(1.0, 2.0, 3.0);
+    let coloured = Medium::new(vec![r]);
+    assert!(grey::GreyScene::new(&coloured, &lights, Some(&cache)).is_none());
+    let mut r = medium.regions[0].region.clone();
+    r.emission = crate::volume::Emission::Density { le: Rgb::ONE };
+    let glowing = Medium::new(vec![r]);
+    assert!(grey::GreyScene::new(&glowing, &lights, Some(&cache)).is_none());
+}
