@@ -18,8 +18,9 @@ pub(super) struct Lattice {
     pub(super) to_cell: Affine3A,
     /// The region's extent in cell coordinates.
     pub(super) ext: Bounds3,
-    /// Majorant cells along each axis.
+    /// Majorant cells along each axis, and the last cell's index (as floats).
     pub(super) dims: [i32; 3],
+    last_cell: Vec3A,
     /// Points per cell edge.
     pub(super) k: i32,
     /// Per owner cell (`dims + 1` along each axis: the top face's points
@@ -92,6 +93,7 @@ impl Lattice {
             to_cell: r.to_cell,
             ext,
             dims,
+            last_cell: Vec3A::new(dims[0] as f32, dims[1] as f32, dims[2] as f32) - Vec3A::ONE,
             k,
             brick_of,
             occupied,
@@ -204,27 +206,24 @@ impl Lattice {
         if !self.ext.inside(q) {
             return None;
         }
-        let (d, k) = (self.dims, self.k);
-        // q is inside the lattice's box (checked above): finite, small.
-        let (_, c) = crate::math::floor_i(q);
-        let (cx, cy, cz) = (
-            c[0].clamp(0, d[0] - 1),
-            c[1].clamp(0, d[1] - 1),
-            c[2].clamp(0, d[2] - 1),
-        );
+        let d = self.dims;
+        // q is inside the lattice's box (checked above): finite, small, so
+        // the floors and clamps are exact in floats (no branches, as
+        // integer clamps were).
+        let (fq, _) = crate::math::floor_i(q);
         // Clamped at the lattice's border (lookups there extend it).
-        let kf = k as f32;
-        let cf = Vec3A::new(cx as f32, cy as f32, cz as f32);
+        let cf = fq.clamp(Vec3A::ZERO, self.last_cell);
+        let kf = self.k as f32;
         let f = (q - cf).clamp(Vec3A::ZERO, Vec3A::ONE) * kf;
         // f is in [0, k]: its floor, at most k − 1 (the top face's points).
-        let (i, ii) = crate::math::floor_i(f);
-        let w = f - i.min(Vec3A::splat(kf - 1.0));
-        let [ix, iy, iz] = ii.map(|v| v.min(k - 1));
+        let sub = crate::math::floor_i(f).0.min(Vec3A::splat(kf - 1.0));
+        let w = f - sub;
+        let [cx, cy, cz] = cf.to_array().map(|v| v as i32);
         let owner = ((cz * (d[1] + 1) + cy) * (d[0] + 1) + cx) as usize;
-        let sub = Vec3A::new(ix as f32, iy as f32, iz as f32);
         let tag = (light as u64) << 32 | id as u64;
         if cur.tag != tag || cur.origin != cf || cur.sub != sub {
-            if !self.fetch(light, [cx, cy, cz], owner, [ix, iy, iz], ch, cur) {
+            let l = sub.to_array().map(|v| v as i32);
+            if !self.fetch(light, [cx, cy, cz], owner, l, ch, cur) {
                 return None;
             }
             (cur.tag, cur.origin, cur.sub) = (tag, cf, sub);

@@ -193,23 +193,35 @@ impl ShadowCache {
     /// the last lookup made with it (a camera ray's consecutive steps).
     #[inline(always)]
     pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
-        // The cursor's sub-cell of the first lattice, the one `find_map`
-        // below would try first (most lookups; the search is out of line).
-        if cur.tag == ((light as u64) << 32 | self.first as u64) {
-            if let Some(lat) = &self.lattices[self.first] {
-                let q = lat.to_cell.transform_point3a(p);
+        // The first lattice, the one the search tries first: the cursor's
+        // sub-cell (most lookups), else a fresh one (out of line).
+        if let Some(lat) = &self.lattices[self.first] {
+            let q = lat.to_cell.transform_point3a(p);
+            if cur.tag == ((light as u64) << 32 | self.first as u64) {
                 if let Some(tau) = lat.tau_in_cursor(q, self.channels, cur) {
                     return Some(tau);
                 }
+            }
+            if let Some(tau) = self.tau_first(light, q, cur) {
+                return Some(tau);
             }
         }
         self.tau_search(light, p, cur)
     }
 
-    /// `tau_at` through every lattice, refreshing `cur`.
+    /// `tau_at` in the first lattice at its cell-space point `q`,
+    /// refreshing `cur`.
+    #[inline(never)]
+    fn tau_first(&self, light: usize, q: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        let lat = self.lattices[self.first].as_ref()?;
+        lat.tau(self.first, light, q, self.channels, cur)
+    }
+
+    /// `tau_at` through the lattices after the first, refreshing `cur`.
     #[inline(never)]
     fn tau_search(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
-        self.lattices.iter().enumerate().find_map(|(id, lat)| {
+        let after = self.first + 1;
+        self.lattices.iter().enumerate().skip(after).find_map(|(id, lat)| {
             let lat = lat.as_ref()?;
             lat.tau(
                 id,

@@ -60,6 +60,13 @@ impl<'a> GreyScene<'a> {
     }
 }
 
+/// The density at `t` along the lookup-space ray (a function: LLVM called
+/// a closure out of line).
+#[inline(always)]
+fn density(g: &GreyScene, lookup: &Ray, t: f32) -> f32 {
+    g.density.at_lookup(g.extent, lookup.at(t))
+}
+
 /// `march(medium, ray, tmax, step, s, SingleScatter)` for a `GreyScene`.
 pub fn march<O: Fn(&Ray, f32) -> bool>(
     g: &GreyScene,
@@ -81,7 +88,6 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     let u = s.get(dim::MARCH_OFFSET);
     let at = |i: u32| t0 + (u + i as f32) * dt;
     let lookup = ray.transformed(g.to_lookup);
-    let density = |t: f32| g.density.at_lookup(g.extent, lookup.at(t));
     let mut out = VolumeResult::VACUUM;
     let mut tr = 1.0f32;
     let mut scatter = Rgb::ZERO;
@@ -96,12 +102,12 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
         let empty = t < next_dense;
         let mut d = 0.0;
         if !empty {
-            d = density(t);
+            d = density(g, &lookup, t);
             let st = g.sigma_t * d;
             let tau = if i == 0 {
                 // The partial first segment by its midpoint (see `march`).
                 let m = 0.5 * (t0 + t);
-                g.sigma_t * density(m) * (t - t0)
+                g.sigma_t * density(g, &lookup, m) * (t - t0)
             } else {
                 0.5 * (st_prev + st) * (t - t_prev)
             };
@@ -152,7 +158,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     }
     if t_prev < t1 && next_dense < t1 {
         let m = 0.5 * (t_prev + t1);
-        tr *= (-(g.sigma_t * density(m) * (t1 - t_prev))).exp();
+        tr *= (-(g.sigma_t * density(g, &lookup, m) * (t1 - t_prev))).exp();
     }
     out.tr = Rgb::splat(tr);
     out.scatter = scatter * dt;

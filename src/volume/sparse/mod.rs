@@ -216,8 +216,9 @@ impl SparseGrid {
     }
 
     /// Trilinear value at `p` in index space (voxel centres at integers);
-    /// 0 away from active data.
-    #[inline]
+    /// 0 away from active data. Always inlined: a march's one lookup per
+    /// step, whose call cost a prologue and an epilogue each time.
+    #[inline(always)]
     pub fn sample_index(&self, p: Vec3A) -> f32 {
         // Beyond ±2^30 the i32 corner arithmetic would wrap; no data there.
         if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
@@ -231,16 +232,9 @@ impl SparseGrid {
                 BrickRef::Const(c) => return c,
                 BrickRef::Leaf(v) => {
                     let o = leaf_offset(x, y, z);
-                    [
-                        v[o],
-                        v[o + 64],
-                        v[o + 8],
-                        v[o + 72],
-                        v[o + 1],
-                        v[o + 65],
-                        v[o + 9],
-                        v[o + 73],
-                    ]
+                    // One bounds check for the eight loads, not eight.
+                    let v = &v[o..o + 74];
+                    [v[0], v[64], v[8], v[72], v[1], v[65], v[9], v[73]]
                 }
             }
         } else {
