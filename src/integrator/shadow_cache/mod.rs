@@ -221,16 +221,20 @@ impl ShadowCache {
     #[inline(never)]
     fn tau_search(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
         let after = self.first + 1;
-        self.lattices.iter().enumerate().skip(after).find_map(|(id, lat)| {
-            let lat = lat.as_ref()?;
-            lat.tau(
-                id,
-                light,
-                lat.to_cell.transform_point3a(p),
-                self.channels,
-                cur,
-            )
-        })
+        self.lattices
+            .iter()
+            .enumerate()
+            .skip(after)
+            .find_map(|(id, lat)| {
+                let lat = lat.as_ref()?;
+                lat.tau(
+                    id,
+                    light,
+                    lat.to_cell.transform_point3a(p),
+                    self.channels,
+                    cur,
+                )
+            })
     }
 }
 

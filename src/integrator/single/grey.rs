@@ -1,16 +1,17 @@
 //! The single-scattering march for the commonest production case, a grey
 //! grid under one light with a shadow cache (a cloud under the sun or a key
-//! light): `march` with `SingleScatter` written out for it, τ and Tr as
-//! plain floats. It takes the same samples, random numbers, roulette and
-//! cache lookups as the general march; per channel the same operations
-//! in the same order, so the same bits (tests compare the two). Measured on the 300³ cloud: README,
-//! "Shadow cache".
+//! light): `march` with `SingleScatter` written out for it. It takes the
+//! same samples, random numbers, roulette and cache lookups as the general
+//! march; it keeps the optical depth instead of the transmittance, so each
+//! step takes one exp instead of two, and its sums round differently
+//! (tests compare the two to 1e-5). Measured on the 300³ cloud: README,
+//! "Benchmarks".
 
 use super::light_transmittance;
 use crate::integrator::shadow_cache::{Cursor, ShadowCache};
 use crate::integrator::{StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
 use crate::light::Light;
-use crate::math::{luminance, Bounds3, Ray};
+use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::sampler::{dim, Sampler};
 use crate::volume::{Density, Medium, MediumRay};
@@ -89,7 +90,13 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     let at = |i: u32| t0 + (u + i as f32) * dt;
     let lookup = ray.transformed(g.to_lookup);
     let mut out = VolumeResult::VACUUM;
-    let mut tr = 1.0f32;
+    // Tr = weight·e^(−depth): the optical depth summed, not the step
+    // transmittances multiplied, so a step's Tr·Tr_light is one exp of a
+    // sum; weight is roulette's 1/q per survival, and Tr is below the
+    // roulette threshold exactly where depth passes `rr_depth`.
+    let mut depth = 0.0f32;
+    let mut weight = 1.0f32;
+    let mut rr_depth = (weight / RR_THRESHOLD).ln();
     let mut scatter = Rgb::ZERO;
     let mut t_prev = t0;
     let mut st_prev = 0.0f32;
@@ -104,26 +111,26 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
         if !empty {
             d = density(g, &lookup, t);
             let st = g.sigma_t * d;
-            let tau = if i == 0 {
+            depth += if i == 0 {
                 // The partial first segment by its midpoint (see `march`).
                 let m = 0.5 * (t0 + t);
                 g.sigma_t * density(g, &lookup, m) * (t - t0)
             } else {
                 0.5 * (st_prev + st) * (t - t_prev)
             };
-            tr *= (-tau).exp();
             out.steps += 1;
             st_prev = st;
         } else {
             st_prev = 0.0;
         }
-        if luminance(Rgb::splat(tr)) < RR_THRESHOLD {
+        if depth > rr_depth {
             if r.roulette() > RR_CONTINUE {
                 out.tr = Rgb::ZERO;
                 out.scatter = scatter * dt;
                 return out;
             }
-            tr /= RR_CONTINUE;
+            weight /= RR_CONTINUE;
+            rr_depth = (weight / RR_THRESHOLD).ln();
         }
         if !empty {
             let ss = g.sigma_s * d;
@@ -132,24 +139,31 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
                 let ls = g.light.sample_li(p);
                 if ls.li != Rgb::ZERO {
                     out.shadow_rays += 1;
-                    let tr_l = match g.cache.tau_at(0, p, &mut cursor) {
+                    // Tr·Tr_light: the camera's and the cached shadow
+                    // ray's depths in one exp (0 behind a surface).
+                    let tr = match g.cache.tau_at(0, p, &mut cursor) {
                         Some(tau) => {
                             if occluded(&Ray::new(p, ls.wi), ls.dist) {
                                 0.0
                             } else {
-                                (-tau.x).exp()
+                                weight * (-(depth + tau.x)).exp()
                             }
                         }
                         None => {
-                            light_transmittance(g.medium, occluded, p, &ls, shadow_step, r.shadow())
-                                .x
+                            let tr_l = light_transmittance(
+                                g.medium,
+                                occluded,
+                                p,
+                                &ls,
+                                shadow_step,
+                                r.shadow(),
+                            );
+                            weight * (-depth).exp() * tr_l.x
                         }
                     };
                     // pbrt-v2's p(w, −wo): cosθ = dot(ray.d, ωlight).
                     let phase = g.phase.eval(ray.d.dot(ls.wi));
-                    // `SingleScatter::scatter`'s product in its order, × Tr.
-                    let ld = Rgb::splat(ss) * phase * ls.li * tr_l;
-                    scatter += tr * ld;
+                    scatter += ls.li * (ss * phase * tr);
                 }
             }
             next_dense = mray.next_nonempty(t, t1);
@@ -158,9 +172,9 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     }
     if t_prev < t1 && next_dense < t1 {
         let m = 0.5 * (t_prev + t1);
-        tr *= (-(g.sigma_t * density(g, &lookup, m) * (t1 - t_prev))).exp();
+        depth += g.sigma_t * density(g, &lookup, m) * (t1 - t_prev);
     }
-    out.tr = Rgb::splat(tr);
+    out.tr = Rgb::splat(weight * (-depth).exp());
     out.scatter = scatter * dt;
     out
 }

@@ -1,5 +1,6 @@
 //! The grey march (`grey::march`) against the general march with
-//! `SingleScatter`: the same bits for every ray, and the cases it refuses.
+//! `SingleScatter`: the same result to rounding for every ray, and the
+//! cases it refuses.
 
 use super::*;
 use crate::math::Bounds3;
@@ -56,17 +57,19 @@ fn general<O: Fn(&Ray, f32) -> bool>(
     march(medium, ray, f32::INFINITY, 0.03, s, &mut src)
 }
 
-/// Every ray of a fan through the blob, at several samples each: tr,
-/// scatter and the counters bit for bit (light, dense and roulette-deep
-/// media; a surface shadowing half the blob; point and distant lights).
+/// Every ray of a fan through the blob, at several samples each: tr and
+/// scatter to 1e-5 and the counters exactly (light, dense and
+/// roulette-deep media; a surface shadowing half the blob; point and
+/// distant lights).
 #[test]
-fn grey_march_matches_the_general_march_bit_for_bit() {
+fn grey_march_matches_the_general_march() {
     let distant = Light::Distant {
         direction: Vec3A::new(0.3, -1.0, 0.2).normalize(),
         l: Rgb::new(1.0, 0.9, 0.7),
     };
     let mut rays = 0;
     let mut deep = 0;
+    let mut worst = 0.0f32;
     for (scale, light) in [(1.0, point()), (6.0, point()), (2.0, distant)] {
         let (medium, lights) = blob(scale, light);
         let cache = ShadowCache::build(&medium, &lights, 0.05).unwrap();
@@ -84,13 +87,19 @@ fn grey_march_matches_the_general_march_bit_for_bit() {
                     let s = Sampler::new(7, ix, iy, k);
                     let want = general(&medium, &lights, Some(&cache), wall, &ray, &s);
                     let got = grey::march(&g, &wall, &ray, f32::INFINITY, 0.03, 0.05, &s);
-                    let bits = |v: Rgb| v.to_array().map(f32::to_bits);
-                    assert_eq!(bits(got.tr), bits(want.tr), "tr, ray {ix} {iy} {k}");
-                    assert_eq!(
-                        bits(got.scatter),
-                        bits(want.scatter),
-                        "scatter {ix} {iy} {k}"
+                    // Relative to the largest channel (rounding, scaled).
+                    let rel = |a: Rgb, b: Rgb| {
+                        (a - b).abs().max_element() / b.abs().max_element().max(1e-30)
+                    };
+                    let (et, es) = (rel(got.tr, want.tr), rel(got.scatter, want.scatter));
+                    assert!(et <= 1e-5, "tr {ix} {iy} {k}: {} vs {}", got.tr, want.tr);
+                    assert!(
+                        es <= 1e-5,
+                        "scatter {ix} {iy} {k}: {} vs {}",
+                        got.scatter,
+                        want.scatter
                     );
+                    worst = worst.max(et).max(es);
                     assert_eq!(got.emission, want.emission);
                     assert_eq!((got.steps, got.shadow_rays), (want.steps, want.shadow_rays));
                     rays += 1;
@@ -102,6 +111,8 @@ fn grey_march_matches_the_general_march_bit_for_bit() {
     assert_eq!(rays, 3 * 81 * 3);
     // Roulette ended some rays (the dense blob), so that path was compared.
     assert!(deep > 10, "{deep}");
+    // The sums round differently, so some ray differs, by rounding.
+    assert!(worst > 0.0, "{worst}");
 }
 
 /// Coloured media, emission, two lights or no cache take the general march.
