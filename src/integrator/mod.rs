@@ -143,6 +143,40 @@ impl<S: Source> Source for Tapped<'_, S> {
     }
 }
 
+/// The march's samples along a ray inside the medium's `[t0, t1]`
+/// (pbrt-v2's): `n = ceil((t1 − t0)/step)` of them spaced Δ = (t1 − t0)/n,
+/// sample i at `t0 + (u + i)·Δ`, u the ray's march offset.
+#[derive(Clone, Copy, Debug)]
+pub struct MarchSteps {
+    pub t0: f32,
+    pub t1: f32,
+    pub n: u32,
+    pub dt: f32,
+    u: f32,
+}
+
+impl MarchSteps {
+    /// The samples of `ray` over `[0, tmax]`; `None` where it misses the
+    /// medium or meets it in an empty interval.
+    #[inline]
+    pub fn new(medium: &Medium, ray: &Ray, tmax: f32, step: f32, s: &Sampler) -> Option<Self> {
+        let (t0, t1) = medium.intersect(ray, 0.0, tmax)?;
+        if t1 - t0 <= 0.0 {
+            return None;
+        }
+        let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
+        let dt = (t1 - t0) / n as f32;
+        let u = s.get(dim::MARCH_OFFSET);
+        Some(MarchSteps { t0, t1, n, dt, u })
+    }
+
+    /// Sample `i`'s `t`.
+    #[inline(always)]
+    pub fn at(&self, i: u32) -> f32 {
+        self.t0 + (self.u + i as f32) * self.dt
+    }
+}
+
 /// pbrt-v2's volume march (lecture, "EmissionIntegrator::Li"; CONVENTIONS.md):
 /// `n = ceil((t1 − t0)/step)` samples spaced Δ, the first at `t0 + u·Δ`;
 /// Tr accumulated segment by segment; Russian roulette below 1e-3;
@@ -175,16 +209,11 @@ pub fn march<S: Source>(
     s: &Sampler,
     source: &mut S,
 ) -> VolumeResult {
-    let Some((t0, t1)) = medium.intersect(ray, 0.0, tmax) else {
+    let Some(steps) = MarchSteps::new(medium, ray, tmax, step, s) else {
         return VolumeResult::VACUUM;
     };
-    if t1 - t0 <= 0.0 {
-        return VolumeResult::VACUUM;
-    }
-    let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
-    let dt = (t1 - t0) / n as f32;
-    let u = s.get(dim::MARCH_OFFSET);
-    let at = |i: u32| t0 + (u + i as f32) * dt;
+    let MarchSteps { t0, t1, n, dt, .. } = steps;
+    let at = |i: u32| steps.at(i);
     let mut out = VolumeResult::VACUUM;
     let mut tr = Rgb::ONE;
     let mut lv = Rgb::ZERO;
@@ -279,4 +308,33 @@ pub fn march<S: Source>(
     out.emission = lv * dt;
     out.scatter = scatter * dt;
     out
+}
+
+/// A smooth blob for the integrators' unit tests: density 1 − r/`radius`
+/// (plus a `wobble` of sines), clamped to [0, 1], on a dense n³ grid over
+/// [−1, 1]³, with base σa and σs.
+#[cfg(test)]
+pub(crate) fn test_blob(
+    n: usize,
+    radius: f32,
+    wobble: f32,
+    sigma_a: Rgb,
+    sigma_s: Rgb,
+) -> crate::volume::Region {
+    use crate::volume::{DenseGrid, Density, Region};
+    let mut data = Vec::with_capacity(n * n * n);
+    for z in 0..n {
+        for y in 0..n {
+            for x in 0..n {
+                let p = [x, y, z].map(|v| (v as f32 + 0.5) / n as f32 * 2.0 - 1.0);
+                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                let w = wobble * (5.0 * p[0]).sin() * (4.0 * p[1]).cos();
+                data.push((1.0 - r / radius + w).clamp(0.0, 1.0));
+            }
+        }
+    }
+    let ext = crate::math::Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+    let mut r = Region::homogeneous(ext, sigma_a, sigma_s, Rgb::ZERO);
+    r.density = Density::Dense(DenseGrid::new([n, n, n], data, "t").unwrap());
+    r
 }

@@ -202,18 +202,17 @@ impl ShadowCache {
                     return Some(tau);
                 }
             }
-            if let Some(tau) = self.tau_first(light, q, cur) {
+            if let Some(tau) = self.tau_first(lat, light, q, cur) {
                 return Some(tau);
             }
         }
         self.tau_search(light, p, cur)
     }
 
-    /// `tau_at` in the first lattice at its cell-space point `q`,
+    /// `tau_at` in the first lattice `lat` at its cell-space point `q`,
     /// refreshing `cur`.
     #[inline(never)]
-    fn tau_first(&self, light: usize, q: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
-        let lat = self.lattices[self.first].as_ref()?;
+    fn tau_first(&self, lat: &Lattice, light: usize, q: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
         lat.tau(self.first, light, q, self.channels, cur)
     }
 

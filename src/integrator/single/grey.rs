@@ -9,7 +9,7 @@
 
 use super::light_transmittance;
 use crate::integrator::shadow_cache::{Cursor, ShadowCache};
-use crate::integrator::{StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
+use crate::integrator::{MarchSteps, StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
 use crate::light::Light;
 use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
@@ -68,6 +68,13 @@ fn density(g: &GreyScene, lookup: &Ray, t: f32) -> f32 {
     g.density.at_lookup(g.extent, lookup.at(t))
 }
 
+/// τ over a partial segment `[a, b]` at the medium's face, by its
+/// midpoint (`march`'s `partial_tau`).
+#[inline]
+fn partial_depth(g: &GreyScene, lookup: &Ray, a: f32, b: f32) -> f32 {
+    g.sigma_t * density(g, lookup, 0.5 * (a + b)) * (b - a)
+}
+
 /// `march(medium, ray, tmax, step, s, SingleScatter)` for a `GreyScene`.
 pub fn march<O: Fn(&Ray, f32) -> bool>(
     g: &GreyScene,
@@ -78,16 +85,10 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     shadow_step: f32,
     s: &Sampler,
 ) -> VolumeResult {
-    let Some((t0, t1)) = g.medium.intersect(ray, 0.0, tmax) else {
+    let Some(steps) = MarchSteps::new(g.medium, ray, tmax, step, s) else {
         return VolumeResult::VACUUM;
     };
-    if t1 - t0 <= 0.0 {
-        return VolumeResult::VACUUM;
-    }
-    let n = ((t1 - t0) / step).ceil().max(1.0) as u32;
-    let dt = (t1 - t0) / n as f32;
-    let u = s.get(dim::MARCH_OFFSET);
-    let at = |i: u32| t0 + (u + i as f32) * dt;
+    let MarchSteps { t0, t1, n, dt, .. } = steps;
     let lookup = ray.transformed(g.to_lookup);
     let mut out = VolumeResult::VACUUM;
     // Tr = weight·e^(−depth): the optical depth summed, not the step
@@ -104,7 +105,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     let mut next_dense = mray.next_nonempty(t0, t1);
     let mut cursor = Cursor::default();
     for i in 0..n {
-        let t = at(i);
+        let t = steps.at(i);
         let r = StepRandom::new(s, dim::block(0), i);
         let empty = t < next_dense;
         let mut d = 0.0;
@@ -112,9 +113,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
             d = density(g, &lookup, t);
             let st = g.sigma_t * d;
             depth += if i == 0 {
-                // The partial first segment by its midpoint (see `march`).
-                let m = 0.5 * (t0 + t);
-                g.sigma_t * density(g, &lookup, m) * (t - t0)
+                partial_depth(g, &lookup, t0, t)
             } else {
                 0.5 * (st_prev + st) * (t - t_prev)
             };
@@ -171,8 +170,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
         t_prev = t;
     }
     if t_prev < t1 && next_dense < t1 {
-        let m = 0.5 * (t_prev + t1);
-        depth += g.sigma_t * density(g, &lookup, m) * (t1 - t_prev);
+        depth += partial_depth(g, &lookup, t_prev, t1);
     }
     out.tr = Rgb::splat(weight * (-depth).exp());
     out.scatter = scatter * dt;

@@ -51,6 +51,27 @@ pub struct SingleScatter<'a, O> {
     pub cursor: Cursor,
 }
 
+impl<'a, O> SingleScatter<'a, O> {
+    /// The source term before a camera ray's first step.
+    pub fn new(
+        medium: &'a Medium,
+        lights: &'a [Light],
+        shadow_step: f32,
+        cache: Option<&'a ShadowCache>,
+        occluded: O,
+    ) -> Self {
+        SingleScatter {
+            medium,
+            lights,
+            shadow_step,
+            cache,
+            occluded,
+            last_light: usize::MAX,
+            cursor: Cursor::default(),
+        }
+    }
+}
+
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
     // Always inlined into the march, as before the tapped march existed
     // (a second instance made LLVM call it out of line).
@@ -129,15 +150,7 @@ pub fn integrate<O: Fn(&Ray, f32) -> bool>(
     if let Some(g) = grey::GreyScene::new(medium, lights, cache) {
         return grey::march(&g, &occluded, ray, tmax, step, shadow_step, s);
     }
-    let mut src = SingleScatter {
-        medium,
-        lights,
-        shadow_step,
-        cache,
-        occluded,
-        last_light: usize::MAX,
-        cursor: Cursor::default(),
-    };
+    let mut src = SingleScatter::new(medium, lights, shadow_step, cache, occluded);
     march(medium, ray, tmax, step, s, &mut src)
 }
 
@@ -157,15 +170,7 @@ pub fn integrate_with<O: Fn(&Ray, f32) -> bool>(
     s: &Sampler,
     (ex, setup): Taps,
 ) -> VolumeResult {
-    let inner = SingleScatter {
-        medium,
-        lights,
-        shadow_step,
-        cache,
-        occluded,
-        last_light: usize::MAX,
-        cursor: Cursor::default(),
-    };
+    let inner = SingleScatter::new(medium, lights, shadow_step, cache, occluded);
     let mut t = super::Tapped { inner, ex, setup };
     march(medium, ray, tmax, step, s, &mut t)
 }
