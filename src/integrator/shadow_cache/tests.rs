@@ -2,26 +2,12 @@
 //! k = 2 corner rule against the general one.
 
 use super::*;
-use crate::math::Bounds3;
 use crate::sampler::Sampler;
-use crate::volume::{DenseGrid, Density, Region, SparseGrid};
+use crate::volume::{Density, Region, SparseGrid};
 
 /// A smooth blob on a dense 32³ grid over [−1, 1]³, lit by a point light.
 fn blob() -> (Medium, Vec<Light>) {
-    let n = 32;
-    let mut data = Vec::new();
-    for z in 0..n {
-        for y in 0..n {
-            for x in 0..n {
-                let p = [x, y, z].map(|v| (v as f32 + 0.5) / n as f32 * 2.0 - 1.0);
-                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-                data.push((1.0 - r / 0.8).clamp(0.0, 1.0));
-            }
-        }
-    }
-    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
-    let mut r = Region::homogeneous(ext, Rgb::splat(1.0), Rgb::splat(3.0), Rgb::ZERO);
-    r.density = Density::Dense(DenseGrid::new([n, n, n], data, "t").unwrap());
+    let r = crate::integrator::test_blob(32, 0.8, 0.0, Rgb::splat(1.0), Rgb::splat(3.0));
     let light = Light::Point {
         position: Vec3A::new(2.0, 2.5, -1.5),
         i: Rgb::splat(10.0),

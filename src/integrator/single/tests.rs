@@ -3,28 +3,13 @@
 //! cases it refuses.
 
 use super::*;
-use crate::math::Bounds3;
 use crate::phase::PhaseFunction;
-use crate::volume::{DenseGrid, Density, Region};
 
-/// A smooth blob on a dense 24³ grid over [−1, 1]³ with σt = `scale`·(1, 3)
-/// (σa, σs), HG g = 0.4, under `light`.
+/// A smooth blob with a wobble on a dense 24³ grid over [−1, 1]³ with
+/// (σa, σs) = `scale`·(1, 3), HG g = 0.4, under `light`.
 fn blob(scale: f32, light: Light) -> (Medium, Vec<Light>) {
-    let n = 24;
-    let mut data = Vec::new();
-    for z in 0..n {
-        for y in 0..n {
-            for x in 0..n {
-                let p = [x, y, z].map(|v| (v as f32 + 0.5) / n as f32 * 2.0 - 1.0);
-                let r = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-                let wobble = 0.15 * (5.0 * p[0]).sin() * (4.0 * p[1]).cos();
-                data.push((1.0 - r / 0.85 + wobble).clamp(0.0, 1.0));
-            }
-        }
-    }
-    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
-    let mut r = Region::homogeneous(ext, Rgb::splat(scale), Rgb::splat(3.0 * scale), Rgb::ZERO);
-    r.density = Density::Dense(DenseGrid::new([n, n, n], data, "t").unwrap());
+    let mut r =
+        crate::integrator::test_blob(24, 0.85, 0.15, Rgb::splat(scale), Rgb::splat(3.0 * scale));
     r.phase = PhaseFunction::HenyeyGreenstein { g: 0.4 };
     (Medium::new(vec![r]), vec![light])
 }
@@ -45,15 +30,7 @@ fn general<O: Fn(&Ray, f32) -> bool>(
     ray: &Ray,
     s: &Sampler,
 ) -> VolumeResult {
-    let mut src = SingleScatter {
-        medium,
-        lights,
-        shadow_step: 0.05,
-        cache,
-        occluded,
-        last_light: usize::MAX,
-        cursor: Cursor::default(),
-    };
+    let mut src = SingleScatter::new(medium, lights, 0.05, cache, occluded);
     march(medium, ray, f32::INFINITY, 0.03, s, &mut src)
 }
 
