@@ -124,6 +124,36 @@ pub fn exp3(v: Vec3A) -> Vec3A {
     Vec3A::new(v.x.exp(), v.y.exp(), v.z.exp())
 }
 
+/// e^x for x ≤ 0 (a transmittance e^(−τ)), inlined: the march's one exp
+/// per step, where libm's `expf` call cost ~10 % of a cloud's render with
+/// the spills of every live vector register around it (SysV saves none).
+/// Cody–Waite reduction x = n·ln 2 + r, |r| ≤ ½ ln 2, and Cephes' `expf`
+/// polynomial for e^r (Moshier 1992); 2ⁿ by its exponent bits. Relative
+/// error ≤ 2·10⁻⁷ (tests); 0 below −87.3 (e^x ≈ 2⁻¹²⁶ there, the least
+/// normal f32); libm's `exp` for x > 0 and NaN.
+#[inline(always)]
+pub fn exp_neg(x: f32) -> f32 {
+    if !(x <= 0.0) {
+        // Positive or NaN (no march takes these): libm's.
+        return x.exp();
+    }
+    if x < -87.3 {
+        return 0.0;
+    }
+    let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
+    // ln 2 = C1 − C2 with C1 = 355/512 (0.693_359_4 is its f32), so n·C1
+    // is exact and r keeps its low bits.
+    let r = n.mul_add(2.121_944_4e-4, n.mul_add(-0.693_359_4, x));
+    let p = 1.987_569_2e-4_f32
+        .mul_add(r, 1.398_2e-3)
+        .mul_add(r, 8.333_452e-3)
+        .mul_add(r, 4.166_579_6e-2)
+        .mul_add(r, 0.166_666_65)
+        .mul_add(r, 0.5);
+    let er = p.mul_add(r * r, r) + 1.0;
+    er * f32::from_bits(((n as i32 + 127) << 23) as u32)
+}
+
 /// ⌊v⌋ as floats and as integers, for trilinear lookups whose callers
 /// have checked |v| < 2³¹. On SSE4.1 one `roundps` and one `cvttps2dq`
 /// (glam's portable floor and Rust's saturating casts cost ~30 more
@@ -154,6 +184,34 @@ pub fn floor_i(v: Vec3A) -> (Vec3A, [i32; 3]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `exp_neg` against f64's exp over [−87.3, 0] (every 2⁻¹⁴ near 0,
+    /// then sweeps), its ends and its fallbacks.
+    #[test]
+    fn exp_neg_matches_exp() {
+        let mut worst = 0.0f64;
+        let mut check = |x: f32| {
+            let want = (x as f64).exp();
+            let got = exp_neg(x) as f64;
+            let e = ((got - want) / want).abs();
+            assert!(e <= 2e-7, "exp_neg({x}) = {got}, want {want} (rel {e:e})");
+            worst = worst.max(e);
+        };
+        for i in 0..=(1 << 16) {
+            check(-(i as f32) / 16384.0);
+        }
+        for i in 0..=2_000_000 {
+            check(-87.29 * i as f32 / 2_000_000.0);
+        }
+        check(-0.0);
+        check(-f32::MIN_POSITIVE);
+        assert!(worst > 1e-9, "worst {worst:e}: the sweep compared nothing");
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(-90.0), 0.0);
+        assert_eq!(exp_neg(f32::NEG_INFINITY), 0.0);
+        assert!(exp_neg(f32::NAN).is_nan());
+        assert_eq!(exp_neg(1.5), 1.5f32.exp());
+    }
 
     /// `floor_i` agrees with glam's floor and a plain cast, at integers,
     /// just below them and on both sides of zero.

@@ -11,7 +11,7 @@ use super::light_transmittance;
 use crate::integrator::shadow_cache::{Cursor, ShadowCache};
 use crate::integrator::{MarchSteps, StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
 use crate::light::Light;
-use crate::math::{Bounds3, Ray};
+use crate::math::{exp_neg, Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::sampler::{dim, Sampler};
 use crate::volume::{Density, Medium, MediumRay};
@@ -145,7 +145,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
                             if occluded(&Ray::new(p, ls.wi), ls.dist) {
                                 0.0
                             } else {
-                                weight * (-(depth + tau.x)).exp()
+                                weight * exp_neg(-(depth + tau.x))
                             }
                         }
                         None => {
@@ -157,7 +157,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
                                 shadow_step,
                                 r.shadow(),
                             );
-                            weight * (-depth).exp() * tr_l.x
+                            weight * exp_neg(-depth) * tr_l.x
                         }
                     };
                     // pbrt-v2's p(w, −wo): cosθ = dot(ray.d, ωlight).
@@ -172,7 +172,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     if t_prev < t1 && next_dense < t1 {
         depth += partial_depth(g, &lookup, t_prev, t1);
     }
-    out.tr = Rgb::splat(weight * (-depth).exp());
+    out.tr = Rgb::splat(weight * exp_neg(-depth));
     out.scatter = scatter * dt;
     out
 }
