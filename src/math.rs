@@ -140,6 +140,49 @@ pub fn exp_neg(x: f32) -> f32 {
     if x < -87.3 {
         return 0.0;
     }
+    exp_neg_core(x)
+}
+
+/// `exp_neg` in every lane of `x`, branch-free: the same bits as
+/// `exp_neg` lane by lane where `mul_add` fuses (FMA builds; tests).
+#[inline(always)]
+pub fn exp_neg_x8(x: wide::f32x8) -> wide::f32x8 {
+    use wide::{f32x8, i32x8, u32x8};
+    // NaN and x > 0 reach the core as finite values in range.
+    let v = x.max(f32x8::splat(-87.3)).min(f32x8::ZERO);
+    let n = (v * f32x8::splat(std::f32::consts::LOG2_E) + f32x8::splat(0.5)).floor();
+    let r = n.mul_add(
+        f32x8::splat(2.121_944_4e-4),
+        n.mul_add(f32x8::splat(-0.693_359_4), v),
+    );
+    let p = f32x8::splat(1.987_569_2e-4)
+        .mul_add(r, f32x8::splat(1.398_2e-3))
+        .mul_add(r, f32x8::splat(8.333_452e-3))
+        .mul_add(r, f32x8::splat(4.166_579_6e-2))
+        .mul_add(r, f32x8::splat(0.166_666_65))
+        .mul_add(r, f32x8::splat(0.5));
+    let er = p.mul_add(r * r, r) + f32x8::ONE;
+    let bits: u32x8 = wide::bytemuck::cast((n.fast_trunc_int() + i32x8::splat(127)) << 23_i32);
+    let e = x
+        .simd_lt(f32x8::splat(-87.3))
+        .select(f32x8::ZERO, er * f32x8::from_bits(bits));
+    // Positive or NaN lanes (no march makes these): libm's.
+    let odd = !x.simd_le(f32x8::ZERO);
+    if odd.any() {
+        let (mut a, xs, o) = (e.to_array(), x.to_array(), odd.to_bitmask());
+        for (l, v) in a.iter_mut().enumerate() {
+            if o >> l & 1 != 0 {
+                *v = xs[l].exp();
+            }
+        }
+        return f32x8::from_array(a);
+    }
+    e
+}
+
+/// `exp_neg`'s body for −87.3 ≤ x ≤ 0.
+#[inline(always)]
+fn exp_neg_core(x: f32) -> f32 {
     let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
     // ln 2 = C1 − C2 with C1 = 355/512 (0.693_359_4 is its f32), so n·C1
     // is exact and r keeps its low bits.
@@ -211,6 +254,40 @@ mod tests {
         assert_eq!(exp_neg(f32::NEG_INFINITY), 0.0);
         assert!(exp_neg(f32::NAN).is_nan());
         assert_eq!(exp_neg(1.5), 1.5f32.exp());
+    }
+
+    /// `exp_neg_x8` gives `exp_neg`'s bits in every lane, ends included
+    /// (with FMA; within 1 ulp-ish elsewhere, where `mul_add` may not fuse).
+    #[test]
+    fn exp_neg_x8_matches_exp_neg() {
+        let mut xs: Vec<f32> = (0..=40_000).map(|i| -90.0 * i as f32 / 40_000.0).collect();
+        xs.extend([
+            -0.0,
+            -87.3,
+            -87.299_99,
+            -87.300_01,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1.5,
+            f32::INFINITY,
+        ]);
+        for chunk in xs.chunks(8) {
+            let mut x = [-1.0f32; 8];
+            x[..chunk.len()].copy_from_slice(chunk);
+            let got = exp_neg_x8(wide::f32x8::from_array(x)).to_array();
+            for (v, got) in x.iter().zip(got) {
+                let want = exp_neg(*v);
+                let same = if cfg!(target_feature = "fma") {
+                    got.to_bits() == want.to_bits()
+                } else {
+                    (got - want).abs() <= 1e-6 * want
+                };
+                assert!(
+                    same || (got.is_nan() && want.is_nan()),
+                    "exp_neg_x8({v}) = {got}, exp_neg gives {want}"
+                );
+            }
+        }
     }
 
     /// `floor_i` agrees with glam's floor and a plain cast, at integers,

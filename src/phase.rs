@@ -10,7 +10,7 @@ use glam::Vec3A;
 
 use crate::error::{Error, Result};
 
-const INV_4PI: f32 = 1.0 / (4.0 * PI);
+pub const INV_4PI: f32 = 1.0 / (4.0 * PI);
 
 /// |k| from `schlick_from_g` is kept below this: 1.55g − 0.55g³ reaches
 /// 1.0016 at g ≈ 0.969, where Schlick's normalisation 1 − k² turns negative.

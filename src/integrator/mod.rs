@@ -152,7 +152,8 @@ pub struct MarchSteps {
     pub t1: f32,
     pub n: u32,
     pub dt: f32,
-    u: f32,
+    /// The march offset in steps (`at`).
+    pub u: f32,
 }
 
 impl MarchSteps {

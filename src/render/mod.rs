@@ -4,6 +4,7 @@
 //! sample). Progress goes through a callback; nothing here prints.
 
 pub mod extras;
+pub mod packets;
 
 use rayon::prelude::*;
 
@@ -281,10 +282,14 @@ pub fn render_with(
                     .map(|_| DeepImage::new(prep.width, prep.height, [tx0, tx1, ty0, ty1])),
                 ..Default::default()
             };
+            let packets = packets::applies(prep, extras.active());
             for y in ty0..ty1 {
                 for x in tx0..tx1 {
                     let mut acc = PixelAccumulator::default();
-                    for i in 0..rs.spp {
+                    if packets {
+                        packets::sample_pixel(prep, x, y, (rs.seed, rs.spp), &mut acc, &mut stats);
+                    }
+                    for i in (0..rs.spp).filter(|_| !packets) {
                         let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
                         let (sample, v) = if extras.active() {
                             sample_pixel_with(prep, x, y, &mut s, Some(&mut extras))
@@ -294,8 +299,8 @@ pub fn render_with(
                         acc.add(&sample);
                         stats.steps += v.steps as u64;
                         stats.shadow_rays += v.shadow_rays as u64;
+                        stats.samples += 1;
                     }
-                    stats.samples += rs.spp as u64;
                     let mut px = acc.mean();
                     // Exposure: once per pixel, the one place it applies.
                     if k != 1.0 {
@@ -496,62 +501,66 @@ pub fn li_within_with(
             },
         }
     };
-    let mut out = AovSample::empty();
-    out.transmittance = v.tr;
-    out.emission = v.emission;
-    out.single_scatter = v.scatter;
-    match hit {
-        Some(h) => {
-            let ls = match &prep.materials[h.mesh as usize] {
-                Material::Diffuse { color } => {
-                    let tr = v.tr;
-                    let (l, rays) = surface::lambertian_with(
-                        &prep.medium,
-                        &prep.lights,
-                        &occluded,
-                        &h,
-                        ray.d,
-                        Rgb::from(*color),
-                        it.shadow_step(),
-                        s,
-                        |j, lj| {
-                            if let Some(e) = ex.as_deref_mut() {
-                                e.add_group(setup.group(j), extras::LIT_SURFACE, tr * lj);
-                            }
-                        },
-                    );
-                    v.shadow_rays += rays;
-                    l
-                }
-                // The dipole's Lo is the material's whole radiance (pbrt-v2).
-                Material::Subsurface(_) => {
-                    if let Some(d) = &prep.dipole {
-                        let (mo, lo) = d.shade(&h, ray.d);
-                        out.mo = mo;
-                        out.subsurface = v.tr * lo;
+    // A hit overwrites the beauty and alpha of a ray that meets no surface.
+    let mut out = miss_sample(prep, ray, &v);
+    if let Some(h) = hit {
+        let ls = match &prep.materials[h.mesh as usize] {
+            Material::Diffuse { color } => {
+                let tr = v.tr;
+                let (l, rays) = surface::lambertian_with(
+                    &prep.medium,
+                    &prep.lights,
+                    &occluded,
+                    &h,
+                    ray.d,
+                    Rgb::from(*color),
+                    it.shadow_step(),
+                    s,
+                    |j, lj| {
                         if let Some(e) = ex.as_deref_mut() {
-                            // The pre-pass gathered every light: no one group.
-                            e.add_group(setup.other, extras::LIT_SUBSURFACE, out.subsurface);
+                            e.add_group(setup.group(j), extras::LIT_SURFACE, tr * lj);
                         }
-                    }
-                    Rgb::ZERO
-                }
-            };
-            out.surface = v.tr * ls;
-            out.z = prep.camera.planar_depth(ray.d, h.t);
-            out.alpha = 1.0;
-            out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
-            if let Some(e) = ex.as_deref_mut() {
-                e.deep_surface(h.t, out.surface + out.subsurface);
+                    },
+                );
+                v.shadow_rays += rays;
+                l
             }
-        }
-        None => {
-            out.beauty = v.tr * prep.background_radiance(ray.d) + v.emission + v.scatter;
-            out.alpha = 1.0 - crate::math::luminance(v.tr);
+            // The dipole's Lo is the material's whole radiance (pbrt-v2).
+            Material::Subsurface(_) => {
+                if let Some(d) = &prep.dipole {
+                    let (mo, lo) = d.shade(&h, ray.d);
+                    out.mo = mo;
+                    out.subsurface = v.tr * lo;
+                    if let Some(e) = ex.as_deref_mut() {
+                        // The pre-pass gathered every light: no one group.
+                        e.add_group(setup.other, extras::LIT_SUBSURFACE, out.subsurface);
+                    }
+                }
+                Rgb::ZERO
+            }
+        };
+        out.surface = v.tr * ls;
+        out.z = prep.camera.planar_depth(ray.d, h.t);
+        out.alpha = 1.0;
+        out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
+        if let Some(e) = ex.as_deref_mut() {
+            e.deep_surface(h.t, out.surface + out.subsurface);
         }
     }
     if let Some(e) = ex {
         e.crypto_sample(prep, ray, tmax, v.tr, hit.map(|h| h.mesh));
     }
     (out, v)
+}
+
+/// The AOVs of a camera sample whose ray meets no surface, from its
+/// volume integral `v`.
+pub(crate) fn miss_sample(prep: &Prepared, ray: &Ray, v: &VolumeResult) -> AovSample {
+    let mut out = AovSample::empty();
+    out.transmittance = v.tr;
+    out.emission = v.emission;
+    out.single_scatter = v.scatter;
+    out.beauty = v.tr * prep.background_radiance(ray.d) + v.emission + v.scatter;
+    out.alpha = 1.0 - crate::math::luminance(v.tr);
+    out
 }

@@ -366,6 +366,13 @@ pub struct Cursor {
 }
 
 impl Cursor {
+    /// Its tag, cell origin, sub-cell and first channel's corners (a
+    /// packet of rays keeps these per lane, `integrator::single::packet`).
+    #[inline]
+    pub fn grey_state(&self) -> (u64, Vec3A, Vec3A, &[Vec4; 8]) {
+        (self.tag, self.origin, self.sub, &self.corners[0])
+    }
+
     /// τ at weights `w` in the sub-cell of the corners held.
     #[inline(always)]
     fn interpolate(&self, w: Vec3A, ch: usize) -> Rgb {

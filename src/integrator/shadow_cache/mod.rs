@@ -43,7 +43,7 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 use crate::light::Light;
-use crate::math::{exp3, luminance, Ray};
+use crate::math::{exp3, luminance, Bounds3, Ray};
 use crate::sampler::mix64;
 use crate::volume::Medium;
 use crate::Rgb;
@@ -207,6 +207,16 @@ impl ShadowCache {
             }
         }
         self.tau_search(light, p, cur)
+    }
+
+    /// The first lattice's world → cell transform, its extent in cell
+    /// space, its points per cell edge and the tag of cursors filled there
+    /// towards `light`: what `tau_at`'s hit path tests, for a packet of
+    /// rays to test its lanes' cursors together.
+    pub fn first_lattice(&self, light: usize) -> Option<(&glam::Affine3A, &Bounds3, f32, u64)> {
+        let lat = self.lattices[self.first].as_ref()?;
+        let tag = (light as u64) << 32 | self.first as u64;
+        Some((&lat.to_cell, &lat.ext, lat.k as f32, tag))
     }
 
     /// `tau_at` in the first lattice `lat` at its cell-space point `q`,

@@ -19,15 +19,15 @@ use crate::Rgb;
 
 /// What the march needs of a medium it applies to (`GreyScene::new`).
 pub struct GreyScene<'a> {
-    medium: &'a Medium,
-    light: &'a Light,
-    cache: &'a ShadowCache,
-    density: &'a Density,
-    extent: &'a Bounds3,
-    to_lookup: &'a glam::Affine3A,
-    phase: &'a PhaseFunction,
-    sigma_t: f32,
-    sigma_s: f32,
+    pub(super) medium: &'a Medium,
+    pub(super) light: &'a Light,
+    pub(super) cache: &'a ShadowCache,
+    pub(super) density: &'a Density,
+    pub(super) extent: &'a Bounds3,
+    pub(super) to_lookup: &'a glam::Affine3A,
+    pub(super) phase: &'a PhaseFunction,
+    pub(super) sigma_t: f32,
+    pub(super) sigma_s: f32,
 }
 
 impl<'a> GreyScene<'a> {
@@ -64,14 +64,14 @@ impl<'a> GreyScene<'a> {
 /// The density at `t` along the lookup-space ray (a function: LLVM called
 /// a closure out of line).
 #[inline(always)]
-fn density(g: &GreyScene, lookup: &Ray, t: f32) -> f32 {
+pub(super) fn density(g: &GreyScene, lookup: &Ray, t: f32) -> f32 {
     g.density.at_lookup(g.extent, lookup.at(t))
 }
 
 /// τ over a partial segment `[a, b]` at the medium's face, by its
 /// midpoint (`march`'s `partial_tau`).
 #[inline]
-fn partial_depth(g: &GreyScene, lookup: &Ray, a: f32, b: f32) -> f32 {
+pub(super) fn partial_depth(g: &GreyScene, lookup: &Ray, a: f32, b: f32) -> f32 {
     g.sigma_t * density(g, lookup, 0.5 * (a + b)) * (b - a)
 }
 

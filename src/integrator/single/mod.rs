@@ -3,6 +3,7 @@
 //! light from one light picked uniformly, attenuated along a shadow ray.
 
 pub mod grey;
+pub mod packet;
 
 use glam::Vec3A;
 

@@ -110,3 +110,117 @@ fn grey_march_refuses_what_it_does_not_handle() {
     let glowing = Medium::new(vec![r]);
     assert!(grey::GreyScene::new(&glowing, &lights, Some(&cache)).is_none());
 }
+
+/// `blob` with its density in a sparse grid (the packets' grid), voxel
+/// centres where the dense grid has them.
+fn sparse_blob(scale: f32, light: Light, phase: PhaseFunction) -> (Medium, Vec<Light>) {
+    use crate::volume::{sparse::SparseGrid, Density};
+    let n = 24;
+    let mut r =
+        crate::integrator::test_blob(n, 0.85, 0.15, Rgb::splat(scale), Rgb::splat(3.0 * scale));
+    let Density::Dense(d) = &r.density else {
+        unreachable!("test_blob is dense")
+    };
+    // x fastest, as `from_dense` reads it.
+    let data = d.data.clone();
+    let h = 2.0 / n as f32;
+    let xf = glam::Affine3A::from_scale_rotation_translation(
+        glam::Vec3::splat(h),
+        glam::Quat::IDENTITY,
+        glam::Vec3::splat(-1.0 + 0.5 * h),
+    );
+    r.density = Density::Sparse(SparseGrid::from_dense([n; 3], &data, [0; 3], xf).unwrap());
+    r.phase = phase;
+    (Medium::new(vec![r]), vec![light])
+}
+
+/// Packets of up to eight rays (`packet::march`) against the grey march
+/// ray by ray: every lane's result bit for bit, for pixel-like bundles
+/// through thin and roulette-deep media, part packets, lanes that miss the
+/// medium, and the lane-by-lane light and phase paths.
+#[test]
+fn packets_give_the_grey_marchs_bits() {
+    let spot = Light::Spot {
+        position: Vec3A::new(-1.5, 2.5, -1.0),
+        axis: Vec3A::new(0.5, -1.0, 0.4).normalize(),
+        i: Rgb::new(20.0, 18.0, 15.0),
+        cos_total: 0.8,
+        cos_falloff_start: 0.9,
+    };
+    let hg = PhaseFunction::HenyeyGreenstein { g: 0.4 };
+    let no_surfaces = |_: &Ray, _: f32| false;
+    let (mut lanes, mut deep, mut missed) = (0, 0, 0);
+    for (scale, light, phase) in [
+        (1.0, point(), hg),
+        (6.0, point(), hg),
+        (2.0, spot, PhaseFunction::Isotropic),
+    ] {
+        let (medium, lights) = sparse_blob(scale, light, phase);
+        let cache = ShadowCache::build(&medium, &lights, 0.05).unwrap();
+        let g = grey::GreyScene::new(&medium, &lights, Some(&cache)).expect("a grey scene");
+        let grid = packet::sparse_grid(&g).expect("a sparse grid");
+        for iy in 0..7 {
+            for ix in 0..7 {
+                // A pixel's rays: jittered origins within a small footprint;
+                // the first bundle's rays spread past the blob's side.
+                let spread = if ix == 0 && iy == 0 { 1.5 } else { 0.01 };
+                let m = [8, 5, 1][(ix + iy) % 3];
+                let rays: Vec<Ray> = (0..m)
+                    .map(|j| {
+                        let (jx, jy) = ((j % 3) as f32 - 1.0, (j / 3) as f32 - 1.0);
+                        let o = Vec3A::new(
+                            -0.9 + 0.3 * ix as f32 + spread * jx,
+                            -0.9 + 0.3 * iy as f32 + spread * jy,
+                            -3.0,
+                        );
+                        Ray::new(o, Vec3A::new(0.1, 0.05, 1.0).normalize())
+                    })
+                    .collect();
+                let samplers: Vec<Sampler> = (0..m as u32)
+                    .map(|j| Sampler::new(3, ix as u32, iy as u32, j))
+                    .collect();
+                let tmax = vec![f32::INFINITY; m];
+                let mut got = vec![VolumeResult::VACUUM; m];
+                packet::march(&g, grid, &rays, &tmax, 0.03, 0.05, &samplers, &mut got);
+                for l in 0..m {
+                    let want = grey::march(
+                        &g,
+                        &no_surfaces,
+                        &rays[l],
+                        f32::INFINITY,
+                        0.03,
+                        0.05,
+                        &samplers[l],
+                    );
+                    let bits = |v: &VolumeResult| {
+                        (
+                            v.tr.to_array(),
+                            v.scatter.to_array(),
+                            v.steps,
+                            v.shadow_rays,
+                        )
+                    };
+                    if cfg!(target_feature = "fma") {
+                        assert_eq!(
+                            bits(&got[l]),
+                            bits(&want),
+                            "lane {l} of ({ix}, {iy}), scale {scale}"
+                        );
+                    } else {
+                        // Unfused mul_add rounds the lanes' exp differently.
+                        let rel = (got[l].scatter - want.scatter).abs().max_element()
+                            / want.scatter.abs().max_element().max(1e-30);
+                        assert!(rel <= 1e-5, "lane {l} of ({ix}, {iy}): {rel}");
+                    }
+                    assert_eq!(got[l].emission, want.emission);
+                    lanes += 1;
+                    deep += (want.tr == Rgb::ZERO) as u32;
+                    missed += (want.steps == 0) as u32;
+                }
+            }
+        }
+    }
+    assert!(lanes > 500, "{lanes}");
+    assert!(deep > 10, "roulette ended {deep} lanes");
+    assert!(missed > 0, "{missed} lanes missed the blob");
+}

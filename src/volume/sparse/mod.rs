@@ -17,8 +17,8 @@ mod builder;
 mod storage;
 mod vec3;
 pub use builder::{GridBuilder, SparseGridBuilder};
-pub use storage::{mask_bbox, memory_estimate, Leaf, Tile, Voxel};
-use storage::{BrickRef, Storage, TILE_BIT};
+pub use storage::{mask_bbox, memory_estimate, BrickRef, Leaf, Tile, Voxel};
+use storage::{Storage, TILE_BIT};
 pub use vec3::SparseVec3Grid;
 
 /// Leaf side (VDB LeafNode log2 = 3) and voxels per leaf.
@@ -41,6 +41,24 @@ fn world_box(bbox: Option<([i32; 3], [i32; 3])>, m: &Affine3A) -> Bounds3 {
             Bounds3::new(f(lo, -1.0), f(hi, 1.0)).transformed(m)
         }
     }
+}
+
+/// A trilinear lookup's support (`SparseGrid::corners_index`).
+pub enum Corners {
+    /// Inside a constant brick (or away from data): the value itself.
+    Const(f32),
+    /// The eight voxels (corner n at +(n & 1, n >> 1 & 1, n >> 2)) and the
+    /// weights.
+    Mixed([f32; 8], Vec3A),
+}
+
+/// Trilinear interpolation of `Corners::Mixed`: x, then y, then z.
+#[inline(always)]
+pub fn trilinear(c: &[f32; 8], t: Vec3A) -> f32 {
+    let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
+    let y0 = lerp(t.y, lerp(t.x, c[0], c[1]), lerp(t.x, c[2], c[3]));
+    let y1 = lerp(t.y, lerp(t.x, c[4], c[5]), lerp(t.x, c[6], c[7]));
+    lerp(t.z, y0, y1)
 }
 
 #[derive(Clone, Debug)]
@@ -204,8 +222,9 @@ impl SparseGrid {
         world_box(self.s.bbox, &self.index_to_world)
     }
 
+    /// What brick `(bx, by, bz)` (index >> 3) holds.
     #[inline(always)]
-    fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, f32> {
+    pub fn brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, f32> {
         self.s.brick(bx, by, bz)
     }
 
@@ -220,16 +239,27 @@ impl SparseGrid {
     /// step, whose call cost a prologue and an epilogue each time.
     #[inline(always)]
     pub fn sample_index(&self, p: Vec3A) -> f32 {
+        match self.corners_index(p) {
+            Corners::Const(c) => c,
+            Corners::Mixed(c, t) => trilinear(&c, t),
+        }
+    }
+
+    /// The eight voxels around `p` (index space) and its weights, or the
+    /// value of a constant brick: `sample_index` before its lerps (a
+    /// packet of rays interpolates its lanes' corners together).
+    #[inline(always)]
+    pub fn corners_index(&self, p: Vec3A) -> Corners {
         // Beyond ±2^30 the i32 corner arithmetic would wrap; no data there.
         if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
-            return 0.0;
+            return Corners::Const(0.0);
         }
         let (f, [x, y, z]) = crate::math::floor_i(p);
         let t = p - f;
         let c = if (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7 {
             // Fast path: all 8 corners lie in one brick, one hash lookup.
             match self.brick(x >> 3, y >> 3, z >> 3) {
-                BrickRef::Const(c) => return c,
+                BrickRef::Const(c) => return Corners::Const(c),
                 BrickRef::Leaf(v) => {
                     let o = leaf_offset(x, y, z);
                     // One bounds check for the eight loads, not eight.
@@ -282,10 +312,7 @@ impl SparseGrid {
                 c
             }
         };
-        let lerp = |t: f32, a: f32, b: f32| a + t * (b - a);
-        let y0 = lerp(t.y, lerp(t.x, c[0], c[1]), lerp(t.x, c[2], c[3]));
-        let y1 = lerp(t.y, lerp(t.x, c[4], c[5]), lerp(t.x, c[6], c[7]));
-        lerp(t.z, y0, y1)
+        Corners::Mixed(c, t)
     }
 
     /// Trilinear value at a world-space point.

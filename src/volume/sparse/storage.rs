@@ -108,7 +108,7 @@ impl<V> Tile<V> {
 
 /// What one brick (8³ block) of index space holds.
 #[derive(Clone, Copy)]
-pub(super) enum BrickRef<'a, V> {
+pub enum BrickRef<'a, V> {
     Leaf(&'a [V; LEAF_VOXELS]),
     Const(V),
 }
