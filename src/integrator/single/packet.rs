@@ -3,18 +3,22 @@
 //! coincide (at 512² the 300³ cloud's pixel is 0.6 voxels wide). Packets of
 //! coherent rays share their work (Wald et al. 2001, "Interactive rendering
 //! with coherent ray tracing"); here:
-//! - the trilinear lerps, the light, the phase function, the cache's hit
-//!   test and interpolation, the exp and the sums run 8 lanes wide
-//!   (`wide::f32x8`, AVX2 on x86-64-v3);
-//! - a lane leaving its cache sub-cell takes the corners from a sibling
-//!   already there before it fetches them from the lattice (a fetch waits
-//!   on memory: README, "Benchmarks").
+//! - the lerps, the point light, Henyey–Greenstein, the cache's hit test
+//!   and interpolation, the exp and the sums run 8 lanes wide
+//!   (`wide::f32x8`: AVX2 and FMA on x86-64-v3);
+//! - lanes in one density brick share its lookup and read their corners
+//!   from it with scalar loads (gathers are slower here: README,
+//!   "Benchmarks"); lanes whose corners straddle bricks take
+//!   `SparseGrid::corners_index`;
+//! - the cache cursors are eight slots that lanes share: a lane entering a
+//!   sub-cell a slot already holds fetches nothing from the lattice (a fetch
+//!   waits on memory).
 //!
 //! Each lane takes the scalar march's operations in the scalar march's
 //! order, so with FMA every lane returns the scalar march's bits (tests).
-//! Density corners, roulette, the DDA and the exact-shadow fallback stay
-//! per lane, calling the scalar code. Scenes with surfaces keep the scalar
-//! march (`render::packets::applies`).
+//! Roulette, the DDA's walk, other lights and phase functions and the
+//! exact-shadow fallback stay per lane, calling the scalar code. Scenes
+//! with surfaces keep the scalar march (`render::packets::applies`).
 
 use glam::Vec3A;
 use wide::bytemuck::cast;
@@ -145,6 +149,8 @@ impl A3 {
 /// entering a sub-cell a sibling already holds fetches nothing).
 struct Cursors {
     slots: [Cursor; LANES],
+    /// `origin_sub` of each slot, by slot.
+    os: [F; 7],
     /// Each lane's slot.
     of: [usize; LANES],
 }
@@ -154,21 +160,19 @@ impl Cursors {
     /// the lit lanes share one slot (most steps), blends for two.
     #[inline(always)]
     fn by_lane<const N: usize>(&self, lit: u32, get: impl Fn(&Cursor) -> [f32; N]) -> [f32x8; N] {
+        let of = i32x8::from_array(self.of.map(|s| s as i32));
+        // The lanes among `bits` not reading slot `s`.
+        let not_in = |s: usize, bits: u32| {
+            (!cast::<i32x8, f32x8>(of.simd_eq(i32x8::splat(s as i32))) & mask(bits)).to_bitmask()
+        };
         let first = self.of[(lit.trailing_zeros() as usize).min(LANES - 1)];
-        let mut other = 0u32;
-        for l in (0..LANES).filter(|l| lit >> l & 1 != 0) {
-            other |= ((self.of[l] != first) as u32) << l;
-        }
+        let other = not_in(first, lit);
         let a = get(&self.slots[first]);
         if other == 0 {
             return a.map(f32x8::splat);
         }
         let second = self.of[other.trailing_zeros() as usize];
-        let mut third = false;
-        for l in (0..LANES).filter(|l| other >> l & 1 != 0) {
-            third |= self.of[l] != second;
-        }
-        if !third {
+        if not_in(second, other) == 0 {
             let b = get(&self.slots[second]);
             let m = mask(other);
             return std::array::from_fn(|i| m.select(f32x8::splat(b[i]), f32x8::splat(a[i])));
@@ -215,8 +219,14 @@ pub fn march(
     let m = rays.len();
     assert!(m <= LANES && tmax.len() == m && samplers.len() == m && out.len() == m);
     let no_surfaces = |_: &Ray, _: f32| false;
-    let Some(lat) = g.cache.first_lattice(0) else {
-        // The cache has no first lattice: lane by lane.
+    // Step counts past 2²⁴ are not exact in f32 lanes (no scene here
+    // comes near); without a first lattice there is no slot to share.
+    let long = (0..m).any(|l| {
+        MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l])
+            .is_some_and(|s| s.n > 1 << 24)
+    });
+    let lattice = g.cache.first_lattice(0).filter(|_| !long);
+    let Some(lat) = lattice else {
         for l in 0..m {
             let (r, s) = (&rays[l], &samplers[l]);
             out[l] = super::grey::march(g, &no_surfaces, r, tmax[l], step, shadow_step, s);
@@ -264,6 +274,7 @@ pub fn march(
     let mut st_prev = f32x8::ZERO;
     let mut cur = Cursors {
         slots: Default::default(),
+        os: [Z; 7],
         of: std::array::from_fn(|l| l),
     };
     let (sigma_t, sigma_s) = (f32x8::splat(g.sigma_t), f32x8::splat(g.sigma_s));
@@ -419,22 +430,28 @@ fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) -> f32x8 {
             & bz.simd_eq(i32x8::splat(kz));
         let same = cast::<i32x8, f32x8>(same).to_bitmask() & todo;
         let brick = grid.brick(kx, ky, kz);
-        for l in (0..LANES).filter(|l| same >> l & 1 != 0) {
-            match brick {
-                BrickRef::Leaf(v) => base[l] = v,
-                BrickRef::Const(v) => konst[l] = v,
+        // Branch-free over the lanes (their patterns vary step to step).
+        match brick {
+            BrickRef::Leaf(v) => {
+                for (l, b) in base.iter_mut().enumerate() {
+                    *b = if same >> l & 1 != 0 { v } else { *b };
+                }
             }
-        }
-        if let BrickRef::Const(_) = brick {
-            konst_lanes |= same;
+            BrickRef::Const(v) => {
+                for (l, k) in konst.iter_mut().enumerate() {
+                    *k = if same >> l & 1 != 0 { v } else { *k };
+                }
+                konst_lanes |= same;
+            }
         }
         todo &= !same;
     }
     let o = cast::<f32x8, i32x8>(within)
         & ((ix & seven) << 6_i32 | (iy & seven) << 3_i32 | (iz & seven));
     let o = o.to_array().map(|o| o as usize);
-    let mut c = [0, 64, 8, 72, 1, 65, 9, 73]
-        .map(|off| f32x8::from_array(std::array::from_fn(|l| base[l][o[l] + off])));
+    // One bounds check per lane: o + 73 < 512 (no axis at 7).
+    let rows: [&[f32]; LANES] = std::array::from_fn(|l| &base[l][o[l]..o[l] + 74]);
+    let mut c = [0, 64, 8, 72, 1, 65, 9, 73].map(|off| f32x8::from_array(rows.map(|r| r[off])));
     if konst_lanes != 0 {
         let (k, kv) = (mask(konst_lanes), f32x8::from_array(konst));
         c = c.map(|cn| k.select(kv, cn));
@@ -585,27 +602,33 @@ fn in_scatter(
     let mut fresh: [Option<Option<f32>>; LANES] = [None; LANES];
     let mut fresh_lanes = 0u32;
     let (in_ext, miss) = (inside.to_bitmask(), (lit & !hit).to_bitmask());
-    for l in (0..LANES).filter(|l| miss >> l & 1 != 0) {
-        let ql = q.lane(l);
-        let held = (0..LANES).find(|&s| {
-            let [ox, oy, oz, sx, sy, sz, ok] = origin_sub(&cur.slots[s], tag);
-            let f = (ql - Vec3A::new(ox, oy, oz)) * k;
-            ok > 0.0
-                && in_ext >> l & 1 != 0
-                && f.cmpge(Vec3A::new(sx, sy, sz)).all()
-                && f.cmplt(Vec3A::new(sx, sy, sz) + Vec3A::ONE).all()
-        });
-        if let Some(s) = held {
-            cur.of[l] = s;
+    let mut slots_os = cur.os.map(f32x8::from_array);
+    for l in lanes(lit & !hit) {
+        // The hit test against every slot at once, a slot per lane.
+        let f = [0, 1, 2].map(|a| (f32x8::splat(q.lane(l)[a]) - slots_os[a]) * kv);
+        let held = slots_os[6].simd_gt(f32x8::ZERO)
+            & f[0].simd_ge(slots_os[3])
+            & f[1].simd_ge(slots_os[4])
+            & f[2].simd_ge(slots_os[5])
+            & f[0].simd_lt(slots_os[3] + one)
+            & f[1].simd_lt(slots_os[4] + one)
+            & f[2].simd_lt(slots_os[5] + one);
+        let held = held.to_bitmask();
+        if held != 0 && in_ext >> l & 1 != 0 {
+            cur.of[l] = held.trailing_zeros() as usize;
             continue;
         }
         let mut used = 0u32;
-        for j in (0..LANES).filter(|&j| j != l && lit_bits >> j & 1 != 0) {
-            used |= 1 << cur.of[j];
+        for (j, &s) in cur.of.iter().enumerate() {
+            used |= ((j != l && lit_bits >> j & 1 != 0) as u32) << s;
         }
         let s = (!used).trailing_zeros() as usize;
         let tau = g.cache.tau_at(0, p.lane(l), &mut cur.slots[s]).map(|t| t.x);
         cur.of[l] = s;
+        for (i, v) in origin_sub(&cur.slots[s], tag).into_iter().enumerate() {
+            cur.os[i][s] = v;
+        }
+        slots_os = cur.os.map(f32x8::from_array);
         fresh[l] = Some(tau);
         fresh_lanes |= 1 << l;
     }
@@ -633,7 +656,6 @@ fn in_scatter(
         comp(&c[16..24]),
         comp(&c[24..32]),
     );
-    let one = f32x8::ONE;
     let (cx, cy, cz) = (w.x * (one - w.x), w.y * (one - w.y), w.z * (one - w.z));
     let tau = (a - f32x8::splat(0.5) * (cx * dx + cy * dy + cz * dz)).max(f32x8::ZERO);
     let mut tr = (st.weight * exp_neg_x8(-(st.depth + tau))).to_array();
