@@ -449,9 +449,23 @@ fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) -> f32x8 {
     let o = cast::<f32x8, i32x8>(within)
         & ((ix & seven) << 6_i32 | (iy & seven) << 3_i32 | (iz & seven));
     let o = o.to_array().map(|o| o as usize);
-    // One bounds check per lane: o + 73 < 512 (no axis at 7).
-    let rows: [&[f32]; LANES] = std::array::from_fn(|l| &base[l][o[l]..o[l] + 74]);
-    let mut c = [0, 64, 8, 72, 1, 65, 9, 73].map(|off| f32x8::from_array(rows.map(|r| r[off])));
+    // One bounds check per lane (o + 73 < 512: no axis at 7), then the
+    // corners in `corners_index`'s order.
+    let rows: [&[f32; 74]; LANES] = std::array::from_fn(|l| {
+        base[l][o[l]..o[l] + 74]
+            .try_into()
+            .expect("a 74-voxel window")
+    });
+    let mut c = [
+        corner(&rows, 0),
+        corner(&rows, 64),
+        corner(&rows, 8),
+        corner(&rows, 72),
+        corner(&rows, 1),
+        corner(&rows, 65),
+        corner(&rows, 9),
+        corner(&rows, 73),
+    ];
     if konst_lanes != 0 {
         let (k, kv) = (mask(konst_lanes), f32x8::from_array(konst));
         c = c.map(|cn| k.select(kv, cn));
@@ -470,6 +484,21 @@ fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) -> f32x8 {
         }
     }
     trilinear(&c, &w)
+}
+
+/// The voxel at `off` in each lane's window.
+#[inline(always)]
+fn corner(rows: &[&[f32; 74]; LANES], off: usize) -> f32x8 {
+    f32x8::from_array([
+        rows[0][off],
+        rows[1][off],
+        rows[2][off],
+        rows[3][off],
+        rows[4][off],
+        rows[5][off],
+        rows[6][off],
+        rows[7][off],
+    ])
 }
 
 /// `sparse::trilinear` in every lane.
