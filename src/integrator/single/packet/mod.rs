@@ -1,0 +1,224 @@
+//! The grey march (`grey::march`) for up to `LANES` camera rays at once,
+//! stepped in lockstep by step index: a pixel's samples, whose rays nearly
+//! coincide (at 512² the 300³ cloud's pixel is 0.6 voxels wide). Packets of
+//! coherent rays share their work (Wald et al. 2001, "Interactive rendering
+//! with coherent ray tracing"); here:
+//! - the lerps, the point light, Henyey–Greenstein, the cache's hit test
+//!   and interpolation, the exp and the sums run 8 lanes wide
+//!   (`wide::f32x8`: AVX2 and FMA on x86-64-v3);
+//! - lanes in one density brick share its lookup and read their corners
+//!   from it with scalar loads (gathers are slower here: README,
+//!   "Benchmarks"); lanes whose corners straddle bricks take
+//!   `SparseGrid::corners_index`;
+//! - the cache cursors are eight slots that lanes share: a lane entering a
+//!   sub-cell a slot already holds fetches nothing from the lattice (a fetch
+//!   waits on memory).
+//!
+//! Each lane takes the scalar march's operations in the scalar march's
+//! order, so with FMA every lane returns the scalar march's bits (tests).
+//! Roulette, the DDA's walk, other lights and phase functions and the
+//! exact-shadow fallback stay per lane, calling the scalar code. Scenes
+//! with surfaces keep the scalar march (`render::packets::applies`).
+
+mod density;
+mod lanes;
+mod scatter;
+
+use glam::Vec3A;
+use wide::bytemuck::cast;
+use wide::{f32x8, i32x8};
+
+use super::grey::{partial_depth, GreyScene};
+use crate::integrator::{MarchSteps, StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
+use crate::math::{exp_neg, Ray};
+use crate::sampler::{dim, Sampler};
+use crate::volume::sparse::SparseGrid;
+use crate::volume::{Density, MediumRay};
+use crate::Rgb;
+use density::density;
+pub use lanes::LANES;
+use lanes::{lanes, mask, V3, Z};
+use scatter::{in_scatter, Cursors, Lanes};
+
+/// The grid a packet can march: a grey scene's sparse density.
+#[inline]
+pub fn sparse_grid<'a>(g: &GreyScene<'a>) -> Option<&'a SparseGrid> {
+    match g.density {
+        Density::Sparse(grid) => Some(grid),
+        _ => None,
+    }
+}
+
+/// `grey::march(g, no surfaces, rays[l], tmax[l], step, shadow_step,
+/// samplers[l])` into `out[l]` for every lane `l` (at most `LANES`); `grid`
+/// is `g`'s density (`sparse_grid`).
+#[allow(clippy::too_many_arguments)]
+pub fn march(
+    g: &GreyScene,
+    grid: &SparseGrid,
+    rays: &[Ray],
+    tmax: &[f32],
+    step: f32,
+    shadow_step: f32,
+    samplers: &[Sampler],
+    out: &mut [VolumeResult],
+) {
+    let m = rays.len();
+    assert!(m <= LANES && tmax.len() == m && samplers.len() == m && out.len() == m);
+    let no_surfaces = |_: &Ray, _: f32| false;
+    // Step counts past 2²⁴ are not exact in f32 lanes (no scene here
+    // comes near); without a first lattice there is no slot to share.
+    let long = (0..m).any(|l| {
+        MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l])
+            .is_some_and(|s| s.n > 1 << 24)
+    });
+    let lattice = g.cache.first_lattice(0).filter(|_| !long);
+    let Some(lat) = lattice else {
+        for l in 0..m {
+            let (r, s) = (&rays[l], &samplers[l]);
+            out[l] = super::grey::march(g, &no_surfaces, r, tmax[l], step, shadow_step, s);
+        }
+        return;
+    };
+    let mut live = [false; LANES];
+    let (mut n, mut t0, mut t1, mut dt, mut u) = (Z, Z, Z, Z, Z);
+    let mut lookups = [Ray::new(Vec3A::ZERO, Vec3A::X); LANES];
+    let mut world = [Ray::new(Vec3A::ZERO, Vec3A::X); LANES];
+    let mut mrays: [Option<MediumRay>; LANES] = Default::default();
+    let (mut next_dense, mut dense_until) = (Z, [f32::NEG_INFINITY; LANES]);
+    for l in 0..m {
+        out[l] = VolumeResult::VACUUM;
+        let Some(s) = MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l]) else {
+            continue;
+        };
+        live[l] = true;
+        (n[l], t0[l], t1[l], dt[l], u[l]) = (s.n as f32, s.t0, s.t1, s.dt, s.u);
+        lookups[l] = rays[l].transformed(g.to_lookup);
+        world[l] = rays[l];
+        let mut mr = MediumRay::new(g.medium, &rays[l]);
+        next_dense[l] = mr.next_nonempty(s.t0, s.t1);
+        dense_until[l] = mr.dense_until();
+        mrays[l] = Some(mr);
+    }
+    let lo = V3::from_lanes(&lookups.map(|r| r.o));
+    let ld = V3::from_lanes(&lookups.map(|r| r.d));
+    let wo = V3::from_lanes(&world.map(|r| r.o));
+    let wd = V3::from_lanes(&world.map(|r| r.d));
+    let mut live = mask((0..LANES).filter(|&l| live[l]).fold(0, |b, l| b | 1 << l));
+    let mut next_dense = f32x8::from_array(next_dense);
+    let t1v = f32x8::from_array(t1);
+    let (n, t0v, dtv, uv) = (
+        f32x8::from_array(n),
+        f32x8::from_array(t0),
+        f32x8::from_array(dt),
+        f32x8::from_array(u),
+    );
+    let mut depth = f32x8::ZERO;
+    let mut weight = f32x8::ONE;
+    let mut rr_depth = f32x8::splat((1.0f32 / RR_THRESHOLD).ln());
+    let mut scatter = V3::ZERO;
+    let mut t_prev = t0v;
+    let mut st_prev = f32x8::ZERO;
+    let mut cur = Cursors {
+        slots: Default::default(),
+        os: [Z; 7],
+        of: std::array::from_fn(|l| l),
+    };
+    let (sigma_t, sigma_s) = (f32x8::splat(g.sigma_t), f32x8::splat(g.sigma_s));
+    let (mut steps, mut shadow_rays) = (i32x8::ZERO, i32x8::ZERO);
+    let n_max = n.reduce_max() as u32;
+    for i in 0..n_max {
+        let fi = f32x8::splat(i as f32);
+        let act = live & fi.simd_lt(n);
+        if act.none() {
+            break;
+        }
+        let t = t0v + (uv + fi) * dtv;
+        let mut dense = act & !t.simd_lt(next_dense);
+        let d = density(g, grid, &lo.at(&ld, t), dense);
+        // Optical depth by the trapezoid rule (the first step's partial
+        // segment by its midpoint, lane by lane).
+        let st = sigma_t * d;
+        if i == 0 {
+            let mut dp = depth.to_array();
+            for l in lanes(dense) {
+                dp[l] += partial_depth(g, &lookups[l], t0[l], t.as_array()[l]);
+            }
+            depth = f32x8::from_array(dp);
+        } else {
+            let inc = f32x8::splat(0.5) * (st_prev + st) * (t - t_prev);
+            depth = dense.select(depth + inc, depth);
+        }
+        st_prev = dense.select(st, f32x8::ZERO);
+        // Counts: a mask lane is −1.
+        steps -= cast::<f32x8, i32x8>(dense);
+        // Russian roulette, per lane.
+        let rr = act & depth.simd_gt(rr_depth);
+        if rr.any() {
+            let (mut wt, mut rd) = (weight.to_array(), rr_depth.to_array());
+            let mut killed = 0u32;
+            for l in lanes(rr) {
+                let r = StepRandom::new(&samplers[l], dim::block(0), i);
+                if r.roulette() > RR_CONTINUE {
+                    out[l].tr = Rgb::ZERO;
+                    out[l].scatter = scatter.lane(l) * dt[l];
+                    killed |= 1 << l;
+                    continue;
+                }
+                wt[l] /= RR_CONTINUE;
+                rd[l] = (wt[l] / RR_THRESHOLD).ln();
+            }
+            (weight, rr_depth) = (f32x8::from_array(wt), f32x8::from_array(rd));
+            if killed != 0 {
+                live &= !mask(killed);
+                dense &= !mask(killed);
+            }
+        }
+        let ss = sigma_s * d;
+        let lit = dense & ss.simd_ne(f32x8::ZERO);
+        if lit.any() {
+            let lane = Lanes {
+                i,
+                shadow_step,
+                t,
+                ss,
+                depth,
+                weight,
+                wo: &wo,
+                wd: &wd,
+            };
+            let traced;
+            (scatter, traced) = in_scatter(g, samplers, &lane, lat, lit, &mut cur, scatter);
+            shadow_rays -= cast::<f32x8, i32x8>(traced);
+        }
+        // `MediumRay::next_nonempty`'s inlined test in every lane; its
+        // walk past a non-empty cell lane by lane.
+        let stay = dense & t.simd_lt(f32x8::from_array(dense_until)) & t.simd_le(t1v);
+        next_dense = stay.select(t, next_dense);
+        let walk = dense & !stay;
+        if walk.any() {
+            let (ta, mut nd) = (t.to_array(), next_dense.to_array());
+            for l in lanes(walk) {
+                let mr = mrays[l].as_mut().expect("a live lane has its medium ray");
+                nd[l] = mr.next_nonempty(ta[l], t1[l]);
+                dense_until[l] = mr.dense_until();
+            }
+            next_dense = f32x8::from_array(nd);
+        }
+        t_prev = act.select(t, t_prev);
+    }
+    let (steps, shadow_rays) = (steps.to_array(), shadow_rays.to_array());
+    for l in 0..m {
+        (out[l].steps, out[l].shadow_rays) = (steps[l] as u32, shadow_rays[l] as u32);
+    }
+    let (tp, dp, wt) = (t_prev.to_array(), depth.to_array(), weight.to_array());
+    let next_dense = next_dense.to_array();
+    for l in lanes(live) {
+        let mut depth = dp[l];
+        if tp[l] < t1[l] && next_dense[l] < t1[l] {
+            depth += partial_depth(g, &lookups[l], tp[l], t1[l]);
+        }
+        out[l].tr = Rgb::splat(wt[l] * exp_neg(-depth));
+        out[l].scatter = scatter.lane(l) * dt[l];
+    }
+}
