@@ -4,8 +4,9 @@
 //! same samples, random numbers, roulette and cache lookups as the general
 //! march; it keeps the optical depth instead of the transmittance, so each
 //! step takes one exp instead of two, and its sums round differently
-//! (tests compare the two to 1e-5). Measured on the 300³ cloud: README,
-//! "Benchmarks".
+//! (tests compare the two to 1e-5). `packet` marches it for a pixel's
+//! samples eight at a time, to the same bits. Measured on the 300³ cloud:
+//! README, "Benchmarks".
 
 use super::light_transmittance;
 use crate::integrator::shadow_cache::{Cursor, ShadowCache};
