@@ -137,11 +137,26 @@ pub fn exp_neg(x: f32) -> f32 {
         // Positive or NaN (no march takes these): libm's.
         return x.exp();
     }
-    if x < -87.3 {
+    if x < EXP_MIN {
         return 0.0;
     }
     exp_neg_core(x)
 }
+
+/// `exp_neg`'s constants: ln 2 = C1 − C2 with C1 = 355/512 (0.693_359_4
+/// is its f32), so n·C1 is exact and r keeps its low bits; Cephes' `expf`
+/// polynomial for e^r, highest power first; the range's low end.
+const LN2_C1: f32 = 0.693_359_4;
+const LN2_C2: f32 = 2.121_944_4e-4;
+const EXP_P: [f32; 6] = [
+    1.987_569_2e-4,
+    1.398_2e-3,
+    8.333_452e-3,
+    4.166_579_6e-2,
+    0.166_666_65,
+    0.5,
+];
+const EXP_MIN: f32 = -87.3;
 
 /// `exp_neg` in every lane of `x`, branch-free: the same bits as
 /// `exp_neg` lane by lane where `mul_add` fuses (FMA builds; tests).
@@ -149,22 +164,16 @@ pub fn exp_neg(x: f32) -> f32 {
 pub fn exp_neg_x8(x: wide::f32x8) -> wide::f32x8 {
     use wide::{f32x8, i32x8, u32x8};
     // NaN and x > 0 reach the core as finite values in range.
-    let v = x.max(f32x8::splat(-87.3)).min(f32x8::ZERO);
+    let v = x.max(f32x8::splat(EXP_MIN)).min(f32x8::ZERO);
     let n = (v * f32x8::splat(std::f32::consts::LOG2_E) + f32x8::splat(0.5)).floor();
-    let r = n.mul_add(
-        f32x8::splat(2.121_944_4e-4),
-        n.mul_add(f32x8::splat(-0.693_359_4), v),
-    );
-    let p = f32x8::splat(1.987_569_2e-4)
-        .mul_add(r, f32x8::splat(1.398_2e-3))
-        .mul_add(r, f32x8::splat(8.333_452e-3))
-        .mul_add(r, f32x8::splat(4.166_579_6e-2))
-        .mul_add(r, f32x8::splat(0.166_666_65))
-        .mul_add(r, f32x8::splat(0.5));
+    let r = n.mul_add(f32x8::splat(LN2_C2), n.mul_add(f32x8::splat(-LN2_C1), v));
+    let p = EXP_P[1..].iter().fold(f32x8::splat(EXP_P[0]), |p, c| {
+        p.mul_add(r, f32x8::splat(*c))
+    });
     let er = p.mul_add(r * r, r) + f32x8::ONE;
     let bits: u32x8 = wide::bytemuck::cast((n.fast_trunc_int() + i32x8::splat(127)) << 23_i32);
     let e = x
-        .simd_lt(f32x8::splat(-87.3))
+        .simd_lt(f32x8::splat(EXP_MIN))
         .select(f32x8::ZERO, er * f32x8::from_bits(bits));
     // Positive or NaN lanes (no march makes these): libm's.
     let odd = !x.simd_le(f32x8::ZERO);
@@ -184,15 +193,8 @@ pub fn exp_neg_x8(x: wide::f32x8) -> wide::f32x8 {
 #[inline(always)]
 fn exp_neg_core(x: f32) -> f32 {
     let n = (x * std::f32::consts::LOG2_E + 0.5).floor();
-    // ln 2 = C1 − C2 with C1 = 355/512 (0.693_359_4 is its f32), so n·C1
-    // is exact and r keeps its low bits.
-    let r = n.mul_add(2.121_944_4e-4, n.mul_add(-0.693_359_4, x));
-    let p = 1.987_569_2e-4_f32
-        .mul_add(r, 1.398_2e-3)
-        .mul_add(r, 8.333_452e-3)
-        .mul_add(r, 4.166_579_6e-2)
-        .mul_add(r, 0.166_666_65)
-        .mul_add(r, 0.5);
+    let r = n.mul_add(LN2_C2, n.mul_add(-LN2_C1, x));
+    let p = EXP_P[1..].iter().fold(EXP_P[0], |p, c| p.mul_add(r, *c));
     let er = p.mul_add(r * r, r) + 1.0;
     er * f32::from_bits(((n as i32 + 127) << 23) as u32)
 }
