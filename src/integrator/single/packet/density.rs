@@ -18,13 +18,7 @@ static ZERO_LEAF: [f32; LEAF_VOXELS] = [0.0; LEAF_VOXELS];
 /// lerps in every lane.
 #[inline(always)]
 pub(super) fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) -> f32x8 {
-    let (lo, hi) = (V3::splat(g.extent.min), V3::splat(g.extent.max));
-    let inside = p.x.simd_ge(lo.x)
-        & p.y.simd_ge(lo.y)
-        & p.z.simd_ge(lo.z)
-        & p.x.simd_le(hi.x)
-        & p.y.simd_le(hi.y)
-        & p.z.simd_le(hi.z);
+    let inside = p.inside(g.extent);
     // `corners_index`'s guard (finite, |p| < 1e9) and floor.
     let big = f32x8::splat(1.0e9);
     let small = |v: f32x8| v.abs().simd_lt(big);

@@ -5,6 +5,8 @@ use glam::Vec3A;
 use wide::bytemuck::cast;
 use wide::{f32x8, i32x8};
 
+use crate::math::Bounds3;
+
 /// Rays per packet (AVX2's eight f32 lanes).
 pub const LANES: usize = 8;
 pub(super) type F = [f32; LANES];
@@ -13,7 +15,12 @@ pub(super) const Z: F = [0.0; LANES];
 /// Lane bits of a mask, lowest first.
 #[inline(always)]
 pub(super) fn lanes(mask: f32x8) -> impl Iterator<Item = usize> {
-    let mut bits = mask.to_bitmask();
+    bits(mask.to_bitmask())
+}
+
+/// The set bits of `bits`, lowest first.
+#[inline(always)]
+pub(super) fn bits(mut bits: u32) -> impl Iterator<Item = usize> {
     std::iter::from_fn(move || {
         (bits != 0).then(|| {
             let l = bits.trailing_zeros() as usize;
@@ -62,6 +69,18 @@ impl V3 {
             y: self.y + d.y * t,
             z: self.z + d.z * t,
         }
+    }
+
+    /// `Bounds3::inside` in every lane (faces included).
+    #[inline(always)]
+    pub(super) fn inside(&self, b: &Bounds3) -> f32x8 {
+        let (lo, hi) = (V3::splat(b.min), V3::splat(b.max));
+        self.x.simd_ge(lo.x)
+            & self.y.simd_ge(lo.y)
+            & self.z.simd_ge(lo.z)
+            & self.x.simd_le(hi.x)
+            & self.y.simd_le(hi.y)
+            & self.z.simd_le(hi.z)
     }
 
     /// glam's `dot`: (x·x' + y·y') + z·z'.

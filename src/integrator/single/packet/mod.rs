@@ -68,10 +68,12 @@ pub fn march(
     let no_surfaces = |_: &Ray, _: f32| false;
     // Step counts past 2²⁴ are not exact in f32 lanes (no scene here
     // comes near); without a first lattice there is no slot to share.
-    let long = (0..m).any(|l| {
-        MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l])
-            .is_some_and(|s| s.n > 1 << 24)
+    let marches: [Option<MarchSteps>; LANES] = std::array::from_fn(|l| {
+        (l < m)
+            .then(|| MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l]))
+            .flatten()
     });
+    let long = marches.iter().flatten().any(|s| s.n > 1 << 24);
     let lattice = g.cache.first_lattice(0).filter(|_| !long);
     let Some(lat) = lattice else {
         for l in 0..m {
@@ -80,7 +82,7 @@ pub fn march(
         }
         return;
     };
-    let mut live = [false; LANES];
+    let mut live = 0u32;
     let (mut n, mut t0, mut t1, mut dt, mut u) = (Z, Z, Z, Z, Z);
     let mut lookups = [Ray::new(Vec3A::ZERO, Vec3A::X); LANES];
     let mut world = [Ray::new(Vec3A::ZERO, Vec3A::X); LANES];
@@ -88,10 +90,10 @@ pub fn march(
     let (mut next_dense, mut dense_until) = (Z, [f32::NEG_INFINITY; LANES]);
     for l in 0..m {
         out[l] = VolumeResult::VACUUM;
-        let Some(s) = MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l]) else {
+        let Some(s) = marches[l] else {
             continue;
         };
-        live[l] = true;
+        live |= 1 << l;
         (n[l], t0[l], t1[l], dt[l], u[l]) = (s.n as f32, s.t0, s.t1, s.dt, s.u);
         lookups[l] = rays[l].transformed(g.to_lookup);
         world[l] = rays[l];
@@ -104,7 +106,7 @@ pub fn march(
     let ld = V3::from_lanes(&lookups.map(|r| r.d));
     let wo = V3::from_lanes(&world.map(|r| r.o));
     let wd = V3::from_lanes(&world.map(|r| r.d));
-    let mut live = mask((0..LANES).filter(|&l| live[l]).fold(0, |b, l| b | 1 << l));
+    let mut live = mask(live);
     let mut next_dense = f32x8::from_array(next_dense);
     let t1v = f32x8::from_array(t1);
     let (n, t0v, dtv, uv) = (

@@ -4,7 +4,7 @@
 use wide::bytemuck::cast;
 use wide::{f32x8, i32x8};
 
-use super::lanes::{lanes, mask, A3, F, LANES, V3, Z};
+use super::lanes::{bits, lanes, mask, A3, F, LANES, V3, Z};
 use crate::integrator::shadow_cache::Cursor;
 use crate::integrator::single::grey::GreyScene;
 use crate::integrator::single::light_transmittance;
@@ -156,13 +156,7 @@ pub(super) fn in_scatter(
         y: mx.y * p.x + my.y * p.y + mz.y * p.z + tr.y,
         z: mx.z * p.x + my.z * p.y + mz.z * p.z + tr.z,
     };
-    let (lo_, hi_) = (V3::splat(ext.min), V3::splat(ext.max));
-    let inside = q.x.simd_ge(lo_.x)
-        & q.y.simd_ge(lo_.y)
-        & q.z.simd_ge(lo_.z)
-        & q.x.simd_le(hi_.x)
-        & q.y.simd_le(hi_.y)
-        & q.z.simd_le(hi_.z);
+    let inside = q.inside(ext);
     let kv = f32x8::splat(k);
     let lit_bits = lit.to_bitmask();
     let os = cur.by_lane(lit_bits, |c| origin_sub(c, tag));
@@ -245,7 +239,7 @@ pub(super) fn in_scatter(
     let mut tr = (st.weight * exp_neg_x8(-(st.depth + tau))).to_array();
     // Fresh lookups keep their own τ; no lattice point: exact shadows.
     let (wt, dp) = (st.weight.as_array(), st.depth.as_array());
-    for l in (0..LANES).filter(|l| fresh_lanes >> l & 1 != 0) {
+    for l in bits(fresh_lanes) {
         match fresh[l] {
             Some(Some(t)) => tr[l] = wt[l] * exp_neg(-(dp[l] + t)),
             Some(None) => {
