@@ -282,25 +282,29 @@ pub fn render_with(
                     .map(|_| DeepImage::new(prep.width, prep.height, [tx0, tx1, ty0, ty1])),
                 ..Default::default()
             };
-            let packets = packets::applies(prep, extras.active());
+            let packets = packets::Plan::new(prep, extras.active());
             for y in ty0..ty1 {
                 for x in tx0..tx1 {
                     let mut acc = PixelAccumulator::default();
-                    if packets {
-                        packets::sample_pixel(prep, x, y, (rs.seed, rs.spp), &mut acc, &mut stats);
+                    match &packets {
+                        Some(plan) => {
+                            plan.sample_pixel(prep, x, y, rs.seed, rs.spp, &mut acc, &mut stats)
+                        }
+                        None => {
+                            for i in 0..rs.spp {
+                                let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
+                                let (sample, v) = if extras.active() {
+                                    sample_pixel_with(prep, x, y, &mut s, Some(&mut extras))
+                                } else {
+                                    sample_pixel(prep, x, y, &mut s)
+                                };
+                                acc.add(&sample);
+                                stats.steps += v.steps as u64;
+                                stats.shadow_rays += v.shadow_rays as u64;
+                            }
+                        }
                     }
-                    for i in (0..rs.spp).filter(|_| !packets) {
-                        let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
-                        let (sample, v) = if extras.active() {
-                            sample_pixel_with(prep, x, y, &mut s, Some(&mut extras))
-                        } else {
-                            sample_pixel(prep, x, y, &mut s)
-                        };
-                        acc.add(&sample);
-                        stats.steps += v.steps as u64;
-                        stats.shadow_rays += v.shadow_rays as u64;
-                        stats.samples += 1;
-                    }
+                    stats.samples += rs.spp as u64;
                     let mut px = acc.mean();
                     // Exposure: once per pixel, the one place it applies.
                     if k != 1.0 {
