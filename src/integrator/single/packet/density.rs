@@ -1,24 +1,180 @@
 //! The packet's density lookups: `Density::at_lookup` of a sparse grid
-//! in every lane, sharing a brick's lookup among the lanes inside it.
+//! in every lane, read from a window of 2×2×2 bricks copied into one array.
 
 use wide::bytemuck::cast;
 use wide::{f32x8, i32x8};
 
-use super::lanes::{lanes, mask, LANES, V3, Z};
-use crate::integrator::single::grey::GreyScene;
-use crate::volume::sparse::{BrickRef, Corners, SparseGrid, LEAF_VOXELS};
+use super::lanes::{lanes, V3, Z};
+use crate::math::Bounds3;
+use crate::volume::sparse::{BrickRef, Corners, SparseGrid};
 
-/// The corners of lanes outside every leaf (their values are not used).
-static ZERO_LEAF: [f32; LEAF_VOXELS] = [0.0; LEAF_VOXELS];
+/// Voxels per window edge (two bricks), and the strides of y and x.
+const EDGE: i32 = 16;
+const Y_STRIDE: usize = EDGE as usize;
+const X_STRIDE: usize = (EDGE * EDGE) as usize;
+const WINDOW_VOXELS: usize = EDGE as usize * X_STRIDE;
+/// Window offsets of a voxel's eight corners, in `corners_index`'s order
+/// (corner n is +(n & 1, n >> 1 & 1, n >> 2)).
+const CORNERS: [usize; 8] = {
+    let (x, y) = (X_STRIDE, Y_STRIDE);
+    [0, x, y, x + y, 1, x + 1, y + 1, x + y + 1]
+};
+/// The window's reach from a lane's index: the far corner and one.
+const REACH: usize = CORNERS[7] + 1;
 
-/// `Density::at_lookup` of a grey scene's sparse grid at `p` in the
-/// `dense` lanes (0 in the others). Lanes whose eight corners lie in the
-/// first such lane's brick share its lookup and read their corners from
-/// it; the others take `SparseGrid::corners_index`. Then `trilinear`'s
-/// lerps in every lane.
+/// 2×2×2 bricks of the grid around the packet, copied into one array (x
+/// slowest, as in a leaf), so that every lane reads its eight corners at
+/// fixed offsets from one index whichever bricks they fall in. A pixel's
+/// rays are within a voxel of each other: they straddle a brick face
+/// together, a third of the time, and without the window each such lane
+/// looks its bricks up alone. A brick is copied in when a lane first needs
+/// it; when the window moves, the bricks it keeps move within it (L1)
+/// rather than being read from the grid again.
+pub(super) struct Window {
+    /// Voxel index of the window's low corner (a multiple of 8 per axis),
+    /// `None` before the first lookup.
+    lo: Option<[i32; 3]>,
+    /// Bit n: slot n (brick +(n & 1, n >> 1 & 1, n >> 2)) holds its brick.
+    filled: u8,
+    /// Whether the rays go up each axis: a window is placed with the
+    /// packet at its entry side, so it moves as seldom as it can.
+    up: [bool; 3],
+    v: [f32; WINDOW_VOXELS],
+}
+
+/// Offset in the window of slot `n`'s first voxel.
+const fn slot_base(n: usize) -> usize {
+    (n & 1) * 8 * X_STRIDE + (n >> 1 & 1) * 8 * Y_STRIDE + (n >> 2) * 8
+}
+
+/// The window offset of row `r` (x = r / 8, y = r % 8) in a slot.
+const fn row(r: usize) -> usize {
+    (r / 8) * X_STRIDE + (r % 8) * Y_STRIDE
+}
+
+impl Window {
+    /// An empty window for rays with lookup-space direction `d`.
+    pub(super) fn new(d: glam::Vec3A) -> Window {
+        Window {
+            lo: None,
+            filled: 0,
+            up: [d.x >= 0.0, d.y >= 0.0, d.z >= 0.0],
+            v: [0.0; WINDOW_VOXELS],
+        }
+    }
+
+    /// The lanes among `ok` whose corners (`i` to `i + 1`) it holds, and
+    /// the slots they read.
+    #[inline(always)]
+    fn holds(&self, i: &[i32x8; 3], ok: f32x8) -> (f32x8, u8) {
+        let Some(lo) = self.lo else {
+            return (f32x8::ZERO, 0);
+        };
+        let mut h = ok;
+        let mut r = [i32x8::ZERO; 3];
+        for (a, ia) in i.iter().enumerate() {
+            r[a] = *ia - i32x8::splat(lo[a]);
+            let inside = !r[a].simd_lt(i32x8::ZERO) & r[a].simd_lt(i32x8::splat(EDGE - 1));
+            h &= cast::<i32x8, f32x8>(inside);
+        }
+        // Per axis, the low slots serve lanes below 8, the high ones lanes
+        // at 7 or more (their upper corner).
+        const AXIS: [[u8; 2]; 3] = [[0x55, 0xaa], [0x33, 0xcc], [0x0f, 0xf0]];
+        let mut slots = 0xff;
+        for (a, ax) in AXIS.iter().enumerate() {
+            let low = cast::<i32x8, f32x8>(r[a].simd_lt(i32x8::splat(8))) & h;
+            let high = cast::<i32x8, f32x8>(r[a].simd_gt(i32x8::splat(6))) & h;
+            slots &= if low.any() { ax[0] } else { 0 } | if high.any() { ax[1] } else { 0 };
+        }
+        (h, slots)
+    }
+
+    /// Move the window to hold the `ok` lanes' corners, as many as fit
+    /// (lanes spread wider than a brick stay out: the window moves only
+    /// when its place changes, not at every step they stay out).
+    #[inline(never)]
+    fn place(&mut self, i: &[i32x8; 3], ok: f32x8) {
+        let mut lo = [0; 3];
+        for (a, ia) in i.iter().enumerate() {
+            let v = ia.to_array();
+            let mut ls = lanes(ok).map(|l| v[l]);
+            let first = ls.next().expect("a lane to hold");
+            let (min, max) = ls.fold((first, first), |(lo, hi), x| (lo.min(x), hi.max(x)));
+            // Two's complement: `& !7` floors to a multiple of 8.
+            lo[a] = if self.up[a] {
+                min & !7
+            } else {
+                ((max + 1) & !7) - 8
+            };
+        }
+        let Some(old) = self.lo.replace(lo) else {
+            return;
+        };
+        if old == lo {
+            return;
+        }
+        // A kept brick moves by −shift; whatever its new slot held leaves
+        // the window (each axis's shift is one brick or more), so the
+        // moves can go in any order.
+        let shift = [0, 1, 2].map(|a| (lo[a] - old[a]) >> 3);
+        let mut filled = 0;
+        for n in 0..8 {
+            let d = [n & 1, n >> 1 & 1, n >> 2].map(|d| d as i32);
+            let to = [0, 1, 2].map(|a| d[a] - shift[a]);
+            if self.filled >> n & 1 == 0 || to.iter().any(|&t| !(0..2).contains(&t)) {
+                continue;
+            }
+            let m = (to[0] | to[1] << 1 | to[2] << 2) as usize;
+            let (src, dst) = (slot_base(n), slot_base(m));
+            for r in 0..64 {
+                self.v
+                    .copy_within(src + row(r)..src + row(r) + 8, dst + row(r));
+            }
+            filled |= 1 << m;
+        }
+        self.filled = filled;
+    }
+
+    /// Copy in the bricks of `slots` (a mask).
+    #[inline(never)]
+    fn fill(&mut self, grid: &SparseGrid, slots: u8) {
+        let lo = self.lo.expect("a placed window");
+        for n in 0..8 {
+            if slots >> n & 1 == 0 {
+                continue;
+            }
+            let b = [0, 1, 2].map(|a| (lo[a] >> 3) + (n >> a & 1) as i32);
+            let base = slot_base(n);
+            match grid.brick(b[0], b[1], b[2]) {
+                BrickRef::Leaf(v) => {
+                    for (r, src) in v.chunks_exact(8).enumerate() {
+                        self.v[base + row(r)..base + row(r) + 8].copy_from_slice(src);
+                    }
+                }
+                BrickRef::Const(c) => {
+                    for r in 0..64 {
+                        self.v[base + row(r)..base + row(r) + 8].fill(c);
+                    }
+                }
+            }
+        }
+        self.filled |= slots;
+    }
+}
+
+/// `Density::at_lookup` of a sparse grid within `extent` at `p` in the
+/// `dense` lanes (0 in the others): the lanes' corners from `win`, moved
+/// when a lane leaves it; lanes it cannot hold with the others take
+/// `SparseGrid::corners_index`. Then `trilinear`'s lerps in every lane.
 #[inline(always)]
-pub(super) fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) -> f32x8 {
-    let inside = p.inside(g.extent);
+pub(super) fn density(
+    extent: &Bounds3,
+    grid: &SparseGrid,
+    win: &mut Window,
+    p: &V3,
+    dense: f32x8,
+) -> f32x8 {
+    let inside = p.inside(extent);
     // `corners_index`'s guard (finite, |p| < 1e9) and floor.
     let big = f32x8::splat(1.0e9);
     let small = |v: f32x8| v.abs().simd_lt(big);
@@ -34,72 +190,29 @@ pub(super) fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) ->
         y: ok.select(p.y - f.y, zero),
         z: ok.select(p.z - f.z, zero),
     };
-    let (ix, iy, iz) = (
+    let i = [
         ok.select(f.x, zero).fast_trunc_int(),
         ok.select(f.y, zero).fast_trunc_int(),
         ok.select(f.z, zero).fast_trunc_int(),
-    );
-    let seven = i32x8::splat(7);
-    let edge =
-        (ix & seven).simd_eq(seven) | (iy & seven).simd_eq(seven) | (iz & seven).simd_eq(seven);
-    let within: f32x8 = ok & !cast::<i32x8, f32x8>(edge);
-    let (bx, by, bz) = (ix >> 3_i32, iy >> 3_i32, iz >> 3_i32);
-    // Lanes whose corners lie in one brick: the brick of each (one lookup
-    // per distinct brick), then the corners at `leaf_offset` plus
-    // `corners_index`'s strides.
-    let mut base: [&[f32; LEAF_VOXELS]; LANES] = [&ZERO_LEAF; LANES];
-    let (mut konst, mut konst_lanes) = (Z, 0u32);
-    let (bxa, bya, bza) = (bx.to_array(), by.to_array(), bz.to_array());
-    let mut todo = within.to_bitmask();
-    while todo != 0 {
-        let l0 = todo.trailing_zeros() as usize;
-        let (kx, ky, kz) = (bxa[l0], bya[l0], bza[l0]);
-        let same = bx.simd_eq(i32x8::splat(kx))
-            & by.simd_eq(i32x8::splat(ky))
-            & bz.simd_eq(i32x8::splat(kz));
-        let same = cast::<i32x8, f32x8>(same).to_bitmask() & todo;
-        let brick = grid.brick(kx, ky, kz);
-        // Branch-free over the lanes (their patterns vary step to step).
-        match brick {
-            BrickRef::Leaf(v) => {
-                for (l, b) in base.iter_mut().enumerate() {
-                    *b = if same >> l & 1 != 0 { v } else { *b };
-                }
-            }
-            BrickRef::Const(v) => {
-                for (l, k) in konst.iter_mut().enumerate() {
-                    *k = if same >> l & 1 != 0 { v } else { *k };
-                }
-                konst_lanes |= same;
-            }
-        }
-        todo &= !same;
-    }
-    let o = cast::<f32x8, i32x8>(within)
-        & ((ix & seven) << 6_i32 | (iy & seven) << 3_i32 | (iz & seven));
-    let o = o.to_array().map(|o| o as usize);
-    // One bounds check per lane (o + 73 < 512: no axis at 7), then the
-    // corners in `corners_index`'s order.
-    let rows: [&[f32; 74]; LANES] = std::array::from_fn(|l| {
-        base[l][o[l]..o[l] + 74]
-            .try_into()
-            .expect("a 74-voxel window")
-    });
-    let mut c = [
-        corner(&rows, 0),
-        corner(&rows, 64),
-        corner(&rows, 8),
-        corner(&rows, 72),
-        corner(&rows, 1),
-        corner(&rows, 65),
-        corner(&rows, 9),
-        corner(&rows, 73),
     ];
-    if konst_lanes != 0 {
-        let (k, kv) = (mask(konst_lanes), f32x8::from_array(konst));
-        c = c.map(|cn| k.select(kv, cn));
+    let (mut held, mut slots) = win.holds(&i, ok);
+    if (ok & !held).any() {
+        win.place(&i, ok);
+        (held, slots) = win.holds(&i, ok);
     }
-    let rest = ok & !within;
+    if slots & !win.filled != 0 {
+        win.fill(grid, slots & !win.filled);
+    }
+    let lo = win.lo.unwrap_or_default();
+    let r = |a: usize| i[a] - i32x8::splat(lo[a]);
+    let (xs, ys) = (i32x8::splat(X_STRIDE as i32), i32x8::splat(Y_STRIDE as i32));
+    let o = cast::<f32x8, i32x8>(held) & (r(0) * xs + r(1) * ys + r(2));
+    let o = o.to_array().map(|o| o as usize);
+    // One bounds check per lane, then the corners.
+    let rows: [&[f32; REACH]; 8] =
+        std::array::from_fn(|l| win.v[o[l]..o[l] + REACH].try_into().expect("a window row"));
+    let mut c = CORNERS.map(|off| corner(&rows, off));
+    let rest = ok & !held;
     if rest.any() {
         let mut cs = [Z; 8];
         for l in lanes(rest) {
@@ -112,12 +225,13 @@ pub(super) fn density(g: &GreyScene, grid: &SparseGrid, p: &V3, dense: f32x8) ->
             *cn = rest.select(f32x8::from_array(s), *cn);
         }
     }
-    trilinear(&c, &w)
+    // Lanes outside the grid read 0, as `corners_index` gives them.
+    ok.select(trilinear(&c, &w), zero)
 }
 
-/// The voxel at `off` in each lane's window.
+/// The voxel at `off` in each lane's row.
 #[inline(always)]
-fn corner(rows: &[&[f32; 74]; LANES], off: usize) -> f32x8 {
+fn corner(rows: &[&[f32; REACH]; 8], off: usize) -> f32x8 {
     f32x8::from_array([
         rows[0][off],
         rows[1][off],
@@ -137,4 +251,75 @@ fn trilinear(c: &[f32x8; 8], t: &V3) -> f32x8 {
     let y0 = lerp(t.y, lerp(t.x, c[0], c[1]), lerp(t.x, c[2], c[3]));
     let y1 = lerp(t.y, lerp(t.x, c[4], c[5]), lerp(t.x, c[6], c[7]));
     lerp(t.z, y0, y1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::sparse::SparseGridBuilder;
+    use crate::volume::Density;
+    use glam::{Affine3A, Vec3A};
+
+    /// Bundles of eight points stepping along rays in all eight octants,
+    /// a voxel apart or spread wider than a brick, over leaves, 8³ and
+    /// 128³ tiles and background: every lane `Density::at_lookup`'s bits.
+    #[test]
+    fn window_lookups_give_the_grids_bits() {
+        let mut b = SparseGridBuilder::new();
+        for x in 0..40 {
+            for y in 0..40 {
+                for z in 0..40 {
+                    let v = ((x * 7 + y * 13 + z * 29) % 17) as f32 * 0.1;
+                    if (x + y + z) % 11 != 0 {
+                        b.set([x, y, z], v);
+                    }
+                }
+            }
+        }
+        b.add_tile([40, 0, 0], 3, 2.5).unwrap();
+        b.add_tile([0, 48, 0], 3, 0.75).unwrap();
+        b.add_tile([128, 0, 0], 7, 1.25).unwrap();
+        let grid = b.build(Affine3A::IDENTITY);
+        let extent = Bounds3::new(Vec3A::splat(-4.0), Vec3A::new(260.0, 60.0, 60.0));
+        let field = Density::Sparse(grid);
+        let Density::Sparse(grid) = &field else {
+            unreachable!()
+        };
+        let mut state = 12345u64;
+        let mut rnd = move || {
+            state = crate::sampler::mix64(state.wrapping_add(0x9e37_79b9_7f4a_7c15));
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut lanes_seen = 0;
+        for octant in 0..8 {
+            for spread in [0.3, 1.0, 12.0] {
+                let s = |b: usize| if octant >> b & 1 == 0 { 1.0 } else { -1.0 };
+                let d = Vec3A::new(s(0) * 0.6, s(1) * 0.5, s(2) * 0.62).normalize();
+                let start = Vec3A::new(8.0, 24.0, 24.0) + Vec3A::new(20.0, 20.0, 20.0) * rnd();
+                let o: [Vec3A; 8] =
+                    std::array::from_fn(|_| start + Vec3A::new(rnd(), rnd(), rnd()) * spread);
+                let mut win = Window::new(d);
+                for i in 0..90 {
+                    let t = 0.7 * i as f32;
+                    let pts = o.map(|o| o + d * t);
+                    let dense = super::super::lanes::mask((rnd() * 256.0) as u32 | 1);
+                    let got = density(&extent, grid, &mut win, &V3::from_lanes(&pts), dense);
+                    for (l, p) in pts.iter().enumerate() {
+                        let want = if dense.to_bitmask() >> l & 1 != 0 {
+                            field.at_lookup(&extent, *p)
+                        } else {
+                            0.0
+                        };
+                        assert_eq!(
+                            got.as_array()[l].to_bits(),
+                            want.to_bits(),
+                            "lane {l} at {p:?}, octant {octant}, spread {spread}"
+                        );
+                        lanes_seen += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(lanes_seen, 8 * 3 * 90 * 8);
+    }
 }

@@ -6,10 +6,11 @@
 //! - the lerps, the point light, Henyey–Greenstein, the cache's hit test
 //!   and interpolation, the exp and the sums run 8 lanes wide
 //!   (`wide::f32x8`: AVX2 and FMA on x86-64-v3);
-//! - lanes in one density brick share its lookup and read their corners
-//!   from it with scalar loads (gathers are slower here: README,
-//!   "Benchmarks"); lanes whose corners straddle bricks take
-//!   `SparseGrid::corners_index`;
+//! - the lanes read their density corners from a window of 2×2×2 bricks
+//!   copied into one array (`density::Window`), with scalar loads at fixed
+//!   offsets (gathers are slower here: README, "Benchmarks"), whichever
+//!   bricks the corners fall in; lanes too far from the others for one
+//!   window take `SparseGrid::corners_index`;
 //! - the cache cursors are eight slots that lanes share: a lane entering a
 //!   sub-cell a slot already holds fetches nothing from the lattice (a fetch
 //!   waits on memory).
@@ -35,7 +36,7 @@ use crate::sampler::{dim, Sampler};
 use crate::volume::sparse::SparseGrid;
 use crate::volume::{Density, MediumRay};
 use crate::Rgb;
-use density::density;
+use density::{density, Window};
 pub use lanes::LANES;
 use lanes::{lanes, mask, V3, Z};
 use scatter::{in_scatter, Cursors, Lanes};
@@ -115,6 +116,8 @@ pub fn march(
         f32x8::from_array(dt),
         f32x8::from_array(u),
     );
+    let mut win =
+        Window::new(lookups[(live.to_bitmask().trailing_zeros() as usize).min(LANES - 1)].d);
     let mut depth = f32x8::ZERO;
     let mut weight = f32x8::ONE;
     let mut rr_depth = f32x8::splat((1.0f32 / RR_THRESHOLD).ln());
@@ -137,7 +140,7 @@ pub fn march(
         }
         let t = t0v + (uv + fi) * dtv;
         let mut dense = act & !t.simd_lt(next_dense);
-        let d = density(g, grid, &lo.at(&ld, t), dense);
+        let d = density(g.extent, grid, &mut win, &lo.at(&ld, t), dense);
         // Optical depth by the trapezoid rule (the first step's partial
         // segment by its midpoint, lane by lane).
         let st = sigma_t * d;
