@@ -63,12 +63,12 @@ impl Window {
         }
     }
 
-    /// The lanes among `ok` whose corners (`i` to `i + 1`) it holds, and
-    /// the slots they read.
+    /// The lanes among `ok` whose corners (`i` to `i + 1`) it holds, the
+    /// slots they read and their offsets in `v` (0 in the other lanes).
     #[inline(always)]
-    fn holds(&self, i: &[i32x8; 3], ok: f32x8) -> (f32x8, u8) {
+    fn holds(&self, i: &[i32x8; 3], ok: f32x8) -> (f32x8, u8, i32x8) {
         let Some(lo) = self.lo else {
-            return (f32x8::ZERO, 0);
+            return (f32x8::ZERO, 0, i32x8::ZERO);
         };
         let mut h = ok;
         let mut r = [i32x8::ZERO; 3];
@@ -86,7 +86,9 @@ impl Window {
             let high = cast::<i32x8, f32x8>(r[a].simd_gt(i32x8::splat(6))) & h;
             slots &= if low.any() { ax[0] } else { 0 } | if high.any() { ax[1] } else { 0 };
         }
-        (h, slots)
+        let (xs, ys) = (i32x8::splat(X_STRIDE as i32), i32x8::splat(Y_STRIDE as i32));
+        let o = cast::<f32x8, i32x8>(h) & (r[0] * xs + r[1] * ys + r[2]);
+        (h, slots, o)
     }
 
     /// Move the window to hold the `ok` lanes' corners, as many as fit
@@ -195,18 +197,14 @@ pub(super) fn density(
         ok.select(f.y, zero).fast_trunc_int(),
         ok.select(f.z, zero).fast_trunc_int(),
     ];
-    let (mut held, mut slots) = win.holds(&i, ok);
+    let (mut held, mut slots, mut o) = win.holds(&i, ok);
     if (ok & !held).any() {
         win.place(&i, ok);
-        (held, slots) = win.holds(&i, ok);
+        (held, slots, o) = win.holds(&i, ok);
     }
     if slots & !win.filled != 0 {
         win.fill(grid, slots & !win.filled);
     }
-    let lo = win.lo.unwrap_or_default();
-    let r = |a: usize| i[a] - i32x8::splat(lo[a]);
-    let (xs, ys) = (i32x8::splat(X_STRIDE as i32), i32x8::splat(Y_STRIDE as i32));
-    let o = cast::<f32x8, i32x8>(held) & (r(0) * xs + r(1) * ys + r(2));
     let o = o.to_array().map(|o| o as usize);
     // One bounds check per lane, then the corners.
     let rows: [&[f32; REACH]; 8] =
