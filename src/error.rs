@@ -21,6 +21,9 @@ pub enum Error {
     /// A setting is wrong, independent of any file (a CLI flag, say).
     #[error("{field}: {message}")]
     Setting { field: String, message: String },
+    /// The caller stopped the render (Ctrl-C, a progress callback's answer).
+    #[error("render cancelled")]
+    Cancelled,
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -30,7 +30,7 @@ pub enum CompressionArg {
 
 // These comments are the --help text, where `[x]` is the default, not a link.
 #[allow(rustdoc::broken_intra_doc_links)]
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Default)]
 pub struct ConvertArgs {
     /// Input: a .vdb, or a .raw with its .raw.json sidecar.
     pub input: PathBuf,

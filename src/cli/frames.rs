@@ -7,7 +7,7 @@
 //! Each frame is one whole render, byte for byte the one `--frame F` gives,
 //! written to a temp file and renamed into place as always.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use super::render::RenderArgs;
 use crate::error::{Error, Result};
@@ -96,41 +96,6 @@ pub fn chunk_of(
     })
 }
 
-/// A frame number for an input that is not a stage (a scene file's or a
-/// grid's patterns number whole frames).
-fn whole(flag: &str, f: f64) -> Result<i64> {
-    if f.fract() != 0.0 || !f.is_finite() || f.abs() > 1e15 {
-        return Err(Error::setting(
-            flag,
-            format!("{f}: a scene file's or a grid's frame is a whole number"),
-        ));
-    }
-    Ok(f as i64)
-}
-
-/// The frame of this render: the range's `frame`, else `--frame` of an
-/// input that is not a stage (a stage reads `--frame` itself).
-fn frame_of(a: &RenderArgs, frame: Option<f64>) -> Result<Option<i64>> {
-    if FileKind::of(&a.scene).is_usd() {
-        return Ok(None);
-    }
-    match (frame, a.usd.frame) {
-        (Some(f), _) => whole("frames", f).map(Some),
-        (None, Some(f)) => whole("frame", f).map(Some),
-        (None, None) => Ok(None),
-    }
-}
-
-/// True when the input names a frame pattern: its own name (a grid, a
-/// glTF), or a scene file's asset paths.
-fn has_patterns(path: &Path) -> Result<bool> {
-    if FileKind::of(path) == FileKind::Toml {
-        let text = crate::fs::read_text(path)?;
-        return crate::import::scene_file::has_frame_patterns(&text, path);
-    }
-    Ok(sequence::has_pattern(&path.to_string_lossy()))
-}
-
 /// The input of `render` at `frame` (None: as given): a stage at that time
 /// code, a scene file with its frame patterns filled, or the grid or glTF
 /// the input's own pattern names.
@@ -143,46 +108,14 @@ fn load_input(a: &RenderArgs, frame: Option<f64>) -> Result<crate::scene::Scene>
 }
 
 fn load(a: &RenderArgs, frame: Option<f64>) -> Result<crate::scene::Scene> {
-    if FileKind::of(&a.scene).is_usd() {
-        let mut usd = a.usd.clone();
-        if frame.is_some() {
-            usd.frame = frame;
-        }
-        let root = super::asset_root(&a.scene, &a.asset_root)?;
-        return super::usd::load_render_input(&a.scene, &a.direct, &usd, &root);
-    }
-    let Some(f) = frame_of(a, frame)? else {
-        let root = super::asset_root(&a.scene, &a.asset_root)?;
-        return super::usd::load_render_input(&a.scene, &a.direct, &a.usd, &root);
-    };
-    let flag = if frame.is_some() {
-        "--frames"
-    } else {
-        "--frame"
-    };
-    if !has_patterns(&a.scene)? {
-        return Err(Error::setting(
-            flag.trim_start_matches('-'),
-            format!(
-                "{flag} applies to USD stages (.usd, .usda, .usdc, .usdz) and to inputs with a frame pattern \
-                 (a scene file's #### asset paths, smoke.####.vdb), not to {}",
-                a.scene.display()
-            ),
-        ));
-    }
-    // --camera stays a stage's flag.
-    let camera_only = super::usd::UsdArgs {
-        frame: None,
+    let o = crate::app::load::LoadOptions {
+        frame: frame.or(a.usd.frame),
+        frame_flag: if frame.is_some() { "frames" } else { "frame" },
         camera: a.usd.camera.clone(),
+        asset_roots: a.asset_root.clone(),
+        direct: a.direct.clone(),
     };
-    camera_only.only_for_usd(&a.scene)?;
-    if FileKind::of(&a.scene) == FileKind::Toml {
-        let root = super::asset_root(&a.scene, &a.asset_root)?;
-        return super::render_input::load_render_input_at(&a.scene, &a.direct, &root, Some(f));
-    }
-    let input = sequence::frame_path(&a.scene, f, "input")?;
-    let root = super::asset_root(&input, &a.asset_root)?;
-    super::render_input::load_render_input(&input, &a.direct, &root)
+    crate::app::load::load(&a.scene, &o)
 }
 
 /// The render's paths at `frame`: the outputs' frame patterns filled (and
@@ -202,7 +135,7 @@ fn at_frame(a: &RenderArgs, frame: Option<f64>) -> Result<RenderArgs> {
         if !sequence::has_pattern(&s) {
             return Ok(p.clone());
         }
-        let f = whole(flag, f).map_err(|_| {
+        let f = crate::app::load::whole(flag, f).map_err(|_| {
             Error::setting(
                 flag,
                 format!(

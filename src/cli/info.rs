@@ -178,29 +178,36 @@ fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
 }
 
 pub fn run(a: InfoArgs) -> Result<i32> {
-    let info = if crate::fs::FileKind::of(&a.file).is_usd() {
-        if a.usd.camera.is_some() {
-            return Err(Error::setting(
-                "camera",
-                "--camera applies to render, not to info",
-            ));
-        }
-        #[cfg(feature = "usd")]
-        let i = usd_info(&a.file, &a.usd)?;
-        #[cfg(not(feature = "usd"))]
-        let i = file_info(&a.file)?;
-        i
-    } else {
-        a.usd.only_for_usd(&a.file)?;
-        file_info_with(&a.file, a.stats)?
-    };
-    let out = if a.json {
-        serde_json::to_string_pretty(&info).expect("info serialises") + "\n"
-    } else {
-        text(&info)
-    };
+    if a.usd.camera.is_some() && crate::fs::FileKind::of(&a.file).is_usd() {
+        return Err(Error::setting(
+            "camera",
+            "--camera applies to render, not to info",
+        ));
+    }
+    let info = collect(&a.file, a.stats, &a.usd)?;
+    let out = if a.json { json(&info) } else { text(&info) };
     super::print_stdout(&out)?;
     Ok(0)
+}
+
+/// The report of `murk info FILE [--stats] [--frame F]`, for `--json`,
+/// the text form and the Python API's `murk.info`.
+pub fn collect(file: &Path, stats: bool, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
+    if crate::fs::FileKind::of(file).is_usd() {
+        #[cfg(feature = "usd")]
+        let i = usd_info(file, usd)?;
+        #[cfg(not(feature = "usd"))]
+        let i = file_info(file)?;
+        Ok(i)
+    } else {
+        usd.only_for_usd(file)?;
+        file_info_with(file, stats)
+    }
+}
+
+/// `murk info --json`'s text.
+pub fn json(info: &FileInfo) -> String {
+    serde_json::to_string_pretty(info).expect("info serialises") + "\n"
 }
 
 fn bytes(n: usize) -> String {

@@ -1,23 +1,20 @@
 //! The command line: clap arguments mapped onto IR settings and nothing more.
 //! Every error prints as one line and exits with status 2.
 
+mod cancel;
 pub mod convert;
 mod convert_usda;
 mod diff;
-pub mod direct;
-pub mod direct_levelset;
-pub mod direct_mesh;
 mod farm;
 mod frames;
+pub use crate::app::{asset_root, direct, direct_levelset, direct_mesh, render_input, usd};
 pub use crate::camera::framing;
 pub mod info;
 pub mod log;
 mod merge;
 mod prepass;
 mod preview;
-mod render;
-pub mod render_input;
-pub mod usd;
+pub mod render;
 
 use clap::{Parser, Subcommand};
 
@@ -70,6 +67,10 @@ pub fn main() -> i32 {
     };
     match crate::error::catch_panic(|| run(cli)) {
         Ok(Ok(code)) => code,
+        Ok(Err(crate::error::Error::Cancelled)) => {
+            eprintln!("murk: render cancelled (Ctrl-C): nothing written");
+            130
+        }
         Ok(Err(e)) => {
             eprintln!("murk: error: {}", crate::error::one_line(&e.to_string()));
             2
@@ -97,28 +98,17 @@ fn usage_error(e: &clap::Error) -> i32 {
     2
 }
 
-/// The asset root of a top-level input: its folder, widened by every
-/// `--asset-root DIR`.
-pub fn asset_root(
-    input: &std::path::Path,
-    extra: &[std::path::PathBuf],
-) -> Result<crate::import::assets::AssetRoot> {
-    // The input itself first: a missing file is named as such, and a FIFO
-    // or device is refused before anything opens it.
-    crate::fs::regular_file(input)?;
-    let mut root = crate::import::assets::AssetRoot::of_input(input)?;
-    for d in extra {
-        root.widen(d)?;
-    }
-    Ok(root)
-}
-
 fn run(cli: Cli) -> Result<i32> {
     // One command per process: no output may replace a file it read.
     crate::fs::guard_inputs();
     log::set_quiet(cli.quiet);
     match cli.command {
-        Command::Render(a) => frames::run(&a),
+        Command::Render(a) => {
+            // Ctrl-C from the start: one during the load stops the render
+            // before its first tile.
+            cancel::flag();
+            frames::run(&a)
+        }
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Diff(a) => diff::run(a),

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::render::{check_output_dir, pool};
+use super::render::check_output_dir;
+use crate::app::frame::pool;
 use crate::error::{Error, Result};
 use crate::render::Prepared;
 

@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use clap::Args;
 
+use crate::app::frame::{CacheSummary, Frame, FrameOptions};
 use crate::error::{Error, Result};
-use crate::output::exr::flat::{write_exr, ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
-use crate::render::{render_with, Prepared, RenderSettings};
+use crate::output::exr::flat::write_exr;
+use crate::render::RenderSettings;
 use crate::scene::{Handedness, Scene};
 
 fn parse_handedness(s: &str) -> std::result::Result<Handedness, String> {
@@ -102,25 +103,6 @@ pub struct RenderArgs {
     pub no_work_limit: bool,
 }
 
-/// Refuse a render whose estimated march steps pass `limits::MAX_WORK_STEPS`
-/// (`render::work`), naming the step behind the largest term.
-fn check_work(a: &RenderArgs, w: &crate::render::work::Work) -> Result<()> {
-    use crate::limits::MAX_WORK_STEPS;
-    if a.no_work_limit || w.steps <= MAX_WORK_STEPS {
-        return Ok(());
-    }
-    let raise = w.field.rsplit('.').next().unwrap_or(w.field);
-    Err(Error::invalid(
-        &a.scene,
-        w.field,
-        format!(
-            "{:e} makes about {:.1e} march steps over {:.0} camera samples (limit {MAX_WORK_STEPS:e}); \
-             raise {raise}, lower spp or the resolution, or pass --no-work-limit",
-            w.value, w.steps, w.samples
-        ),
-    ))
-}
-
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
 fn tile_of(
     a: &RenderArgs,
@@ -155,23 +137,6 @@ fn parse_crop(s: &str) -> std::result::Result<[f32; 4], String> {
         .map(|x| x.trim().parse::<f32>().map_err(|e| format!("{x:?}: {e}")))
         .collect::<std::result::Result<_, _>>()?;
     <[f32; 4]>::try_from(v).map_err(|v| format!("needs 4 numbers X0,X1,Y0,Y1, got {}", v.len()))
-}
-
-/// A rayon pool of `threads` workers (all cores when None).
-pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    if threads == Some(0) {
-        return Err(Error::setting("threads", "must be at least 1"));
-    }
-    if let Some(n) = threads.filter(|&n| n > crate::limits::MAX_THREADS) {
-        return Err(Error::setting(
-            "threads",
-            format!("{n} is more than {}", crate::limits::MAX_THREADS),
-        ));
-    }
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::setting("threads", e.to_string()))
 }
 
 /// The scene `render` draws: the input as loaded (`frames::load_input`)
@@ -220,7 +185,9 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
     };
     rs.validate_frame(scene.film.width, scene.film.height)?;
     let work = crate::render::work::estimate(&scene, &rs);
-    check_work(a, &work)?;
+    if !a.no_work_limit {
+        work.check(&a.scene)?;
+    }
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
     check_output_dir(&output)?;
     crate::fs::check_extension(&output, &["exr"], "render")?;
@@ -239,19 +206,33 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             return Err(Error::setting("deep", "is the same path as --output"));
         }
     }
-    let pool = pool(a.threads)?;
-    // The subsurface pre-pass runs on the same pool and seed as the render.
-    let prep = pool.install(|| Prepared::with_prepass(&scene, rs.seed, a.prepass.as_deref()))?;
-    let pixels = tile.as_ref().map_or(prep.width * prep.height, |t| {
-        let [x0, x1, y0, y1] = t.1;
-        (x1 - x0) * (y1 - y0)
-    });
+    let pixels = tile
+        .as_ref()
+        .map_or(scene.film.width * scene.film.height, |t| {
+            let [x0, x1, y0, y1] = t.1;
+            (x1 - x0) * (y1 - y0)
+        });
     let progress = super::log::Progress::new(pixels as u64);
-    let deep_samples = deep.as_ref().map(|_| scene.film.deep_samples as usize);
-    let (film, deep_image, stats) =
-        pool.install(|| render_with(&prep, &rs, deep_samples, &|d, t| progress.update(d, t)))?;
+    let opts = FrameOptions {
+        threads: a.threads,
+        prepass: a.prepass.clone(),
+        deep_samples: deep.as_ref().map(|_| scene.film.deep_samples as usize),
+    };
+    let frame = crate::app::frame::render_frame(
+        &scene,
+        &rs,
+        &opts,
+        &|d, t| progress.update(d, t),
+        super::cancel::flag(),
+    )?;
     progress.finish();
-    let mut meta = exr_metadata(&prep, &rs);
+    let Frame {
+        film,
+        deep: deep_image,
+        stats,
+        mut meta,
+        shadow_cache,
+    } = frame;
     if a.provenance {
         meta.render_seconds = Some(start.elapsed().as_secs_f32());
         meta.owner = owner();
@@ -262,12 +243,11 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             t.to_string(),
         ));
     }
-    let full = (prep.width, prep.height);
-    let cache_stats = prep.shadow_cache().map(cache_stats);
-    // The grids (shared by the scene and the prepared medium) are freed
+    let full = (scene.film.width, scene.film.height);
+    let cache_stats = shadow_cache.as_ref().map(cache_stats);
+    // The grids (render_frame freed the prepared medium's share) are freed
     // before the EXR's channel buffers exist: peak memory is the larger of
     // the two phases, not their sum.
-    drop(prep);
     drop(scene);
     if a.half {
         if let Some((n, ch, x, y, v)) = crate::output::exr::flat::half_overflow(&film) {
@@ -339,18 +319,17 @@ fn owner() -> Option<String> {
 }
 
 /// `--stats`' line on the shadow cache.
-fn cache_stats(c: &crate::integrator::shadow_cache::ShadowCache) -> String {
+fn cache_stats(c: &CacheSummary) -> String {
     let levels: Vec<String> = c
         .levels
         .iter()
-        .flatten()
         .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
         .collect();
     format!(
         "murk: stats: shadow cache {} points per light ({}), {:.1} MB",
         c.points,
         levels.join("; "),
-        c.memory_bytes() as f64 / 1e6
+        c.memory_bytes as f64 / 1e6
     )
 }
 
@@ -367,27 +346,4 @@ pub fn check_output_dir(out: &std::path::Path) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-/// The EXR header of a render: camera matrices (row-major; OpenEXR's
-/// camera space, `Camera::world_to_camera`), spp, seed, version, scene hash
-/// and exposure.
-pub fn exr_metadata(prep: &Prepared, rs: &RenderSettings) -> ExrMetadata {
-    ExrMetadata {
-        world_to_camera: prep.camera.world_to_camera().transpose().to_cols_array_2d(),
-        world_to_ndc: prep.camera.world_to_ndc().transpose().to_cols_array_2d(),
-        spp: rs.spp,
-        seed: rs.seed,
-        murk_version: env!("CARGO_PKG_VERSION").to_string(),
-        scene_hash: prep.hash,
-        extra: vec![
-            (
-                ATTR_EXPOSURE.to_string(),
-                prep.camera.exposure().to_string(),
-            ),
-            (ATTR_SAMPLER.to_string(), prep.sampler.name().to_string()),
-        ],
-        render_seconds: None,
-        owner: None,
-    }
 }

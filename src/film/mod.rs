@@ -251,9 +251,10 @@ impl Film {
     }
 }
 
-/// The values one AOV writes for pixel `p` (Beauty: R, G, B, A; the
-/// others padded with 0).
-fn aov_values(p: &AovSample, aov: Aov) -> [f32; 4] {
+/// The values one AOV writes for pixel `p` (Beauty: R, G, B, A; Z in the
+/// first lane; the others R, G, B), padded with 0: what the EXR and the
+/// Python API's arrays hold.
+pub fn aov_values(p: &AovSample, aov: Aov) -> [f32; 4] {
     let rgb = |c: Rgb| [c.x, c.y, c.z, 0.0];
     match aov {
         Aov::Beauty => [p.beauty.x, p.beauty.y, p.beauty.z, p.alpha],

@@ -19,4 +19,4 @@ pub mod work;
 pub use crate::integrator::li;
 pub use prepare::Prepared;
 pub use settings::{crop_window, RenderSettings};
-pub use tiles::{render, render_with, sample_pixel, RenderStats};
+pub use tiles::{render, render_cancellable, render_with, sample_pixel, RenderStats};

@@ -3,6 +3,8 @@
 //! given to the integrator, the pixel's extra outputs fed alongside when on.
 //! Progress goes through a callback; nothing here prints.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 
 use super::{packets, Prepared, RenderSettings};
@@ -45,6 +47,20 @@ pub fn render_with(
     deep_samples: Option<usize>,
     progress: &(dyn Fn(u64, u64) + Sync),
 ) -> Result<(Film, Option<DeepImage>, RenderStats)> {
+    render_cancellable(prep, rs, deep_samples, progress, &AtomicBool::new(false))
+}
+
+/// As `render_with`, stopped when `cancel` is set: tiles not yet begun are
+/// skipped, and the render ends in `Error::Cancelled` with no film. A tile
+/// is the unit (about 100 ms of work at preview settings), so a cancel
+/// takes effect within one tile per thread.
+pub fn render_cancellable(
+    prep: &Prepared,
+    rs: &RenderSettings,
+    deep_samples: Option<usize>,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<(Film, Option<DeepImage>, RenderStats)> {
     rs.validate_frame(prep.width, prep.height)?;
     if deep_samples.is_some() && prep.integrator.kind == IntegratorKind::Volpath {
         return Err(Error::setting(
@@ -85,6 +101,9 @@ pub fn render_with(
     let stats = tiles
         .par_iter()
         .map(|&[tx0, tx1, ty0, ty1]| {
+            if cancel.load(Ordering::Relaxed) {
+                return RenderStats::default();
+            }
             let mut out = Vec::with_capacity(((tx1 - tx0) * (ty1 - ty0)) as usize);
             let mut stats = RenderStats::default();
             let mut ex_tile = ExtrasTile {
@@ -131,7 +150,7 @@ pub fn render_with(
                     .push(d);
             }
             let n = out.len() as u64;
-            let d = done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+            let d = done.fetch_add(n, Ordering::Relaxed) + n;
             progress(d, total);
             stats
         })
@@ -140,6 +159,9 @@ pub fn render_with(
             steps: a.steps + b.steps,
             shadow_rays: a.shadow_rays + b.shadow_rays,
         });
+    if cancel.load(Ordering::Relaxed) {
+        return Err(Error::Cancelled);
+    }
     let film = film
         .into_inner()
         .expect("no render thread panics holding the film");

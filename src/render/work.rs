@@ -71,6 +71,27 @@ fn covered_pixels(cam: &Camera, b: &Bounds3, window: [u32; 4]) -> f64 {
 }
 
 /// The work of rendering `scene` with `rs`.
+impl Work {
+    /// Refuse a render past `limits::MAX_WORK_STEPS`, naming the step
+    /// behind the largest term; `input` names the scene in the message.
+    pub fn check(&self, input: &std::path::Path) -> crate::error::Result<()> {
+        use crate::limits::MAX_WORK_STEPS;
+        if self.steps <= MAX_WORK_STEPS {
+            return Ok(());
+        }
+        let raise = self.field.rsplit('.').next().unwrap_or(self.field);
+        Err(crate::error::Error::invalid(
+            input,
+            self.field,
+            format!(
+                "{:e} makes about {:.1e} march steps over {:.0} camera samples (limit {MAX_WORK_STEPS:e}); \
+                 raise {raise}, lower spp or the resolution, or pass --no-work-limit",
+                self.value, self.steps, self.samples
+            ),
+        ))
+    }
+}
+
 pub fn estimate(scene: &Scene, rs: &RenderSettings) -> Work {
     let it = &scene.integrator;
     let none = Work {

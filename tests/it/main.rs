@@ -97,6 +97,7 @@ mod nanovdb_bad_input;
 mod pipeline_empty;
 mod pipeline_fire;
 mod render_blackbody;
+mod render_cancel;
 mod render_colour;
 mod render_emission;
 mod render_frames;
@@ -169,6 +170,7 @@ fn main() {
         pipeline_empty::tests,
         pipeline_fire::tests,
         render_blackbody::tests,
+        render_cancel::tests,
         render_colour::tests,
         render_emission::tests,
         render_frames::tests,

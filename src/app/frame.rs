@@ -1,0 +1,118 @@
+//! One frame of a loaded scene, from settings to a film and its EXR
+//! header: the worker pool, the subsurface pre-pass and the tile loop, as
+//! `murk render` and the Python API both run them. Writing is the
+//! caller's: the CLI writes the EXR, Python hands the film out as arrays
+//! (and writes the same bytes when asked).
+
+use std::sync::atomic::AtomicBool;
+
+use crate::error::{Error, Result};
+use crate::film::Film;
+use crate::output::deep::DeepImage;
+use crate::output::exr::flat::{ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
+use crate::render::{render_cancellable, Prepared, RenderSettings, RenderStats};
+use crate::scene::Scene;
+
+/// How to run a frame besides its `RenderSettings`: plain settings,
+/// mapped 1:1 from `murk render`'s `--threads`, `--prepass` and
+/// `--deep`/`--deep-samples`, and from `murk.render`'s arguments.
+#[derive(Clone, Debug, Default)]
+pub struct FrameOptions {
+    /// Worker threads [all cores].
+    pub threads: Option<usize>,
+    /// A pre-pass written by `murk prepass` to reuse.
+    pub prepass: Option<std::path::PathBuf>,
+    /// Most samples per deep pixel, when a deep image is wanted.
+    pub deep_samples: Option<usize>,
+}
+
+/// A rendered frame.
+pub struct Frame {
+    pub film: Film,
+    pub deep: Option<DeepImage>,
+    pub stats: RenderStats,
+    /// The header of the frame's EXR (`exr_metadata`).
+    pub meta: ExrMetadata,
+    /// The shadow cache the frame used, if any.
+    pub shadow_cache: Option<CacheSummary>,
+}
+
+/// What `--stats` says of a shadow cache.
+#[derive(Clone, Debug)]
+pub struct CacheSummary {
+    /// Lattice points per light.
+    pub points: usize,
+    /// Per region with a lattice: points per cell edge and probed error.
+    pub levels: Vec<(i32, f32)>,
+    pub memory_bytes: usize,
+}
+
+/// A rayon pool of `threads` workers (all cores when None).
+pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    if threads == Some(0) {
+        return Err(Error::setting("threads", "must be at least 1"));
+    }
+    if let Some(n) = threads.filter(|&n| n > crate::limits::MAX_THREADS) {
+        return Err(Error::setting(
+            "threads",
+            format!("{n} is more than {}", crate::limits::MAX_THREADS),
+        ));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::setting("threads", e.to_string()))
+}
+
+/// Render `scene` with `rs`; `progress(done, total)` counts pixels, and
+/// setting `cancel` stops the render (`Error::Cancelled`). The prepared
+/// state (grids, caches) is freed before this returns, so a caller that
+/// then drops the scene holds only the film while it writes.
+pub fn render_frame(
+    scene: &Scene,
+    rs: &RenderSettings,
+    o: &FrameOptions,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<Frame> {
+    let pool = pool(o.threads)?;
+    // The subsurface pre-pass runs on the same pool and seed as the render.
+    let prep = pool.install(|| Prepared::with_prepass(scene, rs.seed, o.prepass.as_deref()))?;
+    let (film, deep, stats) =
+        pool.install(|| render_cancellable(&prep, rs, o.deep_samples, progress, cancel))?;
+    let shadow_cache = prep.shadow_cache().map(|c| CacheSummary {
+        points: c.points,
+        levels: c.levels.iter().flatten().copied().collect(),
+        memory_bytes: c.memory_bytes(),
+    });
+    Ok(Frame {
+        film,
+        deep,
+        stats,
+        meta: exr_metadata(&prep, rs),
+        shadow_cache,
+    })
+}
+
+/// The EXR header of a render: camera matrices (row-major; OpenEXR's
+/// camera space, `Camera::world_to_camera`), spp, seed, version, scene hash
+/// and exposure.
+pub fn exr_metadata(prep: &Prepared, rs: &RenderSettings) -> ExrMetadata {
+    ExrMetadata {
+        world_to_camera: prep.camera.world_to_camera().transpose().to_cols_array_2d(),
+        world_to_ndc: prep.camera.world_to_ndc().transpose().to_cols_array_2d(),
+        spp: rs.spp,
+        seed: rs.seed,
+        murk_version: env!("CARGO_PKG_VERSION").to_string(),
+        scene_hash: prep.hash,
+        extra: vec![
+            (
+                ATTR_EXPOSURE.to_string(),
+                prep.camera.exposure().to_string(),
+            ),
+            (ATTR_SAMPLER.to_string(), prep.sampler.name().to_string()),
+        ],
+        render_seconds: None,
+        owner: None,
+    }
+}
