@@ -91,6 +91,17 @@ def load(
     return scene
 
 
+def _count(name: str, v: Any, low: int) -> Optional[int]:
+    """An optional whole-number argument, checked before it crosses into Rust."""
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise TypeError(f"{name}: expected an int, got {type(v).__name__}")
+    if v < low:
+        raise ValueError(f"{name}: must be at least {low}, got {v}")
+    return v
+
+
 def render(
     scene: Any,
     *,
@@ -111,11 +122,18 @@ def render(
     raises (``MurkError``, the exception, ``KeyboardInterrupt``). The GIL is
     released while the render runs.
     """
-    if not isinstance(scene, Scene):
-        scene = load(scene)
+    spp = _count("spp", spp, 1)
+    seed = _count("seed", seed, 0)
+    threads = _count("threads", threads, 1)
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress: expected a callable, got {type(progress).__name__}")
+    if isinstance(aovs, str):
+        raise TypeError("aovs: expected a list of AOV names, got a str")
     c = None if crop is None else [float(v) for v in crop]
     if c is not None and len(c) != 4:
-        raise MurkError(f"crop: needs 4 numbers X0,X1,Y0,Y1, got {len(c)}")
+        raise ValueError(f"crop: needs 4 numbers X0,X1,Y0,Y1, got {len(c)}")
+    if not isinstance(scene, Scene):
+        scene = load(scene)
     return _murk.render(
         scene,
         spp=spp,

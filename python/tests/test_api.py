@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import murk
-from conftest import FIXTURES, run_cli
+from conftest import FIXTURES, need, run_cli
 
 SMOKE = FIXTURES / "scenes" / "vdb_smoke.toml"
 VDB = FIXTURES / "vdb" / "smoke_blob.vdb"
@@ -197,3 +197,57 @@ def test_a_stage_in_memory_renders_as_its_export(tmp_path, murk_bin, pxr_usd):
     np.testing.assert_array_equal(mem["beauty"], exp["beauty"])
     assert not np.array_equal(mem["beauty"], disk["beauty"]), "the session layer's edit was lost"
     assert float(mem["transmittance"].min()) < 0.99, "the volume is not in view"
+
+
+def test_convert_to_usda_opens_in_usd(tmp_path, pxr_usd):
+    shutil.copy(VDB, tmp_path / "smoke.vdb")
+    out = tmp_path / "smoke.usda"
+    assert murk.convert(tmp_path / "smoke.vdb", out) == [str(out)]
+    stage = pxr_usd.Stage.Open(str(out))
+    assert stage, out
+    vols = [p for p in stage.Traverse() if p.GetTypeName() == "Volume"]
+    assert len(vols) == 1
+    back = murk.render(out, spp=1, crop=(0.4, 0.6, 0.4, 0.6))
+    assert back["beauty"].shape == (back.stats["data_window"][3] - back.stats["data_window"][2],
+                                    back.stats["data_window"][1] - back.stats["data_window"][0], 4)
+
+
+def test_wrong_arguments_are_type_and_value_errors(smoke):
+    with pytest.raises(TypeError, match="spp"):
+        murk.render(smoke, spp="four")
+    with pytest.raises(ValueError, match="spp"):
+        murk.render(smoke, spp=0)
+    with pytest.raises(ValueError, match="threads"):
+        murk.render(smoke, threads=-2)
+    with pytest.raises(ValueError, match="crop"):
+        murk.render(smoke, crop=(0, 1))
+    with pytest.raises(TypeError, match="progress"):
+        murk.render(smoke, progress=3)
+    with pytest.raises(TypeError):
+        murk.render(smoke, samples=4)  # an unknown keyword
+    with pytest.raises(TypeError, match="frame"):
+        murk.load(SMOKE, frame="first")
+    with pytest.raises(murk.MurkError, match="crop"):
+        murk.render(smoke, crop=(0.5, 0.25, 0, 1))
+
+
+def test_a_built_wheel_installs_into_a_clean_venv_and_renders(tmp_path):
+    """.ci/run builds the wheel (maturin build) and names it in MURK_WHEEL."""
+    import glob
+    import subprocess
+    import sys
+
+    wheel = os.environ.get("MURK_WHEEL", "")
+    need("a built wheel (MURK_WHEEL, set by .ci/run)", bool(wheel) and bool(glob.glob(wheel)))
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", glob.glob(wheel)[0]], check=True)
+    code = (
+        "import murk, sys; "
+        f"r = murk.render({str(FIXTURES / 'scenes' / 'emissive_box.toml')!r}, spp=1, crop=(0.25, 0.75, 0.25, 0.75)); "
+        "b = r['beauty']; assert b.shape == (128, 128, 4), b.shape; "
+        "assert float(b[..., :3].mean()) > 0; print(murk.__file__)"
+    )
+    out = subprocess.run([str(py), "-c", code], check=True, capture_output=True, text=True, cwd=tmp_path)
+    assert str(venv) in out.stdout, out.stdout
