@@ -56,6 +56,10 @@ pub const MAX_PREPASS_POINTS: u64 = 1 << 18;
 /// tenth of it. Production stages nest tens of prims deep; 4096 leaves
 /// generated hierarchies room. openusd's own bound (murk's patch) is the same.
 pub const MAX_USD_DEPTH: usize = 4096;
+/// PointInstancer instances a stage may expand to, over all its instancers:
+/// each becomes a region or a placed copy of a mesh (the grids are shared,
+/// the triangles are not).
+pub const MAX_USD_INSTANCES: usize = 1 << 16;
 #[cfg(feature = "usd")]
 const _: () = assert!(MAX_USD_DEPTH == openusd::usda::parser::MAX_NESTING);
 /// Stack of the thread a USD stage is read on (virtual memory: only the

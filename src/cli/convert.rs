@@ -53,6 +53,41 @@ pub struct ConvertArgs {
     /// input's folder; repeatable).
     #[arg(long, value_name = "DIR")]
     pub asset_root: Vec<PathBuf>,
+    /// → .usda: the stage's upAxis, the data's up axis as it is (nothing is
+    /// rotated) [y].
+    #[arg(long, value_enum)]
+    pub up: Option<UpAxisArg>,
+    /// → .usda: the stage's metersPerUnit, the data's unit as it is
+    /// (nothing is scaled) [1].
+    #[arg(long, value_name = "M")]
+    pub meters_per_unit: Option<f64>,
+}
+
+/// `--up`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum UpAxisArg {
+    Y,
+    Z,
+}
+
+impl ConvertArgs {
+    /// The stage units `--up`/`--meters-per-unit` ask for, checked.
+    pub fn stage_units(&self) -> Result<crate::output::usda::StageUnits> {
+        let mut u = crate::output::usda::StageUnits::default();
+        if let Some(UpAxisArg::Z) = self.up {
+            u.up_axis = "Z".into();
+        }
+        if let Some(m) = self.meters_per_unit {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(Error::setting(
+                    "meters-per-unit",
+                    format!("must be a finite number > 0, got {m}"),
+                ));
+            }
+            u.meters_per_unit = m;
+        }
+        Ok(u)
+    }
 }
 
 /// A dense grid with its world extent, x fastest.
@@ -163,11 +198,22 @@ fn convert_into(a: &ConvertArgs, warnings: &mut Vec<String>) -> Result<String> {
             }
         }
     }
+    if o != usda {
+        for (given, flag) in [
+            (a.up.is_some(), "up"),
+            (a.meters_per_unit.is_some(), "meters-per-unit"),
+        ] {
+            if given {
+                return Err(Error::setting(flag, "applies to a conversion to .usda"));
+            }
+        }
+    }
+    let units = a.stage_units()?;
     match (&i, &o) {
-        (FileKind::Vdb, FileKind::Usd(UsdFormat::Usda)) => super::convert_usda::vdb_to_usda(&a.input, &a.output, a.frames.as_deref()),
+        (FileKind::Vdb, FileKind::Usd(UsdFormat::Usda)) => super::convert_usda::vdb_to_usda(&a.input, &a.output, a.frames.as_deref(), &units),
         (FileKind::Toml, FileKind::Usd(UsdFormat::Usda)) => {
             let root = super::asset_root(&a.input, &a.asset_root)?;
-            super::convert_usda::scene_to_usda(&a.input, &a.output, &root)
+            super::convert_usda::scene_to_usda(&a.input, &a.output, &root, &units)
         }
         (FileKind::Vdb, FileKind::Raw) => {
             for (given, flag) in [

@@ -45,7 +45,12 @@ fn vdb_frame(path: &Path, time: f64, dir: &Path) -> Result<(Vec<GridField>, VdbF
 }
 
 /// `murk convert smoke.vdb smoke.usda` and `'smoke.####.vdb' --frames A-B`.
-pub fn vdb_to_usda(input: &Path, output: &Path, frames: Option<&str>) -> Result<String> {
+pub fn vdb_to_usda(
+    input: &Path,
+    output: &Path,
+    frames: Option<&str>,
+    units: &usda::StageUnits,
+) -> Result<String> {
     let dir = out_dir(output)?;
     let stem = output
         .file_stem()
@@ -130,7 +135,7 @@ pub fn vdb_to_usda(input: &Path, output: &Path, frames: Option<&str>) -> Result<
             (fields.expect("at least one frame").1, list)
         }
     };
-    let text = usda::volume_layer(stem, &fields, &list, frames.is_some());
+    let text = usda::volume_layer(stem, &fields, &list, frames.is_some(), units);
     crate::fs::write_atomic(output, text.as_bytes())?;
     Ok(format!(
         "wrote {} (Volume {:?}, {} field(s), {} frame(s))",
@@ -146,6 +151,7 @@ pub fn scene_to_usda(
     input: &Path,
     output: &Path,
     root: &crate::import::assets::AssetRoot,
+    units: &usda::StageUnits,
 ) -> Result<String> {
     let dir = out_dir(output)?;
     let text = crate::fs::read_text(input)?;
@@ -174,7 +180,7 @@ pub fn scene_to_usda(
             })
             .collect())
     };
-    let layer = usda::scene::scene_layer(&scene, &file, &base, &dir, &list)
+    let layer = usda::scene::scene_layer(&scene, &file, &base, &dir, &list, units)
         .map_err(|e| e.in_file(input))?;
     crate::fs::write_atomic(output, layer.as_bytes())?;
     Ok(format!(

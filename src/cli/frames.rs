@@ -174,6 +174,7 @@ fn load(a: &RenderArgs, frame: Option<f64>) -> Result<crate::scene::Scene> {
     let camera_only = super::usd::UsdArgs {
         frame: None,
         camera: a.usd.camera.clone(),
+        ..Default::default()
     };
     camera_only.only_for_usd(&a.scene)?;
     if FileKind::of(&a.scene) == FileKind::Toml {

@@ -18,6 +18,9 @@ pub struct UsdArgs {
     /// USD: path of the Camera prim to render through [RenderSettings' camera, else the first].
     #[arg(long)]
     pub camera: Option<String>,
+    /// The direct render's --width/--height, which a stage takes too.
+    #[arg(skip)]
+    pub size: [Option<u32>; 2],
 }
 
 impl UsdArgs {
@@ -52,6 +55,8 @@ impl UsdArgs {
             camera: self.camera.clone(),
             assets: None,
             fire: None,
+            width: self.size[0],
+            height: self.size[1],
         }
     }
 }
@@ -68,8 +73,10 @@ pub fn load_render_input(
         usd.only_for_usd(path)?;
         return super::render_input::load_render_input(path, direct, root);
     }
-    // --fire alone applies to a stage: every blackbody Volume's units.
-    if let Some(f) = direct.given().into_iter().find(|f| *f != "--fire") {
+    // --fire applies to a stage (every blackbody Volume's units), and
+    // --width/--height (over RenderSettings' resolution).
+    let staged = ["--fire", "--width", "--height"];
+    if let Some(f) = direct.given().into_iter().find(|f| !staged.contains(f)) {
         return Err(Error::setting(
             f.trim_start_matches('-'),
             format!(
@@ -78,7 +85,9 @@ pub fn load_render_input(
             ),
         ));
     }
-    load_stage(path, usd, direct.fire.clone(), root)
+    let mut usd = usd.clone();
+    usd.size = [direct.width, direct.height];
+    load_stage(path, &usd, direct.fire.clone(), root)
 }
 
 #[cfg(feature = "usd")]

@@ -30,6 +30,25 @@ pub struct Header {
     pub doc: String,
 }
 
+/// The stage's `upAxis` and `metersPerUnit` (`murk convert --up
+/// --meters-per-unit`): labels of the data as it is, nothing is moved.
+#[derive(Clone, Debug)]
+pub struct StageUnits {
+    /// "Y" or "Z".
+    pub up_axis: String,
+    pub meters_per_unit: f64,
+}
+
+impl Default for StageUnits {
+    /// murk's own space: Y up, metres.
+    fn default() -> StageUnits {
+        StageUnits {
+            up_axis: "Y".into(),
+            meters_per_unit: 1.0,
+        }
+    }
+}
+
 /// A text layer being written, indentation tracked.
 pub struct Usda {
     out: String,
@@ -268,6 +287,7 @@ pub fn volume_layer(
     fields: &[GridField],
     frames: &[VdbFrame],
     sequence: bool,
+    units: &StageUnits,
 ) -> String {
     let name = identifier(name);
     let (start, end) = (frames[0].time, frames[frames.len() - 1].time);
@@ -275,8 +295,8 @@ pub fn volume_layer(
         default_prim: name.clone(),
         start,
         end,
-        up_axis: "Y".into(),
-        meters_per_unit: 1.0,
+        up_axis: units.up_axis.clone(),
+        meters_per_unit: units.meters_per_unit,
         render_settings: None,
         doc: "written by murk convert".into(),
     });
@@ -388,8 +408,9 @@ mod tests {
                 extent: b,
             },
         ];
-        let a = volume_layer("smoke", &fields, &frames, true);
-        assert_eq!(a, volume_layer("smoke", &fields, &frames, true));
+        let u = StageUnits::default();
+        let a = volume_layer("smoke", &fields, &frames, true, &u);
+        assert_eq!(a, volume_layer("smoke", &fields, &frames, true, &u));
         assert!(
             a.contains("asset filePath.timeSamples = {\n            1: @./s.1.vdb@,"),
             "{a}"

@@ -112,6 +112,10 @@ mod usd_frames;
 #[cfg(feature = "usd")]
 mod usd_read;
 #[cfg(feature = "usd")]
+mod usd_stage;
+#[cfg(feature = "usd")]
+mod usd_stage_cli;
+#[cfg(feature = "usd")]
 mod usd_write;
 mod vdb_fuzz;
 mod vdb_import;
@@ -182,6 +186,10 @@ fn main() {
         usd_frames::tests,
         #[cfg(feature = "usd")]
         usd_read::tests,
+        #[cfg(feature = "usd")]
+        usd_stage::tests,
+        #[cfg(feature = "usd")]
+        usd_stage_cli::tests,
         #[cfg(feature = "usd")]
         usd_write::tests,
         vdb_fuzz::tests,

@@ -98,8 +98,10 @@ fn vdb_converts_to_a_volume_usd_core_reads() {
         "{} vs {bbox}",
         v["attributes"]["/smoke.extent"]
     );
-    // murk reads it back: the direct render's defaults, framed, so it
-    // renders as the VDB itself does, bit for bit.
+    // murk reads it back, framed as the VDB's direct render is: the same
+    // extinction (transmittance bit for bit), but as a Volume without murk:*
+    // attributes it is murk's default USD volume (white, albedo 1), not the
+    // direct render's absorbing one.
     let render = |input: &Path, o: &Path| {
         let (code, _, err) = murk(&[
             "render",
@@ -116,10 +118,18 @@ fn vdb_converts_to_a_volume_usd_core_reads() {
     let (a, b) = (dir.path().join("usda.exr"), dir.path().join("vdb.exr"));
     render(&out, &a);
     render(&vdb, &b);
-    support::assert_same_channels(&a, &b);
-    let img = murk::output::exr_read::read_exr(&a).unwrap();
-    let tr = img.channel("transmittance.G").unwrap();
+    let (ia, ib) = (
+        murk::output::exr_read::read_exr(&a).unwrap(),
+        murk::output::exr_read::read_exr(&b).unwrap(),
+    );
+    let tr = ia.channel("transmittance.G").unwrap();
+    assert!(
+        tr == ib.channel("transmittance.G").unwrap(),
+        "same extinction"
+    );
     assert!(tr.iter().any(|t| *t < 0.5), "the smoke is in view");
+    let r = ia.channel("R").unwrap();
+    assert!(r.iter().any(|v| *v > 0.1), "the opacity preview shows it");
 }
 
 fn vdb_sequences_convert_to_time_samples() {

@@ -37,6 +37,18 @@ fn emission_text(e: Option<&EmissionSettings>) -> String {
     s
 }
 
+/// A world matrix as `transform.matrix` writes it: 16 numbers, row-major.
+fn matrix_text(m: &[f64; 16]) -> String {
+    let rows: Vec<String> = m
+        .chunks(4)
+        .map(|r| {
+            let r: Vec<String> = r.iter().map(|x| format!("{x}")).collect();
+            r.join(" ")
+        })
+        .collect();
+    format!("[{}]", rows.join(", "))
+}
+
 /// The text `murk info` prints for a stage.
 pub fn info_text(i: &StageInfo) -> String {
     use std::fmt::Write;
@@ -54,6 +66,7 @@ pub fn info_text(i: &StageInfo) -> String {
     );
     for v in &i.volumes {
         let _ = writeln!(s, "volume {} ({})", v.path, v.murk.kind);
+        let _ = writeln!(s, "  world {}", matrix_text(&v.world));
         for f in &v.fields {
             let file = f.file.as_ref().map_or("-".into(), |a| {
                 format!("@{}@ -> {}", a.authored, a.resolved)
@@ -77,6 +90,13 @@ pub fn info_text(i: &StageInfo) -> String {
             m.density_scale
         );
         let _ = writeln!(s, "  emission {}", emission_text(m.emission.as_ref()));
+        if let Some(l) = &v.material {
+            let _ = writeln!(
+                s,
+                "  material {} (shader {} {})",
+                l.material, l.shader, l.id
+            );
+        }
     }
     for m in &i.meshes {
         let _ = writeln!(

@@ -6,8 +6,8 @@
 //! used with their interpolation: vertex/varying per point, faceVarying and
 //! uniform split the points per face corner. Without normals murk computes
 //! area-weighted ones. Subdivision schemes are not applied (the control cage
-//! renders). The material is the closest `material:binding:full` or
-//! `material:binding` up the namespace; its UsdPreviewSurface `diffuseColor`
+//! renders). The material is the bound one (`binding.rs`: full purpose,
+//! then all-purpose, then preview; collection bindings); its UsdPreviewSurface `diffuseColor`
 //! (fallback 0.18) makes a diffuse surface, `murk:subsurface:*` on the
 //! Material a translucent one (an unauthored `scale` is the stage unit in
 //! mm, 1000·metersPerUnit).
@@ -42,6 +42,12 @@ pub struct MeshPrim {
 }
 
 pub fn read(r: &mut Reader, prim: &str) -> Result<MeshPrim> {
+    let world = r.world(prim)?;
+    read_at(r, prim, world)
+}
+
+/// The mesh of `prim` placed by `world` (a PointInstancer's instance).
+pub fn read_at(r: &mut Reader, prim: &str, world: DMat4) -> Result<MeshPrim> {
     let at = |n: &str| format!("{prim}.{n}");
     let points = r
         .vec3s(prim, "points")?
@@ -154,7 +160,6 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<MeshPrim> {
         }
         corner += c;
     }
-    let world = r.world(prim)?;
     let (material, material_name, diffuse) = material(r, prim)?;
     let mut mesh = TriangleMesh {
         name: prim.to_string(),
@@ -249,7 +254,7 @@ fn place(mut mesh: TriangleMesh, normals: Option<Vec<[f32; 3]>>, world: &DMat4) 
 /// The bound material: (IR material, Material prim path, diffuse colour).
 fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Option<[f32; 3]>)> {
     let grey = [0.18f32; 3];
-    let Some(mat) = binding(r, prim)? else {
+    let Some(mat) = super::binding::bound_material(r, prim)? else {
         // Hydra's fallback surface shows displayColor.
         let dc = r
             .vec3s(prim, "primvars:displayColor")?
@@ -311,20 +316,4 @@ fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Opt
         ));
     }
     Ok((Material::Diffuse { color: c }, Some(mat), Some(c)))
-}
-
-/// The closest binding up the namespace (full purpose first).
-fn binding(r: &Reader, prim: &str) -> Result<Option<String>> {
-    let mut p = prim.to_string();
-    loop {
-        for rel in ["material:binding:full", "material:binding"] {
-            if let Some(t) = r.targets(&p, rel)?.into_iter().next() {
-                return Ok(Some(t));
-            }
-        }
-        match p.rfind('/') {
-            Some(0) | None => return Ok(None),
-            Some(i) => p.truncate(i),
-        }
-    }
 }

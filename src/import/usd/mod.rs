@@ -1,49 +1,58 @@
 //! USD stages (.usda, .usdc, .usdz) → scene IR, read with the pure-Rust
 //! `openusd` 0.6 crate (feature `usd`). docs/user/usd.md maps every schema
 //! and attribute; in short:
-//! - UsdVolVolume → one region (`volume.rs`), UsdGeomMesh → triangles with a
-//!   UsdPreviewSurface or `murk:subsurface:*` material (`mesh.rs`),
-//!   UsdGeomCamera → the camera (`camera.rs`), SphereLight / DistantLight →
-//!   point, spot and distant lights (`light.rs`), RenderSettings →
-//!   resolution, camera and `murk:*` film and integrator settings;
+//! - UsdVolVolume → one region (`volume.rs` reads it, `region.rs` builds
+//!   it), shaded by its bound volume material (`binding.rs`,
+//!   `volume_shader.rs`), UsdGeomMesh → triangles with a UsdPreviewSurface
+//!   or `murk:subsurface:*` material (`mesh.rs`), UsdGeomPointInstancer →
+//!   instances of its prototypes (`instancer.rs`), UsdGeomCamera → the
+//!   camera (`camera.rs`), SphereLight / DistantLight → point, spot and
+//!   distant lights (`light.rs`), RenderSettings → resolution, camera and
+//!   `murk:*` film and integrator settings (`render_settings.rs`);
+//! - visibility, purpose, active and instanceable prims as Hydra shows them
+//!   (`imageable.rs`); the scene IR is assembled in `scene.rs`;
 //! - other prims murk cannot render are skipped with one warning line each;
 //! - murk renders in stage space (so the EXR's worldToCamera matches the
 //!   stage); `upAxis` orients the camera that frames a stage without one,
 //!   `metersPerUnit` sets the default subsurface `scale` (mm⁻¹ → stage units).
 //!
-//! openusd 0.6's gaps, handled here: a text layer with asset-valued time
-//! samples does not parse (a clear error suggests .usdc); resolved paths of
+//! openusd 0.6's gaps, handled here: resolved paths of
 //! time-sampled assets come back empty (resolved against the authoring
 //! layer in `read.rs`); only local-to-parent matrices exist (world
 //! transforms are composed in `read.rs`); a panic inside it is caught.
 
+mod binding;
 mod camera;
 mod dome;
+mod imageable;
 mod info;
+mod instancer;
 mod light;
 mod mesh;
 mod names;
 mod read;
 mod region;
+mod render_settings;
 mod rooted;
+mod scene;
 mod volume;
+mod volume_shader;
 
 use std::cell::Cell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
-use glam::Vec3A;
 use openusd::usd;
 use serde::Serialize;
 
 pub use camera::{camera_settings, CameraPrim, UsdLens};
 pub use light::{distant_factor, light_frame, LightPrim};
 pub use mesh::MeshPrim;
+pub use render_settings::RenderSettingsPrim;
 pub use volume::{FieldPrim, VolumePrim};
+pub use volume_shader::VolumeLook;
 
 use crate::error::{Error, Result};
-use crate::math::Bounds3;
-use crate::sampler::SamplerKind;
 use crate::scene::*;
 pub use info::info_text;
 use read::Reader;
@@ -68,30 +77,13 @@ pub struct UsdOptions {
     /// Every blackbody Volume's fire preset (`--fire`), over its
     /// `murk:emission:fire`.
     pub fire: Option<String>,
+    /// `--width`, `--height`: the film size over RenderSettings' resolution
+    /// (one side alone keeps its aspect); the camera's aperture is fitted
+    /// to it by the aspect ratio conform policy as to any size.
+    pub width: Option<u32>,
+    pub height: Option<u32>,
 }
 
-/// A RenderSettings prim's resolution, camera and murk:* settings.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct RenderSettingsPrim {
-    pub path: String,
-    pub resolution: Option<[u32; 2]>,
-    pub camera: Option<String>,
-    pub aspect_ratio_conform_policy: String,
-    pub spp: Option<u32>,
-    pub seed: Option<u64>,
-    pub integrator: Option<String>,
-    pub step: Option<f32>,
-    pub shadow_step: Option<f32>,
-    pub max_error: Option<f32>,
-    pub min_sample_distance: Option<f32>,
-    pub background: Option<[f32; 3]>,
-    pub max_depth: Option<u32>,
-    pub subsurface: Option<String>,
-    pub sampler: Option<String>,
-    pub shadow_cache: Option<bool>,
-}
-
-/// Everything murk reads from a stage, as `murk info` prints it.
 #[derive(Clone, Debug, Serialize)]
 pub struct StageInfo {
     pub file: String,
@@ -162,6 +154,27 @@ fn open_error(layer: &Path, message: &str) -> Error {
     Error::invalid(layer, "usd", message.to_string())
 }
 
+/// The stage's start and end time codes: `startTimeCode`/`endTimeCode`,
+/// else the older `startFrame`/`endFrame` (as UsdStage reads them), else 0.
+fn time_codes(stage: &usd::Stage) -> (f64, f64) {
+    let meta = |k: &str| {
+        stage
+            .stage_metadata(k)
+            .ok()
+            .flatten()
+            .as_ref()
+            .and_then(read::scalar)
+    };
+    let start = meta("startTimeCode").or_else(|| meta("startFrame"));
+    let end = meta("endTimeCode").or_else(|| meta("endFrame"));
+    match (start, end) {
+        (Some(s), Some(e)) => (s, e),
+        (Some(s), None) => (s, s),
+        (None, Some(e)) => (e, e),
+        (None, None) => (stage.start_time_code(), stage.end_time_code()),
+    }
+}
+
 /// Open `path` and read every prim murk maps, at the options' time.
 pub fn read_stage(path: &Path, opts: &UsdOptions) -> Result<(Reader, StageInfo)> {
     crate::fs::regular_file(path)?;
@@ -175,7 +188,8 @@ pub fn read_stage(path: &Path, opts: &UsdOptions) -> Result<(Reader, StageInfo)>
     let stage = guard(path, || usd::Stage::builder().resolver(resolver).open(&s))?
         .map_err(|e| open_error(path, &format!("{e:#}")))?;
     guard(path, || names::check_prim_names(&stage))??;
-    let time = opts.frame.unwrap_or_else(|| stage.start_time_code());
+    let (start, _) = time_codes(&stage);
+    let time = opts.frame.unwrap_or(start);
     if !time.is_finite() {
         return Err(Error::setting(
             "frame",
@@ -214,8 +228,8 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
         layers: r.stage.layer_identifiers(),
         up_axis,
         meters_per_unit,
-        start_time_code: r.stage.start_time_code(),
-        end_time_code: r.stage.end_time_code(),
+        start_time_code: time_codes(&r.stage).0,
+        end_time_code: time_codes(&r.stage).1,
         time: r.time,
         default_prim: r.stage.default_prim().map(|t| t.as_str().to_string()),
         volumes: Vec::new(),
@@ -230,21 +244,21 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
         Some(openusd::sdf::Value::String(s)) => Some(s),
         _ => None,
     };
-    let mut hidden: Vec<String> = Vec::new();
+    let mut shown = imageable::Imageable::default();
     let mut subdivided = Vec::new();
-    for p in prims {
-        if hidden
-            .iter()
-            .any(|h| p.starts_with(h.as_str()) && p[h.len()..].starts_with('/'))
-        {
-            continue;
+    // Prototypes render only through their instancers.
+    let mut prototypes: Vec<String> = Vec::new();
+    for p in &prims {
+        if r.type_name(p)? == "PointInstancer" {
+            prototypes.extend(r.targets(p, "prototypes")?);
         }
-        let vis = r.token(&p, "visibility")?;
-        let purpose = r.token(&p, "purpose")?;
-        if vis.as_deref() == Some("invisible")
-            || matches!(purpose.as_deref(), Some("guide" | "proxy"))
-        {
-            hidden.push(p);
+    }
+    let under = |p: &str, root: &str| {
+        p == root || (p.starts_with(root) && p[root.len()..].starts_with('/'))
+    };
+    let mut instances = 0usize;
+    for p in prims.clone() {
+        if prototypes.iter().any(|root| under(&p, root)) || !shown.renders(r, &p)? {
             continue;
         }
         let t = r.type_name(&p)?;
@@ -265,6 +279,11 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
                 }
                 info.meshes.push(m);
             }
+            "PointInstancer" => {
+                let inst = instancer::read(r, &p, instances)?;
+                instances += inst.instances.len();
+                instance(r, &inst, &prims, &mut info)?;
+            }
             "Camera" => info.cameras.push(camera::read(r, &p)?),
             t if light::supported(t) => info.lights.push(light::read(r, &p, t)?),
             t if dome::is_dome(t) => info.lights.push(dome::read(r, &p, t, &info.up_axis)?),
@@ -277,7 +296,7 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
                     .as_ref()
                     .map_or(info.render_settings.is_none(), |s| *s == p);
                 if take {
-                    info.render_settings = Some(render_settings(r, &p)?);
+                    info.render_settings = Some(render_settings::render_settings(r, &p)?);
                 }
             }
             "" | "Xform" | "Scope" | "Material" | "Shader" | "NodeGraph" | "GeomSubset"
@@ -306,6 +325,65 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
         .map(|(n, _)| n.to_string())
         .collect();
     Ok(info)
+}
+
+/// The Volumes and Meshes of an instancer's prototypes, once per visible
+/// instance (each Volume read once, its copies sharing the fields; `prims`
+/// is the stage's traversal, parents first).
+fn instance(
+    r: &mut Reader,
+    inst: &instancer::Instancer,
+    prims: &[String],
+    info: &mut StageInfo,
+) -> Result<()> {
+    let under = |p: &str, root: &str| {
+        p == root || (p.starts_with(root) && p[root.len()..].starts_with('/'))
+    };
+    let mut parts: Vec<Vec<(String, String, glam::DMat4)>> = Vec::new();
+    for root in &inst.prototypes {
+        let mut shown = imageable::Imageable::default();
+        let mut part = Vec::new();
+        for p in prims.iter().filter(|p| under(p, root)) {
+            if !shown.renders(r, p)? {
+                continue;
+            }
+            let t = r.type_name(p)?;
+            match t.as_str() {
+                "Volume" | "Mesh" => {
+                    let m = instancer::in_prototype(r, root, p)?;
+                    part.push((p.clone(), t, m));
+                }
+                "PointInstancer" => r.warn(p, "nested PointInstancers are not read; skipped"),
+                _ => {}
+            }
+        }
+        parts.push(part);
+    }
+    let mut read: std::collections::HashMap<String, VolumePrim> = Default::default();
+    for &(i, k, m) in &inst.instances {
+        for (p, t, local) in &parts[k] {
+            let world = m * *local;
+            let root = &inst.prototypes[k];
+            let tail = &p[root.rfind('/').map_or(0, |j| j)..];
+            let name = format!("{}/instance_{i}{tail}", inst.path);
+            if t == "Mesh" {
+                let mut mp = mesh::read_at(r, p, world)?;
+                mp.path = name.clone();
+                mp.mesh.name = name;
+                info.meshes.push(mp);
+                continue;
+            }
+            if !read.contains_key(p) {
+                let v = volume::read(r, p)?;
+                read.insert(p.clone(), v);
+            }
+            let mut v = read[p].clone();
+            v.path = name;
+            v.set_world(world);
+            info.volumes.push(v);
+        }
+    }
+    Ok(())
 }
 
 /// A layer that did not load, or an arc that did not compose: one line
@@ -355,47 +433,6 @@ fn composition_errors(r: &Reader) -> Result<()> {
     })
 }
 
-fn render_settings(r: &Reader, p: &str) -> Result<RenderSettingsPrim> {
-    let resolution = match r.value(p, "resolution")? {
-        None => None,
-        Some(openusd::sdf::Value::Vec2i(v)) if v.x > 0 && v.y > 0 => Some([v.x as u32, v.y as u32]),
-        Some(_) => {
-            return Err(r.err(
-                &format!("{p}.resolution"),
-                "must be an int2 of positive sizes",
-            ))
-        }
-    };
-    let count = |name: &str| -> Result<Option<u64>> {
-        match r.int(p, name)? {
-            Some(v) if v < 0 => {
-                Err(r.err(&format!("{p}.{name}"), format!("must be >= 0, got {v}")))
-            }
-            v => Ok(v.map(|v| v as u64)),
-        }
-    };
-    Ok(RenderSettingsPrim {
-        path: p.to_string(),
-        resolution,
-        camera: r.targets(p, "camera")?.into_iter().next(),
-        aspect_ratio_conform_policy: r
-            .token(p, "aspectRatioConformPolicy")?
-            .unwrap_or_else(|| "expandAperture".into()),
-        spp: count("murk:spp")?.map(|v| v.min(u32::MAX as u64) as u32),
-        seed: count("murk:seed")?,
-        integrator: r.token(p, "murk:integrator")?,
-        step: r.f32(p, "murk:step")?,
-        shadow_step: r.f32(p, "murk:shadow_step")?,
-        max_error: r.f32(p, "murk:max_error")?,
-        min_sample_distance: r.f32(p, "murk:min_sample_distance")?,
-        background: r.rgb(p, "murk:background")?,
-        max_depth: count("murk:max_depth")?.map(|v| v.min(u32::MAX as u64) as u32),
-        subsurface: r.token(p, "murk:subsurface")?,
-        sampler: r.token(p, "murk:sampler")?,
-        shadow_cache: r.bool(p, "murk:shadow_cache")?,
-    })
-}
-
 /// `murk info` of a stage (no grid is read).
 pub fn stage_info(path: &Path, opts: &UsdOptions) -> Result<StageInfo> {
     on_usd_stack(path, || read_stage(path, opts).map(|(_, i)| i))
@@ -421,219 +458,6 @@ fn on_usd_stack<T: Send>(path: &Path, f: impl FnOnce() -> Result<T> + Send) -> R
 pub fn load_stage(path: &Path, opts: &UsdOptions) -> Result<Scene> {
     on_usd_stack(path, || {
         let (r, info) = read_stage(path, opts)?;
-        guard(path, || to_scene(&r, &info, opts))?
+        guard(path, || scene::to_scene(&r, &info, opts))?
     })
-}
-
-fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
-    let root = r.root.as_path();
-    let rs = info.render_settings.clone().unwrap_or_default();
-    let cam = pick_camera(r, info, opts, &rs)?;
-    let (width, height) = match (rs.resolution, cam) {
-        (Some([w, h]), _) => (w, h),
-        // The camera's film back at 512 pixels along its longer side.
-        (None, Some(c)) => {
-            let (h, v) = (c.lens.horizontal_aperture, c.lens.vertical_aperture);
-            let k = 512.0 / h.max(v);
-            (
-                ((h * k).round() as u32).max(1),
-                ((v * k).round() as u32).max(1),
-            )
-        }
-        (None, None) => (512, 512),
-    };
-    let mut hash = fnv1a(FNV_OFFSET, b"murk usd stage");
-    hash = fnv1a(hash, format!("{:?} {:?}", r.time, opts.camera).as_bytes());
-    for id in &info.layers {
-        hash = fnv1a(hash, &r.layer_bytes(id)?);
-    }
-    let mut lights: Vec<LightSettings> = Vec::new();
-    let mut light_names = Vec::new();
-    for l in &info.lights {
-        // A UsdLux light keeps its prim name (light groups), or the name
-        // and group murk convert wrote as murk:light:name / murk:light:group.
-        let prim = l.path.rsplit('/').next().filter(|n| !n.is_empty());
-        let name = r.token(&l.path, "murk:light:name")?;
-        light_names.push(crate::scene::LightName {
-            name: name.or(prim.map(str::to_string)),
-            group: r.token(&l.path, "murk:light:group")?,
-        });
-        let mut l = l.clone();
-        dome::load_map(&mut l, &mut hash)?;
-        crate::light::validate(&l.light, &l.path).map_err(|e| r.err(&l.path, e.to_string()))?;
-        lights.push(l.light);
-    }
-    // The direct render's opacity preview (Le = σa) when nothing lights or
-    // emits; grid emission glows at Le = 1 unless murk:le says otherwise,
-    // and a blackbody takes its colour from the temperature (Le 0).
-    let emits = |v: &VolumePrim| v.murk.le.is_some() || v.murk.emission.is_some();
-    let preview = lights.is_empty() && !info.volumes.iter().any(emits);
-    let mut volumes = Vec::new();
-    let mut notices = crate::scene::Notices {
-        warnings: info.warnings.clone(),
-        notes: Vec::new(),
-    };
-    for v in &info.volumes {
-        let le = v
-            .murk
-            .le
-            .unwrap_or(match v.murk.emission.as_ref().map(|e| e.kind) {
-                Some(EmissionKind::Grid) => [1.0; 3],
-                Some(EmissionKind::Blackbody) => [0.0; 3],
-                None if preview => v.murk.sigma_a,
-                None => [0.0; 3],
-            });
-        let fire = opts.fire.as_deref();
-        volumes.push(region::region(r, v, le, &mut hash, fire, &mut notices)?);
-    }
-    let meshes: Vec<TriangleMesh> = info.meshes.iter().map(|m| m.mesh.clone()).collect();
-    let mut bounds: Option<Bounds3> = volumes
-        .iter()
-        .map(|v| v.world_bounds())
-        .reduce(|a, b| a.union(&b));
-    for p in meshes.iter().flat_map(|m| m.positions.iter()) {
-        let p = Vec3A::from(*p);
-        bounds = Some(bounds.map_or(Bounds3::new(p, p), |b| b.union_point(p)));
-    }
-    let camera = match cam {
-        Some(c) => {
-            let s = camera_settings(
-                &c.world_m,
-                &c.lens,
-                width,
-                height,
-                &rs.aspect_ratio_conform_policy,
-            )
-            .map_err(|m| r.err(&c.path, m))?;
-            match &c.hint {
-                Some(h) => camera::with_hint(s, h, width as f32 / height as f32),
-                None => s,
-            }
-        }
-        None => {
-            let b = bounds.ok_or_else(|| {
-                Error::invalid(root, "stage", "nothing to render: no Volume or Mesh prim")
-            })?;
-            frame_stage(&b, &info.up_axis)
-        }
-    };
-    let scattering = volumes.iter().any(|v| v.sigma_s.max_element() > 0.0);
-    let kind = match rs.integrator.as_deref() {
-        None if scattering => IntegratorKind::Single,
-        None | Some("emission") => IntegratorKind::Emission,
-        Some("single") => IntegratorKind::Single,
-        Some("volpath") => IntegratorKind::Volpath,
-        Some(k) => {
-            return Err(r.err(
-                &format!("{}.murk:integrator", rs.path),
-                format!("{k:?}: want \"emission\", \"single\" or \"volpath\""),
-            ))
-        }
-    };
-    let subsurface = match rs.subsurface.as_deref() {
-        None | Some("dipole") => SubsurfaceMode::Dipole,
-        Some("mcrt") => SubsurfaceMode::Mcrt,
-        Some(k) => {
-            return Err(r.err(
-                &format!("{}.murk:subsurface", rs.path),
-                format!("{k:?}: want \"dipole\" or \"mcrt\""),
-            ))
-        }
-    };
-    let sampler = match rs.sampler.as_deref() {
-        None | Some("stratified") => SamplerKind::Stratified,
-        Some("independent") => SamplerKind::Independent,
-        Some(k) => {
-            return Err(r.err(
-                &format!("{}.murk:sampler", rs.path),
-                format!("{k:?}: want \"stratified\" or \"independent\""),
-            ))
-        }
-    };
-    let voxel = volumes
-        .iter()
-        .filter_map(region::voxel_size)
-        .fold(f32::INFINITY, f32::min);
-    let defaults = IntegratorSettings::default();
-    let integrator = IntegratorSettings {
-        kind,
-        // The direct render's step: one voxel of the finest grid.
-        step: rs.step.unwrap_or(if voxel.is_finite() {
-            voxel
-        } else {
-            defaults.step
-        }),
-        shadow_step: rs.shadow_step,
-        max_error: rs.max_error.unwrap_or(defaults.max_error),
-        min_sample_distance: rs.min_sample_distance,
-        max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
-        subsurface,
-        shadow_cache: rs.shadow_cache.unwrap_or(defaults.shadow_cache),
-    };
-    let scene = Scene {
-        camera,
-        film: FilmSettings {
-            spp: rs.spp.unwrap_or(16),
-            seed: rs.seed.unwrap_or(0),
-            sampler,
-            ..FilmSettings::new(width, height)
-        },
-        integrator,
-        background: BackgroundSettings {
-            radiance: rs.background.unwrap_or([0.0; 3]),
-        },
-        volumes,
-        lights,
-        light_names,
-        meshes,
-        levelsets: Vec::new(),
-        hash,
-        warnings: notices.warnings,
-        notes: notices.notes,
-    };
-    scene.validate().map_err(|e| e.in_file(root))?;
-    Ok(scene)
-}
-
-fn pick_camera<'a>(
-    r: &Reader,
-    info: &'a StageInfo,
-    opts: &UsdOptions,
-    rs: &RenderSettingsPrim,
-) -> Result<Option<&'a CameraPrim>> {
-    let find = |p: &str| info.cameras.iter().find(|c| c.path == p);
-    if let Some(p) = &opts.camera {
-        let names: Vec<&str> = info.cameras.iter().map(|c| c.path.as_str()).collect();
-        return find(p).map(Some).ok_or_else(|| {
-            Error::invalid(
-                &r.root,
-                "--camera",
-                format!(
-                    "no Camera prim at {p} (the stage's cameras: {})",
-                    names.join(", ")
-                ),
-            )
-        });
-    }
-    if let Some(p) = &rs.camera {
-        return find(p).map(Some).ok_or_else(|| {
-            r.err(
-                &format!("{}.camera", rs.path),
-                format!("{p} is not a Camera"),
-            )
-        });
-    }
-    Ok(info.cameras.first())
-}
-
-/// The camera of a stage without one: usdview's front view (looking down
-/// −Z with +Y up; along +Y with +Z up on a Z-up stage), holding the bounding
-/// sphere as the direct render's framing does.
-fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
-    let (dir, up) = if up_axis == "Z" {
-        (Vec3A::Y, Vec3A::Z)
-    } else {
-        (Vec3A::NEG_Z, Vec3A::Y)
-    };
-    crate::camera::framing::frame_sphere(b, dir, up, crate::camera::framing::FRAMING_FOV)
 }

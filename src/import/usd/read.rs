@@ -310,15 +310,7 @@ impl Reader {
         if p == sdf::Path::abs_root() {
             return Ok(DMat4::IDENTITY);
         }
-        let x = AnyXformable(self.stage.prim(p.clone()));
-        let local = x
-            .local_to_parent_transform(usd::TimeCode::new(self.time))
-            .map_err(|e| self.err(prim, format!("xformOpOrder: {e:#}")))?;
-        // USD's row-major, row-vector matrix read as columns is glam's.
-        let local = DMat4::from_cols_array(&local.0);
-        let resets = x
-            .resets_xform_stack()
-            .map_err(|e| self.err(prim, format!("xformOpOrder: {e:#}")))?;
+        let (local, resets) = self.local(prim)?;
         let m = match p.parent() {
             Some(parent) if !resets => {
                 let up = self.world(parent.as_str())?;
@@ -332,6 +324,20 @@ impl Reader {
         }
         self.worlds.insert(prim.to_string(), m);
         Ok(m)
+    }
+
+    /// Prim → parent at the render time (column-vector), and whether the
+    /// prim resets the transform stack (`!resetXformStack!`).
+    pub fn local(&self, prim: &str) -> Result<(DMat4, bool)> {
+        let x = AnyXformable(self.stage.prim(path(prim)));
+        let local = x
+            .local_to_parent_transform(usd::TimeCode::new(self.time))
+            .map_err(|e| self.err(prim, format!("xformOpOrder: {e:#}")))?;
+        let resets = x
+            .resets_xform_stack()
+            .map_err(|e| self.err(prim, format!("xformOpOrder: {e:#}")))?;
+        // USD's row-major, row-vector matrix read as columns is glam's.
+        Ok((DMat4::from_cols_array(&local.0), resets))
     }
 
     /// An asset-valued attribute at the render time, resolved: openusd's own

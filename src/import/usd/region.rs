@@ -3,10 +3,10 @@
 //! bound by name, and the entry put through the scene file's own checks and
 //! assembly, so the same values make the same region.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
-use glam::{DMat4, Vec3A};
+use glam::Vec3A;
 
 use super::read::Reader;
 use super::volume::{matrix16, phase_kind, FieldPrim, VolumePrim};
@@ -32,7 +32,7 @@ pub fn region(
     r: &Reader,
     v: &VolumePrim,
     le: [f32; 3],
-    hash: &mut u64,
+    cache: &mut GridCache,
     fire: Option<&str>,
     notices: &mut Notices,
 ) -> Result<Region> {
@@ -40,7 +40,9 @@ pub fn region(
     let layer = r.layer_of(prim);
     let mv = &v.murk;
     let density = v.fields.iter().find(|f| f.role == "density");
-    let world = density.map_or(v.world_m, |f| f.world_m);
+    // The Volume's world transform places every field (each grid's own
+    // index-to-world comes on top, in the grid).
+    let world = v.world_m;
     let mut entry = VolumeEntry {
         // Cryptomatte names a USD volume by its prim path.
         name: Some(v.path.clone()),
@@ -135,12 +137,6 @@ pub fn region(
                 format!("names field:{b}, which the Volume does not bind"),
             )
         })?;
-        if !same_space(&f.world_m, &world) {
-            return Err(r.err(
-                &f.path,
-                "its transform differs from the density's (one region has one volume space)",
-            ));
-        }
         let file = std::path::PathBuf::from(&f.file.as_ref().expect("fields have files").resolved);
         match &colour_file {
             Some(c) if *c != file => return Err(r.err(&at, "colour grids must come from one file")),
@@ -155,12 +151,11 @@ pub fn region(
     let c = scene_volume::check_volume(&entry, &field, &layer).map_err(fix)?;
     let mut grids = FieldGrids {
         r,
-        hash,
-        hashed: HashSet::new(),
+        cache,
         warnings: Vec::new(),
     };
     let d = if entry.kind != VolumeKind::Grid || entry.density.is_some() {
-        scene_volume::volume_density(&c, Path::new(""), grids.hash)
+        scene_volume::volume_density(&c, Path::new(""), &mut grids.cache.hash)
             .map_err(fix)?
             .0
     } else {
@@ -191,12 +186,6 @@ pub fn region(
                 ),
             )
         })?;
-        if !same_space(&f.world_m, &world) {
-            return Err(r.err(
-                &f.path,
-                "its transform differs from the density's (one region has one volume space)",
-            ));
-        }
         let (file, g) = grids.read(f)?;
         Ok(crate::import::vdb::emission_grid(&file, g))
     };
@@ -213,34 +202,65 @@ pub fn region(
     region
 }
 
-/// Reads the grids of a Volume's fields, folding each file into the hash
-/// once and warning about level sets.
+/// The grids read for a stage, by (resolved file, grid name): a field
+/// shared by several Volumes, or a prototype's field under many instances,
+/// is read once and its voxels shared (`SparseGrid` clones share them).
+/// Each file is folded into the scene hash once.
+pub struct GridCache {
+    pub hash: u64,
+    hashed: HashSet<String>,
+    grids: HashMap<(String, String), (PathBuf, GridRead)>,
+}
+
+impl GridCache {
+    pub fn new(hash: u64) -> GridCache {
+        GridCache {
+            hash,
+            hashed: HashSet::new(),
+            grids: HashMap::new(),
+        }
+    }
+}
+
+/// Reads the grids of a Volume's fields through the stage's cache,
+/// warning about level sets.
 struct FieldGrids<'a> {
     r: &'a Reader,
-    hash: &'a mut u64,
-    hashed: HashSet<String>,
+    cache: &'a mut GridCache,
     /// One line per level-set field, read as fog.
     warnings: Vec<String>,
 }
 
 impl FieldGrids<'_> {
+    /// The grid of `f` and its file, from the cache or read.
+    fn read(&mut self, f: &FieldPrim) -> Result<(PathBuf, GridRead)> {
+        let a = f.file.as_ref().expect("fields have a filePath");
+        let key = (a.resolved.clone(), grid_name(f));
+        if let Some(g) = self.cache.grids.get(&key) {
+            return Ok(g.clone());
+        }
+        let g = self.read_new(f)?;
+        self.cache.grids.insert(key, g.clone());
+        Ok(g)
+    }
+
     /// The grid of `f` and its file: streamed from the file, or read through
     /// the stage's resolver when it is packaged (inside a .usdz).
-    fn read(&mut self, f: &FieldPrim) -> Result<(PathBuf, GridRead)> {
+    fn read_new(&mut self, f: &FieldPrim) -> Result<(PathBuf, GridRead)> {
         let a = f.file.as_ref().expect("fields have a filePath");
         let file = PathBuf::from(&a.resolved);
         let name = grid_name(f);
-        let first = self.hashed.insert(a.resolved.clone());
+        let first = self.cache.hashed.insert(a.resolved.clone());
         let g = if file.is_file() {
             if first {
-                crate::import::hash_file_streamed(&file, self.hash)?;
+                crate::import::hash_file_streamed(&file, &mut self.cache.hash)?;
             }
             let class = crate::import::surface_class(&file, None, Some(&name));
             crate::import::read_density(&file, Some(&name)).map(|g| (g, class))
         } else {
             let bytes = self.r.read_asset(&format!("{}.filePath", f.path), a)?;
             if first {
-                *self.hash = crate::scene::fnv1a(*self.hash, &bytes);
+                self.cache.hash = crate::scene::fnv1a(self.cache.hash, &bytes);
             }
             let class = crate::import::surface_class(&file, Some(&bytes), Some(&name));
             crate::import::read_density_from(&file, &bytes, Some(&name)).map(|g| (g, class))
@@ -291,14 +311,6 @@ fn at_field(r: &Reader, f: &FieldPrim, e: Error) -> Error {
         .as_ref()
         .map_or_else(|| r.layer_of(&at), |a| PathBuf::from(&a.layer));
     Error::invalid(layer, at, msg)
-}
-
-/// Two field transforms that agree to f32 precision.
-fn same_space(a: &DMat4, b: &DMat4) -> bool {
-    a.abs_diff_eq(
-        *b,
-        1e-6 * (1.0 + a.abs().to_cols_array().iter().cloned().fold(0.0, f64::max)),
-    )
 }
 
 /// The smallest world-space voxel edge of a region's grids (None: no grid).

@@ -18,6 +18,7 @@ use openusd::sdf::Value;
 use serde::Serialize;
 
 use super::read::{Asset, Reader};
+use super::volume_shader::VolumeLook;
 use crate::error::Result;
 use crate::import::raw::{AxisOrder, ByteOrder, RawDtype, RawSpec};
 use crate::scene::emission::{emission_from_fields, INTENSITY_FIELDS, TEMPERATURE_FIELD};
@@ -41,10 +42,15 @@ pub struct FieldPrim {
     pub field_index: Option<i64>,
     pub field_data_type: Option<String>,
     pub field_class: Option<String>,
-    pub world: [f64; 16],
-    #[serde(skip)]
-    pub(super) world_m: DMat4,
+    /// The field prim authors a transform of its own (ignored: a field is
+    /// placed by the Volume that binds it).
+    pub own_transform: bool,
 }
+
+/// σa and σs of a Volume with neither `murk:sigma_a`, `murk:sigma_s` nor a
+/// volume material: a white, non-absorbing medium (albedo 1).
+pub const DEFAULT_SIGMA_A: [f32; 3] = [0.0; 3];
+pub const DEFAULT_SIGMA_S: [f32; 3] = [1.0; 3];
 
 /// The murk:* attributes of a Volume, fallbacks applied.
 #[derive(Clone, Debug, Serialize)]
@@ -85,8 +91,18 @@ pub struct VolumePrim {
     pub world: [f64; 16],
     pub fields: Vec<FieldPrim>,
     pub murk: MurkVolume,
+    /// The bound volume material, as murk read it.
+    pub material: Option<VolumeLook>,
     #[serde(skip)]
     pub(super) world_m: DMat4,
+}
+
+impl VolumePrim {
+    /// Place the Volume at `world` (an instance of it).
+    pub fn set_world(&mut self, world: DMat4) {
+        self.world = super::camera::row_major(&world);
+        self.world_m = world;
+    }
 }
 
 pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
@@ -105,19 +121,42 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
         };
         fields.push(field(r, prim, &binding, &target)?);
     }
-    // The density: field:density, else the first other float field.
+    let look = super::volume_shader::bound_look(r, prim)?;
+    // A grid a shader names: a field binding, else a field's grid name.
+    let named = |name: &str| {
+        let grid = |f: &FieldPrim| f.field_name.as_deref().unwrap_or(&f.binding) == name;
+        fields
+            .iter()
+            .position(|f| f.binding == name)
+            .or_else(|| fields.iter().position(grid))
+            .map(|i| fields[i].binding.clone())
+    };
+    let look_fields = look.as_ref().map(|l| {
+        let n = |f: &Option<String>| f.as_deref().and_then(named);
+        (
+            n(&l.density_field),
+            n(&l.temperature_field),
+            n(&l.emission_field),
+            n(&l.albedo_field),
+        )
+    });
+    // The density: the shader's density grid, else field:density, else the
+    // first other float field.
     let is_float = |f: &FieldPrim| {
         f.field_data_type
             .as_deref()
             .is_none_or(|t| matches!(t, "float" | "half" | "double"))
     };
     let fire = |b: &str| b == TEMPERATURE_FIELD || INTENSITY_FIELDS.contains(&b);
-    let density = fields
-        .iter()
-        .position(|f| f.binding == "density")
+    let shader_density = look_fields.as_ref().and_then(|f| f.0.clone());
+    let density = shader_density
+        .as_deref()
+        .and_then(|d| fields.iter().position(|f| f.binding == d))
+        .or_else(|| fields.iter().position(|f| f.binding == "density"))
         .or_else(|| fields.iter().position(|f| !fire(&f.binding) && is_float(f)));
     let bindings: Vec<&str> = fields.iter().map(|f| f.binding.as_str()).collect();
-    let murk = murk_attrs(r, prim, &bindings)?;
+    let shaded = look.as_ref().zip(look_fields.as_ref());
+    let murk = murk_attrs(r, prim, &bindings, shaded)?;
     let e = murk.emission.as_ref();
     let named = |n: &Option<String>, b: &str| n.as_deref() == Some(b);
     for (i, f) in fields.iter_mut().enumerate() {
@@ -159,6 +198,7 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
         world: super::camera::row_major(&world_m),
         fields,
         murk,
+        material: look,
         world_m,
     })
 }
@@ -168,6 +208,26 @@ fn field(r: &mut Reader, volume: &str, binding: &str, target: &str) -> Result<Fi
     let rel = format!("{volume}.field:{binding}");
     match kind.as_str() {
         "OpenVDBAsset" => {}
+        // The abstract asset schemas by both names (UsdVol 26's
+        // VolumeFieldAsset, the older FieldAsset), as some tools type a
+        // field: read as OpenVDB when the file is a .vdb or .nvdb.
+        "VolumeFieldAsset" | "FieldAsset" => {
+            let vdb = r.asset(target, "filePath")?.is_some_and(|a| {
+                let p = a
+                    .resolved
+                    .split('[')
+                    .next()
+                    .unwrap_or_default()
+                    .to_lowercase();
+                p.ends_with(".vdb") || p.ends_with(".nvdb")
+            });
+            if !vdb {
+                return Err(r.err(
+                    target,
+                    format!("a {kind} field whose filePath is not a .vdb or .nvdb (murk reads OpenVDB fields)"),
+                ));
+            }
+        }
         "" => return Err(r.err(&rel, format!("targets {target}, which does not exist"))),
         other => {
             return Err(r.err(
@@ -180,7 +240,19 @@ fn field(r: &mut Reader, volume: &str, binding: &str, target: &str) -> Result<Fi
     if file.is_none() {
         return Err(r.err(target, "has no filePath"));
     }
-    let world_m = r.world(target)?;
+    // UsdVol: a field's place in namespace has no relevance, so neither has
+    // its parents' transforms; its own xform ops are ignored too, as Hydra's
+    // volume field (filePath, fieldName, fieldIndex, no transform) has none.
+    let own_transform = r.local(target)?.0 != DMat4::IDENTITY;
+    if own_transform {
+        r.warn(
+            target,
+            format!(
+                "its own transform is ignored: a field is placed by the Volume that binds it \
+                 ({volume}) times its grid's own transform"
+            ),
+        );
+    }
     Ok(FieldPrim {
         binding: binding.to_string(),
         role: String::new(),
@@ -191,12 +263,27 @@ fn field(r: &mut Reader, volume: &str, binding: &str, target: &str) -> Result<Fi
         field_index: r.int(target, "fieldIndex")?,
         field_data_type: r.token(target, "fieldDataType")?,
         field_class: r.token(target, "fieldClass")?,
-        world: super::camera::row_major(&world_m),
-        world_m,
+        own_transform,
     })
 }
 
-fn murk_attrs(r: &mut Reader, prim: &str, bindings: &[&str]) -> Result<MurkVolume> {
+/// The grids a shader names, as field bindings: density, temperature,
+/// emission, albedo.
+type LookFields = (
+    Option<String>,
+    Option<String>,
+    Option<String>,
+    Option<String>,
+);
+
+/// The murk:* attributes over the bound material's look over the Storm
+/// primvars over murk's default volume.
+fn murk_attrs(
+    r: &mut Reader,
+    prim: &str,
+    bindings: &[&str],
+    look: Option<(&VolumeLook, &LookFields)>,
+) -> Result<MurkVolume> {
     let m = |k: &str| format!("murk:{k}");
     let raw = r.asset(prim, "murk:density:raw")?;
     let kind = r.token(prim, &m("kind"))?.unwrap_or_else(|| {
@@ -240,23 +327,51 @@ fn murk_attrs(r: &mut Reader, prim: &str, bindings: &[&str]) -> Result<MurkVolum
         min: r.vec3(prim, "murk:density:min")?,
         max: r.vec3(prim, "murk:density:max")?,
     };
+    let (sigma_a, sigma_s) = (r.rgb(prim, &m("sigma_a"))?, r.rgb(prim, &m("sigma_s"))?);
+    let l = look.map(|l| l.0);
+    // Storm-style primvars: albedo (σs = albedo, σa = 1 − albedo per unit
+    // density) and densityScale.
+    let albedo = r.rgb(prim, "primvars:albedo")?;
+    let (sigma_a, sigma_s) = match (sigma_a, sigma_s) {
+        (None, None) => match (l.and_then(|l| l.sigma_a.zip(l.sigma_s)), albedo) {
+            (Some(look), _) => look,
+            (None, Some(c)) => {
+                let c = c.map(|x| x.clamp(0.0, 1.0));
+                (c.map(|x| 1.0 - x), c)
+            }
+            // murk's default USD volume: white, albedo 1 (σs 1, σa 0 per
+            // unit density), isotropic, so a lit stage is never black.
+            (None, None) => (DEFAULT_SIGMA_A, DEFAULT_SIGMA_S),
+        },
+        // One authored: the other keeps the direct render's default (σa 1, σs 0).
+        (a, s) => (a.unwrap_or([1.0; 3]), s.unwrap_or([0.0; 3])),
+    };
+    let density_scale = match r.f32(prim, &m("density_scale"))? {
+        Some(k) => k,
+        None => match l.and_then(|l| l.density_scale) {
+            Some(k) => k,
+            None => r.f32(prim, "primvars:densityScale")?.unwrap_or(1.0),
+        },
+    };
+    let g = r
+        .f32(prim, &m("phase:g"))?
+        .or(l.and_then(|l| l.g).filter(|g| *g != 0.0));
     Ok(MurkVolume {
         kind,
-        // The direct render's defaults: σa 1, σs 0, density scale 1, isotropic.
-        sigma_a: r.rgb(prim, &m("sigma_a"))?.unwrap_or([1.0; 3]),
-        sigma_s: r.rgb(prim, &m("sigma_s"))?.unwrap_or([0.0; 3]),
-        le: r.rgb(prim, &m("le"))?,
-        emission: emission(r, prim, bindings)?,
+        sigma_a,
+        sigma_s,
+        le: r.rgb(prim, &m("le"))?.or(l.and_then(|l| l.le)),
+        emission: emission(r, prim, bindings, look)?,
         phase: token(r, "phase")?,
-        g: r.f32(prim, &m("phase:g"))?,
+        g,
         k: r.f32(prim, &m("phase:k"))?,
-        density_scale: r.f32(prim, &m("density_scale"))?.unwrap_or(1.0),
+        density_scale,
         min: r.vec3(prim, &m("min"))?,
         max: r.vec3(prim, &m("max"))?,
         a: r.f32(prim, &m("a"))?,
         b: r.f32(prim, &m("b"))?,
         up: r.vec3(prim, &m("up"))?,
-        albedo_grid: token(r, "albedo_grid")?,
+        albedo_grid: token(r, "albedo_grid")?.or(look.and_then(|l| l.1 .3.clone())),
         emission_color_grid: token(r, "emission_color_grid")?,
         raw,
         raw_spec,
@@ -268,7 +383,12 @@ fn murk_attrs(r: &mut Reader, prim: &str, bindings: &[&str]) -> Result<MurkVolum
 /// when authored) with each authored `murk:emission:*` attribute over its
 /// key. An authored `temperature` without `grid` replaces the temperature
 /// field; an empty `grid` or `intensity_grid` token unbinds it.
-fn emission(r: &Reader, prim: &str, bindings: &[&str]) -> Result<Option<EmissionSettings>> {
+fn emission(
+    r: &Reader,
+    prim: &str,
+    bindings: &[&str],
+    look: Option<(&VolumeLook, &LookFields)>,
+) -> Result<Option<EmissionSettings>> {
     let e = |k: &str| format!("murk:emission:{k}");
     let kind = parse_enum::<EmissionKind>(r, prim, &e("kind"), r.token(prim, &e("kind"))?)?;
     let grid = r.token(prim, &e("grid"))?;
@@ -287,6 +407,23 @@ fn emission(r: &Reader, prim: &str, bindings: &[&str]) -> Result<Option<Emission
             .any(Option::is_some)
         || normalize.is_some()
         || fire.is_some();
+    // A shader's emission, when no murk:emission:* says otherwise.
+    if let (Some((l, f)), None, false) = (look, kind, authored) {
+        if let Some(t) = &f.1 {
+            return Ok(Some(EmissionSettings {
+                kind: EmissionKind::Blackbody,
+                scale: l.temperature_scale,
+                intensity: l.blackbody_intensity,
+                ..EmissionSettings::grid(t)
+            }));
+        }
+        if let (Some(e), Some(_)) = (&f.2, l.le) {
+            return Ok(Some(EmissionSettings::grid(e)));
+        }
+        if l.le.is_some() {
+            return Ok(None);
+        }
+    }
     let Some(mut s) = emission_from_fields(bindings, kind) else {
         if authored {
             return Err(r.err(

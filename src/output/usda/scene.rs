@@ -31,13 +31,14 @@ pub fn scene_layer(
     scene_dir: &Path,
     out_dir: &Path,
     grids: ListGrids,
+    units: &super::StageUnits,
 ) -> Result<String> {
     let mut u = Usda::new(&Header {
         default_prim: "World".into(),
         start: 1.0,
         end: 1.0,
-        up_axis: "Y".into(),
-        meters_per_unit: 1.0,
+        up_axis: units.up_axis.clone(),
+        meters_per_unit: units.meters_per_unit,
         render_settings: Some("/Render/Settings".into()),
         doc: "written by murk convert from a murk scene file".into(),
     });

@@ -1,0 +1,244 @@
+//! A read stage → the scene IR: film size, camera, lights, regions,
+//! meshes and the integrator, with murk's defaults where the stage is silent.
+
+use glam::Vec3A;
+
+use super::read::Reader;
+use super::{camera, camera_settings, dome, region, CameraPrim, RenderSettingsPrim, StageInfo};
+use super::{UsdOptions, VolumePrim};
+use crate::error::{Error, Result};
+use crate::math::Bounds3;
+use crate::sampler::SamplerKind;
+use crate::scene::*;
+
+pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
+    let root = r.root.as_path();
+    let rs = info.render_settings.clone().unwrap_or_default();
+    let cam = pick_camera(r, info, opts, &rs)?;
+    let (w0, h0) = match (rs.resolution, cam) {
+        (Some([w, h]), _) => (w, h),
+        // The camera's film back at 512 pixels along its longer side.
+        (None, Some(c)) => {
+            let (h, v) = (c.lens.horizontal_aperture, c.lens.vertical_aperture);
+            let k = 512.0 / h.max(v);
+            (
+                ((h * k).round() as u32).max(1),
+                ((v * k).round() as u32).max(1),
+            )
+        }
+        (None, None) => (512, 512),
+    };
+    // --width/--height over it; one side alone keeps the aspect.
+    let (width, height) = match (opts.width, opts.height) {
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (
+            w,
+            ((w as f64 * h0 as f64 / w0 as f64).round() as u32).max(1),
+        ),
+        (None, Some(h)) => (
+            ((h as f64 * w0 as f64 / h0 as f64).round() as u32).max(1),
+            h,
+        ),
+        (None, None) => (w0, h0),
+    };
+    let mut hash = fnv1a(FNV_OFFSET, b"murk usd stage");
+    hash = fnv1a(hash, format!("{:?} {:?}", r.time, opts.camera).as_bytes());
+    for id in &info.layers {
+        hash = fnv1a(hash, &r.layer_bytes(id)?);
+    }
+    let mut lights: Vec<LightSettings> = Vec::new();
+    let mut light_names = Vec::new();
+    for l in &info.lights {
+        // A UsdLux light keeps its prim name (light groups), or the name
+        // and group murk convert wrote as murk:light:name / murk:light:group.
+        let prim = l.path.rsplit('/').next().filter(|n| !n.is_empty());
+        let name = r.token(&l.path, "murk:light:name")?;
+        light_names.push(crate::scene::LightName {
+            name: name.or(prim.map(str::to_string)),
+            group: r.token(&l.path, "murk:light:group")?,
+        });
+        let mut l = l.clone();
+        dome::load_map(&mut l, &mut hash)?;
+        crate::light::validate(&l.light, &l.path).map_err(|e| r.err(&l.path, e.to_string()))?;
+        lights.push(l.light);
+    }
+    // The opacity preview (Le = σt = σa + σs, so that L = 1 − T in a
+    // homogeneous medium) when nothing lights or emits; grid emission glows
+    // at Le = 1 unless murk:le says otherwise, and a blackbody takes its
+    // colour from the temperature (Le 0).
+    let emits = |v: &VolumePrim| v.murk.le.is_some() || v.murk.emission.is_some();
+    let preview = lights.is_empty() && !info.volumes.iter().any(emits);
+    let mut volumes = Vec::new();
+    let mut notices = crate::scene::Notices {
+        warnings: info.warnings.clone(),
+        notes: Vec::new(),
+    };
+    let mut cache = region::GridCache::new(hash);
+    for v in &info.volumes {
+        let le = v
+            .murk
+            .le
+            .unwrap_or(match v.murk.emission.as_ref().map(|e| e.kind) {
+                Some(EmissionKind::Grid) => [1.0; 3],
+                Some(EmissionKind::Blackbody) => [0.0; 3],
+                None if preview => {
+                    let (a, s) = (v.murk.sigma_a, v.murk.sigma_s);
+                    [a[0] + s[0], a[1] + s[1], a[2] + s[2]]
+                }
+                None => [0.0; 3],
+            });
+        let fire = opts.fire.as_deref();
+        volumes.push(region::region(r, v, le, &mut cache, fire, &mut notices)?);
+    }
+    let hash = cache.hash;
+    let meshes: Vec<TriangleMesh> = info.meshes.iter().map(|m| m.mesh.clone()).collect();
+    let mut bounds: Option<Bounds3> = volumes
+        .iter()
+        .map(|v| v.world_bounds())
+        .reduce(|a, b| a.union(&b));
+    for p in meshes.iter().flat_map(|m| m.positions.iter()) {
+        let p = Vec3A::from(*p);
+        bounds = Some(bounds.map_or(Bounds3::new(p, p), |b| b.union_point(p)));
+    }
+    let camera = match cam {
+        Some(c) => {
+            let s = camera_settings(
+                &c.world_m,
+                &c.lens,
+                width,
+                height,
+                &rs.aspect_ratio_conform_policy,
+            )
+            .map_err(|m| r.err(&c.path, m))?;
+            match &c.hint {
+                Some(h) => camera::with_hint(s, h, width as f32 / height as f32),
+                None => s,
+            }
+        }
+        None => {
+            let b = bounds.ok_or_else(|| {
+                Error::invalid(root, "stage", "nothing to render: no Volume or Mesh prim")
+            })?;
+            frame_stage(&b, &info.up_axis)
+        }
+    };
+    let scattering = volumes.iter().any(|v| v.sigma_s.max_element() > 0.0);
+    let kind = match rs.integrator.as_deref() {
+        None if scattering => IntegratorKind::Single,
+        None | Some("emission") => IntegratorKind::Emission,
+        Some("single") => IntegratorKind::Single,
+        Some("volpath") => IntegratorKind::Volpath,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:integrator", rs.path),
+                format!("{k:?}: want \"emission\", \"single\" or \"volpath\""),
+            ))
+        }
+    };
+    let subsurface = match rs.subsurface.as_deref() {
+        None | Some("dipole") => SubsurfaceMode::Dipole,
+        Some("mcrt") => SubsurfaceMode::Mcrt,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:subsurface", rs.path),
+                format!("{k:?}: want \"dipole\" or \"mcrt\""),
+            ))
+        }
+    };
+    let sampler = match rs.sampler.as_deref() {
+        None | Some("stratified") => SamplerKind::Stratified,
+        Some("independent") => SamplerKind::Independent,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:sampler", rs.path),
+                format!("{k:?}: want \"stratified\" or \"independent\""),
+            ))
+        }
+    };
+    let voxel = volumes
+        .iter()
+        .filter_map(region::voxel_size)
+        .fold(f32::INFINITY, f32::min);
+    let defaults = IntegratorSettings::default();
+    let integrator = IntegratorSettings {
+        kind,
+        // The direct render's step: one voxel of the finest grid.
+        step: rs.step.unwrap_or(if voxel.is_finite() {
+            voxel
+        } else {
+            defaults.step
+        }),
+        shadow_step: rs.shadow_step,
+        max_error: rs.max_error.unwrap_or(defaults.max_error),
+        min_sample_distance: rs.min_sample_distance,
+        max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
+        subsurface,
+        shadow_cache: rs.shadow_cache.unwrap_or(defaults.shadow_cache),
+    };
+    let scene = Scene {
+        camera,
+        film: FilmSettings {
+            spp: rs.spp.unwrap_or(16),
+            seed: rs.seed.unwrap_or(0),
+            sampler,
+            ..FilmSettings::new(width, height)
+        },
+        integrator,
+        background: BackgroundSettings {
+            radiance: rs.background.unwrap_or([0.0; 3]),
+        },
+        volumes,
+        lights,
+        light_names,
+        meshes,
+        levelsets: Vec::new(),
+        hash,
+        warnings: notices.warnings,
+        notes: notices.notes,
+    };
+    scene.validate().map_err(|e| e.in_file(root))?;
+    Ok(scene)
+}
+
+fn pick_camera<'a>(
+    r: &Reader,
+    info: &'a StageInfo,
+    opts: &UsdOptions,
+    rs: &RenderSettingsPrim,
+) -> Result<Option<&'a CameraPrim>> {
+    let find = |p: &str| info.cameras.iter().find(|c| c.path == p);
+    if let Some(p) = &opts.camera {
+        let names: Vec<&str> = info.cameras.iter().map(|c| c.path.as_str()).collect();
+        return find(p).map(Some).ok_or_else(|| {
+            Error::invalid(
+                &r.root,
+                "--camera",
+                format!(
+                    "no Camera prim at {p} (the stage's cameras: {})",
+                    names.join(", ")
+                ),
+            )
+        });
+    }
+    if let Some(p) = &rs.camera {
+        return find(p).map(Some).ok_or_else(|| {
+            r.err(
+                &format!("{}.camera", rs.path),
+                format!("{p} is not a Camera"),
+            )
+        });
+    }
+    Ok(info.cameras.first())
+}
+
+/// The camera of a stage without one: usdview's front view (looking down
+/// −Z with +Y up; along +Y with +Z up on a Z-up stage), holding the bounding
+/// sphere as the direct render's framing does.
+fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
+    let (dir, up) = if up_axis == "Z" {
+        (Vec3A::Y, Vec3A::Z)
+    } else {
+        (Vec3A::NEG_Z, Vec3A::Y)
+    };
+    crate::camera::framing::frame_sphere(b, dir, up, crate::camera::framing::FRAMING_FOV)
+}
