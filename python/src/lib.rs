@@ -434,7 +434,7 @@ fn render(
 fn info_json(py: Python<'_>, path: PathBuf, stats: bool, frame: Option<f64>) -> PyResult<String> {
     let usd = murk::app::usd::UsdArgs {
         frame,
-        camera: None,
+        ..Default::default()
     };
     py.detach(|| {
         guarded(|| murk::cli::info::collect(&path, stats, &usd).map(|i| murk::cli::info::json(&i)))

@@ -48,6 +48,7 @@ pub fn load(path: &Path, o: &LoadOptions) -> Result<Scene> {
     let usd = UsdArgs {
         frame: o.frame,
         camera: o.camera.clone(),
+        ..Default::default()
     };
     let kind = FileKind::of(path);
     let frame = match o.frame {
@@ -73,6 +74,7 @@ pub fn load(path: &Path, o: &LoadOptions) -> Result<Scene> {
     let camera_only = UsdArgs {
         frame: None,
         camera: o.camera.clone(),
+        ..Default::default()
     };
     camera_only.only_for_usd(path)?;
     if kind == FileKind::Toml {
