@@ -64,14 +64,14 @@ file = {gltf:?}
         let t = Instant::now();
         let mut acc = Vec3A::ZERO;
         for q in &queries {
-            acc += g.octree.mo(*q, &g.rd, 0.05);
+            acc += g.octree.mo(*q, *q, &g.rd, 0.05);
         }
         let h = queries.len() as f64 / t.elapsed().as_secs_f64();
         let nb = 200;
         let t = Instant::now();
         let mut accb = Vec3A::ZERO;
         for q in &queries[..nb] {
-            accb += g.octree.mo_brute_force(*q, &g.rd);
+            accb += g.octree.mo_brute_force(*q, *q, &g.rd);
         }
         let b = nb as f64 / t.elapsed().as_secs_f64();
         println!(

@@ -12,19 +12,29 @@
 //! across camera seeds (pre-pass seed fixed), both as an RMS over the
 //! sphere's pixels relative to their mean; the central 128² crop is
 //! rendered (a crop's pixels are the full frame's). The same samples summed
-//! as points (Jensen & Buhler 2002 unsoftened, `IrradianceOctree::soften`)
-//! are measured beside them.
+//! plainly (softened, without the near-field ratio estimator,
+//! `IrradianceOctree::plain_sum`) and as points (Jensen & Buhler 2002
+//! unsoftened, `IrradianceOctree::soften`) are measured beside them.
+//!
+//! Then the bias: on a sphere of REF_AREA m², small enough for samples at
+//! half the mean free path (the dense reference, whose blue kernel reaches
+//! around the sphere), the layer's mean at sparser spacings, with and
+//! without the ratio estimator, against the dense mean.
 
 use std::path::Path;
 
 use murk::cli::direct::DirectArgs;
 use murk::import::assets::AssetRoot;
+use murk::integrator::dipole::normalise::NEAR_SPACINGS;
 use murk::integrator::dipole::{poisson::distance_for_bound, IrradianceOctree, POINTS_PER_AREA_D2};
 use murk::render::{render, Prepared, RenderSettings};
 use serde_json::json;
 
 const SEEDS: u64 = 4;
 const CROP: [f32; 4] = [0.375, 0.625, 0.375, 0.625];
+/// Sphere area of the dense reference: the derived distance is half the
+/// mean free path there (about 62 000 points).
+const REF_AREA: f64 = 0.004;
 
 /// The fixture as a glTF wax sphere of `area` m², written into `dir`.
 fn wax_sphere(dir: &Path, area: f64) -> std::path::PathBuf {
@@ -112,7 +122,8 @@ fn main() {
             let beauty = |f: &murk::film::Film| -> Vec<f32> {
                 f.pixels.iter().map(|p| p.beauty.y).collect()
             };
-            let (mut pre, mut point_kernel) = (Vec::new(), Vec::new());
+            let mut variants = vec![Vec::new(); VARIANTS.len()];
+            let mut point_kernel = Vec::new();
             let mut points = 0;
             let mut mask = Vec::new();
             for s in 0..SEEDS {
@@ -120,7 +131,12 @@ fn main() {
                 points = prep.dipole.as_ref().unwrap().num_points();
                 let (film, _) = render(&prep, &rs(0), &|_, _| {}).unwrap();
                 mask = film.pixels.iter().map(|p| p.z.is_finite()).collect();
-                pre.push(subsurface(&film));
+                variants[0].push(subsurface(&film));
+                for (v, &w) in VARIANTS.iter().enumerate().skip(1) {
+                    set_window(&mut prep, w);
+                    let (film, _) = render(&prep, &rs(0), &|_, _| {}).unwrap();
+                    variants[v].push(subsurface(&film));
+                }
                 // The same samples as points (Jensen & Buhler's sum, unsoftened).
                 let g = &mut prep.dipole.as_mut().unwrap().groups[0];
                 g.octree = IrradianceOctree::build(g.octree.points().to_vec());
@@ -137,20 +153,117 @@ fn main() {
                 cam_s.push(subsurface(&film));
                 cam_b.push(beauty(&film));
             }
-            let (p_sd, p_mean) = noise(&pre, &mask);
             let (k_sd, k_mean) = noise(&point_kernel, &mask);
             let (c_sd, c_mean) = noise(&cam_s, &mask);
             let (b_sd, b_mean) = noise(&cam_b, &mask);
+            let pre: Vec<String> = VARIANTS
+                .iter()
+                .zip(&variants)
+                .map(|(w, v)| {
+                    let (sd, mean) = noise(v, &mask);
+                    format!("{:.2} % {} (mean {mean:.4})", 100.0 * sd / mean, label(*w))
+                })
+                .collect();
             println!(
-                "  d {d:.5} ({:.0} points expected, {points} placed): pre-pass noise {:.2} % \
-                 of the subsurface layer, {:.2} % unsoftened (mean {p_mean:.4} vs {k_mean:.4}); \
+                "  d {d:.5} ({:.0} points expected, {points} placed): pre-pass noise of the \
+                 subsurface layer {}, {:.2} % unsoftened (mean {k_mean:.4}); \
                  camera noise at {spp} spp {:.2} % (subsurface), {:.2} % (beauty)",
                 POINTS_PER_AREA_D2 * area / (d as f64).powi(2),
-                100.0 * p_sd / p_mean,
+                pre.join(", "),
                 100.0 * k_sd / k_mean,
                 100.0 * c_sd / c_mean,
                 100.0 * b_sd / b_mean,
             );
         }
+    }
+    dense_reference(dir.path());
+}
+
+/// The estimators measured: the default, the ratio estimator at other
+/// windows (in sample spacings), the plain softened sum (None).
+const VARIANTS: [Option<f32>; 4] = [Some(NEAR_SPACINGS), Some(8.0), Some(16.0), None];
+
+fn label(w: Option<f32>) -> String {
+    match w {
+        Some(k) if k == NEAR_SPACINGS => format!("default (ratio, window {k})"),
+        Some(k) => format!("window {k}"),
+        None => "plain sum".into(),
+    }
+}
+
+fn set_window(prep: &mut Prepared, window: Option<f32>) {
+    let g = &mut prep.dipole.as_mut().unwrap().groups[0];
+    match window {
+        Some(k) => {
+            let rd = g.rd;
+            g.octree.soften_windowed(&rd, k);
+        }
+        None => g.octree.plain_sum(),
+    }
+}
+
+/// Mean of the subsurface layer over the sphere's pixels at min_sample_distance
+/// `d` (None: derived), averaged over pre-pass seeds, per `VARIANTS`; and
+/// the point count.
+fn layer_mean(scene: &murk::scene::Scene, d: Option<f32>, seeds: u64) -> (Vec<f64>, usize) {
+    let mut scene = scene.clone();
+    scene.integrator.min_sample_distance = d;
+    let rs = RenderSettings {
+        spp: scene.film.spp,
+        seed: 0,
+        crop: Some(CROP),
+        window: None,
+    };
+    let mean = |f: &murk::film::Film| {
+        let px: Vec<f64> = f
+            .pixels
+            .iter()
+            .filter(|p| p.z.is_finite())
+            .map(|p| p.subsurface.y as f64)
+            .collect();
+        px.iter().sum::<f64>() / px.len().max(1) as f64
+    };
+    let (mut sums, mut points) = (vec![0.0; VARIANTS.len()], 0);
+    for s in 0..seeds {
+        let mut prep = Prepared::with_prepass(&scene, 2000 + s, None).unwrap();
+        points = prep.dipole.as_ref().unwrap().num_points();
+        for (sum, &w) in sums.iter_mut().zip(&VARIANTS) {
+            set_window(&mut prep, w);
+            *sum += mean(&render(&prep, &rs, &|_, _| {}).unwrap().0) / seeds as f64;
+        }
+    }
+    (sums, points)
+}
+
+fn dense_reference(dir: &Path) {
+    let path = wax_sphere(dir, REF_AREA);
+    let scene =
+        murk::cli::direct_mesh::build_scene(&path, &DirectArgs::default(), &AssetRoot::any())
+            .unwrap();
+    let d0 = Prepared::with_prepass(&scene, 0, None)
+        .unwrap()
+        .dipole
+        .unwrap()
+        .groups[0]
+        .min_dist;
+    // The plain sum at the dense spacing is the reference.
+    let (means, n0) = layer_mean(&scene, None, 1);
+    let dense = means[VARIANTS.len() - 1];
+    let rel = |m: &[f64]| -> String {
+        VARIANTS
+            .iter()
+            .zip(m)
+            .map(|(w, m)| format!("{:+.2} % {}", 100.0 * (m / dense - 1.0), label(*w)))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    println!(
+        "bias at {REF_AREA} m²: dense reference d {d0:.5} ({n0} points), plain-sum layer mean \
+         {dense:.5}; at that d: {}",
+        rel(&means)
+    );
+    for f in [4.0, 10.0, 20.0] {
+        let (m, n) = layer_mean(&scene, Some(d0 * f), SEEDS);
+        println!("  d {:.5} ({n} points): mean {}", d0 * f, rel(&m));
     }
 }

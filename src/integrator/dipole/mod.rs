@@ -3,8 +3,9 @@
 //!
 //! `poisson` places the irradiance sample points on translucent meshes,
 //! `prepass` lights them (direct lighting only, as the lecture in docs/references.md says), `octree`
-//! clusters them for Jensen & Buhler 2002's hierarchical Mo and `cache`
-//! stores a pre-pass on disk so farm tiles of one frame share it.
+//! clusters them for Jensen & Buhler 2002's hierarchical Mo (its near
+//! samples a ratio estimator, `normalise`) and `cache` stores a pre-pass
+//! on disk so farm tiles of one frame share it.
 //!
 //! One deliberate difference from pbrt-v2: translucent meshes are grouped by
 //! their resolved coefficients and each group gets its own points and octree,
@@ -16,6 +17,7 @@
 
 pub mod cache;
 pub mod isosurface;
+pub mod normalise;
 pub mod octree;
 pub mod poisson;
 pub mod prepass;
@@ -238,7 +240,7 @@ impl DipoleState {
         let Some(g) = self.group_of(hit.mesh) else {
             return (Rgb::ZERO, Rgb::ZERO);
         };
-        let mo = g.octree.mo(hit.p, &g.rd, self.max_error);
+        let mo = g.octree.mo(hit.p, hit.ns, &g.rd, self.max_error);
         // pbrt-v2: Ft = 1 − FresnelDielectric(1, η).Evaluate(|ωo·n|).
         let cos_o = hit.ns.dot(wo_dir).abs();
         let ft = 1.0 - fresnel_dielectric(cos_o, 1.0, g.params.eta);

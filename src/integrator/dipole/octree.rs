@@ -2,9 +2,11 @@
 //! docs/references.md#the-lecture, "SubsurfaceOctreeNode::Mo";
 //! docs/dev/conventions.md#hierarchical-evaluation). Nodes live in one arena `Vec`; children of a node are
 //! contiguous, so a node is found by index and a query allocates nothing.
+//! The samples near the query enter as a ratio estimator (`normalise`).
 
 use glam::Vec3A;
 
+use super::normalise::{NearField, Sums, NEAR_SPACINGS};
 use crate::bssrdf::DiffusionReflectance;
 use crate::math::{luminance, Bounds3};
 use crate::Rgb;
@@ -38,6 +40,10 @@ struct Node {
     area: f32,
     /// Σ of the members' `Weight::flux`: what the cluster stands in for.
     flux: Rgb,
+    /// Σ of the members' `Weight::weight` (their flux with E = 1).
+    weight: Rgb,
+    /// Area-weighted mean normal (shorter than 1 where members disagree).
+    n: Vec3A,
     /// Leaf: points[start..start+count]; inner: nodes[start..start+count].
     start: u32,
     count: u32,
@@ -52,13 +58,17 @@ pub struct IrradianceOctree {
     points: Vec<IrradiancePoint>,
     /// Per point (same order): how it enters Mo (`soften`).
     weights: Vec<Weight>,
+    /// The window of the ratio estimator; None: the plain sum.
+    near: Option<NearField>,
 }
 
-/// A sample's term Rd(√(r² + s2))·flux in Mo.
+/// A sample's term Rd(√(r² + s2))·flux in Mo; `weight` is the flux with
+/// E = 1, the ratio estimator's denominator (`normalise`).
 #[derive(Clone, Copy, Debug)]
 struct Weight {
     s2: f32,
     flux: Rgb,
+    weight: Rgb,
 }
 
 impl IrradianceOctree {
@@ -71,6 +81,7 @@ impl IrradianceOctree {
             nodes: Vec::new(),
             points: Vec::with_capacity(points.len()),
             weights: Vec::new(),
+            near: None,
         };
         if points.is_empty() {
             return tree;
@@ -81,6 +92,8 @@ impl IrradianceOctree {
             e: Rgb::ZERO,
             area: 0.0,
             flux: Rgb::ZERO,
+            weight: Rgb::ZERO,
+            n: Vec3A::ZERO,
             start: 0,
             count: 0,
             leaf: true,
@@ -92,6 +105,7 @@ impl IrradianceOctree {
             .map(|ip| Weight {
                 s2: 0.0,
                 flux: ip.e * ip.area,
+                weight: Rgb::splat(ip.area),
             })
             .collect();
         tree.sum_flux();
@@ -107,31 +121,81 @@ impl IrradianceOctree {
     /// removes the spike of Rd near each sample (of width zr), which made
     /// Mo a pattern of bright dots on large surfaces (measured by
     /// `cargo bench --bench prepass_noise`), as Plummer softening does for
-    /// the point masses of an N-body sum.
+    /// the point masses of an N-body sum. The near samples then enter as a
+    /// ratio estimator (`normalise`), which removes the rest of that grain.
     pub fn soften(&mut self, rd: &DiffusionReflectance) {
+        self.soften_windowed(rd, NEAR_SPACINGS);
+    }
+
+    /// `soften` with the ratio estimator's window `spacings` sample
+    /// spacings wide (0: none). For the bench's comparison of windows.
+    pub fn soften_windowed(&mut self, rd: &DiffusionReflectance, spacings: f32) {
         let total = rd.total_reflectance();
-        for (w, ip) in self.weights.iter_mut().zip(&self.points) {
-            let s2 = ip.area.max(0.0) * std::f32::consts::FRAC_1_PI;
+        let norm = |s2: f32| {
             let beyond = rd.rd_beyond(s2);
-            let norm = Vec3A::select(beyond.cmpgt(Vec3A::ZERO), total / beyond, Vec3A::ONE);
+            Vec3A::select(beyond.cmpgt(Vec3A::ZERO), total / beyond, Vec3A::ONE)
+        };
+        for (w, ip) in self.weights.iter_mut().zip(&self.points) {
+            let area = ip.area.max(0.0);
+            let s2 = area * std::f32::consts::FRAC_1_PI;
+            let norm = norm(s2);
             *w = Weight {
                 s2,
-                flux: ip.e * ip.area * norm,
+                flux: ip.e * area * norm,
+                weight: area * norm,
             };
         }
+        let n = self.points.len().max(1) as f64;
+        let mean_area = (self
+            .points
+            .iter()
+            .map(|ip| ip.area.max(0.0) as f64)
+            .sum::<f64>()
+            / n) as f32;
+        self.near = NearField::new(
+            rd,
+            mean_area,
+            norm(mean_area * std::f32::consts::FRAC_1_PI),
+            spacings,
+        );
         self.sum_flux();
     }
 
-    /// Node fluxes from the point weights: children always follow their
-    /// parent in the arena, so one backward pass sees them first.
+    /// Drops the ratio estimator: Mo is the plain (softened) sum again, as
+    /// Jensen & Buhler 2002 sum it. For comparisons and the bench.
+    pub fn plain_sum(&mut self) {
+        self.near = None;
+    }
+
+    /// Node fluxes, weights and normals from the points: children always
+    /// follow their parent in the arena, so one backward pass sees them first.
     fn sum_flux(&mut self) {
         for i in (0..self.nodes.len()).rev() {
             let n = self.nodes[i];
             let range = n.start as usize..(n.start + n.count) as usize;
-            self.nodes[i].flux = if n.leaf {
-                self.weights[range].iter().map(|w| w.flux).sum()
+            let (flux, weight, na) = if n.leaf {
+                let w = &self.weights[range.clone()];
+                let p = &self.points[range];
+                (
+                    w.iter().map(|w| w.flux).sum(),
+                    w.iter().map(|w| w.weight).sum(),
+                    p.iter().map(|ip| ip.n * ip.area).sum::<Vec3A>(),
+                )
             } else {
-                self.nodes[range].iter().map(|c| c.flux).sum()
+                let c = &self.nodes[range];
+                (
+                    c.iter().map(|c| c.flux).sum(),
+                    c.iter().map(|c| c.weight).sum(),
+                    c.iter().map(|c| c.n * c.area).sum::<Vec3A>(),
+                )
+            };
+            let node = &mut self.nodes[i];
+            node.flux = flux;
+            node.weight = weight;
+            node.n = if n.area > 0.0 {
+                na / n.area
+            } else {
+                Vec3A::ZERO
             };
         }
     }
@@ -182,6 +246,8 @@ impl IrradianceOctree {
                 e: Rgb::ZERO,
                 area: 0.0,
                 flux: Rgb::ZERO,
+                weight: Rgb::ZERO,
+                n: Vec3A::ZERO,
                 start: 0,
                 count: 0,
                 leaf: true,
@@ -203,12 +269,14 @@ impl IrradianceOctree {
 
     /// Mo(p) = Σ Rd(|p − pi|)·Ei·Ai with clusters standing in for their
     /// points when ΔΩ = area/|p − p̄|² < `max_error` and p is outside the
-    /// cell (Jensen & Buhler 2002; pbrt-v2 SubsurfaceOctreeNode::Mo).
-    pub fn mo(&self, p: Vec3A, rd: &DiffusionReflectance, max_error: f32) -> Rgb {
-        let mut mo = Rgb::ZERO;
+    /// cell (Jensen & Buhler 2002; pbrt-v2 SubsurfaceOctreeNode::Mo), its
+    /// near part a ratio estimate (`normalise`); `n` is the surface normal at p.
+    pub fn mo(&self, p: Vec3A, n: Vec3A, rd: &DiffusionReflectance, max_error: f32) -> Rgb {
         if self.nodes.is_empty() {
-            return mo;
+            return Rgb::ZERO;
         }
+        let near = self.near.as_ref();
+        let mut sums = Sums::default();
         let mut stack = [0u32; STACK];
         let mut top = 1;
         while top > 0 {
@@ -216,13 +284,14 @@ impl IrradianceOctree {
             let node = &self.nodes[stack[top] as usize];
             let d2 = node.p.distance_squared(p);
             if node.area < max_error * d2 && !node.bounds.inside(p) {
-                mo += rd.rd(d2) * node.flux;
+                sums.add(near, d2, rd.rd(d2), node.flux, node.weight, node.n.dot(n));
                 continue;
             }
             let range = node.start as usize..(node.start + node.count) as usize;
             if node.leaf {
                 for (ip, w) in self.points[range.clone()].iter().zip(&self.weights[range]) {
-                    mo += rd.rd(ip.p.distance_squared(p) + w.s2) * w.flux;
+                    let r2 = ip.p.distance_squared(p);
+                    sums.add(near, r2, rd.rd(r2 + w.s2), w.flux, w.weight, ip.n.dot(n));
                 }
             } else {
                 for c in range {
@@ -231,16 +300,18 @@ impl IrradianceOctree {
                 }
             }
         }
-        mo
+        sums.finish(near)
     }
 
     /// Mo summed over every point (the reference for `mo`).
-    pub fn mo_brute_force(&self, p: Vec3A, rd: &DiffusionReflectance) -> Rgb {
-        self.points
-            .iter()
-            .zip(&self.weights)
-            .map(|(ip, w)| rd.rd(ip.p.distance_squared(p) + w.s2) * w.flux)
-            .sum()
+    pub fn mo_brute_force(&self, p: Vec3A, n: Vec3A, rd: &DiffusionReflectance) -> Rgb {
+        let near = self.near.as_ref();
+        let mut sums = Sums::default();
+        for (ip, w) in self.points.iter().zip(&self.weights) {
+            let r2 = ip.p.distance_squared(p);
+            sums.add(near, r2, rd.rd(r2 + w.s2), w.flux, w.weight, ip.n.dot(n));
+        }
+        sums.finish(near)
     }
 
     /// The samples, in leaf order.
@@ -306,137 +377,5 @@ fn cluster(items: impl Iterator<Item = (Vec3A, Rgb, f32)> + Clone) -> (Vec3A, Rg
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::integrator::dipole::poisson::test_meshes::{quad, sphere};
-    use crate::integrator::dipole::poisson::{poisson_points, PoissonParams};
-    use crate::sampler::Sampler;
-
-    fn params(d: f32) -> PoissonParams {
-        PoissonParams {
-            min_dist: d,
-            max_rejections: 1000,
-            area_samples_per_point: 64,
-            ..PoissonParams::default()
-        }
-    }
-
-    /// Points on a unit sphere lit by a directional light along +x (plus a
-    /// little ambient), as a pre-pass would give them.
-    fn lit_sphere(d: f32) -> Vec<IrradiancePoint> {
-        let m = sphere(1.0, 32);
-        poisson_points(&[&m], &params(d), 2)
-            .unwrap()
-            .into_iter()
-            .map(|s| IrradiancePoint {
-                p: s.p,
-                n: s.n,
-                e: Rgb::new(1.0, 0.8, 0.5) * (s.n.x.max(0.0) * 3.0 + 0.05),
-                area: s.area,
-            })
-            .collect()
-    }
-
-    fn skin() -> DiffusionReflectance {
-        // Skin1 in mm⁻¹ on a sphere of radius 1 (scene unit = 10 mm).
-        DiffusionReflectance::new(
-            Rgb::new(0.032, 0.17, 0.48) * 10.0,
-            Rgb::new(0.74, 0.88, 1.01) * 10.0,
-            1.3,
-        )
-    }
-
-    fn rel_err(a: Rgb, b: Rgb) -> f32 {
-        ((a - b).abs() / b.max(Rgb::splat(1e-30))).max_element()
-    }
-
-    #[test]
-    fn exact_when_max_error_zero() {
-        let pts = lit_sphere(0.05);
-        let tree = IrradianceOctree::build(pts.clone());
-        assert_eq!(tree.len(), pts.len());
-        assert!(tree.node_count() > pts.len() / LEAF_SIZE);
-        let rd = skin();
-        let mut s = Sampler::for_domain(4, 1, 0);
-        for _ in 0..50 {
-            let q = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.4 - 1.2;
-            let h = tree.mo(q, &rd, 0.0);
-            let b = tree.mo_brute_force(q, &rd);
-            assert!(rel_err(h, b) < 1e-4, "{h} vs {b}");
-        }
-        assert!(tree.bounds().inside(pts[0].p));
-    }
-
-    #[test]
-    fn error_shrinks_with_max_error() {
-        let tree = IrradianceOctree::build(lit_sphere(0.05));
-        let rd = skin();
-        let mut s = Sampler::for_domain(4, 2, 0);
-        let queries: Vec<Vec3A> = (0..200)
-            .map(|_| {
-                // Points on the surface, where the renderer evaluates Mo.
-                let z = 1.0 - 2.0 * s.next_1d();
-                let phi = 2.0 * std::f32::consts::PI * s.next_1d();
-                let r = (1.0 - z * z).sqrt();
-                Vec3A::new(r * phi.cos(), r * phi.sin(), z)
-            })
-            .collect();
-        let mean_err = |max_error: f32| {
-            queries
-                .iter()
-                .map(|&q| rel_err(tree.mo(q, &rd, max_error), tree.mo_brute_force(q, &rd)) as f64)
-                .sum::<f64>()
-                / queries.len() as f64
-        };
-        let (e05, e20) = (mean_err(0.05), mean_err(0.2));
-        assert!(e05 < e20, "{e05} vs {e20}");
-        assert!(e05 < 0.01 && e20 < 0.05, "{e05} {e20}");
-        assert!(e20 > 0.0);
-    }
-
-    #[test]
-    fn slab_under_uniform_irradiance() {
-        // σ't = 1.1, zr = 0.91, σtr = 0.57: the 40×40 slab extends ~11
-        // diffusion lengths from the centre; d = 0.3 resolves zr.
-        let m = quad(40.0, 4);
-        let e = Rgb::new(2.0, 1.0, 0.5);
-        let pts: Vec<IrradiancePoint> = poisson_points(&[&m], &params(0.3), 9)
-            .unwrap()
-            .into_iter()
-            .map(|s| IrradiancePoint {
-                p: s.p,
-                n: s.n,
-                e,
-                area: s.area,
-            })
-            .collect();
-        let tree = IrradianceOctree::build(pts);
-        let rd = DiffusionReflectance::new(Rgb::new(0.1, 0.05, 0.2), Rgb::new(1.0, 1.0, 0.8), 1.3);
-        let expect = e * rd.total_reflectance();
-        for q in [Vec3A::ZERO, Vec3A::new(0.37, -0.21, 0.0)] {
-            let b = tree.mo_brute_force(q, &rd);
-            assert!(rel_err(b, expect) < 0.03, "brute {b} vs {expect}");
-            let h = tree.mo(q, &rd, 0.05);
-            assert!(rel_err(h, expect) < 0.03, "octree {h} vs {expect}");
-        }
-    }
-
-    #[test]
-    fn cluster_weights() {
-        let a = (Vec3A::ZERO, Rgb::splat(3.0), 1.0);
-        let b = (Vec3A::X, Rgb::splat(1.0), 1.0);
-        let (p, e, area) = cluster([a, b].into_iter());
-        assert_eq!(area, 2.0);
-        assert!((e - Rgb::splat(2.0)).abs().max_element() < 1e-6);
-        // Three times the power at the origin pulls the centre to x = 1/4.
-        assert!((p - Vec3A::new(0.25, 0.0, 0.0)).length() < 1e-6);
-        let dark = [(Vec3A::ZERO, Rgb::ZERO, 3.0), (Vec3A::X, Rgb::ZERO, 1.0)];
-        let (p, e, _) = cluster(dark.into_iter());
-        assert_eq!(e, Rgb::ZERO);
-        assert!((p - Vec3A::new(0.25, 0.0, 0.0)).length() < 1e-6);
-        assert_eq!(
-            IrradianceOctree::build(Vec::new()).mo(Vec3A::ZERO, &skin(), 0.1),
-            Rgb::ZERO
-        );
-    }
-}
+#[path = "octree_tests.rs"]
+mod tests;
