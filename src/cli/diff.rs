@@ -4,9 +4,9 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use crate::diff::{diff, write_diff_image, DiffSettings};
 use crate::error::{Error, Result};
-use crate::output::exr_read::read_exr;
+use crate::output::exr::read::read_exr;
+use crate::tools::diff::{diff, write_diff_image, DiffSettings};
 
 /// Thresholds and defaults are OpenImageIO idiff's.
 #[derive(Args, Debug)]
@@ -69,8 +69,8 @@ impl DiffArgs {
 
 pub fn run(a: DiffArgs) -> Result<i32> {
     if let Some(out) = &a.diff_image {
-        crate::import::assets::check_extension(out, &["exr"], "--diff-image")?;
-        crate::import::assets::refuse_overwrite(out, &[a.a.as_path(), a.b.as_path()])?;
+        crate::fs::check_extension(out, &["exr"], "--diff-image")?;
+        crate::fs::refuse_overwrite(out, &[a.a.as_path(), a.b.as_path()])?;
     }
     let (ia, ib) = (read_exr(&a.a)?, read_exr(&a.b)?);
     let report = diff(&ia, &ib, &a.settings())?;

@@ -1,12 +1,12 @@
 //! `murk farm SCENE --tiles N --out-dir DIR`: job descriptions for existing
-//! schedulers (see `crate::farm`); nothing is submitted or scheduled here.
+//! schedulers (see `crate::tools::farm`); nothing is submitted or scheduled here.
 
 use std::path::{Path, PathBuf};
 
 use clap::Args;
 
 use crate::error::{Error, Result};
-use crate::farm::{write_farm, FarmJob};
+use crate::tools::farm::{write_farm, FarmJob};
 
 #[derive(Args, Debug)]
 pub struct FarmArgs {
@@ -72,7 +72,7 @@ pub fn run(a: FarmArgs) -> Result<i32> {
             if chunk == 0 {
                 return Err(Error::setting("chunk", "must be at least 1 frame"));
             }
-            let text = crate::import::assets::read_text(&a.scene)?;
+            let text = crate::fs::read_text(&a.scene)?;
             if !crate::import::scene_file::has_frame_patterns(&text, &a.scene)? {
                 return Err(Error::setting(
                     "frames",
@@ -82,7 +82,7 @@ pub fn run(a: FarmArgs) -> Result<i32> {
                     ),
                 ));
             }
-            Some(crate::farm::frames::FrameChunks { range, chunk })
+            Some(crate::tools::farm::frames::FrameChunks { range, chunk })
         }
     };
     let first = frames.map(|f| f.range.first);

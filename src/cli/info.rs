@@ -98,38 +98,34 @@ pub fn file_info(path: &Path) -> Result<FileInfo> {
 
 /// `file_info`; `stats` decodes VDB values too.
 pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    use crate::fs::FileKind;
     let file = path.display().to_string();
-    match ext.as_str() {
-        "vdb" => Ok(FileInfo::Vdb(VdbFileInfo {
+    match FileKind::of(path) {
+        FileKind::Vdb => Ok(FileInfo::Vdb(VdbFileInfo {
             file,
             format: "vdb".into(),
             grids: list_grids_with(path, stats)?,
             reader_notes: VDB_READER_NOTES.iter().map(|s| s.to_string()).collect(),
         })),
-        "nvdb" => Ok(FileInfo::Vdb(VdbFileInfo {
+        FileKind::NanoVdb => Ok(FileInfo::Vdb(VdbFileInfo {
             file,
             format: "nvdb".into(),
             grids: crate::import::nanovdb::list_grids_with(path, stats)?,
             reader_notes: NVDB_READER_NOTES.iter().map(|s| s.to_string()).collect(),
         })),
-        "raw" => raw_info(path).map(FileInfo::Raw),
-        "gltf" | "glb" | "obj" => Ok(FileInfo::Mesh(MeshReport {
+        FileKind::Raw => raw_info(path).map(FileInfo::Raw),
+        FileKind::Gltf | FileKind::Glb | FileKind::Obj => Ok(FileInfo::Mesh(MeshReport {
             file,
             info: mesh_info(path)?,
         })),
         #[cfg(feature = "usd")]
-        "usd" | "usda" | "usdc" | "usdz" => usd_info(path, &Default::default()),
+        FileKind::Usd(_) => usd_info(path, &Default::default()),
         #[cfg(not(feature = "usd"))]
-        "usd" | "usda" | "usdc" | "usdz" => Err(super::usd::not_built(path)),
-        e => Err(Error::invalid(
+        FileKind::Usd(_) => Err(super::usd::not_built(path)),
+        k => Err(Error::invalid(
             path,
             "extension",
-            format!("{e:?}: info reads .vdb, .nvdb, .raw, .gltf, .glb, .obj and USD stages (.usd, .usda, .usdc, .usdz)"),
+            format!("{:?}: info reads .vdb, .nvdb, .raw, .gltf, .glb, .obj and USD stages (.usd, .usda, .usdc, .usdz)", k.extension()),
         )),
     }
 }
@@ -182,7 +178,7 @@ fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
 }
 
 pub fn run(a: InfoArgs) -> Result<i32> {
-    let info = if super::usd::is_usd(&a.file) {
+    let info = if crate::fs::FileKind::of(&a.file).is_usd() {
         if a.usd.camera.is_some() {
             return Err(Error::setting(
                 "camera",
@@ -219,9 +215,11 @@ fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
     v.map_or("-".into(), |v| v.to_string())
 }
 
-/// One VDB grid of the text report.
+/// One VDB grid of the text report; the file's strings (types, map,
+/// notes quoting them) are escaped as error lines are: one line per field.
 fn vdb_grid_text(s: &mut String, g: &GridInfo) {
     use std::fmt::Write;
+    let esc = crate::error::one_line;
     let _ = writeln!(s, "grid {:?}", g.name);
     // What the class means for the render, as the scene file's default.
     let class = match g.class.as_str() {
@@ -231,11 +229,12 @@ fn vdb_grid_text(s: &mut String, g: &GridInfo) {
     let _ = writeln!(
         s,
         "  type         {} ({}), {class}",
-        g.value_type, g.grid_type
+        esc(&g.value_type),
+        esc(&g.grid_type)
     );
     match g.voxel_size {
-        Some(v) => writeln!(s, "  voxel size   {v:?} ({})", g.map),
-        None => writeln!(s, "  voxel size   - ({})", g.map),
+        Some(v) => writeln!(s, "  voxel size   {v:?} ({})", esc(&g.map)),
+        None => writeln!(s, "  voxel size   - ({})", esc(&g.map)),
     }
     .ok();
     match g.index_bbox {
@@ -306,10 +305,10 @@ fn vdb_grid_text(s: &mut String, g: &GridInfo) {
     };
     let _ = writeln!(s, "  murk memory  {mem}");
     for w in &g.warnings {
-        let _ = writeln!(s, "  warning      {w}");
+        let _ = writeln!(s, "  warning      {}", esc(w));
     }
     for n in &g.notes {
-        let _ = writeln!(s, "  note         {n}");
+        let _ = writeln!(s, "  note         {}", esc(n));
     }
 }
 

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use crate::error::{Error, Result};
-use crate::output::exr::{write_exr, ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
+use crate::output::exr::flat::{write_exr, ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
 use crate::render::{render_with, Prepared, RenderSettings};
 use crate::scene::{Handedness, Scene};
 
@@ -97,6 +97,28 @@ pub struct RenderArgs {
     /// header; without it the same render gives the same bytes.
     #[arg(long)]
     pub provenance: bool,
+    /// Render even when the estimated march steps exceed the work limit (1e12).
+    #[arg(long)]
+    pub no_work_limit: bool,
+}
+
+/// Refuse a render whose estimated march steps pass `limits::MAX_WORK_STEPS`
+/// (`render::work`), naming the step behind the largest term.
+fn check_work(a: &RenderArgs, w: &crate::render::work::Work) -> Result<()> {
+    use crate::limits::MAX_WORK_STEPS;
+    if a.no_work_limit || w.steps <= MAX_WORK_STEPS {
+        return Ok(());
+    }
+    let raise = w.field.rsplit('.').next().unwrap_or(w.field);
+    Err(Error::invalid(
+        &a.scene,
+        w.field,
+        format!(
+            "{:e} makes about {:.1e} march steps over {:.0} camera samples (limit {MAX_WORK_STEPS:e}); \
+             raise {raise}, lower spp or the resolution, or pass --no-work-limit",
+            w.value, w.steps, w.samples
+        ),
+    ))
 }
 
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
@@ -104,7 +126,7 @@ fn tile_of(
     a: &RenderArgs,
     width: u32,
     height: u32,
-) -> Result<Option<(crate::farm::TileIndex, [u32; 4], PathBuf)>> {
+) -> Result<Option<(crate::tools::farm::TileIndex, [u32; 4], PathBuf)>> {
     let Some(t) = &a.tile else { return Ok(None) };
     // Every task of an array runs the same command: without {tile} in the
     // output they would all write, and overwrite, one file.
@@ -117,9 +139,14 @@ fn tile_of(
             ),
         ));
     }
-    let t = crate::farm::tile_from_args(t, a.tile_env.as_deref(), |k| std::env::var(k).ok())?;
+    let t =
+        crate::tools::farm::tile_from_args(t, a.tile_env.as_deref(), |k| std::env::var(k).ok())?;
     let window = t.window(width, height)?;
-    Ok(Some((t, window, crate::farm::tile_path(&a.output, t))))
+    Ok(Some((
+        t,
+        window,
+        crate::tools::farm::tile_path(&a.output, t),
+    )))
 }
 
 fn parse_crop(s: &str) -> std::result::Result<[f32; 4], String> {
@@ -192,20 +219,22 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         window: tile.as_ref().map(|t| t.1),
     };
     rs.validate_frame(scene.film.width, scene.film.height)?;
+    let work = crate::render::work::estimate(&scene, &rs);
+    check_work(a, &work)?;
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
     check_output_dir(&output)?;
-    crate::import::assets::check_extension(&output, &["exr"], "render")?;
+    crate::fs::check_extension(&output, &["exr"], "render")?;
     let mut inputs = vec![a.scene.as_path()];
     inputs.extend(a.prepass.as_deref());
-    crate::import::assets::refuse_overwrite(&output, &inputs)?;
+    crate::fs::refuse_overwrite(&output, &inputs)?;
     let deep = a.deep.as_ref().map(|d| match &tile {
-        Some((t, _, _)) => crate::farm::tile_path(d, *t),
+        Some((t, _, _)) => crate::tools::farm::tile_path(d, *t),
         None => d.clone(),
     });
     if let Some(d) = &deep {
         check_output_dir(d)?;
-        crate::import::assets::check_extension(d, &["exr"], "render --deep")?;
-        crate::import::assets::refuse_overwrite(d, &inputs)?;
+        crate::fs::check_extension(d, &["exr"], "render --deep")?;
+        crate::fs::refuse_overwrite(d, &inputs)?;
         if *d == output {
             return Err(Error::setting("deep", "is the same path as --output"));
         }
@@ -228,21 +257,35 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         meta.owner = owner();
     }
     if let Some((t, _, _)) = &tile {
-        meta.extra
-            .push((crate::output::exr::ATTR_TILE.to_string(), t.to_string()));
+        meta.extra.push((
+            crate::output::exr::flat::ATTR_TILE.to_string(),
+            t.to_string(),
+        ));
     }
     let full = (prep.width, prep.height);
-    let cache_stats = prep.shadow_cache.as_ref().map(cache_stats);
+    let cache_stats = prep.shadow_cache().map(cache_stats);
     // The grids (shared by the scene and the prepared medium) are freed
     // before the EXR's channel buffers exist: peak memory is the larger of
     // the two phases, not their sum.
     drop(prep);
     drop(scene);
+    if a.half {
+        if let Some((n, ch, x, y, v)) = crate::output::exr::flat::half_overflow(&film) {
+            eprintln!(
+                "murk: warning: {}: --half: {n} value(s) above {}, the largest half (the first: \
+                 {ch} = {v:e} at pixel ({x}, {y})), are stored as {}, not as infinity; render \
+                 without --half to keep them",
+                output.display(),
+                crate::output::exr::flat::HALF_MAX,
+                crate::output::exr::flat::HALF_MAX
+            );
+        }
+    }
     // write_exr renders into a temp file and renames it: a re-run task
     // replaces its tile whole, a killed one leaves none.
     write_exr(&output, &film, &meta, a.half)?;
     if let (Some(d), Some(img)) = (&deep, &deep_image) {
-        crate::output::deep::write_deep(d, img, &meta, a.half)?;
+        crate::output::exr::deep::write_deep(d, img, &meta, a.half)?;
         super::log::info(&format!("murk: wrote {}: deep", d.display()));
     }
     let of = if (film.width(), film.height()) == full {
@@ -279,6 +322,11 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
                 g.loaded, g.reused
             ));
         }
+        super::log::info(&format!(
+            "murk: stats: work estimate {:.2e} march steps (limit {:e}; render::work)",
+            work.steps,
+            crate::limits::MAX_WORK_STEPS
+        ));
     }
     Ok(())
 }

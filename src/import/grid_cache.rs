@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crate::error::Result;
-use crate::import::vdb::GridRead;
+use crate::import::grid_read::GridRead;
 use crate::volume::SparseVec3Grid;
 
 /// A file as it is now: its grids are the same while this is.
@@ -35,7 +35,7 @@ impl FileKey {
         Some(FileKey {
             len: m.len(),
             modified: m.modified().ok(),
-            inode: crate::import::assets::file_id(&m),
+            inode: crate::fs::read::file_id(&m),
             path,
         })
     }

@@ -6,6 +6,7 @@ pub mod assets;
 pub mod envmap;
 pub mod gltf;
 pub mod grid_cache;
+pub mod grid_read;
 pub mod nanovdb;
 pub mod obj;
 pub mod raw;
@@ -20,6 +21,7 @@ pub mod vdb;
 use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::fs::FileKind;
 use crate::math::Bounds3;
 use crate::scene::{LevelSetSurface, LightSettings, TriangleMesh};
 use crate::volume::sparse::SparseVec3Grid;
@@ -50,23 +52,19 @@ pub fn load_mesh_entry(
 ) -> Result<LoadedMeshes> {
     let path = root.resolve(base, &m.file, Path::new(""), &format!("{field}.file"))?;
     let to_world = m.transform.to_affine(&format!("{field}.transform"))?;
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
-    if m.grid.is_some() && ext != "vdb" {
+    let kind = FileKind::of(&path);
+    if m.grid.is_some() && kind != FileKind::Vdb {
         return Err(Error::setting(
             format!("{field}.grid"),
             format!("names a grid of a .vdb file, not of {}", path.display()),
         ));
     }
-    let mut loaded = match ext.as_str() {
-        "obj" => LoadedMeshes {
+    let mut loaded = match kind {
+        FileKind::Obj => LoadedMeshes {
             meshes: obj::load_obj_in(&path, &to_world, root)?.meshes,
             ..LoadedMeshes::default()
         },
-        "gltf" | "glb" => {
+        FileKind::Gltf | FileKind::Glb => {
             let g = gltf::load_gltf_in(&path, &to_world, root)?;
             LoadedMeshes {
                 meshes: g.meshes,
@@ -77,7 +75,7 @@ pub fn load_mesh_entry(
                 ..LoadedMeshes::default()
             }
         }
-        "vdb" => {
+        FileKind::Vdb => {
             if !scene_levelset::is_level_set(&path, m.grid.as_deref())? {
                 return Err(Error::setting(
                     format!("{field}.file"),
@@ -115,8 +113,8 @@ pub fn load_mesh_entry(
         }
     };
     // A .vdb was folded in as it streamed.
-    if ext != "vdb" {
-        scene_file::hash_file(hash, &path)?;
+    if kind != FileKind::Vdb {
+        crate::fs::hash_file(hash, &path)?;
     }
     if m.material.is_none() {
         check_subsurface(&loaded.meshes, &path)?;
@@ -176,9 +174,24 @@ fn vdb_density(path: &Path, r: vdb::GridRead) -> (Density, Bounds3, Option<Strin
 
 /// A grid file is NanoVDB when its extension is .nvdb (any case).
 pub fn is_nanovdb(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("nvdb"))
+    FileKind::of(path) == FileKind::NanoVdb
+}
+
+/// The class of grid `name` of a .vdb (read from `bytes` when given) as
+/// the level-set surface reader sees it; None for a .nvdb, whose grids
+/// render as fog whatever their class (that reader walks OpenVDB trees only).
+pub fn surface_class(
+    path: &Path,
+    bytes: Option<&[u8]>,
+    name: Option<&str>,
+) -> Option<Result<String>> {
+    if is_nanovdb(path) {
+        return None;
+    }
+    Some(match bytes {
+        Some(b) => vdb::grid_class_from(path, b, name),
+        None => vdb::grid_class(path, name),
+    })
 }
 
 /// The grids of a .vdb or .nvdb (`vdb::list_grids_with`).
@@ -255,7 +268,7 @@ pub fn read_colour_grid(path: &Path, name: &str, key: &str) -> Result<SparseVec3
 pub fn hash_file_streamed(path: &Path, hash: &mut u64) -> Result<()> {
     use std::io::Read;
     grid_cache::hashed(path, hash, |hash| {
-        let mut f = assets::open(path)?;
+        let mut f = crate::fs::open(path)?;
         let mut buf = vec![0u8; 1 << 20];
         loop {
             let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;

@@ -4,84 +4,13 @@
 //! Defaults follow pbrt's density arrays: f32, little endian, x fastest, and
 //! the unit cube as extent. Integer types are normalised to [0, 1].
 
-use std::path::{Path, PathBuf};
-
-use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 use crate::error::{Error, Result};
+/// Old path of the writer (tests/it); the writer is `output::raw`.
+pub use crate::output::raw::write_raw;
+pub use crate::scene::raw::{sidecar_path, AxisOrder, ByteOrder, RawDtype, RawSpec};
 use crate::volume::DenseGrid;
-
-#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum RawDtype {
-    #[default]
-    F32,
-    F16,
-    U8,
-    U16,
-}
-
-impl RawDtype {
-    pub fn size(self) -> usize {
-        match self {
-            RawDtype::F32 => 4,
-            RawDtype::F16 | RawDtype::U16 => 2,
-            RawDtype::U8 => 1,
-        }
-    }
-}
-
-#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum ByteOrder {
-    #[default]
-    Little,
-    Big,
-}
-
-/// Which axis varies fastest in the file: `xyz` (x fastest, pbrt's order)
-/// or `zyx` (z fastest, C order of a numpy `[x][y][z]` array).
-#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum AxisOrder {
-    #[default]
-    Xyz,
-    Zyx,
-}
-
-/// The sidecar's keys; everything but `dims` is optional.
-#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct RawSpec {
-    pub dims: Option<[i64; 3]>,
-    pub dtype: Option<RawDtype>,
-    pub byte_order: Option<ByteOrder>,
-    pub axis_order: Option<AxisOrder>,
-    /// World extent of the grid (the unit cube when absent).
-    pub min: Option<[f32; 3]>,
-    pub max: Option<[f32; 3]>,
-}
-
-impl RawSpec {
-    /// `self`'s keys where set, else `base`'s (inline keys override the sidecar).
-    pub fn over(&self, base: &RawSpec) -> RawSpec {
-        RawSpec {
-            dims: self.dims.or(base.dims),
-            dtype: self.dtype.or(base.dtype),
-            byte_order: self.byte_order.or(base.byte_order),
-            axis_order: self.axis_order.or(base.axis_order),
-            min: self.min.or(base.min),
-            max: self.max.or(base.max),
-        }
-    }
-}
-
-/// The sidecar path of a raw file: `NAME.raw` → `NAME.raw.json`.
-pub fn sidecar_path(raw: &Path) -> PathBuf {
-    let mut s = raw.as_os_str().to_owned();
-    s.push(".json");
-    PathBuf::from(s)
-}
 
 /// The sidecar next to `raw`, if there is one.
 pub fn read_sidecar(raw: &Path) -> Result<Option<RawSpec>> {
@@ -89,7 +18,7 @@ pub fn read_sidecar(raw: &Path) -> Result<Option<RawSpec>> {
     if !p.exists() {
         return Ok(None);
     }
-    let text = crate::import::assets::read_text(&p)?;
+    let text = crate::fs::read_text(&p)?;
     serde_json::from_str(&text)
         .map(Some)
         .map_err(|e| Error::invalid(&p, "sidecar", e.to_string()))
@@ -121,7 +50,7 @@ impl RawGrid {
 /// `field` names the scene-file field for errors (`volume[0].density`).
 pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
     let want = check_size(path, spec, field)?;
-    let bytes = crate::import::assets::read_capped(path, want)?;
+    let bytes = crate::fs::read_capped(path, want)?;
     load_raw_from(path, &bytes, spec, field)
 }
 
@@ -130,7 +59,7 @@ pub fn load_raw(path: &Path, spec: &RawSpec, field: &str) -> Result<RawGrid> {
 pub fn check_size(path: &Path, spec: &RawSpec, field: &str) -> Result<u64> {
     let dims = checked_dims(path, spec, field)?;
     let want = dims.iter().product::<usize>() as u64 * spec.dtype.unwrap_or_default().size() as u64;
-    let len = crate::import::assets::regular_file(path)?;
+    let len = crate::fs::regular_file(path)?;
     if len != want {
         return Err(size_error(
             path,
@@ -265,28 +194,6 @@ pub fn load_raw_from(path: &Path, bytes: &[u8], spec: &RawSpec, field: &str) -> 
         ));
     }
     Ok(RawGrid { grid, min, max })
-}
-
-/// Write dense values (x fastest) as f32 little endian plus a sidecar.
-pub fn write_raw(
-    path: &Path,
-    dims: [usize; 3],
-    data: &[f32],
-    min: [f32; 3],
-    max: [f32; 3],
-) -> Result<()> {
-    let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_le_bytes()).collect();
-    crate::output::write_atomic(path, &bytes)?;
-    let spec = RawSpec {
-        dims: Some(dims.map(|d| d as i64)),
-        dtype: Some(RawDtype::F32),
-        byte_order: Some(ByteOrder::Little),
-        axis_order: Some(AxisOrder::Xyz),
-        min: Some(min),
-        max: Some(max),
-    };
-    let json = serde_json::to_string_pretty(&spec).expect("spec serialises");
-    crate::output::write_atomic(&sidecar_path(path), json.as_bytes())
 }
 
 #[cfg(test)]

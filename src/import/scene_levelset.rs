@@ -13,9 +13,10 @@ use crate::error::Result;
 use crate::scene::LevelSetSurface;
 
 /// Whether the grid `grid` of `path` (default "density", else the only
-/// grid) is a level set.
+/// grid) renders as a level-set surface (`import::surface_class`).
 pub fn is_level_set(path: &Path, grid: Option<&str>) -> Result<bool> {
-    Ok(crate::import::vdb::grid_class(path, grid)? == "level set")
+    let class = crate::import::surface_class(path, None, grid).transpose()?;
+    Ok(class.as_deref() == Some("level set"))
 }
 
 /// The surface of grid `grid` of `path`: through `to_world`, named `name`

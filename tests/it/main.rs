@@ -82,6 +82,9 @@ mod farm_tiles;
 mod fuzz;
 mod gltf_materials;
 mod gltf_translucent_defaults;
+mod golden_fire;
+mod golden_mitsuba;
+mod golden_quadrature;
 mod golden_scenes;
 mod levelset_files;
 mod levelset_subsurface;
@@ -102,6 +105,7 @@ mod render_shadow_cache;
 mod render_single;
 mod robustness;
 mod robustness_audit;
+mod robustness_wave3;
 mod support;
 #[cfg(feature = "usd")]
 mod usd_frames;
@@ -150,6 +154,9 @@ fn main() {
         fuzz::tests,
         gltf_materials::tests,
         gltf_translucent_defaults::tests,
+        golden_fire::tests,
+        golden_mitsuba::tests,
+        golden_quadrature::tests,
         golden_scenes::tests,
         levelset_files::tests,
         levelset_subsurface::tests,
@@ -170,6 +177,7 @@ fn main() {
         render_single::tests,
         robustness::tests,
         robustness_audit::tests,
+        robustness_wave3::tests,
         #[cfg(feature = "usd")]
         usd_frames::tests,
         #[cfg(feature = "usd")]

@@ -1,9 +1,11 @@
 //! glTF 2.0 importer (.gltf/.glb): meshes, cameras and KHR_lights_punctual
 //! lights of the default scene, all in world space. `camera.rs` holds the
 //! cameras and the light units, `materials.rs` the material mapping,
-//! `extensions.rs` which extensions murk reads, `primitive.rs` the
-//! accessors and triangulation.
+//! `extensions.rs` which extensions murk reads, `bounds.rs` the indices
+//! and byte ranges checked first, `primitive.rs` the accessors and
+//! triangulation.
 
+mod bounds;
 mod camera;
 mod extensions;
 mod materials;
@@ -60,7 +62,7 @@ fn open(
     path: &Path,
     root: &AssetRoot,
 ) -> Result<(gltf::Document, Vec<gltf::buffer::Data>, Vec<String>)> {
-    let bytes = crate::import::assets::read_capped(path, crate::limits::MAX_BINARY_BYTES)?;
+    let bytes = crate::fs::read_capped(path, crate::limits::MAX_BINARY_BYTES)?;
     let base = path.parent().unwrap_or(Path::new("."));
     let caught = |what: &str| {
         Error::invalid(
@@ -72,6 +74,20 @@ fn open(
     let g = crate::error::catch_panic(|| gltf::Gltf::from_slice_without_validation(&bytes))
         .map_err(|_| caught("parser"))?
         .map_err(|e| Error::invalid(path, gltf_field(&e), e.to_string()))?;
+    // Indices and byte ranges first: the validator and readers trust them.
+    let glb;
+    let json: &[u8] = if bytes.starts_with(b"glTF") {
+        glb = gltf::Glb::from_slice(&bytes)
+            .map_err(|e| Error::invalid(path, "glb", e.to_string()))?;
+        &glb.json
+    } else {
+        &bytes
+    };
+    let raw: Value =
+        serde_json::from_slice(json).map_err(|e| Error::invalid(path, "json", e.to_string()))?;
+    bounds::check_indices(path, &raw)?;
+    bounds::check_ranges(path, &raw)?;
+    drop(raw);
     crate::error::catch_panic(|| extensions::validate(path, &g.document))
         .map_err(|_| caught("validator"))??;
     let warnings = extensions::check(path, &g.document)?;
@@ -102,7 +118,7 @@ fn check_buffer_uris(
         let field = format!("buffers[{}].uri", b.index());
         let decoded = percent_decode(uri);
         let p = root.resolve(base, Path::new(&decoded), path, &field)?;
-        let len = crate::import::assets::regular_file(&p)?;
+        let len = crate::fs::regular_file(&p)?;
         if len > crate::limits::MAX_BINARY_BYTES {
             return Err(Error::invalid(
                 path,
@@ -486,19 +502,16 @@ pub struct MeshFileInfo {
 
 /// Summary of a mesh file, dispatched on its extension.
 pub fn mesh_info(path: &Path) -> Result<MeshFileInfo> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .unwrap_or_default();
+    let kind = crate::fs::FileKind::of(path);
+    let ext = kind.extension().to_string();
     let summary = |m: &TriangleMesh| MeshInfo {
         name: m.name.clone(),
         triangles: m.indices.len(),
         vertices: m.positions.len(),
         material: m.material_name.clone(),
     };
-    match ext.as_str() {
-        "obj" => {
+    match kind {
+        crate::fs::FileKind::Obj => {
             let scene = crate::import::obj::load_obj(path, &Affine3A::IDENTITY)?;
             let (_, mats) = read_tobj(path, &AssetRoot::of_input(path)?)?;
             let materials = mats
@@ -516,7 +529,7 @@ pub fn mesh_info(path: &Path) -> Result<MeshFileInfo> {
                 warnings: Vec::new(),
             })
         }
-        "gltf" | "glb" => {
+        crate::fs::FileKind::Gltf | crate::fs::FileKind::Glb => {
             let (scene, cameras, extras) =
                 read_scene(path, &Affine3A::IDENTITY, &AssetRoot::of_input(path)?)?;
             Ok(MeshFileInfo {

@@ -4,7 +4,7 @@
 //! the mapped bytes, into murk's own sparse bricks through the VDB
 //! reader's sinks (`import::vdb::Sink`), so the render of a grid is the
 //! same whichever file it came from, and memory follows the active voxels
-//! (docs/user/incoming/nanovdb.md#nanovdb-files says why murk does not
+//! (docs/user/convert-and-info.md#nanovdb-files says why murk does not
 //! render from the mapped tree itself, with the measurement).
 //!
 //! - `bytes`: bounds-checked little-endian reads of the mapped bytes;
@@ -25,6 +25,7 @@ mod info;
 mod layout;
 mod leaf;
 mod tree;
+mod version;
 pub mod view;
 
 use std::borrow::Cow;
@@ -46,7 +47,7 @@ impl NanoFile {
     /// Map `path`: a regular file within `limits::MAX_NANOVDB_BYTES`,
     /// refused by its size before it is mapped.
     pub fn open(path: &Path) -> Result<NanoFile> {
-        let size = crate::import::assets::regular_file(path)?;
+        let size = crate::fs::regular_file(path)?;
         if size > crate::limits::MAX_NANOVDB_BYTES {
             return Err(Error::invalid(
                 path,
@@ -64,7 +65,7 @@ impl NanoFile {
                 format!("truncated: {size} bytes, less than a NanoVDB header (16)"),
             ));
         }
-        let f = crate::import::assets::open(path)?;
+        let f = crate::fs::open(path)?;
         // SAFETY: the map is read-only and only ever read through bounds-
         // checked byte slices (`bytes::Bytes`), so no value is assumed
         // valid. As with every mapped reader, a file truncated by another

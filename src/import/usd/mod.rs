@@ -24,6 +24,7 @@ mod light;
 mod mesh;
 mod names;
 mod read;
+mod region;
 mod rooted;
 mod volume;
 
@@ -42,14 +43,14 @@ pub use volume::{FieldPrim, VolumePrim};
 
 use crate::error::{Error, Result};
 use crate::math::Bounds3;
+use crate::sampler::SamplerKind;
 use crate::scene::*;
 pub use info::info_text;
 use read::Reader;
 
 /// openusd 0.6's limits, as `murk info` notes those a stage met
 /// (`read::ReaderLimits`, in this order).
-pub const USD_READER_NOTES: [&str; 3] = [
-    "openusd 0.6 cannot parse asset-valued time samples in a .usda layer: keep time-sampled filePaths in .usdc",
+pub const USD_READER_NOTES: [&str; 2] = [
     "openusd 0.6 leaves time-sampled asset paths unresolved; murk resolves them against the layer that authored them",
     "openusd 0.6 gives local-to-parent transforms only; murk composes world transforms itself",
 ];
@@ -86,6 +87,8 @@ pub struct RenderSettingsPrim {
     pub background: Option<[f32; 3]>,
     pub max_depth: Option<u32>,
     pub subsurface: Option<String>,
+    pub sampler: Option<String>,
+    pub shadow_cache: Option<bool>,
 }
 
 /// Everything murk reads from a stage, as `murk info` prints it.
@@ -144,13 +147,16 @@ fn guard<T>(path: &Path, f: impl FnOnce() -> T) -> Result<T> {
 
 /// The clear error for openusd 0.6's text-layer gap, or the parse error.
 fn open_error(layer: &Path, message: &str) -> Error {
-    if message.contains("AssetRef") {
+    if message.contains("nest deeper than") {
+        // openusd's bound on its recursion (murk's patch, MURK-PATCHES.md).
         return Error::invalid(
             layer,
-            "timeSamples",
-            "asset-valued time samples (a time-sampled filePath) in a text layer are not readable \
-             by openusd 0.6, murk's USD reader; save this layer as .usdc (usdcat IN.usda -o OUT.usdc) \
-             and point to that",
+            "nesting",
+            format!(
+                "prims, dictionaries, arrays or tuples nest deeper than {} levels, \
+                 murk's limit for USD layers (limits::MAX_USD_DEPTH)",
+                crate::limits::MAX_USD_DEPTH
+            ),
         );
     }
     Error::invalid(layer, "usd", message.to_string())
@@ -158,7 +164,7 @@ fn open_error(layer: &Path, message: &str) -> Error {
 
 /// Open `path` and read every prim murk maps, at the options' time.
 pub fn read_stage(path: &Path, opts: &UsdOptions) -> Result<(Reader, StageInfo)> {
-    crate::import::assets::regular_file(path)?;
+    crate::fs::regular_file(path)?;
     let abs = std::path::absolute(path).map_err(|e| Error::io(path, e))?;
     let s = abs.to_string_lossy().into_owned();
     let assets = opts
@@ -292,11 +298,7 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
     }
     composition_errors(r)?;
     info.warnings = r.warnings.clone();
-    let met = [
-        r.met.text_layer_asset,
-        r.met.sampled_asset,
-        r.met.parent_transform,
-    ];
+    let met = [r.met.sampled_asset, r.met.parent_transform];
     info.reader_notes = USD_READER_NOTES
         .iter()
         .zip(met)
@@ -310,28 +312,17 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
 /// naming the layer that introduced it and the prim.
 fn composition_errors(r: &Reader) -> Result<()> {
     use openusd::pcp::Error as E;
-    let Some(e) = r.stage.composition_errors().into_iter().next() else {
+    // The first in a fixed order: openusd's comes from a hash map, so a
+    // cycle through /a and /b would be reported at either, run to run.
+    let Some(e) = r
+        .stage
+        .composition_errors()
+        .into_iter()
+        .min_by_key(|e| e.to_string())
+    else {
         return Ok(());
     };
     Err(match &e {
-        E::MalformedLayer {
-            asset_path,
-            introduced_by,
-            site_path,
-            reason,
-            ..
-        } if reason.contains("AssetRef") => {
-            let err = open_error(Path::new(asset_path), reason);
-            let msg = err.to_string();
-            Error::invalid(
-                introduced_by,
-                site_path.as_str(),
-                format!(
-                    "@{asset_path}@: {}",
-                    msg.split_once(": ").map_or(msg.as_str(), |x| x.1)
-                ),
-            )
-        }
         E::UnresolvedLayer {
             asset_path,
             introduced_by,
@@ -348,11 +339,18 @@ fn composition_errors(r: &Reader) -> Result<()> {
             site_path,
             reason,
             ..
-        } => Error::invalid(
-            introduced_by,
-            site_path.as_str(),
-            format!("@{asset_path}@ could not be read: {reason}"),
-        ),
+        } => {
+            // The nesting bound, said as murk's limit.
+            let why = match reason.contains("nest deeper than") {
+                true => open_error(Path::new(asset_path), reason).to_string(),
+                false => reason.clone(),
+            };
+            Error::invalid(
+                introduced_by,
+                site_path.as_str(),
+                format!("@{asset_path}@ could not be read: {why}"),
+            )
+        }
         other => Error::invalid(&r.root, "composition", other.to_string()),
     })
 }
@@ -393,19 +391,38 @@ fn render_settings(r: &Reader, p: &str) -> Result<RenderSettingsPrim> {
         background: r.rgb(p, "murk:background")?,
         max_depth: count("murk:max_depth")?.map(|v| v.min(u32::MAX as u64) as u32),
         subsurface: r.token(p, "murk:subsurface")?,
+        sampler: r.token(p, "murk:sampler")?,
+        shadow_cache: r.bool(p, "murk:shadow_cache")?,
     })
 }
 
 /// `murk info` of a stage (no grid is read).
 pub fn stage_info(path: &Path, opts: &UsdOptions) -> Result<StageInfo> {
-    read_stage(path, opts).map(|(_, i)| i)
+    on_usd_stack(path, || read_stage(path, opts).map(|(_, i)| i))
+}
+
+/// Run `f` on a thread with `limits::USD_STACK_BYTES` of stack: openusd
+/// recurses once per nesting level, so a stage as deep as
+/// `limits::MAX_USD_DEPTH` reads the same from any caller (a test thread
+/// has 2 MiB). A panic in `f` continues on the caller's thread.
+fn on_usd_stack<T: Send>(path: &Path, f: impl FnOnce() -> Result<T> + Send) -> Result<T> {
+    std::thread::scope(|s| {
+        let h = std::thread::Builder::new()
+            .name("murk-usd".into())
+            .stack_size(crate::limits::USD_STACK_BYTES)
+            .spawn_scoped(s, f)
+            .map_err(|e| Error::io(path, e))?;
+        h.join().unwrap_or_else(|p| std::panic::resume_unwind(p))
+    })
 }
 
 /// The scene IR of a stage; `Scene::warnings` holds the reader's warnings
 /// (one line each).
 pub fn load_stage(path: &Path, opts: &UsdOptions) -> Result<Scene> {
-    let (r, info) = read_stage(path, opts)?;
-    guard(path, || to_scene(&r, &info, opts))?
+    on_usd_stack(path, || {
+        let (r, info) = read_stage(path, opts)?;
+        guard(path, || to_scene(&r, &info, opts))?
+    })
 }
 
 fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
@@ -467,7 +484,7 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
                 None => [0.0; 3],
             });
         let fire = opts.fire.as_deref();
-        volumes.push(volume::region(r, v, le, &mut hash, fire, &mut notices)?);
+        volumes.push(region::region(r, v, le, &mut hash, fire, &mut notices)?);
     }
     let meshes: Vec<TriangleMesh> = info.meshes.iter().map(|m| m.mesh.clone()).collect();
     let mut bounds: Option<Bounds3> = volumes
@@ -523,9 +540,19 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
             ))
         }
     };
+    let sampler = match rs.sampler.as_deref() {
+        None | Some("stratified") => SamplerKind::Stratified,
+        Some("independent") => SamplerKind::Independent,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:sampler", rs.path),
+                format!("{k:?}: want \"stratified\" or \"independent\""),
+            ))
+        }
+    };
     let voxel = volumes
         .iter()
-        .filter_map(volume::voxel_size)
+        .filter_map(region::voxel_size)
         .fold(f32::INFINITY, f32::min);
     let defaults = IntegratorSettings::default();
     let integrator = IntegratorSettings {
@@ -541,13 +568,14 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
         min_sample_distance: rs.min_sample_distance,
         max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
         subsurface,
-        shadow_cache: defaults.shadow_cache,
+        shadow_cache: rs.shadow_cache.unwrap_or(defaults.shadow_cache),
     };
     let scene = Scene {
         camera,
         film: FilmSettings {
             spp: rs.spp.unwrap_or(16),
             seed: rs.seed.unwrap_or(0),
+            sampler,
             ..FilmSettings::new(width, height)
         },
         integrator,
@@ -607,9 +635,5 @@ fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
     } else {
         (Vec3A::NEG_Z, Vec3A::Y)
     };
-    let fov = crate::cli::direct::DIRECT_FOV;
-    let c = b.center();
-    let radius = (0.5 * b.diagonal().length()).max(1e-6);
-    let dist = radius / (0.5 * fov.to_radians()).sin();
-    CameraSettings::look_at((c - dir * dist).into(), c.into(), up.into(), fov)
+    crate::camera::framing::frame_sphere(b, dir, up, crate::camera::framing::FRAMING_FOV)
 }
