@@ -12,14 +12,16 @@
 //! across camera seeds (pre-pass seed fixed), both as an RMS over the
 //! sphere's pixels relative to their mean; the central 128² crop is
 //! rendered (a crop's pixels are the full frame's). The same samples summed
-//! plainly (softened, without the near-field ratio estimator,
+//! plainly (softened, without the near-field estimator,
 //! `IrradianceOctree::plain_sum`) and as points (Jensen & Buhler 2002
 //! unsoftened, `IrradianceOctree::soften`) are measured beside them.
 //!
 //! Then the bias: on a sphere of REF_AREA m², small enough for samples at
 //! half the mean free path (the dense reference, whose blue kernel reaches
 //! around the sphere), the layer's mean at sparser spacings, with and
-//! without the ratio estimator, against the dense mean.
+//! without the near-field estimator, against the dense mean. `MURK_PREPASS_BOUNDS`
+//! picks the point bounds (`fractions`), `MURK_PREPASS_BIAS=0` skips the bias,
+//! `MURK_PREPASS_QUICK=1` measures the default and the plain sum only.
 
 use std::path::Path;
 
@@ -104,9 +106,9 @@ fn main() {
             derived.0, derived.1
         );
         let spp = base.film.spp;
-        // Point bounds from 1/16 of the cap up to the cap.
+        // Point bounds from 1/16 of the cap up to the cap (the default's).
         let cap = murk::limits::MAX_PREPASS_POINTS as f64;
-        for bound in [cap / 16.0, cap / 4.0, cap] {
+        for bound in fractions().into_iter().map(|f| cap / f) {
             let mut scene = base.clone();
             let d = distance_for_bound(area, bound);
             scene.integrator.min_sample_distance = Some(d);
@@ -132,10 +134,18 @@ fn main() {
                 let (film, _) = render(&prep, &rs(0), &|_, _| {}).unwrap();
                 mask = film.pixels.iter().map(|p| p.z.is_finite()).collect();
                 variants[0].push(subsurface(&film));
-                for (v, &w) in VARIANTS.iter().enumerate().skip(1) {
+                for (v, &w) in VARIANTS
+                    .iter()
+                    .enumerate()
+                    .skip(1)
+                    .filter(|(v, _)| !quick() || *v == VARIANTS.len() - 1)
+                {
                     set_window(&mut prep, w);
                     let (film, _) = render(&prep, &rs(0), &|_, _| {}).unwrap();
                     variants[v].push(subsurface(&film));
+                }
+                if quick() {
+                    continue;
                 }
                 // The same samples as points (Jensen & Buhler's sum, unsoftened).
                 let g = &mut prep.dipole.as_mut().unwrap().groups[0];
@@ -153,12 +163,17 @@ fn main() {
                 cam_s.push(subsurface(&film));
                 cam_b.push(beauty(&film));
             }
-            let (k_sd, k_mean) = noise(&point_kernel, &mask);
+            let (k_sd, k_mean) = if quick() {
+                (f64::NAN, f64::NAN)
+            } else {
+                noise(&point_kernel, &mask)
+            };
             let (c_sd, c_mean) = noise(&cam_s, &mask);
             let (b_sd, b_mean) = noise(&cam_b, &mask);
             let pre: Vec<String> = VARIANTS
                 .iter()
                 .zip(&variants)
+                .filter(|(_, v)| !v.is_empty())
                 .map(|(w, v)| {
                     let (sd, mean) = noise(v, &mask);
                     format!("{:.2} % {} (mean {mean:.4})", 100.0 * sd / mean, label(*w))
@@ -176,16 +191,33 @@ fn main() {
             );
         }
     }
-    dense_reference(dir.path());
+    if std::env::var("MURK_PREPASS_BIAS").as_deref() != Ok("0") {
+        dense_reference(dir.path());
+    }
 }
 
-/// The estimators measured: the default, the ratio estimator at other
+/// `MURK_PREPASS_QUICK=1`: the default and the plain sum only.
+fn quick() -> bool {
+    std::env::var("MURK_PREPASS_QUICK").as_deref() == Ok("1")
+}
+
+/// The point bounds as fractions 1/F of the cap: `MURK_PREPASS_BOUNDS`
+/// (comma-separated F, default 16,4,1; 1 is the derived default's bound).
+fn fractions() -> Vec<f64> {
+    std::env::var("MURK_PREPASS_BOUNDS")
+        .ok()
+        .map(|v| v.split(',').filter_map(|f| f.trim().parse().ok()).collect())
+        .filter(|v: &Vec<f64>| !v.is_empty())
+        .unwrap_or_else(|| vec![16.0, 4.0, 1.0])
+}
+
+/// The estimators measured: the default, the near-field estimator at other
 /// windows (in sample spacings), the plain softened sum (None).
-const VARIANTS: [Option<f32>; 4] = [Some(NEAR_SPACINGS), Some(8.0), Some(16.0), None];
+const VARIANTS: [Option<f32>; 4] = [Some(NEAR_SPACINGS), Some(4.0), Some(16.0), None];
 
 fn label(w: Option<f32>) -> String {
     match w {
-        Some(k) if k == NEAR_SPACINGS => format!("default (ratio, window {k})"),
+        Some(k) if k == NEAR_SPACINGS => format!("default (near-field estimator, window {k})"),
         Some(k) => format!("window {k}"),
         None => "plain sum".into(),
     }

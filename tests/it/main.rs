@@ -70,6 +70,7 @@ mod deep_render;
 mod diff_cli;
 mod diff_golden;
 mod dipole_materials;
+mod dipole_near_field;
 mod dipole_prepass;
 mod dipole_slab;
 mod exr_bytes;
@@ -142,6 +143,7 @@ fn main() {
         diff_cli::tests,
         diff_golden::tests,
         dipole_materials::tests,
+        dipole_near_field::tests,
         dipole_prepass::tests,
         dipole_slab::tests,
         exr_bytes::tests,

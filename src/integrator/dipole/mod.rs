@@ -4,7 +4,7 @@
 //! `poisson` places the irradiance sample points on translucent meshes,
 //! `prepass` lights them (direct lighting only, as the lecture in docs/references.md says), `octree`
 //! clusters them for Jensen & Buhler 2002's hierarchical Mo (its near
-//! samples a ratio estimator, `normalise`) and `cache` stores a pre-pass
+//! samples a ratio and regression estimator, `normalise`) and `cache` stores a pre-pass
 //! on disk so farm tiles of one frame share it.
 //!
 //! One deliberate difference from pbrt-v2: translucent meshes are grouped by

@@ -1,38 +1,89 @@
-//! Local ratio normalisation of Mo (docs/dev/conventions.md#hierarchical-evaluation).
+//! Near-field estimator of Mo (docs/dev/conventions.md#hierarchical-evaluation).
 //!
 //! Mo(p) = Σ Rd(rᵢ)·Eᵢ·Aᵢ is a quadrature of ∫ Rd·E dA over random sample
 //! positions (Jensen & Buhler 2002). Where the spacing d is not small
 //! against the width of Rd (wax on square metres: d ≫ the mean free path)
 //! the weights Σ Rd(rᵢ)·Aᵢ alone scatter by 10–50 % around their integral,
-//! and that scatter is the grain of the subsurface layer. The samples near
-//! p (within `NEAR_SPACINGS` spacings, a smooth window φ) are therefore
-//! summed as a ratio estimator: their E-weighted sum times the window's
-//! planar integral T over their weight sum, Σφw·E · T / Σφw (Cochran 1977,
-//! ch. 6, the ratio estimator; Shepard 1968's normalised weights;
-//! docs/references.md). The samples beyond the window are
-//! summed as before. So Mo is exact for uniform E on a plane, the far field
-//! (where the surface's extent and curvature matter: small objects whose
-//! extent is below the diffusion length keep their lower Mo) is untouched,
-//! and as the samples get dense Σφw → T and Mo tends to the plain sum.
+//! and that scatter is the grain of the subsurface layer. So the samples
+//! within a window of radius R (`NEAR_SPACINGS` spacings, φ flat over the
+//! inner half, smoothstep to 0 at R) enter Mo as
 //!
-//! What it assumes: the surface within the window (a few spacings) is a
-//! plane, as sampled. Samples facing away from p (the far side of a sheet
-//! thinner than the window, normals more than 120° apart) are left out of
-//! the ratio and summed plainly, so light through a thin sheet is kept.
-//! Within a window of an open mesh boundary the missing half-disk is
-//! filled in (Mo up to 2× the plain sum's near part there): the plain sum
-//! has grain of the same order at such spacings.
+//!   Mo = Σ (1 − φᵢ)·wᵢEᵢ + T·c·a,
+//!
+//! T the window's planar integral of the kernel, a the irradiance at p
+//! and c the window's covered fraction:
+//! - a is a ratio estimator with a regression correction (Cochran 1977,
+//!   ch. 6 and 7; docs/references.md): the kernel-weighted mean Ē = Σ vE/Σ v
+//!   (vᵢ = φᵢwᵢ) less b·ū, ū the kernel-weighted mean offset from p in the
+//!   tangent plane (0 for an even sampling) and b the gradient of E from a
+//!   least-squares plane through the window's samples weighted by φᵢAᵢ
+//!   (broad weights, so b is well posed even where one sample carries the
+//!   kernel). Exact for E linear on a plane; as samples get dense, ū → 0
+//!   and Σ v → T, so Mo tends to Jensen & Buhler's sum.
+//! - c is the share of T over the surface that is there. The samples give
+//!   the window's covered fraction c_φ = Σ φᵢAᵢ / ∫φ dA, a smooth sum (the
+//!   kernel-weighted Σ vᵢ/T would be the grain again); it is read as a
+//!   straight edge at the distance δ where a half-plane covers c_φ of the
+//!   window, and c is the kernel's share of that half-plane, c_K(δ) (both
+//!   tabulated once per group). So c = ½ on the straight edge of an open
+//!   mesh or at the rim of a thin sheet (whose back is gated out below),
+//!   where the window would otherwise be filled in (the near field 2× too
+//!   bright), the edge's brightening follows the kernel's width rather than
+//!   the window's, and in the interior, where c_φ's sampling noise (the
+//!   Voronoi areas' Monte Carlo estimate, ~1 % over a window) reads as an
+//!   edge near R, the kernel has nothing left there: c = 1 without grain.
+//!   c_K's kernel is softened by `EDGE_BLUR`·R, as c_φ places the edge
+//!   no better than that.
+//!   Below ½ (a corner, a strip narrower than the window) the same table
+//!   is read mirrored, c = 1 − c_K(δ) at c_φ(δ) = 1 − c_φ.
+//!
+//! The far field (the object's extent and curvature: small objects whose
+//! extent is below the diffusion length keep their lower Mo) stays the
+//! plain sum. Samples facing away from p (normals more than 90° apart,
+//! gone by 120°: the far side of a sheet thinner than the window) are left
+//! out of the window and summed plainly, so light through a thin sheet is
+//! kept.
 
 use crate::bssrdf::DiffusionReflectance;
 use crate::Rgb;
 use glam::Vec3A;
 
-/// Window radius in sample spacings √(mean area): measured on the plane,
-/// the residual scatter of Mo under uniform E is 2.4 % at 2, 1.2 % at 3 and
-/// 0.6–0.9 % at 4 spacings (against 8–54 % for the plain sum).
-pub const NEAR_SPACINGS: f32 = 4.0;
-/// Simpson intervals for the window's planar integral (once per group).
+/// Window radius in sample spacings √(mean area): measured by
+/// `cargo bench --bench prepass_noise` (benches/README.md).
+pub const NEAR_SPACINGS: f32 = 8.0;
+/// φ = 1 for r² ≤ FLAT·R²: the kernel's core is wholly in the ratio.
+const FLAT: f32 = 0.25;
+/// ∫₀¹ φ du for the flat top and smoothstep shoulder (u = r²/R²).
+const WINDOW_MEAN: f32 = (1.0 + FLAT) * 0.5;
+/// Distances from the window's centre to a straight edge tabulated for c
+/// (0, R/EDGE_STEPS, …, R), and the finer steps they are integrated over.
+const EDGE_STEPS: usize = 32;
+const EDGE_FINE: usize = 8;
+/// The kernel of c_K softened further by this fraction of R: c_φ is known
+/// to ~1 % (Poisson-disk counts and areas), which places an edge to ~1 % of
+/// R, and a kernel narrower than that would turn it into noise on the edge
+/// (measured on a half-plane at 10 mean free paths' spacing: the edge's
+/// worst error 23 % unsoftened, 13 % at 0.2 R, while inside the edge the
+/// softer c_K errs by up to 6–10 %, tests/it/dipole_near_field.rs).
+const EDGE_BLUR: f32 = 0.2;
+/// Ridge on the gradient fit, in R²: keeps b finite where the window holds
+/// one sample or a line of them (b then tends to 0: the ratio estimate).
+const RIDGE: f32 = 1e-4;
+/// Simpson intervals for the window's shoulder integral (once per group).
 const INTERVALS: usize = 512;
+
+/// The window at u = r²/R²: 1 on the flat top, smoothstep down to 0 at 1.
+#[inline]
+fn window(u: f32) -> f32 {
+    if u <= FLAT {
+        1.0
+    } else if u >= 1.0 {
+        0.0
+    } else {
+        let t = (u - FLAT) / (1.0 - FLAT);
+        1.0 - t * t * (3.0 - 2.0 * t)
+    }
+}
 
 /// The near-field window of one group's octree.
 #[derive(Clone, Copy, Debug)]
@@ -40,8 +91,14 @@ pub struct NearField {
     /// Squared window radius R².
     r2: f32,
     /// T = ∫ K(r)·φ(r) dA over the plane, K the softened kernel at the
-    /// mean sample area (`IrradianceOctree::soften`), φ = (1 − r²/R²)².
+    /// mean sample area (`IrradianceOctree::soften`).
     total: Rgb,
+    /// ∫ φ dA over the plane.
+    area: f32,
+    /// The half-plane's share of ∫ φ dA (`cover_phi`) and of T
+    /// (`cover_k`) with its edge at δ = j·R/EDGE_STEPS from the centre.
+    cover_phi: [f32; EDGE_STEPS + 1],
+    cover_k: [Rgb; EDGE_STEPS + 1],
 }
 
 impl NearField {
@@ -59,11 +116,15 @@ impl NearField {
             return None;
         }
         let s2 = mean_area * std::f32::consts::FRAC_1_PI;
-        // ∫₀^R K·φ·2πr dr = π ∫₀^{R²} K(√u)·φ du, Simpson in u = r².
-        let h = r2 as f64 / INTERVALS as f64;
+        // The flat top in closed form (`rd_beyond`), where the softened
+        // kernel peaks; the smooth shoulder by Simpson in u = r²:
+        // ∫ K·φ·2πr dr = π ∫ K(√u)·φ du.
+        let top = rd.rd_beyond(s2) - rd.rd_beyond(s2 + FLAT * r2);
+        let (u0, u1) = (FLAT as f64 * r2 as f64, r2 as f64);
+        let h = (u1 - u0) / INTERVALS as f64;
         let mut sum = [0f64; 3];
         for i in 0..=INTERVALS {
-            let u = i as f64 * h;
+            let u = u0 + i as f64 * h;
             let c = if i == 0 || i == INTERVALS {
                 1.0
             } else if i % 2 == 1 {
@@ -71,140 +132,257 @@ impl NearField {
             } else {
                 2.0
             };
-            let phi = (1.0 - u / r2 as f64).powi(2);
-            let k = rd.rd(u as f32 + s2) * norm;
+            let phi = window((u / r2 as f64) as f32) as f64;
+            let k = rd.rd(u as f32 + s2);
             for (s, kc) in sum.iter_mut().zip(k.to_array()) {
                 *s += c * phi * kc as f64;
             }
         }
-        let t = sum.map(|s| (s * h / 3.0 * std::f64::consts::PI) as f32);
+        let shoulder = sum.map(|s| (s * h / 3.0 * std::f64::consts::PI) as f32);
+        let blur2 = EDGE_BLUR * EDGE_BLUR * r2;
+        let (cover_phi, cover_k) = half_plane_tables(rd, r2, s2 + blur2);
         Some(NearField {
             r2,
-            total: Vec3A::from_array(t),
+            total: (top + Vec3A::from_array(shoulder)) * norm,
+            area: std::f32::consts::PI * r2 * WINDOW_MEAN,
+            cover_phi,
+            cover_k,
         })
+    }
+
+    /// c from the window's covered fraction `c_phi` (module docs).
+    #[inline]
+    pub fn coverage(&self, c_phi: f32) -> Rgb {
+        if c_phi < 0.5 {
+            return Rgb::ONE - self.coverage_half(1.0 - c_phi);
+        }
+        self.coverage_half(c_phi)
+    }
+
+    /// c_K(δ) at c_φ(δ) = `c` ∈ [½, 1]: the tables inverted piecewise linearly.
+    fn coverage_half(&self, c: f32) -> Rgb {
+        let t = &self.cover_phi;
+        if !(c < t[EDGE_STEPS]) {
+            return Rgb::ONE;
+        }
+        let j = t.partition_point(|&v| v <= c).clamp(1, EDGE_STEPS);
+        let f = ((c - t[j - 1]) / (t[j] - t[j - 1]).max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
+        self.cover_k[j - 1] + (self.cover_k[j] - self.cover_k[j - 1]) * f
+    }
+
+    /// T, the window's share of the kernel.
+    pub fn total(&self) -> Rgb {
+        self.total
+    }
+
+    /// The window radius R.
+    pub fn radius(&self) -> f32 {
+        self.r2.sqrt()
     }
 
     /// φ(r²) times the facing gate: 1 for normals up to 90° apart, falling
     /// to 0 at 120° (the back of a thin sheet).
     #[inline]
-    fn window(&self, r2: f32, cos: f32) -> f32 {
+    fn weight(&self, r2: f32, cos: f32) -> f32 {
         if r2 >= self.r2 {
             return 0.0;
         }
-        let t = 1.0 - r2 / self.r2;
-        t * t * (2.0 * cos + 1.0).clamp(0.0, 1.0)
+        window(r2 / self.r2) * (2.0 * cos + 1.0).clamp(0.0, 1.0)
     }
+}
+
+/// The half-plane shares of the window (weight φ) and of the softened
+/// kernel (φ·Rd(√(r² + s2))) with the edge at δ = j·R/EDGE_STEPS, as
+/// ½ + ∫₀^δ g dt / ∫ g dt (g the weight's integral along the line at
+/// distance t from the centre; Simpson along the line, trapezoids across).
+fn half_plane_tables(
+    rd: &DiffusionReflectance,
+    r2: f32,
+    s2: f32,
+) -> ([f32; EDGE_STEPS + 1], [Rgb; EDGE_STEPS + 1]) {
+    let r = (r2 as f64).sqrt();
+    let n = EDGE_STEPS * EDGE_FINE;
+    // g(t) for t = i·R/n: [φ, φK per channel].
+    let line = |t: f64| -> [f64; 4] {
+        let m = 256;
+        let y1 = (r * r - t * t).max(0.0).sqrt();
+        let h = y1 / m as f64;
+        let mut s = [0f64; 4];
+        for i in 0..=m {
+            let y = i as f64 * h;
+            let c = if i == 0 || i == m {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            let u = t * t + y * y;
+            let phi = window((u / r2 as f64) as f32) as f64;
+            let k = rd.rd(u as f32 + s2);
+            s[0] += c * phi;
+            for (sc, kc) in s[1..].iter_mut().zip(k.to_array()) {
+                *sc += c * phi * kc as f64;
+            }
+        }
+        s.map(|v| 2.0 * v * h / 3.0)
+    };
+    let g: Vec<[f64; 4]> = (0..=n).map(|i| line(i as f64 * r / n as f64)).collect();
+    let mut cum = vec![[0f64; 4]; n + 1];
+    for i in 1..=n {
+        for c in 0..4 {
+            cum[i][c] = cum[i - 1][c] + 0.5 * (g[i - 1][c] + g[i][c]) * r / n as f64;
+        }
+    }
+    // The whole disc is twice the half from the centre out.
+    let half = cum[n];
+    let share = |i: usize, c: usize| {
+        if half[c] > 0.0 {
+            (0.5 + 0.5 * cum[i][c] / half[c]) as f32
+        } else {
+            1.0
+        }
+    };
+    let mut phi = [0f32; EDGE_STEPS + 1];
+    let mut k = [Rgb::ONE; EDGE_STEPS + 1];
+    for j in 0..=EDGE_STEPS {
+        let i = j * EDGE_FINE;
+        phi[j] = share(i, 0);
+        k[j] = Rgb::new(share(i, 1), share(i, 2), share(i, 3));
+    }
+    (phi, k)
+}
+
+/// One term of Mo: a sample or a cluster standing in for its samples.
+#[derive(Clone, Copy, Debug)]
+pub struct Term {
+    /// Offset of the term from the query point.
+    pub d: Vec3A,
+    /// Kernel value Rd(…).
+    pub k: Rgb,
+    /// Weighted flux w·E and weight w (the flux with E = 1).
+    pub flux: Rgb,
+    pub weight: Rgb,
+    /// Irradiance and area.
+    pub e: Rgb,
+    pub area: f32,
+    /// Cosine between the term's normal and the query's.
+    pub cos: f32,
 }
 
 /// Running sums of one Mo query.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct Sums {
-    /// Σ wᵢ·Eᵢ over every term: the plain Mo.
-    all: Rgb,
-    /// Σ φᵢ·wᵢ·Eᵢ and Σ φᵢ·wᵢ over the window.
+    /// Tangent frame at the query.
+    t: [Vec3A; 2],
+    /// Σ (1 − φ)·k·flux: the plain part (everything, without a window).
+    far: Rgb,
+    /// Σ φ·k·flux, Σ v (v = φ·k·weight) and Σ v·u per tangent axis.
     near_e: Rgb,
     near_1: Rgb,
+    near_u: [Rgb; 2],
+    /// Broad moments with weights φ·A: Σ 1, Σ u, Σ uuᵀ (xx, xy, yy),
+    /// Σ E, Σ E·u.
+    m0: f32,
+    m1: [f32; 2],
+    m2: [f32; 3],
+    me: Rgb,
+    meu: [Rgb; 2],
+    /// Range of E over the window (a is kept inside it).
+    lo: Rgb,
+    hi: Rgb,
 }
 
 impl Sums {
-    /// Adds a term of kernel value `k` = Rd(…), weighted flux `flux` (w·E)
-    /// and weight `weight` (w with E = 1) at squared distance `r2`, whose
-    /// normal makes cosine `cos` with the query's.
-    #[inline]
-    pub fn add(
-        &mut self,
-        near: Option<&NearField>,
-        r2: f32,
-        k: Rgb,
-        flux: Rgb,
-        weight: Rgb,
-        cos: f32,
-    ) {
-        let e = k * flux;
-        self.all += e;
-        if let Some(nf) = near {
-            let phi = nf.window(r2, cos);
-            if phi > 0.0 {
-                self.near_e += phi * e;
-                self.near_1 += phi * (k * weight);
-            }
+    /// Empty sums for a query whose surface normal is `n`.
+    pub fn new(n: Vec3A) -> Self {
+        let n = n.try_normalize().unwrap_or(Vec3A::Z);
+        let a = if n.x.abs() < 0.9 { Vec3A::X } else { Vec3A::Y };
+        let t0 = n.cross(a).normalize();
+        Sums {
+            t: [t0, n.cross(t0)],
+            far: Rgb::ZERO,
+            near_e: Rgb::ZERO,
+            near_1: Rgb::ZERO,
+            near_u: [Rgb::ZERO; 2],
+            m0: 0.0,
+            m1: [0.0; 2],
+            m2: [0.0; 3],
+            me: Rgb::ZERO,
+            meu: [Rgb::ZERO; 2],
+            lo: Rgb::splat(f32::INFINITY),
+            hi: Rgb::ZERO,
         }
     }
 
-    /// Mo = Σw·E + Σφw·E·(T/Σφw − 1): the plain sum with its near part
-    /// replaced by the ratio estimate; the plain sum where Σφw ≤ 0.
+    /// Adds one term.
+    #[inline]
+    pub fn add(&mut self, near: Option<&NearField>, t: Term) {
+        let e = t.k * t.flux;
+        let phi = near.map_or(0.0, |nf| nf.weight(t.d.length_squared(), t.cos));
+        if phi <= 0.0 {
+            self.far += e;
+            return;
+        }
+        self.far += (1.0 - phi) * e;
+        self.near_e += phi * e;
+        let v = phi * (t.k * t.weight);
+        self.near_1 += v;
+        let u = [t.d.dot(self.t[0]), t.d.dot(self.t[1])];
+        self.near_u[0] += v * u[0];
+        self.near_u[1] += v * u[1];
+        let a = phi * t.area.max(0.0);
+        self.m0 += a;
+        self.m1[0] += a * u[0];
+        self.m1[1] += a * u[1];
+        self.m2[0] += a * u[0] * u[0];
+        self.m2[1] += a * u[0] * u[1];
+        self.m2[2] += a * u[1] * u[1];
+        self.me += a * t.e;
+        self.meu[0] += (a * u[0]) * t.e;
+        self.meu[1] += (a * u[1]) * t.e;
+        self.lo = self.lo.min(t.e);
+        self.hi = self.hi.max(t.e);
+    }
+
+    /// Mo = Σ (1 − φ)·wE + T·c·a (module docs); the plain sum without a
+    /// window or where nothing of the window has weight.
     #[inline]
     pub fn finish(&self, near: Option<&NearField>) -> Rgb {
+        let plain = self.far + self.near_e;
         let Some(nf) = near else {
-            return self.all;
+            return plain;
         };
+        if !(self.m0 > 0.0) {
+            return plain;
+        }
+        let inv = 1.0 / self.m0;
+        let ub = [self.m1[0] * inv, self.m1[1] * inv];
+        let ridge = RIDGE * nf.r2;
+        let c00 = self.m2[0] * inv - ub[0] * ub[0] + ridge;
+        let c01 = self.m2[1] * inv - ub[0] * ub[1];
+        let c11 = self.m2[2] * inv - ub[1] * ub[1] + ridge;
+        let det = c00 * c11 - c01 * c01;
+        let eb = self.me * inv;
+        let cov0 = self.meu[0] * inv - eb * ub[0];
+        let cov1 = self.meu[1] * inv - eb * ub[1];
+        let b0 = (c11 * cov0 - c01 * cov1) / det;
+        let b1 = (c00 * cov1 - c01 * cov0) / det;
         let has = self.near_1.cmpgt(Vec3A::ZERO);
-        let scale = nf.total / Vec3A::select(has, self.near_1, Vec3A::ONE) - Vec3A::ONE;
-        Vec3A::select(has, self.all + self.near_e * scale, self.all)
+        let n1 = Vec3A::select(has, self.near_1, Vec3A::ONE);
+        let ev = self.near_e / n1;
+        let a = (ev - b0 * (self.near_u[0] / n1) - b1 * (self.near_u[1] / n1))
+            .clamp(self.lo.min(self.hi), self.hi);
+        let c = nf.coverage(self.m0 / nf.area);
+        let mo = self.far + nf.total * c * a;
+        if det > 0.0 && mo.is_finite() {
+            Vec3A::select(has, mo, plain)
+        } else {
+            plain
+        }
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn wax() -> DiffusionReflectance {
-        DiffusionReflectance::new(Rgb::new(3.5, 4.6, 6.0), Rgb::new(2462.0, 516.0, 151.0), 1.5)
-    }
-
-    /// T is the window's share of the kernel: below Rd_total, approaching
-    /// it as the window outgrows the kernel, and a hand-summed ring sum.
-    #[test]
-    fn window_integral() {
-        let rd = wax();
-        let total = rd.total_reflectance();
-        let mut prev = [0f64; 3];
-        for area in [1e-6f32, 1e-4, 1e-3] {
-            let s2 = area * std::f32::consts::FRAC_1_PI;
-            let norm = total / rd.rd_beyond(s2);
-            let nf = NearField::new(&rd, area, norm, NEAR_SPACINGS).unwrap();
-            // Midpoint rings in r as an independent quadrature.
-            let r = nf.r2.sqrt() as f64;
-            let n = 20000;
-            let mut ring = [0f64; 3];
-            for i in 0..n {
-                let ri = (i as f64 + 0.5) / n as f64 * r;
-                let phi = (1.0 - ri * ri / (r * r)).powi(2);
-                let k = rd.rd((ri * ri) as f32 + s2) * norm;
-                for (s, kc) in ring.iter_mut().zip(k.to_array()) {
-                    *s += kc as f64 * phi * 2.0 * std::f64::consts::PI * ri * r / n as f64;
-                }
-            }
-            for c in 0..3 {
-                let t = nf.total[c] as f64;
-                assert!(
-                    (t - ring[c]).abs() < 1e-3 * ring[c],
-                    "{area}: {t} vs {}",
-                    ring[c]
-                );
-                // A wider window holds more of the kernel.
-                assert!(t > prev[c] && t < total[c] as f64, "{area}: {t}");
-                prev[c] = t;
-            }
-        }
-        // R = 13 cm against 1/σtr = 0.6, 1.2, 1.9 cm: measured 0.97, 0.94, 0.88.
-        assert!((0..3).all(|c| prev[c] > 0.85 * total[c] as f64), "{prev:?}");
-        assert!(NearField::new(&rd, 0.0, Rgb::ONE, NEAR_SPACINGS).is_none());
-    }
-
-    #[test]
-    fn sums_finish() {
-        let rd = wax();
-        let nf = NearField::new(&rd, 1e-4, Rgb::ONE, NEAR_SPACINGS).unwrap();
-        let mut s = Sums::default();
-        // One near term of unit weight and E = 2: the ratio gives T·E.
-        s.add(Some(&nf), 0.0, Rgb::ONE, Rgb::splat(2.0), Rgb::ONE, 1.0);
-        assert!((s.finish(Some(&nf)) - 2.0 * nf.total).abs().max_element() < 1e-6);
-        assert_eq!(s.finish(None), Rgb::splat(2.0));
-        // A term beyond the window or facing away only adds to the plain sum.
-        let mut t = Sums::default();
-        t.add(Some(&nf), 2.0 * nf.r2, Rgb::ONE, Rgb::ONE, Rgb::ONE, 1.0);
-        t.add(Some(&nf), 0.0, Rgb::ONE, Rgb::ONE, Rgb::ONE, -0.9);
-        assert_eq!(t.finish(Some(&nf)), Rgb::splat(2.0));
-    }
-}
+#[path = "normalise_tests.rs"]
+mod tests;

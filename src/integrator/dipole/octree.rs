@@ -2,11 +2,11 @@
 //! docs/references.md#the-lecture, "SubsurfaceOctreeNode::Mo";
 //! docs/dev/conventions.md#hierarchical-evaluation). Nodes live in one arena `Vec`; children of a node are
 //! contiguous, so a node is found by index and a query allocates nothing.
-//! The samples near the query enter as a ratio estimator (`normalise`).
+//! The samples near the query enter as a ratio and regression estimator (`normalise`).
 
 use glam::Vec3A;
 
-use super::normalise::{NearField, Sums, NEAR_SPACINGS};
+use super::normalise::{NearField, Sums, Term, NEAR_SPACINGS};
 use crate::bssrdf::DiffusionReflectance;
 use crate::math::{luminance, Bounds3};
 use crate::Rgb;
@@ -58,12 +58,12 @@ pub struct IrradianceOctree {
     points: Vec<IrradiancePoint>,
     /// Per point (same order): how it enters Mo (`soften`).
     weights: Vec<Weight>,
-    /// The window of the ratio estimator; None: the plain sum.
+    /// The window of the near-field estimator; None: the plain sum.
     near: Option<NearField>,
 }
 
 /// A sample's term Rd(√(r² + s2))·flux in Mo; `weight` is the flux with
-/// E = 1, the ratio estimator's denominator (`normalise`).
+/// E = 1, the near-field estimator's kernel weight (`normalise`).
 #[derive(Clone, Copy, Debug)]
 struct Weight {
     s2: f32,
@@ -122,12 +122,12 @@ impl IrradianceOctree {
     /// Mo a pattern of bright dots on large surfaces (measured by
     /// `cargo bench --bench prepass_noise`), as Plummer softening does for
     /// the point masses of an N-body sum. The near samples then enter as a
-    /// ratio estimator (`normalise`), which removes the rest of that grain.
+    /// near-field estimator (`normalise`), which removes the rest of that grain.
     pub fn soften(&mut self, rd: &DiffusionReflectance) {
         self.soften_windowed(rd, NEAR_SPACINGS);
     }
 
-    /// `soften` with the ratio estimator's window `spacings` sample
+    /// `soften` with the near-field estimator's window `spacings` sample
     /// spacings wide (0: none). For the bench's comparison of windows.
     pub fn soften_windowed(&mut self, rd: &DiffusionReflectance, spacings: f32) {
         let total = rd.total_reflectance();
@@ -161,7 +161,7 @@ impl IrradianceOctree {
         self.sum_flux();
     }
 
-    /// Drops the ratio estimator: Mo is the plain (softened) sum again, as
+    /// Drops the near-field estimator: Mo is the plain (softened) sum again, as
     /// Jensen & Buhler 2002 sum it. For comparisons and the bench.
     pub fn plain_sum(&mut self) {
         self.near = None;
@@ -270,13 +270,13 @@ impl IrradianceOctree {
     /// Mo(p) = Σ Rd(|p − pi|)·Ei·Ai with clusters standing in for their
     /// points when ΔΩ = area/|p − p̄|² < `max_error` and p is outside the
     /// cell (Jensen & Buhler 2002; pbrt-v2 SubsurfaceOctreeNode::Mo), its
-    /// near part a ratio estimate (`normalise`); `n` is the surface normal at p.
+    /// near part the near-field estimate (`normalise`); `n` is the surface normal at p.
     pub fn mo(&self, p: Vec3A, n: Vec3A, rd: &DiffusionReflectance, max_error: f32) -> Rgb {
         if self.nodes.is_empty() {
             return Rgb::ZERO;
         }
         let near = self.near.as_ref();
-        let mut sums = Sums::default();
+        let mut sums = Sums::new(n);
         let mut stack = [0u32; STACK];
         let mut top = 1;
         while top > 0 {
@@ -284,14 +284,24 @@ impl IrradianceOctree {
             let node = &self.nodes[stack[top] as usize];
             let d2 = node.p.distance_squared(p);
             if node.area < max_error * d2 && !node.bounds.inside(p) {
-                sums.add(near, d2, rd.rd(d2), node.flux, node.weight, node.n.dot(n));
+                sums.add(
+                    near,
+                    Term {
+                        d: node.p - p,
+                        k: rd.rd(d2),
+                        flux: node.flux,
+                        weight: node.weight,
+                        e: node.e,
+                        area: node.area,
+                        cos: node.n.dot(n),
+                    },
+                );
                 continue;
             }
             let range = node.start as usize..(node.start + node.count) as usize;
             if node.leaf {
                 for (ip, w) in self.points[range.clone()].iter().zip(&self.weights[range]) {
-                    let r2 = ip.p.distance_squared(p);
-                    sums.add(near, r2, rd.rd(r2 + w.s2), w.flux, w.weight, ip.n.dot(n));
+                    sums.add(near, self.term(ip, w, p, n, rd));
                 }
             } else {
                 for c in range {
@@ -303,13 +313,34 @@ impl IrradianceOctree {
         sums.finish(near)
     }
 
+    /// Sample `ip`'s term in a query at `p` with normal `n`.
+    #[inline]
+    fn term(
+        &self,
+        ip: &IrradiancePoint,
+        w: &Weight,
+        p: Vec3A,
+        n: Vec3A,
+        rd: &DiffusionReflectance,
+    ) -> Term {
+        let d = ip.p - p;
+        Term {
+            d,
+            k: rd.rd(d.length_squared() + w.s2),
+            flux: w.flux,
+            weight: w.weight,
+            e: ip.e,
+            area: ip.area,
+            cos: ip.n.dot(n),
+        }
+    }
+
     /// Mo summed over every point (the reference for `mo`).
     pub fn mo_brute_force(&self, p: Vec3A, n: Vec3A, rd: &DiffusionReflectance) -> Rgb {
         let near = self.near.as_ref();
-        let mut sums = Sums::default();
+        let mut sums = Sums::new(n);
         for (ip, w) in self.points.iter().zip(&self.weights) {
-            let r2 = ip.p.distance_squared(p);
-            sums.add(near, r2, rd.rd(r2 + w.s2), w.flux, w.weight, ip.n.dot(n));
+            sums.add(near, self.term(ip, w, p, n, rd));
         }
         sums.finish(near)
     }
