@@ -309,8 +309,10 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         } else {
             IntegratorKind::Emission
         }),
-        // One voxel: the trilinear density changes little within a step.
-        step: voxel.iter().copied().fold(f32::INFINITY, f32::min),
+        // One voxel, absolute, as USD stages (import/usd) take it, so a grid
+        // and its converted stage render alike; scene files default to
+        // voxel-derived steps instead (volume::step).
+        step: Some(voxel.iter().copied().fold(f32::INFINITY, f32::min)),
         ..IntegratorSettings::default()
     };
     // Irradiance 4π at the centre: an optically thin, white, isotropic

@@ -47,6 +47,10 @@ pub struct RenderArgs {
     /// Exposure in stops, overriding `[camera] exposure`: radiance layers × 2^STOPS.
     #[arg(long, allow_hyphen_values = true)]
     pub exposure: Option<f32>,
+    /// Multiplies every march step (overrides integrator.step_rate; default
+    /// 1: half a voxel per camera step when no step is given).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_rate: Option<f32>,
     /// Direct-render flags (.vdb/.raw input), see cli/direct.rs.
     #[command(flatten)]
     pub direct: super::direct::DirectArgs,
@@ -190,6 +194,13 @@ pub fn finish_scene(a: &RenderArgs, mut scene: Scene) -> Result<Scene> {
             other => other,
         })?;
     }
+    if let Some(r) = a.step_rate {
+        scene.integrator.step_rate = r;
+        scene.integrator.validate().map_err(|e| match e {
+            Error::Setting { message, .. } => Error::setting("step-rate", message),
+            other => other,
+        })?;
+    }
     scene.film.light_groups |= a.light_groups;
     scene.film.cryptomatte |= a.cryptomatte;
     if let Some(n) = a.deep_samples {
@@ -264,6 +275,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
     }
     let full = (prep.width, prep.height);
     let cache_stats = prep.shadow_cache().map(cache_stats);
+    let step_stats = step_stats(&prep);
     // The grids (shared by the scene and the prepared medium) are freed
     // before the EXR's channel buffers exist: peak memory is the larger of
     // the two phases, not their sum.
@@ -312,6 +324,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             stats.shadow_rays,
             per(stats.shadow_rays)
         ));
+        super::log::info(&step_stats);
         if let Some(line) = cache_stats {
             super::log::info(&line);
         }
@@ -336,6 +349,31 @@ fn owner() -> Option<String> {
     ["USER", "LOGNAME", "USERNAME"]
         .iter()
         .find_map(|k| std::env::var(k).ok().filter(|v| !v.is_empty()))
+}
+
+/// `--stats`' line on the march steps: the rule and, for voxel-derived
+/// steps, their length in the finest volume.
+fn step_stats(prep: &Prepared) -> String {
+    use crate::volume::Step;
+    let it = &prep.integrator;
+    let medium = &prep.world.medium;
+    let one = |s: Step| match s {
+        Step::World(l) => format!("{l} world units"),
+        Step::Voxels(k) => {
+            let l = medium.finest_step(s);
+            if l.is_finite() {
+                format!("{k} voxels ({l:.4e} world units in the finest volume)")
+            } else {
+                format!("{k} voxels")
+            }
+        }
+    };
+    format!(
+        "murk: stats: march step {}, shadow step {} (step_rate {})",
+        one(it.march_step()),
+        one(it.shadow_march_step()),
+        it.step_rate
+    )
 }
 
 /// `--stats`' line on the shadow cache.

@@ -25,7 +25,7 @@ use crate::camera::Camera;
 use crate::math::{luminance, Ray};
 use crate::output::cryptomatte::CryptoPixel;
 use crate::output::deep_pixel::{DeepPixel, DeepSample};
-use crate::volume::{Medium, PreparedRegion};
+use crate::volume::{Medium, PreparedRegion, Step};
 use crate::Rgb;
 
 /// Name of the group of light no single light accounts for.
@@ -77,7 +77,7 @@ pub trait Extras {
     fn crypto_sample(
         &mut self,
         _medium: &Medium,
-        _step: f32,
+        _step: Step,
         _ray: &Ray,
         _tmax: f32,
         _tr: Rgb,
@@ -276,7 +276,7 @@ impl Extras for PixelExtras<'_> {
     fn crypto_sample(
         &mut self,
         medium: &Medium,
-        step: f32,
+        step: Step,
         ray: &Ray,
         tmax: f32,
         tr: Rgb,

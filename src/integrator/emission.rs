@@ -8,7 +8,7 @@ use super::{march, Source, StepRandom, Tapped, VolumeResult};
 use crate::film::extras::Extras;
 use crate::math::Ray;
 use crate::sampler::Sampler;
-use crate::volume::Medium;
+use crate::volume::{Medium, Step};
 use crate::Rgb;
 
 struct NoScatter;
@@ -30,10 +30,11 @@ pub fn integrate<E: Extras>(
     medium: &Medium,
     ray: &Ray,
     tmax: f32,
-    step: f32,
+    step: impl Into<Step>,
     s: &Sampler,
     ex: &mut E,
 ) -> VolumeResult {
+    let step = step.into();
     if E::ON {
         let mut t = Tapped {
             inner: NoScatter,

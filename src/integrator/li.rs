@@ -36,7 +36,7 @@ pub fn li<E: Extras>(
         VolumeResult::VACUUM
     } else {
         match scatters {
-            None => emission::integrate(&w.medium, ray, tmax, it.step, s, ex),
+            None => emission::integrate(&w.medium, ray, tmax, it.march_step(), s, ex),
             Some((cache, kernel)) => single::integrate(view, cache, kernel, ray, tmax, s, ex),
         }
     };
@@ -47,12 +47,19 @@ pub fn li<E: Extras>(
             Material::Diffuse { color } => {
                 let tr = v.tr;
                 let albedo = Rgb::from(*color);
-                let (l, rays) =
-                    surface::lambertian(w, &h, ray.d, albedo, it.shadow_step(), s, |j, lj| {
+                let (l, rays) = surface::lambertian(
+                    w,
+                    &h,
+                    ray.d,
+                    albedo,
+                    it.shadow_march_step(),
+                    s,
+                    |j, lj| {
                         if E::ON {
                             ex.add_light(j, LIT_SURFACE, tr * lj);
                         }
-                    });
+                    },
+                );
                 v.shadow_rays += rays;
                 l
             }
@@ -76,7 +83,7 @@ pub fn li<E: Extras>(
     }
     ex.crypto_sample(
         &w.medium,
-        it.shadow_step(),
+        it.shadow_march_step(),
         ray,
         tmax,
         v.tr,

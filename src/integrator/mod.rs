@@ -25,7 +25,7 @@ use crate::film::LIT_SINGLE;
 use crate::math::{exp3, luminance, Ray};
 use crate::sampler::{dim, Sampler};
 use crate::scene::{IntegratorKind, IntegratorSettings, Scene};
-use crate::volume::{Medium, MediumRay};
+use crate::volume::{Medium, MediumRay, Step};
 use crate::world::World;
 use crate::Rgb;
 
@@ -66,7 +66,11 @@ impl IntegratorState {
             IntegratorKind::Emission => IntegratorState::Emission,
             IntegratorKind::Single => {
                 let cache = if it.shadow_cache {
-                    shadow_cache::ShadowCache::build(&world.medium, &world.lights, it.shadow_step())
+                    shadow_cache::ShadowCache::build(
+                        &world.medium,
+                        &world.lights,
+                        it.shadow_march_step(),
+                    )
                 } else {
                     None
                 };
@@ -247,7 +251,8 @@ impl<S: Source, E: Extras> Source for Tapped<'_, S, E> {
 
 /// The march's samples along a ray inside the medium's `[t0, t1]`
 /// (pbrt-v2's): `n = ceil((t1 − t0)/step)` of them spaced Δ = (t1 − t0)/n,
-/// sample i at `t0 + (u + i)·Δ`, u the ray's march offset.
+/// sample i at `t0 + (u + i)·Δ`, u the ray's march offset; `step` in the
+/// finest volume the ray meets (docs/dev/conventions.md#scale-aware-steps).
 #[derive(Clone, Copy, Debug)]
 pub struct MarchSteps {
     pub t0: f32,
@@ -262,8 +267,8 @@ impl MarchSteps {
     /// The samples of `ray` over `[0, tmax]`; `None` where it misses the
     /// medium or meets it in an empty interval.
     #[inline]
-    pub fn new(medium: &Medium, ray: &Ray, tmax: f32, step: f32, s: &Sampler) -> Option<Self> {
-        let (t0, t1) = medium.intersect(ray, 0.0, tmax)?;
+    pub fn new(medium: &Medium, ray: &Ray, tmax: f32, step: Step, s: &Sampler) -> Option<Self> {
+        let (t0, t1, step) = medium.intersect_step(ray, 0.0, tmax, step)?;
         if t1 - t0 <= 0.0 {
             return None;
         }
@@ -308,11 +313,11 @@ pub fn march<S: Source>(
     medium: &Medium,
     ray: &Ray,
     tmax: f32,
-    step: f32,
+    step: impl Into<Step>,
     s: &Sampler,
     source: &mut S,
 ) -> VolumeResult {
-    let Some(steps) = MarchSteps::new(medium, ray, tmax, step, s) else {
+    let Some(steps) = MarchSteps::new(medium, ray, tmax, step.into(), s) else {
         return VolumeResult::VACUUM;
     };
     let MarchSteps { t0, t1, n, dt, .. } = steps;

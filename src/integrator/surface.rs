@@ -10,6 +10,7 @@ use super::single::light_transmittance;
 use crate::accel::Hit;
 use crate::math::Ray;
 use crate::sampler::Sampler;
+use crate::volume::Step;
 use crate::world::World;
 use crate::Rgb;
 
@@ -23,7 +24,7 @@ pub fn lambertian(
     hit: &Hit,
     wo_dir: Vec3A,
     albedo: Rgb,
-    shadow_step: f32,
+    shadow_step: Step,
     s: &Sampler,
     mut per_light: impl FnMut(usize, Rgb),
 ) -> (Rgb, u32) {

@@ -54,6 +54,7 @@ impl<'a> Plan<'a> {
         stats: &mut RenderStats,
     ) {
         let it = &prep.integrator;
+        let (step, shadow_step) = self.grey.steps(it.march_step(), it.shadow_march_step());
         let view = prep.view();
         const L: usize = packet::LANES;
         let mut i = 0;
@@ -73,8 +74,8 @@ impl<'a> Plan<'a> {
                 self.grid,
                 &rays[..m],
                 &tmax[..m],
-                it.step,
-                it.shadow_step(),
+                step,
+                shadow_step,
                 &samplers[..m],
                 &mut out[..m],
             );

@@ -8,7 +8,8 @@
 //! window's pixels inside the projected bounding box of their union, or
 //! all of them when the camera is inside or beside it):
 //! - the march: ⌈D/step⌉ steps, D the diagonal of the union (no chord is
-//!   longer; the march spans the union, `integrator::MarchSteps`);
+//!   longer; the march spans the union, `integrator::MarchSteps`), a
+//!   voxel-derived step taken in the finest volume;
 //! - single scattering in a scattering medium: per march step and light, a
 //!   shadow-cache lookup (delta lights over grids) or an exact shadow march
 //!   of ⌈D/shadow_step⌉ steps; a surface hit's shadow rays the same;
@@ -28,7 +29,7 @@ use crate::camera::Camera;
 use crate::light::Light;
 use crate::math::Bounds3;
 use crate::scene::{IntegratorKind, Scene};
-use crate::volume::Density;
+use crate::volume::{Density, Step};
 
 use super::RenderSettings;
 
@@ -73,11 +74,16 @@ fn covered_pixels(cam: &Camera, b: &Bounds3, window: [u32; 4]) -> f64 {
 /// The work of rendering `scene` with `rs`.
 pub fn estimate(scene: &Scene, rs: &RenderSettings) -> Work {
     let it = &scene.integrator;
+    // The setting that governs a step: the given step, else `step_rate`.
+    let step_field = match it.step {
+        Some(s) => ("integrator.step", s),
+        None => ("integrator.step_rate", it.step_rate),
+    };
     let none = Work {
         steps: 0.0,
         samples: 0.0,
-        field: "integrator.step",
-        value: it.step,
+        field: step_field.0,
+        value: step_field.1,
     };
     let Some(b) = scene.volume_bounds() else {
         return none;
@@ -86,19 +92,21 @@ pub fn estimate(scene: &Scene, rs: &RenderSettings) -> Work {
     let cam = Camera::new(&scene.camera, w, h);
     let samples = covered_pixels(&cam, &b, rs.window(w, h)) * rs.spp as f64;
     let reach = b.diagonal().length() as f64;
-    let march = (reach / it.step as f64).ceil();
-    let shadow_march = (reach / it.shadow_step() as f64).ceil();
+    let finest = |s: Step| {
+        let v = scene.volumes.iter().map(|v| s.in_ir_region(v));
+        v.fold(f32::INFINITY, f32::min) as f64
+    };
+    let march = (reach / finest(it.march_step())).ceil();
+    let shadow_march = (reach / finest(it.shadow_march_step())).ceil();
     let lights: Vec<Light> = scene.lights.iter().map(Light::new).collect();
     let scatters = scene.volumes.iter().any(|v| v.sigma_s.max_element() > 0.0);
     let grid = |d: &Density| matches!(d, Density::Dense(_) | Density::Sparse(_));
-    let shadow_field = if it.shadow_step.is_some() {
-        ("integrator.shadow_step", it.shadow_step())
-    } else {
-        ("integrator.step", it.step)
+    let shadow_field = match it.shadow_step {
+        Some(s) => ("integrator.shadow_step", s),
+        None => step_field,
     };
     // (steps, governing setting) per term.
     let mut terms: Vec<(f64, (&'static str, f32))> = Vec::new();
-    let step_field = ("integrator.step", it.step);
     match it.kind {
         IntegratorKind::Emission => terms.push((samples * march, step_field)),
         IntegratorKind::Single => {

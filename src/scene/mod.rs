@@ -144,30 +144,62 @@ impl Scene {
             return Ok(());
         };
         let reach = b.diagonal().length();
-        // When even the default step is too fine, the extent is the typo (a
-        // transform's scale, a box's max), not the step: name the widest volume.
+        let it = &self.integrator;
+        // The finest step a ray may take (voxel-derived steps: the finest
+        // volume's).
+        let finest = |s: crate::volume::Step| {
+            self.volumes
+                .iter()
+                .map(|v| s.in_ir_region(v))
+                .fold(f32::INFINITY, f32::min)
+        };
+        // When even the voxel-derived default is too fine, the extent is the
+        // typo (a transform's scale, a box's max), not the step: name the
+        // widest volume.
+        let default = finest(crate::volume::Step::Voxels(
+            crate::volume::step::CAMERA_VOXELS,
+        ));
         let widest = (0..self.volumes.len()).max_by(|&a, &b| {
             let d = |i: usize| self.volumes[i].world_bounds().diagonal().length();
             d(a).total_cmp(&d(b))
         });
-        let default = settings::default_step();
         if let Some(i) = widest.filter(|_| reach / default > 1e7) {
             return Err(crate::error::Error::setting(
                 format!("volume[{i}]"),
                 format!(
                     "extent: the volumes span {reach} world units (min/max and transform); \
-                     even the default integrator.step {default} takes over 10^7 steps across them"
+                     even the default step, half their finest voxel ({default:e}), takes over \
+                     10^7 steps across them"
                 ),
             ));
         }
-        let it = &self.integrator;
-        for (field, step) in [
-            ("integrator.step", it.step),
-            ("integrator.shadow_step", it.shadow_step()),
+        let field = |given: bool, name: &'static str| {
+            if given {
+                name
+            } else {
+                "integrator.step_rate"
+            }
+        };
+        for (name, step) in [
+            (
+                field(it.step.is_some(), "integrator.step"),
+                finest(it.march_step()),
+            ),
+            (
+                field(
+                    it.step.is_some() || it.shadow_step.is_some(),
+                    if it.shadow_step.is_some() {
+                        "integrator.shadow_step"
+                    } else {
+                        "integrator.step"
+                    },
+                ),
+                finest(it.shadow_march_step()),
+            ),
         ] {
             if reach / step > 1e7 {
                 return Err(crate::error::Error::setting(
-                    field,
+                    name,
                     format!("{step:e} takes over 10^7 steps across the volumes ({reach} wide)"),
                 ));
             }

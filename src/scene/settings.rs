@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use crate::volume::{step, Step};
 
 /// `[camera] handedness`: which side of the view the image's right lies on
 /// (docs/dev/conventions.md#handedness-and-camera).
@@ -356,12 +357,17 @@ pub enum SubsurfaceMode {
 #[serde(deny_unknown_fields)]
 pub struct IntegratorSettings {
     pub kind: IntegratorKind,
-    /// Camera-ray march step in world units.
-    #[serde(default = "default_step")]
-    pub step: f32,
+    /// Camera-ray march step in world units; None: half a voxel of the
+    /// finest volume on each ray (docs/dev/conventions.md#scale-aware-steps).
+    #[serde(default)]
+    pub step: Option<f32>,
     /// Shadow-ray march step; pbrt-v2 uses 4× the camera step.
     #[serde(default)]
     pub shadow_step: Option<f32>,
+    /// Multiplies every march step, given or voxel-derived (Cycles' step
+    /// rate): 2 renders faster and coarser, 0.5 finer.
+    #[serde(default = "default_step_rate")]
+    pub step_rate: f32,
     /// Solid-angle criterion of the hierarchical Mo evaluation.
     #[serde(default = "default_max_error")]
     pub max_error: f32,
@@ -393,8 +399,13 @@ pub const MAX_DEPTH_LIMIT: u32 = 1 << 20;
 /// per ray: no allocation in the hot loop).
 pub const VOLPATH_MAX_VOLUMES: usize = 16;
 
-pub(crate) fn default_step() -> f32 {
+/// The absolute step murk used before steps followed the voxels: the dipole
+/// pre-pass still marches its shadow rays by it (`shadow_step`).
+pub(crate) fn legacy_step() -> f32 {
     0.05
+}
+fn default_step_rate() -> f32 {
+    1.0
 }
 fn default_max_error() -> f32 {
     0.05
@@ -407,8 +418,9 @@ impl Default for IntegratorSettings {
     fn default() -> Self {
         IntegratorSettings {
             kind: IntegratorKind::Emission,
-            step: default_step(),
+            step: None,
             shadow_step: None,
+            step_rate: default_step_rate(),
             max_error: default_max_error(),
             min_sample_distance: None,
             shadow_cache: default_shadow_cache(),
@@ -419,12 +431,40 @@ impl Default for IntegratorSettings {
 }
 
 impl IntegratorSettings {
+    /// The camera march's step: `step`, or `CAMERA_VOXELS` voxels, times
+    /// `step_rate`.
+    pub fn march_step(&self) -> Step {
+        match self.step {
+            Some(s) => Step::World(s),
+            None => Step::Voxels(step::CAMERA_VOXELS),
+        }
+        .scaled(self.step_rate)
+    }
+
+    /// Shadow rays' step: `shadow_step`, else 4× the camera step (pbrt-v2),
+    /// times `step_rate`.
+    pub fn shadow_march_step(&self) -> Step {
+        match self.shadow_step {
+            Some(s) => Step::World(s * self.step_rate),
+            None => self.march_step().scaled(step::SHADOW_FACTOR),
+        }
+    }
+
+    /// The shadow step in world units where no volume is at hand to measure
+    /// voxels by (the dipole pre-pass): `shadow_march_step` when it is one,
+    /// else 4× the legacy absolute step.
     pub fn shadow_step(&self) -> f32 {
-        self.shadow_step.unwrap_or(4.0 * self.step)
+        match self.shadow_march_step() {
+            Step::World(s) => s,
+            Step::Voxels(_) => step::SHADOW_FACTOR * legacy_step() * self.step_rate,
+        }
     }
 
     pub fn validate(&self) -> Result<()> {
-        positive("integrator.step", self.step)?;
+        if let Some(s) = self.step {
+            positive("integrator.step", s)?;
+        }
+        positive("integrator.step_rate", self.step_rate)?;
         if let Some(s) = self.shadow_step {
             positive("integrator.shadow_step", s)?;
         }

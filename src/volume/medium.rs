@@ -2,7 +2,7 @@
 
 use glam::Vec3A;
 
-use super::{PreparedRegion, Region};
+use super::{PreparedRegion, Region, Step};
 use crate::math::{Bounds3, Ray};
 use crate::Rgb;
 
@@ -125,8 +125,41 @@ impl Medium {
         s
     }
 
-    /// Optical depth summed over regions (τ is additive).
-    pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: f32, offset: f32) -> Rgb {
+    /// `intersect`, and the camera march's step along the ray: `step` in
+    /// the finest region the ray meets there (docs/dev/conventions.md#scale-aware-steps).
+    #[inline]
+    pub fn intersect_step(
+        &self,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+        step: Step,
+    ) -> Option<(f32, f32, f32)> {
+        let mut out: Option<(f32, f32, f32)> = None;
+        for r in &self.regions {
+            if let Some((a, b)) = r.intersect(ray, tmin, tmax) {
+                let s = step.in_region(r);
+                out = Some(match out {
+                    Some((x, y, z)) => (x.min(a), y.max(b), z.min(s)),
+                    None => (a, b, s),
+                });
+            }
+        }
+        out
+    }
+
+    /// The finest step `step` takes in any region (estimates, limits).
+    pub fn finest_step(&self, step: Step) -> f32 {
+        self.regions
+            .iter()
+            .map(|r| step.in_region(r))
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    /// Optical depth summed over regions (τ is additive), each region
+    /// marched at its own `step`.
+    pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: impl Into<Step>, offset: f32) -> Rgb {
+        let step = step.into();
         let mut s = Rgb::ZERO;
         for r in &self.regions {
             s += r.tau(ray, tmin, tmax, step, offset);

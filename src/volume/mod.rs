@@ -8,7 +8,8 @@
 //! AggregateVolume.
 //!
 //! `density` holds the density kinds, `region` a region and its prepared
-//! form, `medium` the aggregate of regions.
+//! form, `medium` the aggregate of regions, `step` the march step (world
+//! units or voxels).
 
 pub mod blackbody;
 pub mod colour;
@@ -22,6 +23,7 @@ pub mod medium;
 pub mod ray;
 pub mod region;
 pub mod sparse;
+pub mod step;
 #[cfg(test)]
 mod tests;
 
@@ -36,3 +38,4 @@ pub use medium::Medium;
 pub use ray::MediumRay;
 pub use region::{march_plain, FieldSpace, PreparedRegion, Region};
 pub use sparse::{SparseGrid, SparseVec3Grid};
+pub use step::Step;

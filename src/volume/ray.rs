@@ -154,7 +154,7 @@ impl<'a> MediumRay<'a> {
         }
         if self.slow {
             for r in self.medium.regions.iter().filter(|r| !r.is_grid()) {
-                tau += r.tau(&self.ray, ta, tb, 0.0, 0.0);
+                tau += r.tau(&self.ray, ta, tb, crate::volume::Step::World(0.0), 0.0);
             }
             return tau;
         }

@@ -5,7 +5,7 @@ use glam::{Affine3A, Vec3A};
 
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
-    SparseVec3Grid,
+    SparseVec3Grid, Step,
 };
 use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
@@ -83,6 +83,9 @@ pub struct PreparedRegion {
     /// World → majorant cell coordinates (grids only).
     pub to_cell: Affine3A,
     pub sigma_t: Rgb,
+    /// The world length of one of its voxels (`step::finest_voxel`): what
+    /// a step in voxels (`Step::Voxels`) is measured in.
+    pub voxel: f32,
     pub majorant: Option<MajorantGrid>,
     /// The albedo colour grid (σs tint, σt unchanged) and the emission
     /// colour grid, ready for world-point lookups.
@@ -114,6 +117,7 @@ impl PreparedRegion {
             albedo: colour(&region.colour.albedo),
             emission_color: colour(&region.colour.emission),
             sigma_t: region.sigma_t(),
+            voxel: super::step::finest_voxel(&region),
             to_volume,
             to_lookup,
             lookup_extent,
@@ -314,8 +318,9 @@ impl PreparedRegion {
 
     /// Optical depth τ along `ray` (unit direction) over `[tmin, tmax]`:
     /// closed form for homogeneous and exponential regions, else ray marching
-    /// with step `step` and first sample at `offset·step` (docs/dev/conventions.md#transmittance).
-    pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: f32, offset: f32) -> Rgb {
+    /// with step `step` (in this region) and first sample at `offset·step`
+    /// (docs/dev/conventions.md#transmittance).
+    pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: impl Into<Step>, offset: f32) -> Rgb {
         let Some((t0, t1)) = self.intersect(ray, tmin, tmax) else {
             return Rgb::ZERO;
         };
@@ -327,7 +332,7 @@ impl PreparedRegion {
             &ray.transformed(&self.to_lookup),
             t0,
             t1,
-            step,
+            step.into().in_region(self),
             offset,
             true,
         )

@@ -53,7 +53,7 @@ fn emission_preview_is_opacity_of_a_homogeneous_cube() {
     };
     let scene = build_scene(&raw, &a).unwrap();
     assert_eq!(scene.integrator.kind, IntegratorKind::Emission);
-    assert_eq!(scene.integrator.step, 1.0 / 16.0);
+    assert_eq!(scene.integrator.step, Some(1.0 / 16.0));
     let film = support::render_scene(&scene, 16, 7, CENTRE);
     // The central ray crosses the unit depth: Tr = e^(−σa), and with Le = σa
     // the emission closed form Le·(1 − e^(−σt·d))/σt is 1 − Tr.

@@ -209,7 +209,11 @@ fn campaign(
 /// require every pixel finite.
 fn render_small(scene: &murk::scene::Scene, prepass: Option<&Path>) -> Result<(), String> {
     let it = &scene.integrator;
-    if it.step < 1e-3 || it.max_depth > 256 {
+    let finest = scene
+        .volumes
+        .iter()
+        .map(|v| it.march_step().in_ir_region(v));
+    if finest.fold(f32::INFINITY, f32::min) < 1e-3 || it.max_depth > 256 {
         return Err("outside the harness's work bound".into());
     }
     let prep = Prepared::with_prepass(scene, 0, prepass).map_err(|e| e.to_string())?;

@@ -103,6 +103,7 @@ mod render_frames;
 mod render_packets;
 mod render_shadow_cache;
 mod render_single;
+mod render_step_scale;
 mod robustness;
 mod robustness_audit;
 mod robustness_wave3;
@@ -175,6 +176,7 @@ fn main() {
         render_packets::tests,
         render_shadow_cache::tests,
         render_single::tests,
+        render_step_scale::tests,
         robustness::tests,
         robustness_audit::tests,
         robustness_wave3::tests,

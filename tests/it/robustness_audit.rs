@@ -174,7 +174,9 @@ fn convert_to_usda_checks_its_inputs() {
 }
 
 /// A march over a huge extent names the volume when even the default step
-/// would be too fine; a tiny step on a small box still names the step.
+/// (half a voxel, here a homogeneous box's cell) would be too fine; a tiny
+/// step still names the step, also on a box scaled up uniformly (a scene
+/// in kilometres is no typo: its step is).
 fn huge_extent_is_not_blamed_on_the_step() {
     let dir = tempfile::tempdir().unwrap();
     let scene = |volume: &str, step: &str| {
@@ -192,8 +194,8 @@ fn huge_extent_is_not_blamed_on_the_step() {
         (
             "transform = { scale = [1e6, 1e6, 1e6] }",
             "0.01",
-            "s.toml: volume[0]:",
-            "s.toml: integrator.step",
+            "s.toml: integrator.step:",
+            "volume[0]",
         ),
         (
             "transform = { scale = [3e5, 1, 1] }",

@@ -357,7 +357,9 @@ fn work_past_the_limit_is_refused_unless_asked() {
 }
 
 /// The estimate in closed form: the emission march of the small scene is
-/// ⌈2√3 / 0.05⌉ = 70 steps per camera sample whose pixel the box covers.
+/// ⌈2√3 / (1/32)⌉ = 111 steps per camera sample whose pixel the box covers
+/// (no step given: half of a closed-form region's cell, its 2-unit side
+/// / `CLOSED_FORM_CELLS`, volume::step).
 fn work_estimate_of_an_emission_march() {
     let scene = support::scene(SMALL_SCENE);
     let rs = murk::render::RenderSettings {
@@ -367,9 +369,9 @@ fn work_estimate_of_an_emission_march() {
         window: None,
     };
     let w = murk::render::work::estimate(&scene, &rs);
-    assert_eq!(w.steps, w.samples * 70.0);
+    assert_eq!(w.steps, w.samples * 111.0);
     assert!(w.samples > 0.0 && w.samples <= 3.0 * 64.0, "{w:?}");
-    assert_eq!((w.field, w.value), ("integrator.step", 0.05));
+    assert_eq!((w.field, w.value), ("integrator.step_rate", 1.0));
 }
 
 /// `class a` inherits b, b inherits a, and a def inherits a (or the same
@@ -559,9 +561,11 @@ fn half_output_clamps_to_the_largest_half() {
     let out = dir.path().join("o.exr");
     let (code, _, err) = run_murk(&["render", s(&sp), "-o", s(&out), "--half"]);
     assert_eq!(code, 0, "{err}");
+    // The first value is one 1-spp march of the box at the default step
+    // (half its 1/32-side cell, volume::step).
     let warning = format!(
         "murk: warning: {}: --half: 114 value(s) above 65504, the largest half (the first: \
-         R = 7.04052e4 at pixel (1, 2)), are stored as 65504, not as infinity; render without \
+         R = 7.025489e4 at pixel (1, 2)), are stored as 65504, not as infinity; render without \
          --half to keep them",
         out.display()
     );

@@ -27,7 +27,7 @@ fn smoke(kind: IntegratorKind, max_depth: u32) -> murk::scene::Scene {
     s.integrator.kind = kind;
     s.integrator.max_depth = max_depth;
     // A finer march keeps the reference's step error well below the noise.
-    s.integrator.step = 0.02;
+    s.integrator.step = Some(0.02);
     s.film.width = 16;
     s.film.height = 16;
     s

@@ -558,12 +558,9 @@ fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Result<Scene> {
     let integrator = IntegratorSettings {
         kind,
         // The direct render's step: one voxel of the finest grid.
-        step: rs.step.unwrap_or(if voxel.is_finite() {
-            voxel
-        } else {
-            defaults.step
-        }),
+        step: rs.step.or(voxel.is_finite().then_some(voxel)),
         shadow_step: rs.shadow_step,
+        step_rate: defaults.step_rate,
         max_error: rs.max_error.unwrap_or(defaults.max_error),
         min_sample_distance: rs.min_sample_distance,
         max_depth: rs.max_depth.unwrap_or(defaults.max_depth),

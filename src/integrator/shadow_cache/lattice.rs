@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::{mean_tr, NONE, OFFSETS};
 use crate::light::Light;
 use crate::math::Bounds3;
-use crate::volume::{Medium, PreparedRegion};
+use crate::volume::{Medium, PreparedRegion, Step};
 use crate::Rgb;
 
 /// One region's lattice and its values towards each light.
@@ -131,7 +131,7 @@ impl Lattice {
     }
 
     /// March every point towards `light`, then take second differences.
-    pub(super) fn fill(&self, medium: &Medium, light: &Light, step: f32, ch: usize) -> Vec<Vec4> {
+    pub(super) fn fill(&self, medium: &Medium, light: &Light, step: Step, ch: usize) -> Vec<Vec4> {
         let k = self.k;
         let kk = (k * k * k) as usize;
         let od = self.dims.map(|d| d + 1);

@@ -45,7 +45,7 @@ use rayon::prelude::*;
 use crate::light::Light;
 use crate::math::{exp3, luminance, Bounds3, Ray};
 use crate::sampler::mix64;
-use crate::volume::Medium;
+use crate::volume::{Medium, Step};
 use crate::Rgb;
 
 /// The probed error a lattice may have: the σs-weighted RMS of
@@ -91,7 +91,7 @@ fn hash01(key: u64) -> f32 {
 }
 
 /// e^(−τ̂) towards `light` from `p`, averaged over `n` stratified offsets.
-fn mean_tr(medium: &Medium, light: &Light, p: Vec3A, step: f32, n: usize) -> Rgb {
+fn mean_tr(medium: &Medium, light: &Light, p: Vec3A, step: Step, n: usize) -> Rgb {
     let ls = light.sample_li(p);
     let ray = Ray::new(p, ls.wi);
     let mut tr = Rgb::ZERO;
@@ -105,7 +105,8 @@ fn mean_tr(medium: &Medium, light: &Light, p: Vec3A, step: f32, n: usize) -> Rgb
 impl ShadowCache {
     /// The cache of `medium` towards `lights`, marched with `step` (the
     /// shadow step); `None` when no region has a lattice.
-    pub fn build(medium: &Medium, lights: &[Light], step: f32) -> Option<ShadowCache> {
+    pub fn build(medium: &Medium, lights: &[Light], step: impl Into<Step>) -> Option<ShadowCache> {
+        let step = step.into();
         if lights.is_empty() {
             return None;
         }
@@ -250,7 +251,14 @@ impl ShadowCache {
 /// The probed error of region `ri`'s lattice (see `TOLERANCE`): at
 /// `PROBES` deterministic points with σs > 0 in its occupied cells, cached
 /// against exact transmittance (`PROBE_OFFSETS` stratified offsets).
-fn probe(medium: &Medium, lights: &[Light], ri: usize, lat: &Lattice, step: f32, ch: usize) -> f32 {
+fn probe(
+    medium: &Medium,
+    lights: &[Light],
+    ri: usize,
+    lat: &Lattice,
+    step: Step,
+    ch: usize,
+) -> f32 {
     let cells: Vec<usize> = (0..lat.occupied.len())
         .filter(|&i| lat.occupied[i])
         .collect();

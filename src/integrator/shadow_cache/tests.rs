@@ -58,7 +58,7 @@ fn cached_transmittance_follows_exact_shadow_rays() {
             continue;
         }
         let got = (-cache.tau(0, p).expect("points with density are cached").x as f64).exp();
-        let want = mean_tr(&medium, &lights[0], p, step, 64).x as f64;
+        let want = mean_tr(&medium, &lights[0], p, step.into(), 64).x as f64;
         e2 += ss * (got - want).powi(2);
         tr += ss * want;
         w += ss;

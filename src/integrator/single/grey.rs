@@ -15,7 +15,7 @@ use crate::light::Light;
 use crate::math::{exp_neg, Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::sampler::{dim, Sampler};
-use crate::volume::{Density, Medium, MediumRay};
+use crate::volume::{Density, Medium, MediumRay, Step};
 use crate::Rgb;
 
 /// What the march needs of a medium it applies to (`GreyScene::new`).
@@ -29,6 +29,8 @@ pub struct GreyScene<'a> {
     pub(super) phase: &'a PhaseFunction,
     pub(super) sigma_t: f32,
     pub(super) sigma_s: f32,
+    /// The grid's voxel in world units (steps in voxels).
+    voxel: f32,
 }
 
 impl<'a> GreyScene<'a> {
@@ -58,7 +60,18 @@ impl<'a> GreyScene<'a> {
             phase: &r.region.phase,
             sigma_t: r.sigma_t.x,
             sigma_s: s.x,
+            voxel: r.voxel,
         })
+    }
+
+    /// The camera and shadow steps in world units: one grid, so one length
+    /// each along every ray.
+    #[inline]
+    pub fn steps(&self, step: Step, shadow_step: Step) -> (f32, f32) {
+        (
+            step.for_voxel(self.voxel),
+            shadow_step.for_voxel(self.voxel),
+        )
     }
 }
 
@@ -86,7 +99,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     shadow_step: f32,
     s: &Sampler,
 ) -> VolumeResult {
-    let Some(steps) = MarchSteps::new(g.medium, ray, tmax, step, s) else {
+    let Some(steps) = MarchSteps::new(g.medium, ray, tmax, Step::World(step), s) else {
         return VolumeResult::VACUUM;
     };
     let MarchSteps { t0, t1, n, dt, .. } = steps;

@@ -13,7 +13,7 @@ use crate::film::extras::Extras;
 use crate::light::{Light, LightSample};
 use crate::math::{exp3, Ray};
 use crate::sampler::Sampler;
-use crate::volume::Medium;
+use crate::volume::{Medium, Step};
 use crate::world::World;
 use crate::Rgb;
 
@@ -26,7 +26,7 @@ pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
     occluded: &O,
     p: Vec3A,
     ls: &LightSample,
-    step: f32,
+    step: impl Into<Step>,
     u: f32,
 ) -> Rgb {
     let shadow = Ray::new(p, ls.wi);
@@ -36,14 +36,14 @@ pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
     if medium.is_empty() {
         return Rgb::ONE;
     }
-    exp3(-medium.tau(&shadow, 0.0, ls.dist, step, u))
+    exp3(-medium.tau(&shadow, 0.0, ls.dist, step.into(), u))
 }
 
 /// The single-scattering source term at a march step.
 pub struct SingleScatter<'a, O> {
     pub medium: &'a Medium,
     pub lights: &'a [Light],
-    pub shadow_step: f32,
+    pub shadow_step: Step,
     /// The volume part of shadow rays, where it covers the point.
     pub cache: Option<&'a ShadowCache>,
     /// Surfaces between a point and a light (`ray`, `tmax`) → blocked.
@@ -59,14 +59,14 @@ impl<'a, O> SingleScatter<'a, O> {
     pub fn new(
         medium: &'a Medium,
         lights: &'a [Light],
-        shadow_step: f32,
+        shadow_step: impl Into<Step>,
         cache: Option<&'a ShadowCache>,
         occluded: O,
     ) -> Self {
         SingleScatter {
             medium,
             lights,
-            shadow_step,
+            shadow_step: shadow_step.into(),
             cache,
             occluded,
             last_light: usize::MAX,
@@ -146,12 +146,13 @@ pub fn integrate<E: Extras>(
 ) -> VolumeResult {
     let (w, it) = (view.world, view.settings);
     let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
-    let (step, shadow_step) = (it.step, it.shadow_step());
+    let (step, shadow_step) = (it.march_step(), it.shadow_march_step());
     if E::ON {
         return tapped(w, cache, ray, tmax, (step, shadow_step), s, ex);
     }
     if kernel != Kernel::General {
         if let Some(g) = grey::GreyScene::new(&w.medium, &w.lights, cache) {
+            let (step, shadow_step) = g.steps(step, shadow_step);
             return grey::march(&g, &occluded, ray, tmax, step, shadow_step, s);
         }
     }
@@ -167,7 +168,7 @@ fn tapped<E: Extras>(
     cache: Option<&ShadowCache>,
     ray: &Ray,
     tmax: f32,
-    (step, shadow_step): (f32, f32),
+    (step, shadow_step): (Step, Step),
     s: &Sampler,
     ex: &mut E,
 ) -> VolumeResult {

@@ -123,14 +123,15 @@ impl VolpathState {
             ));
         }
         // Emission where σt·density does not bound it is found by null
-        // collisions at one per march step.
-        let floor = 1.0 / it.step;
+        // collisions at one per march step (the region's own step).
+        let step = it.march_step();
         let tracks = medium
             .regions
             .iter()
             .map(|r| {
                 let emits = region_emits(r);
                 let st = r.sigma_t.max_element();
+                let floor = 1.0 / step.in_region(r);
                 match r.region.density {
                     Density::Constant | Density::Exponential(_) => RegionTrack {
                         exact: st > 0.0,
@@ -304,7 +305,7 @@ pub fn li<E: Extras>(
         + background;
     if E::ON {
         ex.add_groups(&rad.groups);
-        let step = view.settings.shadow_step();
+        let step = view.settings.shadow_march_step();
         ex.crypto_sample(&w.medium, step, ray, tmax, t_cam, hit.map(|h| h.mesh));
     }
     let v = VolumeResult {

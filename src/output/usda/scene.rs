@@ -402,7 +402,12 @@ fn render_settings(u: &mut Usda, s: &Scene) {
         u.attr("custom float murk:shadow_step", &f(st));
     }
     u.attr("custom int murk:spp", &s.film.spp.to_string());
-    u.attr("custom float murk:step", &f(it.step));
+    if let Some(st) = it.step {
+        u.attr("custom float murk:step", &f(st));
+    }
+    if it.step_rate != 1.0 {
+        u.attr("custom float murk:step_rate", &f(it.step_rate));
+    }
     u.attr(
         "custom token murk:subsurface",
         &quote(&token_of(&it.subsurface)),

@@ -34,7 +34,7 @@ use crate::integrator::{MarchSteps, StepRandom, VolumeResult, RR_CONTINUE, RR_TH
 use crate::math::{exp_neg, Ray};
 use crate::sampler::{dim, Sampler};
 use crate::volume::sparse::SparseGrid;
-use crate::volume::{Density, MediumRay};
+use crate::volume::{Density, MediumRay, Step};
 use crate::Rgb;
 use density::{density, Window};
 pub use lanes::LANES;
@@ -71,7 +71,7 @@ pub fn march(
     // comes near); without a first lattice there is no slot to share.
     let marches: [Option<MarchSteps>; LANES] = std::array::from_fn(|l| {
         (l < m)
-            .then(|| MarchSteps::new(g.medium, &rays[l], tmax[l], step, &samplers[l]))
+            .then(|| MarchSteps::new(g.medium, &rays[l], tmax[l], Step::World(step), &samplers[l]))
             .flatten()
     });
     let long = marches.iter().flatten().any(|s| s.n > 1 << 24);
