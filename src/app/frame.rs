@@ -35,6 +35,8 @@ pub struct Frame {
     pub meta: ExrMetadata,
     /// The shadow cache the frame used, if any.
     pub shadow_cache: Option<CacheSummary>,
+    /// `--stats`' line on the march steps (`step_stats`).
+    pub steps: String,
 }
 
 /// What `--stats` says of a shadow cache.
@@ -91,7 +93,33 @@ pub fn render_frame(
         stats,
         meta: exr_metadata(&prep, rs),
         shadow_cache,
+        steps: step_stats(&prep),
     })
+}
+
+/// `--stats`' line on the march steps: the rule and, for voxel-derived
+/// steps, their length in the finest volume.
+pub fn step_stats(prep: &Prepared) -> String {
+    use crate::volume::Step;
+    let it = &prep.integrator;
+    let medium = &prep.world.medium;
+    let one = |s: Step| match s {
+        Step::World(l) => format!("{l} world units"),
+        Step::Voxels(k) => {
+            let l = medium.finest_step(s);
+            if l.is_finite() {
+                format!("{k} voxels ({l:.4e} world units in the finest volume)")
+            } else {
+                format!("{k} voxels")
+            }
+        }
+    };
+    format!(
+        "murk: stats: march step {}, shadow step {} (step_rate {})",
+        one(it.march_step()),
+        one(it.shadow_march_step()),
+        it.step_rate
+    )
 }
 
 /// The EXR header of a render: camera matrices (row-major; OpenEXR's

@@ -48,6 +48,10 @@ pub struct RenderArgs {
     /// Exposure in stops, overriding `[camera] exposure`: radiance layers × 2^STOPS.
     #[arg(long, allow_hyphen_values = true)]
     pub exposure: Option<f32>,
+    /// Multiplies every march step (overrides integrator.step_rate; default
+    /// 1: half a voxel per camera step when no step is given).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_rate: Option<f32>,
     /// Direct-render flags (.vdb/.raw input), see cli/direct.rs.
     #[command(flatten)]
     pub direct: super::direct::DirectArgs,
@@ -155,6 +159,13 @@ pub fn finish_scene(a: &RenderArgs, mut scene: Scene) -> Result<Scene> {
             other => other,
         })?;
     }
+    if let Some(r) = a.step_rate {
+        scene.integrator.step_rate = r;
+        scene.integrator.validate().map_err(|e| match e {
+            Error::Setting { message, .. } => Error::setting("step-rate", message),
+            other => other,
+        })?;
+    }
     scene.film.light_groups |= a.light_groups;
     scene.film.cryptomatte |= a.cryptomatte;
     if let Some(n) = a.deep_samples {
@@ -232,6 +243,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         stats,
         mut meta,
         shadow_cache,
+        steps: step_stats,
     } = frame;
     if a.provenance {
         meta.render_seconds = Some(start.elapsed().as_secs_f32());
@@ -292,6 +304,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             stats.shadow_rays,
             per(stats.shadow_rays)
         ));
+        super::log::info(&step_stats);
         if let Some(line) = cache_stats {
             super::log::info(&line);
         }
