@@ -226,6 +226,26 @@ pub fn floor_i(v: Vec3A) -> (Vec3A, [i32; 3]) {
     }
 }
 
+/// Shirley & Chiu's concentric map of `u`, `v` ∈ [0, 1)² onto the unit disk
+/// (docs/references.md#papers, "A low distortion map between disk and
+/// square"): uniform in area, and strata stay compact (a lens sample).
+#[inline]
+pub fn concentric_disk(u: f32, v: f32) -> [f32; 2] {
+    let (a, b) = (2.0 * u - 1.0, 2.0 * v - 1.0);
+    if a == 0.0 && b == 0.0 {
+        return [0.0, 0.0];
+    }
+    let (r, phi) = if a.abs() > b.abs() {
+        (a, std::f32::consts::FRAC_PI_4 * (b / a))
+    } else {
+        (
+            b,
+            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b),
+        )
+    };
+    [r * phi.cos(), r * phi.sin()]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

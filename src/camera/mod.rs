@@ -27,6 +27,10 @@ pub struct Camera {
     /// Stops, and 2^exposure, applied to the radiance AOVs of every pixel.
     exposure: f32,
     exposure_scale: f32,
+    /// Thin lens: radius (world units, 0 for a pinhole) and the sharp
+    /// plane's distance along the view axis.
+    lens_radius: f32,
+    focus: f32,
 }
 
 impl Camera {
@@ -58,7 +62,35 @@ impl Camera {
             height: height as f32,
             exposure: s.exposure,
             exposure_scale: s.exposure_scale(),
+            lens_radius: s.aperture_radius,
+            focus: s.focus(),
         }
+    }
+
+    /// True when rays need a lens sample (`ray_lens`): depth of field is on.
+    #[inline]
+    pub fn has_lens(&self) -> bool {
+        self.lens_radius > 0.0
+    }
+
+    /// The thin-lens ray through raster (`rx`, `ry`) from lens sample
+    /// `u` ∈ [0, 1)²: it starts on the lens disk and passes through the
+    /// point the pinhole ray meets on the plane of focus, so that plane is
+    /// sharp (pbrt-v4 PerspectiveCamera::GenerateRay,
+    /// docs/dev/conventions.md#depth-of-field).
+    #[inline]
+    pub fn ray_lens(&self, rx: f32, ry: f32, u: (f32, f32)) -> Ray {
+        let pin = self.ray(rx, ry);
+        if !self.has_lens() {
+            return pin;
+        }
+        let [lx, ly] = crate::math::concentric_disk(u.0, u.1);
+        let lens = self.right * (lx * self.lens_radius) + self.up * (ly * self.lens_radius);
+        // The pinhole ray's point at planar depth `focus`.
+        let t = self.focus / pin.d.dot(self.forward);
+        let p_focus = pin.at(t);
+        let o = pin.o + lens;
+        Ray::new(o, (p_focus - o).normalize())
     }
 
     /// The unit-direction ray through raster position (`rx`, `ry`), pixels

@@ -31,7 +31,8 @@ impl<'a> Plan<'a> {
     /// The plan for `prep`, or `None` where packets do not apply (the
     /// kernel chosen when preparing is not `Packet`, or `extras`).
     pub fn new(prep: &'a Prepared, extras: bool) -> Option<Plan<'a>> {
-        if extras || prep.state.kernel() != Kernel::Packet {
+        // The packet kernel draws pinhole rays only.
+        if extras || prep.state.kernel() != Kernel::Packet || prep.camera.has_lens() {
             return None;
         }
         let w = &prep.world;

@@ -258,7 +258,14 @@ fn sample_view<E: Extras>(
     ex: &mut E,
 ) -> (AovSample, VolumeResult) {
     let (jx, jy) = s.next_2d();
-    let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
+    let (rx, ry) = (x as f32 + jx, y as f32 + jy);
+    // The lens takes its own two dimensions, only when there is one: a
+    // pinhole's samples stay the ones they were.
+    let ray = if prep.camera.has_lens() {
+        prep.camera.ray_lens(rx, ry, s.next_2d())
+    } else {
+        prep.camera.ray(rx, ry)
+    };
     // Clipping planes are planar distances along the view axis (for an
     // orthographic camera, whose rays run along it, c = 1).
     let (ray, tmax, near) = match prep.clip {

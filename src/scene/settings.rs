@@ -74,6 +74,14 @@ pub struct CameraSettings {
     /// one (planar, as Z is). None: nothing is clipped.
     #[serde(default)]
     pub clip: Option<[f32; 2]>,
+    /// Depth of field: the thin lens's radius in world units (0: a pinhole,
+    /// everything sharp). USD's focalLength / (2 · fStop).
+    #[serde(default)]
+    pub aperture_radius: f32,
+    /// Depth of field: the distance along the view axis that is sharp
+    /// [the distance from `from` to `to`].
+    #[serde(default)]
+    pub focus_distance: Option<f32>,
 }
 
 fn default_up() -> [f32; 3] {
@@ -101,7 +109,16 @@ impl CameraSettings {
             ymag: None,
             exposure: 0.0,
             clip: None,
+            aperture_radius: 0.0,
+            focus_distance: None,
         }
+    }
+
+    /// The sharp plane's distance along the view axis: `focus_distance`,
+    /// else the LookAt distance.
+    pub fn focus(&self) -> f32 {
+        self.focus_distance
+            .unwrap_or_else(|| (glam::Vec3::from(self.to) - glam::Vec3::from(self.from)).length())
     }
 
     /// The camera frame: unit (image right, image up, view direction).
@@ -191,6 +208,20 @@ impl CameraSettings {
                 return Err(Error::setting(
                     "camera.clip",
                     format!("needs 0 <= near < far, finite, got [{near}, {far}]"),
+                ));
+            }
+        }
+        if !(self.aperture_radius >= 0.0 && self.aperture_radius.is_finite()) {
+            return Err(Error::setting(
+                "camera.aperture_radius",
+                format!("must be finite and >= 0, got {}", self.aperture_radius),
+            ));
+        }
+        if let Some(f) = self.focus_distance {
+            if !(f > 0.0 && f.is_finite()) {
+                return Err(Error::setting(
+                    "camera.focus_distance",
+                    format!("must be finite and > 0, got {f}"),
                 ));
             }
         }

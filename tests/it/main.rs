@@ -58,6 +58,7 @@
 
 mod bvh_accel;
 mod camera_conventions;
+mod camera_dof;
 mod cli_convert;
 mod cli_direct;
 mod cli_errors;
@@ -131,6 +132,7 @@ fn main() {
     support::harness::main(&[
         bvh_accel::tests,
         camera_conventions::tests,
+        camera_dof::tests,
         cli_convert::tests,
         cli_direct::tests,
         cli_errors::tests,

@@ -36,6 +36,10 @@ pub struct UsdLens {
     pub exposure_time: f32,
     pub exposure_f_stop: f32,
     pub exposure_responsivity: f32,
+    /// The lens aperture (`fStop`, fallback 0: no depth of field) and the
+    /// plane in focus (`focusDistance`, scene units, fallback 0).
+    pub f_stop: f32,
+    pub focus_distance: f32,
 }
 
 impl UsdLens {
@@ -78,6 +82,8 @@ impl UsdLens {
             exposure_time: 1.0,
             exposure_f_stop: 1.0,
             exposure_responsivity: 1.0,
+            f_stop: 0.0,
+            focus_distance: 0.0,
         }
     }
 }
@@ -134,6 +140,8 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<CameraPrim> {
         exposure_time: f("exposure:time", d.exposure_time)?,
         exposure_f_stop: f("exposure:fStop", d.exposure_f_stop)?,
         exposure_responsivity: f("exposure:responsivity", d.exposure_responsivity)?,
+        f_stop: f("fStop", d.f_stop)?,
+        focus_distance: f("focusDistance", d.focus_distance)?,
     };
     let hint = match (
         r.vec3(prim, "murk:camera:from")?,
@@ -261,6 +269,20 @@ pub fn camera_settings(
     // Only an authored range clips: USD's fallback (1, 10⁶) would cut
     // into stages modelled in metres or closer than one unit.
     s.clip = lens.clipping_authored.then_some(lens.clipping_range);
+    // Depth of field: a thin lens of radius focalLength / (2 · fStop), the
+    // focal length in tenths of a scene unit; fStop 0 (the fallback) or an
+    // unauthored focusDistance (0) keeps the pinhole
+    // (docs/dev/conventions.md#depth-of-field).
+    let (n, fd) = (lens.f_stop, lens.focus_distance);
+    if !(n.is_finite() && n >= 0.0 && fd.is_finite() && fd >= 0.0) {
+        return Err(format!(
+            "fStop {n} and focusDistance {fd} must be finite and >= 0"
+        ));
+    }
+    if n > 0.0 && fd > 0.0 && lens.focal_length > 0.0 {
+        s.aperture_radius = lens.focal_length / 20.0 / n;
+        s.focus_distance = Some(fd);
+    }
     Ok(s)
 }
 

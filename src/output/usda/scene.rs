@@ -124,7 +124,15 @@ fn camera(u: &mut Usda, c: &CameraSettings, film: &FilmSettings) {
         );
     }
     u.attr("float exposure", &f(c.exposure));
+    // A thin lens of radius R as USD's fStop = focalLength / (20·R)
+    // (focalLength in tenths of a unit); a pinhole writes neither.
+    if c.aperture_radius > 0.0 {
+        u.attr("float fStop", &f(FOCAL / (20.0 * c.aperture_radius)));
+    }
     u.attr("float focalLength", &f(FOCAL));
+    if c.aperture_radius > 0.0 {
+        u.attr("float focusDistance", &f(c.focus()));
+    }
     u.attr("float horizontalAperture", &f(ha));
     u.attr("custom float3 murk:camera:from", &f3(c.from));
     u.attr("custom float murk:camera:fov", &f(c.fov));
