@@ -222,6 +222,8 @@ fn the_lens_survives_a_usda_round_trip() {
         camera: None,
         assets: None,
         fire: None,
+        width: None,
+        height: None,
     };
     let s = murk::import::usd::load_stage(&usda, &opts).unwrap();
     assert!(
