@@ -14,6 +14,8 @@ fn parse_handedness(s: &str) -> std::result::Result<Handedness, String> {
     s.parse()
 }
 
+// These comments are the --help text, where `[x]` is a default, not a link.
+#[allow(rustdoc::broken_intra_doc_links)]
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
     /// Scene file (.toml), a USD stage (.usd, .usda, .usdc, .usdz), or a .vdb / .raw grid to render directly.
