@@ -1,19 +1,24 @@
 //! Lights (pbrt-v2 lights/point.cpp, spot.cpp, distant.cpp, and an
-//! environment light, `environment`): a closed enum matched in the hot loop.
-//! Point, spot and distant are delta lights (sampling has pdf 1); the
-//! environment is sampled with a density (`sample`, `pdf_li`).
+//! environment light, `environment`, and area lights, `area`): a closed enum
+//! matched in the hot loop. Point, spot and distant are delta lights
+//! (sampling has pdf 1); the environment and area lights are sampled with a
+//! density (`sample`, `pdf_li`, `AreaLight::pdf`).
 
+pub mod area;
 pub mod environment;
+pub mod pick;
 
 use std::sync::Arc;
 
 use glam::Vec3A;
 
+pub use area::AreaLight;
 pub use environment::Environment;
+pub use pick::LightPick;
 
 use crate::error::{Error, Result};
 use crate::scene::settings::{finite3, non_negative3};
-use crate::scene::LightSettings;
+use crate::scene::{AreaSettings, LightSettings};
 use crate::Rgb;
 
 #[derive(Clone, Debug)]
@@ -33,6 +38,8 @@ pub enum Light {
     /// Radiance from every direction at infinity. The pbrt-v2 integrators
     /// (`sample_li`) see it only as the camera's background.
     Environment(Arc<Environment>),
+    /// A rect, disk, sphere or cylinder of constant radiance.
+    Area(AreaLight),
 }
 
 /// A light sample for any light: direction towards it, radiance arriving
@@ -154,7 +161,133 @@ pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
             }
             scale_ok(*scale)
         }
+        LightSettings::Rect(a)
+        | LightSettings::Disk(a)
+        | LightSettings::Sphere(a)
+        | LightSettings::Cylinder(a) => {
+            validate_area(a, shape_kind(s).expect("an area light"), field)
+        }
     }
+}
+
+/// The local shape of an area light's settings (UsdLux's fallbacks: a
+/// 1 × 1 rect, radius 0.5, length 1); None for the other lights.
+pub fn shape_kind(s: &LightSettings) -> Option<area::ShapeKind> {
+    use area::ShapeKind as K;
+    let r = |a: &AreaSettings| a.radius.unwrap_or(0.5);
+    Some(match s {
+        LightSettings::Rect(a) => {
+            let [w, h] = a.size.unwrap_or([1.0, 1.0]);
+            K::Rect { w, h }
+        }
+        LightSettings::Disk(a) => K::Disk { r: r(a) },
+        LightSettings::Sphere(a) => K::Sphere { r: r(a) },
+        LightSettings::Cylinder(a) => K::Cylinder {
+            r: r(a),
+            length: a.length.unwrap_or(1.0),
+        },
+        _ => return None,
+    })
+}
+
+fn validate_area(a: &AreaSettings, kind: area::ShapeKind, field: &str) -> Result<()> {
+    use area::ShapeKind as K;
+    let f = |k: &str| format!("{field}.{k}");
+    let positive = |k: &str, v: f32| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(Error::setting(f(k), format!("must be > 0, got {v}")))
+        }
+    };
+    if !(a.intensity.is_finite() && a.intensity >= 0.0) {
+        return Err(Error::setting(
+            f("intensity"),
+            format!("must be finite and >= 0, got {}", a.intensity),
+        ));
+    }
+    if !a.exposure.is_finite() || a.exposure.abs() > 64.0 {
+        return Err(Error::setting(
+            f("exposure"),
+            format!("must be finite, within ±64, got {}", a.exposure),
+        ));
+    }
+    non_negative3(&f("color"), a.color)?;
+    if let Some(t) = a.temperature {
+        if !(t.is_finite() && t >= crate::volume::blackbody::T_MIN) {
+            return Err(Error::setting(
+                f("temperature"),
+                format!(
+                    "must be finite and >= {} K, got {t}",
+                    crate::volume::blackbody::T_MIN
+                ),
+            ));
+        }
+    }
+    let (allowed, others): (&[&str], _) = match kind {
+        K::Rect { w, h } => {
+            positive("size", w.min(h))?;
+            (&["size"][..], [a.radius.is_some(), a.length.is_some()])
+        }
+        K::Disk { r } | K::Sphere { r } => {
+            positive("radius", r)?;
+            (&["radius"][..], [a.size.is_some(), a.length.is_some()])
+        }
+        K::Cylinder { r, length } => {
+            positive("radius", r)?;
+            positive("length", length)?;
+            (&["radius", "length"][..], [a.size.is_some(), false])
+        }
+    };
+    if others.iter().any(|o| *o) {
+        let k = match kind {
+            K::Rect { .. } => "radius",
+            _ => {
+                if a.size.is_some() {
+                    "size"
+                } else {
+                    "length"
+                }
+            }
+        };
+        return Err(Error::setting(
+            f(k),
+            format!(
+                "is not a key of this light (it takes {})",
+                allowed.join(", ")
+            ),
+        ));
+    }
+    if a.two_sided && matches!(kind, K::Sphere { .. } | K::Cylinder { .. }) {
+        return Err(Error::setting(
+            f("two_sided"),
+            "applies to rect and disk only",
+        ));
+    }
+    let m = a.transform.to_affine(&f("transform"))?;
+    let shape = area::Shape::new(kind, &m).map_err(|why| Error::setting(f("transform"), why))?;
+    let l = area_radiance(a, shape.area());
+    if !l.is_finite() {
+        return Err(Error::setting(
+            f("intensity"),
+            format!("gives a radiance that is not finite: {l}"),
+        ));
+    }
+    Ok(())
+}
+
+/// UsdLux's radiance L = intensity · 2^exposure · colour (× blackbody
+/// colour of luminance 1), ÷ `area` with `normalize`.
+pub fn area_radiance(a: &AreaSettings, area: f32) -> Rgb {
+    let mut l = Vec3A::from(a.color) * (a.intensity * a.exposure.exp2());
+    if let Some(t) = a.temperature {
+        let c = crate::volume::blackbody::rec709(t as f64, true);
+        l *= Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32);
+    }
+    if a.normalize {
+        l /= area;
+    }
+    l
 }
 
 /// The environment's frame → world: Euler degrees about X, then Y, then Z
@@ -243,6 +376,27 @@ impl Light {
                 direction: distant_direction(direction, from, to).normalize(),
                 l: Vec3A::from(l) * scale,
             },
+            LightSettings::Rect(ref a)
+            | LightSettings::Disk(ref a)
+            | LightSettings::Sphere(ref a)
+            | LightSettings::Cylinder(ref a) => {
+                let m = a
+                    .transform
+                    .to_affine("transform")
+                    .unwrap_or(glam::Affine3A::IDENTITY);
+                let kind = shape_kind(s).expect("an area light");
+                let shape = area::Shape::new(kind, &m).unwrap_or(area::Shape::Sphere {
+                    c: Vec3A::ZERO,
+                    r: 0.0,
+                });
+                let area = shape.area();
+                Light::Area(AreaLight {
+                    shape,
+                    l: area_radiance(a, area),
+                    two_sided: a.two_sided,
+                    area,
+                })
+            }
         }
     }
 
@@ -284,7 +438,7 @@ impl Light {
                 dist: f32::INFINITY,
             },
             // No delta direction to offer: nothing arrives this way.
-            Light::Environment(_) => LightSample {
+            Light::Environment(_) | Light::Area(_) => LightSample {
                 wi: Vec3A::Y,
                 li: Rgb::ZERO,
                 dist: f32::INFINITY,
@@ -293,7 +447,7 @@ impl Light {
     }
 
     pub fn is_delta(&self) -> bool {
-        !matches!(self, Light::Environment(_))
+        !matches!(self, Light::Environment(_) | Light::Area(_))
     }
 
     /// Light arriving at `p` from a direction sampled with `u` (pbrt-v4
@@ -311,6 +465,7 @@ impl Light {
                     delta: false,
                 }
             }
+            Light::Area(a) => a.sample(p, u),
             _ => {
                 let ls = self.sample_li(p);
                 LiSample {

@@ -65,6 +65,11 @@ pub mod dim {
     pub const STEP_SHADOW: u64 = 3;
     /// 2^40 + j: the shadow ray from a surface hit towards light j.
     pub const SURFACE: u64 = 1 << 40;
+    /// 2^41 + 2j, + 1: the point on area light j a surface hit samples.
+    pub const SURFACE_AREA: u64 = 1 << 41;
+    /// 2^42 + 2i, + 1: the point on an area light march step i samples
+    /// (a jointly stratified pair; the step's own four slots are taken).
+    pub const STEP_AREA: u64 = 1 << 42;
 
     /// The first dimension of block `b` (b = 0 is the camera ray above;
     /// b ≥ 1 a path tracer's bounce b). Blocks hold 2^48 dimensions each.

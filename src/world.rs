@@ -5,7 +5,7 @@
 //! knows of the film, the tiles or the integrator that reads it.
 
 use crate::accel::Accel;
-use crate::light::Light;
+use crate::light::{Light, LightPick};
 use crate::scene::{Material, Scene};
 use crate::volume::Medium;
 use crate::Rgb;
@@ -14,6 +14,8 @@ use crate::Rgb;
 pub struct World {
     pub medium: Medium,
     pub lights: Vec<Light>,
+    /// Which light a vertex samples (by power among area lights).
+    pub light_pick: LightPick,
     /// Every mesh triangle in one BVH, and the level sets; `materials[hit.mesh]`
     /// shades a hit (meshes' materials, then level sets').
     pub accel: Accel,
@@ -24,9 +26,11 @@ pub struct World {
 impl World {
     /// The world of a validated `scene`.
     pub fn new(scene: &Scene) -> World {
+        let lights: Vec<Light> = scene.lights.iter().map(Light::new).collect();
         World {
             medium: Medium::new(scene.volumes.clone()),
-            lights: scene.lights.iter().map(Light::new).collect(),
+            light_pick: LightPick::new(&lights),
+            lights,
             accel: Accel::with_levelsets(&scene.meshes, &scene.levelsets),
             materials: scene
                 .meshes

@@ -497,5 +497,24 @@ fn light_line(l: &LightSettings) -> String {
             let rot = rotate.map_or(String::new(), |r| format!(", rotated {r:?} deg"));
             format!("environment: {what}{}{rot} W/(m² sr)", times(*scale))
         }
+        LightSettings::Rect(a)
+        | LightSettings::Disk(a)
+        | LightSettings::Sphere(a)
+        | LightSettings::Cylinder(a) => {
+            let light = crate::light::Light::new(l);
+            let (kind, radiance) = match &light {
+                crate::light::Light::Area(al) => (
+                    format!("{:?}", crate::light::shape_kind(l).expect("area")),
+                    al.l,
+                ),
+                _ => (String::new(), crate::Rgb::ZERO),
+            };
+            let t = a.transform.translate.unwrap_or([0.0; 3]);
+            format!(
+                "area {kind} at {t:?}: radiance {:?} W/(m² sr){}",
+                radiance.to_array(),
+                if a.two_sided { ", two-sided" } else { "" }
+            )
+        }
     }
 }

@@ -189,6 +189,13 @@ impl<'a> StepRandom<'a> {
     pub fn shadow(&self) -> f32 {
         self.get(dim::STEP_SHADOW)
     }
+
+    /// The point on an area light.
+    #[inline]
+    pub fn area(&self) -> (f32, f32) {
+        self.s
+            .get_2d(self.block + dim::STEP_AREA + 2 * self.i as u64)
+    }
 }
 
 /// The per-step source term: called at sample point `p` with the camera-ray

@@ -1,6 +1,6 @@
-//! Direct lighting of Lambertian surfaces (pbrt-v2's DirectLightingIntegrator
-//! with delta lights: every light sampled once), with shadows through
-//! surfaces and volumes.
+//! Direct lighting of Lambertian surfaces (pbrt-v2's DirectLightingIntegrator:
+//! every light sampled once, area lights at one point by their density),
+//! with shadows through surfaces and volumes.
 
 use std::f32::consts::FRAC_1_PI;
 
@@ -8,6 +8,7 @@ use glam::Vec3A;
 
 use super::single::light_transmittance;
 use crate::accel::Hit;
+use crate::light::{Light, LightSample};
 use crate::math::Ray;
 use crate::sampler::Sampler;
 use crate::world::World;
@@ -38,7 +39,19 @@ pub fn lambertian(
     let mut l = Rgb::ZERO;
     let mut rays = 0;
     for (j, light) in world.lights.iter().enumerate() {
-        let ls = light.sample_li(hit.p);
+        let (ls, inv_pdf) = match light {
+            Light::Area(a) => {
+                let u = s.get_2d(crate::sampler::dim::SURFACE_AREA + 2 * j as u64);
+                let ls = a.sample(hit.p, u);
+                let one = LightSample {
+                    wi: ls.wi,
+                    li: ls.li,
+                    dist: ls.dist,
+                };
+                (one, if ls.pdf > 0.0 { 1.0 / ls.pdf } else { 0.0 })
+            }
+            _ => (light.sample_li(hit.p), 1.0),
+        };
         let cos = ns.dot(ls.wi);
         // Light below the geometric surface cannot reach this side.
         if cos <= 0.0 || n.dot(ls.wi) <= 0.0 || ls.li == Rgb::ZERO {
@@ -53,7 +66,7 @@ pub fn lambertian(
             s.get(crate::sampler::dim::SURFACE + j as u64),
         );
         rays += 1;
-        let lj = albedo * FRAC_1_PI * ls.li * cos * tr;
+        let lj = albedo * FRAC_1_PI * ls.li * (cos * inv_pdf) * tr;
         per_light(j, lj);
         l += lj;
     }

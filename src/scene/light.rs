@@ -1,5 +1,6 @@
-//! `[[light]]` tables: pbrt-v2's point, spot and distant lights, and an
-//! environment (infinite) light.
+//! `[[light]]` tables: pbrt-v2's point, spot and distant lights, an
+//! environment (infinite) light, and UsdLux's area lights (rect, disk,
+//! sphere, cylinder).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -54,6 +55,69 @@ pub enum LightSettings {
         #[serde(skip)]
         image: Option<Arc<EnvImage>>,
     },
+    /// A rectangle of `size` (width along local X, height along local Y)
+    /// emitting down its local −Z (UsdLux RectLight).
+    Rect(AreaSettings),
+    /// A disk of `radius` in the local XY plane emitting down −Z (DiskLight).
+    Disk(AreaSettings),
+    /// A sphere of `radius` emitting outwards (SphereLight).
+    Sphere(AreaSettings),
+    /// A cylinder of `radius` and `length` along local X, emitting from its
+    /// side outwards, caps dark (CylinderLight).
+    Cylinder(AreaSettings),
+}
+
+/// An area light's keys: UsdLux's emission L = intensity · 2^exposure ·
+/// colour (× the blackbody colour at `temperature`), ÷ area with
+/// `normalize`; the shape in its local frame, placed by `transform`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AreaSettings {
+    #[serde(default = "one")]
+    pub intensity: f32,
+    #[serde(default)]
+    pub exposure: f32,
+    #[serde(default = "white")]
+    pub color: [f32; 3],
+    /// Kelvin: multiplies `color` by the blackbody colour of luminance 1.
+    #[serde(default)]
+    pub temperature: Option<f32>,
+    /// Divide the radiance by the light's world-space area.
+    #[serde(default)]
+    pub normalize: bool,
+    /// Rect: [width, height] (UsdLux fallback 1 × 1).
+    #[serde(default)]
+    pub size: Option<[f32; 2]>,
+    /// Disk, sphere, cylinder (fallback 0.5).
+    #[serde(default)]
+    pub radius: Option<f32>,
+    /// Cylinder (fallback 1).
+    #[serde(default)]
+    pub length: Option<f32>,
+    /// Rect and disk: emit from both faces (default: −Z only, as UsdLux).
+    #[serde(default)]
+    pub two_sided: bool,
+    #[serde(default)]
+    pub transform: super::settings::TransformSettings,
+}
+
+impl AreaSettings {
+    /// Settings of a light of radiance `l` (intensity 1, white) and no
+    /// transform; the shape's keys unset.
+    pub fn with_radiance(l: f32) -> AreaSettings {
+        AreaSettings {
+            intensity: l,
+            exposure: 0.0,
+            color: [1.0; 3],
+            temperature: None,
+            normalize: false,
+            size: None,
+            radius: None,
+            length: None,
+            two_sided: false,
+            transform: Default::default(),
+        }
+    }
 }
 
 /// A lat-long environment image: row 0 looks up (+Y), RGB, row-major.
@@ -88,6 +152,9 @@ pub struct LightEntry {
 
 fn one() -> f32 {
     1.0
+}
+fn white() -> [f32; 3] {
+    [1.0; 3]
 }
 fn default_cone() -> f32 {
     30.0

@@ -89,6 +89,7 @@ mod golden_scenes;
 mod levelset_files;
 mod levelset_subsurface;
 mod levelset_surface;
+mod light_area;
 mod light_groups;
 mod mesh_gltf;
 mod mesh_obj;
@@ -161,6 +162,7 @@ fn main() {
         levelset_files::tests,
         levelset_subsurface::tests,
         levelset_surface::tests,
+        light_area::tests,
         light_groups::tests,
         mesh_gltf::tests,
         mesh_obj::tests,

@@ -198,18 +198,24 @@ fn lights_convert_to_radiometric_units() {
     let dir = stages();
     let got = info(&dir.join("basic.usda"), None);
     let light = |p: &str| by_path(&got, "lights", p)["light"].clone();
-    // SphereLight: I = intensity·2^exposure·color·π r².
+    // SphereLight: a sphere area light of UsdLux's inputs (radiance
+    // intensity·2^exposure·color), placed by its transform.
     let key = light("/World/Key");
-    let i = |c: f64| 30.0 * 2.0 * c * PI * 0.25 * 0.25;
-    assert_eq!(key["kind"], "point");
+    assert_eq!(key["kind"], "sphere", "{key}");
     assert!(
-        close(
-            &key["intensity"],
-            &serde_json::json!([i(1.0), i(0.9), i(0.8)]),
-            1e-4
-        ),
+        close(&key["radius"], &serde_json::json!(0.25), 1e-7),
         "{key}"
     );
+    assert!(close(&key["intensity"], &serde_json::json!(30.0), 1e-7));
+    assert!(close(&key["exposure"], &serde_json::json!(1.0), 1e-7));
+    assert!(close(
+        &key["color"],
+        &serde_json::json!([1.0, 0.9, 0.8]),
+        1e-6
+    ));
+    let m = key["transform"]["matrix"].as_array().unwrap();
+    let t: Vec<f64> = [3, 7, 11].iter().map(|&i| m[i].as_f64().unwrap()).collect();
+    assert_eq!(t, [3.0, -4.0, 6.0], "{key}");
     // DistantLight: E = L·π sin²(angle/2), angle 0.53°.
     let sun = light("/World/Sun");
     let e = 2.0 * PI * (0.53f64.to_radians() / 2.0).sin().powi(2);
@@ -457,7 +463,7 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
     )
     .unwrap();
     let text = format!(
-        "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {{\n  def Cube \"C\" {{}}\n  def RectLight \"R\" {{}}\n  def CylinderLight \"D\" {{}}\n  def Sphere \"Guide\" {{ uniform token purpose = \"guide\" }}\n}}\n{}",
+        "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {{\n  def Cube \"C\" {{}}\n  def PortalLight \"R\" {{}}\n  def PluginLight \"D\" {{}}\n  def Sphere \"Guide\" {{ uniform token purpose = \"guide\" }}\n}}\n{}",
         VOLUME.replace("FIELD", "")
     );
     let p = write(d, "warn.usda", &text);
@@ -482,7 +488,8 @@ fn unsupported_prims_warn_once_each_and_render_the_rest() {
         .filter(|l| l.starts_with("murk: warning:"))
         .collect();
     assert_eq!(warnings.len(), 3, "{err}");
-    for prim in ["/W/C: Cube", "/W/R: RectLight", "/W/D: CylinderLight"] {
+    // (RectLight and CylinderLight are area lights now: other lights stand in.)
+    for prim in ["/W/C: Cube", "/W/R: PortalLight", "/W/D: PluginLight"] {
         assert!(
             warnings
                 .iter()

@@ -16,6 +16,11 @@
 //!
 //! Radius and direction come from the composed transform: the radius scales
 //! by the cube root of |det|, lights shine down their local −Z.
+//!
+//! RectLight, DiskLight, CylinderLight and a SphereLight that is neither
+//! `treatAsPoint` nor shaped into a cone become area lights (`area`).
+
+mod area;
 
 use glam::{DMat4, DVec3, Vec3};
 use serde::Serialize;
@@ -24,7 +29,7 @@ use super::read::Reader;
 use crate::error::Result;
 use crate::scene::LightSettings;
 
-/// One SphereLight or DistantLight, as `murk info` reports it.
+/// One UsdLux light murk maps, as `murk info` reports it.
 #[derive(Clone, Debug, Serialize)]
 pub struct LightPrim {
     pub path: String,
@@ -54,7 +59,10 @@ struct Hint {
 
 /// True for the UsdLux light types murk maps.
 pub fn supported(type_name: &str) -> bool {
-    matches!(type_name, "SphereLight" | "DistantLight")
+    matches!(
+        type_name,
+        "SphereLight" | "DistantLight" | "RectLight" | "DiskLight" | "CylinderLight"
+    )
 }
 
 pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
@@ -66,6 +74,31 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
     let exposure = f(r, "inputs:exposure")?.unwrap_or(0.0);
     let color = r.rgb(prim, "inputs:color")?.unwrap_or([1.0; 3]);
     let normalize = r.bool(prim, "inputs:normalize")?.unwrap_or(false);
+    if area::is_area(r, prim, kind)? {
+        let emission = (intensity, exposure, color, normalize);
+        let light = area::settings(r, prim, kind, &world, emission)?;
+        let a = match &light {
+            LightSettings::Rect(a)
+            | LightSettings::Disk(a)
+            | LightSettings::Sphere(a)
+            | LightSettings::Cylinder(a) => a.radius,
+            _ => None,
+        };
+        return Ok(LightPrim {
+            path: prim.to_string(),
+            kind: kind.to_string(),
+            world: super::camera::row_major(&world),
+            intensity,
+            exposure,
+            color,
+            normalize,
+            radius: a,
+            angle: None,
+            cone_angle: None,
+            cone_softness: None,
+            light,
+        });
+    }
     if r.bool(prim, "inputs:enableColorTemperature")? == Some(true) {
         r.warn(
             prim,

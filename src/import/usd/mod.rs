@@ -270,7 +270,7 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
             t if dome::is_dome(t) => info.lights.push(dome::read(r, &p, t, &info.up_axis)?),
             t if t.ends_with("Light") => r.warn(
                 &p,
-                format!("{t}: murk has point, spot, distant and dome lights only; skipped"),
+                format!("{t}: murk has sphere, rect, disk, cylinder, distant and dome lights only; skipped"),
             ),
             "RenderSettings" => {
                 let take = settings_path

@@ -45,7 +45,13 @@ impl<'a> GreyScene<'a> {
         };
         let grey = |c: Rgb| c.x == c.y && c.y == c.z;
         let s = r.region.sigma_s;
-        if !r.is_grid() || medium.emissive || r.albedo.is_some() || !grey(r.sigma_t) || !grey(s) {
+        if !light.is_delta()
+            || !r.is_grid()
+            || medium.emissive
+            || r.albedo.is_some()
+            || !grey(r.sigma_t)
+            || !grey(s)
+        {
             return None;
         }
         Some(GreyScene {

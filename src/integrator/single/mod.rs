@@ -1,6 +1,8 @@
 //! pbrt-v2's SingleScatteringIntegrator (docs/references.md#the-lecture, "Single scattering";
 //! docs/dev/conventions.md#single-scattering-integrator): the shared march plus, at each step with σs ≠ 0, direct
-//! light from one light picked uniformly, attenuated along a shadow ray.
+//! light from one light picked uniformly (by power among area lights,
+//! `LightPick`), attenuated along a shadow ray (area lights: at one point
+//! sampled by their density, docs/dev/conventions.md#area-lights).
 
 pub mod grey;
 pub mod packet;
@@ -10,7 +12,7 @@ use glam::Vec3A;
 use super::shadow_cache::{Cursor, ShadowCache};
 use super::{march, Kernel, Source, StepRandom, Tapped, View, VolumeResult};
 use crate::film::extras::Extras;
-use crate::light::{Light, LightSample};
+use crate::light::{AreaLight, Light, LightPick, LightSample};
 use crate::math::{exp3, Ray};
 use crate::sampler::Sampler;
 use crate::volume::Medium;
@@ -43,6 +45,8 @@ pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
 pub struct SingleScatter<'a, O> {
     pub medium: &'a Medium,
     pub lights: &'a [Light],
+    /// By power among area lights (None: uniform).
+    pub pick: Option<&'a LightPick>,
     pub shadow_step: f32,
     /// The volume part of shadow rays, where it covers the point.
     pub cache: Option<&'a ShadowCache>,
@@ -66,12 +70,48 @@ impl<'a, O> SingleScatter<'a, O> {
         SingleScatter {
             medium,
             lights,
+            pick: None,
             shadow_step,
             cache,
             occluded,
             last_light: usize::MAX,
             cursor: Cursor::default(),
         }
+    }
+}
+
+impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
+    /// An area light's term: one point on it, shadowed exactly (the cache
+    /// holds delta lights only), divided by its solid-angle density.
+    #[inline(never)]
+    fn area(
+        &self,
+        a: &AreaLight,
+        p: Vec3A,
+        dir: Vec3A,
+        ss: Rgb,
+        r: &StepRandom,
+        inv_pmf: f32,
+    ) -> (Rgb, u32) {
+        let ls = a.sample(p, r.area());
+        if ls.li == Rgb::ZERO {
+            return (Rgb::ZERO, 0);
+        }
+        let seg = LightSample {
+            wi: ls.wi,
+            li: ls.li,
+            dist: ls.dist,
+        };
+        let tr = light_transmittance(
+            self.medium,
+            &self.occluded,
+            p,
+            &seg,
+            self.shadow_step,
+            r.shadow(),
+        );
+        let phase = self.medium.phase(p, dir.dot(ls.wi));
+        (ss * phase * ls.li * tr * (inv_pmf / ls.pdf), 1)
     }
 }
 
@@ -87,12 +127,19 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         if ss == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }
-        let j = if n == 1 {
-            0
-        } else {
-            ((r.light() * n as f32) as usize).min(n - 1)
+        // 1/pmf: n exactly when uniform (the choice of before).
+        let (j, inv_pmf) = match self.pick {
+            Some(pk) if n > 1 => {
+                let (j, pmf) = pk.sample(r.light(), n);
+                (j, if pk.is_uniform() { n as f32 } else { 1.0 / pmf })
+            }
+            _ if n == 1 => (0, 1.0),
+            _ => (((r.light() * n as f32) as usize).min(n - 1), n as f32),
         };
         self.last_light = j;
+        if let Light::Area(a) = &self.lights[j] {
+            return self.area(a, p, dir, ss, r, inv_pmf);
+        }
         let ls = self.lights[j].sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
@@ -121,8 +168,8 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
         let phase = self.medium.phase(p, dir.dot(ls.wi));
-        // Delta lights: pdf 1; the uniform light choice weighs by n.
-        (ss * phase * ls.li * tr * n as f32, 1)
+        // Delta lights: pdf 1; the light choice weighs by 1/pmf.
+        (ss * phase * ls.li * tr * inv_pmf, 1)
     }
 
     #[inline]
@@ -156,6 +203,7 @@ pub fn integrate<E: Extras>(
         }
     }
     let mut src = SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded);
+    src.pick = Some(&w.light_pick);
     march(&w.medium, ray, tmax, step, s, &mut src)
 }
 
@@ -172,7 +220,8 @@ fn tapped<E: Extras>(
     ex: &mut E,
 ) -> VolumeResult {
     let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
-    let inner = SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded);
+    let mut inner = SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded);
+    inner.pick = Some(&w.light_pick);
     let mut t = Tapped { inner, ex };
     march(&w.medium, ray, tmax, step, s, &mut t)
 }

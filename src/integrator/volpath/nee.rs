@@ -2,8 +2,8 @@
 //! ratio tracking, and the weights of pbrt-v4's `SampleLd` — spectral MIS
 //! by the balance heuristic over the colour channels, then the power
 //! heuristic (Veach 1997, §9.2.4) between light sampling and phase/BSDF
-//! sampling on the channel-averaged densities (only the environment can be
-//! reached both ways; delta lights only by light sampling).
+//! sampling on the channel-averaged densities (the environment and area
+//! lights can be reached both ways; delta lights only by light sampling).
 
 use std::f32::consts::FRAC_1_PI;
 
@@ -117,7 +117,7 @@ pub fn transmittance(
     out
 }
 
-/// The light a vertex samples, drawn uniformly by its `LIGHT` slot, and
+/// The light a vertex samples, drawn by its `LIGHT` slot (`LightPick`), and
 /// its probability; None without lights.
 #[inline]
 pub fn pick_light(ctx: &Ctx, st: &PathState) -> Option<(usize, f32)> {
@@ -125,8 +125,14 @@ pub fn pick_light(ctx: &Ctx, st: &PathState) -> Option<(usize, f32)> {
     if n == 0 {
         return None;
     }
-    let j = ((ctx.s.get(dims::slot(st.path, st.seg, dims::LIGHT)) * n as f32) as usize).min(n - 1);
-    Some((j, 1.0 / n as f32))
+    let u = ctx.s.get(dims::slot(st.path, st.seg, dims::LIGHT));
+    Some(ctx.world.light_pick.sample(u, n))
+}
+
+/// The probability with which `pick_light` draws light `j`.
+#[inline]
+pub fn light_pmf(ctx: &Ctx, j: usize) -> f32 {
+    ctx.world.light_pick.pmf(j, ctx.world.lights.len())
 }
 
 /// Direct light from light `j`, drawn with probability `pmf`, at vertex

@@ -13,11 +13,12 @@ use std::f32::consts::{FRAC_1_PI, PI};
 
 use glam::Vec3A;
 
-use super::nee::{light_outside, pick_light, power_over, Scatter};
+use super::nee::{light_outside, light_pmf, pick_light, power_over, Scatter};
 use super::state::{Ctx, PathState, Radiance, Segment};
 use super::tracking::{Step, Tracker};
 use super::{avg, dims};
 use crate::accel::Hit;
+use crate::light::Light;
 use crate::math::Ray;
 use crate::phase::orthonormal_basis;
 use crate::scene::{Material, SubsurfaceMode};
@@ -130,6 +131,7 @@ pub fn medium_segment(
             }
             // The mixture samples its own density: p/pdf = 1.
             st.r_l = st.r_u / pdf;
+            st.vertex = c.p;
             st.specular = false;
             break Segment::Scattered(Ray::new(c.p, wi));
         }
@@ -148,6 +150,46 @@ pub fn medium_segment(
     };
     ctx.steps += tr.steps;
     result
+}
+
+/// The nearest area light that `ray` reaches before `tmax` from its
+/// emitting side: (light, distance).
+#[inline]
+fn area_crossing(ctx: &Ctx, ray: &Ray, tmax: f32) -> Option<(usize, f32)> {
+    let eps = ctx.world.accel.epsilon();
+    let mut best: Option<(usize, f32)> = None;
+    for (j, light) in ctx.world.lights.iter().enumerate() {
+        if let Light::Area(a) = light {
+            let lim = best.map_or(tmax, |(_, t)| t);
+            if let Some(t) = a.hit(ray, eps, lim) {
+                best = Some((j, t));
+            }
+        }
+    }
+    best
+}
+
+/// Area light `j`'s radiance reaching the path at distance `t` along `ray`,
+/// weighted against next-event estimation from the last vertex (pbrt-v4's
+/// surface-emission MIS).
+fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out: &mut Radiance) {
+    let Light::Area(a) = &ctx.world.lights[j] else {
+        return;
+    };
+    if a.l == Rgb::ZERO {
+        return;
+    }
+    let ru = avg(st.r_u);
+    let v = if st.specular || st.depth == 0 {
+        st.beta * a.l / ru
+    } else {
+        let (pmf, x) = (light_pmf(ctx, j), ray.at(t));
+        let d = x - st.vertex;
+        let dist = d.length();
+        let rl = avg(st.r_l * (pmf * a.pdf(st.vertex, d / dist, dist)));
+        st.beta * a.l * power_over(ru, rl)
+    };
+    out.add(st.slot, st.depth, v, ctx.film.group(j));
 }
 
 /// Environment light reaching a ray that left the scene.
@@ -224,6 +266,7 @@ fn surface(
             // f·cos/pdf = albedo for the cosine-sampled Lambertian.
             st.beta *= albedo;
             st.r_l = st.r_u / pdf;
+            st.vertex = p;
             st.specular = false;
             Some(Ray::new(p, wi))
         }
@@ -279,8 +322,15 @@ pub fn trace(
             Some(h) => (Some(h), true),
             None => (ctx.world.accel.intersect(&ray, f32::INFINITY), false),
         };
+        let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+        // An area light before the surface ends the segment there.
+        let crossing = if skip_medium {
+            None
+        } else {
+            area_crossing(ctx, &ray, t_hit)
+        };
         if !skip_medium {
-            let tmax = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+            let tmax = crossing.map_or(t_hit, |(_, t)| t);
             match medium_segment(ctx, &ray, tmax, st, out) {
                 Segment::Terminated => return,
                 Segment::Scattered(next) => {
@@ -293,6 +343,13 @@ pub fn trace(
                 }
                 Segment::Passed => {}
             }
+        }
+        if let Some((j, t)) = crossing {
+            // Lights do not block: add what it emits, go on through it.
+            reach_area_light(ctx, &ray, j, t, st, out);
+            ray = Ray::new(ray.at(t), ray.d);
+            st.seg += 1;
+            continue;
         }
         let Some(h) = hit else {
             escape(ctx, &ray, st, out);

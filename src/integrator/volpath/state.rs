@@ -11,6 +11,7 @@ use crate::sampler::Sampler;
 use crate::scene::IntegratorSettings;
 use crate::world::World;
 use crate::Rgb;
+use glam::Vec3A;
 
 /// Per camera sample: the scene, the sampler, the hero channel and counters.
 pub struct Ctx<'a> {
@@ -100,6 +101,9 @@ pub struct PathState {
     /// The next dielectric event picks `Surface` (reflection) or
     /// `Subsurface` (refraction) for everything after it.
     pub first_surface: bool,
+    /// Where the path last scattered: area lights it reaches weigh their
+    /// light-sampling density from there (MIS).
+    pub vertex: Vec3A,
 }
 
 impl PathState {
@@ -116,6 +120,7 @@ impl PathState {
             inside: None,
             slot,
             first_surface: false,
+            vertex: Vec3A::ZERO,
         }
     }
 

@@ -14,9 +14,11 @@ use super::volume::{token_of, volume};
 pub use super::volume::{GridField, ListGrids};
 use super::{asset, d3, extent, f, f3, matrix, quote, relative, Header, Usda};
 use crate::error::{Error, Result};
+use crate::light::area::ShapeKind;
 use crate::scene::file::SceneFile;
 use crate::scene::{
-    CameraSettings, FilmSettings, LightSettings, Material, Projection, Scene, TriangleMesh,
+    AreaSettings, CameraSettings, FilmSettings, LightSettings, Material, Projection, Scene,
+    TriangleMesh,
 };
 
 /// The focal length murk writes; the film back sets the field of view.
@@ -288,6 +290,10 @@ fn light(
             );
             u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
         }
+        LightSettings::Rect(a)
+        | LightSettings::Disk(a)
+        | LightSettings::Sphere(a)
+        | LightSettings::Cylinder(a) => area_light(u, name, l, a)?,
     }
     if given != name {
         u.attr("custom string murk:light:name", &quote(given));
@@ -296,6 +302,47 @@ fn light(
         u.attr("custom string murk:light:group", &quote(g));
     }
     u.close();
+    Ok(())
+}
+
+/// A rect, disk, sphere or cylinder light as its UsdLux prim: the same
+/// inputs, the transform as one matrix.
+fn area_light(u: &mut Usda, name: &str, l: &LightSettings, a: &AreaSettings) -> Result<()> {
+    let kind = match l {
+        LightSettings::Rect(_) => "RectLight",
+        LightSettings::Disk(_) => "DiskLight",
+        LightSettings::Sphere(_) => "SphereLight",
+        _ => "CylinderLight",
+    };
+    u.open(kind, name, &[]);
+    u.attr("color3f inputs:color", &f3(a.color));
+    u.attr("float inputs:intensity", &f(a.intensity));
+    u.attr("float inputs:exposure", &f(a.exposure));
+    u.attr("bool inputs:normalize", if a.normalize { "1" } else { "0" });
+    if let Some(t) = a.temperature {
+        u.attr("bool inputs:enableColorTemperature", "1");
+        u.attr("float inputs:colorTemperature", &f(t));
+    }
+    match crate::light::shape_kind(l) {
+        Some(ShapeKind::Rect { w, h }) => {
+            u.attr("float inputs:width", &f(w));
+            u.attr("float inputs:height", &f(h));
+        }
+        Some(ShapeKind::Cylinder { r, length }) => {
+            u.attr("float inputs:radius", &f(r));
+            u.attr("float inputs:length", &f(length));
+        }
+        Some(ShapeKind::Disk { r } | ShapeKind::Sphere { r }) => {
+            u.attr("float inputs:radius", &f(r));
+        }
+        None => {}
+    }
+    if a.two_sided {
+        u.attr("custom bool murk:light:two_sided", "1");
+    }
+    let m = a.transform.to_affine("transform")?;
+    u.attr("matrix4d xformOp:transform", &matrix(&m));
+    u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
     Ok(())
 }
 

@@ -1,0 +1,118 @@
+//! UsdLux RectLight, DiskLight, SphereLight and CylinderLight → murk's area
+//! lights, which take UsdLux's own inputs: L = intensity · 2^exposure ·
+//! color (× the blackbody colour of `colorTemperature`, luminance 1, when
+//! `enableColorTemperature`), ÷ world area with `normalize`; the shape in
+//! its local frame (width × height, radius, length along X) placed by the
+//! prim's composed transform, scale included.
+
+use glam::DMat4;
+
+use super::super::read::Reader;
+use crate::error::Result;
+use crate::scene::{AreaSettings, LightSettings, TransformSettings};
+
+/// Whether the light of `kind` at `prim` becomes an area light: rect, disk
+/// and cylinder always; a sphere unless `treatAsPoint` or shaped into a
+/// cone (those stay murk's point and spot lights).
+pub fn is_area(r: &Reader, prim: &str, kind: &str) -> Result<bool> {
+    Ok(match kind {
+        "RectLight" | "DiskLight" | "CylinderLight" => true,
+        "SphereLight" => {
+            let point = r.bool(prim, "treatAsPoint")?.unwrap_or(false);
+            let shaped = r.api_schemas(prim)?.iter().any(|a| a == "ShapingAPI")
+                && r.f32(prim, "inputs:shaping:cone:angle")?.unwrap_or(90.0) < 180.0;
+            !point && !shaped
+        }
+        _ => false,
+    })
+}
+
+/// The area light of `prim` (UsdLux `kind`) with the emission inputs the
+/// caller read; `world` is its local-to-world transform.
+pub fn settings(
+    r: &mut Reader,
+    prim: &str,
+    kind: &str,
+    world: &DMat4,
+    (intensity, exposure, color, normalize): (f32, f32, [f32; 3], bool),
+) -> Result<LightSettings> {
+    let f = |r: &Reader, name: &str| r.f32(prim, name);
+    let temperature = if r.bool(prim, "inputs:enableColorTemperature")? == Some(true) {
+        Some(f(r, "inputs:colorTemperature")?.unwrap_or(6500.0))
+    } else {
+        None
+    };
+    let m = super::super::camera::row_major(world);
+    let mut a = AreaSettings {
+        intensity,
+        exposure,
+        color,
+        temperature,
+        normalize,
+        size: None,
+        radius: None,
+        length: None,
+        two_sided: r.bool(prim, "murk:light:two_sided")?.unwrap_or(false),
+        transform: TransformSettings {
+            matrix: Some(m.iter().map(|v| *v as f32).collect()),
+            ..Default::default()
+        },
+    };
+    for (name, what) in [
+        ("inputs:texture:file", "a rect light's texture"),
+        ("inputs:shaping:focus", "shaping:focus"),
+        ("inputs:shaping:ies:file", "an IES profile"),
+    ] {
+        if r.value(prim, name)?.is_some() {
+            r.warn(prim, format!("{what} is ignored"));
+        }
+    }
+    if r.api_schemas(prim)?.iter().any(|s| s == "ShapingAPI") && kind != "SphereLight" {
+        r.warn(
+            prim,
+            "ShapingAPI on an area light is ignored (it emits as UsdLux's unshaped light)",
+        );
+    }
+    let out = match kind {
+        "RectLight" => {
+            let w = f(r, "inputs:width")?.unwrap_or(1.0);
+            let h = f(r, "inputs:height")?.unwrap_or(1.0);
+            a.size = Some([w, h]);
+            LightSettings::Rect(a)
+        }
+        "DiskLight" => {
+            a.radius = Some(f(r, "inputs:radius")?.unwrap_or(0.5));
+            LightSettings::Disk(a)
+        }
+        "SphereLight" => {
+            a.radius = Some(f(r, "inputs:radius")?.unwrap_or(0.5));
+            LightSettings::Sphere(a)
+        }
+        _ => {
+            a.radius = Some(f(r, "inputs:radius")?.unwrap_or(0.5));
+            a.length = Some(f(r, "inputs:length")?.unwrap_or(1.0));
+            LightSettings::Cylinder(a)
+        }
+    };
+    // Name the USD input, not the scene-file key, in errors.
+    crate::light::validate(&out, "light").map_err(|e| {
+        let msg = e.to_string();
+        let field = if msg.contains("light.size") {
+            "inputs:width/height"
+        } else if msg.contains("light.radius") {
+            "inputs:radius"
+        } else if msg.contains("light.length") {
+            "inputs:length"
+        } else if msg.contains("light.intensity") {
+            "inputs:intensity"
+        } else if msg.contains("light.temperature") {
+            "inputs:colorTemperature"
+        } else if msg.contains("light.transform") {
+            "xformOp"
+        } else {
+            "inputs"
+        };
+        r.err(&format!("{prim}.{field}"), msg)
+    })?;
+    Ok(out)
+}

@@ -1,0 +1,127 @@
+//! Which light a vertex samples: by power among the area lights (pbrt-v4's
+//! `PowerLightSampler`), uniformly otherwise. A delta or environment
+//! light's power needs a scene radius that says little about the light it
+//! brings to a volume, so each of those keeps the uniform share 1/n it has
+//! always had, and the area lights split their joint share (k/n for k of
+//! them) in proportion to their power. A scene without area lights picks
+//! exactly as before.
+
+use super::Light;
+
+#[derive(Clone, Debug, Default)]
+pub struct LightPick {
+    /// Cumulative probabilities (last 1); empty when uniform.
+    cdf: Vec<f32>,
+    pmf: Vec<f32>,
+}
+
+impl LightPick {
+    pub fn new(lights: &[Light]) -> LightPick {
+        let n = lights.len();
+        let power: Vec<f32> = lights
+            .iter()
+            .map(|l| match l {
+                Light::Area(a) => a.power(),
+                _ => 0.0,
+            })
+            .collect();
+        let areas = lights
+            .iter()
+            .filter(|l| matches!(l, Light::Area(_)))
+            .count();
+        let total: f64 = power.iter().map(|p| *p as f64).sum();
+        if areas < 2 || !(total > 0.0) || !total.is_finite() {
+            return LightPick::default();
+        }
+        let share = areas as f64 / n as f64;
+        let pmf: Vec<f32> = lights
+            .iter()
+            .zip(&power)
+            .map(|(l, p)| match l {
+                Light::Area(_) => (share * *p as f64 / total) as f32,
+                _ => (1.0 / n as f64) as f32,
+            })
+            .collect();
+        let mut acc = 0.0f64;
+        let mut cdf: Vec<f32> = pmf
+            .iter()
+            .map(|p| {
+                acc += *p as f64;
+                acc as f32
+            })
+            .collect();
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        LightPick { cdf, pmf }
+    }
+
+    /// Whether every light has probability 1/n.
+    #[inline]
+    pub fn is_uniform(&self) -> bool {
+        self.cdf.is_empty()
+    }
+
+    /// The light `u` picks among `n` and its probability.
+    #[inline]
+    pub fn sample(&self, u: f32, n: usize) -> (usize, f32) {
+        if self.cdf.is_empty() {
+            let j = ((u * n as f32) as usize).min(n - 1);
+            return (j, 1.0 / n as f32);
+        }
+        let j = self.cdf.partition_point(|c| *c <= u).min(n - 1);
+        (j, self.pmf[j])
+    }
+
+    /// The probability with which `sample` picks light `j` of `n`.
+    #[inline]
+    pub fn pmf(&self, j: usize, n: usize) -> f32 {
+        if self.cdf.is_empty() {
+            1.0 / n as f32
+        } else {
+            self.pmf[j]
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{AreaSettings, LightSettings};
+
+    #[test]
+    fn area_lights_share_by_power_and_others_keep_one_nth() {
+        let rect = |i: f32| LightSettings::Rect(AreaSettings::with_radiance(i));
+        let lights: Vec<Light> = [
+            rect(1.0),
+            rect(3.0),
+            LightSettings::Point {
+                position: [0.0; 3],
+                intensity: [1.0; 3],
+                scale: 1.0,
+            },
+        ]
+        .iter()
+        .map(Light::new)
+        .collect();
+        let p = LightPick::new(&lights);
+        let want = [2.0 / 3.0 * 0.25, 2.0 / 3.0 * 0.75, 1.0 / 3.0];
+        for (j, w) in want.iter().enumerate() {
+            assert!((p.pmf(j, 3) - w).abs() < 1e-6, "{j}");
+        }
+        // Sampling follows the pmf.
+        let mut counts = [0u32; 3];
+        let m = 30000;
+        for i in 0..m {
+            let (j, pj) = p.sample((i as f32 + 0.5) / m as f32, 3);
+            assert_eq!(pj, p.pmf(j, 3));
+            counts[j] += 1;
+        }
+        for j in 0..3 {
+            assert!((counts[j] as f32 / m as f32 - want[j]).abs() < 1e-3);
+        }
+        // Without two area lights: uniform, as before.
+        let q = LightPick::new(&lights[1..]);
+        assert_eq!(q.sample(0.7, 2), (1, 0.5));
+    }
+}
