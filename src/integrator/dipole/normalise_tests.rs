@@ -121,6 +121,8 @@ fn half_plane_coverage() {
     let s2 = area * std::f32::consts::FRAC_1_PI;
     let nf = NearField::new(&rd, area, Rgb::ONE, NEAR_SPACINGS).unwrap();
     let r = nf.radius() as f64;
+    // c_K's kernel carries the edge blur on top of the sample softening.
+    let s2 = s2 + EDGE_BLUR * EDGE_BLUR * (r * r) as f32;
     let n = 1200;
     for j in [4usize, 16, 28] {
         let delta = j as f64 / EDGE_STEPS as f64 * r;
