@@ -37,6 +37,9 @@
 //! `skipped: N tests — …` line; under `MURK_REQUIRE_PEERS=1` it fails. Never
 //! probe a peer inside a test.
 //!
+//! `MURK_TEST_TIMES=N` ends the run with its N slowest tests (`.ci/run`
+//! sets it): the suite's budget is CI's, so keep a new test small.
+//!
 //! A new module: `mod topic;` below and `topic::tests` in `main`'s list (a
 //! module missing from the list is dead code too).
 //!

@@ -3,6 +3,8 @@
 //! under MURK_REQUIRE_PEERS=1), and the run ends with the skip count.
 
 use std::path::Path;
+use std::sync::Mutex;
+use std::time::Instant;
 
 use libtest_mimic::{Arguments, Completion, Failed, Trial};
 
@@ -70,11 +72,17 @@ impl Test {
             }
             // A thread named as the test, as libtest does, so that a panic's
             // message names the test it belongs to.
-            std::thread::Builder::new()
-                .name(thread)
+            let start = Instant::now();
+            let done = std::thread::Builder::new()
+                .name(thread.clone())
                 .spawn(move || peers::with_declared(peers, run))
                 .unwrap()
-                .join()
+                .join();
+            TIMES
+                .lock()
+                .unwrap()
+                .push((start.elapsed().as_secs_f64(), thread));
+            done
                 .map(|()| Completion::Completed)
                 .map_err(|e| {
                     let msg = e
@@ -89,7 +97,11 @@ impl Test {
     }
 }
 
-/// Runs the modules' tests as libtest would, then prints the skip summary.
+/// Wall time of each test run, for `MURK_TEST_TIMES=N` (CI's budget).
+static TIMES: Mutex<Vec<(f64, String)>> = Mutex::new(Vec::new());
+
+/// Runs the modules' tests as libtest would, then prints the skip summary
+/// (and, with `MURK_TEST_TIMES=N`, the N slowest tests: where CI time goes).
 pub fn main(modules: &[fn() -> Vec<Test>]) {
     let args = Arguments::from_args();
     let mut tests: Vec<Test> = modules.iter().flat_map(|m| m()).collect();
@@ -102,6 +114,15 @@ pub fn main(modules: &[fn() -> Vec<Test>]) {
     let conclusion = libtest_mimic::run(&args, tests.into_iter().map(Test::trial).collect());
     if let Some(summary) = peers::skip_summary() {
         println!("{summary}\n");
+    }
+    if let Some(n) = std::env::var("MURK_TEST_TIMES").ok().and_then(|v| v.parse().ok()) {
+        let mut t = std::mem::take(&mut *TIMES.lock().unwrap());
+        t.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let total: f64 = t.iter().map(|x| x.0).sum();
+        println!("slowest tests (of {total:.1} s in all, wall per test):");
+        for (secs, name) in t.iter().take(n) {
+            println!("  {secs:7.2} s  {name}");
+        }
     }
     conclusion.exit();
 }
