@@ -244,19 +244,7 @@ fn volpath_under_rect_and_sphere_agrees_with_mitsuba3() {
         assert!(st.success(), "mitsuba failed");
         let mi = read_exr(&out).unwrap();
         let film = render_scene(&scene(&mitsuba_scene(light, w)), 16384, 1, None);
-        let (mut sum_m, mut sum_k, mut se) = (0.0f64, 0.0f64, 0.0f64);
-        let n = (w * w) as usize;
-        for c in 0..3 {
-            let plane = mi.channel(["R", "G", "B"][c]).expect("mitsuba RGB");
-            for (i, p) in film.pixels.iter().enumerate() {
-                let (a, b) = (p.beauty[c] as f64, plane[i] as f64);
-                se += (a - b) * (a - b);
-                sum_m += a;
-                sum_k += b;
-            }
-        }
-        let ratio = sum_m / sum_k;
-        let rel_rmse = (se / (3 * n) as f64).sqrt() / (sum_k / (3 * n) as f64);
+        let (ratio, rel_rmse) = beauty_against(&film, &mi);
         eprintln!(
             "{which}: murk / mitsuba mean {ratio:.4}, rel-RMSE {:.2} %",
             rel_rmse * 100.0

@@ -141,20 +141,7 @@ fn volpath_agrees_with_mitsuba3() {
     assert!(st.success(), "mitsuba failed");
     let mi = read_exr(&out).unwrap();
     let film = render_scene(&scene(&scene_toml(&raw, w)), MURK_SPP, 1, None);
-    let (mut se, mut sum_m, mut sum_k) = (0.0f64, 0.0f64, 0.0f64);
-    let n = (w * w) as usize;
-    for c in 0..3 {
-        let plane = mi.channel(["R", "G", "B"][c]).expect("mitsuba RGB");
-        for (i, p) in film.pixels.iter().enumerate() {
-            let (a, b) = (p.beauty[c] as f64, plane[i] as f64);
-            se += (a - b) * (a - b);
-            sum_m += a;
-            sum_k += b;
-        }
-    }
-    let mean_k = sum_k / (3 * n) as f64;
-    let rel_rmse = (se / (3 * n) as f64).sqrt() / mean_k;
-    let ratio = sum_m / sum_k;
+    let (ratio, rel_rmse) = beauty_against(&film, &mi);
     eprintln!(
         "murk / mitsuba mean {ratio:.4}, rel-RMSE {:.2} %",
         rel_rmse * 100.0

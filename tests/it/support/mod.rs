@@ -70,6 +70,25 @@ pub fn pixel_rays(
         .collect()
 }
 
+/// How `film`'s beauty compares with a peer's RGB image of the same
+/// window: (murk's mean / the peer's mean, RMSE / the peer's mean), over
+/// R, G and B of every pixel.
+pub fn beauty_against(film: &Film, peer: &murk::output::exr_read::ExrImage) -> (f64, f64) {
+    let (mut se, mut sum_m, mut sum_k) = (0.0f64, 0.0f64, 0.0f64);
+    for c in 0..3 {
+        let plane = peer.channel(["R", "G", "B"][c]).expect("the peer's RGB");
+        assert_eq!(plane.len(), film.pixels.len(), "the peer's window");
+        for (p, &k) in film.pixels.iter().zip(plane) {
+            let (a, b) = (p.beauty[c] as f64, k as f64);
+            se += (a - b) * (a - b);
+            sum_m += a;
+            sum_k += b;
+        }
+    }
+    let n = (3 * film.pixels.len()) as f64;
+    (sum_m / sum_k, (se / n).sqrt() / (sum_k / n))
+}
+
 pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
