@@ -15,7 +15,7 @@ use std::path::Path;
 use half::f16;
 
 use crate::error::{Error, Result};
-use crate::film::{Aov, AovSample, Film, CRYPTO_RANKS, LIT_AOVS};
+use crate::film::{aov_values, Aov, AovSample, Film, CRYPTO_RANKS, LIT_AOVS};
 use crate::output::exr::cryptomatte::{CryptoLayer, RANKS};
 use crate::output::exr::header::Attribute;
 use crate::output::exr::scanline::{Channel, Compression, Samples, ScanlineImage};
@@ -139,7 +139,7 @@ pub fn film_image(
             _ => {
                 for (c, comp) in ["R", "G", "B"].iter().enumerate() {
                     let name = format!("{}.{comp}", aov.layer_name());
-                    channels.push(colour_channel(&name, film, half, |p| aov_rgb(aov, p)[c]));
+                    channels.push(colour_channel(&name, film, half, |p| aov_values(p, aov)[c]));
                 }
             }
         }
@@ -313,20 +313,6 @@ fn check_film(path: &Path, film: &Film) -> Result<()> {
     Ok(())
 }
 
-fn aov_rgb(aov: Aov, p: &AovSample) -> crate::Rgb {
-    match aov {
-        Aov::Beauty => p.beauty,
-        Aov::Transmittance => p.transmittance,
-        Aov::Emission => p.emission,
-        Aov::SingleScatter => p.single_scatter,
-        Aov::MultipleScatter => p.multiple_scatter,
-        Aov::Surface => p.surface,
-        Aov::Mo => p.mo,
-        Aov::Subsurface => p.subsurface,
-        Aov::Z => crate::Rgb::splat(p.z),
-    }
-}
-
 /// The largest finite half. `--half` stores a larger radiance as this, as
 /// OpenEXR's DWA coder and OpenImageIO's maketx store half data, never as
 /// +inf: the film check's rule (no NaN or infinity in any AOV) then holds
@@ -346,13 +332,11 @@ pub fn half_overflow(film: &Film) -> Option<(u64, String, u32, u32, f32)> {
     let (mut n, mut first) = (0u64, None);
     for (i, p) in film.pixels.iter().enumerate() {
         for &aov in film.aovs.iter().filter(|a| **a != Aov::Z) {
-            let (layer, v) = match aov {
-                Aov::Beauty => ("", [p.beauty.x, p.beauty.y, p.beauty.z, p.alpha]),
-                _ => {
-                    let c = aov_rgb(aov, p);
-                    (aov.layer_name(), [c.x, c.y, c.z, 0.0])
-                }
+            let layer = match aov {
+                Aov::Beauty => "",
+                _ => aov.layer_name(),
             };
+            let v = aov_values(p, aov);
             for (c, &x) in v.iter().enumerate().filter(|(_, x)| over(**x)) {
                 n += 1;
                 if first.is_none() {
