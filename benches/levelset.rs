@@ -10,8 +10,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use murk::app::direct::{build_scene, DirectArgs};
 use murk::camera::Camera;
-use murk::cli::direct::{build_scene, DirectArgs};
 use murk::math::Ray;
 use murk::render::{render, Prepared, RenderSettings};
 

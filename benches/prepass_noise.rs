@@ -25,7 +25,7 @@
 
 use std::path::Path;
 
-use murk::cli::direct::DirectArgs;
+use murk::app::direct::DirectArgs;
 use murk::import::assets::AssetRoot;
 use murk::integrator::dipole::normalise::NEAR_SPACINGS;
 use murk::integrator::dipole::{poisson::distance_for_bound, IrradianceOctree, POINTS_PER_AREA_D2};
@@ -94,7 +94,7 @@ fn main() {
     for area in areas {
         let path = wax_sphere(dir.path(), area);
         let base =
-            murk::cli::direct_mesh::build_scene(&path, &DirectArgs::default(), &AssetRoot::any())
+            murk::app::direct_mesh::build_scene(&path, &DirectArgs::default(), &AssetRoot::any())
                 .unwrap();
         let derived = {
             let prep = Prepared::with_prepass(&base, 0, None).unwrap();
@@ -270,7 +270,7 @@ fn layer_mean(scene: &murk::scene::Scene, d: Option<f32>, seeds: u64) -> (Vec<f6
 fn dense_reference(dir: &Path) {
     let path = wax_sphere(dir, REF_AREA);
     let scene =
-        murk::cli::direct_mesh::build_scene(&path, &DirectArgs::default(), &AssetRoot::any())
+        murk::app::direct_mesh::build_scene(&path, &DirectArgs::default(), &AssetRoot::any())
             .unwrap();
     let d0 = Prepared::with_prepass(&scene, 0, None)
         .unwrap()

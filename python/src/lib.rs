@@ -1,7 +1,7 @@
 //! `murk._murk`: the Rust half of the Python package (`python/murk/`).
 //! Loading, rendering, `info` and `convert` call the functions the CLI
-//! calls (`murk::load`, `murk::render::frame`, `murk::cli::info::collect`,
-//! `murk::cli::convert::convert`), so a script and `murk render` give the
+//! calls (`murk::load`, `murk::render::frame`, `murk::app::info::collect`,
+//! `murk::app::convert::convert`), so a script and `murk render` give the
 //! same pixels and the same file bytes. The Python wrapper adds what is
 //! Python's own: stages in memory, paths, warnings, JSON.
 
@@ -268,7 +268,7 @@ impl PyRender {
     fn write_exr(&self, py: Python<'_>, path: PathBuf, half: bool) -> PyResult<()> {
         py.detach(|| {
             guarded(|| {
-                murk::cli::render::check_output_dir(&path)?;
+                murk::fs::check_output_dir(&path)?;
                 murk::fs::check_extension(&path, &["exr"], "write_exr")?;
                 murk::output::exr::flat::write_exr(&path, &self.film, &self.meta, half)
             })
@@ -437,7 +437,7 @@ fn info_json(py: Python<'_>, path: PathBuf, stats: bool, frame: Option<f64>) -> 
         ..Default::default()
     };
     py.detach(|| {
-        guarded(|| murk::cli::info::collect(&path, stats, &usd).map(|i| murk::cli::info::json(&i)))
+        guarded(|| murk::app::info::collect(&path, stats, &usd).map(|i| murk::app::info::json(&i)))
     })
 }
 
@@ -451,14 +451,14 @@ fn convert(
     frames: Option<String>,
     asset_roots: Vec<PathBuf>,
 ) -> PyResult<(Vec<String>, Vec<String>)> {
-    let a = murk::cli::convert::ConvertArgs {
+    let a = murk::app::convert::ConvertArgs {
         input: src,
         output: dst.clone(),
         frames,
         asset_root: asset_roots,
         ..Default::default()
     };
-    let (_, warnings) = py.detach(|| guarded(|| murk::cli::convert::convert(&a)))?;
+    let (_, warnings) = py.detach(|| guarded(|| murk::app::convert::convert(&a)))?;
     let mut written = vec![dst.display().to_string()];
     if murk::fs::FileKind::of(&dst) == murk::fs::FileKind::Raw {
         written.push(murk::import::raw::sidecar_path(&dst).display().to_string());

@@ -3,7 +3,7 @@
 //! renders of a grid or a glTF and the USD stage flags), and rendering one
 //! frame of it to a film and its EXR header (`frame`). The front ends map
 //! their arguments onto these settings and do their own printing and
-//! writing.
+//! writing; nothing here prints.
 //!
 //! - `load`: `LoadOptions`, `load`.
 //! - `frame`: `FrameOptions`, `render_frame`, `exr_metadata`, `pool`.
@@ -11,11 +11,17 @@
 //! - `direct`, `direct_levelset`, `direct_mesh`: a scene built around one
 //!   grid, level set or glTF from the direct-render settings.
 //! - `usd`: the stage flags and a stage's load.
+//! - `info`: the report of a file or stage (`murk info`, `murk.info`).
+//! - `convert`, `convert_usda`: VDB ↔ raw and anything → .usda
+//!   (`murk convert`, `murk.convert`).
 
+pub mod convert;
+mod convert_usda;
 pub mod direct;
 pub mod direct_levelset;
 pub mod direct_mesh;
 pub mod frame;
+pub mod info;
 pub mod load;
 pub mod render_input;
 pub mod usd;

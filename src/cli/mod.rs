@@ -2,19 +2,18 @@
 //! Every error prints as one line and exits with status 2.
 
 mod cancel;
-pub mod convert;
-mod convert_usda;
+mod convert;
 mod diff;
 mod farm;
 mod frames;
 pub use crate::app::{asset_root, direct, direct_levelset, direct_mesh, render_input, usd};
 pub use crate::camera::framing;
-pub mod info;
+mod info;
 pub mod log;
 mod merge;
 mod prepass;
 mod preview;
-pub mod render;
+mod render;
 
 use clap::{Parser, Subcommand};
 

@@ -6,9 +6,9 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::render::check_output_dir;
 use crate::app::frame::pool;
 use crate::error::{Error, Result};
+use crate::fs::check_output_dir;
 use crate::render::Prepared;
 
 #[derive(Args, Debug)]

@@ -202,7 +202,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         work.check(&a.scene)?;
     }
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
-    check_output_dir(&output)?;
+    crate::fs::check_output_dir(&output)?;
     crate::fs::check_extension(&output, &["exr"], "render")?;
     let mut inputs = vec![a.scene.as_path()];
     inputs.extend(a.prepass.as_deref());
@@ -212,7 +212,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         None => d.clone(),
     });
     if let Some(d) = &deep {
-        check_output_dir(d)?;
+        crate::fs::check_output_dir(d)?;
         crate::fs::check_extension(d, &["exr"], "render --deep")?;
         crate::fs::refuse_overwrite(d, &inputs)?;
         if *d == output {
@@ -346,19 +346,4 @@ fn cache_stats(c: &CacheSummary) -> String {
         levels.join("; "),
         c.memory_bytes as f64 / 1e6
     )
-}
-
-/// Fail before rendering when the output folder does not exist.
-pub fn check_output_dir(out: &std::path::Path) -> Result<()> {
-    let dir = match out.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => std::path::Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Error::io(
-            out,
-            std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
-        ));
-    }
-    Ok(())
 }

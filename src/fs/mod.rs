@@ -13,5 +13,6 @@ pub use read::{
     regular_file,
 };
 pub use write::{
-    check_extension, refuse_overwrite, temp_file_beside, write_atomic, write_atomic_with,
+    check_extension, check_output_dir, refuse_overwrite, temp_file_beside, write_atomic,
+    write_atomic_with,
 };

@@ -100,3 +100,18 @@ pub fn check_extension(out: &Path, exts: &[&str], what: &str) -> Result<()> {
         format!("{what} writes {}, not {:?}", want.join(" or "), ext),
     ))
 }
+
+/// Fail before rendering when the output folder does not exist.
+pub fn check_output_dir(out: &std::path::Path) -> Result<()> {
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(Error::io(
+            out,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "output folder does not exist"),
+        ));
+    }
+    Ok(())
+}

@@ -7,7 +7,7 @@ use std::f32::consts::PI;
 use std::path::Path;
 
 use glam::Vec3A;
-use murk::cli::direct::{build_scene, DirectArgs, View};
+use murk::app::direct::{build_scene, DirectArgs, View};
 use murk::output::exr_read::read_exr;
 use murk::scene::{IntegratorKind, LightSettings};
 
@@ -323,7 +323,7 @@ fn size_up_axis_and_emission_grid_flags() {
     assert!(img.channel("emission.R").unwrap().iter().sum::<f32>() > 0.0);
     // Z up: the front view looks along +Y with +Z at the image's top.
     let a = DirectArgs {
-        up: Some(murk::cli::direct::Up::Z),
+        up: Some(murk::app::direct::Up::Z),
         emission_grid: Some("density".into()),
         ..Default::default()
     };

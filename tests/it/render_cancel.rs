@@ -20,7 +20,7 @@ pub(crate) fn tests() -> Vec<Test> {
 
 fn smoke() -> murk::scene::Scene {
     let p = support::repo().join("fixtures/scenes/vdb_smoke.toml");
-    let root = murk::cli::asset_root(&p, &[support::FIXTURES.into()]).unwrap();
+    let root = murk::app::asset_root(&p, &[support::FIXTURES.into()]).unwrap();
     murk::import::scene_file::load_scene_at(&p, &root, None).unwrap()
 }
 
