@@ -59,7 +59,7 @@ pub struct ConvertArgs {
     pub up: Option<UpAxisArg>,
     /// → .usda: the stage's metersPerUnit, the data's unit as it is
     /// (nothing is scaled) [1].
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
     pub meters_per_unit: Option<f64>,
 }
 

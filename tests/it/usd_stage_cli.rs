@@ -153,14 +153,19 @@ fn convert_labels_the_up_axis_and_unit() {
     // Only for .usda, and a positive unit.
     let (code, _, err) = murk(&["convert", s(&vdb), s(&d.join("b.raw")), "--up", "z"]);
     assert!(code == 2 && err.contains("up"), "{err}");
-    let (code, _, err) = murk(&[
-        "convert",
-        s(&vdb),
-        s(&d.join("c.usda")),
-        "--meters-per-unit",
-        "0",
-    ]);
-    assert!(code == 2 && err.contains("meters-per-unit"), "{err}");
+    for bad in ["0", "-1"] {
+        let (code, _, err) = murk(&[
+            "convert",
+            s(&vdb),
+            s(&d.join("c.usda")),
+            "--meters-per-unit",
+            bad,
+        ]);
+        assert!(
+            code == 2 && err.contains("must be a finite number > 0"),
+            "{bad}: {err}"
+        );
+    }
 }
 
 fn text_and_binary_layers_render_the_same_bytes() {

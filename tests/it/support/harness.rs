@@ -82,16 +82,14 @@ impl Test {
                 .lock()
                 .unwrap()
                 .push((start.elapsed().as_secs_f64(), thread));
-            done
-                .map(|()| Completion::Completed)
-                .map_err(|e| {
-                    let msg = e
-                        .downcast_ref::<String>()
-                        .map(String::as_str)
-                        .or_else(|| e.downcast_ref::<&str>().copied())
-                        .unwrap_or("(no message)");
-                    Failed::from(format!("test panicked: {msg}"))
-                })
+            done.map(|()| Completion::Completed).map_err(|e| {
+                let msg = e
+                    .downcast_ref::<String>()
+                    .map(String::as_str)
+                    .or_else(|| e.downcast_ref::<&str>().copied())
+                    .unwrap_or("(no message)");
+                Failed::from(format!("test panicked: {msg}"))
+            })
         })
         .with_ignored_flag(ignored)
     }
@@ -115,7 +113,10 @@ pub fn main(modules: &[fn() -> Vec<Test>]) {
     if let Some(summary) = peers::skip_summary() {
         println!("{summary}\n");
     }
-    if let Some(n) = std::env::var("MURK_TEST_TIMES").ok().and_then(|v| v.parse().ok()) {
+    if let Some(n) = std::env::var("MURK_TEST_TIMES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
         let mut t = std::mem::take(&mut *TIMES.lock().unwrap());
         t.sort_by(|a, b| b.0.total_cmp(&a.0));
         let total: f64 = t.iter().map(|x| x.0).sum();
