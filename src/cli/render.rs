@@ -221,7 +221,7 @@ pub fn finish_scene(a: &RenderArgs, mut scene: Scene) -> Result<Scene> {
 
 /// Render `scene` with `a`, whose paths are the frame's (`frames::at_frame`);
 /// `start` is when the frame began (its load included).
-pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> Result<()> {
+pub fn render_frame(a: &RenderArgs, mut scene: Scene, start: std::time::Instant) -> Result<()> {
     let tile = tile_of(a, scene.film.width, scene.film.height)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),
@@ -230,6 +230,8 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         window: tile.as_ref().map(|t| t.1),
     };
     rs.validate_frame(scene.film.width, scene.film.height)?;
+    // The shadow cache weighs its build against this render's samples.
+    scene.film.spp = rs.spp;
     let work = crate::render::work::estimate(&scene, &rs);
     check_work(a, &work)?;
     let output = tile.as_ref().map_or(a.output.clone(), |t| t.2.clone());
@@ -274,7 +276,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         ));
     }
     let full = (prep.width, prep.height);
-    let cache_stats = prep.shadow_cache().map(cache_stats);
+    let cache_stats = cache_stats(&prep);
     let step_stats = step_stats(&prep);
     // The grids (shared by the scene and the prepared medium) are freed
     // before the EXR's channel buffers exist: peak memory is the larger of
@@ -325,8 +327,8 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             per(stats.shadow_rays)
         ));
         super::log::info(&step_stats);
-        if let Some(line) = cache_stats {
-            super::log::info(&line);
+        for line in &cache_stats {
+            super::log::info(line);
         }
         if a.frames.is_some() {
             let g = crate::import::grid_cache::stats();
@@ -376,20 +378,40 @@ fn step_stats(prep: &Prepared) -> String {
     )
 }
 
-/// `--stats`' line on the shadow cache.
-fn cache_stats(c: &crate::integrator::shadow_cache::ShadowCache) -> String {
-    let levels: Vec<String> = c
-        .levels
-        .iter()
-        .flatten()
-        .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
-        .collect();
-    format!(
-        "murk: stats: shadow cache {} points per light ({}), {:.1} MB",
-        c.points,
-        levels.join("; "),
-        c.memory_bytes() as f64 / 1e6
-    )
+/// `--stats`' lines on the shadow cache: its size, and per region what it
+/// did (cached, not worth building, or dropped for missing its target).
+fn cache_stats(prep: &Prepared) -> Vec<String> {
+    use crate::integrator::shadow_cache::{Outcome, TOLERANCE};
+    let mut lines = Vec::new();
+    if let Some(c) = prep.shadow_cache() {
+        lines.push(format!(
+            "murk: stats: shadow cache {} points per light, {:.1} MB",
+            c.points,
+            c.memory_bytes() as f64 / 1e6
+        ));
+    }
+    for (i, o) in prep.state.cache_outcomes().iter().enumerate() {
+        let what = match o {
+            Outcome::Cached { k, err } => format!(
+                "cached, {k} per cell edge, probed error {:.3} % (target {:.3} %)",
+                100.0 * err,
+                100.0 * TOLERANCE
+            ),
+            Outcome::NotWorthIt { cost, replaced } => format!(
+                "exact shadows: the cache would march {cost:.2e} shadow rays, the render \
+                 traces about {replaced:.2e}"
+            ),
+            Outcome::MissedTarget { k, err } => format!(
+                "exact shadows: the finest affordable cache ({k} per cell edge) missed its \
+                 target, probed error {:.3} % > {:.3} %",
+                100.0 * err,
+                100.0 * TOLERANCE
+            ),
+            Outcome::Nothing => continue,
+        };
+        lines.push(format!("murk: stats: shadow cache volume[{i}]: {what}"));
+    }
+    lines
 }
 
 /// Fail before rendering when the output folder does not exist.

@@ -25,7 +25,7 @@ pub fn li<E: Extras>(
 ) -> (AovSample, VolumeResult) {
     let scatters = match view.state {
         IntegratorState::Volpath(vs) => return super::volpath::li(view, vs, ray, tmax, s, ex),
-        IntegratorState::Single { cache, kernel } => Some((cache.as_ref(), *kernel)),
+        IntegratorState::Single { cache, kernel, .. } => Some((cache.as_ref(), *kernel)),
         IntegratorState::Emission => None,
     };
     let w = view.world;

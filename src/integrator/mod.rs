@@ -53,6 +53,8 @@ pub enum IntegratorState {
         /// (`[integrator] shadow_cache`; None when off or nothing to cache).
         cache: Option<shadow_cache::ShadowCache>,
         kernel: Kernel,
+        /// What became of each region's lattice (`--stats`).
+        outcomes: Vec<shadow_cache::Outcome>,
     },
     Volpath(volpath::VolpathState),
 }
@@ -65,14 +67,16 @@ impl IntegratorState {
         Ok(match it.kind {
             IntegratorKind::Emission => IntegratorState::Emission,
             IntegratorKind::Single => {
-                let cache = if it.shadow_cache {
-                    shadow_cache::ShadowCache::build(
+                let (cache, outcomes) = if it.shadow_cache {
+                    let replaced = shadow_cache::budget::shadow_rays(scene, &world.medium);
+                    shadow_cache::ShadowCache::build_within(
                         &world.medium,
                         &world.lights,
                         it.shadow_march_step(),
+                        replaced,
                     )
                 } else {
-                    None
+                    (None, Vec::new())
                 };
                 let kernel = match single::grey::GreyScene::new(
                     &world.medium,
@@ -89,7 +93,11 @@ impl IntegratorState {
                         }
                     }
                 };
-                IntegratorState::Single { cache, kernel }
+                IntegratorState::Single {
+                    cache,
+                    kernel,
+                    outcomes,
+                }
             }
             IntegratorKind::Volpath => {
                 IntegratorState::Volpath(volpath::VolpathState::prepare(scene, &world.medium)?)
@@ -102,6 +110,14 @@ impl IntegratorState {
         match self {
             IntegratorState::Single { cache, .. } => cache.as_ref(),
             _ => None,
+        }
+    }
+
+    /// What the shadow cache did per region (empty: off, or another integrator).
+    pub fn cache_outcomes(&self) -> &[shadow_cache::Outcome] {
+        match self {
+            IntegratorState::Single { outcomes, .. } => outcomes,
+            _ => &[],
         }
     }
 

@@ -153,6 +153,9 @@ fov = 40
 [film]
 width = 40
 height = 40
+# The cache is built where it pays (shadow_cache::budget): the film's
+# samples make it pay here; the test renders fewer.
+spp = 4096
 [integrator]
 kind = "single"
 step = 0.05
@@ -219,9 +222,14 @@ fn render_stats_count_the_samples_and_the_cache() {
     assert!(out.status.success(), "{err}");
     // 32 × 32 pixels × 3 samples.
     assert!(err.contains("murk: stats: 3072 camera samples,"), "{err}");
-    let cache = err
+    // Built, or (3 spp on 32×32 do not pay for a lattice that meets the
+    // target) exact shadows, saying why.
+    let outcome = err
         .lines()
-        .find(|l| l.starts_with("murk: stats: shadow cache "))
+        .find(|l| l.starts_with("murk: stats: shadow cache volume[0]: "))
         .expect(&err);
-    assert!(cache.contains("per cell edge, probed error"), "{cache}");
+    assert!(
+        outcome.contains("probed error") || outcome.contains("exact shadows: the cache would"),
+        "{outcome}"
+    );
 }

@@ -34,6 +34,7 @@
 //! Only the volume part is cached: the caller still tests surfaces between
 //! the point and the light exactly.
 
+pub mod budget;
 mod lattice;
 
 pub use lattice::Cursor;
@@ -68,7 +69,25 @@ const PROBE_OFFSETS: usize = 16;
 /// Lattice points per region and light at most (16 bytes per point and
 /// channel); a finer level that would exceed it is not tried.
 pub const MAX_POINTS: usize = 1 << 23;
+/// Bytes of lattice values per region, over every light, at most: a finer
+/// level that would exceed it is not tried.
+pub const MAX_BYTES: usize = 256 << 20;
 const NONE: u32 = u32::MAX;
+
+/// What became of one region's lattice (`--stats`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// Built at `k` points per cell edge with probed error `err`.
+    Cached { k: i32, err: f32 },
+    /// Even the coarsest lattice would march more shadow rays (`cost`)
+    /// than the render traces without it (`replaced`): exact shadows.
+    NotWorthIt { cost: f64, replaced: f64 },
+    /// The finest lattice within the budget and memory bound still missed
+    /// `TOLERANCE` (probed error `err` at `k`): dropped, exact shadows.
+    MissedTarget { k: i32, err: f32 },
+    /// No grid or no occupied cell: nothing to cache.
+    Nothing,
+}
 
 /// τ towards every delta light on lattices over the grid regions.
 #[derive(Debug)]
@@ -106,10 +125,26 @@ impl ShadowCache {
     /// The cache of `medium` towards `lights`, marched with `step` (the
     /// shadow step); `None` when no region has a lattice.
     pub fn build(medium: &Medium, lights: &[Light], step: impl Into<Step>) -> Option<ShadowCache> {
-        let step = step.into();
+        Self::build_within(medium, lights, step.into(), f64::INFINITY).0
+    }
+
+    /// `build`, paying only where it pays: a level is tried only when its
+    /// build (points × `OFFSETS` shadow marches per delta light, plus the
+    /// probes) costs fewer shadow marches than `replaced`, the shadow rays
+    /// the render would trace without a cache, and its values fit
+    /// `MAX_BYTES`; a region whose best level still misses `TOLERANCE`
+    /// keeps exact shadows. Says per region what it did.
+    pub fn build_within(
+        medium: &Medium,
+        lights: &[Light],
+        step: Step,
+        replaced: f64,
+    ) -> (Option<ShadowCache>, Vec<Outcome>) {
+        let mut outcomes = Vec::new();
         if lights.is_empty() {
-            return None;
+            return (None, outcomes);
         }
+        let delta = lights.iter().filter(|l| l.is_delta()).count().max(1);
         let grey = medium.regions.iter().all(|r| {
             let s = r.sigma_t;
             s.x == s.y && s.y == s.z
@@ -123,18 +158,33 @@ impl ShadowCache {
             let Some(mut lat) = Lattice::new(r, LEVELS[0]) else {
                 levels.push(None);
                 lattices.push(None);
+                outcomes.push(Outcome::Nothing);
                 continue;
             };
             let bricks = lat.bricks();
             let points = |k: i32| bricks * (k as usize).pow(3);
-            // The finest level within the cheap budget.
+            let cost = |k: i32| {
+                let probes = (PROBES * PROBE_OFFSETS) as f64;
+                (points(k) * OFFSETS * delta) as f64 + probes
+            };
+            let fits = |k: i32| cost(k) <= replaced && points(k) * 16 * delta <= MAX_BYTES;
+            if !fits(LEVELS[0]) {
+                levels.push(None);
+                lattices.push(None);
+                outcomes.push(Outcome::NotWorthIt {
+                    cost: cost(LEVELS[0]),
+                    replaced,
+                });
+                continue;
+            }
+            // The finest level within the cheap budget (and the render's).
             let start = LEVELS
                 .iter()
-                .rposition(|&k| points(k) <= CHEAP_POINTS)
+                .rposition(|&k| points(k) <= CHEAP_POINTS && fits(k))
                 .unwrap_or(0);
             let mut err = 0.0;
             for (li, &k) in LEVELS.iter().enumerate().skip(start) {
-                if li > start && points(k) > MAX_POINTS {
+                if li > start && (points(k) > MAX_POINTS || !fits(k)) {
                     break;
                 }
                 lat.k = k;
@@ -155,18 +205,28 @@ impl ShadowCache {
                     break;
                 }
             }
+            if err > TOLERANCE && replaced.is_finite() {
+                outcomes.push(Outcome::MissedTarget { k: lat.k, err });
+                levels.push(None);
+                lattices.push(None);
+                continue;
+            }
+            outcomes.push(Outcome::Cached { k: lat.k, err });
             levels.push(Some((lat.k, err)));
             lattices.push(Some(lat));
         }
-        let first = lattices.iter().position(|l| l.is_some())?;
+        let Some(first) = lattices.iter().position(|l| l.is_some()) else {
+            return (None, outcomes);
+        };
         let points = lattices.iter().flatten().map(|l| l.points()).sum();
-        Some(ShadowCache {
+        let cache = ShadowCache {
             first,
             lattices,
             channels: ch,
             points,
             levels,
-        })
+        };
+        (Some(cache), outcomes)
     }
 
     /// Bytes held by the lattices.
