@@ -58,6 +58,7 @@
 
 mod bvh_accel;
 mod camera_conventions;
+mod camera_dof;
 mod cli_convert;
 mod cli_direct;
 mod cli_errors;
@@ -70,6 +71,7 @@ mod deep_render;
 mod diff_cli;
 mod diff_golden;
 mod dipole_materials;
+mod dipole_near_field;
 mod dipole_prepass;
 mod dipole_slab;
 mod exr_bytes;
@@ -89,6 +91,7 @@ mod golden_scenes;
 mod levelset_files;
 mod levelset_subsurface;
 mod levelset_surface;
+mod light_area;
 mod light_groups;
 mod mesh_gltf;
 mod mesh_obj;
@@ -97,6 +100,7 @@ mod nanovdb_bad_input;
 mod pipeline_empty;
 mod pipeline_fire;
 mod render_blackbody;
+mod render_cancel;
 mod render_colour;
 mod render_emission;
 mod render_frames;
@@ -112,6 +116,10 @@ mod support;
 mod usd_frames;
 #[cfg(feature = "usd")]
 mod usd_read;
+#[cfg(feature = "usd")]
+mod usd_stage;
+#[cfg(feature = "usd")]
+mod usd_stage_cli;
 #[cfg(feature = "usd")]
 mod usd_write;
 mod vdb_fuzz;
@@ -131,6 +139,7 @@ fn main() {
     support::harness::main(&[
         bvh_accel::tests,
         camera_conventions::tests,
+        camera_dof::tests,
         cli_convert::tests,
         cli_direct::tests,
         cli_errors::tests,
@@ -143,6 +152,7 @@ fn main() {
         diff_cli::tests,
         diff_golden::tests,
         dipole_materials::tests,
+        dipole_near_field::tests,
         dipole_prepass::tests,
         dipole_slab::tests,
         exr_bytes::tests,
@@ -162,6 +172,7 @@ fn main() {
         levelset_files::tests,
         levelset_subsurface::tests,
         levelset_surface::tests,
+        light_area::tests,
         light_groups::tests,
         mesh_gltf::tests,
         mesh_obj::tests,
@@ -170,6 +181,7 @@ fn main() {
         pipeline_empty::tests,
         pipeline_fire::tests,
         render_blackbody::tests,
+        render_cancel::tests,
         render_colour::tests,
         render_emission::tests,
         render_frames::tests,
@@ -184,6 +196,10 @@ fn main() {
         usd_frames::tests,
         #[cfg(feature = "usd")]
         usd_read::tests,
+        #[cfg(feature = "usd")]
+        usd_stage::tests,
+        #[cfg(feature = "usd")]
+        usd_stage_cli::tests,
         #[cfg(feature = "usd")]
         usd_write::tests,
         vdb_fuzz::tests,
