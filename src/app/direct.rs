@@ -225,7 +225,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
     let mut notices = crate::scene::Notices::default();
     let mut hash = crate::scene::fnv1a(crate::scene::FNV_OFFSET, b"murk direct render");
     hash = crate::scene::fnv1a(hash, format!("{a:?}").as_bytes());
-    let (density, emission, extent, voxel) = match FileKind::of(path) {
+    let (density, emission, extent) = match FileKind::of(path) {
         FileKind::Vdb | FileKind::NanoVdb => {
             // Streamed: a dense cloud's file is never held whole.
             let (density, mut b, empty) =
@@ -242,15 +242,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
                 b = b.union(&g);
             }
             notices.notes.splice(0..0, note);
-            let voxel = match &density {
-                Density::Sparse(g) => {
-                    let d = g.index_to_world.matrix3;
-                    [d.x_axis.length(), d.y_axis.length(), d.z_axis.length()]
-                }
-                // load_vdb_density gives sparse grids; a voxel of the box otherwise.
-                _ => [b.diagonal().min_element() / 64.0; 3],
-            };
-            (density, emission, b, voxel)
+            (density, emission, b)
         }
         FileKind::Raw => {
             for (flag, on) in [
@@ -281,10 +273,8 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             if let Some(w) = g.empty_warning(path) {
                 notices.warn(w);
             }
-            let n = [g.grid.nx, g.grid.ny, g.grid.nz];
-            let voxel = [0, 1, 2].map(|i| (g.max[i] - g.min[i]) / n[i] as f32);
             let b = Bounds3::new(Vec3A::from(g.min), Vec3A::from(g.max));
-            (Density::Dense(g.grid), None, b, voxel)
+            (Density::Dense(g.grid), None, b)
         }
         k => {
             return Err(Error::invalid(
@@ -309,10 +299,8 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         } else {
             IntegratorKind::Emission
         }),
-        // One voxel, absolute, as USD stages (import/usd) take it, so a grid
-        // and its converted stage render alike; scene files default to
-        // voxel-derived steps instead (volume::step).
-        step: Some(voxel.iter().copied().fold(f32::INFINITY, f32::min)),
+        // No step: voxel-derived steps (volume::step), as a scene file and a
+        // USD stage without one take them, so all three render alike.
         ..IntegratorSettings::default()
     };
     // Irradiance 4π at the centre: an optically thin, white, isotropic

@@ -8,6 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::error::{Error, Result};
 use crate::film::Film;
+use crate::integrator::shadow_cache::RegionOutcome;
 use crate::output::deep::DeepImage;
 use crate::output::exr::flat::{ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
 use crate::render::{render_cancellable, Prepared, RenderSettings, RenderStats};
@@ -35,6 +36,8 @@ pub struct Frame {
     pub meta: ExrMetadata,
     /// The shadow cache the frame used, if any.
     pub shadow_cache: Option<CacheSummary>,
+    /// What the cache did per volume and light (`shadow_cache::budget::describe`).
+    pub cache_outcomes: Vec<RegionOutcome>,
     /// `--stats`' line on the march steps (`step_stats`).
     pub steps: String,
 }
@@ -79,7 +82,7 @@ pub fn render_frame(
 ) -> Result<Frame> {
     let pool = pool(o.threads)?;
     // The subsurface pre-pass runs on the same pool and seed as the render.
-    let prep = pool.install(|| Prepared::with_prepass(scene, rs.seed, o.prepass.as_deref()))?;
+    let prep = pool.install(|| Prepared::for_render(scene, rs, o.prepass.as_deref()))?;
     let (film, deep, stats) =
         pool.install(|| render_cancellable(&prep, rs, o.deep_samples, progress, cancel))?;
     let shadow_cache = prep.shadow_cache().map(|c| CacheSummary {
@@ -93,6 +96,7 @@ pub fn render_frame(
         stats,
         meta: exr_metadata(&prep, rs),
         shadow_cache,
+        cache_outcomes: prep.state.cache_outcomes().to_vec(),
         steps: step_stats(&prep),
     })
 }

@@ -18,7 +18,9 @@ use crate::sequence::{self, FrameRange};
 /// else that frame of the sequence, its outputs the patterns' files.
 fn render_one(a: &RenderArgs, frame: Option<f64>) -> Result<()> {
     let start = std::time::Instant::now();
-    let scene = super::render::finish_scene(a, load_input(a, frame)?)?;
+    // The VDB decoder's leaves decode on --threads workers, as the render.
+    let pool = crate::app::frame::pool(a.threads)?;
+    let scene = super::render::finish_scene(a, pool.install(|| load_input(a, frame))?)?;
     super::render::render_frame(&at_frame(a, frame)?, scene, start)
 }
 

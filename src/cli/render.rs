@@ -189,6 +189,7 @@ pub fn finish_scene(a: &RenderArgs, mut scene: Scene) -> Result<Scene> {
 /// Render `scene` with `a`, whose paths are the frame's (`frames::at_frame`);
 /// `start` is when the frame began (its load included).
 pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> Result<()> {
+    let load = start.elapsed();
     let tile = tile_of(a, scene.film.width, scene.film.height)?;
     let rs = RenderSettings {
         spp: a.spp.unwrap_or(scene.film.spp),
@@ -245,6 +246,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
         stats,
         mut meta,
         shadow_cache,
+        cache_outcomes,
         steps: step_stats,
     } = frame;
     if a.provenance {
@@ -306,8 +308,16 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             stats.shadow_rays,
             per(stats.shadow_rays)
         ));
+        super::log::info(&format!(
+            "murk: stats: load {:.3} s (the scene and its grids, decoded on {} threads)",
+            load.as_secs_f64(),
+            a.threads.unwrap_or_else(rayon::current_num_threads)
+        ));
         super::log::info(&step_stats);
         if let Some(line) = cache_stats {
+            super::log::info(&line);
+        }
+        for line in crate::integrator::shadow_cache::budget::describe(&cache_outcomes) {
             super::log::info(&line);
         }
         if a.frames.is_some() {

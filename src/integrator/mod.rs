@@ -53,27 +53,29 @@ pub enum IntegratorState {
         /// (`[integrator] shadow_cache`; None when off or nothing to cache).
         cache: Option<shadow_cache::ShadowCache>,
         kernel: Kernel,
-        /// What became of each region's lattice (`--stats`).
-        outcomes: Vec<shadow_cache::Outcome>,
+        /// What became of each region's lattice, per light (`--stats`).
+        outcomes: Vec<shadow_cache::RegionOutcome>,
     },
     Volpath(volpath::VolpathState),
 }
 
 impl IntegratorState {
-    /// The state `scene`'s integrator needs over `world`; `clip`: the
-    /// camera has clipping planes (packets do not clip).
-    pub fn prepare(scene: &Scene, world: &World, clip: bool) -> Result<IntegratorState> {
+    /// The state `scene`'s integrator needs over `world` for rendering its
+    /// frame at `spp` (the shadow cache's budget); `clip`: the camera has
+    /// clipping planes (packets do not clip).
+    pub fn prepare(scene: &Scene, world: &World, clip: bool, spp: u32) -> Result<IntegratorState> {
         let it = &scene.integrator;
         Ok(match it.kind {
             IntegratorKind::Emission => IntegratorState::Emission,
             IntegratorKind::Single => {
                 let (cache, outcomes) = if it.shadow_cache {
-                    let replaced = shadow_cache::budget::shadow_rays(scene, &world.medium);
+                    let budget =
+                        shadow_cache::Budget::of_render(scene, world, it.march_step(), spp);
                     shadow_cache::ShadowCache::build_within(
                         &world.medium,
                         &world.lights,
                         it.shadow_march_step(),
-                        replaced,
+                        &budget,
                     )
                 } else {
                     (None, Vec::new())
@@ -113,8 +115,9 @@ impl IntegratorState {
         }
     }
 
-    /// What the shadow cache did per region (empty: off, or another integrator).
-    pub fn cache_outcomes(&self) -> &[shadow_cache::Outcome] {
+    /// What the shadow cache did per region and light (empty: off, or
+    /// another integrator).
+    pub fn cache_outcomes(&self) -> &[shadow_cache::RegionOutcome] {
         match self {
             IntegratorState::Single { outcomes, .. } => outcomes,
             _ => &[],

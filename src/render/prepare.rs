@@ -42,15 +42,36 @@ impl Prepared {
 
     /// As `new`, with the dipole pre-pass made with `seed`, or read from the
     /// `prepass` file of `murk prepass` (refused if made for another scene).
+    /// The shadow cache is weighed against the whole film at `film.spp`.
     pub fn with_prepass(
         scene: &Scene,
         seed: u64,
         prepass: Option<&std::path::Path>,
     ) -> Result<Prepared> {
+        Prepared::at_spp(scene, seed, prepass, scene.film.spp)
+    }
+
+    /// As `with_prepass` for the render `rs`: its seed, and its spp for the
+    /// shadow cache's budget (over the whole frame whatever the crop).
+    pub fn for_render(
+        scene: &Scene,
+        rs: &crate::render::RenderSettings,
+        prepass: Option<&std::path::Path>,
+    ) -> Result<Prepared> {
+        Prepared::at_spp(scene, rs.seed, prepass, rs.spp)
+    }
+
+    fn at_spp(
+        scene: &Scene,
+        seed: u64,
+        prepass: Option<&std::path::Path>,
+        spp: u32,
+    ) -> Result<Prepared> {
         scene.validate()?;
         let world = World::new(scene);
         let extras = ExtrasSetup::new(scene)?;
-        let state = IntegratorState::prepare(scene, &world, scene.camera.clip.is_some())?;
+        let clip = scene.camera.clip.is_some();
+        let state = IntegratorState::prepare(scene, &world, clip, spp)?;
         // MCRT subsurface needs no irradiance pre-pass.
         let dipole = if scene.uses_dipole() {
             DipoleState::prepare(scene, &world, seed, prepass)?

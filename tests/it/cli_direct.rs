@@ -53,7 +53,12 @@ fn emission_preview_is_opacity_of_a_homogeneous_cube() {
     };
     let scene = build_scene(&raw, &a).unwrap();
     assert_eq!(scene.integrator.kind, IntegratorKind::Emission);
-    assert_eq!(scene.integrator.step, Some(1.0 / 16.0));
+    // No step: half a voxel (1/32 here), as a scene file without one.
+    assert_eq!(scene.integrator.step, None);
+    assert_eq!(
+        scene.integrator.march_step(),
+        murk::volume::Step::Voxels(0.5)
+    );
     let film = support::render_scene(&scene, 16, 7, CENTRE);
     // The central ray crosses the unit depth: Tr = e^(−σa), and with Le = σa
     // the emission closed form Le·(1 − e^(−σt·d))/σt is 1 − Tr.
@@ -184,7 +189,9 @@ fn vdb_direct_render_through_the_cli() {
         density_scale: Some(2.0),
         ..Default::default()
     };
-    let scene = build_scene(&vdb, &a).unwrap();
+    let mut scene = build_scene(&vdb, &a).unwrap();
+    // --spp 2 sets the spp the shadow cache is weighed against.
+    scene.film.spp = 2;
     let film = support::render_scene(&scene, 2, 0, Some([0.4, 0.6, 0.4, 0.6]));
     assert_eq!(ss.len(), film.pixels.len());
     for (i, (v, p)) in ss.iter().zip(&film.pixels).enumerate() {

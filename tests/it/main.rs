@@ -111,6 +111,8 @@ mod render_step_scale;
 mod robustness;
 mod robustness_audit;
 mod robustness_wave3;
+mod shadow_cache_budget;
+mod step_defaults;
 mod support;
 #[cfg(feature = "usd")]
 mod usd_frames;
@@ -187,6 +189,8 @@ fn main() {
         render_frames::tests,
         render_packets::tests,
         render_shadow_cache::tests,
+        shadow_cache_budget::tests,
+        step_defaults::tests,
         render_single::tests,
         render_step_scale::tests,
         robustness::tests,

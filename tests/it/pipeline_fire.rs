@@ -452,9 +452,6 @@ height = 12
 spp = 2
 [integrator]
 kind = "emission"
-# A given step rides into the stage as murk:step; a voxel-derived one does
-# not yet (a stage without murk:step marches one voxel).
-step = 0.05
 [[volume]]
 kind = "grid"
 density = { vdb = "b.vdb" }

@@ -20,7 +20,10 @@ pub(crate) fn tests() -> Vec<Test> {
 fn packets_give_the_scalar_paths_bits() {
     let path =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/vdb_smoke.toml");
-    let scene = load_scene(&path).unwrap();
+    let mut scene = load_scene(&path).unwrap();
+    // The budget of a 64-spp render: the shadow cache pays (at the film's
+    // 8 spp exact shadows are cheaper) and the grey kernel takes packets.
+    scene.film.spp = 64;
     let prep = Prepared::new(&scene).unwrap();
     assert!(packets::applies(&prep, false), "the cloud takes packets");
     assert!(

@@ -20,7 +20,7 @@ pub(crate) fn tests() -> Vec<Test> {
 }
 
 /// A 24³ smooth blob written as a raw grid into `dir`.
-fn blob_raw(dir: &std::path::Path) {
+pub(crate) fn blob_raw(dir: &std::path::Path) {
     let n = 24;
     let mut bytes = Vec::new();
     for z in 0..n {
@@ -38,6 +38,11 @@ fn blob_raw(dir: &std::path::Path) {
 }
 
 fn blob_text(cache: bool) -> String {
+    blob_text_at(cache, 64)
+}
+
+/// The blob under a point and a distant light, its film at `spp`.
+pub(crate) fn blob_text_at(cache: bool, spp: u32) -> String {
     format!(
         r#"
 [camera]
@@ -47,6 +52,9 @@ fov = 35
 [film]
 width = 32
 height = 32
+# The cache is weighed against the film's samples (shadow_cache::budget):
+# at 64 spp it pays, as in the 64-spp renders below.
+spp = {spp}
 [integrator]
 kind = "single"
 step = 0.04
@@ -139,9 +147,20 @@ fn cached_renders_are_bit_identical_across_threads_and_crops() {
 /// cache holds the volume part of the transmittance only.
 fn surfaces_still_shadow_a_cached_medium() {
     let dir = tempfile::tempdir().unwrap();
-    // A constant-density 8³ grid: the cache covers it, the mesh is exact.
-    let ones: Vec<u8> = (0..512).flat_map(|_| 1.0f32.to_le_bytes()).collect();
-    std::fs::write(dir.path().join("fog.raw"), ones).unwrap();
+    // A 16³ fog, constant inside and falling smoothly to 0 over the outer
+    // quarter of each axis: the cache meets its target there (a hard-faced
+    // box puts a kink in τ that no lattice level resolves to 0.15 %, and
+    // such a cache is dropped: shadow_cache_budget).
+    let n = 16;
+    let edge = |i: usize| {
+        let u = (i as f32 + 0.5) / n as f32;
+        let d = (u.min(1.0 - u) / 0.25).clamp(0.0, 1.0);
+        d * d * (3.0 - 2.0 * d)
+    };
+    let fog: Vec<u8> = (0..n * n * n)
+        .flat_map(|i| (edge(i % n) * edge(i / n % n) * edge(i / (n * n))).to_le_bytes())
+        .collect();
+    std::fs::write(dir.path().join("fog.raw"), fog).unwrap();
     sphere_obj(&dir.path().join("sphere.obj"), [0.0, 0.7, 0.0], 0.6);
     let text = |cache: bool| {
         format!(
@@ -153,9 +172,7 @@ fov = 40
 [film]
 width = 40
 height = 40
-# The cache is built where it pays (shadow_cache::budget): the film's
-# samples make it pay here; the test renders fewer.
-spp = 4096
+spp = 16
 [integrator]
 kind = "single"
 step = 0.05
@@ -170,7 +187,7 @@ min = [-1.5, -1.5, -0.5]
 max = [1.5, 1.5, 0.5]
 sigma_a = [0.05, 0.05, 0.05]
 sigma_s = [0.3, 0.3, 0.3]
-density = {{ raw = "fog.raw", dims = [8, 8, 8] }}
+density = {{ raw = "fog.raw", dims = [16, 16, 16] }}
 [[mesh]]
 file = "sphere.obj"
 material = {{ kind = "diffuse", color = [0.5, 0.5, 0.5] }}
@@ -181,8 +198,8 @@ material = {{ kind = "diffuse", color = [0.5, 0.5, 0.5] }}
     let (cached, exact) = (scene(true), scene(false));
     assert!(Prepared::new(&cached).unwrap().shadow_cache().is_some());
     let (fc, fe) = (
-        render_scene(&cached, 8, 1, None),
-        render_scene(&exact, 8, 1, None),
+        render_scene(&cached, 16, 1, None),
+        render_scene(&exact, 16, 1, None),
     );
     let cam = Camera::new(&cached.camera, 40, 40);
     let pixel_of = |p: Vec3A| -> (u32, u32) {
@@ -208,28 +225,44 @@ material = {{ kind = "diffuse", color = [0.5, 0.5, 0.5] }}
 }
 
 /// `murk render --stats` reports the counters of the render it made: every
-/// camera sample, and the cache's lattice with its level.
+/// camera sample, and per volume and light what the cache did, weighed
+/// against that render's samples (`--spp`, not the film's).
 fn render_stats_count_the_samples_and_the_cache() {
     let dir = tempfile::tempdir().unwrap();
     blob_raw(dir.path());
     std::fs::write(dir.path().join("s.toml"), blob_text(true)).unwrap();
-    let out = std::process::Command::new(murk_bin())
-        .args(["render", "s.toml", "-o", "s.exr", "--spp", "3", "--stats"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{err}");
-    // 32 × 32 pixels × 3 samples.
-    assert!(err.contains("murk: stats: 3072 camera samples,"), "{err}");
-    // Built, or (3 spp on 32×32 do not pay for a lattice that meets the
-    // target) exact shadows, saying why.
-    let outcome = err
-        .lines()
-        .find(|l| l.starts_with("murk: stats: shadow cache volume[0]: "))
-        .expect(&err);
-    assert!(
-        outcome.contains("probed error") || outcome.contains("exact shadows: the cache would"),
-        "{outcome}"
-    );
+    let stats = |spp: &str| {
+        let out = std::process::Command::new(murk_bin())
+            .args(["render", "s.toml", "-o", "s.exr", "--spp", spp, "--stats"])
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{err}");
+        std::fs::remove_file(dir.path().join("s.exr")).unwrap();
+        err
+    };
+    let cache_line = |err: &str, light: usize| -> String {
+        let head = format!("murk: stats: shadow cache volume[0] light[{light}]: ");
+        let line = err.lines().find(|l| l.starts_with(&head)).expect(err);
+        line[head.len()..].to_string()
+    };
+    // 32 × 32 pixels × 64 samples: both lights cached.
+    let err = stats("64");
+    assert!(err.contains("murk: stats: 65536 camera samples,"), "{err}");
+    assert!(err.contains("murk: stats: shadow cache "), "{err}");
+    for light in [0, 1] {
+        let what = cache_line(&err, light);
+        assert!(
+            what.starts_with("cached, ") && what.contains("probed error"),
+            "{what}"
+        );
+    }
+    // One sample per pixel traces fewer shadow rays than the coarsest lattice marches.
+    let err = stats("1");
+    assert!(err.contains("murk: stats: 1024 camera samples,"), "{err}");
+    for light in [0, 1] {
+        let what = cache_line(&err, light);
+        assert!(what.starts_with("exact shadows: not worth it"), "{what}");
+    }
 }

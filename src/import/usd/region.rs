@@ -6,8 +6,6 @@
 use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
-use glam::Vec3A;
-
 use super::read::Reader;
 use super::volume::{matrix16, phase_kind, FieldPrim, VolumePrim};
 use crate::error::{Error, Result};
@@ -311,18 +309,4 @@ fn at_field(r: &Reader, f: &FieldPrim, e: Error) -> Error {
         .as_ref()
         .map_or_else(|| r.layer_of(&at), |a| PathBuf::from(&a.layer));
     Error::invalid(layer, at, msg)
-}
-
-/// The smallest world-space voxel edge of a region's grids (None: no grid).
-pub fn voxel_size(region: &Region) -> Option<f32> {
-    let Density::Sparse(g) = &region.density else {
-        return None;
-    };
-    let m = region.to_world.matrix3 * g.index_to_world.matrix3;
-    Some(
-        [m.x_axis, m.y_axis, m.z_axis]
-            .map(Vec3A::length)
-            .into_iter()
-            .fold(f32::INFINITY, f32::min),
-    )
 }

@@ -155,15 +155,11 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
             ))
         }
     };
-    let voxel = volumes
-        .iter()
-        .filter_map(region::voxel_size)
-        .fold(f32::INFINITY, f32::min);
     let defaults = IntegratorSettings::default();
     let integrator = IntegratorSettings {
         kind,
-        // The direct render's step: one voxel of the finest grid.
-        step: rs.step.or(voxel.is_finite().then_some(voxel)),
+        // Without murk:step, the scene file's voxel-derived steps (volume::step).
+        step: rs.step,
         shadow_step: rs.shadow_step,
         step_rate: defaults.step_rate,
         max_error: rs.max_error.unwrap_or(defaults.max_error),

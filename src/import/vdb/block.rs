@@ -11,7 +11,7 @@ use super::scan::{Scalar, ACTIVE_MASK, BLOSC, V_NODE_MASK_COMPRESSION, ZIP};
 use super::source::{Src, R};
 
 /// A voxel value decoded from the file's storage type.
-pub trait Value: Copy + Default + PartialEq + std::fmt::Debug {
+pub trait Value: Copy + Default + PartialEq + std::fmt::Debug + Send + Sync {
     /// Scalars per value (1 or 3).
     const COMPS: u64;
     /// Decode `out.len()` values from `b`, stored little endian as `s`.

@@ -11,6 +11,7 @@
 //! slots, 8³ leaves. A slot's offset is (x·N + y)·N + z, N the slots per
 //! axis (InternalNode::coordToOffset).
 
+use rayon::prelude::*;
 use serde::Serialize;
 
 use super::block::{self, ones, Layout, Scratch, Value};
@@ -99,7 +100,71 @@ fn iter_ones(m: &[u64]) -> impl Iterator<Item = usize> + '_ {
     })
 }
 
+/// Leaves decoded together: their blocks are found in file order, then
+/// decompressed in parallel (2 MB of f32 values, 6 MB of vec3).
+const LEAF_BATCH: usize = 1024;
+
 impl<V: Value> Walker<'_, '_, '_, V> {
+    /// LeafNode::readBuffers of `batch`, in file order. The blocks are
+    /// first found and size-checked one after the other (headers only),
+    /// then decoded in parallel from the batch's bytes, and handed to the
+    /// sink in file order: the same nodes, the same errors first, whatever
+    /// the thread count.
+    fn leaf_batch(&mut self, batch: &[&([i32; 3], [u64; 8])], version: u32) -> R<()> {
+        let w = "leaf buffer";
+        let start = self.c.pos();
+        let mut spans = Vec::with_capacity(batch.len());
+        for (_, m) in batch {
+            // A copy of the value mask, which a seekable reader skips
+            // (keeping the topology's), then before format 222 the origin
+            // and a buffer count.
+            self.c.skip(64, w)?;
+            if version < V_NODE_MASK_COMPRESSION {
+                self.c.skip(12, w)?;
+                if self.c.u8(w)? != 1 {
+                    return Err(format!("{w}: multi-buffer leaves are not supported"));
+                }
+            }
+            let a = self.c.pos();
+            block::read::<V>(
+                self.c,
+                &self.l,
+                LEAF_VOXELS,
+                m,
+                self.bg,
+                None,
+                &mut self.empty_half,
+                w,
+            )?;
+            spans.push((a - start) as usize..(self.c.pos() - start) as usize);
+        }
+        if self.sink.is_none() {
+            return Ok(());
+        }
+        let end = self.c.pos();
+        self.c.seek(start, w)?;
+        let (l, bg) = (self.l, self.bg);
+        let bytes = self.c.take(end - start, w)?;
+        let decoded: Vec<R<[V; LEAF_VOXELS]>> = spans
+            .par_iter()
+            .zip(batch.par_iter())
+            .map_init(Scratch::default, |s, (span, (_, m))| {
+                let mut src = Src::mem(&bytes[span.clone()]);
+                let mut vals = [V::default(); LEAF_VOXELS];
+                // Empty half blocks were counted by the checking pass.
+                let mut empty = Vec::new();
+                let out = Some((&mut vals[..], s));
+                block::read(&mut src, &l, LEAF_VOXELS, m, bg, out, &mut empty, w)?;
+                Ok(vals)
+            })
+            .collect();
+        let sink = self.sink.as_deref_mut().expect("checked above");
+        for ((o, m), vals) in batch.iter().zip(decoded) {
+            sink.leaf(*o, m, &vals?);
+        }
+        Ok(())
+    }
+
     /// InternalNode::readTopology of a node with `1 << 3·log2` slots.
     fn internal(&mut self, origin: [i32; 3], log2: u32) -> R<()> {
         let w = if log2 == 5 {
@@ -266,34 +331,13 @@ pub fn walk<V: Value>(
         s.leaves_ahead(wk.leaves.len() as u64);
     }
     wk.c.seek(g.blocks_at, "grid blocks")?;
-    let mut vals = [V::default(); LEAF_VOXELS];
     let leaves = std::mem::take(&mut wk.leaves);
-    for (o, m) in roots.into_iter().flat_map(|(_, r)| leaves[r].iter()) {
-        let w = "leaf buffer";
-        // LeafNode::readBuffers: a copy of the value mask, which a seekable
-        // reader skips (keeping the topology's), then before format 222
-        // the origin and a buffer count.
-        wk.c.skip(64, w)?;
-        if version < V_NODE_MASK_COMPRESSION {
-            wk.c.skip(12, w)?;
-            if wk.c.u8(w)? != 1 {
-                return Err(format!("{w}: multi-buffer leaves are not supported"));
-            }
-        }
-        let decode = wk.sink.is_some();
-        block::read(
-            wk.c,
-            &wk.l,
-            LEAF_VOXELS,
-            m,
-            wk.bg,
-            decode.then_some((&mut vals[..], &mut wk.scratch)),
-            &mut wk.empty_half,
-            w,
-        )?;
-        if let Some(s) = wk.sink.as_deref_mut() {
-            s.leaf(*o, m, &vals);
-        }
+    let order: Vec<&([i32; 3], [u64; 8])> = roots
+        .into_iter()
+        .flat_map(|(_, r)| leaves[r].iter())
+        .collect();
+    for batch in order.chunks(LEAF_BATCH) {
+        wk.leaf_batch(batch, version)?;
     }
     if wk.c.pos() > g.end_at {
         return Err(format!(

@@ -110,6 +110,26 @@ impl Lattice {
         self.bricks() * (self.k as usize).pow(3)
     }
 
+    /// Bytes of the brick indices and occupancy (the values apart).
+    pub(super) fn index_bytes(&self) -> usize {
+        self.brick_of.len() * 4 + self.neighbours.len() * 32 + self.occupied.len()
+    }
+
+    /// Bytes held: the values towards every light and the indices.
+    pub(super) fn memory_bytes(&self) -> usize {
+        self.values.iter().map(|v| v.len() * 16).sum::<usize>() + self.index_bytes()
+    }
+
+    /// Whether world point `p` lies in an occupied cell of this lattice
+    /// (where lookups are answered).
+    pub(super) fn covers(&self, p: Vec3A) -> bool {
+        let q = self.to_cell.transform_point3a(p);
+        let c = [q.x, q.y, q.z].map(|v| v.floor() as i64);
+        let d = self.dims.map(|v| v as i64);
+        (0..3).all(|a| (0..d[a]).contains(&c[a]))
+            && self.occupied[((c[2] * d[1] + c[1]) * d[0] + c[0]) as usize]
+    }
+
     /// The index of lattice point `g` in a light's values, if stored.
     #[inline]
     fn point(&self, g: [i32; 3]) -> Option<usize> {

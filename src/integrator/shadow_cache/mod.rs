@@ -31,11 +31,18 @@
 //!   the finest lattice within `CHEAP_POINTS` (a small grid's lattice costs
 //!   little to build, so it is made fine: the camera march's noise is low).
 //!
+//! - *Budget* (`budget`): a level is built only where its marches cost
+//!   fewer than the shadow rays the render would trace from where it
+//!   reaches, within `budget::MAX_BYTES`; a light still missing
+//!   `TOLERANCE` at the last level tried keeps exact shadow rays.
+//!
 //! Only the volume part is cached: the caller still tests surfaces between
 //! the point and the light exactly.
 
 pub mod budget;
 mod lattice;
+
+pub use budget::{Budget, Outcome, RegionOutcome, Stop};
 
 pub use lattice::Cursor;
 use lattice::Lattice;
@@ -63,31 +70,13 @@ const CHEAP_POINTS: usize = 1 << 19;
 const LEVELS: [i32; 5] = [2, 4, 8, 12, 16];
 /// March offsets averaged per lattice point.
 pub const OFFSETS: usize = 4;
-/// Probe points per region and level, and offsets per probe.
+/// Probe points per region, level and delta light, and offsets per probe.
 const PROBES: usize = 1024;
 const PROBE_OFFSETS: usize = 16;
 /// Lattice points per region and light at most (16 bytes per point and
-/// channel); a finer level that would exceed it is not tried.
+/// light); a finer level that would exceed it is not tried.
 pub const MAX_POINTS: usize = 1 << 23;
-/// Bytes of lattice values per region, over every light, at most: a finer
-/// level that would exceed it is not tried.
-pub const MAX_BYTES: usize = 256 << 20;
 const NONE: u32 = u32::MAX;
-
-/// What became of one region's lattice (`--stats`).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Outcome {
-    /// Built at `k` points per cell edge with probed error `err`.
-    Cached { k: i32, err: f32 },
-    /// Even the coarsest lattice would march more shadow rays (`cost`)
-    /// than the render traces without it (`replaced`): exact shadows.
-    NotWorthIt { cost: f64, replaced: f64 },
-    /// The finest lattice within the budget and memory bound still missed
-    /// `TOLERANCE` (probed error `err` at `k`): dropped, exact shadows.
-    MissedTarget { k: i32, err: f32 },
-    /// No grid or no occupied cell: nothing to cache.
-    Nothing,
-}
 
 /// τ towards every delta light on lattices over the grid regions.
 #[derive(Debug)]
@@ -122,29 +111,51 @@ fn mean_tr(medium: &Medium, light: &Light, p: Vec3A, step: Step, n: usize) -> Rg
 }
 
 impl ShadowCache {
-    /// The cache of `medium` towards `lights`, marched with `step` (the
-    /// shadow step); `None` when no region has a lattice.
-    pub fn build(medium: &Medium, lights: &[Light], step: impl Into<Step>) -> Option<ShadowCache> {
-        Self::build_within(medium, lights, step.into(), f64::INFINITY).0
+    /// Tests' cache of `medium` towards `lights`, marched with `step` (the
+    /// shadow step), with no budget on marches and every lattice kept even
+    /// where it misses the target (kernel comparisons need a cache, not an
+    /// accurate one); `None` when no region has occupied cells.
+    #[cfg(test)]
+    pub(crate) fn build(
+        medium: &Medium,
+        lights: &[Light],
+        step: impl Into<Step>,
+    ) -> Option<ShadowCache> {
+        Self::search(medium, lights, step.into(), &Budget::unlimited(), true).0
     }
 
-    /// `build`, paying only where it pays: a level is tried only when its
-    /// build (points × `OFFSETS` shadow marches per delta light, plus the
-    /// probes) costs fewer shadow marches than `replaced`, the shadow rays
-    /// the render would trace without a cache, and its values fit
-    /// `MAX_BYTES`; a region whose best level still misses `TOLERANCE`
-    /// keeps exact shadows. Says per region what it did.
+    /// The cache where it pays (`budget` module doc), and per region with
+    /// occupied cells what became of each light. Per region, levels are
+    /// tried coarsest-first from the finest within `CHEAP_POINTS`, each
+    /// only while the marches spent so far plus its own stay under the
+    /// shadow rays it replaces and the whole cache within the memory cap;
+    /// the search stops when every delta light meets `TOLERANCE`. A light
+    /// still missing it keeps exact shadow rays (its values are dropped),
+    /// and a region with no light cached keeps no lattice.
     pub fn build_within(
         medium: &Medium,
         lights: &[Light],
         step: Step,
-        replaced: f64,
-    ) -> (Option<ShadowCache>, Vec<Outcome>) {
+        budget: &Budget,
+    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+        Self::search(medium, lights, step, budget, false)
+    }
+
+    /// `build_within`; `keep_missed` keeps lights that miss the target (tests).
+    fn search(
+        medium: &Medium,
+        lights: &[Light],
+        step: Step,
+        budget: &Budget,
+        keep_missed: bool,
+    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
         let mut outcomes = Vec::new();
-        if lights.is_empty() {
+        let delta: Vec<usize> = (0..lights.len())
+            .filter(|&l| lights[l].is_delta())
+            .collect();
+        if delta.is_empty() {
             return (None, outcomes);
         }
-        let delta = lights.iter().filter(|l| l.is_delta()).count().max(1);
         let grey = medium.regions.iter().all(|r| {
             let s = r.sigma_t;
             s.x == s.y && s.y == s.z
@@ -152,40 +163,82 @@ impl ShadowCache {
         let ch = if grey { 1 } else { 3 };
         let mut lattices = Vec::new();
         let mut levels = Vec::new();
+        // Bytes the regions before this one keep.
+        let mut used = 0usize;
         for (ri, r) in medium.regions.iter().enumerate() {
             // One lattice serves every level: its bricks follow the occupied
             // cells whatever k is, and k³ points fill each.
             let Some(mut lat) = Lattice::new(r, LEVELS[0]) else {
                 levels.push(None);
                 lattices.push(None);
-                outcomes.push(Outcome::Nothing);
                 continue;
             };
             let bricks = lat.bricks();
             let points = |k: i32| bricks * (k as usize).pow(3);
-            let cost = |k: i32| {
-                let probes = (PROBES * PROBE_OFFSETS) as f64;
-                (points(k) * OFFSETS * delta) as f64 + probes
+            // Marches of one level: every point × OFFSETS per delta light, and the probes.
+            let cost =
+                |k: i32| ((points(k) * OFFSETS + PROBES * PROBE_OFFSETS) * delta.len()) as f64;
+            let index_bytes = lat.index_bytes();
+            let bytes = |k: i32| points(k) * 16 * delta.len() + index_bytes;
+            // The delta lights' share of the shadow rays from where the lattice reaches.
+            let covered = budget.points.iter().filter(|p| lat.covers(**p)).count();
+            let replaced = if budget.rays_per_point.is_infinite() {
+                f64::INFINITY
+            } else {
+                covered as f64 * budget.rays_per_point * delta.len() as f64 / lights.len() as f64
             };
-            let fits = |k: i32| cost(k) <= replaced && points(k) * 16 * delta <= MAX_BYTES;
-            if !fits(LEVELS[0]) {
-                levels.push(None);
-                lattices.push(None);
-                outcomes.push(Outcome::NotWorthIt {
+            let cap = budget.cap_bytes.saturating_sub(used);
+            let every = |o: Outcome| -> Vec<Outcome> {
+                (0..lights.len())
+                    .map(|l| {
+                        if lights[l].is_delta() {
+                            o
+                        } else {
+                            Outcome::NotDelta
+                        }
+                    })
+                    .collect()
+            };
+            let first = if cost(LEVELS[0]) >= replaced {
+                Some(Outcome::NotWorthIt {
                     cost: cost(LEVELS[0]),
                     replaced,
+                })
+            } else if bytes(LEVELS[0]) > cap {
+                Some(Outcome::OverCap {
+                    bytes: bytes(LEVELS[0]),
+                    cap,
+                })
+            } else {
+                None
+            };
+            if let Some(o) = first {
+                outcomes.push(RegionOutcome {
+                    region: ri,
+                    lights: every(o),
                 });
+                levels.push(None);
+                lattices.push(None);
                 continue;
             }
-            // The finest level within the cheap budget (and the render's).
+            // The finest level within the cheap size, the render's budget and the cap.
             let start = LEVELS
                 .iter()
-                .rposition(|&k| points(k) <= CHEAP_POINTS && fits(k))
+                .rposition(|&k| points(k) <= CHEAP_POINTS && cost(k) < replaced && bytes(k) <= cap)
                 .unwrap_or(0);
-            let mut err = 0.0;
+            let mut spent = 0.0;
+            let mut errs = vec![0.0f32; lights.len()];
+            let mut stop = Stop::Finest;
             for (li, &k) in LEVELS.iter().enumerate().skip(start) {
-                if li > start && (points(k) > MAX_POINTS || !fits(k)) {
-                    break;
+                if li > start {
+                    if points(k) > MAX_POINTS || bytes(k) > cap {
+                        stop = Stop::Cap;
+                        break;
+                    }
+                    if spent + cost(k) >= replaced {
+                        stop = Stop::Budget;
+                        break;
+                    }
                 }
                 lat.k = k;
                 // Only delta lights are cached (an environment light has no
@@ -200,19 +253,46 @@ impl ShadowCache {
                         }
                     })
                     .collect();
-                err = probe(medium, lights, ri, &lat, step, ch);
-                if err <= TOLERANCE {
+                spent += cost(k);
+                errs = probe(medium, lights, ri, &lat, step, ch);
+                if delta.iter().all(|&l| errs[l] <= TOLERANCE) {
                     break;
                 }
             }
-            if err > TOLERANCE && replaced.is_finite() {
-                outcomes.push(Outcome::MissedTarget { k: lat.k, err });
+            let k = lat.k;
+            let lights_out: Vec<Outcome> = (0..lights.len())
+                .map(|l| {
+                    if !lights[l].is_delta() {
+                        Outcome::NotDelta
+                    } else if errs[l] <= TOLERANCE || keep_missed {
+                        Outcome::Cached { k, err: errs[l] }
+                    } else {
+                        // Never a cache worse than its target: this light marches.
+                        lat.values[l] = Vec::new();
+                        Outcome::MissedTarget {
+                            k,
+                            err: errs[l],
+                            stop,
+                        }
+                    }
+                })
+                .collect();
+            let kept: Vec<f32> = delta
+                .iter()
+                .filter(|&&l| !lat.values[l].is_empty())
+                .map(|&l| errs[l])
+                .collect();
+            outcomes.push(RegionOutcome {
+                region: ri,
+                lights: lights_out,
+            });
+            if kept.is_empty() {
                 levels.push(None);
                 lattices.push(None);
                 continue;
             }
-            outcomes.push(Outcome::Cached { k: lat.k, err });
-            levels.push(Some((lat.k, err)));
+            used += lat.memory_bytes();
+            levels.push(Some((k, kept.iter().copied().fold(0.0, f32::max))));
             lattices.push(Some(lat));
         }
         let Some(first) = lattices.iter().position(|l| l.is_some()) else {
@@ -234,12 +314,7 @@ impl ShadowCache {
         self.lattices
             .iter()
             .flatten()
-            .map(|l| {
-                l.values.iter().map(|v| v.len() * 16).sum::<usize>()
-                    + l.brick_of.len() * 4
-                    + l.neighbours.len() * 32
-                    + l.occupied.len()
-            })
+            .map(|l| l.memory_bytes())
             .sum()
     }
 
@@ -308,7 +383,8 @@ impl ShadowCache {
     }
 }
 
-/// The probed error of region `ri`'s lattice (see `TOLERANCE`): at
+/// The probed error of region `ri`'s lattice towards each light (see
+/// `TOLERANCE`; 0 for lights without values): per delta light, at
 /// `PROBES` deterministic points with σs > 0 in its occupied cells, cached
 /// against exact transmittance (`PROBE_OFFSETS` stratified offsets).
 fn probe(
@@ -318,42 +394,51 @@ fn probe(
     lat: &Lattice,
     step: Step,
     ch: usize,
-) -> f32 {
+) -> Vec<f32> {
     let cells: Vec<usize> = (0..lat.occupied.len())
         .filter(|&i| lat.occupied[i])
         .collect();
     let from_cell = lat.to_cell.inverse();
     let d = lat.dims;
-    let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
-        .into_par_iter()
-        .filter_map(|i| {
-            let key = (ri as u64) << 40 | i << 2;
-            let cell = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
-            let c = [
-                cell as i32 % d[0],
-                cell as i32 / d[0] % d[1],
-                cell as i32 / (d[0] * d[1]),
-            ];
-            let u = [1, 2, 3].map(|j| hash01(key | j));
-            let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
-            let p = from_cell.transform_point3a(q);
-            let w = luminance(medium.sigma_s(p)) as f64;
-            if w <= 0.0 {
-                return None;
+    (0..lights.len())
+        .map(|l| {
+            if lat.values[l].is_empty() {
+                return 0.0;
             }
-            let l = i as usize % lights.len();
-            let cached = luminance(exp3(-lat.tau(ri, l, q, ch, &mut Cursor::default())?)) as f64;
-            let exact = luminance(mean_tr(medium, &lights[l], p, step, PROBE_OFFSETS)) as f64;
-            Some((w, w * (cached - exact).powi(2), w * exact))
+            let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
+                .into_par_iter()
+                .filter_map(|i| {
+                    // The same points towards every light.
+                    let key = (ri as u64) << 40 | i << 2;
+                    let cell = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
+                    let c = [
+                        cell as i32 % d[0],
+                        cell as i32 / d[0] % d[1],
+                        cell as i32 / (d[0] * d[1]),
+                    ];
+                    let u = [1, 2, 3].map(|j| hash01(key | j));
+                    let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+                    let p = from_cell.transform_point3a(q);
+                    let w = luminance(medium.sigma_s(p)) as f64;
+                    if w <= 0.0 {
+                        return None;
+                    }
+                    let tau = lat.tau(ri, l, q, ch, &mut Cursor::default())?;
+                    let cached = luminance(exp3(-tau)) as f64;
+                    let exact =
+                        luminance(mean_tr(medium, &lights[l], p, step, PROBE_OFFSETS)) as f64;
+                    Some((w, w * (cached - exact).powi(2), w * exact))
+                })
+                .collect();
+            let (w, e2, tr) = rows
+                .iter()
+                .fold((0.0, 0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1, a.2 + r.2));
+            if w == 0.0 || tr == 0.0 {
+                return 0.0;
+            }
+            ((e2 / w).sqrt() / (tr / w)) as f32
         })
-        .collect();
-    let (w, e2, tr) = rows
-        .iter()
-        .fold((0.0, 0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1, a.2 + r.2));
-    if w == 0.0 || tr == 0.0 {
-        return 0.0;
-    }
-    ((e2 / w).sqrt() / (tr / w)) as f32
+        .collect()
 }
 
 #[cfg(test)]
