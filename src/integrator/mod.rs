@@ -53,26 +53,32 @@ pub enum IntegratorState {
         /// (`[integrator] shadow_cache`; None when off or nothing to cache).
         cache: Option<shadow_cache::ShadowCache>,
         kernel: Kernel,
+        /// What became of each region's lattice, per light (`--stats`).
+        outcomes: Vec<shadow_cache::RegionOutcome>,
     },
     Volpath(volpath::VolpathState),
 }
 
 impl IntegratorState {
-    /// The state `scene`'s integrator needs over `world`; `clip`: the
-    /// camera has clipping planes (packets do not clip).
-    pub fn prepare(scene: &Scene, world: &World, clip: bool) -> Result<IntegratorState> {
+    /// The state `scene`'s integrator needs over `world` for rendering its
+    /// frame at `spp` (the shadow cache's budget); `clip`: the camera has
+    /// clipping planes (packets do not clip).
+    pub fn prepare(scene: &Scene, world: &World, clip: bool, spp: u32) -> Result<IntegratorState> {
         let it = &scene.integrator;
         Ok(match it.kind {
             IntegratorKind::Emission => IntegratorState::Emission,
             IntegratorKind::Single => {
-                let cache = if it.shadow_cache {
-                    shadow_cache::ShadowCache::build(
+                let (cache, outcomes) = if it.shadow_cache {
+                    let budget =
+                        shadow_cache::Budget::of_render(scene, world, it.march_step(), spp);
+                    shadow_cache::ShadowCache::build_within(
                         &world.medium,
                         &world.lights,
                         it.shadow_march_step(),
+                        &budget,
                     )
                 } else {
-                    None
+                    (None, Vec::new())
                 };
                 let kernel = match single::grey::GreyScene::new(
                     &world.medium,
@@ -89,7 +95,11 @@ impl IntegratorState {
                         }
                     }
                 };
-                IntegratorState::Single { cache, kernel }
+                IntegratorState::Single {
+                    cache,
+                    kernel,
+                    outcomes,
+                }
             }
             IntegratorKind::Volpath => {
                 IntegratorState::Volpath(volpath::VolpathState::prepare(scene, &world.medium)?)
@@ -102,6 +112,15 @@ impl IntegratorState {
         match self {
             IntegratorState::Single { cache, .. } => cache.as_ref(),
             _ => None,
+        }
+    }
+
+    /// What the shadow cache did per region and light (empty: off, or
+    /// another integrator).
+    pub fn cache_outcomes(&self) -> &[shadow_cache::RegionOutcome] {
+        match self {
+            IntegratorState::Single { outcomes, .. } => outcomes,
+            _ => &[],
         }
     }
 
