@@ -133,6 +133,8 @@ struct PyRender {
     stats: RenderStats,
     seconds: f64,
     cache: Option<CacheSummary>,
+    /// `--stats`' per volume and light line: cached, or why exact shadows.
+    shadow_lines: Vec<String>,
     /// Arrays already handed out, so `res["beauty"]` twice is one array.
     arrays: HashMap<String, Py<PyAny>>,
 }
@@ -259,6 +261,7 @@ impl PyRender {
             s.set_item("levels", c.levels.clone())?;
             d.set_item("shadow_cache", s)?;
         }
+        d.set_item("shadow_lights", self.shadow_lines.clone())?;
         Ok(d)
     }
 
@@ -424,6 +427,7 @@ fn render(
         stats: frame.stats,
         seconds: start.elapsed().as_secs_f64(),
         cache: frame.shadow_cache,
+        shadow_lines: murk::integrator::shadow_cache::budget::describe(&frame.cache_outcomes),
         arrays: HashMap::new(),
     })
 }

@@ -3,6 +3,7 @@
 import json
 import os
 import shutil
+import subprocess
 import threading
 
 import numpy as np
@@ -61,6 +62,15 @@ def test_write_exr_gives_the_cli_bytes(tmp_path, murk_bin, smoke_result):
     py = tmp_path / "py.exr"
     smoke_result.write_exr(py)
     assert py.read_bytes() == cli.read_bytes()
+
+
+def test_shadow_lights_are_the_cli_stats_lines(tmp_path, murk_bin, smoke_result):
+    # Not run_cli: its --quiet silences --stats.
+    cli = subprocess.run([str(murk_bin), "render", str(SMOKE), "-o", str(tmp_path / "s.exr"), "--spp", str(SPP),
+                          "--seed", "3", "--asset-root", str(FIXTURES), "--stats"],
+                         capture_output=True, text=True, check=True)
+    lines = [l.split("murk: stats: ", 1)[1] for l in cli.stderr.splitlines() if "stats: shadow cache volume[" in l]
+    assert lines and smoke_result.stats["shadow_lights"] == lines
 
 
 def test_arrays_are_not_copied_twice(smoke_result):

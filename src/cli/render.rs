@@ -318,7 +318,7 @@ pub fn render_frame(a: &RenderArgs, scene: Scene, start: std::time::Instant) -> 
             super::log::info(&line);
         }
         for line in crate::integrator::shadow_cache::budget::describe(&cache_outcomes) {
-            super::log::info(&line);
+            super::log::info(&format!("murk: stats: {line}"));
         }
         if a.frames.is_some() {
             let g = crate::import::grid_cache::stats();

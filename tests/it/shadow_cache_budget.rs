@@ -112,7 +112,7 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
     let lines = describe(&out);
     assert_eq!(lines.len(), 2, "{lines:?}");
     for (l, line) in lines.iter().enumerate() {
-        let head = format!("murk: stats: shadow cache volume[0] light[{l}]: exact shadows: over");
+        let head = format!("shadow cache volume[0] light[{l}]: exact shadows: over");
         assert!(line.starts_with(&head), "{line}");
     }
     // The uncapped cache's size: every level finer than it passes a cap of

@@ -169,7 +169,7 @@ pub fn describe(outcomes: &[RegionOutcome]) -> Vec<String> {
                 Outcome::NotDelta => "exact shadows: not a delta light".to_string(),
             };
             lines.push(format!(
-                "murk: stats: shadow cache volume[{}] light[{l}]: {what}",
+                "shadow cache volume[{}] light[{l}]: {what}",
                 r.region
             ));
         }
