@@ -6,6 +6,7 @@
 
 pub mod area;
 pub mod environment;
+pub mod link;
 pub mod pick;
 
 use std::sync::Arc;

@@ -5,6 +5,7 @@
 //! knows of the film, the tiles or the integrator that reads it.
 
 use crate::accel::Accel;
+use crate::light::link::LightLinks;
 use crate::light::{Light, LightPick};
 use crate::scene::{Material, Scene};
 use crate::volume::Medium;
@@ -16,6 +17,8 @@ pub struct World {
     pub lights: Vec<Light>,
     /// Which light a vertex samples (by power among area lights).
     pub light_pick: LightPick,
+    /// What each light lights and what shadows it (light linking).
+    pub links: LightLinks,
     /// Every mesh triangle in one BVH, and the level sets; `materials[hit.mesh]`
     /// shades a hit (meshes' materials, then level sets').
     pub accel: Accel,
@@ -30,6 +33,7 @@ impl World {
         World {
             medium: Medium::new(scene.volumes.clone()),
             light_pick: LightPick::new(&lights),
+            links: LightLinks::new(scene),
             lights,
             accel: Accel::with_levelsets(&scene.meshes, &scene.levelsets),
             materials: scene

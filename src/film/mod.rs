@@ -245,6 +245,36 @@ impl Film {
         ((y - self.y0) * self.width() + (x - self.x0)) as usize
     }
 
+    /// Light group `g`'s lit AOV `lit` (a `LIT_*` slot) at row-major
+    /// pixel `i` of the window: the one place that knows how
+    /// `group_pixels` is laid out (None when light groups are off).
+    #[inline]
+    pub fn group_value(&self, i: usize, g: usize, lit: usize) -> Option<Rgb> {
+        let per = self.light_groups.len() * LIT_AOVS.len();
+        if per == 0
+            || g >= self.light_groups.len()
+            || self.group_pixels.len() != per * self.pixels.len()
+        {
+            return None;
+        }
+        self.group_pixels
+            .get(i * per + g * LIT_AOVS.len() + lit)
+            .copied()
+    }
+
+    /// Light group `g`'s beauty at pixel `i`: the sum of its lit AOVs
+    /// (everything its lights give; emission and the background belong
+    /// to no group), so the groups plus `emission` (plus the background
+    /// seen through the volume) add up to the beauty.
+    #[inline]
+    pub fn group_beauty(&self, i: usize, g: usize) -> Option<Rgb> {
+        let mut s = Rgb::ZERO;
+        for l in 0..LIT_AOVS.len() {
+            s += self.group_value(i, g, l)?;
+        }
+        Some(s)
+    }
+
     pub fn get_mut(&mut self, x: u32, y: u32) -> &mut AovSample {
         let w = self.width();
         &mut self.pixels[((y - self.y0) * w + (x - self.x0)) as usize]

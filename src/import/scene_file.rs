@@ -88,6 +88,8 @@ pub fn parse_scene_at(
         .map(|l| LightName {
             name: l.name.clone(),
             group: l.group.clone(),
+            link: LinkSettings::from_lists(l.link.as_deref(), &l.link_exclude),
+            shadow_link: LinkSettings::from_lists(l.shadow_link.as_deref(), &l.shadow_link_exclude),
         })
         .collect();
     let mut warnings = std::mem::take(&mut notices.warnings);
@@ -135,7 +137,7 @@ pub fn parse_scene_at(
         }
         crate::light::validate(l, &format!("light[{i}]")).map_err(|e| e.in_file(path))?;
     }
-    let scene = Scene {
+    let mut scene = Scene {
         camera,
         film: file.film,
         integrator: file.integrator,
@@ -149,6 +151,13 @@ pub fn parse_scene_at(
         warnings,
         notes: notices.notes,
     };
+    // A link naming no object renders as if it were not there: a warning.
+    let unmatched = crate::light::link::warnings(&scene, |i, shadow, exclude| {
+        let which = if shadow { "shadow_link" } else { "link" };
+        let tail = if exclude { "_exclude" } else { "" };
+        format!("{}: light[{i}].{which}{tail}", path.display())
+    });
+    scene.warnings.extend(unmatched);
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)
 }

@@ -74,11 +74,14 @@ impl IntegratorState {
                 } else {
                     None
                 };
-                let kernel = match single::grey::GreyScene::new(
-                    &world.medium,
-                    &world.lights,
-                    cache.as_ref(),
-                ) {
+                let grey = match world.links.any() {
+                    // The grey and packet marches know no links.
+                    true => None,
+                    false => {
+                        single::grey::GreyScene::new(&world.medium, &world.lights, cache.as_ref())
+                    }
+                };
+                let kernel = match grey {
                     None => Kernel::General,
                     Some(g) => {
                         let packets = !clip && world.accel.is_empty() && !world.medium.is_empty();

@@ -6,7 +6,7 @@ use std::f32::consts::FRAC_1_PI;
 
 use glam::Vec3A;
 
-use super::single::light_transmittance;
+use super::single::{light_transmittance, linked_transmittance};
 use crate::accel::Hit;
 use crate::light::{Light, LightSample};
 use crate::math::Ray;
@@ -39,7 +39,12 @@ pub fn lambertian(
     let ns = if hit.ns.dot(n) < 0.0 { -hit.ns } else { hit.ns };
     let mut l = Rgb::ZERO;
     let mut rays = 0;
+    let links = &world.links;
     for (j, light) in world.lights.iter().enumerate() {
+        // Unlinked: no sample, no shadow ray.
+        if !links.lights_surface(j, hit.mesh) {
+            continue;
+        }
         let (ls, inv_pdf) = match light {
             Light::Area(a) => {
                 let u = s.get_2d(crate::sampler::dim::SURFACE_AREA + 2 * j as u64);
@@ -58,14 +63,12 @@ pub fn lambertian(
         if cos <= 0.0 || n.dot(ls.wi) <= 0.0 || ls.li == Rgb::ZERO {
             continue;
         }
-        let tr = light_transmittance(
-            &world.medium,
-            &occluded,
-            hit.p,
-            &ls,
-            shadow_step,
-            s.get(crate::sampler::dim::SURFACE + j as u64),
-        );
+        let u = s.get(crate::sampler::dim::SURFACE + j as u64);
+        let tr = if links.is_plain(j) {
+            light_transmittance(&world.medium, &occluded, hit.p, &ls, shadow_step, u)
+        } else {
+            linked_transmittance(world, j, hit.p, &ls, shadow_step, u)
+        };
         rays += 1;
         let lj = albedo * FRAC_1_PI * ls.li * (cos * inv_pdf) * tr;
         per_light(j, lj);

@@ -129,13 +129,59 @@ pub struct EnvImage {
 }
 
 /// A light's name and light group (`[[light]] name`, `group`; a glTF
-/// light's node name): `<aov>.<group>` layers collect what it lights.
+/// light's node name): `<aov>.<group>` layers collect what it lights;
+/// and its light links.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct LightName {
     /// Default `light<i>`, by the light's index in the scene.
     pub name: Option<String>,
     /// Default: the light's name.
     pub group: Option<String>,
+    /// The volumes and surfaces it lights (`link`, UsdLux `collection:lightLink`).
+    pub link: LinkSettings,
+    /// The volumes and surfaces that shadow it (`shadow_link`,
+    /// `collection:shadowLink`).
+    pub shadow_link: LinkSettings,
+}
+
+/// Which objects (volumes, meshes, level sets) a light link takes, as a
+/// UsdCollectionAPI collection (expansionRule expandPrims): an object is
+/// in when the longest of `includes` and `excludes` naming it or an
+/// ancestor (`a` names `a/b`: USD prim paths) is an include, out when it
+/// is an exclude, and `include_root` decides when neither names it.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LinkSettings {
+    pub include_root: bool,
+    pub includes: Vec<String>,
+    pub excludes: Vec<String>,
+}
+
+impl Default for LinkSettings {
+    /// Every object: UsdLux's light links include the root.
+    fn default() -> Self {
+        LinkSettings {
+            include_root: true,
+            includes: Vec::new(),
+            excludes: Vec::new(),
+        }
+    }
+}
+
+impl LinkSettings {
+    /// The scene file's `link` (only these; absent: every object) and
+    /// `link_exclude` (all but these).
+    pub fn from_lists(only: Option<&[String]>, exclude: &[String]) -> LinkSettings {
+        LinkSettings {
+            include_root: only.is_none(),
+            includes: only.map(<[String]>::to_vec).unwrap_or_default(),
+            excludes: exclude.to_vec(),
+        }
+    }
+
+    /// Whether it takes every object whatever their names.
+    pub fn is_everything(&self) -> bool {
+        self.include_root && self.excludes.is_empty()
+    }
 }
 
 /// One `[[light]]` table: the light plus its optional name and group
@@ -146,6 +192,18 @@ pub struct LightEntry {
     pub name: Option<String>,
     #[serde(default)]
     pub group: Option<String>,
+    /// Only these volumes and meshes (by name) are lit (default: all).
+    #[serde(default)]
+    pub link: Option<Vec<String>>,
+    /// These volumes and meshes are not lit.
+    #[serde(default)]
+    pub link_exclude: Vec<String>,
+    /// Only these volumes and meshes cast shadows from it (default: all).
+    #[serde(default)]
+    pub shadow_link: Option<Vec<String>>,
+    /// These volumes and meshes cast no shadow from it.
+    #[serde(default)]
+    pub shadow_link_exclude: Vec<String>,
     #[serde(flatten)]
     pub light: LightSettings,
 }

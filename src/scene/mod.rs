@@ -11,7 +11,7 @@ pub mod settings;
 
 pub use emission::{EmissionKind, EmissionSettings};
 pub use levelset::LevelSetSurface;
-pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings};
+pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings, LinkSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
 pub use settings::*;
 

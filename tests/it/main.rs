@@ -93,6 +93,9 @@ mod levelset_subsurface;
 mod levelset_surface;
 mod light_area;
 mod light_groups;
+mod light_linking;
+#[cfg(feature = "usd")]
+mod light_linking_usd;
 mod mesh_gltf;
 mod mesh_obj;
 mod nanovdb;
@@ -174,6 +177,9 @@ fn main() {
         levelset_surface::tests,
         light_area::tests,
         light_groups::tests,
+        light_linking::tests,
+        #[cfg(feature = "usd")]
+        light_linking_usd::tests,
         mesh_gltf::tests,
         mesh_obj::tests,
         nanovdb::tests,

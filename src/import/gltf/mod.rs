@@ -417,8 +417,10 @@ impl Walk<'_> {
                 .or(light.name())
                 .map(str::to_string)
                 .or_else(|| Some(format!("light{}", light.index())));
-            self.light_names
-                .push(crate::scene::LightName { name, group: None });
+            self.light_names.push(crate::scene::LightName {
+                name,
+                ..Default::default()
+            });
         }
         if let Some(mesh) = node.mesh() {
             self.mesh(&mesh, world, &node_extras)?;

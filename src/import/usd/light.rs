@@ -279,6 +279,45 @@ pub fn light_frame(position: [f32; 3], dir: Vec3) -> DMat4 {
     )
 }
 
+/// UsdLux's `collection:<name>` on light `prim` (`lightLink`,
+/// `shadowLink`) as a link: includeRoot (fallback true for both, UsdLux),
+/// includes and excludes (prim paths, expanded to descendants:
+/// expansionRule expandPrims, the fallback); an `explicitOnly` rule or a
+/// membership expression is read as expandPrims, with a warning line in
+/// `warnings`.
+pub fn collection(
+    r: &Reader,
+    prim: &str,
+    name: &str,
+    warnings: &mut Vec<String>,
+) -> Result<crate::scene::LinkSettings> {
+    let key = |k: &str| format!("collection:{name}:{k}");
+    let include_root = r.bool(prim, &key("includeRoot"))?.unwrap_or(true);
+    let includes = r.targets(prim, &key("includes"))?;
+    let excludes = r.targets(prim, &key("excludes"))?;
+    let rule = r.token(prim, &key("expansionRule"))?;
+    if rule.as_deref().is_some_and(|x| x != "expandPrims") {
+        warnings.push(format!(
+            "{}: {prim}.{}: {:?} is read as expandPrims",
+            r.layer_of(prim).display(),
+            key("expansionRule"),
+            rule.unwrap_or_default()
+        ));
+    }
+    if r.value(prim, &key("membershipExpression"))?.is_some() {
+        warnings.push(format!(
+            "{}: {prim}.{}: is ignored (murk reads includes and excludes)",
+            r.layer_of(prim).display(),
+            key("membershipExpression")
+        ));
+    }
+    Ok(crate::scene::LinkSettings {
+        include_root,
+        includes,
+        excludes,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,14 +48,18 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
     }
     let mut lights: Vec<LightSettings> = Vec::new();
     let mut light_names = Vec::new();
+    let mut link_warnings = Vec::new();
     for l in &info.lights {
         // A UsdLux light keeps its prim name (light groups), or the name
         // and group murk convert wrote as murk:light:name / murk:light:group.
         let prim = l.path.rsplit('/').next().filter(|n| !n.is_empty());
         let name = r.token(&l.path, "murk:light:name")?;
+        let w = &mut link_warnings;
         light_names.push(crate::scene::LightName {
             name: name.or(prim.map(str::to_string)),
             group: r.token(&l.path, "murk:light:group")?,
+            link: super::light::collection(r, &l.path, "lightLink", w)?,
+            shadow_link: super::light::collection(r, &l.path, "shadowLink", w)?,
         });
         let mut l = l.clone();
         dome::load_map(&mut l, &mut hash)?;
@@ -172,7 +176,7 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
         subsurface,
         shadow_cache: rs.shadow_cache.unwrap_or(defaults.shadow_cache),
     };
-    let scene = Scene {
+    let mut scene = Scene {
         camera,
         film: FilmSettings {
             spp: rs.spp.unwrap_or(16),
@@ -193,6 +197,16 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
         warnings: notices.warnings,
         notes: notices.notes,
     };
+    // A collection path that names no volume or mesh: one line per path.
+    let unmatched = crate::light::link::warnings(&scene, |i, shadow, exclude| {
+        let c = if shadow { "shadowLink" } else { "lightLink" };
+        let k = if exclude { "excludes" } else { "includes" };
+        let light = info.lights.get(i).map_or("", |l| l.path.as_str());
+        let layer = r.layer_of(light);
+        format!("{}: {light}.collection:{c}:{k}", layer.display())
+    });
+    scene.warnings.extend(link_warnings);
+    scene.warnings.extend(unmatched);
     scene.validate().map_err(|e| e.in_file(root))?;
     Ok(scene)
 }

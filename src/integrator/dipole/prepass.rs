@@ -18,13 +18,14 @@ use super::octree::IrradiancePoint;
 use super::poisson::{poisson_points, PoissonParams, SurfacePoint};
 use super::{isosurface, surface_mesh, Group};
 use crate::error::Result;
-use crate::integrator::single::light_transmittance;
+use crate::integrator::single::{light_transmittance, linked_transmittance};
 use crate::light::LightSample;
 use crate::math::Ray;
 use crate::sampler::{mix64, Sampler};
 use crate::scene::{Scene, TriangleMesh};
 use crate::world::World;
 use crate::Rgb;
+use glam::Vec3A;
 
 /// Sampler domain of the irradiance shadow rays (plus the group index).
 const DOMAIN_IRRADIANCE: u64 = 0x6972_7261_6400_0000;
@@ -83,7 +84,14 @@ pub fn run(
         onto_levelsets(scene, g, &mut pts);
         stats.poisson_seconds += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let (lit, rays) = irradiance(world, &pts, scene.integrator.shadow_step(), seed, gi);
+        let (lit, rays) = irradiance(
+            world,
+            &pts,
+            &g.meshes,
+            scene.integrator.shadow_step(),
+            seed,
+            gi,
+        );
         stats.irradiance_seconds += t.elapsed().as_secs_f64();
         stats.shadow_rays += rays;
         stats.points += lit.len();
@@ -120,17 +128,19 @@ fn onto_levelsets(scene: &Scene, g: &Group, pts: &mut [SurfacePoint]) {
     });
 }
 
-/// Direct irradiance at each point from all of `world`'s lights (shadow
-/// rays marched by `step`), and the
+/// Direct irradiance at each point from all of `world`'s lights linked to
+/// the group's `members` (shadow rays marched by `step`), and the
 /// number of shadow rays traced.
 pub fn irradiance(
     world: &World,
     pts: &[SurfacePoint],
+    members: &[u32],
     step: f32,
     seed: u64,
     group: usize,
 ) -> (Vec<IrradiancePoint>, u64) {
     let occluded = |r: &Ray, t: f32| world.accel.occluded(r, t);
+    let links = &world.links;
     // Start shadow rays just off the surface: the accel ignores hits within
     // epsilon of the origin, the offset keeps grazing rays off neighbours.
     let lift = 2.0 * world.accel.epsilon();
@@ -143,6 +153,17 @@ pub fn irradiance(
             let mut e = Rgb::ZERO;
             let mut rays = 0;
             for (j, light) in world.lights.iter().enumerate() {
+                // A group's points are lit by the lights linked to any member.
+                if !links.lights_any_surface(j, members) {
+                    continue;
+                }
+                let tr_j = |p: Vec3A, ls: &LightSample, u: f32| {
+                    if links.is_plain(j) {
+                        light_transmittance(&world.medium, &occluded, p, ls, step, u)
+                    } else {
+                        linked_transmittance(world, j, p, ls, step, u)
+                    }
+                };
                 if !light.is_delta() {
                     // An environment: ENV_SAMPLES directions by its own density.
                     for k in 0..ENV_SAMPLES {
@@ -157,14 +178,7 @@ pub fn irradiance(
                             li: ls.li,
                             dist: ls.dist,
                         };
-                        let tr = light_transmittance(
-                            &world.medium,
-                            &occluded,
-                            p,
-                            &one,
-                            step,
-                            s.get(d + 2),
-                        );
+                        let tr = tr_j(p, &one, s.get(d + 2));
                         rays += 1;
                         e += ls.li * (cos / (ls.pdf * ENV_SAMPLES as f32)) * tr;
                     }
@@ -175,8 +189,7 @@ pub fn irradiance(
                 if cos <= 0.0 || ls.li == Rgb::ZERO {
                     continue;
                 }
-                let tr =
-                    light_transmittance(&world.medium, &occluded, p, &ls, step, s.get(j as u64));
+                let tr = tr_j(p, &ls, s.get(j as u64));
                 rays += 1;
                 e += ls.li * cos * tr;
             }

@@ -11,7 +11,9 @@ use glam::Vec3A;
 
 use super::shadow_cache::{Cursor, ShadowCache};
 use super::{march, Kernel, Source, StepRandom, Tapped, View, VolumeResult};
+use crate::accel::Accel;
 use crate::film::extras::Extras;
+use crate::light::link::LightLinks;
 use crate::light::{AreaLight, Light, LightPick, LightSample};
 use crate::math::{exp3, Ray};
 use crate::sampler::Sampler;
@@ -31,6 +33,21 @@ pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
     step: impl Into<Step>,
     u: f32,
 ) -> Rgb {
+    let step = step.into();
+    shadowed(medium, occluded, p, ls, |r| {
+        medium.tau(r, 0.0, ls.dist, step, u)
+    })
+}
+
+/// 0 when `occluded`, else e^(−`tau`) along the shadow ray (1 without a medium).
+#[inline(always)]
+fn shadowed<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    occluded: &O,
+    p: Vec3A,
+    ls: &LightSample,
+    tau: impl FnOnce(&Ray) -> Rgb,
+) -> Rgb {
     let shadow = Ray::new(p, ls.wi);
     if occluded(&shadow, ls.dist) {
         return Rgb::ZERO;
@@ -38,7 +55,25 @@ pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
     if medium.is_empty() {
         return Rgb::ONE;
     }
-    exp3(-medium.tau(&shadow, 0.0, ls.dist, step.into(), u))
+    exp3(-tau(&shadow))
+}
+
+/// `light_transmittance` towards light `j` under its shadow link: only
+/// the volumes and surfaces in it attenuate.
+#[inline(never)]
+pub fn linked_transmittance(
+    world: &World,
+    j: usize,
+    p: Vec3A,
+    ls: &LightSample,
+    step: impl Into<Step>,
+    u: f32,
+) -> Rgb {
+    let (links, medium, step) = (&world.links, &world.medium, step.into());
+    let occluded = |r: &Ray, t: f32| links.occluded(&world.accel, j, r, t);
+    shadowed(medium, &occluded, p, ls, |r| {
+        links.tau(medium, j, r, (0.0, ls.dist), step, u)
+    })
 }
 
 /// The single-scattering source term at a march step.
@@ -56,6 +91,9 @@ pub struct SingleScatter<'a, O> {
     pub last_light: usize,
     /// The cache corners of the last step (consecutive steps share them).
     pub cursor: Cursor,
+    /// Light links and the surfaces they pass through (None: no light is
+    /// linked, every light takes the plain path).
+    pub linked: Option<(&'a LightLinks, &'a Accel)>,
 }
 
 impl<'a, O> SingleScatter<'a, O> {
@@ -76,7 +114,16 @@ impl<'a, O> SingleScatter<'a, O> {
             occluded,
             last_light: usize::MAX,
             cursor: Cursor::default(),
+            linked: None,
         }
+    }
+
+    /// Follow `world`'s light links (when some light is linked).
+    pub fn with_links(mut self, world: &'a World) -> Self {
+        if world.links.any() {
+            self.linked = Some((&world.links, &world.accel));
+        }
+        self
     }
 }
 
@@ -113,6 +160,68 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
         let phase = self.medium.phase(p, dir.dot(ls.wi));
         (ss * phase * ls.li * tr * (inv_pmf / ls.pdf), 1)
     }
+
+    /// Light `j`'s term under its links: σs·p over the volumes it lights
+    /// (zero: no shadow ray), shadowed by the objects in its shadow link.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn linked(
+        &mut self,
+        (lk, accel): (&LightLinks, &Accel),
+        j: usize,
+        p: Vec3A,
+        dir: Vec3A,
+        ss: Rgb,
+        r: &StepRandom,
+        inv_pmf: f32,
+    ) -> (Rgb, u32) {
+        let light = &self.lights[j];
+        let (ls, inv_pdf) = match light {
+            Light::Area(a) => {
+                let s = a.sample(p, r.area());
+                let inv = if s.pdf > 0.0 { 1.0 / s.pdf } else { 0.0 };
+                let one = LightSample {
+                    wi: s.wi,
+                    li: s.li,
+                    dist: s.dist,
+                };
+                (one, inv)
+            }
+            _ => (light.sample_li(p), 1.0),
+        };
+        if ls.li == Rgb::ZERO || inv_pdf == 0.0 {
+            return (Rgb::ZERO, 0);
+        }
+        let cos = dir.dot(ls.wi);
+        let sp = if lk.lights_all_volumes(j) {
+            ss * self.medium.phase(p, cos)
+        } else {
+            lk.scattering(self.medium, j, p, cos)
+        };
+        if sp == Rgb::ZERO {
+            return (Rgb::ZERO, 0);
+        }
+        let shadow = Ray::new(p, ls.wi);
+        if lk.occluded(accel, j, &shadow, ls.dist) {
+            return (Rgb::ZERO, 1);
+        }
+        // The cache holds every volume's τ: only for lights all of them shadow.
+        let cached = match self.cache {
+            Some(c) if lk.all_volumes_shadow(j) => c.tau_at(j, p, &mut self.cursor),
+            _ => None,
+        };
+        let tau = cached.unwrap_or_else(|| {
+            lk.tau(
+                self.medium,
+                j,
+                &shadow,
+                (0.0, ls.dist),
+                self.shadow_step,
+                r.shadow(),
+            )
+        });
+        (sp * ls.li * exp3(-tau) * (inv_pmf * inv_pdf), 1)
+    }
 }
 
 impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
@@ -137,6 +246,11 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
             _ => (((r.light() * n as f32) as usize).min(n - 1), n as f32),
         };
         self.last_light = j;
+        if let Some(l) = self.linked {
+            if !l.0.is_plain(j) {
+                return self.linked(l, j, p, dir, ss, r, inv_pmf);
+            }
+        }
         if let Light::Area(a) = &self.lights[j] {
             return self.area(a, p, dir, ss, r, inv_pmf);
         }
@@ -203,7 +317,8 @@ pub fn integrate<E: Extras>(
             return grey::march(&g, &occluded, ray, tmax, step, shadow_step, s);
         }
     }
-    let mut src = SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded);
+    let mut src =
+        SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     src.pick = Some(&w.light_pick);
     march(&w.medium, ray, tmax, step, s, &mut src)
 }
@@ -221,7 +336,8 @@ fn tapped<E: Extras>(
     ex: &mut E,
 ) -> VolumeResult {
     let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
-    let mut inner = SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded);
+    let mut inner =
+        SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     inner.pick = Some(&w.light_pick);
     let mut t = Tapped { inner, ex };
     march(&w.medium, ray, tmax, step, s, &mut t)

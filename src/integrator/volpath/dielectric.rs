@@ -160,6 +160,8 @@ pub fn interior_segment(
     // `path::sample_ld` for a vertex inside mesh `m`.
     let sc = Scatter::Phase { mix, d: ray.d };
     let (ld, j) = match pick_light(ctx, st) {
+        // Lit by the lights linked to mesh `m`.
+        Some((j, _)) if !ctx.world.links.lights_surface(j, m) => (Rgb::ZERO, j),
         Some((j, pmf)) => {
             let light = &ctx.world.lights[j];
             (nee_inside(ctx, st, m, p, &sc, light, pmf), j)

@@ -15,15 +15,22 @@ use super::{avg, dims};
 use crate::math::{exp3, Ray};
 use crate::Rgb;
 
-/// What scatters light at a path vertex.
+/// What scatters light at a path vertex (built on the stack per vertex and
+/// passed by reference: the phase mixture's size costs no copies).
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 pub enum Scatter {
     /// A medium collision: the phase mixture and the path's direction of
     /// travel into the vertex (so cosθ = dot(d, ωlight), docs/dev/conventions.md#phase-functions).
     Phase { mix: PhaseMix, d: Vec3A },
-    /// A Lambertian surface: shading and geometric normals on the side the
-    /// path arrived from.
-    Lambert { ns: Vec3A, ng: Vec3A, albedo: Rgb },
+    /// A Lambertian surface (`mesh`, an `Accel` id): shading and geometric
+    /// normals on the side the path arrived from.
+    Lambert {
+        ns: Vec3A,
+        ng: Vec3A,
+        albedo: Rgb,
+        mesh: u32,
+    },
 }
 
 impl Scatter {
@@ -36,7 +43,7 @@ impl Scatter {
                 let p = mix.eval(d.dot(wi));
                 (Rgb::splat(p), p)
             }
-            Scatter::Lambert { ns, ng, albedo } => {
+            Scatter::Lambert { ns, ng, albedo, .. } => {
                 let c = ns.dot(wi);
                 if c <= 0.0 || ng.dot(wi) <= 0.0 {
                     return (Rgb::ZERO, 0.0);
@@ -69,11 +76,37 @@ pub fn transmittance(
     tmax: f32,
     dim: impl Fn(u64) -> u64,
 ) -> (Rgb, Rgb, Rgb) {
+    transmittance_to(ctx, usize::MAX, ray, tmax, dim)
+}
+
+/// `transmittance` towards light `j` (`usize::MAX`: through every
+/// volume): only the volumes in its shadow link attenuate.
+pub fn transmittance_to(
+    ctx: &mut Ctx,
+    j: usize,
+    ray: &Ray,
+    tmax: f32,
+    dim: impl Fn(u64) -> u64,
+) -> (Rgb, Rgb, Rgb) {
     let medium = &ctx.world.medium;
     if medium.is_empty() {
         return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
     }
-    let mut tr = Tracker::new(medium, &ctx.vs.tracks, ray, 0.0, tmax, ctx.hero, false);
+    let links = &ctx.world.links;
+    let mut tr = if j == usize::MAX || links.all_volumes_shadow(j) {
+        Tracker::new(medium, &ctx.vs.tracks, ray, 0.0, tmax, ctx.hero, false)
+    } else {
+        let keep = |r: usize| links.volume_shadows(j, r);
+        Tracker::new_where(
+            medium,
+            &ctx.vs.tracks,
+            ray,
+            (0.0, tmax),
+            ctx.hero,
+            false,
+            keep,
+        )
+    };
     if tr.is_empty() {
         return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
     }
@@ -153,17 +186,28 @@ pub fn light_outside(
     if ls.pdf <= 0.0 || ls.li == Rgb::ZERO {
         return Rgb::ZERO;
     }
-    let (f, scatter_pdf) = sc.eval(ls.wi);
+    let (mut f, scatter_pdf) = sc.eval(ls.wi);
+    let links = &ctx.world.links;
+    let plain = links.is_plain(j);
+    if !plain {
+        f = linked_f(ctx, sc, j, ls.wi, f);
+    }
+    // Unlinked: no shadow ray.
     if f == Rgb::ZERO {
         return Rgb::ZERO;
     }
     let shadow = Ray::new(p, ls.wi);
     ctx.shadow_rays += 1;
-    if ctx.world.accel.occluded(&shadow, ls.dist) {
+    let blocked = if plain {
+        ctx.world.accel.occluded(&shadow, ls.dist)
+    } else {
+        links.occluded(&ctx.world.accel, j, &shadow, ls.dist)
+    };
+    if blocked {
         return Rgb::ZERO;
     }
     let (path, seg) = (st.path, st.seg);
-    let (t_ray, mut r_l, mut r_u) = transmittance(ctx, &shadow, ls.dist, |k| {
+    let (t_ray, mut r_l, mut r_u) = transmittance_to(ctx, j, &shadow, ls.dist, |k| {
         dims::stream(path, seg, dims::STREAM_SHADOW, k)
     });
     if t_ray == Rgb::ZERO {
@@ -172,9 +216,34 @@ pub fn light_outside(
     r_l *= st.r_u * (pmf * ls.pdf);
     r_u *= st.r_u * scatter_pdf;
     let base = st.beta * f * t_ray * ls.li;
-    if ls.delta {
+    // A linked light is sampled only here (the path's hits of it count
+    // nothing, `path::nee_only`): full weight, as a delta light.
+    if ls.delta || !plain {
         base / avg(r_l)
     } else {
         base * power_over(avg(r_l), avg(r_u))
+    }
+}
+
+/// `f` of `sc` towards `wi` as light `j` sees it: the phase mixture's
+/// components in volumes it lights, a surface it lights, else zero.
+#[inline(never)]
+fn linked_f(ctx: &Ctx, sc: &Scatter, j: usize, wi: Vec3A, f: Rgb) -> Rgb {
+    let links = &ctx.world.links;
+    match *sc {
+        Scatter::Phase { mix, d } => {
+            if links.lights_all_volumes(j) {
+                f
+            } else {
+                Rgb::splat(mix.eval_where(d.dot(wi), |r| links.lights_volume(j, r)))
+            }
+        }
+        Scatter::Lambert { mesh, .. } => {
+            if links.lights_surface(j, mesh) {
+                f
+            } else {
+                Rgb::ZERO
+            }
+        }
     }
 }

@@ -31,6 +31,8 @@ pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> (Rgb,
         return (Rgb::ZERO, usize::MAX);
     };
     let ld = match st.inside {
+        // Inside translucent mesh `m`: lit by the lights linked to it.
+        Some(m) if !ctx.world.links.lights_surface(j, m) => Rgb::ZERO,
         Some(m) => {
             let light = &ctx.world.lights[j];
             super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf)
@@ -176,7 +178,7 @@ fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out:
     let Light::Area(a) = &ctx.world.lights[j] else {
         return;
     };
-    if a.l == Rgb::ZERO {
+    if a.l == Rgb::ZERO || nee_only(ctx, st, j) {
         return;
     }
     let ru = avg(st.r_u);
@@ -192,6 +194,17 @@ fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out:
     out.add(st.slot, st.depth, v, ctx.film.group(j));
 }
 
+/// Whether the path's hit of light `j` counts nothing: a linked light is
+/// estimated by next-event estimation alone (its links and shadow links
+/// apply to that shadow ray; a path through an unshadowing volume could
+/// not honour them), except after a vertex that samples no light (the
+/// camera, a specular or interior vertex), whose hits keep their whole
+/// weight and ignore links.
+#[inline]
+fn nee_only(ctx: &Ctx, st: &PathState, j: usize) -> bool {
+    !(st.specular || st.depth == 0 || ctx.world.links.is_plain(j))
+}
+
 /// Environment light reaching a ray that left the scene.
 fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
     let lights = &ctx.world.lights;
@@ -201,7 +214,7 @@ fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
             continue;
         }
         let le = light.le(ray.d);
-        if le == Rgb::ZERO {
+        if le == Rgb::ZERO || nee_only(ctx, st, j) {
             continue;
         }
         let ru = avg(st.r_u);
@@ -256,7 +269,12 @@ fn surface(
             };
             let albedo = Rgb::from(*color);
             let p = hit.p + ng * (2.0 * world.accel.epsilon());
-            let sc = Scatter::Lambert { ns, ng, albedo };
+            let sc = Scatter::Lambert {
+                ns,
+                ng,
+                albedo,
+                mesh: hit.mesh,
+            };
             let (ld, j) = sample_ld(ctx, st, p, &sc);
             out.add(st.slot, st.depth, ld, film.group(j));
             let (wi, pdf) = cosine_hemisphere(ns, st.u2(ctx.s, dims::DIR_U0));

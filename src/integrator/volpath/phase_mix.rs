@@ -10,6 +10,9 @@ use crate::phase::PhaseFunction;
 /// (`Scene::validate` refuses more).
 pub const MAX_REGIONS: usize = crate::scene::VOLPATH_MAX_VOLUMES;
 
+// Region indices fit the mixture's `u8` slots.
+const _: () = assert!(MAX_REGIONS < u8::MAX as usize);
+
 /// The σs-weighted phase-function mixture at a collision (pbrt's
 /// AggregateVolume::p, weights luminance(σs)·density as `Medium::phase`).
 #[derive(Clone, Copy, Debug)]
@@ -18,6 +21,8 @@ pub struct PhaseMix {
     pub(super) w: [f32; MAX_REGIONS],
     pub(super) p: [PhaseFunction; MAX_REGIONS],
     pub(super) total: f32,
+    /// The medium region of each component (`u8::MAX`: none), for light links.
+    pub(super) region: [u8; MAX_REGIONS],
 }
 
 impl PhaseMix {
@@ -27,6 +32,7 @@ impl PhaseMix {
             w: [0.0; MAX_REGIONS],
             p: [PhaseFunction::Isotropic; MAX_REGIONS],
             total: 1.0,
+            region: [u8::MAX; MAX_REGIONS],
         };
         m.w[0] = 1.0;
         m.p[0] = p;
@@ -42,6 +48,24 @@ impl PhaseMix {
         let mut s = 0.0;
         for k in 0..self.n {
             s += self.w[k] * self.p[k].eval(cos_theta);
+        }
+        if self.total > 0.0 {
+            s / self.total
+        } else {
+            0.0
+        }
+    }
+
+    /// p(cosθ) of the components whose region `keep` takes, over the whole
+    /// mixture's weight: the share of the scattering that linked lights see.
+    #[inline]
+    pub fn eval_where(&self, cos_theta: f32, keep: impl Fn(usize) -> bool) -> f32 {
+        let mut s = 0.0;
+        for k in 0..self.n {
+            let r = self.region[k];
+            if r != u8::MAX && keep(r as usize) {
+                s += self.w[k] * self.p[k].eval(cos_theta);
+            }
         }
         if self.total > 0.0 {
             s / self.total

@@ -174,8 +174,41 @@ impl<'a> Tracker<'a> {
             hero,
             steps: 0,
         };
+        tr.add_regions(tracks, ray, tmin, tmax, exact_sampled, |_| true);
+        tr
+    }
+
+    /// `new` over the regions `keep` takes only (a shadow ray towards a
+    /// light that some volumes do not shadow).
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_where(
+        medium: &'a Medium,
+        tracks: &[RegionTrack],
+        ray: &Ray,
+        (tmin, tmax): (f32, f32),
+        hero: usize,
+        exact_sampled: bool,
+        keep: impl Fn(usize) -> bool,
+    ) -> Tracker<'a> {
+        let mut tr = Tracker::new(medium, &[], ray, tmin, tmax, hero, exact_sampled);
+        tr.add_regions(tracks, ray, tmin, tmax, exact_sampled, keep);
+        tr
+    }
+
+    #[inline]
+    fn add_regions(
+        &mut self,
+        tracks: &[RegionTrack],
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+        exact_sampled: bool,
+        keep: impl Fn(usize) -> bool,
+    ) {
+        let medium = self.medium;
+        let tr = self;
         for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
-            if track.is_inert() || tr.n == MAX_REGIONS {
+            if track.is_inert() || tr.n == MAX_REGIONS || !keep(i) {
                 continue;
             }
             let Some((t0, t1)) = r.intersect(ray, tmin, tmax) else {
@@ -214,7 +247,6 @@ impl<'a> Tracker<'a> {
             };
             tr.n += 1;
         }
-        tr
     }
 
     /// Whether any region lies along the ray.
@@ -429,11 +461,10 @@ impl<'a> Tracker<'a> {
     /// The phase-function mixture at the last collision, at `p`.
     pub fn phase_mix(&self, p: Vec3A) -> PhaseMix {
         if self.n == 1 {
-            return PhaseMix::single(
-                self.medium.regions[self.entries[0].region as usize]
-                    .region
-                    .phase,
-            );
+            let r = self.entries[0].region;
+            let mut m = PhaseMix::single(self.medium.regions[r as usize].region.phase);
+            m.region[0] = r as u8;
+            return m;
         }
         let mut m = PhaseMix::single(PhaseFunction::Isotropic);
         m.n = 0;
@@ -445,6 +476,7 @@ impl<'a> Tracker<'a> {
             if w > 0.0 {
                 m.w[m.n] = w;
                 m.p[m.n] = r.region.phase;
+                m.region[m.n] = self.entries[k].region as u8;
                 m.total += w;
                 m.n += 1;
             }

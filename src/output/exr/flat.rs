@@ -184,11 +184,37 @@ pub fn film_image(
     Ok(img)
 }
 
-/// `<aov>.<group>.R/G/B` for every lit AOV the film has and every light group.
+/// Per light group: `beauty.<group>.R/G/B/A` (its beauty, the beauty's
+/// coverage alpha; docs/user/outputs.md#light-groups), then
+/// `<aov>.<group>.R/G/B` for every lit AOV the film has.
 fn group_channels(film: &Film, half: bool, channels: &mut Vec<Channel>) {
-    let per = film.light_groups.len() * LIT_AOVS.len();
-    if per == 0 || film.group_pixels.len() != per * film.pixels.len() {
+    let n = film.pixels.len();
+    if film.group_value(0, 0, 0).is_none() {
         return;
+    }
+    let samples = |v: Vec<f32>| {
+        if half {
+            Samples::F16(v.into_iter().map(to_half).collect())
+        } else {
+            Samples::F32(v)
+        }
+    };
+    let zero = crate::Rgb::ZERO;
+    if film.aovs.contains(&Aov::Beauty) {
+        for (g, group) in film.light_groups.iter().enumerate() {
+            for (c, comp) in ["R", "G", "B"].iter().enumerate() {
+                let v = (0..n).map(|i| film.group_beauty(i, g).unwrap_or(zero)[c]);
+                channels.push(Channel::new(
+                    format!("{}.{group}.{comp}", Aov::Beauty.display_name()),
+                    samples(v.collect()),
+                ));
+            }
+            let a = film.pixels.iter().map(|p| p.alpha).collect();
+            channels.push(Channel::new(
+                format!("{}.{group}.A", Aov::Beauty.display_name()),
+                samples(a),
+            ));
+        }
     }
     for (l, &aov) in LIT_AOVS.iter().enumerate() {
         if !film.aovs.contains(&aov) {
@@ -196,18 +222,10 @@ fn group_channels(film: &Film, half: bool, channels: &mut Vec<Channel>) {
         }
         for (g, group) in film.light_groups.iter().enumerate() {
             for (c, comp) in ["R", "G", "B"].iter().enumerate() {
-                let v = film
-                    .group_pixels
-                    .chunks_exact(per)
-                    .map(|p| p[g * LIT_AOVS.len() + l][c]);
-                let samples = if half {
-                    Samples::F16(v.map(to_half).collect())
-                } else {
-                    Samples::F32(v.collect())
-                };
+                let v = (0..n).map(|i| film.group_value(i, g, l).unwrap_or(zero)[c]);
                 channels.push(Channel::new(
                     format!("{}.{group}.{comp}", aov.layer_name()),
-                    samples,
+                    samples(v.collect()),
                 ));
             }
         }

@@ -46,29 +46,42 @@ pub fn scene_layer(
     });
     u.open("Xform", "World", &[]);
     camera(&mut u, &scene.camera, &scene.film);
+    let volume_names = prim_names((0..file.volume.len()).map(|i| scene.volume_name(i)));
     if !scene.lights.is_empty() {
         u.open("Scope", "Lights", &[]);
         let names = prim_names((0..scene.lights.len()).map(|i| scene.light_name(i).0));
+        // Links name the objects by their prim paths below.
+        let paths: Vec<String> = volume_names
+            .iter()
+            .map(|n| format!("/World/Volumes/{n}"))
+            .chain((0..scene.meshes.len()).map(|i| format!("/World/Meshes/mesh{i}")))
+            .collect();
+        let objects = crate::light::link::object_names(scene);
         for (i, (l, name)) in scene.lights.iter().zip(&names).enumerate() {
             let (given, group) = scene.light_name(i);
             // The group rides along when it is not the name (the default).
             let group = (group != given).then_some(group);
-            light(
-                &mut u,
+            let n = scene.light_names.get(i);
+            let m = |link: Option<&crate::scene::LinkSettings>| {
+                link.and_then(|l| members(l, &objects, &paths))
+            };
+            let li = LightItem {
                 name,
-                &given,
-                group.as_deref(),
-                l,
-                scene_dir,
-                out_dir,
-            )?;
+                given: &given,
+                group: group.as_deref(),
+                links: [
+                    ("lightLink", m(n.map(|n| &n.link))),
+                    ("shadowLink", m(n.map(|n| &n.shadow_link))),
+                ],
+            };
+            light(&mut u, &li, l, scene_dir, out_dir)?;
         }
         u.close();
     }
     if !file.volume.is_empty() {
         u.open("Scope", "Volumes", &[]);
-        let names = prim_names((0..file.volume.len()).map(|i| scene.volume_name(i)));
-        for ((v, r), name) in file.volume.iter().zip(&scene.volumes).zip(&names) {
+        let names = &volume_names[..];
+        for ((v, r), name) in file.volume.iter().zip(&scene.volumes).zip(names) {
             volume(&mut u, name, v, r, scene_dir, out_dir, grids)?;
         }
         u.close();
@@ -191,17 +204,42 @@ fn prim_names(names: impl Iterator<Item = String>) -> Vec<String> {
     out
 }
 
-/// `name` is the prim's, `given` murk's (kept as `murk:light:name` when the
-/// prim name had to change it), `group` its light group.
-fn light(
-    u: &mut Usda,
-    name: &str,
-    given: &str,
-    group: Option<&str>,
-    l: &LightSettings,
-    dir: &Path,
-    out: &Path,
-) -> Result<()> {
+/// The prim paths of the objects `link` takes (None: every object, the
+/// collection's fallback); `paths` are the written objects' prims in
+/// `objects`' order (level sets are not written).
+fn members(
+    link: &crate::scene::LinkSettings,
+    objects: &[String],
+    paths: &[String],
+) -> Option<Vec<String>> {
+    let set = crate::light::link::ObjectSet::resolve(link, objects);
+    if (0..objects.len()).all(|i| set.has(i)) {
+        return None;
+    }
+    Some(
+        paths
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| set.has(*i))
+            .map(|(_, p)| p.clone())
+            .collect(),
+    )
+}
+
+/// A light's names and links as the stage writes them.
+struct LightItem<'a> {
+    /// The prim's name.
+    name: &'a str,
+    /// murk's (kept as `murk:light:name` when the prim name had to change it).
+    given: &'a str,
+    group: Option<&'a str>,
+    /// `collection:lightLink` and `collection:shadowLink` as their
+    /// members' prim paths (None: everything, nothing written).
+    links: [(&'static str, Option<Vec<String>>); 2],
+}
+
+fn light(u: &mut Usda, item: &LightItem, l: &LightSettings, dir: &Path, out: &Path) -> Result<()> {
+    let (name, given, group) = (item.name, item.given, item.group);
     let v = |a: [f32; 3]| Vec3::from(a);
     match l {
         // UsdLux's dome follows OpenEXR's latlong layout, as murk's map does;
@@ -309,6 +347,17 @@ fn light(
     }
     if let Some(g) = group {
         u.attr("custom string murk:light:group", &quote(g));
+    }
+    // UsdLux's links as explicit members: no root, these prims.
+    for (c, m) in &item.links {
+        if let Some(m) = m {
+            u.attr(&format!("uniform bool collection:{c}:includeRoot"), "0");
+            let targets: Vec<String> = m.iter().map(|p| format!("<{p}>")).collect();
+            u.line(&format!(
+                "rel collection:{c}:includes = [{}]",
+                targets.join(", ")
+            ));
+        }
     }
     u.close();
     Ok(())
