@@ -8,6 +8,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accel;
+pub mod animated_transform;
 pub mod app;
 pub mod bssrdf;
 pub mod camera;

@@ -52,7 +52,10 @@ pub mod dim {
     pub const PIXEL: u64 = 0;
     /// 2: the march's offset of its first sample.
     pub const MARCH_OFFSET: u64 = 2;
-    /// 3–7 are free (lens, time; 3 was murk 0.1's last-segment τ offset).
+    /// 4: the camera sample's time in the shutter interval (motion blur).
+    pub const TIME: u64 = 4;
+    /// 3, 5–7 are free (the lens reads the cursor's pair after the pixel's;
+    /// 3 was murk 0.1's last-segment τ offset).
     /// 8 + 4i + k: march step i's numbers, k one of the `STEP_*` below.
     pub const STEP0: u64 = 8;
     pub const PER_STEP: u64 = 4;

@@ -4,8 +4,9 @@
 
 pub mod framing;
 
-use glam::{Mat4, Vec3, Vec3A, Vec4};
+use glam::{Affine3A, Mat4, Vec3, Vec3A, Vec4};
 
+use crate::animated_transform::AnimatedTransform;
 use crate::math::Ray;
 use crate::scene::{CameraSettings, Projection};
 
@@ -31,11 +32,39 @@ pub struct Camera {
     /// plane's distance along the view axis.
     lens_radius: f32,
     focus: f32,
+    /// The shutter interval in frames relative to the frame (open == close:
+    /// one instant), and frames per second.
+    shutter: [f32; 2],
+    fps: f32,
+    /// Camera motion (None: the camera stays put): the keyframes' map at a
+    /// time, and the inverse of their map at the frame, whose pose the
+    /// fields above hold, so a ray at time t is motion(t) · frame⁻¹ · ray.
+    motion: Option<(AnimatedTransform, Affine3A)>,
 }
 
 impl Camera {
     pub fn new(s: &CameraSettings, width: u32, height: u32) -> Self {
-        let (right, up, forward) = s.basis();
+        let (mut right, mut up, mut forward) = s.basis();
+        let mut origin = Vec3A::from(s.from);
+        // `validate` has checked the keys; a bad one here keeps the LookAt.
+        let keys =
+            crate::scene::motion::keyframes("camera.transform", &s.transform).unwrap_or_default();
+        // The pose at the frame (t = 0) is the camera's; keys that all
+        // agree are a static placement, applied once.
+        let anim = AnimatedTransform::new(&keys);
+        let at_frame = match (keys.first(), &anim) {
+            (None, _) => None,
+            (Some(_), Some(m)) => Some(m.at(0.0)),
+            (Some((_, first)), None) => Some(*first),
+        };
+        // An identity pose is skipped: renormalising would move bits.
+        if let Some(m) = at_frame.filter(|m| *m != Affine3A::IDENTITY) {
+            origin = m.transform_point3a(origin);
+            forward = m.transform_vector3a(forward).normalize();
+            right = m.transform_vector3a(right).normalize();
+            up = m.transform_vector3a(up).normalize();
+        }
+        let motion = anim.zip(at_frame).map(|(m, frame)| (m, frame.inverse()));
         let aspect = width as f32 / height as f32;
         let (half_x, half_y) = match s.projection {
             Projection::Perspective => {
@@ -51,7 +80,7 @@ impl Camera {
             Projection::Orthographic => s.ortho_half_extents(aspect),
         };
         Camera {
-            origin: Vec3A::from(s.from),
+            origin,
             right,
             up,
             forward,
@@ -64,6 +93,53 @@ impl Camera {
             exposure_scale: s.exposure_scale(),
             lens_radius: s.aperture_radius,
             focus: s.focus(),
+            shutter: s.shutter,
+            fps: s.fps,
+            motion,
+        }
+    }
+
+    /// True when the camera itself moves over an open shutter: its rays
+    /// need a time (`moved`).
+    #[inline]
+    pub fn moves(&self) -> bool {
+        self.motion.is_some() && self.shutter[1] > self.shutter[0]
+    }
+
+    /// True when the shutter is open (close > open): samples spread over
+    /// an interval rather than one instant.
+    #[inline]
+    pub fn shutter_is_open(&self) -> bool {
+        self.shutter[1] > self.shutter[0]
+    }
+
+    /// The time in frames from the frame of shutter sample `u` ∈ [0, 1):
+    /// a box shutter, uniform over [open, close]
+    /// (docs/dev/conventions.md#shutter).
+    #[inline]
+    pub fn shutter_time(&self, u: f32) -> f32 {
+        let [open, close] = self.shutter;
+        open + u * (close - open)
+    }
+
+    /// Frames per second (`[camera] fps`, a USD stage's timeCodesPerSecond).
+    pub fn fps(&self) -> f32 {
+        self.fps
+    }
+
+    /// `ray` (as `ray`/`ray_lens` make it, at the frame's pose) from the
+    /// camera's pose at time `t` (frames); unchanged when it does not move.
+    #[inline]
+    pub fn moved(&self, ray: Ray, t: f32) -> Ray {
+        match &self.motion {
+            None => ray,
+            Some((m, frame_inv)) => {
+                let to = m.at(t) * *frame_inv;
+                Ray::new(
+                    to.transform_point3a(ray.o),
+                    to.transform_vector3a(ray.d).normalize(),
+                )
+            }
         }
     }
 

@@ -107,6 +107,9 @@ pub struct RenderArgs {
     /// Render even when the estimated march steps exceed the work limit (1e12).
     #[arg(long)]
     pub no_work_limit: bool,
+    /// Turn motion blur off: the shutter closes on the frame (one instant).
+    #[arg(long)]
+    pub no_motion: bool,
 }
 
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
@@ -167,6 +170,9 @@ pub fn finish_scene(a: &RenderArgs, mut scene: Scene) -> Result<Scene> {
             Error::Setting { message, .. } => Error::setting("step-rate", message),
             other => other,
         })?;
+    }
+    if a.no_motion {
+        scene.camera.shutter = [0.0; 2];
     }
     scene.film.light_groups |= a.light_groups;
     scene.film.cryptomatte |= a.cryptomatte;

@@ -27,6 +27,8 @@ pub struct Header {
     pub meters_per_unit: f64,
     /// `renderSettingsPrimPath`, when the layer has RenderSettings.
     pub render_settings: Option<String>,
+    /// `timeCodesPerSecond`, when it is not USD's fallback 24.
+    pub time_codes_per_second: Option<f64>,
     pub doc: String,
 }
 
@@ -156,6 +158,9 @@ impl Usda {
             let _ = writeln!(out, "    renderSettingsPrimPath = {}", quote(p));
         }
         let _ = writeln!(out, "    startTimeCode = {}", time(h.start));
+        if let Some(r) = h.time_codes_per_second {
+            let _ = writeln!(out, "    timeCodesPerSecond = {r}");
+        }
         let _ = writeln!(out, "    upAxis = {}", quote(&h.up_axis));
         out.push_str(")\n");
         Usda { out, depth: 0 }
@@ -298,6 +303,7 @@ pub fn volume_layer(
         up_axis: units.up_axis.clone(),
         meters_per_unit: units.meters_per_unit,
         render_settings: None,
+        time_codes_per_second: None,
         doc: "written by murk convert".into(),
     });
     u.open("Volume", &name, &[]);

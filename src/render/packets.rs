@@ -31,8 +31,12 @@ impl<'a> Plan<'a> {
     /// The plan for `prep`, or `None` where packets do not apply (the
     /// kernel chosen when preparing is not `Packet`, or `extras`).
     pub fn new(prep: &'a Prepared, extras: bool) -> Option<Plan<'a>> {
-        // The packet kernel draws pinhole rays only.
-        if extras || prep.state.kernel() != Kernel::Packet || prep.camera.has_lens() {
+        // The packet kernel draws pinhole rays from a still camera only.
+        if extras
+            || prep.state.kernel() != Kernel::Packet
+            || prep.camera.has_lens()
+            || prep.camera.moves()
+        {
             return None;
         }
         let w = &prep.world;

@@ -276,6 +276,16 @@ fn sample_view<E: Extras>(
             (Ray::new(ray.at(t0), ray.d), t1 - t0, near)
         }
     };
+    // Motion blur: the sample's time from its own dimension, drawn only
+    // when something moves, so a still scene's samples stay the ones they
+    // were (docs/dev/conventions.md#shutter). Clipping happened in the
+    // frame's pose, which the camera's motion carries along.
+    let ray = if prep.camera.moves() {
+        let t = prep.camera.shutter_time(s.get(crate::sampler::dim::TIME));
+        prep.camera.moved(ray, t)
+    } else {
+        ray
+    };
     ex.begin_sample(&prep.camera, &ray, near);
     let (mut out, v) = li(view, &ray, tmax, s, ex);
     ex.end_sample();

@@ -1,18 +1,22 @@
 //! The scene IR: plain, validated data, no I/O and no rendering state.
 
+pub mod camera;
 pub mod emission;
 pub mod file;
 pub mod fire;
 pub mod levelset;
 pub mod light;
 pub mod mesh;
+pub mod motion;
 pub mod raw;
 pub mod settings;
 
+pub use camera::*;
 pub use emission::{EmissionKind, EmissionSettings};
 pub use levelset::LevelSetSurface;
 pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
+pub use motion::TransformKey;
 pub use settings::*;
 
 use crate::volume::Region;

@@ -95,6 +95,7 @@ mod light_area;
 mod light_groups;
 mod mesh_gltf;
 mod mesh_obj;
+mod motion_blur;
 mod nanovdb;
 mod nanovdb_bad_input;
 mod pipeline_empty;
@@ -140,6 +141,7 @@ fn main() {
         bvh_accel::tests,
         camera_conventions::tests,
         camera_dof::tests,
+        motion_blur::tests,
         cli_convert::tests,
         cli_direct::tests,
         cli_errors::tests,

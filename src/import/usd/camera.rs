@@ -40,6 +40,9 @@ pub struct UsdLens {
     /// plane in focus (`focusDistance`, scene units, fallback 0).
     pub f_stop: f32,
     pub focus_distance: f32,
+    /// The shutter interval in time codes from the frame (`shutter:open`,
+    /// `shutter:close`, fallbacks 0: closed).
+    pub shutter: [f32; 2],
 }
 
 impl UsdLens {
@@ -84,6 +87,7 @@ impl UsdLens {
             exposure_responsivity: 1.0,
             f_stop: 0.0,
             focus_distance: 0.0,
+            shutter: [0.0; 2],
         }
     }
 }
@@ -101,6 +105,11 @@ pub struct CameraPrim {
     pub exposure_stops: Option<f32>,
     #[serde(skip)]
     pub world_m: DMat4,
+    /// Over an open shutter, camera → world at the shutter's ends and at
+    /// every xformOp time sample between them: (time codes from the frame,
+    /// matrix); empty when the camera does not move.
+    #[serde(skip)]
+    pub motion: Vec<(f64, DMat4)>,
 }
 
 /// `murk:camera:from/to/up/fov` (and `xmag`/`ymag` of an orthographic
@@ -142,6 +151,7 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<CameraPrim> {
         exposure_responsivity: f("exposure:responsivity", d.exposure_responsivity)?,
         f_stop: f("fStop", d.f_stop)?,
         focus_distance: f("focusDistance", d.focus_distance)?,
+        shutter: [f("shutter:open", 0.0)?, f("shutter:close", 0.0)?],
     };
     let hint = match (
         r.vec3(prim, "murk:camera:from")?,
@@ -160,6 +170,7 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<CameraPrim> {
         _ => None,
     };
     let world_m = r.world(prim)?;
+    let motion = motion_samples(r, prim, lens.shutter, world_m)?;
     Ok(CameraPrim {
         path: prim.to_string(),
         world: row_major(&world_m),
@@ -167,7 +178,76 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<CameraPrim> {
         lens,
         hint,
         world_m,
+        motion,
     })
+}
+
+/// `CameraPrim::motion`: the world matrices at the shutter's open and close
+/// and at the xformOp time samples between them (pbrt samples a moving
+/// transform the same way, at its keys); empty over a closed shutter or
+/// when every sample equals the frame's.
+fn motion_samples(
+    r: &mut Reader,
+    prim: &str,
+    [open, close]: [f32; 2],
+    at_frame: DMat4,
+) -> Result<Vec<(f64, DMat4)>> {
+    let (open, close) = (open as f64, close as f64);
+    if open.is_nan() || close.is_nan() || close <= open {
+        return Ok(Vec::new());
+    }
+    let frame = r.time;
+    let inner = r.xform_times_within(prim, frame + open, frame + close);
+    let mut out = Vec::with_capacity(inner.len() + 2);
+    for t in std::iter::once(frame + open)
+        .chain(inner)
+        .chain(std::iter::once(frame + close))
+    {
+        out.push((t - frame, r.world_at(prim, t)?));
+    }
+    if out.iter().all(|(_, m)| *m == at_frame) {
+        out.clear();
+    }
+    Ok(out)
+}
+
+/// `s` with the camera's shutter (time codes are frames; the stage's
+/// timeCodesPerSecond is the frame rate) and its motion as keyframes
+/// relative to the frame's pose, W(t)·W(frame)⁻¹
+/// (docs/dev/conventions.md#shutter).
+pub fn with_shutter(r: &Reader, mut s: CameraSettings, c: &CameraPrim) -> Result<CameraSettings> {
+    s.shutter = c.lens.shutter;
+    let fps = r.stage.time_codes_per_second();
+    s.fps = if fps.is_finite() && fps > 0.0 {
+        fps as f32
+    } else {
+        24.0
+    };
+    crate::scene::motion::validate_shutter(s.shutter, s.fps).map_err(|e| {
+        r.err(
+            &format!("{}.shutter:close", c.path),
+            format!(
+                "shutter:open {} and shutter:close {}: {e}",
+                c.lens.shutter[0], c.lens.shutter[1]
+            ),
+        )
+    })?;
+    let inv = c.world_m.inverse();
+    s.transform = c
+        .motion
+        .iter()
+        .map(|(t, m)| {
+            let mut rows = row_major(&(*m * inv)).map(|x| x as f32);
+            // Affine by construction; rounding must not make it projective.
+            rows[12..].copy_from_slice(&[0.0, 0.0, 0.0, 1.0]);
+            crate::scene::TransformKey {
+                t: *t as f32,
+                matrix: Some(rows.to_vec()),
+                ..Default::default()
+            }
+        })
+        .collect();
+    Ok(s)
 }
 
 /// A column-vector matrix as murk's scene file writes one: row-major,

@@ -129,6 +129,18 @@ pub fn info_text(i: &StageInfo) -> String {
             l.exposure_stops()
                 .map_or_else(|e| e, |x| format!("{x} stops"))
         );
+        // Motion blur, only where the shutter is open.
+        if l.shutter[1] > l.shutter[0] {
+            let moving = match c.motion.len() {
+                0 => "the camera does not move".to_string(),
+                n => format!("the camera moves ({n} transform samples)"),
+            };
+            let _ = writeln!(
+                s,
+                "  shutter {:?} time codes from the frame: {moving}",
+                l.shutter
+            );
+        }
     }
     for l in &i.lights {
         let _ = writeln!(

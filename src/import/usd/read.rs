@@ -326,6 +326,38 @@ impl Reader {
         Ok(m)
     }
 
+    /// `world` at time code `time` rather than the render time (a moving
+    /// prim's shutter samples); the render time's cache is kept.
+    pub fn world_at(&mut self, prim: &str, time: f64) -> Result<DMat4> {
+        let saved = (self.time, std::mem::take(&mut self.worlds));
+        self.time = time;
+        let m = self.world(prim);
+        (self.time, self.worlds) = saved;
+        m
+    }
+
+    /// The time codes strictly inside (`open`, `close`) at which an
+    /// `xformOp:*` of `prim` or of an ancestor has a time sample, sorted:
+    /// where a moving transform's keys must be taken besides the shutter's
+    /// ends.
+    pub fn xform_times_within(&self, prim: &str, open: f64, close: f64) -> Vec<f64> {
+        let mut times = Vec::new();
+        let mut p = Some(path(prim));
+        while let Some(at) = p.filter(|q| *q != sdf::Path::abs_root()) {
+            for a in self.stage.prim(at.clone()).attributes().unwrap_or_default() {
+                if !a.path().as_str().contains(".xformOp:") {
+                    continue;
+                }
+                let inside = a.time_sample_times().unwrap_or_default();
+                times.extend(inside.into_iter().filter(|t| *t > open && *t < close));
+            }
+            p = at.parent();
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        times
+    }
+
     /// Prim → parent at the render time (column-vector), and whether the
     /// prim resets the transform stack (`!resetXformStack!`).
     pub fn local(&self, prim: &str) -> Result<(DMat4, bool)> {

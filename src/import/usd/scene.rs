@@ -110,10 +110,11 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
                 &rs.aspect_ratio_conform_policy,
             )
             .map_err(|m| r.err(&c.path, m))?;
-            match &c.hint {
+            let s = match &c.hint {
                 Some(h) => camera::with_hint(s, h, width as f32 / height as f32),
                 None => s,
-            }
+            };
+            camera::with_shutter(r, s, c)?
         }
         None => {
             let b = bounds.ok_or_else(|| {

@@ -24,6 +24,10 @@ use crate::scene::{
 /// The focal length murk writes; the film back sets the field of view.
 const FOCAL: f32 = 50.0;
 
+/// The time code of the frame the stage holds; camera keys at time t
+/// (frames from it) are written at FRAME + t.
+const FRAME: f64 = 1.0;
+
 /// The stage of `scene`, loaded from `file` (its tables) in `scene_dir`,
 /// with asset paths relative to `out_dir`, the output's folder; `grids`
 /// lists the VDBs its volumes name.
@@ -35,13 +39,15 @@ pub fn scene_layer(
     grids: ListGrids,
     units: &super::StageUnits,
 ) -> Result<String> {
+    let fps = scene.camera.fps as f64;
     let mut u = Usda::new(&Header {
         default_prim: "World".into(),
-        start: 1.0,
-        end: 1.0,
+        start: FRAME,
+        end: FRAME,
         up_axis: units.up_axis.clone(),
         meters_per_unit: units.meters_per_unit,
         render_settings: Some("/Render/Settings".into()),
+        time_codes_per_second: (fps != 24.0).then_some(fps),
         doc: "written by murk convert from a murk scene file".into(),
     });
     u.open("Xform", "World", &[]);
@@ -150,8 +156,33 @@ fn camera(u: &mut Usda, c: &CameraSettings, film: &FilmSettings) {
     if c.projection == Projection::Orthographic {
         u.attr("token projection", "\"orthographic\"");
     }
+    // The shutter in time codes from the frame (UsdGeomCamera's units).
+    if c.shutter[1] > c.shutter[0] {
+        u.attr("double shutter:close", &super::d(c.shutter[1]));
+        u.attr("double shutter:open", &super::d(c.shutter[0]));
+    }
     u.attr("float verticalAperture", &f(va));
-    u.attr("matrix4d xformOp:transform", &matrix(&m));
+    // Camera motion: camera → world K(t)·LookAt at the frame and at every
+    // key, which the reader samples back (docs/dev/conventions.md#shutter).
+    let keys =
+        crate::scene::motion::keyframes("camera.transform", &c.transform).unwrap_or_default();
+    match (
+        crate::animated_transform::AnimatedTransform::new(&keys),
+        keys.first(),
+    ) {
+        (Some(anim), _) => {
+            let mut times: Vec<f32> = keys.iter().map(|k| k.0).chain([0.0]).collect();
+            times.sort_by(f32::total_cmp);
+            times.dedup();
+            let samples: Vec<(f64, String)> = times
+                .iter()
+                .map(|&t| (FRAME + t as f64, matrix(&(anim.at(t) * m))))
+                .collect();
+            u.samples("matrix4d xformOp:transform", &samples);
+        }
+        (None, Some((_, k))) => u.attr("matrix4d xformOp:transform", &matrix(&(*k * m))),
+        (None, None) => u.attr("matrix4d xformOp:transform", &matrix(&m)),
+    }
     u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
     u.close();
 }
@@ -507,6 +538,7 @@ mod tests {
                 up_axis: "Y".into(),
                 meters_per_unit: 1.0,
                 render_settings: None,
+                time_codes_per_second: None,
                 doc: String::new(),
             });
             camera(&mut u, c, &film);
