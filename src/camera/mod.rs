@@ -33,9 +33,8 @@ pub struct Camera {
     lens_radius: f32,
     focus: f32,
     /// The shutter interval in frames relative to the frame (open == close:
-    /// one instant), and frames per second.
+    /// one instant).
     shutter: [f32; 2],
-    fps: f32,
     /// Camera motion (None: the camera stays put): the keyframes' map at a
     /// time, and the inverse of their map at the frame, whose pose the
     /// fields above hold, so a ray at time t is motion(t) · frame⁻¹ · ray.
@@ -94,7 +93,6 @@ impl Camera {
             lens_radius: s.aperture_radius,
             focus: s.focus(),
             shutter: s.shutter,
-            fps: s.fps,
             motion,
         }
     }
@@ -106,13 +104,6 @@ impl Camera {
         self.motion.is_some() && self.shutter[1] > self.shutter[0]
     }
 
-    /// True when the shutter is open (close > open): samples spread over
-    /// an interval rather than one instant.
-    #[inline]
-    pub fn shutter_is_open(&self) -> bool {
-        self.shutter[1] > self.shutter[0]
-    }
-
     /// The time in frames from the frame of shutter sample `u` ∈ [0, 1):
     /// a box shutter, uniform over [open, close]
     /// (docs/dev/conventions.md#shutter).
@@ -120,11 +111,6 @@ impl Camera {
     pub fn shutter_time(&self, u: f32) -> f32 {
         let [open, close] = self.shutter;
         open + u * (close - open)
-    }
-
-    /// Frames per second (`[camera] fps`, a USD stage's timeCodesPerSecond).
-    pub fn fps(&self) -> f32 {
-        self.fps
     }
 
     /// `ray` (as `ray`/`ray_lens` make it, at the frame's pose) from the
