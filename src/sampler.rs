@@ -54,8 +54,11 @@ pub mod dim {
     pub const MARCH_OFFSET: u64 = 2;
     /// 4: the camera sample's time in the shutter interval (motion blur).
     pub const TIME: u64 = 4;
-    /// 3, 5–7 are free (the lens reads the cursor's pair after the pixel's;
-    /// 3 was murk 0.1's last-segment τ offset).
+    /// 6–7: the point on the lens, a jointly stratified pair. Its own
+    /// dimensions: the pair at the cursor after the pixel's (2–3) would
+    /// repeat MARCH_OFFSET's number as its first coordinate.
+    pub const LENS: u64 = 6;
+    /// 3 and 5 are free (3 was murk 0.1's last-segment τ offset).
     /// 8 + 4i + k: march step i's numbers, k one of the `STEP_*` below.
     pub const STEP0: u64 = 8;
     pub const PER_STEP: u64 = 4;

@@ -152,6 +152,11 @@ fn aov_index(a: Aov) -> Option<usize> {
 impl PyRender {
     fn names(&self) -> Vec<String> {
         let mut v: Vec<String> = self.film.aovs.iter().map(|&a| aov_key(a).into()).collect();
+        if self.film.aovs.contains(&Aov::Beauty) && self.film.group_value(0, 0, 0).is_some() {
+            for g in &self.film.light_groups {
+                v.push(format!("{}.{g}", aov_key(Aov::Beauty)));
+            }
+        }
         for &a in &self.film.aovs {
             if aov_index(a).is_some() {
                 for g in &self.film.light_groups {
@@ -183,23 +188,34 @@ impl PyRender {
                 (c, data)
             }
             None => {
-                // `<aov>.<group>`: a light group's share of a lit AOV.
+                // `beauty.<group>` (RGBA) or `<aov>.<group>` (RGB): a light
+                // group's share, as the EXR's group layers hold it.
                 let (layer, group) = name.split_once('.')?;
-                let a = f
-                    .aovs
-                    .iter()
-                    .copied()
-                    .find(|a| a.layer_name() == layer && aov_index(*a).is_some())?;
                 let g = f.light_groups.iter().position(|x| x == group)?;
-                let per = f.light_groups.len() * LIT_AOVS.len();
-                let k = g * LIT_AOVS.len() + aov_index(a)?;
-                (
-                    3,
-                    f.group_pixels
-                        .chunks_exact(per)
-                        .flat_map(|p| [p[k].x, p[k].y, p[k].z])
-                        .collect(),
-                )
+                let n = f.pixels.len();
+                if layer == aov_key(Aov::Beauty) && f.aovs.contains(&Aov::Beauty) {
+                    let data = (0..n)
+                        .map(|i| Some((f.group_beauty(i, g)?, f.pixels[i].alpha)))
+                        .collect::<Option<Vec<_>>>()?
+                        .into_iter()
+                        .flat_map(|(c, a)| [c.x, c.y, c.z, a])
+                        .collect();
+                    (4, data)
+                } else {
+                    let a = f
+                        .aovs
+                        .iter()
+                        .copied()
+                        .find(|a| a.layer_name() == layer && aov_index(*a).is_some())?;
+                    let l = aov_index(a)?;
+                    let data = (0..n)
+                        .map(|i| f.group_value(i, g, l))
+                        .collect::<Option<Vec<_>>>()?
+                        .into_iter()
+                        .flat_map(|c| [c.x, c.y, c.z])
+                        .collect();
+                    (3, data)
+                }
             }
         };
         Array3::from_shape_vec((h, w, c), data).ok()

@@ -262,7 +262,8 @@ fn sample_view<E: Extras>(
     // The lens takes its own two dimensions, only when there is one: a
     // pinhole's samples stay the ones they were.
     let ray = if prep.camera.has_lens() {
-        prep.camera.ray_lens(rx, ry, s.next_2d())
+        prep.camera
+            .ray_lens(rx, ry, s.get_2d(crate::sampler::dim::LENS))
     } else {
         prep.camera.ray(rx, ry)
     };

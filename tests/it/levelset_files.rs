@@ -432,10 +432,10 @@ fn cryptomatte_and_light_groups_name_the_level_set() {
         crypto.objects
     );
     let g = film.light_groups.iter().position(|n| n == "keys").unwrap();
-    let lit_aovs = murk::film::LIT_AOVS.len();
-    let per = film.light_groups.len() * lit_aovs;
     let centre = film.index(8, 8);
-    let lit = film.group_pixels[centre * per + g * lit_aovs + murk::film::LIT_SURFACE];
+    let lit = film
+        .group_value(centre, g, murk::film::LIT_SURFACE)
+        .expect("light groups on");
     assert!(lit.x > 0.0 && (lit - film.pixels[centre].surface).length() < 1e-5);
 }
 

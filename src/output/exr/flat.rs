@@ -374,6 +374,16 @@ pub fn half_overflow(film: &Film) -> Option<(u64, String, u32, u32, f32)> {
         .flat_map(|c| c.to_array())
         .filter(|x| over(*x))
         .count() as u64;
+    // The groups' beauty layers, sums of those.
+    if film.aovs.contains(&Aov::Beauty) {
+        for g in 0..film.light_groups.len() {
+            n += (0..film.pixels.len())
+                .filter_map(|i| film.group_beauty(i, g))
+                .flat_map(|c| c.to_array())
+                .filter(|x| over(*x))
+                .count() as u64;
+        }
+    }
     match first {
         Some((name, x, y, v)) => Some((n, name, x, y, v)),
         None if n > 0 => Some((n, "a light group layer".into(), 0, 0, f32::NAN)),
