@@ -88,7 +88,7 @@ pub struct CameraSettings {
     #[serde(default)]
     pub shutter: [f32; 2],
     /// Frames per second: what turns shutter and keyframe times into
-    /// seconds (velocities are per second) [24].
+    /// seconds (velocities are per second); 24 by default.
     #[serde(default = "default_fps")]
     pub fps: f32,
     /// Camera motion: keyframes moving the LookAt camera (camera → world
