@@ -20,7 +20,8 @@ use murk::render::{render, Prepared, RenderSettings};
 use crate::support::{trial, Test, FIXTURES};
 
 pub(crate) fn tests() -> Vec<Test> {
-    vec![
+    #[allow(unused_mut)]
+    let mut v = vec![
         trial!(fuzz_vdb),
         trial!(fuzz_raw_and_sidecar),
         trial!(fuzz_gltf_and_glb),
@@ -28,8 +29,10 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(fuzz_scene_toml),
         trial!(fuzz_exr_for_merge_diff_preview),
         trial!(fuzz_prepass_cache),
-        trial!(fuzz_usd_stage),
-    ]
+    ];
+    #[cfg(feature = "usd")]
+    v.push(trial!(fuzz_usd_stage));
+    v
 }
 
 /// Cases per target in CI (a few seconds in all, release, 2 cores).
@@ -463,6 +466,7 @@ fn fuzz_prepass_cache() {
     });
 }
 
+#[cfg(feature = "usd")]
 const USDA: &str = r#"#usda 1.0
 (
     upAxis = "Y"
@@ -495,6 +499,7 @@ def Xform "World"
 }
 "#;
 
+#[cfg(feature = "usd")]
 fn fuzz_usd_stage() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("s.usda");

@@ -3,6 +3,9 @@
 //! all 0, renders as nothing with one warning naming the grid — in a scene
 //! file, a direct render, a USD stage and `murk convert`.
 
+// Without the `usd` feature the stage tests, and what only they use, drop out.
+#![cfg_attr(not(feature = "usd"), allow(unused_imports))]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

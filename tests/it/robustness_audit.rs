@@ -11,15 +11,20 @@ use crate::support::{refused, run_murk, s};
 use crate::support::{trial, Test};
 
 pub(crate) fn tests() -> Vec<Test> {
-    vec![
+    #[allow(unused_mut)]
+    let mut v = vec![
         trial!(outputs_never_replace_an_asset),
         trial!(usd_composition_arcs_stay_inside_the_root),
         trial!(convert_to_usda_checks_its_inputs),
         trial!(huge_extent_is_not_blamed_on_the_step),
         trial!(direct_gltf_names_the_source_of_huge_values),
+    ];
+    #[cfg(feature = "usd")]
+    v.extend([
         trial!(usd_prim_names_that_are_not_identifiers_are_refused),
         trial!(usd_xform_op_names_that_are_not_identifiers_are_refused),
-    ]
+    ]);
+    v
 }
 
 const BOX: &str = "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\n\
@@ -274,6 +279,7 @@ fn direct_gltf_names_the_source_of_huge_values() {
 
 /// Found by the long fuzz campaign: a prim name that is not an identifier
 /// sent openusd 0.6 into unbounded recursion (a stack overflow, abort).
+#[cfg(feature = "usd")]
 fn usd_prim_names_that_are_not_identifiers_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("s.usda");
@@ -291,6 +297,7 @@ fn usd_prim_names_that_are_not_identifiers_are_refused() {
 
 /// Found by the long fuzz campaign: an xformOpOrder entry that is not a
 /// property name made openusd 0.6 loop forever looking for its parent path.
+#[cfg(feature = "usd")]
 fn usd_xform_op_names_that_are_not_identifiers_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("s.usda");

@@ -395,6 +395,7 @@ fn usd_class_cycles_are_composition_errors() {
 }
 
 /// `n` prims nested in one another, the innermost holding a triangle.
+#[cfg(feature = "usd")]
 fn nested_stage(n: usize) -> String {
     let mut t = String::from("#usda 1.0\n");
     for i in 0..n {
