@@ -92,21 +92,14 @@ pub fn transmittance_to(
     if medium.is_empty() {
         return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
     }
+    // One constructor and one filter type for linked and unlinked lights, so
+    // the tracker is built once in place (no move of its kilobytes); the
+    // filter short-circuits on `all` when every volume shadows.
     let links = &ctx.world.links;
-    let mut tr = if j == usize::MAX || links.all_volumes_shadow(j) {
-        Tracker::new(medium, &ctx.vs.tracks, ray, 0.0, tmax, ctx.hero, false)
-    } else {
-        let keep = |r: usize| links.volume_shadows(j, r);
-        Tracker::new_where(
-            medium,
-            &ctx.vs.tracks,
-            ray,
-            (0.0, tmax),
-            ctx.hero,
-            false,
-            keep,
-        )
-    };
+    let all = j == usize::MAX || links.all_volumes_shadow(j);
+    let keep = |r: usize| all || links.volume_shadows(j, r);
+    let span = (0.0, tmax);
+    let mut tr = Tracker::new_where(medium, &ctx.vs.tracks, ray, span, ctx.hero, false, keep);
     if tr.is_empty() {
         return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
     }

@@ -142,6 +142,7 @@ impl<'a> Tracker<'a> {
     /// `tracks[i]` says how region `i` is tracked; with `exact_sampled`
     /// false, closed-form regions are left out of the sampled process
     /// (ratio tracking takes their transmittance from `exact_tau`).
+    #[inline]
     pub fn new(
         medium: &'a Medium,
         tracks: &[RegionTrack],
@@ -150,6 +151,31 @@ impl<'a> Tracker<'a> {
         tmax: f32,
         hero: usize,
         exact_sampled: bool,
+    ) -> Tracker<'a> {
+        Tracker::new_where(
+            medium,
+            tracks,
+            ray,
+            (tmin, tmax),
+            hero,
+            exact_sampled,
+            |_| true,
+        )
+    }
+
+    /// `new` over the regions `keep` takes only (a shadow ray towards a
+    /// light that some volumes do not shadow). Built in place and inlined:
+    /// the tracker is kilobytes, so a by-value move is a `memcpy` per ray.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub fn new_where(
+        medium: &'a Medium,
+        tracks: &[RegionTrack],
+        ray: &Ray,
+        (tmin, tmax): (f32, f32),
+        hero: usize,
+        exact_sampled: bool,
+        keep: impl Fn(usize) -> bool,
     ) -> Tracker<'a> {
         let none = Entry {
             region: 0,
@@ -174,39 +200,6 @@ impl<'a> Tracker<'a> {
             hero,
             steps: 0,
         };
-        tr.add_regions(tracks, ray, tmin, tmax, exact_sampled, |_| true);
-        tr
-    }
-
-    /// `new` over the regions `keep` takes only (a shadow ray towards a
-    /// light that some volumes do not shadow).
-    #[allow(clippy::too_many_arguments)]
-    pub fn new_where(
-        medium: &'a Medium,
-        tracks: &[RegionTrack],
-        ray: &Ray,
-        (tmin, tmax): (f32, f32),
-        hero: usize,
-        exact_sampled: bool,
-        keep: impl Fn(usize) -> bool,
-    ) -> Tracker<'a> {
-        let mut tr = Tracker::new(medium, &[], ray, tmin, tmax, hero, exact_sampled);
-        tr.add_regions(tracks, ray, tmin, tmax, exact_sampled, keep);
-        tr
-    }
-
-    #[inline]
-    fn add_regions(
-        &mut self,
-        tracks: &[RegionTrack],
-        ray: &Ray,
-        tmin: f32,
-        tmax: f32,
-        exact_sampled: bool,
-        keep: impl Fn(usize) -> bool,
-    ) {
-        let medium = self.medium;
-        let tr = self;
         for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
             if track.is_inert() || tr.n == MAX_REGIONS || !keep(i) {
                 continue;
@@ -247,6 +240,7 @@ impl<'a> Tracker<'a> {
             };
             tr.n += 1;
         }
+        tr
     }
 
     /// Whether any region lies along the ray.
