@@ -111,6 +111,7 @@ def render(
     aovs: Optional[Sequence[str]] = None,
     threads: Optional[int] = None,
     progress: Optional[Callable[[int, int], Optional[bool]]] = None,
+    motion: bool = True,
 ) -> Result:
     """Render a ``Scene`` (or anything ``load`` takes) and return its AOVs.
 
@@ -120,7 +121,8 @@ def render(
     is called from this thread about every 100 ms with pixels done; a
     ``False`` return, an exception in it, or Ctrl-C stops the render and
     raises (``MurkError``, the exception, ``KeyboardInterrupt``). The GIL is
-    released while the render runs.
+    released while the render runs. ``motion=False`` closes the shutter on
+    the frame, as ``murk render --no-motion`` does.
     """
     spp = _count("spp", spp, 1)
     seed = _count("seed", seed, 0)
@@ -142,6 +144,7 @@ def render(
         aovs=None if aovs is None else list(aovs),
         threads=threads,
         progress=progress,
+        motion=bool(motion),
     )
 
 

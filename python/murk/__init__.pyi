@@ -50,6 +50,7 @@ def render(
     aovs: Optional[Sequence[str]] = None,
     threads: Optional[int] = None,
     progress: Optional[Callable[[int, int], Optional[bool]]] = None,
+    motion: bool = True,
 ) -> Result: ...
 def info(src: Any, stats: bool = False, frame: Optional[float] = None) -> dict[str, Any]: ...
 def convert(

@@ -312,7 +312,7 @@ struct Done {
 }
 
 #[pyfunction]
-#[pyo3(signature = (scene, spp=None, seed=None, crop=None, aovs=None, threads=None, progress=None))]
+#[pyo3(signature = (scene, spp=None, seed=None, crop=None, aovs=None, threads=None, progress=None, motion=true))]
 #[allow(clippy::too_many_arguments)]
 fn render(
     py: Python<'_>,
@@ -323,9 +323,19 @@ fn render(
     aovs: Option<Vec<String>>,
     threads: Option<usize>,
     progress: Option<Py<PyAny>>,
+    motion: bool,
 ) -> PyResult<PyRender> {
     let s = scene.get();
-    let sc = &s.scene;
+    // `motion=False` is `--no-motion`: the shutter closes on the frame.
+    let still;
+    let sc = if !motion && s.scene.camera.shutter != [0.0; 2] {
+        let mut c = s.scene.clone();
+        c.camera.shutter = [0.0; 2];
+        still = c;
+        &still
+    } else {
+        &s.scene
+    };
     let rs = RenderSettings {
         spp: spp.unwrap_or(sc.film.spp),
         seed: seed.unwrap_or(sc.film.seed),

@@ -73,6 +73,25 @@ def test_shadow_lights_are_the_cli_stats_lines(tmp_path, murk_bin, smoke_result)
     assert lines and smoke_result.stats["shadow_lights"] == lines
 
 
+def test_motion_false_is_no_motion(tmp_path, murk_bin, smoke):
+    text = SMOKE.read_text().replace(
+        "[camera]\n",
+        '[camera]\nshutter = [0, 1]\ntransform = [{ t = 0 }, { t = 1, translate = [0.5, 0, 0] }]\n', 1)
+    moving = tmp_path / "moving.toml"
+    moving.write_text(text.replace("../vdb/", str(FIXTURES / "vdb") + "/"))
+    scene = murk.load(moving, asset_root=FIXTURES)
+    blurred = murk.render(scene, spp=1, seed=2)["beauty"]
+    still = murk.render(scene, spp=1, seed=2, motion=False)["beauty"]
+    np.testing.assert_array_equal(still, murk.render(smoke, spp=1, seed=2)["beauty"])
+    assert not np.array_equal(blurred, still)
+    cli = tmp_path / "cli.exr"
+    run_cli(murk_bin, "render", moving, "-o", cli, "--spp", 1, "--seed", 2, "--no-motion",
+            "--asset-root", FIXTURES)
+    out = tmp_path / "py.exr"
+    murk.render(scene, spp=1, seed=2, motion=False).write_exr(out)
+    assert out.read_bytes() == cli.read_bytes()
+
+
 def test_arrays_are_not_copied_twice(smoke_result):
     a, b = smoke_result["beauty"], smoke_result["beauty"]
     assert a is b and a.flags["C_CONTIGUOUS"]
