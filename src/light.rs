@@ -8,6 +8,7 @@ pub mod area;
 pub mod environment;
 pub mod link;
 pub mod pick;
+pub mod shaping;
 
 use std::sync::Arc;
 
@@ -265,6 +266,7 @@ fn validate_area(a: &AreaSettings, kind: area::ShapeKind, field: &str) -> Result
             "applies to rect and disk only",
         ));
     }
+    shaping::validate(a, &f)?;
     let m = a.transform.to_affine(&f("transform"))?;
     let shape = area::Shape::new(kind, &m).map_err(|why| Error::setting(f("transform"), why))?;
     let l = area_radiance(a, shape.area());
@@ -396,6 +398,7 @@ impl Light {
                     l: area_radiance(a, area),
                     two_sided: a.two_sided,
                     area,
+                    shaping: shaping::Shaping::new(a, m.transform_vector3a(Vec3A::NEG_Z)),
                 })
             }
         }

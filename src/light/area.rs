@@ -62,6 +62,8 @@ pub struct AreaLight {
     pub two_sided: bool,
     /// World-space area of the emitting surface.
     pub area: f32,
+    /// UsdLux ShapingAPI cone and focus (`Shaping::NONE`: unshaped).
+    pub shaping: super::shaping::Shaping,
 }
 
 impl Shape {
@@ -364,13 +366,21 @@ impl AreaLight {
         if !(pdf > 0.0 && pdf.is_finite() && dist > 0.0) {
             return none;
         }
+        let wi = d / dist;
         LiSample {
-            wi: d / dist,
-            li: self.l,
+            wi,
+            li: self.emitted(-wi),
             dist,
             pdf,
             delta: false,
         }
+    }
+
+    /// Radiance leaving the emitting side in unit direction `w` (towards the
+    /// lit point): `l` times the shaping.
+    #[inline]
+    pub fn emitted(&self, w: Vec3A) -> Rgb {
+        self.l * self.shaping.factor(w)
     }
 
     /// The nearest point of the light along `ray` in `(tmin, tmax)` that

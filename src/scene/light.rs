@@ -97,6 +97,19 @@ pub struct AreaSettings {
     /// Rect and disk: emit from both faces (default: −Z only, as UsdLux).
     #[serde(default)]
     pub two_sided: bool,
+    /// UsdLux ShapingAPI: half-angle in degrees off the light's −Z beyond
+    /// which it emits nothing (default: no cone).
+    #[serde(default)]
+    pub cone_angle: Option<f32>,
+    /// [0, 1]: the cone's edge ramps down from cone_angle·(1 − softness).
+    #[serde(default)]
+    pub cone_softness: f32,
+    /// Exponent of a cos^focus lobe about −Z (0: none).
+    #[serde(default)]
+    pub focus: f32,
+    /// What the focus lobe leaves off-axis (default black).
+    #[serde(default)]
+    pub focus_tint: [f32; 3],
     #[serde(default)]
     pub transform: super::settings::TransformSettings,
 }
@@ -115,6 +128,10 @@ impl AreaSettings {
             radius: None,
             length: None,
             two_sided: false,
+            cone_angle: None,
+            cone_softness: 0.0,
+            focus: 0.0,
+            focus_tint: [0.0; 3],
             transform: Default::default(),
         }
     }

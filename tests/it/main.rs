@@ -99,6 +99,7 @@ mod light_groups;
 mod light_linking;
 #[cfg(feature = "usd")]
 mod light_linking_usd;
+mod light_shaping;
 mod mesh_gltf;
 mod mesh_obj;
 mod motion_blur;
@@ -183,6 +184,7 @@ fn main() {
         levelset_subsurface::tests,
         levelset_surface::tests,
         light_area::tests,
+        light_shaping::tests,
         light_groups::tests,
         light_linking::tests,
         #[cfg(feature = "usd")]

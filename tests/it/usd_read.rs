@@ -223,13 +223,14 @@ fn lights_convert_to_radiometric_units() {
         close(&sun["L"], &serde_json::json!([e, e, e]), 1e-9),
         "{sun}"
     );
-    // A ShapingAPI cone makes a spot: softness 0.2 of 30°.
+    // A ShapingAPI cone on a sphere of radius 0.1: a shaped sphere area
+    // light, cone 30°, softness 0.2 (a treatAsPoint one would be a spot).
     let spot = light("/World/Spot");
-    assert_eq!(spot["kind"], "spot");
-    assert!(close(&spot["coneangle"], &serde_json::json!(30.0), 1e-6));
-    assert!(close(&spot["conedelta"], &serde_json::json!(6.0), 1e-5));
+    assert_eq!(spot["kind"], "sphere", "{spot}");
+    assert!(close(&spot["cone_angle"], &serde_json::json!(30.0), 1e-6));
+    assert!(close(&spot["cone_softness"], &serde_json::json!(0.2), 1e-6));
     assert!(
-        close(&spot["to"], &serde_json::json!([0.0, 0.0, 7.0]), 1e-6),
+        close(&spot["radius"], &serde_json::json!(0.1), 1e-6),
         "{spot}"
     );
 }

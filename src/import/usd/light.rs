@@ -7,8 +7,11 @@
 //! - SphereLight → point light of radiant intensity I = L·π r² (a sphere of
 //!   radiance L seen from afar: its projected disk); with `normalize` the
 //!   luminance is divided by the area 4π r², so I = L/4 whatever the radius;
-//! - ShapingAPI cone → spot light: coneangle = shaping:cone:angle,
-//!   conedelta = softness × angle (murk smooths in cos θ, USD in θ);
+//! - a `treatAsPoint` SphereLight with a ShapingAPI cone → spot light:
+//!   coneangle = shaping:cone:angle, conedelta = softness × angle (murk's
+//!   spot smooths in cos θ, USD in θ; focus is not carried). Every other
+//!   shaped light is an area light that takes ShapingAPI exactly
+//!   (`crate::light::shaping`);
 //! - DistantLight → distant light with irradiance E = L·π sin²θmax
 //!   (θmax = angle/2, the cosine-weighted solid angle of the sun's disk;
 //!   (2 − sin²θmax)·π past 90°), or E = L with `normalize` or angle 0. murk's
@@ -17,8 +20,8 @@
 //! Radius and direction come from the composed transform: the radius scales
 //! by the cube root of |det|, lights shine down their local −Z.
 //!
-//! RectLight, DiskLight, CylinderLight and a SphereLight that is neither
-//! `treatAsPoint` nor shaped into a cone become area lights (`area`).
+//! RectLight, DiskLight, CylinderLight and a SphereLight that is not
+//! `treatAsPoint` become area lights (`area`), shaping and all.
 
 mod area;
 
@@ -77,12 +80,16 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
     if area::is_area(r, prim, kind)? {
         let emission = (intensity, exposure, color, normalize);
         let light = area::settings(r, prim, kind, &world, emission)?;
-        let a = match &light {
+        let (a, cone_angle, cone_softness) = match &light {
             LightSettings::Rect(a)
             | LightSettings::Disk(a)
             | LightSettings::Sphere(a)
-            | LightSettings::Cylinder(a) => a.radius,
-            _ => None,
+            | LightSettings::Cylinder(a) => (
+                a.radius,
+                a.cone_angle,
+                a.cone_angle.map(|_| a.cone_softness),
+            ),
+            _ => (None, None, None),
         };
         return Ok(LightPrim {
             path: prim.to_string(),
@@ -94,8 +101,8 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
             normalize,
             radius: a,
             angle: None,
-            cone_angle: None,
-            cone_softness: None,
+            cone_angle,
+            cone_softness,
             light,
         });
     }
@@ -193,16 +200,20 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
             } else {
                 180.0
             };
-            if shaped && cone < 180.0 {
+            if shaped && !(cone >= 180.0) {
                 if !(cone > 0.0) {
                     return Err(r.err(
                         &format!("{prim}.inputs:shaping:cone:angle"),
                         format!("must be > 0, got {cone}"),
                     ));
                 }
-                let softness = f(r, "inputs:shaping:cone:softness")?
-                    .unwrap_or(0.0)
-                    .clamp(0.0, 1.0);
+                let softness = f(r, "inputs:shaping:cone:softness")?.unwrap_or(0.0);
+                if !(0.0..=1.0).contains(&softness) {
+                    return Err(r.err(
+                        &format!("{prim}.inputs:shaping:cone:softness"),
+                        format!("must be in [0, 1], got {softness}"),
+                    ));
+                }
                 out.cone_angle = Some(cone);
                 out.cone_softness = Some(softness);
                 let (from, to) = match (hint.from, hint.to) {

@@ -178,18 +178,20 @@ fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out:
     let Light::Area(a) = &ctx.world.lights[j] else {
         return;
     };
-    if a.l == Rgb::ZERO || nee_only(ctx, st, j) {
+    // Shaped by the direction it leaves the light towards the vertex.
+    let le = a.emitted(-ray.d.normalize_or_zero());
+    if le == Rgb::ZERO || nee_only(ctx, st, j) {
         return;
     }
     let ru = avg(st.r_u);
     let v = if st.specular || st.depth == 0 {
-        st.beta * a.l / ru
+        st.beta * le / ru
     } else {
         let (pmf, x) = (light_pmf(ctx, j), ray.at(t));
         let d = x - st.vertex;
         let dist = d.length();
         let rl = avg(st.r_l * (pmf * a.pdf(st.vertex, d / dist, dist)));
-        st.beta * a.l * power_over(ru, rl)
+        st.beta * le * power_over(ru, rl)
     };
     out.add(st.slot, st.depth, v, ctx.film.group(j));
 }

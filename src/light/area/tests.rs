@@ -8,6 +8,7 @@ fn light(kind: ShapeKind, m: Affine3A) -> AreaLight {
         l: Rgb::ONE,
         two_sided: false,
         area: shape.area(),
+        shaping: super::super::shaping::Shaping::NONE,
     }
 }
 

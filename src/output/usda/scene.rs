@@ -403,7 +403,17 @@ fn area_light(u: &mut Usda, name: &str, l: &LightSettings, a: &AreaSettings) -> 
         LightSettings::Sphere(_) => "SphereLight",
         _ => "CylinderLight",
     };
-    u.open(kind, name, &[]);
+    let shaped = crate::light::shaping::is_shaped(a);
+    u.open(kind, name, if shaped { &["ShapingAPI"] } else { &[] });
+    if shaped {
+        u.attr(
+            "float inputs:shaping:cone:angle",
+            &f(a.cone_angle.unwrap_or(180.0)),
+        );
+        u.attr("float inputs:shaping:cone:softness", &f(a.cone_softness));
+        u.attr("float inputs:shaping:focus", &f(a.focus));
+        u.attr("color3f inputs:shaping:focusTint", &f3(a.focus_tint));
+    }
     u.attr("color3f inputs:color", &f3(a.color));
     u.attr("float inputs:intensity", &f(a.intensity));
     u.attr("float inputs:exposure", &f(a.exposure));

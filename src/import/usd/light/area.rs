@@ -12,16 +12,15 @@ use crate::error::Result;
 use crate::scene::{AreaSettings, LightSettings, TransformSettings};
 
 /// Whether the light of `kind` at `prim` becomes an area light: rect, disk
-/// and cylinder always; a sphere unless `treatAsPoint` or shaped into a
-/// cone (those stay murk's point and spot lights).
+/// and cylinder always; a sphere unless `treatAsPoint` (that stays murk's
+/// point light, or spot light when shaped into a cone).
 pub fn is_area(r: &Reader, prim: &str, kind: &str) -> Result<bool> {
     Ok(match kind {
         "RectLight" | "DiskLight" | "CylinderLight" => true,
         "SphereLight" => {
-            let point = r.bool(prim, "treatAsPoint")?.unwrap_or(false);
-            let shaped = r.api_schemas(prim)?.iter().any(|a| a == "ShapingAPI")
-                && r.f32(prim, "inputs:shaping:cone:angle")?.unwrap_or(90.0) < 180.0;
-            !point && !shaped
+            // A shaped sphere keeps its radius: an area light with the
+            // ShapingAPI cone (murk's own spot export says treatAsPoint).
+            !r.bool(prim, "treatAsPoint")?.unwrap_or(false)
         }
         _ => false,
     })
@@ -53,6 +52,10 @@ pub fn settings(
         radius: None,
         length: None,
         two_sided: r.bool(prim, "murk:light:two_sided")?.unwrap_or(false),
+        cone_angle: None,
+        cone_softness: 0.0,
+        focus: 0.0,
+        focus_tint: [0.0; 3],
         transform: TransformSettings {
             matrix: Some(m.iter().map(|v| *v as f32).collect()),
             ..Default::default()
@@ -60,19 +63,20 @@ pub fn settings(
     };
     for (name, what) in [
         ("inputs:texture:file", "a rect light's texture"),
-        ("inputs:shaping:focus", "shaping:focus"),
         ("inputs:shaping:ies:file", "an IES profile"),
     ] {
         if r.value(prim, name)?.is_some() {
             r.warn(prim, format!("{what} is ignored"));
         }
     }
-    if r.api_schemas(prim)?.iter().any(|s| s == "ShapingAPI") && kind != "SphereLight" {
-        r.warn(
-            prim,
-            "ShapingAPI on an area light is ignored (it emits as UsdLux's unshaped light)",
-        );
-    }
+    // ShapingAPI's inputs and fallbacks (cone 90°, softness 0, focus 0,
+    // tint black); a cone of 180° or more cuts nothing.
+    let shaped = r.api_schemas(prim)?.iter().any(|s| s == "ShapingAPI");
+    let cone = f(r, "inputs:shaping:cone:angle")?.or(shaped.then_some(90.0));
+    a.cone_angle = cone.filter(|c| !(*c >= 180.0));
+    a.cone_softness = f(r, "inputs:shaping:cone:softness")?.unwrap_or(0.0);
+    a.focus = f(r, "inputs:shaping:focus")?.unwrap_or(0.0);
+    a.focus_tint = r.rgb(prim, "inputs:shaping:focusTint")?.unwrap_or([0.0; 3]);
     let out = match kind {
         "RectLight" => {
             let w = f(r, "inputs:width")?.unwrap_or(1.0);
@@ -97,7 +101,15 @@ pub fn settings(
     // Name the USD input, not the scene-file key, in errors.
     crate::light::validate(&out, "light").map_err(|e| {
         let msg = e.to_string();
-        let field = if msg.contains("light.size") {
+        let field = if msg.contains("light.cone_angle") {
+            "inputs:shaping:cone:angle"
+        } else if msg.contains("light.cone_softness") {
+            "inputs:shaping:cone:softness"
+        } else if msg.contains("light.focus_tint") {
+            "inputs:shaping:focusTint"
+        } else if msg.contains("light.focus") {
+            "inputs:shaping:focus"
+        } else if msg.contains("light.size") {
             "inputs:width/height"
         } else if msg.contains("light.radius") {
             "inputs:radius"
