@@ -7,6 +7,7 @@ use std::f32::consts::PI;
 
 use glam::Vec3A;
 use murk::light::Light;
+#[cfg(feature = "usd")]
 use murk::scene::LightSettings;
 
 use crate::support::*;
