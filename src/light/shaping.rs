@@ -1,7 +1,7 @@
 //! UsdLux ShapingAPI on area lights: a cone that cuts emission off beyond
 //! a half-angle, softened by a smoothstep in the angle, and a focus lobe
 //! cos^focus tinted off-axis — as OpenUSD's reference renderer (hdEmbree
-//! `EvalAreaLight`) evaluates them (docs/references.md#usdlux-shaping,
+//! `EvalAreaLight`) evaluates them (docs/references.md, OpenUSD ShapingAPI;
 //! docs/dev/conventions.md#light-shaping).
 
 use glam::Vec3A;
