@@ -9,6 +9,7 @@
 //! UsdVolVolume with an OpenVDBAsset per grid); `scene::scene_layer` a whole
 //! scene file (`murk convert scene.toml scene.usda`).
 
+mod light;
 pub mod scene;
 mod volume;
 

@@ -8,18 +8,15 @@
 
 use std::path::Path;
 
-use glam::{Affine3A, Vec3, Vec3A};
+use glam::{Affine3A, Vec3A};
 
+use super::light::{light, members, LightItem};
 use super::volume::{token_of, volume};
 pub use super::volume::{GridField, ListGrids};
-use super::{asset, d3, extent, f, f3, matrix, quote, relative, Header, Usda};
-use crate::error::{Error, Result};
-use crate::light::area::ShapeKind;
+use super::{extent, f, f3, matrix, quote, Header, Usda};
+use crate::error::Result;
 use crate::scene::file::SceneFile;
-use crate::scene::{
-    AreaSettings, CameraSettings, FilmSettings, LightSettings, Material, Projection, Scene,
-    TriangleMesh,
-};
+use crate::scene::{CameraSettings, FilmSettings, Material, Projection, Scene, TriangleMesh};
 
 /// The focal length murk writes; the film back sets the field of view.
 const FOCAL: f32 = 50.0;
@@ -207,20 +204,6 @@ fn stretches(c: &CameraSettings) -> bool {
     c.projection == Projection::Orthographic && c.xmag.is_some() && c.ymag.is_some()
 }
 
-/// The transform of a light at `position` shining along `dir`: its local
-/// −Z onto `dir`, +Y as close to world +Y as it can be (+Z when `dir` is
-/// vertical).
-pub fn light_frame(position: [f32; 3], dir: Vec3) -> Affine3A {
-    let fw = dir.normalize();
-    let up = if fw.y.abs() > 0.999 { Vec3::Z } else { Vec3::Y };
-    let x = fw.cross(up).normalize();
-    let y = x.cross(fw);
-    Affine3A::from_cols(x.into(), y.into(), (-fw).into(), Vec3A::from(position))
-}
-
-/// UsdLux lights that read back to `l` exactly: `normalize` makes a sphere's
-/// intensity I = L/4 (so intensity 4·scale and color = I) and a distant
-/// light's irradiance E = L (intensity = scale, color = L).
 /// Sibling prim names from murk's names: valid identifiers, made unique by
 /// an `_<i>` suffix (`light_groups` and Cryptomatte read them back).
 fn prim_names(names: impl Iterator<Item = String>) -> Vec<String> {
@@ -233,216 +216,6 @@ fn prim_names(names: impl Iterator<Item = String>) -> Vec<String> {
         out.push(id);
     }
     out
-}
-
-/// The prim paths of the objects `link` takes (None: every object, the
-/// collection's fallback); `paths` are the written objects' prims in
-/// `objects`' order (level sets are not written).
-fn members(
-    link: &crate::scene::LinkSettings,
-    objects: &[String],
-    paths: &[String],
-) -> Option<Vec<String>> {
-    let set = crate::light::link::ObjectSet::resolve(link, objects);
-    if (0..objects.len()).all(|i| set.has(i)) {
-        return None;
-    }
-    Some(
-        paths
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| set.has(*i))
-            .map(|(_, p)| p.clone())
-            .collect(),
-    )
-}
-
-/// A light's names and links as the stage writes them.
-struct LightItem<'a> {
-    /// The prim's name.
-    name: &'a str,
-    /// murk's (kept as `murk:light:name` when the prim name had to change it).
-    given: &'a str,
-    group: Option<&'a str>,
-    /// `collection:lightLink` and `collection:shadowLink` as their
-    /// members' prim paths (None: everything, nothing written).
-    links: [(&'static str, Option<Vec<String>>); 2],
-}
-
-fn light(u: &mut Usda, item: &LightItem, l: &LightSettings, dir: &Path, out: &Path) -> Result<()> {
-    let (name, given, group) = (item.name, item.given, item.group);
-    let v = |a: [f32; 3]| Vec3::from(a);
-    match l {
-        // UsdLux's dome follows OpenEXR's latlong layout, as murk's map does;
-        // rotateXYZ turns about X, then Y, then Z, as murk's `rotate`.
-        LightSettings::Environment {
-            radiance,
-            map,
-            rotate,
-            scale,
-            ..
-        } => {
-            u.open("DomeLight", name, &[]);
-            u.attr("color3f inputs:color", &f3(radiance.unwrap_or([1.0; 3])));
-            u.attr("float inputs:intensity", &f(*scale));
-            if let Some(m) = map {
-                let p = if m.is_absolute() {
-                    m.clone()
-                } else {
-                    dir.join(m)
-                };
-                let p = std::fs::canonicalize(&p).map_err(|e| Error::io(&p, e))?;
-                u.attr("asset inputs:texture:file", &asset(&relative(&p, out)));
-                u.attr("token inputs:texture:format", "\"latlong\"");
-            }
-            if let Some(r) = rotate {
-                u.attr("float3 xformOp:rotateXYZ", &f3(*r));
-                u.attr("uniform token[] xformOpOrder", "[\"xformOp:rotateXYZ\"]");
-            }
-        }
-        LightSettings::Point {
-            position,
-            intensity,
-            scale,
-        } => {
-            u.open("SphereLight", name, &[]);
-            u.attr("color3f inputs:color", &f3(*intensity));
-            u.attr("float inputs:intensity", &f(4.0 * scale));
-            u.attr("bool inputs:normalize", "1");
-            u.attr("bool treatAsPoint", "1");
-            u.attr("double3 xformOp:translate", &d3(*position));
-            u.attr("uniform token[] xformOpOrder", "[\"xformOp:translate\"]");
-        }
-        LightSettings::Spot {
-            from,
-            to,
-            intensity,
-            coneangle,
-            conedelta,
-            scale,
-        } => {
-            u.open("SphereLight", name, &["ShapingAPI"]);
-            u.attr("color3f inputs:color", &f3(*intensity));
-            u.attr("float inputs:intensity", &f(4.0 * scale));
-            u.attr("bool inputs:normalize", "1");
-            u.attr("float inputs:shaping:cone:angle", &f(*coneangle));
-            u.attr(
-                "float inputs:shaping:cone:softness",
-                &f(conedelta / coneangle),
-            );
-            u.attr("custom float murk:light:conedelta", &f(*conedelta));
-            u.attr("custom float3 murk:light:from", &f3(*from));
-            u.attr("custom float3 murk:light:to", &f3(*to));
-            u.attr("bool treatAsPoint", "1");
-            u.attr(
-                "matrix4d xformOp:transform",
-                &matrix(&light_frame(*from, v(*to) - v(*from))),
-            );
-            u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
-        }
-        LightSettings::Distant {
-            direction,
-            from,
-            to,
-            l,
-            scale,
-        } => {
-            let dir = match direction {
-                Some(d) => v(*d),
-                None => v(to.unwrap_or([0.0, 0.0, 1.0])) - v(from.unwrap_or([0.0; 3])),
-            };
-            u.open("DistantLight", name, &[]);
-            u.attr("color3f inputs:color", &f3(*l));
-            u.attr("float inputs:intensity", &f(*scale));
-            u.attr("bool inputs:normalize", "1");
-            if let Some(d) = direction {
-                u.attr("custom float3 murk:light:direction", &f3(*d));
-            }
-            if let (Some(a), Some(b)) = (from, to) {
-                u.attr("custom float3 murk:light:from", &f3(*a));
-                u.attr("custom float3 murk:light:to", &f3(*b));
-            }
-            u.attr(
-                "matrix4d xformOp:transform",
-                &matrix(&light_frame([0.0; 3], dir)),
-            );
-            u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
-        }
-        LightSettings::Rect(a)
-        | LightSettings::Disk(a)
-        | LightSettings::Sphere(a)
-        | LightSettings::Cylinder(a) => area_light(u, name, l, a)?,
-    }
-    if given != name {
-        u.attr("custom string murk:light:name", &quote(given));
-    }
-    if let Some(g) = group {
-        u.attr("custom string murk:light:group", &quote(g));
-    }
-    // UsdLux's links as explicit members: no root, these prims.
-    for (c, m) in &item.links {
-        if let Some(m) = m {
-            u.attr(&format!("uniform bool collection:{c}:includeRoot"), "0");
-            let targets: Vec<String> = m.iter().map(|p| format!("<{p}>")).collect();
-            u.line(&format!(
-                "rel collection:{c}:includes = [{}]",
-                targets.join(", ")
-            ));
-        }
-    }
-    u.close();
-    Ok(())
-}
-
-/// A rect, disk, sphere or cylinder light as its UsdLux prim: the same
-/// inputs, the transform as one matrix.
-fn area_light(u: &mut Usda, name: &str, l: &LightSettings, a: &AreaSettings) -> Result<()> {
-    let kind = match l {
-        LightSettings::Rect(_) => "RectLight",
-        LightSettings::Disk(_) => "DiskLight",
-        LightSettings::Sphere(_) => "SphereLight",
-        _ => "CylinderLight",
-    };
-    let shaped = crate::light::shaping::is_shaped(a);
-    u.open(kind, name, if shaped { &["ShapingAPI"] } else { &[] });
-    if shaped {
-        u.attr(
-            "float inputs:shaping:cone:angle",
-            &f(a.cone_angle.unwrap_or(180.0)),
-        );
-        u.attr("float inputs:shaping:cone:softness", &f(a.cone_softness));
-        u.attr("float inputs:shaping:focus", &f(a.focus));
-        u.attr("color3f inputs:shaping:focusTint", &f3(a.focus_tint));
-    }
-    u.attr("color3f inputs:color", &f3(a.color));
-    u.attr("float inputs:intensity", &f(a.intensity));
-    u.attr("float inputs:exposure", &f(a.exposure));
-    u.attr("bool inputs:normalize", if a.normalize { "1" } else { "0" });
-    if let Some(t) = a.temperature {
-        u.attr("bool inputs:enableColorTemperature", "1");
-        u.attr("float inputs:colorTemperature", &f(t));
-    }
-    match crate::light::shape_kind(l) {
-        Some(ShapeKind::Rect { w, h }) => {
-            u.attr("float inputs:width", &f(w));
-            u.attr("float inputs:height", &f(h));
-        }
-        Some(ShapeKind::Cylinder { r, length }) => {
-            u.attr("float inputs:radius", &f(r));
-            u.attr("float inputs:length", &f(length));
-        }
-        Some(ShapeKind::Disk { r } | ShapeKind::Sphere { r }) => {
-            u.attr("float inputs:radius", &f(r));
-        }
-        None => {}
-    }
-    if a.two_sided {
-        u.attr("custom bool murk:light:two_sided", "1");
-    }
-    let m = a.transform.to_affine("transform")?;
-    u.attr("matrix4d xformOp:transform", &matrix(&m));
-    u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
-    Ok(())
 }
 
 fn list3(v: &[[f32; 3]]) -> String {
@@ -569,17 +342,6 @@ fn render_settings(u: &mut Usda, s: &Scene) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn light_frames_shine_down_minus_z() {
-        let d = Vec3::new(0.3, -1.0, 0.2);
-        let m = light_frame([1.0, 2.0, 3.0], d);
-        let z = Vec3::from(m.transform_vector3a(Vec3A::NEG_Z));
-        assert!((z - d.normalize()).length() < 1e-6);
-        assert!((m.matrix3.determinant() - 1.0).abs() < 1e-6);
-        let m = light_frame([0.0; 3], Vec3::NEG_Y);
-        assert!((Vec3::from(m.transform_vector3a(Vec3A::NEG_Z)) - Vec3::NEG_Y).length() < 1e-6);
-    }
 
     #[test]
     fn left_handed_cameras_are_written_mirrored() {
