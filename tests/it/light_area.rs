@@ -33,6 +33,11 @@ const L: f64 = 5.0;
 /// The thin box at the origin seen edge-on from −X through a narrow lens,
 /// lit by `light` (a `[[light]]` table's keys), with `integrator` keys.
 fn thin_box(light: &str, integrator: &str) -> String {
+    thin_box_scattering(0.01, light, integrator)
+}
+
+/// `thin_box` with scattering coefficient `sigma_s` (light_shaping's too).
+pub(crate) fn thin_box_scattering(sigma_s: f32, light: &str, integrator: &str) -> String {
     format!(
         r#"
 [camera]
@@ -48,7 +53,7 @@ height = 2
 kind = "homogeneous"
 min = [-0.05, -0.05, -0.05]
 max = [0.05, 0.05, 0.05]
-sigma_s = [0.01, 0.01, 0.01]
+sigma_s = [{sigma_s}, {sigma_s}, {sigma_s}]
 [[light]]
 {light}
 "#

@@ -10,6 +10,7 @@ use murk::light::Light;
 #[cfg(feature = "usd")]
 use murk::scene::LightSettings;
 
+use crate::light_area::thin_box_scattering;
 use crate::support::*;
 use crate::support::{trial, Test};
 
@@ -31,7 +32,7 @@ fn sphere(extra: &str) -> String {
 }
 
 fn light_of(keys: &str) -> Light {
-    let sc = scene(&thin_box(keys, "kind = \"single\""));
+    let sc = scene(&thin_box_scattering(0.5, keys, "kind = \"single\""));
     Light::new(&sc.lights[0])
 }
 
@@ -83,37 +84,14 @@ fn light_samples_follow_the_cone_and_its_softness() {
     assert!((mid - 0.5).abs() < 0.02, "{mid}");
 }
 
-/// The thin box at the origin seen edge-on from −X, lit by `light`.
-fn thin_box(light: &str, integrator: &str) -> String {
-    format!(
-        r#"
-[camera]
-from = [-30, 0, 0]
-to = [0, 0, 0]
-fov = 0.05
-[film]
-width = 2
-height = 2
-[integrator]
-{integrator}
-[[volume]]
-kind = "homogeneous"
-min = [-0.05, -0.05, -0.05]
-max = [0.05, 0.05, 0.05]
-sigma_s = [0.5, 0.5, 0.5]
-[[light]]
-{light}
-"#
-    )
-}
-
 fn thin_box_outside_the_cone_is_dark_inside_unchanged() {
     for integ in [
         "kind = \"single\"\nstep = 0.01",
         "kind = \"volpath\"\nmax_depth = 2",
     ] {
         // volpath's free flights scatter in few samples: sums, not pixels.
-        let render = |l: &str| render_scene(&scene(&thin_box(l, integ)), 64, 3, None);
+        let render =
+            |l: &str| render_scene(&scene(&thin_box_scattering(0.5, l, integ)), 64, 3, None);
         let sum = |v: &[f32]| v.iter().map(|x| *x as f64).sum::<f64>();
         let beauty = |f: &murk::film::Film| f.pixels.iter().map(|p| p.beauty.x).collect::<Vec<_>>();
         // On the axis, well inside θs: the very same image as unshaped.
@@ -154,7 +132,7 @@ fn bad_shaping_names_light_and_field() {
         ("focus = -2", "light[0].focus"),
         ("focus = 1\nfocus_tint = [0, -1, 0]", "light[0].focus_tint"),
     ] {
-        let toml = thin_box(&sphere(keys), "kind = \"single\"");
+        let toml = thin_box_scattering(0.5, &sphere(keys), "kind = \"single\"");
         let e = murk::import::scene_file::parse_scene(
             &toml,
             std::path::Path::new("bad.toml"),
