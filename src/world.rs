@@ -31,7 +31,7 @@ impl World {
     pub fn new(scene: &Scene) -> World {
         let lights: Vec<Light> = scene.lights.iter().map(Light::new).collect();
         World {
-            medium: Medium::new(scene.volumes.clone()),
+            medium: Medium::over(scene.volumes.clone(), Some(scene.camera.shutter_interval())),
             light_pick: LightPick::new(&lights),
             links: LightLinks::new(scene),
             lights,
@@ -45,6 +45,12 @@ impl World {
                 .collect(),
             background: Rgb::from(scene.background.radiance),
         }
+    }
+
+    /// Whether a camera sample needs a time: the camera or a volume moves
+    /// over an open shutter.
+    pub fn moves(&self, camera: &crate::camera::Camera) -> bool {
+        camera.moves() || self.medium.moves
     }
 
     /// What a ray leaving the scene in direction `d` sees: the background

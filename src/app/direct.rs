@@ -327,6 +327,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
+        motion: Default::default(),
     };
     // A scene file's range checks (σt and le at the densest voxel, the
     // optical depth across the box), blaming the flags that set them.

@@ -35,6 +35,8 @@ pub struct Camera {
     /// The shutter interval in frames relative to the frame (open == close:
     /// one instant).
     shutter: [f32; 2],
+    /// Frames per second: a sample's time in seconds (velocities).
+    fps: f32,
     /// Camera motion (None: the camera stays put): the keyframes' map at a
     /// time, and the inverse of their map at the frame, whose pose the
     /// fields above hold, so a ray at time t is motion(t) · frame⁻¹ · ray.
@@ -93,6 +95,7 @@ impl Camera {
             lens_radius: s.aperture_radius,
             focus: s.focus(),
             shutter: s.shutter,
+            fps: s.fps,
             motion,
         }
     }
@@ -111,6 +114,12 @@ impl Camera {
     pub fn shutter_time(&self, u: f32) -> f32 {
         let [open, close] = self.shutter;
         open + u * (close - open)
+    }
+
+    /// The instant of shutter sample `u` (`shutter_time`, and in seconds).
+    #[inline]
+    pub fn instant(&self, u: f32) -> crate::volume::Instant {
+        crate::volume::Instant::new(self.shutter_time(u), self.fps)
     }
 
     /// `ray` (as `ray`/`ray_lens` make it, at the frame's pose) from the

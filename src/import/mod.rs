@@ -17,6 +17,7 @@ pub mod scene_volume;
 #[cfg(feature = "usd")]
 pub mod usd;
 pub mod vdb;
+pub mod velocity;
 
 use std::path::Path;
 

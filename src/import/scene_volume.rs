@@ -23,7 +23,7 @@ use crate::scene::fire::FireSyntax;
 use crate::scene::settings::{finite3, non_negative3};
 use crate::scene::LevelSetSurface;
 use crate::scene::*;
-use crate::volume::{ColourGrids, Density, Emission, ExponentialDensity, Region};
+use crate::volume::{ColourGrids, Density, Emission, ExponentialDensity, Region, RegionMotion};
 
 /// One `[[volume]]` entry into a region; `field` names it in errors, `base`
 /// resolves its grid paths, and every file read goes into `hash`. Three
@@ -73,7 +73,10 @@ pub struct CheckedVolume<'a> {
     /// The file errors name.
     pub path: &'a Path,
     pub phase: PhaseFunction,
+    /// The pose at the frame, and the transform keys moving it (empty:
+    /// one placement).
     pub to_world: Affine3A,
+    pub keys: Vec<(f32, Affine3A)>,
 }
 
 /// A volume's density and its extent in volume space.
@@ -116,7 +119,8 @@ pub fn check_volume<'a>(
         }
     }
     let phase = v.phase.to_phase(&set("phase")).map_err(wrap)?;
-    let to_world = v.transform.to_affine(&set("transform")).map_err(wrap)?;
+    crate::scene::settings::scale_factor(&set("velocity_scale"), v.velocity_scale).map_err(wrap)?;
+    let (to_world, keys) = v.transform.resolve(&set("transform")).map_err(wrap)?;
     let only = |name: &str, present: bool, kind: &str| -> Result<()> {
         if present {
             Err(Error::invalid(
@@ -138,6 +142,7 @@ pub fn check_volume<'a>(
         only("material", v.material.is_some(), "non-grid")?;
         only("density", v.density.is_some(), "non-grid")?;
         only("emission_grid", v.emission_grid.is_some(), "non-grid")?;
+        only("velocity_grid", v.velocity_grid.is_some(), "non-grid")?;
         only("albedo_grid", v.albedo_grid.is_some(), "non-grid")?;
         only(
             "emission_color_grid",
@@ -151,6 +156,7 @@ pub fn check_volume<'a>(
         path,
         phase,
         to_world,
+        keys,
     })
 }
 
@@ -340,6 +346,18 @@ pub fn assemble_region(
         phase: c.phase,
         colour,
         name: v.name.clone().unwrap_or_default(),
+        motion: RegionMotion {
+            keys: c.keys.clone(),
+            velocity: match vdb {
+                Some(vp) if v.kind == VolumeKind::Grid => crate::import::velocity::load(
+                    vp,
+                    v.velocity_grid.as_deref(),
+                    v.velocity_scale,
+                    &set("velocity_grid"),
+                )?,
+                _ => None,
+            },
+        },
     };
     check_region_range(&region, v, field, path)?;
     Ok(region)
@@ -509,10 +527,17 @@ pub fn level_set_entry(
         }
         return Ok(None);
     }
-    let to_world = v
+    let (to_world, keys) = v
         .transform
-        .to_affine(&set("transform"))
+        .resolve(&set("transform"))
         .map_err(|e| e.in_file(path))?;
+    if !keys.is_empty() {
+        return Err(Error::invalid(
+            path,
+            set("transform"),
+            "a level set drawn as a surface does not move yet: give one transform",
+        ));
+    }
     let mut s = scene_levelset::load(
         &vp,
         grid,

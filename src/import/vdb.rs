@@ -114,6 +114,16 @@ pub(crate) fn pick_grid(
         })
 }
 
+/// Every grid's display name and whether it holds vec3 values, from the
+/// header alone (no tree is read).
+pub fn grid_kinds(path: &Path) -> Result<Vec<(String, bool)>> {
+    let (_, s) = open_file(path)?;
+    Ok(s.grids
+        .iter()
+        .map(|g| (display_name(&g.name).to_string(), g.is_vec3()))
+        .collect())
+}
+
 /// Index → world of a grid whose map murk reads.
 fn affine(path: &Path, g: &GridScan) -> Result<Affine3A> {
     let m: &DAffine3 = g.transform.as_ref().map_err(|e| {

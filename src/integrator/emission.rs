@@ -34,6 +34,26 @@ pub fn integrate<E: Extras>(
     s: &Sampler,
     ex: &mut E,
 ) -> VolumeResult {
+    integrate_at(
+        medium,
+        (ray, crate::volume::Instant::FRAME),
+        tmax,
+        step,
+        s,
+        ex,
+    )
+}
+
+/// `integrate` at time `at` (moving volumes met in their pose then).
+#[inline]
+pub fn integrate_at<E: Extras>(
+    medium: &Medium,
+    ray: (&Ray, crate::volume::Instant),
+    tmax: f32,
+    step: impl Into<Step>,
+    s: &Sampler,
+    ex: &mut E,
+) -> VolumeResult {
     let step = step.into();
     if E::ON {
         let mut t = Tapped {

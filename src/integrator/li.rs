@@ -36,7 +36,9 @@ pub fn li<E: Extras>(
         VolumeResult::VACUUM
     } else {
         match scatters {
-            None => emission::integrate(&w.medium, ray, tmax, it.march_step(), s, ex),
+            None => {
+                emission::integrate_at(&w.medium, (ray, view.time), tmax, it.march_step(), s, ex)
+            }
             Some((cache, kernel)) => single::integrate(view, cache, kernel, ray, tmax, s, ex),
         }
     };
@@ -49,7 +51,7 @@ pub fn li<E: Extras>(
                 let albedo = Rgb::from(*color);
                 let (l, rays) = surface::lambertian(
                     w,
-                    &h,
+                    (&h, view.time),
                     ray.d,
                     albedo,
                     it.shadow_march_step(),

@@ -25,7 +25,7 @@ use crate::film::LIT_SINGLE;
 use crate::math::{exp3, luminance, Ray};
 use crate::sampler::{dim, Sampler};
 use crate::scene::{IntegratorKind, IntegratorSettings, Scene};
-use crate::volume::{Medium, MediumRay, Step};
+use crate::volume::{Instant, Medium, MediumRay, Step};
 use crate::world::World;
 use crate::Rgb;
 
@@ -68,7 +68,9 @@ impl IntegratorState {
         Ok(match it.kind {
             IntegratorKind::Emission => IntegratorState::Emission,
             IntegratorKind::Single => {
-                let (cache, outcomes) = if it.shadow_cache {
+                // Caches and the grey kernels see the medium at the frame.
+                let still = !world.medium.moves;
+                let (cache, outcomes) = if it.shadow_cache && still {
                     let budget =
                         shadow_cache::Budget::of_render(scene, world, it.march_step(), spp);
                     shadow_cache::ShadowCache::build_within(
@@ -80,8 +82,8 @@ impl IntegratorState {
                 } else {
                     (None, Vec::new())
                 };
-                let grey = match world.links.any() {
-                    // The grey and packet marches know no links.
+                let grey = match world.links.any() || !still {
+                    // The grey and packet marches know no links or time.
                     true => None,
                     false => {
                         single::grey::GreyScene::new(&world.medium, &world.lights, cache.as_ref())
@@ -147,6 +149,9 @@ pub struct View<'a> {
     pub camera: &'a Camera,
     pub dipole: Option<&'a dipole::DipoleState>,
     pub film: &'a ExtrasSetup,
+    /// The camera sample's time (`Instant::FRAME` unless something moves
+    /// over an open shutter).
+    pub time: Instant,
 }
 
 /// What a volume integrator returns for one camera ray up to `tmax`.
@@ -293,11 +298,17 @@ pub struct MarchSteps {
 }
 
 impl MarchSteps {
-    /// The samples of `ray` over `[0, tmax]`; `None` where it misses the
-    /// medium or meets it in an empty interval.
+    /// The samples of `ray` at time `at` over `[0, tmax]`; `None` where it
+    /// misses the medium or meets it in an empty interval.
     #[inline]
-    pub fn new(medium: &Medium, ray: &Ray, tmax: f32, step: Step, s: &Sampler) -> Option<Self> {
-        let (t0, t1, step) = medium.intersect_step(ray, 0.0, tmax, step)?;
+    pub fn new(
+        medium: &Medium,
+        (ray, at): (&Ray, Instant),
+        tmax: f32,
+        step: Step,
+        s: &Sampler,
+    ) -> Option<Self> {
+        let (t0, t1, step) = medium.intersect_step_at(ray, at, 0.0, tmax, step)?;
         if t1 - t0 <= 0.0 {
             return None;
         }
@@ -337,26 +348,28 @@ impl MarchSteps {
 ///   (their τ, Lve and σs are exactly zero; only the roulette still runs),
 ///   with every step's random numbers keyed by its index so skipping
 ///   changes nothing else.
+///
+/// `at`: the sample's time; moving regions are met in their pose then.
 #[inline]
 pub fn march<S: Source>(
     medium: &Medium,
-    ray: &Ray,
+    (ray, at): (&Ray, Instant),
     tmax: f32,
     step: impl Into<Step>,
     s: &Sampler,
     source: &mut S,
 ) -> VolumeResult {
-    let Some(steps) = MarchSteps::new(medium, ray, tmax, step.into(), s) else {
+    let Some(steps) = MarchSteps::new(medium, (ray, at), tmax, step.into(), s) else {
         return VolumeResult::VACUUM;
     };
     let MarchSteps { t0, t1, n, dt, .. } = steps;
-    let at = |i: u32| steps.at(i);
+    let t_of = |i: u32| steps.at(i);
     let mut out = VolumeResult::VACUUM;
     let mut tr = Rgb::ONE;
     let mut lv = Rgb::ZERO;
     let mut scatter = Rgb::ZERO;
     let mut t_prev = t0;
-    let mut mray = MediumRay::new(medium, ray);
+    let mut mray = MediumRay::at(medium, ray, at);
     // Where the next non-empty stretch of the medium starts.
     let mut next_dense = mray.next_nonempty(t0, t1);
     // The grids' σt at the previous sample: the trapezoid's left node
@@ -371,7 +384,7 @@ pub fn march<S: Source>(
         mray.sample(m, ray.at(m), false).0 * (b - a) + mray.tau_closed(a, b)
     };
     for i in 0..n {
-        let t = at(i);
+        let t = t_of(i);
         let r = StepRandom::new(s, dim::block(0), i);
         let empty = t < next_dense;
         let mut step_tr = Rgb::ONE;
@@ -385,7 +398,7 @@ pub fn march<S: Source>(
             // The next sample, when surely non-empty, read now: its loads
             // overlap this step's source term instead of following it.
             ahead = None;
-            let tn = at(i + 1);
+            let tn = t_of(i + 1);
             if i + 1 < n && tn < mray.dense_until() {
                 ahead = Some((i + 1, mray.sample(tn, ray.at(tn), S::SCATTERS)));
             }
@@ -416,7 +429,7 @@ pub fn march<S: Source>(
         }
         if !empty {
             let le = if medium.emissive {
-                tr * medium.lve(p)
+                tr * mray.lve(t, p)
             } else {
                 Rgb::ZERO
             };

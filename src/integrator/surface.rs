@@ -6,23 +6,24 @@ use std::f32::consts::FRAC_1_PI;
 
 use glam::Vec3A;
 
-use super::single::{light_transmittance, linked_transmittance};
+use super::single::{light_transmittance_at, linked_transmittance};
 use crate::accel::Hit;
 use crate::light::{Light, LightSample};
 use crate::math::Ray;
 use crate::sampler::Sampler;
-use crate::volume::Step;
+use crate::volume::{Instant, Step};
 use crate::world::World;
 use crate::Rgb;
 
 /// Outgoing radiance of a Lambertian surface of `albedo` at `hit` in
 /// `world`, seen along `wo_dir` (the camera ray's direction):
 /// Σ (ρ/π)·Li·|cos θi|·Tr, each light's term also given to
-/// `per_light(j, L)` (light groups), and the shadow rays traced.
+/// `per_light(j, L)` (light groups), and the shadow rays traced; `at`:
+/// the camera sample's time (shadows of moving volumes).
 #[inline]
 pub fn lambertian(
     world: &World,
-    hit: &Hit,
+    (hit, at): (&Hit, Instant),
     wo_dir: Vec3A,
     albedo: Rgb,
     shadow_step: Step,
@@ -65,7 +66,7 @@ pub fn lambertian(
         }
         let u = s.get(crate::sampler::dim::SURFACE + j as u64);
         let tr = if links.is_plain(j) {
-            light_transmittance(&world.medium, &occluded, hit.p, &ls, shadow_step, u)
+            light_transmittance_at(&world.medium, &occluded, (hit.p, at), &ls, shadow_step, u)
         } else {
             linked_transmittance(world, j, hit.p, &ls, shadow_step, u)
         };

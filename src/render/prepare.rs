@@ -33,6 +33,9 @@ pub struct Prepared {
     pub clip: Option<[f32; 2]>,
     /// Light groups and Cryptomatte names (`film::extras`).
     pub extras: ExtrasSetup,
+    /// The camera or a volume moves over an open shutter: each camera
+    /// sample draws a time (`sampler::dim::TIME`).
+    pub moves: bool,
 }
 
 impl Prepared {
@@ -78,8 +81,10 @@ impl Prepared {
         } else {
             None
         };
+        let camera = Camera::new(&scene.camera, scene.film.width, scene.film.height);
         Ok(Prepared {
-            camera: Camera::new(&scene.camera, scene.film.width, scene.film.height),
+            moves: world.moves(&camera),
+            camera,
             world,
             integrator: scene.integrator.clone(),
             state,
@@ -103,6 +108,7 @@ impl Prepared {
             camera: &self.camera,
             dipole: self.dipole.as_ref(),
             film: &self.extras,
+            time: crate::volume::Instant::FRAME,
         }
     }
 

@@ -281,12 +281,13 @@ fn sample_view<E: Extras>(
     // when something moves, so a still scene's samples stay the ones they
     // were (docs/dev/conventions.md#shutter). Clipping happened in the
     // frame's pose, which the camera's motion carries along.
-    let ray = if prep.camera.moves() {
-        let t = prep.camera.shutter_time(s.get(crate::sampler::dim::TIME));
-        prep.camera.moved(ray, t)
+    let (ray, at) = if prep.moves {
+        let at = prep.camera.instant(s.get(crate::sampler::dim::TIME));
+        (prep.camera.moved(ray, at.frames), at)
     } else {
-        ray
+        (ray, view.time)
     };
+    let view = &View { time: at, ..*view };
     ex.begin_sample(&prep.camera, &ray, near);
     let (mut out, v) = li(view, &ray, tmax, s, ex);
     ex.end_sample();

@@ -140,6 +140,15 @@ impl CameraSettings {
             .unwrap_or_else(|| (glam::Vec3::from(self.to) - glam::Vec3::from(self.from)).length())
     }
 
+    /// The shutter as volumes move over it.
+    pub fn shutter_interval(&self) -> crate::volume::Shutter {
+        crate::volume::Shutter {
+            open: self.shutter[0],
+            close: self.shutter[1],
+            fps: self.fps,
+        }
+    }
+
     /// The camera frame: unit (image right, image up, view direction).
     pub fn basis(&self) -> (glam::Vec3A, glam::Vec3A, glam::Vec3A) {
         use glam::Vec3A;

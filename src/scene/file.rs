@@ -48,8 +48,9 @@ pub struct VolumeEntry {
     pub name: Option<String>,
     pub min: Option<[f32; 3]>,
     pub max: Option<[f32; 3]>,
+    /// One placement, or keyframes moving the volume over the shutter.
     #[serde(default)]
-    pub transform: TransformSettings,
+    pub transform: Placement,
     #[serde(default)]
     pub sigma_a: [f32; 3],
     #[serde(default)]
@@ -68,6 +69,13 @@ pub struct VolumeEntry {
     /// VDB grids: a second grid of the same file that scales `le` (the
     /// older spelling of `emission = { kind = "grid", grid = ... }`).
     pub emission_grid: Option<String>,
+    /// VDB grids: the velocity grid (a vec3 grid, or `name.x/.y/.z`
+    /// scalar grids); default the file's `vel`, `velocity` or `v`.
+    pub velocity_grid: Option<String>,
+    /// Multiplies every velocity (world units per second); 0 turns the
+    /// velocity blur off.
+    #[serde(default = "one")]
+    pub velocity_scale: f32,
     /// VDB grids: a vec3 grid (`Cd`) tinting σs per channel, σt unchanged.
     pub albedo_grid: Option<String>,
     /// VDB grids: a vec3 grid multiplying the emission per channel.

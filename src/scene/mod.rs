@@ -16,7 +16,7 @@ pub use emission::{EmissionKind, EmissionSettings};
 pub use levelset::LevelSetSurface;
 pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings, LinkSettings};
 pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
-pub use motion::TransformKey;
+pub use motion::{Placement, TransformKey};
 pub use settings::*;
 
 use crate::volume::Region;
@@ -95,7 +95,39 @@ impl Scene {
         }
         validate_meshes(&self.meshes)?;
         validate_levelsets(&self.levelsets, self.mcrt())?;
+        self.validate_motion()?;
         self.validate_steps()
+    }
+
+    /// Velocity fields whose reach over the shutter would carry a
+    /// volume's bounds past `limits::MAX_COORD` are refused, with the figure.
+    fn validate_motion(&self) -> crate::error::Result<()> {
+        use crate::limits::MAX_COORD;
+        let shutter = self.camera.shutter_interval();
+        if !shutter.is_open() {
+            return Ok(());
+        }
+        for (i, r) in self.volumes.iter().enumerate() {
+            let Some(v) = &r.motion.velocity else {
+                continue;
+            };
+            let reach = v.reach(&r.to_world, shutter);
+            let b = r.world_bounds();
+            let far = b.min.abs().max(b.max.abs()).max_element() + reach;
+            if !(far <= MAX_COORD) {
+                return Err(crate::error::Error::setting(
+                    format!("volume[{i}].velocity_scale"),
+                    format!(
+                        "velocity '{}' up to {:e} units/s over the shutter's {} s moves lookups \
+                         {reach:e} units, carrying the bounds past ±{MAX_COORD:e}",
+                        v.name,
+                        v.max_speed(),
+                        shutter.reach_seconds()
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Name and light group of light `i` (defaults `light<i>`, its name).

@@ -31,6 +31,70 @@ impl TransformKey {
     }
 }
 
+/// A volume's `transform`: one placement (`{ translate, ... }`), or
+/// keyframes (`[{ t = 0, ... }, { t = 1, ... }]`) moving it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum Placement {
+    Fixed(TransformSettings),
+    Keys(Vec<TransformKey>),
+}
+
+impl Default for Placement {
+    fn default() -> Self {
+        Placement::Fixed(TransformSettings::default())
+    }
+}
+
+// By the value's shape (table or array), so each form keeps its own
+// errors (an unknown key is named, not "matched no variant").
+impl<'de> Deserialize<'de> for Placement {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Placement;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a transform table or an array of keyframes")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                m: A,
+            ) -> std::result::Result<Placement, A::Error> {
+                let d = serde::de::value::MapAccessDeserializer::new(m);
+                TransformSettings::deserialize(d).map(Placement::Fixed)
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                s: A,
+            ) -> std::result::Result<Placement, A::Error> {
+                let d = serde::de::value::SeqAccessDeserializer::new(s);
+                Vec::<TransformKey>::deserialize(d).map(Placement::Keys)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl Placement {
+    /// The object → world map at the frame (t = 0, interpolated between
+    /// keys as the render does) and the keys (empty for one placement),
+    /// validated; errors name `field`.
+    pub fn resolve(&self, field: &str) -> Result<(glam::Affine3A, Vec<(f32, glam::Affine3A)>)> {
+        match self {
+            Placement::Fixed(t) => Ok((t.to_affine(field)?, Vec::new())),
+            Placement::Keys(k) => {
+                let keys = keyframes(field, k)?;
+                let Some((_, first)) = keys.first() else {
+                    return Err(Error::setting(field, "needs at least one keyframe"));
+                };
+                let frame = crate::animated_transform::AnimatedTransform::new(&keys)
+                    .map_or(*first, |m| m.at(0.0));
+                Ok((frame, keys))
+            }
+        }
+    }
+}
+
 /// `keys` as (time, map) pairs, validated: finite times in strictly
 /// increasing order and valid transforms; errors name `field[i]`.
 pub fn keyframes(field: &str, keys: &[TransformKey]) -> Result<Vec<(f32, glam::Affine3A)>> {

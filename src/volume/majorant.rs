@@ -144,6 +144,23 @@ impl MajorantGrid {
         offset: f32,
     ) -> f32 {
         let (density, extent) = (&region.region.density, &region.lookup_extent);
+        self.march_by(r, t0, t1, step, offset, |t| {
+            density.at_lookup(extent, r.at(t))
+        })
+    }
+
+    /// `march` with the density at `t` given by `density` (an advected
+    /// lookup), cells walked along the lookup-space ray `r`.
+    #[inline]
+    pub fn march_by(
+        &self,
+        r: &Ray,
+        t0: f32,
+        t1: f32,
+        step: f32,
+        offset: f32,
+        density: impl Fn(f32) -> f32,
+    ) -> f32 {
         let cr = r.transformed(&self.to_cell);
         let inv_step = 1.0 / step;
         let mut i = 0u32;
@@ -166,7 +183,7 @@ impl MajorantGrid {
                 };
             } else {
                 loop {
-                    sum += density.at_lookup(extent, r.at(t));
+                    sum += density(t);
                     i += 1;
                     t = t0 + (offset + i as f32) * step;
                     if t >= t1 || t >= t_exit {
@@ -178,6 +195,57 @@ impl MajorantGrid {
         }
         sum * step
     }
+
+    /// Every cell takes the largest value of the cells within `dist`
+    /// (lookup-space units) of it, so the grid bounds lookups moved up to
+    /// `dist` from their point (velocity blur). Separable: a box of cells
+    /// along x, then y, then z.
+    pub fn dilate(&mut self, dist: f32) {
+        let cell = 1.0 / self.to_cell.matrix3.x_axis.x;
+        // The padding of one voxel already covers sub-voxel moves.
+        let r = (dist / cell).ceil().min(i32::MAX as f32 / 4.0) as i32;
+        if r <= 0 {
+            return;
+        }
+        let d = self.dims;
+        let stride = [1usize, d[0] as usize, (d[0] * d[1]) as usize];
+        for a in 0..3 {
+            let src = self.max.clone();
+            for (i, v) in self.max.iter_mut().enumerate() {
+                let c = (i / stride[a]) as i32 % d[a];
+                let lo = (c - r).max(0);
+                let hi = (c + r).min(d[a] - 1);
+                let base = i - c as usize * stride[a];
+                let mut m = 0.0f32;
+                for k in lo..=hi {
+                    m = m.max(src[base + k as usize * stride[a]]);
+                }
+                *v = m;
+            }
+        }
+    }
+}
+
+/// `march_plain`'s sum with the density at `t` given by `density`.
+#[inline]
+pub fn march_samples(
+    t0: f32,
+    t1: f32,
+    step: f32,
+    offset: f32,
+    density: impl Fn(f32) -> f32,
+) -> f32 {
+    let mut sum = 0.0;
+    let mut i = 0u32;
+    loop {
+        let t = t0 + (offset + i as f32) * step;
+        if t >= t1 {
+            break;
+        }
+        sum += density(t);
+        i += 1;
+    }
+    sum * step
 }
 
 /// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells

@@ -8,7 +8,7 @@ use glam::Vec3A;
 
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
-use crate::volume::{Medium, PreparedRegion};
+use crate::volume::{Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
 /// Regions handled without falling back to `Medium`'s per-call path.
@@ -64,15 +64,27 @@ pub struct MediumRay<'a> {
     /// Whether the ray meets a region with a closed-form τ (grids alone:
     /// `tau_closed` is 0 without a call per step).
     closed: bool,
+    /// The sample's time, and whether some region moves (its lookup rays
+    /// are then in its frame pose, and points come from them).
+    at: Instant,
+    moving: bool,
 }
 
 impl<'a> MediumRay<'a> {
-    /// `ray` against each region over `[0, ∞)`.
+    /// `ray` against each region over `[0, ∞)`, at the frame.
     pub fn new(medium: &'a Medium, ray: &Ray) -> Self {
+        MediumRay::at(medium, ray, Instant::FRAME)
+    }
+
+    /// `ray` against each region over `[0, ∞)` at time `at`: a moving
+    /// region's rays are made in its pose at the frame (`frame_ray`); one
+    /// with a velocity field takes the per-point path.
+    pub fn at(medium: &'a Medium, ray: &Ray, at: Instant) -> Self {
         let mut regions = [NONE; MAX_REGIONS];
-        let slow = medium.regions.len() > MAX_REGIONS;
+        let slow = medium.regions.len() > MAX_REGIONS || medium.advects;
         if !slow {
             for (rr, r) in regions.iter_mut().zip(&medium.regions) {
+                let ray = &r.frame_ray(ray, at);
                 if let Some((t0, t1)) = r.intersect(ray, 0.0, f32::INFINITY) {
                     *rr = RegionRay {
                         lookup: ray.transformed(&r.to_lookup),
@@ -98,7 +110,38 @@ impl<'a> MediumRay<'a> {
             slow,
             dense_until: f32::NEG_INFINITY,
             closed,
+            at,
+            moving: medium.moves,
         }
+    }
+
+    /// Where region `r` (hit as `rr`) looks the world point `p`, sample
+    /// `t` of the ray, up: `p` itself when still, else the frame pose's
+    /// point from its lookup ray.
+    #[inline(always)]
+    fn point(&self, r: &PreparedRegion, rr: &RegionRay, t: f32, p: Vec3A) -> Vec3A {
+        if self.moving && r.motion.is_some() {
+            r.from_lookup.transform_point3a(rr.lookup.at(t))
+        } else {
+            p
+        }
+    }
+
+    /// Lve at sample `t` of this ray (world point `p`), every region at
+    /// the ray's time (`Medium::lve` when nothing moves).
+    #[inline(always)]
+    pub fn lve(&self, t: f32, p: Vec3A) -> Rgb {
+        if !self.moving {
+            return self.medium.lve(p);
+        }
+        if self.slow {
+            return self.medium.lve_at(p, self.at);
+        }
+        let mut l = Rgb::ZERO;
+        for (r, rr) in self.each() {
+            l += r.lve(self.point(r, rr, t, p));
+        }
+        l
     }
 
     #[inline]
@@ -116,7 +159,7 @@ impl<'a> MediumRay<'a> {
     #[inline(always)]
     pub fn sample(&self, t: f32, p: Vec3A, with_ss: bool) -> (Rgb, Rgb) {
         let (mut st, mut ss) = (Rgb::ZERO, Rgb::ZERO);
-        let mut add = |r: &PreparedRegion, d: f32| {
+        let mut add = |r: &PreparedRegion, d: f32, p: Vec3A| {
             if d == 0.0 {
                 return;
             }
@@ -129,16 +172,17 @@ impl<'a> MediumRay<'a> {
         };
         if self.slow {
             for r in &self.medium.regions {
-                add(r, r.density(p));
+                let q = r.seen(p, self.at);
+                add(r, r.density(q), q);
             }
         } else if let ([r], [rr, ..]) = (self.medium.regions.as_slice(), &self.regions) {
             // One region (most scenes): no iterator over the table.
             if rr.hit {
-                add(r, density_at(r, rr, t));
+                add(r, density_at(r, rr, t), self.point(r, rr, t, p));
             }
         } else {
             for (r, rr) in self.each() {
-                add(r, density_at(r, rr, t));
+                add(r, density_at(r, rr, t), self.point(r, rr, t, p));
             }
         }
         (st, ss)
@@ -154,7 +198,8 @@ impl<'a> MediumRay<'a> {
         }
         if self.slow {
             for r in self.medium.regions.iter().filter(|r| !r.is_grid()) {
-                tau += r.tau(&self.ray, ta, tb, crate::volume::Step::World(0.0), 0.0);
+                let step = crate::volume::Step::World(0.0);
+                tau += r.tau_at(&self.ray, self.at, (ta, tb), step, 0.0);
             }
             return tau;
         }
@@ -194,7 +239,7 @@ impl<'a> MediumRay<'a> {
     #[inline(never)]
     fn walk(&mut self, t: f32, tmax: f32) -> f32 {
         if self.slow {
-            return self.medium.next_nonempty(&self.ray, t, tmax);
+            return self.medium.next_nonempty_at(&self.ray, self.at, t, tmax);
         }
         let mut best = f32::INFINITY;
         for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {

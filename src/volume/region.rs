@@ -3,6 +3,7 @@
 
 use glam::{Affine3A, Vec3A};
 
+use super::motion::{Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
     SparseVec3Grid, Step,
@@ -28,6 +29,9 @@ pub struct Region {
     /// Object name (`[[volume]] name`; Cryptomatte, light linking); ""
     /// means `volume<i>` by its index in the scene.
     pub name: String,
+    /// Transform keys and a velocity field over the shutter (`to_world`
+    /// is the pose at the frame); `Default`: still.
+    pub motion: RegionMotion,
 }
 
 impl Region {
@@ -43,6 +47,7 @@ impl Region {
             phase: PhaseFunction::Isotropic,
             colour: ColourGrids::default(),
             name: String::new(),
+            motion: RegionMotion::default(),
         }
     }
 
@@ -87,6 +92,15 @@ pub struct PreparedRegion {
     /// a step in voxels (`Step::Voxels`) is measured in.
     pub voxel: f32,
     pub majorant: Option<MajorantGrid>,
+    /// The region's motion over the shutter (None: still, the common case,
+    /// costing one branch where a query could move).
+    pub motion: Option<Box<PreparedMotion>>,
+    /// The extent rays are clipped to, in volume space: the extent, grown
+    /// by how far a velocity field may carry a lookup.
+    pub hit_extent: Bounds3,
+    /// Lookup space → world (the frame's pose): a moving region's points
+    /// from its lookup rays.
+    pub from_lookup: Affine3A,
     /// The albedo colour grid (σs tint, σt unchanged) and the emission
     /// colour grid, ready for world-point lookups.
     pub albedo: Option<ColourField>,
@@ -94,7 +108,23 @@ pub struct PreparedRegion {
 }
 
 impl PreparedRegion {
+    /// `region` still, in its pose at the frame.
     pub fn new(region: Region) -> Self {
+        PreparedRegion::over(region, None)
+    }
+
+    /// `region` moving over `shutter` (None, or a closed one: still). A
+    /// velocity field moves grids only (closed forms keep their shape).
+    pub fn over(region: Region, shutter: Option<Shutter>) -> Self {
+        let is_grid = matches!(region.density, Density::Dense(_) | Density::Sparse(_));
+        let motion = shutter.and_then(|s| {
+            let mut m = region.motion.clone();
+            if !is_grid {
+                m.velocity = None;
+            }
+            PreparedMotion::new(&m, region.to_world, s).map(Box::new)
+        });
+        let reach = motion.as_ref().map_or(0.0, |m| m.reach());
         let to_volume = region.to_world.inverse();
         let to_lookup = region.density.lookup_space(&region.extent) * to_volume;
         let in_space = |d: &Density| region.extent.transformed(&d.lookup_space(&region.extent));
@@ -107,7 +137,19 @@ impl PreparedRegion {
             // Build the colour table here, not inside the first ray.
             std::sync::LazyLock::force(&blackbody::TABLE);
         }
-        let majorant = MajorantGrid::build(&region);
+        let mut majorant = MajorantGrid::build(&region);
+        let mut hit_extent = region.extent;
+        if reach > 0.0 {
+            // A lookup carried up to `reach` away: every majorant cell
+            // takes the largest of its neighbours within that distance, and
+            // rays meet the region that much earlier.
+            let to_lookup_len = crate::volume::motion::norm(&to_lookup.matrix3);
+            if let Some(m) = majorant.as_mut() {
+                m.dilate(reach * to_lookup_len);
+            }
+            let r = Vec3A::splat(reach * crate::volume::motion::norm(&to_volume.matrix3));
+            hit_extent = Bounds3::new(hit_extent.min - r, hit_extent.max + r);
+        }
         let to_cell = majorant
             .as_ref()
             .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
@@ -125,6 +167,9 @@ impl PreparedRegion {
             emission_follows_density: region.emission.follows_density(),
             to_cell,
             majorant,
+            motion,
+            hit_extent,
+            from_lookup: to_lookup.inverse(),
             region,
         }
     }
@@ -140,7 +185,69 @@ impl PreparedRegion {
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
         let r = ray.transformed(&self.to_volume);
-        self.region.extent.intersect(&r, tmin, tmax)
+        self.hit_extent.intersect(&r, tmin, tmax)
+    }
+
+    /// `ray` at `at` as this region's frame pose sees it (itself when still).
+    #[inline(always)]
+    pub fn frame_ray(&self, ray: &Ray, at: Instant) -> Ray {
+        match &self.motion {
+            None => *ray,
+            Some(m) => m.frame_ray(ray, at),
+        }
+    }
+
+    /// The world point `p` at `at` where the frame pose looks it up:
+    /// carried into the frame's pose, then back along the flow.
+    #[inline(always)]
+    pub fn seen(&self, p: Vec3A, at: Instant) -> Vec3A {
+        match &self.motion {
+            None => p,
+            Some(m) => m.seen(p, at),
+        }
+    }
+
+    /// Whether lookups move per point (a velocity field over an open shutter).
+    #[inline]
+    pub fn advects(&self) -> bool {
+        self.motion.as_ref().is_some_and(|m| m.advects())
+    }
+
+    /// `tau` of the world ray `ray` at time `at`.
+    pub fn tau_at(
+        &self,
+        ray: &Ray,
+        at: Instant,
+        (tmin, tmax): (f32, f32),
+        step: impl Into<Step>,
+        offset: f32,
+    ) -> Rgb {
+        let Some(m) = &self.motion else {
+            return self.tau(ray, tmin, tmax, step, offset);
+        };
+        let fr = m.frame_ray(ray, at);
+        if !m.advects() {
+            return self.tau(&fr, tmin, tmax, step, offset);
+        }
+        let Some((t0, t1)) = self.intersect(&fr, tmin, tmax) else {
+            return Rgb::ZERO;
+        };
+        // Grids only advect: each sample where the flow came from, empty
+        // cells (of the dilated majorant) skipped.
+        let step = step.into().in_region(self);
+        let density = |t: f32| self.density(m.advect(fr.at(t), at));
+        let sum = match &self.majorant {
+            Some(mj) => mj.march_by(
+                &fr.transformed(&self.to_lookup),
+                t0,
+                t1,
+                step,
+                offset,
+                density,
+            ),
+            None => super::majorant::march_samples(t0, t1, step, offset, density),
+        };
+        self.sigma_t * sum
     }
 
     /// The first `t' ≥ t` where this region may have non-zero density along

@@ -103,6 +103,7 @@ mod light_shaping;
 mod mesh_gltf;
 mod mesh_obj;
 mod motion_blur;
+mod motion_volumes;
 mod nanovdb;
 mod nanovdb_bad_input;
 mod pipeline_empty;
@@ -151,6 +152,7 @@ fn main() {
         camera_conventions::tests,
         camera_dof::tests,
         motion_blur::tests,
+        motion_volumes::tests,
         cli_convert::tests,
         cli_direct::tests,
         cli_errors::tests,

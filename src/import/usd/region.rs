@@ -51,10 +51,10 @@ pub fn region(
         },
         min: mv.min,
         max: mv.max,
-        transform: TransformSettings {
+        transform: crate::scene::Placement::Fixed(TransformSettings {
             matrix: Some(matrix16(&world)),
             ..TransformSettings::default()
-        },
+        }),
         sigma_a: mv.sigma_a,
         sigma_s: mv.sigma_s,
         le,
@@ -72,6 +72,8 @@ pub fn region(
             e
         }),
         emission_grid: None,
+        velocity_grid: None,
+        velocity_scale: 1.0,
         albedo_grid: None,
         emission_color_grid: None,
         as_fog: false,

@@ -144,7 +144,9 @@ fn grid_info(path: &Path, src: &mut Src, ver: u32, g: &GridScan, stats: bool) ->
         xf,
         (readable && !level_set).then_some(g.is_vec3()),
     );
-    if stats {
+    // A velocity field's speed is part of its report, stats or not.
+    let velocity = g.is_vec3() && crate::import::velocity::NAMES.contains(&shown);
+    if stats || velocity {
         let vec3 = g.kind.expect("walkable").comps == 3;
         let level_set = (level_set && g.is_float()).then(|| background(src, g).unwrap_or(0.0));
         let mut w = VdbWalk { src, ver, g };
@@ -281,9 +283,18 @@ pub(crate) fn finish_info(info: &mut GridInfo, float: bool, vec3: bool, renders:
             "{} grids are listed only: murk renders {renders} grids",
             info.value_type
         ));
+    } else if vec3 && crate::import::velocity::NAMES.contains(&info.name.as_str()) {
+        let speed = info
+            .magnitude_max
+            .map_or("unknown".to_string(), |m| format!("{m}"));
+        info.notes.push(format!(
+            "velocity field, max speed {speed} units/s: with an open shutter every field is \
+             looked up at p - v(p)*dt (motion blur; velocity_scale scales it)"
+        ));
     } else if vec3 {
         info.notes.push(
-            "vec3 grid: renders as a colour (albedo_grid, emission_color_grid), not as a density"
+            "vec3 grid: renders as a colour (albedo_grid, emission_color_grid) or a velocity \
+             (velocity_grid), not as a density"
                 .into(),
         );
     }

@@ -105,7 +105,13 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     shadow_step: f32,
     s: &Sampler,
 ) -> VolumeResult {
-    let Some(steps) = MarchSteps::new(g.medium, ray, tmax, Step::World(step), s) else {
+    let Some(steps) = MarchSteps::new(
+        g.medium,
+        (ray, crate::volume::Instant::FRAME),
+        tmax,
+        Step::World(step),
+        s,
+    ) else {
         return VolumeResult::VACUUM;
     };
     let MarchSteps { t0, t1, n, dt, .. } = steps;

@@ -17,7 +17,7 @@ use crate::light::link::LightLinks;
 use crate::light::{AreaLight, Light, LightPick, LightSample};
 use crate::math::{exp3, Ray};
 use crate::sampler::Sampler;
-use crate::volume::{Medium, Step};
+use crate::volume::{Instant, Medium, Step};
 use crate::world::World;
 use crate::Rgb;
 
@@ -33,9 +33,23 @@ pub fn light_transmittance<O: Fn(&Ray, f32) -> bool>(
     step: impl Into<Step>,
     u: f32,
 ) -> Rgb {
+    light_transmittance_at(medium, occluded, (p, Instant::FRAME), ls, step, u)
+}
+
+/// `light_transmittance` from `p` at time `at` (moving volumes met in
+/// their pose then).
+#[inline]
+pub fn light_transmittance_at<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    occluded: &O,
+    (p, at): (Vec3A, Instant),
+    ls: &LightSample,
+    step: impl Into<Step>,
+    u: f32,
+) -> Rgb {
     let step = step.into();
     shadowed(medium, occluded, p, ls, |r| {
-        medium.tau(r, 0.0, ls.dist, step, u)
+        medium.tau_at(r, at, (0.0, ls.dist), step, u)
     })
 }
 
@@ -94,6 +108,8 @@ pub struct SingleScatter<'a, O> {
     /// Light links and the surfaces they pass through (None: no light is
     /// linked, every light takes the plain path).
     pub linked: Option<(&'a LightLinks, &'a Accel)>,
+    /// The camera sample's time: shadow rays meet moving volumes then.
+    pub at: Instant,
 }
 
 impl<'a, O> SingleScatter<'a, O> {
@@ -115,6 +131,7 @@ impl<'a, O> SingleScatter<'a, O> {
             last_light: usize::MAX,
             cursor: Cursor::default(),
             linked: None,
+            at: Instant::FRAME,
         }
     }
 
@@ -149,15 +166,15 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
             li: ls.li,
             dist: ls.dist,
         };
-        let tr = light_transmittance(
+        let tr = light_transmittance_at(
             self.medium,
             &self.occluded,
-            p,
+            (p, self.at),
             &seg,
             self.shadow_step,
             r.shadow(),
         );
-        let phase = self.medium.phase(p, dir.dot(ls.wi));
+        let phase = self.medium.phase_at(p, self.at, dir.dot(ls.wi));
         (ss * phase * ls.li * tr * (inv_pmf / ls.pdf), 1)
     }
 
@@ -194,7 +211,7 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
         }
         let cos = dir.dot(ls.wi);
         let sp = if lk.lights_all_volumes(j) {
-            ss * self.medium.phase(p, cos)
+            ss * self.medium.phase_at(p, self.at, cos)
         } else {
             lk.scattering(self.medium, j, p, cos)
         };
@@ -271,17 +288,17 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
                     exp3(-tau)
                 }
             }
-            None => light_transmittance(
+            None => light_transmittance_at(
                 self.medium,
                 &self.occluded,
-                p,
+                (p, self.at),
                 &ls,
                 self.shadow_step,
                 r.shadow(),
             ),
         };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
-        let phase = self.medium.phase(p, dir.dot(ls.wi));
+        let phase = self.medium.phase_at(p, self.at, dir.dot(ls.wi));
         // Delta lights: pdf 1; the light choice weighs by 1/pmf.
         (ss * phase * ls.li * tr * inv_pmf, 1)
     }
@@ -309,8 +326,9 @@ pub fn integrate<E: Extras>(
     let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
     let (step, shadow_step) = (it.march_step(), it.shadow_march_step());
     if E::ON {
-        return tapped(w, cache, ray, tmax, (step, shadow_step), s, ex);
+        return tapped(w, cache, (ray, view.time), tmax, (step, shadow_step), s, ex);
     }
+    // Prepare chose the general kernel for a moving medium.
     if kernel != Kernel::General {
         if let Some(g) = grey::GreyScene::new(&w.medium, &w.lights, cache) {
             let (step, shadow_step) = g.steps(step, shadow_step);
@@ -320,7 +338,8 @@ pub fn integrate<E: Extras>(
     let mut src =
         SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     src.pick = Some(&w.light_pick);
-    march(&w.medium, ray, tmax, step, s, &mut src)
+    src.at = view.time;
+    march(&w.medium, (ray, view.time), tmax, step, s, &mut src)
 }
 
 /// The general march feeding extra outputs (kept out of line: the plain
@@ -329,7 +348,7 @@ pub fn integrate<E: Extras>(
 fn tapped<E: Extras>(
     w: &World,
     cache: Option<&ShadowCache>,
-    ray: &Ray,
+    (ray, at): (&Ray, Instant),
     tmax: f32,
     (step, shadow_step): (Step, Step),
     s: &Sampler,
@@ -339,8 +358,9 @@ fn tapped<E: Extras>(
     let mut inner =
         SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     inner.pick = Some(&w.light_pick);
+    inner.at = at;
     let mut t = Tapped { inner, ex };
-    march(&w.medium, ray, tmax, step, s, &mut t)
+    march(&w.medium, (ray, at), tmax, step, s, &mut t)
 }
 
 #[cfg(test)]

@@ -31,7 +31,14 @@ fn general<O: Fn(&Ray, f32) -> bool>(
     s: &Sampler,
 ) -> VolumeResult {
     let mut src = SingleScatter::new(medium, lights, 0.05, cache, occluded);
-    march(medium, ray, f32::INFINITY, 0.03, s, &mut src)
+    march(
+        medium,
+        (ray, crate::volume::Instant::FRAME),
+        f32::INFINITY,
+        0.03,
+        s,
+        &mut src,
+    )
 }
 
 /// Every ray of a fan through the blob, at several samples each: tr and

@@ -229,6 +229,7 @@ pub fn li<E: Extras>(
         vs,
         s,
         hero,
+        at: view.time,
         steps: 0,
         shadow_rays: 0,
     };

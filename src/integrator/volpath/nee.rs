@@ -99,7 +99,15 @@ pub fn transmittance_to(
     let all = j == usize::MAX || links.all_volumes_shadow(j);
     let keep = |r: usize| all || links.volume_shadows(j, r);
     let span = (0.0, tmax);
-    let mut tr = Tracker::new_where(medium, &ctx.vs.tracks, ray, span, ctx.hero, false, keep);
+    let mut tr = Tracker::new_where(
+        medium,
+        &ctx.vs.tracks,
+        (ray, ctx.at),
+        span,
+        ctx.hero,
+        false,
+        keep,
+    );
     if tr.is_empty() {
         return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
     }

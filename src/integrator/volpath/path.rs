@@ -60,7 +60,7 @@ pub fn medium_segment(
     let mut tr = Tracker::new(
         &world.medium,
         &ctx.vs.tracks,
-        ray,
+        (ray, ctx.at),
         0.0,
         tmax,
         ctx.hero,

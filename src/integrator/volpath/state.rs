@@ -23,6 +23,9 @@ pub struct Ctx<'a> {
     pub vs: &'a VolpathState,
     pub s: &'a Sampler,
     pub hero: usize,
+    /// The camera sample's time: every path and shadow ray of the sample
+    /// meets moving volumes then.
+    pub at: crate::volume::Instant,
     /// Tentative collisions of every tracker (paths and shadow rays).
     pub steps: u32,
     pub shadow_rays: u32,

@@ -6,7 +6,7 @@ use glam::{Affine3A, Vec3, Vec3A};
 use super::tracking::*;
 use crate::math::{Bounds3, Ray};
 use crate::sampler::Sampler;
-use crate::volume::{DenseGrid, Density, ExponentialDensity, Medium, Region};
+use crate::volume::{DenseGrid, Density, ExponentialDensity, Instant, Medium, Region};
 use crate::Rgb;
 
 fn unit_box() -> Bounds3 {
@@ -76,7 +76,7 @@ fn check_free_flight(medium: &Medium, tracks: &[RegionTrack], ray: &Ray, hero: u
     let mut survive = [0u32; 5];
     let mut s = Sampler::for_domain(7, 3, hero as u64);
     for _ in 0..n {
-        let mut tr = Tracker::new(medium, tracks, ray, 0.0, 6.0, hero, true);
+        let mut tr = Tracker::new(medium, tracks, (ray, Instant::FRAME), 0.0, 6.0, hero, true);
         let t = loop {
             match tr.next(s.next_1d()) {
                 Step::End { .. } => break f32::INFINITY,
@@ -141,7 +141,7 @@ fn exact_regions_have_no_null_collisions() {
     let ray = Ray::new(Vec3A::new(0.0, -0.3, -2.0), Vec3A::Z);
     let mut s = Sampler::for_domain(1, 1, 1);
     for _ in 0..2000 {
-        let mut tr = Tracker::new(&m, &[exact()], &ray, 0.0, 6.0, 1, true);
+        let mut tr = Tracker::new(&m, &[exact()], (&ray, Instant::FRAME), 0.0, 6.0, 1, true);
         while let Step::Collision(c) = tr.next(s.next_1d()) {
             assert!(c.sigma_n.max_element() < 1e-6, "{:?}", c.sigma_n);
             let st = c.sigma_a + c.sigma_s;
@@ -166,7 +166,7 @@ fn ratio_tracking_is_unbiased_per_channel() {
     let mut s = Sampler::for_domain(2, 9, 4);
     for i in 0..n {
         let h = i % 3;
-        let mut tr = Tracker::new(&m, &tracks, &ray, 0.0, 5.0, h, false);
+        let mut tr = Tracker::new(&m, &tracks, (&ray, Instant::FRAME), 0.0, 5.0, h, false);
         let te = crate::math::exp3(-tr.exact_tau());
         let (mut t, mut r_l) = (te, Rgb::ONE);
         loop {

@@ -23,7 +23,7 @@ use crate::phase::PhaseFunction;
 
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
 use crate::volume::majorant::Dda;
-use crate::volume::{Density, Medium};
+use crate::volume::{Density, Instant, Medium};
 use crate::Rgb;
 
 /// How a region takes part in tracking, fixed when the scene is prepared.
@@ -124,6 +124,10 @@ pub struct Tracker<'a> {
     t: f32,
     tmax: f32,
     hero: usize,
+    /// The camera sample's time; `moving`: some entry's region moves (its
+    /// lookup ray is in its frame pose, its points come from it).
+    at: Instant,
+    moving: bool,
     /// Tentative collisions so far.
     pub steps: u32,
 }
@@ -146,7 +150,7 @@ impl<'a> Tracker<'a> {
     pub fn new(
         medium: &'a Medium,
         tracks: &[RegionTrack],
-        ray: &Ray,
+        ray: (&Ray, Instant),
         tmin: f32,
         tmax: f32,
         hero: usize,
@@ -171,7 +175,7 @@ impl<'a> Tracker<'a> {
     pub fn new_where(
         medium: &'a Medium,
         tracks: &[RegionTrack],
-        ray: &Ray,
+        (ray, at): (&Ray, Instant),
         (tmin, tmax): (f32, f32),
         hero: usize,
         exact_sampled: bool,
@@ -198,12 +202,15 @@ impl<'a> Tracker<'a> {
             t: tmin,
             tmax,
             hero,
+            at,
+            moving: medium.moves,
             steps: 0,
         };
         for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
             if track.is_inert() || tr.n == MAX_REGIONS || !keep(i) {
                 continue;
             }
+            let ray = &r.frame_ray(ray, at);
             let Some((t0, t1)) = r.intersect(ray, tmin, tmax) else {
                 continue;
             };
@@ -409,6 +416,7 @@ impl<'a> Tracker<'a> {
                 let r = &self.medium.regions[e.region as usize];
                 match e.kind {
                     Kind::Constant => 1.0,
+                    _ if self.moving && r.advects() => r.density(self.point(k, t, p)),
                     _ => r.region.density.at_lookup(&r.lookup_extent, e.lookup.at(t)),
                 }
             };
@@ -417,7 +425,8 @@ impl<'a> Tracker<'a> {
                 continue;
             }
             // Through the region, so an albedo grid tints σs (σt stays).
-            let (a, sc) = self.medium.regions[e.region as usize].coefficients_given(p, d);
+            let q = self.point(k, t, p);
+            let (a, sc) = self.medium.regions[e.region as usize].coefficients_given(q, d);
             sigma_a += a;
             sigma_s += sc;
             if e.sampled && !matches!(e.kind, Kind::Constant | Kind::Exponential { .. }) {
@@ -438,11 +447,28 @@ impl<'a> Tracker<'a> {
         }
     }
 
+    /// Where entry `k`'s region looks up the world point `p`, `t` along
+    /// the ray: `p` when it is still, else its frame pose's point, carried
+    /// back along its flow.
+    #[inline(always)]
+    fn point(&self, k: usize, t: f32, p: Vec3A) -> Vec3A {
+        let e = &self.entries[k];
+        let r = &self.medium.regions[e.region as usize];
+        match &r.motion {
+            Some(m) if self.moving => {
+                m.advect(r.from_lookup.transform_point3a(e.lookup.at(t)), self.at)
+            }
+            _ => p,
+        }
+    }
+
     /// Emitted radiance per unit length at the last collision point `p`.
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut l = Rgb::ZERO;
-        for e in self.entries[..self.n].iter().filter(|e| e.emits) {
-            l += self.medium.regions[e.region as usize].lve(p);
+        for (k, e) in self.entries[..self.n].iter().enumerate() {
+            if e.emits {
+                l += self.medium.regions[e.region as usize].lve(self.point(k, self.t, p));
+            }
         }
         l
     }
@@ -466,7 +492,8 @@ impl<'a> Tracker<'a> {
         for k in 0..self.n {
             let r = &self.medium.regions[self.entries[k].region as usize];
             // Weighted by the tinted σs, as `Medium::phase`.
-            let w = crate::math::luminance(r.sigma_s_given(p, self.density[k]));
+            let q = self.point(k, self.t, p);
+            let w = crate::math::luminance(r.sigma_s_given(q, self.density[k]));
             if w > 0.0 {
                 m.w[m.n] = w;
                 m.p[m.n] = r.region.phase;

@@ -71,7 +71,15 @@ pub fn march(
     // comes near); without a first lattice there is no slot to share.
     let marches: [Option<MarchSteps>; LANES] = std::array::from_fn(|l| {
         (l < m)
-            .then(|| MarchSteps::new(g.medium, &rays[l], tmax[l], Step::World(step), &samplers[l]))
+            .then(|| {
+                MarchSteps::new(
+                    g.medium,
+                    (&rays[l], crate::volume::Instant::FRAME),
+                    tmax[l],
+                    Step::World(step),
+                    &samplers[l],
+                )
+            })
             .flatten()
     });
     let long = marches.iter().flatten().any(|s| s.n > 1 << 24);

@@ -1,0 +1,243 @@
+//! A region's motion over the shutter (docs/dev/conventions.md#shutter and
+//! #velocity): transform keys interpolated as pbrt's AnimatedTransform, and
+//! a velocity field advecting every lookup backwards (Eulerian blur).
+//!
+//! A moving region is rendered in its pose at the frame: a ray at time t
+//! is first carried into that pose by the world → world map
+//! D(t) = M(0)·M(t)⁻¹ (once per ray), then, with a velocity field, each
+//! lookup point p is moved to p − v(p)·Δt, Δt the time from the frame in
+//! seconds. A still region has no `PreparedMotion` and pays one branch.
+
+use glam::{Affine3A, Vec3A};
+
+use super::SparseVec3Grid;
+use crate::animated_transform::AnimatedTransform;
+use crate::math::{Bounds3, Ray};
+
+/// When a sample sees the scene: its time from the frame in frames (what
+/// keyframes are in) and in seconds (what velocities are per).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Instant {
+    pub frames: f32,
+    pub seconds: f32,
+}
+
+impl Instant {
+    /// The frame itself: every region in its pose at the frame.
+    pub const FRAME: Instant = Instant {
+        frames: 0.0,
+        seconds: 0.0,
+    };
+
+    /// `frames` from the frame at `fps` frames per second.
+    #[inline]
+    pub fn new(frames: f32, fps: f32) -> Instant {
+        Instant {
+            frames,
+            seconds: frames / fps,
+        }
+    }
+}
+
+/// The shutter interval in frames from the frame, and frames per second.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shutter {
+    pub open: f32,
+    pub close: f32,
+    pub fps: f32,
+}
+
+impl Shutter {
+    /// Open for an interval (close > open): samples spread over it.
+    pub fn is_open(&self) -> bool {
+        self.close > self.open
+    }
+
+    /// The longest time from the frame any sample sees, in seconds.
+    pub fn reach_seconds(&self) -> f32 {
+        self.open.abs().max(self.close.abs()) / self.fps
+    }
+}
+
+/// A velocity field of the scene IR: a vec3 grid in the region's volume
+/// space (units of that space per second; the region's transform carries
+/// it to the world as it carries positions) times `scale`.
+#[derive(Clone, Debug)]
+pub struct Velocity {
+    pub grid: SparseVec3Grid,
+    /// `velocity_scale`: multiplies every vector.
+    pub scale: f32,
+    /// The grid's name(s), for `info` and errors.
+    pub name: String,
+    /// The largest |v| over the grid's active voxels (before `scale`).
+    largest: f32,
+}
+
+impl Velocity {
+    pub fn new(grid: SparseVec3Grid, scale: f32, name: String) -> Velocity {
+        Velocity {
+            largest: grid.magnitude_range().map_or(0.0, |(_, hi)| hi),
+            grid,
+            scale,
+            name,
+        }
+    }
+
+    /// The largest |v| · scale over the active voxels (0 when none), in
+    /// the volume's units per second.
+    pub fn max_speed(&self) -> f32 {
+        self.largest * self.scale
+    }
+
+    /// How far (world units) a lookup may move over `shutter` when the
+    /// region's object → world map is `to_world`.
+    pub fn reach(&self, to_world: &Affine3A, shutter: Shutter) -> f32 {
+        // |W·v| ≤ ‖W‖·|v|: a bound, never an underestimate.
+        norm(&to_world.matrix3) * self.max_speed() * shutter.reach_seconds()
+    }
+}
+
+/// A region's motion in the scene IR; `Default` is none.
+#[derive(Clone, Debug, Default)]
+pub struct RegionMotion {
+    /// (time in frames, object → world) keys, times increasing; empty or
+    /// one key: the region's `to_world` holds at every time.
+    pub keys: Vec<(f32, Affine3A)>,
+    pub velocity: Option<Velocity>,
+}
+
+impl RegionMotion {
+    /// No key moves and no velocity field.
+    pub fn is_still(&self) -> bool {
+        self.velocity.is_none() && AnimatedTransform::new(&self.keys).is_none()
+    }
+}
+
+/// A velocity field ready for lookups at points of the region's frame pose.
+#[derive(Clone, Debug)]
+struct VelocityField {
+    grid: SparseVec3Grid,
+    /// Frame-pose world → the grid's index space.
+    to_index: Affine3A,
+    /// A grid vector → world units per second (the region's linear map at
+    /// the frame times `scale`).
+    to_world: glam::Mat3A,
+}
+
+/// A region's motion prepared for rendering over one shutter.
+#[derive(Clone, Debug)]
+pub struct PreparedMotion {
+    /// Object → world over time (None: the transform holds).
+    transform: Option<AnimatedTransform>,
+    /// Object → world at the frame: the pose the region is prepared in.
+    frame: Affine3A,
+    velocity: Option<VelocityField>,
+    /// How far (world units) a lookup may move from its point: max
+    /// |v| over the shutter's longest reach from the frame.
+    reach: f32,
+}
+
+impl PreparedMotion {
+    /// `motion` of a region at `to_world` (its pose at the frame) over
+    /// `shutter`; None when nothing moves while it is open.
+    pub fn new(
+        motion: &RegionMotion,
+        to_world: Affine3A,
+        shutter: Shutter,
+    ) -> Option<PreparedMotion> {
+        if !shutter.is_open() {
+            return None;
+        }
+        let transform = AnimatedTransform::new(&motion.keys);
+        let velocity = motion.velocity.as_ref().map(|v| VelocityField {
+            to_index: v.grid.world_to_index * to_world.inverse(),
+            to_world: to_world.matrix3 * v.scale,
+            grid: v.grid.clone(),
+        });
+        if transform.is_none() && velocity.is_none() {
+            return None;
+        }
+        let reach = motion
+            .velocity
+            .as_ref()
+            .map_or(0.0, |v| v.reach(&to_world, shutter));
+        Some(PreparedMotion {
+            transform,
+            frame: to_world,
+            velocity,
+            reach,
+        })
+    }
+
+    /// How far a lookup may be advected (world units), 0 without velocity.
+    pub fn reach(&self) -> f32 {
+        self.reach
+    }
+
+    /// The world → world map from time `at` into the frame's pose, D(t).
+    #[inline]
+    pub fn to_frame(&self, at: Instant) -> Option<Affine3A> {
+        self.transform
+            .as_ref()
+            .map(|m| self.frame * m.at(at.frames).inverse())
+    }
+
+    /// `ray` at time `at` in the frame's pose (the same `t` along it).
+    #[inline]
+    pub fn frame_ray(&self, ray: &Ray, at: Instant) -> Ray {
+        match self.to_frame(at) {
+            Some(d) => ray.transformed(&d),
+            None => *ray,
+        }
+    }
+
+    /// Whether lookups are advected per point (a velocity field).
+    #[inline]
+    pub fn advects(&self) -> bool {
+        self.velocity.is_some()
+    }
+
+    /// Where the flow came from: the frame-pose point `p` looked up
+    /// `at.seconds` after the frame, p − v(p)·Δt.
+    #[inline]
+    pub fn advect(&self, p: Vec3A, at: Instant) -> Vec3A {
+        match &self.velocity {
+            None => p,
+            Some(f) => {
+                let v = f.grid.sample_index(f.to_index.transform_point3a(p));
+                p - f.to_world * v * at.seconds
+            }
+        }
+    }
+
+    /// The world point `p` at `at` as the frame's pose looks it up.
+    #[inline]
+    pub fn seen(&self, p: Vec3A, at: Instant) -> Vec3A {
+        let q = match self.to_frame(at) {
+            Some(d) => d.transform_point3a(p),
+            None => p,
+        };
+        self.advect(q, at)
+    }
+
+    /// The world box the region's `extent` may cover over `shutter`: its
+    /// box at the keys and at 64 times across the shutter, grown by the
+    /// velocity's reach.
+    pub fn world_bounds(&self, extent: &Bounds3, shutter: Shutter) -> Bounds3 {
+        let mut b = extent.transformed(&self.frame);
+        if let Some(m) = &self.transform {
+            let n = 64;
+            for i in 0..=n {
+                let t = shutter.open + (shutter.close - shutter.open) * i as f32 / n as f32;
+                b = b.union(&extent.transformed(&m.at(t)));
+            }
+        }
+        let r = Vec3A::splat(self.reach);
+        Bounds3::new(b.min - r, b.max + r)
+    }
+}
+
+/// The Frobenius norm of `m`, a bound on how much it stretches any vector.
+pub fn norm(m: &glam::Mat3A) -> f32 {
+    (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
+}
