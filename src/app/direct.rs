@@ -327,7 +327,12 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        motion: Default::default(),
+        // A vel/velocity/v grid beside the density blurs it over an open
+        // shutter (`--shutter`); nothing moves behind a closed one.
+        motion: crate::volume::RegionMotion {
+            keys: Vec::new(),
+            velocity: crate::import::velocity::load(path, None, 1.0, "velocity")?,
+        },
     };
     // A scene file's range checks (σt and le at the densest voxel, the
     // optical depth across the box), blaming the flags that set them.

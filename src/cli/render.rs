@@ -110,6 +110,10 @@ pub struct RenderArgs {
     /// Turn motion blur off: the shutter closes on the frame (one instant).
     #[arg(long)]
     pub no_motion: bool,
+    /// The shutter as OPEN,CLOSE in frames from the frame (`[camera]
+    /// shutter`; e.g. -0.25,0.25 for a 180° shutter centred on the frame).
+    #[arg(long, allow_hyphen_values = true, value_name = "OPEN,CLOSE")]
+    pub shutter: Option<String>,
 }
 
 /// The tile of `--tile`/`--tile-env`, its pixel window and output path.
@@ -170,6 +174,22 @@ pub fn finish_scene(a: &RenderArgs, mut scene: Scene) -> Result<Scene> {
             Error::Setting { message, .. } => Error::setting("step-rate", message),
             other => other,
         })?;
+    }
+    if let Some(s) = &a.shutter {
+        let v: Vec<Option<f32>> = s.split(',').map(|x| x.trim().parse().ok()).collect();
+        let [Some(open), Some(close)] = v[..] else {
+            return Err(Error::setting(
+                "shutter",
+                format!("wants OPEN,CLOSE in frames (e.g. -0.25,0.25), got {s:?}"),
+            ));
+        };
+        scene.camera.shutter = [open, close];
+        crate::scene::motion::validate_shutter(scene.camera.shutter, scene.camera.fps).map_err(
+            |e| match e {
+                Error::Setting { message, .. } => Error::setting("shutter", message),
+                other => other,
+            },
+        )?;
     }
     if a.no_motion {
         scene.camera.shutter = [0.0; 2];

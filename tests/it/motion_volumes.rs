@@ -17,6 +17,10 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(closed_shutters_render_moving_volumes_bit_identically),
         trial!(bad_volume_keys_and_velocities_name_the_field),
         trial!(a_non_finite_velocity_voxel_names_the_grid, PyOpenVdb),
+        trial!(
+            a_direct_render_blurs_by_its_vel_grid_under_shutter,
+            PyOpenVdb
+        ),
         trial!(info_calls_a_houdini_vel_grid_a_velocity_field, Shared),
     ]
 }
@@ -356,5 +360,63 @@ fn info_calls_a_houdini_vel_grid_a_velocity_field() {
     assert!(
         out.contains("velocity field") && out.contains("max speed 15"),
         "{out}"
+    );
+}
+
+/// A direct render of a VDB with a `vel` grid: still without a shutter
+/// and under `--no-motion` (the same bytes), blurred under `--shutter`.
+fn a_direct_render_blurs_by_its_vel_grid_under_shutter() {
+    let dir = tempfile::tempdir().unwrap();
+    let vdb = dir.path().join("velbox.vdb");
+    let script = format!(
+        r#"
+import pyopenvdb as vdb
+x = vdb.createLinearTransform(voxelSize=0.0625)
+d = vdb.FloatGrid(); d.name = "density"; d.transform = x
+d.fill((-8, -8, -8), (7, 7, 7), 4.0)
+v = vdb.Vec3SGrid(); v.name = "vel"; v.transform = vdb.createLinearTransform(voxelSize=0.0625)
+v.fill((-24, -24, -24), (23, 23, 23), (24.0, 0.0, 0.0))
+vdb.write({:?}, grids=[d, v])
+"#,
+        vdb.to_str().unwrap()
+    );
+    let out = std::process::Command::new("/usr/bin/python3")
+        .args(["-c", &script])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let render = |name: &str, extra: &[&str]| {
+        let exr = dir.path().join(format!("{name}.exr"));
+        let mut args = vec!["render", support::s(&vdb), "-o", support::s(&exr)];
+        args.extend_from_slice(&["--spp", "2", "--width", "24", "--height", "24"]);
+        args.extend_from_slice(extra);
+        let (code, _, err) = support::run_murk(&args);
+        assert_eq!(code, 0, "{name}: {err}");
+        exr
+    };
+    let still = render("still", &[]);
+    let off = render("off", &["--shutter", "-0.5,0.5", "--no-motion"]);
+    assert_eq!(std::fs::read(&still).unwrap(), std::fs::read(&off).unwrap());
+    let blurred = render("blurred", &["--shutter", "-0.5,0.5"]);
+    assert_ne!(
+        std::fs::read(&still).unwrap(),
+        std::fs::read(&blurred).unwrap(),
+        "the open shutter blurred nothing"
+    );
+    let (code, _, err) = support::run_murk(&[
+        "render",
+        support::s(&vdb),
+        "-o",
+        support::s(&dir.path().join("bad.exr")),
+        "--shutter",
+        "0.5,0",
+    ]);
+    assert!(
+        code == 2 && err.contains("shutter") && err.trim().lines().count() == 1,
+        "{err}"
     );
 }
