@@ -490,17 +490,7 @@ pub fn march_plain(
     offset: f32,
 ) -> f32 {
     let (density, extent) = (&region.region.density, &region.lookup_extent);
-    let mut sum = 0.0;
-    let mut i = 0u32;
-    loop {
-        // Each sample from its index, not by accumulation, so the majorant
-        // march lands on exactly the same points.
-        let t = t0 + (offset + i as f32) * step;
-        if t >= t1 {
-            break;
-        }
-        sum += density.at_lookup(extent, r.at(t));
-        i += 1;
-    }
-    sum * step
+    // Each sample from its index, not by accumulation, so the majorant
+    // march lands on exactly the same points.
+    super::majorant::march_samples(t0, t1, step, offset, |t| density.at_lookup(extent, r.at(t)))
 }

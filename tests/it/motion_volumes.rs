@@ -314,15 +314,7 @@ vdb.write({:?}, grids=[d, v])
 "#,
         vdb.to_str().unwrap()
     );
-    let out = std::process::Command::new("/usr/bin/python3")
-        .args(["-c", &script])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    pyopenvdb(&script);
     let toml = dir.path().join("nan.toml");
     std::fs::write(
         &toml,
@@ -380,15 +372,7 @@ vdb.write({:?}, grids=[d, v])
 "#,
         vdb.to_str().unwrap()
     );
-    let out = std::process::Command::new("/usr/bin/python3")
-        .args(["-c", &script])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    pyopenvdb(&script);
     let render = |name: &str, extra: &[&str]| {
         let exr = dir.path().join(format!("{name}.exr"));
         let mut args = vec!["render", support::s(&vdb), "-o", support::s(&exr)];
@@ -418,5 +402,18 @@ vdb.write({:?}, grids=[d, v])
     assert!(
         code == 2 && err.contains("shutter") && err.trim().lines().count() == 1,
         "{err}"
+    );
+}
+
+/// Runs `script` under the system Python, whose pyopenvdb writes VDBs.
+fn pyopenvdb(script: &str) {
+    let out = std::process::Command::new("/usr/bin/python3")
+        .args(["-c", script])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
 }
