@@ -150,13 +150,23 @@ fn grid_info(path: &Path, src: &mut Src, ver: u32, g: &GridScan, stats: bool) ->
         let vec3 = g.kind.expect("walkable").comps == 3;
         let level_set = (level_set && g.is_float()).then(|| background(src, g).unwrap_or(0.0));
         let mut w = VdbWalk { src, ver, g };
+        let estimate = (info.memory_bytes, info.memory_exact);
         add_stats(&mut info, &mut w, vec3, level_set, readable).map_err(err)?;
+        if !stats {
+            // Only the speed was asked for: the memory stays the estimate
+            // plain `info` gives every grid.
+            (info.memory_bytes, info.memory_exact) = estimate;
+        }
     }
     info.nodes = Some(counts);
     if let Some(bg) = background_note(src, g) {
         info.notes.push(bg);
     }
     finish_info(&mut info, g.is_float(), g.is_vec3(), "float and half");
+    if velocity && !stats {
+        // The speed went into the note; the value ranges stay --stats'.
+        (info.magnitude_min, info.magnitude_max, info.magnitude_mean) = (None, None, None);
+    }
     Ok(info)
 }
 
