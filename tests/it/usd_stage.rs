@@ -16,6 +16,10 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(instanceable_volumes_render_as_their_instances, Usd),
         trial!(volume_materials_map_onto_murks_coefficients, Usd),
         trial!(bindings_murk_cannot_follow_warn_and_keep_the_default, Usd),
+        trial!(
+            karma_materials_and_field_reads_map_onto_murks_coefficients,
+            Usd
+        ),
         trial!(point_instancers_place_their_prototypes, Usd),
     ]
 }
@@ -227,6 +231,79 @@ fn volume_materials_map_onto_murks_coefficients() {
     );
     assert_eq!(arnold["murk"]["density_scale"], 3.0);
     assert_eq!(arnold["material"]["id"], "arnold:standard_volume");
+}
+
+fn karma_materials_and_field_reads_map_onto_murks_coefficients() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let stage = make(d, "karma", &["smoke_blob.vdb", "dcc_houdini_fire.vdb"]);
+    let i = info(&stage, None);
+    assert_eq!(i["warnings"], serde_json::json!([]), "no warnings");
+    // MaterialX coefficients wired to field reads (σs = density, σa =
+    // 0.25 × density), a kma_volume whose scattering is a Material input
+    // (2) × density, and the Karma Pyro Shader's interface (σt =
+    // densityscale with albedo smokecolor).
+    let v = |at, extra: &str| {
+        vdb_volume("smoke_blob.vdb", at, "")
+            .replace("sigma_a = [0, 0, 0]\nsigma_s = [1, 1, 1]\n", "")
+            + extra
+    };
+    let volumes = [
+        v([-3.0, 0.0, 0.0], "sigma_a = [0.25, 0.25, 0.25]\nsigma_s = [1, 1, 1]\nphase = { kind = \"hg\", g = 0.3 }\n"),
+        v([-1.0, 0.0, 0.0], "sigma_a = [0, 0, 0]\nsigma_s = [2, 2, 2]\nphase = { kind = \"hg\", g = -0.2 }\n"),
+        v([1.0, 0.0, 0.0], "sigma_a = [0.1, 0.4, 0.7]\nsigma_s = [0.9, 0.6, 0.3]\ndensity_scale = 1.5\nphase = { kind = \"hg\", g = 0.2 }\n"),
+    ];
+    let toml = base_scene(&volumes.concat()).replace("width = 32", "width = 48");
+    let scene = d.join("karma.toml");
+    std::fs::write(&scene, toml).unwrap();
+    // The fire volume is out of frame.
+    let (a, b) = (render(d, &scene, "toml"), render(d, &stage, "usd"));
+    assert_alike(&a, &b);
+    // Fire on: blackbody from the temperature grid, Houdini's units, ×
+    // fireintscale.
+    let fire = &i["volumes"][3];
+    assert_eq!(fire["path"], "/World/Fx/Fire");
+    let e = &fire["murk"]["emission"];
+    assert_eq!(
+        (&e["kind"], &e["grid"], &e["fire"], &e["intensity"]),
+        (
+            &serde_json::json!("blackbody"),
+            &serde_json::json!("temperature"),
+            &serde_json::json!("houdini"),
+            &serde_json::json!(4.0)
+        ),
+        "{e}"
+    );
+    // What murk cannot evaluate gets one line each, naming the input: a
+    // texture feeding a coefficient, and the pyro's fire ramp.
+    let over = "#usda 1.0\n(\n    subLayers = [@./karma.usda@]\n)\n\
+        over \"World\" { over \"Looks\" {\n\
+        over \"Mtlx\" { def Shader \"tex\" { uniform token info:id = \"ND_image_vector3\"\n\
+        vector3f outputs:out }\n\
+        over \"vdf\" { vector3f inputs:scattering.connect = </World/Looks/Mtlx/tex.outputs:out> } }\n\
+        over \"Fire\" { over \"kma_pyroshader1\" { int inputs:firecolormode = 0 } } } }\n";
+    let overridden = d.join("over.usda");
+    std::fs::write(&overridden, over).unwrap();
+    let i = info(&overridden, None);
+    let w: Vec<String> = i["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(
+        w.iter()
+            .any(|l| l.contains("/World/Looks/Mtlx/vdf.inputs:scattering")
+                && l.contains("ND_image_vector3")
+                && l.contains("does not evaluate")),
+        "{w:?}"
+    );
+    assert!(
+        w.iter()
+            .any(|l| l.contains("/World/Looks/Fire/kma_pyroshader1") && l.contains("ramp")),
+        "{w:?}"
+    );
 }
 
 fn bindings_murk_cannot_follow_warn_and_keep_the_default() {

@@ -218,10 +218,95 @@ def instancer(out, vdb, bad=False):
     st.GetRootLayer().Save()
 
 
+def karma(out, vdb, fire_vdb=None):
+    """Volume materials as Houdini writes them for Karma: coefficients wired
+    to field reads (MaterialX's ND_geompropvalue through ND_convert and
+    ND_multiply, a Material interface input), a kma_volume, and a Karma
+    Pyro Shader, which Houdini exports as a NodeGraph. With FIRE_VDB, a
+    pyro with fire on over that file's temperature grid, out of frame."""
+    st = base(out, 48, 24)
+    F, C, V = Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Color3f, Sdf.ValueTypeNames.Vector3f
+    T, S = Sdf.ValueTypeNames.Token, Sdf.ValueTypeNames.String
+    f = field(st, "/World/Fields/density", vdb)
+    vols = {}
+    for name, x in (("Mtlx", -3.0), ("Kma", -1.0), ("Pyro", 1.0)):
+        v = UsdVol.Volume.Define(st, "/World/Fx/" + name)
+        v.AddTranslateOp().Set((x, 0.0, 0.0))
+        v.CreateFieldRelationship("density", f.GetPath())
+        vols[name] = v
+
+    def read(m, name, kind="vector3", usd=V):
+        g = shader(st, m + "/" + name, "ND_geompropvalue_float", {})
+        g.CreateInput("geomprop", S).Set("density")
+        g.CreateOutput("out", F)
+        c = shader(st, m + "/" + name + "3", "ND_convert_float_" + kind, {})
+        c.CreateInput("in", F).ConnectToSource(g.ConnectableAPI(), "out")
+        c.CreateOutput("out", usd)
+        return c
+
+    def connect(sh, name, kind, src, output="out"):
+        sh.CreateInput(name, kind).ConnectToSource(src.ConnectableAPI(), output)
+
+    # MaterialX as Karma's examples author it: ND_volume on the terminal,
+    # scattering = density, absorption = 0.25 × density.
+    m = "/World/Looks/Mtlx"
+    vdf = shader(st, m + "/vdf", "ND_anisotropic_vdf", {"anisotropy": (F, 0.3)})
+    connect(vdf, "scattering", V, read(m, "density"))
+    mul = shader(st, m + "/quarter", "ND_multiply_vector3FA", {"in2": (F, 0.25)})
+    connect(mul, "in1", V, read(m, "density_a"))
+    connect(vdf, "absorption", V, mul)
+    vol = shader(st, m + "/volume", "ND_volume", {})
+    connect(vol, "vdf", T, vdf)
+    mat = material(st, m, "mtlx:volume", vol)
+    UsdShade.MaterialBindingAPI.Apply(vols["Mtlx"].GetPrim()).Bind(mat)
+    # kma_volume: scattering = smoke_density (a Material input, 2) × density.
+    m = "/World/Looks/Kma"
+    mat = UsdShade.Material.Define(st, m)
+    k = mat.CreateInput("smoke_density", F)
+    k.Set(2.0)
+    mul = shader(st, m + "/scale", "ND_multiply_color3FA", {})
+    connect(mul, "in1", C, read(m, "density", "color3", C))
+    mul.CreateInput("in2", F).ConnectToSource(k)
+    vk = shader(st, m + "/vol", "kma_volume", {"anisotropy": (F, -0.2)})
+    connect(vk, "scattering", C, mul)
+    mat.CreateOutput("kma:volume", T).ConnectToSource(vk.ConnectableAPI(), "out")
+    UsdShade.MaterialBindingAPI.Apply(vols["Kma"].GetPrim()).Bind(mat)
+    # The Karma Pyro Shader: a NodeGraph whose interface murk reads; its
+    # inner graph (here a ray import murk could not evaluate) is not read.
+    def pyro(m, inputs):
+        mat = UsdShade.Material.Define(st, m)
+        g = UsdShade.NodeGraph.Define(st, m + "/kma_pyroshader1")
+        for name, (kind, value) in inputs.items():
+            g.CreateInput(name, kind).Set(value)
+        dot = shader(st, m + "/kma_pyroshader1/shadow", "ND_dot_color3", {})
+        dot.CreateInput("note", S).Set("ray:isshadowray")
+        inner = shader(st, m + "/kma_pyroshader1/vol", "kma_volume", {})
+        connect(inner, "scattering", C, dot)
+        go = g.CreateOutput("volume", T)
+        go.ConnectToSource(inner.ConnectableAPI(), "out")
+        mat.CreateOutput("kma:volume", T).ConnectToSource(go)
+        return mat
+
+    mat = pyro("/World/Looks/Pyro", {"densityscale": (F, 1.5), "smokecolor": (C, (0.9, 0.6, 0.3)),
+                                     "anisotropy": (F, 0.2)})
+    UsdShade.MaterialBindingAPI.Apply(vols["Pyro"].GetPrim()).Bind(mat)
+    if fire_vdb:
+        v = UsdVol.Volume.Define(st, "/World/Fx/Fire")
+        v.AddTranslateOp().Set((20.0, 0.0, 0.0))  # out of frame
+        v.CreateFieldRelationship("density", field(st, "/World/Fields/fire_density", fire_vdb).GetPath())
+        v.CreateFieldRelationship("temperature",
+                                  field(st, "/World/Fields/temperature", fire_vdb, "temperature").GetPath())
+        I = Sdf.ValueTypeNames.Int
+        mat = pyro("/World/Looks/Fire", {"enablefire": (I, 1), "firecolormode": (I, 1),
+                                         "fireintscale": (F, 4.0)})
+        UsdShade.MaterialBindingAPI.Apply(v.GetPrim()).Bind(mat)
+    st.GetRootLayer().Save()
+
+
 def main():
     kind, out, vdbs = sys.argv[1], sys.argv[2], sys.argv[3:]
     kinds = {"shared": shared, "instanced": instanced, "materials": materials,
-             "bad_materials": bad_materials, "instancer": instancer,
+             "bad_materials": bad_materials, "karma": karma, "instancer": instancer,
              "bad_instancer": lambda o, v: instancer(o, v, bad=True)}
     kinds[kind](out, *vdbs)
 

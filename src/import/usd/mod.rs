@@ -35,6 +35,7 @@ mod region;
 mod render_settings;
 mod rooted;
 mod scene;
+mod shader_input;
 mod volume;
 mod volume_shader;
 

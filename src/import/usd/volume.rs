@@ -414,6 +414,7 @@ fn emission(
                 kind: EmissionKind::Blackbody,
                 scale: l.temperature_scale,
                 intensity: l.blackbody_intensity,
+                fire: l.fire.clone(),
                 ..EmissionSettings::grid(t)
             }));
         }

@@ -5,15 +5,19 @@
 //! - Arnold `arnold:standard_volume` (arnold-usd's node names);
 //! - RenderMan `PxrVolume`;
 //! - MaterialX `ND_volumematerial` → `ND_volume` with an `ND_anisotropic_vdf`
-//!   or `ND_absorption_vdf` and an `ND_uniform_edf` (MaterialX pbrlib).
+//!   or `ND_absorption_vdf` and an `ND_uniform_edf` (MaterialX pbrlib);
+//! - Karma's `kma_volume`, and the Karma Pyro Shader, a NodeGraph read
+//!   from its interface inputs.
 //!
 //! Other shaders get one warning naming their id; the Volume keeps murk's
-//! default. A connected (textured) input is not evaluated: its default
-//! applies, with a warning.
+//! default. A connected input is evaluated where it is a field read times
+//! constants (`shader_input`); any other connection gets a warning and its
+//! default.
 
 use serde::Serialize;
 
 use super::read::Reader;
+use super::shader_input::{self, Eval};
 use crate::error::Result;
 
 /// A volume material in murk's terms; None: the shader does not say.
@@ -39,10 +43,13 @@ pub struct VolumeLook {
     /// multiplier of its colour.
     pub temperature_scale: Option<f32>,
     pub blackbody_intensity: Option<f32>,
+    /// The fire preset of the temperature grid (`scene::fire`).
+    pub fire: Option<String>,
 }
 
 /// The ids murk maps, as the warning for any other lists them.
-pub const MAPPED: &str = "arnold:standard_volume, PxrVolume, MaterialX ND_volumematerial";
+pub const MAPPED: &str = "arnold:standard_volume, PxrVolume, MaterialX ND_volumematerial or \
+                          ND_volume, Karma kma_volume and kma_pyroshader";
 
 /// One shader's inputs, read with the warnings murk owes about them.
 struct Inputs<'a> {
@@ -51,35 +58,46 @@ struct Inputs<'a> {
 }
 
 impl Inputs<'_> {
-    fn connected(&mut self, name: &str) -> Result<bool> {
-        let n = format!("inputs:{name}");
-        if self.r.connection(&self.shader, &n)?.is_some() {
-            let at = format!("{}.{n}", self.shader);
-            self.r.warn(
-                &at,
-                "a connected input is not evaluated; its default applies",
-            );
-            return Ok(true);
-        }
-        Ok(false)
+    /// `inputs:name` as a number or colour, followed through interface
+    /// inputs; a field read or a connection murk does not evaluate gets
+    /// one warning and the default.
+    fn value(&mut self, name: &str, default: [f32; 3]) -> Result<[f32; 3]> {
+        Ok(match self.coefficient(name, default)? {
+            (c, None) => c,
+            (_, Some(field)) => {
+                let at = format!("{}.inputs:{name}", self.shader);
+                self.r.warn(
+                    &at,
+                    format!("reads field {field:?}, which murk reads only as a coefficient; its default applies"),
+                );
+                default
+            }
+        })
+    }
+    /// A coefficient: its constant (or a field read's scale) and the field
+    /// it reads, if any (`shader_input`).
+    fn coefficient(&mut self, name: &str, default: [f32; 3]) -> Result<([f32; 3], Option<String>)> {
+        Ok(match shader_input::eval(self.r, &self.shader, name)? {
+            Eval::Default => (default, None),
+            Eval::Constant(c) => (c, None),
+            Eval::Field { field, scale } => (scale, Some(field)),
+            Eval::Opaque(what) => {
+                let at = format!("{}.inputs:{name}", self.shader);
+                self.r.warn(
+                    &at,
+                    format!(
+                        "connects to {what}, which murk does not evaluate; its default applies"
+                    ),
+                );
+                (default, None)
+            }
+        })
     }
     fn f32(&mut self, name: &str, default: f32) -> Result<f32> {
-        if self.connected(name)? {
-            return Ok(default);
-        }
-        Ok(self
-            .r
-            .f32(&self.shader, &format!("inputs:{name}"))?
-            .unwrap_or(default))
+        Ok(self.value(name, [default; 3])?[0])
     }
     fn rgb(&mut self, name: &str, default: [f32; 3]) -> Result<[f32; 3]> {
-        if self.connected(name)? {
-            return Ok(default);
-        }
-        Ok(self
-            .r
-            .rgb(&self.shader, &format!("inputs:{name}"))?
-            .unwrap_or(default))
+        self.value(name, default)
     }
     fn name(&mut self, name: &str, default: &str) -> Result<Option<String>> {
         let v = self
@@ -87,6 +105,15 @@ impl Inputs<'_> {
             .token(&self.shader, &format!("inputs:{name}"))?
             .unwrap_or_else(|| default.to_string());
         Ok((!v.is_empty()).then_some(v))
+    }
+    /// Authored and not `default`: a parameter murk does not model.
+    fn unmodelled(&mut self, name: &str, default: f32, what: &str) -> Result<()> {
+        let v = self.f32(name, default)?;
+        if v != default {
+            let at = format!("{}.inputs:{name}", self.shader);
+            self.r.warn(&at, format!("is {v}: {what}"));
+        }
+        Ok(())
     }
 }
 
@@ -119,7 +146,8 @@ pub fn look(r: &mut Reader, material: &str, shader: &str) -> Result<Option<Volum
     match id.as_str() {
         "arnold:standard_volume" => arnold(&mut i, &mut l)?,
         "PxrVolume" => pxr_volume(&mut i, &mut l)?,
-        "ND_volumematerial" => return materialx(i.r, l),
+        "ND_volumematerial" | "ND_volume" => return materialx(i.r, l),
+        "kma_volume" => kma_volume(&mut i, &mut l)?,
         _ => {
             r_warn_unknown(i.r, shader, &id);
             return Ok(None);
@@ -197,13 +225,18 @@ fn pxr_volume(i: &mut Inputs, l: &mut VolumeLook) -> Result<()> {
     Ok(())
 }
 
-/// MaterialX: volumematerial.volumeshader ← volume (vdf, edf); the VDF's
-/// absorption and scattering are coefficients (per unit density here: the
-/// density field multiplies them), its anisotropy the HG g; the EDF
-/// (uniform_edf) colour the emitted radiance.
+/// MaterialX: volumematerial.volumeshader ← volume (vdf, edf), or the
+/// volume on the terminal itself (as Houdini writes it for Karma); the
+/// VDF's absorption and scattering are coefficients (per unit density
+/// here: the density field multiplies them), its anisotropy the HG g; the
+/// EDF (uniform_edf) colour the emitted radiance.
 fn materialx(r: &mut Reader, mut l: VolumeLook) -> Result<Option<VolumeLook>> {
     let shader = l.shader.clone();
-    let Some(volume) = upstream(r, &shader, "volumeshader")? else {
+    let volume = match l.id.as_str() {
+        "ND_volume" => Some(shader.clone()),
+        _ => upstream(r, &shader, "volumeshader")?,
+    };
+    let Some(volume) = volume else {
         r.warn(
             &shader,
             "inputs:volumeshader is not connected; murk's default volume",
@@ -218,14 +251,10 @@ fn materialx(r: &mut Reader, mut l: VolumeLook) -> Result<Option<VolumeLook>> {
         };
         match id.as_str() {
             "ND_anisotropic_vdf" => {
-                l.sigma_a = Some(i.rgb("absorption", [0.0; 3])?);
-                l.sigma_s = Some(i.rgb("scattering", [0.0; 3])?);
+                coefficients(&mut i, &mut l, true)?;
                 l.g = Some(i.f32("anisotropy", 0.0)?);
             }
-            "ND_absorption_vdf" => {
-                l.sigma_a = Some(i.rgb("absorption", [0.0; 3])?);
-                l.sigma_s = Some([0.0; 3]);
-            }
+            "ND_absorption_vdf" => coefficients(&mut i, &mut l, false)?,
             _ => {
                 r_warn_unknown(i.r, &vdf, &id);
                 return Ok(None);
@@ -238,7 +267,7 @@ fn materialx(r: &mut Reader, mut l: VolumeLook) -> Result<Option<VolumeLook>> {
         let id = r.token(&edf, "info:id")?.unwrap_or_default();
         if id == "ND_uniform_edf" {
             let mut i = Inputs { r, shader: edf };
-            l.le = Some(i.rgb("color", [1.0; 3])?);
+            emission(&mut i, &mut l, "color", [1.0; 3])?;
         } else {
             r.warn(
                 &edf,
@@ -247,6 +276,131 @@ fn materialx(r: &mut Reader, mut l: VolumeLook) -> Result<Option<VolumeLook>> {
         }
     }
     Ok(Some(l))
+}
+
+/// A VDF's absorption and scattering: coefficients, so murk's σ per unit of
+/// the field they read (a field read times constants, `shader_input`),
+/// which becomes the density grid. Unread, they are per unit of the
+/// Volume's density, as in a scene file.
+fn coefficients(i: &mut Inputs, l: &mut VolumeLook, scattering: bool) -> Result<()> {
+    let (a, fa) = i.coefficient("absorption", [0.0; 3])?;
+    let (s, fs) = match scattering {
+        true => i.coefficient("scattering", [0.0; 3])?,
+        false => ([0.0; 3], None),
+    };
+    (l.sigma_a, l.sigma_s) = (Some(a), Some(s));
+    let Some(field) = fs.clone().or(fa.clone()) else {
+        return Ok(());
+    };
+    for (name, c, read) in [("absorption", a, fa), ("scattering", s, fs)] {
+        let at = format!("{}.inputs:{name}", i.shader);
+        match read {
+            Some(g) if g != field => i.r.warn(
+                &at,
+                format!("reads field {g:?} where the other coefficient reads {field:?}: murk reads both per unit of {field:?}"),
+            ),
+            None if c != [0.0; 3] => i.r.warn(
+                &at,
+                format!("is a constant where the other coefficient reads field {field:?}: murk applies it per unit of {field:?}"),
+            ),
+            _ => {}
+        }
+    }
+    l.density_field = Some(field);
+    Ok(())
+}
+
+/// An emission colour `name`: Le per unit density, or × the grid it reads.
+fn emission(i: &mut Inputs, l: &mut VolumeLook, name: &str, default: [f32; 3]) -> Result<()> {
+    let (le, field) = i.coefficient(name, default)?;
+    if le == [0.0; 3] {
+        return Ok(());
+    }
+    l.le = Some(le);
+    // Le × the density is murk's plain `le`.
+    if field != l.density_field {
+        l.emission_field = field;
+    }
+    Ok(())
+}
+
+/// Karma's `kma_volume` (Houdini's Karma Volume VOP): the anisotropic VDF
+/// (absorption, scattering, anisotropy) and uniform EDF (emission) of
+/// MaterialX in one native shader, read as `materialx` reads those; its
+/// second lobe and its per-bounce modifiers murk does not model.
+fn kma_volume(i: &mut Inputs, l: &mut VolumeLook) -> Result<()> {
+    coefficients(i, l, true)?;
+    l.g = Some(i.f32("anisotropy", 0.0)?);
+    emission(i, l, "emission", [0.0; 3])?;
+    i.unmodelled(
+        "secondarymix",
+        0.0,
+        "murk renders the primary lobe (inputs:anisotropy) only",
+    )?;
+    for (name, default) in [("extinctionmodifier", 0.0), ("contributionmodifier", 1.0)] {
+        i.unmodelled(name, default, "murk does not change a volume per bounce")?;
+    }
+    Ok(())
+}
+
+/// The interface inputs of Houdini's Karma Pyro Shader (`kma_pyroshader`),
+/// which Houdini exports as a NodeGraph, not a Shader with an id.
+const PYRO_INPUTS: [&str; 6] = [
+    "inputs:densityscale",
+    "inputs:smokecolor",
+    "inputs:enablesmoke",
+    "inputs:enablefire",
+    "inputs:firecolormode",
+    "inputs:fireintscale",
+];
+
+/// A NodeGraph that is a Karma Pyro Shader: named so, or with its interface.
+fn is_pyro(r: &Reader, graph: &str) -> Result<bool> {
+    let name = graph.rsplit('/').next().unwrap_or_default();
+    let names = r.property_names(graph)?;
+    Ok(name.starts_with("kma_pyroshader")
+        || names.iter().any(|n| PYRO_INPUTS.contains(&n.as_str())))
+}
+
+/// The Karma Pyro Shader read from its interface, its inner graph unread:
+/// smoke σt = densityscale per unit density with albedo smokecolor
+/// (defaults 1 and white: Karma's bare volume), anisotropy the HG g;
+/// `enablesmoke` 0 drops the smoke; `enablefire` 1 glows by blackbody from
+/// the temperature grid in the `houdini` fire preset × fireintscale, in
+/// place of its fire ramps (docs/user/usd.md#volume-materials).
+fn pyro(r: &mut Reader, material: &str, graph: &str) -> Result<VolumeLook> {
+    let mut l = VolumeLook {
+        material: material.to_string(),
+        shader: graph.to_string(),
+        id: "kma_pyroshader".into(),
+        ..VolumeLook::default()
+    };
+    let mut i = Inputs {
+        r,
+        shader: graph.to_string(),
+    };
+    let smoke = i.f32("enablesmoke", 1.0)? != 0.0;
+    let colour = i.rgb("smokecolor", [1.0; 3])?;
+    let (a, s) = split([1.0; 3], colour);
+    (l.sigma_a, l.sigma_s) = match smoke {
+        true => (Some(a), Some(s)),
+        false => (Some([0.0; 3]), Some([0.0; 3])),
+    };
+    l.density_scale = Some(i.f32("densityscale", 1.0)?);
+    l.g = Some(i.f32("anisotropy", 0.0)?);
+    if i.f32("enablefire", 0.0)? != 0.0 {
+        l.temperature_field = Some("temperature".into());
+        l.fire = Some("houdini".into());
+        l.blackbody_intensity = Some(i.f32("fireintscale", 1.0)?);
+        if i.f32("firecolormode", 0.0)? == 0.0 {
+            i.r.warn(
+                graph,
+                "the Karma Pyro Shader's fire colour ramp is not evaluated: murk glows by \
+                 blackbody from the temperature grid (fire preset \"houdini\")",
+            );
+        }
+    }
+    Ok(l)
 }
 
 /// The shader prim connected to `shader.inputs:name`.
@@ -321,6 +475,7 @@ pub fn bound_look(r: &mut Reader, volume: &str) -> Result<Option<VolumeLook>> {
             seen.push(prim.clone());
             match r.type_name(&prim)?.as_str() {
                 "Shader" => return look(r, &material, &prim),
+                "NodeGraph" if is_pyro(r, &prim)? => return Ok(Some(pyro(r, &material, &prim)?)),
                 "NodeGraph" | "Material" => at = (prim, output),
                 "" => {
                     r.warn(
