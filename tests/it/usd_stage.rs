@@ -21,6 +21,7 @@ pub(crate) fn tests() -> Vec<Test> {
             Usd
         ),
         trial!(point_instancers_place_their_prototypes, Usd),
+        trial!(nested_point_instancers_place_each_inner_instance, Usd),
     ]
 }
 
@@ -412,4 +413,31 @@ fn point_instancers_place_their_prototypes() {
         err.contains("/World/Scatter.protoIndices") && err.contains("outside the 2 prototypes"),
         "{err}"
     );
+}
+
+fn nested_point_instancers_place_each_inner_instance() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Two rows (one turned 90°) of an inner instancer's two clouds: the
+    // four volumes of one flat instancer, placed by hand.
+    let nested = make(d, "nested", &["smoke_blob.vdb"]);
+    let flat = make(d, "nested_flat", &["smoke_blob.vdb"]);
+    let i = info(&nested, None);
+    let paths: Vec<&str> = i["volumes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["path"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        paths,
+        [
+            "/World/Rows/instance_0/Row/Pair/instance_0/Cloud",
+            "/World/Rows/instance_0/Row/Pair/instance_1/Cloud",
+            "/World/Rows/instance_1/Row/Pair/instance_0/Cloud",
+            "/World/Rows/instance_1/Row/Pair/instance_1/Cloud",
+        ]
+    );
+    assert_eq!(i["warnings"], serde_json::json!([]));
+    assert_alike(&render(d, &nested, "nested"), &render(d, &flat, "flat"));
 }

@@ -303,10 +303,43 @@ def karma(out, vdb, fire_vdb=None):
     st.GetRootLayer().Save()
 
 
+def nested(out, vdb, flat=False):
+    """Nested instancing: an outer PointInstancer (x = ±1.5, the second
+    turned 90° about +Z) of a prototype Xform (y + 0.25) that holds an
+    inner PointInstancer (y = ±1) of a Volume. FLAT: the same four
+    volumes from one instancer."""
+    st = base(out)
+    outer = UsdGeom.PointInstancer.Define(st, "/World/Rows")
+    turn = Gf.Quath(0.7071068, 0.0, 0.0, 0.7071068)
+    if flat:
+        v = UsdVol.Volume.Define(st, "/World/Rows/Protos/Cloud")
+        v.CreateFieldRelationship("density", field(st, "/World/Rows/Protos/Cloud/density", vdb).GetPath())
+        outer.CreatePrototypesRel().SetTargets([v.GetPath()])
+        outer.CreateProtoIndicesAttr([0, 0, 0, 0])
+        # Turned 90°: the row's (0, y + 0.25) goes to (−(y + 0.25), 0).
+        outer.CreatePositionsAttr([(-1.5, -0.75, 0), (-1.5, 1.25, 0), (2.25, 0, 0), (0.25, 0, 0)])
+        outer.CreateOrientationsAttr([Gf.Quath(1, 0, 0, 0), Gf.Quath(1, 0, 0, 0), turn, turn])
+    else:
+        row = UsdGeom.Xform.Define(st, "/World/Rows/Protos/Row")
+        row.AddTranslateOp().Set((0.0, 0.25, 0.0))
+        inner = UsdGeom.PointInstancer.Define(st, "/World/Rows/Protos/Row/Pair")
+        v = UsdVol.Volume.Define(st, "/World/Rows/Protos/Row/Pair/Protos/Cloud")
+        v.CreateFieldRelationship("density", field(st, "/World/Fields/density", vdb).GetPath())
+        inner.CreatePrototypesRel().SetTargets([v.GetPath()])
+        inner.CreateProtoIndicesAttr([0, 0])
+        inner.CreatePositionsAttr([(0, -1.0, 0), (0, 1.0, 0)])
+        outer.CreatePrototypesRel().SetTargets([row.GetPath()])
+        outer.CreateProtoIndicesAttr([0, 0])
+        outer.CreatePositionsAttr([(-1.5, 0, 0), (1.5, 0, 0)])
+        outer.CreateOrientationsAttr([Gf.Quath(1, 0, 0, 0), turn])
+    st.GetRootLayer().Save()
+
+
 def main():
     kind, out, vdbs = sys.argv[1], sys.argv[2], sys.argv[3:]
     kinds = {"shared": shared, "instanced": instanced, "materials": materials,
-             "bad_materials": bad_materials, "karma": karma, "instancer": instancer,
+             "bad_materials": bad_materials, "karma": karma,
+             "nested": nested, "nested_flat": lambda o, v: nested(o, v, flat=True), "instancer": instancer,
              "bad_instancer": lambda o, v: instancer(o, v, bad=True)}
     kinds[kind](out, *vdbs)
 

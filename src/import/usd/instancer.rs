@@ -5,20 +5,30 @@
 //! time. `invisibleIds` hide instances by `ids` (else by index). Prototypes
 //! render only through their instances (Hydra's rule): `collect` skips
 //! their subtrees. A Volume instance shares its prototype's grids (one read,
-//! the voxels shared); a Mesh instance is its triangles placed again.
+//! the voxels shared); a Mesh instance is its triangles placed again. A
+//! prototype may hold PointInstancers of its own (nested instancing, as
+//! UsdImaging draws it): each outer instance places the inner instancer's
+//! instances again, up to `MAX_NESTING` levels.
 
 use glam::{DMat4, DQuat, DVec3};
 
 use super::read::Reader;
 use crate::error::Result;
 
+/// PointInstancers inside prototypes, inside prototypes, ...: deeper is
+/// refused (a prototype that holds its own instancer would never end).
+pub const MAX_NESTING: usize = 8;
+
 /// One instancer at the render time.
 pub struct Instancer {
     pub path: String,
+    /// The instancer's own world transform, where it is not itself an
+    /// instance.
+    pub world: DMat4,
     /// Prototype root prims, by index.
     pub prototypes: Vec<String>,
-    /// (prototype index, instance world-from-prototype-parent) per visible
-    /// instance, with its index.
+    /// (index, prototype index, instancer-from-prototype-parent) per
+    /// visible instance: translate × rotate × scale.
     pub instances: Vec<(usize, usize, DMat4)>,
 }
 
@@ -113,11 +123,15 @@ pub fn read(r: &mut Reader, prim: &str, so_far: usize) -> Result<Instancer> {
         let s = scales.as_ref().map_or(DVec3::ONE, |s| {
             DVec3::new(s[i][0] as f64, s[i][1] as f64, s[i][2] as f64)
         });
-        let m = world * DMat4::from_scale_rotation_translation(s, q, t);
-        instances.push((i, k as usize, m));
+        instances.push((
+            i,
+            k as usize,
+            DMat4::from_scale_rotation_translation(s, q, t),
+        ));
     }
     Ok(Instancer {
         path: prim.to_string(),
+        world,
         prototypes,
         instances,
     })

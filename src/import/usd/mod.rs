@@ -282,8 +282,12 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
             }
             "PointInstancer" => {
                 let inst = instancer::read(r, &p, instances)?;
-                instances += inst.instances.len();
-                instance(r, &inst, &prims, &mut info)?;
+                let place = Placement {
+                    world: inst.world,
+                    name: p.clone(),
+                    depth: 0,
+                };
+                instance(r, &inst, &place, &prims, &mut info, &mut instances)?;
             }
             "Camera" => info.cameras.push(camera::read(r, &p)?),
             t if light::supported(t) => info.lights.push(light::read(r, &p, t)?),
@@ -328,60 +332,99 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
     Ok(info)
 }
 
+/// Where an instancer's instances go: its world transform (an outer
+/// instance's, for a nested one), the name its instances are given under,
+/// and how deep it is nested.
+struct Placement {
+    world: glam::DMat4,
+    name: String,
+    depth: usize,
+}
+
 /// The Volumes and Meshes of an instancer's prototypes, once per visible
 /// instance (each Volume read once, its copies sharing the fields; `prims`
-/// is the stage's traversal, parents first).
+/// is the stage's traversal, parents first), and those of the
+/// PointInstancers inside them, once per outer instance; `count` is the
+/// stage's instances so far, against `limits::MAX_USD_INSTANCES`.
 fn instance(
     r: &mut Reader,
     inst: &instancer::Instancer,
+    place: &Placement,
     prims: &[String],
     info: &mut StageInfo,
+    count: &mut usize,
 ) -> Result<()> {
     let under = |p: &str, root: &str| {
         p == root || (p.starts_with(root) && p[root.len()..].starts_with('/'))
     };
+    *count += inst.instances.len();
+    if place.depth >= instancer::MAX_NESTING {
+        return Err(r.err(
+            &inst.path,
+            format!(
+                "PointInstancers nested more than {} deep (instancer::MAX_NESTING); a prototype \
+                 that holds its own instancer never ends",
+                instancer::MAX_NESTING
+            ),
+        ));
+    }
+    // Per prototype: its prims with their transform from the root's parent.
     let mut parts: Vec<Vec<(String, String, glam::DMat4)>> = Vec::new();
     for root in &inst.prototypes {
         let mut shown = imageable::Imageable::default();
         let mut part = Vec::new();
+        // Prototypes of instancers inside this prototype: only through them.
+        let mut inner: Vec<String> = Vec::new();
         for p in prims.iter().filter(|p| under(p, root)) {
-            if !shown.renders(r, p)? {
+            if inner.iter().any(|q| under(p, q)) || !shown.renders(r, p)? {
                 continue;
             }
             let t = r.type_name(p)?;
-            match t.as_str() {
-                "Volume" | "Mesh" => {
-                    let m = instancer::in_prototype(r, root, p)?;
-                    part.push((p.clone(), t, m));
+            if matches!(t.as_str(), "Volume" | "Mesh" | "PointInstancer") {
+                if t == "PointInstancer" {
+                    inner.extend(r.targets(p, "prototypes")?);
                 }
-                "PointInstancer" => r.warn(p, "nested PointInstancers are not read; skipped"),
-                _ => {}
+                let m = instancer::in_prototype(r, root, p)?;
+                part.push((p.clone(), t, m));
             }
         }
         parts.push(part);
     }
     let mut read: std::collections::HashMap<String, VolumePrim> = Default::default();
-    for &(i, k, m) in &inst.instances {
+    for &(i, k, trs) in &inst.instances {
+        let m = place.world * trs;
         for (p, t, local) in &parts[k] {
             let world = m * *local;
             let root = &inst.prototypes[k];
             let tail = &p[root.rfind('/').map_or(0, |j| j)..];
-            let name = format!("{}/instance_{i}{tail}", inst.path);
-            if t == "Mesh" {
-                let mut mp = mesh::read_at(r, p, world)?;
-                mp.path = name.clone();
-                mp.mesh.name = name;
-                info.meshes.push(mp);
-                continue;
+            let name = format!("{}/instance_{i}{tail}", place.name);
+            match t.as_str() {
+                "Mesh" => {
+                    let mut mp = mesh::read_at(r, p, world)?;
+                    mp.path = name.clone();
+                    mp.mesh.name = name;
+                    info.meshes.push(mp);
+                }
+                "PointInstancer" => {
+                    let nested = instancer::read(r, p, *count)?;
+                    let at = Placement {
+                        world,
+                        name,
+                        depth: place.depth + 1,
+                    };
+                    instance(r, &nested, &at, prims, info, count)?;
+                }
+                _ => {
+                    if !read.contains_key(p) {
+                        let v = volume::read(r, p)?;
+                        read.insert(p.clone(), v);
+                    }
+                    let mut v = read[p].clone();
+                    v.path = name;
+                    v.set_world(world);
+                    info.volumes.push(v);
+                }
             }
-            if !read.contains_key(p) {
-                let v = volume::read(r, p)?;
-                read.insert(p.clone(), v);
-            }
-            let mut v = read[p].clone();
-            v.path = name;
-            v.set_world(world);
-            info.volumes.push(v);
         }
     }
     Ok(())
