@@ -440,4 +440,19 @@ fn nested_point_instancers_place_each_inner_instance() {
     );
     assert_eq!(i["warnings"], serde_json::json!([]));
     assert_alike(&render(d, &nested, "nested"), &render(d, &flat, "flat"));
+    // A prototype that holds an instancer of itself is refused, not
+    // recursed into for ever.
+    let cycle = d.join("cycle.usda");
+    std::fs::write(
+        &cycle,
+        "#usda 1.0\ndef PointInstancer \"A\" {\n    rel prototypes = </A/Protos/P>\n\
+         int[] protoIndices = [0]\n    point3f[] positions = [(0, 0, 0)]\n\
+         def Scope \"Protos\" { def Xform \"P\" { def PointInstancer \"B\" {\n\
+         rel prototypes = </A/Protos/P>\n    int[] protoIndices = [0]\n\
+         point3f[] positions = [(0, 0, 0)]\n} } }\n}\n",
+    )
+    .unwrap();
+    let (code, _, err) = murk(&["info", s(&cycle)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("nested more than 8 deep"), "{err}");
 }
