@@ -416,7 +416,7 @@ pub fn march<S: Source>(
         }
         if !empty {
             let le = if medium.emissive {
-                tr * medium.lve(p)
+                tr * mray.lve(p)
             } else {
                 Rgb::ZERO
             };

@@ -11,7 +11,9 @@ use crate::volume::majorant::Dda;
 use crate::volume::{Medium, PreparedRegion};
 use crate::Rgb;
 
-/// Regions handled without falling back to `Medium`'s per-call path.
+/// Regions one ray may cross without falling back to `Medium`'s per-call
+/// path (a stage of many instances still keeps the fast path for rays that
+/// cross a few of them).
 const MAX_REGIONS: usize = 8;
 
 #[derive(Clone, Copy, Debug)]
@@ -23,7 +25,8 @@ struct RegionRay {
     /// The ray's parametric range inside the region's extent.
     t0: f32,
     t1: f32,
-    hit: bool,
+    /// The region's index in the medium.
+    index: usize,
     /// The empty-space DDA, kept across `next_nonempty` calls.
     dda: Option<Dda>,
 }
@@ -39,7 +42,7 @@ const NONE: RegionRay = RegionRay {
     },
     t0: 0.0,
     t1: 0.0,
-    hit: false,
+    index: 0,
     dda: None,
 };
 
@@ -55,8 +58,11 @@ fn density_at(r: &PreparedRegion, rr: &RegionRay, t: f32) -> f32 {
 pub struct MediumRay<'a> {
     medium: &'a Medium,
     ray: Ray,
+    /// The regions the ray crosses, in the medium's order: `regions[..n]`.
     regions: [RegionRay; MAX_REGIONS],
-    /// More regions than `MAX_REGIONS`: every query goes to `Medium`.
+    n: usize,
+    /// The ray crosses more regions than `MAX_REGIONS`: every query goes
+    /// to `Medium`.
     slow: bool,
     /// `next_nonempty(t)` is `t` for every `t` below this (a non-empty
     /// majorant cell the last call found the ray in).
@@ -70,31 +76,34 @@ impl<'a> MediumRay<'a> {
     /// `ray` against each region over `[0, ∞)`.
     pub fn new(medium: &'a Medium, ray: &Ray) -> Self {
         let mut regions = [NONE; MAX_REGIONS];
-        let slow = medium.regions.len() > MAX_REGIONS;
-        if !slow {
-            for (rr, r) in regions.iter_mut().zip(&medium.regions) {
-                if let Some((t0, t1)) = r.intersect(ray, 0.0, f32::INFINITY) {
-                    *rr = RegionRay {
-                        lookup: ray.transformed(&r.to_lookup),
-                        cell: ray.transformed(&r.to_cell),
-                        t0,
-                        t1,
-                        hit: true,
-                        dda: None,
-                    };
-                }
+        let (mut n, mut slow) = (0, false);
+        for (index, r) in medium.regions.iter().enumerate() {
+            let Some((t0, t1)) = r.intersect(ray, 0.0, f32::INFINITY) else {
+                continue;
+            };
+            if n == MAX_REGIONS {
+                slow = true;
+                break;
             }
+            regions[n] = RegionRay {
+                lookup: ray.transformed(&r.to_lookup),
+                cell: ray.transformed(&r.to_cell),
+                t0,
+                t1,
+                index,
+                dda: None,
+            };
+            n += 1;
         }
         let closed = slow
-            || medium
-                .regions
+            || regions[..n]
                 .iter()
-                .zip(&regions)
-                .any(|(r, rr)| rr.hit && !r.is_grid());
+                .any(|rr| !medium.regions[rr.index].is_grid());
         MediumRay {
             medium,
             ray: *ray,
             regions,
+            n,
             slow,
             dense_until: f32::NEG_INFINITY,
             closed,
@@ -103,11 +112,9 @@ impl<'a> MediumRay<'a> {
 
     #[inline]
     fn each(&self) -> impl Iterator<Item = (&PreparedRegion, &RegionRay)> {
-        self.medium
-            .regions
+        self.regions[..self.n]
             .iter()
-            .zip(&self.regions)
-            .filter(|(_, rr)| rr.hit)
+            .map(|rr| (&self.medium.regions[rr.index], rr))
     }
 
     /// At sample `t` of this ray (world point `p`), each region's density
@@ -131,17 +138,32 @@ impl<'a> MediumRay<'a> {
             for r in &self.medium.regions {
                 add(r, r.density(p));
             }
-        } else if let ([r], [rr, ..]) = (self.medium.regions.as_slice(), &self.regions) {
+        } else if self.n == 1 {
             // One region (most scenes): no iterator over the table.
-            if rr.hit {
-                add(r, density_at(r, rr, t));
-            }
+            let rr = &self.regions[0];
+            add(
+                &self.medium.regions[rr.index],
+                density_at(&self.medium.regions[rr.index], rr, t),
+            );
         } else {
             for (r, rr) in self.each() {
                 add(r, density_at(r, rr, t));
             }
         }
         (st, ss)
+    }
+
+    /// `Medium::lve(p)` for `p` on this ray: only the regions it crosses.
+    #[inline]
+    pub fn lve(&self, p: Vec3A) -> Rgb {
+        if self.slow {
+            return self.medium.lve(p);
+        }
+        let mut l = Rgb::ZERO;
+        for (r, _) in self.each() {
+            l += r.lve(p);
+        }
+        l
     }
 
     /// τ over `[ta, tb]` of the regions with a closed form (homogeneous and
@@ -197,10 +219,9 @@ impl<'a> MediumRay<'a> {
             return self.medium.next_nonempty(&self.ray, t, tmax);
         }
         let mut best = f32::INFINITY;
-        for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {
-            if !rr.hit {
-                continue;
-            }
+        let medium = self.medium;
+        for rr in self.regions[..self.n].iter_mut() {
+            let r = &medium.regions[rr.index];
             let (a, b) = (t.max(rr.t0), tmax.min(rr.t1));
             if a > b {
                 continue;

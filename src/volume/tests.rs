@@ -170,3 +170,51 @@ fn medium_adds_overlapping_regions() {
     assert!((m.sigma_t(Vec3A::new(0.75, 0.0, 0.0)).x - 0.6).abs() < 1e-6);
     assert!((m.lve(Vec3A::new(-0.75, 0.0, 0.0)).x - 1.0).abs() < 1e-6);
 }
+
+/// A medium of more regions than a `MediumRay` keeps (a row of twelve
+/// instanced grids): a ray that crosses two of them reads, per step, what
+/// `Medium` reads over all twelve.
+#[test]
+fn medium_ray_of_many_regions_reads_the_ones_it_crosses() {
+    let mut regions = Vec::new();
+    for i in 0..12 {
+        let mut r = grid_region([5, 6, 7], |x, y, z| ((x + 2 * y + 3 * z) % 4) as f32 * 0.25);
+        r.emission = Emission::Density {
+            le: Rgb::new(1.0, 0.5, 0.25),
+        };
+        r.to_world = Affine3A::from_translation(Vec3::new(3.0 * i as f32, 0.0, 0.0));
+        regions.push(r);
+    }
+    let m = Medium::new(regions);
+    // Along z through region 5, and a slanted ray through regions 5 and 6.
+    for ray in [
+        Ray::new(Vec3A::new(15.2, 0.1, -4.0), Vec3A::Z),
+        Ray::new(
+            Vec3A::new(14.5, 0.2, -0.3),
+            Vec3A::new(1.0, 0.0, 0.05).normalize(),
+        ),
+    ] {
+        let mut mr = MediumRay::new(&m, &ray);
+        let (t0, t1) = m.intersect(&ray, 0.0, f32::INFINITY).unwrap();
+        let mut t = t0;
+        let mut checked = 0;
+        while t < t1 {
+            let p = ray.at(t);
+            let (st, ss) = mr.sample(t, p, true);
+            assert!((st - m.sigma_t(p)).abs().max_element() < 1e-5, "σt at {t}");
+            assert!((ss - m.sigma_s(p)).abs().max_element() < 1e-5, "σs at {t}");
+            assert!(
+                (mr.lve(p) - m.lve(p)).abs().max_element() < 1e-5,
+                "Le at {t}"
+            );
+            assert_eq!(
+                mr.next_nonempty(t, t1),
+                m.next_nonempty(&ray, t, t1),
+                "at {t}"
+            );
+            checked += (st.x > 0.0) as u32;
+            t += 0.01;
+        }
+        assert!(checked > 20, "{checked}");
+    }
+}
