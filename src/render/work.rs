@@ -14,7 +14,8 @@
 //!   shadow-cache lookup (delta lights over grids) or an exact shadow march
 //!   of ⌈D/shadow_step⌉ steps; a surface hit's shadow rays the same;
 //! - the shadow cache's build: its largest lattice per grid region and
-//!   light, each point marched `OFFSETS` times;
+//!   light, within the cache's memory cap over all regions, each point
+//!   marched `OFFSETS` times;
 //! - volpath: the camera segment and a shadow segment per light, each
 //!   ⌈D/step⌉ null collisions where an emissive region needs them (σt does
 //!   not bound its glow), else one event. Collisions that σt drives are
@@ -148,14 +149,16 @@ pub fn estimate(scene: &Scene, rs: &RenderSettings) -> Work {
                 terms.push((samples * per_step, shadow_field));
             }
             if cached && scatters {
+                use crate::integrator::shadow_cache::{budget::MAX_BYTES, MAX_POINTS, OFFSETS};
                 let regions = scene.volumes.iter().filter(|v| grid(&v.density)).count();
                 let delta = lights.iter().filter(|l| l.is_delta()).count();
-                let lattice = crate::integrator::shadow_cache::MAX_POINTS as f64
-                    * crate::integrator::shadow_cache::OFFSETS as f64;
-                terms.push((
-                    (regions * delta) as f64 * lattice * shadow_march,
-                    shadow_field,
-                ));
+                // Every lattice point per delta light, over all regions:
+                // each region's largest lattice, but never past the cache's
+                // memory cap (16 bytes a point and light, shared by every
+                // region), twice over for the coarser levels tried first.
+                let points = ((regions * delta) as f64 * MAX_POINTS as f64)
+                    .min(2.0 * (MAX_BYTES / 16) as f64);
+                terms.push((points * OFFSETS as f64 * shadow_march, shadow_field));
             }
         }
         IntegratorKind::Volpath => {

@@ -20,6 +20,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(convert_names_the_memory_a_huge_active_box_needs),
         trial!(work_past_the_limit_is_refused_unless_asked),
         trial!(work_estimate_of_an_emission_march),
+        trial!(work_of_many_small_volumes_counts_one_shadow_cache),
         #[cfg(feature = "usd")]
         trial!(usd_class_cycles_are_composition_errors),
         #[cfg(feature = "usd")]
@@ -354,6 +355,45 @@ fn work_past_the_limit_is_refused_unless_asked() {
     std::fs::write(&sp, SCATTERING.replace("STEP", "0.05")).unwrap();
     let (code, _, err) = run_murk(&["render", s(&sp), "-o", s(&out)]);
     assert_eq!(code, 0, "{err}");
+}
+
+/// Two hundred small grid volumes under a sun, 8 × 8 at 1 spp: the shadow
+/// cache the budget may build is bounded by its one memory cap, not by a
+/// largest lattice per volume (which put this render at 3.6e12 steps and
+/// refused it).
+fn work_of_many_small_volumes_counts_one_shadow_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(
+        repo.join("fixtures/vdb/smoke_blob.vdb"),
+        d.join("smoke_blob.vdb"),
+    )
+    .unwrap();
+    let mut toml = String::from(
+        "[camera]\nfrom = [0, 0, 60]\nto = [0, 0, 0]\nfov = 40\n[film]\nwidth = 8\nheight = 8\n\
+         spp = 1\n[integrator]\nkind = \"single\"\n[[light]]\nkind = \"distant\"\n\
+         direction = [0, -1, 0]\nL = [2, 2, 2]\n",
+    );
+    for i in 0..200 {
+        let (x, y) = ((i % 20) as f32 * 2.0 - 19.0, (i / 20) as f32 * 2.0 - 9.0);
+        toml += &format!(
+            "[[volume]]\nkind = \"grid\"\ndensity = {{ vdb = \"smoke_blob.vdb\", grid = \"density\" }}\n\
+             transform = {{ translate = [{x}, {y}, 0] }}\nsigma_a = [0.1, 0.1, 0.1]\nsigma_s = [1, 1, 1]\n"
+        );
+    }
+    let sp = d.join("many.toml");
+    std::fs::write(&sp, toml).unwrap();
+    let out = d.join("o.exr");
+    let (code, _, err) = run_murk(&["render", s(&sp), "-o", s(&out), "--stats"]);
+    assert_eq!(code, 0, "{err}");
+    let est: f64 = err
+        .lines()
+        .find_map(|l| l.strip_prefix("murk: stats: work estimate "))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no work estimate in {err}"));
+    assert!(est < 1e11, "{est:e}");
 }
 
 /// The estimate in closed form: the emission march of the small scene is
