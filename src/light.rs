@@ -5,6 +5,7 @@
 //! density (`sample`, `pdf_li`, `AreaLight::pdf`).
 
 pub mod area;
+pub mod distant;
 pub mod environment;
 pub mod link;
 pub mod pick;
@@ -15,6 +16,7 @@ use std::sync::Arc;
 use glam::Vec3A;
 
 pub use area::AreaLight;
+pub use distant::Sun;
 pub use environment::Environment;
 pub use pick::LightPick;
 
@@ -37,6 +39,8 @@ pub enum Light {
     },
     /// Parallel light travelling along `direction` with radiance·solid angle `l`.
     Distant { direction: Vec3A, l: Rgb },
+    /// A distant light with an angular size: a cone of radiance.
+    Sun(Sun),
     /// Radiance from every direction at infinity. The pbrt-v2 integrators
     /// (`sample_li`) see it only as the camera's background.
     Environment(Arc<Environment>),
@@ -122,8 +126,15 @@ pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
             to,
             l,
             scale,
+            angle,
         } => {
             non_negative3(&f("L"), *l)?;
+            if !(angle.is_finite() && (0.0..=360.0).contains(angle)) {
+                return Err(Error::setting(
+                    f("angle"),
+                    format!("must be in [0, 360] degrees, got {angle}"),
+                ));
+            }
             if direction.is_some() && (from.is_some() || to.is_some()) {
                 return Err(Error::setting(
                     f("direction"),
@@ -375,10 +386,16 @@ impl Light {
                 to,
                 l,
                 scale,
-            } => Light::Distant {
-                direction: distant_direction(direction, from, to).normalize(),
-                l: Vec3A::from(l) * scale,
-            },
+                angle,
+            } => {
+                let direction = distant_direction(direction, from, to).normalize();
+                let l = Vec3A::from(l) * scale;
+                if angle > 0.0 {
+                    Light::Sun(Sun::new(direction, l, angle))
+                } else {
+                    Light::Distant { direction, l }
+                }
+            }
             LightSettings::Rect(ref a)
             | LightSettings::Disk(ref a)
             | LightSettings::Sphere(ref a)
@@ -442,7 +459,7 @@ impl Light {
                 dist: f32::INFINITY,
             },
             // No delta direction to offer: nothing arrives this way.
-            Light::Environment(_) | Light::Area(_) => LightSample {
+            Light::Environment(_) | Light::Area(_) | Light::Sun(_) => LightSample {
                 wi: Vec3A::Y,
                 li: Rgb::ZERO,
                 dist: f32::INFINITY,
@@ -451,7 +468,15 @@ impl Light {
     }
 
     pub fn is_delta(&self) -> bool {
-        !matches!(self, Light::Environment(_) | Light::Area(_))
+        !matches!(self, Light::Environment(_) | Light::Area(_) | Light::Sun(_))
+    }
+
+    /// Lights the pbrt-v2 integrators (single scattering, surfaces) sample
+    /// by a density, one point or direction per estimate: area lights and
+    /// the soft sun (the environment only lights volpath and the pre-pass).
+    #[inline]
+    pub fn is_sampled(&self) -> bool {
+        matches!(self, Light::Area(_) | Light::Sun(_))
     }
 
     /// Light arriving at `p` from a direction sampled with `u` (pbrt-v4
@@ -470,6 +495,7 @@ impl Light {
                 }
             }
             Light::Area(a) => a.sample(p, u),
+            Light::Sun(sun) => sun.sample(u),
             _ => {
                 let ls = self.sample_li(p);
                 LiSample {
@@ -489,6 +515,7 @@ impl Light {
     pub fn pdf_li(&self, wi: Vec3A) -> f32 {
         match self {
             Light::Environment(e) => e.pdf(wi),
+            Light::Sun(sun) => sun.pdf(wi),
             _ => 0.0,
         }
     }
@@ -498,6 +525,7 @@ impl Light {
     pub fn le(&self, d: Vec3A) -> Rgb {
         match self {
             Light::Environment(e) => e.le(d),
+            Light::Sun(sun) => sun.le(d),
             _ => Rgb::ZERO,
         }
     }

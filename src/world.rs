@@ -47,13 +47,17 @@ impl World {
         }
     }
 
-    /// What a ray leaving the scene in direction `d` sees: the background
-    /// plus every environment light.
+    /// What a camera ray leaving the scene in direction `d` sees: the
+    /// background plus every environment light (a soft sun's disk is not
+    /// seen by the camera, as Cycles' and Arnold's distant lights are not;
+    /// scattered paths meet it through `Light::le`).
     #[inline]
     pub fn background_radiance(&self, d: glam::Vec3A) -> Rgb {
         let mut l = self.background;
         for light in &self.lights {
-            l += light.le(d);
+            if let Light::Environment(e) = light {
+                l += e.le(d);
+            }
         }
         l
     }

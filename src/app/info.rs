@@ -445,6 +445,7 @@ fn light_line(l: &LightSettings) -> String {
             to,
             l,
             scale,
+            angle,
         } => {
             let dir = match (direction, from, to) {
                 (Some(d), _, _) => format!("travelling {d:?}"),
@@ -454,8 +455,13 @@ fn light_line(l: &LightSettings) -> String {
                     t.unwrap_or([0.0, 0.0, 1.0])
                 ),
             };
+            let size = if *angle > 0.0 {
+                format!(", {angle} deg wide")
+            } else {
+                String::new()
+            };
             format!(
-                "distant {dir}: irradiance {l:?}{} W/m²",
+                "distant {dir}: irradiance {l:?}{} W/m²{size}",
                 times(*scale)
             )
         }

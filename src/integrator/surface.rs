@@ -8,7 +8,7 @@ use glam::Vec3A;
 
 use super::single::{light_transmittance, linked_transmittance};
 use crate::accel::Hit;
-use crate::light::{Light, LightSample};
+use crate::light::LightSample;
 use crate::math::Ray;
 use crate::sampler::Sampler;
 use crate::volume::Step;
@@ -46,9 +46,9 @@ pub fn lambertian(
             continue;
         }
         let (ls, inv_pdf) = match light {
-            Light::Area(a) => {
+            _ if light.is_sampled() => {
                 let u = s.get_2d(crate::sampler::dim::SURFACE_AREA + 2 * j as u64);
-                let ls = a.sample(hit.p, u);
+                let ls = light.sample(hit.p, u);
                 let one = LightSample {
                     wi: ls.wi,
                     li: ls.li,

@@ -41,6 +41,11 @@ pub enum LightSettings {
         l: [f32; 3],
         #[serde(default = "one")]
         scale: f32,
+        /// Angular diameter in degrees (UsdLux DistantLight `angle`): a
+        /// soft sun whose cone gives a facing surface the irradiance L;
+        /// 0 (the default) is a delta light with sharp shadows.
+        #[serde(default)]
+        angle: f32,
     },
     /// Radiance arriving from infinitely far away in every direction: a
     /// constant `radiance`, or a lat-long `map` (+Y up, Mitsuba's layout).

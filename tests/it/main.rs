@@ -100,6 +100,7 @@ mod light_linking;
 #[cfg(feature = "usd")]
 mod light_linking_usd;
 mod light_shaping;
+mod light_sun;
 mod mesh_gltf;
 mod mesh_obj;
 mod motion_blur;
@@ -185,6 +186,7 @@ fn main() {
         levelset_surface::tests,
         light_area::tests,
         light_shaping::tests,
+        light_sun::tests,
         light_groups::tests,
         light_linking::tests,
         #[cfg(feature = "usd")]

@@ -191,6 +191,7 @@ pub fn light(
             to: None,
             l: c,
             scale: 1.0,
+            angle: 0.0,
         },
     })
 }

@@ -14,8 +14,10 @@
 //!   (`crate::light::shaping`);
 //! - DistantLight → distant light with irradiance E = L·π sin²θmax
 //!   (θmax = angle/2, the cosine-weighted solid angle of the sun's disk;
-//!   (2 − sin²θmax)·π past 90°), or E = L with `normalize` or angle 0. murk's
-//!   distant light is a delta: shadows stay sharp whatever the angle.
+//!   (2 − sin²θmax)·π past 90°), or E = L with `normalize` or angle 0. An
+//!   authored `inputs:angle` > 0 makes it a soft sun of that size (cone
+//!   radiance L unnormalised); an unauthored one keeps the fallback 0.53°
+//!   for E but renders as a delta light, whose shadows the cache serves.
 //!
 //! Radius and direction come from the composed transform: the radius scales
 //! by the cube root of |det|, lights shine down their local −Z.
@@ -160,7 +162,17 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
     };
     out.light = match kind {
         "DistantLight" => {
-            let angle = f(r, "inputs:angle")?.unwrap_or(0.53);
+            // An unauthored angle takes UsdLux's fallback for the
+            // irradiance but renders as a delta light (the shadow cache
+            // serves it); an authored one is a soft sun (`light::distant`).
+            let authored = f(r, "inputs:angle")?;
+            if let Some(a) = authored.filter(|a| !(a.is_finite() && (0.0..=360.0).contains(a))) {
+                return Err(r.err(
+                    &format!("{prim}.inputs:angle"),
+                    format!("must be in [0, 360] degrees, got {a}"),
+                ));
+            }
+            let angle = authored.unwrap_or(FALLBACK_ANGLE);
             out.angle = Some(angle);
             let e = l * distant_factor(angle, normalize);
             let (direction, from, to) = match (hint.direction, hint.from, hint.to) {
@@ -176,6 +188,7 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
                 to,
                 l: e.into(),
                 scale: 1.0,
+                angle: authored.unwrap_or(0.0),
             }
         }
         _ => {
@@ -251,18 +264,17 @@ pub fn read(r: &mut Reader, prim: &str, kind: &str) -> Result<LightPrim> {
     Ok(out)
 }
 
+/// UsdLux DistantLight's fallback `inputs:angle` (degrees).
+pub const FALLBACK_ANGLE: f32 = 0.53;
+
 /// Irradiance on a facing surface per unit luminance of a distant light of
-/// angular diameter `angle` degrees (the UsdLux clarification's sizeFactor).
+/// angular diameter `angle` degrees (the UsdLux clarification's sizeFactor,
+/// `light::distant::size_factor`); 1 with `normalize`.
 pub fn distant_factor(angle: f32, normalize: bool) -> f32 {
-    let t = (angle.to_radians() * 0.5).clamp(0.0, std::f32::consts::PI);
-    if normalize || t == 0.0 {
-        return 1.0;
-    }
-    let s2 = t.sin().powi(2);
-    if t <= std::f32::consts::FRAC_PI_2 {
-        std::f32::consts::PI * s2
+    if normalize {
+        1.0
     } else {
-        std::f32::consts::PI * (2.0 - s2)
+        crate::light::distant::size_factor(angle)
     }
 }
 
@@ -334,18 +346,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn distant_factor_is_the_disks_cosine_weighted_solid_angle() {
-        // Numerically: ∫ cosθ dω over the cap θ < θmax = π sin²θmax.
-        let tmax = 10f32.to_radians();
-        let n = 10000;
-        let mut sum = 0.0f64;
-        for i in 0..n {
-            let t = (i as f64 + 0.5) / n as f64 * tmax as f64;
-            sum += t.cos() * t.sin() * 2.0 * std::f64::consts::PI * tmax as f64 / n as f64;
-        }
-        assert!((distant_factor(20.0, false) as f64 - sum).abs() < 1e-6);
+    fn normalized_distant_lights_give_their_value() {
         assert_eq!(distant_factor(20.0, true), 1.0);
         assert_eq!(distant_factor(0.0, false), 1.0);
+        assert!(distant_factor(20.0, false) < 0.1);
     }
 
     #[test]

@@ -14,7 +14,7 @@ use super::{march, Kernel, Source, StepRandom, Tapped, View, VolumeResult};
 use crate::accel::Accel;
 use crate::film::extras::Extras;
 use crate::light::link::LightLinks;
-use crate::light::{AreaLight, Light, LightPick, LightSample};
+use crate::light::{Light, LightPick, LightSample};
 use crate::math::{exp3, Ray};
 use crate::sampler::Sampler;
 use crate::volume::{Medium, Step};
@@ -128,20 +128,21 @@ impl<'a, O> SingleScatter<'a, O> {
 }
 
 impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
-    /// An area light's term: one point on it, shadowed exactly (the cache
-    /// holds delta lights only), divided by its solid-angle density.
+    /// A sampled light's term (area light, soft sun): one point or
+    /// direction on it, shadowed exactly (the cache holds delta lights
+    /// only), divided by its solid-angle density.
     #[inline(never)]
-    fn area(
+    fn sampled(
         &self,
-        a: &AreaLight,
+        light: &Light,
         p: Vec3A,
         dir: Vec3A,
         ss: Rgb,
         r: &StepRandom,
         inv_pmf: f32,
     ) -> (Rgb, u32) {
-        let ls = a.sample(p, r.area());
-        if ls.li == Rgb::ZERO {
+        let ls = light.sample(p, r.area());
+        if ls.li == Rgb::ZERO || !(ls.pdf > 0.0) {
             return (Rgb::ZERO, 0);
         }
         let seg = LightSample {
@@ -177,8 +178,8 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
     ) -> (Rgb, u32) {
         let light = &self.lights[j];
         let (ls, inv_pdf) = match light {
-            Light::Area(a) => {
-                let s = a.sample(p, r.area());
+            _ if light.is_sampled() => {
+                let s = light.sample(p, r.area());
                 let inv = if s.pdf > 0.0 { 1.0 / s.pdf } else { 0.0 };
                 let one = LightSample {
                     wi: s.wi,
@@ -251,8 +252,9 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
                 return self.linked(l, j, p, dir, ss, r, inv_pmf);
             }
         }
-        if let Light::Area(a) = &self.lights[j] {
-            return self.area(a, p, dir, ss, r, inv_pmf);
+        let light = &self.lights[j];
+        if light.is_sampled() {
+            return self.sampled(light, p, dir, ss, r, inv_pmf);
         }
         let ls = self.lights[j].sample_li(p);
         if ls.li == Rgb::ZERO {

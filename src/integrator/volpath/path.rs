@@ -207,10 +207,9 @@ fn nee_only(ctx: &Ctx, st: &PathState, j: usize) -> bool {
     !(st.specular || st.depth == 0 || ctx.world.links.is_plain(j))
 }
 
-/// Environment light reaching a ray that left the scene.
+/// Environment light and soft suns reaching a ray that left the scene.
 fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
     let lights = &ctx.world.lights;
-    let pmf = 1.0 / lights.len().max(1) as f32;
     for (j, light) in lights.iter().enumerate() {
         if light.is_delta() {
             continue;
@@ -223,7 +222,7 @@ fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
         let v = if st.specular || st.depth == 0 {
             st.beta * le / ru
         } else {
-            let rl = avg(st.r_l * (pmf * light.pdf_li(ray.d)));
+            let rl = avg(st.r_l * (light_pmf(ctx, j) * light.pdf_li(ray.d)));
             st.beta * le * power_over(ru, rl)
         };
         out.add(st.slot, st.depth, v, ctx.film.group(j));

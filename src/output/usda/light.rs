@@ -142,6 +142,7 @@ pub(super) fn light(
             to,
             l,
             scale,
+            angle,
         } => {
             let dir = match direction {
                 Some(d) => v(*d),
@@ -151,6 +152,8 @@ pub(super) fn light(
             u.attr("color3f inputs:color", &f3(*l));
             u.attr("float inputs:intensity", &f(*scale));
             u.attr("bool inputs:normalize", "1");
+            // Authored even at 0: UsdLux's fallback is a 0.53° sun.
+            u.attr("float inputs:angle", &f(*angle));
             if let Some(d) = direction {
                 u.attr("custom float3 murk:light:direction", &f3(*d));
             }
