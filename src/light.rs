@@ -8,6 +8,7 @@ pub mod area;
 pub mod distant;
 pub mod environment;
 pub mod link;
+pub mod mesh;
 pub mod pick;
 pub mod shaping;
 
@@ -18,6 +19,7 @@ use glam::Vec3A;
 pub use area::AreaLight;
 pub use distant::Sun;
 pub use environment::Environment;
+pub use mesh::MeshLight;
 pub use pick::LightPick;
 
 use crate::error::{Error, Result};
@@ -46,6 +48,8 @@ pub enum Light {
     Environment(Arc<Environment>),
     /// A rect, disk, sphere or cylinder of constant radiance.
     Area(AreaLight),
+    /// An emissive mesh (`World::emitter` maps its surface to it).
+    Mesh(Arc<MeshLight>),
 }
 
 /// A light sample for any light: direction towards it, radiance arriving
@@ -180,6 +184,8 @@ pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
         | LightSettings::Cylinder(a) => {
             validate_area(a, shape_kind(s).expect("an area light"), field)
         }
+        // Its emission is checked with the meshes (`scene::validate_meshes`).
+        LightSettings::Mesh { .. } => Ok(()),
     }
 }
 
@@ -342,10 +348,36 @@ pub fn spot_falloff(cos_theta: f32, cos_total: f32, cos_falloff_start: f32) -> f
     t * t * (3.0 - 2.0 * t)
 }
 
+/// The render-time lights of a validated `scene`, in its order.
+pub fn build(scene: &crate::scene::Scene) -> Vec<Light> {
+    scene
+        .lights
+        .iter()
+        .map(|s| Light::in_scene(s, scene))
+        .collect()
+}
+
 impl Light {
-    /// The render-time light of validated settings.
+    /// The render-time light of validated settings in `scene` (whose
+    /// meshes a mesh light reads).
+    pub fn in_scene(s: &LightSettings, scene: &crate::scene::Scene) -> Light {
+        match *s {
+            LightSettings::Mesh { mesh } => match scene.meshes.get(mesh) {
+                Some(m) => Light::Mesh(Arc::new(MeshLight::new(m))),
+                None => Light::new(s),
+            },
+            _ => Light::new(s),
+        }
+    }
+
+    /// The render-time light of validated settings; a mesh light, which
+    /// needs its mesh, is dark here (`in_scene`).
     pub fn new(s: &LightSettings) -> Light {
         match *s {
+            LightSettings::Mesh { .. } => Light::Point {
+                position: Vec3A::ZERO,
+                i: Rgb::ZERO,
+            },
             LightSettings::Environment {
                 radiance,
                 rotate,
@@ -459,24 +491,29 @@ impl Light {
                 dist: f32::INFINITY,
             },
             // No delta direction to offer: nothing arrives this way.
-            Light::Environment(_) | Light::Area(_) | Light::Sun(_) => LightSample {
-                wi: Vec3A::Y,
-                li: Rgb::ZERO,
-                dist: f32::INFINITY,
-            },
+            Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_) => {
+                LightSample {
+                    wi: Vec3A::Y,
+                    li: Rgb::ZERO,
+                    dist: f32::INFINITY,
+                }
+            }
         }
     }
 
     pub fn is_delta(&self) -> bool {
-        !matches!(self, Light::Environment(_) | Light::Area(_) | Light::Sun(_))
+        !matches!(
+            self,
+            Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_)
+        )
     }
 
     /// Lights the pbrt-v2 integrators (single scattering, surfaces) sample
-    /// by a density, one point or direction per estimate: area lights and
-    /// the soft sun (the environment only lights volpath and the pre-pass).
+    /// by a density, one point or direction per estimate: area and mesh
+    /// lights and the soft sun (the environment only lights volpath and the pre-pass).
     #[inline]
     pub fn is_sampled(&self) -> bool {
-        matches!(self, Light::Area(_) | Light::Sun(_))
+        matches!(self, Light::Area(_) | Light::Sun(_) | Light::Mesh(_))
     }
 
     /// Light arriving at `p` from a direction sampled with `u` (pbrt-v4
@@ -496,6 +533,7 @@ impl Light {
             }
             Light::Area(a) => a.sample(p, u),
             Light::Sun(sun) => sun.sample(u),
+            Light::Mesh(m) => m.sample(p, u),
             _ => {
                 let ls = self.sample_li(p);
                 LiSample {

@@ -6,7 +6,7 @@
 
 use crate::accel::Accel;
 use crate::light::link::LightLinks;
-use crate::light::{Light, LightPick};
+use crate::light::{Light, LightPick, MeshLight};
 use crate::scene::{Material, Scene};
 use crate::volume::Medium;
 use crate::Rgb;
@@ -24,13 +24,28 @@ pub struct World {
     pub accel: Accel,
     pub materials: Vec<Material>,
     pub background: Rgb,
+    /// Per surface id: the light of an emissive mesh (`NO_LIGHT`: none);
+    /// empty when nothing emits.
+    surface_light: Vec<u32>,
 }
+
+const NO_LIGHT: u32 = u32::MAX;
 
 impl World {
     /// The world of a validated `scene`.
     pub fn new(scene: &Scene) -> World {
-        let lights: Vec<Light> = scene.lights.iter().map(Light::new).collect();
+        let lights: Vec<Light> = crate::light::build(scene);
+        let mut surface_light = Vec::new();
+        for (j, s) in scene.lights.iter().enumerate() {
+            if let crate::scene::LightSettings::Mesh { mesh } = *s {
+                surface_light.resize(scene.meshes.len(), NO_LIGHT);
+                if let Some(slot) = surface_light.get_mut(mesh) {
+                    *slot = j as u32;
+                }
+            }
+        }
         World {
+            surface_light,
             medium: Medium::new(scene.volumes.clone()),
             light_pick: LightPick::new(&lights),
             links: LightLinks::new(scene),
@@ -44,6 +59,17 @@ impl World {
                 .cloned()
                 .collect(),
             background: Rgb::from(scene.background.radiance),
+        }
+    }
+
+    /// The emissive mesh light of surface `surface` (a hit's `mesh`), with
+    /// its index.
+    #[inline]
+    pub fn emitter(&self, surface: u32) -> Option<(usize, &MeshLight)> {
+        let j = *self.surface_light.get(surface as usize)?;
+        match self.lights.get(j as usize) {
+            Some(Light::Mesh(m)) => Some((j as usize, m)),
+            _ => None,
         }
     }
 

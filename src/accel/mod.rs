@@ -332,6 +332,7 @@ mod tests {
             material_name: String::new(),
             material_extras: None,
             node_extras: None,
+            emission: [0.0; 3],
         }
     }
 

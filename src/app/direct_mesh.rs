@@ -64,7 +64,8 @@ pub fn build_scene(
     let mut warnings = g.warnings;
     let mut lights = g.lights;
     let light_names = g.light_names;
-    let keyed = lights.is_empty();
+    // Emissive meshes light the scene too: no key light then.
+    let keyed = lights.is_empty() && !g.meshes.iter().any(|m| m.emits());
     if keyed {
         // Irradiance π at the centre: a white Lambertian facing the light
         // shows radiance 1.
@@ -92,7 +93,7 @@ pub fn build_scene(
             )
         })?;
     }
-    let scene = Scene {
+    let mut scene = Scene {
         camera,
         film: FilmSettings::new(width, height),
         integrator: IntegratorSettings {
@@ -109,6 +110,7 @@ pub fn build_scene(
         warnings,
         notes: Vec::new(),
     };
+    scene.add_mesh_lights();
     scene.validate().map_err(|e| e.in_file(path))?;
     Ok(scene)
 }

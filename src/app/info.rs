@@ -420,6 +420,7 @@ fn light_line(l: &LightSettings) -> String {
         }
     };
     match l {
+        LightSettings::Mesh { mesh } => format!("emissive mesh {mesh}"),
         LightSettings::Point {
             position,
             intensity,

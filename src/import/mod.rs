@@ -128,6 +128,16 @@ pub fn load_mesh_entry(
             l.material = material.clone();
         }
     }
+    if let Some(e) = &m.emission {
+        let f = format!("{field}.emission");
+        if !loaded.levelsets.is_empty() {
+            return Err(Error::setting(f, "a level-set surface does not emit"));
+        }
+        let l = e.radiance(&f)?;
+        for mesh in &mut loaded.meshes {
+            mesh.emission = l;
+        }
+    }
     if let Some(name) = &m.name {
         for mesh in &mut loaded.meshes {
             mesh.name = name.clone();

@@ -107,6 +107,7 @@ pub fn load_obj_in(path: &Path, to_world: &Affine3A, root: &AssetRoot) -> Result
                 material_name,
                 material_extras: None,
                 node_extras: None,
+                emission: [0.0; 3],
             },
             file_normals,
             to_world,
@@ -303,6 +304,7 @@ mod tests {
             material_name: String::new(),
             material_extras: None,
             node_extras: None,
+            emission: [0.0; 3],
         };
         let n = [
             std::f32::consts::FRAC_1_SQRT_2,
@@ -329,6 +331,7 @@ mod tests {
             material_name: String::new(),
             material_extras: None,
             node_extras: None,
+            emission: [0.0; 3],
         };
         // Mirror in x: the +Z-facing triangle must still face +Z.
         let m = Affine3A::from_scale(glam::Vec3::new(-1.0, 1.0, 1.0));

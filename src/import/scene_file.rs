@@ -94,10 +94,13 @@ pub fn parse_scene_at(
         .collect();
     let mut warnings = std::mem::take(&mut notices.warnings);
     let mut file_camera = None;
+    // The [[mesh]] entry each mesh came from (its emission's group and links).
+    let mut entry_of = Vec::new();
     for (i, m) in file.mesh.iter().enumerate() {
         let field = format!("mesh[{i}]");
         let loaded = crate::import::load_mesh_entry(m, &field, base, root, &mut hash)
             .map_err(|e| e.in_file(path))?;
+        entry_of.extend(std::iter::repeat_n(i, loaded.meshes.len()));
         meshes.extend(loaded.meshes);
         levelsets.extend(loaded.levelsets);
         light_names.resize(lights.len(), LightName::default());
@@ -106,6 +109,16 @@ pub fn parse_scene_at(
         light_names.resize(lights.len(), LightName::default());
         warnings.extend(loaded.warnings);
         file_camera = file_camera.or(loaded.camera);
+    }
+    // Emitting meshes are lights, after every other light.
+    for (l, mut n) in crate::scene::mesh_lights(&meshes) {
+        if let LightSettings::Mesh { mesh } = l {
+            if let Some(e) = &file.mesh[entry_of[mesh]].emission {
+                n = e.light_name(&meshes[mesh].name);
+            }
+        }
+        lights.push(l);
+        light_names.push(n);
     }
     // Without [camera], the first glTF camera of the [[mesh]] entries.
     let camera = match (file.camera, file_camera) {

@@ -76,10 +76,16 @@ pub fn li<E: Extras>(
             }
         };
         out.surface = v.tr * ls;
+        // An emissive mesh's front face: its radiance, in the emission AOV.
+        let glow = match w.emitter(h.mesh) {
+            Some((_, m)) => v.tr * m.emitted(h.prim, -ray.d),
+            None => Rgb::ZERO,
+        };
+        out.emission = v.emission + glow;
         out.z = view.camera.planar_depth(ray.d, h.t);
         out.alpha = 1.0;
-        out.beauty = out.surface + out.subsurface + v.emission + v.scatter;
-        ex.deep_surface(h.t, out.surface + out.subsurface);
+        out.beauty = out.surface + out.subsurface + out.emission + v.scatter;
+        ex.deep_surface(h.t, out.surface + out.subsurface + glow);
     }
     ex.crypto_sample(
         &w.medium,

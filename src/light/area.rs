@@ -493,7 +493,7 @@ impl AreaLight {
 
 /// Area density converted to solid angle at `p`: d² / (|cos θx| A).
 #[inline]
-fn area_pdf(p: Vec3A, x: Vec3A, n: Vec3A, area: f32) -> f32 {
+pub(super) fn area_pdf(p: Vec3A, x: Vec3A, n: Vec3A, area: f32) -> f32 {
     let d = x - p;
     let d2 = d.length_squared();
     let cos = (n.dot(d) / d2.sqrt()).abs();

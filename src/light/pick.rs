@@ -1,5 +1,5 @@
-//! Which light a vertex samples: by power among the area lights (pbrt-v4's
-//! `PowerLightSampler`), uniformly otherwise. A delta or environment
+//! Which light a vertex samples: by power among the area and emissive-mesh
+//! lights (pbrt-v4's `PowerLightSampler`), uniformly otherwise. A delta or environment
 //! light's power needs a scene radius that says little about the light it
 //! brings to a volume, so each of those keeps the uniform share 1/n it has
 //! always had, and the area lights split their joint share (k/n for k of
@@ -22,13 +22,12 @@ impl LightPick {
             .iter()
             .map(|l| match l {
                 Light::Area(a) => a.power(),
+                Light::Mesh(m) => m.power(),
                 _ => 0.0,
             })
             .collect();
-        let areas = lights
-            .iter()
-            .filter(|l| matches!(l, Light::Area(_)))
-            .count();
+        let shaped = |l: &Light| matches!(l, Light::Area(_) | Light::Mesh(_));
+        let areas = lights.iter().filter(|l| shaped(l)).count();
         let total: f64 = power.iter().map(|p| *p as f64).sum();
         if areas < 2 || !(total > 0.0) || !total.is_finite() {
             return LightPick::default();
@@ -37,9 +36,12 @@ impl LightPick {
         let pmf: Vec<f32> = lights
             .iter()
             .zip(&power)
-            .map(|(l, p)| match l {
-                Light::Area(_) => (share * *p as f64 / total) as f32,
-                _ => (1.0 / n as f64) as f32,
+            .map(|(l, p)| {
+                if shaped(l) {
+                    (share * *p as f64 / total) as f32
+                } else {
+                    (1.0 / n as f64) as f32
+                }
             })
             .collect();
         let mut acc = 0.0f64;

@@ -119,7 +119,7 @@ pub fn estimate(scene: &Scene, rs: &RenderSettings) -> Work {
     };
     let march = (reach / finest(it.march_step())).ceil();
     let shadow_march = (reach / finest(it.shadow_march_step())).ceil();
-    let lights: Vec<Light> = scene.lights.iter().map(Light::new).collect();
+    let lights: Vec<Light> = crate::light::build(scene);
     let scatters = scene.volumes.iter().any(|v| v.sigma_s.max_element() > 0.0);
     let grid = |d: &Density| matches!(d, Density::Dense(_) | Density::Sparse(_));
     let shadow_field = match it.shadow_step {

@@ -179,6 +179,77 @@ pub struct MeshEntry {
     #[serde(default)]
     pub transform: TransformSettings,
     pub material: Option<MaterialSettings>,
+    /// Every mesh of the file emits from its front faces (replacing the
+    /// file's own emission): it becomes a light.
+    pub emission: Option<MeshEmission>,
+}
+
+/// `[[mesh]] emission = { color = [...], intensity = 4 }`: radiance
+/// L = intensity · 2^exposure · colour leaving the front faces
+/// (counter-clockwise winding), as an area light's; and, as a
+/// `[[light]]`'s, its light group and links.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshEmission {
+    #[serde(default = "white")]
+    pub color: [f32; 3],
+    #[serde(default = "one")]
+    pub intensity: f32,
+    #[serde(default)]
+    pub exposure: f32,
+    /// Light group (default: the mesh's name).
+    pub group: Option<String>,
+    pub link: Option<Vec<String>>,
+    #[serde(default)]
+    pub link_exclude: Vec<String>,
+    pub shadow_link: Option<Vec<String>>,
+    #[serde(default)]
+    pub shadow_link_exclude: Vec<String>,
+}
+
+fn white() -> [f32; 3] {
+    [1.0; 3]
+}
+
+impl MeshEmission {
+    /// The radiance; `field` (`mesh[0].emission`) names the key at fault.
+    pub fn radiance(&self, field: &str) -> Result<[f32; 3]> {
+        non_negative3(&format!("{field}.color"), self.color)?;
+        if !(self.intensity.is_finite() && self.intensity >= 0.0) {
+            return Err(Error::setting(
+                format!("{field}.intensity"),
+                format!("must be finite and >= 0, got {}", self.intensity),
+            ));
+        }
+        if !(self.exposure.is_finite() && self.exposure.abs() <= 64.0) {
+            return Err(Error::setting(
+                format!("{field}.exposure"),
+                format!("must be finite, within ±64, got {}", self.exposure),
+            ));
+        }
+        let k = self.intensity * self.exposure.exp2();
+        let l = self.color.map(|c| c * k);
+        if !l.iter().all(|c| c.is_finite()) {
+            return Err(Error::setting(
+                format!("{field}.intensity"),
+                format!("gives a radiance that is not finite: {l:?}"),
+            ));
+        }
+        Ok(l)
+    }
+
+    /// Its light name: the group, the links (the name is the mesh's).
+    pub fn light_name(&self, mesh: &str) -> LightName {
+        LightName {
+            name: Some(mesh.to_string()),
+            group: self.group.clone(),
+            link: LinkSettings::from_lists(self.link.as_deref(), &self.link_exclude),
+            shadow_link: LinkSettings::from_lists(
+                self.shadow_link.as_deref(),
+                &self.shadow_link_exclude,
+            ),
+        }
+    }
 }
 
 /// `material = { kind = "diffuse", color = [...] }` or `{ kind = "subsurface", ... }`.

@@ -70,6 +70,10 @@ pub enum LightSettings {
     /// A cylinder of `radius` and `length` along local X, emitting from its
     /// side outwards, caps dark (CylinderLight).
     Cylinder(AreaSettings),
+    /// The emitting mesh `scene.meshes[mesh]` (its `emission`), added by
+    /// the importers after the meshes (`scene::mesh_lights`), never written.
+    #[serde(skip)]
+    Mesh { mesh: usize },
 }
 
 /// An area light's keys: UsdLux's emission L = intensity · 2^exposure ·

@@ -40,9 +40,18 @@ pub struct TriangleMesh {
     pub material_extras: Option<serde_json::Value>,
     /// The glTF node's `extras`, untouched.
     pub node_extras: Option<serde_json::Value>,
+    /// Radiance leaving the front faces (counter-clockwise winding), as
+    /// glTF's and UsdPreviewSurface's emission; zero: the mesh emits
+    /// nothing. An emitting mesh is also a light (`LightSettings::Mesh`).
+    pub emission: [f32; 3],
 }
 
 impl TriangleMesh {
+    /// Whether the mesh emits light.
+    pub fn emits(&self) -> bool {
+        self.emission.iter().any(|c| *c > 0.0)
+    }
+
     /// Total surface area.
     pub fn area(&self) -> f64 {
         self.indices

@@ -98,6 +98,17 @@ impl Scene {
         self.validate_steps()
     }
 
+    /// Append the lights of the emitting meshes (`mesh_lights`), named
+    /// after their meshes.
+    pub fn add_mesh_lights(&mut self) {
+        self.light_names
+            .resize(self.lights.len(), LightName::default());
+        for (l, n) in mesh_lights(&self.meshes) {
+            self.lights.push(l);
+            self.light_names.push(n);
+        }
+    }
+
     /// Name and light group of light `i` (defaults `light<i>`, its name).
     pub fn light_name(&self, i: usize) -> (String, String) {
         let n = self.light_names.get(i);
@@ -212,6 +223,27 @@ impl Scene {
     }
 }
 
+/// The lights of the emitting ones of `meshes` (indices from 0), each
+/// named after its mesh: append them to a scene's lights, after
+/// `light_names` is as long as its lights.
+pub fn mesh_lights(
+    meshes: &[TriangleMesh],
+) -> impl Iterator<Item = (LightSettings, LightName)> + '_ {
+    meshes
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.emits())
+        .map(|(i, m)| {
+            (
+                LightSettings::Mesh { mesh: i },
+                LightName {
+                    name: Some(m.name.clone()),
+                    ..LightName::default()
+                },
+            )
+        })
+}
+
 /// Vertices finite and within `limits::MAX_COORD` (the BVH builder and
 /// every intersection square coordinates), indices in range: checked before
 /// anything (framing, a key light) is derived from the meshes' bounds.
@@ -227,6 +259,12 @@ pub fn validate_meshes(meshes: &[TriangleMesh]) -> crate::error::Result<()> {
             return Err(crate::error::Error::setting(
                 field(),
                 format!("vertex {p:?} is not finite or beyond ±{MAX_COORD:e}"),
+            ));
+        }
+        if !m.emission.iter().all(|c| c.is_finite() && *c >= 0.0) {
+            return Err(crate::error::Error::setting(
+                format!("{}.emission", field()),
+                format!("must be finite and >= 0, got {:?}", m.emission),
             ));
         }
         let n = m.positions.len();

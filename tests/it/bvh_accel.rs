@@ -71,6 +71,7 @@ fn unit_cube() -> TriangleMesh {
         material_name: String::new(),
         material_extras: None,
         node_extras: None,
+        emission: [0.0; 3],
     }
 }
 

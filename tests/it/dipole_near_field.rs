@@ -43,6 +43,7 @@ fn square(h: f32) -> TriangleMesh {
         material_name: String::new(),
         material_extras: None,
         node_extras: None,
+        emission: [0.0; 3],
     }
 }
 

@@ -95,6 +95,7 @@ mod levelset_files;
 mod levelset_subsurface;
 mod levelset_surface;
 mod light_area;
+mod light_emissive;
 mod light_groups;
 mod light_linking;
 #[cfg(feature = "usd")]
@@ -185,6 +186,7 @@ fn main() {
         levelset_subsurface::tests,
         levelset_surface::tests,
         light_area::tests,
+        light_emissive::tests,
         light_shaping::tests,
         light_sun::tests,
         light_groups::tests,

@@ -10,8 +10,9 @@ use serde::Deserialize;
 use crate::error::{Error, Result};
 
 /// Read by murk: no "not read" warning for these.
-pub const READ: [&str; 6] = [
+pub const READ: [&str; 7] = [
     "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
     "KHR_materials_diffuse_transmission",
     "KHR_materials_volume",
     "KHR_materials_volume_scatter",
@@ -23,8 +24,9 @@ pub const READ: [&str; 6] = [
 /// Honoured when a file lists them in `extensionsRequired`; any other
 /// required extension is an error (glTF 2.0 §3.12: a loader must not load
 /// an asset whose required extensions it does not support).
-pub const HONOURED: [&str; 5] = [
+pub const HONOURED: [&str; 6] = [
     "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
     "KHR_materials_diffuse_transmission",
     "KHR_materials_volume",
     "KHR_materials_volume_scatter",
@@ -128,6 +130,18 @@ pub struct VolumeScatter {
 pub struct Ior {
     #[serde(default = "glass")]
     pub ior: f32,
+}
+
+/// KHR_materials_emissive_strength (ratified): a factor on emissiveFactor.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub struct EmissiveStrength {
+    #[serde(default = "one")]
+    pub emissive_strength: f32,
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 /// KHR_materials_transmission.

@@ -4,7 +4,9 @@
 //! - KHR_materials_diffuse_transmission inside a KHR_materials_volume (with
 //!   KHR_materials_volume_scatter where present) becomes a dipole subsurface
 //!   material, its coefficients from `subsurface_from_volume`;
-//! - otherwise a Lambertian of `baseColorFactor`. Transmission and clear
+//! - otherwise a Lambertian of `baseColorFactor`;
+//! - any of them emits emissiveFactor × KHR_materials_emissive_strength
+//!   from its front faces (an emissive mesh is a light). Transmission and clear
 //!   absorbing volumes render opaque with a warning: murk has no refraction.
 
 use std::path::Path;
@@ -13,7 +15,7 @@ use serde::{Deserialize as _, Serialize};
 use serde_json::Value;
 
 use super::extensions::{
-    material_ext, DiffuseTransmission, Ior, Transmission, Volume, VolumeScatter,
+    material_ext, DiffuseTransmission, EmissiveStrength, Ior, Transmission, Volume, VolumeScatter,
 };
 use crate::bssrdf::inversion::reduced_albedo;
 use crate::error::{Error, Result};
@@ -34,6 +36,8 @@ pub struct MaterialInfo {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
     pub extras_keys: Vec<String>,
+    /// Front-face radiance: emissiveFactor × KHR_materials_emissive_strength.
+    pub emission: [f32; 3],
     #[serde(skip)]
     pub material: Material,
     #[serde(skip)]
@@ -50,6 +54,7 @@ impl MaterialInfo {
             subsurface: None,
             source: None,
             extras_keys: Vec::new(),
+            emission: [0.0; 3],
             material: Material::Diffuse { color },
             extras: None,
         }
@@ -242,9 +247,41 @@ pub fn material_info(
         subsurface,
         source,
         extras_keys: super::keys(&extras),
+        emission: emission(path, &field, m, warn)?,
         material,
         extras,
     })
+}
+
+/// The front faces' radiance, emissiveFactor × KHR_materials_emissive_strength
+/// (glTF 2.0 §3.9.5 and the extension: a unitless factor on the linear
+/// emissive colour, rendered as radiance); an emissiveTexture is not read
+/// (the factor alone, one warning).
+fn emission(
+    path: &Path,
+    field: &str,
+    m: &gltf::Material,
+    warn: &mut Vec<String>,
+) -> Result<[f32; 3]> {
+    let factor = m.emissive_factor();
+    non_negative3(&format!("{field}.emissiveFactor"), factor).map_err(|e| e.in_file(path))?;
+    let strength =
+        material_ext::<EmissiveStrength>(path, field, m, "KHR_materials_emissive_strength")?
+            .map_or(1.0, |s| s.emissive_strength);
+    if !(strength.is_finite() && strength >= 0.0) {
+        return Err(Error::invalid(
+            path,
+            format!("{field}.extensions.KHR_materials_emissive_strength.emissiveStrength"),
+            format!("must be finite and >= 0, got {strength}"),
+        ));
+    }
+    if m.emissive_texture().is_some() && factor.iter().any(|c| *c > 0.0) {
+        warn.push(format!(
+            "{}: {field}: emissiveTexture is not read; the mesh emits emissiveFactor uniformly",
+            path.display()
+        ));
+    }
+    Ok(factor.map(|c| c * strength))
 }
 
 /// The extensions' documented ranges; outside them is an error naming the field.

@@ -464,6 +464,7 @@ impl Walk<'_> {
                 material_name: mi.name.clone(),
                 material_extras: mi.extras.clone(),
                 node_extras: node_extras.clone(),
+                emission: mi.emission,
             };
             self.meshes.push(to_world_mesh(m, p.normals, world));
         }

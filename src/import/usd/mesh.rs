@@ -8,7 +8,8 @@
 //! area-weighted ones. Subdivision schemes are not applied (the control cage
 //! renders). The material is the bound one (`binding.rs`: full purpose,
 //! then all-purpose, then preview; collection bindings); its UsdPreviewSurface `diffuseColor`
-//! (fallback 0.18) makes a diffuse surface, `murk:subsurface:*` on the
+//! (fallback 0.18) makes a diffuse surface, its `emissiveColor` the radiance
+//! of the front faces (an emissive mesh is a light, `light::mesh`), `murk:subsurface:*` on the
 //! Material a translucent one (an unauthored `scale` is the stage unit in
 //! mm, 1000·metersPerUnit).
 
@@ -160,7 +161,7 @@ pub fn read_at(r: &mut Reader, prim: &str, world: DMat4) -> Result<MeshPrim> {
         }
         corner += c;
     }
-    let (material, material_name, diffuse) = material(r, prim)?;
+    let (material, material_name, diffuse, emission) = material(r, prim)?;
     let mut mesh = TriangleMesh {
         name: prim.to_string(),
         positions,
@@ -170,6 +171,7 @@ pub fn read_at(r: &mut Reader, prim: &str, world: DMat4) -> Result<MeshPrim> {
         material_name: material_name.clone().unwrap_or_default(),
         material_extras: None,
         node_extras: None,
+        emission,
     };
     let has_normals = normals.is_some();
     mesh = place(mesh, has_normals.then_some(ns), &world);
@@ -251,8 +253,14 @@ fn place(mut mesh: TriangleMesh, normals: Option<Vec<[f32; 3]>>, world: &DMat4) 
     to_world_mesh(mesh, normals, &m)
 }
 
-/// The bound material: (IR material, Material prim path, diffuse colour).
-fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Option<[f32; 3]>)> {
+/// What a mesh's bound material gives: the IR material, the Material
+/// prim's path, the diffuse colour and the emitted radiance.
+type Bound = (Material, Option<String>, Option<[f32; 3]>, [f32; 3]);
+
+/// The bound material; UsdPreviewSurface's `emissiveColor` (fallback
+/// black) is the radiance of the mesh's front faces.
+fn material(r: &mut Reader, prim: &str) -> Result<Bound> {
+    const DARK: [f32; 3] = [0.0; 3];
     let grey = [0.18f32; 3];
     let Some(mat) = super::binding::bound_material(r, prim)? else {
         // Hydra's fallback surface shows displayColor.
@@ -260,7 +268,7 @@ fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Opt
             .vec3s(prim, "primvars:displayColor")?
             .and_then(|v| v.first().copied());
         let c = dc.unwrap_or(grey);
-        return Ok((Material::Diffuse { color: c }, None, Some(c)));
+        return Ok((Material::Diffuse { color: c }, None, Some(c), DARK));
     };
     if r.type_name(&mat)? != "Material" {
         return Err(r.err(
@@ -284,14 +292,19 @@ fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Opt
         );
         crate::bssrdf::material::resolve(&sss, &format!("{mat}.murk:subsurface"))
             .map_err(|e| r.err(&mat, e.to_string()))?;
-        return Ok((Material::Subsurface(sss), Some(mat), None));
+        return Ok((Material::Subsurface(sss), Some(mat), None, DARK));
     }
     let shader = r
         .connection(&mat, "outputs:surface")?
         .map(|s| s.split('.').next().unwrap_or_default().to_string());
     let Some(shader) = shader else {
         r.warn(&mat, "has no outputs:surface; diffuse 0.18");
-        return Ok((Material::Diffuse { color: grey }, Some(mat), Some(grey)));
+        return Ok((
+            Material::Diffuse { color: grey },
+            Some(mat),
+            Some(grey),
+            DARK,
+        ));
     };
     let id = r.token(&shader, "info:id")?.unwrap_or_default();
     if id != "UsdPreviewSurface" {
@@ -299,14 +312,25 @@ fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Opt
             &shader,
             format!("shader {id:?} is not a UsdPreviewSurface; diffuse 0.18"),
         );
-        return Ok((Material::Diffuse { color: grey }, Some(mat), Some(grey)));
+        return Ok((
+            Material::Diffuse { color: grey },
+            Some(mat),
+            Some(grey),
+            DARK,
+        ));
     }
     if r.connection(&shader, "inputs:diffuseColor")?.is_some() {
         r.warn(
             &shader,
             "a connected (textured) diffuseColor is not read; diffuse 0.18",
         );
-        return Ok((Material::Diffuse { color: grey }, Some(mat), Some(grey)));
+        let emission = emissive_color(r, &shader)?;
+        return Ok((
+            Material::Diffuse { color: grey },
+            Some(mat),
+            Some(grey),
+            emission,
+        ));
     }
     let c = r.rgb(&shader, "inputs:diffuseColor")?.unwrap_or(grey);
     if c.iter().any(|x| *x < 0.0) {
@@ -315,5 +339,27 @@ fn material(r: &mut Reader, prim: &str) -> Result<(Material, Option<String>, Opt
             format!("must be >= 0, got {c:?}"),
         ));
     }
-    Ok((Material::Diffuse { color: c }, Some(mat), Some(c)))
+    let emission = emissive_color(r, &shader)?;
+    Ok((Material::Diffuse { color: c }, Some(mat), Some(c), emission))
+}
+
+/// UsdPreviewSurface `inputs:emissiveColor`: finite, >= 0; a connected
+/// (textured) one is not read (black, one warning).
+fn emissive_color(r: &mut Reader, shader: &str) -> Result<[f32; 3]> {
+    let name = "inputs:emissiveColor";
+    if r.connection(shader, name)?.is_some() {
+        r.warn(
+            shader,
+            "a connected (textured) emissiveColor is not read; no emission",
+        );
+        return Ok([0.0; 3]);
+    }
+    let e = r.rgb(shader, name)?.unwrap_or([0.0; 3]);
+    if !e.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        return Err(r.err(
+            &format!("{shader}.{name}"),
+            format!("must be finite and >= 0, got {e:?}"),
+        ));
+    }
+    Ok(e)
 }

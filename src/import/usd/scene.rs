@@ -71,7 +71,8 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
     // at Le = 1 unless murk:le says otherwise, and a blackbody takes its
     // colour from the temperature (Le 0).
     let emits = |v: &VolumePrim| v.murk.le.is_some() || v.murk.emission.is_some();
-    let preview = lights.is_empty() && !info.volumes.iter().any(emits);
+    let lit_by_mesh = info.meshes.iter().any(|m| m.mesh.emits());
+    let preview = lights.is_empty() && !lit_by_mesh && !info.volumes.iter().any(emits);
     let mut volumes = Vec::new();
     let mut notices = crate::scene::Notices {
         warnings: info.warnings.clone(),
@@ -194,6 +195,8 @@ pub(super) fn to_scene(r: &Reader, info: &StageInfo, opts: &UsdOptions) -> Resul
         warnings: notices.warnings,
         notes: notices.notes,
     };
+    // Emissive meshes (UsdPreviewSurface emissiveColor) are lights too.
+    scene.add_mesh_lights();
     // A collection path that names no volume or mesh: one line per path.
     let unmatched = crate::light::link::warnings(&scene, |i, shadow, exclude| {
         let c = if shadow { "shadowLink" } else { "lightLink" };

@@ -41,6 +41,7 @@ pub fn crossing_mesh(l: &LevelSetSurface) -> TriangleMesh {
         material_name: l.material_name.clone(),
         material_extras: None,
         node_extras: None,
+        emission: [0.0; 3],
     };
     if !g.has_crossing() {
         return m;

@@ -370,6 +370,7 @@ pub(crate) mod test_meshes {
             material_name: String::new(),
             material_extras: None,
             node_extras: None,
+            emission: [0.0; 3],
         }
     }
 

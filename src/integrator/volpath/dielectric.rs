@@ -310,7 +310,7 @@ fn connect(x: Vec3A, plane: Plane, light: &Light, eta: f32) -> Option<Connection
             eta,
             Some((axis, cos_total, cos_falloff_start)),
         ),
-        Light::Environment(_) | Light::Area(_) | Light::Sun(_) => None,
+        Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_) => None,
     }
 }
 

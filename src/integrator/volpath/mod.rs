@@ -258,6 +258,10 @@ pub fn li<E: Extras>(
     let mut background = Rgb::ZERO;
     match hit {
         Some(h) => {
+            // An emissive mesh's front face, seen through the medium.
+            if let Some((_, m)) = w.emitter(h.mesh) {
+                rad.by_depth[0] += t_cam * m.emitted(h.prim, -ray.d);
+            }
             let dipole = matches!(w.materials[h.mesh as usize], Material::Subsurface(_))
                 && view.settings.subsurface == SubsurfaceMode::Dipole;
             if dipole {

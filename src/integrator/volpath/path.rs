@@ -180,6 +180,35 @@ fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out:
     };
     // Shaped by the direction it leaves the light towards the vertex.
     let le = a.emitted(-ray.d.normalize_or_zero());
+    add_light_hit(ctx, st, out, j, le, || {
+        let d = ray.at(t) - st.vertex;
+        let dist = d.length();
+        a.pdf(st.vertex, d / dist, dist)
+    });
+}
+
+/// An emissive mesh's radiance where the path meets its surface at `hit`,
+/// weighted as `reach_area_light`'s.
+fn reach_mesh_light(ctx: &Ctx, ray: &Ray, hit: &Hit, st: &PathState, out: &mut Radiance) {
+    let Some((j, m)) = ctx.world.emitter(hit.mesh) else {
+        return;
+    };
+    let le = m.emitted(hit.prim, -ray.d.normalize_or_zero());
+    add_light_hit(ctx, st, out, j, le, || m.pdf(st.vertex, hit.p, hit.prim));
+}
+
+/// Light `j`'s radiance `le` met by the path, with its light-sampling
+/// density `pdf()` from the last vertex for the power heuristic (full
+/// weight after a vertex that samples no light).
+#[inline]
+fn add_light_hit(
+    ctx: &Ctx,
+    st: &PathState,
+    out: &mut Radiance,
+    j: usize,
+    le: Rgb,
+    pdf: impl FnOnce() -> f32,
+) {
     if le == Rgb::ZERO || nee_only(ctx, st, j) {
         return;
     }
@@ -187,10 +216,7 @@ fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out:
     let v = if st.specular || st.depth == 0 {
         st.beta * le / ru
     } else {
-        let (pmf, x) = (light_pmf(ctx, j), ray.at(t));
-        let d = x - st.vertex;
-        let dist = d.length();
-        let rl = avg(st.r_l * (pmf * a.pdf(st.vertex, d / dist, dist)));
+        let rl = avg(st.r_l * (light_pmf(ctx, j) * pdf()));
         st.beta * le * power_over(ru, rl)
     };
     out.add(st.slot, st.depth, v, ctx.film.group(j));
@@ -209,23 +235,10 @@ fn nee_only(ctx: &Ctx, st: &PathState, j: usize) -> bool {
 
 /// Environment light and soft suns reaching a ray that left the scene.
 fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
-    let lights = &ctx.world.lights;
-    for (j, light) in lights.iter().enumerate() {
-        if light.is_delta() {
-            continue;
+    for (j, light) in ctx.world.lights.iter().enumerate() {
+        if !light.is_delta() {
+            add_light_hit(ctx, st, out, j, light.le(ray.d), || light.pdf_li(ray.d));
         }
-        let le = light.le(ray.d);
-        if le == Rgb::ZERO || nee_only(ctx, st, j) {
-            continue;
-        }
-        let ru = avg(st.r_u);
-        let v = if st.specular || st.depth == 0 {
-            st.beta * le / ru
-        } else {
-            let rl = avg(st.r_l * (light_pmf(ctx, j) * light.pdf_li(ray.d)));
-            st.beta * le * power_over(ru, rl)
-        };
-        out.add(st.slot, st.depth, v, ctx.film.group(j));
     }
 }
 
@@ -374,6 +387,10 @@ pub fn trace(
             escape(ctx, &ray, st, out);
             return;
         };
+        // The camera's own hit is the caller's (`volpath::li`).
+        if !skip_medium {
+            reach_mesh_light(ctx, &ray, &h, st, out);
+        }
         match surface(ctx, &ray, &h, st, out) {
             Some(next) => ray = next,
             None => return,

@@ -69,6 +69,8 @@ pub(super) fn light(
     let (name, given, group) = (item.name, item.given, item.group);
     let v = |a: [f32; 3]| Vec3::from(a);
     match l {
+        // Written on the mesh's material (`scene::material`).
+        LightSettings::Mesh { .. } => {}
         // UsdLux's dome follows OpenEXR's latlong layout, as murk's map does;
         // rotateXYZ turns about X, then Y, then Z, as murk's `rotate`.
         LightSettings::Environment {

@@ -61,6 +61,10 @@ pub fn scene_layer(
             .collect();
         let objects = crate::light::link::object_names(scene);
         for (i, (l, name)) in scene.lights.iter().zip(&names).enumerate() {
+            // An emissive mesh is written as its material's emissiveColor.
+            if matches!(l, crate::scene::LightSettings::Mesh { .. }) {
+                continue;
+            }
             let (given, group) = scene.light_name(i);
             // The group rides along when it is not the name (the default).
             let group = (group != given).then_some(group);
@@ -102,7 +106,7 @@ pub fn scene_layer(
         u.close();
         u.open("Scope", "Looks", &[]);
         for (i, m) in scene.meshes.iter().enumerate() {
-            material(&mut u, &format!("material{i}"), &m.material);
+            material(&mut u, &format!("material{i}"), &m.material, m.emission);
         }
         u.close();
     }
@@ -256,7 +260,9 @@ fn mesh(u: &mut Usda, name: &str, m: &TriangleMesh, look: &str) {
 
 /// A Material with a UsdPreviewSurface; a subsurface material's settings
 /// are `murk:subsurface:*` on the Material (its preview surface is grey).
-fn material(u: &mut Usda, name: &str, m: &Material) {
+/// A mesh's Material: UsdPreviewSurface `diffuseColor` and, when it emits,
+/// `emissiveColor` (the front faces' radiance), `murk:subsurface:*`.
+fn material(u: &mut Usda, name: &str, m: &Material, emission: [f32; 3]) {
     let path = format!("/World/Looks/{name}");
     u.open("Material", name, &[]);
     if let Material::Subsurface(s) = m {
@@ -289,6 +295,9 @@ fn material(u: &mut Usda, name: &str, m: &Material) {
         Material::Subsurface(_) => [0.8; 3],
     };
     u.attr("color3f inputs:diffuseColor", &f3(c));
+    if emission.iter().any(|e| *e > 0.0) {
+        u.attr("color3f inputs:emissiveColor", &f3(emission));
+    }
     u.decl("token outputs:surface");
     u.close();
     u.close();
