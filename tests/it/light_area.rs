@@ -171,6 +171,10 @@ if which == "rect":
     # Mitsuba's rectangle spans [-1, 1]² facing +Z: turned to face −Y.
     light = {"type": "rectangle", "bsdf": black, "emitter": emit,
              "to_world": T().translate([0, 2.5, 0]).rotate([1, 0, 0], 90).scale([1, 0.75, 1])}
+elif which.startswith("obj:"):
+    # An emissive mesh (light_emissive.rs), one-sided by its winding.
+    light = {"type": "obj", "filename": which[4:], "face_normals": True, "bsdf": black,
+             "emitter": emit}
 else:
     light = {"type": "sphere", "center": [0, 2.5, 0], "radius": 0.5, "bsdf": black, "emitter": emit}
 scene = mi.load_dict({
@@ -193,9 +197,34 @@ scene = mi.load_dict({
 mi.Bitmap(mi.render(scene)).write(out)
 "#;
 
-const MAX_DEPTH: u32 = 32;
+pub(crate) const MAX_DEPTH: u32 = 32;
 
-fn mitsuba_scene(light: &str, w: u32) -> String {
+/// Mitsuba 3's `volpath` image of the cube under emitter `which` ("rect",
+/// "sphere", or "obj:<path>" for an emissive mesh) at radiance 3, `w` × `w`.
+pub(crate) fn mitsuba_image(
+    py: &std::path::Path,
+    dir: &std::path::Path,
+    which: &str,
+    w: u32,
+    spp: u32,
+) -> murk::output::exr_read::ExrImage {
+    let script = dir.join("mitsuba_area.py");
+    std::fs::write(&script, MITSUBA).unwrap();
+    let out = dir.join("mitsuba.exr");
+    let st = Command::new(py)
+        .arg(&script)
+        .args([&spp.to_string(), &out.display().to_string(), &w.to_string()])
+        .arg((MAX_DEPTH + 1).to_string())
+        .arg(which)
+        .status()
+        .unwrap();
+    assert!(st.success(), "mitsuba failed");
+    read_exr(&out).unwrap()
+}
+
+/// The cube and camera of the Mitsuba comparisons, `w` × `w`, as a scene
+/// file up to its lights and meshes.
+pub(crate) fn mitsuba_medium(w: u32) -> String {
     format!(
         r#"
 [camera]
@@ -215,18 +244,17 @@ min = [-1, -1, -1]
 max = [1, 1, 1]
 sigma_a = [0.4, 0.4, 0.4]
 sigma_s = [1.6, 1.6, 1.6]
-[[light]]
-{light}
-intensity = 3
 "#
     )
+}
+
+fn mitsuba_scene(light: &str, w: u32) -> String {
+    format!("{}[[light]]\n{light}\nintensity = 3\n", mitsuba_medium(w))
 }
 
 fn volpath_under_rect_and_sphere_agrees_with_mitsuba3() {
     let py = need(Peer::Mitsuba);
     let dir = tempfile::tempdir().unwrap();
-    let script = dir.path().join("mitsuba_area.py");
-    std::fs::write(&script, MITSUBA).unwrap();
     let w = 4u32;
     for (which, light) in [
         (
@@ -238,16 +266,7 @@ fn volpath_under_rect_and_sphere_agrees_with_mitsuba3() {
             "kind = \"sphere\"\nradius = 0.5\ntransform = { translate = [0, 2.5, 0] }",
         ),
     ] {
-        let out = dir.path().join(format!("{which}.exr"));
-        let st = Command::new(&py)
-            .arg(&script)
-            .args(["16384", &out.display().to_string(), &w.to_string()])
-            .arg((MAX_DEPTH + 1).to_string())
-            .arg(which)
-            .status()
-            .unwrap();
-        assert!(st.success(), "mitsuba failed");
-        let mi = read_exr(&out).unwrap();
+        let mi = mitsuba_image(&py, dir.path(), which, w, 16384);
         let film = render_scene(&scene(&mitsuba_scene(light, w)), 16384, 1, None);
         let (ratio, rel_rmse) = beauty_against(&film, &mi);
         eprintln!(

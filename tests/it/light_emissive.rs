@@ -7,12 +7,10 @@
 
 use std::f64::consts::PI;
 use std::path::Path;
-use std::process::Command;
 
-use murk::output::exr_read::read_exr;
 use serde_json::json;
 
-use crate::light_area::thin_box_scattering;
+use crate::light_area::{mitsuba_image, mitsuba_medium, thin_box_scattering};
 use crate::support::gltf::{Gltf, TRIANGLES};
 use crate::support::*;
 use crate::support::{trial, Test};
@@ -283,82 +281,24 @@ fn bad_emission_names_mesh_and_field() {
     );
 }
 
-const MITSUBA: &str = r#"
-import sys
-import mitsuba as mi
-mi.set_variant("scalar_rgb")
-spp, out, w, depth, obj = int(sys.argv[1]), sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
-T = mi.ScalarTransform4f
-scene = mi.load_dict({
-    "type": "scene",
-    "integrator": {"type": "volpath", "max_depth": depth},
-    "sensor": {
-        "type": "perspective", "fov": 30, "fov_axis": "smaller",
-        "to_world": T().look_at(origin=[0.4, 0.5, -5], target=[0, 0, 0], up=[0, 1, 0]),
-        "film": {"type": "hdrfilm", "width": w, "height": w, "rfilter": {"type": "box"},
-                 "pixel_format": "rgb"},
-        "sampler": {"type": "independent", "sample_count": spp},
-    },
-    "fog": {
-        "type": "cube", "bsdf": {"type": "null"},
-        "interior": {"type": "homogeneous", "albedo": {"type": "rgb", "value": [0.8, 0.8, 0.8]},
-                     "sigma_t": 2.0, "phase": {"type": "isotropic"}},
-    },
-    "lamp": {"type": "obj", "filename": obj, "face_normals": True,
-             "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}},
-             "emitter": {"type": "area", "radiance": {"type": "rgb", "value": [3, 3, 3]}}},
-})
-mi.Bitmap(mi.render(scene)).write(out)
-"#;
-
 /// The emitting quad 2.5 above a homogeneous cube, facing it (as
 /// light_area's Mitsuba rect), in both renderers' volpath.
 fn volpath_under_an_emissive_quad_agrees_with_mitsuba3() {
     let py = need(Peer::Mitsuba);
     let dir = tempfile::tempdir().unwrap();
     // Counter-clockwise seen from below: normal −Y, towards the cube.
+    let obj = dir.path().join("lamp.obj");
     std::fs::write(
-        dir.path().join("lamp.obj"),
+        &obj,
         "v -1 2.5 -0.75\nv 1 2.5 -0.75\nv 1 2.5 0.75\nv -1 2.5 0.75\nf 1 2 3\nf 1 3 4\n",
     )
     .unwrap();
-    let script = dir.path().join("mitsuba_mesh.py");
-    std::fs::write(&script, MITSUBA).unwrap();
-    let (w, depth, spp) = (4u32, 32u32, 16384u32);
-    let out = dir.path().join("mi.exr");
-    let st = Command::new(&py)
-        .arg(&script)
-        .args([&spp.to_string(), &out.display().to_string(), &w.to_string()])
-        .arg((depth + 1).to_string())
-        .arg(dir.path().join("lamp.obj"))
-        .status()
-        .unwrap();
-    assert!(st.success(), "mitsuba failed");
-    let mi = read_exr(&out).unwrap();
+    let (w, spp) = (4u32, 16384u32);
+    let mi = mitsuba_image(&py, dir.path(), &format!("obj:{}", obj.display()), w, spp);
     let toml = format!(
-        r#"
-[camera]
-from = [0.4, 0.5, -5]
-to = [0, 0, 0]
-fov = 30
-handedness = "right"
-[film]
-width = {w}
-height = {w}
-[integrator]
-kind = "volpath"
-max_depth = {depth}
-[[volume]]
-kind = "homogeneous"
-min = [-1, -1, -1]
-max = [1, 1, 1]
-sigma_a = [0.4, 0.4, 0.4]
-sigma_s = [1.6, 1.6, 1.6]
-[[mesh]]
-file = "lamp.obj"
-material = {{ kind = "diffuse", color = [0, 0, 0] }}
-emission = {{ intensity = 3 }}
-"#
+        "{}[[mesh]]\nfile = \"lamp.obj\"\nmaterial = {{ kind = \"diffuse\", color = [0, 0, 0] }}\n\
+         emission = {{ intensity = 3 }}\n",
+        mitsuba_medium(w)
     );
     let film = render_scene(&parse_in(dir.path(), &toml), spp, 1, None);
     let (ratio, rel_rmse) = beauty_against(&film, &mi);
