@@ -95,11 +95,13 @@ mod levelset_files;
 mod levelset_subsurface;
 mod levelset_surface;
 mod light_area;
+mod light_emissive;
 mod light_groups;
 mod light_linking;
 #[cfg(feature = "usd")]
 mod light_linking_usd;
 mod light_shaping;
+mod light_sun;
 mod mesh_gltf;
 mod mesh_obj;
 mod motion_blur;
@@ -184,7 +186,9 @@ fn main() {
         levelset_subsurface::tests,
         levelset_surface::tests,
         light_area::tests,
+        light_emissive::tests,
         light_shaping::tests,
+        light_sun::tests,
         light_groups::tests,
         light_linking::tests,
         #[cfg(feature = "usd")]
