@@ -69,8 +69,10 @@ pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
         .map_err(|e| Error::setting("threads", e.to_string()))
 }
 
-/// Render `scene` with `rs`; `progress(done, total)` counts pixels, and
-/// setting `cancel` stops the render (`Error::Cancelled`). The prepared
+/// Render `scene` with `rs`; `progress(done, total)` counts first the
+/// shadow cache's lattice points as it is built (when one is), then the
+/// pixels: a new total starts a new phase. Setting `cancel` stops the render
+/// (`Error::Cancelled`). The prepared
 /// state (grids, caches) is freed before this returns, so a caller that
 /// then drops the scene holds only the film while it writes.
 pub fn render_frame(
@@ -82,7 +84,7 @@ pub fn render_frame(
 ) -> Result<Frame> {
     let pool = pool(o.threads)?;
     // The subsurface pre-pass runs on the same pool and seed as the render.
-    let prep = pool.install(|| Prepared::for_render(scene, rs, o.prepass.as_deref()))?;
+    let prep = pool.install(|| Prepared::for_render(scene, rs, o.prepass.as_deref(), progress))?;
     let (film, deep, stats) =
         pool.install(|| render_cancellable(&prep, rs, o.deep_samples, progress, cancel))?;
     let shadow_cache = prep.shadow_cache().map(|c| CacheSummary {

@@ -92,48 +92,81 @@ impl ProgressLines {
 
 /// Progress on stderr: a bar with ETA on a terminal, else the lines of
 /// `ProgressLines` (farm log parsers read `progress: 37.5%`); nothing with
-/// `--quiet`.
+/// `--quiet`. Updates whose total is not the one it was made with (the
+/// pixels) are the shadow cache's build before them: shown as their own
+/// phase, labelled (`progress: shadow cache 40.0%`).
 pub struct Progress {
     bar: Option<indicatif::ProgressBar>,
     lines: Option<Mutex<ProgressLines>>,
+    total: u64,
+    /// The phase last shown is the build (not the pixels).
+    building: AtomicBool,
 }
+
+/// The label of the phase before the pixels.
+const BUILD_LABEL: &str = "shadow cache";
 
 impl Progress {
     pub fn new(total: u64) -> Self {
+        let building = AtomicBool::new(false);
         if quiet() {
             return Progress {
                 bar: None,
                 lines: None,
+                total,
+                building,
             };
         }
         if std::io::stderr().is_terminal() {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
                 indicatif::ProgressStyle::with_template(
-                    "{bar:40} {percent:>3}% {elapsed_precise} ETA {eta}",
+                    "{msg}{bar:40} {percent:>3}% {elapsed_precise} ETA {eta}",
                 )
                 .expect("static template"),
             );
             return Progress {
                 bar: Some(b),
                 lines: None,
+                total,
+                building,
             };
         }
         Progress {
             bar: None,
             lines: Some(Mutex::new(ProgressLines::new(Instant::now()))),
+            total,
+            building,
         }
     }
 
     pub fn update(&self, done: u64, total: u64) {
+        let build = total != self.total;
+        // A change of phase starts the bar and the lines afresh.
+        let changed = self.building.swap(build, Ordering::Relaxed) != build;
         if let Some(b) = &self.bar {
+            if changed {
+                b.reset();
+                b.set_message(if build {
+                    format!("{BUILD_LABEL} ")
+                } else {
+                    String::new()
+                });
+            }
+            b.set_length(total);
             b.set_position(done);
         }
         if let Some(l) = &self.lines {
             let pct = done as f64 * 100.0 / total.max(1) as f64;
             let mut l = l.lock().unwrap_or_else(|e| e.into_inner());
+            if changed {
+                *l = ProgressLines::new(Instant::now());
+            }
             if let Some(line) = l.line(pct, Instant::now()) {
-                eprintln!("{line}");
+                match build {
+                    true => eprintln!("{}", line.replacen(": ", &format!(": {BUILD_LABEL} "), 1)),
+                    false => eprintln!("{line}"),
+                }
             }
         }
     }

@@ -62,8 +62,15 @@ pub enum IntegratorState {
 impl IntegratorState {
     /// The state `scene`'s integrator needs over `world` for rendering its
     /// frame at `spp` (the shadow cache's budget); `clip`: the camera has
-    /// clipping planes (packets do not clip).
-    pub fn prepare(scene: &Scene, world: &World, clip: bool, spp: u32) -> Result<IntegratorState> {
+    /// clipping planes (packets do not clip); `progress(done, total)`
+    /// counts the shadow cache's lattice points as they are built.
+    pub fn prepare(
+        scene: &Scene,
+        world: &World,
+        clip: bool,
+        spp: u32,
+        progress: &(dyn Fn(u64, u64) + Sync),
+    ) -> Result<IntegratorState> {
         let it = &scene.integrator;
         Ok(match it.kind {
             IntegratorKind::Emission => IntegratorState::Emission,
@@ -76,6 +83,7 @@ impl IntegratorState {
                         &world.lights,
                         it.shadow_march_step(),
                         &budget,
+                        progress,
                     )
                 } else {
                     (None, Vec::new())

@@ -48,17 +48,19 @@ impl Prepared {
         seed: u64,
         prepass: Option<&std::path::Path>,
     ) -> Result<Prepared> {
-        Prepared::at_spp(scene, seed, prepass, scene.film.spp)
+        Prepared::at_spp(scene, seed, prepass, scene.film.spp, &|_, _| {})
     }
 
     /// As `with_prepass` for the render `rs`: its seed, and its spp for the
-    /// shadow cache's budget (over the whole frame whatever the crop).
+    /// shadow cache's budget (over the whole frame whatever the crop);
+    /// `progress(done, total)` counts the shadow cache's lattice points.
     pub fn for_render(
         scene: &Scene,
         rs: &crate::render::RenderSettings,
         prepass: Option<&std::path::Path>,
+        progress: &(dyn Fn(u64, u64) + Sync),
     ) -> Result<Prepared> {
-        Prepared::at_spp(scene, rs.seed, prepass, rs.spp)
+        Prepared::at_spp(scene, rs.seed, prepass, rs.spp, progress)
     }
 
     fn at_spp(
@@ -66,12 +68,13 @@ impl Prepared {
         seed: u64,
         prepass: Option<&std::path::Path>,
         spp: u32,
+        progress: &(dyn Fn(u64, u64) + Sync),
     ) -> Result<Prepared> {
         scene.validate()?;
         let world = World::new(scene);
         let extras = ExtrasSetup::new(scene)?;
         let clip = scene.camera.clip.is_some();
-        let state = IntegratorState::prepare(scene, &world, clip, spp)?;
+        let state = IntegratorState::prepare(scene, &world, clip, spp, progress)?;
         // MCRT subsurface needs no irradiance pre-pass.
         let dipole = if scene.uses_dipole() {
             DipoleState::prepare(scene, &world, seed, prepass)?

@@ -19,6 +19,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(a_cache_that_pays_is_built),
         trial!(a_cache_over_the_memory_cap_falls_back_and_says_so),
         trial!(a_cache_that_misses_its_target_is_dropped),
+        trial!(a_cache_build_reports_its_progress),
     ]
 }
 
@@ -99,7 +100,7 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
     let mut budget = Budget::of_render(&scene, &prep.world, it.march_step(), 64);
     budget.cap_bytes = 1000;
     let (w, step) = (&prep.world, it.shadow_march_step());
-    let (cache, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget);
+    let (cache, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget, &|_, _| {});
     assert!(cache.is_none());
     let lights = &out[0].lights;
     assert_eq!(lights.len(), 2);
@@ -119,7 +120,7 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
     // its own bytes, so the search cannot refine past it.
     let full = prep.shadow_cache().expect("built without a cap");
     budget.cap_bytes = full.memory_bytes();
-    let (capped, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget);
+    let (capped, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget, &|_, _| {});
     assert_eq!(capped.expect("fits").levels, full.levels);
     assert!(out[0]
         .lights
@@ -180,4 +181,33 @@ density = {{ raw = "fog.raw", dims = [8, 8, 8] }}
         "{line}"
     );
     same_render(&scene(true), &scene(false), 2);
+}
+
+/// The build counts its lattice points through the progress callback:
+/// never past the total, ending at it, one point per point and light of
+/// every level built.
+fn a_cache_build_reports_its_progress() {
+    let dir = tempfile::tempdir().unwrap();
+    blob_raw(dir.path());
+    let scene = blob(dir.path(), true, 64);
+    let prep = Prepared::new(&scene).unwrap();
+    let it = &scene.integrator;
+    let budget = Budget::of_render(&scene, &prep.world, it.march_step(), 64);
+    let (w, step) = (&prep.world, it.shadow_march_step());
+    let seen = std::sync::Mutex::new(Vec::new());
+    let (cache, _) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget, &|d, t| {
+        seen.lock().unwrap().push((d, t))
+    });
+    let cache = cache.expect("built");
+    let seen = seen.into_inner().unwrap();
+    assert!(!seen.is_empty());
+    assert!(seen.iter().all(|&(d, t)| d <= t), "{seen:?}");
+    let &(done, total) = seen.iter().max().unwrap();
+    assert_eq!(done, total);
+    // Two delta lights; at least the kept level's points were built.
+    assert!(
+        done as usize >= 2 * cache.points,
+        "{done} vs {}",
+        cache.points
+    );
 }

@@ -14,9 +14,10 @@
 use glam::Vec3A;
 
 use crate::camera::Camera;
-use crate::math::luminance;
+use crate::light::Light;
+use crate::math::{luminance, Ray};
 use crate::scene::Scene;
-use crate::volume::{MediumRay, Step};
+use crate::volume::{Medium, MediumRay, Step};
 use crate::world::World;
 
 /// Probe rays per window axis.
@@ -100,6 +101,52 @@ impl Budget {
     }
 }
 
+impl Budget {
+    /// The density lookups of an exact shadow ray towards the delta lights
+    /// `delta`, averaged over up to 256 of the render's points that
+    /// `covers` accepts (a region's lattice): each region's samples at its
+    /// shadow step in non-empty majorant cells. 1 when there are none.
+    pub fn lookups_per_ray(
+        &self,
+        medium: &Medium,
+        lights: &[Light],
+        delta: &[usize],
+        step: Step,
+        covers: impl Fn(Vec3A) -> bool,
+    ) -> f64 {
+        let pts: Vec<Vec3A> = self.points.iter().copied().filter(|p| covers(*p)).collect();
+        if pts.is_empty() || delta.is_empty() {
+            return 1.0;
+        }
+        let every = pts.len().div_ceil(256);
+        let (mut sum, mut n) = (0.0f64, 0usize);
+        for p in pts.iter().step_by(every) {
+            for &l in delta {
+                let ls = lights[l].sample_li(*p);
+                let ray = Ray::new(*p, ls.wi);
+                for r in &medium.regions {
+                    let Some((t0, t1)) = r.intersect(&ray, 0.0, ls.dist) else {
+                        continue;
+                    };
+                    let h = step.in_region(r);
+                    let mut t = t0;
+                    while t < t1 {
+                        let next = r.next_nonempty(&ray, t, t1);
+                        if next > t {
+                            t = next;
+                            continue;
+                        }
+                        sum += 1.0;
+                        t += h;
+                    }
+                }
+                n += 1;
+            }
+        }
+        (sum / n as f64).max(1.0)
+    }
+}
+
 /// Why the level search stopped at a lattice that missed its target.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stop {
@@ -107,6 +154,9 @@ pub enum Stop {
     Budget,
     /// The next level would pass the memory cap.
     Cap,
+    /// The next level would still miss the target, its error falling at
+    /// best as the square of the spacing from the last one's.
+    WouldMiss,
     /// There is no finer level.
     Finest,
 }
@@ -147,8 +197,8 @@ pub fn describe(outcomes: &[RegionOutcome]) -> Vec<String> {
                     100.0 * err
                 ),
                 Outcome::NotWorthIt { cost, replaced } => format!(
-                    "exact shadows: not worth it (the coarsest cache marches {cost:.2e} rays, \
-                     the render traces about {replaced:.2e} there)"
+                    "exact shadows: not worth it (the coarsest cache costs about {cost:.2e} \
+                     shadow rays' work, the render traces about {replaced:.2e} there)"
                 ),
                 Outcome::OverCap { bytes, cap } => format!(
                     "exact shadows: over the memory cap (the coarsest cache needs {:.1} MB, \
@@ -163,6 +213,7 @@ pub fn describe(outcomes: &[RegionOutcome]) -> Vec<String> {
                     match stop {
                         Stop::Budget => "a finer cache would not pay",
                         Stop::Cap => "a finer cache would pass the memory cap",
+                        Stop::WouldMiss => "a finer cache would still miss it",
                         Stop::Finest => "no finer level",
                     }
                 ),

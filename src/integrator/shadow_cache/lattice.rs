@@ -5,10 +5,11 @@
 use glam::{Affine3A, Vec3A, Vec4};
 use rayon::prelude::*;
 
-use super::{mean_tr, NONE, OFFSETS};
+use super::{NONE, OFFSETS};
 use crate::light::Light;
 use crate::math::Bounds3;
-use crate::volume::{Medium, PreparedRegion, Step};
+use crate::volume::PreparedRegion;
+use crate::volume::{Medium, Step};
 use crate::Rgb;
 
 /// One region's lattice and its values towards each light.
@@ -132,7 +133,7 @@ impl Lattice {
 
     /// The index of lattice point `g` in a light's values, if stored.
     #[inline]
-    fn point(&self, g: [i32; 3]) -> Option<usize> {
+    pub(super) fn point(&self, g: [i32; 3]) -> Option<usize> {
         let k = self.k;
         let od = self.dims.map(|d| d + 1);
         let c = g.map(|v| v.div_euclid(k));
@@ -150,15 +151,28 @@ impl Lattice {
         )
     }
 
-    /// March every point towards `light`, then take second differences.
-    pub(super) fn fill(&self, medium: &Medium, light: &Light, step: Step, ch: usize) -> Vec<Vec4> {
-        let k = self.k;
-        let kk = (k * k * k) as usize;
+    /// The owner cells holding bricks, in brick order (x fastest).
+    pub(super) fn owners(&self) -> Vec<[i32; 3]> {
         let od = self.dims.map(|d| d + 1);
-        let owners: Vec<[i32; 3]> = (0..od[2])
+        (0..od[2])
             .flat_map(|z| (0..od[1]).flat_map(move |y| (0..od[0]).map(move |x| [x, y, z])))
             .filter(|c| self.brick_of[((c[2] * od[1] + c[1]) * od[0] + c[0]) as usize] != NONE)
-            .collect();
+            .collect()
+    }
+
+    /// τ towards `light` at every point by one exact march each (`OFFSETS`
+    /// offsets of the shadow step): O(points × steps), where propagation
+    /// misses the target (and the reference it is tested against).
+    pub(super) fn march_points(
+        &self,
+        medium: &Medium,
+        light: &Light,
+        step: Step,
+        ch: usize,
+    ) -> Vec<f32> {
+        let k = self.k;
+        let kk = (k * k * k) as usize;
+        let owners = self.owners();
         let from_cell = self.to_cell.inverse();
         let inv_k = 1.0 / k as f32;
         let mut tau = vec![0.0f32; owners.len() * kk * ch];
@@ -170,12 +184,21 @@ impl Lattice {
                     let g = [0, 1, 2].map(|a| (c[a] * k + l[a]) as f32 * inv_k);
                     let p = from_cell.transform_point3a(Vec3A::from(g));
                     // Tr underflows to 0 in an opaque core: τ stays finite.
-                    let tr = mean_tr(medium, light, p, step, OFFSETS).max(Rgb::splat(1e-30));
+                    let tr = super::mean_tr(medium, light, p, step, OFFSETS).max(Rgb::splat(1e-30));
                     for (c, t) in v.iter_mut().enumerate() {
                         *t = -tr[c].ln();
                     }
                 }
             });
+        tau
+    }
+
+    /// The stored values from τ per point (brick-major, `ch` channels):
+    /// each τ and its second differences along x, y, z.
+    pub(super) fn with_differences(&self, tau: &[f32], ch: usize) -> Vec<Vec4> {
+        let k = self.k;
+        let kk = (k * k * k) as usize;
+        let owners = self.owners();
         // Second differences, central where both neighbours are stored,
         // else one-sided, else 0.
         let mut out = vec![Vec4::ZERO; tau.len()];

@@ -41,6 +41,7 @@
 
 pub mod budget;
 mod lattice;
+mod propagate;
 
 pub use budget::{Budget, Outcome, RegionOutcome, Stop};
 
@@ -49,6 +50,7 @@ use lattice::Lattice;
 
 use glam::Vec3A;
 use rayon::prelude::*;
+use std::sync::atomic::Ordering;
 
 use crate::light::Light;
 use crate::math::{exp3, luminance, Bounds3, Ray};
@@ -121,7 +123,17 @@ impl ShadowCache {
         lights: &[Light],
         step: impl Into<Step>,
     ) -> Option<ShadowCache> {
-        Self::search(medium, lights, step.into(), &Budget::unlimited(), true).0
+        let none = |_, _| {};
+        let progress = propagate::BuildProgress::new(&none);
+        Self::search(
+            medium,
+            lights,
+            step.into(),
+            &Budget::unlimited(),
+            true,
+            &progress,
+        )
+        .0
     }
 
     /// The cache where it pays (`budget` module doc), and per region with
@@ -131,14 +143,18 @@ impl ShadowCache {
     /// shadow rays it replaces and the whole cache within the memory cap;
     /// the search stops when every delta light meets `TOLERANCE`. A light
     /// still missing it keeps exact shadow rays (its values are dropped),
-    /// and a region with no light cached keeps no lattice.
+    /// and a region with no light cached keeps no lattice. `progress(done,
+    /// total)` counts lattice points built (the total grows when a finer
+    /// level is tried).
     pub fn build_within(
         medium: &Medium,
         lights: &[Light],
         step: Step,
         budget: &Budget,
+        progress: &(dyn Fn(u64, u64) + Sync),
     ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
-        Self::search(medium, lights, step, budget, false)
+        let progress = propagate::BuildProgress::new(progress);
+        Self::search(medium, lights, step, budget, false, &progress)
     }
 
     /// `build_within`; `keep_missed` keeps lights that miss the target (tests).
@@ -148,6 +164,7 @@ impl ShadowCache {
         step: Step,
         budget: &Budget,
         keep_missed: bool,
+        progress: &propagate::BuildProgress,
     ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
         let mut outcomes = Vec::new();
         let delta: Vec<usize> = (0..lights.len())
@@ -175,10 +192,25 @@ impl ShadowCache {
             };
             let bricks = lat.bricks();
             let points = |k: i32| bricks * (k as usize).pow(3);
-            // Marches of one level: every point × OFFSETS per delta light, and the probes.
-            let cost =
-                |k: i32| ((points(k) * OFFSETS + PROBES * PROBE_OFFSETS) * delta.len()) as f64;
+            // One level's work in shadow rays: its points' propagation (a few
+            // lookups each, against the lookups of a shadow ray from where
+            // the render's points are) and the probes, per delta light.
+            let ray_lookups =
+                budget.lookups_per_ray(medium, lights, &delta, step, |p| lat.covers(p));
+            let to_cell = lat.to_cell;
+            let cost = |k: i32| {
+                let per_point = propagate::lookups_per_point(medium, ri, &to_cell, k, step);
+                (points(k) as f64 * per_point / ray_lookups + (PROBES * PROBE_OFFSETS) as f64)
+                    * delta.len() as f64
+            };
             let index_bytes = lat.index_bytes();
+            // A level marched point by point: OFFSETS marches per point and
+            // light, and the probes. It is more accurate than propagation
+            // (whose hops round τ off across shadow edges, and that adds
+            // up), so a level is marched wherever the render pays for that,
+            // and propagated where only propagation pays.
+            let march_cost =
+                |k: i32| ((points(k) * OFFSETS + PROBES * PROBE_OFFSETS) * delta.len()) as f64;
             let bytes = |k: i32| points(k) * 16 * delta.len() + index_bytes;
             // The delta lights' share of the shadow rays from where the lattice reaches.
             let covered = budget.points.iter().filter(|p| lat.covers(**p)).count();
@@ -186,6 +218,14 @@ impl ShadowCache {
                 f64::INFINITY
             } else {
                 covered as f64 * budget.rays_per_point * delta.len() as f64 / lights.len() as f64
+            };
+            let fill_cost = |k: i32, spent: f64| {
+                let m = march_cost(k);
+                if spent + m < replaced {
+                    (m, true)
+                } else {
+                    (cost(k), false)
+                }
             };
             let cap = budget.cap_bytes.saturating_sub(used);
             let every = |o: Outcome| -> Vec<Outcome> {
@@ -199,9 +239,9 @@ impl ShadowCache {
                     })
                     .collect()
             };
-            let first = if cost(LEVELS[0]) >= replaced {
+            let first = if fill_cost(LEVELS[0], 0.0).0 >= replaced {
                 Some(Outcome::NotWorthIt {
-                    cost: cost(LEVELS[0]),
+                    cost: fill_cost(LEVELS[0], 0.0).0,
                     replaced,
                 })
             } else if bytes(LEVELS[0]) > cap {
@@ -224,7 +264,14 @@ impl ShadowCache {
             // The finest level within the cheap size, the render's budget and the cap.
             let start = LEVELS
                 .iter()
-                .rposition(|&k| points(k) <= CHEAP_POINTS && cost(k) < replaced && bytes(k) <= cap)
+                .rposition(|&k| {
+                    points(k) <= CHEAP_POINTS && march_cost(k) < replaced && bytes(k) <= cap
+                })
+                .or_else(|| {
+                    LEVELS.iter().rposition(|&k| {
+                        points(k) <= CHEAP_POINTS && cost(k) < replaced && bytes(k) <= cap
+                    })
+                })
                 .unwrap_or(0);
             let mut spent = 0.0;
             let mut errs = vec![0.0f32; lights.len()];
@@ -235,25 +282,47 @@ impl ShadowCache {
                         stop = Stop::Cap;
                         break;
                     }
-                    if spent + cost(k) >= replaced {
+                    if spent + fill_cost(k, spent).0 >= replaced {
                         stop = Stop::Budget;
                         break;
                     }
+                    // The error falls at best as the square of the spacing
+                    // (the interpolation's order): a level that would still
+                    // miss by that is not built.
+                    let worst = delta.iter().map(|&l| errs[l]).fold(0.0, f32::max);
+                    let r = lat.k as f32 / k as f32;
+                    if worst * r * r > TOLERANCE {
+                        stop = Stop::WouldMiss;
+                        break;
+                    }
                 }
+                let (c, march) = fill_cost(k, spent);
                 lat.k = k;
+                progress
+                    .total
+                    .fetch_add((points(k) * delta.len()) as u64, Ordering::Relaxed);
                 // Only delta lights are cached (an environment light has no
                 // single shadow ray): the others keep no values and fall back.
                 lat.values = lights
                     .iter()
                     .map(|l| {
                         if l.is_delta() {
-                            lat.fill(medium, l, step, ch)
+                            let tau = if march {
+                                let tau = lat.march_points(medium, l, step, ch);
+                                progress.add(lat.points() as u64);
+                                tau
+                            } else {
+                                let tau =
+                                    propagate::tau_points(&lat, medium, ri, l, step, ch, progress);
+                                propagate::with_jensen(&lat, medium, step, ch, tau)
+                            };
+                            lat.with_differences(&tau, ch)
                         } else {
                             Vec::new()
                         }
                     })
                     .collect();
-                spent += cost(k);
+                spent += c;
                 errs = probe(medium, lights, ri, &lat, step, ch);
                 if delta.iter().all(|&l| errs[l] <= TOLERANCE) {
                     break;

@@ -2,6 +2,7 @@
 //! k = 2 corner rule against the general one.
 
 use super::*;
+use crate::math::Ray;
 use crate::sampler::Sampler;
 use crate::volume::{Density, Region, SparseGrid};
 
@@ -102,4 +103,137 @@ fn memory_follows_the_occupied_cells() {
     );
     assert!(cache.tau(0, Vec3A::new(0.015, 0.015, 0.015)).is_some());
     assert!(cache.tau(0, Vec3A::new(3.0, 0.015, 3.0)).is_none());
+}
+
+/// The delta lights the propagation tests sweep: a distant light off
+/// every axis, one straight down, and a point light outside the volume
+/// (`high`: above the box, so every ray leaves through its top face).
+fn sweep_lights(high: bool) -> [Light; 2] {
+    if high {
+        return [
+            Light::Distant {
+                direction: -Vec3A::Y,
+                l: Rgb::ONE,
+            },
+            Light::Point {
+                position: Vec3A::new(0.0, 12.0, 0.0),
+                i: Rgb::splat(10.0),
+            },
+        ];
+    }
+    [
+        Light::Distant {
+            direction: Vec3A::new(-0.4, -1.0, 0.5).normalize(),
+            l: Rgb::ONE,
+        },
+        Light::Point {
+            position: Vec3A::new(2.0, 2.5, -1.5),
+            i: Rgb::splat(10.0),
+        },
+    ]
+}
+
+/// Region 0's lattice of `medium` at `k`, its points' world positions
+/// and (propagated, marched) τ towards `light`, both the exact
+/// estimator's expectation; `jensen`: the propagated τ with its gap.
+fn propagated_and_marched(
+    medium: &Medium,
+    light: &Light,
+    k: i32,
+    step: f32,
+    jensen: bool,
+) -> Vec<(Vec3A, f32, f32)> {
+    let mut lat = Lattice::new(&medium.regions[0], 2).unwrap();
+    lat.k = k;
+    let none = |_, _| {};
+    let progress = propagate::BuildProgress::new(&none);
+    let step = Step::World(step);
+    let mut tau = propagate::tau_points(&lat, medium, 0, light, step, 1, &progress);
+    if jensen {
+        tau = propagate::with_jensen(&lat, medium, step, 1, tau);
+    }
+    let marched = lat.march_points(medium, light, step, 1);
+    let (owners, kk) = (lat.owners(), (k * k * k) as usize);
+    let from_cell = lat.to_cell.inverse();
+    (0..tau.len())
+        .map(|i| {
+            let (c, j) = (owners[i / kk], (i % kk) as i32);
+            let l = Vec3A::new((j % k) as f32, (j / k % k) as f32, (j / (k * k)) as f32);
+            let q = Vec3A::new(c[0] as f32, c[1] as f32, c[2] as f32) + l / k as f32;
+            (from_cell.transform_point3a(q), tau[i], marched[i])
+        })
+        .collect()
+}
+
+/// On a smooth blob the propagated τ is the per-point march's where the
+/// medium scatters, towards a distant and a point light: the σs-weighted
+/// RMS transmittance difference within 0.5 % of the mean transmittance
+/// (measured 0.2–0.3 % at k = 4: the hops' interpolation error adds up
+/// across the blob's own shadow edges).
+#[test]
+fn propagation_follows_the_per_point_march_on_a_smooth_blob() {
+    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
+    let medium = Medium::new(vec![r]);
+    for light in sweep_lights(false) {
+        let (mut e2, mut w, mut tr) = (0.0f64, 0.0f64, 0.0f64);
+        for (p, got, want) in propagated_and_marched(&medium, &light, 4, 0.1, true) {
+            let ss = medium.sigma_s(p).x as f64;
+            let (g, m) = ((-got).exp() as f64, (-want).exp() as f64);
+            e2 += ss * (g - m).powi(2);
+            tr += ss * m;
+            w += ss;
+        }
+        let rel = (e2 / w).sqrt() / (tr / w);
+        assert!(rel < 5e-3, "{light:?}: {rel}");
+    }
+}
+
+/// In a homogeneous box (a dense grid of ones, σt = 1) lit from straight
+/// above, the propagated integral is Beer's law, e^(−σt·d) with d the
+/// distance to the top face towards the light, at every point inside
+/// within σt·h / 8 = 0.0125 (h the 0.1 step: the error of the exact march
+/// with 4 stratified offsets that points next to the hard faces take;
+/// measured 0.009). τ is smooth inside: no exit-face edge to interpolate across.
+#[test]
+fn propagation_is_beers_law_in_a_homogeneous_box() {
+    let ext = crate::math::Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+    let mut r = Region::homogeneous(ext, Rgb::splat(0.2), Rgb::splat(0.8), Rgb::ZERO);
+    let n = 16;
+    let ones = crate::volume::DenseGrid::new([n, n, n], vec![1.0; n * n * n], "t").unwrap();
+    r.density = Density::Dense(ones);
+    let medium = Medium::new(vec![r]);
+    for light in sweep_lights(true) {
+        let mut worst = 0.0f32;
+        for (p, got, _) in propagated_and_marched(&medium, &light, 4, 0.1, false) {
+            if !ext.inside(p) {
+                continue;
+            }
+            let ls = light.sample_li(p);
+            let (_, d) = ext.intersect(&Ray::new(p, ls.wi), 0.0, ls.dist).unwrap();
+            worst = worst.max(((-got).exp() - (-d).exp()).abs());
+        }
+        assert!(worst < 0.0125, "{light:?}: {worst}");
+    }
+}
+
+/// The propagated lattice is bit-identical on 1 and 2 threads.
+#[test]
+fn propagation_is_the_same_at_any_thread_count() {
+    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
+    let medium = Medium::new(vec![r]);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            sweep_lights(false).map(|l| {
+                propagated_and_marched(&medium, &l, 4, 0.1, true)
+                    .into_iter()
+                    .map(|r| r.1.to_bits())
+                    .collect::<Vec<u32>>()
+            })
+        })
+    };
+    assert_eq!(run(1), run(2));
 }
