@@ -31,9 +31,12 @@
 //!   the finest lattice within `CHEAP_POINTS` (a small grid's lattice costs
 //!   little to build, so it is made fine: the camera march's noise is low).
 //!
-//! - *Budget* (`budget`): a level is built only where its marches cost
+//! - *Budget* (`budget`): a level is built only where its build costs
 //!   fewer than the shadow rays the render would trace from where it
-//!   reaches, within `budget::MAX_BYTES`; a light still missing
+//!   reaches, within `budget::MAX_BYTES`: marched point by point where
+//!   the render pays for that, else by propagation along the light's
+//!   rays (`propagate`, O(points)); a level whose error would still miss
+//!   by the square of the spacing is not built, and a light still missing
 //!   `TOLERANCE` at the last level tried keeps exact shadow rays.
 //!
 //! Only the volume part is cached: the caller still tests surfaces between
