@@ -5,8 +5,10 @@
 //! density (`sample`, `pdf_li`, `AreaLight::pdf`).
 
 pub mod area;
+pub mod distant;
 pub mod environment;
 pub mod link;
+pub mod mesh;
 pub mod pick;
 pub mod shaping;
 
@@ -15,7 +17,9 @@ use std::sync::Arc;
 use glam::Vec3A;
 
 pub use area::AreaLight;
+pub use distant::Sun;
 pub use environment::Environment;
+pub use mesh::MeshLight;
 pub use pick::LightPick;
 
 use crate::error::{Error, Result};
@@ -37,11 +41,15 @@ pub enum Light {
     },
     /// Parallel light travelling along `direction` with radiance·solid angle `l`.
     Distant { direction: Vec3A, l: Rgb },
+    /// A distant light with an angular size: a cone of radiance.
+    Sun(Sun),
     /// Radiance from every direction at infinity. The pbrt-v2 integrators
     /// (`sample_li`) see it only as the camera's background.
     Environment(Arc<Environment>),
     /// A rect, disk, sphere or cylinder of constant radiance.
     Area(AreaLight),
+    /// An emissive mesh (`World::emitter` maps its surface to it).
+    Mesh(Arc<MeshLight>),
 }
 
 /// A light sample for any light: direction towards it, radiance arriving
@@ -122,8 +130,15 @@ pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
             to,
             l,
             scale,
+            angle,
         } => {
             non_negative3(&f("L"), *l)?;
+            if !(angle.is_finite() && (0.0..=360.0).contains(angle)) {
+                return Err(Error::setting(
+                    f("angle"),
+                    format!("must be in [0, 360] degrees, got {angle}"),
+                ));
+            }
             if direction.is_some() && (from.is_some() || to.is_some()) {
                 return Err(Error::setting(
                     f("direction"),
@@ -169,6 +184,8 @@ pub fn validate(s: &LightSettings, field: &str) -> Result<()> {
         | LightSettings::Cylinder(a) => {
             validate_area(a, shape_kind(s).expect("an area light"), field)
         }
+        // Its emission is checked with the meshes (`scene::validate_meshes`).
+        LightSettings::Mesh { .. } => Ok(()),
     }
 }
 
@@ -331,10 +348,36 @@ pub fn spot_falloff(cos_theta: f32, cos_total: f32, cos_falloff_start: f32) -> f
     t * t * (3.0 - 2.0 * t)
 }
 
+/// The render-time lights of a validated `scene`, in its order.
+pub fn build(scene: &crate::scene::Scene) -> Vec<Light> {
+    scene
+        .lights
+        .iter()
+        .map(|s| Light::in_scene(s, scene))
+        .collect()
+}
+
 impl Light {
-    /// The render-time light of validated settings.
+    /// The render-time light of validated settings in `scene` (whose
+    /// meshes a mesh light reads).
+    pub fn in_scene(s: &LightSettings, scene: &crate::scene::Scene) -> Light {
+        match *s {
+            LightSettings::Mesh { mesh } => match scene.meshes.get(mesh) {
+                Some(m) => Light::Mesh(Arc::new(MeshLight::new(m))),
+                None => Light::new(s),
+            },
+            _ => Light::new(s),
+        }
+    }
+
+    /// The render-time light of validated settings; a mesh light, which
+    /// needs its mesh, is dark here (`in_scene`).
     pub fn new(s: &LightSettings) -> Light {
         match *s {
+            LightSettings::Mesh { .. } => Light::Point {
+                position: Vec3A::ZERO,
+                i: Rgb::ZERO,
+            },
             LightSettings::Environment {
                 radiance,
                 rotate,
@@ -375,10 +418,16 @@ impl Light {
                 to,
                 l,
                 scale,
-            } => Light::Distant {
-                direction: distant_direction(direction, from, to).normalize(),
-                l: Vec3A::from(l) * scale,
-            },
+                angle,
+            } => {
+                let direction = distant_direction(direction, from, to).normalize();
+                let l = Vec3A::from(l) * scale;
+                if angle > 0.0 {
+                    Light::Sun(Sun::new(direction, l, angle))
+                } else {
+                    Light::Distant { direction, l }
+                }
+            }
             LightSettings::Rect(ref a)
             | LightSettings::Disk(ref a)
             | LightSettings::Sphere(ref a)
@@ -442,16 +491,29 @@ impl Light {
                 dist: f32::INFINITY,
             },
             // No delta direction to offer: nothing arrives this way.
-            Light::Environment(_) | Light::Area(_) => LightSample {
-                wi: Vec3A::Y,
-                li: Rgb::ZERO,
-                dist: f32::INFINITY,
-            },
+            Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_) => {
+                LightSample {
+                    wi: Vec3A::Y,
+                    li: Rgb::ZERO,
+                    dist: f32::INFINITY,
+                }
+            }
         }
     }
 
     pub fn is_delta(&self) -> bool {
-        !matches!(self, Light::Environment(_) | Light::Area(_))
+        !matches!(
+            self,
+            Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_)
+        )
+    }
+
+    /// Lights the pbrt-v2 integrators (single scattering, surfaces) sample
+    /// by a density, one point or direction per estimate: area and mesh
+    /// lights and the soft sun (the environment only lights volpath and the pre-pass).
+    #[inline]
+    pub fn is_sampled(&self) -> bool {
+        matches!(self, Light::Area(_) | Light::Sun(_) | Light::Mesh(_))
     }
 
     /// Light arriving at `p` from a direction sampled with `u` (pbrt-v4
@@ -470,6 +532,8 @@ impl Light {
                 }
             }
             Light::Area(a) => a.sample(p, u),
+            Light::Sun(sun) => sun.sample(u),
+            Light::Mesh(m) => m.sample(p, u),
             _ => {
                 let ls = self.sample_li(p);
                 LiSample {
@@ -489,6 +553,7 @@ impl Light {
     pub fn pdf_li(&self, wi: Vec3A) -> f32 {
         match self {
             Light::Environment(e) => e.pdf(wi),
+            Light::Sun(sun) => sun.pdf(wi),
             _ => 0.0,
         }
     }
@@ -498,6 +563,7 @@ impl Light {
     pub fn le(&self, d: Vec3A) -> Rgb {
         match self {
             Light::Environment(e) => e.le(d),
+            Light::Sun(sun) => sun.le(d),
             _ => Rgb::ZERO,
         }
     }

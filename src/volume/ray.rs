@@ -11,7 +11,9 @@ use crate::volume::majorant::Dda;
 use crate::volume::{Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
-/// Regions handled without falling back to `Medium`'s per-call path.
+/// Regions one ray may cross without falling back to `Medium`'s per-call
+/// path (a stage of many instances still keeps the fast path for rays that
+/// cross a few of them).
 const MAX_REGIONS: usize = 8;
 
 #[derive(Clone, Copy, Debug)]
@@ -23,7 +25,8 @@ struct RegionRay {
     /// The ray's parametric range inside the region's extent.
     t0: f32,
     t1: f32,
-    hit: bool,
+    /// The region's index in the medium.
+    index: usize,
     /// The empty-space DDA, kept across `next_nonempty` calls.
     dda: Option<Dda>,
 }
@@ -39,7 +42,7 @@ const NONE: RegionRay = RegionRay {
     },
     t0: 0.0,
     t1: 0.0,
-    hit: false,
+    index: 0,
     dda: None,
 };
 
@@ -55,8 +58,11 @@ fn density_at(r: &PreparedRegion, rr: &RegionRay, t: f32) -> f32 {
 pub struct MediumRay<'a> {
     medium: &'a Medium,
     ray: Ray,
+    /// The regions the ray crosses, in the medium's order: `regions[..n]`.
     regions: [RegionRay; MAX_REGIONS],
-    /// More regions than `MAX_REGIONS`: every query goes to `Medium`.
+    n: usize,
+    /// The ray crosses more regions than `MAX_REGIONS`: every query goes
+    /// to `Medium`.
     slow: bool,
     /// `next_nonempty(t)` is `t` for every `t` below this (a non-empty
     /// majorant cell the last call found the ray in).
@@ -81,32 +87,38 @@ impl<'a> MediumRay<'a> {
     /// with a velocity field takes the per-point path.
     pub fn at(medium: &'a Medium, ray: &Ray, at: Instant) -> Self {
         let mut regions = [NONE; MAX_REGIONS];
-        let slow = medium.regions.len() > MAX_REGIONS || medium.advects;
-        if !slow {
-            for (rr, r) in regions.iter_mut().zip(&medium.regions) {
-                let ray = &r.frame_ray(ray, at);
-                if let Some((t0, t1)) = r.intersect(ray, 0.0, f32::INFINITY) {
-                    *rr = RegionRay {
-                        lookup: ray.transformed(&r.to_lookup),
-                        cell: ray.transformed(&r.to_cell),
-                        t0,
-                        t1,
-                        hit: true,
-                        dda: None,
-                    };
-                }
+        let (mut n, mut slow) = (0, medium.advects);
+        for (index, r) in medium.regions.iter().enumerate() {
+            if slow {
+                break;
             }
+            let ray = &r.frame_ray(ray, at);
+            let Some((t0, t1)) = r.intersect(ray, 0.0, f32::INFINITY) else {
+                continue;
+            };
+            if n == MAX_REGIONS {
+                slow = true;
+                break;
+            }
+            regions[n] = RegionRay {
+                lookup: ray.transformed(&r.to_lookup),
+                cell: ray.transformed(&r.to_cell),
+                t0,
+                t1,
+                index,
+                dda: None,
+            };
+            n += 1;
         }
         let closed = slow
-            || medium
-                .regions
+            || regions[..n]
                 .iter()
-                .zip(&regions)
-                .any(|(r, rr)| rr.hit && !r.is_grid());
+                .any(|rr| !medium.regions[rr.index].is_grid());
         MediumRay {
             medium,
             ray: *ray,
             regions,
+            n,
             slow,
             dense_until: f32::NEG_INFINITY,
             closed,
@@ -127,13 +139,10 @@ impl<'a> MediumRay<'a> {
         }
     }
 
-    /// Lve at sample `t` of this ray (world point `p`), every region at
-    /// the ray's time (`Medium::lve` when nothing moves).
+    /// Lve at sample `t` of this ray (world point `p`): only the regions
+    /// it crosses, each at the ray's time.
     #[inline(always)]
     pub fn lve(&self, t: f32, p: Vec3A) -> Rgb {
-        if !self.moving {
-            return self.medium.lve(p);
-        }
         if self.slow {
             return self.medium.lve_at(p, self.at);
         }
@@ -146,11 +155,9 @@ impl<'a> MediumRay<'a> {
 
     #[inline]
     fn each(&self) -> impl Iterator<Item = (&PreparedRegion, &RegionRay)> {
-        self.medium
-            .regions
+        self.regions[..self.n]
             .iter()
-            .zip(&self.regions)
-            .filter(|(_, rr)| rr.hit)
+            .map(|rr| (&self.medium.regions[rr.index], rr))
     }
 
     /// At sample `t` of this ray (world point `p`), each region's density
@@ -175,11 +182,11 @@ impl<'a> MediumRay<'a> {
                 let q = r.seen(p, self.at);
                 add(r, r.density(q), q);
             }
-        } else if let ([r], [rr, ..]) = (self.medium.regions.as_slice(), &self.regions) {
+        } else if self.n == 1 {
             // One region (most scenes): no iterator over the table.
-            if rr.hit {
-                add(r, density_at(r, rr, t), self.point(r, rr, t, p));
-            }
+            let rr = &self.regions[0];
+            let r = &self.medium.regions[rr.index];
+            add(r, density_at(r, rr, t), self.point(r, rr, t, p));
         } else {
             for (r, rr) in self.each() {
                 add(r, density_at(r, rr, t), self.point(r, rr, t, p));
@@ -242,10 +249,9 @@ impl<'a> MediumRay<'a> {
             return self.medium.next_nonempty_at(&self.ray, self.at, t, tmax);
         }
         let mut best = f32::INFINITY;
-        for (r, rr) in self.medium.regions.iter().zip(self.regions.iter_mut()) {
-            if !rr.hit {
-                continue;
-            }
+        let medium = self.medium;
+        for rr in self.regions[..self.n].iter_mut() {
+            let r = &medium.regions[rr.index];
             let (a, b) = (t.max(rr.t0), tmax.min(rr.t1));
             if a > b {
                 continue;

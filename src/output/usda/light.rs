@@ -69,6 +69,8 @@ pub(super) fn light(
     let (name, given, group) = (item.name, item.given, item.group);
     let v = |a: [f32; 3]| Vec3::from(a);
     match l {
+        // Written on the mesh's material (`scene::material`).
+        LightSettings::Mesh { .. } => {}
         // UsdLux's dome follows OpenEXR's latlong layout, as murk's map does;
         // rotateXYZ turns about X, then Y, then Z, as murk's `rotate`.
         LightSettings::Environment {
@@ -142,6 +144,7 @@ pub(super) fn light(
             to,
             l,
             scale,
+            angle,
         } => {
             let dir = match direction {
                 Some(d) => v(*d),
@@ -151,6 +154,8 @@ pub(super) fn light(
             u.attr("color3f inputs:color", &f3(*l));
             u.attr("float inputs:intensity", &f(*scale));
             u.attr("bool inputs:normalize", "1");
+            // Authored even at 0: UsdLux's fallback is a 0.53° sun.
+            u.attr("float inputs:angle", &f(*angle));
             if let Some(d) = direction {
                 u.attr("custom float3 murk:light:direction", &f3(*d));
             }
