@@ -40,7 +40,7 @@ use crate::Rgb;
 const HOP_DIAGONALS: f32 = 1.5 * 1.001;
 
 /// The build's time per point over its lookups' time: measured on the
-/// production asset of benches/README.md#production-asset (k = 12: 1.2 µs
+/// production asset of benches/README.md#the-cache-built-by-propagation (k = 12: 1.2 µs
 /// per point, 5 lookups, against 1.9 µs per exact shadow ray of 22.7).
 const OVERHEAD: f64 = 2.7;
 
