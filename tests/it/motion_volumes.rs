@@ -22,6 +22,7 @@ pub(crate) fn tests() -> Vec<Test> {
             PyOpenVdb
         ),
         trial!(info_calls_a_houdini_vel_grid_a_velocity_field, Shared),
+        trial!(a_usd_volume_blurs_by_its_field_vel, PyOpenVdb),
     ]
 }
 
@@ -415,5 +416,70 @@ fn pyopenvdb(script: &str) {
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A UsdVol Volume binding `field:vel`: the grid is its velocity (not an
+/// unused field), an open `shutter:open/close` blurs by it, and
+/// `--no-motion` renders the closed shutter's pixels.
+fn a_usd_volume_blurs_by_its_field_vel() {
+    let dir = tempfile::tempdir().unwrap();
+    let vdb = dir.path().join("velbox.vdb");
+    pyopenvdb(&format!(
+        r#"
+import pyopenvdb as vdb
+d = vdb.FloatGrid(); d.name = "density"; d.transform = vdb.createLinearTransform(voxelSize=0.0625)
+d.fill((-8, -8, -8), (7, 7, 7), 4.0)
+v = vdb.Vec3SGrid(); v.name = "vel"; v.transform = vdb.createLinearTransform(voxelSize=0.0625)
+v.fill((-24, -24, -24), (23, 23, 23), (24.0, 0.0, 0.0))
+vdb.write({:?}, grids=[d, v])
+"#,
+        vdb.to_str().unwrap()
+    ));
+    let stage = |name: &str, open: f32, close: f32| {
+        let p = dir.path().join(format!("{name}.usda"));
+        let fields: String = ["density", "vel"]
+            .iter()
+            .map(|g| {
+                format!(
+                    "    rel field:{g} = </Smoke/{g}>\n    def OpenVDBAsset \"{g}\" {{\n        \
+                     asset filePath = @./velbox.vdb@\n        token fieldName = \"{g}\"\n    }}\n"
+                )
+            })
+            .collect();
+        std::fs::write(
+            &p,
+            format!(
+                "#usda 1.0\ndef Camera \"Cam\" {{\n    double shutter:open = {open}\n    \
+                 double shutter:close = {close}\n    double3 xformOp:translate = (0, 0, 4)\n    \
+                 uniform token[] xformOpOrder = [\"xformOp:translate\"]\n}}\n\
+                 def Volume \"Smoke\" {{\n{fields}}}\n"
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let (open, closed) = (stage("open", -0.5, 0.5), stage("closed", 0.0, 0.0));
+    let (code, out, err) = support::run_murk(&["info", support::s(&open)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("field:vel (velocity)"), "{out}");
+    assert!(!err.contains("not used"), "{err}");
+    let render = |stage: &std::path::Path, name: &str, extra: &[&str]| {
+        let exr = dir.path().join(format!("{name}.exr"));
+        let mut args = vec!["render", support::s(stage), "-o", support::s(&exr)];
+        args.extend_from_slice(&["--spp", "2", "--width", "24", "--height", "24"]);
+        args.extend_from_slice(extra);
+        let (code, _, err) = support::run_murk(&args);
+        assert_eq!(code, 0, "{name}: {err}");
+        murk::output::exr_read::read_exr(&exr).unwrap()
+    };
+    let px =
+        |img: murk::output::exr_read::ExrImage| img.channel("transmittance.G").unwrap().to_vec();
+    let still = px(render(&closed, "still", &[]));
+    assert_eq!(px(render(&open, "off", &["--no-motion"])), still);
+    assert_ne!(
+        px(render(&open, "blurred", &[])),
+        still,
+        "the open shutter blurred nothing"
     );
 }

@@ -148,6 +148,23 @@ pub fn region(
             _ => entry.emission_color_grid = name,
         }
     }
+    // The velocity (motion blur): field:vel, field:velocity or field:v,
+    // its grid read from its file (the colour grids' file, when there are
+    // colour grids: the scene file's keys read one file).
+    if let Some(f) = v.fields.iter().find(|f| f.role == "velocity") {
+        let at = format!("{prim}.field:{}", f.binding);
+        let file = std::path::PathBuf::from(&f.file.as_ref().expect("fields have files").resolved);
+        match &colour_file {
+            Some(c) if *c != file => {
+                return Err(r.err(
+                    &at,
+                    "a velocity field must come from the colour grids' file",
+                ))
+            }
+            _ => colour_file = Some(file),
+        }
+        entry.velocity_grid = Some(f.field_name.clone().unwrap_or_else(|| f.binding.clone()));
+    }
     let c = scene_volume::check_volume(&entry, &field, &layer).map_err(fix)?;
     let mut grids = FieldGrids {
         r,

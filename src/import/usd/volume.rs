@@ -32,7 +32,7 @@ pub struct FieldPrim {
     pub binding: String,
     /// "density", "emission" (le × grid), "temperature" (blackbody),
     /// "intensity" (the blackbody's intensity grid), "albedo" or
-    /// "emission_color" (colour grids) or "unused".
+    /// "emission_color" (colour grids), "velocity" or "unused".
     pub role: String,
     pub path: String,
     #[serde(rename = "type")]
@@ -168,6 +168,8 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
             },
             Some(e) if named(&e.intensity_grid, &f.binding) => "intensity",
             _ if named(&murk.albedo_grid, &f.binding) => "albedo",
+            // Motion blur's velocity (field:vel, field:velocity, field:v).
+            _ if crate::import::velocity::NAMES.contains(&f.binding.as_str()) => "velocity",
             _ if named(&murk.emission_color_grid, &f.binding) => "emission_color",
             _ => "unused",
         }
