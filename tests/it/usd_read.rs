@@ -909,7 +909,8 @@ sigma_a = [1, 1, 1]
             role("flame"),
             role("vel")
         ],
-        ["density", "temperature", "intensity", "unused"]
+        // field:vel is motion blur's velocity grid.
+        ["density", "temperature", "intensity", "velocity"]
     );
     assert_eq!(v["murk"]["emission"]["kind"], "blackbody");
     // One-line errors that say what to do: le with a blackbody, a key that
