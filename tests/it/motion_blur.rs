@@ -144,27 +144,7 @@ fn a_sliding_camera_blurs_a_box_by_its_shutter_coverage() {
     let (w, h, spp) = (W, H, 64u32);
     let scene = support::scene(SLIDING);
     let film = support::render_scene(&scene, spp, 3, None);
-    let absorbed = 1.0 - (-1.0f64).exp();
-    let n = (spp * h) as f64;
-    let mut partial = 0;
-    for x in 0..w {
-        let xc = x as f64 + 0.5 - (w / 2) as f64;
-        let f = coverage(xc, 4.0, 8.0);
-        let want = 1.0 - f * absorbed;
-        let got = (0..h)
-            .map(|y| film.get(x, y).transmittance.x as f64)
-            .sum::<f64>()
-            / h as f64;
-        // Each sample sees 1 or e^(−τ): a Bernoulli(f) spread; stratified
-        // times do better than this independent-sample bound.
-        let sigma = absorbed * (f * (1.0 - f) / n).sqrt();
-        assert!(
-            (got - want).abs() <= 4.0 * sigma + 1e-5,
-            "column {x}: T = {got:.5}, closed form {want:.5} (f = {f:.4}, σ = {sigma:.5})"
-        );
-        partial += (f > 0.05 && f < 0.95) as u32;
-    }
-    assert!(partial >= 12, "only {partial} columns are partly covered");
+    assert_box_coverage(&film, w, h, spp);
 }
 
 fn bad_shutters_and_keyframes_name_the_field() {
@@ -292,4 +272,34 @@ fn shutter_and_camera_keys_survive_a_usda_round_trip() {
         keys[0].1.abs() < 1e-5 && (keys[2].1 - 8.0).abs() < 1e-4,
         "{keys:?}"
     );
+}
+
+/// Each column's transmittance of an 8-wide, τ = 1 box that slides 8
+/// columns over the shutter of a `w` × `h` film at `spp` (one world unit
+/// a pixel, the box centred at the frame) against 1 − f·(1 − e⁻¹), f its
+/// `coverage`, within 4σ; and at least 12 columns partly covered.
+pub(crate) fn assert_box_coverage(film: &murk::film::Film, w: u32, h: u32, spp: u32) {
+    let absorbed = 1.0 - (-1.0f64).exp();
+    let n = (spp * h) as f64;
+    let mut partial = 0;
+    for x in 0..w {
+        let xc = x as f64 + 0.5 - (w / 2) as f64;
+        // Pixel edges fall on the coverage's kinks: a pixel's mean
+        // coverage is its centre's.
+        let f = coverage(xc, 4.0, 8.0);
+        let want = 1.0 - f * absorbed;
+        let got = (0..h)
+            .map(|y| film.get(x, y).transmittance.x as f64)
+            .sum::<f64>()
+            / h as f64;
+        // Each sample sees 1 or e^(−τ): a Bernoulli(f) spread; stratified
+        // times do better than this independent-sample bound.
+        let sigma = absorbed * (f * (1.0 - f) / n).sqrt();
+        assert!(
+            (got - want).abs() <= 4.0 * sigma + 1e-5,
+            "column {x}: T = {got:.5}, closed form {want:.5} (f = {f:.4}, σ = {sigma:.5})"
+        );
+        partial += (f > 0.05 && f < 0.95) as u32;
+    }
+    assert!(partial >= 12, "only {partial} columns are partly covered");
 }

@@ -57,39 +57,11 @@ le = [0, 0, 0]
 transform = [{ t = 0 }, { t = 1, translate = [-8, 0, 0] }]
 "#;
 
-/// The fraction of the shutter u ∈ [0, 1] during which the column at x
-/// lies in the box [−h, h] moving by −d·u.
-fn coverage(x: f64, h: f64, d: f64) -> f64 {
-    let u0 = ((-h - x) / d).clamp(0.0, 1.0);
-    let u1 = ((h - x) / d).clamp(0.0, 1.0);
-    u1 - u0
-}
-
 fn a_box_moved_by_its_keys_blurs_by_its_shutter_coverage() {
     let (w, h, spp) = (32u32, 4u32, 64u32);
     let scene = support::scene(SLIDING_BOX);
     let film = support::render_scene(&scene, spp, 5, None);
-    let absorbed = 1.0 - (-1.0f64).exp();
-    let n = (spp * h) as f64;
-    let mut partial = 0;
-    for x in 0..w {
-        let xc = x as f64 + 0.5 - (w / 2) as f64;
-        // Pixel edges fall on the coverage's kinks: the pixel's mean
-        // coverage is its centre's.
-        let f = coverage(xc, 4.0, 8.0);
-        let want = 1.0 - f * absorbed;
-        let got = (0..h)
-            .map(|y| film.get(x, y).transmittance.x as f64)
-            .sum::<f64>()
-            / h as f64;
-        let sigma = absorbed * (f * (1.0 - f) / n).sqrt();
-        assert!(
-            (got - want).abs() <= 4.0 * sigma + 1e-5,
-            "column {x}: T = {got:.5}, closed form {want:.5} (f = {f:.4}, σ = {sigma:.5})"
-        );
-        partial += (f > 0.05 && f < 0.95) as u32;
-    }
-    assert!(partial >= 12, "only {partial} columns are partly covered");
+    crate::motion_blur::assert_box_coverage(&film, w, h, spp);
 }
 
 /// A sparse box of density 1 over voxels [−16, 16)³ of size 1/8 (a unit
