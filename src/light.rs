@@ -64,6 +64,17 @@ pub struct LiSample {
     pub delta: bool,
 }
 
+impl LiSample {
+    /// Nothing arrives: a sample whose point faces away or is degenerate.
+    pub const NONE: LiSample = LiSample {
+        wi: Vec3A::Y,
+        li: Rgb::ZERO,
+        dist: 0.0,
+        pdf: 0.0,
+        delta: false,
+    };
+}
+
 /// Incident light at a point: unit direction towards the light, the radiance
 /// arriving (before shadowing) and the distance to the light (∞ for distant).
 #[derive(Clone, Copy, Debug)]

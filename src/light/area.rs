@@ -286,13 +286,7 @@ impl AreaLight {
     /// pdf is per solid angle at `p`; li = 0 when that point faces away.
     #[inline]
     pub fn sample(&self, p: Vec3A, u: (f32, f32)) -> LiSample {
-        let none = LiSample {
-            wi: Vec3A::Y,
-            li: Rgb::ZERO,
-            dist: 0.0,
-            pdf: 0.0,
-            delta: false,
-        };
+        let none = LiSample::NONE;
         let (x, pdf) = match self.shape {
             Shape::Rect { p0, ex, ey, n } => {
                 if !self.emits(n, p0, p) {

@@ -92,13 +92,7 @@ impl MeshLight {
     /// solid angle; li = 0 when that point's back faces `p`.
     #[inline]
     pub fn sample(&self, p: Vec3A, u: (f32, f32)) -> LiSample {
-        let none = LiSample {
-            wi: Vec3A::Y,
-            li: Rgb::ZERO,
-            dist: 0.0,
-            pdf: 0.0,
-            delta: false,
-        };
+        let none = LiSample::NONE;
         if !(self.area > 0.0) {
             return none;
         }
