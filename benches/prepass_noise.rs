@@ -26,7 +26,8 @@
 //! `MURK_PREPASS_POINTS=1` measures instead, in about a minute per area,
 //! the default estimator's Mo at fixed surface points (lit pre-pass points
 //! of another seed) across pre-pass seeds, split by how bright the point is
-//! against the mean: where the grain is, without the camera's footprint.
+//! against the mean: where the grain is, without the camera's footprint;
+//! at each of `MURK_PREPASS_BOUNDS`' point bounds (1, the default's, unless set).
 
 use std::path::Path;
 
@@ -211,13 +212,17 @@ fn quick() -> bool {
 }
 
 /// The point bounds as fractions 1/F of the cap: `MURK_PREPASS_BOUNDS`
-/// (comma-separated F, default 16,4,1; 1 is the derived default's bound).
+/// (comma-separated F, default 16,4,1; 1 is the derived default's bound;
+/// with `MURK_PREPASS_POINTS=1` the default is 1).
 fn fractions() -> Vec<f64> {
     std::env::var("MURK_PREPASS_BOUNDS")
         .ok()
         .map(|v| v.split(',').filter_map(|f| f.trim().parse().ok()).collect())
         .filter(|v: &Vec<f64>| !v.is_empty())
-        .unwrap_or_else(|| vec![16.0, 4.0, 1.0])
+        .unwrap_or_else(|| match std::env::var("MURK_PREPASS_POINTS").as_deref() {
+            Ok("1") => vec![1.0],
+            _ => vec![16.0, 4.0, 1.0],
+        })
 }
 
 /// The estimators measured: the default, the near-field estimator at other
@@ -311,7 +316,18 @@ fn dense_reference(dir: &Path) {
 
 /// Relative spread of Mo across pre-pass seeds at fixed points, overall and
 /// by band of the point's mean Mo against the layer's mean (module docs).
-fn point_noise(scene: &murk::scene::Scene, area: f64) {
+fn point_noise(base: &murk::scene::Scene, area: f64) {
+    let cap = murk::limits::MAX_PREPASS_POINTS as f64;
+    for f in fractions() {
+        let mut scene = base.clone();
+        if f != 1.0 {
+            scene.integrator.min_sample_distance = Some(distance_for_bound(area, cap / f));
+        }
+        point_noise_at(&scene, area);
+    }
+}
+
+fn point_noise_at(scene: &murk::scene::Scene, area: f64) {
     const POINT_SEEDS: u64 = 6;
     let max_error = scene.integrator.max_error;
     let fixed = Prepared::with_prepass(scene, 999, None).unwrap();
@@ -345,7 +361,8 @@ fn point_noise(scene: &murk::scene::Scene, area: f64) {
     let mean = stats.iter().map(|s| s.0).sum::<f64>() / stats.len() as f64;
     let var = stats.iter().map(|s| s.1).sum::<f64>();
     println!(
-        "area {area} m²: Mo at {} lit points, {POINT_SEEDS} pre-pass seeds: spread {:.4} % of the mean",
+        "area {area} m² ({} points): Mo at {} lit points, {POINT_SEEDS} pre-pass seeds: spread {:.4} % of the mean",
+        fixed.dipole.as_ref().unwrap().num_points(),
         queries.len(),
         100.0 * (var / stats.len() as f64).sqrt() / mean
     );

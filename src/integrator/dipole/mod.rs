@@ -16,6 +16,7 @@
 //! from its zero crossing's triangles (`isosurface`).
 
 pub mod cache;
+mod hash_grid;
 pub mod isosurface;
 pub mod normalise;
 pub mod octree;

@@ -9,11 +9,10 @@
 //! by crediting many uniform area samples to their nearest point, each worth
 //! total/M: the areas sum to the mesh area exactly, up to rounding.
 
-use std::collections::HashMap;
-
 use glam::Vec3A;
 use rayon::prelude::*;
 
+use super::hash_grid::PointGrid;
 use crate::error::{Error, Result};
 use crate::sampler::Sampler;
 use crate::scene::TriangleMesh;
@@ -61,29 +60,6 @@ const DOMAIN_DARTS: u64 = 0x6461_7274;
 /// Candidates tested in parallel per round of dart throwing.
 const DART_BATCH: u64 = 2048;
 
-/// FNV-style hash of a cell key, finished by splitmix: the std SipHash
-/// dominated the dart loop (27 lookups per candidate).
-#[derive(Default)]
-struct CellHasher(u64);
-
-impl std::hash::Hasher for CellHasher {
-    fn finish(&self) -> u64 {
-        crate::sampler::mix64(self.0)
-    }
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.0 = (self.0 ^ *b as u64).wrapping_mul(0x100_0000_01b3);
-        }
-    }
-    fn write_i32(&mut self, v: i32) {
-        self.0 = (self.0 ^ v as u32 as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    }
-    fn write_usize(&mut self, v: usize) {
-        self.0 ^= v as u64;
-    }
-}
-
-type CellMap = HashMap<[i32; 3], Vec<u32>, std::hash::BuildHasherDefault<CellHasher>>;
 const DOMAIN_AREA: u64 = 0x6172_6561;
 
 /// All triangles of the translucent meshes, with an area CDF for picking.
@@ -191,81 +167,6 @@ impl Surface {
     }
 }
 
-/// Uniform hash grid of cell size `cell` over accepted point indices.
-struct Grid {
-    cell: f32,
-    cells: CellMap,
-}
-
-impl Grid {
-    fn key(&self, p: Vec3A) -> [i32; 3] {
-        let c = (p / self.cell).floor();
-        [c.x as i32, c.y as i32, c.z as i32]
-    }
-
-    fn insert(&mut self, p: Vec3A, i: u32) {
-        self.cells.entry(self.key(p)).or_default().push(i);
-    }
-
-    /// Any point within `d` (= cell size) of `p`? Only the 27 cells around.
-    fn any_within(&self, pts: &[SurfacePoint], p: Vec3A, d: f32) -> bool {
-        let k = self.key(p);
-        let d2 = d * d;
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    if let Some(v) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                        if v.iter()
-                            .any(|&i| pts[i as usize].p.distance_squared(p) < d2)
-                        {
-                            return true;
-                        }
-                    }
-                }
-            }
-        }
-        false
-    }
-
-    /// Index of the nearest point: search shells of cells r = 0, 1, … until
-    /// the best distance found is ≤ r·cell, which no unvisited cell can beat.
-    /// Dart throwing leaves no gap much wider than d, so a few shells nearly
-    /// always suffice; past `MAX_RING` (a part of the surface no dart hit)
-    /// a linear scan bounds the cost instead of ever-growing shells.
-    fn nearest(&self, pts: &[SurfacePoint], p: Vec3A) -> u32 {
-        const MAX_RING: i32 = 4;
-        let k = self.key(p);
-        let mut best = (f32::INFINITY, u32::MAX);
-        let consider = |i: u32, best: &mut (f32, u32)| {
-            let d2 = pts[i as usize].p.distance_squared(p);
-            // Ties go to the lower index, whatever the visiting order.
-            if d2 < best.0 || (d2 == best.0 && i < best.1) {
-                *best = (d2, i);
-            }
-        };
-        for r in 0..=MAX_RING {
-            for dz in -r..=r {
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
-                            continue;
-                        }
-                        if let Some(v) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
-                            v.iter().for_each(|&i| consider(i, &mut best));
-                        }
-                    }
-                }
-            }
-            let reach = r as f32 * self.cell;
-            if best.1 != u32::MAX && best.0 <= reach * reach {
-                return best.1;
-            }
-        }
-        (0..pts.len() as u32).for_each(|i| consider(i, &mut best));
-        best.1
-    }
-}
-
 /// The most points dart throwing at distance `d` can place on `area`: disks
 /// of radius d/2 cannot overlap (a curved surface can pack a little denser,
 /// hence the factor 2). `poisson_points` refuses a bound past its limit.
@@ -328,10 +229,7 @@ pub fn poisson_points(
         ));
     }
 
-    let mut grid = Grid {
-        cell: d,
-        cells: CellMap::default(),
-    };
+    let mut grid = PointGrid::new(d);
     let mut pts: Vec<SurfacePoint> = Vec::new();
     let mut rejections = 0u32;
     // Darts in batches: candidates are tested in parallel against the points
@@ -376,17 +274,21 @@ pub fn poisson_points(
     // The sequence's index is 32 bits: a cap far above the point cap's need.
     let m = (pts.len() as u64 * params.area_samples_per_point as u64).min(u32::MAX as u64);
     let area_key = crate::sampler::mix64(seed ^ DOMAIN_AREA);
-    let nearest: Vec<u32> = (0..m)
-        .into_par_iter()
-        .map(|j| {
-            let (u, v) = Sampler::new(area_key, 0, 0, j as u32).get_2d(0);
-            let p = surf.sample_2d(u, v);
-            grid.nearest(&pts, p)
-        })
-        .collect();
+    let frozen = grid.freeze(&pts);
+    // In chunks, so the nearest indices held at once stay a few MB.
+    const CHUNK: u64 = 1 << 20;
     let mut counts = vec![0u64; pts.len()];
-    for i in nearest {
-        counts[i as usize] += 1;
+    for start in (0..m).step_by(CHUNK as usize) {
+        let nearest: Vec<u32> = (start..(start + CHUNK).min(m))
+            .into_par_iter()
+            .map(|j| {
+                let (u, v) = Sampler::new(area_key, 0, 0, j as u32).get_2d(0);
+                frozen.nearest(surf.sample_2d(u, v))
+            })
+            .collect();
+        for i in nearest {
+            counts[i as usize] += 1;
+        }
     }
     let per_sample = surf.total / m as f64;
     for (pt, c) in pts.iter_mut().zip(counts) {
@@ -535,40 +437,6 @@ mod tests {
         assert_eq!(a, b);
         let c = poisson_points(&[&m], &params(0.3), 6).unwrap();
         assert_ne!(a, c);
-    }
-
-    #[test]
-    fn grid_nearest_matches_linear_scan() {
-        let mut s = Sampler::for_domain(8, 0, 0);
-        let mut grid = Grid {
-            cell: 0.1,
-            cells: CellMap::default(),
-        };
-        let mut pts = Vec::new();
-        for i in 0..200 {
-            let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d());
-            grid.insert(p, i);
-            pts.push(SurfacePoint {
-                p,
-                n: Vec3A::Z,
-                area: 0.0,
-                origin: p,
-            });
-        }
-        // Queries up to 20 cells away exercise the shells and the fallback.
-        for _ in 0..2000 {
-            let q = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 3.0 - 1.0;
-            let brute = (0..pts.len())
-                .min_by(|&a, &b| {
-                    pts[a]
-                        .p
-                        .distance_squared(q)
-                        .total_cmp(&pts[b].p.distance_squared(q))
-                })
-                .unwrap();
-            let got = grid.nearest(&pts, q) as usize;
-            assert_eq!(pts[got].p.distance(q), pts[brute].p.distance(q), "{q}");
-        }
     }
 
     #[test]
