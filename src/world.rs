@@ -50,7 +50,12 @@ impl World {
             light_pick: LightPick::new(&lights),
             links: LightLinks::new(scene),
             lights,
-            accel: Accel::with_levelsets(&scene.meshes, &scene.levelsets),
+            accel: Accel::moving(
+                &scene.meshes,
+                &scene.levelsets,
+                &scene.mesh_motion,
+                Some(scene.camera.shutter_interval()),
+            ),
             materials: scene
                 .meshes
                 .iter()
@@ -62,10 +67,10 @@ impl World {
         }
     }
 
-    /// Whether a camera sample needs a time: the camera or a volume moves
-    /// over an open shutter.
+    /// Whether a camera sample needs a time: the camera, a volume or a
+    /// mesh moves over an open shutter.
     pub fn moves(&self, camera: &crate::camera::Camera) -> bool {
-        camera.moves() || self.medium.moves
+        camera.moves() || self.medium.moves || self.accel.moves()
     }
 
     /// The emissive mesh light of surface `surface` (a hit's `mesh`), with

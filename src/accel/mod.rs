@@ -15,6 +15,7 @@
 //! short of `tmax`, so a ray aimed at a surface point is not blocked by it.
 
 pub mod levelset;
+mod moving;
 pub mod region_bvh;
 
 use std::time::{Duration, Instant};
@@ -27,9 +28,11 @@ use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 use rayon::prelude::*;
 
-use crate::math::Ray;
-use crate::scene::{LevelSetSurface, TriangleMesh};
+use crate::math::{Bounds3, Ray};
+use crate::scene::{LevelSetSurface, MeshMotion, TriangleMesh};
+use crate::volume::motion::Shutter;
 pub use levelset::LevelSetPrim;
+use moving::MovingMeshes;
 
 /// Relative ray epsilon (see the module comment).
 pub const RAY_EPSILON_REL: f32 = 1e-5;
@@ -67,37 +70,29 @@ struct Shading {
     prim: u32,
 }
 
-/// The scene's triangles in BVH leaf order plus the BVH, and its level sets.
-pub struct Accel {
-    bvh: Option<CwBvh>,
+/// Triangles in BVH leaf order plus their BVH: the still meshes' (in
+/// world space), or one moving mesh's (in its pose at the frame).
+pub(crate) struct TriangleSet {
+    bvh: CwBvh,
     /// Triangles laid out in the BVH's `primitive_indices` order, so a leaf
     /// slot indexes them directly (no indirection per test).
     tris: Vec<RtTriangle>,
     shading: Vec<Shading>,
-    levelsets: Vec<LevelSetPrim>,
-    epsilon: f32,
-    build: Duration,
 }
 
-impl Accel {
-    /// Builds the BVH over all non-degenerate triangles of `meshes`
-    /// (zero-area triangles cannot be hit and are left out).
-    pub fn new(meshes: &[TriangleMesh]) -> Accel {
-        Accel::with_levelsets(meshes, &[])
-    }
-
-    /// `new`, plus `levelsets` as surfaces `meshes.len()..`.
-    pub fn with_levelsets(meshes: &[TriangleMesh], levelsets: &[LevelSetSurface]) -> Accel {
-        let start = Instant::now();
-        let first = meshes.len() as u32;
-        let levelsets: Vec<LevelSetPrim> = levelsets
-            .iter()
-            .enumerate()
-            .map(|(i, l)| LevelSetPrim::new(l.grid.clone(), first + i as u32))
-            .collect();
+impl TriangleSet {
+    /// The BVH over the non-degenerate triangles of the meshes `keep`
+    /// accepts (zero-area triangles cannot be hit and are left out), mesh
+    /// `i` of the slice being surface `base + i`; None when there are none.
+    fn build(
+        meshes: &[TriangleMesh],
+        base: u32,
+        keep: impl Fn(usize) -> bool + Sync,
+    ) -> Option<TriangleSet> {
         let (tris, shading): (Vec<RtTriangle>, Vec<Shading>) = meshes
             .par_iter()
             .enumerate()
+            .filter(|(mi, _)| keep(*mi))
             .flat_map_iter(|(mi, m)| {
                 m.indices.iter().enumerate().filter_map(move |(ti, t)| {
                     let p = t.map(|k| Vec3A::from(m.positions[k as usize]));
@@ -108,38 +103,15 @@ impl Accel {
                         rt,
                         Shading {
                             n,
-                            mesh: mi as u32,
+                            mesh: base + mi as u32,
                             prim: ti as u32,
                         },
                     ))
                 })
             })
             .unzip();
-        let max_abs = tris
-            .par_iter()
-            .map(|t| {
-                t.v0.abs()
-                    .max((t.v0 - t.e1).abs())
-                    .max((t.v0 + t.e2).abs())
-                    .max_element()
-            })
-            .reduce(|| 0.0, f32::max);
-        let max_abs = levelsets
-            .iter()
-            .map(|l| l.world_bounds())
-            .filter(|b| !b.is_empty())
-            .map(|b| b.min.abs().max(b.max.abs()).max_element())
-            .fold(max_abs, f32::max);
-        let epsilon = RAY_EPSILON_REL * max_abs.max(1.0);
         if tris.is_empty() {
-            return Accel {
-                bvh: None,
-                tris,
-                shading,
-                levelsets,
-                epsilon,
-                build: start.elapsed(),
-            };
+            return None;
         }
         let plain: Vec<Triangle> = tris
             .iter()
@@ -165,87 +137,40 @@ impl Accel {
             .iter()
             .map(|&i| shading[i as usize])
             .collect();
-        Accel {
-            bvh: Some(bvh),
-            tris,
-            shading,
-            levelsets,
-            epsilon,
-            build: start.elapsed(),
-        }
+        Some(TriangleSet { bvh, tris, shading })
     }
 
-    /// No triangle and no level set (a level set without a zero crossing
-    /// still counts: the scene's surface layers do not depend on a frame's
-    /// contents).
-    pub fn is_empty(&self) -> bool {
-        self.tris.is_empty() && self.levelsets.is_empty()
+    /// The largest |coordinate| of any vertex.
+    fn max_abs(&self) -> f32 {
+        self.tris
+            .par_iter()
+            .map(|t| {
+                t.v0.abs()
+                    .max((t.v0 - t.e1).abs())
+                    .max((t.v0 + t.e2).abs())
+                    .max_element()
+            })
+            .reduce(|| 0.0, f32::max)
     }
 
-    /// Level sets in the accel.
-    pub fn num_levelsets(&self) -> usize {
-        self.levelsets.len()
+    /// The vertices' box.
+    fn bounds(&self) -> Bounds3 {
+        self.tris.iter().fold(Bounds3::EMPTY, |b, t| {
+            b.union_point(t.v0)
+                .union_point(t.v0 - t.e1)
+                .union_point(t.v0 + t.e2)
+        })
     }
 
-    /// Triangles in the BVH (degenerate ones excluded).
-    pub fn num_triangles(&self) -> usize {
-        self.tris.len()
-    }
-
-    /// Wall-clock time `new` took, triangle gathering included.
-    pub fn build_seconds(&self) -> f64 {
-        self.build.as_secs_f64()
-    }
-
-    /// World-space distance below which hits are ignored (module comment).
-    pub fn epsilon(&self) -> f32 {
-        self.epsilon
-    }
-
-    /// obvhs ray over `[epsilon, tmax − shrink·epsilon]` in units of `ray.d`.
+    /// Closest hit of `r` (in this set's space), its point and normals
+    /// in that space.
     #[inline]
-    fn bvh_ray(&self, ray: &Ray, tmax: f32, shrink: f32) -> Option<obvhs::ray::Ray> {
-        let tmin = self.tmin(ray)?;
-        let tmax = tmax - shrink * tmin;
-        // obvhs's CWBVH misses rays with a −0.0 direction component (it takes
-        // the octant from the sign bit); adding +0.0 turns −0.0 into +0.0.
-        let d = ray.d + Vec3A::ZERO;
-        (tmax > tmin).then(|| obvhs::ray::Ray::new(ray.o, d, tmin, tmax))
-    }
-
-    /// Closest hit with `t` in `[epsilon/|d|, tmax)`, triangles and level
-    /// sets alike (nearest wins). Allocation-free: obvhs traverses with a
-    /// fixed-size stack on the call stack.
-    #[inline]
-    pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
-        let mut best = self.intersect_triangles(ray, tmax);
-        if !self.levelsets.is_empty() {
-            let Some(tmin) = self.tmin(ray) else {
-                return best;
-            };
-            for l in &self.levelsets {
-                let t_best = best.as_ref().map_or(tmax, |h| h.t);
-                if let Some(h) = l.intersect(ray, tmin, t_best) {
-                    best = Some(h);
-                }
-            }
-        }
-        best
-    }
-
-    /// `epsilon` in units of `ray.d` (None for a degenerate ray).
-    #[inline]
-    fn tmin(&self, ray: &Ray) -> Option<f32> {
-        let dl = ray.d.length();
-        (ray.o.is_finite() && ray.d.is_finite() && dl > 0.0).then(|| self.epsilon / dl)
-    }
-
-    #[inline]
-    fn intersect_triangles(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
-        let bvh = self.bvh.as_ref()?;
-        let r = self.bvh_ray(ray, tmax, 0.0)?;
+    fn closest(&self, r: obvhs::ray::Ray) -> Option<Hit> {
         let mut rh = RayHit::none();
-        if !bvh.ray_traverse(r, &mut rh, |r, slot| hit_t(&self.tris[slot], r)) {
+        if !self
+            .bvh
+            .ray_traverse(r, &mut rh, |r, slot| hit_t(&self.tris[slot], r))
+        {
             return None;
         }
         let slot = rh.primitive_id as usize;
@@ -275,13 +200,188 @@ impl Accel {
         })
     }
 
+    /// Whether `r` meets any triangle.
+    #[inline]
+    fn any(&self, r: obvhs::ray::Ray) -> bool {
+        !self
+            .bvh
+            .ray_traverse_miss(r, |r, slot| hit_t(&self.tris[slot], r))
+    }
+}
+
+/// The scene's still triangles and their BVH, its moving meshes (each with
+/// its own BVH), and its level sets.
+pub struct Accel {
+    still: Option<TriangleSet>,
+    moving: MovingMeshes,
+    levelsets: Vec<LevelSetPrim>,
+    epsilon: f32,
+    build: Duration,
+}
+
+impl Accel {
+    /// Builds the BVH over all non-degenerate triangles of `meshes`
+    /// (zero-area triangles cannot be hit and are left out).
+    pub fn new(meshes: &[TriangleMesh]) -> Accel {
+        Accel::with_levelsets(meshes, &[])
+    }
+
+    /// `new`, plus `levelsets` as surfaces `meshes.len()..`.
+    pub fn with_levelsets(meshes: &[TriangleMesh], levelsets: &[LevelSetSurface]) -> Accel {
+        Accel::moving(meshes, levelsets, &[], None)
+    }
+
+    /// `with_levelsets`, the meshes of `motion` moving over `shutter`
+    /// (None or closed: every mesh still, in one BVH). A moving mesh gets
+    /// a BVH of its own over its pose at the frame, as pbrt and Embree
+    /// instance moving geometry (`moving`).
+    pub fn moving(
+        meshes: &[TriangleMesh],
+        levelsets: &[LevelSetSurface],
+        motion: &[MeshMotion],
+        shutter: Option<Shutter>,
+    ) -> Accel {
+        let start = Instant::now();
+        let first = meshes.len() as u32;
+        let levelsets: Vec<LevelSetPrim> = levelsets
+            .iter()
+            .enumerate()
+            .map(|(i, l)| LevelSetPrim::new(l.grid.clone(), first + i as u32))
+            .collect();
+        let moving = match shutter.filter(|s| s.is_open()) {
+            Some(s) => MovingMeshes::new(meshes, motion, s),
+            None => MovingMeshes::default(),
+        };
+        let still = TriangleSet::build(meshes, 0, |mi| !moving.has(mi));
+        let max_abs = still.as_ref().map_or(0.0, TriangleSet::max_abs);
+        let max_abs = levelsets
+            .iter()
+            .map(|l| l.world_bounds())
+            .chain(moving.bounds())
+            .filter(|b| !b.is_empty())
+            .map(|b| b.min.abs().max(b.max.abs()).max_element())
+            .fold(max_abs, f32::max);
+        let epsilon = RAY_EPSILON_REL * max_abs.max(1.0);
+        Accel {
+            still,
+            moving,
+            levelsets,
+            epsilon,
+            build: start.elapsed(),
+        }
+    }
+
+    /// No triangle and no level set (a level set without a zero crossing
+    /// still counts: the scene's surface layers do not depend on a frame's
+    /// contents).
+    pub fn is_empty(&self) -> bool {
+        self.num_triangles() == 0 && self.levelsets.is_empty()
+    }
+
+    /// Level sets in the accel.
+    pub fn num_levelsets(&self) -> usize {
+        self.levelsets.len()
+    }
+
+    /// Triangles in the BVHs (degenerate ones excluded).
+    pub fn num_triangles(&self) -> usize {
+        self.still.as_ref().map_or(0, |s| s.tris.len()) + self.moving.num_triangles()
+    }
+
+    /// Whether a mesh moves over the shutter.
+    pub fn moves(&self) -> bool {
+        !self.moving.is_empty()
+    }
+
+    /// Wall-clock time `new` took, triangle gathering included.
+    pub fn build_seconds(&self) -> f64 {
+        self.build.as_secs_f64()
+    }
+
+    /// World-space distance below which hits are ignored (module comment).
+    pub fn epsilon(&self) -> f32 {
+        self.epsilon
+    }
+
+    /// The ray parameters `[epsilon, tmax − shrink·epsilon]` in units of
+    /// `ray.d` (None: degenerate or empty).
+    #[inline]
+    fn span(&self, ray: &Ray, tmax: f32, shrink: f32) -> Option<(f32, f32)> {
+        let tmin = self.tmin(ray)?;
+        let tmax = tmax - shrink * tmin;
+        (tmax > tmin).then_some((tmin, tmax))
+    }
+
+    /// Closest hit with `t` in `[epsilon/|d|, tmax)` at the frame (the
+    /// scene as a closed shutter sees it): `intersect_at` time 0.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        self.intersect_at(ray, tmax, 0.0)
+    }
+
+    /// Closest hit with `t` in `[epsilon/|d|, tmax)`, triangles and level
+    /// sets alike (nearest wins), moving meshes in their pose at `time`
+    /// frames from the frame. Allocation-free: obvhs traverses with a
+    /// fixed-size stack on the call stack.
+    #[inline]
+    pub fn intersect_at(&self, ray: &Ray, tmax: f32, time: f32) -> Option<Hit> {
+        let mut best = self.intersect_triangles(ray, tmax);
+        if !self.moving.is_empty() {
+            if let Some((tmin, _)) = self.span(ray, tmax, 0.0) {
+                let t_best = best.as_ref().map_or(tmax, |h| h.t);
+                if let Some(h) = self.moving.closest(ray, (tmin, t_best), time) {
+                    best = Some(h);
+                }
+            }
+        }
+        if !self.levelsets.is_empty() {
+            let Some(tmin) = self.tmin(ray) else {
+                return best;
+            };
+            for l in &self.levelsets {
+                let t_best = best.as_ref().map_or(tmax, |h| h.t);
+                if let Some(h) = l.intersect(ray, tmin, t_best) {
+                    best = Some(h);
+                }
+            }
+        }
+        best
+    }
+
+    /// `epsilon` in units of `ray.d` (None for a degenerate ray).
+    #[inline]
+    fn tmin(&self, ray: &Ray) -> Option<f32> {
+        let dl = ray.d.length();
+        (ray.o.is_finite() && ray.d.is_finite() && dl > 0.0).then(|| self.epsilon / dl)
+    }
+
+    #[inline]
+    fn intersect_triangles(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        let still = self.still.as_ref()?;
+        let (tmin, tmax) = self.span(ray, tmax, 0.0)?;
+        still.closest(bvh_ray(ray, tmin, tmax))
+    }
+
     /// Whether anything lies in `[epsilon, tmax − epsilon]` (in world
-    /// distance along `ray.d`): the visibility test of shadow rays.
+    /// distance along `ray.d`) at the frame: `occluded_at` time 0.
     #[inline]
     pub fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
-        if let Some(r) = self.bvh.as_ref().zip(self.bvh_ray(ray, tmax, 1.0)) {
-            let (bvh, r) = r;
-            if !bvh.ray_traverse_miss(r, |r, slot| hit_t(&self.tris[slot], r)) {
+        self.occluded_at(ray, tmax, 0.0)
+    }
+
+    /// Whether anything lies in `[epsilon, tmax − epsilon]` (in world
+    /// distance along `ray.d`), moving meshes in their pose at `time`:
+    /// the visibility test of shadow rays.
+    #[inline]
+    pub fn occluded_at(&self, ray: &Ray, tmax: f32, time: f32) -> bool {
+        let span = self.span(ray, tmax, 1.0);
+        if let Some((still, &(tmin, t1))) = self.still.as_ref().zip(span.as_ref()) {
+            if still.any(bvh_ray(ray, tmin, t1)) {
+                return true;
+            }
+        }
+        if let Some(span) = span.filter(|_| !self.moving.is_empty()) {
+            if self.moving.any(ray, span, time) {
                 return true;
             }
         }
@@ -295,6 +395,21 @@ impl Accel {
             .iter()
             .any(|l| l.occludes(ray, tmin, tmax - tmin))
     }
+
+    /// How fast the point of `hit` moves at `time` (world units per
+    /// frame): 0 on a still surface.
+    pub fn velocity(&self, hit: &Hit, time: f32) -> Vec3A {
+        self.moving.velocity(hit, time)
+    }
+}
+
+/// obvhs ray over `[tmin, tmax]` in units of `ray.d`.
+#[inline]
+fn bvh_ray(ray: &Ray, tmin: f32, tmax: f32) -> obvhs::ray::Ray {
+    // obvhs's CWBVH misses rays with a −0.0 direction component (it takes
+    // the octant from the sign bit); adding +0.0 turns −0.0 into +0.0.
+    let d = ray.d + Vec3A::ZERO;
+    obvhs::ray::Ray::new(ray.o, d, tmin, tmax)
 }
 
 /// Möller–Trumbore (1997) on obvhs's RtTriangle layout (e1 = v0 − v1,
@@ -323,7 +438,7 @@ mod tests {
     use super::*;
     use crate::scene::Material;
 
-    fn tri_mesh(p: [[f32; 3]; 3], n: [[f32; 3]; 3]) -> TriangleMesh {
+    pub(super) fn tri_mesh(p: [[f32; 3]; 3], n: [[f32; 3]; 3]) -> TriangleMesh {
         TriangleMesh {
             name: "t".into(),
             positions: p.to_vec(),

@@ -366,6 +366,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         lights,
         light_names: Vec::new(),
         meshes: Vec::new(),
+        mesh_motion: Vec::new(),
         levelsets: Vec::new(),
         hash,
         warnings: notices.warnings,

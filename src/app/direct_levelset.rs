@@ -72,6 +72,7 @@ pub fn build_scene(path: &Path, o: &Options) -> Result<Scene> {
         lights,
         light_names: Vec::new(),
         meshes: Vec::new(),
+        mesh_motion: Vec::new(),
         levelsets: vec![surface],
         hash,
         warnings,

@@ -105,6 +105,7 @@ pub fn build_scene(
         lights,
         light_names,
         meshes: g.meshes,
+        mesh_motion: Vec::new(),
         levelsets: Vec::new(),
         hash,
         warnings,

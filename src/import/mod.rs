@@ -40,6 +40,9 @@ pub struct LoadedMeshes {
     /// The file's first camera (glTF), in world space.
     pub camera: Option<gltf::GltfCamera>,
     pub warnings: Vec<String>,
+    /// The entry's transform keys (empty: still), which move each of
+    /// `meshes` (placed at the keys' pose at the frame).
+    pub keys: Vec<(f32, glam::Affine3A)>,
 }
 
 /// Load the file of a `[[mesh]]` entry, picked by extension, with the
@@ -52,8 +55,14 @@ pub fn load_mesh_entry(
     hash: &mut u64,
 ) -> Result<LoadedMeshes> {
     let path = root.resolve(base, &m.file, Path::new(""), &format!("{field}.file"))?;
-    let to_world = m.transform.to_affine(&format!("{field}.transform"))?;
+    let (to_world, keys) = m.transform.resolve(&format!("{field}.transform"))?;
     let kind = FileKind::of(&path);
+    if kind == FileKind::Vdb && crate::animated_transform::AnimatedTransform::new(&keys).is_some() {
+        return Err(Error::setting(
+            format!("{field}.transform"),
+            "keyframes move triangle meshes (.obj, .gltf, .glb), not level sets yet",
+        ));
+    }
     if m.grid.is_some() && kind != FileKind::Vdb {
         return Err(Error::setting(
             format!("{field}.grid"),
@@ -146,6 +155,9 @@ pub fn load_mesh_entry(
         for l in &mut loaded.levelsets {
             l.name = name.clone();
         }
+    }
+    if crate::animated_transform::AnimatedTransform::new(&keys).is_some() {
+        loaded.keys = keys;
     }
     Ok(loaded)
 }

@@ -81,6 +81,7 @@ pub fn parse_scene_at(
         }
     }
     let mut meshes = Vec::new();
+    let mut mesh_motion = Vec::new();
     let mut lights: Vec<LightSettings> = file.light.iter().map(|l| l.light.clone()).collect();
     let mut light_names: Vec<LightName> = file
         .light
@@ -101,6 +102,13 @@ pub fn parse_scene_at(
         let loaded = crate::import::load_mesh_entry(m, &field, base, root, &mut hash)
             .map_err(|e| e.in_file(path))?;
         entry_of.extend(std::iter::repeat_n(i, loaded.meshes.len()));
+        if !loaded.keys.is_empty() {
+            let first = meshes.len();
+            mesh_motion.extend((first..first + loaded.meshes.len()).map(|mesh| MeshMotion {
+                mesh,
+                keys: loaded.keys.clone(),
+            }));
+        }
         meshes.extend(loaded.meshes);
         levelsets.extend(loaded.levelsets);
         light_names.resize(lights.len(), LightName::default());
@@ -167,6 +175,12 @@ pub fn parse_scene_at(
         volumes,
         lights,
         light_names,
+        mesh_motion: crate::scene::mesh::movable(
+            &meshes,
+            mesh_motion,
+            &path.display().to_string(),
+            &mut warnings,
+        ),
         meshes,
         levelsets,
         hash,

@@ -30,7 +30,7 @@ pub fn li<E: Extras>(
     };
     let w = view.world;
     let it = view.settings;
-    let hit = w.accel.intersect(ray, tmax);
+    let hit = w.accel.intersect_at(ray, tmax, view.time.frames);
     let tmax = hit.as_ref().map_or(tmax, |h| h.t);
     let mut v = if w.medium.is_empty() {
         VolumeResult::VACUUM

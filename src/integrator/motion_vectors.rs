@@ -9,8 +9,8 @@
 //! σ the luminance of σt, split between the regions by their share of σ,
 //! and each region's point its own motion (transform keys and velocity
 //! field, `PreparedMotion::velocity`). A surface behind takes the
-//! transmittance left (meshes do not move yet: only the camera moves them
-//! on screen). The sample keeps (Σw·u, Σw·v, Σw), so the pixel's vector is
+//! transmittance left, its point moving by its mesh's keys
+//! (`Accel::velocity`) and the camera's motion. The sample keeps (Σw·u, Σw·v, Σw), so the pixel's vector is
 //! the coverage-weighted mean of its samples.
 
 use glam::Vec3A;
@@ -27,7 +27,7 @@ pub fn motion(view: &View, ray: &Ray, tmax: f32) -> [f32; 3] {
     let w = view.world;
     let (cam, at) = (view.camera, view.time);
     let fps = cam.fps();
-    let hit = w.accel.intersect(ray, tmax);
+    let hit = w.accel.intersect_at(ray, tmax, at.frames);
     let tmax = hit.as_ref().map_or(tmax, |h| h.t);
     let mut out = [0.0f32; 3];
     let mut add = |weight: f32, m: [f32; 2]| {
@@ -74,7 +74,10 @@ pub fn motion(view: &View, ray: &Ray, tmax: f32) -> [f32; 3] {
     }
     if let Some(h) = hit {
         if tr > 0.0 {
-            add(tr, cam.screen_motion(ray.at(h.t), Vec3A::ZERO, at.frames));
+            add(
+                tr,
+                cam.screen_motion(ray.at(h.t), w.accel.velocity(&h, at.frames), at.frames),
+            );
         }
     }
     out

@@ -19,7 +19,7 @@ use crate::Rgb;
 /// `world`, seen along `wo_dir` (the camera ray's direction):
 /// Σ (ρ/π)·Li·|cos θi|·Tr, each light's term also given to
 /// `per_light(j, L)` (light groups), and the shadow rays traced; `at`:
-/// the camera sample's time (shadows of moving volumes).
+/// the camera sample's time (shadows of moving volumes and meshes).
 #[inline]
 pub fn lambertian(
     world: &World,
@@ -30,7 +30,7 @@ pub fn lambertian(
     s: &Sampler,
     mut per_light: impl FnMut(usize, Rgb),
 ) -> (Rgb, u32) {
-    let occluded = |r: &Ray, t: f32| world.accel.occluded(r, t);
+    let occluded = |r: &Ray, t: f32| world.accel.occluded_at(r, t, at.frames);
     // Shade the side the camera sees.
     let n = if hit.ng.dot(wo_dir) > 0.0 {
         -hit.ng

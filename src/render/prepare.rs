@@ -33,7 +33,7 @@ pub struct Prepared {
     pub clip: Option<[f32; 2]>,
     /// Light groups and Cryptomatte names (`film::extras`).
     pub extras: ExtrasSetup,
-    /// The camera or a volume moves over an open shutter: each camera
+    /// The camera, a volume or a mesh moves over an open shutter: each camera
     /// sample draws a time (`sampler::dim::TIME`).
     pub moves: bool,
     /// Write the `motion` AOV (`[film] motion_vectors`).

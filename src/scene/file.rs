@@ -184,8 +184,10 @@ pub struct MeshEntry {
     /// Object name (Cryptomatte) for every mesh of the file; default: the
     /// file's own object/node names (a level set's grid name).
     pub name: Option<String>,
+    /// One placement, or keyframes moving the file's meshes over the
+    /// shutter (`[{ t = 0, ... }, ...]`, as a `[[volume]]`'s).
     #[serde(default)]
-    pub transform: TransformSettings,
+    pub transform: Placement,
     pub material: Option<MaterialSettings>,
     /// Every mesh of the file emits from its front faces (replacing the
     /// file's own emission): it becomes a light.

@@ -64,3 +64,54 @@ impl TriangleMesh {
             .sum()
     }
 }
+
+/// A mesh moving over the shutter: its (time in frames, object → world)
+/// keys, times increasing, as a `[[volume]]`'s (`scene::motion`). The
+/// mesh's `positions` are its pose at the frame, the keys interpolated at
+/// t = 0 (`AnimatedTransform::at(0)`), where lights, the dipole and a
+/// closed shutter see it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshMotion {
+    /// Index into `Scene::meshes`.
+    pub mesh: usize,
+    pub keys: Vec<(f32, glam::Affine3A)>,
+}
+
+/// Why a moving mesh is held at its pose at the frame: an emitting mesh is
+/// a light, sampled at the frame; a translucent one is shaded from the
+/// dipole's points (or its face planes) at the frame. None: it may move.
+pub fn why_still(mesh: &TriangleMesh) -> Option<&'static str> {
+    if mesh.emits() {
+        return Some("it emits (mesh lights are sampled in their pose at the frame)");
+    }
+    match mesh.material {
+        Material::Subsurface(_) => {
+            Some("it is translucent (subsurface is shaded in its pose at the frame)")
+        }
+        Material::Diffuse { .. } => None,
+    }
+}
+
+/// `motion` without the meshes that cannot move (`why_still`), each named
+/// in one warning line (`where_` prefixes it: the scene file or the stage).
+pub fn movable(
+    meshes: &[TriangleMesh],
+    motion: Vec<MeshMotion>,
+    where_: &str,
+    warnings: &mut Vec<String>,
+) -> Vec<MeshMotion> {
+    motion
+        .into_iter()
+        .filter(|m| match meshes.get(m.mesh).and_then(why_still) {
+            Some(why) => {
+                warnings.push(format!(
+                    "{where_}: mesh {:?}: its transform keys are not used, {why}; it renders \
+                     still at its pose at the frame",
+                    meshes[m.mesh].name
+                ));
+                false
+            }
+            None => true,
+        })
+        .collect()
+}

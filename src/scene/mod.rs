@@ -15,7 +15,7 @@ pub use camera::*;
 pub use emission::{EmissionKind, EmissionSettings};
 pub use levelset::LevelSetSurface;
 pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings, LinkSettings};
-pub use mesh::{Material, SubsurfaceSettings, TriangleMesh};
+pub use mesh::{Material, MeshMotion, SubsurfaceSettings, TriangleMesh};
 pub use motion::{Placement, TransformKey};
 pub use settings::*;
 
@@ -34,6 +34,8 @@ pub struct Scene {
     /// when an importer knows no names: the rest default (`light_name`).
     pub light_names: Vec<LightName>,
     pub meshes: Vec<TriangleMesh>,
+    /// The meshes that move over the shutter, by index (empty: all still).
+    pub mesh_motion: Vec<MeshMotion>,
     /// Level sets rendered as surfaces (surface ids after the meshes').
     pub levelsets: Vec<LevelSetSurface>,
     /// Hash of the scene's text and of every file it references: tiles and
@@ -103,6 +105,41 @@ impl Scene {
     /// volume's bounds past `limits::MAX_COORD` are refused, with the figure.
     fn validate_motion(&self) -> crate::error::Result<()> {
         use crate::limits::MAX_COORD;
+        for m in &self.mesh_motion {
+            let name = self.meshes.get(m.mesh).map(|x| x.name.as_str());
+            let Some(name) = name else {
+                return Err(crate::error::Error::setting(
+                    "mesh_motion",
+                    format!(
+                        "mesh {} is not one of the {} meshes",
+                        m.mesh,
+                        self.meshes.len()
+                    ),
+                ));
+            };
+            let field = format!("mesh {name:?}.transform");
+            for (k, w) in m.keys.windows(2).enumerate() {
+                if !(w[1].0 > w[0].0) {
+                    return Err(crate::error::Error::setting(
+                        format!("{field}[{}].t", k + 1),
+                        format!(
+                            "keyframes out of order: t = {} follows t = {} (times must increase)",
+                            w[1].0, w[0].0
+                        ),
+                    ));
+                }
+            }
+            if let Some((t, _)) = m
+                .keys
+                .iter()
+                .find(|(t, a)| !(t.is_finite() && a.is_finite()))
+            {
+                return Err(crate::error::Error::setting(
+                    field,
+                    format!("the key at t = {t} is not finite"),
+                ));
+            }
+        }
         let shutter = self.camera.shutter_interval();
         if !shutter.is_open() {
             return Ok(());

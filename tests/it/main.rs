@@ -106,6 +106,9 @@ mod light_sun;
 mod mesh_gltf;
 mod mesh_obj;
 mod motion_blur;
+#[cfg(feature = "usd")]
+mod motion_instances;
+mod motion_meshes;
 mod motion_vectors;
 mod motion_volumes;
 mod nanovdb;
@@ -159,6 +162,9 @@ fn main() {
         camera_conventions::tests,
         camera_dof::tests,
         motion_blur::tests,
+        #[cfg(feature = "usd")]
+        motion_instances::tests,
+        motion_meshes::tests,
         motion_vectors::tests,
         motion_volumes::tests,
         cli_convert::tests,

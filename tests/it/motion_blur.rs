@@ -74,7 +74,7 @@ fn a_closed_shutter_or_a_still_scene_renders_bit_identically() {
 
 /// Coverage: a column at world x (at the frame) sees the box [−h, h] while
 /// x + d·u ∈ [−h, h], u ∈ [0, 1] the shutter fraction.
-fn coverage(x: f64, h: f64, d: f64) -> f64 {
+pub(crate) fn coverage(x: f64, h: f64, d: f64) -> f64 {
     let u0 = ((-h - x) / d).clamp(0.0, 1.0);
     let u1 = ((h - x) / d).clamp(0.0, 1.0);
     u1 - u0

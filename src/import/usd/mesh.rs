@@ -40,6 +40,12 @@ pub struct MeshPrim {
     pub diffuse_color: Option<[f32; 3]>,
     #[serde(skip)]
     pub mesh: TriangleMesh,
+    /// The world matrix `mesh` is placed by.
+    #[serde(skip)]
+    pub(super) world_m: DMat4,
+    /// A PointInstancer's instance: it moves by its instancer's arrays.
+    #[serde(skip)]
+    pub(super) instance_of: Option<super::instancer::InstanceOf>,
 }
 
 pub fn read(r: &mut Reader, prim: &str) -> Result<MeshPrim> {
@@ -195,6 +201,8 @@ pub fn read_at(r: &mut Reader, prim: &str, world: DMat4) -> Result<MeshPrim> {
         },
         diffuse_color: diffuse,
         mesh,
+        world_m: world,
+        instance_of: None,
     })
 }
 

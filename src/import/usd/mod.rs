@@ -399,6 +399,13 @@ fn instance(
         let m = place.world * trs;
         for (p, t, local) in &parts[k] {
             let world = m * *local;
+            let of = instancer::InstanceOf {
+                instancer: inst.path.clone(),
+                prim: p.clone(),
+                index: i,
+                outer: (place.depth > 0).then_some(place.world),
+                local: *local,
+            };
             let root = &inst.prototypes[k];
             let tail = &p[root.rfind('/').map_or(0, |j| j)..];
             let name = format!("{}/instance_{i}{tail}", place.name);
@@ -407,6 +414,7 @@ fn instance(
                     let mut mp = mesh::read_at(r, p, world)?;
                     mp.path = name.clone();
                     mp.mesh.name = name;
+                    mp.instance_of = Some(of);
                     info.meshes.push(mp);
                 }
                 "PointInstancer" => {
@@ -425,7 +433,7 @@ fn instance(
                     }
                     let mut v = read[p].clone();
                     v.path = name;
-                    v.set_world(world);
+                    v.set_world(world, of);
                     info.volumes.push(v);
                 }
             }

@@ -358,6 +358,26 @@ impl Reader {
         times
     }
 
+    /// The time codes strictly inside (`open`, `close`) at which one of
+    /// `names` of `prim` has a time sample, sorted.
+    pub fn attr_times_within(
+        &self,
+        prim: &str,
+        names: &[&str],
+        open: f64,
+        close: f64,
+    ) -> Result<Vec<f64>> {
+        let mut times = Vec::new();
+        for n in names {
+            let a = self.stage.attribute(self.attr_path(prim, n)?);
+            let inside = a.time_sample_times().unwrap_or_default();
+            times.extend(inside.into_iter().filter(|t| *t > open && *t < close));
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        Ok(times)
+    }
+
     /// Over the shutter [`open`, `close`] (time codes from the frame), the
     /// prim → world matrices at its ends and at the xformOp time samples
     /// between them, as (time from the frame, matrix): a moving prim's

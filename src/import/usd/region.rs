@@ -221,7 +221,7 @@ pub fn region(
 /// A Volume's `transform` as a scene file says it: its world matrix at
 /// the frame, or its keys (times in frames from the frame, which time
 /// codes are), so a moving Volume moves as a `[[volume]]` with the same keys.
-fn placement(world: &glam::DMat4, keys: &[(f64, glam::DMat4)]) -> Placement {
+pub(super) fn placement(world: &glam::DMat4, keys: &[(f64, glam::DMat4)]) -> Placement {
     if keys.is_empty() {
         return Placement::Fixed(TransformSettings {
             matrix: Some(matrix16(world)),

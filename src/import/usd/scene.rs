@@ -86,8 +86,9 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
     let shutter = opts
         .shutter
         .unwrap_or(cam.map_or([0.0; 2], |c| c.lens.shutter));
+    let mut moves = super::instancer::MotionCache::default();
     for v in &info.volumes {
-        let keys = v.motion(r, shutter)?;
+        let keys = v.motion(r, shutter, &mut moves)?;
         let le = v
             .murk
             .le
@@ -112,7 +113,13 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
         )?);
     }
     let hash = cache.hash;
-    let meshes: Vec<TriangleMesh> = info.meshes.iter().map(|m| m.mesh.clone()).collect();
+    let (meshes, mesh_motion) = moving_meshes(r, info, shutter, &mut moves)?;
+    let mesh_motion = crate::scene::mesh::movable(
+        &meshes,
+        mesh_motion,
+        &root.display().to_string(),
+        &mut notices.warnings,
+    );
     let mut bounds: Option<Bounds3> = volumes
         .iter()
         .map(|v| v.world_bounds())
@@ -211,6 +218,7 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
         lights,
         light_names,
         meshes,
+        mesh_motion,
         levelsets: Vec::new(),
         hash,
         warnings: notices.warnings,
@@ -230,6 +238,47 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
     scene.warnings.extend(unmatched);
     scene.validate().map_err(|e| e.in_file(root))?;
     Ok(scene)
+}
+
+/// The stage's meshes, and the keys of those that move over `shutter`
+/// (time codes from the frame): a Mesh's own or an ancestor's time-sampled
+/// xformOps, read as a Volume's are (`Reader::motion_samples`), or an
+/// instance's instancer's arrays (`instancer::motion`), the mesh
+/// read again at the keys' pose at the frame, as a `[[mesh]]` with those
+/// keys is placed.
+fn moving_meshes(
+    r: &mut Reader,
+    info: &StageInfo,
+    shutter: [f32; 2],
+    cache: &mut super::instancer::MotionCache,
+) -> Result<(Vec<TriangleMesh>, Vec<MeshMotion>)> {
+    let mut meshes = Vec::with_capacity(info.meshes.len());
+    let mut motion = Vec::new();
+    for m in &info.meshes {
+        let samples = match &m.instance_of {
+            Some(of) => super::instancer::motion(r, of, shutter, m.world_m, cache)?,
+            None => r.motion_samples(&m.path, shutter, m.world_m)?,
+        };
+        if samples.is_empty() {
+            meshes.push(m.mesh.clone());
+            continue;
+        }
+        let field = format!("{}.xformOp", m.path);
+        let (frame, keys) = region::placement(&m.world_m, &samples)
+            .resolve(&field)
+            .map_err(|e| r.err(&m.path, e.to_string()))?;
+        // An instance's triangles are its prototype prim's.
+        let prim = m.instance_of.as_ref().map_or(&m.path, |o| &o.prim);
+        let frame = glam::Mat4::from(frame).as_dmat4();
+        let mut mesh = super::mesh::read_at(r, prim, frame)?.mesh;
+        mesh.name = m.mesh.name.clone();
+        motion.push(MeshMotion {
+            mesh: meshes.len(),
+            keys,
+        });
+        meshes.push(mesh);
+    }
+    Ok((meshes, motion))
 }
 
 fn pick_camera<'a>(

@@ -95,29 +95,35 @@ pub struct VolumePrim {
     pub material: Option<VolumeLook>,
     #[serde(skip)]
     pub(super) world_m: DMat4,
-    /// An instance of a PointInstancer's prototype: it stays at its pose
-    /// at the frame (its instancer's motion is not read).
+    /// An instance of a PointInstancer's prototype: it moves by its
+    /// instancer's arrays (`instancer::motion`).
     #[serde(skip)]
-    pub(super) instance: bool,
+    pub(super) instance_of: Option<super::instancer::InstanceOf>,
 }
 
 impl VolumePrim {
-    /// Place the Volume at `world` (an instance of it).
-    pub fn set_world(&mut self, world: DMat4) {
+    /// Place the Volume at `world` (instance `of`).
+    pub fn set_world(&mut self, world: DMat4, of: super::instancer::InstanceOf) {
         self.world = super::camera::row_major(&world);
         self.world_m = world;
-        self.instance = true;
+        self.instance_of = Some(of);
     }
 
     /// The Volume's keys over `shutter` (time codes from the frame): its
     /// world matrix at the shutter's ends and at the time samples of its
-    /// own or an ancestor's xformOps inside it (`Reader::motion_samples`);
-    /// empty when it does not move, or is an instance.
-    pub(super) fn motion(&self, r: &mut Reader, shutter: [f32; 2]) -> Result<Vec<(f64, DMat4)>> {
-        if self.instance {
-            return Ok(Vec::new());
+    /// own or an ancestor's xformOps inside it (`Reader::motion_samples`),
+    /// or an instance's by its instancer's (`instancer::motion`); empty
+    /// when it does not move.
+    pub(super) fn motion(
+        &self,
+        r: &mut Reader,
+        shutter: [f32; 2],
+        cache: &mut super::instancer::MotionCache,
+    ) -> Result<Vec<(f64, DMat4)>> {
+        match &self.instance_of {
+            Some(of) => super::instancer::motion(r, of, shutter, self.world_m, cache),
+            None => r.motion_samples(&self.path, shutter, self.world_m),
         }
-        r.motion_samples(&self.path, shutter, self.world_m)
     }
 }
 
@@ -218,7 +224,7 @@ pub fn read(r: &mut Reader, prim: &str) -> Result<VolumePrim> {
         murk,
         material: look,
         world_m,
-        instance: false,
+        instance_of: None,
     })
 }
 

@@ -325,7 +325,7 @@ pub fn integrate<E: Extras>(
     ex: &mut E,
 ) -> VolumeResult {
     let (w, it) = (view.world, view.settings);
-    let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
+    let occluded = |r: &Ray, t: f32| w.accel.occluded_at(r, t, view.time.frames);
     let (step, shadow_step) = (it.march_step(), it.shadow_march_step());
     if E::ON {
         return tapped(w, cache, (ray, view.time), tmax, (step, shadow_step), s, ex);
@@ -356,7 +356,7 @@ fn tapped<E: Extras>(
     s: &Sampler,
     ex: &mut E,
 ) -> VolumeResult {
-    let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
+    let occluded = |r: &Ray, t: f32| w.accel.occluded_at(r, t, at.frames);
     let mut inner =
         SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     inner.pick = Some(&w.light_pick);

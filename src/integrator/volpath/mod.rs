@@ -247,7 +247,7 @@ pub fn li<E: Extras>(
         steps: 0,
         shadow_rays: 0,
     };
-    let hit = w.accel.intersect(ray, t_far);
+    let hit = w.accel.intersect_at(ray, t_far, view.time.frames);
     let tmax = hit.as_ref().map_or(t_far, |h| h.t);
     let (t_ray, r_l, _) = nee::transmittance(&mut ctx, ray, tmax, |k| {
         dims::stream(dims::PATH_CAMERA_TR, 0, dims::STREAM_TRACK, k)

@@ -200,7 +200,7 @@ pub fn light_outside(
     let shadow = Ray::new(p, ls.wi);
     ctx.shadow_rays += 1;
     let blocked = if plain {
-        ctx.world.accel.occluded(&shadow, ls.dist)
+        ctx.world.accel.occluded_at(&shadow, ls.dist, ctx.at.frames)
     } else {
         links.occluded(&ctx.world.accel, j, &shadow, ls.dist)
     };
@@ -323,7 +323,7 @@ pub fn emission_nee(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Rg
     }
     let shadow = Ray::new(p, wi);
     ctx.shadow_rays += 1;
-    if world.accel.occluded(&shadow, dist) {
+    if world.accel.occluded_at(&shadow, dist, ctx.at.frames) {
         return Rgb::ZERO;
     }
     // σ̄ where the path's own tracker would have collided at y.

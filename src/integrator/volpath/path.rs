@@ -370,7 +370,12 @@ pub fn trace(
         }
         let (hit, skip_medium) = match first.take() {
             Some(h) => (Some(h), true),
-            None => (ctx.world.accel.intersect(&ray, f32::INFINITY), false),
+            None => (
+                ctx.world
+                    .accel
+                    .intersect_at(&ray, f32::INFINITY, ctx.at.frames),
+                false,
+            ),
         };
         let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
         // An area light before the surface ends the segment there.

@@ -98,11 +98,13 @@ pub fn scene_layer(
     if !scene.meshes.is_empty() {
         u.open("Scope", "Meshes", &[]);
         for (i, m) in scene.meshes.iter().enumerate() {
+            let keys = scene.mesh_motion.iter().find(|k| k.mesh == i);
             mesh(
                 &mut u,
                 &format!("mesh{i}"),
                 m,
                 &format!("/World/Looks/material{i}"),
+                keys.map(|k| (k.keys.as_slice(), scene.camera.shutter)),
             );
         }
         u.close();
@@ -223,7 +225,41 @@ fn list3(v: &[[f32; 3]]) -> String {
 
 /// World-space triangles as a Mesh (no transform, no subdivision), normals
 /// per vertex, bound to `look`.
-fn mesh(u: &mut Usda, name: &str, m: &TriangleMesh, look: &str) {
+/// A transform key: (time in frames from the frame, object → world).
+type Key = (f32, Affine3A);
+
+/// A Mesh of world-space points; a moving one (`motion`: its keys and
+/// the shutter) as its object-space points under time-sampled keys (the
+/// keys as the render interpolates them, `transform_op`), which the reader
+/// places back at the keys' pose at the frame.
+fn mesh(
+    u: &mut Usda,
+    name: &str,
+    m: &TriangleMesh,
+    look: &str,
+    motion: Option<(&[Key], [f32; 2])>,
+) {
+    let moving = motion.and_then(|(k, s)| {
+        crate::animated_transform::AnimatedTransform::new(k).map(|a| (k, s, a.at(0.0)))
+    });
+    let object;
+    let m = match &moving {
+        None => m,
+        Some((_, _, frame)) => {
+            let back = frame.inverse();
+            let n = frame.matrix3.transpose();
+            object = TriangleMesh {
+                positions: (m.positions.iter())
+                    .map(|p| back.transform_point3a(Vec3A::from(*p)).into())
+                    .collect(),
+                normals: (m.normals.iter())
+                    .map(|v| (n * Vec3A::from(*v)).normalize_or_zero().into())
+                    .collect(),
+                ..m.clone()
+            };
+            &object
+        }
+    };
     let b = m
         .positions
         .iter()
@@ -249,6 +285,9 @@ fn mesh(u: &mut Usda, name: &str, m: &TriangleMesh, look: &str) {
     );
     u.attr("point3f[] points", &list3(&m.positions));
     u.attr("uniform token subdivisionScheme", "\"none\"");
+    if let Some((keys, shutter, frame)) = &moving {
+        super::transform_op(u, FRAME, frame, keys, *shutter, None);
+    }
     u.close();
 }
 
