@@ -1,6 +1,7 @@
 //! `murk info FILE [--json]`: what is in a .vdb, .nvdb, .raw (+ sidecar), .gltf,
-//! .glb, .obj or a USD stage, as text or as JSON for scripts (the same
-//! figures).
+//! .glb, .obj, a scene file or a USD stage, as text or as JSON for scripts
+//! (the same figures); for a scene file and a stage, what moves over the
+//! shutter.
 
 use std::path::Path;
 
@@ -63,6 +64,18 @@ pub struct MeshReport {
     pub info: MeshFileInfo,
 }
 
+/// `murk info scene.toml`.
+#[derive(Clone, Debug, Serialize)]
+pub struct SceneReport {
+    pub file: String,
+    /// Always "scene".
+    pub format: String,
+    pub volumes: usize,
+    pub meshes: usize,
+    pub lights: usize,
+    pub motion: crate::scene::MotionReport,
+}
+
 /// Everything `murk info` reports about one file.
 #[derive(Clone, Debug, Serialize)]
 #[serde(untagged)]
@@ -70,6 +83,7 @@ pub enum FileInfo {
     Vdb(VdbFileInfo),
     Raw(RawFileInfo),
     Mesh(MeshReport),
+    Scene(SceneReport),
     #[cfg(feature = "usd")]
     Usd(Box<crate::import::usd::StageInfo>),
 }
@@ -97,6 +111,7 @@ pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
             reader_notes: NVDB_READER_NOTES.iter().map(|s| s.to_string()).collect(),
         })),
         FileKind::Raw => raw_info(path).map(FileInfo::Raw),
+        FileKind::Toml => scene_info(path).map(FileInfo::Scene),
         FileKind::Gltf | FileKind::Glb | FileKind::Obj => Ok(FileInfo::Mesh(MeshReport {
             file,
             info: mesh_info(path)?,
@@ -108,7 +123,7 @@ pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
         k => Err(Error::invalid(
             path,
             "extension",
-            format!("{:?}: info reads .vdb, .nvdb, .raw, .gltf, .glb, .obj and USD stages (.usd, .usda, .usdc, .usdz)", k.extension()),
+            format!("{:?}: info reads .vdb, .nvdb, .raw, .gltf, .glb, .obj, scene files (.toml) and USD stages (.usd, .usda, .usdc, .usdz)", k.extension()),
         )),
     }
 }
@@ -157,7 +172,36 @@ fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
     // The stage's layers and assets inside its own folder, as for glTF/OBJ.
     let mut opts = usd.options();
     opts.assets = Some(super::asset_root(path, &[])?);
-    crate::import::usd::stage_info(path, &opts).map(|i| FileInfo::Usd(Box::new(i)))
+    let mut i = crate::import::usd::stage_info(path, &opts)?;
+    // What moves needs the scene (the keys, the grids' bounds): read only
+    // where a shutter opens.
+    let open = |s: [f32; 2]| s[1] > s[0];
+    let opens = opts
+        .shutter
+        .map_or_else(|| i.cameras.iter().any(|c| open(c.lens.shutter)), open);
+    if opens {
+        match crate::import::usd::load_stage(path, &opts) {
+            Ok(scene) => i.motion = Some(crate::scene::motion::report(&scene)),
+            Err(e) => i.warnings.push(format!(
+                "motion is not listed: the stage does not render: {e}"
+            )),
+        }
+    }
+    Ok(FileInfo::Usd(Box::new(i)))
+}
+
+/// A scene file's report: what it holds and what moves over its shutter.
+fn scene_info(path: &Path) -> Result<SceneReport> {
+    let root = super::asset_root(path, &[])?;
+    let s = crate::import::scene_file::load_scene_in(path, &root)?;
+    Ok(SceneReport {
+        file: path.display().to_string(),
+        format: "scene".into(),
+        volumes: s.volumes.len(),
+        meshes: s.meshes.len(),
+        lights: s.lights.len(),
+        motion: crate::scene::motion::report(&s),
+    })
 }
 
 /// The report of `murk info FILE [--stats] [--frame F]`, for `--json`,
@@ -331,6 +375,14 @@ pub fn text(info: &FileInfo) -> String {
         }
         #[cfg(feature = "usd")]
         FileInfo::Usd(u) => s.push_str(&crate::import::usd::info_text(u)),
+        FileInfo::Scene(r) => {
+            let _ = writeln!(
+                s,
+                "{}: murk scene file, {} volume(s), {} mesh(es), {} light(s)",
+                r.file, r.volumes, r.meshes, r.lights
+            );
+            s.push_str(&r.motion.text());
+        }
         FileInfo::Mesh(m) => {
             let i = &m.info;
             let tris: usize = i.meshes.iter().map(|x| x.triangles).sum();

@@ -10,7 +10,7 @@ use crate::error::{Error, Result};
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// A .vdb, .nvdb, .raw (with its .raw.json sidecar), .gltf, .glb or .obj file, or a USD stage.
+    /// A .vdb, .nvdb, .raw (with its .raw.json sidecar), .gltf, .glb or .obj file, a scene file (.toml), or a USD stage.
     pub file: PathBuf,
     /// Print JSON instead of text.
     #[arg(long)]

@@ -16,7 +16,7 @@ pub use emission::{EmissionKind, EmissionSettings};
 pub use levelset::LevelSetSurface;
 pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings, LinkSettings};
 pub use mesh::{Material, MeshMotion, SubsurfaceSettings, TriangleMesh};
-pub use motion::{Placement, TransformKey};
+pub use motion::{MotionReport, MovingObject, Placement, TransformKey};
 pub use settings::*;
 
 use crate::volume::Region;

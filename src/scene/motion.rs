@@ -144,6 +144,178 @@ pub fn validate_shutter(shutter: [f32; 2], fps: f32) -> Result<()> {
     positive("camera.fps", fps)
 }
 
+/// What moves over a scene's shutter, as `murk info` lists it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MotionReport {
+    /// `[camera] shutter` (frames from the frame) and `fps`.
+    pub shutter: [f32; 2],
+    pub fps: f32,
+    /// Whether the camera moves over the shutter.
+    pub camera_moves: bool,
+    pub moving: Vec<MovingObject>,
+}
+
+/// One moving volume or mesh.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MovingObject {
+    /// "volume" or "mesh".
+    pub kind: String,
+    pub name: String,
+    /// Transform keys (0: it moves by a velocity grid alone).
+    pub keys: usize,
+    /// The first and last key times (frames from the frame).
+    pub key_range: Option<[f32; 2]>,
+    /// The farthest a point of the object moves from its pose at the frame
+    /// while the shutter is open, by its keys (world units).
+    pub max_displacement: f32,
+    /// A volume's velocity grid: its name and max speed (units per
+    /// second, `velocity_scale` applied).
+    pub velocity: Option<(String, f32)>,
+}
+
+/// Times a displacement is measured at across the shutter (keys besides).
+const REPORT_SAMPLES: usize = 64;
+
+/// The moving volumes and meshes of `scene` over its shutter (none when
+/// it is closed: nothing moves).
+pub fn report(scene: &super::Scene) -> MotionReport {
+    use crate::animated_transform::AnimatedTransform;
+    let cam = &scene.camera;
+    let sh = cam.shutter_interval();
+    let mut out = MotionReport {
+        shutter: cam.shutter,
+        fps: cam.fps,
+        camera_moves: sh.is_open() && AnimatedTransform::new(&cam_keys(cam)).is_some(),
+        moving: Vec::new(),
+    };
+    if !sh.is_open() {
+        return out;
+    }
+    let far = |keys: &[(f32, glam::Affine3A)], object: &crate::math::Bounds3| {
+        let Some(m) = AnimatedTransform::new(keys) else {
+            return 0.0;
+        };
+        let frame = m.at(0.0);
+        let mut times: Vec<f32> = (0..=REPORT_SAMPLES)
+            .map(|i| sh.open + (sh.close - sh.open) * i as f32 / REPORT_SAMPLES as f32)
+            .collect();
+        times.extend(
+            keys.iter()
+                .map(|k| k.0)
+                .filter(|t| *t > sh.open && *t < sh.close),
+        );
+        let mut d = 0.0f32;
+        for c in 0..8 {
+            let o = glam::Vec3A::new(
+                if c & 1 == 0 {
+                    object.min.x
+                } else {
+                    object.max.x
+                },
+                if c & 2 == 0 {
+                    object.min.y
+                } else {
+                    object.max.y
+                },
+                if c & 4 == 0 {
+                    object.min.z
+                } else {
+                    object.max.z
+                },
+            );
+            let p0 = frame.transform_point3a(o);
+            for &t in &times {
+                d = d.max((m.at(t).transform_point3a(o) - p0).length());
+            }
+        }
+        d
+    };
+    let range = |keys: &[(f32, glam::Affine3A)]| {
+        Some([keys.first()?.0, keys.last()?.0]).filter(|_| keys.len() > 1)
+    };
+    for (i, r) in scene.volumes.iter().enumerate() {
+        let m = &r.motion;
+        let moves = AnimatedTransform::new(&m.keys).is_some();
+        let velocity = m.velocity.as_ref().map(|v| (v.name.clone(), v.max_speed()));
+        if !moves && velocity.is_none() {
+            continue;
+        }
+        out.moving.push(MovingObject {
+            kind: "volume".into(),
+            name: scene.volume_name(i),
+            keys: if moves { m.keys.len() } else { 0 },
+            key_range: range(&m.keys).filter(|_| moves),
+            max_displacement: far(&m.keys, &r.extent),
+            velocity,
+        });
+    }
+    for mm in &scene.mesh_motion {
+        let Some(mesh) = scene.meshes.get(mm.mesh) else {
+            continue;
+        };
+        let Some(m) = AnimatedTransform::new(&mm.keys) else {
+            continue;
+        };
+        // The frame-pose box, back in object space (a bound, if turned).
+        let world = mesh
+            .positions
+            .iter()
+            .fold(crate::math::Bounds3::EMPTY, |b, p| {
+                b.union_point((*p).into())
+            });
+        let object = world.transformed(&m.at(0.0).inverse());
+        out.moving.push(MovingObject {
+            kind: "mesh".into(),
+            name: mesh.name.clone(),
+            keys: mm.keys.len(),
+            key_range: range(&mm.keys),
+            max_displacement: far(&mm.keys, &object),
+            velocity: None,
+        });
+    }
+    out
+}
+
+/// The camera's keys (validated with the scene; none where they fail).
+fn cam_keys(cam: &super::CameraSettings) -> Vec<(f32, glam::Affine3A)> {
+    keyframes("camera.transform", &cam.transform).unwrap_or_default()
+}
+
+impl MotionReport {
+    /// `murk info`'s lines: the shutter, then one per moving object.
+    pub fn text(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        let [open, close] = self.shutter;
+        if close <= open {
+            let _ = writeln!(s, "motion: shutter closed [{open}, {close}]: nothing moves");
+            return s;
+        }
+        let _ = writeln!(
+            s,
+            "motion: shutter [{open}, {close}] frames at {} fps: {} moving volume(s) and mesh(es){}",
+            self.fps,
+            self.moving.len(),
+            if self.camera_moves { ", the camera moves" } else { "" }
+        );
+        for m in &self.moving {
+            let _ = write!(s, "  moving {} {:?}:", m.kind, m.name);
+            if let Some([a, b]) = m.key_range {
+                let _ = write!(
+                    s,
+                    " {} keys over t = {a}..{b}, up to {} units from its pose at the frame",
+                    m.keys, m.max_displacement
+                );
+            }
+            if let Some((g, v)) = &m.velocity {
+                let _ = write!(s, " velocity grid '{g}' up to {v} units/s");
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

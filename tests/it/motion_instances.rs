@@ -1,8 +1,8 @@
 //! PointInstancer motion (docs/user/motion-blur.md#usd): instances moved
 //! by `velocities`, `angularVelocities` or time-sampled `positions` get
 //! transform keys over the shutter and render as their scene-file twins
-//! with those keys; bad velocities are named in one line; and `murk
-//! convert` writes a moving mesh.
+//! with those keys; bad velocities are named in one line; `murk info`
+//! lists what moves in a stage; and `murk convert` writes a moving mesh.
 
 use std::path::Path;
 
@@ -18,6 +18,7 @@ pub(crate) fn tests() -> Vec<Test> {
             Usd
         ),
         trial!(non_finite_velocities_name_the_instancer, Usd),
+        trial!(info_lists_what_moves_in_a_stage, Usd),
         trial!(convert_writes_a_moving_mesh_as_time_samples),
     ]
 }
@@ -183,6 +184,19 @@ fn non_finite_velocities_name_the_instancer() {
     ]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("/Inst.velocities"), "{err}");
+}
+
+fn info_lists_what_moves_in_a_stage() {
+    let dir = tempfile::tempdir().unwrap();
+    let arrays = "pi.CreatePositionsAttr([(0, 0, 0)])\n\
+                  pi.CreateVelocitiesAttr([(-192, 0, 0)])";
+    let p = instancer_stage(dir.path(), "vel", BOX_PROTO, arrays);
+    let (code, out, err) = support::run_murk(&["info", support::s(&p)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("moving volume \"/Inst/instance_0/Box\": 2 keys over t = 0..1, up to 8 units"),
+        "{out}"
+    );
 }
 
 /// `murk convert` writes a moving mesh as object-space points under its

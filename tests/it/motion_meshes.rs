@@ -2,8 +2,8 @@
 //! an opaque quad moved by its keys against the shutter-coverage closed
 //! form, its shadow at the sample's time, closed shutters bit for bit, its
 //! motion vectors against the analytic projection, a USD Mesh moved by
-//! time-sampled xformOps against its scene-file twin, and bad keys named
-//! in one line.
+//! time-sampled xformOps against its scene-file twin, bad keys named in
+//! one line, and `murk info` listing what moves in a scene file.
 
 use std::path::Path;
 
@@ -20,6 +20,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(closed_shutters_render_moving_meshes_bit_identically),
         trial!(motion_vectors_of_a_moving_quad_match_the_projection),
         trial!(bad_mesh_keys_name_the_field),
+        trial!(info_lists_what_moves_in_a_scene_file),
         #[cfg(feature = "usd")]
         trial!(usd_time_sampled_meshes_move_as_their_scene_file_twin, Usd),
     ]
@@ -321,6 +322,48 @@ fn bad_mesh_keys_name_the_field() {
         "{:?}",
         s.warnings
     );
+}
+
+fn info_lists_what_moves_in_a_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    write_quad(dir.path(), "quad.obj", 0.5);
+    let text = crate::motion_volumes::SLIDING_BOX.to_string()
+        + "\n[[mesh]]\nfile = \"quad.obj\"\n"
+        + "transform = [{ t = 0 }, { t = 0.5, translate = [0, 3, 0] }, { t = 1, translate = [0, 3, 4] }]\n";
+    let p = dir.path().join("moving.toml");
+    std::fs::write(&p, text).unwrap();
+    let (code, out, err) = support::run_murk(&["info", support::s(&p)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("shutter [0, 1] frames at 24 fps: 2 moving"),
+        "{out}"
+    );
+    assert!(
+        out.contains("moving volume \"volume0\": 2 keys over t = 0..1, up to 8 units"),
+        "{out}"
+    );
+    assert!(
+        out.contains("moving mesh \"quad\": 3 keys over t = 0..1, up to 5 units"),
+        "{out}"
+    );
+    let (code, json, _) = support::run_murk(&["info", "--json", support::s(&p)]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let moving = &v["motion"]["moving"];
+    assert_eq!(moving.as_array().map(Vec::len), Some(2), "{json}");
+    assert_eq!(moving[1]["kind"], "mesh");
+    assert!((moving[1]["max_displacement"].as_f64().unwrap() - 5.0).abs() < 1e-4);
+    // Closed, nothing moves.
+    let closed = dir.path().join("closed.toml");
+    std::fs::write(
+        &closed,
+        std::fs::read_to_string(&p)
+            .unwrap()
+            .replace("shutter = [0, 1]", "shutter = [0, 0]"),
+    )
+    .unwrap();
+    let (_, out, _) = support::run_murk(&["info", support::s(&closed)]);
+    assert!(out.contains("shutter closed"), "{out}");
 }
 
 /// `sliding_quad`'s quad as a usd-core stage (frame 1, 24 time codes a

@@ -158,6 +158,9 @@ pub fn info_text(i: &StageInfo) -> String {
             rs.path, rs.resolution, rs.camera
         );
     }
+    if let Some(m) = &i.motion {
+        s.push_str(&m.text());
+    }
     for w in &i.warnings {
         let _ = writeln!(s, "warning: {w}");
     }

@@ -109,6 +109,10 @@ pub struct StageInfo {
     pub render_settings: Option<RenderSettingsPrim>,
     pub warnings: Vec<String>,
     pub reader_notes: Vec<String>,
+    /// What moves over the render's shutter (`murk info` fills it when
+    /// the shutter is open: it reads the scene).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::scene::MotionReport>,
 }
 
 thread_local!(static QUIET: Cell<bool> = const { Cell::new(false) });
@@ -244,6 +248,7 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
         render_settings: None,
         warnings: Vec::new(),
         reader_notes: Vec::new(),
+        motion: None,
     };
     let settings_path = match meta("renderSettingsPrimPath") {
         Some(openusd::sdf::Value::String(s)) => Some(s),
