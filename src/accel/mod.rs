@@ -1,17 +1,20 @@
 //! Ray–surface acceleration: one obvhs CWBVH (compressed 8-wide BVH,
-//! Ylitie et al. 2017) over every triangle of the scene, built once in
-//! parallel by obvhs's PLOC builder (Meister & Bittner 2018) and shared
-//! read-only, beside the scene's level sets (`levelset`: a few large
-//! primitives, each with its own sparse structure, tested after the BVH
-//! within its hit distance). Surface ids (`Hit::mesh`) number the meshes
-//! first, then the level sets.
+//! Ylitie et al. 2017) over every triangle of the scene's still meshes,
+//! built once in parallel by obvhs's PLOC builder (Meister & Bittner 2018)
+//! and shared read-only, beside the meshes moving over an open shutter
+//! (`moving`: one BVH each in its pose at the frame, met at the ray's time)
+//! and the scene's level sets (`levelset`: a few large primitives, each
+//! with its own sparse structure, tested after the BVHs within their hit
+//! distance). Surface ids (`Hit::mesh`) number the meshes first, then the
+//! level sets.
 //!
 //! Ray epsilon. Hits closer than `epsilon()` world units to the ray origin are
 //! ignored, so a ray spawned on a surface does not hit that surface again.
 //! `epsilon()` = 1e-5 · max(largest |coordinate| of the scene, 1): float
 //! rounding of a hit point grows with the coordinates' magnitude (an f32 ulp is
 //! 6e-8 relative), so 1e-5 leaves ~170 ulps of margin yet stays far below any
-//! feature size that matters to a render. Shadow rays also stop `epsilon()`
+//! feature size that matters to a render; a moving mesh counts by the box it
+//! sweeps over the shutter. Shadow rays also stop `epsilon()`
 //! short of `tmax`, so a ray aimed at a surface point is not blocked by it.
 
 pub mod levelset;
