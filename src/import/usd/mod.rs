@@ -109,6 +109,10 @@ pub struct StageInfo {
     pub render_settings: Option<RenderSettingsPrim>,
     pub warnings: Vec<String>,
     pub reader_notes: Vec<String>,
+    /// What moves over the render's shutter (`murk info` fills it when
+    /// the shutter is open: it reads the scene).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::scene::MotionReport>,
 }
 
 thread_local!(static QUIET: Cell<bool> = const { Cell::new(false) });
@@ -244,6 +248,7 @@ fn collect(r: &mut Reader, path: &Path) -> Result<StageInfo> {
         render_settings: None,
         warnings: Vec::new(),
         reader_notes: Vec::new(),
+        motion: None,
     };
     let settings_path = match meta("renderSettingsPrimPath") {
         Some(openusd::sdf::Value::String(s)) => Some(s),
@@ -399,6 +404,13 @@ fn instance(
         let m = place.world * trs;
         for (p, t, local) in &parts[k] {
             let world = m * *local;
+            let of = instancer::InstanceOf {
+                instancer: inst.path.clone(),
+                prim: p.clone(),
+                index: i,
+                outer: (place.depth > 0).then_some(place.world),
+                local: *local,
+            };
             let root = &inst.prototypes[k];
             let tail = &p[root.rfind('/').map_or(0, |j| j)..];
             let name = format!("{}/instance_{i}{tail}", place.name);
@@ -407,6 +419,7 @@ fn instance(
                     let mut mp = mesh::read_at(r, p, world)?;
                     mp.path = name.clone();
                     mp.mesh.name = name;
+                    mp.instance_of = Some(of);
                     info.meshes.push(mp);
                 }
                 "PointInstancer" => {
@@ -425,7 +438,7 @@ fn instance(
                     }
                     let mut v = read[p].clone();
                     v.path = name;
-                    v.set_world(world);
+                    v.set_world(world, of);
                     info.volumes.push(v);
                 }
             }
