@@ -120,11 +120,13 @@ pub fn step_stats(prep: &Prepared) -> String {
             }
         }
     };
+    let flow = prep.state.flow_shadows().describe();
     format!(
-        "murk: stats: march step {}, shadow step {} (step_rate {})",
+        "murk: stats: march step {}, shadow step {} (step_rate {}){}{flow}",
         one(it.march_step()),
         one(it.shadow_march_step()),
-        it.step_rate
+        it.step_rate,
+        if flow.is_empty() { "" } else { "; " },
     )
 }
 

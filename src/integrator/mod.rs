@@ -57,6 +57,8 @@ pub enum IntegratorState {
         kernel: Kernel,
         /// What became of each region's lattice, per light (`--stats`).
         outcomes: Vec<shadow_cache::RegionOutcome>,
+        /// How shadow rays cross velocity fields (`single::flow`).
+        flow: single::flow::FlowShadows,
     },
     Volpath(volpath::VolpathState),
 }
@@ -110,10 +112,17 @@ impl IntegratorState {
                         }
                     }
                 };
+                let flow = single::flow::FlowShadows::choose(
+                    &world.medium,
+                    &world.lights,
+                    it.shadow_march_step(),
+                    scene.camera.shutter_interval(),
+                );
                 IntegratorState::Single {
                     cache,
                     kernel,
                     outcomes,
+                    flow,
                 }
             }
             IntegratorKind::Volpath => {
@@ -137,6 +146,24 @@ impl IntegratorState {
             IntegratorState::Single { outcomes, .. } => outcomes,
             _ => &[],
         }
+    }
+
+    /// How single scattering's shadow rays cross velocity fields
+    /// (`FlowShadows::None` for other integrators).
+    pub fn flow_shadows(&self) -> single::flow::FlowShadows {
+        match self {
+            IntegratorState::Single { flow, .. } => *flow,
+            _ => single::flow::FlowShadows::None,
+        }
+    }
+
+    /// Whether shadow rays take velocity fields' flow at nodes (`single::flow`).
+    #[inline]
+    pub fn linear_flow(&self) -> bool {
+        matches!(
+            self.flow_shadows(),
+            single::flow::FlowShadows::Linear { .. }
+        )
     }
 
     /// The single-scattering kernel (`General` for other integrators).

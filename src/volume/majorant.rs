@@ -6,7 +6,7 @@
 //! sample lattice `t0 + (offset + i)·step`, so the sum — and the image — is
 //! bit-identical to the plain march; only the zero terms are not computed.
 
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, Vec3, Vec3A};
 
 use crate::math::Ray;
 use crate::volume::{Density, PreparedRegion, Region};
@@ -165,7 +165,7 @@ impl MajorantGrid {
         t1: f32,
         step: f32,
         offset: f32,
-        density: impl Fn(f32) -> f32,
+        mut density: impl FnMut(f32) -> f32,
     ) -> f32 {
         let cr = r.transformed(&self.to_cell);
         let inv_step = 1.0 / step;
@@ -203,24 +203,30 @@ impl MajorantGrid {
     }
 
     /// Every cell takes the largest value of the cells within `dist`
-    /// (lookup-space units) of it, so the grid bounds lookups moved up to
-    /// `dist` from their point (velocity blur). Separable: a box of cells
-    /// along x, then y, then z.
-    pub fn dilate(&mut self, dist: f32) {
-        let cell = 1.0 / self.to_cell.matrix3.x_axis.x;
+    /// (lookup-space units per axis) of it, so the grid bounds lookups
+    /// moved up to `dist` from their point (velocity blur). Separable: a
+    /// box of cells along x, then y, then z.
+    pub fn dilate(&mut self, dist: Vec3A) {
+        let m = &self.to_cell.matrix3;
+        // Cells per lookup unit along each axis (the map is a scaling).
+        let per = Vec3A::new(m.x_axis.x, m.y_axis.y, m.z_axis.z);
         // The padding of one voxel already covers sub-voxel moves.
-        let r = (dist / cell).ceil().min(i32::MAX as f32 / 4.0) as i32;
-        if r <= 0 {
+        let r = (dist * per)
+            .ceil()
+            .min(Vec3A::splat(i32::MAX as f32 / 4.0))
+            .to_array()
+            .map(|r| r as i32);
+        if r.iter().all(|&r| r <= 0) {
             return;
         }
         let d = self.dims;
         let stride = [1usize, d[0] as usize, (d[0] * d[1]) as usize];
-        for a in 0..3 {
+        for a in (0..3).filter(|&a| r[a] > 0) {
             let src = self.max.clone();
             for (i, v) in self.max.iter_mut().enumerate() {
                 let c = (i / stride[a]) as i32 % d[a];
-                let lo = (c - r).max(0);
-                let hi = (c + r).min(d[a] - 1);
+                let lo = (c - r[a]).max(0);
+                let hi = (c + r[a]).min(d[a] - 1);
                 let base = i - c as usize * stride[a];
                 let mut m = 0.0f32;
                 for k in lo..=hi {
@@ -239,7 +245,7 @@ pub fn march_samples(
     t1: f32,
     step: f32,
     offset: f32,
-    density: impl Fn(f32) -> f32,
+    mut density: impl FnMut(f32) -> f32,
 ) -> f32 {
     let mut sum = 0.0;
     let mut i = 0u32;

@@ -325,6 +325,21 @@ impl Medium {
         step: impl Into<Step>,
         offset: f32,
     ) -> Rgb {
+        self.tau_along(ray, at, span, step, offset, false)
+    }
+
+    /// `tau_at`; with `linear`, velocity fields' flow is piecewise linear
+    /// along the ray (`PreparedRegion::tau_along`).
+    #[inline]
+    pub fn tau_along(
+        &self,
+        ray: &Ray,
+        at: Instant,
+        span: (f32, f32),
+        step: impl Into<Step>,
+        offset: f32,
+        linear: bool,
+    ) -> Rgb {
         let step = step.into();
         if !self.moves {
             return self.tau(ray, span.0, span.1, step, offset);
@@ -332,7 +347,7 @@ impl Medium {
         // Moving regions have no BVH.
         let mut s = Rgb::ZERO;
         for r in &self.regions {
-            s += r.tau_at(ray, at, span, step, offset);
+            s += r.tau_along(ray, at, span, step, offset, linear);
         }
         s
     }

@@ -71,12 +71,15 @@ pub struct Velocity {
     pub name: String,
     /// The largest |v| over the grid's active voxels (before `scale`).
     largest: f32,
+    /// The largest |component| per grid axis (`component_bounds`).
+    axes: Vec3A,
 }
 
 impl Velocity {
     pub fn new(grid: SparseVec3Grid, scale: f32, name: String) -> Velocity {
         Velocity {
             largest: grid.magnitude_range().map_or(0.0, |(_, hi)| hi),
+            axes: grid.component_bounds(),
             grid,
             scale,
             name,
@@ -89,11 +92,11 @@ impl Velocity {
         self.largest * self.scale
     }
 
-    /// How far (world units) a lookup may move over `shutter` when the
-    /// region's object → world map is `to_world`.
+    /// How far (world units, along any world axis) a lookup may move over
+    /// `shutter` when the region's object → world map is `to_world`.
     pub fn reach(&self, to_world: &Affine3A, shutter: Shutter) -> f32 {
-        // |W·v| ≤ ‖W‖·|v|: a bound, never an underestimate.
-        norm(&to_world.matrix3) * self.max_speed() * shutter.reach_seconds()
+        let m = to_world.matrix3 * self.scale;
+        reach_along(&m, self.axes, shutter.reach_seconds()).max_element()
     }
 }
 
@@ -122,6 +125,19 @@ struct VelocityField {
     /// A grid vector → world units per second (the region's linear map at
     /// the frame times `scale`).
     to_world: glam::Mat3A,
+    /// The largest |component| of a grid vector per grid axis.
+    axes: Vec3A,
+}
+
+/// A velocity field's lookups at one instant in another space S (a
+/// region's lookup space), so a march in S advects its points without
+/// going through the world: x ↦ x − `shift`·v(`to_index`·x).
+#[derive(Clone, Copy, Debug)]
+pub struct Flow {
+    /// S → the velocity grid's index space.
+    to_index: Affine3A,
+    /// A grid vector → its displacement in S over the instant's Δt.
+    shift: glam::Mat3A,
 }
 
 /// A region's motion prepared for rendering over one shutter.
@@ -132,9 +148,8 @@ pub struct PreparedMotion {
     /// Object → world at the frame: the pose the region is prepared in.
     frame: Affine3A,
     velocity: Option<VelocityField>,
-    /// How far (world units) a lookup may move from its point: max
-    /// |v| over the shutter's longest reach from the frame.
-    reach: f32,
+    /// The shutter's longest reach from the frame, seconds.
+    seconds: f32,
 }
 
 impl PreparedMotion {
@@ -152,26 +167,55 @@ impl PreparedMotion {
         let velocity = motion.velocity.as_ref().map(|v| VelocityField {
             to_index: v.grid.world_to_index * to_world.inverse(),
             to_world: to_world.matrix3 * v.scale,
+            axes: v.axes,
             grid: v.grid.clone(),
         });
         if transform.is_none() && velocity.is_none() {
             return None;
         }
-        let reach = motion
-            .velocity
-            .as_ref()
-            .map_or(0.0, |v| v.reach(&to_world, shutter));
         Some(PreparedMotion {
             transform,
             frame: to_world,
             velocity,
-            reach,
+            seconds: shutter.reach_seconds(),
         })
     }
 
-    /// How far a lookup may be advected (world units), 0 without velocity.
-    pub fn reach(&self) -> f32 {
-        self.reach
+    /// How far a lookup may be advected along each axis of a space S
+    /// whose map from the world (the frame's pose) is linear part `to_s`;
+    /// 0 without velocity. Per axis, |(M·v)ᵢ| ≤ Σⱼ |Mᵢⱼ|·max|vⱼ|: a bound,
+    /// never an underestimate, and tight for an axis-aligned M.
+    pub fn reach_in(&self, to_s: &glam::Mat3A) -> Vec3A {
+        match &self.velocity {
+            None => Vec3A::ZERO,
+            Some(f) => reach_along(&(*to_s * f.to_world), f.axes, self.seconds),
+        }
+    }
+
+    /// The flow at `at` in a space S: S → world (the frame's pose) is
+    /// `from_s`, world → S's linear part `to_s`; None without velocity.
+    #[inline]
+    pub fn flow_in(&self, from_s: &Affine3A, to_s: &glam::Mat3A, at: Instant) -> Option<Flow> {
+        self.velocity.as_ref().map(|f| Flow {
+            to_index: f.to_index * *from_s,
+            shift: *to_s * f.to_world * at.seconds,
+        })
+    }
+
+    /// How far (in S, a `flow_in` space) the flow at `x` carried its
+    /// lookup: the shift s(x), 0 without velocity.
+    #[inline(always)]
+    pub fn shift_in(&self, flow: &Flow, x: Vec3A) -> Vec3A {
+        match &self.velocity {
+            None => Vec3A::ZERO,
+            Some(f) => flow.shift * f.grid.sample_index(flow.to_index.transform_point3a(x)),
+        }
+    }
+
+    /// The point of S (a `flow_in` space) where the flow at `x` came from.
+    #[inline(always)]
+    pub fn advect_in(&self, flow: &Flow, x: Vec3A) -> Vec3A {
+        x - self.shift_in(flow, x)
     }
 
     /// The world → world map from time `at` into the frame's pose, D(t).
@@ -257,12 +301,18 @@ impl PreparedMotion {
                 b = b.union(&extent.transformed(&m.at(t)));
             }
         }
-        let r = Vec3A::splat(self.reach);
+        let mut r = self.reach_in(&glam::Mat3A::IDENTITY);
+        if self.transform.is_some() {
+            // The keys may turn the frame's axes: a bound on the length.
+            r = Vec3A::splat(r.length());
+        }
         Bounds3::new(b.min - r, b.max + r)
     }
 }
 
-/// The Frobenius norm of `m`, a bound on how much it stretches any vector.
-pub fn norm(m: &glam::Mat3A) -> f32 {
-    (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
+/// Per axis of a space, how far vectors `m`·v move over `seconds` when
+/// |vⱼ| ≤ `axes`ⱼ (the absolute matrix times the bounds).
+fn reach_along(m: &glam::Mat3A, axes: Vec3A, seconds: f32) -> Vec3A {
+    let a = glam::Mat3A::from_cols(m.x_axis.abs(), m.y_axis.abs(), m.z_axis.abs());
+    a * axes * seconds
 }

@@ -4,10 +4,13 @@
 //! `Medium::next_nonempty` returns for the same world ray; `sample` and
 //! `tau_closed` are the camera march's per-step reads.
 
+use std::cell::Cell;
+
 use glam::Vec3A;
 
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
+use crate::volume::motion::Flow;
 use crate::volume::{Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
@@ -29,6 +32,8 @@ struct RegionRay {
     index: usize,
     /// The empty-space DDA, kept across `next_nonempty` calls.
     dda: Option<Dda>,
+    /// The region's velocity field at the ray's time, in lookup space.
+    flow: Option<Flow>,
 }
 
 const NONE: RegionRay = RegionRay {
@@ -44,15 +49,14 @@ const NONE: RegionRay = RegionRay {
     t1: 0.0,
     index: 0,
     dda: None,
+    flow: None,
 };
 
-/// Region `r`'s density at `t` along its lookup-space ray (a function, not a
+/// Region `r`'s density at lookup-space point `x` (a function, not a
 /// closure: LLVM called such a closure out of line, once per march step).
 #[inline(always)]
-fn density_at(r: &PreparedRegion, rr: &RegionRay, t: f32) -> f32 {
-    r.region
-        .density
-        .at_lookup(&r.lookup_extent, rr.lookup.at(t))
+fn density_at(r: &PreparedRegion, x: Vec3A) -> f32 {
+    r.region.density.at_lookup(&r.lookup_extent, x)
 }
 
 pub struct MediumRay<'a> {
@@ -74,6 +78,10 @@ pub struct MediumRay<'a> {
     /// are then in its frame pose, and points come from them).
     at: Instant,
     moving: bool,
+    /// The last two advected lookups, (t, region slot, lookup point): the
+    /// march reads a sample's density, then its Lve, one velocity lookup
+    /// for both (NaN: none).
+    memo: Cell<[(f32, usize, Vec3A); 2]>,
 }
 
 impl<'a> MediumRay<'a> {
@@ -84,10 +92,10 @@ impl<'a> MediumRay<'a> {
 
     /// `ray` against each region over `[0, ∞)` at time `at`: a moving
     /// region's rays are made in its pose at the frame (`frame_ray`); one
-    /// with a velocity field takes the per-point path.
+    /// with a velocity field advects each lookup-space point (`Flow`).
     pub fn at(medium: &'a Medium, ray: &Ray, at: Instant) -> Self {
         let mut regions = [NONE; MAX_REGIONS];
-        let (mut n, mut slow) = (0, medium.advects);
+        let (mut n, mut slow) = (0, false);
         medium.each_along(ray, 0.0, f32::INFINITY, |index, r| {
             if slow {
                 return false;
@@ -107,6 +115,10 @@ impl<'a> MediumRay<'a> {
                 t1,
                 index,
                 dda: None,
+                flow: r
+                    .motion
+                    .as_ref()
+                    .and_then(|m| m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at)),
             };
             n += 1;
             true
@@ -125,16 +137,35 @@ impl<'a> MediumRay<'a> {
             closed,
             at,
             moving: medium.moves,
+            memo: Cell::new([(f32::NAN, 0, Vec3A::ZERO); 2]),
         }
     }
 
-    /// Where region `r` (hit as `rr`) looks the world point `p`, sample
-    /// `t` of the ray, up: `p` itself when still, else the frame pose's
-    /// point from its lookup ray.
+    /// Where slot `k`'s region looks sample `t` up in its lookup space: on
+    /// its lookup ray, then back along its flow when it has one.
     #[inline(always)]
-    fn point(&self, r: &PreparedRegion, rr: &RegionRay, t: f32, p: Vec3A) -> Vec3A {
+    fn lookup_at(&self, k: usize, t: f32) -> Vec3A {
+        let rr = &self.regions[k];
+        let x = rr.lookup.at(t);
+        let (Some(f), Some(m)) = (&rr.flow, &self.medium.regions[rr.index].motion) else {
+            return x;
+        };
+        let memo = self.memo.get();
+        if let Some(&(_, _, y)) = memo.iter().find(|m| m.0 == t && m.1 == k) {
+            return y;
+        }
+        let y = m.advect_in(f, x);
+        self.memo.set([(t, k, y), memo[0]]);
+        y
+    }
+
+    /// Where region `r` looks the world point `p` up, given its lookup
+    /// point `x` (`lookup_at`): `p` itself when still, else the frame
+    /// pose's point there.
+    #[inline(always)]
+    fn point(&self, r: &PreparedRegion, x: Vec3A, p: Vec3A) -> Vec3A {
         if self.moving && r.motion.is_some() {
-            r.from_lookup.transform_point3a(rr.lookup.at(t))
+            r.from_lookup.transform_point3a(x)
         } else {
             p
         }
@@ -148,8 +179,9 @@ impl<'a> MediumRay<'a> {
             return self.medium.lve_at(p, self.at);
         }
         let mut l = Rgb::ZERO;
-        for (r, rr) in self.each() {
-            l += r.lve(self.point(r, rr, t, p));
+        for (k, rr) in self.regions[..self.n].iter().enumerate() {
+            let r = &self.medium.regions[rr.index];
+            l += r.lve(self.point(r, self.lookup_at(k, t), p));
         }
         l
     }
@@ -187,10 +219,13 @@ impl<'a> MediumRay<'a> {
             // One region (most scenes): no iterator over the table.
             let rr = &self.regions[0];
             let r = &self.medium.regions[rr.index];
-            add(r, density_at(r, rr, t), self.point(r, rr, t, p));
+            let x = self.lookup_at(0, t);
+            add(r, density_at(r, x), self.point(r, x, p));
         } else {
-            for (r, rr) in self.each() {
-                add(r, density_at(r, rr, t), self.point(r, rr, t, p));
+            for (k, rr) in self.regions[..self.n].iter().enumerate() {
+                let r = &self.medium.regions[rr.index];
+                let x = self.lookup_at(k, t);
+                add(r, density_at(r, x), self.point(r, x, p));
             }
         }
         (st, ss)

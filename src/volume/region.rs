@@ -14,6 +14,10 @@ use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::Rgb;
 
+/// Samples between the nodes of a shadow ray's piecewise-linear flow
+/// (`PreparedRegion::tau_along`): 4 shadow steps of 2 voxels, a brick.
+const FLOW_NODE_STEPS: f32 = 4.0;
+
 /// A volume region of the scene IR: density × base coefficients.
 #[derive(Clone, Debug)]
 pub struct Region {
@@ -115,16 +119,16 @@ pub struct PreparedRegion {
 /// index space), so instances of one grid share one.
 #[derive(Default)]
 pub struct Majorants {
-    built: Vec<(SparseGrid, u32, Arc<MajorantGrid>)>,
+    built: Vec<(SparseGrid, [u32; 3], Arc<MajorantGrid>)>,
 }
 
 impl Majorants {
     /// The majorant grid of `density` dilated by `dilation` lookup-space
-    /// units (`MajorantGrid::dilate`; 0: none); `None` for closed forms.
-    pub fn of(&mut self, density: &Density, dilation: f32) -> Option<Arc<MajorantGrid>> {
+    /// units per axis (`MajorantGrid::dilate`; 0: none); `None` for closed forms.
+    pub fn of(&mut self, density: &Density, dilation: Vec3A) -> Option<Arc<MajorantGrid>> {
         let build = || {
             MajorantGrid::of(density).map(|mut m| {
-                if dilation > 0.0 {
+                if dilation.max_element() > 0.0 {
                     m.dilate(dilation);
                 }
                 Arc::new(m)
@@ -133,7 +137,7 @@ impl Majorants {
         let Density::Sparse(g) = density else {
             return build();
         };
-        let key = dilation.to_bits();
+        let key = dilation.to_array().map(f32::to_bits);
         let known = self
             .built
             .iter()
@@ -170,7 +174,6 @@ impl PreparedRegion {
             }
             PreparedMotion::new(&m, region.to_world, s).map(Box::new)
         });
-        let reach = motion.as_ref().map_or(0.0, |m| m.reach());
         let to_volume = region.to_world.inverse();
         let to_lookup = region.density.lookup_space(&region.extent) * to_volume;
         let in_space = |d: &Density| region.extent.transformed(&d.lookup_space(&region.extent));
@@ -184,13 +187,17 @@ impl PreparedRegion {
             std::sync::LazyLock::force(&blackbody::TABLE);
         }
         let mut hit_extent = region.extent;
-        // A lookup carried up to `reach` away: every majorant cell takes
-        // the largest of its neighbours within that distance, and rays
-        // meet the region that much earlier.
-        let dilation = reach * crate::volume::motion::norm(&to_lookup.matrix3);
-        let majorant = majorants.of(&region.density, dilation);
-        if reach > 0.0 {
-            let r = Vec3A::splat(reach * crate::volume::motion::norm(&to_volume.matrix3));
+        // A lookup carried up to `reach` away (per axis): every majorant
+        // cell takes the largest of its neighbours within that distance,
+        // and rays meet the region that much earlier.
+        let reach = |to: &Affine3A| {
+            motion
+                .as_ref()
+                .map_or(Vec3A::ZERO, |m| m.reach_in(&to.matrix3))
+        };
+        let majorant = majorants.of(&region.density, reach(&to_lookup));
+        let r = reach(&to_volume);
+        if r.max_element() > 0.0 {
             hit_extent = Bounds3::new(hit_extent.min - r, hit_extent.max + r);
         }
         let to_cell = majorant
@@ -261,33 +268,79 @@ impl PreparedRegion {
         &self,
         ray: &Ray,
         at: Instant,
+        span: (f32, f32),
+        step: impl Into<Step>,
+        offset: f32,
+    ) -> Rgb {
+        self.tau_along(ray, at, span, step, offset, false)
+    }
+
+    /// `tau_at`; with `linear`, a velocity field's shift is looked up at
+    /// nodes `FLOW_NODE_STEPS` samples apart along the ray and taken as
+    /// linear between them (`integrator/single/flow.rs`).
+    pub fn tau_along(
+        &self,
+        ray: &Ray,
+        at: Instant,
         (tmin, tmax): (f32, f32),
         step: impl Into<Step>,
         offset: f32,
+        linear: bool,
     ) -> Rgb {
         let Some(m) = &self.motion else {
             return self.tau(ray, tmin, tmax, step, offset);
         };
         let fr = m.frame_ray(ray, at);
-        if !m.advects() {
+        let Some(flow) = m.flow_in(&self.from_lookup, &self.to_lookup.matrix3, at) else {
             return self.tau(&fr, tmin, tmax, step, offset);
-        }
+        };
         let Some((t0, t1)) = self.intersect(&fr, tmin, tmax) else {
             return Rgb::ZERO;
         };
-        // Grids only advect: each sample where the flow came from, empty
-        // cells (of the dilated majorant) skipped.
+        // Grids only advect: each sample where the flow came from (in
+        // lookup space: one transform per sample into the velocity grid),
+        // empty cells (of the dilated majorant) skipped.
         let step = step.into().in_region(self);
-        let density = |t: f32| self.density(m.advect(fr.at(t), at));
+        let lr = fr.transformed(&self.to_lookup);
+        let (grid, extent) = (&self.region.density, &self.lookup_extent);
+        if linear {
+            // The shift at nodes `FLOW_NODE_STEPS` samples apart, linear
+            // between them: one velocity lookup per node, not per sample.
+            let h = FLOW_NODE_STEPS * step;
+            // Nodes inside the extent, a voxel short of its exit: past it a
+            // fluid's velocity falls to zero within a voxel, and lookups
+            // from there find no density, which a span across the face
+            // would smear over a whole node spacing.
+            let vr = fr.transformed(&self.to_volume);
+            let Some((_, out)) = self.region.extent.intersect(&vr, tmin, tmax) else {
+                return Rgb::ZERO;
+            };
+            let last = (out - self.voxel).max(t0);
+            let node = |k: u32| m.shift_in(&flow, lr.at((t0 + k as f32 * h).min(last)));
+            // (node k, its shift, node k + 1's), the span of the last sample.
+            let mut span = (0, node(0), node(1));
+            let density = |t: f32| {
+                let u = ((t - t0) / h).max(0.0);
+                let k = u as u32;
+                if k != span.0 {
+                    let s0 = if k == span.0 + 1 { span.2 } else { node(k) };
+                    span = (k, s0, node(k + 1));
+                }
+                if t > out {
+                    return 0.0;
+                }
+                let s = span.1.lerp(span.2, u - k as f32);
+                grid.at_lookup(extent, lr.at(t) - s)
+            };
+            let sum = match &self.majorant {
+                Some(mj) => mj.march_by(&lr, t0, t1, step, offset, density),
+                None => super::majorant::march_samples(t0, t1, step, offset, density),
+            };
+            return self.sigma_t * sum;
+        }
+        let density = |t: f32| grid.at_lookup(extent, m.advect_in(&flow, lr.at(t)));
         let sum = match &self.majorant {
-            Some(mj) => mj.march_by(
-                &fr.transformed(&self.to_lookup),
-                t0,
-                t1,
-                step,
-                offset,
-                density,
-            ),
+            Some(mj) => mj.march_by(&lr, t0, t1, step, offset, density),
             None => super::majorant::march_samples(t0, t1, step, offset, density),
         };
         self.sigma_t * sum

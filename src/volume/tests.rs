@@ -214,9 +214,20 @@ fn instances_of_a_grid_share_its_majorant() {
     );
     let mut ms = region::Majorants::default();
     let d = Density::Sparse(g);
-    let (plain, wide) = (ms.of(&d, 0.0).unwrap(), ms.of(&d, 20.0).unwrap());
+    let (plain, wide) = (
+        ms.of(&d, Vec3A::ZERO).unwrap(),
+        ms.of(&d, Vec3A::splat(20.0)).unwrap(),
+    );
     assert!(!std::sync::Arc::ptr_eq(&plain, &wide));
-    assert!(std::sync::Arc::ptr_eq(&wide, &ms.of(&d, 20.0).unwrap()));
+    assert!(std::sync::Arc::ptr_eq(
+        &wide,
+        &ms.of(&d, Vec3A::splat(20.0)).unwrap()
+    ));
+    // Along x only: another grid, which a y or z move past x's cells
+    // would not need.
+    let along_x = ms.of(&d, Vec3A::new(20.0, 0.0, 0.0)).unwrap();
+    assert!(!std::sync::Arc::ptr_eq(&along_x, &wide));
+    assert!((0..n).all(|c| along_x.cell_max(c) <= wide.cell_max(c)));
     assert!((0..n).any(|c| wide.cell_max(c) > plain.cell_max(c)));
 }
 

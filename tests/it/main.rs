@@ -145,6 +145,7 @@ mod vdb_openvdb;
 mod vdb_sparse;
 mod vdb_stream;
 mod vdb_write;
+mod velocity_shadows;
 mod volpath_emitters;
 mod volpath_env;
 mod volpath_furnace;
@@ -160,6 +161,7 @@ fn main() {
         camera_dof::tests,
         motion_blur::tests,
         motion_vectors::tests,
+        velocity_shadows::tests,
         motion_volumes::tests,
         cli_convert::tests,
         cli_direct::tests,

@@ -99,7 +99,7 @@ pub struct ShadowCache {
 }
 
 /// A deterministic number in [0, 1) from a key.
-fn hash01(key: u64) -> f32 {
+pub(crate) fn hash01(key: u64) -> f32 {
     (mix64(key) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
 }
 
@@ -501,18 +501,30 @@ fn probe(
                     let cached = luminance(exp3(-tau)) as f64;
                     let exact =
                         luminance(mean_tr(medium, &lights[l], p, step, PROBE_OFFSETS)) as f64;
-                    Some((w, w * (cached - exact).powi(2), w * exact))
+                    Some(probe_row(w, cached, exact))
                 })
                 .collect();
-            let (w, e2, tr) = rows
-                .iter()
-                .fold((0.0, 0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1, a.2 + r.2));
-            if w == 0.0 || tr == 0.0 {
-                return 0.0;
-            }
-            ((e2 / w).sqrt() / (tr / w)) as f32
+            probe_error(&rows)
         })
         .collect()
+}
+
+/// One probe point's terms of `TOLERANCE`'s measure: (w, w·(approx −
+/// exact)², w·exact), w its σs luminance.
+pub(crate) fn probe_row(w: f64, approx: f64, exact: f64) -> (f64, f64, f64) {
+    (w, w * (approx - exact).powi(2), w * exact)
+}
+
+/// `TOLERANCE`'s measure over probe rows (`probe_row`): the σs-weighted
+/// RMS error over the σs-weighted mean exact transmittance (0 without any).
+pub(crate) fn probe_error(rows: &[(f64, f64, f64)]) -> f32 {
+    let (w, e2, tr) = rows
+        .iter()
+        .fold((0.0, 0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1, a.2 + r.2));
+    if w == 0.0 || tr == 0.0 {
+        return 0.0;
+    }
+    ((e2 / w).sqrt() / (tr / w)) as f32
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 //! `LightPick`), attenuated along a shadow ray (area lights: at one point
 //! sampled by their density, docs/dev/conventions.md#area-lights).
 
+pub mod flow;
 pub mod grey;
 pub mod packet;
 
@@ -47,9 +48,24 @@ pub fn light_transmittance_at<O: Fn(&Ray, f32) -> bool>(
     step: impl Into<Step>,
     u: f32,
 ) -> Rgb {
+    light_transmittance_along(medium, occluded, (p, at), ls, step, u, false)
+}
+
+/// `light_transmittance_at`; with `linear`, through velocity fields whose
+/// flow is piecewise linear along the ray (`flow`).
+#[inline]
+pub fn light_transmittance_along<O: Fn(&Ray, f32) -> bool>(
+    medium: &Medium,
+    occluded: &O,
+    (p, at): (Vec3A, Instant),
+    ls: &LightSample,
+    step: impl Into<Step>,
+    u: f32,
+    linear: bool,
+) -> Rgb {
     let step = step.into();
     shadowed(medium, occluded, p, ls, |r| {
-        medium.tau_at(r, at, (0.0, ls.dist), step, u)
+        medium.tau_along(r, at, (0.0, ls.dist), step, u, linear)
     })
 }
 
@@ -110,6 +126,8 @@ pub struct SingleScatter<'a, O> {
     pub linked: Option<(&'a LightLinks, &'a Accel)>,
     /// The camera sample's time: shadow rays meet moving volumes then.
     pub at: Instant,
+    /// Shadow rays take velocity fields' flow at nodes (`flow`).
+    pub linear_flow: bool,
 }
 
 impl<'a, O> SingleScatter<'a, O> {
@@ -132,6 +150,7 @@ impl<'a, O> SingleScatter<'a, O> {
             cursor: Cursor::default(),
             linked: None,
             at: Instant::FRAME,
+            linear_flow: false,
         }
     }
 
@@ -167,13 +186,14 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
             li: ls.li,
             dist: ls.dist,
         };
-        let tr = light_transmittance_at(
+        let tr = light_transmittance_along(
             self.medium,
             &self.occluded,
             (p, self.at),
             &seg,
             self.shadow_step,
             r.shadow(),
+            self.linear_flow,
         );
         let phase = self.medium.phase_at(p, self.at, dir.dot(ls.wi));
         (ss * phase * ls.li * tr * (inv_pmf / ls.pdf), 1)
@@ -290,13 +310,14 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
                     exp3(-tau)
                 }
             }
-            None => light_transmittance_at(
+            None => light_transmittance_along(
                 self.medium,
                 &self.occluded,
                 (p, self.at),
                 &ls,
                 self.shadow_step,
                 r.shadow(),
+                self.linear_flow,
             ),
         };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
@@ -328,7 +349,16 @@ pub fn integrate<E: Extras>(
     let occluded = |r: &Ray, t: f32| w.accel.occluded(r, t);
     let (step, shadow_step) = (it.march_step(), it.shadow_march_step());
     if E::ON {
-        return tapped(w, cache, (ray, view.time), tmax, (step, shadow_step), s, ex);
+        let linear = view.state.linear_flow();
+        return tapped(
+            w,
+            (cache, linear),
+            (ray, view.time),
+            tmax,
+            (step, shadow_step),
+            s,
+            ex,
+        );
     }
     // Prepare chose the general kernel for a moving medium.
     if kernel != Kernel::General {
@@ -341,6 +371,7 @@ pub fn integrate<E: Extras>(
         SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     src.pick = Some(&w.light_pick);
     src.at = view.time;
+    src.linear_flow = view.state.linear_flow();
     march(&w.medium, (ray, view.time), tmax, step, s, &mut src)
 }
 
@@ -349,7 +380,7 @@ pub fn integrate<E: Extras>(
 #[inline(never)]
 fn tapped<E: Extras>(
     w: &World,
-    cache: Option<&ShadowCache>,
+    (cache, linear_flow): (Option<&ShadowCache>, bool),
     (ray, at): (&Ray, Instant),
     tmax: f32,
     (step, shadow_step): (Step, Step),
@@ -361,6 +392,7 @@ fn tapped<E: Extras>(
         SingleScatter::new(&w.medium, &w.lights, shadow_step, cache, occluded).with_links(w);
     inner.pick = Some(&w.light_pick);
     inner.at = at;
+    inner.linear_flow = linear_flow;
     let mut t = Tapped { inner, ex };
     march(&w.medium, (ray, at), tmax, step, s, &mut t)
 }

@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
-use super::storage::{Gather, Storage};
+use super::storage::{BrickRef, Gather, Storage};
 use super::{leaf_offset, world_box, GridBuilder, Leaf, Tile};
 use crate::math::Bounds3;
 
@@ -97,6 +97,22 @@ impl SparseVec3Grid {
         (lo <= hi).then_some((lo, hi))
     }
 
+    /// The largest |component| per axis over the stored values (a leaf's
+    /// inactive ones too: lookups blend them): a per-axis bound on every
+    /// trilinear lookup.
+    pub fn component_bounds(&self) -> Vec3A {
+        let mut hi = Vec3A::ZERO;
+        for l in &self.s.leaves {
+            for v in &l.values {
+                hi = hi.max(Vec3A::from(*v).abs());
+            }
+        }
+        for t in self.s.tiles() {
+            hi = hi.max(Vec3A::from(t.value).abs());
+        }
+        hi
+    }
+
     /// The first active voxel, else tile origin, whose value `bad` flags.
     pub fn find_value(&self, bad: impl Fn(&[f32; 3]) -> bool) -> Option<([i32; 3], [f32; 3])> {
         let leaf = self.s.leaves.iter().find_map(|l| {
@@ -132,6 +148,21 @@ impl SparseVec3Grid {
         }
         let (f, [x, y, z]) = crate::math::floor_i(p);
         let t = p - f;
+        if (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7 {
+            // Inside one brick (most lookups): the corners blended where
+            // they lie, not gathered into an array first (a velocity
+            // lookup per advected march sample).
+            return match self.s.brick(x >> 3, y >> 3, z >> 3) {
+                BrickRef::Const(c) => Vec3A::from(c),
+                BrickRef::Leaf(v) => {
+                    let v = &v[leaf_offset(x, y, z)..][..74];
+                    let c = |i: usize| Vec3A::from(v[i]);
+                    let y0 = c(0).lerp(c(64), t.x).lerp(c(8).lerp(c(72), t.x), t.y);
+                    let y1 = c(1).lerp(c(65), t.x).lerp(c(9).lerp(c(73), t.x), t.y);
+                    y0.lerp(y1, t.z)
+                }
+            };
+        }
         let c = match self.s.corners(x, y, z) {
             Gather::Const(c) => return Vec3A::from(c),
             Gather::Mixed(c) => c.map(Vec3A::from),

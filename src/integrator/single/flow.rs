@@ -1,0 +1,129 @@
+//! Shadow rays through a velocity field with its flow piecewise linear
+//! along the ray (docs/dev/conventions.md#velocity): the shift s(x) =
+//! W·v(x)·Δt of a lookup at x − s(x) is looked up at nodes a brick apart
+//! along the ray (`PreparedRegion::tau_along`) and interpolated between
+//! them, so a shadow ray pays one velocity lookup per four samples instead
+//! of one per sample. It is exact for a uniform or affine velocity field
+//! (a drift, a rigid turn) and otherwise biased by how much the flow bends
+//! between nodes, so it is kept only where a probe against exact advected
+//! shadow rays, at random points and times of the shutter, stays within
+//! the shadow cache's `TOLERANCE` (the same σs-weighted measure); else
+//! shadow rays stay exact (`--stats` says which).
+
+use glam::Vec3A;
+use rayon::prelude::*;
+
+use crate::integrator::shadow_cache::{hash01, probe_error, probe_row, TOLERANCE};
+use crate::light::Light;
+use crate::math::{exp3, luminance, Ray};
+use crate::volume::{Instant, Medium, Shutter, Step};
+
+/// Probe points (with σs > 0) and the candidates drawn to find them.
+const PROBES: usize = 1024;
+const CANDIDATES: usize = 16 * PROBES;
+/// Stratified march offsets per probe, shared by both estimates.
+const OFFSETS: usize = 4;
+
+/// How single scattering's shadow rays cross velocity fields.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FlowShadows {
+    /// No velocity field over an open shutter (or no light).
+    None,
+    /// The flow piecewise linear: its probed error is within `TOLERANCE`.
+    Linear { err: f32 },
+    /// Exact advected lookups per step: the piecewise flow missed it.
+    Exact { err: f32 },
+}
+
+impl FlowShadows {
+    /// The piecewise flow where `medium`'s velocity fields keep it within
+    /// `TOLERANCE` towards `lights` over `shutter` (shadow step `step`).
+    pub fn choose(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter) -> Self {
+        if !medium.advects || lights.is_empty() || !shutter.is_open() {
+            return FlowShadows::None;
+        }
+        let err = probe(medium, lights, step, shutter);
+        if err <= TOLERANCE {
+            FlowShadows::Linear { err }
+        } else {
+            FlowShadows::Exact { err }
+        }
+    }
+
+    /// `--stats`' words for it (empty for `None`).
+    pub fn describe(&self) -> String {
+        let pct = |e: f32| e * 100.0;
+        match *self {
+            FlowShadows::None => String::new(),
+            FlowShadows::Linear { err } => format!(
+                "velocity shadows through the flow at nodes a brick apart (probed error {:.3} % <= {:.3} %)",
+                pct(err),
+                pct(TOLERANCE)
+            ),
+            FlowShadows::Exact { err } => format!(
+                "velocity shadows exact (the flow at nodes: probed error {:.3} % > {:.3} %)",
+                pct(err),
+                pct(TOLERANCE)
+            ),
+        }
+    }
+}
+
+/// The σs-weighted RMS of (piecewise − exact) transmittance over the
+/// σs-weighted mean exact transmittance, at up to `PROBES` points drawn in
+/// the medium's bounds where σs > 0 at a random time of the shutter, each
+/// towards one light (the probe's index picks it), both estimates over
+/// the same `OFFSETS` stratified offsets.
+fn probe(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter) -> f32 {
+    let Some(b) = medium.bounds else {
+        return 0.0;
+    };
+    // The points first (a density lookup each), then their shadow rays.
+    let point = |i: u64| {
+        let key = 0x5f1e_u64 << 44 | i << 3;
+        let u = Vec3A::new(hash01(key), hash01(key | 1), hash01(key | 2));
+        let p = b.min + (b.max - b.min) * u;
+        let frames = shutter.open + (shutter.close - shutter.open) * hash01(key | 3);
+        let at = Instant::new(frames, shutter.fps);
+        let w: f32 = medium
+            .regions
+            .iter()
+            .map(|r| luminance(r.sigma_s_at(r.seen(p, at))))
+            .sum();
+        (w > 0.0).then_some((i, key, p, at, w))
+    };
+    let points: Vec<_> = (0..CANDIDATES as u64)
+        .filter_map(point)
+        .take(PROBES)
+        .collect();
+    let rows: Vec<(f64, f64, f64)> = points
+        .into_par_iter()
+        .filter_map(|(i, key, p, at, w)| {
+            let light = &lights[i as usize % lights.len()];
+            let (wi, dist) = if light.is_delta() {
+                let ls = light.sample_li(p);
+                (ls.wi, ls.dist)
+            } else {
+                let ls = light.sample(p, (hash01(key | 4), hash01(key | 5)));
+                (ls.wi, ls.dist)
+            };
+            if !(dist > 0.0) || wi == Vec3A::ZERO {
+                return None;
+            }
+            let ray = Ray::new(p, wi);
+            let (mut exact, mut linear) = (0.0f64, 0.0f64);
+            for j in 0..OFFSETS {
+                let o = (j as f32 + 0.5) / OFFSETS as f32;
+                let tr = |lin| {
+                    let tau = medium.tau_along(&ray, at, (0.0, dist), step, o, lin);
+                    luminance(exp3(-tau)) as f64
+                };
+                exact += tr(false);
+                linear += tr(true);
+            }
+            let (exact, linear) = (exact / OFFSETS as f64, linear / OFFSETS as f64);
+            Some(probe_row(w as f64, linear, exact))
+        })
+        .collect();
+    probe_error(&rows)
+}
