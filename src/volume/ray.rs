@@ -32,8 +32,6 @@ struct RegionRay {
     index: usize,
     /// The empty-space DDA, kept across `next_nonempty` calls.
     dda: Option<Dda>,
-    /// The region's velocity field at the ray's time, in lookup space.
-    flow: Option<Flow>,
 }
 
 const NONE: RegionRay = RegionRay {
@@ -49,7 +47,6 @@ const NONE: RegionRay = RegionRay {
     t1: 0.0,
     index: 0,
     dda: None,
-    flow: None,
 };
 
 /// Region `r`'s density at lookup-space point `x` (a function, not a
@@ -82,6 +79,10 @@ pub struct MediumRay<'a> {
     /// march reads a sample's density, then its Lve, one velocity lookup
     /// for both (NaN: none).
     memo: Cell<[(f32, usize, Vec3A); 2]>,
+    /// The first crossed region's velocity field at the ray's time, in
+    /// its lookup space (kept here, not in every `RegionRay`: the table is
+    /// filled per camera ray).
+    flow: Option<Flow>,
 }
 
 impl<'a> MediumRay<'a> {
@@ -115,10 +116,6 @@ impl<'a> MediumRay<'a> {
                 t1,
                 index,
                 dda: None,
-                flow: r
-                    .motion
-                    .as_ref()
-                    .and_then(|m| m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at)),
             };
             n += 1;
             true
@@ -138,6 +135,9 @@ impl<'a> MediumRay<'a> {
             at,
             moving: medium.moves,
             memo: Cell::new([(f32::NAN, 0, Vec3A::ZERO); 2]),
+            flow: (n > 0)
+                .then(|| Self::flow_in(&medium.regions[regions[0].index], at))
+                .flatten(),
         }
     }
 
@@ -147,7 +147,15 @@ impl<'a> MediumRay<'a> {
     fn lookup_at(&self, k: usize, t: f32) -> Vec3A {
         let rr = &self.regions[k];
         let x = rr.lookup.at(t);
-        let (Some(f), Some(m)) = (&rr.flow, &self.medium.regions[rr.index].motion) else {
+        let r = &self.medium.regions[rr.index];
+        let Some(m) = r.motion.as_ref().filter(|m| m.advects()) else {
+            return x;
+        };
+        let f = &match k {
+            0 => self.flow,
+            _ => Self::flow_in(r, self.at),
+        };
+        let Some(f) = f else {
             return x;
         };
         let memo = self.memo.get();
@@ -157,6 +165,12 @@ impl<'a> MediumRay<'a> {
         let y = m.advect_in(f, x);
         self.memo.set([(t, k, y), memo[0]]);
         y
+    }
+
+    /// Region `r`'s velocity field at `at` in its lookup space.
+    fn flow_in(r: &PreparedRegion, at: Instant) -> Option<Flow> {
+        let m = r.motion.as_ref()?;
+        m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at)
     }
 
     /// Where region `r` looks the world point `p` up, given its lookup
@@ -181,7 +195,13 @@ impl<'a> MediumRay<'a> {
         let mut l = Rgb::ZERO;
         for (k, rr) in self.regions[..self.n].iter().enumerate() {
             let r = &self.medium.regions[rr.index];
-            l += r.lve(self.point(r, self.lookup_at(k, t), p));
+            // A still region's point is `p`: no lookup point to make.
+            let q = if self.moving && r.motion.is_some() {
+                r.from_lookup.transform_point3a(self.lookup_at(k, t))
+            } else {
+                p
+            };
+            l += r.lve(q);
         }
         l
     }
