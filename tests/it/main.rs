@@ -148,6 +148,7 @@ mod vdb_openvdb;
 mod vdb_sparse;
 mod vdb_stream;
 mod vdb_write;
+mod velocity_shadows;
 mod volpath_emitters;
 mod volpath_env;
 mod volpath_furnace;
@@ -166,6 +167,7 @@ fn main() {
         motion_instances::tests,
         motion_meshes::tests,
         motion_vectors::tests,
+        velocity_shadows::tests,
         motion_volumes::tests,
         cli_convert::tests,
         cli_direct::tests,
