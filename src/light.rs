@@ -5,6 +5,7 @@
 //! density (`sample`, `pdf_li`, `AreaLight::pdf`).
 
 pub mod area;
+pub mod bvh;
 pub mod distant;
 pub mod environment;
 pub mod link;
@@ -17,6 +18,7 @@ use std::sync::Arc;
 use glam::Vec3A;
 
 pub use area::AreaLight;
+pub use bvh::LightBvh;
 pub use distant::Sun;
 pub use environment::Environment;
 pub use mesh::MeshLight;

@@ -92,8 +92,9 @@ impl IntegratorState {
                 } else {
                     (None, Vec::new())
                 };
-                let grey = match world.links.any() || !still {
-                    // The grey and packet marches know no links or time.
+                let grey = match world.links.any() || !still || world.light_pick.is_tree() {
+                    // The grey and packet marches know no links or time,
+                    // and pick lights uniformly (not by the light BVH).
                     true => None,
                     false => {
                         single::grey::GreyScene::new(&world.medium, &world.lights, cache.as_ref())

@@ -141,6 +141,23 @@ impl MeshLight {
         }
     }
 
+    /// The box of its non-degenerate triangles and the cone of their
+    /// normals, (axis, cos θo), for the light BVH (`bvh.rs`).
+    pub fn bounds(&self) -> (Vec3A, Vec3A, (Vec3A, f32)) {
+        let live = || self.tris.iter().filter(|t| t.n != Vec3A::ZERO);
+        let (mut lo, mut hi) = (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY));
+        for t in live() {
+            for v in [t.p0, t.p0 + t.e1, t.p0 + t.e2] {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+        if !(lo.x <= hi.x) {
+            (lo, hi) = (Vec3A::ZERO, Vec3A::ZERO);
+        }
+        (lo, hi, super::bvh::normal_cone(live().map(|t| t.n)))
+    }
+
     /// Power (luminance-weighted flux, one side) for choosing lights.
     pub fn power(&self) -> f32 {
         PI * self.area * crate::math::luminance(self.l)

@@ -95,6 +95,7 @@ mod levelset_files;
 mod levelset_subsurface;
 mod levelset_surface;
 mod light_area;
+mod light_bvh;
 mod light_emissive;
 mod light_groups;
 mod light_linking;
@@ -194,6 +195,7 @@ fn main() {
         levelset_subsurface::tests,
         levelset_surface::tests,
         light_area::tests,
+        light_bvh::tests,
         light_emissive::tests,
         light_rect_texture::tests,
         light_shaping::tests,

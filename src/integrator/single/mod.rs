@@ -257,7 +257,11 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         // 1/pmf: n exactly when uniform (the choice of before).
         let (j, inv_pmf) = match self.pick {
             Some(pk) if n > 1 => {
-                let (j, pmf) = pk.sample(r.light(), n);
+                // A medium point: no normal.
+                let Some((j, pmf)) = pk.sample(r.light(), n, p, Vec3A::ZERO) else {
+                    self.last_light = usize::MAX;
+                    return (Rgb::ZERO, 0);
+                };
                 (j, if pk.is_uniform() { n as f32 } else { 1.0 / pmf })
             }
             _ if n == 1 => (0, 1.0),

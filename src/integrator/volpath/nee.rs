@@ -34,6 +34,16 @@ pub enum Scatter {
 }
 
 impl Scatter {
+    /// The normal light picking weighs incidence by: the shading normal
+    /// at a surface, zero in a medium.
+    #[inline]
+    pub fn normal(&self) -> Vec3A {
+        match *self {
+            Scatter::Phase { .. } => Vec3A::ZERO,
+            Scatter::Lambert { ns, .. } => ns,
+        }
+    }
+
     /// f (phase value or BRDF × cosine) towards `wi` and the density with
     /// which phase/BSDF sampling would pick `wi`.
     #[inline]
@@ -151,22 +161,25 @@ pub fn transmittance_to(
     out
 }
 
-/// The light a vertex samples, drawn by its `LIGHT` slot (`LightPick`), and
-/// its probability; None without lights.
+/// The light vertex `p` scattering by `sc` samples, drawn by its `LIGHT`
+/// slot (`LightPick`), and its probability; None without lights (or, for
+/// the light BVH, none that can reach `p`).
 #[inline]
-pub fn pick_light(ctx: &Ctx, st: &PathState) -> Option<(usize, f32)> {
+pub fn pick_light(ctx: &Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Option<(usize, f32)> {
     let n = ctx.world.lights.len();
     if n == 0 {
         return None;
     }
     let u = ctx.s.get(dims::slot(st.path, st.seg, dims::LIGHT));
-    Some(ctx.world.light_pick.sample(u, n))
+    ctx.world.light_pick.sample(u, n, p, sc.normal())
 }
 
-/// The probability with which `pick_light` draws light `j`.
+/// The probability with which `pick_light` drew light `j` at the path's
+/// last vertex.
 #[inline]
-pub fn light_pmf(ctx: &Ctx, j: usize) -> f32 {
-    ctx.world.light_pick.pmf(j, ctx.world.lights.len())
+pub fn light_pmf(ctx: &Ctx, st: &PathState, j: usize) -> f32 {
+    let n = ctx.world.lights.len();
+    ctx.world.light_pick.pmf(j, n, st.vertex, st.vertex_n)
 }
 
 /// Direct light from light `j`, drawn with probability `pmf`, at vertex

@@ -29,7 +29,7 @@ use crate::Rgb;
 /// Direct light at vertex `p`, already weighted: add it to the radiance.
 /// Also returns the light drawn (its light group's), `usize::MAX` for none.
 pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> (Rgb, usize) {
-    let Some((j, pmf)) = pick_light(ctx, st) else {
+    let Some((j, pmf)) = pick_light(ctx, st, p, sc) else {
         return (Rgb::ZERO, usize::MAX);
     };
     let ld = match st.inside {
@@ -151,6 +151,7 @@ pub fn medium_segment(
             // The mixture samples its own density: p/pdf = 1.
             st.r_l = st.r_u / pdf;
             st.vertex = c.p;
+            st.vertex_n = Vec3A::ZERO;
             st.specular = false;
             break Segment::Scattered(Ray::new(c.p, wi));
         }
@@ -233,7 +234,7 @@ fn add_light_hit(
     let v = if st.specular || st.depth == 0 {
         st.beta * le / ru
     } else {
-        let rl = avg(st.r_l * (light_pmf(ctx, j) * pdf()));
+        let rl = avg(st.r_l * (light_pmf(ctx, st, j) * pdf()));
         st.beta * le * power_over(ru, rl)
     };
     out.add(st.slot, st.depth, v, ctx.film.group(j));
@@ -317,6 +318,7 @@ fn surface(
             st.beta *= albedo;
             st.r_l = st.r_u / pdf;
             st.vertex = p;
+            st.vertex_n = ns;
             st.specular = false;
             Some(Ray::new(p, wi))
         }

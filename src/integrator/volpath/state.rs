@@ -107,6 +107,8 @@ pub struct PathState {
     /// Where the path last scattered: area lights it reaches weigh their
     /// light-sampling density from there (MIS).
     pub vertex: Vec3A,
+    /// Its normal (zero in a medium), which the light BVH's pmf reads.
+    pub vertex_n: Vec3A,
 }
 
 impl PathState {
@@ -124,6 +126,7 @@ impl PathState {
             slot,
             first_surface: false,
             vertex: Vec3A::ZERO,
+            vertex_n: Vec3A::ZERO,
         }
     }
 
