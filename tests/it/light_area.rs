@@ -1,6 +1,6 @@
 //! Area lights (docs/user/scene-file.md#area-lights): closed forms of the
 //! light a thin box scatters (docs/dev/conventions.md#area-lights), Mitsuba 3
-//! `volpath` under a rect and a sphere emitter, bad input.
+//! `volpath` under rect, disk, sphere and cylinder emitters, bad input.
 //!
 //! Closed form: an optically thin, isotropic, albedo-1 box at distance d
 //! from a light of radiance L that subtends Ω scatters (1 − T)·L·Ω/(4π)
@@ -20,7 +20,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         trial!(thin_box_under_rect_disk_sphere_matches_solid_angle),
         trial!(volpath_single_bounce_matches_single_scatter),
-        trial!(volpath_under_rect_and_sphere_agrees_with_mitsuba3, Mitsuba),
+        trial!(volpath_under_area_lights_agrees_with_mitsuba3, Mitsuba),
         trial!(bad_area_lights_name_light_and_field),
         #[cfg(feature = "usd")]
         trial!(usdlux_area_lights_keep_their_inputs_and_transform),
@@ -171,6 +171,15 @@ if which == "rect":
     # Mitsuba's rectangle spans [-1, 1]² facing +Z: turned to face −Y.
     light = {"type": "rectangle", "bsdf": black, "emitter": emit,
              "to_world": T().translate([0, 2.5, 0]).rotate([1, 0, 0], 90).scale([1, 0.75, 1])}
+elif which == "disk":
+    # Mitsuba's disk: radius 1 in z = 0 facing +Z, turned to face −Y.
+    light = {"type": "disk", "bsdf": black, "emitter": emit,
+             "to_world": T().translate([0, 2.5, 0]).rotate([1, 0, 0], 90).scale([0.6, 0.6, 1])}
+elif which == "cylinder":
+    # Mitsuba's cylinder runs from p0 to p1 without caps, emitting from
+    # its side: murk's (UsdLux's) lies along X, centred on its translate.
+    light = {"type": "cylinder", "p0": [-1, 2.5, 0], "p1": [1, 2.5, 0], "radius": 0.2,
+             "bsdf": black, "emitter": emit}
 elif which.startswith("obj:"):
     # An emissive mesh (light_emissive.rs), one-sided by its winding.
     light = {"type": "obj", "filename": which[4:], "face_normals": True, "bsdf": black,
@@ -252,10 +261,15 @@ fn mitsuba_scene(light: &str, w: u32) -> String {
     format!("{}[[light]]\n{light}\nintensity = 3\n", mitsuba_medium(w))
 }
 
-fn volpath_under_rect_and_sphere_agrees_with_mitsuba3() {
+/// Rect, disk, sphere and cylinder (the UsdLux cylinder along X against
+/// Mitsuba's along p0 → p1; both emit from the side only).
+fn volpath_under_area_lights_agrees_with_mitsuba3() {
     let py = need(Peer::Mitsuba);
     let dir = tempfile::tempdir().unwrap();
     let w = 4u32;
+    // The cylinder is sampled by area (as Mitsuba samples it), the noisiest:
+    // four times the samples hold its mean to ±0.4 % (at 131072 spp it
+    // measured 0.9988).
     for (which, light) in [
         (
             "rect",
@@ -265,9 +279,18 @@ fn volpath_under_rect_and_sphere_agrees_with_mitsuba3() {
             "sphere",
             "kind = \"sphere\"\nradius = 0.5\ntransform = { translate = [0, 2.5, 0] }",
         ),
+        (
+            "disk",
+            "kind = \"disk\"\nradius = 0.6\ntransform = { translate = [0, 2.5, 0], rotate = [-90, 0, 0] }",
+        ),
+        (
+            "cylinder",
+            "kind = \"cylinder\"\nradius = 0.2\nlength = 2\ntransform = { translate = [0, 2.5, 0] }",
+        ),
     ] {
-        let mi = mitsuba_image(&py, dir.path(), which, w, 16384);
-        let film = render_scene(&scene(&mitsuba_scene(light, w)), 16384, 1, None);
+        let spp = if which == "cylinder" { 65536 } else { 16384 };
+        let mi = mitsuba_image(&py, dir.path(), which, w, spp);
+        let film = render_scene(&scene(&mitsuba_scene(light, w)), spp, 1, None);
         let (ratio, rel_rmse) = beauty_against(&film, &mi);
         eprintln!(
             "{which}: murk / mitsuba mean {ratio:.4}, rel-RMSE {:.2} %",
