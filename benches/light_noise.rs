@@ -1,4 +1,4 @@
-//! `cargo bench --bench light_noise [-- volume|rect]`: noise at equal
+//! `cargo bench --bench light_noise [-- volume|rect|many]`: noise at equal
 //! time of two light-sampling strategies against each other, each against
 //! a high-spp reference. Not run in CI.
 //!
@@ -16,6 +16,11 @@
 //! black, so it only emits; the two agree in the mean,
 //! tests/it/light_emissive.rs), volpath, 96×64. The reference is the rect.
 //!
+//! `many`: `MURK_BENCH_LIGHTS` (default 64) point and rect lights spread
+//! through and over an 8 × 1 × 8 m scattering slab, picked by the light
+//! BVH (Conty Estevez & Kulla 2018, `light/bvh.rs`) against by power
+//! (`light/pick.rs`), volpath to depth 4, 96×64. The reference is the BVH.
+//!
 //! The reference renders at `MURK_BENCH_REF_SPP` (default 4096) samples
 //! per pixel; each variant at three spp on 2 threads (best of
 //! `MURK_BENCH_RUNS`, default 3), reporting its rel-RMSE (RMSE over the
@@ -30,6 +35,7 @@ use std::time::Instant;
 use murk::film::Film;
 use murk::import::scene_file::parse_scene;
 use murk::integrator::IntegratorState;
+use murk::light::LightPick;
 use murk::render::{render, Prepared, RenderSettings};
 use murk::volume::{DenseGrid, Density, Emission};
 
@@ -190,6 +196,61 @@ sigma_s = [2, 2, 2]
     parse_scene(&text, Path::new("bench.toml"), dir).unwrap()
 }
 
+/// `n` lights on a grid through the slab: points inside it at heights
+/// −0.3…0.3, rects 0.6 above facing down, intensities 1–5.
+fn many_scene(dir: &Path, n: usize) -> murk::scene::Scene {
+    let side = (n as f32).sqrt().ceil() as usize;
+    let mut lights = String::new();
+    for k in 0..n {
+        let at = |c: usize| (c as f32 + 0.5) / side as f32 * 7.0 - 3.5;
+        let (x, z) = (at(k % side), at(k / side));
+        let i = 1 + k % 5;
+        lights += &if k % 2 == 0 {
+            let y = 0.3 * ((k * 7) % 5) as f32 / 2.0 - 0.3;
+            format!("[[light]]\nkind = \"point\"\nposition = [{x}, {y}, {z}]\nintensity = [{i}, {i}, {i}]\n")
+        } else {
+            format!(
+                "[[light]]\nkind = \"rect\"\nsize = [0.4, 0.4]\nintensity = {}\n\
+                 transform = {{ translate = [{x}, 0.6, {z}], rotate = [-90, 0, 0] }}\n",
+                4 * i
+            )
+        };
+    }
+    let text = format!(
+        r#"
+[camera]
+from = [0, 4, -7]
+to = [0, 0, 0]
+fov = 55
+[film]
+width = 96
+height = 64
+[integrator]
+kind = "volpath"
+max_depth = 4
+[[volume]]
+kind = "homogeneous"
+min = [-4, -0.5, -4]
+max = [4, 0.5, 4]
+sigma_a = [0.1, 0.1, 0.1]
+sigma_s = [1, 1, 1]
+{lights}"#
+    );
+    parse_scene(&text, Path::new("bench.toml"), dir).unwrap()
+}
+
+/// `scene` prepared with the light BVH (`tree`) or the power picker.
+fn picked(scene: &murk::scene::Scene, tree: bool) -> Prepared {
+    let mut prep = Prepared::new(scene).unwrap();
+    let lights = &prep.world.lights;
+    prep.world.light_pick = if tree {
+        LightPick::tree(lights)
+    } else {
+        LightPick::power(lights)
+    };
+    prep
+}
+
 /// Render both variants at `spps` against `reference`, as a table.
 fn compare(variants: [(&str, &Prepared); 2], reference: &Film, spps: [u32; 3], runs: u32) {
     println!(
@@ -234,9 +295,10 @@ fn main() {
     let runs = env("MURK_BENCH_RUNS", 3);
     let which: Vec<String> = std::env::args()
         .skip(1)
-        .filter(|a| a == "volume" || a == "rect")
+        .filter(|a| a == "volume" || a == "rect" || a == "many")
         .collect();
     let on = |k: &str| which.is_empty() || which.iter().any(|a| a == k);
+    let n_lights = env("MURK_BENCH_LIGHTS", 64) as usize;
     let dir = tempfile::tempdir().unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
@@ -266,6 +328,19 @@ fn main() {
             println!("rect: reference spherical rectangle, {ref_spp} spp, {t:.1} s");
             compare(
                 [("spherical rect", &rect), ("uniform area", &quad)],
+                &reference,
+                [4, 16, 64],
+                runs,
+            );
+        }
+        if on("many") {
+            let scene = many_scene(dir.path(), n_lights);
+            let tree = picked(&scene, true);
+            let power = picked(&scene, false);
+            let (reference, t) = run(&tree, ref_spp, 1 << 20);
+            println!("many: {n_lights} lights, reference light BVH, {ref_spp} spp, {t:.1} s");
+            compare(
+                [("light BVH", &tree), ("power", &power)],
                 &reference,
                 [4, 16, 64],
                 runs,
