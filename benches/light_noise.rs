@@ -17,7 +17,7 @@
 //! tests/it/light_emissive.rs), volpath, 96×64. The reference is the rect.
 //!
 //! `many`: `MURK_BENCH_LIGHTS` (default 64) point and rect lights spread
-//! through and over an 8 × 1 × 8 m scattering slab, picked by the light
+//! on a grid over an 8 × 1 × 8 m scattering slab, picked by the light
 //! BVH (Conty Estevez & Kulla 2018, `light/bvh.rs`) against by power
 //! (`light/pick.rs`), volpath to depth 4, 96×64. The reference is the BVH.
 //!
@@ -196,8 +196,9 @@ sigma_s = [2, 2, 2]
     parse_scene(&text, Path::new("bench.toml"), dir).unwrap()
 }
 
-/// `n` lights on a grid through the slab: points inside it at heights
-/// −0.3…0.3, rects 0.6 above facing down, intensities 1–5.
+/// `n` lights on a grid over the slab (0.5 thick): points 0.3–0.5 above
+/// it, rects 0.5 above facing down, intensities 1–5 (none inside: a point
+/// light in a medium gives either picker unbounded variance).
 fn many_scene(dir: &Path, n: usize) -> murk::scene::Scene {
     let side = (n as f32).sqrt().ceil() as usize;
     let mut lights = String::new();
@@ -206,12 +207,12 @@ fn many_scene(dir: &Path, n: usize) -> murk::scene::Scene {
         let (x, z) = (at(k % side), at(k / side));
         let i = 1 + k % 5;
         lights += &if k % 2 == 0 {
-            let y = 0.3 * ((k * 7) % 5) as f32 / 2.0 - 0.3;
+            let y = 0.8 + 0.05 * ((k * 7) % 5) as f32;
             format!("[[light]]\nkind = \"point\"\nposition = [{x}, {y}, {z}]\nintensity = [{i}, {i}, {i}]\n")
         } else {
             format!(
                 "[[light]]\nkind = \"rect\"\nsize = [0.4, 0.4]\nintensity = {}\n\
-                 transform = {{ translate = [{x}, 0.6, {z}], rotate = [-90, 0, 0] }}\n",
+                 transform = {{ translate = [{x}, 1, {z}], rotate = [-90, 0, 0] }}\n",
                 4 * i
             )
         };
