@@ -3,7 +3,9 @@
 //! lights a thin box under each half by the solid angle of each half
 //! (docs/dev/conventions.md#area-lights), image column 0 at local +X; a
 //! usd-core RectLight with `inputs:texture:file` emits as the scene file;
-//! a missing or unreadable texture is one line naming light and field.
+//! `murk convert` writes the texture to `.usda` and the stage emits as
+//! the scene file, `murk info` of the stage names it; a missing or unreadable texture
+//! is one line naming light and field.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -26,6 +28,8 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(bad_textures_name_light_and_field),
         #[cfg(feature = "usd")]
         trial!(usd_core_textured_rect_emits_as_the_scene_file, Usd),
+        #[cfg(feature = "usd")]
+        trial!(convert_keeps_the_texture_and_info_names_it),
     ]
 }
 
@@ -349,4 +353,65 @@ fn usd_core_textured_rect_emits_as_the_scene_file() {
         e.contains("/World/Key") && e.contains("inputs:texture:file") && !e.contains('\n'),
         "{e}"
     );
+}
+
+/// The same light samples (radiance and density) from `a` and `b`.
+#[cfg(feature = "usd")]
+fn assert_same_samples(a: &Light, b: &Light) {
+    for p in [Vec3A::new(0.3, -0.2, 0.0), Vec3A::new(-1.5, 0.6, 0.2)] {
+        for i in 0..16 {
+            let u = ((i as f32 + 0.5) / 16.0, (i * 7 % 16) as f32 / 16.0 + 0.03);
+            let (x, y) = (a.sample(p, u), b.sample(p, u));
+            assert!(
+                (x.li - y.li).abs().max_element() <= 1e-5 * y.li.max_element(),
+                "{p} {u:?}: {x:?} vs {y:?}"
+            );
+            assert!((x.pdf - y.pdf).abs() <= 1e-5 * y.pdf, "{x:?} vs {y:?}");
+        }
+    }
+}
+
+#[cfg(feature = "usd")]
+fn convert_keeps_the_texture_and_info_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let tex = dir.path().join("tex").join("grad.exr");
+    std::fs::create_dir(tex.parent().unwrap()).unwrap();
+    write_texture(&tex, 4, 3, |x, y| {
+        [0.2 + x as f32, 1.0 + y as f32, 0.5 * (x + y) as f32]
+    });
+    let toml = thin_box_at(
+        0.0,
+        &rect("texture = \"tex/grad.exr\""),
+        "kind = \"single\"",
+    );
+    let file = dir.path().join("scene.toml");
+    std::fs::write(&file, &toml).unwrap();
+    // Beside the scene file: `murk info` reads assets under the stage's folder.
+    let stage = dir.path().join("scene.usda");
+    let (code, _, err) = run_murk(&["convert", s(&file), s(&stage)]);
+    assert_eq!(code, 0, "{err}");
+    let text = std::fs::read_to_string(&stage).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.contains("inputs:texture:file"))
+        .unwrap_or_else(|| panic!("no texture in {text}"));
+    assert!(line.contains("tex/grad.exr"), "{line}");
+    // `murk info` of the stage lists the light with its texture.
+    let (code, out, err) = run_murk(&["info", s(&stage)]);
+    assert_eq!(code, 0, "{err}");
+    let info = out.lines().find(|l| l.contains("RectLight")).unwrap_or("");
+    assert!(
+        info.contains("texture") && info.contains("grad.exr"),
+        "{out}"
+    );
+    let back = murk::import::usd::load_stage(&stage, &Default::default()).expect("stage loads");
+    let Some(l) = back
+        .lights
+        .iter()
+        .find(|l| matches!(l, LightSettings::Rect(_)))
+    else {
+        panic!("the rect reads back: {:?}", back.lights)
+    };
+    let parsed = murk::import::scene_file::parse_scene(&toml, &file, dir.path()).unwrap();
+    assert_same_samples(&Light::new(l), &Light::new(&parsed.lights[0]));
 }

@@ -84,13 +84,7 @@ pub(super) fn light(
             u.attr("color3f inputs:color", &f3(radiance.unwrap_or([1.0; 3])));
             u.attr("float inputs:intensity", &f(*scale));
             if let Some(m) = map {
-                let p = if m.is_absolute() {
-                    m.clone()
-                } else {
-                    dir.join(m)
-                };
-                let p = std::fs::canonicalize(&p).map_err(|e| Error::io(&p, e))?;
-                u.attr("asset inputs:texture:file", &asset(&relative(&p, out)));
+                u.attr("asset inputs:texture:file", &texture(m, dir, out)?);
                 u.attr("token inputs:texture:format", "\"latlong\"");
             }
             if let Some(r) = rotate {
@@ -172,7 +166,7 @@ pub(super) fn light(
         LightSettings::Rect(a)
         | LightSettings::Disk(a)
         | LightSettings::Sphere(a)
-        | LightSettings::Cylinder(a) => area_light(u, name, l, a)?,
+        | LightSettings::Cylinder(a) => area_light(u, name, l, a, dir, out)?,
     }
     if given != name {
         u.attr("custom string murk:light:name", &quote(given));
@@ -197,7 +191,26 @@ pub(super) fn light(
 
 /// A rect, disk, sphere or cylinder light as its UsdLux prim: the same
 /// inputs, the transform as one matrix.
-fn area_light(u: &mut Usda, name: &str, l: &LightSettings, a: &AreaSettings) -> Result<()> {
+/// An image file `m` of the scene file in `dir` as an asset path of the
+/// stage `out` (relative to it where it can be).
+fn texture(m: &Path, dir: &Path, out: &Path) -> Result<String> {
+    let p = if m.is_absolute() {
+        m.to_path_buf()
+    } else {
+        dir.join(m)
+    };
+    let p = std::fs::canonicalize(&p).map_err(|e| Error::io(&p, e))?;
+    Ok(asset(&relative(&p, out)))
+}
+
+fn area_light(
+    u: &mut Usda,
+    name: &str,
+    l: &LightSettings,
+    a: &AreaSettings,
+    dir: &Path,
+    out: &Path,
+) -> Result<()> {
     let kind = match l {
         LightSettings::Rect(_) => "RectLight",
         LightSettings::Disk(_) => "DiskLight",
@@ -227,6 +240,9 @@ fn area_light(u: &mut Usda, name: &str, l: &LightSettings, a: &AreaSettings) -> 
         Some(ShapeKind::Rect { w, h }) => {
             u.attr("float inputs:width", &f(w));
             u.attr("float inputs:height", &f(h));
+            if let Some(t) = &a.texture {
+                u.attr("asset inputs:texture:file", &texture(t, dir, out)?);
+            }
         }
         Some(ShapeKind::Cylinder { r, length }) => {
             u.attr("float inputs:radius", &f(r));
