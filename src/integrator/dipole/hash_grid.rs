@@ -8,8 +8,6 @@ use std::collections::HashMap;
 
 use glam::Vec3A;
 
-use super::poisson::SurfacePoint;
-
 /// A cell's key: its integer coordinates, 21 bits each, packed into one
 /// u64. Cells 2²¹ apart share a key; that only adds candidates to a
 /// lookup, whose distance tests stay exact.
@@ -46,10 +44,10 @@ fn pack(c: [i32; 3]) -> CellKey {
     ((c[0] as u64 & M) << 42) | ((c[1] as u64 & M) << 21) | (c[2] as u64 & M)
 }
 
-/// Accepted point indices by cell, as dart throwing adds them.
+/// Accepted points (position and index) by cell, as dart throwing adds them.
 pub(super) struct PointGrid {
     cell: f32,
-    cells: CellMap<Vec<u32>>,
+    cells: CellMap<Vec<(Vec3A, u32)>>,
 }
 
 impl PointGrid {
@@ -64,20 +62,18 @@ impl PointGrid {
         self.cells
             .entry(pack(cell_of(self.cell, p)))
             .or_default()
-            .push(i);
+            .push((p, i));
     }
 
     /// Any point within `d` (= cell size) of `p`? Only the 27 cells around.
-    pub fn any_within(&self, pts: &[SurfacePoint], p: Vec3A, d: f32) -> bool {
+    pub fn any_within(&self, p: Vec3A, d: f32) -> bool {
         let k = cell_of(self.cell, p);
         let d2 = d * d;
         for dz in -1..=1 {
             for dy in -1..=1 {
                 for dx in -1..=1 {
                     if let Some(v) = self.cells.get(&pack([k[0] + dx, k[1] + dy, k[2] + dz])) {
-                        if v.iter()
-                            .any(|&i| pts[i as usize].p.distance_squared(p) < d2)
-                        {
+                        if v.iter().any(|(q, _)| q.distance_squared(p) < d2) {
                             return true;
                         }
                     }
@@ -88,16 +84,16 @@ impl PointGrid {
     }
 
     /// The same points, sorted by cell for `NearestGrid::nearest`.
-    pub fn freeze(&self, pts: &[SurfacePoint]) -> NearestGrid {
+    pub fn freeze(&self) -> NearestGrid {
         let mut keys: Vec<&CellKey> = self.cells.keys().collect();
         keys.sort_unstable();
         let mut ranges = CellMap::default();
-        let (mut pos, mut idx) = (Vec::with_capacity(pts.len()), Vec::with_capacity(pts.len()));
+        let (mut pos, mut idx) = (Vec::new(), Vec::new());
         for k in keys {
             let v = &self.cells[k];
             ranges.insert(*k, (idx.len() as u32, v.len() as u32));
-            for &i in v {
-                pos.push(pts[i as usize].p);
+            for &(q, i) in v {
+                pos.push(q);
                 idx.push(i);
             }
         }
@@ -213,30 +209,24 @@ mod tests {
         for i in 0..200 {
             let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d());
             grid.insert(p, i);
-            pts.push(SurfacePoint {
-                p,
-                n: Vec3A::Z,
-                area: 0.0,
-                origin: p,
-            });
+            pts.push(p);
         }
         // Two points at one position: the tie goes to the lower index.
-        grid.insert(pts[7].p, 200);
+        grid.insert(pts[7], 200);
         pts.push(pts[7]);
-        let frozen = grid.freeze(&pts);
+        let frozen = grid.freeze();
         // Queries up to 20 cells away exercise the shells and the fallback.
         for _ in 0..4000 {
             let q = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 3.0 - 1.0;
             let brute = (0..pts.len())
                 .min_by(|&a, &b| {
                     pts[a]
-                        .p
                         .distance_squared(q)
-                        .total_cmp(&pts[b].p.distance_squared(q))
+                        .total_cmp(&pts[b].distance_squared(q))
                 })
                 .unwrap();
             assert_eq!(frozen.nearest(q) as usize, brute, "{q}");
         }
-        assert_eq!(frozen.nearest(pts[7].p), 7);
+        assert_eq!(frozen.nearest(pts[7]), 7);
     }
 }

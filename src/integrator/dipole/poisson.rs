@@ -243,12 +243,12 @@ pub fn poisson_points(
             .map(|c| {
                 let mut s = Sampler::for_domain(seed, DOMAIN_DARTS, c);
                 let (p, n, origin) = surf.sample([s.next_1d(), s.next_1d(), s.next_1d()]);
-                (p, n, origin, !grid.any_within(&pts, p, d))
+                (p, n, origin, !grid.any_within(p, d))
             })
             .collect();
         base += DART_BATCH;
         for (p, n, origin, free) in batch {
-            if !free || grid.any_within(&pts, p, d) {
+            if !free || grid.any_within(p, d) {
                 rejections += 1;
                 if rejections >= params.max_rejections {
                     break 'darts;
@@ -274,7 +274,7 @@ pub fn poisson_points(
     // The sequence's index is 32 bits: a cap far above the point cap's need.
     let m = (pts.len() as u64 * params.area_samples_per_point as u64).min(u32::MAX as u64);
     let area_key = crate::sampler::mix64(seed ^ DOMAIN_AREA);
-    let frozen = grid.freeze(&pts);
+    let frozen = grid.freeze();
     // In chunks, so the nearest indices held at once stay a few MB.
     const CHUNK: u64 = 1 << 20;
     let mut counts = vec![0u64; pts.len()];
