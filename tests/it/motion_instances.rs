@@ -1,4 +1,4 @@
-//! PointInstancer motion (docs/user/motion-blur.md#usd): instances moved
+//! PointInstancer motion (docs/user/motion-blur.md#moving-cameras-volumes-and-meshes): instances moved
 //! by `velocities`, `angularVelocities` or time-sampled `positions` get
 //! transform keys over the shutter and render as their scene-file twins
 //! with those keys; bad velocities are named in one line; `murk info`
