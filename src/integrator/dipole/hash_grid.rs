@@ -115,8 +115,7 @@ pub(super) struct NearestGrid {
 }
 
 impl NearestGrid {
-    /// Index of the nearest point (ties to the lower index, whatever the
-    /// visiting order): search shells of cells r = 0, 1, … until the best
+    /// Index of the nearest point (ties to the lower index): search shells of cells r = 0, 1, … until the best
     /// distance found is ≤ r·cell, which no unvisited cell can beat; in the
     /// first shell a cell farther from `p` than the best so far is skipped.
     /// Dart throwing leaves no gap much wider than d, so one shell nearly
@@ -133,15 +132,18 @@ impl NearestGrid {
         let below = (p - lo - slack).max(Vec3A::ZERO);
         let above = (lo + self.cell - p - slack).max(Vec3A::ZERO);
         let mut best = (f32::INFINITY, u32::MAX);
+        // Ties go to the lower index, so the visiting order never matters.
+        let scan = |s: usize, e: usize, best: &mut (f32, u32)| {
+            for (q, &i) in self.pos[s..e].iter().zip(&self.idx[s..e]) {
+                let d2 = q.distance_squared(p);
+                if d2 < best.0 || (d2 == best.0 && i < best.1) {
+                    *best = (d2, i);
+                }
+            }
+        };
         let visit = |c: [i32; 3], best: &mut (f32, u32)| {
             if let Some(&(s, n)) = self.ranges.get(&pack(c)) {
-                let (s, e) = (s as usize, (s + n) as usize);
-                for (q, &i) in self.pos[s..e].iter().zip(&self.idx[s..e]) {
-                    let d2 = q.distance_squared(p);
-                    if d2 < best.0 || (d2 == best.0 && i < best.1) {
-                        *best = (d2, i);
-                    }
-                }
+                scan(s as usize, (s + n) as usize, best);
             }
         };
         visit(k, &mut best);
@@ -186,12 +188,7 @@ impl NearestGrid {
                 return best.1;
             }
         }
-        for (q, &i) in self.pos.iter().zip(&self.idx) {
-            let d2 = q.distance_squared(p);
-            if d2 < best.0 || (d2 == best.0 && i < best.1) {
-                best = (d2, i);
-            }
-        }
+        scan(0, self.pos.len(), &mut best);
         best.1
     }
 }
