@@ -186,13 +186,13 @@ fn main() {
                 .filter(|(_, v)| !v.is_empty())
                 .map(|(w, v)| {
                     let (sd, mean) = noise(v, &mask);
-                    format!("{:.2} % {} (mean {mean:.4})", 100.0 * sd / mean, label(*w))
+                    format!("{:.4} % {} (mean {mean:.4})", 100.0 * sd / mean, label(*w))
                 })
                 .collect();
             println!(
                 "  d {d:.5} ({:.0} points expected, {points} placed): pre-pass noise of the \
                  subsurface layer {}, {:.2} % unsoftened (mean {k_mean:.4}); \
-                 camera noise at {spp} spp {:.2} % (subsurface), {:.2} % (beauty)",
+                 camera noise at {spp} spp {:.4} % (subsurface), {:.4} % (beauty)",
                 POINTS_PER_AREA_D2 * area / (d as f64).powi(2),
                 pre.join(", "),
                 100.0 * k_sd / k_mean,
@@ -231,8 +231,12 @@ const VARIANTS: [Option<f32>; 4] = [Some(NEAR_SPACINGS), Some(4.0), Some(16.0), 
 
 fn label(w: Option<f32>) -> String {
     match w {
-        Some(k) if k == NEAR_SPACINGS => format!("default (near-field estimator, window {k})"),
-        Some(k) => format!("window {k}"),
+        Some(k) if k == NEAR_SPACINGS => {
+            format!(
+                "default (near-field estimator, window the kernel's reach, at least {k} spacings)"
+            )
+        }
+        Some(k) => format!("window the kernel's reach, at least {k} spacings"),
         None => "plain sum".into(),
     }
 }

@@ -1,4 +1,4 @@
-//! Uniform hash grids of cell size d over the pre-pass's points: `PointGrid`
+//! Uniform hash grids over the pre-pass's points: `PointGrid` (cells 2 d)
 //! grows as dart throwing accepts points (Poisson-sphere tests), and
 //! `NearestGrid`, frozen from it, answers the Voronoi areas' nearest-point
 //! queries from one flat array sorted by cell, so a cell costs one hash
@@ -44,6 +44,35 @@ fn pack(c: [i32; 3]) -> CellKey {
     ((c[0] as u64 & M) << 42) | ((c[1] as u64 & M) << 21) | (c[2] as u64 & M)
 }
 
+/// `p`'s distances to the low and high faces of its cell `k`, less ~8 ulps
+/// of the coordinates for the rounding of the face and of `p`: a neighbour
+/// is skipped only when clearly beyond.
+fn offsets(cell: f32, k: [i32; 3], p: Vec3A) -> (Vec3A, Vec3A) {
+    let lo = Vec3A::new(k[0] as f32, k[1] as f32, k[2] as f32) * cell;
+    let slack = 1e-6 * (p.abs().max_element() + cell);
+    (
+        (p - lo - slack).max(Vec3A::ZERO),
+        (lo + cell - p - slack).max(Vec3A::ZERO),
+    )
+}
+
+/// Squared distance from `p` (its `offsets`) to the neighbour cell at
+/// offset (dx, dy, dz) ∈ {−1, 0, 1}³.
+#[inline]
+fn gap(dx: i32, dy: i32, dz: i32, below: Vec3A, above: Vec3A) -> f32 {
+    let g = |o: i32, b: f32, a: f32| match o {
+        -1 => b,
+        1 => a,
+        _ => 0.0,
+    };
+    Vec3A::new(
+        g(dx, below.x, above.x),
+        g(dy, below.y, above.y),
+        g(dz, below.z, above.z),
+    )
+    .length_squared()
+}
+
 /// Accepted points (position and index) by cell, as dart throwing adds them.
 pub(super) struct PointGrid {
     cell: f32,
@@ -65,17 +94,28 @@ impl PointGrid {
             .push((p, i));
     }
 
-    /// Any point within `d` (= cell size) of `p`? Only the 27 cells around.
+    /// Any point within `d` (at most the cell size) of `p`? Its own cell
+    /// first, then only those of the 26 around that come within `d`.
     pub fn any_within(&self, p: Vec3A, d: f32) -> bool {
         let k = cell_of(self.cell, p);
         let d2 = d * d;
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    if let Some(v) = self.cells.get(&pack([k[0] + dx, k[1] + dy, k[2] + dz])) {
-                        if v.iter().any(|(q, _)| q.distance_squared(p) < d2) {
-                            return true;
-                        }
+        let (below, above) = offsets(self.cell, k, p);
+        let hit = |c: [i32; 3]| {
+            self.cells
+                .get(&pack(c))
+                .is_some_and(|v| v.iter().any(|(q, _)| q.distance_squared(p) < d2))
+        };
+        if hit(k) {
+            return true;
+        }
+        for dz in -1..=1i32 {
+            for dy in -1..=1i32 {
+                for dx in -1..=1i32 {
+                    if (dx, dy, dz) == (0, 0, 0) || gap(dx, dy, dz, below, above) >= d2 {
+                        continue;
+                    }
+                    if hit([k[0] + dx, k[1] + dy, k[2] + dz]) {
+                        return true;
                     }
                 }
             }
@@ -83,28 +123,43 @@ impl PointGrid {
         false
     }
 
-    /// The same points, sorted by cell for `NearestGrid::nearest`.
+    /// The same points, sorted by cell for `NearestGrid::nearest`, in cells
+    /// `NEAREST_CELLS` times as wide (4 d): the nearest point is rarely
+    /// farther than d, so a query visits its own cell and the few
+    /// neighbours within reach instead of probing most of 27 small cells,
+    /// each a cache miss into a hash table of every cell.
     pub fn freeze(&self) -> NearestGrid {
-        let mut keys: Vec<&CellKey> = self.cells.keys().collect();
-        keys.sort_unstable();
+        let cell = self.cell * NEAREST_CELLS;
+        let mut all: Vec<(CellKey, u32, Vec3A)> = self
+            .cells
+            .values()
+            .flatten()
+            .map(|&(q, i)| (pack(cell_of(cell, q)), i, q))
+            .collect();
+        // By cell, then index: the layout depends on the points alone.
+        all.sort_unstable_by_key(|&(k, i, _)| (k, i));
         let mut ranges = CellMap::default();
-        let (mut pos, mut idx) = (Vec::new(), Vec::new());
-        for k in keys {
-            let v = &self.cells[k];
-            ranges.insert(*k, (idx.len() as u32, v.len() as u32));
-            for &(q, i) in v {
-                pos.push(q);
-                idx.push(i);
-            }
+        let (mut pos, mut idx) = (Vec::with_capacity(all.len()), Vec::with_capacity(all.len()));
+        for (j, &(k, i, q)) in all.iter().enumerate() {
+            ranges
+                .entry(k)
+                .and_modify(|r: &mut (u32, u32)| r.1 += 1)
+                .or_insert((j as u32, 1));
+            pos.push(q);
+            idx.push(i);
         }
         NearestGrid {
-            cell: self.cell,
+            cell,
             ranges,
             pos,
             idx,
         }
     }
 }
+
+/// `NearestGrid`'s cell size in dart-throwing cells (2 d): measured on the
+/// bench's 4 m² wax sphere at 246 000 points (benches/README.md).
+const NEAREST_CELLS: f32 = 2.0;
 
 /// Points sorted by cell: each cell's `(start, len)` in `pos`/`idx`.
 pub(super) struct NearestGrid {
@@ -124,13 +179,7 @@ impl NearestGrid {
     pub fn nearest(&self, p: Vec3A) -> u32 {
         const MAX_RING: i32 = 4;
         let k = cell_of(self.cell, p);
-        // p's offset inside its cell, for the distance to a neighbour cell.
-        let lo = Vec3A::new(k[0] as f32, k[1] as f32, k[2] as f32) * self.cell;
-        // Less ~8 ulps of the coordinates, for the rounding of `lo` and `p`:
-        // a neighbour is skipped only when clearly beyond the best.
-        let slack = 1e-6 * (p.abs().max_element() + self.cell);
-        let below = (p - lo - slack).max(Vec3A::ZERO);
-        let above = (lo + self.cell - p - slack).max(Vec3A::ZERO);
+        let (below, above) = offsets(self.cell, k, p);
         let mut best = (f32::INFINITY, u32::MAX);
         // Ties go to the lower index, so the visiting order never matters.
         let scan = |s: usize, e: usize, best: &mut (f32, u32)| {
@@ -153,18 +202,8 @@ impl NearestGrid {
                     if dx == 0 && dy == 0 && dz == 0 {
                         continue;
                     }
-                    let gap = |o: i32, b: f32, a: f32| match o {
-                        -1 => b,
-                        1 => a,
-                        _ => 0.0,
-                    };
-                    let g = Vec3A::new(
-                        gap(dx, below.x, above.x),
-                        gap(dy, below.y, above.y),
-                        gap(dz, below.z, above.z),
-                    );
                     // Strictly beyond: a cell at exactly the best may hold a tie.
-                    if g.length_squared() > best.0 {
+                    if gap(dx, dy, dz, below, above) > best.0 {
                         continue;
                     }
                     visit([k[0] + dx, k[1] + dy, k[2] + dz], &mut best);
@@ -225,5 +264,30 @@ mod tests {
             assert_eq!(frozen.nearest(q) as usize, brute, "{q}");
         }
         assert_eq!(frozen.nearest(pts[7]), 7);
+    }
+
+    #[test]
+    fn any_within_matches_linear_scan() {
+        let mut s = Sampler::for_domain(9, 0, 0);
+        let d = 0.05;
+        let mut grid = PointGrid::new(2.0 * d);
+        let mut pts = Vec::new();
+        for i in 0..300 {
+            let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d());
+            grid.insert(p, i);
+            pts.push(p);
+        }
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..4000 {
+            let q = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 1.2 - 0.1;
+            let brute = pts.iter().any(|p| p.distance_squared(q) < d * d);
+            assert_eq!(grid.any_within(q, d), brute, "{q}");
+            if brute {
+                hits += 1
+            } else {
+                misses += 1
+            }
+        }
+        assert!(hits > 100 && misses > 100, "{hits} {misses}");
     }
 }

@@ -229,7 +229,9 @@ pub fn poisson_points(
         ));
     }
 
-    let mut grid = PointGrid::new(d);
+    // Cells of 2 d: a dart's witness is then mostly in its own cell, and
+    // only the neighbours within d of it are probed.
+    let mut grid = PointGrid::new(2.0 * d);
     let mut pts: Vec<SurfacePoint> = Vec::new();
     let mut rejections = 0u32;
     // Darts in batches: candidates are tested in parallel against the points
