@@ -90,6 +90,23 @@ impl AnimatedTransform {
         (self.keys[0].t, self.keys[self.keys.len() - 1].t)
     }
 
+    /// The times a bound over `[open, close]` is taken at: `samples` + 1
+    /// evenly across it and, inside it, the first and last keys and the
+    /// frame (t = 0), sorted.
+    pub fn sweep_times(&self, open: f32, close: f32, samples: usize) -> Vec<f32> {
+        let (k0, k1) = self.time_range();
+        let mut times: Vec<f32> = (0..=samples)
+            .map(|i| open + (close - open) * i as f32 / samples as f32)
+            .chain(
+                [k0, k1, 0.0]
+                    .into_iter()
+                    .filter(|t| *t > open && *t < close),
+            )
+            .collect();
+        times.sort_by(f32::total_cmp);
+        times
+    }
+
     /// The times (a, b) around `t` over which a rate at `t` is differenced:
     /// t ± `RATE_STEP`, kept within the keys while `t` is (past them the
     /// map holds, and its rate is 0 either way).

@@ -72,15 +72,21 @@ impl Bounds3 {
         (self.min + self.max) * 0.5
     }
 
-    /// World bounds of this box under `m` (the box of its eight corners).
-    pub fn transformed(&self, m: &Affine3A) -> Bounds3 {
-        let mut b = Bounds3::EMPTY;
-        for i in 0..8 {
-            let c = Vec3A::new(
+    /// The eight corners (bit 0 of the index picks max x, bit 1 y, bit 2 z).
+    pub fn corners(&self) -> [Vec3A; 8] {
+        std::array::from_fn(|i| {
+            Vec3A::new(
                 if i & 1 == 0 { self.min.x } else { self.max.x },
                 if i & 2 == 0 { self.min.y } else { self.max.y },
                 if i & 4 == 0 { self.min.z } else { self.max.z },
-            );
+            )
+        })
+    }
+
+    /// World bounds of this box under `m` (the box of its eight corners).
+    pub fn transformed(&self, m: &Affine3A) -> Bounds3 {
+        let mut b = Bounds3::EMPTY;
+        for c in self.corners() {
             b = b.union_point(m.transform_point3a(c));
         }
         b

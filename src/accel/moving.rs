@@ -191,26 +191,9 @@ impl MovingMeshes {
 /// inside, each widened by the farthest a corner moves to the next time, so
 /// the arc a turning corner draws between samples stays inside.
 fn swept(b: &Bounds3, m: &AnimatedTransform, frame: &Affine3A, shutter: Shutter) -> Bounds3 {
-    let (k0, k1) = m.time_range();
-    let mut times: Vec<f32> = (0..=SWEEP_SAMPLES)
-        .map(|i| shutter.open + (shutter.close - shutter.open) * i as f32 / SWEEP_SAMPLES as f32)
-        .chain(
-            [k0, k1, 0.0]
-                .into_iter()
-                .filter(|t| *t > shutter.open && *t < shutter.close),
-        )
-        .collect();
-    times.sort_by(f32::total_cmp);
+    let times = m.sweep_times(shutter.open, shutter.close, SWEEP_SAMPLES);
     let back = frame.inverse();
-    let corners: Vec<Vec3A> = (0..8)
-        .map(|i| {
-            Vec3A::new(
-                if i & 1 == 0 { b.min.x } else { b.max.x },
-                if i & 2 == 0 { b.min.y } else { b.max.y },
-                if i & 4 == 0 { b.min.z } else { b.max.z },
-            )
-        })
-        .collect();
+    let corners = b.corners();
     let at = |t: f32| m.at(t) * back;
     let mut out = *b;
     let mut prev: Option<Affine3A> = None;
