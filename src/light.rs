@@ -10,6 +10,7 @@ pub mod distant;
 pub mod environment;
 pub mod link;
 pub mod mesh;
+pub mod motion;
 pub mod pick;
 pub mod shaping;
 
@@ -22,6 +23,7 @@ pub use bvh::LightBvh;
 pub use distant::Sun;
 pub use environment::Environment;
 pub use mesh::MeshLight;
+pub use motion::MovingLight;
 pub use pick::LightPick;
 
 use crate::error::{Error, Result};
@@ -52,6 +54,9 @@ pub enum Light {
     Area(AreaLight),
     /// An emissive mesh (`World::emitter` maps its surface to it).
     Mesh(Arc<MeshLight>),
+    /// A light that moves over the shutter: sampled as `at` poses it at
+    /// the sample's time; its methods here answer for its pose at the frame.
+    Moving(Arc<MovingLight>),
 }
 
 /// A light sample for any light: direction towards it, radiance arriving
@@ -369,13 +374,41 @@ pub fn spot_falloff(cos_theta: f32, cos_total: f32, cos_falloff_start: f32) -> f
     t * t * (3.0 - 2.0 * t)
 }
 
-/// The render-time lights of a validated `scene`, in its order.
+/// The render-time lights of a validated `scene`, in its order; those of
+/// `scene.light_motion` move over an open shutter.
 pub fn build(scene: &crate::scene::Scene) -> Vec<Light> {
-    scene
+    let mut lights: Vec<Light> = scene
         .lights
         .iter()
         .map(|s| Light::in_scene(s, scene))
-        .collect()
+        .collect();
+    let sh = scene.camera.shutter_interval();
+    if !sh.is_open() {
+        return lights;
+    }
+    for m in &scene.light_motion {
+        let (Some(s), Some(frame)) = (scene.lights.get(m.light), lights.get(m.light)) else {
+            continue;
+        };
+        let area = match s {
+            LightSettings::Rect(a)
+            | LightSettings::Disk(a)
+            | LightSettings::Sphere(a)
+            | LightSettings::Cylinder(a) => Some(motion::AreaPose {
+                kind: shape_kind(s).expect("an area light"),
+                local: a
+                    .transform
+                    .to_affine("transform")
+                    .unwrap_or(glam::Affine3A::IDENTITY),
+                normalize: a.normalize,
+            }),
+            _ => None,
+        };
+        if let Some(moving) = MovingLight::new(frame.clone(), &m.keys, area, (sh.open, sh.close)) {
+            lights[m.light] = Light::Moving(Arc::new(moving));
+        }
+    }
+    lights
 }
 
 impl Light {
@@ -481,10 +514,35 @@ impl Light {
         }
     }
 
+    /// The light as it is at `time` (frames from the frame): itself,
+    /// unless it moves.
+    #[inline]
+    pub fn at(&self, time: f32) -> std::borrow::Cow<'_, Light> {
+        match self {
+            Light::Moving(m) => std::borrow::Cow::Owned(m.at(time)),
+            _ => std::borrow::Cow::Borrowed(self),
+        }
+    }
+
+    /// The light in its pose at the frame.
+    #[inline]
+    pub fn frame(&self) -> &Light {
+        match self {
+            Light::Moving(m) => &m.frame,
+            _ => self,
+        }
+    }
+
+    /// Whether it moves over the shutter.
+    pub fn moves(&self) -> bool {
+        matches!(self, Light::Moving(_))
+    }
+
     /// Light arriving at `p` (pbrt's Sample_L for delta lights).
     #[inline]
     pub fn sample_li(&self, p: Vec3A) -> LightSample {
         match *self {
+            Light::Moving(ref m) => m.frame.sample_li(p),
             Light::Point { position, i } => {
                 let d = position - p;
                 let d2 = d.length_squared();
@@ -531,7 +589,7 @@ impl Light {
 
     pub fn is_delta(&self) -> bool {
         !matches!(
-            self,
+            self.frame(),
             Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_)
         )
     }
@@ -541,7 +599,10 @@ impl Light {
     /// lights and the soft sun (the environment only lights volpath and the pre-pass).
     #[inline]
     pub fn is_sampled(&self) -> bool {
-        matches!(self, Light::Area(_) | Light::Sun(_) | Light::Mesh(_))
+        matches!(
+            self.frame(),
+            Light::Area(_) | Light::Sun(_) | Light::Mesh(_)
+        )
     }
 
     /// Light arriving at `p` from a direction sampled with `u` (pbrt-v4
@@ -562,6 +623,7 @@ impl Light {
             Light::Area(a) => a.sample(p, u),
             Light::Sun(sun) => sun.sample(u),
             Light::Mesh(m) => m.sample(p, u),
+            Light::Moving(m) => m.frame.sample(p, u),
             _ => {
                 let ls = self.sample_li(p);
                 LiSample {
@@ -582,6 +644,7 @@ impl Light {
         match self {
             Light::Environment(e) => e.pdf(wi),
             Light::Sun(sun) => sun.pdf(wi),
+            Light::Moving(m) => m.frame.pdf_li(wi),
             _ => 0.0,
         }
     }
@@ -592,6 +655,7 @@ impl Light {
         match self {
             Light::Environment(e) => e.le(d),
             Light::Sun(sun) => sun.le(d),
+            Light::Moving(m) => m.frame.le(d),
             _ => Rgb::ZERO,
         }
     }

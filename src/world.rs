@@ -67,10 +67,15 @@ impl World {
         }
     }
 
-    /// Whether a camera sample needs a time: the camera, a volume or a
-    /// mesh moves over an open shutter.
+    /// Whether a camera sample needs a time: the camera, a volume, a mesh
+    /// or a light moves over an open shutter.
     pub fn moves(&self, camera: &crate::camera::Camera) -> bool {
-        camera.moves() || self.medium.moves || self.accel.moves()
+        camera.moves() || self.medium.moves || self.accel.moves() || self.lights_move()
+    }
+
+    /// Whether a light moves over the shutter (`Light::Moving`).
+    pub fn lights_move(&self) -> bool {
+        self.lights.iter().any(Light::moves)
     }
 
     /// The emissive mesh light of surface `surface` (a hit's `mesh`), with

@@ -367,6 +367,7 @@ pub fn build_scene(path: &Path, a: &DirectArgs) -> Result<Scene> {
         light_names: Vec::new(),
         meshes: Vec::new(),
         mesh_motion: Vec::new(),
+        light_motion: Vec::new(),
         levelsets: Vec::new(),
         hash,
         warnings: notices.warnings,

@@ -73,6 +73,7 @@ pub fn build_scene(path: &Path, o: &Options) -> Result<Scene> {
         light_names: Vec::new(),
         meshes: Vec::new(),
         mesh_motion: Vec::new(),
+        light_motion: Vec::new(),
         levelsets: vec![surface],
         hash,
         warnings,

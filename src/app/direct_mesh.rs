@@ -106,6 +106,7 @@ pub fn build_scene(
         light_names,
         meshes: g.meshes,
         mesh_motion: Vec::new(),
+        light_motion: Vec::new(),
         levelsets: Vec::new(),
         hash,
         warnings,

@@ -82,7 +82,17 @@ pub fn parse_scene_at(
     }
     let mut meshes = Vec::new();
     let mut mesh_motion = Vec::new();
-    let mut lights: Vec<LightSettings> = file.light.iter().map(|l| l.light.clone()).collect();
+    let mut lights: Vec<LightSettings> = Vec::with_capacity(file.light.len());
+    let mut light_motion = Vec::new();
+    for (i, l) in file.light.iter().enumerate() {
+        let (light, keys) = l
+            .resolve(&format!("light[{i}]"))
+            .map_err(|e| e.in_file(path))?;
+        if !keys.is_empty() {
+            light_motion.push(crate::scene::LightMotion { light: i, keys });
+        }
+        lights.push(light);
+    }
     let mut light_names: Vec<LightName> = file
         .light
         .iter()
@@ -175,6 +185,7 @@ pub fn parse_scene_at(
         volumes,
         lights,
         light_names,
+        light_motion,
         mesh_motion: crate::scene::mesh::movable(
             &meshes,
             mesh_motion,

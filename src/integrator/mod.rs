@@ -79,8 +79,8 @@ impl IntegratorState {
         Ok(match it.kind {
             IntegratorKind::Emission => IntegratorState::Emission,
             IntegratorKind::Single => {
-                // Caches and the grey kernels see the medium at the frame.
-                let still = !world.medium.moves;
+                // Caches and the grey kernels see the medium and the lights at the frame.
+                let still = !world.medium.moves && !world.lights_move();
                 let (cache, outcomes) = if it.shadow_cache && still {
                     let budget =
                         shadow_cache::Budget::of_render(scene, world, it.march_step(), spp);

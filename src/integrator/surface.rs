@@ -46,6 +46,7 @@ pub fn lambertian(
         if !links.lights_surface(j, hit.mesh) {
             continue;
         }
+        let light = &light.at(at.frames);
         let (ls, inv_pdf) = match light {
             _ if light.is_sampled() => {
                 let u = s.get_2d(crate::sampler::dim::SURFACE_AREA + 2 * j as u64);
@@ -68,7 +69,7 @@ pub fn lambertian(
         let tr = if links.is_plain(j) {
             light_transmittance_at(&world.medium, &occluded, (hit.p, at), &ls, shadow_step, u)
         } else {
-            linked_transmittance(world, j, hit.p, &ls, shadow_step, u)
+            linked_transmittance(world, j, (hit.p, at), &ls, shadow_step, u)
         };
         rays += 1;
         let lj = albedo * FRAC_1_PI * ls.li * (cos * inv_pdf) * tr;

@@ -177,6 +177,7 @@ impl LightBounds {
                 let (lo, hi, cone) = m.bounds();
                 LightBounds::new(lo, hi, cone_of(cone), surface, m.power(), false)
             }
+            Light::Moving(m) => return swept::bounds(m),
         })
     }
 
@@ -562,6 +563,8 @@ fn partition(leaves: &mut [(u32, LightBounds)], keep: impl Fn(&LightBounds) -> b
     }
     k
 }
+
+mod swept;
 
 #[cfg(test)]
 mod tests;

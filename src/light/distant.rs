@@ -65,6 +65,19 @@ impl Sun {
         }
     }
 
+    /// The same sun travelling along unit `direction` instead (a turning
+    /// light's pose at a time).
+    pub fn turned(&self, direction: Vec3A) -> Sun {
+        let to_sun = -direction;
+        let (a, b) = orthonormal_basis(to_sun);
+        Sun {
+            to_sun,
+            a,
+            b,
+            ..*self
+        }
+    }
+
     /// The solid angle of the cone, 2π(1 − cos θmax).
     #[inline]
     pub fn solid_angle(&self) -> f32 {

@@ -13,7 +13,7 @@ use glam::Vec3A;
 use crate::accel::Accel;
 use crate::math::Ray;
 use crate::scene::{LinkSettings, Scene};
-use crate::volume::{Medium, Step};
+use crate::volume::{Instant, Medium, Step};
 use crate::Rgb;
 
 /// A set of objects: every one, or a bitset over object indices.
@@ -236,18 +236,19 @@ impl LightLinks {
     }
 
     /// Whether a surface between `ray`'s origin and `tmax` shadows light
-    /// `j`: surfaces outside its shadow link are passed through.
+    /// `j`: surfaces outside its shadow link are passed through; moving
+    /// meshes are met in their pose at `time` (frames from the frame).
     #[inline]
-    pub fn occluded(&self, accel: &Accel, j: usize, ray: &Ray, tmax: f32) -> bool {
+    pub fn occluded(&self, accel: &Accel, j: usize, ray: &Ray, tmax: f32, time: f32) -> bool {
         if self.flag(j, SHADOW_SURFACES) {
-            return accel.occluded(ray, tmax);
+            return accel.occluded_at(ray, tmax, time);
         }
         let mut o = ray.o;
         let mut left = tmax;
         // Each pass starts past the last hit (the accel skips hits within
         // its epsilon of the origin), so this ends after the hits along the ray.
         for _ in 0..1024 {
-            let Some(h) = accel.intersect(&Ray::new(o, ray.d), left) else {
+            let Some(h) = accel.intersect_at(&Ray::new(o, ray.d), left, time) else {
                 return false;
             };
             if self.surface_shadows(j, h.mesh) {
@@ -262,25 +263,26 @@ impl LightLinks {
         false
     }
 
-    /// Optical depth towards light `j` along `ray` over `[t0, t1]`
-    /// through the volumes that shadow it (`Medium::tau` otherwise).
+    /// Optical depth towards light `j` along `ray` at time `at` over
+    /// `[t0, t1]` through the volumes that shadow it (`Medium::tau_at`
+    /// otherwise); moving volumes are met in their pose at `at`.
     #[inline]
     pub fn tau(
         &self,
         medium: &Medium,
         j: usize,
-        ray: &Ray,
-        (t0, t1): (f32, f32),
+        (ray, at): (&Ray, Instant),
+        span: (f32, f32),
         step: Step,
         u: f32,
     ) -> Rgb {
         if self.all_volumes_shadow(j) {
-            return medium.tau(ray, t0, t1, step, u);
+            return medium.tau_at(ray, at, span, step, u);
         }
         let mut s = Rgb::ZERO;
         for (i, r) in medium.regions.iter().enumerate() {
             if self.shadowing[j].has(i) {
-                s += r.tau(ray, t0, t1, step, u);
+                s += r.tau_at(ray, at, span, step, u);
             }
         }
         s

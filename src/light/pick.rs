@@ -60,13 +60,13 @@ impl LightPick {
         let n = lights.len();
         let power: Vec<f32> = lights
             .iter()
-            .map(|l| match l {
+            .map(|l| match l.frame() {
                 Light::Area(a) => a.power(),
                 Light::Mesh(m) => m.power(),
                 _ => 0.0,
             })
             .collect();
-        let shaped = |l: &Light| matches!(l, Light::Area(_) | Light::Mesh(_));
+        let shaped = |l: &Light| matches!(l.frame(), Light::Area(_) | Light::Mesh(_));
         let areas = lights.iter().filter(|l| shaped(l)).count();
         let total: f64 = power.iter().map(|p| *p as f64).sum();
         if areas < 2 || !(total > 0.0) || !total.is_finite() {

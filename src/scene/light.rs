@@ -240,8 +240,93 @@ pub struct LightEntry {
     /// These volumes and meshes cast no shadow from it.
     #[serde(default)]
     pub shadow_link_exclude: Vec<String>,
+    /// An area light's placement (its shape's `transform`), or keyframes
+    /// moving any light but an environment (`[{ t = 0, ... }, ...]`, as a
+    /// `[[volume]]`'s): a point's `position`, a spot's `from`/`to`, a
+    /// distant light's direction are then in the light's object space.
+    /// Read here, beside the flattened light, so one key serves every kind.
+    #[serde(default)]
+    pub transform: Option<super::Placement>,
     #[serde(flatten)]
     pub light: LightSettings,
+}
+
+/// A light that moves over the shutter: `Scene::lights[light]` is its
+/// pose at the frame, `keys` its object → world maps at times in frames
+/// from the frame (as `MeshMotion`'s), the pose at the frame being the
+/// keys' at t = 0.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LightMotion {
+    pub light: usize,
+    pub keys: Vec<(f32, glam::Affine3A)>,
+}
+
+impl LightEntry {
+    /// The light in its pose at the frame and its keys (empty: still),
+    /// `transform` applied; errors name `field.transform`.
+    pub fn resolve(
+        &self,
+        field: &str,
+    ) -> crate::error::Result<(LightSettings, Vec<(f32, glam::Affine3A)>)> {
+        use crate::error::Error;
+        let f = format!("{field}.transform");
+        let Some(place) = &self.transform else {
+            return Ok((self.light.clone(), Vec::new()));
+        };
+        if matches!(self.light, LightSettings::Environment { .. }) {
+            return Err(Error::setting(
+                f,
+                "an environment light takes no transform (it turns by rotate)",
+            ));
+        }
+        let (frame, keys) = place.resolve(&f)?;
+        let mut light = self.light.clone();
+        match &mut light {
+            LightSettings::Rect(a)
+            | LightSettings::Disk(a)
+            | LightSettings::Sphere(a)
+            | LightSettings::Cylinder(a) => {
+                a.transform = match place {
+                    super::Placement::Fixed(t) => t.clone(),
+                    super::Placement::Keys(_) => super::TransformSettings {
+                        matrix: Some(glam::Mat4::from(frame).transpose().to_cols_array().to_vec()),
+                        ..Default::default()
+                    },
+                };
+            }
+            other => *other = placed(other, &frame),
+        }
+        Ok((light, keys))
+    }
+}
+
+/// A point, spot or distant light's settings carried by the object →
+/// world map `m` (points as points, a direction as a vector); other kinds
+/// unchanged.
+pub fn placed(s: &LightSettings, m: &glam::Affine3A) -> LightSettings {
+    let p = |v: [f32; 3]| m.transform_point3(v.into()).to_array();
+    let mut out = s.clone();
+    match &mut out {
+        LightSettings::Point { position, .. } => *position = p(*position),
+        LightSettings::Spot { from, to, .. } => {
+            (*from, *to) = (p(*from), p(*to));
+        }
+        LightSettings::Distant {
+            direction,
+            from,
+            to,
+            ..
+        } => match direction {
+            Some(d) => *d = m.transform_vector3((*d).into()).to_array(),
+            // pbrt's defaults, from (0,0,0) to (0,0,1), carried as points.
+            None => {
+                *from = Some(p(from.unwrap_or([0.0; 3])));
+                *to = Some(p(to.unwrap_or([0.0, 0.0, 1.0])));
+            }
+        },
+        _ => {}
+    }
+    out
 }
 
 fn one() -> f32 {

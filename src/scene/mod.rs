@@ -14,7 +14,9 @@ pub mod settings;
 pub use camera::*;
 pub use emission::{EmissionKind, EmissionSettings};
 pub use levelset::LevelSetSurface;
-pub use light::{AreaSettings, EnvImage, LightEntry, LightName, LightSettings, LinkSettings};
+pub use light::{
+    AreaSettings, EnvImage, LightEntry, LightMotion, LightName, LightSettings, LinkSettings,
+};
 pub use mesh::{Material, MeshMotion, SubsurfaceSettings, TriangleMesh};
 pub use motion::{MotionReport, MovingObject, Placement, TransformKey};
 pub use settings::*;
@@ -33,6 +35,8 @@ pub struct Scene {
     /// `light_names[i]` names `lights[i]`; shorter than `lights` (or empty)
     /// when an importer knows no names: the rest default (`light_name`).
     pub light_names: Vec<LightName>,
+    /// The lights that move over the shutter, by index (empty: all still).
+    pub light_motion: Vec<LightMotion>,
     pub meshes: Vec<TriangleMesh>,
     /// The meshes that move over the shutter, by index (empty: all still).
     pub mesh_motion: Vec<MeshMotion>,
@@ -117,27 +121,28 @@ impl Scene {
                     ),
                 ));
             };
-            let field = format!("mesh {name:?}.transform");
-            for (k, w) in m.keys.windows(2).enumerate() {
-                if !(w[1].0 > w[0].0) {
+            motion::check_keys(&format!("mesh {name:?}.transform"), &m.keys)?;
+        }
+        for m in &self.light_motion {
+            let field = format!("light[{}].transform", m.light);
+            match self.lights.get(m.light) {
+                None => {
                     return Err(crate::error::Error::setting(
-                        format!("{field}[{}].t", k + 1),
+                        "light_motion",
                         format!(
-                            "keyframes out of order: t = {} follows t = {} (times must increase)",
-                            w[1].0, w[0].0
+                            "light {} is not one of the {} lights",
+                            m.light,
+                            self.lights.len()
                         ),
-                    ));
+                    ))
                 }
-            }
-            if let Some((t, _)) = m
-                .keys
-                .iter()
-                .find(|(t, a)| !(t.is_finite() && a.is_finite()))
-            {
-                return Err(crate::error::Error::setting(
-                    field,
-                    format!("the key at t = {t} is not finite"),
-                ));
+                Some(LightSettings::Environment { .. } | LightSettings::Mesh { .. }) => {
+                    return Err(crate::error::Error::setting(
+                        field,
+                        "environment and mesh lights do not move by keys",
+                    ))
+                }
+                Some(_) => motion::check_keys(&field, &m.keys)?,
             }
         }
         let shutter = self.camera.shutter_interval();

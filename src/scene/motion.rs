@@ -123,6 +123,29 @@ pub fn keyframes(field: &str, keys: &[TransformKey]) -> Result<Vec<(f32, glam::A
     Ok(out)
 }
 
+/// Resolved keys (an importer's): times strictly increasing, every time
+/// and map finite; errors name `field[k].t` or `field`.
+pub fn check_keys(field: &str, keys: &[(f32, glam::Affine3A)]) -> Result<()> {
+    for (k, w) in keys.windows(2).enumerate() {
+        if !(w[1].0 > w[0].0) {
+            return Err(Error::setting(
+                format!("{field}[{}].t", k + 1),
+                format!(
+                    "keyframes out of order: t = {} follows t = {} (times must increase)",
+                    w[1].0, w[0].0
+                ),
+            ));
+        }
+    }
+    if let Some((t, _)) = keys.iter().find(|(t, a)| !(t.is_finite() && a.is_finite())) {
+        return Err(Error::setting(
+            field,
+            format!("the key at t = {t} is not finite"),
+        ));
+    }
+    Ok(())
+}
+
 /// `[camera] shutter` and `fps`: a finite interval whose close is not
 /// before its open, and a positive frame rate.
 pub fn validate_shutter(shutter: [f32; 2], fps: f32) -> Result<()> {
@@ -155,10 +178,10 @@ pub struct MotionReport {
     pub moving: Vec<MovingObject>,
 }
 
-/// One moving volume or mesh.
+/// One moving volume, mesh or light.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct MovingObject {
-    /// "volume" or "mesh".
+    /// "volume", "mesh" or "light".
     pub kind: String,
     pub name: String,
     /// Transform keys (0: it moves by a velocity grid alone).
@@ -176,7 +199,7 @@ pub struct MovingObject {
 /// Times a displacement is measured at across the shutter (keys besides).
 const REPORT_SAMPLES: usize = 64;
 
-/// The moving volumes and meshes of `scene` over its shutter (none when
+/// The moving volumes, meshes and lights of `scene` over its shutter (none when
 /// it is closed: nothing moves).
 pub fn report(scene: &super::Scene) -> MotionReport {
     use crate::animated_transform::AnimatedTransform;
@@ -273,7 +296,62 @@ pub fn report(scene: &super::Scene) -> MotionReport {
             velocity: None,
         });
     }
+    for lm in &scene.light_motion {
+        let Some(s) = scene.lights.get(lm.light) else {
+            continue;
+        };
+        let Some(m) = AnimatedTransform::new(&lm.keys) else {
+            continue;
+        };
+        let world = light_extent(s);
+        let object = world.transformed(&m.at(0.0).inverse());
+        out.moving.push(MovingObject {
+            kind: "light".into(),
+            name: scene.light_name(lm.light).0,
+            keys: lm.keys.len(),
+            key_range: range(&lm.keys),
+            max_displacement: if world.is_empty() {
+                0.0
+            } else {
+                far(&lm.keys, &object)
+            },
+            velocity: None,
+        });
+    }
     out
+}
+
+/// The world box of a light at the frame whose points' motion `murk info`
+/// measures: a point's or spot's position, an area light's shape (its
+/// local box placed by its transform); empty for a distant light, which
+/// only turns.
+fn light_extent(s: &super::LightSettings) -> crate::math::Bounds3 {
+    use super::LightSettings as L;
+    use crate::math::Bounds3;
+    let at = |p: [f32; 3]| Bounds3::new(p.into(), p.into());
+    match s {
+        L::Point { position, .. } => at(*position),
+        L::Spot { from, .. } => at(*from),
+        L::Rect(a) | L::Disk(a) | L::Sphere(a) | L::Cylinder(a) => {
+            let r = a.radius.unwrap_or(0.5);
+            let half = match s {
+                L::Rect(_) => {
+                    let [w, h] = a.size.unwrap_or([1.0, 1.0]);
+                    [0.5 * w, 0.5 * h, 0.0]
+                }
+                L::Disk(_) => [r, r, 0.0],
+                L::Sphere(_) => [r; 3],
+                _ => [0.5 * a.length.unwrap_or(1.0), r, r],
+            };
+            let h = glam::Vec3A::from(half);
+            let m = a
+                .transform
+                .to_affine("transform")
+                .unwrap_or(glam::Affine3A::IDENTITY);
+            Bounds3::new(-h, h).transformed(&m)
+        }
+        _ => Bounds3::EMPTY,
+    }
 }
 
 /// The camera's keys (validated with the scene; none where they fail).
@@ -293,7 +371,7 @@ impl MotionReport {
         }
         let _ = writeln!(
             s,
-            "motion: shutter [{open}, {close}] frames at {} fps: {} moving volume(s) and mesh(es){}",
+            "motion: shutter [{open}, {close}] frames at {} fps: {} moving volume(s), mesh(es) and light(s){}",
             self.fps,
             self.moving.len(),
             if self.camera_moves { ", the camera moves" } else { "" }

@@ -109,6 +109,7 @@ mod mesh_obj;
 mod motion_blur;
 #[cfg(feature = "usd")]
 mod motion_instances;
+mod motion_lights;
 mod motion_meshes;
 mod motion_vectors;
 mod motion_volumes;
@@ -164,6 +165,7 @@ fn main() {
         camera_conventions::tests,
         camera_dof::tests,
         motion_blur::tests,
+        motion_lights::tests,
         #[cfg(feature = "usd")]
         motion_instances::tests,
         motion_meshes::tests,

@@ -47,7 +47,13 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
     for id in &info.layers {
         hash = fnv1a(hash, &r.layer_bytes(id)?);
     }
+    // Volumes, meshes and lights move by their transforms' time samples
+    // over the camera's shutter, as the camera does (docs/user/motion-blur.md).
+    let shutter = opts
+        .shutter
+        .unwrap_or(cam.map_or([0.0; 2], |c| c.lens.shutter));
     let mut lights: Vec<LightSettings> = Vec::new();
+    let mut light_motion = Vec::new();
     let mut light_names = Vec::new();
     let mut link_warnings = Vec::new();
     for l in &info.lights {
@@ -66,6 +72,13 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
         dome::load_map(&mut l, &mut hash)?;
         super::light::area::load_texture(&mut l, &mut hash)?;
         crate::light::validate(&l.light, &l.path).map_err(|e| r.err(&l.path, e.to_string()))?;
+        let keys = light_keys(r, &l.path, &l.light, shutter)?;
+        if !keys.is_empty() {
+            light_motion.push(LightMotion {
+                light: lights.len(),
+                keys,
+            });
+        }
         lights.push(l.light);
     }
     // The opacity preview (Le = σt = σa + σs, so that L = 1 − T in a
@@ -81,11 +94,6 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
         notes: Vec::new(),
     };
     let mut cache = region::GridCache::new(hash);
-    // Volumes move by their transforms' time samples over the camera's
-    // shutter, as the camera does (docs/user/motion-blur.md).
-    let shutter = opts
-        .shutter
-        .unwrap_or(cam.map_or([0.0; 2], |c| c.lens.shutter));
     let mut moves = super::instancer::MotionCache::default();
     for v in &info.volumes {
         let keys = v.motion(r, shutter, &mut moves)?;
@@ -217,6 +225,7 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
         volumes,
         lights,
         light_names,
+        light_motion,
         meshes,
         mesh_motion,
         levelsets: Vec::new(),
@@ -246,6 +255,31 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
 /// instance's instancer's arrays (`instancer::motion`), the mesh
 /// read again at the keys' pose at the frame, as a `[[mesh]]` with those
 /// keys is placed.
+/// A light prim's keys over `shutter`: its world matrices at the shutter's
+/// ends and at the time samples of its own or an ancestor's xformOps
+/// inside it (empty when they do not move it). A dome does not move (it
+/// turns by its own rotation at the frame).
+fn light_keys(
+    r: &mut Reader,
+    prim: &str,
+    light: &LightSettings,
+    shutter: [f32; 2],
+) -> Result<Vec<(f32, glam::Affine3A)>> {
+    if matches!(light, LightSettings::Environment { .. }) {
+        return Ok(Vec::new());
+    }
+    let world = r.world(prim)?;
+    let samples = r.motion_samples(prim, shutter, world)?;
+    if samples.is_empty() {
+        return Ok(Vec::new());
+    }
+    let field = format!("{prim}.xformOp");
+    let (_, keys) = region::placement(&world, &samples)
+        .resolve(&field)
+        .map_err(|e| r.err(prim, e.to_string()))?;
+    Ok(keys)
+}
+
 fn moving_meshes(
     r: &mut Reader,
     info: &StageInfo,

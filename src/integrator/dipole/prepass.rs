@@ -153,7 +153,11 @@ pub fn irradiance(
             let p = sp.origin + sp.n * lift;
             let mut e = Rgb::ZERO;
             let mut rays = 0;
+            // No camera sample, no time: the points are lit by the lights,
+            // and shadowed by what moves, in their pose at the frame (t = 0,
+            // a still render's pose; the translucent mesh itself is held there).
             for (j, light) in world.lights.iter().enumerate() {
+                let light = light.frame();
                 // A group's points are lit by the lights linked to any member.
                 if !links.lights_any_surface(j, members) {
                     continue;
@@ -162,7 +166,14 @@ pub fn irradiance(
                     if links.is_plain(j) {
                         light_transmittance(&world.medium, &occluded, p, ls, step, u)
                     } else {
-                        linked_transmittance(world, j, p, ls, step, u)
+                        linked_transmittance(
+                            world,
+                            j,
+                            (p, crate::volume::Instant::FRAME),
+                            ls,
+                            step,
+                            u,
+                        )
                     }
                 };
                 if !light.is_delta() {

@@ -94,15 +94,15 @@ fn shadowed<O: Fn(&Ray, f32) -> bool>(
 pub fn linked_transmittance(
     world: &World,
     j: usize,
-    p: Vec3A,
+    (p, at): (Vec3A, Instant),
     ls: &LightSample,
     step: impl Into<Step>,
     u: f32,
 ) -> Rgb {
     let (links, medium, step) = (&world.links, &world.medium, step.into());
-    let occluded = |r: &Ray, t: f32| links.occluded(&world.accel, j, r, t);
+    let occluded = |r: &Ray, t: f32| links.occluded(&world.accel, j, r, t, at.frames);
     shadowed(medium, &occluded, p, ls, |r| {
-        links.tau(medium, j, r, (0.0, ls.dist), step, u)
+        links.tau(medium, j, (r, at), (0.0, ls.dist), step, u)
     })
 }
 
@@ -213,7 +213,7 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
         r: &StepRandom,
         inv_pmf: f32,
     ) -> (Rgb, u32) {
-        let light = &self.lights[j];
+        let light = &self.lights[j].at(self.at.frames);
         let (ls, inv_pdf) = match light {
             _ if light.is_sampled() => {
                 let s = light.sample(p, r.area());
@@ -240,7 +240,7 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
             return (Rgb::ZERO, 0);
         }
         let shadow = Ray::new(p, ls.wi);
-        if lk.occluded(accel, j, &shadow, ls.dist) {
+        if lk.occluded(accel, j, &shadow, ls.dist, self.at.frames) {
             return (Rgb::ZERO, 1);
         }
         // The cache holds every volume's τ: only for lights all of them shadow.
@@ -252,7 +252,7 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
             lk.tau(
                 self.medium,
                 j,
-                &shadow,
+                (&shadow, self.at),
                 (0.0, ls.dist),
                 self.shadow_step,
                 r.shadow(),
@@ -293,11 +293,11 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
                 return self.linked(l, j, p, dir, ss, r, inv_pmf);
             }
         }
-        let light = &self.lights[j];
+        let light = &self.lights[j].at(self.at.frames);
         if light.is_sampled() {
             return self.sampled(light, p, dir, ss, r, inv_pmf);
         }
-        let ls = self.lights[j].sample_li(p);
+        let ls = light.sample_li(p);
         if ls.li == Rgb::ZERO {
             return (Rgb::ZERO, 0);
         }

@@ -163,7 +163,7 @@ pub fn interior_segment(
         // Lit by the lights linked to mesh `m`.
         Some((j, _)) if !ctx.world.links.lights_surface(j, m) => (Rgb::ZERO, j),
         Some((j, pmf)) => {
-            let light = &ctx.world.lights[j];
+            let light = &ctx.world.lights[j].at(ctx.at.frames);
             (nee_inside(ctx, st, m, p, &sc, light, pmf), j)
         }
         None => (Rgb::ZERO, usize::MAX),
@@ -311,6 +311,8 @@ fn connect(x: Vec3A, plane: Plane, light: &Light, eta: f32) -> Option<Connection
             Some((axis, cos_total, cos_falloff_start)),
         ),
         Light::Environment(_) | Light::Area(_) | Light::Sun(_) | Light::Mesh(_) => None,
+        // Posed at the sample's time by the caller (`Light::at`).
+        Light::Moving(_) => None,
     }
 }
 

@@ -194,7 +194,7 @@ pub fn light_outside(
     pmf: f32,
 ) -> Rgb {
     let s = ctx.s;
-    let light = &ctx.world.lights[j];
+    let light = &ctx.world.lights[j].at(ctx.at.frames);
     let u = st.u2(s, dims::LIGHT_U0);
     let ls = light.sample(p, u);
     if ls.pdf <= 0.0 || ls.li == Rgb::ZERO {
@@ -215,7 +215,7 @@ pub fn light_outside(
     let blocked = if plain {
         ctx.world.accel.occluded_at(&shadow, ls.dist, ctx.at.frames)
     } else {
-        links.occluded(&ctx.world.accel, j, &shadow, ls.dist)
+        links.occluded(&ctx.world.accel, j, &shadow, ls.dist, ctx.at.frames)
     };
     if blocked {
         return Rgb::ZERO;

@@ -36,7 +36,7 @@ pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> (Rgb,
         // Inside translucent mesh `m`: lit by the lights linked to it.
         Some(m) if !ctx.world.links.lights_surface(j, m) => Rgb::ZERO,
         Some(m) => {
-            let light = &ctx.world.lights[j];
+            let light = &ctx.world.lights[j].at(ctx.at.frames);
             super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf)
         }
         None => light_outside(ctx, st, p, sc, j, pmf),
@@ -179,7 +179,7 @@ fn area_crossing(ctx: &Ctx, ray: &Ray, tmax: f32) -> Option<(usize, f32)> {
     let eps = ctx.world.accel.epsilon();
     let mut best: Option<(usize, f32)> = None;
     for (j, light) in ctx.world.lights.iter().enumerate() {
-        if let Light::Area(a) = light {
+        if let Light::Area(a) = &*light.at(ctx.at.frames) {
             let lim = best.map_or(tmax, |(_, t)| t);
             if let Some(t) = a.hit(ray, eps, lim) {
                 best = Some((j, t));
@@ -193,7 +193,7 @@ fn area_crossing(ctx: &Ctx, ray: &Ray, tmax: f32) -> Option<(usize, f32)> {
 /// weighted against next-event estimation from the last vertex (pbrt-v4's
 /// surface-emission MIS).
 fn reach_area_light(ctx: &Ctx, ray: &Ray, j: usize, t: f32, st: &PathState, out: &mut Radiance) {
-    let Light::Area(a) = &ctx.world.lights[j] else {
+    let Light::Area(a) = &*ctx.world.lights[j].at(ctx.at.frames) else {
         return;
     };
     // Shaped by the direction it leaves the light towards the vertex.
@@ -254,6 +254,7 @@ fn nee_only(ctx: &Ctx, st: &PathState, j: usize) -> bool {
 /// Environment light and soft suns reaching a ray that left the scene.
 fn escape(ctx: &Ctx, ray: &Ray, st: &PathState, out: &mut Radiance) {
     for (j, light) in ctx.world.lights.iter().enumerate() {
+        let light = &light.at(ctx.at.frames);
         if !light.is_delta() {
             add_light_hit(ctx, st, out, j, light.le(ray.d), || light.pdf_li(ray.d));
         }

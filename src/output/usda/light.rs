@@ -54,6 +54,29 @@ pub(super) struct LightItem<'a> {
     /// `collection:lightLink` and `collection:shadowLink` as their
     /// members' prim paths (None: everything, nothing written).
     pub links: [(&'static str, Option<Vec<String>>); 2],
+    /// A moving light's keys (object → world, frames from the frame) and
+    /// the shutter.
+    pub motion: Option<(&'a [Key], [f32; 2])>,
+}
+
+/// A transform key: (time in frames from the frame, object → world).
+pub(super) type Key = (f32, Affine3A);
+
+/// A light prim's placement `frame` (its local → world map at the frame):
+/// `still` writes it as it always has; a moving light's `xformOp:transform`
+/// takes time samples of its pose as the render carries it,
+/// M(t)·M(0)⁻¹·`frame` (`super::transform_op`).
+fn place(u: &mut Usda, item: &LightItem, frame: &Affine3A, still: impl FnOnce(&mut Usda)) {
+    let moving = item.motion.and_then(|(keys, shutter)| {
+        let m = crate::animated_transform::AnimatedTransform::new(keys)?;
+        Some((keys, shutter, m.at(0.0).inverse() * *frame))
+    });
+    match moving {
+        Some((keys, shutter, post)) => {
+            super::transform_op(u, super::FRAME, frame, keys, shutter, Some(&post))
+        }
+        None => still(u),
+    }
 }
 
 /// UsdLux lights that read back to `l` exactly: `normalize` makes a sphere's
@@ -102,8 +125,11 @@ pub(super) fn light(
             u.attr("float inputs:intensity", &f(4.0 * scale));
             u.attr("bool inputs:normalize", "1");
             u.attr("bool treatAsPoint", "1");
-            u.attr("double3 xformOp:translate", &d3(*position));
-            u.attr("uniform token[] xformOpOrder", "[\"xformOp:translate\"]");
+            let at = Affine3A::from_translation(v(*position));
+            place(u, item, &at, |u| {
+                u.attr("double3 xformOp:translate", &d3(*position));
+                u.attr("uniform token[] xformOpOrder", "[\"xformOp:translate\"]");
+            });
         }
         LightSettings::Spot {
             from,
@@ -126,11 +152,7 @@ pub(super) fn light(
             u.attr("custom float3 murk:light:from", &f3(*from));
             u.attr("custom float3 murk:light:to", &f3(*to));
             u.attr("bool treatAsPoint", "1");
-            u.attr(
-                "matrix4d xformOp:transform",
-                &matrix(&light_frame(*from, v(*to) - v(*from))),
-            );
-            u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+            transform(u, item, &light_frame(*from, v(*to) - v(*from)));
         }
         LightSettings::Distant {
             direction,
@@ -157,16 +179,12 @@ pub(super) fn light(
                 u.attr("custom float3 murk:light:from", &f3(*a));
                 u.attr("custom float3 murk:light:to", &f3(*b));
             }
-            u.attr(
-                "matrix4d xformOp:transform",
-                &matrix(&light_frame([0.0; 3], dir)),
-            );
-            u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+            transform(u, item, &light_frame([0.0; 3], dir));
         }
         LightSettings::Rect(a)
         | LightSettings::Disk(a)
         | LightSettings::Sphere(a)
-        | LightSettings::Cylinder(a) => area_light(u, name, l, a, dir, out)?,
+        | LightSettings::Cylinder(a) => area_light(u, item, l, a, dir, out)?,
     }
     if given != name {
         u.attr("custom string murk:light:name", &quote(given));
@@ -205,7 +223,7 @@ fn texture(m: &Path, dir: &Path, out: &Path) -> Result<String> {
 
 fn area_light(
     u: &mut Usda,
-    name: &str,
+    item: &LightItem,
     l: &LightSettings,
     a: &AreaSettings,
     dir: &Path,
@@ -218,7 +236,7 @@ fn area_light(
         _ => "CylinderLight",
     };
     let shaped = crate::light::shaping::is_shaped(a);
-    u.open(kind, name, if shaped { &["ShapingAPI"] } else { &[] });
+    u.open(kind, item.name, if shaped { &["ShapingAPI"] } else { &[] });
     if shaped {
         u.attr(
             "float inputs:shaping:cone:angle",
@@ -256,10 +274,16 @@ fn area_light(
     if a.two_sided {
         u.attr("custom bool murk:light:two_sided", "1");
     }
-    let m = a.transform.to_affine("transform")?;
-    u.attr("matrix4d xformOp:transform", &matrix(&m));
-    u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+    transform(u, item, &a.transform.to_affine("transform")?);
     Ok(())
+}
+
+/// `place` for a prim written as one `xformOp:transform`.
+fn transform(u: &mut Usda, item: &LightItem, m: &Affine3A) {
+    place(u, item, m, |u| {
+        u.attr("matrix4d xformOp:transform", &matrix(m));
+        u.attr("uniform token[] xformOpOrder", "[\"xformOp:transform\"]");
+    });
 }
 
 #[cfg(test)]

@@ -76,6 +76,11 @@ pub fn scene_layer(
                     ("lightLink", m(n.map(|n| &n.link))),
                     ("shadowLink", m(n.map(|n| &n.shadow_link))),
                 ],
+                motion: scene
+                    .light_motion
+                    .iter()
+                    .find(|k| k.light == i)
+                    .map(|k| (k.keys.as_slice(), scene.camera.shutter)),
             };
             light(&mut u, &li, l, scene_dir, out_dir)?;
         }
