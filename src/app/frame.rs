@@ -120,7 +120,14 @@ pub fn step_stats(prep: &Prepared) -> String {
             }
         }
     };
-    let flow = prep.state.flow_shadows().describe();
+    let flow = [
+        medium.describe_camera_flow(),
+        prep.state.flow_shadows().describe(),
+    ]
+    .into_iter()
+    .filter(|s| !s.is_empty())
+    .collect::<Vec<_>>()
+    .join("; ");
     format!(
         "murk: stats: march step {}, shadow step {} (step_rate {}){}{flow}",
         one(it.march_step()),

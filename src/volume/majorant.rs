@@ -8,13 +8,24 @@
 
 use glam::{Affine3A, Vec3, Vec3A};
 
-use crate::math::Ray;
+use crate::math::{Bounds3, Ray};
 use crate::volume::{Density, PreparedRegion, Region};
 
 /// Voxels per cell edge at the finest; coarsened for huge index boxes.
 const CELL: i32 = 8;
 /// Cap on the number of cells (memory stays a small fraction of the grid).
 const MAX_CELLS: usize = 1 << 21;
+
+/// An inclusive voxel range (lo, hi).
+type Span = ([i32; 3], [i32; 3]);
+
+fn to_f(v: [i32; 3]) -> Vec3A {
+    Vec3A::new(v[0] as f32, v[1] as f32, v[2] as f32)
+}
+
+fn to_i(v: Vec3A) -> [i32; 3] {
+    [v.x as i32, v.y as i32, v.z as i32]
+}
 
 #[derive(Clone, Debug)]
 pub struct MajorantGrid {
@@ -34,25 +45,73 @@ impl MajorantGrid {
     /// The majorant grid of any grid field (an emission or intensity grid
     /// too); `None` for closed forms.
     pub fn of(density: &Density) -> Option<MajorantGrid> {
+        Self::over(density, |_, _, pad| pad)
+    }
+
+    /// The majorant grid of a grid `density` whose lookups move (velocity
+    /// blur): `reach(b)` bounds, per lookup axis, how far a lookup at a
+    /// point of the lookup-space box `b` is carried, and each cell takes
+    /// the largest voxel any lookup from it can touch, so a cell widens by
+    /// the flow near it only, and by voxels, not whole cells. `limit` is
+    /// the lookup box rays are clipped to (border cells reach out to it,
+    /// as the DDA clamps points beyond them into them).
+    pub fn moving(
+        density: &Density,
+        limit: &Bounds3,
+        reach: impl Fn(&Bounds3) -> Vec3A,
+    ) -> Option<MajorantGrid> {
+        Self::over(density, |c, dims, (lo, hi)| {
+            // The cell's lookup box: its voxels, out to `limit` at borders.
+            let mut b = Bounds3::new(to_f(lo) + Vec3A::ONE, to_f(hi) - Vec3A::ONE);
+            for a in 0..3 {
+                if c[a] == 0 {
+                    b.min[a] = b.min[a].min(limit.min[a]);
+                }
+                if c[a] == dims[a] - 1 {
+                    b.max[a] = b.max[a].max(limit.max[a]);
+                }
+            }
+            let d = reach(&b);
+            let lim = Vec3A::splat(1.0e9);
+            // Lookups within `d` of the box, each blending floor(p) and
+            // floor(p) + 1, padded by a voxel as still cells are.
+            let lo = (b.min - d).clamp(-lim, lim).floor() - Vec3A::ONE;
+            let hi = (b.max + d).clamp(-lim, lim).floor() + Vec3A::ONE;
+            (to_i(lo), to_i(hi))
+        })
+    }
+
+    /// The grid of `density`'s cells, cell `c` (of `dims`) holding
+    /// `max_in` over the voxel range `range(c, dims, padded)` makes of its
+    /// padded voxel range.
+    fn over(
+        density: &Density,
+        range: impl Fn([i32; 3], [i32; 3], Span) -> Span,
+    ) -> Option<MajorantGrid> {
         match density {
             Density::Dense(g) => {
                 let n = [g.nx as i32, g.ny as i32, g.nz as i32];
-                Some(Self::from_fn([0; 3], n, |lo, hi| g.max_in(lo, hi)))
+                Some(Self::from_fn([0; 3], n, range, |lo, hi| g.max_in(lo, hi)))
             }
             Density::Sparse(g) => {
                 // No active voxels (an empty frame): one empty cell, whose
                 // border reaches everywhere, so every ray skips the region.
                 let (lo, hi) = g.index_bbox().unwrap_or(([0; 3], [0; 3]));
                 let n = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
-                Some(Self::from_fn(lo, n, |a, b| g.max_in(a, b)))
+                Some(Self::from_fn(lo, n, range, |a, b| g.max_in(a, b)))
             }
             Density::Constant | Density::Exponential(_) => None,
         }
     }
 
-    /// Cells over voxels `origin .. origin + n`, each holding `max_in` over
-    /// its padded voxel range.
-    fn from_fn(origin: [i32; 3], n: [i32; 3], max_in: impl Fn([i32; 3], [i32; 3]) -> f32) -> Self {
+    /// Cells over voxels `origin .. origin + n`, each holding `max_in`
+    /// over `range` of its padded voxel range.
+    fn from_fn(
+        origin: [i32; 3],
+        n: [i32; 3],
+        range: impl Fn([i32; 3], [i32; 3], Span) -> Span,
+        max_in: impl Fn([i32; 3], [i32; 3]) -> f32,
+    ) -> Self {
         let mut cell = CELL;
         let count = |c: i32| -> [i32; 3] { n.map(|v| (v + c - 1) / c) };
         while count(cell).iter().map(|&d| d as usize).product::<usize>() > MAX_CELLS {
@@ -66,6 +125,7 @@ impl MajorantGrid {
                     let c = [cx, cy, cz];
                     let lo = [0, 1, 2].map(|a| origin[a] + c[a] * cell - 1);
                     let hi = [0, 1, 2].map(|a| origin[a] + (c[a] + 1) * cell + 1);
+                    let (lo, hi) = range(c, dims, (lo, hi));
                     max.push(max_in(lo, hi));
                 }
             }

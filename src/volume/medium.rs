@@ -68,6 +68,37 @@ impl Medium {
         }
     }
 
+    /// `--stats`' words for how camera rays cross velocity fields
+    /// (`flow_nodes::CameraFlow`; empty without one).
+    pub fn describe_camera_flow(&self) -> String {
+        use super::flow_nodes::{CameraFlow, CAMERA_TOLERANCE};
+        let pct = |e: f32| e * 100.0;
+        let tol = pct(CAMERA_TOLERANCE);
+        let flows: Vec<CameraFlow> = self.regions.iter().map(|r| r.camera_flow).collect();
+        let worst = |linear: bool| {
+            flows
+                .iter()
+                .filter_map(|f| match *f {
+                    CameraFlow::Linear { err } if linear => Some(err),
+                    CameraFlow::Exact { err } if !linear => Some(err),
+                    _ => None,
+                })
+                .fold(None, |m: Option<f32>, e| Some(m.map_or(e, |m| m.max(e))))
+        };
+        match (worst(true), worst(false)) {
+            (None, None) => String::new(),
+            (Some(e), None) => format!(
+                "velocity camera rays through the flow at nodes a brick apart (probed error {:.3} % <= {tol:.3} %)",
+                pct(e)
+            ),
+            (lin, Some(e)) => format!(
+                "velocity camera rays exact{} (the flow at nodes: probed error {:.3} % > {tol:.3} %)",
+                if lin.is_some() { " in some volumes" } else { "" },
+                pct(e)
+            ),
+        }
+    }
+
     /// Whether queries go through the region BVH (tests, stats).
     pub fn has_bvh(&self) -> bool {
         self.bvh.is_some()

@@ -127,6 +127,8 @@ struct VelocityField {
     to_world: glam::Mat3A,
     /// The largest |component| of a grid vector per grid axis.
     axes: Vec3A,
+    /// Where the grid's lookups may be non-zero, in volume space.
+    support: Bounds3,
 }
 
 /// A velocity field's lookups at one instant in another space S (a
@@ -168,6 +170,7 @@ impl PreparedMotion {
             to_index: v.grid.world_to_index * to_world.inverse(),
             to_world: to_world.matrix3 * v.scale,
             axes: v.axes,
+            support: support(&v.grid),
             grid: v.grid.clone(),
         });
         if transform.is_none() && velocity.is_none() {
@@ -190,6 +193,36 @@ impl PreparedMotion {
             None => Vec3A::ZERO,
             Some(f) => reach_along(&(*to_s * f.to_world), f.axes, self.seconds),
         }
+    }
+
+    /// `reach_in`, bounded per box of S: how far (per axis of S) a lookup
+    /// at a point of the box may move, from the largest velocity
+    /// components among the voxels a lookup there blends (`SpeedBounds`);
+    /// S → world (the frame's pose) is `from_s`. None without velocity.
+    pub fn reach_over(
+        &self,
+        from_s: &Affine3A,
+        to_s: &glam::Mat3A,
+    ) -> Option<impl Fn(&Bounds3) -> Vec3A + '_> {
+        let f = self.velocity.as_ref()?;
+        let bounds = SpeedBounds::of(&f.grid);
+        let to_index = f.to_index * *from_s;
+        let m = *to_s * f.to_world;
+        Some(move |b: &Bounds3| {
+            let v = b.transformed(&to_index);
+            // A lookup at p blends voxels floor(p) and floor(p) + 1.
+            let lim = Vec3A::splat(1.0e9);
+            let lo = v.min.clamp(-lim, lim).floor();
+            let hi = v.max.clamp(-lim, lim).floor() + Vec3A::ONE;
+            let i = |a: Vec3A| [a.x as i32, a.y as i32, a.z as i32];
+            reach_along(&m, bounds.max_in(i(lo), i(hi)), self.seconds)
+        })
+    }
+
+    /// The volume-space box outside which the velocity field is 0 (so a
+    /// lookup there is not carried); None without velocity.
+    pub fn flow_support(&self) -> Option<Bounds3> {
+        self.velocity.as_ref().map(|f| f.support)
     }
 
     /// The flow at `at` in a space S: S → world (the frame's pose) is
@@ -310,9 +343,131 @@ impl PreparedMotion {
     }
 }
 
+/// The largest |component| per axis of a vec3 grid's stored values over
+/// blocks of index space (8³ voxels, coarser for a huge span), a leaf's
+/// inactive values too (lookups blend them): built at prepare time for
+/// per-cell majorant dilation, then dropped.
+struct SpeedBounds {
+    /// Index of block 0's first voxel, voxels per block edge (a power of
+    /// two ≥ 8), blocks per axis (x fastest).
+    origin: [i32; 3],
+    log2: u32,
+    dims: [i32; 3],
+    max: Vec<Vec3A>,
+}
+
+/// The voxel box (inclusive) of the blocks (first voxel, log2 of the
+/// side) a grid stores: its leaves whole (inactive values included) and
+/// its tiles; None for none.
+fn stored_span(parts: impl Iterator<Item = ([i32; 3], u32)>) -> Option<([i32; 3], [i32; 3])> {
+    let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+    for (o, l) in parts {
+        for a in 0..3 {
+            lo[a] = lo[a].min(o[a]);
+            hi[a] = hi[a].max(o[a].saturating_add((1 << l) - 1));
+        }
+    }
+    (lo[0] <= hi[0]).then_some((lo, hi))
+}
+
+/// The volume-space box outside which `grid`'s lookups read 0: its stored
+/// blocks grown by the voxel a trilinear lookup blends.
+fn support(grid: &SparseVec3Grid) -> Bounds3 {
+    let leaves = grid.leaves().iter().map(|l| (l.origin, 3));
+    let tiles = grid.tiles().into_iter().map(|t| (t.origin, t.log2));
+    match stored_span(leaves.chain(tiles)) {
+        None => Bounds3::EMPTY,
+        Some((lo, hi)) => {
+            let f = |a: [i32; 3], d: f32| Vec3A::from(a.map(|c| c as f32 + d));
+            Bounds3::new(f(lo, -1.0), f(hi, 1.0)).transformed(&grid.index_to_world)
+        }
+    }
+}
+
+/// Blocks a `SpeedBounds` holds at most (16 bytes each).
+const MAX_SPEED_BLOCKS: i64 = 1 << 20;
+
+impl SpeedBounds {
+    fn of(grid: &SparseVec3Grid) -> SpeedBounds {
+        // (first voxel, log2 of the side, the largest |component|).
+        let leaves = grid.leaves().iter().map(|l| {
+            let m = l
+                .values
+                .iter()
+                .fold(Vec3A::ZERO, |m, v| m.max(Vec3A::from(*v).abs()));
+            (l.origin, 3, m)
+        });
+        let tiles = grid.tiles().into_iter();
+        let parts: Vec<([i32; 3], u32, Vec3A)> = leaves
+            .chain(tiles.map(|t| (t.origin, t.log2, Vec3A::from(t.value).abs())))
+            .collect();
+        let Some((lo, hi)) = stored_span(parts.iter().map(|p| (p.0, p.1))) else {
+            return SpeedBounds {
+                origin: [0; 3],
+                log2: 3,
+                dims: [0; 3],
+                max: Vec::new(),
+            };
+        };
+        let mut log2 = 3;
+        let count = |log2: u32| {
+            [0, 1, 2].map(|a| ((hi[a] as i64 >> log2) - (lo[a] as i64 >> log2) + 1) as i32)
+        };
+        while count(log2).iter().map(|&d| d as i64).product::<i64>() > MAX_SPEED_BLOCKS {
+            log2 += 1;
+        }
+        let dims = count(log2);
+        let origin = lo.map(|v| (v >> log2) << log2);
+        let mut b = SpeedBounds {
+            origin,
+            log2,
+            dims,
+            max: vec![Vec3A::ZERO; dims.iter().map(|&d| d as usize).product()],
+        };
+        for (o, l, m) in parts {
+            let top = o.map(|v| v.saturating_add((1 << l) - 1));
+            b.each_in(o, top, |v| *v = v.max(m));
+        }
+        b
+    }
+
+    /// The indices of the blocks overlapping the voxels `lo..=hi`.
+    fn blocks(&self, lo: [i32; 3], hi: [i32; 3]) -> impl Iterator<Item = usize> + '_ {
+        let r = [0, 1, 2].map(|a| {
+            let c = |v: i32| ((v as i64 - self.origin[a] as i64) >> self.log2) as i32;
+            (c(lo[a]).max(0), c(hi[a]).min(self.dims[a] - 1))
+        });
+        let d = self.dims;
+        (r[2].0..=r[2].1).flat_map(move |z| {
+            (r[1].0..=r[1].1).flat_map(move |y| {
+                (r[0].0..=r[0].1).map(move |x| ((z * d[1] + y) * d[0] + x) as usize)
+            })
+        })
+    }
+
+    /// `f` on every block overlapping the voxels `lo..=hi`.
+    fn each_in(&mut self, lo: [i32; 3], hi: [i32; 3], mut f: impl FnMut(&mut Vec3A)) {
+        let idx: Vec<usize> = self.blocks(lo, hi).collect();
+        for i in idx {
+            f(&mut self.max[i]);
+        }
+    }
+
+    /// The largest |component| per axis of the values of voxels
+    /// `lo..=hi` (0 where the grid stores none: lookups there read 0).
+    fn max_in(&self, lo: [i32; 3], hi: [i32; 3]) -> Vec3A {
+        self.blocks(lo, hi)
+            .fold(Vec3A::ZERO, |m, i| m.max(self.max[i]))
+    }
+}
+
 /// Per axis of a space, how far vectors `m`·v move over `seconds` when
 /// |vⱼ| ≤ `axes`ⱼ (the absolute matrix times the bounds).
 fn reach_along(m: &glam::Mat3A, axes: Vec3A, seconds: f32) -> Vec3A {
     let a = glam::Mat3A::from_cols(m.x_axis.abs(), m.y_axis.abs(), m.z_axis.abs());
     a * axes * seconds
 }
+
+#[cfg(test)]
+#[path = "motion_tests.rs"]
+mod tests;

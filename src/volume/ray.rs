@@ -9,6 +9,7 @@ use std::cell::Cell;
 use glam::Vec3A;
 
 use crate::math::Ray;
+use crate::volume::flow_nodes::{camera_nodes, NodeShift};
 use crate::volume::majorant::Dda;
 use crate::volume::motion::Flow;
 use crate::volume::{Instant, Medium, PreparedRegion};
@@ -83,6 +84,10 @@ pub struct MediumRay<'a> {
     /// its lookup space (kept here, not in every `RegionRay`: the table is
     /// filled per camera ray).
     flow: Option<Flow>,
+    /// That region's flow at nodes along the ray where its probe chose
+    /// them (`flow_nodes::CameraFlow`), with the first and last node's `t`
+    /// (outside them lookups stay exact).
+    nodes: Cell<Option<(NodeShift, f32, f32)>>,
 }
 
 impl<'a> MediumRay<'a> {
@@ -124,6 +129,17 @@ impl<'a> MediumRay<'a> {
             || regions[..n]
                 .iter()
                 .any(|rr| !medium.regions[rr.index].is_grid());
+        let flow = (n > 0)
+            .then(|| Self::flow_in(&medium.regions[regions[0].index], at))
+            .flatten();
+        let nodes = match flow {
+            Some(f) if medium.regions[regions[0].index].camera_flow.is_linear() => {
+                let r = &medium.regions[regions[0].index];
+                let (lr, m) = (regions[0].lookup, r.motion.as_deref());
+                m.and_then(|m| camera_nodes(r, &r.frame_ray(ray, at), |t| m.shift_in(&f, lr.at(t))))
+            }
+            _ => None,
+        };
         MediumRay {
             medium,
             ray: *ray,
@@ -135,9 +151,8 @@ impl<'a> MediumRay<'a> {
             at,
             moving: medium.moves,
             memo: Cell::new([(f32::NAN, 0, Vec3A::ZERO); 2]),
-            flow: (n > 0)
-                .then(|| Self::flow_in(&medium.regions[regions[0].index], at))
-                .flatten(),
+            flow,
+            nodes: Cell::new(nodes),
         }
     }
 
@@ -158,6 +173,15 @@ impl<'a> MediumRay<'a> {
         let Some(f) = f else {
             return x;
         };
+        if k == 0 {
+            if let Some((mut nodes, first, last)) = self.nodes.get() {
+                if t >= first && t <= last {
+                    let s = nodes.at(t, |u| m.shift_in(f, rr.lookup.at(u)));
+                    self.nodes.set(Some((nodes, first, last)));
+                    return x - s;
+                }
+            }
+        }
         let memo = self.memo.get();
         if let Some(&(_, _, y)) = memo.iter().find(|m| m.0 == t && m.1 == k) {
             return y;

@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
+use super::flow_nodes::{CameraFlow, NodeShift};
 use super::motion::{Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
@@ -112,6 +113,8 @@ pub struct PreparedRegion {
     /// colour grid, ready for world-point lookups.
     pub albedo: Option<ColourField>,
     pub emission_color: Option<ColourField>,
+    /// How camera rays cross its velocity field (`flow_nodes`).
+    pub camera_flow: CameraFlow,
 }
 
 /// The majorant grids prepared so far, by the sparse voxels and dilation
@@ -187,25 +190,48 @@ impl PreparedRegion {
             std::sync::LazyLock::force(&blackbody::TABLE);
         }
         let mut hit_extent = region.extent;
-        // A lookup carried up to `reach` away (per axis): every majorant
-        // cell takes the largest of its neighbours within that distance,
-        // and rays meet the region that much earlier.
+        // A lookup carried up to `reach` away (per axis): rays meet the
+        // region that much earlier, and each majorant cell bounds every
+        // voxel a lookup from it can be carried to (`MajorantGrid::moving`).
         let reach = |to: &Affine3A| {
             motion
                 .as_ref()
                 .map_or(Vec3A::ZERO, |m| m.reach_in(&to.matrix3))
         };
-        let majorant = majorants.of(&region.density, reach(&to_lookup));
         let r = reach(&to_volume);
         if r.max_element() > 0.0 {
-            hit_extent = Bounds3::new(hit_extent.min - r, hit_extent.max + r);
+            // Only where the flow is non-zero can a lookup outside the
+            // extent be carried into it.
+            let e = region.extent;
+            let w = motion.as_ref().and_then(|m| m.flow_support());
+            let (mut lo, mut hi) = (e.min - r, e.max + r);
+            if let Some(w) = w {
+                (lo, hi) = (lo.max(w.min).min(e.min), hi.min(w.max).max(e.max));
+            }
+            hit_extent = Bounds3::new(lo, hi);
         }
+        let from_lookup = to_lookup.inverse();
+        // A velocity field: each cell dilated by the flow near it only.
+        let majorant = {
+            let per_cell = motion
+                .as_deref()
+                .and_then(|m| m.reach_over(&from_lookup, &to_lookup.matrix3));
+            match per_cell {
+                Some(cell_reach) => {
+                    let to = region.density.lookup_space(&region.extent);
+                    let limit = hit_extent.transformed(&to);
+                    MajorantGrid::moving(&region.density, &limit, cell_reach).map(Arc::new)
+                }
+                None => majorants.of(&region.density, reach(&to_lookup)),
+            }
+        };
         let to_cell = majorant
             .as_ref()
             .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
         let colour =
             |g: &Option<SparseVec3Grid>| g.as_ref().map(|g| ColourField::new(g, to_volume));
-        PreparedRegion {
+        let mut r = PreparedRegion {
+            camera_flow: CameraFlow::None,
             albedo: colour(&region.colour.albedo),
             emission_color: colour(&region.colour.emission),
             sigma_t: region.sigma_t(),
@@ -219,9 +245,13 @@ impl PreparedRegion {
             majorant,
             motion,
             hit_extent,
-            from_lookup: to_lookup.inverse(),
+            from_lookup,
             region,
+        };
+        if let Some(s) = shutter.filter(|_| r.advects()) {
+            r.camera_flow = CameraFlow::choose(&r, s);
         }
+        r
     }
 
     /// A voxel grid (dense or sparse): its camera-ray τ is the march's
@@ -316,20 +346,13 @@ impl PreparedRegion {
                 return Rgb::ZERO;
             };
             let last = (out - self.voxel).max(t0);
-            let node = |k: u32| m.shift_in(&flow, lr.at((t0 + k as f32 * h).min(last)));
-            // (node k, its shift, node k + 1's), the span of the last sample.
-            let mut span = (0, node(0), node(1));
+            let node = |t: f32| m.shift_in(&flow, lr.at(t));
+            let mut nodes = NodeShift::new(t0, h, last, node);
             let density = |t: f32| {
-                let u = ((t - t0) / h).max(0.0);
-                let k = u as u32;
-                if k != span.0 {
-                    let s0 = if k == span.0 + 1 { span.2 } else { node(k) };
-                    span = (k, s0, node(k + 1));
-                }
+                let s = nodes.at(t, node);
                 if t > out {
                     return 0.0;
                 }
-                let s = span.1.lerp(span.2, u - k as f32);
                 grid.at_lookup(extent, lr.at(t) - s)
             };
             let sum = match &self.majorant {

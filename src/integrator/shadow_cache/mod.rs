@@ -57,8 +57,9 @@ use std::sync::atomic::Ordering;
 
 use crate::light::Light;
 use crate::math::{exp3, luminance, Bounds3, Ray};
-use crate::sampler::mix64;
 use crate::volume::{Medium, Step};
+// The probes' hash and measure, shared with velocity blur's node probes.
+pub(crate) use crate::volume::probe::{hash01, probe_error, probe_row};
 use crate::Rgb;
 
 /// The probed error a lattice may have: the σs-weighted RMS of
@@ -96,11 +97,6 @@ pub struct ShadowCache {
     first: usize,
     /// The chosen points per cell edge and the probed error, per region.
     pub levels: Vec<Option<(i32, f32)>>,
-}
-
-/// A deterministic number in [0, 1) from a key.
-pub(crate) fn hash01(key: u64) -> f32 {
-    (mix64(key) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
 }
 
 /// e^(−τ̂) towards `light` from `p`, averaged over `n` stratified offsets.
@@ -507,24 +503,6 @@ fn probe(
             probe_error(&rows)
         })
         .collect()
-}
-
-/// One probe point's terms of `TOLERANCE`'s measure: (w, w·(approx −
-/// exact)², w·exact), w its σs luminance.
-pub(crate) fn probe_row(w: f64, approx: f64, exact: f64) -> (f64, f64, f64) {
-    (w, w * (approx - exact).powi(2), w * exact)
-}
-
-/// `TOLERANCE`'s measure over probe rows (`probe_row`): the σs-weighted
-/// RMS error over the σs-weighted mean exact transmittance (0 without any).
-pub(crate) fn probe_error(rows: &[(f64, f64, f64)]) -> f32 {
-    let (w, e2, tr) = rows
-        .iter()
-        .fold((0.0, 0.0, 0.0), |a, r| (a.0 + r.0, a.1 + r.1, a.2 + r.2));
-    if w == 0.0 || tr == 0.0 {
-        return 0.0;
-    }
-    ((e2 / w).sqrt() / (tr / w)) as f32
 }
 
 #[cfg(test)]
