@@ -84,17 +84,6 @@ impl Scene {
         self.film.validate()?;
         self.integrator.validate()?;
         self.background.validate()?;
-        if self.integrator.kind == IntegratorKind::Volpath
-            && self.volumes.len() > VOLPATH_MAX_VOLUMES
-        {
-            return Err(crate::error::Error::setting(
-                "volume",
-                format!(
-                    "volpath renders at most {VOLPATH_MAX_VOLUMES} volumes, the scene has {}",
-                    self.volumes.len()
-                ),
-            ));
-        }
         validate_meshes(&self.meshes)?;
         validate_levelsets(&self.levelsets, self.mcrt())?;
         self.validate_motion()?;

@@ -188,10 +188,6 @@ fn default_max_depth() -> u32 {
 /// Bounce indices key sampler dimensions (`integrator::volpath::dims`).
 pub const MAX_DEPTH_LIMIT: u32 = 1 << 20;
 
-/// volpath tracks a ray through at most this many volumes (a fixed array
-/// per ray: no allocation in the hot loop).
-pub const VOLPATH_MAX_VOLUMES: usize = 16;
-
 /// The absolute step murk used before steps followed the voxels: the dipole
 /// pre-pass still marches its shadow rays by it (`shadow_step`).
 pub(crate) fn legacy_step() -> f32 {

@@ -153,6 +153,7 @@ mod velocity_shadows;
 mod volpath_emitters;
 mod volpath_env;
 mod volpath_furnace;
+mod volpath_many;
 mod volpath_mitsuba;
 mod volpath_semi_infinite;
 mod volpath_single;
@@ -253,6 +254,7 @@ fn main() {
         volpath_emitters::tests,
         volpath_env::tests,
         volpath_furnace::tests,
+        volpath_many::tests,
         volpath_mitsuba::tests,
         volpath_semi_infinite::tests,
         volpath_single::tests,

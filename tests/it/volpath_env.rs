@@ -154,14 +154,6 @@ fn bad_environments_are_errors_naming_the_field() {
     // BASE ends inside [integrator].
     let e = load_err(&format!("{BASE}max_depth = 99999999\n"));
     assert!(e.contains("integrator.max_depth"), "{e}");
-    let boxes: String = (0..17)
-        .map(|i| format!("[[volume]]\nkind = \"homogeneous\"\nmin = [{i}, 0, 0]\nmax = [{}, 1, 1]\nsigma_s = [1, 1, 1]\n", i + 1))
-        .collect();
-    let e = load_err(&format!("{BASE}{boxes}"));
-    assert!(
-        e.contains("bad.toml: volume: volpath renders at most 16"),
-        "{e}"
-    );
     // A map with a NaN texel names the file, the key and the pixel.
     let dir = tempfile::tempdir().unwrap();
     let map = dir.path().join("nan.exr");

@@ -22,7 +22,9 @@
 //! wavelength), never a path per channel.
 
 pub mod dielectric;
+mod entries;
 pub mod nee;
+mod optical_depth;
 pub mod path;
 pub mod phase_mix;
 pub mod state;
@@ -30,7 +32,7 @@ pub mod state;
 mod tests;
 pub mod tracking;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::film::extras::Extras;
 use crate::film::AovSample;
 use crate::film::{LIT_SUBSURFACE, LIT_SURFACE};
@@ -44,7 +46,7 @@ use crate::Rgb;
 
 pub use dielectric::Interior;
 use state::{Ctx, PathState, Radiance, Segment, Slot};
-use tracking::{RegionTrack, MAX_REGIONS};
+use tracking::RegionTrack;
 
 /// Channel average (pbrt's SampledSpectrum::Average).
 #[inline]
@@ -125,13 +127,6 @@ impl VolpathState {
     /// interiors.
     pub fn prepare(scene: &Scene, medium: &Medium) -> Result<VolpathState> {
         let it = &scene.integrator;
-        if medium.regions.len() > MAX_REGIONS {
-            // `Scene::validate` refuses such scenes; a medium built by hand too.
-            return Err(Error::setting(
-                "volume",
-                format!("volpath renders at most {MAX_REGIONS} volumes"),
-            ));
-        }
         // Emission where σt·density does not bound it is found by null
         // collisions at one per march step (the region's own step).
         let step = it.march_step();

@@ -139,7 +139,7 @@ pub fn medium_segment(
             if !st.alive() {
                 break Segment::Terminated;
             }
-            let mix = tr.phase_mix(c.p);
+            let mix = tr.phase_mix(c.p, st.u(ctx.s, dims::PICK));
             let sc = Scatter::Phase { mix, d: ray.d };
             let (ld, j) = sample_ld(ctx, st, c.p, &sc);
             out.add(st.slot, st.depth, ld, film.group(j));

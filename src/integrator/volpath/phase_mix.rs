@@ -6,12 +6,10 @@ use glam::Vec3A;
 
 use crate::phase::PhaseFunction;
 
-/// Regions one ray can be tracked through, so the most a mixture holds
-/// (`Scene::validate` refuses more).
-pub const MAX_REGIONS: usize = crate::scene::VOLPATH_MAX_VOLUMES;
-
-// Region indices fit the mixture's `u8` slots.
-const _: () = assert!(MAX_REGIONS < u8::MAX as usize);
+/// Regions a tracker holds inline (more spill into a per-thread buffer,
+/// `spill.rs`), and the most components a mixture holds (where more
+/// scatter at one point, the tracker draws one of them).
+pub const MAX_REGIONS: usize = 16;
 
 /// The σs-weighted phase-function mixture at a collision (pbrt's
 /// AggregateVolume::p, weights luminance(σs)·density as `Medium::phase`).
@@ -21,8 +19,8 @@ pub struct PhaseMix {
     pub(super) w: [f32; MAX_REGIONS],
     pub(super) p: [PhaseFunction; MAX_REGIONS],
     pub(super) total: f32,
-    /// The medium region of each component (`u8::MAX`: none), for light links.
-    pub(super) region: [u8; MAX_REGIONS],
+    /// The medium region of each component (`u32::MAX`: none), for light links.
+    pub(super) region: [u32; MAX_REGIONS],
 }
 
 impl PhaseMix {
@@ -32,7 +30,7 @@ impl PhaseMix {
             w: [0.0; MAX_REGIONS],
             p: [PhaseFunction::Isotropic; MAX_REGIONS],
             total: 1.0,
-            region: [u8::MAX; MAX_REGIONS],
+            region: [u32::MAX; MAX_REGIONS],
         };
         m.w[0] = 1.0;
         m.p[0] = p;
@@ -63,7 +61,7 @@ impl PhaseMix {
         let mut s = 0.0;
         for k in 0..self.n {
             let r = self.region[k];
-            if r != u8::MAX && keep(r as usize) {
+            if r != u32::MAX && keep(r as usize) {
                 s += self.w[k] * self.p[k].eval(cos_theta);
             }
         }

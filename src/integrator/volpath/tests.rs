@@ -136,6 +136,53 @@ fn exact_regions_sample_free_flights_in_closed_form() {
 }
 
 #[test]
+fn free_flights_through_more_regions_than_the_tracker_holds_inline() {
+    // 20 thin slabs side by side, 18 boxes overlapping 18 deep and a grid
+    // over them all: the ray meets 39 regions, up to 20 at a point.
+    let mut regions = Vec::new();
+    let mut tracks = Vec::new();
+    for i in 0..20 {
+        let z0 = -1.5 + 0.1 * i as f32;
+        let b = Bounds3::new(Vec3A::new(-1.0, -1.0, z0), Vec3A::new(1.0, 1.0, z0 + 0.1));
+        let st = 0.3 + 0.05 * (i % 5) as f32;
+        regions.push(Region::homogeneous(
+            b,
+            Rgb::splat(0.2 * st),
+            Rgb::new(0.8, 0.6, 1.0) * st,
+            Rgb::ZERO,
+        ));
+        tracks.push(exact());
+    }
+    for j in 0..18 {
+        let b = Bounds3::new(
+            Vec3A::new(-1.0, -1.0, 0.01 * j as f32),
+            Vec3A::new(1.0, 1.0, 1.0),
+        );
+        regions.push(Region::homogeneous(
+            b,
+            Rgb::splat(0.01),
+            Rgb::new(0.04, 0.05, 0.03),
+            Rgb::ZERO,
+        ));
+        tracks.push(exact());
+    }
+    let mut g = lumpy_grid();
+    g.sigma_a *= 0.2;
+    g.sigma_s *= 0.2;
+    regions.push(g);
+    tracks.push(grid_track());
+    let m = Medium::new(regions);
+    assert!(m.has_bvh());
+    let ray = Ray::new(
+        Vec3A::new(0.1, -0.4, -2.0),
+        Vec3A::new(0.05, 0.15, 1.0).normalize(),
+    );
+    for hero in 0..3 {
+        check_free_flight(&m, &tracks, &ray, hero);
+    }
+}
+
+#[test]
 fn exact_regions_have_no_null_collisions() {
     let m = Medium::new(vec![exponential(Rgb::splat(2.0))]);
     let ray = Ray::new(Vec3A::new(0.0, -0.3, -2.0), Vec3A::Z);

@@ -18,12 +18,14 @@
 
 use glam::Vec3A;
 
-use crate::math::{exp3, Ray};
+use crate::math::Ray;
 use crate::phase::PhaseFunction;
 
+use super::entries::{Entry, Kind, Spill};
+use super::optical_depth::{exp_integral, next_up, solve_depth, transmittances};
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
 use crate::volume::majorant::Dda;
-use crate::volume::{Density, Instant, Medium};
+use crate::volume::{Density, Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
 /// How a region takes part in tracking, fixed when the scene is prepared.
@@ -46,39 +48,6 @@ impl RegionTrack {
     pub fn is_inert(&self) -> bool {
         !self.exact && !self.grid && self.floor == 0.0
     }
-}
-
-#[derive(Clone, Copy, Debug)]
-enum Kind {
-    Constant,
-    /// Density a·e^(−b·h) along the ray: `(a, b, up)` in volume space.
-    Exponential {
-        a: f32,
-        b: f32,
-        up: Vec3A,
-        min: Vec3A,
-    },
-    Grid {
-        dda: Dda,
-    },
-    /// Only a floor rate (σt = 0 or no grid).
-    Floor,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Entry {
-    region: u16,
-    /// This region takes part in the sampled process (false for exact
-    /// regions when only the tracked part is sampled: ratio tracking).
-    sampled: bool,
-    t0: f32,
-    t1: f32,
-    /// The ray in the density's lookup space.
-    lookup: Ray,
-    sigma_t: Rgb,
-    floor: f32,
-    emits: bool,
-    kind: Kind,
 }
 
 /// One tentative collision: the coefficients there and the majorant
@@ -113,32 +82,61 @@ pub enum Step {
 
 /// A ray prepared against the medium's regions for tracking over `[tmin, tmax]`.
 pub struct Tracker<'a> {
-    medium: &'a Medium,
+    look: Look<'a>,
     ray: Ray,
     n: usize,
+    /// The entries while they fit (`spill` empty).
     entries: [Entry; MAX_REGIONS],
     /// Densities of the entries at the last collision.
     density: [f32; MAX_REGIONS],
     /// Scratch for `piece`'s exponential terms (kept to avoid a fill per step).
     exps: [(Rgb, f64); MAX_REGIONS],
+    /// Every entry, density and term when the ray meets more than
+    /// `MAX_REGIONS` regions (a buffer lent by the thread's pool).
+    spill: Spill,
     t: f32,
     tmax: f32,
     hero: usize,
-    /// The camera sample's time; `moving`: some entry's region moves (its
-    /// lookup ray is in its frame pose, its points come from it).
-    at: Instant,
-    moving: bool,
     /// Tentative collisions so far.
     pub steps: u32,
 }
 
-/// `−expm1(−q·x)/q`, i.e. ∫₀ˣ e^(−q·s) ds, stable as q → 0.
-#[inline]
-fn exp_integral(q: f64, x: f64) -> f64 {
-    if (q * x).abs() < 1e-9 {
-        x
-    } else {
-        -(-q * x).exp_m1() / q
+/// How entries look up their regions: the medium, and the camera sample's
+/// time; `moving`: some entry's region moves (its lookup ray is in its
+/// frame pose, its points come from it).
+#[derive(Clone, Copy)]
+struct Look<'a> {
+    medium: &'a Medium,
+    at: Instant,
+    moving: bool,
+}
+
+impl Look<'_> {
+    #[inline(always)]
+    fn region(&self, e: &Entry) -> &PreparedRegion {
+        &self.medium.regions[e.region as usize]
+    }
+
+    /// Where entry `e`'s region looks up the world point `p`, `t` along
+    /// the ray: `p` when it is still, else its frame pose's point, carried
+    /// back along its flow.
+    #[inline(always)]
+    fn point(&self, e: &Entry, t: f32, p: Vec3A) -> Vec3A {
+        let r = self.region(e);
+        match &r.motion {
+            Some(m) if self.moving => {
+                m.advect(r.from_lookup.transform_point3a(e.lookup.at(t)), self.at)
+            }
+            _ => p,
+        }
+    }
+}
+
+impl Drop for Tracker<'_> {
+    fn drop(&mut self) {
+        if self.spill.entries.capacity() > 0 {
+            std::mem::take(&mut self.spill).give();
+        }
     }
 }
 
@@ -193,29 +191,35 @@ impl<'a> Tracker<'a> {
             kind: Kind::Floor,
         };
         let mut tr = Tracker {
-            medium,
+            look: Look {
+                medium,
+                at,
+                moving: medium.moves,
+            },
             ray: *ray,
             n: 0,
             entries: [none; MAX_REGIONS],
             density: [0.0; MAX_REGIONS],
             exps: [(Rgb::ZERO, 0.0); MAX_REGIONS],
+            spill: Spill::default(),
             t: tmin,
             tmax,
             hero,
-            at,
-            moving: medium.moves,
             steps: 0,
         };
-        for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
-            if track.is_inert() || tr.n == MAX_REGIONS || !keep(i) {
-                continue;
+        // The region BVH (where the medium has one) visits only the
+        // regions along the ray, in the medium's order.
+        medium.each_along(ray, tmin, tmax, |i, r| {
+            let track = &tracks[i];
+            if track.is_inert() || !keep(i) {
+                return true;
             }
             let ray = &r.frame_ray(ray, at);
             let Some((t0, t1)) = r.intersect(ray, tmin, tmax) else {
-                continue;
+                return true;
             };
             if t1 <= t0 {
-                continue;
+                return true;
             }
             let lookup = ray.transformed(&r.to_lookup);
             let cell = ray.transformed(&r.to_cell);
@@ -234,8 +238,8 @@ impl<'a> Tracker<'a> {
                 },
                 _ => Kind::Floor,
             };
-            tr.entries[tr.n] = Entry {
-                region: i as u16,
+            tr.push(Entry {
+                region: i as u32,
                 sampled: exact_sampled || !track.exact,
                 t0,
                 t1,
@@ -244,10 +248,60 @@ impl<'a> Tracker<'a> {
                 floor: track.floor,
                 emits: track.emits,
                 kind,
-            };
-            tr.n += 1;
+            });
+            true
+        });
+        if !tr.spill.is_empty() {
+            tr.spill.size_scratch();
         }
         tr
+    }
+
+    #[inline(always)]
+    fn push(&mut self, e: Entry) {
+        if self.n < MAX_REGIONS {
+            self.entries[self.n] = e;
+        } else {
+            self.spill_push(e);
+        }
+        self.n += 1;
+    }
+
+    /// An entry past the inline capacity: every entry moves to the spill.
+    #[inline(never)]
+    fn spill_push(&mut self, e: Entry) {
+        if self.spill.is_empty() {
+            self.spill = Spill::take();
+            self.spill.entries.extend_from_slice(&self.entries);
+        }
+        self.spill.entries.push(e);
+    }
+
+    /// The entries (inline or spilled).
+    #[inline(always)]
+    fn entries(&self) -> &[Entry] {
+        if self.spill.is_empty() {
+            &self.entries[..self.n]
+        } else {
+            &self.spill.entries
+        }
+    }
+
+    /// The entries, their densities at the last collision and the
+    /// exponential terms' scratch.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn parts(&mut self) -> (&mut [Entry], &mut [f32], &mut [(Rgb, f64)]) {
+        if self.spill.is_empty() {
+            (
+                &mut self.entries[..self.n],
+                &mut self.density[..self.n],
+                &mut self.exps,
+            )
+        } else {
+            let s = &mut self.spill;
+            (&mut s.entries, &mut s.density, &mut s.exps)
+        }
     }
 
     /// Whether any region lies along the ray.
@@ -258,7 +312,7 @@ impl<'a> Tracker<'a> {
     /// Closed-form τ of the exact regions over the whole range.
     pub fn exact_tau(&self) -> Rgb {
         let mut tau = Rgb::ZERO;
-        for e in &self.entries[..self.n] {
+        for e in self.entries() {
             match e.kind {
                 Kind::Constant => tau += e.sigma_t * (e.t1 - e.t0),
                 Kind::Exponential { a, b, up, min } => {
@@ -285,8 +339,9 @@ impl<'a> Tracker<'a> {
         let mut c = Rgb::ZERO;
         let mut c_tr = Rgb::ZERO;
         let mut ne = 0;
-        for k in 0..self.n {
-            let e = &mut self.entries[k];
+        let look = self.look;
+        let (entries, _, exps) = self.parts();
+        for e in entries.iter_mut() {
             if !e.sampled {
                 continue;
             }
@@ -304,11 +359,11 @@ impl<'a> Tracker<'a> {
                 Kind::Exponential { a, b, up, min } => {
                     let h = (e.lookup.at(t) - *min).dot(*up);
                     let a_t = *a * (-*b * h).exp();
-                    self.exps[ne] = (e.sigma_t * a_t, (*b * e.lookup.d.dot(*up)) as f64);
+                    exps[ne] = (e.sigma_t * a_t, (*b * e.lookup.d.dot(*up)) as f64);
                     ne += 1;
                 }
                 Kind::Grid { dda } => {
-                    let m = self.medium.regions[e.region as usize]
+                    let m = look.medium.regions[e.region as usize]
                         .majorant
                         .as_ref()
                         .expect("grid entries have a majorant");
@@ -351,7 +406,7 @@ impl<'a> Tracker<'a> {
                 };
             }
             let (end, c, c_tr, ne) = self.piece(t);
-            let exps = &self.exps[..ne];
+            let exps = &self.exps()[..ne];
             if ne == 0 && c == Rgb::ZERO {
                 // Nothing to collide with up to `end` (∞: past every region).
                 self.t = if end.is_finite() && end > t {
@@ -408,25 +463,26 @@ impl<'a> Tracker<'a> {
         let mut sigma_a = Rgb::ZERO;
         let mut sigma_s = Rgb::ZERO;
         let mut st_tracked = Rgb::ZERO;
-        for k in 0..self.n {
-            let e = &self.entries[k];
+        let look = self.look;
+        let (entries, density, _) = self.parts();
+        for (e, dk) in entries.iter().zip(density.iter_mut()) {
+            let r = look.region(e);
             let d = if t < e.t0 || t > e.t1 {
                 0.0
             } else {
-                let r = &self.medium.regions[e.region as usize];
                 match e.kind {
                     Kind::Constant => 1.0,
-                    _ if self.moving && r.advects() => r.density(self.point(k, t, p)),
+                    _ if look.moving && r.advects() => r.density(look.point(e, t, p)),
                     _ => r.region.density.at_lookup(&r.lookup_extent, e.lookup.at(t)),
                 }
             };
-            self.density[k] = d;
+            *dk = d;
             if d == 0.0 {
                 continue;
             }
             // Through the region, so an albedo grid tints σs (σt stays).
-            let q = self.point(k, t, p);
-            let (a, sc) = self.medium.regions[e.region as usize].coefficients_given(q, d);
+            let q = look.point(e, t, p);
+            let (a, sc) = r.coefficients_given(q, d);
             sigma_a += a;
             sigma_s += sc;
             if e.sampled && !matches!(e.kind, Kind::Constant | Kind::Exponential { .. }) {
@@ -447,18 +503,23 @@ impl<'a> Tracker<'a> {
         }
     }
 
-    /// Where entry `k`'s region looks up the world point `p`, `t` along
-    /// the ray: `p` when it is still, else its frame pose's point, carried
-    /// back along its flow.
+    /// The exponential terms `piece` wrote.
     #[inline(always)]
-    fn point(&self, k: usize, t: f32, p: Vec3A) -> Vec3A {
-        let e = &self.entries[k];
-        let r = &self.medium.regions[e.region as usize];
-        match &r.motion {
-            Some(m) if self.moving => {
-                m.advect(r.from_lookup.transform_point3a(e.lookup.at(t)), self.at)
-            }
-            _ => p,
+    fn exps(&self) -> &[(Rgb, f64)] {
+        if self.spill.is_empty() {
+            &self.exps
+        } else {
+            &self.spill.exps
+        }
+    }
+
+    /// The entries' densities at the last collision.
+    #[inline(always)]
+    fn densities(&self) -> &[f32] {
+        if self.spill.is_empty() {
+            &self.density[..self.n]
+        } else {
+            &self.spill.density
         }
     }
 
@@ -467,15 +528,15 @@ impl<'a> Tracker<'a> {
     /// that next-event estimation drew instead).
     pub fn majorant_at(&mut self, t: f32) -> Rgb {
         let (_, c, _, ne) = self.piece(t);
-        self.exps[..ne].iter().fold(c, |m, (a, _)| m + *a)
+        self.exps()[..ne].iter().fold(c, |m, (a, _)| m + *a)
     }
 
     /// Emitted radiance per unit length at the last collision point `p`.
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut l = Rgb::ZERO;
-        for (k, e) in self.entries[..self.n].iter().enumerate() {
+        for e in self.entries() {
             if e.emits {
-                l += self.medium.regions[e.region as usize].lve(self.point(k, self.t, p));
+                l += self.look.region(e).lve(self.look.point(e, self.t, p));
             }
         }
         l
@@ -483,116 +544,82 @@ impl<'a> Tracker<'a> {
 
     /// Whether any region along the ray emits.
     pub fn emits(&self) -> bool {
-        self.entries[..self.n].iter().any(|e| e.emits)
+        self.entries().iter().any(|e| e.emits)
     }
 
-    /// The phase-function mixture at the last collision, at `p`.
-    pub fn phase_mix(&self, p: Vec3A) -> PhaseMix {
+    /// The phase-function mixture at the last collision, at `p`. Where
+    /// more regions scatter there than a mixture holds, `pick` draws one
+    /// of them by weight instead (a one-sample estimate of the mixture,
+    /// as a layered BSDF picks a lobe: unbiased, with the light and
+    /// phase sampling of the vertex both using that component).
+    pub fn phase_mix(&self, p: Vec3A, pick: f32) -> PhaseMix {
+        let entries = self.entries();
         if self.n == 1 {
-            let r = self.entries[0].region;
-            let mut m = PhaseMix::single(self.medium.regions[r as usize].region.phase);
-            m.region[0] = r as u8;
+            let r = entries[0].region;
+            let mut m = PhaseMix::single(self.look.region(&entries[0]).region.phase);
+            m.region[0] = r;
             return m;
         }
         let mut m = PhaseMix::single(PhaseFunction::Isotropic);
         m.n = 0;
         m.total = 0.0;
-        for k in 0..self.n {
-            let r = &self.medium.regions[self.entries[k].region as usize];
+        let mut over = false;
+        for (e, &d) in entries.iter().zip(self.densities()) {
+            let r = self.look.region(e);
             // Weighted by the tinted σs, as `Medium::phase`.
-            let q = self.point(k, self.t, p);
-            let w = crate::math::luminance(r.sigma_s_given(q, self.density[k]));
+            let q = self.look.point(e, self.t, p);
+            let w = crate::math::luminance(r.sigma_s_given(q, d));
             if w > 0.0 {
+                if m.n == MAX_REGIONS {
+                    over = true;
+                    break;
+                }
                 m.w[m.n] = w;
                 m.p[m.n] = r.region.phase;
-                m.region[m.n] = self.entries[k].region as u8;
+                m.region[m.n] = e.region;
                 m.total += w;
                 m.n += 1;
             }
+        }
+        if over {
+            return self.phase_pick(p, pick);
         }
         if m.n == 0 {
             return PhaseMix::single(PhaseFunction::Isotropic);
         }
         m
     }
-}
 
-/// e^(−τ) of all and of the tracked regions: one `exp` when the channels
-/// agree (grey media) and the two depths are the same (no exact regions).
-#[inline]
-fn transmittances(tau: Rgb, tau_tr: Rgb) -> (Rgb, Rgb) {
-    let e = |v: Rgb| {
-        if v.x == v.y && v.y == v.z {
-            Rgb::splat((-v.x).exp())
-        } else {
-            exp3(-v)
-        }
-    };
-    let t = e(tau);
-    (t, if tau_tr == tau { t } else { e(tau_tr) })
-}
-
-/// The next f32 above `t` (so a walk always moves).
-#[inline]
-fn next_up(t: f32) -> f32 {
-    if t.is_finite() {
-        let step = (t.abs() * f32::EPSILON).max(f32::MIN_POSITIVE);
-        t + step
-    } else {
-        t
-    }
-}
-
-/// The distance x ∈ [0, len] at which c·x + Σ A·(1 − e^(−q·x))/q reaches
-/// `target` (hero channel): closed form without exponential terms, else
-/// Newton's method safeguarded by bisection (the depth is increasing in x).
-fn solve_depth(c: f64, exps: &[(Rgb, f64)], h: usize, target: f64, len: f64) -> f64 {
-    if exps.is_empty() {
-        return (target / c).min(len);
-    }
-    if c == 0.0 && exps.len() == 1 {
-        let (a, q) = (exps[0].0[h] as f64, exps[0].1);
-        // A·(1 − e^(−q·x))/q = target ⇒ x = −ln(1 − q·target/A)/q.
-        let arg = 1.0 - q * target / a;
-        if q.abs() * target < 1e-9 * a {
-            return (target / a).min(len);
-        }
-        return if arg > 0.0 {
-            (-arg.ln() / q).min(len)
-        } else {
-            len
+    /// One scattering component at `p` drawn with probability w/Σw by
+    /// `pick` (`phase_mix` past the mixture's capacity).
+    #[inline(never)]
+    fn phase_pick(&self, p: Vec3A, pick: f32) -> PhaseMix {
+        let weights = || {
+            self.entries()
+                .iter()
+                .zip(self.densities())
+                .map(move |(e, &d)| {
+                    let r = self.look.region(e);
+                    let q = self.look.point(e, self.t, p);
+                    (e, crate::math::luminance(r.sigma_s_given(q, d)))
+                })
+                .filter(|(_, w)| *w > 0.0)
         };
-    }
-    let f = |x: f64| {
-        let mut v = c * x - target;
-        let mut d = c;
-        for (a, q) in exps {
-            v += a[h] as f64 * exp_integral(*q, x);
-            d += a[h] as f64 * (-q * x).exp();
+        let total: f32 = weights().map(|(_, w)| w).sum();
+        let mut x = pick * total;
+        let mut chosen = None;
+        for (e, w) in weights() {
+            chosen = Some(e);
+            if x < w {
+                break;
+            }
+            x -= w;
         }
-        (v, d)
-    };
-    let (mut lo, mut hi) = (0.0, if len.is_finite() { len } else { 1e30 });
-    let mut x = (target / f(0.0).1.max(1e-300)).min(hi);
-    for _ in 0..64 {
-        let (v, d) = f(x);
-        if v.abs() <= 1e-12 * target.max(1e-30) {
-            return x;
-        }
-        if v > 0.0 {
-            hi = x;
-        } else {
-            lo = x;
-        }
-        let nx = x - v / d;
-        x = if nx > lo && nx < hi && d > 0.0 {
-            nx
-        } else {
-            0.5 * (lo + hi)
+        let Some(e) = chosen else {
+            return PhaseMix::single(PhaseFunction::Isotropic);
         };
-        if hi - lo <= 1e-12 * hi {
-            break;
-        }
+        let mut m = PhaseMix::single(self.look.region(e).region.phase);
+        m.region[0] = e.region;
+        m
     }
-    x
 }
