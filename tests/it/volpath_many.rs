@@ -1,4 +1,4 @@
-//! volpath through more volumes than its tracker holds inline (16): a ray
+//! volpath through more volumes than its tracker holds inline (8): a ray
 //! through 20 slabs and a stack of 20 overlapping boxes has the closed-form
 //! transmittance, and 20 boxes render as the one or two boxes they add up
 //! to (docs/user/volpath.md): side by side as one slab, and stacked (two

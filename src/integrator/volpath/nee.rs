@@ -109,15 +109,8 @@ pub fn transmittance_to(
     let all = j == usize::MAX || links.all_volumes_shadow(j);
     let keep = |r: usize| all || links.volume_shadows(j, r);
     let span = (0.0, tmax);
-    let mut tr = Tracker::new_where(
-        medium,
-        &ctx.vs.tracks,
-        (ray, ctx.at),
-        span,
-        ctx.hero,
-        false,
-        keep,
-    );
+    let mut tr = Tracker::start(medium, (ray, ctx.at), span, ctx.hero);
+    tr.take_regions(&ctx.vs.tracks, false, keep);
     if tr.is_empty() {
         return (Rgb::ONE, Rgb::ONE, Rgb::ONE);
     }
@@ -342,15 +335,8 @@ pub fn emission_nee(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Rg
     // σ̄ where the path's own tracker would have collided at y.
     let sigma_maj = {
         let t1 = dist + (dist * 4.0 * f32::EPSILON).max(1e-6);
-        let mut tr = Tracker::new(
-            &world.medium,
-            &ctx.vs.tracks,
-            (&shadow, ctx.at),
-            dist,
-            t1,
-            ctx.hero,
-            true,
-        );
+        let mut tr = Tracker::start(&world.medium, (&shadow, ctx.at), (dist, t1), ctx.hero);
+        tr.take_regions(&ctx.vs.tracks, true, |_| true);
         tr.majorant_at(dist)
     };
     let (t_ray, mut r_l, mut r_u) = transmittance(ctx, &shadow, dist, |k| {

@@ -72,15 +72,9 @@ pub fn medium_segment(
     if world.medium.is_empty() {
         return Segment::Passed;
     }
-    let mut tr = Tracker::new(
-        &world.medium,
-        &ctx.vs.tracks,
-        (ray, ctx.at),
-        0.0,
-        tmax,
-        ctx.hero,
-        true,
-    );
+    // Built in place (`Tracker::start`): no copy of its kilobytes.
+    let mut tr = Tracker::start(&world.medium, (ray, ctx.at), (0.0, tmax), ctx.hero);
+    tr.take_regions(&ctx.vs.tracks, true, |_| true);
     if tr.is_empty() {
         return Segment::Passed;
     }

@@ -6,9 +6,8 @@ use glam::Vec3A;
 
 use crate::phase::PhaseFunction;
 
-/// Regions a tracker holds inline (more spill into a per-thread buffer,
-/// `spill.rs`), and the most components a mixture holds (where more
-/// scatter at one point, the tracker draws one of them).
+/// The most components a mixture holds (where more regions scatter at
+/// one point, the tracker draws one of them).
 pub const MAX_REGIONS: usize = 16;
 
 /// The σs-weighted phase-function mixture at a collision (pbrt's

@@ -24,6 +24,11 @@ use crate::phase::PhaseFunction;
 use super::entries::{Entry, Kind, Spill};
 use super::optical_depth::{exp_integral, next_up, solve_depth, transmittances};
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
+
+/// Regions a tracker holds in its own arrays; a ray meeting more keeps
+/// them all in a buffer lent by its thread (`entries.rs`). Small, as most
+/// rays meet one or two regions and the arrays are filled per tracker.
+const INLINE: usize = 8;
 use crate::volume::majorant::Dda;
 use crate::volume::{Density, Instant, Medium, PreparedRegion};
 use crate::Rgb;
@@ -86,19 +91,23 @@ pub struct Tracker<'a> {
     ray: Ray,
     n: usize,
     /// The entries while they fit (`spill` empty).
-    entries: [Entry; MAX_REGIONS],
+    entries: [Entry; INLINE],
     /// Densities of the entries at the last collision.
-    density: [f32; MAX_REGIONS],
+    density: [f32; INLINE],
     /// Scratch for `piece`'s exponential terms (kept to avoid a fill per step).
-    exps: [(Rgb, f64); MAX_REGIONS],
+    exps: [(Rgb, f64); INLINE],
     /// Every entry, density and term when the ray meets more than
-    /// `MAX_REGIONS` regions (a buffer lent by the thread's pool).
+    /// `INLINE` regions (a buffer lent by the thread's pool).
     spill: Spill,
     t: f32,
     tmax: f32,
     hero: usize,
     /// Tentative collisions so far.
     pub steps: u32,
+    /// The constant majorant piece of the last collision, `(end, σ̄,
+    /// σ̄ tracked)` (end −∞: none): the next flight from a collision inside
+    /// it starts from it instead of walking the entries again.
+    last: (f32, Rgb, Rgb),
 }
 
 /// How entries look up their regions: the medium, and the camera sample's
@@ -130,6 +139,52 @@ impl Look<'_> {
             _ => p,
         }
     }
+}
+
+/// Region `i`'s entry for `ray` over `[tmin, tmax]`, or None where the
+/// ray misses it.
+#[inline(always)]
+fn entry(
+    i: usize,
+    r: &PreparedRegion,
+    track: &RegionTrack,
+    (ray, at): (&Ray, Instant),
+    (tmin, tmax): (f32, f32),
+    exact_sampled: bool,
+) -> Option<Entry> {
+    let ray = &r.frame_ray(ray, at);
+    let (t0, t1) = r.intersect(ray, tmin, tmax)?;
+    if t1 <= t0 {
+        return None;
+    }
+    let lookup = ray.transformed(&r.to_lookup);
+    let cell = ray.transformed(&r.to_cell);
+    let kind = match (&r.region.density, &r.majorant) {
+        _ if track.exact => match &r.region.density {
+            Density::Exponential(e) => Kind::Exponential {
+                a: e.a,
+                b: e.b,
+                up: e.up,
+                min: r.region.extent.min,
+            },
+            _ => Kind::Constant,
+        },
+        (_, Some(m)) if track.grid => Kind::Grid {
+            dda: Dda::new(m, &cell, t0),
+        },
+        _ => Kind::Floor,
+    };
+    Some(Entry {
+        region: i as u32,
+        sampled: exact_sampled || !track.exact,
+        t0,
+        t1,
+        lookup,
+        sigma_t: r.sigma_t,
+        floor: track.floor,
+        emits: track.emits,
+        kind,
+    })
 }
 
 impl Drop for Tracker<'_> {
@@ -166,18 +221,35 @@ impl<'a> Tracker<'a> {
     }
 
     /// `new` over the regions `keep` takes only (a shadow ray towards a
-    /// light that some volumes do not shadow). Built in place and inlined:
-    /// the tracker is kilobytes, so a by-value move is a `memcpy` per ray.
+    /// light that some volumes do not shadow). This moves the tracker (its
+    /// kilobytes are a `memcpy`): per-ray callers build it in place with
+    /// `start` and `take_regions`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn new_where(
         medium: &'a Medium,
         tracks: &[RegionTrack],
-        (ray, at): (&Ray, Instant),
-        (tmin, tmax): (f32, f32),
+        ray: (&Ray, Instant),
+        span: (f32, f32),
         hero: usize,
         exact_sampled: bool,
         keep: impl Fn(usize) -> bool,
+    ) -> Tracker<'a> {
+        let mut tr = Tracker::start(medium, ray, span, hero);
+        tr.take_regions(tracks, exact_sampled, keep);
+        tr
+    }
+
+    /// A tracker of `ray` over `[tmin, tmax]` meeting no region yet. Only
+    /// a struct literal, so the caller's variable is built in place (with
+    /// anything that may panic before the return, the tracker, which has
+    /// a destructor, would be built aside and copied).
+    #[inline(always)]
+    pub fn start(
+        medium: &'a Medium,
+        (ray, at): (&Ray, Instant),
+        (tmin, tmax): (f32, f32),
+        hero: usize,
     ) -> Tracker<'a> {
         let none = Entry {
             region: 0,
@@ -190,7 +262,7 @@ impl<'a> Tracker<'a> {
             emits: false,
             kind: Kind::Floor,
         };
-        let mut tr = Tracker {
+        Tracker {
             look: Look {
                 medium,
                 at,
@@ -198,68 +270,75 @@ impl<'a> Tracker<'a> {
             },
             ray: *ray,
             n: 0,
-            entries: [none; MAX_REGIONS],
-            density: [0.0; MAX_REGIONS],
-            exps: [(Rgb::ZERO, 0.0); MAX_REGIONS],
+            entries: [none; INLINE],
+            density: [0.0; INLINE],
+            exps: [(Rgb::ZERO, 0.0); INLINE],
             spill: Spill::default(),
             t: tmin,
             tmax,
             hero,
             steps: 0,
-        };
-        // The region BVH (where the medium has one) visits only the
-        // regions along the ray, in the medium's order.
-        medium.each_along(ray, tmin, tmax, |i, r| {
+            last: (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO),
+        }
+    }
+
+    /// Add the regions along the ray that `keep` takes; `tracks[i]` says
+    /// how region `i` is tracked; with `exact_sampled` false, closed-form
+    /// regions are left out of the sampled process (ratio tracking takes
+    /// their transmittance from `exact_tau`).
+    #[inline(always)]
+    pub fn take_regions(
+        &mut self,
+        tracks: &[RegionTrack],
+        exact_sampled: bool,
+        keep: impl Fn(usize) -> bool,
+    ) {
+        let medium = self.look.medium;
+        let (ray, at) = (self.ray, self.look.at);
+        let span = (self.t, self.tmax);
+        if medium.has_bvh() {
+            self.fill_near(tracks, (&ray, at), span, exact_sampled, &keep);
+        } else {
+            // The loop of a medium of a few regions, kept inline.
+            for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
+                if !track.is_inert() && keep(i) {
+                    if let Some(e) = entry(i, r, track, (&ray, at), span, exact_sampled) {
+                        self.push(e);
+                    }
+                }
+            }
+        }
+        if !self.spill.is_empty() {
+            self.spill.size_scratch();
+        }
+    }
+
+    /// The entries of the regions along the ray, which the medium's region
+    /// BVH finds (in the medium's order, as the plain loop).
+    #[inline(never)]
+    fn fill_near(
+        &mut self,
+        tracks: &[RegionTrack],
+        (ray, at): (&Ray, Instant),
+        span: (f32, f32),
+        exact_sampled: bool,
+        keep: &impl Fn(usize) -> bool,
+    ) {
+        let medium = self.look.medium;
+        medium.each_along(ray, span.0, span.1, |i, r| {
             let track = &tracks[i];
-            if track.is_inert() || !keep(i) {
-                return true;
+            if !track.is_inert() && keep(i) {
+                if let Some(e) = entry(i, r, track, (ray, at), span, exact_sampled) {
+                    self.push(e);
+                }
             }
-            let ray = &r.frame_ray(ray, at);
-            let Some((t0, t1)) = r.intersect(ray, tmin, tmax) else {
-                return true;
-            };
-            if t1 <= t0 {
-                return true;
-            }
-            let lookup = ray.transformed(&r.to_lookup);
-            let cell = ray.transformed(&r.to_cell);
-            let kind = match (&r.region.density, &r.majorant) {
-                _ if track.exact => match &r.region.density {
-                    Density::Exponential(e) => Kind::Exponential {
-                        a: e.a,
-                        b: e.b,
-                        up: e.up,
-                        min: r.region.extent.min,
-                    },
-                    _ => Kind::Constant,
-                },
-                (_, Some(m)) if track.grid => Kind::Grid {
-                    dda: Dda::new(m, &cell, t0),
-                },
-                _ => Kind::Floor,
-            };
-            tr.push(Entry {
-                region: i as u32,
-                sampled: exact_sampled || !track.exact,
-                t0,
-                t1,
-                lookup,
-                sigma_t: r.sigma_t,
-                floor: track.floor,
-                emits: track.emits,
-                kind,
-            });
             true
         });
-        if !tr.spill.is_empty() {
-            tr.spill.size_scratch();
-        }
-        tr
     }
 
     #[inline(always)]
     fn push(&mut self, e: Entry) {
-        if self.n < MAX_REGIONS {
+        if self.n < INLINE {
             self.entries[self.n] = e;
         } else {
             self.spill_push(e);
@@ -405,7 +484,13 @@ impl<'a> Tracker<'a> {
                     t_maj_tracked,
                 };
             }
-            let (end, c, c_tr, ne) = self.piece(t);
+            // `piece` would return the same constant piece for any t before
+            // its end: it has no exponential terms (their rate moves).
+            let (end, c, c_tr, ne) = if t < self.last.0 {
+                (self.last.0, self.last.1, self.last.2, 0)
+            } else {
+                self.piece(t)
+            };
             let exps = &self.exps()[..ne];
             if ne == 0 && c == Rgb::ZERO {
                 // Nothing to collide with up to `end` (∞: past every region).
@@ -451,6 +536,11 @@ impl<'a> Tracker<'a> {
                 maj += *a * (-q * x).exp() as f32;
             }
             self.t = te;
+            self.last = if ne == 0 && te < end {
+                (end, c, c_tr)
+            } else {
+                (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
+            };
             self.steps += 1;
             return Step::Collision(self.collide(te, maj, c_tr, tau, tau_tr));
         }
