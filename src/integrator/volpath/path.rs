@@ -72,15 +72,9 @@ pub fn medium_segment(
     if world.medium.is_empty() {
         return Segment::Passed;
     }
-    let mut tr = Tracker::new(
-        &world.medium,
-        &ctx.vs.tracks,
-        (ray, ctx.at),
-        0.0,
-        tmax,
-        ctx.hero,
-        true,
-    );
+    // Built in place (`Tracker::start`): no copy of its kilobytes.
+    let mut tr = Tracker::start(&world.medium, (ray, ctx.at), (0.0, tmax), ctx.hero);
+    tr.take_regions(&ctx.vs.tracks, true, |_| true);
     if tr.is_empty() {
         return Segment::Passed;
     }
@@ -139,7 +133,7 @@ pub fn medium_segment(
             if !st.alive() {
                 break Segment::Terminated;
             }
-            let mix = tr.phase_mix(c.p);
+            let mix = tr.phase_mix(c.p, st.u(ctx.s, dims::PICK));
             let sc = Scatter::Phase { mix, d: ray.d };
             let (ld, j) = sample_ld(ctx, st, c.p, &sc);
             out.add(st.slot, st.depth, ld, film.group(j));

@@ -18,12 +18,19 @@
 
 use glam::Vec3A;
 
-use crate::math::{exp3, Ray};
+use crate::math::Ray;
 use crate::phase::PhaseFunction;
 
+use super::entries::{Entry, Kind, Spill};
+use super::optical_depth::{exp_integral, next_up, solve_depth, transmittances};
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
+
+/// Regions a tracker holds in its own arrays; a ray meeting more keeps
+/// them all in a buffer lent by its thread (`entries.rs`). Small, as most
+/// rays meet one or two regions and the arrays are filled per tracker.
+const INLINE: usize = 8;
 use crate::volume::majorant::Dda;
-use crate::volume::{Density, Instant, Medium};
+use crate::volume::{Density, Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
 /// How a region takes part in tracking, fixed when the scene is prepared.
@@ -46,39 +53,6 @@ impl RegionTrack {
     pub fn is_inert(&self) -> bool {
         !self.exact && !self.grid && self.floor == 0.0
     }
-}
-
-#[derive(Clone, Copy, Debug)]
-enum Kind {
-    Constant,
-    /// Density a·e^(−b·h) along the ray: `(a, b, up)` in volume space.
-    Exponential {
-        a: f32,
-        b: f32,
-        up: Vec3A,
-        min: Vec3A,
-    },
-    Grid {
-        dda: Dda,
-    },
-    /// Only a floor rate (σt = 0 or no grid).
-    Floor,
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Entry {
-    region: u16,
-    /// This region takes part in the sampled process (false for exact
-    /// regions when only the tracked part is sampled: ratio tracking).
-    sampled: bool,
-    t0: f32,
-    t1: f32,
-    /// The ray in the density's lookup space.
-    lookup: Ray,
-    sigma_t: Rgb,
-    floor: f32,
-    emits: bool,
-    kind: Kind,
 }
 
 /// One tentative collision: the coefficients there and the majorant
@@ -113,32 +87,111 @@ pub enum Step {
 
 /// A ray prepared against the medium's regions for tracking over `[tmin, tmax]`.
 pub struct Tracker<'a> {
-    medium: &'a Medium,
+    look: Look<'a>,
     ray: Ray,
     n: usize,
-    entries: [Entry; MAX_REGIONS],
+    /// The entries while they fit (`spill` empty).
+    entries: [Entry; INLINE],
     /// Densities of the entries at the last collision.
-    density: [f32; MAX_REGIONS],
+    density: [f32; INLINE],
     /// Scratch for `piece`'s exponential terms (kept to avoid a fill per step).
-    exps: [(Rgb, f64); MAX_REGIONS],
+    exps: [(Rgb, f64); INLINE],
+    /// Every entry, density and term when the ray meets more than
+    /// `INLINE` regions (a buffer lent by the thread's pool).
+    spill: Spill,
     t: f32,
     tmax: f32,
     hero: usize,
-    /// The camera sample's time; `moving`: some entry's region moves (its
-    /// lookup ray is in its frame pose, its points come from it).
-    at: Instant,
-    moving: bool,
     /// Tentative collisions so far.
     pub steps: u32,
+    /// The constant majorant piece of the last collision, `(end, σ̄,
+    /// σ̄ tracked)` (end −∞: none): the next flight from a collision inside
+    /// it starts from it instead of walking the entries again.
+    last: (f32, Rgb, Rgb),
 }
 
-/// `−expm1(−q·x)/q`, i.e. ∫₀ˣ e^(−q·s) ds, stable as q → 0.
-#[inline]
-fn exp_integral(q: f64, x: f64) -> f64 {
-    if (q * x).abs() < 1e-9 {
-        x
-    } else {
-        -(-q * x).exp_m1() / q
+/// How entries look up their regions: the medium, and the camera sample's
+/// time; `moving`: some entry's region moves (its lookup ray is in its
+/// frame pose, its points come from it).
+#[derive(Clone, Copy)]
+struct Look<'a> {
+    medium: &'a Medium,
+    at: Instant,
+    moving: bool,
+}
+
+impl Look<'_> {
+    #[inline(always)]
+    fn region(&self, e: &Entry) -> &PreparedRegion {
+        &self.medium.regions[e.region as usize]
+    }
+
+    /// Where entry `e`'s region looks up the world point `p`, `t` along
+    /// the ray: `p` when it is still, else its frame pose's point, carried
+    /// back along its flow.
+    #[inline(always)]
+    fn point(&self, e: &Entry, t: f32, p: Vec3A) -> Vec3A {
+        let r = self.region(e);
+        match &r.motion {
+            Some(m) if self.moving => {
+                m.advect(r.from_lookup.transform_point3a(e.lookup.at(t)), self.at)
+            }
+            _ => p,
+        }
+    }
+}
+
+/// Region `i`'s entry for `ray` over `[tmin, tmax]`, or None where the
+/// ray misses it.
+#[inline(always)]
+fn entry(
+    i: usize,
+    r: &PreparedRegion,
+    track: &RegionTrack,
+    (ray, at): (&Ray, Instant),
+    (tmin, tmax): (f32, f32),
+    exact_sampled: bool,
+) -> Option<Entry> {
+    let ray = &r.frame_ray(ray, at);
+    let (t0, t1) = r.intersect(ray, tmin, tmax)?;
+    if t1 <= t0 {
+        return None;
+    }
+    let lookup = ray.transformed(&r.to_lookup);
+    let cell = ray.transformed(&r.to_cell);
+    let kind = match (&r.region.density, &r.majorant) {
+        _ if track.exact => match &r.region.density {
+            Density::Exponential(e) => Kind::Exponential {
+                a: e.a,
+                b: e.b,
+                up: e.up,
+                min: r.region.extent.min,
+            },
+            _ => Kind::Constant,
+        },
+        (_, Some(m)) if track.grid => Kind::Grid {
+            dda: Dda::new(m, &cell, t0),
+        },
+        _ => Kind::Floor,
+    };
+    Some(Entry {
+        region: i as u32,
+        sampled: exact_sampled || !track.exact,
+        t0,
+        t1,
+        lookup,
+        sigma_t: r.sigma_t,
+        floor: track.floor,
+        emits: track.emits,
+        kind,
+    })
+}
+
+impl Drop for Tracker<'_> {
+    fn drop(&mut self) {
+        if self.spill.entries.capacity() > 0 {
+            std::mem::take(&mut self.spill).give();
+        }
     }
 }
 
@@ -168,18 +221,35 @@ impl<'a> Tracker<'a> {
     }
 
     /// `new` over the regions `keep` takes only (a shadow ray towards a
-    /// light that some volumes do not shadow). Built in place and inlined:
-    /// the tracker is kilobytes, so a by-value move is a `memcpy` per ray.
+    /// light that some volumes do not shadow). This moves the tracker (its
+    /// kilobytes are a `memcpy`): per-ray callers build it in place with
+    /// `start` and `take_regions`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn new_where(
         medium: &'a Medium,
         tracks: &[RegionTrack],
-        (ray, at): (&Ray, Instant),
-        (tmin, tmax): (f32, f32),
+        ray: (&Ray, Instant),
+        span: (f32, f32),
         hero: usize,
         exact_sampled: bool,
         keep: impl Fn(usize) -> bool,
+    ) -> Tracker<'a> {
+        let mut tr = Tracker::start(medium, ray, span, hero);
+        tr.take_regions(tracks, exact_sampled, keep);
+        tr
+    }
+
+    /// A tracker of `ray` over `[tmin, tmax]` meeting no region yet. Only
+    /// a struct literal, so the caller's variable is built in place (with
+    /// anything that may panic before the return, the tracker, which has
+    /// a destructor, would be built aside and copied).
+    #[inline(always)]
+    pub fn start(
+        medium: &'a Medium,
+        (ray, at): (&Ray, Instant),
+        (tmin, tmax): (f32, f32),
+        hero: usize,
     ) -> Tracker<'a> {
         let none = Entry {
             region: 0,
@@ -192,62 +262,125 @@ impl<'a> Tracker<'a> {
             emits: false,
             kind: Kind::Floor,
         };
-        let mut tr = Tracker {
-            medium,
+        Tracker {
+            look: Look {
+                medium,
+                at,
+                moving: medium.moves,
+            },
             ray: *ray,
             n: 0,
-            entries: [none; MAX_REGIONS],
-            density: [0.0; MAX_REGIONS],
-            exps: [(Rgb::ZERO, 0.0); MAX_REGIONS],
+            entries: [none; INLINE],
+            density: [0.0; INLINE],
+            exps: [(Rgb::ZERO, 0.0); INLINE],
+            spill: Spill::default(),
             t: tmin,
             tmax,
             hero,
-            at,
-            moving: medium.moves,
             steps: 0,
-        };
-        for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
-            if track.is_inert() || tr.n == MAX_REGIONS || !keep(i) {
-                continue;
-            }
-            let ray = &r.frame_ray(ray, at);
-            let Some((t0, t1)) = r.intersect(ray, tmin, tmax) else {
-                continue;
-            };
-            if t1 <= t0 {
-                continue;
-            }
-            let lookup = ray.transformed(&r.to_lookup);
-            let cell = ray.transformed(&r.to_cell);
-            let kind = match (&r.region.density, &r.majorant) {
-                _ if track.exact => match &r.region.density {
-                    Density::Exponential(e) => Kind::Exponential {
-                        a: e.a,
-                        b: e.b,
-                        up: e.up,
-                        min: r.region.extent.min,
-                    },
-                    _ => Kind::Constant,
-                },
-                (_, Some(m)) if track.grid => Kind::Grid {
-                    dda: Dda::new(m, &cell, t0),
-                },
-                _ => Kind::Floor,
-            };
-            tr.entries[tr.n] = Entry {
-                region: i as u16,
-                sampled: exact_sampled || !track.exact,
-                t0,
-                t1,
-                lookup,
-                sigma_t: r.sigma_t,
-                floor: track.floor,
-                emits: track.emits,
-                kind,
-            };
-            tr.n += 1;
+            last: (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO),
         }
-        tr
+    }
+
+    /// Add the regions along the ray that `keep` takes; `tracks[i]` says
+    /// how region `i` is tracked; with `exact_sampled` false, closed-form
+    /// regions are left out of the sampled process (ratio tracking takes
+    /// their transmittance from `exact_tau`).
+    #[inline(always)]
+    pub fn take_regions(
+        &mut self,
+        tracks: &[RegionTrack],
+        exact_sampled: bool,
+        keep: impl Fn(usize) -> bool,
+    ) {
+        let medium = self.look.medium;
+        let (ray, at) = (self.ray, self.look.at);
+        let span = (self.t, self.tmax);
+        if medium.has_bvh() {
+            self.fill_near(tracks, (&ray, at), span, exact_sampled, &keep);
+        } else {
+            // The loop of a medium of a few regions, kept inline.
+            for (i, (r, track)) in medium.regions.iter().zip(tracks).enumerate() {
+                if !track.is_inert() && keep(i) {
+                    if let Some(e) = entry(i, r, track, (&ray, at), span, exact_sampled) {
+                        self.push(e);
+                    }
+                }
+            }
+        }
+        if !self.spill.is_empty() {
+            self.spill.size_scratch();
+        }
+    }
+
+    /// The entries of the regions along the ray, which the medium's region
+    /// BVH finds (in the medium's order, as the plain loop).
+    #[inline(never)]
+    fn fill_near(
+        &mut self,
+        tracks: &[RegionTrack],
+        (ray, at): (&Ray, Instant),
+        span: (f32, f32),
+        exact_sampled: bool,
+        keep: &impl Fn(usize) -> bool,
+    ) {
+        let medium = self.look.medium;
+        medium.each_along(ray, span.0, span.1, |i, r| {
+            let track = &tracks[i];
+            if !track.is_inert() && keep(i) {
+                if let Some(e) = entry(i, r, track, (ray, at), span, exact_sampled) {
+                    self.push(e);
+                }
+            }
+            true
+        });
+    }
+
+    #[inline(always)]
+    fn push(&mut self, e: Entry) {
+        if self.n < INLINE {
+            self.entries[self.n] = e;
+        } else {
+            self.spill_push(e);
+        }
+        self.n += 1;
+    }
+
+    /// An entry past the inline capacity: every entry moves to the spill.
+    #[inline(never)]
+    fn spill_push(&mut self, e: Entry) {
+        if self.spill.is_empty() {
+            self.spill = Spill::take();
+            self.spill.entries.extend_from_slice(&self.entries);
+        }
+        self.spill.entries.push(e);
+    }
+
+    /// The entries (inline or spilled).
+    #[inline(always)]
+    fn entries(&self) -> &[Entry] {
+        if self.spill.is_empty() {
+            &self.entries[..self.n]
+        } else {
+            &self.spill.entries
+        }
+    }
+
+    /// The entries, their densities at the last collision and the
+    /// exponential terms' scratch.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn parts(&mut self) -> (&mut [Entry], &mut [f32], &mut [(Rgb, f64)]) {
+        if self.spill.is_empty() {
+            (
+                &mut self.entries[..self.n],
+                &mut self.density[..self.n],
+                &mut self.exps,
+            )
+        } else {
+            let s = &mut self.spill;
+            (&mut s.entries, &mut s.density, &mut s.exps)
+        }
     }
 
     /// Whether any region lies along the ray.
@@ -258,7 +391,7 @@ impl<'a> Tracker<'a> {
     /// Closed-form τ of the exact regions over the whole range.
     pub fn exact_tau(&self) -> Rgb {
         let mut tau = Rgb::ZERO;
-        for e in &self.entries[..self.n] {
+        for e in self.entries() {
             match e.kind {
                 Kind::Constant => tau += e.sigma_t * (e.t1 - e.t0),
                 Kind::Exponential { a, b, up, min } => {
@@ -285,8 +418,9 @@ impl<'a> Tracker<'a> {
         let mut c = Rgb::ZERO;
         let mut c_tr = Rgb::ZERO;
         let mut ne = 0;
-        for k in 0..self.n {
-            let e = &mut self.entries[k];
+        let look = self.look;
+        let (entries, _, exps) = self.parts();
+        for e in entries.iter_mut() {
             if !e.sampled {
                 continue;
             }
@@ -304,11 +438,11 @@ impl<'a> Tracker<'a> {
                 Kind::Exponential { a, b, up, min } => {
                     let h = (e.lookup.at(t) - *min).dot(*up);
                     let a_t = *a * (-*b * h).exp();
-                    self.exps[ne] = (e.sigma_t * a_t, (*b * e.lookup.d.dot(*up)) as f64);
+                    exps[ne] = (e.sigma_t * a_t, (*b * e.lookup.d.dot(*up)) as f64);
                     ne += 1;
                 }
                 Kind::Grid { dda } => {
-                    let m = self.medium.regions[e.region as usize]
+                    let m = look.medium.regions[e.region as usize]
                         .majorant
                         .as_ref()
                         .expect("grid entries have a majorant");
@@ -350,8 +484,14 @@ impl<'a> Tracker<'a> {
                     t_maj_tracked,
                 };
             }
-            let (end, c, c_tr, ne) = self.piece(t);
-            let exps = &self.exps[..ne];
+            // `piece` would return the same constant piece for any t before
+            // its end: it has no exponential terms (their rate moves).
+            let (end, c, c_tr, ne) = if t < self.last.0 {
+                (self.last.0, self.last.1, self.last.2, 0)
+            } else {
+                self.piece(t)
+            };
+            let exps = &self.exps()[..ne];
             if ne == 0 && c == Rgb::ZERO {
                 // Nothing to collide with up to `end` (∞: past every region).
                 self.t = if end.is_finite() && end > t {
@@ -396,6 +536,11 @@ impl<'a> Tracker<'a> {
                 maj += *a * (-q * x).exp() as f32;
             }
             self.t = te;
+            self.last = if ne == 0 && te < end {
+                (end, c, c_tr)
+            } else {
+                (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
+            };
             self.steps += 1;
             return Step::Collision(self.collide(te, maj, c_tr, tau, tau_tr));
         }
@@ -408,25 +553,26 @@ impl<'a> Tracker<'a> {
         let mut sigma_a = Rgb::ZERO;
         let mut sigma_s = Rgb::ZERO;
         let mut st_tracked = Rgb::ZERO;
-        for k in 0..self.n {
-            let e = &self.entries[k];
+        let look = self.look;
+        let (entries, density, _) = self.parts();
+        for (e, dk) in entries.iter().zip(density.iter_mut()) {
+            let r = look.region(e);
             let d = if t < e.t0 || t > e.t1 {
                 0.0
             } else {
-                let r = &self.medium.regions[e.region as usize];
                 match e.kind {
                     Kind::Constant => 1.0,
-                    _ if self.moving && r.advects() => r.density(self.point(k, t, p)),
+                    _ if look.moving && r.advects() => r.density(look.point(e, t, p)),
                     _ => r.region.density.at_lookup(&r.lookup_extent, e.lookup.at(t)),
                 }
             };
-            self.density[k] = d;
+            *dk = d;
             if d == 0.0 {
                 continue;
             }
             // Through the region, so an albedo grid tints σs (σt stays).
-            let q = self.point(k, t, p);
-            let (a, sc) = self.medium.regions[e.region as usize].coefficients_given(q, d);
+            let q = look.point(e, t, p);
+            let (a, sc) = r.coefficients_given(q, d);
             sigma_a += a;
             sigma_s += sc;
             if e.sampled && !matches!(e.kind, Kind::Constant | Kind::Exponential { .. }) {
@@ -447,18 +593,23 @@ impl<'a> Tracker<'a> {
         }
     }
 
-    /// Where entry `k`'s region looks up the world point `p`, `t` along
-    /// the ray: `p` when it is still, else its frame pose's point, carried
-    /// back along its flow.
+    /// The exponential terms `piece` wrote.
     #[inline(always)]
-    fn point(&self, k: usize, t: f32, p: Vec3A) -> Vec3A {
-        let e = &self.entries[k];
-        let r = &self.medium.regions[e.region as usize];
-        match &r.motion {
-            Some(m) if self.moving => {
-                m.advect(r.from_lookup.transform_point3a(e.lookup.at(t)), self.at)
-            }
-            _ => p,
+    fn exps(&self) -> &[(Rgb, f64)] {
+        if self.spill.is_empty() {
+            &self.exps
+        } else {
+            &self.spill.exps
+        }
+    }
+
+    /// The entries' densities at the last collision.
+    #[inline(always)]
+    fn densities(&self) -> &[f32] {
+        if self.spill.is_empty() {
+            &self.density[..self.n]
+        } else {
+            &self.spill.density
         }
     }
 
@@ -467,15 +618,15 @@ impl<'a> Tracker<'a> {
     /// that next-event estimation drew instead).
     pub fn majorant_at(&mut self, t: f32) -> Rgb {
         let (_, c, _, ne) = self.piece(t);
-        self.exps[..ne].iter().fold(c, |m, (a, _)| m + *a)
+        self.exps()[..ne].iter().fold(c, |m, (a, _)| m + *a)
     }
 
     /// Emitted radiance per unit length at the last collision point `p`.
     pub fn lve(&self, p: Vec3A) -> Rgb {
         let mut l = Rgb::ZERO;
-        for (k, e) in self.entries[..self.n].iter().enumerate() {
+        for e in self.entries() {
             if e.emits {
-                l += self.medium.regions[e.region as usize].lve(self.point(k, self.t, p));
+                l += self.look.region(e).lve(self.look.point(e, self.t, p));
             }
         }
         l
@@ -483,116 +634,82 @@ impl<'a> Tracker<'a> {
 
     /// Whether any region along the ray emits.
     pub fn emits(&self) -> bool {
-        self.entries[..self.n].iter().any(|e| e.emits)
+        self.entries().iter().any(|e| e.emits)
     }
 
-    /// The phase-function mixture at the last collision, at `p`.
-    pub fn phase_mix(&self, p: Vec3A) -> PhaseMix {
+    /// The phase-function mixture at the last collision, at `p`. Where
+    /// more regions scatter there than a mixture holds, `pick` draws one
+    /// of them by weight instead (a one-sample estimate of the mixture,
+    /// as a layered BSDF picks a lobe: unbiased, with the light and
+    /// phase sampling of the vertex both using that component).
+    pub fn phase_mix(&self, p: Vec3A, pick: f32) -> PhaseMix {
+        let entries = self.entries();
         if self.n == 1 {
-            let r = self.entries[0].region;
-            let mut m = PhaseMix::single(self.medium.regions[r as usize].region.phase);
-            m.region[0] = r as u8;
+            let r = entries[0].region;
+            let mut m = PhaseMix::single(self.look.region(&entries[0]).region.phase);
+            m.region[0] = r;
             return m;
         }
         let mut m = PhaseMix::single(PhaseFunction::Isotropic);
         m.n = 0;
         m.total = 0.0;
-        for k in 0..self.n {
-            let r = &self.medium.regions[self.entries[k].region as usize];
+        let mut over = false;
+        for (e, &d) in entries.iter().zip(self.densities()) {
+            let r = self.look.region(e);
             // Weighted by the tinted σs, as `Medium::phase`.
-            let q = self.point(k, self.t, p);
-            let w = crate::math::luminance(r.sigma_s_given(q, self.density[k]));
+            let q = self.look.point(e, self.t, p);
+            let w = crate::math::luminance(r.sigma_s_given(q, d));
             if w > 0.0 {
+                if m.n == MAX_REGIONS {
+                    over = true;
+                    break;
+                }
                 m.w[m.n] = w;
                 m.p[m.n] = r.region.phase;
-                m.region[m.n] = self.entries[k].region as u8;
+                m.region[m.n] = e.region;
                 m.total += w;
                 m.n += 1;
             }
+        }
+        if over {
+            return self.phase_pick(p, pick);
         }
         if m.n == 0 {
             return PhaseMix::single(PhaseFunction::Isotropic);
         }
         m
     }
-}
 
-/// e^(−τ) of all and of the tracked regions: one `exp` when the channels
-/// agree (grey media) and the two depths are the same (no exact regions).
-#[inline]
-fn transmittances(tau: Rgb, tau_tr: Rgb) -> (Rgb, Rgb) {
-    let e = |v: Rgb| {
-        if v.x == v.y && v.y == v.z {
-            Rgb::splat((-v.x).exp())
-        } else {
-            exp3(-v)
-        }
-    };
-    let t = e(tau);
-    (t, if tau_tr == tau { t } else { e(tau_tr) })
-}
-
-/// The next f32 above `t` (so a walk always moves).
-#[inline]
-fn next_up(t: f32) -> f32 {
-    if t.is_finite() {
-        let step = (t.abs() * f32::EPSILON).max(f32::MIN_POSITIVE);
-        t + step
-    } else {
-        t
-    }
-}
-
-/// The distance x ∈ [0, len] at which c·x + Σ A·(1 − e^(−q·x))/q reaches
-/// `target` (hero channel): closed form without exponential terms, else
-/// Newton's method safeguarded by bisection (the depth is increasing in x).
-fn solve_depth(c: f64, exps: &[(Rgb, f64)], h: usize, target: f64, len: f64) -> f64 {
-    if exps.is_empty() {
-        return (target / c).min(len);
-    }
-    if c == 0.0 && exps.len() == 1 {
-        let (a, q) = (exps[0].0[h] as f64, exps[0].1);
-        // A·(1 − e^(−q·x))/q = target ⇒ x = −ln(1 − q·target/A)/q.
-        let arg = 1.0 - q * target / a;
-        if q.abs() * target < 1e-9 * a {
-            return (target / a).min(len);
-        }
-        return if arg > 0.0 {
-            (-arg.ln() / q).min(len)
-        } else {
-            len
+    /// One scattering component at `p` drawn with probability w/Σw by
+    /// `pick` (`phase_mix` past the mixture's capacity).
+    #[inline(never)]
+    fn phase_pick(&self, p: Vec3A, pick: f32) -> PhaseMix {
+        let weights = || {
+            self.entries()
+                .iter()
+                .zip(self.densities())
+                .map(move |(e, &d)| {
+                    let r = self.look.region(e);
+                    let q = self.look.point(e, self.t, p);
+                    (e, crate::math::luminance(r.sigma_s_given(q, d)))
+                })
+                .filter(|(_, w)| *w > 0.0)
         };
-    }
-    let f = |x: f64| {
-        let mut v = c * x - target;
-        let mut d = c;
-        for (a, q) in exps {
-            v += a[h] as f64 * exp_integral(*q, x);
-            d += a[h] as f64 * (-q * x).exp();
+        let total: f32 = weights().map(|(_, w)| w).sum();
+        let mut x = pick * total;
+        let mut chosen = None;
+        for (e, w) in weights() {
+            chosen = Some(e);
+            if x < w {
+                break;
+            }
+            x -= w;
         }
-        (v, d)
-    };
-    let (mut lo, mut hi) = (0.0, if len.is_finite() { len } else { 1e30 });
-    let mut x = (target / f(0.0).1.max(1e-300)).min(hi);
-    for _ in 0..64 {
-        let (v, d) = f(x);
-        if v.abs() <= 1e-12 * target.max(1e-30) {
-            return x;
-        }
-        if v > 0.0 {
-            hi = x;
-        } else {
-            lo = x;
-        }
-        let nx = x - v / d;
-        x = if nx > lo && nx < hi && d > 0.0 {
-            nx
-        } else {
-            0.5 * (lo + hi)
+        let Some(e) = chosen else {
+            return PhaseMix::single(PhaseFunction::Isotropic);
         };
-        if hi - lo <= 1e-12 * hi {
-            break;
-        }
+        let mut m = PhaseMix::single(self.look.region(e).region.phase);
+        m.region[0] = e.region;
+        m
     }
-    x
 }
