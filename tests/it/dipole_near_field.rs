@@ -179,8 +179,7 @@ fn half_plane_edge_gives_half_and_the_half_plane_integral() {
     let rd = medium();
     for (h, d, tol_edge) in [(15.0, 0.5, 0.16), (6.0, 0.05, 0.07)] {
         let tree = lit(h, d, 5, |_| E);
-        let radius = murk::integrator::dipole::normalise::NEAR_SPACINGS
-            * (4.0 * h * h / tree.len() as f32).sqrt();
+        let radius = tree.near_radius().unwrap();
         let mut worst = [0f32; 3];
         for (band, delta) in [0.0, 0.25, 0.5, 0.75, 1.25].into_iter().enumerate() {
             let delta = delta * radius;

@@ -345,6 +345,11 @@ impl IrradianceOctree {
         sums.finish(near)
     }
 
+    /// The near-field window's radius R (None: the plain sum).
+    pub fn near_radius(&self) -> Option<f32> {
+        self.near.as_ref().map(NearField::radius)
+    }
+
     /// The samples, in leaf order.
     pub fn points(&self) -> &[IrradiancePoint] {
         &self.points
