@@ -231,12 +231,8 @@ const VARIANTS: [Option<f32>; 4] = [Some(NEAR_SPACINGS), Some(4.0), Some(16.0), 
 
 fn label(w: Option<f32>) -> String {
     match w {
-        Some(k) if k == NEAR_SPACINGS => {
-            format!(
-                "default (near-field estimator, window the kernel's reach, at least {k} spacings)"
-            )
-        }
-        Some(k) => format!("window the kernel's reach, at least {k} spacings"),
+        Some(k) if k == NEAR_SPACINGS => format!("default (near-field estimator, window {k})"),
+        Some(k) => format!("window {k}"),
         None => "plain sum".into(),
     }
 }

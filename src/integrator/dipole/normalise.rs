@@ -5,9 +5,8 @@
 //! against the width of Rd (wax on square metres: d ≫ the mean free path)
 //! the weights Σ Rd(rᵢ)·Aᵢ alone scatter by 10–50 % around their integral,
 //! and that scatter is the grain of the subsurface layer. So the samples
-//! within a window of radius R (the kernel's reach, `NEAR_SPACINGS` to
-//! `FAR_SPACINGS` spacings; φ flat over the inner half, smoothstep to 0 at
-//! R) enter Mo as
+//! within a window of radius R (`NEAR_SPACINGS` spacings, φ flat over the
+//! inner half, smoothstep to 0 at R) enter Mo as
 //!
 //!   Mo = Σ (1 − φᵢ)·wᵢEᵢ + T·c·a,
 //!
@@ -49,16 +48,9 @@ use crate::bssrdf::DiffusionReflectance;
 use crate::Rgb;
 use glam::Vec3A;
 
-/// Least window radius in sample spacings √(mean area): measured by
+/// Window radius in sample spacings √(mean area): measured by
 /// `cargo bench --bench prepass_noise` (benches/README.md).
 pub const NEAR_SPACINGS: f32 = 8.0;
-/// The window widens to the kernel's reach (`DiffusionReflectance::reach`:
-/// where all but `REACH_TAIL` of it lies within), up to `FAR_SPACINGS`:
-/// a window narrower than the kernel leaves its tail to the grainy plain
-/// sum as the samples get dense, and one much wider than the spacing
-/// fits E's plane over too wide a patch (benches/README.md#level-sets-nanovdb-the-subsurface-pre-pass).
-pub const REACH_TAIL: f32 = 0.01;
-pub const FAR_SPACINGS: f32 = 16.0;
 /// φ = 1 for r² ≤ FLAT·R²: the kernel's core is wholly in the ratio.
 const FLAT: f32 = 0.25;
 /// ∫₀¹ φ du for the flat top and smoothstep shoulder (u = r²/R²).
@@ -110,9 +102,8 @@ pub struct NearField {
 }
 
 impl NearField {
-    /// The window for samples of `mean_area` softened by s² = A/π with
-    /// flux scale `norm`: the kernel's reach, kept between `spacings` and
-    /// `FAR_SPACINGS` (at least `spacings`) spacings √`mean_area` (None
+    /// The window of radius `spacings`·√`mean_area` for samples of
+    /// `mean_area` softened by s² = A/π with flux scale `norm` (None
     /// without area or window: nothing to normalise by).
     pub fn new(
         rd: &DiffusionReflectance,
@@ -120,14 +111,11 @@ impl NearField {
         norm: Rgb,
         spacings: f32,
     ) -> Option<Self> {
-        let d = mean_area.max(0.0).sqrt();
-        let (lo, hi) = (spacings * d, spacings.max(FAR_SPACINGS) * d);
-        if !(lo > 0.0 && hi.is_finite()) {
+        let r2 = spacings * spacings * mean_area;
+        if !(r2 > 0.0 && r2.is_finite()) {
             return None;
         }
         let s2 = mean_area * std::f32::consts::FRAC_1_PI;
-        let r = rd.reach(REACH_TAIL, s2, hi).max(lo);
-        let r2 = r * r;
         // The flat top in closed form (`rd_beyond`), where the softened
         // kernel peaks; the smooth shoulder by Simpson in u = r²:
         // ∫ K·φ·2πr dr = π ∫ K(√u)·φ du.
