@@ -20,7 +20,7 @@
 //! half the mean free path (the dense reference, whose blue kernel reaches
 //! around the sphere), the layer's mean at sparser spacings, with and
 //! without the near-field estimator, against the dense mean. `MURK_PREPASS_BOUNDS`
-//! picks the point bounds (`fractions`), `MURK_PREPASS_BIAS=0` skips the bias,
+//! picks the point bounds (`fractions`), `MURK_PREPASS_BIAS=0` skips the bias (`only`: the bias alone),
 //! `MURK_PREPASS_QUICK=1` measures the default and the plain sum only.
 //!
 //! `MURK_PREPASS_POINTS=1` measures instead, in about a minute per area,
@@ -97,6 +97,10 @@ fn main() {
         areas
     };
     let dir = tempfile::tempdir().unwrap();
+    if std::env::var("MURK_PREPASS_BIAS").as_deref() == Ok("only") {
+        dense_reference(dir.path());
+        return;
+    }
     for area in areas {
         let path = wax_sphere(dir.path(), area);
         let base =
@@ -231,8 +235,12 @@ const VARIANTS: [Option<f32>; 4] = [Some(NEAR_SPACINGS), Some(4.0), Some(16.0), 
 
 fn label(w: Option<f32>) -> String {
     match w {
-        Some(k) if k == NEAR_SPACINGS => format!("default (near-field estimator, window {k})"),
-        Some(k) => format!("window {k}"),
+        Some(k) if k == NEAR_SPACINGS => {
+            format!(
+                "default (near-field estimator, window the kernel's reach, at least {k} spacings)"
+            )
+        }
+        Some(k) => format!("window the kernel's reach, at least {k} spacings"),
         None => "plain sum".into(),
     }
 }

@@ -47,9 +47,10 @@ pub const MAX_EXR_RATIO: u64 = 2048;
 pub const MAX_WORK_STEPS: f64 = 1e12;
 /// Irradiance points of the dipole pre-pass, as bounded from the surface
 /// area and the minimum distance before any dart is thrown (dart throwing
-/// places about a quarter of the bound: ~62 000 points, about 6 CPU seconds
-/// of pre-pass, benches/README.md#level-sets-nanovdb-the-subsurface-pre-pass).
-pub const MAX_PREPASS_POINTS: u64 = 1 << 18;
+/// places about a quarter of the bound: ~247 000 points, about 16 CPU
+/// seconds of pre-pass, where 2¹⁸ left the subsurface layer grainier than
+/// the camera noise: benches/README.md#level-sets-nanovdb-the-subsurface-pre-pass).
+pub const MAX_PREPASS_POINTS: u64 = 1 << 20;
 /// Nesting of a USD layer: prims inside prims, dictionaries inside
 /// dictionaries, arrays and tuples. openusd recurses once per level (text
 /// parser, binary dictionaries), about 1.5 KB of stack each, and murk reads

@@ -115,6 +115,32 @@ impl DiffusionReflectance {
         (self.alpha_prime * 0.5 * (real + virt)).max(Vec3A::ZERO)
     }
 
+    /// The kernel's reach: the smallest r whose tail ∫ Rd·2πr dr beyond
+    /// √(r² + `s2`) is at most `tail` of the tail beyond √`s2`, in every
+    /// channel that reflects (`rd_beyond` is monotone in r, so bisection);
+    /// `limit` where no r up to it does (σa = 0: a 1/r tail).
+    pub fn reach(&self, tail: f32, s2: f32, limit: f32) -> f32 {
+        let base = self.rd_beyond(s2);
+        let live = base.cmpgt(Vec3A::ZERO);
+        let within = |r: f32| {
+            let t = self.rd_beyond(r * r + s2);
+            Vec3A::select(live, t, Vec3A::ZERO).cmple(base * tail).all()
+        };
+        if !(limit > 0.0) || !within(limit) {
+            return limit.max(0.0);
+        }
+        let (mut lo, mut hi) = (0.0f32, limit);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if within(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    }
+
     /// Diffuse Fresnel transmittance 1 − Fdr(η) (docs/references.md#the-lecture, "Li": Fdt).
     #[inline]
     pub fn fdt(&self) -> f32 {
@@ -245,5 +271,28 @@ mod tests {
         assert_eq!(d.total_reflectance().x, 0.0);
         // σa = 0 (Spectralon-like): α' = 1, total = (1 + 1)/2·1 = 1.
         assert!((d.total_reflectance().z - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn reach_is_where_the_tail_falls_to_its_share() {
+        // The bench's wax (murk info of a KHR_materials_volume sphere).
+        let d = DiffusionReflectance::new(
+            Vec3A::new(3.466, 4.581, 6.020),
+            Vec3A::new(2462.0, 516.3, 151.3),
+            1.5,
+        );
+        let s2 = 2e-5;
+        let r = d.reach(0.005, s2, 10.0);
+        let base = d.rd_beyond(s2);
+        let at = d.rd_beyond(r * r + s2) / base;
+        // The widest channel (blue) binds, at the share; the others are below.
+        assert!((at.z - 0.005).abs() < 1e-5, "{at}");
+        assert!(at.x < 0.005 && at.y < 0.005, "{at}");
+        let inside = d.rd_beyond(0.99 * 0.99 * r * r + s2) / base;
+        assert!(inside.z > 0.005, "{inside}");
+        // σa = 0 in a channel: the tail falls as 1/r, so the limit holds.
+        let clear =
+            DiffusionReflectance::new(Vec3A::new(1.0, 1.0, 0.0), Vec3A::new(10.0, 10.0, 10.0), 1.3);
+        assert_eq!(clear.reach(0.005, 0.0, 2.0), 2.0);
     }
 }

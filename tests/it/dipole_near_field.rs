@@ -4,7 +4,9 @@
 //! 2001, eq. 5) at sparse and dense spacings; at the straight edge of a
 //! uniformly lit half-plane, half of it (a radially symmetric kernel about a
 //! line through its centre), and inside the edge the half-plane's integral;
-//! a plane wave of irradiance gives the dipole's Hankel transform.
+//! a plane wave of irradiance gives the dipole's Hankel transform; uniform
+//! irradiance on a sphere smaller than the window gives the kernel's
+//! integral out to the sphere's diameter (Archimedes' hat-box theorem).
 
 use glam::Vec3A;
 use murk::bssrdf::DiffusionReflectance;
@@ -20,6 +22,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(uniform_plane_gives_e_times_total_reflectance),
         trial!(half_plane_edge_gives_half_and_the_half_plane_integral),
         trial!(plane_wave_irradiance_gives_the_dipoles_hankel_transform),
+        trial!(small_sphere_gives_the_kernel_within_its_diameter),
     ]
 }
 
@@ -250,5 +253,96 @@ fn plane_wave_irradiance_gives_the_dipoles_hankel_transform() {
             pmax < plain_tol && pmax > max,
             "d {d}: plain rms {prms}, max {pmax}"
         );
+    }
+}
+
+/// UV sphere of radius `a` about the origin, `rings` rings, radial normals.
+fn sphere(a: f32, rings: u32) -> TriangleMesh {
+    let seg = 2 * rings;
+    let (mut positions, mut normals, mut indices) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..=rings {
+        let th = std::f32::consts::PI * j as f32 / rings as f32;
+        for i in 0..=seg {
+            let ph = std::f32::consts::TAU * i as f32 / seg as f32;
+            let n = [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()];
+            positions.push(n.map(|c| c * a));
+            normals.push(n);
+        }
+    }
+    for j in 0..rings {
+        for i in 0..seg {
+            let v = j * (seg + 1) + i;
+            indices.push([v, v + seg + 1, v + 1]);
+            indices.push([v + 1, v + seg + 1, v + seg + 2]);
+        }
+    }
+    TriangleMesh {
+        name: "sphere".into(),
+        positions,
+        normals,
+        indices,
+        material: Material::Diffuse { color: [1.0; 3] },
+        material_name: String::new(),
+        material_extras: None,
+        node_extras: None,
+        emission: [0.0; 3],
+    }
+}
+
+/// Uniform E on a sphere of radius a: the surface within 3D distance r of
+/// a point on it has area πr² for r ≤ 2a (Archimedes), so Mo is E times
+/// the kernel's integral out to the diameter, E·(Rd_total − ∫ beyond 2a)
+/// (`DiffusionReflectance::rd_beyond`). Here the diffusion lengths
+/// (0.29–0.58) exceed a = 0.15 and the window (8 to 16 spacings, up to
+/// 0.64) is wider than the sphere, so the window holds only the near side
+/// around each point, the covered area centred on it: read as an edge (the
+/// half-plane alone) it made Mo 87 % too dark at d = 0.04; read as a
+/// centred disc, measured max 2.7 % at d = 0.04 (110 points; the plain
+/// softened sum: 2–4 %) and 0.8 % at 0.02 → 5 %.
+fn small_sphere_gives_the_kernel_within_its_diameter() {
+    let rd = medium();
+    let a = 0.15f32;
+    let expect = E * (rd.total_reflectance() - rd.rd_beyond(4.0 * a * a));
+    let mesh = sphere(a, 48);
+    for d in [0.04f32, 0.02] {
+        let params = PoissonParams {
+            min_dist: d,
+            max_rejections: 1000,
+            area_samples_per_point: 64,
+            ..PoissonParams::default()
+        };
+        let pts: Vec<IrradiancePoint> = poisson_points(&[&mesh], &params, 11)
+            .unwrap()
+            .into_iter()
+            .map(|s| IrradiancePoint {
+                p: s.p,
+                n: s.n,
+                e: E,
+                area: s.area,
+            })
+            .collect();
+        let count = pts.len();
+        let mut tree = IrradianceOctree::build(pts);
+        tree.soften(&rd);
+        let radius = tree.near_radius().unwrap();
+        let mut s = Sampler::for_domain(5, 3, 0);
+        let (mut sq, mut max) = (0.0f32, 0.0f32);
+        let n = 200;
+        for _ in 0..n {
+            let z = 2.0 * s.next_1d() - 1.0;
+            let ph = std::f32::consts::TAU * s.next_1d();
+            let rho = (1.0 - z * z).max(0.0).sqrt();
+            let nrm = Vec3A::new(rho * ph.cos(), rho * ph.sin(), z);
+            let e = rel(tree.mo(nrm * a, nrm, &rd, 0.05), expect);
+            sq += e * e;
+            max = max.max(e);
+        }
+        let rms = (sq / n as f32).sqrt();
+        println!("sphere a {a}, d {d} ({count} points, R {radius:.3}): rms {rms:.4}, max {max:.4}");
+        assert!(
+            radius > std::f32::consts::SQRT_2 * a,
+            "the window must outgrow the sphere"
+        );
+        assert!(max < 0.05, "d {d}: rms {rms}, max {max}");
     }
 }

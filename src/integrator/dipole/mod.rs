@@ -43,7 +43,7 @@ pub use prepass::PrepassStats;
 /// is held to over all translucent surfaces together: the pre-pass cap
 /// itself, whose check it therefore always passes. Dart throwing places
 /// about POINTS_PER_AREA_D2·A/d² points, 0.6·π/8 ≈ 0.24 of the bound: about
-/// 62 000 points on a surface too large for half a mean free path (the
+/// 247 000 points on a surface too large for half a mean free path (the
 /// pre-pass noise this leaves: `cargo bench --bench prepass_noise`).
 pub const DERIVED_POINT_BOUND: f64 = crate::limits::MAX_PREPASS_POINTS as f64;
 /// Dart throwing until 2000 rejections in a row fills a surface of area A

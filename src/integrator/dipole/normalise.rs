@@ -5,8 +5,9 @@
 //! against the width of Rd (wax on square metres: d ≫ the mean free path)
 //! the weights Σ Rd(rᵢ)·Aᵢ alone scatter by 10–50 % around their integral,
 //! and that scatter is the grain of the subsurface layer. So the samples
-//! within a window of radius R (`NEAR_SPACINGS` spacings, φ flat over the
-//! inner half, smoothstep to 0 at R) enter Mo as
+//! within a window of radius R (the kernel's reach, `NEAR_SPACINGS` to
+//! `FAR_SPACINGS` spacings; φ flat over the inner half, smoothstep to 0 at
+//! R) enter Mo as
 //!
 //!   Mo = Σ (1 − φᵢ)·wᵢEᵢ + T·c·a,
 //!
@@ -35,7 +36,11 @@
 //!   c_K's kernel is softened by `EDGE_BLUR`·R, as c_φ places the edge
 //!   no better than that.
 //!   Below ½ (a corner, a strip narrower than the window) the same table
-//!   is read mirrored, c = 1 − c_K(δ) at c_φ(δ) = 1 − c_φ.
+//!   is read mirrored, c = 1 − c_K(δ) at c_φ(δ) = 1 − c_φ. Where the
+//!   covered area is centred on p instead (a window wider than a small
+//!   object, which holds its near side all round p), c is read towards
+//!   the kernel's share of a centred disc, by the covered area's centroid
+//!   (`coverage`).
 //!
 //! The far field (the object's extent and curvature: small objects whose
 //! extent is below the diffusion length keep their lower Mo) stays the
@@ -44,13 +49,23 @@
 //! out of the window and summed plainly, so light through a thin sheet is
 //! kept.
 
+mod coverage;
+
 use crate::bssrdf::DiffusionReflectance;
 use crate::Rgb;
+use coverage::Coverage;
 use glam::Vec3A;
 
-/// Window radius in sample spacings √(mean area): measured by
+/// Least window radius in sample spacings √(mean area): measured by
 /// `cargo bench --bench prepass_noise` (benches/README.md).
 pub const NEAR_SPACINGS: f32 = 8.0;
+/// The window widens to the kernel's reach (`DiffusionReflectance::reach`:
+/// where all but `REACH_TAIL` of it lies within), up to `FAR_SPACINGS`:
+/// a window narrower than the kernel leaves its tail to the grainy plain
+/// sum as the samples get dense, and one much wider than the spacing
+/// fits E's plane over too wide a patch (benches/README.md#level-sets-nanovdb-the-subsurface-pre-pass).
+pub const REACH_TAIL: f32 = 0.01;
+pub const FAR_SPACINGS: f32 = 16.0;
 /// φ = 1 for r² ≤ FLAT·R²: the kernel's core is wholly in the ratio.
 const FLAT: f32 = 0.25;
 /// ∫₀¹ φ du for the flat top and smoothstep shoulder (u = r²/R²).
@@ -95,15 +110,14 @@ pub struct NearField {
     total: Rgb,
     /// ∫ φ dA over the plane.
     area: f32,
-    /// The half-plane's share of ∫ φ dA (`cover_phi`) and of T
-    /// (`cover_k`) with its edge at δ = j·R/EDGE_STEPS from the centre.
-    cover_phi: [f32; EDGE_STEPS + 1],
-    cover_k: [Rgb; EDGE_STEPS + 1],
+    /// The covered share c's tables (`coverage`).
+    cover: Coverage,
 }
 
 impl NearField {
-    /// The window of radius `spacings`·√`mean_area` for samples of
-    /// `mean_area` softened by s² = A/π with flux scale `norm` (None
+    /// The window for samples of `mean_area` softened by s² = A/π with
+    /// flux scale `norm`: the kernel's reach, kept between `spacings` and
+    /// `FAR_SPACINGS` (at least `spacings`) spacings √`mean_area` (None
     /// without area or window: nothing to normalise by).
     pub fn new(
         rd: &DiffusionReflectance,
@@ -111,11 +125,14 @@ impl NearField {
         norm: Rgb,
         spacings: f32,
     ) -> Option<Self> {
-        let r2 = spacings * spacings * mean_area;
-        if !(r2 > 0.0 && r2.is_finite()) {
+        let d = mean_area.max(0.0).sqrt();
+        let (lo, hi) = (spacings * d, spacings.max(FAR_SPACINGS) * d);
+        if !(lo > 0.0 && hi.is_finite()) {
             return None;
         }
         let s2 = mean_area * std::f32::consts::FRAC_1_PI;
+        let r = rd.reach(REACH_TAIL, s2, hi).max(lo);
+        let r2 = r * r;
         // The flat top in closed form (`rd_beyond`), where the softened
         // kernel peaks; the smooth shoulder by Simpson in u = r²:
         // ∫ K·φ·2πr dr = π ∫ K(√u)·φ du.
@@ -139,35 +156,19 @@ impl NearField {
             }
         }
         let shoulder = sum.map(|s| (s * h / 3.0 * std::f64::consts::PI) as f32);
-        let blur2 = EDGE_BLUR * EDGE_BLUR * r2;
-        let (cover_phi, cover_k) = half_plane_tables(rd, r2, s2 + blur2);
         Some(NearField {
             r2,
             total: (top + Vec3A::from_array(shoulder)) * norm,
             area: std::f32::consts::PI * r2 * WINDOW_MEAN,
-            cover_phi,
-            cover_k,
+            cover: Coverage::new(rd, r2, s2),
         })
     }
 
-    /// c from the window's covered fraction `c_phi` (module docs).
+    /// c from the window's covered fraction `c_phi` and its centroid
+    /// `off` window radii off the centre (`coverage`).
     #[inline]
-    pub fn coverage(&self, c_phi: f32) -> Rgb {
-        if c_phi < 0.5 {
-            return Rgb::ONE - self.coverage_half(1.0 - c_phi);
-        }
-        self.coverage_half(c_phi)
-    }
-
-    /// c_K(δ) at c_φ(δ) = `c` ∈ [½, 1]: the tables inverted piecewise linearly.
-    fn coverage_half(&self, c: f32) -> Rgb {
-        let t = &self.cover_phi;
-        if !(c < t[EDGE_STEPS]) {
-            return Rgb::ONE;
-        }
-        let j = t.partition_point(|&v| v <= c).clamp(1, EDGE_STEPS);
-        let f = ((c - t[j - 1]) / (t[j] - t[j - 1]).max(f32::MIN_POSITIVE)).clamp(0.0, 1.0);
-        self.cover_k[j - 1] + (self.cover_k[j] - self.cover_k[j - 1]) * f
+    pub fn coverage(&self, c_phi: f32, off: f32) -> Rgb {
+        self.cover.share(c_phi, off)
     }
 
     /// T, the window's share of the kernel.
@@ -189,68 +190,6 @@ impl NearField {
         }
         window(r2 / self.r2) * (2.0 * cos + 1.0).clamp(0.0, 1.0)
     }
-}
-
-/// The half-plane shares of the window (weight φ) and of the softened
-/// kernel (φ·Rd(√(r² + s2))) with the edge at δ = j·R/EDGE_STEPS, as
-/// ½ + ∫₀^δ g dt / ∫ g dt (g the weight's integral along the line at
-/// distance t from the centre; Simpson along the line, trapezoids across).
-fn half_plane_tables(
-    rd: &DiffusionReflectance,
-    r2: f32,
-    s2: f32,
-) -> ([f32; EDGE_STEPS + 1], [Rgb; EDGE_STEPS + 1]) {
-    let r = (r2 as f64).sqrt();
-    let n = EDGE_STEPS * EDGE_FINE;
-    // g(t) for t = i·R/n: [φ, φK per channel].
-    let line = |t: f64| -> [f64; 4] {
-        let m = 256;
-        let y1 = (r * r - t * t).max(0.0).sqrt();
-        let h = y1 / m as f64;
-        let mut s = [0f64; 4];
-        for i in 0..=m {
-            let y = i as f64 * h;
-            let c = if i == 0 || i == m {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
-            let u = t * t + y * y;
-            let phi = window((u / r2 as f64) as f32) as f64;
-            let k = rd.rd(u as f32 + s2);
-            s[0] += c * phi;
-            for (sc, kc) in s[1..].iter_mut().zip(k.to_array()) {
-                *sc += c * phi * kc as f64;
-            }
-        }
-        s.map(|v| 2.0 * v * h / 3.0)
-    };
-    let g: Vec<[f64; 4]> = (0..=n).map(|i| line(i as f64 * r / n as f64)).collect();
-    let mut cum = vec![[0f64; 4]; n + 1];
-    for i in 1..=n {
-        for c in 0..4 {
-            cum[i][c] = cum[i - 1][c] + 0.5 * (g[i - 1][c] + g[i][c]) * r / n as f64;
-        }
-    }
-    // The whole disc is twice the half from the centre out.
-    let half = cum[n];
-    let share = |i: usize, c: usize| {
-        if half[c] > 0.0 {
-            (0.5 + 0.5 * cum[i][c] / half[c]) as f32
-        } else {
-            1.0
-        }
-    };
-    let mut phi = [0f32; EDGE_STEPS + 1];
-    let mut k = [Rgb::ONE; EDGE_STEPS + 1];
-    for j in 0..=EDGE_STEPS {
-        let i = j * EDGE_FINE;
-        phi[j] = share(i, 0);
-        k[j] = Rgb::new(share(i, 1), share(i, 2), share(i, 3));
-    }
-    (phi, k)
 }
 
 /// One term of Mo: a sample or a cluster standing in for its samples.
@@ -373,7 +312,8 @@ impl Sums {
         let ev = self.near_e / n1;
         let a = (ev - b0 * (self.near_u[0] / n1) - b1 * (self.near_u[1] / n1))
             .clamp(self.lo.min(self.hi), self.hi);
-        let c = nf.coverage(self.m0 / nf.area);
+        let off = (ub[0] * ub[0] + ub[1] * ub[1]).sqrt() / nf.radius();
+        let c = nf.coverage(self.m0 / nf.area, off);
         let mo = self.far + nf.total * c * a;
         if det > 0.0 && mo.is_finite() {
             Vec3A::select(has, mo, plain)

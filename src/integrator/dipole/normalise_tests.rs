@@ -127,6 +127,8 @@ fn half_plane_coverage() {
     for j in [4usize, 16, 28] {
         let delta = j as f64 / EDGE_STEPS as f64 * r;
         let (mut cov, mut all) = ([0f64; 4], [0f64; 4]);
+        // φ-weighted Σ x over x < δ and over x > δ: the centroids.
+        let mut mom = [0f64; 2];
         for iy in 0..n {
             for ix in 0..n {
                 let x = ((ix as f64 + 0.5) / n as f64 * 2.0 - 1.0) * r;
@@ -144,17 +146,26 @@ fn half_plane_coverage() {
                         cov[c] += w[c];
                     }
                 }
+                mom[usize::from(x >= delta)] += phi * x;
             }
         }
         let grid = |c: usize| (cov[c] / all[c]) as f32;
         assert!(
-            (nf.cover_phi[j] - grid(0)).abs() < 2e-3,
+            (nf.cover.phi[j] - grid(0)).abs() < 2e-3,
             "{j}: {} vs {}",
-            nf.cover_phi[j],
+            nf.cover.phi[j],
             grid(0)
         );
+        let near = (-mom[0] / cov[0] / r) as f32;
+        let far = (mom[1] / (all[0] - cov[0]) / r) as f32;
+        assert!(
+            (nf.cover.off[j] - near).abs() < 3e-3 && (nf.cover.off_far[j] - far).abs() < 3e-3,
+            "{j}: centroids {} {} vs {near} {far}",
+            nf.cover.off[j],
+            nf.cover.off_far[j]
+        );
         for c in 0..3 {
-            let t = nf.cover_k[j][c];
+            let t = nf.cover.k[j][c];
             assert!(
                 (t - grid(c + 1)).abs() < 5e-3,
                 "{j} ch {c}: {t} vs {}",
@@ -162,21 +173,83 @@ fn half_plane_coverage() {
             );
         }
     }
-    assert!((nf.coverage(0.5) - Rgb::splat(0.5)).abs().max_element() < 1e-6);
-    assert_eq!(nf.coverage(1.02), Rgb::ONE);
-    assert_eq!(nf.coverage(0.0), Rgb::ZERO);
+    assert!(
+        (nf.coverage(0.5, 1.0) - Rgb::splat(0.5))
+            .abs()
+            .max_element()
+            < 1e-6
+    );
+    assert_eq!(nf.coverage(1.02, 0.0), Rgb::ONE);
+    assert_eq!(nf.coverage(0.0, 1.0), Rgb::ZERO);
     // Half way: the window's share at R/2 is well below 1, the kernel's
     // (1/σtr = 0.6, 1.2, 1.9 cm against R = 8 cm) close to it, red closest.
-    let c = nf.coverage(nf.cover_phi[EDGE_STEPS / 2]);
+    let c = nf.coverage(nf.cover.phi[EDGE_STEPS / 2], 1.0);
     assert!(
-        nf.cover_phi[EDGE_STEPS / 2] < 0.95,
+        nf.cover.phi[EDGE_STEPS / 2] < 0.95,
         "{}",
-        nf.cover_phi[EDGE_STEPS / 2]
+        nf.cover.phi[EDGE_STEPS / 2]
     );
     assert!(
-        c.x > 0.99 && c.x >= c.y && c.y >= c.z && c.z > nf.cover_phi[EDGE_STEPS / 2],
+        c.x > 0.99 && c.x >= c.y && c.y >= c.z && c.z > nf.cover.phi[EDGE_STEPS / 2],
         "{c}"
     );
     // Monotone.
-    assert!(nf.cover_phi.windows(2).all(|w| w[0] < w[1]));
+    assert!(nf.cover.phi.windows(2).all(|w| w[0] < w[1]));
+}
+
+/// The centred disc's tables against a midpoint ring sum, and c between
+/// the two shapes: the disc's share where the covered area is centred
+/// (off 0), the edge's where it is as far off as an edge's, and the disc's
+/// share above the edge's (a radially falling kernel keeps most of itself
+/// in the most compact covered area).
+#[test]
+fn centred_disc_coverage() {
+    let rd = wax();
+    let area = 1e-4f32;
+    let s2 = area * std::f32::consts::FRAC_1_PI;
+    let nf = NearField::new(&rd, area, Rgb::ONE, NEAR_SPACINGS).unwrap();
+    let r = nf.radius() as f64;
+    let n = 20000;
+    let ring = |rho: f64| -> [f64; 4] {
+        let mut s = [0f64; 4];
+        for i in 0..n {
+            let ri = (i as f64 + 0.5) / n as f64 * rho;
+            let phi = window((ri * ri / (r * r)) as f32) as f64;
+            let k = rd.rd((ri * ri) as f32 + s2);
+            let w = [phi, phi * k.x as f64, phi * k.y as f64, phi * k.z as f64];
+            for c in 0..4 {
+                s[c] += w[c] * ri;
+            }
+        }
+        s.map(|v| v * rho / n as f64)
+    };
+    let all = ring(r);
+    for j in [4usize, 16, 28] {
+        let part = ring(r * (j as f64 / EDGE_STEPS as f64).sqrt());
+        let phi = (part[0] / all[0]) as f32;
+        assert!(
+            (nf.cover.disc_phi[j] - phi).abs() < 2e-3,
+            "{j}: {} vs {phi}",
+            nf.cover.disc_phi[j]
+        );
+        for c in 0..3 {
+            let k = (part[c + 1] / all[c + 1]) as f32;
+            let t = nf.cover.disc_k[j][c];
+            assert!((t - k).abs() < 5e-3, "{j} ch {c}: {t} vs {k}");
+        }
+        let centred = nf.coverage(nf.cover.disc_phi[j], 0.0);
+        assert!(
+            (centred - nf.cover.disc_k[j]).abs().max_element() < 1e-4,
+            "{j}: {centred}"
+        );
+    }
+    for c_phi in [0.1f32, 0.3, 0.5, 0.7, 0.9] {
+        let (disc, edge) = (nf.coverage(c_phi, 0.0), nf.coverage(c_phi, 1.0));
+        assert!(disc.cmpge(edge).all(), "{c_phi}: disc {disc} < edge {edge}");
+        let mid = nf.coverage(c_phi, 0.05);
+        assert!(
+            mid.cmple(disc).all() && mid.cmpge(edge).all(),
+            "{c_phi}: {mid}"
+        );
+    }
 }
