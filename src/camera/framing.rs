@@ -104,12 +104,7 @@ mod tests {
                 s.validate().unwrap();
                 let cam = Camera::new(&s, 64, 48);
                 let ndc = cam.world_to_ndc();
-                for i in 0..8 {
-                    let p = glam::Vec3::new(
-                        if i & 1 == 0 { b.min.x } else { b.max.x },
-                        if i & 2 == 0 { b.min.y } else { b.max.y },
-                        if i & 4 == 0 { b.min.z } else { b.max.z },
-                    );
+                for p in b.corners().map(glam::Vec3::from) {
                     let q = ndc.project_point3(p);
                     assert!(
                         (0.0..=1.0).contains(&q.x) && (0.0..=1.0).contains(&q.y),

@@ -147,14 +147,10 @@ fn max_density(d: &Density, ext: &Bounds3) -> f32 {
         Density::Sparse(g) => g.value_stats().map_or(0.0, |s| s.1.max(0.0)),
         Density::Exponential(e) => {
             // a·e^(−b·h) is largest at a corner of the box (h is linear).
-            let corners = (0..8).map(|i| {
-                Vec3A::new(
-                    if i & 1 == 0 { ext.min.x } else { ext.max.x },
-                    if i & 2 == 0 { ext.min.y } else { ext.max.y },
-                    if i & 4 == 0 { ext.min.z } else { ext.max.z },
-                )
-            });
-            corners.map(|c| e.density(ext, c)).fold(0.0, f32::max)
+            ext.corners()
+                .into_iter()
+                .map(|c| e.density(ext, c))
+                .fold(0.0, f32::max)
         }
     }
 }

@@ -24,8 +24,6 @@
 //! It over-counts empty space (a dense box's chords are shorter than D),
 //! so a render under the limit is surely no slower than the estimate says.
 
-use glam::Vec3A;
-
 use crate::camera::Camera;
 use crate::light::Light;
 use crate::math::Bounds3;
@@ -52,12 +50,7 @@ fn covered_pixels(cam: &Camera, b: &Bounds3, window: [u32; 4]) -> f64 {
     let [x0, x1, y0, y1] = window.map(|v| v as f32);
     let all = ((x1 - x0) * (y1 - y0)) as f64;
     let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-    for i in 0..8 {
-        let c = Vec3A::new(
-            if i & 1 == 0 { b.min.x } else { b.max.x },
-            if i & 2 == 0 { b.min.y } else { b.max.y },
-            if i & 4 == 0 { b.min.z } else { b.max.z },
-        );
+    for c in b.corners() {
         // A corner behind the camera: its rays may fan out anywhere.
         let Some(r) = cam.raster(c) else {
             return all;

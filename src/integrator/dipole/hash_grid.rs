@@ -170,9 +170,9 @@ pub(super) struct NearestGrid {
 }
 
 impl NearestGrid {
-    /// Index of the nearest point (ties to the lower index): search shells of cells r = 0, 1, … until the best
-    /// distance found is ≤ r·cell, which no unvisited cell can beat; in the
-    /// first shell a cell farther from `p` than the best so far is skipped.
+    /// Index of the nearest point (ties to the lower index): search shells
+    /// of cells r = 0, 1, … until the best distance found is ≤ r·cell,
+    /// which no unvisited cell can beat; in the first shell a cell farther from `p` than the best so far is skipped.
     /// Dart throwing leaves no gap much wider than d, so one shell nearly
     /// always suffices; past `MAX_RING` (a part of the surface no dart hit)
     /// a linear scan bounds the cost instead of ever-growing shells.
