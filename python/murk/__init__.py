@@ -160,9 +160,19 @@ def render(
     )
 
 
-def info(src: Any, stats: bool = False, frame: Optional[float] = None) -> dict:
-    """``murk info --json`` as a dict (``stats``: ``--stats``; ``frame``: a stage's time code)."""
-    text = _with_path(src, None, lambda p, _roots: _murk.info_json(p, stats=stats, frame=frame))
+def info(
+    src: Any,
+    stats: bool = False,
+    frame: Optional[float] = None,
+    asset_root: Union[None, PathLike, Iterable[PathLike]] = None,
+) -> dict:
+    """``murk info --json`` as a dict (``stats``: ``--stats``; ``frame``: a
+    stage's time code; ``asset_root``: ``--asset-root``, as for ``load``)."""
+    text = _with_path(
+        src,
+        asset_root,
+        lambda p, roots: _murk.info_json(p, stats=stats, frame=frame, asset_roots=roots),
+    )
     return json.loads(text)
 
 

@@ -54,7 +54,12 @@ def render(
     motion: bool = True,
     motion_vectors: Optional[bool] = None,
 ) -> Result: ...
-def info(src: Any, stats: bool = False, frame: Optional[float] = None) -> dict[str, Any]: ...
+def info(
+    src: Any,
+    stats: bool = False,
+    frame: Optional[float] = None,
+    asset_root: Union[None, PathLike, Iterable[PathLike]] = None,
+) -> dict[str, Any]: ...
 def convert(
     src: PathLike,
     dst: PathLike,

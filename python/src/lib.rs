@@ -480,14 +480,23 @@ fn render(
 
 /// `murk info --json`'s text for `path`.
 #[pyfunction]
-#[pyo3(signature = (path, stats=false, frame=None))]
-fn info_json(py: Python<'_>, path: PathBuf, stats: bool, frame: Option<f64>) -> PyResult<String> {
+#[pyo3(signature = (path, stats=false, frame=None, asset_roots=Vec::new()))]
+fn info_json(
+    py: Python<'_>,
+    path: PathBuf,
+    stats: bool,
+    frame: Option<f64>,
+    asset_roots: Vec<PathBuf>,
+) -> PyResult<String> {
     let usd = murk::app::usd::UsdArgs {
         frame,
         ..Default::default()
     };
     py.detach(|| {
-        guarded(|| murk::app::info::collect(&path, stats, &usd).map(|i| murk::app::info::json(&i)))
+        guarded(|| {
+            murk::app::info::collect(&path, stats, &usd, &asset_roots)
+                .map(|i| murk::app::info::json(&i))
+        })
     })
 }
 

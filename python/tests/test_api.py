@@ -228,6 +228,12 @@ def test_info_is_the_cli_json(murk_bin):
     assert any(g["name"] == "density" for g in grids)
 
 
+def test_info_reads_assets_under_asset_root():
+    with pytest.raises(murk.MurkError, match="asset-root"):
+        murk.info(SMOKE)
+    assert murk.info(SMOKE, asset_root=FIXTURES)["volumes"] == 1
+
+
 def test_convert_writes_and_lists_its_files(tmp_path):
     raw = tmp_path / "smoke.raw"
     written = murk.convert(VDB, raw)

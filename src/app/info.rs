@@ -3,7 +3,7 @@
 //! (the same figures); for a scene file and a stage, what moves over the
 //! shutter.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
@@ -90,11 +90,12 @@ pub enum FileInfo {
 
 /// Read `path` (kind picked by extension) into its report.
 pub fn file_info(path: &Path) -> Result<FileInfo> {
-    file_info_with(path, false)
+    file_info_with(path, false, &[])
 }
 
-/// `file_info`; `stats` decodes VDB values too.
-pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
+/// `file_info`; `stats` decodes VDB values too; a scene file's or stage's
+/// assets may also come from under `roots` (`--asset-root`).
+pub fn file_info_with(path: &Path, stats: bool, roots: &[PathBuf]) -> Result<FileInfo> {
     use crate::fs::FileKind;
     let file = path.display().to_string();
     match FileKind::of(path) {
@@ -111,13 +112,13 @@ pub fn file_info_with(path: &Path, stats: bool) -> Result<FileInfo> {
             reader_notes: NVDB_READER_NOTES.iter().map(|s| s.to_string()).collect(),
         })),
         FileKind::Raw => raw_info(path).map(FileInfo::Raw),
-        FileKind::Toml => scene_info(path).map(FileInfo::Scene),
+        FileKind::Toml => scene_info(path, roots).map(FileInfo::Scene),
         FileKind::Gltf | FileKind::Glb | FileKind::Obj => Ok(FileInfo::Mesh(MeshReport {
             file,
             info: mesh_info(path)?,
         })),
         #[cfg(feature = "usd")]
-        FileKind::Usd(_) => usd_info(path, &Default::default()),
+        FileKind::Usd(_) => usd_info(path, &Default::default(), roots),
         #[cfg(not(feature = "usd"))]
         FileKind::Usd(_) => Err(super::usd::not_built(path)),
         k => Err(Error::invalid(
@@ -168,10 +169,10 @@ fn raw_info(path: &Path) -> Result<RawFileInfo> {
 
 /// A stage's report at the `--frame` of `usd`.
 #[cfg(feature = "usd")]
-fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
-    // The stage's layers and assets inside its own folder, as for glTF/OBJ.
+fn usd_info(path: &Path, usd: &super::usd::UsdArgs, roots: &[PathBuf]) -> Result<FileInfo> {
+    // The stage's layers and assets inside its own folder and `roots`, as render reads them.
     let mut opts = usd.options();
-    opts.assets = Some(super::asset_root(path, &[])?);
+    opts.assets = Some(super::asset_root(path, roots)?);
     let mut i = crate::import::usd::stage_info(path, &opts)?;
     // What moves needs the scene (the keys, the grids' bounds): read only
     // where a shutter opens.
@@ -191,8 +192,8 @@ fn usd_info(path: &Path, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
 }
 
 /// A scene file's report: what it holds and what moves over its shutter.
-fn scene_info(path: &Path) -> Result<SceneReport> {
-    let root = super::asset_root(path, &[])?;
+fn scene_info(path: &Path, roots: &[PathBuf]) -> Result<SceneReport> {
+    let root = super::asset_root(path, roots)?;
     let s = crate::import::scene_file::load_scene_in(path, &root)?;
     Ok(SceneReport {
         file: path.display().to_string(),
@@ -204,18 +205,23 @@ fn scene_info(path: &Path) -> Result<SceneReport> {
     })
 }
 
-/// The report of `murk info FILE [--stats] [--frame F]`, for `--json`,
-/// the text form and the Python API's `murk.info`.
-pub fn collect(file: &Path, stats: bool, usd: &super::usd::UsdArgs) -> Result<FileInfo> {
+/// The report of `murk info FILE [--stats] [--frame F] [--asset-root DIR]`,
+/// for `--json`, the text form and the Python API's `murk.info`.
+pub fn collect(
+    file: &Path,
+    stats: bool,
+    usd: &super::usd::UsdArgs,
+    roots: &[PathBuf],
+) -> Result<FileInfo> {
     if crate::fs::FileKind::of(file).is_usd() {
         #[cfg(feature = "usd")]
-        let i = usd_info(file, usd)?;
+        let i = usd_info(file, usd, roots)?;
         #[cfg(not(feature = "usd"))]
-        let i = file_info(file)?;
+        let i = file_info_with(file, stats, roots)?;
         Ok(i)
     } else {
         usd.only_for_usd(file)?;
-        file_info_with(file, stats)
+        file_info_with(file, stats, roots)
     }
 }
 

@@ -19,6 +19,10 @@ pub struct InfoArgs {
     /// memory); without it only metadata and node masks are read.
     #[arg(long)]
     pub stats: bool,
+    /// Scene files and USD stages: also read assets from under DIR, as
+    /// render does (default: only the input's folder; repeatable).
+    #[arg(long, value_name = "DIR")]
+    pub asset_root: Vec<PathBuf>,
     /// USD stage flags (--frame: the time code read).
     #[command(flatten)]
     pub usd: crate::app::usd::UsdArgs,
@@ -31,7 +35,7 @@ pub fn run(a: InfoArgs) -> Result<i32> {
             "--camera applies to render, not to info",
         ));
     }
-    let info = collect(&a.file, a.stats, &a.usd)?;
+    let info = collect(&a.file, a.stats, &a.usd, &a.asset_root)?;
     let out = if a.json { json(&info) } else { text(&info) };
     super::print_stdout(&out)?;
     Ok(0)

@@ -18,6 +18,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(raw_file_with_sidecar),
         trial!(bad_input),
         trial!(a_closed_stdout_is_not_a_panic),
+        trial!(asset_root_widens_what_a_scene_file_may_read),
     ]
 }
 
@@ -485,4 +486,30 @@ fn a_closed_stdout_is_not_a_panic() {
         assert_eq!(o.status.code(), Some(0), "json {json}: {err}");
         assert!(!err.contains("panicked"), "json {json}: {err}");
     }
+}
+
+/// A scene file whose grid lies outside its folder (fixtures/scenes/ reads
+/// ../vdb/): refused without `--asset-root`, naming the file, as render
+/// refuses it; listed with it.
+fn asset_root_widens_what_a_scene_file_may_read() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    let scene = root.join("scenes/vdb_smoke.toml");
+    let (code, _, err) = info(&scene, true);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("smoke_blob.vdb") && err.contains("--asset-root"),
+        "{err}"
+    );
+    let o = Command::new(support::murk_bin())
+        .arg("info")
+        .arg(&scene)
+        .arg("--json")
+        .arg("--asset-root")
+        .arg(&root)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["volumes"], json!(1), "{v}");
 }
