@@ -133,8 +133,9 @@ fn lk_permute(mut x: u32, seed: u32) -> u32 {
     x
 }
 
-/// Burley 2020's nested uniform scramble of a 32-bit fraction.
-#[inline(always)]
+/// Burley 2020's nested uniform scramble of a 32-bit fraction (the
+/// definition `Sampler::get` and `get_2d` fold their reversals into).
+#[cfg(test)]
 fn owen(x: u32, seed: u32) -> u32 {
     lk_permute(x.reverse_bits(), seed).reverse_bits()
 }
@@ -142,8 +143,8 @@ fn owen(x: u32, seed: u32) -> u32 {
 /// Sobol's second dimension (the Pascal matrix mod 2; with van der Corput,
 /// a (0,2)-sequence in base 2): direction numbers v₀ = 2³¹,
 /// vₖ = vₖ₋₁ ⊕ (vₖ₋₁ >> 1); the point is the XOR of vₖ over the index's set
-/// bits.
-#[inline]
+/// bits (the definition; `sobol1_reversed` is the fast form).
+#[cfg(test)]
 fn sobol1(mut i: u32) -> u32 {
     let (mut v, mut x) = (1u32 << 31, 0u32);
     while i != 0 {
@@ -154,6 +155,19 @@ fn sobol1(mut i: u32) -> u32 {
         v ^= v >> 1;
     }
     x
+}
+
+/// `sobol1(i).reverse_bits()` in five shifts: vₖ has bit 31 − j set iff
+/// C(k, j) is odd, i.e. iff j's bits are a subset of k's (Lucas), so bit j
+/// of the reversed point is the XOR of the index bits k ⊇ j — a superset
+/// sum over the five bits of k, one butterfly per bit.
+#[inline(always)]
+fn sobol1_reversed(mut i: u32) -> u32 {
+    i ^= (i >> 1) & 0x5555_5555;
+    i ^= (i >> 2) & 0x3333_3333;
+    i ^= (i >> 4) & 0x0f0f_0f0f;
+    i ^= (i >> 8) & 0x00ff_00ff;
+    i ^ (i >> 16)
 }
 
 /// 24 high bits give every f32 in [0, 1) on a 2^-24 lattice, never 1.0.
@@ -167,8 +181,9 @@ fn unit(bits: u32) -> f32 {
 #[derive(Clone, Debug)]
 pub struct Sampler {
     key: u64,
-    /// The sample index within its pixel (stratified only).
-    index: u32,
+    /// The sample index within its pixel, bit-reversed (stratified only):
+    /// every value's Owen scramble starts by reversing it.
+    index_rev: u32,
     stratified: bool,
     dim: u64,
 }
@@ -187,14 +202,14 @@ impl Sampler {
             // murk 0.1's key: its random numbers, unchanged.
             SamplerKind::Independent => Sampler {
                 key: mix64(mix64(mix64(seed ^ 0x6d75_726b) ^ pixel) ^ index as u64),
-                index,
+                index_rev: index.reverse_bits(),
                 stratified: false,
                 dim: 0,
             },
             // Keyed by the pixel alone: the index picks the point.
             SamplerKind::Stratified => Sampler {
                 key: mix64(mix64(seed ^ 0x0073_6f62_6f6c) ^ pixel),
-                index,
+                index_rev: index.reverse_bits(),
                 stratified: true,
                 dim: 0,
             },
@@ -207,7 +222,7 @@ impl Sampler {
         let key = mix64(mix64(mix64(seed ^ 0x7072_6570) ^ domain) ^ index);
         Sampler {
             key,
-            index: 0,
+            index_rev: 0,
             stratified: false,
             dim: 0,
         }
@@ -232,8 +247,14 @@ impl Sampler {
         // Shuffle the index (its own nested scramble), take van der Corput
         // there (a bit reversal) and Owen-scramble it: reverse∘LK∘reverse
         // twice, with the middle reversals cancelling.
-        let i = owen(self.index, h as u32);
+        let i = self.shuffled(h as u32);
         unit(lk_permute(i, (h >> 32) as u32).reverse_bits())
+    }
+
+    /// The shuffled index, `owen(index, seed)`, from the stored reversal.
+    #[inline(always)]
+    fn shuffled(&self, seed: u32) -> u32 {
+        lk_permute(self.index_rev, seed).reverse_bits()
     }
 
     /// Dimensions `dim` and `dim + 1` as a pair stratified jointly (a
@@ -244,11 +265,12 @@ impl Sampler {
             return (self.get(dim), self.get(dim + 1));
         }
         let h = self.hash(dim);
-        let i = owen(self.index, h as u32);
+        let i = self.shuffled(h as u32);
         let y_seed = mix64(h) as u32;
+        // owen(sobol1(i)) reverses sobol1(i) first: `sobol1_reversed`.
         (
             unit(lk_permute(i, (h >> 32) as u32).reverse_bits()),
-            unit(owen(sobol1(i), y_seed)),
+            unit(lk_permute(sobol1_reversed(i), y_seed).reverse_bits()),
         )
     }
 
@@ -304,6 +326,32 @@ mod tests {
         let n = 100_000;
         let mean: f64 = (0..n).map(|_| s.next_1d() as f64).sum::<f64>() / n as f64;
         assert!((mean - 0.5).abs() < 0.005, "{mean}");
+    }
+
+    #[test]
+    fn sobol1_reversed_is_sobol1_reversed() {
+        let lows = (0..4096u32).chain([u32::MAX, 1 << 31, 0x8000_0001]);
+        let randoms = (0..100_000u64).map(|k| mix64(k) as u32);
+        for i in lows.chain(randoms) {
+            assert_eq!(sobol1_reversed(i), sobol1(i).reverse_bits(), "{i:#x}");
+        }
+    }
+
+    /// `get` and `get_2d` are the shuffle, van der Corput and Owen scramble
+    /// as the module doc composes them, with the reversals folded.
+    #[test]
+    fn folded_reversals_give_the_same_numbers() {
+        for index in (0..300u32).chain([1 << 20, u32::MAX]) {
+            let s = Sampler::new(5, 9, 4, index);
+            for dim in [0u64, 3, 77, 1 << 62 | 12345] {
+                let h = s.hash(dim);
+                let i = owen(index, h as u32);
+                let x = unit(owen(i.reverse_bits(), (h >> 32) as u32));
+                let y = unit(owen(sobol1(i), mix64(h) as u32));
+                assert_eq!(s.get(dim), x, "index {index} dim {dim}");
+                assert_eq!(s.get_2d(dim), (x, y), "index {index} dim {dim}");
+            }
+        }
     }
 
     #[test]
