@@ -24,7 +24,7 @@ use super::entries::{Entry, Kind, Spill};
 use super::optical_depth::{exp_integral, next_up, solve_depth, transmittances};
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
 
-use crate::volume::majorant::Dda;
+use crate::volume::majorant::{Dda, MajorantGrid};
 use crate::volume::{Density, Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
@@ -33,7 +33,7 @@ mod phase;
 /// Regions a tracker holds in its own arrays; a ray meeting more keeps
 /// them all in a buffer lent by its thread (`entries.rs`). Small, as most
 /// rays meet one or two regions and the arrays are filled per tracker.
-const INLINE: usize = 8;
+const INLINE: usize = 4;
 
 /// How a region takes part in tracking, fixed when the scene is prepared.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +110,9 @@ pub struct Tracker<'a> {
     /// σ̄ tracked)` (end −∞: none): the next flight from a collision inside
     /// it starts from it instead of walking the entries again.
     last: (f32, Rgb, Rgb),
+    /// The majorant grid of the one entry when the ray meets a single
+    /// grid region (the common case): `next` walks its cells directly.
+    grid: Option<&'a MajorantGrid>,
 }
 
 /// How entries look up their regions: the medium, and the camera sample's
@@ -281,6 +284,7 @@ impl<'a> Tracker<'a> {
             hero,
             steps: 0,
             last: (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO),
+            grid: None,
         }
     }
 
@@ -313,6 +317,13 @@ impl<'a> Tracker<'a> {
         if !self.spill.is_empty() {
             self.spill.size_scratch();
         }
+        let e = &self.entries[0];
+        self.grid = match e.kind {
+            Kind::Grid { .. } if self.n == 1 && e.sampled => {
+                medium.regions[e.region as usize].majorant.as_deref()
+            }
+            _ => None,
+        };
     }
 
     /// The entries of the regions along the ray, which the medium's region
@@ -472,6 +483,9 @@ impl<'a> Tracker<'a> {
     /// Walk to the next tentative collision (the optical depth to it in
     /// the hero channel is −ln(1 − u)), or to the end of the ray.
     pub fn next(&mut self, u: f32) -> Step {
+        if let Some(m) = self.grid {
+            return self.next_grid(m, u);
+        }
         let h = self.hero;
         // u < 1 on the sampler's 2^-24 lattice, so 1 − u ≥ 2^-24: finite.
         let mut remaining = -((1.0 - u).max(f32::MIN_POSITIVE).ln()) as f64;
@@ -546,6 +560,90 @@ impl<'a> Tracker<'a> {
             self.steps += 1;
             return Step::Collision(self.collide(te, maj, c_tr, tau, tau_tr));
         }
+    }
+
+    /// `next` for a tracker whose one entry is a grid walked over `m`:
+    /// the same pieces, depths and collisions, its cells walked in a loop
+    /// of locals (the tracked rates are all the rates: τ_tracked = τ).
+    #[inline(always)]
+    fn next_grid(&mut self, m: &MajorantGrid, u: f32) -> Step {
+        let h = self.hero;
+        let mut remaining = -((1.0 - u).max(f32::MIN_POSITIVE).ln()) as f64;
+        let mut tau = Rgb::ZERO;
+        let (tmax, last) = (self.tmax, self.last);
+        let e = &mut self.entries[0];
+        let (t0, t1, sigma_t, floor) = (e.t0, e.t1, e.sigma_t, Rgb::splat(e.floor));
+        let Kind::Grid { dda } = &mut e.kind else {
+            unreachable!("`grid` is set for a grid entry only")
+        };
+        let mut t = self.t;
+        let (te, end, c) = loop {
+            if t >= tmax {
+                self.t = t;
+                let (t_maj, t_maj_tracked) = transmittances(tau, tau);
+                return Step::End {
+                    t_maj,
+                    t_maj_tracked,
+                };
+            }
+            // `piece`, for this one entry.
+            let (end, c) = if t < last.0 {
+                (last.0, last.1)
+            } else if t < t0 {
+                (tmax.min(t0).max(t), Rgb::ZERO)
+            } else if t >= t1 {
+                (tmax.max(t), Rgb::ZERO)
+            } else {
+                let mut exit = dda.exit();
+                while exit <= t {
+                    dda.advance(m);
+                    let next = dda.exit();
+                    if next == exit {
+                        break;
+                    }
+                    exit = next;
+                }
+                let c = sigma_t * m.cell_max(dda.index(m)) + floor;
+                (tmax.min(t1).min(exit).max(t), c)
+            };
+            if c == Rgb::ZERO {
+                t = if end.is_finite() && end > t {
+                    end
+                } else if end.is_finite() {
+                    next_up(t)
+                } else {
+                    tmax
+                };
+                continue;
+            }
+            let len = (end - t) as f64;
+            let tau_h = c[h] as f64 * len;
+            if tau_h <= remaining {
+                remaining -= tau_h;
+                tau += c * len as f32;
+                t = if !end.is_finite() {
+                    tmax
+                } else if end > t {
+                    end
+                } else {
+                    next_up(t)
+                };
+                continue;
+            }
+            let x = solve_depth(c[h] as f64, &[], h, remaining, len);
+            let te = (t as f64 + x) as f32;
+            let te = if te > t { te } else { next_up(t) }.min(end);
+            tau += c * (te - t) as f64 as f32;
+            break (te, end, c);
+        };
+        self.t = te;
+        self.last = if te < end {
+            (end, c, c)
+        } else {
+            (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
+        };
+        self.steps += 1;
+        Step::Collision(self.collide(te, c, c, tau, tau))
     }
 
     /// Coefficients at the collision at `t`.
