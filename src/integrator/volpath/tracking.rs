@@ -29,6 +29,7 @@ use crate::volume::{Density, Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
 mod phase;
+mod single_grid;
 
 /// Regions a tracker holds in its own arrays; a ray meeting more keeps
 /// them all in a buffer lent by its thread (`entries.rs`). Small, as most
@@ -560,90 +561,6 @@ impl<'a> Tracker<'a> {
             self.steps += 1;
             return Step::Collision(self.collide(te, maj, c_tr, tau, tau_tr));
         }
-    }
-
-    /// `next` for a tracker whose one entry is a grid walked over `m`:
-    /// the same pieces, depths and collisions, its cells walked in a loop
-    /// of locals (the tracked rates are all the rates: τ_tracked = τ).
-    #[inline(always)]
-    fn next_grid(&mut self, m: &MajorantGrid, u: f32) -> Step {
-        let h = self.hero;
-        let mut remaining = -((1.0 - u).max(f32::MIN_POSITIVE).ln()) as f64;
-        let mut tau = Rgb::ZERO;
-        let (tmax, last) = (self.tmax, self.last);
-        let e = &mut self.entries[0];
-        let (t0, t1, sigma_t, floor) = (e.t0, e.t1, e.sigma_t, Rgb::splat(e.floor));
-        let Kind::Grid { dda } = &mut e.kind else {
-            unreachable!("`grid` is set for a grid entry only")
-        };
-        let mut t = self.t;
-        let (te, end, c) = loop {
-            if t >= tmax {
-                self.t = t;
-                let (t_maj, t_maj_tracked) = transmittances(tau, tau);
-                return Step::End {
-                    t_maj,
-                    t_maj_tracked,
-                };
-            }
-            // `piece`, for this one entry.
-            let (end, c) = if t < last.0 {
-                (last.0, last.1)
-            } else if t < t0 {
-                (tmax.min(t0).max(t), Rgb::ZERO)
-            } else if t >= t1 {
-                (tmax.max(t), Rgb::ZERO)
-            } else {
-                let mut exit = dda.exit();
-                while exit <= t {
-                    dda.advance(m);
-                    let next = dda.exit();
-                    if next == exit {
-                        break;
-                    }
-                    exit = next;
-                }
-                let c = sigma_t * m.cell_max(dda.index(m)) + floor;
-                (tmax.min(t1).min(exit).max(t), c)
-            };
-            if c == Rgb::ZERO {
-                t = if end.is_finite() && end > t {
-                    end
-                } else if end.is_finite() {
-                    next_up(t)
-                } else {
-                    tmax
-                };
-                continue;
-            }
-            let len = (end - t) as f64;
-            let tau_h = c[h] as f64 * len;
-            if tau_h <= remaining {
-                remaining -= tau_h;
-                tau += c * len as f32;
-                t = if !end.is_finite() {
-                    tmax
-                } else if end > t {
-                    end
-                } else {
-                    next_up(t)
-                };
-                continue;
-            }
-            let x = solve_depth(c[h] as f64, &[], h, remaining, len);
-            let te = (t as f64 + x) as f32;
-            let te = if te > t { te } else { next_up(t) }.min(end);
-            tau += c * (te - t) as f64 as f32;
-            break (te, end, c);
-        };
-        self.t = te;
-        self.last = if te < end {
-            (end, c, c)
-        } else {
-            (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
-        };
-        self.steps += 1;
-        Step::Collision(self.collide(te, c, c, tau, tau))
     }
 
     /// Coefficients at the collision at `t`.
