@@ -24,16 +24,17 @@ use super::entries::{Entry, Kind, Spill};
 use super::optical_depth::{exp_integral, next_up, solve_depth, transmittances};
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
 
-use crate::volume::majorant::Dda;
+use crate::volume::majorant::{Dda, MajorantGrid};
 use crate::volume::{Density, Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
 mod phase;
+mod single_grid;
 
 /// Regions a tracker holds in its own arrays; a ray meeting more keeps
 /// them all in a buffer lent by its thread (`entries.rs`). Small, as most
 /// rays meet one or two regions and the arrays are filled per tracker.
-const INLINE: usize = 8;
+const INLINE: usize = 4;
 
 /// How a region takes part in tracking, fixed when the scene is prepared.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +111,9 @@ pub struct Tracker<'a> {
     /// σ̄ tracked)` (end −∞: none): the next flight from a collision inside
     /// it starts from it instead of walking the entries again.
     last: (f32, Rgb, Rgb),
+    /// The majorant grid of the one entry when the ray meets a single
+    /// grid region (the common case): `next` walks its cells directly.
+    grid: Option<&'a MajorantGrid>,
 }
 
 /// How entries look up their regions: the medium, and the camera sample's
@@ -281,6 +285,7 @@ impl<'a> Tracker<'a> {
             hero,
             steps: 0,
             last: (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO),
+            grid: None,
         }
     }
 
@@ -313,6 +318,13 @@ impl<'a> Tracker<'a> {
         if !self.spill.is_empty() {
             self.spill.size_scratch();
         }
+        let e = &self.entries[0];
+        self.grid = match e.kind {
+            Kind::Grid { .. } if self.n == 1 && e.sampled => {
+                medium.regions[e.region as usize].majorant.as_deref()
+            }
+            _ => None,
+        };
     }
 
     /// The entries of the regions along the ray, which the medium's region
@@ -472,6 +484,9 @@ impl<'a> Tracker<'a> {
     /// Walk to the next tentative collision (the optical depth to it in
     /// the hero channel is −ln(1 − u)), or to the end of the ray.
     pub fn next(&mut self, u: f32) -> Step {
+        if let Some(m) = self.grid {
+            return self.next_grid(m, u);
+        }
         let h = self.hero;
         // u < 1 on the sampler's 2^-24 lattice, so 1 − u ≥ 2^-24: finite.
         let mut remaining = -((1.0 - u).max(f32::MIN_POSITIVE).ln()) as f64;
