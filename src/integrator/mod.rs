@@ -158,13 +158,11 @@ impl IntegratorState {
         }
     }
 
-    /// Whether shadow rays take velocity fields' flow at nodes (`single::flow`).
+    /// The node spacing (voxels) at which shadow rays take velocity
+    /// fields' flow (`single::flow`; None: exact lookups).
     #[inline]
-    pub fn linear_flow(&self) -> bool {
-        matches!(
-            self.flow_shadows(),
-            single::flow::FlowShadows::Linear { .. }
-        )
+    pub fn linear_flow(&self) -> Option<f32> {
+        self.flow_shadows().spacing()
     }
 
     /// The single-scattering kernel (`General` for other integrators).

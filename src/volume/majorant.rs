@@ -225,7 +225,7 @@ impl MajorantGrid {
         t1: f32,
         step: f32,
         offset: f32,
-        mut density: impl FnMut(f32) -> f32,
+        mut density: impl DensityAlong,
     ) -> f32 {
         let cr = r.transformed(&self.to_cell);
         let inv_step = 1.0 / step;
@@ -249,7 +249,7 @@ impl MajorantGrid {
                 };
             } else {
                 loop {
-                    sum += density(t);
+                    sum += density.at(t);
                     i += 1;
                     t = t0 + (offset + i as f32) * step;
                     if t >= t1 || t >= t_exit {
@@ -298,6 +298,20 @@ impl MajorantGrid {
     }
 }
 
+/// A march's density at the ray's `t`: a closure, or a type whose
+/// `#[inline(always)]` method the march inlines (LLVM called a large
+/// closure out of line, once per sample).
+pub trait DensityAlong {
+    fn at(&mut self, t: f32) -> f32;
+}
+
+impl<F: FnMut(f32) -> f32> DensityAlong for F {
+    #[inline(always)]
+    fn at(&mut self, t: f32) -> f32 {
+        self(t)
+    }
+}
+
 /// `march_plain`'s sum with the density at `t` given by `density`.
 #[inline]
 pub fn march_samples(
@@ -305,7 +319,7 @@ pub fn march_samples(
     t1: f32,
     step: f32,
     offset: f32,
-    mut density: impl FnMut(f32) -> f32,
+    mut density: impl DensityAlong,
 ) -> f32 {
     let mut sum = 0.0;
     let mut i = 0u32;
@@ -314,7 +328,7 @@ pub fn march_samples(
         if t >= t1 {
             break;
         }
-        sum += density(t);
+        sum += density.at(t);
         i += 1;
     }
     sum * step

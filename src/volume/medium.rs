@@ -71,24 +71,26 @@ impl Medium {
     /// `--stats`' words for how camera rays cross velocity fields
     /// (`flow_nodes::CameraFlow`; empty without one).
     pub fn describe_camera_flow(&self) -> String {
-        use super::flow_nodes::{CameraFlow, CAMERA_TOLERANCE};
+        use super::flow_nodes::{spacing_words, CameraFlow, CAMERA_TOLERANCE};
         let pct = |e: f32| e * 100.0;
         let tol = pct(CAMERA_TOLERANCE);
-        let flows: Vec<CameraFlow> = self.regions.iter().map(|r| r.camera_flow).collect();
-        let worst = |linear: bool| {
-            flows
-                .iter()
-                .filter_map(|f| match *f {
-                    CameraFlow::Linear { err } if linear => Some(err),
-                    CameraFlow::Exact { err } if !linear => Some(err),
-                    _ => None,
-                })
-                .fold(None, |m: Option<f32>, e| Some(m.map_or(e, |m| m.max(e))))
-        };
-        match (worst(true), worst(false)) {
+        let (mut lin, mut exact): (Option<(f32, f32)>, Option<f32>) = (None, None);
+        for r in &self.regions {
+            match r.camera_flow {
+                // The worst error, and the finest spacing taken.
+                CameraFlow::Linear { err, voxels } => {
+                    let (e, v) = lin.unwrap_or((0.0, f32::INFINITY));
+                    lin = Some((e.max(err), v.min(voxels)));
+                }
+                CameraFlow::Exact { err } => exact = Some(exact.unwrap_or(0.0).max(err)),
+                CameraFlow::None => {}
+            }
+        }
+        match (lin, exact) {
             (None, None) => String::new(),
-            (Some(e), None) => format!(
-                "velocity camera rays through the flow at nodes a brick apart (probed error {:.3} % <= {tol:.3} %)",
+            (Some((e, v)), None) => format!(
+                "velocity camera rays through the flow {} (probed error {:.3} % <= {tol:.3} %)",
+                spacing_words(v),
                 pct(e)
             ),
             (lin, Some(e)) => format!(
@@ -356,11 +358,11 @@ impl Medium {
         step: impl Into<Step>,
         offset: f32,
     ) -> Rgb {
-        self.tau_along(ray, at, span, step, offset, false)
+        self.tau_along(ray, at, span, step, offset, None)
     }
 
-    /// `tau_at`; with `linear`, velocity fields' flow is piecewise linear
-    /// along the ray (`PreparedRegion::tau_along`).
+    /// `tau_at`; with `nodes` (a spacing in voxels), velocity fields' flow
+    /// is piecewise linear along the ray (`PreparedRegion::tau_along`).
     #[inline]
     pub fn tau_along(
         &self,
@@ -369,7 +371,7 @@ impl Medium {
         span: (f32, f32),
         step: impl Into<Step>,
         offset: f32,
-        linear: bool,
+        nodes: Option<f32>,
     ) -> Rgb {
         let step = step.into();
         if !self.moves {
@@ -378,7 +380,7 @@ impl Medium {
         // Moving regions have no BVH.
         let mut s = Rgb::ZERO;
         for r in &self.regions {
-            s += r.tau_along(ray, at, span, step, offset, linear);
+            s += r.tau_along(ray, at, span, step, offset, nodes);
         }
         s
     }

@@ -129,6 +129,10 @@ struct VelocityField {
     axes: Vec3A,
     /// Where the grid's lookups may be non-zero, in volume space.
     support: Bounds3,
+    /// The box of its active voxels' centres, in its index space: a
+    /// lookup inside blends voxels of the box only, so an affine field's
+    /// lookups there are affine (past it they fall towards 0 over a voxel).
+    interior: Bounds3,
 }
 
 /// A velocity field's lookups at one instant in another space S (a
@@ -171,6 +175,10 @@ impl PreparedMotion {
             to_world: to_world.matrix3 * v.scale,
             axes: v.axes,
             support: support(&v.grid),
+            interior: v.grid.index_bbox().map_or(Bounds3::EMPTY, |(lo, hi)| {
+                let f = |a: [i32; 3]| Vec3A::from(a.map(|c| c as f32));
+                Bounds3::new(f(lo), f(hi))
+            }),
             grid: v.grid.clone(),
         });
         if transform.is_none() && velocity.is_none() {
@@ -243,6 +251,22 @@ impl PreparedMotion {
             None => Vec3A::ZERO,
             Some(f) => flow.shift * f.grid.sample_index(flow.to_index.transform_point3a(x)),
         }
+    }
+
+    /// The range of `ray` (in S, a `flow_in` space) within `[tmin, tmax]`
+    /// inside the velocity grid's active box (`VelocityField::interior`);
+    /// None outside it or without velocity.
+    #[inline]
+    pub fn flow_interior(
+        &self,
+        flow: &Flow,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(f32, f32)> {
+        let f = self.velocity.as_ref()?;
+        f.interior
+            .intersect(&ray.transformed(&flow.to_index), tmin, tmax)
     }
 
     /// The point of S (a `flow_in` space) where the flow at `x` came from.

@@ -137,60 +137,114 @@ fn per_cell_majorants_bound_every_advected_lookup() {
     assert!(narrower * 4 > n, "{narrower} of {n} cells narrower");
 }
 
-/// Camera rays' flow at nodes: a swirl the nodes bend (its probe rejects
-/// them) keeps an exact lookup per sample, bit for bit what advecting
-/// each sample gives; a drift over a grid wider than the cloud (affine,
-/// so the nodes are exact) takes them, within rounding of the exact.
-#[test]
-fn camera_nodes_where_the_probe_passes_and_exact_lookups_where_not() {
-    use crate::volume::flow_nodes::CameraFlow;
+/// Camera-ray samples of `medium` along 200 random rays at random times:
+/// (got through `MediumRay`, exact advected σt, transmittance so far).
+fn camera_samples(medium: &Medium, seed: u64) -> Vec<(f32, f32, f32)> {
     use crate::volume::MediumRay;
-    let drift = cloud_medium(12, |_| [14.0, -6.0, 9.0]);
-    let (swirled, drifted) = (&swirl_medium(), &drift);
-    let err = |m: &Medium| match m.regions[0].camera_flow {
-        CameraFlow::Linear { err } | CameraFlow::Exact { err } => err,
-        CameraFlow::None => panic!("no camera flow"),
-    };
-    assert!(
-        matches!(swirled.regions[0].camera_flow, CameraFlow::Exact { .. }),
-        "{}",
-        err(swirled)
-    );
-    assert!(
-        drifted.regions[0].camera_flow.is_linear(),
-        "{}",
-        err(drifted)
-    );
-    assert!(err(drifted) < 1e-4, "{}", err(drifted));
-    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
-    for (medium, exact) in [(swirled, true), (drifted, false)] {
-        let r = &medium.regions[0];
-        let m = r.motion.as_deref().unwrap();
-        let c = r.region.world_bounds();
-        let (mut worst, mut seen) = (0.0f32, 0);
-        for _ in 0..200 {
-            let p = rng.in_box(&c);
-            let d = Vec3A::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5).normalize();
-            let ray = Ray::new(p - 8.0 * d, d);
-            let at = Instant::new(rng.next() - 0.5, 24.0);
-            let mray = MediumRay::at(medium, &ray, at);
-            let flow = m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at).unwrap();
-            let lr = ray.transformed(&r.to_lookup);
-            let mut t = 6.0;
-            while t < 10.0 {
-                let x = m.advect_in(&flow, lr.at(t));
-                let want = r.sigma_t.x * r.region.density.at_lookup(&r.lookup_extent, x);
-                let got = mray.sample(t, ray.at(t), false).0.x;
-                if exact {
-                    assert_eq!(got.to_bits(), want.to_bits(), "at t {t}: {got} vs {want}");
-                } else {
-                    worst = worst.max((got - want).abs());
-                }
-                seen += (want > 0.0) as u32;
-                t += 0.013;
-            }
+    let r = &medium.regions[0];
+    let m = r.motion.as_deref().unwrap();
+    let c = r.region.world_bounds();
+    let mut rng = Rng(seed);
+    let mut out = Vec::new();
+    for _ in 0..200 {
+        let p = rng.in_box(&c);
+        let d = Vec3A::new(rng.next() - 0.5, rng.next() - 0.5, rng.next() - 0.5).normalize();
+        let ray = Ray::new(p - 8.0 * d, d);
+        let at = Instant::new(rng.next() - 0.5, 24.0);
+        let mray = MediumRay::at(medium, &ray, at);
+        let flow = m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at).unwrap();
+        let lr = ray.transformed(&r.to_lookup);
+        let (mut t, mut tau) = (6.0, 0.0f32);
+        while t < 10.0 {
+            let x = m.advect_in(&flow, lr.at(t));
+            let want = r.sigma_t.x * r.region.density.at_lookup(&r.lookup_extent, x);
+            let got = mray.sample(t, ray.at(t), false).0.x;
+            out.push((got, want, (-tau).exp()));
+            tau += want * 0.013;
+            t += 0.013;
         }
-        assert!(seen > 1000, "{seen} samples in the cloud");
+    }
+    out
+}
+
+/// The camera probe's measure over `camera_samples`: the
+/// transmittance-weighted RMS error over the weighted mean.
+fn weighted_error(s: &[(f32, f32, f32)]) -> f32 {
+    let rows: Vec<_> = s
+        .iter()
+        .map(|&(got, want, tr)| crate::volume::probe::probe_row(tr as f64, got as f64, want as f64))
+        .collect();
+    crate::volume::probe::probe_error(&rows)
+}
+
+/// The flow's error at nodes `voxels` apart by the camera probe.
+fn probed(medium: &Medium, voxels: f32) -> f32 {
+    use crate::volume::flow_nodes::{probe, probe_lines};
+    let r = &medium.regions[0];
+    let shutter = Shutter {
+        open: -0.5,
+        close: 0.5,
+        fps: 24.0,
+    };
+    probe(r, &probe_lines(r, shutter), voxels)
+}
+
+/// Camera rays' flow at nodes, the spacing the probe chose: an affine
+/// flow (a drift over a grid wider than the cloud, a turn over a grid of
+/// exactly the cloud's box, whose last voxel falls to zero) takes one
+/// span per ray, within rounding of exact advection.
+#[test]
+fn camera_nodes_span_the_ray_through_an_affine_flow() {
+    use crate::volume::flow_nodes::{CameraFlow, WHOLE};
+    let drift = cloud_medium(12, |_| [14.0, -6.0, 9.0]);
+    let turn = cloud_medium(0, |p| [20.0 * (p.z - 0.5), 3.0, -20.0 * (p.x - 0.5)]);
+    for m in [&drift, &turn] {
+        let CameraFlow::Linear { err, voxels } = m.regions[0].camera_flow else {
+            panic!("{:?}", m.regions[0].camera_flow);
+        };
+        assert_eq!(voxels, WHOLE);
+        assert!(err < 1e-4, "{err}");
+        let s = camera_samples(m, 0x2545_f491_4f6c_dd1d);
+        assert!(s.iter().filter(|x| x.1 > 0.0).count() > 1000);
+        let worst = s.iter().map(|x| (x.0 - x.1).abs()).fold(0.0, f32::max);
         assert!(worst < 1e-3, "nodes off the exact lookups by {worst}");
+    }
+}
+
+/// A swirl, fast in one corner: nodes 8 voxels apart miss the probe's
+/// tolerance, 4 apart keep it, and the render takes those: on other rays
+/// than the probe's they stay within twice its tolerance of exact
+/// advection, and 8 apart would not have.
+#[test]
+fn camera_nodes_take_the_coarsest_spacing_the_probe_keeps() {
+    use crate::volume::flow_nodes::{CameraFlow, CAMERA_TOLERANCE};
+    let swirled = swirl_medium();
+    let CameraFlow::Linear { err, voxels } = swirled.regions[0].camera_flow else {
+        panic!("{:?}", swirled.regions[0].camera_flow);
+    };
+    assert_eq!(voxels, 4.0, "{err}");
+    assert!(err <= CAMERA_TOLERANCE);
+    let coarser = probed(&swirled, 8.0);
+    assert!(coarser > CAMERA_TOLERANCE, "{coarser}");
+    let got = weighted_error(&camera_samples(&swirled, 0x9e37_79b9_7f4a_7c15));
+    assert!(got <= 2.0 * CAMERA_TOLERANCE, "{got} (probe {err})");
+    assert!(got > 1e-4, "the swirl bends between nodes: {got}");
+}
+
+/// A flow that changes sign every two velocity voxels: every spacing
+/// misses, and camera rays look the flow up exactly at every sample, bit
+/// for bit what advecting each sample gives.
+#[test]
+fn camera_rays_stay_exact_where_every_spacing_misses() {
+    use crate::volume::flow_nodes::CameraFlow;
+    let wavy = cloud_medium(0, |p| {
+        [30.0 * (p.y * std::f32::consts::PI * 40.0).sin(), 0.0, 0.0]
+    });
+    let flow = wavy.regions[0].camera_flow;
+    assert!(matches!(flow, CameraFlow::Exact { .. }), "{flow:?}");
+    let s = camera_samples(&wavy, 0x2545_f491_4f6c_dd1d);
+    assert!(s.iter().filter(|x| x.1 > 0.0).count() > 1000);
+    for (got, want, _) in s {
+        assert_eq!(got.to_bits(), want.to_bits(), "{got} vs {want}");
     }
 }

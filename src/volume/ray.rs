@@ -4,7 +4,7 @@
 //! `Medium::next_nonempty` returns for the same world ray; `sample` and
 //! `tau_closed` are the camera march's per-step reads.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 
 use glam::Vec3A;
 
@@ -50,13 +50,6 @@ const NONE: RegionRay = RegionRay {
     dda: None,
 };
 
-/// Region `r`'s density at lookup-space point `x` (a function, not a
-/// closure: LLVM called such a closure out of line, once per march step).
-#[inline(always)]
-fn density_at(r: &PreparedRegion, x: Vec3A) -> f32 {
-    r.region.density.at_lookup(&r.lookup_extent, x)
-}
-
 pub struct MediumRay<'a> {
     medium: &'a Medium,
     ray: Ray,
@@ -87,7 +80,7 @@ pub struct MediumRay<'a> {
     /// That region's flow at nodes along the ray where its probe chose
     /// them (`flow_nodes::CameraFlow`), with the first and last node's `t`
     /// (outside them lookups stay exact).
-    nodes: Cell<Option<(NodeShift, f32, f32)>>,
+    nodes: RefCell<Option<(NodeShift, f32, f32)>>,
 }
 
 impl<'a> MediumRay<'a> {
@@ -132,14 +125,12 @@ impl<'a> MediumRay<'a> {
         let flow = (n > 0)
             .then(|| Self::flow_in(&medium.regions[regions[0].index], at))
             .flatten();
-        let nodes = match flow {
-            Some(f) if medium.regions[regions[0].index].camera_flow.is_linear() => {
-                let r = &medium.regions[regions[0].index];
-                let (lr, m) = (regions[0].lookup, r.motion.as_deref());
-                m.and_then(|m| camera_nodes(r, &r.frame_ray(ray, at), |t| m.shift_in(&f, lr.at(t))))
-            }
-            _ => None,
-        };
+        let nodes = flow.and_then(|f| {
+            let r = &medium.regions[regions[0].index];
+            let (voxels, m) = (r.camera_flow.spacing()?, r.motion.as_deref()?);
+            let (fr, lr) = (r.frame_ray(ray, at), regions[0].lookup);
+            camera_nodes(r, (&fr, &lr), &f, voxels, |t| m.shift_in(&f, lr.at(t)))
+        });
         MediumRay {
             medium,
             ray: *ray,
@@ -152,7 +143,7 @@ impl<'a> MediumRay<'a> {
             moving: medium.moves,
             memo: Cell::new([(f32::NAN, 0, Vec3A::ZERO); 2]),
             flow,
-            nodes: Cell::new(nodes),
+            nodes: RefCell::new(nodes),
         }
     }
 
@@ -174,11 +165,9 @@ impl<'a> MediumRay<'a> {
             return x;
         };
         if k == 0 {
-            if let Some((mut nodes, first, last)) = self.nodes.get() {
-                if t >= first && t <= last {
-                    let s = nodes.at(t, |u| m.shift_in(f, rr.lookup.at(u)));
-                    self.nodes.set(Some((nodes, first, last)));
-                    return x - s;
+            if let Some((nodes, first, last)) = &mut *self.nodes.borrow_mut() {
+                if t >= *first && t <= *last {
+                    return x - nodes.at(t, |u| m.shift_in(f, rr.lookup.at(u)));
                 }
             }
         }
@@ -264,12 +253,12 @@ impl<'a> MediumRay<'a> {
             let rr = &self.regions[0];
             let r = &self.medium.regions[rr.index];
             let x = self.lookup_at(0, t);
-            add(r, density_at(r, x), self.point(r, x, p));
+            add(r, r.density_at(x), self.point(r, x, p));
         } else {
             for (k, rr) in self.regions[..self.n].iter().enumerate() {
                 let r = &self.medium.regions[rr.index];
                 let x = self.lookup_at(k, t);
-                add(r, density_at(r, x), self.point(r, x, p));
+                add(r, r.density_at(x), self.point(r, x, p));
             }
         }
         (st, ss)

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
-use super::flow_nodes::{CameraFlow, NodeShift};
+use super::flow_nodes::{advected_sum, CameraFlow};
 use super::motion::{Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
@@ -14,10 +14,6 @@ use super::{
 use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::Rgb;
-
-/// Samples between the nodes of a shadow ray's piecewise-linear flow
-/// (`PreparedRegion::tau_along`): 4 shadow steps of 2 voxels, a brick.
-const FLOW_NODE_STEPS: f32 = 4.0;
 
 /// A volume region of the scene IR: density × base coefficients.
 #[derive(Clone, Debug)]
@@ -287,6 +283,13 @@ impl PreparedRegion {
         }
     }
 
+    /// The density at lookup-space point `x` (a method, not a closure:
+    /// LLVM called such a closure out of line, once per march step).
+    #[inline(always)]
+    pub fn density_at(&self, x: Vec3A) -> f32 {
+        self.region.density.at_lookup(&self.lookup_extent, x)
+    }
+
     /// Whether lookups move per point (a velocity field over an open shutter).
     #[inline]
     pub fn advects(&self) -> bool {
@@ -302,12 +305,12 @@ impl PreparedRegion {
         step: impl Into<Step>,
         offset: f32,
     ) -> Rgb {
-        self.tau_along(ray, at, span, step, offset, false)
+        self.tau_along(ray, at, span, step, offset, None)
     }
 
-    /// `tau_at`; with `linear`, a velocity field's shift is looked up at
-    /// nodes `FLOW_NODE_STEPS` samples apart along the ray and taken as
-    /// linear between them (`integrator/single/flow.rs`).
+    /// `tau_at`; with `nodes` (a spacing in voxels), a velocity field's
+    /// shift is looked up at nodes that far apart along the ray and taken
+    /// as linear between them (`integrator/single/flow.rs`).
     pub fn tau_along(
         &self,
         ray: &Ray,
@@ -315,7 +318,7 @@ impl PreparedRegion {
         (tmin, tmax): (f32, f32),
         step: impl Into<Step>,
         offset: f32,
-        linear: bool,
+        nodes: Option<f32>,
     ) -> Rgb {
         let Some(m) = &self.motion else {
             return self.tau(ray, tmin, tmax, step, offset);
@@ -328,45 +331,10 @@ impl PreparedRegion {
             return Rgb::ZERO;
         };
         // Grids only advect: each sample where the flow came from (in
-        // lookup space: one transform per sample into the velocity grid),
-        // empty cells (of the dilated majorant) skipped.
+        // lookup space), empty cells (of the dilated majorant) skipped.
         let step = step.into().in_region(self);
         let lr = fr.transformed(&self.to_lookup);
-        let (grid, extent) = (&self.region.density, &self.lookup_extent);
-        if linear {
-            // The shift at nodes `FLOW_NODE_STEPS` samples apart, linear
-            // between them: one velocity lookup per node, not per sample.
-            let h = FLOW_NODE_STEPS * step;
-            // Nodes inside the extent, a voxel short of its exit: past it a
-            // fluid's velocity falls to zero within a voxel, and lookups
-            // from there find no density, which a span across the face
-            // would smear over a whole node spacing.
-            let vr = fr.transformed(&self.to_volume);
-            let Some((_, out)) = self.region.extent.intersect(&vr, tmin, tmax) else {
-                return Rgb::ZERO;
-            };
-            let last = (out - self.voxel).max(t0);
-            let node = |t: f32| m.shift_in(&flow, lr.at(t));
-            let mut nodes = NodeShift::new(t0, h, last, node);
-            let density = |t: f32| {
-                let s = nodes.at(t, node);
-                if t > out {
-                    return 0.0;
-                }
-                grid.at_lookup(extent, lr.at(t) - s)
-            };
-            let sum = match &self.majorant {
-                Some(mj) => mj.march_by(&lr, t0, t1, step, offset, density),
-                None => super::majorant::march_samples(t0, t1, step, offset, density),
-            };
-            return self.sigma_t * sum;
-        }
-        let density = |t: f32| grid.at_lookup(extent, m.advect_in(&flow, lr.at(t)));
-        let sum = match &self.majorant {
-            Some(mj) => mj.march_by(&lr, t0, t1, step, offset, density),
-            None => super::majorant::march_samples(t0, t1, step, offset, density),
-        };
-        self.sigma_t * sum
+        self.sigma_t * advected_sum(self, m, &flow, &lr, (t0, t1), (step, offset), nodes)
     }
 
     /// The first `t' ≥ t` where this region may have non-zero density along

@@ -73,9 +73,9 @@ fn sun() -> Vec<Light> {
     }]
 }
 
-/// (exact, at nodes) transmittance towards the sun from `n` points of the
-/// blob at times across the shutter, four offsets each.
-fn pairs(m: &Medium, n: usize) -> Vec<(f32, f32)> {
+/// (exact, at nodes `voxels` apart) transmittance towards the sun from
+/// `n` points of the blob at times across the shutter, four offsets each.
+fn pairs(m: &Medium, n: usize, voxels: f32) -> Vec<(f32, f32)> {
     let wi = Vec3A::new(1.0, 1.0, -1.0).normalize();
     (0..n)
         .map(|i| {
@@ -87,7 +87,7 @@ fn pairs(m: &Medium, n: usize) -> Vec<(f32, f32)> {
                 SHUTTER.fps,
             );
             let ray = Ray::new(p, wi);
-            let tr = |linear: bool| {
+            let tr = |nodes: Option<f32>| {
                 (0..4)
                     .map(|j| {
                         let u = (j as f32 + 0.5) / 4.0;
@@ -97,14 +97,14 @@ fn pairs(m: &Medium, n: usize) -> Vec<(f32, f32)> {
                             (0.0, f32::INFINITY),
                             Step::Voxels(2.0),
                             u,
-                            linear,
+                            nodes,
                         );
                         luminance(exp3(-tau))
                     })
                     .sum::<f32>()
                     / 4.0
             };
-            (tr(false), tr(true))
+            (tr(None), tr(Some(voxels)))
         })
         .collect()
 }
@@ -122,17 +122,17 @@ fn flow_at_nodes_matches_exact_advected_shadows_within_the_probe_bound() {
     // at the edge: lookups move up to an eighth of a unit, 2 voxels.
     let m = cloud(|p| Vec3A::new(3.0 * (1.0 + p.z), 0.0, -3.0 * p.x));
     let chosen = FlowShadows::choose(&m, &sun(), Step::Voxels(2.0), SHUTTER);
-    let FlowShadows::Linear { err } = chosen else {
+    let FlowShadows::Linear { err, voxels } = chosen else {
         panic!("the probe kept exact shadows: {chosen:?}");
     };
     assert!(err <= TOLERANCE);
-    let p = pairs(&m, 400);
+    let p = pairs(&m, 400, voxels);
     let rms = relative_rms(&p);
     // The points here are not the probe's: allow twice its bound.
     assert!(rms <= 2.0 * TOLERANCE, "rms {rms} (probe {err})");
     // And the blur is there: the same rays of the still blob differ more.
     let still = cloud(|_| Vec3A::ZERO);
-    let moved: Vec<(f32, f32)> = pairs(&still, 400)
+    let moved: Vec<(f32, f32)> = pairs(&still, 400, voxels)
         .iter()
         .zip(&p)
         .map(|(s, b)| (b.0, s.0))
@@ -145,13 +145,16 @@ fn flow_at_nodes_matches_exact_advected_shadows_within_the_probe_bound() {
 }
 
 fn a_uniform_flow_at_nodes_stays_within_the_probe_bound() {
-    // The shift at every node is the shift at every sample but for the
-    // velocity grid's face, where the exact flow falls to zero within a
-    // voxel: the probe keeps the nodes, and they stay within its bound.
+    // The shift at every node is the shift at every sample (past the
+    // velocity grid's last voxel centres, where it falls to zero within a
+    // voxel, lookups are exact): the probe keeps the nodes, and they stay
+    // within its bound.
     let m = cloud(|_| Vec3A::new(4.0, 0.0, -2.0));
     let chosen = FlowShadows::choose(&m, &sun(), Step::Voxels(2.0), SHUTTER);
-    assert!(matches!(chosen, FlowShadows::Linear { .. }), "{chosen:?}");
-    let rms = relative_rms(&pairs(&m, 200));
+    let FlowShadows::Linear { voxels, .. } = chosen else {
+        panic!("the probe kept exact shadows: {chosen:?}");
+    };
+    let rms = relative_rms(&pairs(&m, 200, voxels));
     assert!(rms <= TOLERANCE, "rms {rms}");
 }
 

@@ -1,14 +1,15 @@
 //! Shadow rays through a velocity field with its flow piecewise linear
 //! along the ray (docs/dev/conventions.md#velocity): the shift s(x) =
-//! W·v(x)·Δt of a lookup at x − s(x) is looked up at nodes a brick apart
-//! along the ray (`PreparedRegion::tau_along`) and interpolated between
-//! them, so a shadow ray pays one velocity lookup per four samples instead
+//! W·v(x)·Δt of a lookup at x − s(x) is looked up at nodes along the ray
+//! (`PreparedRegion::tau_along`, `volume/flow_nodes.rs`) and interpolated
+//! between them, so a shadow ray pays a velocity lookup per node instead
 //! of one per sample. It is exact for a uniform or affine velocity field
 //! (a drift, a rigid turn) and otherwise biased by how much the flow bends
-//! between nodes, so it is kept only where a probe against exact advected
-//! shadow rays, at random points and times of the shutter, stays within
-//! the shadow cache's `TOLERANCE` (the same σs-weighted measure); else
-//! shadow rays stay exact (`--stats` says which).
+//! between nodes, so a probe against exact advected shadow rays, at random
+//! points and times of the shutter, picks the coarsest spacing of
+//! `NODE_VOXELS` within the shadow cache's `TOLERANCE` (the same
+//! σs-weighted measure); where none is, shadow rays stay exact (`--stats`
+//! says which).
 
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -16,6 +17,7 @@ use rayon::prelude::*;
 use crate::integrator::shadow_cache::{hash01, probe_error, probe_row, TOLERANCE};
 use crate::light::Light;
 use crate::math::{exp3, luminance, Ray};
+use crate::volume::flow_nodes::{spacing_words, NODE_VOXELS};
 use crate::volume::{Instant, Medium, Shutter, Step};
 
 /// Probe points (with σs > 0) and the candidates drawn to find them.
@@ -29,24 +31,36 @@ const OFFSETS: usize = 4;
 pub enum FlowShadows {
     /// No velocity field over an open shutter (or no light).
     None,
-    /// The flow piecewise linear: its probed error is within `TOLERANCE`.
-    Linear { err: f32 },
-    /// Exact advected lookups per step: the piecewise flow missed it.
+    /// The flow piecewise linear, nodes `voxels` apart (`NODE_VOXELS`, the
+    /// coarsest whose probed error is within `TOLERANCE`).
+    Linear { err: f32, voxels: f32 },
+    /// Exact advected lookups per step: every spacing missed it (`err`
+    /// the finest's).
     Exact { err: f32 },
 }
 
 impl FlowShadows {
-    /// The piecewise flow where `medium`'s velocity fields keep it within
+    /// The coarsest nodes that keep `medium`'s velocity fields within
     /// `TOLERANCE` towards `lights` over `shutter` (shadow step `step`).
     pub fn choose(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter) -> Self {
         if !medium.advects || lights.is_empty() || !shutter.is_open() {
             return FlowShadows::None;
         }
-        let err = probe(medium, lights, step, shutter);
-        if err <= TOLERANCE {
-            FlowShadows::Linear { err }
-        } else {
-            FlowShadows::Exact { err }
+        let mut err = 0.0;
+        for voxels in NODE_VOXELS {
+            err = probe(medium, lights, step, shutter, voxels);
+            if err <= TOLERANCE {
+                return FlowShadows::Linear { err, voxels };
+            }
+        }
+        FlowShadows::Exact { err }
+    }
+
+    /// The node spacing in voxels, None for exact lookups.
+    pub fn spacing(&self) -> Option<f32> {
+        match *self {
+            FlowShadows::Linear { voxels, .. } => Some(voxels),
+            _ => None,
         }
     }
 
@@ -55,8 +69,9 @@ impl FlowShadows {
         let pct = |e: f32| e * 100.0;
         match *self {
             FlowShadows::None => String::new(),
-            FlowShadows::Linear { err } => format!(
-                "velocity shadows through the flow at nodes a brick apart (probed error {:.3} % <= {:.3} %)",
+            FlowShadows::Linear { err, voxels } => format!(
+                "velocity shadows through the flow {} (probed error {:.3} % <= {:.3} %)",
+                spacing_words(voxels),
                 pct(err),
                 pct(TOLERANCE)
             ),
@@ -69,12 +84,12 @@ impl FlowShadows {
     }
 }
 
-/// The σs-weighted RMS of (piecewise − exact) transmittance over the
-/// σs-weighted mean exact transmittance, at up to `PROBES` points drawn in
-/// the medium's bounds where σs > 0 at a random time of the shutter, each
-/// towards one light (the probe's index picks it), both estimates over
-/// the same `OFFSETS` stratified offsets.
-fn probe(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter) -> f32 {
+/// The σs-weighted RMS of (piecewise − exact) transmittance, nodes
+/// `voxels` apart, over the σs-weighted mean exact transmittance, at up to
+/// `PROBES` points drawn in the medium's bounds where σs > 0 at a random
+/// time of the shutter, each towards one light (the probe's index picks
+/// it), both estimates over the same `OFFSETS` stratified offsets.
+fn probe(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter, voxels: f32) -> f32 {
     let Some(b) = medium.bounds else {
         return 0.0;
     };
@@ -114,12 +129,12 @@ fn probe(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter) -> f32
             let (mut exact, mut linear) = (0.0f64, 0.0f64);
             for j in 0..OFFSETS {
                 let o = (j as f32 + 0.5) / OFFSETS as f32;
-                let tr = |lin| {
-                    let tau = medium.tau_along(&ray, at, (0.0, dist), step, o, lin);
+                let tr = |nodes| {
+                    let tau = medium.tau_along(&ray, at, (0.0, dist), step, o, nodes);
                     luminance(exp3(-tau)) as f64
                 };
-                exact += tr(false);
-                linear += tr(true);
+                exact += tr(None);
+                linear += tr(Some(voxels));
             }
             let (exact, linear) = (exact / OFFSETS as f64, linear / OFFSETS as f64);
             Some(probe_row(w as f64, linear, exact))

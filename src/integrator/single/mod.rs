@@ -48,11 +48,11 @@ pub fn light_transmittance_at<O: Fn(&Ray, f32) -> bool>(
     step: impl Into<Step>,
     u: f32,
 ) -> Rgb {
-    light_transmittance_along(medium, occluded, (p, at), ls, step, u, false)
+    light_transmittance_along(medium, occluded, (p, at), ls, step, u, None)
 }
 
-/// `light_transmittance_at`; with `linear`, through velocity fields whose
-/// flow is piecewise linear along the ray (`flow`).
+/// `light_transmittance_at`; with `nodes` (a spacing in voxels), through
+/// velocity fields whose flow is piecewise linear along the ray (`flow`).
 #[inline]
 pub fn light_transmittance_along<O: Fn(&Ray, f32) -> bool>(
     medium: &Medium,
@@ -61,11 +61,11 @@ pub fn light_transmittance_along<O: Fn(&Ray, f32) -> bool>(
     ls: &LightSample,
     step: impl Into<Step>,
     u: f32,
-    linear: bool,
+    nodes: Option<f32>,
 ) -> Rgb {
     let step = step.into();
     shadowed(medium, occluded, p, ls, |r| {
-        medium.tau_along(r, at, (0.0, ls.dist), step, u, linear)
+        medium.tau_along(r, at, (0.0, ls.dist), step, u, nodes)
     })
 }
 
@@ -126,8 +126,9 @@ pub struct SingleScatter<'a, O> {
     pub linked: Option<(&'a LightLinks, &'a Accel)>,
     /// The camera sample's time: shadow rays meet moving volumes then.
     pub at: Instant,
-    /// Shadow rays take velocity fields' flow at nodes (`flow`).
-    pub linear_flow: bool,
+    /// Shadow rays take velocity fields' flow at nodes this many voxels
+    /// apart (`flow`; None: exact lookups).
+    pub linear_flow: Option<f32>,
 }
 
 impl<'a, O> SingleScatter<'a, O> {
@@ -150,7 +151,7 @@ impl<'a, O> SingleScatter<'a, O> {
             cursor: Cursor::default(),
             linked: None,
             at: Instant::FRAME,
-            linear_flow: false,
+            linear_flow: None,
         }
     }
 
@@ -384,7 +385,7 @@ pub fn integrate<E: Extras>(
 #[inline(never)]
 fn tapped<E: Extras>(
     w: &World,
-    (cache, linear_flow): (Option<&ShadowCache>, bool),
+    (cache, linear_flow): (Option<&ShadowCache>, Option<f32>),
     (ray, at): (&Ray, Instant),
     tmax: f32,
     (step, shadow_step): (Step, Step),
