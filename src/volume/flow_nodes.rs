@@ -363,7 +363,7 @@ pub(crate) fn probe_lines(r: &PreparedRegion, shutter: Shutter) -> Vec<ProbeLine
         let Some((t0, t1)) = r.intersect(&fr, 0.0, f32::INFINITY) else {
             continue;
         };
-        let Some(flow) = m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at) else {
+        let Some(flow) = r.flow_at(at) else {
             continue;
         };
         let lr = fr.transformed(&r.to_lookup);

@@ -116,6 +116,9 @@ impl RegionMotion {
     }
 }
 
+/// How far (in voxels) `VelocityField::interior` lies inside its voxel centres.
+const INTERIOR_HAIR: f32 = 1.0 / 256.0;
+
 /// A velocity field ready for lookups at points of the region's frame pose.
 #[derive(Clone, Debug)]
 struct VelocityField {
@@ -144,6 +147,18 @@ pub struct Flow {
     to_index: Affine3A,
     /// A grid vector → its displacement in S over the instant's Δt.
     shift: glam::Mat3A,
+}
+
+impl Flow {
+    /// This flow (made at 1 s from the frame) `seconds` from the frame:
+    /// the same bits as `flow_in` at that time.
+    #[inline(always)]
+    pub fn after(&self, seconds: f32) -> Flow {
+        Flow {
+            to_index: self.to_index,
+            shift: self.shift * seconds,
+        }
+    }
 }
 
 /// A region's motion prepared for rendering over one shutter.
@@ -176,8 +191,10 @@ impl PreparedMotion {
             axes: v.axes,
             support: support(&v.grid),
             interior: v.grid.index_bbox().map_or(Bounds3::EMPTY, |(lo, hi)| {
-                let f = |a: [i32; 3]| Vec3A::from(a.map(|c| c as f32));
-                Bounds3::new(f(lo), f(hi))
+                // A hair inside the centres: a node on the box's face then
+                // blends the voxels of one brick, not a gather across two.
+                let f = |a: [i32; 3], d: f32| Vec3A::from(a.map(|c| c as f32 + d));
+                Bounds3::new(f(lo, INTERIOR_HAIR), f(hi, -INTERIOR_HAIR))
             }),
             grid: v.grid.clone(),
         });

@@ -182,8 +182,7 @@ impl<'a> MediumRay<'a> {
 
     /// Region `r`'s velocity field at `at` in its lookup space.
     fn flow_in(r: &PreparedRegion, at: Instant) -> Option<Flow> {
-        let m = r.motion.as_ref()?;
-        m.flow_in(&r.from_lookup, &r.to_lookup.matrix3, at)
+        r.flow_at(at)
     }
 
     /// Where region `r` looks the world point `p` up, given its lookup

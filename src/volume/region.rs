@@ -6,7 +6,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Vec3A};
 
 use super::flow_nodes::{advected_sum, CameraFlow};
-use super::motion::{Instant, PreparedMotion, RegionMotion, Shutter};
+use super::motion::{Flow, Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
     SparseGrid, SparseVec3Grid, Step,
@@ -111,6 +111,9 @@ pub struct PreparedRegion {
     pub emission_color: Option<ColourField>,
     /// How camera rays cross its velocity field (`flow_nodes`).
     pub camera_flow: CameraFlow,
+    /// Its velocity field's flow in lookup space 1 s from the frame
+    /// (`flow_at` scales it to a sample's time).
+    unit_flow: Option<Flow>,
 }
 
 /// The majorant grids prepared so far, by the sparse voxels and dilation
@@ -226,8 +229,16 @@ impl PreparedRegion {
             .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
         let colour =
             |g: &Option<SparseVec3Grid>| g.as_ref().map(|g| ColourField::new(g, to_volume));
+        let unit_flow = motion.as_deref().and_then(|m| {
+            let one = Instant {
+                frames: 0.0,
+                seconds: 1.0,
+            };
+            m.flow_in(&from_lookup, &to_lookup.matrix3, one)
+        });
         let mut r = PreparedRegion {
             camera_flow: CameraFlow::None,
+            unit_flow,
             albedo: colour(&region.colour.albedo),
             emission_color: colour(&region.colour.emission),
             sigma_t: region.sigma_t(),
@@ -290,6 +301,13 @@ impl PreparedRegion {
         self.region.density.at_lookup(&self.lookup_extent, x)
     }
 
+    /// Its velocity field's flow in lookup space at `at` (None without
+    /// one): `PreparedMotion::flow_in` there, made once per region.
+    #[inline(always)]
+    pub fn flow_at(&self, at: Instant) -> Option<Flow> {
+        self.unit_flow.map(|f| f.after(at.seconds))
+    }
+
     /// Whether lookups move per point (a velocity field over an open shutter).
     #[inline]
     pub fn advects(&self) -> bool {
@@ -324,7 +342,7 @@ impl PreparedRegion {
             return self.tau(ray, tmin, tmax, step, offset);
         };
         let fr = m.frame_ray(ray, at);
-        let Some(flow) = m.flow_in(&self.from_lookup, &self.to_lookup.matrix3, at) else {
+        let Some(flow) = self.flow_at(at) else {
             return self.tau(&fr, tmin, tmax, step, offset);
         };
         let Some((t0, t1)) = self.intersect(&fr, tmin, tmax) else {
