@@ -116,6 +116,9 @@ impl RegionMotion {
     }
 }
 
+/// How far (in voxels) `VelocityField::interior` lies inside its voxel centres.
+const INTERIOR_HAIR: f32 = 1.0 / 256.0;
+
 /// A velocity field ready for lookups at points of the region's frame pose.
 #[derive(Clone, Debug)]
 struct VelocityField {
@@ -129,6 +132,10 @@ struct VelocityField {
     axes: Vec3A,
     /// Where the grid's lookups may be non-zero, in volume space.
     support: Bounds3,
+    /// The box of its active voxels' centres, in its index space: a
+    /// lookup inside blends voxels of the box only, so an affine field's
+    /// lookups there are affine (past it they fall towards 0 over a voxel).
+    interior: Bounds3,
 }
 
 /// A velocity field's lookups at one instant in another space S (a
@@ -140,6 +147,18 @@ pub struct Flow {
     to_index: Affine3A,
     /// A grid vector → its displacement in S over the instant's Δt.
     shift: glam::Mat3A,
+}
+
+impl Flow {
+    /// This flow (made at 1 s from the frame) `seconds` from the frame:
+    /// the same bits as `flow_in` at that time.
+    #[inline(always)]
+    pub fn after(&self, seconds: f32) -> Flow {
+        Flow {
+            to_index: self.to_index,
+            shift: self.shift * seconds,
+        }
+    }
 }
 
 /// A region's motion prepared for rendering over one shutter.
@@ -171,6 +190,12 @@ impl PreparedMotion {
             to_world: to_world.matrix3 * v.scale,
             axes: v.axes,
             support: support(&v.grid),
+            interior: v.grid.index_bbox().map_or(Bounds3::EMPTY, |(lo, hi)| {
+                // A hair inside the centres: a node on the box's face then
+                // blends the voxels of one brick, not a gather across two.
+                let f = |a: [i32; 3], d: f32| Vec3A::from(a.map(|c| c as f32 + d));
+                Bounds3::new(f(lo, INTERIOR_HAIR), f(hi, -INTERIOR_HAIR))
+            }),
             grid: v.grid.clone(),
         });
         if transform.is_none() && velocity.is_none() {
@@ -243,6 +268,22 @@ impl PreparedMotion {
             None => Vec3A::ZERO,
             Some(f) => flow.shift * f.grid.sample_index(flow.to_index.transform_point3a(x)),
         }
+    }
+
+    /// The range of `ray` (in S, a `flow_in` space) within `[tmin, tmax]`
+    /// inside the velocity grid's active box (`VelocityField::interior`);
+    /// None outside it or without velocity.
+    #[inline]
+    pub fn flow_interior(
+        &self,
+        flow: &Flow,
+        ray: &Ray,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(f32, f32)> {
+        let f = self.velocity.as_ref()?;
+        f.interior
+            .intersect(&ray.transformed(&flow.to_index), tmin, tmax)
     }
 
     /// The point of S (a `flow_in` space) where the flow at `x` came from.

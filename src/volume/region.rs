@@ -5,8 +5,8 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
-use super::flow_nodes::{CameraFlow, NodeShift};
-use super::motion::{Instant, PreparedMotion, RegionMotion, Shutter};
+use super::flow_nodes::{advected_sum, CameraFlow};
+use super::motion::{Flow, Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
     SparseGrid, SparseVec3Grid, Step,
@@ -14,10 +14,6 @@ use super::{
 use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
 use crate::Rgb;
-
-/// Samples between the nodes of a shadow ray's piecewise-linear flow
-/// (`PreparedRegion::tau_along`): 4 shadow steps of 2 voxels, a brick.
-const FLOW_NODE_STEPS: f32 = 4.0;
 
 /// A volume region of the scene IR: density × base coefficients.
 #[derive(Clone, Debug)]
@@ -115,6 +111,9 @@ pub struct PreparedRegion {
     pub emission_color: Option<ColourField>,
     /// How camera rays cross its velocity field (`flow_nodes`).
     pub camera_flow: CameraFlow,
+    /// Its velocity field's flow in lookup space 1 s from the frame
+    /// (`flow_at` scales it to a sample's time).
+    unit_flow: Option<Flow>,
 }
 
 /// The majorant grids prepared so far, by the sparse voxels and dilation
@@ -230,8 +229,16 @@ impl PreparedRegion {
             .map_or(Affine3A::IDENTITY, |m| *m.to_cell() * to_lookup);
         let colour =
             |g: &Option<SparseVec3Grid>| g.as_ref().map(|g| ColourField::new(g, to_volume));
+        let unit_flow = motion.as_deref().and_then(|m| {
+            let one = Instant {
+                frames: 0.0,
+                seconds: 1.0,
+            };
+            m.flow_in(&from_lookup, &to_lookup.matrix3, one)
+        });
         let mut r = PreparedRegion {
             camera_flow: CameraFlow::None,
+            unit_flow,
             albedo: colour(&region.colour.albedo),
             emission_color: colour(&region.colour.emission),
             sigma_t: region.sigma_t(),
@@ -287,6 +294,20 @@ impl PreparedRegion {
         }
     }
 
+    /// The density at lookup-space point `x` (a method, not a closure:
+    /// LLVM called such a closure out of line, once per march step).
+    #[inline(always)]
+    pub fn density_at(&self, x: Vec3A) -> f32 {
+        self.region.density.at_lookup(&self.lookup_extent, x)
+    }
+
+    /// Its velocity field's flow in lookup space at `at` (None without
+    /// one): `PreparedMotion::flow_in` there, made once per region.
+    #[inline(always)]
+    pub fn flow_at(&self, at: Instant) -> Option<Flow> {
+        self.unit_flow.map(|f| f.after(at.seconds))
+    }
+
     /// Whether lookups move per point (a velocity field over an open shutter).
     #[inline]
     pub fn advects(&self) -> bool {
@@ -302,12 +323,12 @@ impl PreparedRegion {
         step: impl Into<Step>,
         offset: f32,
     ) -> Rgb {
-        self.tau_along(ray, at, span, step, offset, false)
+        self.tau_along(ray, at, span, step, offset, None)
     }
 
-    /// `tau_at`; with `linear`, a velocity field's shift is looked up at
-    /// nodes `FLOW_NODE_STEPS` samples apart along the ray and taken as
-    /// linear between them (`integrator/single/flow.rs`).
+    /// `tau_at`; with `nodes` (a spacing in voxels), a velocity field's
+    /// shift is looked up at nodes that far apart along the ray and taken
+    /// as linear between them (`integrator/single/flow.rs`).
     pub fn tau_along(
         &self,
         ray: &Ray,
@@ -315,58 +336,23 @@ impl PreparedRegion {
         (tmin, tmax): (f32, f32),
         step: impl Into<Step>,
         offset: f32,
-        linear: bool,
+        nodes: Option<f32>,
     ) -> Rgb {
         let Some(m) = &self.motion else {
             return self.tau(ray, tmin, tmax, step, offset);
         };
         let fr = m.frame_ray(ray, at);
-        let Some(flow) = m.flow_in(&self.from_lookup, &self.to_lookup.matrix3, at) else {
+        let Some(flow) = self.flow_at(at) else {
             return self.tau(&fr, tmin, tmax, step, offset);
         };
         let Some((t0, t1)) = self.intersect(&fr, tmin, tmax) else {
             return Rgb::ZERO;
         };
         // Grids only advect: each sample where the flow came from (in
-        // lookup space: one transform per sample into the velocity grid),
-        // empty cells (of the dilated majorant) skipped.
+        // lookup space), empty cells (of the dilated majorant) skipped.
         let step = step.into().in_region(self);
         let lr = fr.transformed(&self.to_lookup);
-        let (grid, extent) = (&self.region.density, &self.lookup_extent);
-        if linear {
-            // The shift at nodes `FLOW_NODE_STEPS` samples apart, linear
-            // between them: one velocity lookup per node, not per sample.
-            let h = FLOW_NODE_STEPS * step;
-            // Nodes inside the extent, a voxel short of its exit: past it a
-            // fluid's velocity falls to zero within a voxel, and lookups
-            // from there find no density, which a span across the face
-            // would smear over a whole node spacing.
-            let vr = fr.transformed(&self.to_volume);
-            let Some((_, out)) = self.region.extent.intersect(&vr, tmin, tmax) else {
-                return Rgb::ZERO;
-            };
-            let last = (out - self.voxel).max(t0);
-            let node = |t: f32| m.shift_in(&flow, lr.at(t));
-            let mut nodes = NodeShift::new(t0, h, last, node);
-            let density = |t: f32| {
-                let s = nodes.at(t, node);
-                if t > out {
-                    return 0.0;
-                }
-                grid.at_lookup(extent, lr.at(t) - s)
-            };
-            let sum = match &self.majorant {
-                Some(mj) => mj.march_by(&lr, t0, t1, step, offset, density),
-                None => super::majorant::march_samples(t0, t1, step, offset, density),
-            };
-            return self.sigma_t * sum;
-        }
-        let density = |t: f32| grid.at_lookup(extent, m.advect_in(&flow, lr.at(t)));
-        let sum = match &self.majorant {
-            Some(mj) => mj.march_by(&lr, t0, t1, step, offset, density),
-            None => super::majorant::march_samples(t0, t1, step, offset, density),
-        };
-        self.sigma_t * sum
+        self.sigma_t * advected_sum(self, m, &flow, &lr, (t0, t1), (step, offset), nodes)
     }
 
     /// The first `t' ≥ t` where this region may have non-zero density along
