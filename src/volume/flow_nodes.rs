@@ -76,6 +76,9 @@ impl NodeShift {
     /// the ray's point `t`.
     #[inline]
     pub fn new(t0: f32, h: f32, last: f32, node: impl Fn(f32) -> Vec3A) -> NodeShift {
+        // `WHOLE` voxels of a huge voxel overflow to ∞, and node 0 at
+        // t0 + 0·∞ would be NaN: a finite h gives the same single span.
+        let h = h.min(f32::MAX);
         let mut n = NodeShift {
             t0,
             inv_h: 1.0 / h,
@@ -431,4 +434,26 @@ pub fn camera_nodes(
     let (first, last) = node_span(r, m, flow, lr, (t0, t1))?;
     let h = voxels * r.voxel;
     Some((NodeShift::new(first, h, last, node), first, last))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One span from `t0` to `last`, also where `WHOLE` voxels of a huge
+    /// voxel overflow h to ∞: an affine shift comes back exactly.
+    #[test]
+    fn a_whole_span_holds_for_any_voxel() {
+        let shift = |t: f32| Vec3A::new(2.0 * t + 1.0, -t, 0.5);
+        for h in [WHOLE * 0.1, WHOLE * 1e30, f32::INFINITY] {
+            let mut n = NodeShift::new(1.0, h, 9.0, shift);
+            for t in [1.0f32, 2.5, 9.0] {
+                let got = n.at(t, shift);
+                assert!(
+                    (got - shift(t)).abs().max_element() < 1e-5,
+                    "h {h}, t {t}: {got}"
+                );
+            }
+        }
+    }
 }
