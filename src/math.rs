@@ -114,6 +114,19 @@ impl Bounds3 {
     }
 }
 
+/// Composite Simpson's weight of node `i` of `n` (even) intervals: 1, 4,
+/// 2, 4, …, 4, 1; the sum of weight × f times h/3 is the integral.
+#[inline]
+pub fn simpson_weight(i: usize, n: usize) -> f64 {
+    if i == 0 || i == n {
+        1.0
+    } else if i % 2 == 1 {
+        4.0
+    } else {
+        2.0
+    }
+}
+
 /// Relative luminance of linear Rec.709 RGB (pbrt-v2's Spectrum::y()).
 #[inline]
 pub fn luminance(c: Vec3A) -> f32 {

@@ -193,13 +193,7 @@ mod tests {
         let mut s = 0.0;
         for i in 0..=n {
             let x = a + h * i as f64;
-            let wgt = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
+            let wgt = crate::math::simpson_weight(i, n);
             s += wgt * f(x) * p.eval(x as f32) as f64;
         }
         2.0 * std::f64::consts::PI * s * h / 3.0

@@ -166,13 +166,7 @@ mod tests {
         let mut s = [0.0f64; 3];
         for i in 0..=n {
             let r = (lo + h * i as f64).exp();
-            let w = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
+            let w = crate::math::simpson_weight(i, n);
             let v = d.rd((r * r) as f32);
             // dr = r du, so the integrand is Rd·2πr².
             let k = w * 2.0 * std::f64::consts::PI * r * r;

@@ -11,6 +11,7 @@
 use glam::Vec3A;
 use murk::bssrdf::DiffusionReflectance;
 use murk::integrator::dipole::{poisson_points, IrradianceOctree, IrradiancePoint, PoissonParams};
+use murk::math::simpson_weight;
 use murk::sampler::Sampler;
 use murk::scene::{Material, TriangleMesh};
 use murk::Rgb;
@@ -133,13 +134,7 @@ fn half_plane_integral(rd: &DiffusionReflectance, delta: f64) -> Rgb {
         let mut s = [0f64; 3];
         for i in 0..=n {
             let y = i as f64 * h;
-            let w = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
+            let w = simpson_weight(i, n);
             let k = rd.rd((t * t + y * y) as f32);
             for c in 0..3 {
                 s[c] += 2.0 * w * k[c] as f64 * h / 3.0;
@@ -151,13 +146,7 @@ fn half_plane_integral(rd: &DiffusionReflectance, delta: f64) -> Rgb {
     let h = delta / n as f64;
     let mut s = [0f64; 3];
     for i in 0..=n {
-        let w = if i == 0 || i == n {
-            1.0
-        } else if i % 2 == 1 {
-            4.0
-        } else {
-            2.0
-        };
+        let w = simpson_weight(i, n);
         let g = line(i as f64 * h);
         for c in 0..3 {
             s[c] += w * g[c] * h / 3.0;

@@ -142,13 +142,7 @@ impl NearField {
         let mut sum = [0f64; 3];
         for i in 0..=INTERVALS {
             let u = u0 + i as f64 * h;
-            let c = if i == 0 || i == INTERVALS {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
+            let c = crate::math::simpson_weight(i, INTERVALS);
             let phi = window((u / r2 as f64) as f32) as f64;
             let k = rd.rd(u as f32 + s2);
             for (s, kc) in sum.iter_mut().zip(k.to_array()) {

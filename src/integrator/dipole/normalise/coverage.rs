@@ -24,6 +24,7 @@
 
 use super::{window, EDGE_BLUR, EDGE_FINE, EDGE_STEPS};
 use crate::bssrdf::DiffusionReflectance;
+use crate::math::simpson_weight;
 use crate::Rgb;
 
 /// The tables of one window, indexed by j = 0..=EDGE_STEPS.
@@ -131,13 +132,7 @@ fn half_plane(rd: &DiffusionReflectance, r2: f32, s2: f32) -> HalfPlane {
         let mut s = [0f64; 4];
         for i in 0..=m {
             let y = i as f64 * h;
-            let c = if i == 0 || i == m {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
+            let c = simpson_weight(i, m);
             let u = t * t + y * y;
             let phi = window((u / r2 as f64) as f32) as f64;
             let k = rd.rd(u as f32 + s2);
