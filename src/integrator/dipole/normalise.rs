@@ -33,7 +33,7 @@
 //!   the window's, and in the interior, where c_φ's sampling noise (the
 //!   Voronoi areas' Monte Carlo estimate, ~1 % over a window) reads as an
 //!   edge near R, the kernel has nothing left there: c = 1 without grain.
-//!   c_K's kernel is softened by `EDGE_BLUR`·R, as c_φ places the edge
+//!   c_K's kernel is softened by `coverage::EDGE_BLUR`·R, as c_φ places the edge
 //!   no better than that.
 //!   Below ½ (a corner, a strip narrower than the window) the same table
 //!   is read mirrored, c = 1 − c_K(δ) at c_φ(δ) = 1 − c_φ. Where the
@@ -70,17 +70,6 @@ pub const FAR_SPACINGS: f32 = 16.0;
 const FLAT: f32 = 0.25;
 /// ∫₀¹ φ du for the flat top and smoothstep shoulder (u = r²/R²).
 const WINDOW_MEAN: f32 = (1.0 + FLAT) * 0.5;
-/// Distances from the window's centre to a straight edge tabulated for c
-/// (0, R/EDGE_STEPS, …, R), and the finer steps they are integrated over.
-const EDGE_STEPS: usize = 32;
-const EDGE_FINE: usize = 8;
-/// The kernel of c_K softened further by this fraction of R: c_φ is known
-/// to ~1 % (Poisson-disk counts and areas), which places an edge to ~1 % of
-/// R, and a kernel narrower than that would turn it into noise on the edge
-/// (measured on a half-plane at 10 mean free paths' spacing: the edge's
-/// worst error 23 % unsoftened, 13 % at 0.2 R, while inside the edge the
-/// softer c_K errs by up to 6–10 %, tests/it/dipole_near_field.rs).
-const EDGE_BLUR: f32 = 0.2;
 /// Ridge on the gradient fit, in R²: keeps b finite where the window holds
 /// one sample or a line of them (b then tends to 0: the ratio estimate).
 const RIDGE: f32 = 1e-4;

@@ -1,5 +1,6 @@
 //! The near-field window's integral and the estimator's sums (`normalise`).
 
+use super::coverage::{EDGE_BLUR, EDGE_STEPS};
 use super::*;
 
 fn wax() -> DiffusionReflectance {

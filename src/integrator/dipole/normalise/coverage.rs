@@ -22,10 +22,22 @@
 //! near half around p, no longer reads as an edge (there the half-plane
 //! alone made the layer 10–95 % too dark: benches/README.md#level-sets-nanovdb-the-subsurface-pre-pass).
 
-use super::{window, EDGE_BLUR, EDGE_FINE, EDGE_STEPS};
+use super::window;
 use crate::bssrdf::DiffusionReflectance;
 use crate::math::simpson_weight;
 use crate::Rgb;
+
+/// Distances from the window's centre to a straight edge tabulated for c
+/// (0, R/EDGE_STEPS, …, R), and the finer steps they are integrated over.
+pub(super) const EDGE_STEPS: usize = 32;
+const EDGE_FINE: usize = 8;
+/// The kernel of c_K softened further by this fraction of R: c_φ is known
+/// to ~1 % (Poisson-disk counts and areas), which places an edge to ~1 % of
+/// R, and a kernel narrower than that would turn it into noise on the edge
+/// (measured on a half-plane at 10 mean free paths' spacing: the edge's
+/// worst error 23 % unsoftened, 13 % at 0.2 R, while inside the edge the
+/// softer c_K errs by up to 6–10 %, tests/it/dipole_near_field.rs).
+pub(super) const EDGE_BLUR: f32 = 0.2;
 
 /// The tables of one window, indexed by j = 0..=EDGE_STEPS.
 #[derive(Clone, Copy, Debug)]
