@@ -122,7 +122,7 @@ pub fn step_stats(prep: &Prepared) -> String {
     };
     let flow = [
         medium.describe_camera_flow(),
-        prep.state.flow_shadows().describe(),
+        crate::integrator::single::flow::describe_shadows(&prep.state.flow_shadows()),
     ]
     .into_iter()
     .filter(|s| !s.is_empty())

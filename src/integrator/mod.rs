@@ -113,7 +113,7 @@ impl IntegratorState {
                         }
                     }
                 };
-                let flow = single::flow::FlowShadows::choose(
+                let flow = single::flow::choose_shadow_nodes(
                     &world.medium,
                     &world.lights,
                     it.shadow_march_step(),

@@ -24,7 +24,7 @@ pub const NODE_VOXELS: [f32; 5] = [WHOLE, 32.0, 16.0, 8.0, 4.0];
 /// A spacing longer than any ray: one span from the first node to the last.
 pub const WHOLE: f32 = 1.0e9;
 /// The camera probe's tolerance: the transmittance-weighted RMS error of
-/// the looked-up density over its weighted mean (`CameraFlow::choose`).
+/// the looked-up density over its weighted mean (`choose_camera_nodes`).
 pub const CAMERA_TOLERANCE: f32 = 0.005;
 /// Probe lines per region, and their march step in voxels.
 const CAMERA_PROBES: u64 = 512;
@@ -285,44 +285,55 @@ impl DensityAlong for NodeDensity<'_> {
     }
 }
 
-/// How camera rays cross a region's velocity field.
+/// The node spacing a probe picked for rays through a velocity field:
+/// camera rays (`choose_camera_nodes`) or single scattering's shadow rays
+/// (`integrator::single::flow::choose_shadow_nodes`).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum CameraFlow {
-    /// No velocity field over an open shutter.
+pub enum NodeChoice {
+    /// No velocity field over an open shutter (or, for shadows, no light).
     None,
     /// At nodes `voxels` apart (`NODE_VOXELS`, the coarsest whose probed
-    /// error is within `CAMERA_TOLERANCE`).
+    /// error is within the tolerance).
     Linear { err: f32, voxels: f32 },
     /// An exact velocity lookup per sample: every spacing missed it (`err`
     /// the finest's).
     Exact { err: f32 },
 }
 
-impl CameraFlow {
-    /// The coarsest nodes that `r`'s probe (random lines through it at
-    /// random times of `shutter`) keeps within `CAMERA_TOLERANCE`.
-    pub fn choose(r: &PreparedRegion, shutter: Shutter) -> CameraFlow {
-        if !r.advects() {
-            return CameraFlow::None;
-        }
-        let lines = probe_lines(r, shutter);
+impl NodeChoice {
+    /// The coarsest spacing of `NODE_VOXELS` whose `probe(voxels)` error
+    /// is within `tolerance`, else exact lookups.
+    pub fn coarsest(tolerance: f32, mut probe: impl FnMut(f32) -> f32) -> NodeChoice {
         let mut err = 0.0;
         for voxels in NODE_VOXELS {
-            err = probe(r, &lines, voxels);
-            if err <= CAMERA_TOLERANCE {
-                return CameraFlow::Linear { err, voxels };
+            err = probe(voxels);
+            if err <= tolerance {
+                return NodeChoice::Linear { err, voxels };
             }
         }
-        CameraFlow::Exact { err }
+        NodeChoice::Exact { err }
     }
 
     /// The node spacing in voxels, None for exact lookups.
     pub fn spacing(&self) -> Option<f32> {
         match *self {
-            CameraFlow::Linear { voxels, .. } => Some(voxels),
+            NodeChoice::Linear { voxels, .. } => Some(voxels),
             _ => None,
         }
     }
+}
+
+/// How camera rays cross a region's velocity field.
+pub type CameraFlow = NodeChoice;
+
+/// The coarsest nodes that `r`'s probe (random lines through it at random
+/// times of `shutter`) keeps within `CAMERA_TOLERANCE`.
+pub fn choose_camera_nodes(r: &PreparedRegion, shutter: Shutter) -> CameraFlow {
+    if !r.advects() {
+        return CameraFlow::None;
+    }
+    let lines = probe_lines(r, shutter);
+    NodeChoice::coarsest(CAMERA_TOLERANCE, |voxels| probe(r, &lines, voxels))
 }
 
 /// A probe line: the lookup-space ray, its flow, its range inside `r`,

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
-use super::flow_nodes::{advected_sum, CameraFlow};
+use super::flow_nodes::{advected_sum, choose_camera_nodes, CameraFlow};
 use super::motion::{Flow, Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
@@ -256,7 +256,7 @@ impl PreparedRegion {
             region,
         };
         if let Some(s) = shutter.filter(|_| r.advects()) {
-            r.camera_flow = CameraFlow::choose(&r, s);
+            r.camera_flow = choose_camera_nodes(&r, s);
         }
         r
     }

@@ -6,7 +6,7 @@
 
 use glam::{Affine3A, Vec3, Vec3A};
 use murk::integrator::shadow_cache::TOLERANCE;
-use murk::integrator::single::flow::FlowShadows;
+use murk::integrator::single::flow::{choose_shadow_nodes, describe_shadows, FlowShadows};
 use murk::light::Light;
 use murk::math::{exp3, luminance, Ray};
 use murk::volume::Step;
@@ -121,7 +121,7 @@ fn flow_at_nodes_matches_exact_advected_shadows_within_the_probe_bound() {
     // A turn about y and a drift along x (the benchmark's flow), 6 units/s
     // at the edge: lookups move up to an eighth of a unit, 2 voxels.
     let m = cloud(|p| Vec3A::new(3.0 * (1.0 + p.z), 0.0, -3.0 * p.x));
-    let chosen = FlowShadows::choose(&m, &sun(), Step::Voxels(2.0), SHUTTER);
+    let chosen = choose_shadow_nodes(&m, &sun(), Step::Voxels(2.0), SHUTTER);
     let FlowShadows::Linear { err, voxels } = chosen else {
         panic!("the probe kept exact shadows: {chosen:?}");
     };
@@ -150,7 +150,7 @@ fn a_uniform_flow_at_nodes_stays_within_the_probe_bound() {
     // voxel, lookups are exact): the probe keeps the nodes, and they stay
     // within its bound.
     let m = cloud(|_| Vec3A::new(4.0, 0.0, -2.0));
-    let chosen = FlowShadows::choose(&m, &sun(), Step::Voxels(2.0), SHUTTER);
+    let chosen = choose_shadow_nodes(&m, &sun(), Step::Voxels(2.0), SHUTTER);
     let FlowShadows::Linear { voxels, .. } = chosen else {
         panic!("the probe kept exact shadows: {chosen:?}");
     };
@@ -162,10 +162,10 @@ fn a_flow_that_bends_between_nodes_keeps_exact_shadows() {
     // A velocity that changes sign every two voxels: nodes a brick apart
     // miss it, and the probe says so.
     let m = cloud(|p| Vec3A::new(40.0 * (p.y * std::f32::consts::PI * 8.0).sin(), 0.0, 0.0));
-    let chosen = FlowShadows::choose(&m, &sun(), Step::Voxels(2.0), SHUTTER);
+    let chosen = choose_shadow_nodes(&m, &sun(), Step::Voxels(2.0), SHUTTER);
     assert!(
         matches!(chosen, FlowShadows::Exact { err } if err > TOLERANCE),
         "{chosen:?}"
     );
-    assert!(!chosen.describe().is_empty());
+    assert!(!describe_shadows(&chosen).is_empty());
 }

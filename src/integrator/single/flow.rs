@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use crate::integrator::shadow_cache::{hash01, probe_error, probe_row, TOLERANCE};
 use crate::light::Light;
 use crate::math::{exp3, luminance, Ray};
-use crate::volume::flow_nodes::{spacing_words, NODE_VOXELS};
+use crate::volume::flow_nodes::{spacing_words, NodeChoice};
 use crate::volume::{Instant, Medium, Shutter, Step};
 
 /// Probe points (with σs > 0) and the candidates drawn to find them.
@@ -27,60 +27,40 @@ const CANDIDATES: usize = 16 * PROBES;
 const OFFSETS: usize = 4;
 
 /// How single scattering's shadow rays cross velocity fields.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum FlowShadows {
-    /// No velocity field over an open shutter (or no light).
-    None,
-    /// The flow piecewise linear, nodes `voxels` apart (`NODE_VOXELS`, the
-    /// coarsest whose probed error is within `TOLERANCE`).
-    Linear { err: f32, voxels: f32 },
-    /// Exact advected lookups per step: every spacing missed it (`err`
-    /// the finest's).
-    Exact { err: f32 },
+pub type FlowShadows = NodeChoice;
+
+/// The coarsest nodes that keep `medium`'s velocity fields within
+/// `TOLERANCE` towards `lights` over `shutter` (shadow step `step`).
+pub fn choose_shadow_nodes(
+    medium: &Medium,
+    lights: &[Light],
+    step: Step,
+    shutter: Shutter,
+) -> FlowShadows {
+    if !medium.advects || lights.is_empty() || !shutter.is_open() {
+        return FlowShadows::None;
+    }
+    NodeChoice::coarsest(TOLERANCE, |voxels| {
+        probe(medium, lights, step, shutter, voxels)
+    })
 }
 
-impl FlowShadows {
-    /// The coarsest nodes that keep `medium`'s velocity fields within
-    /// `TOLERANCE` towards `lights` over `shutter` (shadow step `step`).
-    pub fn choose(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter) -> Self {
-        if !medium.advects || lights.is_empty() || !shutter.is_open() {
-            return FlowShadows::None;
-        }
-        let mut err = 0.0;
-        for voxels in NODE_VOXELS {
-            err = probe(medium, lights, step, shutter, voxels);
-            if err <= TOLERANCE {
-                return FlowShadows::Linear { err, voxels };
-            }
-        }
-        FlowShadows::Exact { err }
-    }
-
-    /// The node spacing in voxels, None for exact lookups.
-    pub fn spacing(&self) -> Option<f32> {
-        match *self {
-            FlowShadows::Linear { voxels, .. } => Some(voxels),
-            _ => None,
-        }
-    }
-
-    /// `--stats`' words for it (empty for `None`).
-    pub fn describe(&self) -> String {
-        let pct = |e: f32| e * 100.0;
-        match *self {
-            FlowShadows::None => String::new(),
-            FlowShadows::Linear { err, voxels } => format!(
-                "velocity shadows through the flow {} (probed error {:.3} % <= {:.3} %)",
-                spacing_words(voxels),
-                pct(err),
-                pct(TOLERANCE)
-            ),
-            FlowShadows::Exact { err } => format!(
-                "velocity shadows exact (the flow at nodes: probed error {:.3} % > {:.3} %)",
-                pct(err),
-                pct(TOLERANCE)
-            ),
-        }
+/// `--stats`' words for the shadow rays' choice (empty for `None`).
+pub fn describe_shadows(f: &FlowShadows) -> String {
+    let pct = |e: f32| e * 100.0;
+    match *f {
+        FlowShadows::None => String::new(),
+        FlowShadows::Linear { err, voxels } => format!(
+            "velocity shadows through the flow {} (probed error {:.3} % <= {:.3} %)",
+            spacing_words(voxels),
+            pct(err),
+            pct(TOLERANCE)
+        ),
+        FlowShadows::Exact { err } => format!(
+            "velocity shadows exact (the flow at nodes: probed error {:.3} % > {:.3} %)",
+            pct(err),
+            pct(TOLERANCE)
+        ),
     }
 }
 
