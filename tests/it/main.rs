@@ -135,6 +135,7 @@ mod support;
 #[cfg(feature = "usd")]
 mod usd_frames;
 #[cfg(feature = "usd")]
+mod usd_prims;
 mod usd_read;
 #[cfg(feature = "usd")]
 mod usd_stage;
@@ -238,6 +239,7 @@ fn main() {
         #[cfg(feature = "usd")]
         usd_frames::tests,
         #[cfg(feature = "usd")]
+        usd_prims::tests,
         usd_read::tests,
         #[cfg(feature = "usd")]
         usd_stage::tests,

@@ -111,3 +111,13 @@ pub fn close(a: &Value, b: &Value, tol: f64) -> bool {
         _ => a == b,
     }
 }
+
+/// murk's list entry of `kind` with path `p`.
+pub fn by_path<'a>(murk: &'a Value, kind: &str, p: &str) -> &'a Value {
+    murk[kind]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["path"] == p)
+        .unwrap_or_else(|| panic!("murk reports no {kind} at {p}: {murk:#}"))
+}
