@@ -11,7 +11,9 @@ dense grid (`murk convert` to raw; Mitsuba reads it as a .vol). Errors are
 rel-RMSE against a high-spp murk reference (another seed). Mitsuba renders
 `--mitsuba-spp` samples; murk then renders the spp that reaches Mitsuba's
 error (predicted from a short run by error ∝ 1/√spp, then checked). Both
-times are whole-process wall clock (scene loading included). murk's
+times are whole-process wall clock and CPU seconds (user + sys; scene
+loading included): on a shared host the wall ratio moves with the load,
+the CPU ratio far less. murk's
 paths/s and tracking steps/s come from `cargo bench --bench volpath` on the
 same scene (MURK_BENCH_SCENE). Nothing here is written into the repo."""
 import argparse
@@ -92,9 +94,14 @@ def rel_rmse(a, ref):
 
 
 def timed(cmd):
+    """Wall and CPU seconds (user + sys of the process and its children)."""
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    _, status, ru = os.wait4(p.pid, 0)
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        raise subprocess.CalledProcessError(p.returncode, cmd)
+    return time.perf_counter() - t, ru.ru_utime + ru.ru_stime
 
 
 def write_vol(raw, meta, out):
@@ -138,33 +145,34 @@ def main():
     ref = j(f"ref_{a.size}_{a.ref_spp}_{a.depth}.exr")
     if not os.path.exists(ref):
         print(f"reference: murk {a.ref_spp} spp ...", flush=True)
-        t = timed([a.murk, "render", scene, "-o", ref, "--spp", str(a.ref_spp), "--seed", "99"])
-        print(f"  {t:.1f} s")
+        t, c = timed([a.murk, "render", scene, "-o", ref, "--spp", str(a.ref_spp), "--seed", "99"])
+        print(f"  {t:.1f} s ({c:.1f} CPU s)")
     r = rgb(ref)
 
     mi_out = j("mitsuba.exr")
-    t_mi = timed([sys.executable, script, str(a.mitsuba_spp), mi_out, str(a.size), vol, str(a.depth + 1)])
+    t_mi, c_mi = timed([sys.executable, script, str(a.mitsuba_spp), mi_out, str(a.size), vol, str(a.depth + 1)])
     e_mi = rel_rmse(rgb(mi_out), r)
     mean_ratio = rgb(mi_out).mean() / r.mean()
-    print(f"mitsuba {a.mitsuba_spp} spp: {t_mi:.1f} s, rel-RMSE {e_mi * 100:.3f} %, mean / ref {mean_ratio:.4f}")
+    print(f"mitsuba {a.mitsuba_spp} spp: {t_mi:.1f} s ({c_mi:.1f} CPU s), rel-RMSE {e_mi * 100:.3f} %, mean / ref {mean_ratio:.4f}")
 
     def murk_at(spp):
         out = j(f"murk_{spp}.exr")
-        t = timed([a.murk, "render", scene, "-o", out, "--spp", str(spp), "--seed", "1"])
-        return t, rel_rmse(rgb(out), r), rgb(out).mean() / r.mean()
+        t, c = timed([a.murk, "render", scene, "-o", out, "--spp", str(spp), "--seed", "1"])
+        return t, c, rel_rmse(rgb(out), r), rgb(out).mean() / r.mean()
 
     probe = max(16, a.mitsuba_spp // 8)
-    t, e, m = murk_at(probe)
-    print(f"murk {probe} spp: {t:.1f} s, rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
+    t, c, e, m = murk_at(probe)
+    print(f"murk {probe} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
     spp = max(1, math.ceil(probe * (e / e_mi) ** 2))
     while True:
-        t, e, m = murk_at(spp)
-        print(f"murk {spp} spp: {t:.1f} s, rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
+        t, c, e, m = murk_at(spp)
+        print(f"murk {spp} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
         if e <= e_mi:
             break
         spp = math.ceil(spp * 1.1)
     print(f"\nequal error ({e_mi * 100:.3f} %): murk {spp} spp in {t:.1f} s, "
-          f"Mitsuba 3 scalar_rgb {a.mitsuba_spp} spp in {t_mi:.1f} s: {t_mi / t:.2f}x")
+          f"Mitsuba 3 scalar_rgb {a.mitsuba_spp} spp in {t_mi:.1f} s: {t_mi / t:.2f}x wall; "
+          f"CPU {c:.1f} s against {c_mi:.1f} s: {c_mi / c:.2f}x")
     print("paths/s and steps/s: MURK_BENCH_SCENE=" + scene + " cargo bench --bench volpath")
 
 
