@@ -7,6 +7,7 @@ build (`cargo build --release`).
   $MURK_PY tools/bench/bench_equal_error.py atmosphere # benches/scenes/atmosphere_point.toml
   $MURK_PY tools/bench/bench_equal_error.py cloud [--vdb /tmp/cloud300.vdb]
   $MURK_PY tools/bench/bench_equal_error.py bias       # shadow-cache bias vs exact shadow rays
+  $MURK_PY tools/bench/bench_equal_error.py prod --pbrt PBRT [--prod-dir DIR] # the production asset vs pbrt-v2
 
 Error is rel-RMSE: the RMSE of the beauty's RGB against a reference over the
 reference's mean. For each variant (sampler × shadow cache) the script finds
@@ -141,11 +142,8 @@ def table(title, scene, ref, target, runs, variants=VARIANTS, baseline=None):
     with tempfile.TemporaryDirectory() as tmp:
         for name, sampler, cache in variants:
             sc = os.path.join(tmp, "scene.toml")
-            variant_scene(
-                scene,
-                sc,
-                {"film": {"sampler": f'"{sampler}"'}, "integrator": {"shadow_cache": str(cache).lower()}},
-            )
+            sets = {} if sampler is None else {"film": {"sampler": f'"{sampler}"'}, "integrator": {"shadow_cache": str(cache).lower()}}
+            variant_scene(scene, sc, sets)
             n, e = spp_for(sc, ref, target, tmp)
             if n is None:
                 print(f"| {name} | > 256 | {100 * e:.3f} % | | |")
@@ -299,7 +297,7 @@ def vdb_root(vdb):
 def cloud(a):
     vdb_root(a.vdb)
     if not os.path.exists(a.vdb):
-        subprocess.run(["/usr/bin/python3", os.path.join(ROOT, "tools", "make_cloud.py"), a.vdb], check=True)
+        subprocess.run(["/usr/bin/python3", os.path.join(ROOT, "tools", "fixtures", "make_cloud.py"), a.vdb], check=True)
     print(f"\n## dense cloud ({a.vdb}), single scattering, {a.size}², 16 spp, 2 threads\n")
     print("| shadows | wall | CPU |")
     print("| --- | --- | --- |")
@@ -344,16 +342,153 @@ def bias(a):
             sys.stdout.flush()
 
 
+def pbrt_v2_prod_scene(scene, raw, path, out, spp=16):
+    """The production asset's scene file (`make_production_vdb.py`) as a
+    pbrt-v2 scene: its density dense (`murk convert` to raw, padded by a
+    zero voxel so pbrt's clamped lookups fall to 0 past the active voxels
+    as murk's do), the same camera, lights, coefficients and step (pbrt-v2's
+    shadow rays march at 4× it: murk's default of 2 voxels), a box filter,
+    no background (pbrt-v2 has no camera-only one). pbrt's LookAt is
+    left-handed: its image is murk's mirrored in x."""
+    import json
+    import tomllib
+
+    sc = tomllib.load(open(scene, "rb"))
+    meta = json.load(open(raw + ".json"))
+    nx, ny, nz = meta["dims"]
+    d = np.fromfile(raw, dtype="<f4").reshape(nz, ny, nx)
+    d = np.pad(d, 1)
+    lo, hi = np.array(meta["min"]), np.array(meta["max"])
+    v = (hi - lo) / np.array([nx, ny, nz])
+    lo, hi = lo - v, hi + v
+    cam, vol = sc["camera"], sc["volume"][0]
+    step = float(v.min()) / 2
+    lights = []
+    for li in sc["light"]:
+        if li["kind"] == "distant":
+            t = li["direction"]
+            lights.append(
+                f'LightSource "distant" "point from" [0 0 0] "point to" [{t[0]} {t[1]} {t[2]}] '
+                f'"color L" [{" ".join(map(str, li["L"]))}]'
+            )
+        else:
+            q = li["position"]
+            lights.append(
+                f'LightSource "point" "point from" [{q[0]} {q[1]} {q[2]}] '
+                f'"color I" [{" ".join(map(str, li["intensity"]))}]'
+            )
+    f, t = cam["from"], cam["to"]
+    ph = vol["phase"]
+    with open(path, "w") as o:
+        o.write(
+            f"""LookAt {f[0]} {f[1]} {f[2]}  {t[0]} {t[1]} {t[2]}  0 1 0
+Camera "perspective" "float fov" [{cam["fov"]}]
+Film "image" "integer xresolution" [{sc["film"]["width"]}] "integer yresolution" [{sc["film"]["height"]}] "string filename" ["{out}"]
+PixelFilter "box"
+Sampler "lowdiscrepancy" "integer pixelsamples" [{spp}]
+VolumeIntegrator "single" "float stepsize" [{step:.9g}]
+WorldBegin
+{chr(10).join(lights)}
+Volume "volumegrid" "point p0" [{lo[0]:.9g} {lo[1]:.9g} {lo[2]:.9g}] "point p1" [{hi[0]:.9g} {hi[1]:.9g} {hi[2]:.9g}]
+  "integer nx" [{nx + 2}] "integer ny" [{ny + 2}] "integer nz" [{nz + 2}]
+  "color sigma_a" [{" ".join(map(str, vol["sigma_a"]))}] "color sigma_s" [{" ".join(map(str, vol["sigma_s"]))}]
+  "float g" [{ph.get("g", 0.0)}] "color Le" [0 0 0]
+  "float density" [
+"""
+        )
+        flat = d.reshape(-1)
+        for i in range(0, flat.size, 4096):
+            o.write(" ".join("%.9g" % x for x in flat[i : i + 4096]) + "\n")
+        o.write("]\nWorldEnd\n")
+
+
+def read_pfm(path):
+    """pbrt-v2's PFM (bottom row first), as rows top-down."""
+    with open(path, "rb") as f:
+        assert f.readline().strip() == b"PF"
+        w, h = map(int, f.readline().split())
+        scale = float(f.readline())
+        a = np.frombuffer(f.read(), dtype="<f4" if scale < 0 else ">f4").reshape(h, w, 3)
+    return a[::-1].astype(np.float64)
+
+
+def prod(a):
+    """The production asset (`tools/bench/make_production_vdb.py`: 1.2 M
+    active voxels of 0.476 units, a distant and a point light) at its
+    defaults, against pbrt-v2 on the same grid (dense, as its volumegrid)
+    at equal error; the reference is murk's, stratified, exact shadows at
+    a quarter of the march step and half the shadow step, 32 spp. The
+    background is set to 0 in every render (pbrt-v2 has none)."""
+    d = a.prod_dir
+    os.makedirs(d, exist_ok=True)
+    scene = os.path.join(d, "prod_smoke.toml")
+    if not os.path.exists(scene):
+        subprocess.run(["/usr/bin/python3", os.path.join(ROOT, "tools", "bench", "make_production_vdb.py"), d], check=True)
+    vdb_root(scene)
+    base = os.path.join(d, "base.toml")
+    variant_scene(scene, base, {"background": {"radiance": "[0.0, 0.0, 0.0]"}})
+    voxel = 0.476
+    ref_path = os.path.join(d, f"ref_{a.prod_ref_spp}.exr")
+    if not os.path.exists(ref_path):
+        sc = os.path.join(d, "ref.toml")
+        variant_scene(
+            base,
+            sc,
+            {
+                "film": {"sampler": '"stratified"'},
+                "integrator": {"shadow_cache": "false", "step": repr(voxel / 4), "shadow_step": repr(voxel)},
+            },
+        )
+        w, c = render(sc, ref_path, a.prod_ref_spp, 2, 99)
+        print(f"reference: {a.prod_ref_spp} spp in {w:.1f} s ({c:.1f} CPU s)")
+    ref = rgb(ref_path)
+    baseline = None
+    target = a.prod_target
+    if a.pbrt:
+        raw = os.path.join(d, "dense.raw")
+        if not os.path.exists(raw):
+            subprocess.run([MURK, "convert", os.path.join(d, "prod_smoke.vdb"), raw], check=True,
+                           stdout=subprocess.DEVNULL)
+        pb, pfm = os.path.join(d, "prod_smoke.pbrt"), os.path.join(d, "pbrt.pfm")
+        pbrt_v2_prod_scene(scene, raw, pb, pfm)
+        t = []
+        for _ in range(a.runs):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run([a.pbrt, "--quiet", "--ncores", "2", pb], check=True, cwd=d,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t.append((time.perf_counter() - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)))
+        img = read_pfm(pfm)[:, ::-1]
+        target = rel_rmse(img, ref)
+        wall = statistics.median(x[0] for x in t)
+        cpu = statistics.median(x[1] for x in t)
+        print(f"pbrt-v2 16 spp: mean / reference {img.mean() / ref.mean():.4f}")
+        baseline = f"| pbrt-v2 `lowdiscrepancy`, step {voxel / 2:.3f}, timed here (2 cores only) | 16 | {100 * target:.3f} % | | {wall:.2f} s ({cpu:.2f} s) |"
+    table(
+        "the production asset against a fine exact-shadow murk reference",
+        base,
+        ref,
+        target,
+        a.runs,
+        variants=[("defaults", None, None)],
+        baseline=baseline,
+    )
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("what", choices=["smoke", "atmosphere", "cloud", "bias", "all"])
+    p.add_argument("what", choices=["smoke", "atmosphere", "cloud", "bias", "prod", "all"])
     p.add_argument("--runs", type=int, default=3, help="timed runs per cell (median)")
     p.add_argument("--ref-spp", type=int, default=256, help="atmosphere reference spp")
     p.add_argument("--vdb", default="/tmp/cloud300.vdb")
     p.add_argument("--size", type=int, default=512, help="cloud image size")
     p.add_argument("--exact", action="store_true", help="cloud: also time exact shadow rays (slow)")
     p.add_argument("--bias-size", type=int, default=128, help="cloud image size for the bias")
-    p.add_argument("--pbrt", help="smoke: also time this pbrt-v2 binary (built by you) on the same scene")
+    p.add_argument("--pbrt", help="smoke, prod: also time this pbrt-v2 binary (built by you) on the same scene")
+    p.add_argument("--prod-dir", default="/tmp/murk-bench-prod", help="prod: where the asset is written")
+    p.add_argument("--prod-ref-spp", type=int, default=32, help="prod: reference spp")
+    p.add_argument("--prod-target", type=float, default=0.03, help="prod: target error without --pbrt")
     a = p.parse_args()
     if not os.path.exists(MURK):
         sys.exit(f"{MURK} missing: cargo build --release")
