@@ -145,6 +145,7 @@ mod usd_stage_cli;
 mod usd_write;
 #[cfg(feature = "usd")]
 mod usd_write_motion;
+mod usd_write_vdb;
 mod vdb_fuzz;
 mod vdb_import;
 mod vdb_openvdb;
@@ -247,6 +248,7 @@ fn main() {
         usd_stage_cli::tests,
         #[cfg(feature = "usd")]
         usd_write::tests,
+        usd_write_vdb::tests,
         #[cfg(feature = "usd")]
         usd_write_motion::tests,
         vdb_fuzz::tests,

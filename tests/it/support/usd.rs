@@ -121,3 +121,21 @@ pub fn by_path<'a>(murk: &'a Value, kind: &str, p: &str) -> &'a Value {
         .find(|x| x["path"] == p)
         .unwrap_or_else(|| panic!("murk reports no {kind} at {p}: {murk:#}"))
 }
+
+/// The UsdValidation errors (not warnings) of a `check` report.
+pub fn errors(v: &Value) -> Vec<String> {
+    v["validation"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["type"].as_str().unwrap().ends_with("Error"))
+        .map(|e| format!("{}: {}", e["name"], e["message"]))
+        .collect()
+}
+
+/// `murk convert ARGS`, which must succeed; its stdout.
+pub fn convert(args: &[&str]) -> String {
+    let (code, out, err) = support::run_murk(&[&["convert"], args].concat());
+    assert_eq!(code, 0, "convert {args:?}: {err}");
+    out
+}
