@@ -136,6 +136,7 @@ mod support;
 mod usd_frames;
 #[cfg(feature = "usd")]
 mod usd_prims;
+#[cfg(feature = "usd")]
 mod usd_read;
 #[cfg(feature = "usd")]
 mod usd_stage;
@@ -145,6 +146,7 @@ mod usd_stage_cli;
 mod usd_write;
 #[cfg(feature = "usd")]
 mod usd_write_motion;
+#[cfg(feature = "usd")]
 mod usd_write_vdb;
 mod vdb_fuzz;
 mod vdb_import;
@@ -241,6 +243,7 @@ fn main() {
         usd_frames::tests,
         #[cfg(feature = "usd")]
         usd_prims::tests,
+        #[cfg(feature = "usd")]
         usd_read::tests,
         #[cfg(feature = "usd")]
         usd_stage::tests,
@@ -248,6 +251,7 @@ fn main() {
         usd_stage_cli::tests,
         #[cfg(feature = "usd")]
         usd_write::tests,
+        #[cfg(feature = "usd")]
         usd_write_vdb::tests,
         #[cfg(feature = "usd")]
         usd_write_motion::tests,
