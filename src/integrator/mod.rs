@@ -292,6 +292,11 @@ pub trait Source {
     /// `t0 == t1` with `step_tr = 0`: roulette ended the march at `t0`.
     #[inline]
     fn tap(&mut self, _t0: f32, _t1: f32, _step_tr: Rgb, _dl: Rgb, _ds: Rgb) {}
+
+    /// The velocity shift the march took at the next `scatter`'s point
+    /// (`MediumRay::flow_shift`), for its shadow ray's first node.
+    #[inline]
+    fn flow_origin(&mut self, _origin: Option<(usize, Vec3A)>) {}
 }
 
 /// A source whose steps also feed a pixel's light groups and deep samples.
@@ -307,6 +312,11 @@ impl<S: Source, E: Extras> Source for Tapped<'_, S, E> {
     #[inline]
     fn scatter(&mut self, p: Vec3A, dir: Vec3A, sigma_s: Rgb, r: &StepRandom) -> (Rgb, u32) {
         self.inner.scatter(p, dir, sigma_s, r)
+    }
+
+    #[inline]
+    fn flow_origin(&mut self, origin: Option<(usize, Vec3A)>) {
+        self.inner.flow_origin(origin);
     }
 
     #[inline]
@@ -470,6 +480,9 @@ pub fn march<S: Source>(
                 Rgb::ZERO
             };
             lv += le;
+            if S::SCATTERS && medium.advects {
+                source.flow_origin(mray.flow_shift(t));
+            }
             // Monomorphic: the emission integrator's source is a constant zero.
             let (ld, rays) = source.scatter(p, ray.d, ss, &r);
             let ls = tr * ld;

@@ -4,13 +4,17 @@
 //! velocity lookup per node instead of one per sample. Exact for a
 //! uniform or affine field (a drift, a rigid turn) wherever its trilinear
 //! lookups blend stored voxels only (`node_span`), otherwise biased by how
-//! much the flow bends between nodes: shadow rays
+//! much the flow bends between nodes. Past the last voxel centres, where a
+//! lookup falls to 0 over a voxel, the shift ramps linearly to 0 at the
+//! box outside which every lookup is 0 (`FlowAlong`): no lookup there
+//! either, exact for a ray crossing one face square-on. Shadow rays
 //! (`integrator/single/flow.rs`) and camera rays (`CameraFlow`) take the
 //! coarsest spacing of `NODE_VOXELS` that a prepare-time probe against
 //! exact advection keeps within its tolerance, else exact lookups.
 
 use glam::Vec3A;
 
+pub use super::flow_along::{node_span, FlowAlong, NodeShift, NodeSpan, RAMP_VOXELS};
 use super::majorant::DensityAlong;
 use super::motion::{Flow, PreparedMotion};
 use super::probe::{hash01, probe_error, probe_row};
@@ -39,156 +43,42 @@ pub fn spacing_words(voxels: f32) -> String {
     }
 }
 
-/// The shift at nodes `t0 + k·h` along a ray, the last one at `last`
-/// (a shorter span), linear between them: on the span last read it is
-/// `b + ds·(t − tb)`, one compare and a multiply-add per sample. It keeps
-/// the span before too, so a march reading a sample, the next one, then
-/// the first again (its Lve) looks no node up twice. Callers read it on
-/// `[t0, last]` only (before `t0`: node 0's line, past `last`: the last
-/// span's).
-#[derive(Clone, Copy, Debug)]
-pub struct NodeShift {
-    t0: f32,
-    inv_h: f32,
-    h: f32,
-    last: f32,
-    /// The span last read, `k`: valid for `t` in `[lo, hi)`, from node
-    /// `k` (at `tb`, shift `b`) with slope `ds`; `c` is node `k + 1`'s.
-    k: u32,
-    lo: f32,
-    hi: f32,
-    tb: f32,
-    b: Vec3A,
-    ds: Vec3A,
-    c: Vec3A,
-    /// The span before it (`[plo, phi)`, from `ptb`, `pb`, `pds`) where
-    /// `back`.
-    back: bool,
-    plo: f32,
-    phi: f32,
-    ptb: f32,
-    pb: Vec3A,
-    pds: Vec3A,
+/// How a shadow ray takes a velocity field's flow at nodes: `voxels`
+/// apart, and node 0's shift at the ray's origin where the camera march
+/// already took it there (`origin`: the region's index in the medium and
+/// its lookup-space shift; `MediumRay::flow_shift`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShadowNodes {
+    pub voxels: f32,
+    pub origin: Option<(usize, Vec3A)>,
 }
 
-impl NodeShift {
-    /// Nodes from `t0` `h` apart up to `last`; `node(t)` is the shift at
-    /// the ray's point `t`.
+impl ShadowNodes {
+    /// Nodes `voxels` apart, every one looked up.
+    pub fn apart(voxels: f32) -> ShadowNodes {
+        ShadowNodes {
+            voxels,
+            origin: None,
+        }
+    }
+
+    /// These nodes for the medium's region `i`: the origin's shift only
+    /// where it is that region's.
     #[inline]
-    pub fn new(t0: f32, h: f32, last: f32, node: impl Fn(f32) -> Vec3A) -> NodeShift {
-        // `WHOLE` voxels of a huge voxel overflow to ∞, and node 0 at
-        // t0 + 0·∞ would be NaN: a finite h gives the same single span.
-        let h = h.min(f32::MAX);
-        let mut n = NodeShift {
-            t0,
-            inv_h: 1.0 / h,
-            h,
-            last,
-            k: 0,
-            lo: 0.0,
-            hi: 0.0,
-            tb: t0,
-            b: Vec3A::ZERO,
-            ds: Vec3A::ZERO,
-            c: Vec3A::ZERO,
-            back: false,
-            plo: 0.0,
-            phi: 0.0,
-            ptb: 0.0,
-            pb: Vec3A::ZERO,
-            pds: Vec3A::ZERO,
-        };
-        let b = node(t0);
-        n.set_span(0, b, &node);
-        n
-    }
-
-    #[inline(always)]
-    fn node_t(&self, k: u32) -> f32 {
-        (self.t0 + k as f32 * self.h).min(self.last)
-    }
-
-    /// Make span `k` current, node `k`'s shift `b`, node `k + 1` looked up.
-    #[inline(always)]
-    fn set_span(&mut self, k: u32, b: Vec3A, node: &impl Fn(f32) -> Vec3A) {
-        let (tb, tc) = (self.node_t(k), self.node_t(k + 1));
-        let c = node(tc);
-        self.k = k;
-        self.tb = tb;
-        self.b = b;
-        self.c = c;
-        self.ds = if tc > tb {
-            (c - b) / (tc - tb)
-        } else {
-            Vec3A::ZERO
-        };
-        self.lo = if k == 0 { f32::NEG_INFINITY } else { tb };
-        // The last span holds past `last` too.
-        self.hi = if tc >= self.last { f32::INFINITY } else { tc };
-    }
-
-    /// The interpolated shift at `t`.
-    #[inline(always)]
-    pub fn at(&mut self, t: f32, node: impl Fn(f32) -> Vec3A) -> Vec3A {
-        if t >= self.lo && t <= self.hi {
-            return self.b + self.ds * (t - self.tb);
+    pub fn for_region(self, i: usize) -> ShadowNodes {
+        ShadowNodes {
+            origin: self.origin.filter(|o| o.0 == i),
+            ..self
         }
-        self.seek(t, &node)
     }
-
-    /// The line of the span holding `t`: the shift there is
-    /// `s + ds·t`, up to (and at) the returned end of the span.
-    #[inline]
-    pub fn line(&mut self, t: f32, node: impl Fn(f32) -> Vec3A) -> (Vec3A, Vec3A, f32) {
-        self.at(t, &node);
-        (self.b - self.ds * self.tb, self.ds, self.hi)
-    }
-
-    /// `at` off the current span: the one before, the next (one node
-    /// looked up), or any other (two).
-    #[inline(never)]
-    fn seek(&mut self, t: f32, node: &impl Fn(f32) -> Vec3A) -> Vec3A {
-        if self.back && t >= self.plo && t <= self.phi {
-            return self.pb + self.pds * (t - self.ptb);
-        }
-        let k = ((t - self.t0) * self.inv_h).max(0.0) as u32;
-        if k == self.k + 1 {
-            (self.back, self.plo, self.phi) = (true, self.lo, self.hi);
-            (self.ptb, self.pb, self.pds) = (self.tb, self.b, self.ds);
-            self.set_span(k, self.c, node);
-        } else {
-            self.back = false;
-            let b = node(self.node_t(k));
-            self.set_span(k, b, node);
-        }
-        // Rounding may put `t` a hair outside the span `k` it floors to.
-        (self.lo, self.hi) = (self.lo.min(t), self.hi.max(t));
-        self.b + self.ds * (t - self.tb)
-    }
-}
-
-/// The range of `r`'s lookup-space ray `lr` within `[tmin, tmax]` where
-/// its flow goes through nodes: inside the extent and inside the velocity
-/// grid's active box (`PreparedMotion::flow_interior`; past its last
-/// voxel centres a field falls to zero within a voxel, which a span
-/// across it would smear over the whole span). None: lookups all exact.
-#[inline]
-pub fn node_span(
-    r: &PreparedRegion,
-    m: &PreparedMotion,
-    flow: &Flow,
-    lr: &Ray,
-    (tmin, tmax): (f32, f32),
-) -> Option<(f32, f32)> {
-    let (a, b) = r.lookup_extent.intersect(lr, tmin, tmax)?;
-    m.flow_interior(flow, lr, a, b)
 }
 
 /// The density sum of region `r` along its lookup-space ray `lr` over
 /// the march lattice (`step`, `offset`) of `[t0, t1]`, each sample where
-/// `flow` came from: exactly, or with `nodes` (a spacing in voxels) the
-/// shift at nodes that far apart over `node_span`, linear between them.
-/// Empty cells of the (dilated) majorant are skipped.
+/// `flow` came from: exactly, or with `nodes` the shift at nodes that
+/// far apart over `node_span`, linear between them (node 0's shift the
+/// origin's, where given and node 0 is the ray's origin, t = 0). Empty
+/// cells of the (dilated) majorant are skipped.
 pub fn advected_sum(
     r: &PreparedRegion,
     m: &PreparedMotion,
@@ -196,21 +86,21 @@ pub fn advected_sum(
     lr: &Ray,
     (t0, t1): (f32, f32),
     (step, offset): (f32, f32),
-    nodes: Option<f32>,
+    nodes: Option<ShadowNodes>,
 ) -> f32 {
-    let span = nodes.and_then(|v| Some((v, node_span(r, m, flow, lr, (t0, t1))?)));
-    let Some((voxels, (a, b))) = span else {
+    let span = nodes.and_then(|n| Some((n, node_span(m, flow, lr, (t0, t1))?)));
+    let Some((nodes, span)) = span else {
         let exact = |t: f32| r.density_at(m.advect_in(flow, lr.at(t)));
         return march_by(r, lr, (t0, t1), (step, offset), exact);
     };
     let node = |t: f32| m.shift_in(flow, lr.at(t));
+    let s0 = nodes.origin.filter(|_| span.first == 0.0).map(|o| o.1);
     let density = NodeDensity {
         r,
         m,
         flow,
         lr,
-        span: (a, b),
-        nodes: NodeShift::new(a, voxels * r.voxel, b, node),
+        along: FlowAlong::starting(span, nodes.voxels * r.voxel, s0, node),
         o: Vec3A::ZERO,
         d: Vec3A::ZERO,
         end: f32::NEG_INFINITY,
@@ -234,43 +124,33 @@ fn march_by(
     }
 }
 
-/// The density where the flow at lookup-space point `x` came from (out
-/// of line: the node march's rare exact samples).
-#[inline(never)]
-fn advected(r: &PreparedRegion, m: &PreparedMotion, flow: &Flow, x: Vec3A) -> f32 {
-    r.density_at(m.advect_in(flow, x))
-}
-
 /// A shadow march's density through the flow at nodes (`advected_sum`):
-/// over `span` the lookup point less the interpolated shift, exact
-/// advection outside it. Within a node span the advected lookups lie on
-/// a line, `o + d·t` up to `end`: a sample costs what a still one does.
+/// the lookup point less the shift along the ray (`FlowAlong`). Within
+/// each of its pieces the advected lookups lie on a line, `o + d·t` up
+/// to `end`: a sample costs what a still one does.
 struct NodeDensity<'a> {
     r: &'a PreparedRegion,
     m: &'a PreparedMotion,
     flow: &'a Flow,
     lr: &'a Ray,
-    span: (f32, f32),
-    nodes: NodeShift,
+    along: FlowAlong,
     o: Vec3A,
     d: Vec3A,
-    /// The current node span's end (−∞ outside `span`).
+    /// The current piece's end (−∞ before the first sample).
     end: f32,
 }
 
 impl NodeDensity<'_> {
-    /// A sample off the current line (marches run forward): the next node
-    /// span's line, or an exact lookup outside `span`.
+    /// A sample off the current line (marches run forward): the next
+    /// piece's line, or an exact lookup in a grazing ramp.
     #[inline(never)]
     fn off_line(&mut self, t: f32) -> f32 {
-        let x = self.lr.at(t);
-        if !(t >= self.span.0 && t <= self.span.1) {
-            self.end = f32::NEG_INFINITY;
-            return advected(self.r, self.m, self.flow, x);
-        }
         let (m, f, lr) = (self.m, self.flow, self.lr);
-        let (s, ds, end) = self.nodes.line(t, |u| m.shift_in(f, lr.at(u)));
-        (self.o, self.d, self.end) = (lr.o - s, lr.d - ds, end.min(self.span.1));
+        let Some((s, ds, end)) = self.along.line(t, |u| m.shift_in(f, lr.at(u))) else {
+            self.end = f32::NEG_INFINITY;
+            return self.r.density_at(m.advect_in(f, lr.at(t)));
+        };
+        (self.o, self.d, self.end) = (lr.o - s, lr.d - ds, end);
         self.r.density_at(self.o + self.d * t)
     }
 }
@@ -410,14 +290,12 @@ pub(crate) fn probe(r: &PreparedRegion, lines: &[ProbeLine], voxels: f32) -> f32
     let mut rows = Vec::new();
     for l in lines {
         let node = |t: f32| m.shift_in(&l.flow, l.lr.at(t));
-        let span = node_span(r, m, &l.flow, &l.lr, l.span);
-        let mut nodes = span.map(|(a, b)| NodeShift::new(a, voxels * r.voxel, b, node));
+        let span = node_span(m, &l.flow, &l.lr, l.span);
+        let mut along = span.map(|s| FlowAlong::new(s, voxels * r.voxel, node));
         for &(t, tr, exact) in &l.samples {
-            let linear = match (&mut nodes, span) {
-                (Some(n), Some((a, b))) if t >= a && t <= b => {
-                    grid.at_lookup(extent, l.lr.at(t) - n.at(t, node))
-                }
-                _ => exact,
+            let linear = match &mut along {
+                Some(a) => grid.at_lookup(extent, l.lr.at(t) - a.at(t, node)),
+                None => exact,
             };
             if tr > 0.0 && (exact > 0.0 || linear > 0.0) {
                 rows.push(probe_row(tr as f64, linear as f64, exact as f64));
@@ -429,9 +307,9 @@ pub(crate) fn probe(r: &PreparedRegion, lines: &[ProbeLine], voxels: f32) -> f32
 
 /// The camera march's nodes `voxels` apart for region `r` along its
 /// frame-pose world ray `fr` (lookup-space ray `lr`) through `flow`,
-/// `node(t)` the shift at the ray's point `t`: over `node_span`, with the
-/// first and last node's `t`, outside which lookups stay exact. None
-/// where the ray misses that span.
+/// `node(t)` the shift at the ray's point `t`: the shift along its
+/// `node_span` within the region (`FlowAlong`). None where the ray misses
+/// the velocity's active box (lookups stay exact).
 #[inline]
 pub fn camera_nodes(
     r: &PreparedRegion,
@@ -439,32 +317,29 @@ pub fn camera_nodes(
     flow: &Flow,
     voxels: f32,
     node: impl Fn(f32) -> Vec3A,
-) -> Option<(NodeShift, f32, f32)> {
+) -> Option<FlowAlong> {
     let m = r.motion.as_deref()?;
     let (t0, t1) = r.intersect(fr, 0.0, f32::INFINITY)?;
-    let (first, last) = node_span(r, m, flow, lr, (t0, t1))?;
-    let h = voxels * r.voxel;
-    Some((NodeShift::new(first, h, last, node), first, last))
+    let span = node_span(m, flow, lr, (t0, t1))?;
+    Some(FlowAlong::new(span, voxels * r.voxel, node))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// One span from `t0` to `last`, also where `WHOLE` voxels of a huge
-    /// voxel overflow h to ∞: an affine shift comes back exactly.
-    #[test]
-    fn a_whole_span_holds_for_any_voxel() {
-        let shift = |t: f32| Vec3A::new(2.0 * t + 1.0, -t, 0.5);
-        for h in [WHOLE * 0.1, WHOLE * 1e30, f32::INFINITY] {
-            let mut n = NodeShift::new(1.0, h, 9.0, shift);
-            for t in [1.0f32, 2.5, 9.0] {
-                let got = n.at(t, shift);
-                assert!(
-                    (got - shift(t)).abs().max_element() < 1e-5,
-                    "h {h}, t {t}: {got}"
-                );
-            }
-        }
-    }
+/// The shift camera rays take at the world point `p` of region `r` at
+/// `at`, along a line through it of direction `d` (unit), as `MediumRay`
+/// takes it: through the camera's nodes where its probe chose them (the
+/// region's whole span of that line), else exactly. For the shadow probe,
+/// which reuses it as its rays' node 0 as the render does (`ShadowNodes`).
+pub fn camera_shift(r: &PreparedRegion, p: Vec3A, d: Vec3A, at: Instant) -> Option<Vec3A> {
+    let (m, flow) = (r.motion.as_deref()?, r.flow_at(at)?);
+    let w = r.hit_extent.transformed(&r.region.to_world);
+    let back = (w.max - w.min).length() + (p - w.center()).length();
+    let fr = r.frame_ray(&Ray::new(p - d * back, d), at);
+    let lr = fr.transformed(&r.to_lookup);
+    let node = |t: f32| m.shift_in(&flow, lr.at(t));
+    let nodes = r.camera_flow.spacing();
+    let along = nodes.and_then(|v| camera_nodes(r, (&fr, &lr), &flow, v, node));
+    Some(match along {
+        Some(mut a) => a.at(back, node),
+        None => node(back),
+    })
 }

@@ -6,10 +6,12 @@
 //! sample lattice `t0 + (offset + i)·step`, so the sum — and the image — is
 //! bit-identical to the plain march; only the zero terms are not computed.
 
+use std::sync::Arc;
+
 use glam::{Affine3A, Vec3, Vec3A};
 
 use crate::math::{Bounds3, Ray};
-use crate::volume::{Density, PreparedRegion, Region};
+use crate::volume::{Density, PreparedRegion, Region, SparseGrid};
 
 /// Voxels per cell edge at the finest; coarsened for huge index boxes.
 const CELL: i32 = 8;
@@ -25,6 +27,43 @@ fn to_f(v: [i32; 3]) -> Vec3A {
 
 fn to_i(v: Vec3A) -> [i32; 3] {
     [v.x as i32, v.y as i32, v.z as i32]
+}
+
+/// The majorant grids prepared so far, by the sparse voxels and dilation
+/// they were built from: a majorant depends on nothing else (it lives in
+/// index space), so instances of one grid share one.
+#[derive(Default)]
+pub struct Majorants {
+    built: Vec<(SparseGrid, [u32; 3], Arc<MajorantGrid>)>,
+}
+
+impl Majorants {
+    /// The majorant grid of `density` dilated by `dilation` lookup-space
+    /// units per axis (`MajorantGrid::dilate`; 0: none); `None` for closed forms.
+    pub fn of(&mut self, density: &Density, dilation: Vec3A) -> Option<Arc<MajorantGrid>> {
+        let build = || {
+            MajorantGrid::of(density).map(|mut m| {
+                if dilation.max_element() > 0.0 {
+                    m.dilate(dilation);
+                }
+                Arc::new(m)
+            })
+        };
+        let Density::Sparse(g) = density else {
+            return build();
+        };
+        let key = dilation.to_array().map(f32::to_bits);
+        let known = self
+            .built
+            .iter()
+            .find(|(h, d, _)| *d == key && h.shares_voxels(g));
+        if let Some((_, _, m)) = known {
+            return Some(m.clone());
+        }
+        let m = build()?;
+        self.built.push((g.clone(), key, m.clone()));
+        Some(m)
+    }
 }
 
 #[derive(Clone, Debug)]

@@ -2,6 +2,7 @@
 
 use glam::Vec3A;
 
+use super::flow_nodes::ShadowNodes;
 use super::{Instant, PreparedRegion, Region, Shutter, Step};
 use crate::accel::region_bvh::RegionBvh;
 use crate::math::{Bounds3, Ray};
@@ -322,7 +323,9 @@ impl Medium {
     }
 
     /// Optical depth summed over regions (τ is additive), each region
-    /// marched at its own `step`.
+    /// marched at its own `step` (inlined into shadow rays, as it was
+    /// before `tau_nodes` put a second caller beside it).
+    #[inline(always)]
     pub fn tau(&self, ray: &Ray, tmin: f32, tmax: f32, step: impl Into<Step>, offset: f32) -> Rgb {
         let step = step.into();
         if self.bvh.is_some() {
@@ -373,14 +376,45 @@ impl Medium {
         offset: f32,
         nodes: Option<f32>,
     ) -> Rgb {
+        let nodes = nodes.map(ShadowNodes::apart);
+        self.tau_nodes(ray, at, span, step, offset, nodes)
+    }
+
+    /// `tau_along` with `ShadowNodes` (node 0's shift given for the region
+    /// the camera march took it in).
+    #[inline]
+    pub fn tau_nodes(
+        &self,
+        ray: &Ray,
+        at: Instant,
+        span: (f32, f32),
+        step: impl Into<Step>,
+        offset: f32,
+        nodes: Option<ShadowNodes>,
+    ) -> Rgb {
         let step = step.into();
         if !self.moves {
             return self.tau(ray, span.0, span.1, step, offset);
         }
+        self.tau_moving(ray, at, span, step, offset, nodes)
+    }
+
+    /// `tau_nodes` of a moving medium.
+    #[inline]
+    fn tau_moving(
+        &self,
+        ray: &Ray,
+        at: Instant,
+        span: (f32, f32),
+        step: Step,
+        offset: f32,
+        nodes: Option<ShadowNodes>,
+    ) -> Rgb {
         // Moving regions have no BVH.
         let mut s = Rgb::ZERO;
-        for r in &self.regions {
-            s += r.tau_along(ray, at, span, step, offset, nodes);
+        for (i, r) in self.regions.iter().enumerate() {
+            let nodes = nodes.map(|n| n.for_region(i));
+            s += r.tau_nodes(ray, at, span, step, offset, nodes);
         }
         s
     }

@@ -17,6 +17,7 @@ pub mod density;
 pub mod emission;
 pub mod emitter;
 pub mod exponential;
+pub mod flow_along;
 pub mod flow_nodes;
 pub mod grid;
 pub mod levelset;

@@ -136,6 +136,9 @@ struct VelocityField {
     /// lookup inside blends voxels of the box only, so an affine field's
     /// lookups there are affine (past it they fall towards 0 over a voxel).
     interior: Bounds3,
+    /// The open index-space box outside which every lookup is exactly 0:
+    /// its non-zero stored values' box grown by the voxel a lookup blends.
+    zero: Bounds3,
 }
 
 /// A velocity field's lookups at one instant in another space S (a
@@ -159,6 +162,17 @@ impl Flow {
             shift: self.shift * seconds,
         }
     }
+}
+
+/// A ray's ranges through a velocity field (`PreparedMotion::flow_ranges`).
+#[derive(Clone, Copy, Debug)]
+pub struct FlowRanges {
+    /// Inside the active voxels' centres.
+    pub interior: (f32, f32),
+    /// Where lookups may be non-zero (None: nowhere).
+    pub support: Option<(f32, f32)>,
+    /// The ray's speed in the grid's voxels per unit `t`.
+    pub speed: f32,
 }
 
 /// A region's motion prepared for rendering over one shutter.
@@ -195,6 +209,10 @@ impl PreparedMotion {
                 // blends the voxels of one brick, not a gather across two.
                 let f = |a: [i32; 3], d: f32| Vec3A::from(a.map(|c| c as f32 + d));
                 Bounds3::new(f(lo, INTERIOR_HAIR), f(hi, -INTERIOR_HAIR))
+            }),
+            zero: nonzero_span(&v.grid).map_or(Bounds3::EMPTY, |(lo, hi)| {
+                let f = |a: [i32; 3], d: f32| Vec3A::from(a.map(|c| c as f32 + d));
+                Bounds3::new(f(lo, -1.0), f(hi, 1.0))
             }),
             grid: v.grid.clone(),
         });
@@ -271,19 +289,29 @@ impl PreparedMotion {
     }
 
     /// The range of `ray` (in S, a `flow_in` space) within `[tmin, tmax]`
-    /// inside the velocity grid's active box (`VelocityField::interior`);
-    /// None outside it or without velocity.
+    /// inside the velocity grid's active box (`VelocityField::interior`),
+    /// its range where lookups may be non-zero (outside it the shift is
+    /// exactly 0; None: nowhere), and its speed in the grid's voxels per
+    /// unit `t`; None outside the active box or without velocity.
     #[inline]
-    pub fn flow_interior(
+    pub fn flow_ranges(
         &self,
         flow: &Flow,
         ray: &Ray,
-        tmin: f32,
-        tmax: f32,
-    ) -> Option<(f32, f32)> {
+        (tmin, tmax): (f32, f32),
+    ) -> Option<FlowRanges> {
         let f = self.velocity.as_ref()?;
-        f.interior
-            .intersect(&ray.transformed(&flow.to_index), tmin, tmax)
+        let ir = ray.transformed(&flow.to_index);
+        let interior = f.interior.intersect(&ir, tmin, tmax)?;
+        // An empty box's slabs bound nothing: ask it first.
+        let support = (!f.zero.is_empty())
+            .then(|| f.zero.intersect(&ir, tmin, tmax))
+            .flatten();
+        Some(FlowRanges {
+            interior,
+            support,
+            speed: ir.d.length(),
+        })
     }
 
     /// The point of S (a `flow_in` space) where the flow at `x` came from.
@@ -409,6 +437,27 @@ fn stored_span(parts: impl Iterator<Item = ([i32; 3], u32)>) -> Option<([i32; 3]
         }
     }
     (lo[0] <= hi[0]).then_some((lo, hi))
+}
+
+/// The index box (inclusive) of `grid`'s non-zero stored values, a leaf's
+/// inactive ones too (lookups blend them); None when every value is 0.
+fn nonzero_span(grid: &SparseVec3Grid) -> Option<([i32; 3], [i32; 3])> {
+    let leaves = grid.leaves().iter().flat_map(|l| {
+        // Most leaves hold no 0 at all: the whole leaf, one pass.
+        let full = l
+            .values
+            .iter()
+            .all(|v| v[0] != 0.0 || v[1] != 0.0 || v[2] != 0.0);
+        let nz = l
+            .values
+            .iter()
+            .enumerate()
+            .filter(move |(_, v)| !full && **v != [0.0; 3]);
+        let whole = full.then_some((l.origin, 3));
+        whole.into_iter().chain(nz.map(|(o, _)| (l.coord(o), 0)))
+    });
+    let tiles = grid.tiles().into_iter().filter(|t| t.value != [0.0; 3]);
+    stored_span(leaves.chain(tiles.map(|t| (t.origin, t.log2))))
 }
 
 /// The volume-space box outside which `grid`'s lookups read 0: its stored

@@ -9,7 +9,7 @@ use std::cell::{Cell, RefCell};
 use glam::Vec3A;
 
 use crate::math::Ray;
-use crate::volume::flow_nodes::{camera_nodes, NodeShift};
+use crate::volume::flow_nodes::{camera_nodes, FlowAlong};
 use crate::volume::majorant::Dda;
 use crate::volume::motion::Flow;
 use crate::volume::{Instant, Medium, PreparedRegion};
@@ -77,10 +77,9 @@ pub struct MediumRay<'a> {
     /// its lookup space (kept here, not in every `RegionRay`: the table is
     /// filled per camera ray).
     flow: Option<Flow>,
-    /// That region's flow at nodes along the ray where its probe chose
-    /// them (`flow_nodes::CameraFlow`), with the first and last node's `t`
-    /// (outside them lookups stay exact).
-    nodes: RefCell<Option<(NodeShift, f32, f32)>>,
+    /// That region's flow along the ray, at nodes where its probe chose
+    /// them (`flow_nodes::CameraFlow`; None: lookups stay exact).
+    nodes: RefCell<Option<FlowAlong>>,
 }
 
 impl<'a> MediumRay<'a> {
@@ -165,10 +164,8 @@ impl<'a> MediumRay<'a> {
             return x;
         };
         if k == 0 {
-            if let Some((nodes, first, last)) = &mut *self.nodes.borrow_mut() {
-                if t >= *first && t <= *last {
-                    return x - nodes.at(t, |u| m.shift_in(f, rr.lookup.at(u)));
-                }
+            if let Some(along) = &mut *self.nodes.borrow_mut() {
+                return x - along.at(t, |u| m.shift_in(f, rr.lookup.at(u)));
             }
         }
         let memo = self.memo.get();
@@ -178,6 +175,24 @@ impl<'a> MediumRay<'a> {
         let y = m.advect_in(f, x);
         self.memo.set([(t, k, y), memo[0]]);
         y
+    }
+
+    /// The shift region slot 0 took its lookup at sample `t` by (its
+    /// lookup space; `lookup_at`), with the region's index in the medium:
+    /// a shadow ray from that sample's point takes it as its node 0
+    /// (`flow_nodes::ShadowNodes`). None where the region does not advect
+    /// or the sample is not the last two looked up exactly.
+    #[inline]
+    pub fn flow_shift(&self, t: f32) -> Option<(usize, Vec3A)> {
+        let f = self.flow.as_ref().filter(|_| !self.slow && self.n > 0)?;
+        let rr = &self.regions[0];
+        let m = self.medium.regions[rr.index].motion.as_deref()?;
+        if let Some(along) = &mut *self.nodes.borrow_mut() {
+            return Some((rr.index, along.at(t, |u| m.shift_in(f, rr.lookup.at(u)))));
+        }
+        let memo = self.memo.get();
+        let &(_, _, y) = memo.iter().find(|m| m.0 == t && m.1 == 0)?;
+        Some((rr.index, rr.lookup.at(t) - y))
     }
 
     /// Region `r`'s velocity field at `at` in its lookup space.

@@ -5,11 +5,12 @@ use std::sync::Arc;
 
 use glam::{Affine3A, Vec3A};
 
-use super::flow_nodes::{advected_sum, choose_camera_nodes, CameraFlow};
+use super::flow_nodes::{advected_sum, choose_camera_nodes, CameraFlow, ShadowNodes};
+pub use super::majorant::Majorants;
 use super::motion::{Flow, Instant, PreparedMotion, RegionMotion, Shutter};
 use super::{
     blackbody, colour, majorant, ColourField, ColourGrids, Density, Emission, MajorantGrid,
-    SparseGrid, SparseVec3Grid, Step,
+    SparseVec3Grid, Step,
 };
 use crate::math::{Bounds3, Ray};
 use crate::phase::PhaseFunction;
@@ -114,43 +115,6 @@ pub struct PreparedRegion {
     /// Its velocity field's flow in lookup space 1 s from the frame
     /// (`flow_at` scales it to a sample's time).
     unit_flow: Option<Flow>,
-}
-
-/// The majorant grids prepared so far, by the sparse voxels and dilation
-/// they were built from: a majorant depends on nothing else (it lives in
-/// index space), so instances of one grid share one.
-#[derive(Default)]
-pub struct Majorants {
-    built: Vec<(SparseGrid, [u32; 3], Arc<MajorantGrid>)>,
-}
-
-impl Majorants {
-    /// The majorant grid of `density` dilated by `dilation` lookup-space
-    /// units per axis (`MajorantGrid::dilate`; 0: none); `None` for closed forms.
-    pub fn of(&mut self, density: &Density, dilation: Vec3A) -> Option<Arc<MajorantGrid>> {
-        let build = || {
-            MajorantGrid::of(density).map(|mut m| {
-                if dilation.max_element() > 0.0 {
-                    m.dilate(dilation);
-                }
-                Arc::new(m)
-            })
-        };
-        let Density::Sparse(g) = density else {
-            return build();
-        };
-        let key = dilation.to_array().map(f32::to_bits);
-        let known = self
-            .built
-            .iter()
-            .find(|(h, d, _)| *d == key && h.shares_voxels(g));
-        if let Some((_, _, m)) = known {
-            return Some(m.clone());
-        }
-        let m = build()?;
-        self.built.push((g.clone(), key, m.clone()));
-        Some(m)
-    }
 }
 
 impl PreparedRegion {
@@ -333,10 +297,24 @@ impl PreparedRegion {
         &self,
         ray: &Ray,
         at: Instant,
-        (tmin, tmax): (f32, f32),
+        span: (f32, f32),
         step: impl Into<Step>,
         offset: f32,
         nodes: Option<f32>,
+    ) -> Rgb {
+        let nodes = nodes.map(ShadowNodes::apart);
+        self.tau_nodes(ray, at, span, step, offset, nodes)
+    }
+
+    /// `tau_along` with `ShadowNodes` (node 0's shift given, where it is).
+    pub fn tau_nodes(
+        &self,
+        ray: &Ray,
+        at: Instant,
+        (tmin, tmax): (f32, f32),
+        step: impl Into<Step>,
+        offset: f32,
+        nodes: Option<ShadowNodes>,
     ) -> Rgb {
         let Some(m) = &self.motion else {
             return self.tau(ray, tmin, tmax, step, offset);

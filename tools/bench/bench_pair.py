@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Paired A/B timing of two murk binaries on one scene (README, "Benchmarks").
 
-  python3 tools/bench/bench_pair.py A B SCENE [--runs 3] [-- RENDER ARGS...]
+  python3 tools/bench/bench_pair.py A B SCENE [--runs 3] [--b-arg ARG]... [-- RENDER ARGS...]
 
 Each run starts `A render SCENE --threads 1` and `B render SCENE --threads 1`
 at the same moment, each pinned to its own core (swapped every run), so the
@@ -9,7 +9,10 @@ host's drifts (up to ~35 % on a shared VM within minutes) hit both alike; a
 sequential A-then-B comparison mostly measures the drift. Prints each
 pair's CPU seconds (user + sys of the process) and the median B/A ratio.
 Run A against A first: the spread of that ratio is the method's noise
-floor on your host. Needs two cores; prints, asserts nothing.
+floor on your host. `--b-arg` (repeatable) gives B an argument A does not
+get: one binary against itself with and without a flag, e.g. still
+against blurred with `--b-arg=--shutter=-0.25,0.25`. Needs two cores;
+prints, asserts nothing.
 """
 import argparse
 import os
@@ -46,6 +49,7 @@ def main():
     ap.add_argument("b")
     ap.add_argument("scene")
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--b-arg", action="append", default=[], help="an argument for B only")
     # Everything after `--` goes to both renders.
     argv = sys.argv[1:]
     cut = argv.index("--") if "--" in argv else len(argv)
@@ -65,7 +69,7 @@ def main():
             # The cores swap every run: one may be slower than the other.
             ca_core, cb_core = cores[run % 2], cores[1 - run % 2]
             pa = start(a.a, a.scene, os.path.join(tmp, "a.exr"), extra, ca_core)
-            pb = start(a.b, a.scene, os.path.join(tmp, "b.exr"), extra, cb_core)
+            pb = start(a.b, a.scene, os.path.join(tmp, "b.exr"), extra + a.b_arg, cb_core)
             ca, cb = cpu_of(pa), cpu_of(pb)
             ratios.append(cb / ca)
             print(f"run {run + 1}: A {ca:.2f} s  B {cb:.2f} s  B/A {cb / ca:.3f}")

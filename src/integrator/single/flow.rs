@@ -9,7 +9,10 @@
 //! points and times of the shutter, picks the coarsest spacing of
 //! `NODE_VOXELS` within the shadow cache's `TOLERANCE` (the same
 //! σs-weighted measure); where none is, shadow rays stay exact (`--stats`
-//! says which).
+//! says which). A shadow ray's node 0, at its origin, takes the shift the
+//! camera march took there (`ShadowNodes`): the probe takes it the same
+//! way, along a camera-like line through each probe point in a random
+//! direction (`flow_nodes::camera_shift`).
 
 use glam::Vec3A;
 use rayon::prelude::*;
@@ -17,7 +20,7 @@ use rayon::prelude::*;
 use crate::integrator::shadow_cache::{hash01, probe_error, probe_row, TOLERANCE};
 use crate::light::Light;
 use crate::math::{exp3, luminance, Ray};
-use crate::volume::flow_nodes::{spacing_words, NodeChoice};
+use crate::volume::flow_nodes::{camera_shift, spacing_words, NodeChoice, ShadowNodes};
 use crate::volume::{Instant, Medium, Shutter, Step};
 
 /// Probe points (with σs > 0) and the candidates drawn to find them.
@@ -106,19 +109,43 @@ fn probe(medium: &Medium, lights: &[Light], step: Step, shutter: Shutter, voxels
                 return None;
             }
             let ray = Ray::new(p, wi);
+            let nodes = ShadowNodes {
+                voxels,
+                origin: camera_origin(medium, p, at, key),
+            };
             let (mut exact, mut linear) = (0.0f64, 0.0f64);
             for j in 0..OFFSETS {
                 let o = (j as f32 + 0.5) / OFFSETS as f32;
                 let tr = |nodes| {
-                    let tau = medium.tau_along(&ray, at, (0.0, dist), step, o, nodes);
+                    let tau = medium.tau_nodes(&ray, at, (0.0, dist), step, o, nodes);
                     luminance(exp3(-tau)) as f64
                 };
                 exact += tr(None);
-                linear += tr(Some(voxels));
+                linear += tr(Some(nodes));
             }
             let (exact, linear) = (exact / OFFSETS as f64, linear / OFFSETS as f64);
             Some(probe_row(w as f64, linear, exact))
         })
         .collect();
     probe_error(&rows)
+}
+
+/// The camera march's shift at the world point `p` at `at` as the render
+/// hands it to the shadow ray from there (`MediumRay::flow_shift`: the
+/// first region a camera ray crosses, here the first advecting region
+/// holding `p`), along a line through `p` in a direction from `key`.
+fn camera_origin(medium: &Medium, p: Vec3A, at: Instant, key: u64) -> Option<(usize, Vec3A)> {
+    let (z, phi) = (
+        1.0 - 2.0 * hash01(key | 6),
+        std::f32::consts::TAU * hash01(key | 7),
+    );
+    let s = (1.0 - z * z).max(0.0).sqrt();
+    let d = Vec3A::new(s * phi.cos(), s * phi.sin(), z);
+    medium.regions.iter().enumerate().find_map(|(i, r)| {
+        let q = r.frame_ray(&Ray::new(p, d), at).o;
+        let inside = r.advects() && r.hit_extent.inside(r.to_volume.transform_point3a(q));
+        inside
+            .then(|| Some((i, camera_shift(r, p, d, at)?)))
+            .flatten()
+    })
 }

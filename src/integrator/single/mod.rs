@@ -18,6 +18,7 @@ use crate::light::link::LightLinks;
 use crate::light::{Light, LightPick, LightSample};
 use crate::math::{exp3, Ray};
 use crate::sampler::Sampler;
+use crate::volume::flow_nodes::ShadowNodes;
 use crate::volume::{Instant, Medium, Step};
 use crate::world::World;
 use crate::Rgb;
@@ -51,8 +52,8 @@ pub fn light_transmittance_at<O: Fn(&Ray, f32) -> bool>(
     light_transmittance_along(medium, occluded, (p, at), ls, step, u, None)
 }
 
-/// `light_transmittance_at`; with `nodes` (a spacing in voxels), through
-/// velocity fields whose flow is piecewise linear along the ray (`flow`).
+/// `light_transmittance_at`; with `nodes`, through velocity fields whose
+/// flow is piecewise linear along the ray (`flow`).
 #[inline]
 pub fn light_transmittance_along<O: Fn(&Ray, f32) -> bool>(
     medium: &Medium,
@@ -61,11 +62,11 @@ pub fn light_transmittance_along<O: Fn(&Ray, f32) -> bool>(
     ls: &LightSample,
     step: impl Into<Step>,
     u: f32,
-    nodes: Option<f32>,
+    nodes: Option<ShadowNodes>,
 ) -> Rgb {
     let step = step.into();
     shadowed(medium, occluded, p, ls, |r| {
-        medium.tau_along(r, at, (0.0, ls.dist), step, u, nodes)
+        medium.tau_nodes(r, at, (0.0, ls.dist), step, u, nodes)
     })
 }
 
@@ -129,6 +130,8 @@ pub struct SingleScatter<'a, O> {
     /// Shadow rays take velocity fields' flow at nodes this many voxels
     /// apart (`flow`; None: exact lookups).
     pub linear_flow: Option<f32>,
+    /// The camera march's shift at the next point (`Source::flow_origin`).
+    pub origin: Option<(usize, Vec3A)>,
 }
 
 impl<'a, O> SingleScatter<'a, O> {
@@ -152,6 +155,7 @@ impl<'a, O> SingleScatter<'a, O> {
             linked: None,
             at: Instant::FRAME,
             linear_flow: None,
+            origin: None,
         }
     }
 
@@ -165,6 +169,15 @@ impl<'a, O> SingleScatter<'a, O> {
 }
 
 impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
+    /// Shadow rays' nodes: `linear_flow` apart, node 0 the camera's shift.
+    #[inline(always)]
+    fn nodes(&self) -> Option<ShadowNodes> {
+        self.linear_flow.map(|voxels| ShadowNodes {
+            voxels,
+            origin: self.origin,
+        })
+    }
+
     /// A sampled light's term (area light, soft sun): one point or
     /// direction on it, shadowed exactly (the cache holds delta lights
     /// only), divided by its solid-angle density.
@@ -194,7 +207,7 @@ impl<O: Fn(&Ray, f32) -> bool> SingleScatter<'_, O> {
             &seg,
             self.shadow_step,
             r.shadow(),
-            self.linear_flow,
+            self.nodes(),
         );
         let phase = self.medium.phase_at(p, self.at, dir.dot(ls.wi));
         (ss * phase * ls.li * tr * (inv_pmf / ls.pdf), 1)
@@ -322,7 +335,7 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
                 &ls,
                 self.shadow_step,
                 r.shadow(),
-                self.linear_flow,
+                self.nodes(),
             ),
         };
         // pbrt-v2 evaluates p(w, −wo) with w = −ray.d: cosθ = dot(ray.d, ωlight).
@@ -334,6 +347,11 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
     #[inline]
     fn light(&self) -> usize {
         self.last_light
+    }
+
+    #[inline(always)]
+    fn flow_origin(&mut self, origin: Option<(usize, Vec3A)>) {
+        self.origin = origin;
     }
 }
 
