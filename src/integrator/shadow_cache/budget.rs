@@ -213,6 +213,9 @@ pub enum Outcome {
     MissedTarget { k: i32, err: f32, stop: Stop },
     /// An area or environment light: no single shadow ray to cache.
     NotDelta,
+    /// Cached in the light's deep shadow map (`deep_map`), its lines
+    /// `spacing` voxels apart, with probed error `err`.
+    Mapped { spacing: f32, err: f32 },
 }
 
 /// The outcomes of one region with occupied cells, per light.
@@ -370,5 +373,13 @@ fn describe_group(os: &[Outcome]) -> String {
             }
         ),
         Outcome::NotDelta => "exact shadows: not a delta light".to_string(),
+        Outcome::Mapped { .. } => {
+            format!(
+            "cached in a light-aligned deep shadow map, lines {} voxels apart, probed error {} \
+             (target {target:.3} %)",
+            span(each!(Outcome::Mapped { spacing, .. } => spacing), |x| format!("{x:.2}")),
+            span(each!(Outcome::Mapped { err, .. } => err), pct)
+        )
+        }
     }
 }

@@ -43,11 +43,13 @@
 //! the point and the light exactly.
 
 pub mod budget;
+mod deep_map;
 mod lattice;
 mod propagate;
 
 pub use budget::{Budget, Outcome, RegionOutcome, Stop};
 
+pub use deep_map::DeepMap;
 pub use lattice::Cursor;
 use lattice::Lattice;
 
@@ -97,6 +99,9 @@ pub struct ShadowCache {
     first: usize,
     /// The chosen points per cell edge and the probed error, per region.
     pub levels: Vec<Option<(i32, f32)>>,
+    /// Per light, its light-aligned deep shadow map (`deep_map`), which
+    /// answers before the lattices; empty when no light has one.
+    pub maps: Vec<Option<DeepMap>>,
 }
 
 /// e^(−τ̂) towards `light` from `p`, averaged over `n` stratified offsets.
@@ -129,10 +134,31 @@ impl ShadowCache {
             lights,
             step.into(),
             &Budget::unlimited(),
-            true,
+            (true, false),
             &progress,
         )
         .0
+    }
+
+    /// `build`, each delta light first trying a light-aligned deep shadow
+    /// map (kept only where it meets the target), as renders do.
+    #[cfg(test)]
+    pub(crate) fn build_mapped(
+        medium: &Medium,
+        lights: &[Light],
+        step: impl Into<Step>,
+    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+        let none = |_, _| {};
+        let progress = propagate::BuildProgress::new(&none);
+        let budget = Budget::unlimited();
+        Self::search(
+            medium,
+            lights,
+            step.into(),
+            &budget,
+            (false, true),
+            &progress,
+        )
     }
 
     /// The cache where it pays (`budget` module doc), and per region with
@@ -153,23 +179,24 @@ impl ShadowCache {
         progress: &(dyn Fn(u64, u64) + Sync),
     ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
         let progress = propagate::BuildProgress::new(progress);
-        Self::search(medium, lights, step, budget, false, &progress)
+        Self::search(medium, lights, step, budget, (false, true), &progress)
     }
 
-    /// `build_within`; `keep_missed` keeps lights that miss the target (tests).
+    /// `build_within`; `keep_missed` keeps lattices that miss the target
+    /// (tests), `use_maps` tries a deep shadow map per light first.
     fn search(
         medium: &Medium,
         lights: &[Light],
         step: Step,
         budget: &Budget,
-        keep_missed: bool,
+        (keep_missed, use_maps): (bool, bool),
         progress: &propagate::BuildProgress,
     ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
         let mut outcomes = Vec::new();
-        let delta: Vec<usize> = (0..lights.len())
+        let all_delta: Vec<usize> = (0..lights.len())
             .filter(|&l| lights[l].is_delta())
             .collect();
-        if delta.is_empty() {
+        if all_delta.is_empty() {
             return (None, outcomes);
         }
         let grey = medium.regions.iter().all(|r| {
@@ -177,10 +204,23 @@ impl ShadowCache {
             s.x == s.y && s.y == s.z
         });
         let ch = if grey { 1 } else { 3 };
+        // Bytes the maps and the regions before this one keep.
+        let mut used = 0usize;
+        let (maps, mapped) = if use_maps {
+            Self::search_maps(medium, lights, step, budget, ch, progress)
+        } else {
+            (Vec::new(), vec![None; lights.len()])
+        };
+        used += maps
+            .iter()
+            .flatten()
+            .map(|m| m.memory_bytes())
+            .sum::<usize>();
+        // The lights the lattices are for: delta lights without a map.
+        let want = |l: usize| lights[l].is_delta() && mapped[l].is_none();
+        let delta: Vec<usize> = all_delta.iter().copied().filter(|&l| want(l)).collect();
         let mut lattices = Vec::new();
         let mut levels = Vec::new();
-        // Bytes the regions before this one keep.
-        let mut used = 0usize;
         let by_region = budget.points_by_region(medium);
         for (ri, r) in medium.regions.iter().enumerate() {
             let near = by_region.as_ref().map_or(&budget.points, |b| &b[ri]);
@@ -191,6 +231,24 @@ impl ShadowCache {
                 lattices.push(None);
                 continue;
             };
+            let every = |o: Outcome| -> Vec<Outcome> {
+                (0..lights.len())
+                    .map(|l| match mapped[l] {
+                        Some((spacing, err)) => Outcome::Mapped { spacing, err },
+                        None if want(l) => o,
+                        None => Outcome::NotDelta,
+                    })
+                    .collect()
+            };
+            if delta.is_empty() {
+                outcomes.push(RegionOutcome {
+                    region: ri,
+                    lights: every(Outcome::NotDelta),
+                });
+                levels.push(None);
+                lattices.push(None);
+                continue;
+            }
             let bricks = lat.bricks();
             let points = |k: i32| bricks * (k as usize).pow(3);
             // One level's work in shadow rays: its points' propagation (a few
@@ -229,17 +287,6 @@ impl ShadowCache {
                 }
             };
             let cap = budget.cap_bytes.saturating_sub(used);
-            let every = |o: Outcome| -> Vec<Outcome> {
-                (0..lights.len())
-                    .map(|l| {
-                        if lights[l].is_delta() {
-                            o
-                        } else {
-                            Outcome::NotDelta
-                        }
-                    })
-                    .collect()
-            };
             let first = if fill_cost(LEVELS[0], 0.0).0 >= replaced {
                 Some(Outcome::NotWorthIt {
                     cost: fill_cost(LEVELS[0], 0.0).0,
@@ -306,8 +353,9 @@ impl ShadowCache {
                 // single shadow ray): the others keep no values and fall back.
                 lat.values = lights
                     .iter()
-                    .map(|l| {
-                        if l.is_delta() {
+                    .enumerate()
+                    .map(|(li, l)| {
+                        if want(li) {
                             let tau = if march {
                                 let tau = lat.march_points(medium, l, step, ch);
                                 progress.add(lat.points() as u64);
@@ -332,7 +380,9 @@ impl ShadowCache {
             let k = lat.k;
             let lights_out: Vec<Outcome> = (0..lights.len())
                 .map(|l| {
-                    if !lights[l].is_delta() {
+                    if let Some((spacing, err)) = mapped[l] {
+                        Outcome::Mapped { spacing, err }
+                    } else if !want(l) {
                         Outcome::NotDelta
                     } else if errs[l] <= TOLERANCE || keep_missed {
                         Outcome::Cached { k, err: errs[l] }
@@ -365,27 +415,87 @@ impl ShadowCache {
             levels.push(Some((k, kept.iter().copied().fold(0.0, f32::max))));
             lattices.push(Some(lat));
         }
-        let Some(first) = lattices.iter().position(|l| l.is_some()) else {
+        let first = lattices.iter().position(|l| l.is_some());
+        if first.is_none() && maps.iter().all(|m| m.is_none()) {
             return (None, outcomes);
-        };
+        }
         let points = lattices.iter().flatten().map(|l| l.points()).sum();
+        let maps = if maps.iter().any(|m| m.is_some()) {
+            maps
+        } else {
+            Vec::new()
+        };
         let cache = ShadowCache {
-            first,
+            first: first.unwrap_or(0),
             lattices,
             channels: ch,
             points,
             levels,
+            maps,
         };
         (Some(cache), outcomes)
     }
 
-    /// Bytes held by the lattices.
+    /// Per light, its deep shadow map where one meets `TOLERANCE` within the
+    /// render's shadow rays towards it and the memory cap, and (spacing in
+    /// voxels, probed error) of the kept ones.
+    #[allow(clippy::type_complexity)]
+    fn search_maps(
+        medium: &Medium,
+        lights: &[Light],
+        step: Step,
+        budget: &Budget,
+        ch: usize,
+        progress: &propagate::BuildProgress,
+    ) -> (Vec<Option<DeepMap>>, Vec<Option<(f32, f32)>>) {
+        let mut used = 0usize;
+        let mut maps = Vec::with_capacity(lights.len());
+        let mut mapped = vec![None; lights.len()];
+        for (l, light) in lights.iter().enumerate() {
+            if !light.is_delta() {
+                maps.push(None);
+                continue;
+            }
+            // The light's share of the render's shadow rays (every point
+            // with σs > 0 lies in an occupied cell a map covers).
+            let replaced = if budget.rays_per_point.is_infinite() {
+                f64::INFINITY
+            } else {
+                budget.points.len() as f64 * budget.rays_per_point / lights.len() as f64
+            };
+            let ray_lookups =
+                Budget::lookups_per_ray(&budget.points, medium, lights, &[l], step, |_| true);
+            let cap = budget.cap_bytes.saturating_sub(used);
+            let found = deep_map::search(
+                medium,
+                light,
+                step,
+                ch,
+                (replaced, ray_lookups),
+                cap,
+                progress,
+            );
+            match found {
+                deep_map::Found::Kept(m, err) => {
+                    used += m.memory_bytes();
+                    mapped[l] = Some((m.spacing, err));
+                    maps.push(Some(m));
+                }
+                _ => maps.push(None),
+            }
+        }
+        (maps, mapped)
+    }
+
+    /// Bytes held by the lattices and maps.
     pub fn memory_bytes(&self) -> usize {
-        self.lattices
+        let maps: usize = self.maps.iter().flatten().map(|m| m.memory_bytes()).sum();
+        maps + self
+            .lattices
             .iter()
             .flatten()
             .map(|l| l.memory_bytes())
-            .sum()
+            .sum::<usize>()
     }
 
     /// τ from world point `p` to light `light` through the medium, or `None`
@@ -399,6 +509,12 @@ impl ShadowCache {
     /// the last lookup made with it (a camera ray's consecutive steps).
     #[inline(always)]
     pub fn tau_at(&self, light: usize, p: Vec3A, cur: &mut Cursor) -> Option<Rgb> {
+        // A light with a map reads it (no lattice holds it).
+        if !self.maps.is_empty() {
+            if let Some(m) = &self.maps[light] {
+                return m.tau(p);
+            }
+        }
         // The first lattice, the one the search tries first: the cursor's
         // sub-cell (most lookups), else a fresh one (out of line).
         if let Some(lat) = &self.lattices[self.first] {
@@ -505,5 +621,7 @@ fn probe(
         .collect()
 }
 
+#[cfg(test)]
+mod map_tests;
 #[cfg(test)]
 mod tests;

@@ -113,7 +113,7 @@ pub(super) fn lookups_per_point(
 
 /// −ln(sinh x / x): the Jensen gap of a Riemann sum whose first sample
 /// carries h·σt·(½ − u) too much (see the module doc).
-fn jensen(x: f32) -> f32 {
+pub(super) fn jensen(x: f32) -> f32 {
     let x = x as f64;
     let g = if x < 1e-2 {
         x * x / 6.0 - x.powi(4) / 180.0
@@ -127,7 +127,7 @@ fn jensen(x: f32) -> f32 {
 
 /// The mean τ̂ of the exact shadow ray from `p` to `light` over `OFFSETS`
 /// stratified offsets: an unbiased estimate of the integral.
-fn marched(medium: &Medium, light: &Light, p: Vec3A, step: Step) -> Rgb {
+pub(super) fn marched(medium: &Medium, light: &Light, p: Vec3A, step: Step) -> Rgb {
     let ls = light.sample_li(p);
     let ray = Ray::new(p, ls.wi);
     let mut tau = Rgb::ZERO;
@@ -285,7 +285,7 @@ pub(super) fn with_jensen(
 /// ∫σt over `[0, len]` of `ray`: per region, composite Simpson over the
 /// part inside its extent (the exact march's range: no panel straddles a
 /// region's face) with panels no longer than its shadow step.
-fn segment(medium: &Medium, ray: &Ray, len: f32, step: Step) -> Rgb {
+pub(super) fn segment(medium: &Medium, ray: &Ray, len: f32, step: Step) -> Rgb {
     let mut tau = Rgb::ZERO;
     for r in &medium.regions {
         let Some((a, b)) = r.intersect(ray, 0.0, len) else {
@@ -309,7 +309,7 @@ fn segment(medium: &Medium, ray: &Ray, len: f32, step: Step) -> Rgb {
 
 /// Σ over the regions holding `p` of h·σt(p), h their shadow step: the
 /// spread of the exact march's first sample per unit of (½ − u).
-fn start_spread(medium: &Medium, p: Vec3A, step: Step) -> Rgb {
+pub(super) fn start_spread(medium: &Medium, p: Vec3A, step: Step) -> Rgb {
     let mut s = Rgb::ZERO;
     for r in &medium.regions {
         if r.region.extent.inside(r.to_volume.transform_point3a(p)) {

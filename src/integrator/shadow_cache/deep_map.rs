@@ -1,0 +1,752 @@
+//! A light-aligned deep shadow map (Lokovic & Veach 2000; the
+//! transmittance volumes of Wrenninge 2012, ch. 10; docs/references.md):
+//! per delta light, lines through the light over the occupied majorant
+//! cells of every grid volume (parallel lines along a distant light, lines
+//! radial from a point or spot light), each marched once from the light
+//! side with τ stored at regular depths. Each sample extends the τ of the
+//! one before it on its own line, so nothing is interpolated between
+//! samples while building (no numerical diffusion, unlike propagation
+//! through a world lattice); a lookup projects the point into the light's
+//! frame and reads τ bilinearly across lines × linearly in depth.
+//!
+//! - *Lines.* Texels of a 2D grid in the light's frame: (p·u, p·v) for a
+//!   distant light, the gnomonic projection (d·u / d·w, d·v / d·w) of
+//!   d = p − light for a point light, w towards the cells' centre. A
+//!   line holds samples only over the depths where it may cross an
+//!   occupied cell (every cell's projected box, one texel wider), so memory
+//!   follows the medium, not its box.
+//! - *Spacing.* Lines `SPACINGS` voxels of the finest grid apart (at the
+//!   farthest cell for a point light: nearer, closer), depth samples as far
+//!   apart; the coarsest that meets the probe's `TOLERANCE` is kept.
+//! - *What is stored* is the exact shadow ray's expectation, as the lattice
+//!   stores it: τ by Simpson between samples, less the Jensen gap of the
+//!   exact march's first sample (`propagate` module doc).
+//! - *Deterministic*: each line is marched alone, in parallel.
+
+use glam::Vec3A;
+use rayon::prelude::*;
+
+use super::propagate::{jensen, segment, start_spread, BuildProgress};
+use super::{hash01, mean_tr, probe_error, probe_row, PROBES, PROBE_OFFSETS, TOLERANCE};
+use crate::light::Light;
+use crate::math::{exp3, luminance, Ray};
+use crate::volume::{Medium, Step};
+use crate::Rgb;
+
+/// Line spacings tried, in voxels of the finest grid, coarsest first.
+pub const SPACINGS: [f32; 4] = [2.0, 1.0, 0.7, 0.5];
+/// Floats stored per sample and channel: τ, its second differences
+/// across lines, and σt (τ's derivative along the line).
+const VALUES: usize = 4;
+/// Depth samples' spacing at most, in voxels of the finest grid (at 2 the
+/// Hermite interpolation's error is about the 0.15 % target on the
+/// production asset).
+const DEPTH_VOXELS: f32 = 1.0;
+/// Texels a map may have (its line index: 12 bytes each).
+const MAX_TEXELS: usize = 1 << 24;
+/// Regions at most a map is tried over (every sample reads each).
+pub const MAX_REGIONS: usize = 8;
+/// A point light's lines must stay within this cosine of the map's axis.
+const MIN_COS: f32 = 0.5;
+/// The build's time per density lookup over an exact shadow ray's (the
+/// map's lookups go through `Medium::sigma_t`; measured on the production
+/// asset, benches/README.md#the-light-aligned-deep-shadow-map).
+const OVERHEAD: f64 = 1.5;
+
+/// How a world point maps to (a, b, depth) in the light's frame.
+#[derive(Clone, Copy, Debug)]
+enum Frame {
+    /// Lines along `w`, a distant light's direction of travel.
+    Parallel { u: Vec3A, v: Vec3A, w: Vec3A },
+    /// Lines radial from `o` (the light), gnomonic around `w`.
+    Radial {
+        o: Vec3A,
+        u: Vec3A,
+        v: Vec3A,
+        w: Vec3A,
+    },
+}
+
+/// Two unit vectors completing unit `w` to an orthonormal frame.
+fn basis(w: Vec3A) -> (Vec3A, Vec3A) {
+    let a = if w.x.abs() < 0.9 { Vec3A::X } else { Vec3A::Y };
+    let u = w.cross(a).normalize();
+    (u, w.cross(u))
+}
+
+impl Frame {
+    #[inline(always)]
+    fn coords(&self, p: Vec3A) -> Option<(f32, f32, f32)> {
+        match *self {
+            Frame::Parallel { u, v, w } => Some((p.dot(u), p.dot(v), p.dot(w))),
+            Frame::Radial { o, u, v, w } => {
+                let d = p - o;
+                let z = d.dot(w);
+                if !(z > 0.0) {
+                    return None;
+                }
+                let inv = 1.0 / z;
+                Some((d.dot(u) * inv, d.dot(v) * inv, d.length()))
+            }
+        }
+    }
+
+    /// The point at depth `t` of line (a, b).
+    #[inline]
+    fn point(&self, a: f32, b: f32, t: f32) -> Vec3A {
+        match *self {
+            Frame::Parallel { u, v, w } => a * u + b * v + t * w,
+            Frame::Radial { o, u, v, w } => o + (a * u + b * v + w).normalize() * t,
+        }
+    }
+
+    /// Line (a, b)'s direction, away from the light.
+    #[inline]
+    fn dir(&self, a: f32, b: f32) -> Vec3A {
+        match *self {
+            Frame::Parallel { w, .. } => w,
+            Frame::Radial { u, v, w, .. } => (a * u + b * v + w).normalize(),
+        }
+    }
+}
+
+/// A texel's line: samples at depths (m0 + k)·dt, k < len, from `at`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Line {
+    m0: i32,
+    len: u32,
+    at: u32,
+}
+
+/// One light's map.
+#[derive(Debug)]
+pub struct DeepMap {
+    frame: Frame,
+    a0: f32,
+    b0: f32,
+    /// Line spacing in map units, and its inverse.
+    h: f32,
+    inv_h: f32,
+    nx: i32,
+    ny: i32,
+    dt: f32,
+    inv_dt: f32,
+    lines: Vec<Line>,
+    /// Per sample and channel, τ and its second differences across lines
+    /// along a and b (`VALUES` floats).
+    tau: Vec<f32>,
+    ch: usize,
+    /// Samples over every line.
+    total: usize,
+    /// Grids only: a line's τ is 0 before its samples and its last after
+    /// them (no occupied cell there), so lookups there clamp.
+    clamp: bool,
+    /// Line spacing in voxels, and lines that hold samples.
+    pub spacing: f32,
+    pub used_lines: usize,
+}
+
+/// The occupied majorant cells in a light's frame: per cell, (a, b) and
+/// depth ranges.
+struct Cells {
+    frame: Frame,
+    boxes: Vec<[f32; 6]>,
+    /// The depth of the cells' centre (a point light's spacing is set there).
+    mid: f32,
+}
+
+/// `light`'s frame over the occupied cells of `medium`'s grids, or `None`
+/// (not a delta light, no occupied cell, a point light among or too close
+/// to the cells).
+fn cells(medium: &Medium, light: &Light) -> Option<Cells> {
+    let mut corners: Vec<[Vec3A; 8]> = Vec::new();
+    for r in &medium.regions {
+        let Some(m) = r.majorant.as_ref() else {
+            continue;
+        };
+        let d = m.dims();
+        let from = r.to_cell.inverse();
+        for i in 0..d.iter().product::<i32>() as usize {
+            if m.cell_max(i) == 0.0 {
+                continue;
+            }
+            let c = [
+                i as i32 % d[0],
+                i as i32 / d[0] % d[1],
+                i as i32 / (d[0] * d[1]),
+            ];
+            corners.push(std::array::from_fn(|n| {
+                let q = Vec3A::new(
+                    (c[0] + (n as i32 & 1)) as f32,
+                    (c[1] + ((n as i32 >> 1) & 1)) as f32,
+                    (c[2] + (n as i32 >> 2)) as f32,
+                );
+                from.transform_point3a(q)
+            }));
+        }
+    }
+    if corners.is_empty() {
+        return None;
+    }
+    let frame = match *light {
+        Light::Distant { direction, .. } => {
+            let w = direction.normalize();
+            let (u, v) = basis(w);
+            Frame::Parallel { u, v, w }
+        }
+        Light::Point { position: o, .. } | Light::Spot { position: o, .. } => {
+            let (lo, hi) = corners.iter().flatten().fold(
+                (Vec3A::splat(f32::INFINITY), Vec3A::splat(f32::NEG_INFINITY)),
+                |(a, b), p| (a.min(*p), b.max(*p)),
+            );
+            let w = (0.5 * (lo + hi) - o).normalize();
+            if !w.is_finite() {
+                return None;
+            }
+            // Every corner within the cone the gnomonic map stays sane in.
+            let inside = corners
+                .iter()
+                .flatten()
+                .all(|p| (*p - o).dot(w) >= MIN_COS * (*p - o).length());
+            if !inside {
+                return None;
+            }
+            let (u, v) = basis(w);
+            Frame::Radial { o, u, v, w }
+        }
+        _ => return None,
+    };
+    let mut lo_t = f32::INFINITY;
+    let mut far = 0.0f32;
+    let boxes = corners
+        .iter()
+        .map(|cs| {
+            let mut b = [
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                0.0,
+                0.0,
+            ];
+            let (mut t0, mut t1) = (f32::INFINITY, f32::NEG_INFINITY);
+            for p in cs {
+                let (a, bb, t) = frame.coords(*p).expect("corners inside the cone");
+                b[0] = b[0].min(a);
+                b[1] = b[1].max(a);
+                b[2] = b[2].min(bb);
+                b[3] = b[3].max(bb);
+                t0 = t0.min(t);
+                t1 = t1.max(t);
+            }
+            if let Frame::Radial { o, .. } = frame {
+                // The nearest point of a cell need not be a corner: its
+                // centre's distance less its circumradius.
+                let c = cs.iter().fold(Vec3A::ZERO, |s, p| s + *p) / 8.0;
+                let r = cs.iter().map(|p| (*p - c).length()).fold(0.0, f32::max);
+                t0 = ((c - o).length() - r).max(0.0);
+            }
+            far = far.max(t1);
+            lo_t = lo_t.min(t0);
+            b[4] = t0;
+            b[5] = t1;
+            b
+        })
+        .collect();
+    let mid = 0.5 * (lo_t + far);
+    Some(Cells { frame, boxes, mid })
+}
+
+impl DeepMap {
+    /// The map's lines at `h` world units apart (no samples yet), or `None`
+    /// past `MAX_TEXELS` or `max_samples`.
+    fn layout(cells: &Cells, h: f32, dt: f32, ch: usize, max_samples: usize) -> Option<DeepMap> {
+        let hm = match cells.frame {
+            Frame::Parallel { .. } => h,
+            Frame::Radial { .. } => h / cells.mid,
+        };
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for b in &cells.boxes {
+            lo = [lo[0].min(b[0]), lo[1].min(b[2])];
+            hi = [hi[0].max(b[1]), hi[1].max(b[3])];
+        }
+        let (a0, b0) = (lo[0] - hm, lo[1] - hm);
+        let nx = ((hi[0] - a0) / hm).ceil() as i64 + 2;
+        let ny = ((hi[1] - b0) / hm).ceil() as i64 + 2;
+        if nx * ny > MAX_TEXELS as i64 {
+            return None;
+        }
+        let (nx, ny) = (nx as i32, ny as i32);
+        let inv_h = 1.0 / hm;
+        // Per texel, the depths its line may meet an occupied cell at.
+        let mut range = vec![(f32::INFINITY, f32::NEG_INFINITY); (nx * ny) as usize];
+        for b in &cells.boxes {
+            let i0 = ((b[0] - a0) * inv_h).floor() as i32;
+            let i1 = (((b[1] - a0) * inv_h).floor() as i32 + 1).min(nx - 1);
+            let j0 = ((b[2] - b0) * inv_h).floor() as i32;
+            let j1 = (((b[3] - b0) * inv_h).floor() as i32 + 1).min(ny - 1);
+            for j in j0.max(0)..=j1 {
+                for i in i0.max(0)..=i1 {
+                    let r = &mut range[(j * nx + i) as usize];
+                    *r = (r.0.min(b[4]), r.1.max(b[5]));
+                }
+            }
+        }
+        let mut lines = vec![Line::default(); range.len()];
+        let mut at = 0usize;
+        let mut used = 0;
+        for (line, &(t0, t1)) in lines.iter_mut().zip(&range) {
+            if t0 > t1 {
+                continue;
+            }
+            let mut m0 = (t0 / dt).floor() as i32 - 1;
+            if let Frame::Radial { .. } = cells.frame {
+                // Not behind the light.
+                m0 = m0.max(0);
+            }
+            let m1 = (t1 / dt).ceil() as i32 + 1;
+            let len = (m1 - m0 + 1) as usize;
+            *line = Line {
+                m0,
+                len: len as u32,
+                at: at as u32,
+            };
+            at += len;
+            used += 1;
+            if at > max_samples {
+                return None;
+            }
+        }
+        Some(DeepMap {
+            frame: cells.frame,
+            a0,
+            b0,
+            h: hm,
+            inv_h,
+            nx,
+            ny,
+            dt,
+            inv_dt: 1.0 / dt,
+            lines,
+            tau: Vec::new(),
+            ch,
+            total: at,
+            clamp: false,
+            spacing: 0.0,
+            used_lines: used,
+        })
+    }
+
+    /// Samples over every line.
+    pub fn samples(&self) -> usize {
+        self.total
+    }
+
+    /// Bytes held.
+    pub fn memory_bytes(&self) -> usize {
+        self.tau.len() * 4 + self.lines.len() * std::mem::size_of::<Line>()
+    }
+
+    /// Marches every line towards `light` (σt of the whole medium,
+    /// Simpson between samples), storing τ less the exact march's Jensen
+    /// gap at `step`.
+    fn fill(&mut self, medium: &Medium, light: &Light, step: Step, progress: &BuildProgress) {
+        let ch = self.ch;
+        let mut plain = vec![0.0f32; self.samples() * ch * 2];
+        // Before its first sample a line crosses no occupied cell; only a
+        // region without a majorant (a closed form) may lie there.
+        let all_grids = medium.regions.iter().all(|r| r.majorant.is_some());
+        let one = (medium.regions.len() == 1).then(|| step.in_region(&medium.regions[0]));
+        let mut slices: Vec<(usize, &mut [f32])> = Vec::with_capacity(self.used_lines);
+        let mut rest: &mut [f32] = &mut plain;
+        for (i, l) in self.lines.iter().enumerate() {
+            if l.len == 0 {
+                continue;
+            }
+            let (a, b) = std::mem::take(&mut rest).split_at_mut(l.len as usize * ch * 2);
+            slices.push((i, a));
+            rest = b;
+        }
+        let (frame, nx, a0, b0, h, dt) = (self.frame, self.nx, self.a0, self.b0, self.h, self.dt);
+        let lines = &self.lines;
+        slices.par_chunks_mut(64).for_each(|chunk| {
+            let mut done = 0u64;
+            for (i, out) in chunk.iter_mut() {
+                let l = lines[*i];
+                let (a, b) = (
+                    a0 + (*i as i32 % nx) as f32 * h,
+                    b0 + (*i as i32 / nx) as f32 * h,
+                );
+                let at = |k: f32| frame.point(a, b, (l.m0 as f32 + k) * dt);
+                let mut tau = if all_grids {
+                    Rgb::ZERO
+                } else {
+                    super::propagate::marched(medium, light, at(0.0), step)
+                };
+                // Where the line crosses a region's face (a hard box's τ
+                // has a kink there), from its first sample.
+                let ray = Ray::new(at(0.0), frame.dir(a, b));
+                let len = l.len as f32 * dt;
+                let mut faces = [f32::INFINITY; 2 * MAX_REGIONS];
+                let mut nf = 0;
+                for r in &medium.regions {
+                    if let Some((s0, s1)) = r.intersect(&ray, 0.0, len) {
+                        for s in [s0, s1] {
+                            if s > 0.0 && s < len && nf < faces.len() {
+                                faces[nf] = s;
+                                nf += 1;
+                            }
+                        }
+                    }
+                }
+                let faces = &faces[..nf];
+                let mut f = medium.sigma_t(at(0.0));
+                for k in 0..l.len as usize {
+                    if k > 0 {
+                        let f1 = medium.sigma_t(at(k as f32));
+                        let (s0, s1) = ((k - 1) as f32 * dt, k as f32 * dt);
+                        // A face on a sample counts for both its intervals
+                        // (the sample's σt is one side's).
+                        let e = 1e-3 * dt;
+                        if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
+                            // Simpson clipped to each region (`segment`).
+                            let seg = Ray::new(at(k as f32 - 1.0), ray.d);
+                            tau += segment(medium, &seg, dt, step);
+                        } else {
+                            let g = medium.sigma_t(at(k as f32 - 0.5));
+                            tau += (f + g * 4.0 + f1) * (dt / 6.0);
+                        }
+                        f = f1;
+                    }
+                    let spread = match one {
+                        Some(hs) => f * hs,
+                        None => start_spread(medium, at(k as f32), step),
+                    };
+                    for c in 0..ch {
+                        out[(k * ch + c) * 2] = (tau[c] - jensen(0.5 * spread[c])).max(0.0);
+                        out[(k * ch + c) * 2 + 1] = f[c];
+                    }
+                }
+                done += l.len as u64;
+            }
+            progress.add(done);
+        });
+        if all_grids {
+            plain = self.trim(plain);
+        }
+        self.clamp = all_grids;
+        self.with_differences(&plain, all_grids);
+    }
+
+    /// Grids only: each line's samples without its leading run of τ = σt = 0
+    /// and its trailing run of σt = 0 at its last τ (what lookups clamp to
+    /// there), `plain` compacted to match.
+    fn trim(&mut self, plain: Vec<f32>) -> Vec<f32> {
+        let ch = self.ch;
+        let mut out = Vec::with_capacity(plain.len());
+        let mut used = 0;
+        for l in self.lines.iter_mut() {
+            if l.len == 0 {
+                continue;
+            }
+            let s = &plain[l.at as usize * ch * 2..][..l.len as usize * ch * 2];
+            let k_of = |k: usize| &s[k * ch * 2..][..ch * 2];
+            let zero = |k: usize| k_of(k).iter().all(|v| *v == 0.0);
+            let n = l.len as usize;
+            // The last leading sample all zero, and the first of the tail.
+            let first = (0..n).take_while(|&k| zero(k)).last().unwrap_or(0);
+            let flat = |k: usize| {
+                (0..ch).all(|c| k_of(k)[c * 2 + 1] == 0.0 && k_of(k)[c * 2] == k_of(n - 1)[c * 2])
+            };
+            let last = (first..n)
+                .rev()
+                .take_while(|&k| flat(k))
+                .last()
+                .unwrap_or(n - 1);
+            if first + 1 >= n {
+                // τ = 0 all along: the texel clamps to 0 as one without a line.
+                *l = Line::default();
+                continue;
+            }
+            let at = out.len() / (ch * 2);
+            out.extend_from_slice(&s[first * ch * 2..(last + 1) * ch * 2]);
+            *l = Line {
+                m0: l.m0 + first as i32,
+                len: (last + 1 - first) as u32,
+                at: at as u32,
+            };
+            used += 1;
+        }
+        self.used_lines = used;
+        self.total = out.len() / (ch * 2);
+        out
+    }
+
+    /// The stored values from (τ, σt) per sample and channel (`plain`):
+    /// each τ and its second differences across lines at the same depth,
+    /// central where both neighbours hold it, else one-sided, else 0. With
+    /// grids only, a line holds τ = 0 before its samples (no occupied cell
+    /// there) and its last τ after them, and a texel without a line 0.
+    fn with_differences(&mut self, plain: &[f32], all_grids: bool) {
+        let (ch, nx, ny) = (self.ch, self.nx, self.ny);
+        let lines = &self.lines;
+        let get = |i: i32, j: i32, m: i32, c: usize| -> Option<f32> {
+            if i < 0 || j < 0 || i >= nx || j >= ny {
+                return None;
+            }
+            let l = lines[(j * nx + i) as usize];
+            let k = m - l.m0;
+            if k >= 0 && k < l.len as i32 {
+                Some(plain[((l.at as usize + k as usize) * ch + c) * 2])
+            } else if !all_grids {
+                None
+            } else if l.len == 0 || k < 0 {
+                Some(0.0)
+            } else {
+                Some(plain[((l.at as usize + l.len as usize - 1) * ch + c) * 2])
+            }
+        };
+        let second = |i: i32, j: i32, m: i32, c: usize, (di, dj): (i32, i32)| -> f32 {
+            let at = |s: i32| get(i + s * di, j + s * dj, m, c);
+            match (at(-1), at(0), at(1), at(2), at(-2)) {
+                (Some(a), Some(b), Some(d), _, _) => a - 2.0 * b + d,
+                (None, Some(b), Some(d), Some(e), _) => b - 2.0 * d + e,
+                (Some(a), Some(b), None, _, Some(z)) => z - 2.0 * a + b,
+                _ => 0.0,
+            }
+        };
+        self.tau = vec![0.0; self.total * ch * VALUES];
+        let lines = &self.lines;
+        let mut slices: Vec<(usize, &mut [f32])> = Vec::with_capacity(self.used_lines);
+        let mut rest: &mut [f32] = &mut self.tau;
+        for (n, l) in lines.iter().enumerate() {
+            if l.len == 0 {
+                continue;
+            }
+            let (a, b) = std::mem::take(&mut rest).split_at_mut(l.len as usize * ch * VALUES);
+            slices.push((n, a));
+            rest = b;
+        }
+        slices.par_iter_mut().for_each(|(n, out)| {
+            let l = lines[*n];
+            let (i, j) = (*n as i32 % nx, *n as i32 / nx);
+            for k in 0..l.len as usize {
+                let m = l.m0 + k as i32;
+                for c in 0..ch {
+                    let o = &mut out[(k * ch + c) * VALUES..][..VALUES];
+                    let at = ((l.at as usize + k) * ch + c) * 2;
+                    o[0] = plain[at];
+                    o[1] = second(i, j, m, c, (1, 0));
+                    o[2] = second(i, j, m, c, (0, 1));
+                    o[3] = plain[at + 1];
+                }
+            }
+        });
+    }
+
+    /// τ towards the map's light at world point `p`, or `None` where no
+    /// line holds it.
+    #[inline]
+    pub fn tau(&self, p: Vec3A) -> Option<Rgb> {
+        let (a, b, t) = self.frame.coords(p)?;
+        let fa = (a - self.a0) * self.inv_h;
+        let fb = (b - self.b0) * self.inv_h;
+        if !(fa >= 0.0 && fb >= 0.0 && fa < (self.nx - 1) as f32 && fb < (self.ny - 1) as f32) {
+            return None;
+        }
+        let (i, j) = (fa as i32, fb as i32);
+        let (wa, wb) = (fa - i as f32, fb - j as f32);
+        let ft = t * self.inv_dt;
+        let mf = ft.floor();
+        let wt = ft - mf;
+        let m = mf as i32;
+        let ch = self.ch;
+        // Bilinear across lines less the curvature term, exact for
+        // quadratics (the lattice's, `shadow_cache` module doc).
+        let (ca, cb) = (0.5 * wa * (1.0 - wa), 0.5 * wb * (1.0 - wb));
+        // Cubic Hermite in depth from τ and its derivative σt at both ends
+        // (linear in depth rounds τ off by dt²·σt'/8).
+        let (w2, w3) = (wt * wt, wt * wt * wt);
+        let h01 = 3.0 * w2 - 2.0 * w3;
+        let h10 = (w3 - 2.0 * w2 + wt) * self.dt;
+        let h11 = (w3 - w2) * self.dt;
+        let mut out = [0.0f32; 3];
+        for n in 0..4 {
+            let (di, dj) = (n & 1, n >> 1);
+            let l = self.lines[((j + dj) * self.nx + i + di) as usize];
+            let k = m - l.m0;
+            let w = if di == 1 { wa } else { 1.0 - wa } * if dj == 1 { wb } else { 1.0 - wb };
+            if k < 0 || k + 1 >= l.len as i32 {
+                if !self.clamp {
+                    return None;
+                }
+                // Past the line's samples: τ = 0 before, its last after.
+                if l.len > 0 && k >= 0 {
+                    let s = (l.at as usize + l.len as usize - 1) * ch * VALUES;
+                    for (c, o) in out.iter_mut().enumerate().take(ch) {
+                        *o += w * self.tau[s + c * VALUES];
+                    }
+                }
+                continue;
+            }
+            let s = (l.at as usize + k as usize) * ch * VALUES;
+            for (c, o) in out.iter_mut().enumerate().take(ch) {
+                let v0 = &self.tau[s + c * VALUES..][..VALUES];
+                let v1 = &self.tau[s + (ch + c) * VALUES..][..VALUES];
+                let v = |x: usize| v0[x] + wt * (v1[x] - v0[x]);
+                let t = v0[0] + h01 * (v1[0] - v0[0]) + h10 * v0[3] + h11 * v1[3];
+                *o += w * (t - ca * v(1) - cb * v(2));
+            }
+        }
+        Some(if ch == 1 {
+            Rgb::splat(out[0])
+        } else {
+            Rgb::from_array(out)
+        })
+    }
+}
+
+/// What became of one light's map.
+pub enum Found {
+    /// Kept, with its probed error.
+    Kept(DeepMap, f32),
+    /// Every spacing tried missed the target, or none was affordable.
+    Missed,
+    /// No map for this light (not delta, a point light among the cells).
+    Unsuitable,
+}
+
+/// The coarsest of `SPACINGS` whose map towards `light` meets `TOLERANCE`,
+/// within `replaced` shadow rays' work (each exact ray `ray_lookups`
+/// density lookups) and `cap` bytes. A spacing predicted to miss (the
+/// error falling as the square of the spacing from the last one tried) is
+/// skipped.
+#[allow(clippy::too_many_arguments)]
+pub fn search(
+    medium: &Medium,
+    light: &Light,
+    step: Step,
+    ch: usize,
+    (replaced, ray_lookups): (f64, f64),
+    cap: usize,
+    progress: &BuildProgress,
+) -> Found {
+    if medium.regions.len() > MAX_REGIONS {
+        return Found::Unsuitable;
+    }
+    let Some(cells) = cells(medium, light) else {
+        return Found::Unsuitable;
+    };
+    let voxel = medium
+        .regions
+        .iter()
+        .filter(|r| r.majorant.is_some())
+        .map(|r| r.voxel)
+        .fold(f32::INFINITY, f32::min);
+    let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
+    let mut spent = 0.0;
+    let mut last: Option<(f32, f32)> = None;
+    for &s in &SPACINGS {
+        if let Some((ls, le)) = last {
+            if le * (s / ls).powi(2) > TOLERANCE && s != SPACINGS[SPACINGS.len() - 1] {
+                continue;
+            }
+        }
+        let max_samples = cap / (4 * ch);
+        let Some(mut map) =
+            DeepMap::layout(&cells, s * voxel, DEPTH_VOXELS * voxel, ch, max_samples)
+        else {
+            break;
+        };
+        // Two lookups a sample (Simpson's end and midpoint).
+        let cost = map.samples() as f64 * 2.0 * OVERHEAD / ray_lookups + probe_cost;
+        if spent + cost >= replaced {
+            break;
+        }
+        spent += cost;
+        map.spacing = s;
+        progress
+            .total
+            .fetch_add(map.samples() as u64, std::sync::atomic::Ordering::Relaxed);
+        map.fill(medium, light, step, progress);
+        let err = probe(medium, light, &map, step);
+        if err <= TOLERANCE {
+            return Found::Kept(map, err);
+        }
+        last = Some((s, err));
+    }
+    Found::Missed
+}
+
+/// `light`'s map at `spacing` voxels of the finest grid (tests: no probe,
+/// no budget), or `None` where it has none.
+#[cfg(test)]
+pub(super) fn build_at(
+    medium: &Medium,
+    light: &Light,
+    step: Step,
+    spacing: f32,
+    ch: usize,
+) -> Option<DeepMap> {
+    let cells = cells(medium, light)?;
+    let voxel = medium
+        .regions
+        .iter()
+        .filter(|r| r.majorant.is_some())
+        .map(|r| r.voxel)
+        .fold(f32::INFINITY, f32::min);
+    let mut map = DeepMap::layout(
+        &cells,
+        spacing * voxel,
+        DEPTH_VOXELS * voxel,
+        ch,
+        usize::MAX,
+    )?;
+    map.spacing = spacing;
+    let none = |_, _| {};
+    map.fill(medium, light, step, &BuildProgress::new(&none));
+    Some(map)
+}
+
+/// The map's error (the lattice's measure, `TOLERANCE`) at `PROBES`
+/// deterministic points with σs > 0 in the grids' occupied cells.
+fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
+    let cells: Vec<(usize, usize)> = medium
+        .regions
+        .iter()
+        .enumerate()
+        .filter_map(|(ri, r)| Some((ri, r.majorant.as_ref()?)))
+        .flat_map(|(ri, m)| {
+            let n = m.dims().iter().product::<i32>() as usize;
+            (0..n)
+                .filter(|&i| m.cell_max(i) != 0.0)
+                .map(move |i| (ri, i))
+        })
+        .collect();
+    let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
+        .into_par_iter()
+        .filter_map(|i| {
+            let key = 0xdee9 << 40 | i << 2;
+            let (ri, cell) = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
+            let r = &medium.regions[ri];
+            let d = r.majorant.as_ref()?.dims();
+            let c = [
+                cell as i32 % d[0],
+                cell as i32 / d[0] % d[1],
+                cell as i32 / (d[0] * d[1]),
+            ];
+            let u = [1, 2, 3].map(|j| hash01(key | j));
+            let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+            let p = r.to_cell.inverse().transform_point3a(q);
+            let w = luminance(medium.sigma_s(p)) as f64;
+            if w <= 0.0 {
+                return None;
+            }
+            let exact = luminance(mean_tr(medium, light, p, step, PROBE_OFFSETS)) as f64;
+            // A point no line holds marches exactly: no error there.
+            let cached = map.tau(p).map_or(exact, |tau| luminance(exp3(-tau)) as f64);
+            Some(probe_row(w, cached, exact))
+        })
+        .collect();
+    probe_error(&rows)
+}

@@ -1,0 +1,188 @@
+//! The light-aligned deep shadow map (`deep_map`) against Beer's law and
+//! exact shadow rays, its probe's fallback, and its thread-count
+//! independence.
+
+use super::*;
+use crate::math::Ray;
+use crate::sampler::Sampler;
+use crate::volume::{Density, Region};
+
+/// A box [−1, 1]³ of σt = 1 (a dense 16³ grid of ones).
+fn ones_box() -> (Medium, Bounds3) {
+    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+    let mut r = Region::homogeneous(ext, Rgb::splat(0.2), Rgb::splat(0.8), Rgb::ZERO);
+    let n = 16;
+    let ones = crate::volume::DenseGrid::new([n, n, n], vec![1.0; n * n * n], "t").unwrap();
+    r.density = Density::Dense(ones);
+    (Medium::new(vec![r]), ext)
+}
+
+/// Lights whose rays into the inner box all enter through its top face:
+/// τ is smooth across the lines there, a hard face's kink never between them.
+fn lights_from_above() -> [Light; 2] {
+    [
+        Light::Distant {
+            direction: -Vec3A::Y,
+            l: Rgb::ONE,
+        },
+        Light::Point {
+            position: Vec3A::new(0.3, 12.0, -0.2),
+            i: Rgb::splat(10.0),
+        },
+    ]
+}
+
+/// In the homogeneous box, the map's τ at points inside (two voxels from
+/// the faces) is Beer's law: σt times the distance to the top face
+/// towards the light, within 2e-3 (the shadow step 0.01 makes the exact
+/// march's Jensen gap, which the map stores, 4e-6).
+#[test]
+fn map_is_beers_law_in_a_homogeneous_box() {
+    let (medium, ext) = ones_box();
+    let mut s = Sampler::for_domain(3, 1, 4);
+    for light in lights_from_above() {
+        for spacing in [1.0, 0.5] {
+            let map = deep_map::build_at(&medium, &light, Step::World(0.01), spacing, 1)
+                .expect("a map over the box");
+            let mut worst = 0.0f32;
+            for _ in 0..2000 {
+                let p =
+                    (Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE) * 0.75;
+                let ls = light.sample_li(p);
+                let (_, d) = ext.intersect(&Ray::new(p, ls.wi), 0.0, ls.dist).unwrap();
+                let tau = map.tau(p).expect("inside the map").x;
+                worst = worst.max((tau - d).abs());
+            }
+            assert!(worst < 2e-3, "{light:?} at {spacing}: {worst}");
+        }
+    }
+}
+
+/// A smooth blob lit from off every axis and by a point light: each light
+/// gets a map, and its transmittance is the exact shadow ray's
+/// expectation within twice the tolerance at random points with density.
+#[test]
+fn maps_follow_exact_shadow_rays_on_a_smooth_blob() {
+    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
+    let medium = Medium::new(vec![r]);
+    let lights = [
+        Light::Distant {
+            direction: Vec3A::new(-0.4, -1.0, 0.5).normalize(),
+            l: Rgb::ONE,
+        },
+        Light::Point {
+            position: Vec3A::new(2.0, 2.5, -1.5),
+            i: Rgb::splat(10.0),
+        },
+    ];
+    let step = 0.1;
+    let (cache, outcomes) = ShadowCache::build_mapped(&medium, &lights, step);
+    let cache = cache.expect("a cache");
+    for (l, o) in outcomes[0].lights.iter().enumerate() {
+        assert!(matches!(o, Outcome::Mapped { .. }), "light {l}: {o:?}");
+    }
+    let mut s = Sampler::for_domain(1, 2, 3);
+    for (l, light) in lights.iter().enumerate() {
+        let (mut e2, mut w, mut tr, mut n) = (0.0f64, 0.0f64, 0.0f64, 0);
+        while n < 1000 {
+            let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
+            let ss = medium.sigma_s(p).x as f64;
+            if ss == 0.0 {
+                continue;
+            }
+            let got = (-cache.tau(l, p).expect("points with density are mapped").x as f64).exp();
+            let want = mean_tr(&medium, light, p, step.into(), 64).x as f64;
+            e2 += ss * (got - want).powi(2);
+            tr += ss * want;
+            w += ss;
+            n += 1;
+        }
+        let rel = (e2 / w).sqrt() / (tr / w);
+        assert!(rel < 2.0 * TOLERANCE as f64, "light {l}: {rel}");
+    }
+}
+
+/// A hard-edged box of two voxels a side, lit obliquely: τ's kinks across
+/// the lines (where the entry face changes) miss the target at every
+/// spacing, so no map is kept and the light is left to the lattice.
+#[test]
+fn a_map_that_misses_its_target_is_not_kept() {
+    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+    let mut r = Region::homogeneous(ext, Rgb::splat(0.5), Rgb::splat(2.5), Rgb::ZERO);
+    let ones = crate::volume::DenseGrid::new([2, 2, 2], vec![1.0; 8], "t").unwrap();
+    r.density = Density::Dense(ones);
+    let medium = Medium::new(vec![r]);
+    let light = Light::Distant {
+        direction: Vec3A::new(-0.5, -1.0, 0.7).normalize(),
+        l: Rgb::ONE,
+    };
+    let none = |_, _| {};
+    let progress = propagate::BuildProgress::new(&none);
+    let found = deep_map::search(
+        &medium,
+        &light,
+        Step::World(0.05),
+        1,
+        (f64::INFINITY, 1.0),
+        budget::MAX_BYTES,
+        &progress,
+    );
+    assert!(matches!(found, deep_map::Found::Missed));
+    let (_, outcomes) = ShadowCache::build_mapped(&medium, &[light], 0.05);
+    assert!(!matches!(outcomes[0].lights[0], Outcome::Mapped { .. }));
+}
+
+/// The maps are bit-identical built on 1 and 2 threads.
+#[test]
+fn maps_are_the_same_at_any_thread_count() {
+    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
+    let medium = Medium::new(vec![r]);
+    let lights = [
+        Light::Distant {
+            direction: Vec3A::new(-0.4, -1.0, 0.5).normalize(),
+            l: Rgb::ONE,
+        },
+        Light::Point {
+            position: Vec3A::new(2.0, 2.5, -1.5),
+            i: Rgb::splat(10.0),
+        },
+    ];
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let cache = ShadowCache::build_mapped(&medium, &lights, 0.1).0.unwrap();
+            let mut s = Sampler::for_domain(5, 6, 7);
+            (0..4000)
+                .map(|_| {
+                    let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
+                    [0, 1].map(|l| cache.tau(l, p).map(|t| t.x.to_bits()))
+                })
+                .collect::<Vec<_>>()
+        })
+    };
+    let one = run(1);
+    assert!(one.iter().filter(|t| t[0].is_some()).count() > 100);
+    assert_eq!(one, run(2));
+}
+
+/// `--stats`' line for a mapped light.
+#[test]
+fn describe_names_the_map() {
+    let lines = budget::describe(&[RegionOutcome {
+        region: 0,
+        lights: vec![Outcome::Mapped {
+            spacing: 0.7,
+            err: 0.00091,
+        }],
+    }]);
+    assert_eq!(
+        lines,
+        [
+            "shadow cache volume[0] light[0]: cached in a light-aligned deep shadow map, \
+          lines 0.70 voxels apart, probed error 0.091 % (target 0.150 %)"
+        ]
+    );
+}
