@@ -15,7 +15,7 @@
 //!   line holds samples only over the depths where it may cross an
 //!   occupied cell (every cell's projected box, one texel wider), so memory
 //!   follows the medium, not its box.
-//! - *Spacing.* Lines `SPACINGS` voxels of the finest grid apart (at the
+//! - *Spacing* (`map_search`). Lines `SPACINGS` voxels of the finest grid apart (at the
 //!   farthest cell for a point light: nearer, closer), depth samples as far
 //!   apart; the coarsest that meets the probe's `TOLERANCE` is kept.
 //! - *What is stored* is the exact shadow ray's expectation, as the lattice
@@ -27,21 +27,18 @@ use glam::Vec3A;
 use rayon::prelude::*;
 
 use super::propagate::{jensen, segment, start_spread, BuildProgress};
-use super::{hash01, mean_tr, probe_error, probe_row, PROBES, PROBE_OFFSETS, TOLERANCE};
 use crate::light::Light;
-use crate::math::{exp3, luminance, Ray};
+use crate::math::Ray;
 use crate::volume::{Medium, Step};
 use crate::Rgb;
 
-/// Line spacings tried, in voxels of the finest grid, coarsest first.
-pub const SPACINGS: [f32; 4] = [2.0, 1.0, 0.7, 0.5];
 /// Floats stored per sample and channel: τ, its second differences
 /// across lines, and σt (τ's derivative along the line).
-const VALUES: usize = 4;
+pub(super) const VALUES: usize = 4;
 /// Depth samples' spacing at most, in voxels of the finest grid (at 2 the
 /// Hermite interpolation's error is about the 0.15 % target on the
 /// production asset).
-const DEPTH_VOXELS: f32 = 1.0;
+pub(super) const DEPTH_VOXELS: f32 = 1.0;
 /// Texels a map may have (its line index: 12 bytes each).
 const MAX_TEXELS: usize = 1 << 24;
 /// Regions at most a map is tried over (every sample reads each).
@@ -51,7 +48,7 @@ const MIN_COS: f32 = 0.5;
 /// The build's time per density lookup over an exact shadow ray's (the
 /// map's lookups go through `Medium::sigma_t`; measured on the production
 /// asset, benches/README.md#the-light-aligned-deep-shadow-map).
-const OVERHEAD: f64 = 1.5;
+pub(super) const OVERHEAD: f64 = 1.5;
 
 /// How a world point maps to (a, b, depth) in the light's frame.
 #[derive(Clone, Copy, Debug)]
@@ -148,7 +145,7 @@ pub struct DeepMap {
 
 /// The occupied majorant cells in a light's frame: per cell, (a, b) and
 /// depth ranges.
-struct Cells {
+pub(super) struct Cells {
     frame: Frame,
     boxes: Vec<[f32; 6]>,
     /// The depth of the cells' centre (a point light's spacing is set there).
@@ -158,7 +155,7 @@ struct Cells {
 /// `light`'s frame over the occupied cells of `medium`'s grids, or `None`
 /// (not a delta light, no occupied cell, a point light among or too close
 /// to the cells).
-fn cells(medium: &Medium, light: &Light) -> Option<Cells> {
+pub(super) fn cells(medium: &Medium, light: &Light) -> Option<Cells> {
     let mut corners: Vec<[Vec3A; 8]> = Vec::new();
     for r in &medium.regions {
         let Some(m) = r.majorant.as_ref() else {
@@ -260,7 +257,13 @@ fn cells(medium: &Medium, light: &Light) -> Option<Cells> {
 impl DeepMap {
     /// The map's lines at `h` world units apart (no samples yet), or `None`
     /// past `MAX_TEXELS` or `max_samples`.
-    fn layout(cells: &Cells, h: f32, dt: f32, ch: usize, max_samples: usize) -> Option<DeepMap> {
+    pub(super) fn layout(
+        cells: &Cells,
+        h: f32,
+        dt: f32,
+        ch: usize,
+        max_samples: usize,
+    ) -> Option<DeepMap> {
         let hm = match cells.frame {
             Frame::Parallel { .. } => h,
             Frame::Radial { .. } => h / cells.mid,
@@ -350,7 +353,13 @@ impl DeepMap {
     /// Marches every line towards `light` (σt of the whole medium,
     /// Simpson between samples), storing τ less the exact march's Jensen
     /// gap at `step`.
-    fn fill(&mut self, medium: &Medium, light: &Light, step: Step, progress: &BuildProgress) {
+    pub(super) fn fill(
+        &mut self,
+        medium: &Medium,
+        light: &Light,
+        step: Step,
+        progress: &BuildProgress,
+    ) {
         let ch = self.ch;
         let mut plain = vec![0.0f32; self.samples() * ch * 2];
         // Before its first sample a line crosses no occupied cell; only a
@@ -604,149 +613,4 @@ impl DeepMap {
             Rgb::from_array(out)
         })
     }
-}
-
-/// What became of one light's map.
-pub enum Found {
-    /// Kept, with its probed error.
-    Kept(DeepMap, f32),
-    /// Every spacing tried missed the target, or none was affordable.
-    Missed,
-    /// No map for this light (not delta, a point light among the cells).
-    Unsuitable,
-}
-
-/// The coarsest of `SPACINGS` whose map towards `light` meets `TOLERANCE`,
-/// within `replaced` shadow rays' work (each exact ray `ray_lookups`
-/// density lookups) and `cap` bytes. A spacing predicted to miss (the
-/// error falling as the square of the spacing from the last one tried) is
-/// skipped.
-#[allow(clippy::too_many_arguments)]
-pub fn search(
-    medium: &Medium,
-    light: &Light,
-    step: Step,
-    ch: usize,
-    (replaced, ray_lookups): (f64, f64),
-    cap: usize,
-    progress: &BuildProgress,
-) -> Found {
-    if medium.regions.len() > MAX_REGIONS {
-        return Found::Unsuitable;
-    }
-    let Some(cells) = cells(medium, light) else {
-        return Found::Unsuitable;
-    };
-    let voxel = medium
-        .regions
-        .iter()
-        .filter(|r| r.majorant.is_some())
-        .map(|r| r.voxel)
-        .fold(f32::INFINITY, f32::min);
-    let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
-    let mut spent = 0.0;
-    let mut last: Option<(f32, f32)> = None;
-    for &s in &SPACINGS {
-        if let Some((ls, le)) = last {
-            if le * (s / ls).powi(2) > TOLERANCE && s != SPACINGS[SPACINGS.len() - 1] {
-                continue;
-            }
-        }
-        let max_samples = cap / (4 * ch);
-        let Some(mut map) =
-            DeepMap::layout(&cells, s * voxel, DEPTH_VOXELS * voxel, ch, max_samples)
-        else {
-            break;
-        };
-        // Two lookups a sample (Simpson's end and midpoint).
-        let cost = map.samples() as f64 * 2.0 * OVERHEAD / ray_lookups + probe_cost;
-        if spent + cost >= replaced {
-            break;
-        }
-        spent += cost;
-        map.spacing = s;
-        progress
-            .total
-            .fetch_add(map.samples() as u64, std::sync::atomic::Ordering::Relaxed);
-        map.fill(medium, light, step, progress);
-        let err = probe(medium, light, &map, step);
-        if err <= TOLERANCE {
-            return Found::Kept(map, err);
-        }
-        last = Some((s, err));
-    }
-    Found::Missed
-}
-
-/// `light`'s map at `spacing` voxels of the finest grid (tests: no probe,
-/// no budget), or `None` where it has none.
-#[cfg(test)]
-pub(super) fn build_at(
-    medium: &Medium,
-    light: &Light,
-    step: Step,
-    spacing: f32,
-    ch: usize,
-) -> Option<DeepMap> {
-    let cells = cells(medium, light)?;
-    let voxel = medium
-        .regions
-        .iter()
-        .filter(|r| r.majorant.is_some())
-        .map(|r| r.voxel)
-        .fold(f32::INFINITY, f32::min);
-    let mut map = DeepMap::layout(
-        &cells,
-        spacing * voxel,
-        DEPTH_VOXELS * voxel,
-        ch,
-        usize::MAX,
-    )?;
-    map.spacing = spacing;
-    let none = |_, _| {};
-    map.fill(medium, light, step, &BuildProgress::new(&none));
-    Some(map)
-}
-
-/// The map's error (the lattice's measure, `TOLERANCE`) at `PROBES`
-/// deterministic points with σs > 0 in the grids' occupied cells.
-fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
-    let cells: Vec<(usize, usize)> = medium
-        .regions
-        .iter()
-        .enumerate()
-        .filter_map(|(ri, r)| Some((ri, r.majorant.as_ref()?)))
-        .flat_map(|(ri, m)| {
-            let n = m.dims().iter().product::<i32>() as usize;
-            (0..n)
-                .filter(|&i| m.cell_max(i) != 0.0)
-                .map(move |i| (ri, i))
-        })
-        .collect();
-    let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
-        .into_par_iter()
-        .filter_map(|i| {
-            let key = 0xdee9 << 40 | i << 2;
-            let (ri, cell) = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
-            let r = &medium.regions[ri];
-            let d = r.majorant.as_ref()?.dims();
-            let c = [
-                cell as i32 % d[0],
-                cell as i32 / d[0] % d[1],
-                cell as i32 / (d[0] * d[1]),
-            ];
-            let u = [1, 2, 3].map(|j| hash01(key | j));
-            let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
-            let p = r.to_cell.inverse().transform_point3a(q);
-            let w = luminance(medium.sigma_s(p)) as f64;
-            if w <= 0.0 {
-                return None;
-            }
-            let exact = luminance(mean_tr(medium, light, p, step, PROBE_OFFSETS)) as f64;
-            // A point no line holds marches exactly: no error there.
-            let cached = map.tau(p).map_or(exact, |tau| luminance(exp3(-tau)) as f64);
-            Some(probe_row(w, cached, exact))
-        })
-        .collect();
-    probe_error(&rows)
 }

@@ -42,7 +42,7 @@ fn map_is_beers_law_in_a_homogeneous_box() {
     let mut s = Sampler::for_domain(3, 1, 4);
     for light in lights_from_above() {
         for spacing in [1.0, 0.5] {
-            let map = deep_map::build_at(&medium, &light, Step::World(0.01), spacing, 1)
+            let map = map_search::build_at(&medium, &light, Step::World(0.01), spacing, 1)
                 .expect("a map over the box");
             let mut worst = 0.0f32;
             for _ in 0..2000 {
@@ -118,7 +118,7 @@ fn a_map_that_misses_its_target_is_not_kept() {
     };
     let none = |_, _| {};
     let progress = propagate::BuildProgress::new(&none);
-    let found = deep_map::search(
+    let found = map_search::search(
         &medium,
         &light,
         Step::World(0.05),
@@ -127,7 +127,7 @@ fn a_map_that_misses_its_target_is_not_kept() {
         budget::MAX_BYTES,
         &progress,
     );
-    assert!(matches!(found, deep_map::Found::Missed));
+    assert!(matches!(found, map_search::Found::Missed));
     let (_, outcomes) = ShadowCache::build_mapped(&medium, &[light], 0.05);
     assert!(!matches!(outcomes[0].lights[0], Outcome::Mapped { .. }));
 }

@@ -45,6 +45,7 @@
 pub mod budget;
 mod deep_map;
 mod lattice;
+mod map_search;
 mod propagate;
 
 pub use budget::{Budget, Outcome, RegionOutcome, Stop};
@@ -207,7 +208,7 @@ impl ShadowCache {
         // Bytes the maps and the regions before this one keep.
         let mut used = 0usize;
         let (maps, mapped) = if use_maps {
-            Self::search_maps(medium, lights, step, budget, ch, progress)
+            map_search::per_light(medium, lights, step, budget, ch, progress)
         } else {
             (Vec::new(), vec![None; lights.len()])
         };
@@ -434,57 +435,6 @@ impl ShadowCache {
             maps,
         };
         (Some(cache), outcomes)
-    }
-
-    /// Per light, its deep shadow map where one meets `TOLERANCE` within the
-    /// render's shadow rays towards it and the memory cap, and (spacing in
-    /// voxels, probed error) of the kept ones.
-    #[allow(clippy::type_complexity)]
-    fn search_maps(
-        medium: &Medium,
-        lights: &[Light],
-        step: Step,
-        budget: &Budget,
-        ch: usize,
-        progress: &propagate::BuildProgress,
-    ) -> (Vec<Option<DeepMap>>, Vec<Option<(f32, f32)>>) {
-        let mut used = 0usize;
-        let mut maps = Vec::with_capacity(lights.len());
-        let mut mapped = vec![None; lights.len()];
-        for (l, light) in lights.iter().enumerate() {
-            if !light.is_delta() {
-                maps.push(None);
-                continue;
-            }
-            // The light's share of the render's shadow rays (every point
-            // with σs > 0 lies in an occupied cell a map covers).
-            let replaced = if budget.rays_per_point.is_infinite() {
-                f64::INFINITY
-            } else {
-                budget.points.len() as f64 * budget.rays_per_point / lights.len() as f64
-            };
-            let ray_lookups =
-                Budget::lookups_per_ray(&budget.points, medium, lights, &[l], step, |_| true);
-            let cap = budget.cap_bytes.saturating_sub(used);
-            let found = deep_map::search(
-                medium,
-                light,
-                step,
-                ch,
-                (replaced, ray_lookups),
-                cap,
-                progress,
-            );
-            match found {
-                deep_map::Found::Kept(m, err) => {
-                    used += m.memory_bytes();
-                    mapped[l] = Some((m.spacing, err));
-                    maps.push(Some(m));
-                }
-                _ => maps.push(None),
-            }
-        }
-        (maps, mapped)
     }
 
     /// Bytes held by the lattices and maps.

@@ -1,0 +1,221 @@
+//! Which deep shadow map a light keeps (`deep_map`): the coarsest line
+//! spacing whose probed error meets `TOLERANCE`, within the render's
+//! shadow rays towards the light and the memory cap.
+
+use glam::Vec3A;
+use rayon::prelude::*;
+
+use super::budget::Budget;
+use super::deep_map::{cells, DeepMap, DEPTH_VOXELS, MAX_REGIONS, OVERHEAD, VALUES};
+use super::propagate::BuildProgress;
+use super::{hash01, mean_tr, probe_error, probe_row, PROBES, PROBE_OFFSETS, TOLERANCE};
+use crate::light::Light;
+use crate::math::{exp3, luminance};
+use crate::volume::{Medium, Step};
+
+/// Line spacings tried, in voxels of the finest grid, coarsest first.
+pub const SPACINGS: [f32; 4] = [2.0, 1.0, 0.7, 0.5];
+/// Samples per light the search starts within, as the lattice's
+/// `CHEAP_POINTS`: the finest spacing at most this size is tried first
+/// (about 0.3 s of one core; a small grid's map is made fine, its camera
+/// march's noise being low: smoke64's 64³ gets 0.5 voxels).
+const CHEAP_SAMPLES: usize = 1 << 21;
+
+/// Per light, its deep shadow map where one meets `TOLERANCE` within the
+/// render's shadow rays towards it and the memory cap, and (spacing in
+/// voxels, probed error) of the kept ones.
+#[allow(clippy::type_complexity)]
+pub(super) fn per_light(
+    medium: &Medium,
+    lights: &[Light],
+    step: Step,
+    budget: &Budget,
+    ch: usize,
+    progress: &BuildProgress,
+) -> (Vec<Option<DeepMap>>, Vec<Option<(f32, f32)>>) {
+    let mut used = 0usize;
+    let mut maps = Vec::with_capacity(lights.len());
+    let mut mapped = vec![None; lights.len()];
+    for (l, light) in lights.iter().enumerate() {
+        if !light.is_delta() {
+            maps.push(None);
+            continue;
+        }
+        // The light's share of the render's shadow rays (every point
+        // with σs > 0 lies in an occupied cell a map covers).
+        let replaced = if budget.rays_per_point.is_infinite() {
+            f64::INFINITY
+        } else {
+            budget.points.len() as f64 * budget.rays_per_point / lights.len() as f64
+        };
+        let ray_lookups =
+            Budget::lookups_per_ray(&budget.points, medium, lights, &[l], step, |_| true);
+        let cap = budget.cap_bytes.saturating_sub(used);
+        let found = search(
+            medium,
+            light,
+            step,
+            ch,
+            (replaced, ray_lookups),
+            cap,
+            progress,
+        );
+        match found {
+            Found::Kept(m, err) => {
+                used += m.memory_bytes();
+                mapped[l] = Some((m.spacing, err));
+                maps.push(Some(m));
+            }
+            _ => maps.push(None),
+        }
+    }
+    (maps, mapped)
+}
+
+/// What became of one light's map.
+pub enum Found {
+    /// Kept, with its probed error.
+    Kept(DeepMap, f32),
+    /// Every spacing tried missed the target, or none was affordable.
+    Missed,
+    /// No map for this light (not delta, a point light among the cells).
+    Unsuitable,
+}
+
+/// The coarsest of `SPACINGS` whose map towards `light` meets `TOLERANCE`,
+/// within `replaced` shadow rays' work (each exact ray `ray_lookups`
+/// density lookups) and `cap` bytes. A spacing predicted to miss (the
+/// error falling as the square of the spacing from the last one tried) is
+/// skipped.
+#[allow(clippy::too_many_arguments)]
+pub fn search(
+    medium: &Medium,
+    light: &Light,
+    step: Step,
+    ch: usize,
+    (replaced, ray_lookups): (f64, f64),
+    cap: usize,
+    progress: &BuildProgress,
+) -> Found {
+    if medium.regions.len() > MAX_REGIONS {
+        return Found::Unsuitable;
+    }
+    let Some(cells) = cells(medium, light) else {
+        return Found::Unsuitable;
+    };
+    let voxel = medium
+        .regions
+        .iter()
+        .filter(|r| r.majorant.is_some())
+        .map(|r| r.voxel)
+        .fold(f32::INFINITY, f32::min);
+    let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
+    let max_samples = cap / (4 * VALUES * ch);
+    let layout = |s: f32| DeepMap::layout(&cells, s * voxel, DEPTH_VOXELS * voxel, ch, max_samples);
+    let start = SPACINGS
+        .iter()
+        .rposition(|&s| layout(s).is_some_and(|m| m.samples() <= CHEAP_SAMPLES))
+        .unwrap_or(0);
+    let mut spent = 0.0;
+    let mut last: Option<(f32, f32)> = None;
+    for &s in &SPACINGS[start..] {
+        if let Some((ls, le)) = last {
+            if le * (s / ls).powi(2) > TOLERANCE && s != SPACINGS[SPACINGS.len() - 1] {
+                continue;
+            }
+        }
+        let Some(mut map) = layout(s) else {
+            break;
+        };
+        // Two lookups a sample (Simpson's end and midpoint).
+        let cost = map.samples() as f64 * 2.0 * OVERHEAD / ray_lookups + probe_cost;
+        if spent + cost >= replaced {
+            break;
+        }
+        spent += cost;
+        map.spacing = s;
+        progress
+            .total
+            .fetch_add(map.samples() as u64, std::sync::atomic::Ordering::Relaxed);
+        map.fill(medium, light, step, progress);
+        let err = probe(medium, light, &map, step);
+        if err <= TOLERANCE {
+            return Found::Kept(map, err);
+        }
+        last = Some((s, err));
+    }
+    Found::Missed
+}
+
+/// `light`'s map at `spacing` voxels of the finest grid (tests: no probe,
+/// no budget), or `None` where it has none.
+#[cfg(test)]
+pub(super) fn build_at(
+    medium: &Medium,
+    light: &Light,
+    step: Step,
+    spacing: f32,
+    ch: usize,
+) -> Option<DeepMap> {
+    let cells = cells(medium, light)?;
+    let voxel = medium
+        .regions
+        .iter()
+        .filter(|r| r.majorant.is_some())
+        .map(|r| r.voxel)
+        .fold(f32::INFINITY, f32::min);
+    let mut map = DeepMap::layout(
+        &cells,
+        spacing * voxel,
+        DEPTH_VOXELS * voxel,
+        ch,
+        usize::MAX,
+    )?;
+    map.spacing = spacing;
+    let none = |_, _| {};
+    map.fill(medium, light, step, &BuildProgress::new(&none));
+    Some(map)
+}
+
+/// The map's error (the lattice's measure, `TOLERANCE`) at `PROBES`
+/// deterministic points with σs > 0 in the grids' occupied cells.
+fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
+    let cells: Vec<(usize, usize)> = medium
+        .regions
+        .iter()
+        .enumerate()
+        .filter_map(|(ri, r)| Some((ri, r.majorant.as_ref()?)))
+        .flat_map(|(ri, m)| {
+            let n = m.dims().iter().product::<i32>() as usize;
+            (0..n)
+                .filter(|&i| m.cell_max(i) != 0.0)
+                .map(move |i| (ri, i))
+        })
+        .collect();
+    let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
+        .into_par_iter()
+        .filter_map(|i| {
+            let key = 0xdee9 << 40 | i << 2;
+            let (ri, cell) = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
+            let r = &medium.regions[ri];
+            let d = r.majorant.as_ref()?.dims();
+            let c = [
+                cell as i32 % d[0],
+                cell as i32 / d[0] % d[1],
+                cell as i32 / (d[0] * d[1]),
+            ];
+            let u = [1, 2, 3].map(|j| hash01(key | j));
+            let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+            let p = r.to_cell.inverse().transform_point3a(q);
+            let w = luminance(medium.sigma_s(p)) as f64;
+            if w <= 0.0 {
+                return None;
+            }
+            let exact = luminance(mean_tr(medium, light, p, step, PROBE_OFFSETS)) as f64;
+            // A point no line holds marches exactly: no error there.
+            let cached = map.tau(p).map_or(exact, |tau| luminance(exp3(-tau)) as f64);
+            Some(probe_row(w, cached, exact))
+        })
+        .collect();
+    probe_error(&rows)
+}
