@@ -50,6 +50,8 @@ pub struct CacheSummary {
     /// Per region with a lattice: points per cell edge and probed error.
     pub levels: Vec<(i32, f32)>,
     pub memory_bytes: usize,
+    /// Deep shadow maps: lights mapped, their lines and samples in all.
+    pub maps: (usize, usize, usize),
 }
 
 /// A rayon pool of `threads` workers (all cores when None).
@@ -91,6 +93,9 @@ pub fn render_frame(
         points: c.points,
         levels: c.levels.iter().flatten().copied().collect(),
         memory_bytes: c.memory_bytes(),
+        maps: c.maps.iter().flatten().fold((0, 0, 0), |(n, l, s), m| {
+            (n + 1, l + m.used_lines, s + m.samples())
+        }),
     });
     Ok(Frame {
         film,

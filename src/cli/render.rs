@@ -395,8 +395,14 @@ fn cache_stats(c: &CacheSummary) -> String {
         .iter()
         .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
         .collect();
+    let (maps, lines, samples) = c.maps;
+    let mapped = if maps > 0 {
+        format!(", deep shadow maps for {maps} lights ({lines} lines, {samples} samples)")
+    } else {
+        String::new()
+    };
     format!(
-        "murk: stats: shadow cache {} points per light ({}), {:.1} MB",
+        "murk: stats: shadow cache {} points per light ({}){mapped}, {:.1} MB",
         c.points,
         levels.join("; "),
         c.memory_bytes as f64 / 1e6

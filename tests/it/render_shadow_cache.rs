@@ -101,12 +101,15 @@ fn cached_shadows_follow_exact_shadow_rays() {
     blob_raw(dir.path());
     let (cached, exact) = (blob_scene(dir.path(), true), blob_scene(dir.path(), false));
     let prep = Prepared::new(&cached).unwrap();
-    let cache = prep.shadow_cache().expect("a grid region is cached");
-    let (k, err) = cache.levels[0].expect("the grid has a lattice");
-    assert!(
-        err <= murk::integrator::shadow_cache::TOLERANCE,
-        "{k}: {err}"
-    );
+    assert!(prep.shadow_cache().is_some(), "a grid region is cached");
+    // Each light in a lattice or its deep shadow map, within the target.
+    use murk::integrator::shadow_cache::Outcome;
+    for o in &prep.state.cache_outcomes()[0].lights {
+        let (Outcome::Cached { err, .. } | Outcome::Mapped { err, .. }) = *o else {
+            panic!("{o:?}")
+        };
+        assert!(err <= murk::integrator::shadow_cache::TOLERANCE, "{o:?}");
+    }
     assert!(Prepared::new(&exact).unwrap().shadow_cache().is_none());
     // Same seed, same camera samples: at 64 spp the difference is the
     // cache's bias plus what is left of the exact rays' shadow-offset noise,
@@ -247,14 +250,15 @@ fn render_stats_count_the_samples_and_the_cache() {
         let line = err.lines().find(|l| l.starts_with(&head)).expect(err);
         line[head.len()..].to_string()
     };
-    // 32 × 32 pixels × 64 samples: both lights cached.
+    // 32 × 32 pixels × 64 samples: both lights cached (here in deep shadow maps).
     let err = stats("64");
     assert!(err.contains("murk: stats: 65536 camera samples,"), "{err}");
     assert!(err.contains("murk: stats: shadow cache "), "{err}");
     for light in [0, 1] {
         let what = cache_line(&err, light);
         assert!(
-            what.starts_with("cached, ") && what.contains("probed error"),
+            what.starts_with("cached in a light-aligned deep shadow map, ")
+                && what.contains("probed error"),
             "{what}"
         );
     }

@@ -65,21 +65,21 @@ fn a_cache_that_does_not_pay_is_not_built() {
     same_render(&scene, &blob(dir.path(), false, 1), 1);
 }
 
-/// At 64 spp the render traces 60× more: both delta lights cached, each
-/// within the target, and the estimate of the shadow rays it replaces
-/// within a factor of two of the render's count (about 8.7e5).
+/// At 64 spp the render traces 60× more: both delta lights cached (in
+/// their deep shadow maps, which are tried first), each within the target,
+/// and the estimate of the shadow rays it replaces within a factor of two
+/// of the render's count (about 8.7e5).
 fn a_cache_that_pays_is_built() {
     let dir = tempfile::tempdir().unwrap();
     blob_raw(dir.path());
     let scene = blob(dir.path(), true, 64);
     let prep = Prepared::new(&scene).unwrap();
     let cache = prep.shadow_cache().expect("built");
-    let (k, _) = cache.levels[0].expect("the blob's lattice");
+    assert_eq!(cache.maps.iter().flatten().count(), 2);
     for o in outcomes(&prep) {
-        let Outcome::Cached { k: ko, err } = o else {
+        let Outcome::Mapped { err, .. } = o else {
             panic!("{o:?}")
         };
-        assert_eq!(ko, k);
         assert!(err <= murk::integrator::shadow_cache::TOLERANCE, "{err}");
     }
     let step = scene.integrator.march_step();
@@ -116,16 +116,13 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
         let head = format!("shadow cache volume[0] light[{l}]: exact shadows: over");
         assert!(line.starts_with(&head), "{line}");
     }
-    // The uncapped cache's size: every level finer than it passes a cap of
-    // its own bytes, so the search cannot refine past it.
+    // Room for the uncapped cache (its maps' lines before their empty
+    // ends are trimmed, too): the same choices as without a cap.
     let full = prep.shadow_cache().expect("built without a cap");
-    budget.cap_bytes = full.memory_bytes();
+    budget.cap_bytes = 4 * full.memory_bytes();
     let (capped, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget, &|_, _| {});
-    assert_eq!(capped.expect("fits").levels, full.levels);
-    assert!(out[0]
-        .lights
-        .iter()
-        .all(|o| matches!(o, Outcome::Cached { .. })));
+    assert_eq!(capped.expect("fits").memory_bytes(), full.memory_bytes());
+    assert_eq!(out, prep.state.cache_outcomes());
 }
 
 /// A constant fog in a hard-faced box: τ has a kink at the faces that no
