@@ -40,7 +40,9 @@ pub(super) const VALUES: usize = 4;
 /// production asset).
 pub(super) const DEPTH_VOXELS: f32 = 1.0;
 /// Texels a map may have (its line index: 12 bytes each).
-const MAX_TEXELS: usize = 1 << 24;
+const MAX_TEXELS: usize = 1 << 22;
+/// Texel updates a layout may make (each occupied cell's projected box).
+const MAX_RASTER: u64 = 1 << 26;
 /// Regions at most a map is tried over (every sample reads each).
 pub const MAX_REGIONS: usize = 8;
 /// A point light's lines must stay within this cosine of the map's axis.
@@ -276,20 +278,37 @@ impl DeepMap {
         let (a0, b0) = (lo[0] - hm, lo[1] - hm);
         let nx = ((hi[0] - a0) / hm).ceil() as i64 + 2;
         let ny = ((hi[1] - b0) / hm).ceil() as i64 + 2;
-        if nx * ny > MAX_TEXELS as i64 {
+        if nx.checked_mul(ny).is_none_or(|n| n > MAX_TEXELS as i64) || !(hm > 0.0) {
             return None;
         }
         let (nx, ny) = (nx as i32, ny as i32);
         let inv_h = 1.0 / hm;
-        // Per texel, the depths its line may meet an occupied cell at.
-        let mut range = vec![(f32::INFINITY, f32::NEG_INFINITY); (nx * ny) as usize];
-        for b in &cells.boxes {
+        let boxes_of = |b: &[f32; 6]| {
             let i0 = ((b[0] - a0) * inv_h).floor() as i32;
             let i1 = (((b[1] - a0) * inv_h).floor() as i32 + 1).min(nx - 1);
             let j0 = ((b[2] - b0) * inv_h).floor() as i32;
             let j1 = (((b[3] - b0) * inv_h).floor() as i32 + 1).min(ny - 1);
-            for j in j0.max(0)..=j1 {
-                for i in i0.max(0)..=i1 {
+            (i0.max(0), i1, j0.max(0), j1)
+        };
+        // A layout whose cells cover too many texels is not made (its cost
+        // is bounded before any is spent).
+        let work: u64 = cells
+            .boxes
+            .iter()
+            .map(|b| {
+                let (i0, i1, j0, j1) = boxes_of(b);
+                ((i1 - i0 + 1).max(0) as u64) * ((j1 - j0 + 1).max(0) as u64)
+            })
+            .sum();
+        if work > MAX_RASTER {
+            return None;
+        }
+        // Per texel, the depths its line may meet an occupied cell at.
+        let mut range = vec![(f32::INFINITY, f32::NEG_INFINITY); (nx * ny) as usize];
+        for b in &cells.boxes {
+            let (i0, i1, j0, j1) = boxes_of(b);
+            for j in j0..=j1 {
+                for i in i0..=i1 {
                     let r = &mut range[(j * nx + i) as usize];
                     *r = (r.0.min(b[4]), r.1.max(b[5]));
                 }

@@ -112,10 +112,12 @@ pub fn search(
     let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
     let max_samples = cap / (4 * VALUES * ch);
     let layout = |s: f32| DeepMap::layout(&cells, s * voxel, DEPTH_VOXELS * voxel, ch, max_samples);
+    // Finer layouts are larger: the first too large ends the scan.
     let start = SPACINGS
         .iter()
-        .rposition(|&s| layout(s).is_some_and(|m| m.samples() <= CHEAP_SAMPLES))
-        .unwrap_or(0);
+        .take_while(|&&s| layout(s).is_some_and(|m| m.samples() <= CHEAP_SAMPLES))
+        .count()
+        .saturating_sub(1);
     let mut spent = 0.0;
     let mut last: Option<(f32, f32)> = None;
     for &s in &SPACINGS[start..] {
