@@ -23,6 +23,10 @@ use crate::world::World;
 
 /// Probe rays per window axis.
 const GRID: u32 = 16;
+
+/// The most march steps `lookups_per_ray` counts along one ray: past it
+/// the estimate only needs to say "far more than a cache lookup".
+const ESTIMATE_STEPS: u32 = 1 << 16;
 /// Bytes of lattice values and indices the whole cache may hold (every
 /// region and light): a level that would pass it is not built.
 pub const MAX_BYTES: usize = 256 << 20;
@@ -166,13 +170,20 @@ impl Budget {
                     };
                     let h = step.in_region(r);
                     let mut t = t0;
-                    while t < t1 {
+                    // An estimate: stop where a step no longer moves t (a step
+                    // below t's precision) or past ESTIMATE_STEPS a ray.
+                    let mut left = ESTIMATE_STEPS;
+                    while t < t1 && left > 0 {
                         let next = r.next_nonempty(&ray, t, t1);
                         if next > t {
                             t = next;
                             continue;
                         }
                         sum += 1.0;
+                        left -= 1;
+                        if t + h <= t {
+                            break;
+                        }
                         t += h;
                     }
                     true
