@@ -103,12 +103,7 @@ pub fn search(
     let Some(cells) = cells(medium, light) else {
         return Found::Unsuitable;
     };
-    let voxel = medium
-        .regions
-        .iter()
-        .filter(|r| r.majorant.is_some())
-        .map(|r| r.voxel)
-        .fold(f32::INFINITY, f32::min);
+    let voxel = grid_voxel(medium);
     let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
     let max_samples = cap / (4 * VALUES * ch);
     let layout = |s: f32| DeepMap::layout(&cells, s * voxel, DEPTH_VOXELS * voxel, ch, max_samples);
@@ -160,12 +155,7 @@ pub(super) fn build_at(
     ch: usize,
 ) -> Option<DeepMap> {
     let cells = cells(medium, light)?;
-    let voxel = medium
-        .regions
-        .iter()
-        .filter(|r| r.majorant.is_some())
-        .map(|r| r.voxel)
-        .fold(f32::INFINITY, f32::min);
+    let voxel = grid_voxel(medium);
     let mut map = DeepMap::layout(
         &cells,
         spacing * voxel,
@@ -220,4 +210,15 @@ fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
         })
         .collect();
     probe_error(&rows)
+}
+
+/// The finest voxel of the medium's grid regions (those with a majorant),
+/// the unit of a map's spacing and depth step; ∞ without grids.
+fn grid_voxel(medium: &Medium) -> f32 {
+    medium
+        .regions
+        .iter()
+        .filter(|r| r.majorant.is_some())
+        .map(|r| r.voxel)
+        .fold(f32::INFINITY, f32::min)
 }
