@@ -93,7 +93,8 @@ impl Bounds3 {
     }
 
     /// Slab test: the parametric range `[t0, t1]` of `ray` inside the box,
-    /// clipped to `[tmin, tmax]` (pbrt's BBox::IntersectP).
+    /// clipped to `[tmin, tmax]` (pbrt's BBox::IntersectP); `None` for an
+    /// empty box, whose ±∞ faces would otherwise bound nothing.
     #[inline]
     pub fn intersect(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
         let inv = ray.d.recip();
@@ -106,7 +107,7 @@ impl Bounds3 {
         let t_far = Vec3A::select(nan, Vec3A::INFINITY, ta.max(tb));
         let t0 = tmin.max(t_near.max_element());
         let t1 = tmax.min(t_far.min_element());
-        if t0 <= t1 {
+        if t0 <= t1 && !self.is_empty() {
             Some((t0, t1))
         } else {
             None
@@ -268,6 +269,17 @@ pub fn concentric_disk(u: f32, v: f32) -> [f32; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An empty box is met by no ray; a flat one (a face) by those through it.
+    #[test]
+    fn slab_test_misses_the_empty_box() {
+        let r = Ray::new(Vec3A::new(-2.0, 0.25, 0.5), Vec3A::X);
+        assert_eq!(Bounds3::EMPTY.intersect(&r, 0.0, f32::INFINITY), None);
+        let unit = Bounds3::new(Vec3A::ZERO, Vec3A::ONE);
+        assert_eq!(unit.intersect(&r, 0.0, f32::INFINITY), Some((2.0, 3.0)));
+        let flat = Bounds3::new(Vec3A::new(0.0, 0.0, 0.5), Vec3A::new(1.0, 1.0, 0.5));
+        assert_eq!(flat.intersect(&r, 0.0, f32::INFINITY), Some((2.0, 3.0)));
+    }
 
     /// `exp_neg` against f64's exp over [−87.3, 0] (every 2⁻¹⁴ near 0,
     /// then sweeps), its ends and its fallbacks.

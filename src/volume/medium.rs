@@ -361,27 +361,12 @@ impl Medium {
         step: impl Into<Step>,
         offset: f32,
     ) -> Rgb {
-        self.tau_along(ray, at, span, step, offset, None)
+        self.tau_nodes(ray, at, span, step, offset, None)
     }
 
-    /// `tau_at`; with `nodes` (a spacing in voxels), velocity fields' flow
-    /// is piecewise linear along the ray (`PreparedRegion::tau_along`).
-    #[inline]
-    pub fn tau_along(
-        &self,
-        ray: &Ray,
-        at: Instant,
-        span: (f32, f32),
-        step: impl Into<Step>,
-        offset: f32,
-        nodes: Option<f32>,
-    ) -> Rgb {
-        let nodes = nodes.map(ShadowNodes::apart);
-        self.tau_nodes(ray, at, span, step, offset, nodes)
-    }
-
-    /// `tau_along` with `ShadowNodes` (node 0's shift given for the region
-    /// the camera march took it in).
+    /// `tau_at` with `ShadowNodes`: velocity fields' flow is piecewise
+    /// linear along the ray between nodes (node 0's shift given for the
+    /// region the camera march took it in; `PreparedRegion::tau_nodes`).
     #[inline]
     pub fn tau_nodes(
         &self,

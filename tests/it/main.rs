@@ -128,6 +128,8 @@ mod render_single;
 mod render_step_scale;
 mod robustness;
 mod robustness_audit;
+#[cfg(feature = "usd")]
+mod robustness_usd;
 mod robustness_wave3;
 mod shadow_cache_budget;
 mod step_defaults;
@@ -238,6 +240,8 @@ fn main() {
         render_step_scale::tests,
         robustness::tests,
         robustness_audit::tests,
+        #[cfg(feature = "usd")]
+        robustness_usd::tests,
         robustness_wave3::tests,
         #[cfg(feature = "usd")]
         usd_frames::tests,

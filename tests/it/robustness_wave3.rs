@@ -1,8 +1,8 @@
 //! Bad input the third robustness round found still accepted: glTF indices
 //! and byte ranges checked before the gltf crate reads them, corrupt VDB
 //! headers refused by `info` as by `render`, `convert` of a huge active box
-//! naming its memory, the work limit, and the fuzz campaign's USD cycles,
-//! nesting and deep stages, the direct render's optical-depth cap, `diff`'s
+//! naming its memory, the work limit (the fuzz campaign's USD cycles and
+//! deep stages are in `robustness_usd.rs`), the direct render's optical-depth cap, `diff`'s
 //! escaped channel names and `--half`'s clamp. Each refusal is checked as
 //! its whole line: exit 2, the file and the field, no panic, nothing written.
 
@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{json, Value};
 
-use crate::support::{self, murk_bin, run_murk, s, trial, Test, SMALL_SCENE};
+use crate::support::{
+    self, check_refusal, murk_bin, refused_line, run_murk, s, trial, Test, SMALL_SCENE,
+};
 
 pub(crate) fn tests() -> Vec<Test> {
     vec![
@@ -21,42 +23,10 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(work_past_the_limit_is_refused_unless_asked),
         trial!(work_estimate_of_an_emission_march),
         trial!(work_of_many_small_volumes_counts_one_shadow_cache),
-        #[cfg(feature = "usd")]
-        trial!(usd_class_cycles_are_composition_errors),
-        #[cfg(feature = "usd")]
-        trial!(usd_nesting_past_the_limit_is_refused),
-        #[cfg(feature = "usd")]
-        trial!(usd_stage_2000_prims_deep_reads),
         trial!(direct_render_applies_the_optical_depth_cap),
         trial!(diff_escapes_channel_names),
         trial!(half_output_clamps_to_the_largest_half),
     ]
-}
-
-/// Run murk and expect exactly `line` as the refusal: exit 2, stderr that
-/// one line (progress lines aside), stdout empty, none of `outputs` and no
-/// temp file beside them.
-fn refused_line(args: &[&str], line: &str, outputs: &[&Path]) {
-    let (code, out, err) = run_murk(args);
-    check_refusal(args, code, &out, &err, line, outputs);
-}
-
-fn check_refusal(args: &[&str], code: i32, out: &str, err: &str, line: &str, outputs: &[&Path]) {
-    assert_eq!(code, 2, "{args:?}: {err}");
-    let err: Vec<&str> = err
-        .lines()
-        .filter(|l| !l.starts_with("progress: "))
-        .collect();
-    assert_eq!(err, [format!("murk: error: {line}")], "{args:?}");
-    assert!(out.is_empty(), "{args:?}: stdout {out:?}");
-    for o in outputs {
-        assert!(!o.exists(), "{args:?}: {} written", o.display());
-        let dir = o.parent().unwrap();
-        for e in std::fs::read_dir(dir).unwrap() {
-            let n = e.unwrap().file_name().to_string_lossy().into_owned();
-            assert!(!n.starts_with(".murk-"), "{n} left in {}", dir.display());
-        }
-    }
 }
 
 /// A direct render of `input` at 8×8 into `out`, then `extra` flags.
@@ -412,94 +382,6 @@ fn work_estimate_of_an_emission_march() {
     assert_eq!(w.steps, w.samples * 111.0);
     assert!(w.samples > 0.0 && w.samples <= 3.0 * 64.0, "{w:?}");
     assert_eq!((w.field, w.value), ("integrator.step_rate", 1.0));
-}
-
-/// `class a` inherits b, b inherits a, and a def inherits a (or the same
-/// with specializes): openusd recursed until the stack overflowed; now it is
-/// a composition arc cycle, as other arc cycles are.
-#[cfg(feature = "usd")]
-fn usd_class_cycles_are_composition_errors() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("o.exr");
-    for arc in ["inherits", "specializes"] {
-        let p = dir.path().join(format!("{arc}.usda"));
-        let text =
-            "#usda 1.0\nclass \"a\" (\n    ARC = </b>\n)\n{\n}\nclass \"b\" (\n    ARC = </a>\n)\n\
-                    {\n}\ndef \"x\" (\n    ARC = </a>\n)\n{\n}\n"
-                .replace("ARC", arc);
-        std::fs::write(&p, text).unwrap();
-        let line = format!("{}: composition: composition arc cycle at /a", p.display());
-        refused_line(&["info", s(&p)], &line, &[]);
-        refused_line(&["render", s(&p), "-o", s(&out)], &line, &[&out]);
-    }
-}
-
-/// `n` prims nested in one another, the innermost holding a triangle.
-#[cfg(feature = "usd")]
-fn nested_stage(n: usize) -> String {
-    let mut t = String::from("#usda 1.0\n");
-    for i in 0..n {
-        t += &format!("def Xform \"p{i}\"\n{{\n");
-    }
-    t += "def Mesh \"tri\"\n{\npoint3f[] points = [(0, 0, 0), (1, 0, 0), (0, 1, 0)]\n\
-          int[] faceVertexCounts = [3]\nint[] faceVertexIndices = [0, 1, 2]\n}\n";
-    t + &"}\n".repeat(n)
-}
-
-/// 10 000 nested prims, or a metadata dictionary 10 000 deep, overflowed
-/// openusd's parser stack: refused at murk's depth limit.
-#[cfg(feature = "usd")]
-fn usd_nesting_past_the_limit_is_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("deep.usda");
-    let out = dir.path().join("o.exr");
-    let mut dict = String::from("#usda 1.0\n(\n    customLayerData = {\n");
-    for i in 0..10_000 {
-        dict += &format!("dictionary d{i} = {{\n");
-    }
-    dict += &"}\n".repeat(10_000);
-    dict += "    }\n)\n";
-    for text in [nested_stage(10_000), dict] {
-        std::fs::write(&p, text).unwrap();
-        let line = format!(
-            "{}: nesting: prims, dictionaries, arrays or tuples nest deeper than 4096 levels, \
-             murk's limit for USD layers (limits::MAX_USD_DEPTH)",
-            p.display()
-        );
-        refused_line(&["info", s(&p)], &line, &[]);
-        refused_line(&["render", s(&p), "-o", s(&out)], &line, &[&out]);
-    }
-    // In-process too, on a test thread's small stack.
-    let opts = murk::import::usd::UsdOptions::default();
-    let e = murk::import::usd::load_stage(&p, &opts)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("deeper than 4096 levels"), "{e}");
-}
-
-/// A 43 KB stage 2 000 prims deep took over 20 s (openusd walked every
-/// prim's ancestors, hashing each path); it now reads in about two seconds,
-/// from the CLI and in-process on a test thread, its innermost mesh found.
-#[cfg(feature = "usd")]
-fn usd_stage_2000_prims_deep_reads() {
-    let dir = tempfile::tempdir().unwrap();
-    let p = dir.path().join("deep.usda");
-    let text = nested_stage(2000);
-    assert!((40_000..46_000).contains(&text.len()), "{}", text.len());
-    std::fs::write(&p, &text).unwrap();
-    let (code, out, err) = run_murk(&["info", s(&p), "--json"]);
-    assert_eq!(code, 0, "{err}");
-    let v: Value = serde_json::from_str(&out).unwrap();
-    let path = v["meshes"][0]["path"].as_str().unwrap();
-    assert!(
-        path.ends_with("/p1998/p1999/tri"),
-        "{}",
-        &path[path.len() - 40..]
-    );
-    assert_eq!(path.matches('/').count(), 2001);
-    let opts = murk::import::usd::UsdOptions::default();
-    let scene = murk::import::usd::load_stage(&p, &opts).unwrap();
-    assert_eq!(scene.meshes.len(), 1);
 }
 
 fn blob() -> PathBuf {

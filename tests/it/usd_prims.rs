@@ -1,17 +1,16 @@
-//! Reading USD prims: bad stages are one line naming the layer and the
-//! prim (exit 2); unsupported prims warn once each; dome lights, clipping
+//! Reading USD prims: unsupported prims warn once each (bad stages are
+//! `robustness_usd.rs`); dome lights, clipping
 //! ranges, `fieldIndex`, the subsurface scale's stage unit and fire fields
 //! map as the scene file's equivalents. Composition is `usd_read.rs`.
 
 use std::path::Path;
 
-use crate::support::usd::{by_path, info};
+use crate::support::usd::{by_path, info, write, VOLUME};
 use crate::support::{need, run_murk as murk, s, trial, Peer, Test};
 use serde_json::Value;
 
 pub(crate) fn tests() -> Vec<Test> {
     vec![
-        trial!(bad_stages_are_one_line_errors_naming_layer_and_prim),
         trial!(unsupported_prims_warn_once_each_and_render_the_rest),
         trial!(dome_lights_become_environment_lights),
         trial!(an_authored_clipping_range_clips_camera_rays),
@@ -19,116 +18,6 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(subsurface_scale_defaults_to_the_stage_unit_in_mm),
         trial!(fire_fields_render_as_the_scene_files_emission),
     ]
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-const VOLUME: &str = r#"
-def Volume "V" {
-  custom rel field:density = </V/density>
-  def OpenVDBAsset "density" { asset filePath = @./smoke_blob.vdb@ FIELD }
-}
-"#;
-
-fn bad_stages_are_one_line_errors_naming_layer_and_prim() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    std::fs::copy(
-        repo.join("fixtures/vdb/smoke_blob.vdb"),
-        d.join("smoke_blob.vdb"),
-    )
-    .unwrap();
-    let cases = [
-        (
-            "sub.usda",
-            "#usda 1.0\n(\n    subLayers = [@missing_sub.usda@]\n)\n".to_string(),
-            vec!["sub.usda", "missing_sub.usda"],
-        ),
-        (
-            "ref.usda",
-            "#usda 1.0\ndef Xform \"W\" {\n  def \"A\" ( prepend references = @./missing_asset.usda@ ) {}\n}\n".into(),
-            vec!["ref.usda", "/W/A", "missing_asset.usda", "not found"],
-        ),
-        (
-            "asset.usda",
-            format!("#usda 1.0\n{}", VOLUME.replace("smoke_blob", "missing").replace("FIELD", "")),
-            vec!["asset.usda", "/V/density.filePath", "missing.vdb", "not found"],
-        ),
-        (
-            "grid.usda",
-            format!("#usda 1.0\n{}", VOLUME.replace("FIELD", "token fieldName = \"nope\"")),
-            vec!["grid.usda", "/V/density.filePath", "smoke_blob.vdb", "'nope'"],
-        ),
-        (
-            "f3d.usda",
-            format!("#usda 1.0\n{}", VOLUME.replace("OpenVDBAsset", "Field3DAsset").replace("FIELD", "")),
-            vec!["f3d.usda", "/V/density", "Field3DAsset"],
-        ),
-        (
-            "empty.usda",
-            "#usda 1.0\ndef Volume \"V\" {}\n".into(),
-            vec!["empty.usda", "/V", "murk:kind"],
-        ),
-        (
-            "mesh.usda",
-            "#usda 1.0\ndef Mesh \"M\" { point3f[] points = [(0,0,0)]\n int[] faceVertexCounts = [3]\n int[] faceVertexIndices = [0, 1, 2] }\n".into(),
-            vec!["mesh.usda", "/M.faceVertexIndices", "outside the 1 points"],
-        ),
-        (
-            "type.usda",
-            format!("#usda 1.0\n{}", VOLUME.replace("FIELD", "").replace("def Volume \"V\" {", "def Volume \"V\" {\n  custom string murk:sigma_a = \"red\"")),
-            vec!["type.usda", "/V.murk:sigma_a", "3-vector"],
-        ),
-        ("garbage.usdc", "PXR-USDC not really".into(), vec!["garbage.usdc"]),
-    ];
-    for (name, text, want) in cases {
-        let p = write(d, name, &text);
-        let o = d.join(format!("{name}.exr"));
-        let (code, _, err) = murk(&["render", s(&p), "-o", s(&o), "--spp", "1"]);
-        assert_eq!(code, 2, "{name}: {err}");
-        assert_eq!(err.lines().count(), 1, "{name}: {err}");
-        assert!(err.starts_with("murk: error: "), "{name}: {err}");
-        for w in want {
-            assert!(err.contains(w), "{name}: {w:?} not in {err}");
-        }
-        assert!(!o.exists(), "{name}: no output");
-    }
-    // --camera must name a Camera prim.
-    let p = write(
-        d,
-        "ok.usda",
-        &format!("#usda 1.0\n{}", VOLUME.replace("FIELD", "")),
-    );
-    let (code, _, err) = murk(&[
-        "render",
-        s(&p),
-        "-o",
-        s(&d.join("c.exr")),
-        "--camera",
-        "/Nope",
-    ]);
-    assert_eq!(code, 2);
-    assert!(err.contains("--camera") && err.contains("/Nope"), "{err}");
-    // USD flags on other inputs, and direct-render flags on a stage.
-    let (code, _, err) = murk(&[
-        "render",
-        s(&repo.join("fixtures/scenes/emissive_box.toml")),
-        "-o",
-        "x.exr",
-        "--frame",
-        "3",
-    ]);
-    assert!(
-        code == 2 && err.contains("--frame applies to USD stages"),
-        "{err}"
-    );
-    let (code, _, err) = murk(&["render", s(&p), "-o", "x.exr", "--sigma-a", "3"]);
-    assert!(code == 2 && err.contains("murk:*"), "{err}");
 }
 
 fn unsupported_prims_warn_once_each_and_render_the_rest() {

@@ -2,7 +2,7 @@
 //! shot with a sublayer, a reference, a payload, a variant and a
 //! time-sampled VDB sequence) read by murk as usd-core composes them;
 //! openusd 0.6's text-layer gap gives its clear error. What murk makes of
-//! single prims (and bad stages) is `usd_prims.rs`.
+//! single prims is `usd_prims.rs`, of bad stages `robustness_usd.rs`.
 
 use std::f64::consts::PI;
 

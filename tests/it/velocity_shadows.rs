@@ -9,6 +9,7 @@ use murk::integrator::shadow_cache::TOLERANCE;
 use murk::integrator::single::flow::{choose_shadow_nodes, describe_shadows, FlowShadows};
 use murk::light::Light;
 use murk::math::{exp3, luminance, Ray};
+use murk::volume::flow_nodes::ShadowNodes;
 use murk::volume::Step;
 use murk::volume::{
     Density, Instant, Medium, Region, Shutter, SparseGrid, SparseVec3Grid, Velocity,
@@ -91,13 +92,13 @@ fn pairs(m: &Medium, n: usize, voxels: f32) -> Vec<(f32, f32)> {
                 (0..4)
                     .map(|j| {
                         let u = (j as f32 + 0.5) / 4.0;
-                        let tau = m.tau_along(
+                        let tau = m.tau_nodes(
                             &ray,
                             at,
                             (0.0, f32::INFINITY),
                             Step::Voxels(2.0),
                             u,
-                            nodes,
+                            nodes.map(ShadowNodes::apart),
                         );
                         luminance(exp3(-tau))
                     })

@@ -242,3 +242,36 @@ pub fn refused(args: &[&str], needles: &[&str], out: Option<&Path>) {
         assert_eq!(std::fs::read(o).ok(), b, "{} changed", o.display());
     }
 }
+
+/// Run murk and expect exactly `line` as the refusal: exit 2, stderr that
+/// one line (progress lines aside), stdout empty, none of `outputs` and no
+/// temp file beside them.
+pub fn refused_line(args: &[&str], line: &str, outputs: &[&Path]) {
+    let (code, out, err) = run_murk(args);
+    check_refusal(args, code, &out, &err, line, outputs);
+}
+
+pub fn check_refusal(
+    args: &[&str],
+    code: i32,
+    out: &str,
+    err: &str,
+    line: &str,
+    outputs: &[&Path],
+) {
+    assert_eq!(code, 2, "{args:?}: {err}");
+    let err: Vec<&str> = err
+        .lines()
+        .filter(|l| !l.starts_with("progress: "))
+        .collect();
+    assert_eq!(err, [format!("murk: error: {line}")], "{args:?}");
+    assert!(out.is_empty(), "{args:?}: stdout {out:?}");
+    for o in outputs {
+        assert!(!o.exists(), "{args:?}: {} written", o.display());
+        let dir = o.parent().unwrap();
+        for e in std::fs::read_dir(dir).unwrap() {
+            let n = e.unwrap().file_name().to_string_lossy().into_owned();
+            assert!(!n.starts_with(".murk-"), "{n} left in {}", dir.display());
+        }
+    }
+}

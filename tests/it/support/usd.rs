@@ -139,3 +139,19 @@ pub fn convert(args: &[&str]) -> String {
     assert_eq!(code, 0, "convert {args:?}: {err}");
     out
 }
+
+/// `text` written as `dir/name`.
+pub fn write(dir: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A Volume prim whose density field reads `./smoke_blob.vdb`; `FIELD`
+/// is replaced by the field prim's extra attributes.
+pub const VOLUME: &str = r#"
+def Volume "V" {
+  custom rel field:density = </V/density>
+  def OpenVDBAsset "density" { asset filePath = @./smoke_blob.vdb@ FIELD }
+}
+"#;
