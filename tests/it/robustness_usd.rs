@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::support::usd::{write, VOLUME};
+use crate::support::usd::{blob_dir, write, VOLUME};
 use crate::support::{refused_line, run_murk, s, trial, Test};
 
 pub(crate) fn tests() -> Vec<Test> {
@@ -105,14 +105,8 @@ fn usd_stage_2000_prims_deep_reads() {
 
 /// Each bad stage is one line naming the layer and the prim, exit 2.
 fn bad_stages_are_one_line_errors_naming_layer_and_prim() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = blob_dir();
     let d = dir.path();
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    std::fs::copy(
-        repo.join("fixtures/vdb/smoke_blob.vdb"),
-        d.join("smoke_blob.vdb"),
-    )
-    .unwrap();
     let cases = [
         (
             "sub.usda",
@@ -187,7 +181,7 @@ fn bad_stages_are_one_line_errors_naming_layer_and_prim() {
     // USD flags on other inputs, and direct-render flags on a stage.
     let (code, _, err) = run_murk(&[
         "render",
-        s(&repo.join("fixtures/scenes/emissive_box.toml")),
+        s(&Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/emissive_box.toml")),
         "-o",
         "x.exr",
         "--frame",

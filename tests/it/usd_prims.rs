@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use crate::support::usd::{by_path, info, write, VOLUME};
+use crate::support::usd::{blob_dir, by_path, info, write, VOLUME};
 use crate::support::{need, run_murk as murk, s, trial, Peer, Test};
 use serde_json::Value;
 
@@ -21,14 +21,8 @@ pub(crate) fn tests() -> Vec<Test> {
 }
 
 fn unsupported_prims_warn_once_each_and_render_the_rest() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = blob_dir();
     let d = dir.path();
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    std::fs::copy(
-        repo.join("fixtures/vdb/smoke_blob.vdb"),
-        d.join("smoke_blob.vdb"),
-    )
-    .unwrap();
     let text = format!(
         "#usda 1.0\n(\n    upAxis = \"Z\"\n)\ndef Xform \"W\" {{\n  def Cube \"C\" {{}}\n  def PortalLight \"R\" {{}}\n  def PluginLight \"D\" {{}}\n  def Sphere \"Guide\" {{ uniform token purpose = \"guide\" }}\n}}\n{}",
         VOLUME.replace("FIELD", "")

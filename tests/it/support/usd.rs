@@ -155,3 +155,16 @@ def Volume "V" {
   def OpenVDBAsset "density" { asset filePath = @./smoke_blob.vdb@ FIELD }
 }
 "#;
+
+/// A temporary folder holding the repo's `smoke_blob.vdb`, which
+/// [`VOLUME`] reads.
+pub fn blob_dir() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
+    std::fs::copy(
+        repo.join("fixtures/vdb/smoke_blob.vdb"),
+        dir.path().join("smoke_blob.vdb"),
+    )
+    .unwrap();
+    dir
+}
