@@ -216,65 +216,69 @@ pub enum Gather<V> {
 }
 
 impl<V: Voxel> Storage<V> {
-    /// `Gather` from voxel (x, y, z): one hash lookup when the corners share
-    /// a brick, two across a face, one per brick otherwise.
-    #[inline]
+    /// `Gather` from voxel (x, y, z): one brick lookup when the corners
+    /// share a brick (two in three lookups, inlined), else `corners_across`.
+    #[inline(always)]
     pub fn corners(&self, x: i32, y: i32, z: i32) -> Gather<V> {
-        let c = if (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7 {
-            // Fast path: all 8 corners lie in one brick, one hash lookup.
-            match self.brick(x >> 3, y >> 3, z >> 3) {
-                BrickRef::Const(c) => return Gather::Const(c),
+        if (x & 7) != 7 && (y & 7) != 7 && (z & 7) != 7 {
+            return match self.brick(x >> 3, y >> 3, z >> 3) {
+                BrickRef::Const(c) => Gather::Const(c),
                 BrickRef::Leaf(v) => {
                     let o = leaf_offset(x, y, z);
                     // One bounds check for the eight loads, not eight.
                     let v = &v[o..o + 74];
-                    [v[0], v[64], v[8], v[72], v[1], v[65], v[9], v[73]]
+                    Gather::Mixed([v[0], v[64], v[8], v[72], v[1], v[65], v[9], v[73]])
                 }
-            }
-        } else {
-            // The corners span 2, 4 or 8 bricks (corner n is +(n & 1,
-            // n >> 1 & 1, n >> 2) from (x, y, z)).
-            let cross = ((x & 7) == 7) as usize
-                | (((y & 7) == 7) as usize) << 1
-                | (((z & 7) == 7) as usize) << 2;
-            if cross.is_power_of_two() {
-                // Across one face (nine in ten of these): the lower brick
-                // holds the corners with bit `cross` clear, the upper one
-                // the others, at the offset 8 strides back along that axis.
-                let (stride, up) = match cross {
-                    1 => (64, self.brick((x >> 3) + 1, y >> 3, z >> 3)),
-                    2 => (8, self.brick(x >> 3, (y >> 3) + 1, z >> 3)),
-                    _ => (1, self.brick(x >> 3, y >> 3, (z >> 3) + 1)),
+            };
+        }
+        self.corners_across(x, y, z)
+    }
+
+    /// `corners` where they span 2, 4 or 8 bricks (corner n is +(n & 1,
+    /// n >> 1 & 1, n >> 2) from (x, y, z)): two lookups across a face, one
+    /// per brick otherwise; out of line, so the common case stays small.
+    #[inline(never)]
+    fn corners_across(&self, x: i32, y: i32, z: i32) -> Gather<V> {
+        let cross = ((x & 7) == 7) as usize
+            | (((y & 7) == 7) as usize) << 1
+            | (((z & 7) == 7) as usize) << 2;
+        let c = if cross.is_power_of_two() {
+            // Across one face (nine in ten of these): the lower brick
+            // holds the corners with bit `cross` clear, the upper one
+            // the others, at the offset 8 strides back along that axis.
+            let (stride, up) = match cross {
+                1 => (64, self.brick((x >> 3) + 1, y >> 3, z >> 3)),
+                2 => (8, self.brick(x >> 3, (y >> 3) + 1, z >> 3)),
+                _ => (1, self.brick(x >> 3, y >> 3, (z >> 3) + 1)),
+            };
+            let lo = self.brick(x >> 3, y >> 3, z >> 3);
+            let o = leaf_offset(x, y, z);
+            let mut c = [V::default(); 8];
+            for (n, v) in c.iter_mut().enumerate() {
+                let off = o + (n & 1) * 64 + (n >> 1 & 1) * 8 + (n >> 2);
+                *v = if n & cross == 0 {
+                    lo.at(off)
+                } else {
+                    up.at(off - 8 * stride)
                 };
-                let lo = self.brick(x >> 3, y >> 3, z >> 3);
-                let o = leaf_offset(x, y, z);
-                let mut c = [V::default(); 8];
-                for (n, v) in c.iter_mut().enumerate() {
-                    let off = o + (n & 1) * 64 + (n >> 1 & 1) * 8 + (n >> 2);
-                    *v = if n & cross == 0 {
-                        lo.at(off)
-                    } else {
-                        up.at(off - 8 * stride)
-                    };
-                }
-                c
-            } else {
-                let mut bricks = [BrickRef::Const(V::default()); 8];
-                let mut c = [V::default(); 8];
-                for n in 0..8 {
-                    let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
-                    let (vx, vy, vz) = (x + dx, y + dy, z + dz);
-                    // Corners differing only along axes that stay in the brick share it.
-                    let first = n & cross;
-                    if first == n {
-                        bricks[n] = self.brick(vx >> 3, vy >> 3, vz >> 3);
-                    } else {
-                        bricks[n] = bricks[first];
-                    }
-                    c[n] = bricks[n].at(leaf_offset(vx, vy, vz));
-                }
-                c
             }
+            c
+        } else {
+            let mut bricks = [BrickRef::Const(V::default()); 8];
+            let mut c = [V::default(); 8];
+            for n in 0..8 {
+                let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
+                let (vx, vy, vz) = (x + dx, y + dy, z + dz);
+                // Corners differing only along axes that stay in the brick share it.
+                let first = n & cross;
+                if first == n {
+                    bricks[n] = self.brick(vx >> 3, vy >> 3, vz >> 3);
+                } else {
+                    bricks[n] = bricks[first];
+                }
+                c[n] = bricks[n].at(leaf_offset(vx, vy, vz));
+            }
+            c
         };
         Gather::Mixed(c)
     }
@@ -412,6 +416,10 @@ impl<V: Voxel> Storage<V> {
             } else {
                 BrickRef::Const(self.tile8[(slot & !TILE_BIT) as usize].0)
             };
+        }
+        // Most grids have no larger tiles: background, without the call.
+        if self.tile128.is_empty() && self.tile4096.is_empty() {
+            return BrickRef::Const(V::default());
         }
         self.tile_brick(bx, by, bz)
     }
