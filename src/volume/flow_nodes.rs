@@ -93,7 +93,8 @@ pub fn advected_sum(
         let exact = |t: f32| r.density_at(m.advect_in(flow, lr.at(t)));
         return march_by(r, lr, (t0, t1), (step, offset), exact);
     };
-    let node = |t: f32| m.shift_in(flow, lr.at(t));
+    // Nodes lie inside the active box: the brick fit where it holds.
+    let node = |t: f32| m.shift_fit_in(flow, lr.at(t));
     let s0 = nodes.origin.filter(|_| span.first == 0.0).map(|o| o.1);
     let density = NodeDensity {
         r,
@@ -146,7 +147,7 @@ impl NodeDensity<'_> {
     #[inline(never)]
     fn off_line(&mut self, t: f32) -> f32 {
         let (m, f, lr) = (self.m, self.flow, self.lr);
-        let Some((s, ds, end)) = self.along.line(t, |u| m.shift_in(f, lr.at(u))) else {
+        let Some((s, ds, end)) = self.along.line(t, |u| m.shift_fit_in(f, lr.at(u))) else {
             self.end = f32::NEG_INFINITY;
             return self.r.density_at(m.advect_in(f, lr.at(t)));
         };
@@ -289,7 +290,7 @@ pub(crate) fn probe(r: &PreparedRegion, lines: &[ProbeLine], voxels: f32) -> f32
     let (grid, extent) = (&r.region.density, &r.lookup_extent);
     let mut rows = Vec::new();
     for l in lines {
-        let node = |t: f32| m.shift_in(&l.flow, l.lr.at(t));
+        let node = |t: f32| m.shift_fit_in(&l.flow, l.lr.at(t));
         let span = node_span(m, &l.flow, &l.lr, l.span);
         let mut along = span.map(|s| FlowAlong::new(s, voxels * r.voxel, node));
         for &(t, tr, exact) in &l.samples {
@@ -335,11 +336,11 @@ pub fn camera_shift(r: &PreparedRegion, p: Vec3A, d: Vec3A, at: Instant) -> Opti
     let back = (w.max - w.min).length() + (p - w.center()).length();
     let fr = r.frame_ray(&Ray::new(p - d * back, d), at);
     let lr = fr.transformed(&r.to_lookup);
-    let node = |t: f32| m.shift_in(&flow, lr.at(t));
+    let node = |t: f32| m.shift_fit_in(&flow, lr.at(t));
     let nodes = r.camera_flow.spacing();
     let along = nodes.and_then(|v| camera_nodes(r, (&fr, &lr), &flow, v, node));
     Some(match along {
         Some(mut a) => a.at(back, node),
-        None => node(back),
+        None => m.shift_in(&flow, lr.at(back)),
     })
 }

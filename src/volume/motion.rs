@@ -139,6 +139,9 @@ struct VelocityField {
     /// The open index-space box outside which every lookup is exactly 0:
     /// its non-zero stored values' box grown by the voxel a lookup blends.
     zero: Bounds3,
+    /// Its affine fit per brick where within `fit::FIT_VOXELS` over the
+    /// shutter (nodes read it, `shift_fit_in`).
+    fits: Option<fit::BrickFits>,
 }
 
 /// A velocity field's lookups at one instant in another space S (a
@@ -202,6 +205,12 @@ impl PreparedMotion {
         let velocity = motion.velocity.as_ref().map(|v| VelocityField {
             to_index: v.grid.world_to_index * to_world.inverse(),
             to_world: to_world.matrix3 * v.scale,
+            fits: {
+                // A grid vector → its index-space shift over the longest reach.
+                let to_index = (v.grid.world_to_index * to_world.inverse()).matrix3;
+                let k = to_index * to_world.matrix3 * (v.scale * shutter.reach_seconds());
+                fit::BrickFits::of(&v.grid, &k)
+            },
             axes: v.axes,
             support: support(&v.grid),
             interior: v.grid.index_bbox().map_or(Bounds3::EMPTY, |(lo, hi)| {
@@ -285,6 +294,24 @@ impl PreparedMotion {
         match &self.velocity {
             None => Vec3A::ZERO,
             Some(f) => flow.shift * f.grid.sample_index(flow.to_index.transform_point3a(x)),
+        }
+    }
+
+    /// `shift_in` from the velocity's brick fit where it has one
+    /// (`fit::BrickFits`: within `fit::FIT_VOXELS` of the lookup), else
+    /// exact: for nodes, which lie inside the active box.
+    #[inline(always)]
+    pub fn shift_fit_in(&self, flow: &Flow, x: Vec3A) -> Vec3A {
+        match &self.velocity {
+            None => Vec3A::ZERO,
+            Some(f) => {
+                let p = flow.to_index.transform_point3a(x);
+                let v = match &f.fits {
+                    Some(fits) => fits.at(p, |q| f.grid.sample_index(q)),
+                    None => f.grid.sample_index(p),
+                };
+                flow.shift * v
+            }
         }
     }
 
@@ -561,3 +588,6 @@ fn reach_along(m: &glam::Mat3A, axes: Vec3A, seconds: f32) -> Vec3A {
 #[cfg(test)]
 #[path = "motion_tests.rs"]
 mod tests;
+
+#[path = "motion_fit.rs"]
+pub mod fit;

@@ -128,7 +128,7 @@ impl<'a> MediumRay<'a> {
             let r = &medium.regions[regions[0].index];
             let (voxels, m) = (r.camera_flow.spacing()?, r.motion.as_deref()?);
             let (fr, lr) = (r.frame_ray(ray, at), regions[0].lookup);
-            camera_nodes(r, (&fr, &lr), &f, voxels, |t| m.shift_in(&f, lr.at(t)))
+            camera_nodes(r, (&fr, &lr), &f, voxels, |t| m.shift_fit_in(&f, lr.at(t)))
         });
         MediumRay {
             medium,
@@ -165,7 +165,7 @@ impl<'a> MediumRay<'a> {
         };
         if k == 0 {
             if let Some(along) = &mut *self.nodes.borrow_mut() {
-                return x - along.at(t, |u| m.shift_in(f, rr.lookup.at(u)));
+                return x - along.at(t, |u| m.shift_fit_in(f, rr.lookup.at(u)));
             }
         }
         let memo = self.memo.get();
@@ -188,7 +188,10 @@ impl<'a> MediumRay<'a> {
         let rr = &self.regions[0];
         let m = self.medium.regions[rr.index].motion.as_deref()?;
         if let Some(along) = &mut *self.nodes.borrow_mut() {
-            return Some((rr.index, along.at(t, |u| m.shift_in(f, rr.lookup.at(u)))));
+            return Some((
+                rr.index,
+                along.at(t, |u| m.shift_fit_in(f, rr.lookup.at(u))),
+            ));
         }
         let memo = self.memo.get();
         let &(_, _, y) = memo.iter().find(|m| m.0 == t && m.1 == 0)?;
