@@ -287,26 +287,12 @@ impl PreparedRegion {
         step: impl Into<Step>,
         offset: f32,
     ) -> Rgb {
-        self.tau_along(ray, at, span, step, offset, None)
+        self.tau_nodes(ray, at, span, step, offset, None)
     }
 
-    /// `tau_at`; with `nodes` (a spacing in voxels), a velocity field's
-    /// shift is looked up at nodes that far apart along the ray and taken
-    /// as linear between them (`integrator/single/flow.rs`).
-    pub fn tau_along(
-        &self,
-        ray: &Ray,
-        at: Instant,
-        span: (f32, f32),
-        step: impl Into<Step>,
-        offset: f32,
-        nodes: Option<f32>,
-    ) -> Rgb {
-        let nodes = nodes.map(ShadowNodes::apart);
-        self.tau_nodes(ray, at, span, step, offset, nodes)
-    }
-
-    /// `tau_along` with `ShadowNodes` (node 0's shift given, where it is).
+    /// `tau_at`; with `nodes`, a velocity field's shift is looked up at
+    /// nodes along the ray and taken as linear between them
+    /// (`integrator/single/flow.rs`; node 0's shift given, where it is).
     pub fn tau_nodes(
         &self,
         ray: &Ray,

@@ -1,7 +1,7 @@
 //! Shadow rays through a velocity field with its flow piecewise linear
 //! along the ray (docs/dev/conventions.md#velocity): the shift s(x) =
 //! W·v(x)·Δt of a lookup at x − s(x) is looked up at nodes along the ray
-//! (`PreparedRegion::tau_along`, `volume/flow_nodes.rs`) and interpolated
+//! (`PreparedRegion::tau_nodes`, `volume/flow_nodes.rs`) and interpolated
 //! between them, so a shadow ray pays a velocity lookup per node instead
 //! of one per sample. It is exact for a uniform or affine velocity field
 //! (a drift, a rigid turn) and otherwise biased by how much the flow bends
