@@ -2,13 +2,14 @@
 //! spacing whose probed error meets `TOLERANCE`, within the render's
 //! shadow rays towards the light and the memory cap.
 
-use glam::Vec3A;
 use rayon::prelude::*;
 
 use super::budget::Budget;
-use super::deep_map::{cells, DeepMap, DEPTH_VOXELS, MAX_REGIONS, OVERHEAD, VALUES};
+use super::deep_map::{cells, Cells, DeepMap, DEPTH_VOXELS, MAX_REGIONS, OVERHEAD, VALUES};
 use super::propagate::BuildProgress;
-use super::{hash01, mean_tr, probe_error, probe_row, PROBES, PROBE_OFFSETS, TOLERANCE};
+use super::{
+    mean_tr, probe_error, probe_in_cell, probe_pick, probe_row, PROBES, PROBE_OFFSETS, TOLERANCE,
+};
 use crate::light::Light;
 use crate::math::{exp3, luminance};
 use crate::volume::{Medium, Step};
@@ -106,7 +107,7 @@ pub fn search(
     let voxel = grid_voxel(medium);
     let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
     let max_samples = cap / (4 * VALUES * ch);
-    let layout = |s: f32| DeepMap::layout(&cells, s * voxel, DEPTH_VOXELS * voxel, ch, max_samples);
+    let layout = |s: f32| laid_out(&cells, s, voxel, ch, max_samples);
     // Finer layouts are larger: the first too large ends the scan.
     let start = SPACINGS
         .iter()
@@ -130,7 +131,6 @@ pub fn search(
             break;
         }
         spent += cost;
-        map.spacing = s;
         progress
             .total
             .fetch_add(map.samples() as u64, std::sync::atomic::Ordering::Relaxed);
@@ -154,18 +154,36 @@ pub(super) fn build_at(
     spacing: f32,
     ch: usize,
 ) -> Option<DeepMap> {
-    let cells = cells(medium, light)?;
-    let voxel = grid_voxel(medium);
-    let mut map = DeepMap::layout(
-        &cells,
-        spacing * voxel,
-        DEPTH_VOXELS * voxel,
+    let mut map = laid_out(
+        &cells(medium, light)?,
+        spacing,
+        grid_voxel(medium),
         ch,
         usize::MAX,
     )?;
-    map.spacing = spacing;
     let none = |_, _| {};
     map.fill(medium, light, step, &BuildProgress::new(&none));
+    Some(map)
+}
+
+/// The map over `cells` with lines `spacing` voxels (of size `voxel`)
+/// apart and depth samples `DEPTH_VOXELS` apart, not yet filled (`None`
+/// past `max_samples`).
+fn laid_out(
+    cells: &Cells,
+    spacing: f32,
+    voxel: f32,
+    ch: usize,
+    max_samples: usize,
+) -> Option<DeepMap> {
+    let mut map = DeepMap::layout(
+        cells,
+        spacing * voxel,
+        DEPTH_VOXELS * voxel,
+        ch,
+        max_samples,
+    )?;
+    map.spacing = spacing;
     Some(map)
 }
 
@@ -188,16 +206,9 @@ fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
         .into_par_iter()
         .filter_map(|i| {
             let key = 0xdee9 << 40 | i << 2;
-            let (ri, cell) = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
+            let (ri, cell) = probe_pick(key, &cells);
             let r = &medium.regions[ri];
-            let d = r.majorant.as_ref()?.dims();
-            let c = [
-                cell as i32 % d[0],
-                cell as i32 / d[0] % d[1],
-                cell as i32 / (d[0] * d[1]),
-            ];
-            let u = [1, 2, 3].map(|j| hash01(key | j));
-            let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+            let q = probe_in_cell(key, cell, r.majorant.as_ref()?.dims());
             let p = r.to_cell.inverse().transform_point3a(q);
             let w = luminance(medium.sigma_s(p)) as f64;
             if w <= 0.0 {

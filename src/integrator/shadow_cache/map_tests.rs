@@ -2,35 +2,11 @@
 //! exact shadow rays, its probe's fallback, and its thread-count
 //! independence.
 
+use super::tests::{on_threads, ones_box, rel_error, sweep_lights, wobbly_blob};
 use super::*;
 use crate::math::Ray;
 use crate::sampler::Sampler;
 use crate::volume::{Density, Region};
-
-/// A box [−1, 1]³ of σt = 1 (a dense 16³ grid of ones).
-fn ones_box() -> (Medium, Bounds3) {
-    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
-    let mut r = Region::homogeneous(ext, Rgb::splat(0.2), Rgb::splat(0.8), Rgb::ZERO);
-    let n = 16;
-    let ones = crate::volume::DenseGrid::new([n, n, n], vec![1.0; n * n * n], "t").unwrap();
-    r.density = Density::Dense(ones);
-    (Medium::new(vec![r]), ext)
-}
-
-/// Lights whose rays into the inner box all enter through its top face:
-/// τ is smooth across the lines there, a hard face's kink never between them.
-fn lights_from_above() -> [Light; 2] {
-    [
-        Light::Distant {
-            direction: -Vec3A::Y,
-            l: Rgb::ONE,
-        },
-        Light::Point {
-            position: Vec3A::new(0.3, 12.0, -0.2),
-            i: Rgb::splat(10.0),
-        },
-    ]
-}
 
 /// In the homogeneous box, the map's τ at points inside (two voxels from
 /// the faces) is Beer's law: σt times the distance to the top face
@@ -40,7 +16,7 @@ fn lights_from_above() -> [Light; 2] {
 fn map_is_beers_law_in_a_homogeneous_box() {
     let (medium, ext) = ones_box();
     let mut s = Sampler::for_domain(3, 1, 4);
-    for light in lights_from_above() {
+    for light in sweep_lights(true) {
         for spacing in [1.0, 0.5] {
             let map = map_search::build_at(&medium, &light, Step::World(0.01), spacing, 1)
                 .expect("a map over the box");
@@ -63,41 +39,17 @@ fn map_is_beers_law_in_a_homogeneous_box() {
 /// expectation within twice the tolerance at random points with density.
 #[test]
 fn maps_follow_exact_shadow_rays_on_a_smooth_blob() {
-    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
-    let medium = Medium::new(vec![r]);
-    let lights = [
-        Light::Distant {
-            direction: Vec3A::new(-0.4, -1.0, 0.5).normalize(),
-            l: Rgb::ONE,
-        },
-        Light::Point {
-            position: Vec3A::new(2.0, 2.5, -1.5),
-            i: Rgb::splat(10.0),
-        },
-    ];
+    let (medium, lights) = (wobbly_blob(), sweep_lights(false));
     let step = 0.1;
     let (cache, outcomes) = ShadowCache::build_mapped(&medium, &lights, step);
     let cache = cache.expect("a cache");
     for (l, o) in outcomes[0].lights.iter().enumerate() {
         assert!(matches!(o, Outcome::Mapped { .. }), "light {l}: {o:?}");
     }
-    let mut s = Sampler::for_domain(1, 2, 3);
     for (l, light) in lights.iter().enumerate() {
-        let (mut e2, mut w, mut tr, mut n) = (0.0f64, 0.0f64, 0.0f64, 0);
-        while n < 1000 {
-            let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
-            let ss = medium.sigma_s(p).x as f64;
-            if ss == 0.0 {
-                continue;
-            }
-            let got = (-cache.tau(l, p).expect("points with density are mapped").x as f64).exp();
-            let want = mean_tr(&medium, light, p, step.into(), 64).x as f64;
-            e2 += ss * (got - want).powi(2);
-            tr += ss * want;
-            w += ss;
-            n += 1;
-        }
-        let rel = (e2 / w).sqrt() / (tr / w);
+        let rel = rel_error(&medium, light, step, |p| {
+            cache.tau(l, p).expect("points with density are mapped")
+        });
         assert!(rel < 2.0 * TOLERANCE as f64, "light {l}: {rel}");
     }
 }
@@ -135,24 +87,9 @@ fn a_map_that_misses_its_target_is_not_kept() {
 /// The maps are bit-identical built on 1 and 2 threads.
 #[test]
 fn maps_are_the_same_at_any_thread_count() {
-    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
-    let medium = Medium::new(vec![r]);
-    let lights = [
-        Light::Distant {
-            direction: Vec3A::new(-0.4, -1.0, 0.5).normalize(),
-            l: Rgb::ONE,
-        },
-        Light::Point {
-            position: Vec3A::new(2.0, 2.5, -1.5),
-            i: Rgb::splat(10.0),
-        },
-    ];
+    let (medium, lights) = (wobbly_blob(), sweep_lights(false));
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let cache = ShadowCache::build_mapped(&medium, &lights, 0.1).0.unwrap();
             let mut s = Sampler::for_domain(5, 6, 7);
             (0..4000)

@@ -45,6 +45,7 @@
 pub mod budget;
 mod deep_map;
 mod lattice;
+mod map_march;
 mod map_search;
 mod propagate;
 
@@ -103,6 +104,25 @@ pub struct ShadowCache {
     /// Per light, its light-aligned deep shadow map (`deep_map`), which
     /// answers before the lattices; empty when no light has one.
     pub maps: Vec<Option<DeepMap>>,
+}
+
+/// The (x, y, z) index of cell `i` of a grid of `d` cells, x fastest.
+pub(super) fn cell_of(i: usize, d: [i32; 3]) -> [i32; 3] {
+    let i = i as i32;
+    [i % d[0], i / d[0] % d[1], i / (d[0] * d[1])]
+}
+
+/// The item of `items` that probe `key`'s hash picks.
+pub(super) fn probe_pick<T: Copy>(key: u64, items: &[T]) -> T {
+    items[(hash01(key) * items.len() as f32) as usize % items.len()]
+}
+
+/// Probe `key`'s point in cell space: at hashed coordinates inside cell
+/// `cell` of a grid of `d` cells.
+pub(super) fn probe_in_cell(key: u64, cell: usize, d: [i32; 3]) -> Vec3A {
+    let c = cell_of(cell, d).map(|v| v as f32);
+    let u = [1, 2, 3].map(|j| hash01(key | j));
+    Vec3A::new(c[0] + u[0], c[1] + u[1], c[2] + u[2])
 }
 
 /// e^(−τ̂) towards `light` from `p`, averaged over `n` stratified offsets.
@@ -546,14 +566,7 @@ fn probe(
                 .filter_map(|i| {
                     // The same points towards every light.
                     let key = (ri as u64) << 40 | i << 2;
-                    let cell = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
-                    let c = [
-                        cell as i32 % d[0],
-                        cell as i32 / d[0] % d[1],
-                        cell as i32 / (d[0] * d[1]),
-                    ];
-                    let u = [1, 2, 3].map(|j| hash01(key | j));
-                    let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+                    let q = probe_in_cell(key, probe_pick(key, &cells), d);
                     let p = from_cell.transform_point3a(q);
                     let w = luminance(medium.sigma_s(p)) as f64;
                     if w <= 0.0 {

@@ -6,6 +6,59 @@ use crate::math::Ray;
 use crate::sampler::Sampler;
 use crate::volume::{Density, Region, SparseGrid};
 
+/// A smooth blob on a dense 32³ grid over [−1, 1]³ with a wobble (σa
+/// 0.5, σs 2.5): the scene the propagation and deep-map tests share.
+pub(super) fn wobbly_blob() -> Medium {
+    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
+    Medium::new(vec![r])
+}
+
+/// A box [−1, 1]³ of σt = 1 (a dense 16³ grid of ones; σa 0.2, σs 0.8).
+pub(super) fn ones_box() -> (Medium, Bounds3) {
+    let ext = Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
+    let mut r = Region::homogeneous(ext, Rgb::splat(0.2), Rgb::splat(0.8), Rgb::ZERO);
+    let n = 16;
+    let ones = crate::volume::DenseGrid::new([n, n, n], vec![1.0; n * n * n], "t").unwrap();
+    r.density = Density::Dense(ones);
+    (Medium::new(vec![r]), ext)
+}
+
+/// The σs-weighted RMS of `cached(p)`'s transmittance against the exact
+/// shadow ray's expectation (64 offsets at `step`) over the σs-weighted
+/// mean of the latter, at 1000 points of [−1, 1]³ with σs > 0.
+pub(super) fn rel_error(
+    medium: &Medium,
+    light: &Light,
+    step: f32,
+    cached: impl Fn(Vec3A) -> Rgb,
+) -> f64 {
+    let mut s = Sampler::for_domain(1, 2, 3);
+    let (mut e2, mut w, mut tr, mut n) = (0.0f64, 0.0f64, 0.0f64, 0);
+    while n < 1000 {
+        let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
+        let ss = medium.sigma_s(p).x as f64;
+        if ss == 0.0 {
+            continue;
+        }
+        let got = (-cached(p).x as f64).exp();
+        let want = mean_tr(medium, light, p, step.into(), 64).x as f64;
+        e2 += ss * (got - want).powi(2);
+        tr += ss * want;
+        w += ss;
+        n += 1;
+    }
+    (e2 / w).sqrt() / (tr / w)
+}
+
+/// `f` run on a pool of `threads` threads.
+pub(super) fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(f)
+}
+
 /// A smooth blob on a dense 32³ grid over [−1, 1]³, lit by a point light.
 fn blob() -> (Medium, Vec<Light>) {
     let r = crate::integrator::test_blob(32, 0.8, 0.0, Rgb::splat(1.0), Rgb::splat(3.0));
@@ -25,8 +78,7 @@ fn k2_corners_match_the_general_rule() {
     let d = lat.dims;
     let mut checked = 0;
     for (i, _) in lat.occupied.iter().enumerate().filter(|(_, o)| **o) {
-        let i = i as i32;
-        let c = [i % d[0], i / d[0] % d[1], i / (d[0] * d[1])];
+        let c = cell_of(i, d);
         let owner = ((c[2] * (d[1] + 1) + c[1]) * (d[0] + 1) + c[0]) as usize;
         for s in 0..8 {
             let l = [s & 1, s >> 1 & 1, s >> 2];
@@ -50,22 +102,9 @@ fn cached_transmittance_follows_exact_shadow_rays() {
     let cache = ShadowCache::build(&medium, &lights, step).unwrap();
     let (k, probed) = cache.levels[0].unwrap();
     assert!(probed <= TOLERANCE, "k {k}: {probed}");
-    let mut s = Sampler::for_domain(1, 2, 3);
-    let (mut e2, mut w, mut tr, mut n) = (0.0f64, 0.0f64, 0.0f64, 0);
-    while n < 1000 {
-        let p = Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
-        let ss = medium.sigma_s(p).x as f64;
-        if ss == 0.0 {
-            continue;
-        }
-        let got = (-cache.tau(0, p).expect("points with density are cached").x as f64).exp();
-        let want = mean_tr(&medium, &lights[0], p, step.into(), 64).x as f64;
-        e2 += ss * (got - want).powi(2);
-        tr += ss * want;
-        w += ss;
-        n += 1;
-    }
-    let rel = (e2 / w).sqrt() / (tr / w);
+    let rel = rel_error(&medium, &lights[0], step, |p| {
+        cache.tau(0, p).expect("points with density are cached")
+    });
     assert!(rel < 2.0 * TOLERANCE as f64, "{rel}");
 }
 
@@ -105,10 +144,10 @@ fn memory_follows_the_occupied_cells() {
     assert!(cache.tau(0, Vec3A::new(3.0, 0.015, 3.0)).is_none());
 }
 
-/// The delta lights the propagation tests sweep: a distant light off
+/// The delta lights the propagation and map tests sweep: a distant light off
 /// every axis, one straight down, and a point light outside the volume
 /// (`high`: above the box, so every ray leaves through its top face).
-fn sweep_lights(high: bool) -> [Light; 2] {
+pub(super) fn sweep_lights(high: bool) -> [Light; 2] {
     if high {
         return [
             Light::Distant {
@@ -166,8 +205,7 @@ fn propagated_and_marched(
 /// across the blob's own shadow edges).
 #[test]
 fn propagation_follows_the_per_point_march_on_a_smooth_blob() {
-    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
-    let medium = Medium::new(vec![r]);
+    let medium = wobbly_blob();
     for light in sweep_lights(false) {
         let (mut e2, mut w, mut tr) = (0.0f64, 0.0f64, 0.0f64);
         for (p, got, want) in propagated_and_marched(&medium, &light, 4, 0.1, true) {
@@ -190,12 +228,7 @@ fn propagation_follows_the_per_point_march_on_a_smooth_blob() {
 /// measured 0.009). τ is smooth inside: no exit-face edge to interpolate across.
 #[test]
 fn propagation_is_beers_law_in_a_homogeneous_box() {
-    let ext = crate::math::Bounds3::new(Vec3A::splat(-1.0), Vec3A::splat(1.0));
-    let mut r = Region::homogeneous(ext, Rgb::splat(0.2), Rgb::splat(0.8), Rgb::ZERO);
-    let n = 16;
-    let ones = crate::volume::DenseGrid::new([n, n, n], vec![1.0; n * n * n], "t").unwrap();
-    r.density = Density::Dense(ones);
-    let medium = Medium::new(vec![r]);
+    let (medium, ext) = ones_box();
     for light in sweep_lights(true) {
         let mut worst = 0.0f32;
         for (p, got, _) in propagated_and_marched(&medium, &light, 4, 0.1, false) {
@@ -213,14 +246,9 @@ fn propagation_is_beers_law_in_a_homogeneous_box() {
 /// The propagated lattice is bit-identical on 1 and 2 threads.
 #[test]
 fn propagation_is_the_same_at_any_thread_count() {
-    let r = crate::integrator::test_blob(32, 0.8, 0.05, Rgb::splat(0.5), Rgb::splat(2.5));
-    let medium = Medium::new(vec![r]);
+    let medium = wobbly_blob();
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             sweep_lights(false).map(|l| {
                 propagated_and_marched(&medium, &l, 4, 0.1, true)
                     .into_iter()
