@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use crate::error::{Error, Result};
 use crate::film::Film;
-use crate::integrator::shadow_cache::RegionOutcome;
+use crate::integrator::shadow_cache::Outcomes;
 use crate::output::deep::DeepImage;
 use crate::output::exr::flat::{ExrMetadata, ATTR_EXPOSURE, ATTR_SAMPLER};
 use crate::render::{render_cancellable, Prepared, RenderSettings, RenderStats};
@@ -37,7 +37,7 @@ pub struct Frame {
     /// The shadow cache the frame used, if any.
     pub shadow_cache: Option<CacheSummary>,
     /// What the cache did per volume and light (`shadow_cache::budget::describe`).
-    pub cache_outcomes: Vec<RegionOutcome>,
+    pub cache_outcomes: Outcomes,
     /// `--stats`' line on the march steps (`step_stats`).
     pub steps: String,
 }
@@ -103,7 +103,7 @@ pub fn render_frame(
         stats,
         meta: exr_metadata(&prep, rs),
         shadow_cache,
-        cache_outcomes: prep.state.cache_outcomes().to_vec(),
+        cache_outcomes: prep.state.cache_outcomes().clone(),
         steps: step_stats(&prep),
     })
 }

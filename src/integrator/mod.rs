@@ -56,7 +56,7 @@ pub enum IntegratorState {
         cache: Option<shadow_cache::ShadowCache>,
         kernel: Kernel,
         /// What became of each region's lattice, per light (`--stats`).
-        outcomes: Vec<shadow_cache::RegionOutcome>,
+        outcomes: shadow_cache::Outcomes,
         /// How shadow rays cross velocity fields (`single::flow`).
         flow: single::flow::FlowShadows,
     },
@@ -92,7 +92,7 @@ impl IntegratorState {
                         progress,
                     )
                 } else {
-                    (None, Vec::new())
+                    (None, shadow_cache::Outcomes::default())
                 };
                 let grey = match world.links.any() || !still || world.light_pick.is_tree() {
                     // The grey and packet marches know no links or time,
@@ -140,12 +140,16 @@ impl IntegratorState {
         }
     }
 
-    /// What the shadow cache did per region and light (empty: off, or
-    /// another integrator).
-    pub fn cache_outcomes(&self) -> &[shadow_cache::RegionOutcome] {
+    /// What the shadow cache did per light's map and per region and light
+    /// (empty: off, or another integrator).
+    pub fn cache_outcomes(&self) -> &shadow_cache::Outcomes {
+        static NONE: shadow_cache::Outcomes = shadow_cache::Outcomes {
+            maps: Vec::new(),
+            regions: Vec::new(),
+        };
         match self {
             IntegratorState::Single { outcomes, .. } => outcomes,
-            _ => &[],
+            _ => &NONE,
         }
     }
 

@@ -104,7 +104,7 @@ fn cached_shadows_follow_exact_shadow_rays() {
     assert!(prep.shadow_cache().is_some(), "a grid region is cached");
     // Each light in a lattice or its deep shadow map, within the target.
     use murk::integrator::shadow_cache::Outcome;
-    for o in &prep.state.cache_outcomes()[0].lights {
+    for o in &prep.state.cache_outcomes().regions[0].lights {
         let (Outcome::Cached { err, .. } | Outcome::Mapped { err, .. }) = *o else {
             panic!("{o:?}")
         };

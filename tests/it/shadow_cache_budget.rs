@@ -25,7 +25,7 @@ pub(crate) fn tests() -> Vec<Test> {
 
 /// The outcomes of the only volume, per light.
 fn outcomes(prep: &Prepared) -> Vec<Outcome> {
-    match prep.state.cache_outcomes() {
+    match &prep.state.cache_outcomes().regions[..] {
         [RegionOutcome { region: 0, lights }] => lights.clone(),
         o => panic!("one volume's outcomes: {o:?}"),
     }
@@ -102,7 +102,7 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
     let (w, step) = (&prep.world, it.shadow_march_step());
     let (cache, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget, &|_, _| {});
     assert!(cache.is_none());
-    let lights = &out[0].lights;
+    let lights = &out.regions[0].lights;
     assert_eq!(lights.len(), 2);
     for o in lights {
         assert!(
@@ -110,9 +110,17 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
             "{o:?}"
         );
     }
+    // Each light's map first (none fits either), then the lattice's line.
     let lines = describe(&out);
-    assert_eq!(lines.len(), 2, "{lines:?}");
-    for (l, line) in lines.iter().enumerate() {
+    assert_eq!(lines.len(), 4, "{lines:?}");
+    for (l, line) in lines[..2].iter().enumerate() {
+        let head = format!(
+            "shadow cache light[{l}]: deep shadow map: not built (the coarsest map would \
+             pass the memory cap); fell back to the world lattice"
+        );
+        assert_eq!(line, &head);
+    }
+    for (l, line) in lines[2..].iter().enumerate() {
         let head = format!("shadow cache volume[0] light[{l}]: exact shadows: over");
         assert!(line.starts_with(&head), "{line}");
     }
@@ -122,7 +130,7 @@ fn a_cache_over_the_memory_cap_falls_back_and_says_so() {
     budget.cap_bytes = 4 * full.memory_bytes();
     let (capped, out) = ShadowCache::build_within(&w.medium, &w.lights, step, &budget, &|_, _| {});
     assert_eq!(capped.expect("fits").memory_bytes(), full.memory_bytes());
-    assert_eq!(out, prep.state.cache_outcomes());
+    assert_eq!(&out, prep.state.cache_outcomes());
 }
 
 /// A constant fog in a hard-faced box: τ has a kink at the faces that no
@@ -172,10 +180,19 @@ density = {{ raw = "fog.raw", dims = [8, 8, 8] }}
     };
     assert!(err > murk::integrator::shadow_cache::TOLERANCE, "{err}");
     assert_ne!(stop, Stop::Cap, "{o:?}");
-    let line = &describe(prep.state.cache_outcomes())[0];
+    // The light's map missed too, and says it fell back to the lattice.
+    let lines = describe(prep.state.cache_outcomes());
+    assert_eq!(lines.len(), 2, "{lines:?}");
     assert!(
-        line.contains("light[0]: exact shadows: missed its target"),
-        "{line}"
+        lines[0].starts_with("shadow cache light[0]: deep shadow map: ")
+            && lines[0].ends_with("fell back to the world lattice"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        lines[1].contains("light[0]: exact shadows: missed its target"),
+        "{}",
+        lines[1]
     );
     same_render(&scene(true), &scene(false), 2);
 }

@@ -229,6 +229,50 @@ pub enum Outcome {
     Mapped { spacing: f32, err: f32 },
 }
 
+/// One spacing a deep shadow map's search weighed (`map_search`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MapTry {
+    /// Lines apart, in voxels of the finest grid.
+    pub spacing: f32,
+    /// Its probed error, or (not `built`) the error predicted from the
+    /// last one built, for which it was skipped.
+    pub err: f32,
+    pub built: bool,
+}
+
+/// What a delta light's deep shadow map search did (`--stats`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MapSearch {
+    /// The spacings weighed, coarsest first: `tried[..n]`.
+    pub tried: [MapTry; 4],
+    pub n: usize,
+    /// `None`: the last one built met the target and is kept; else why no
+    /// finer spacing was tried (the light falls back to the world lattice).
+    pub missed: Option<Stop>,
+}
+
+impl MapSearch {
+    pub(super) fn push(&mut self, spacing: f32, err: f32, built: bool) {
+        if self.n < self.tried.len() {
+            self.tried[self.n] = MapTry {
+                spacing,
+                err,
+                built,
+            };
+            self.n += 1;
+        }
+    }
+}
+
+/// What the shadow cache did: per light its deep shadow map's search
+/// (`None`: no map tried, as for an area light), then per region with
+/// occupied cells what became of each light there.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Outcomes {
+    pub maps: Vec<Option<MapSearch>>,
+    pub regions: Vec<RegionOutcome>,
+}
+
 /// The outcomes of one region with occupied cells, per light.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RegionOutcome {
@@ -243,7 +287,66 @@ pub const DESCRIBE_LINES: usize = 8;
 /// `--stats`' lines on what the cache did: one per region and light, or,
 /// past `DESCRIBE_LINES` of them, one per light and kind of outcome with
 /// its volumes and the range of its figures.
-pub fn describe(outcomes: &[RegionOutcome]) -> Vec<String> {
+pub fn describe(all: &Outcomes) -> Vec<String> {
+    let mut lines: Vec<String> = (all.maps.iter().enumerate())
+        .filter_map(|(l, m)| {
+            Some(format!(
+                "shadow cache light[{l}]: {}",
+                describe_map(m.as_ref()?)
+            ))
+        })
+        .collect();
+    lines.extend(describe_regions(&all.regions));
+    lines
+}
+
+/// A light's deep shadow map search in a line: each spacing weighed and its
+/// error, and what was kept.
+fn describe_map(m: &MapSearch) -> String {
+    let target = 100.0 * super::TOLERANCE;
+    let tries: Vec<String> = m.tried[..m.n]
+        .iter()
+        .map(|t| match t.built {
+            true => format!("{:.2} voxels probed {:.3} %", t.spacing, 100.0 * t.err),
+            false => format!(
+                "{:.2} skipped (predicted {:.3} %)",
+                t.spacing,
+                100.0 * t.err
+            ),
+        })
+        .collect();
+    let tried = match tries.is_empty() {
+        true => String::new(),
+        false => format!("{} (target {target:.3} %): ", tries.join(", ")),
+    };
+    let built = m.tried[..m.n].iter().any(|t| t.built);
+    let end = match (m.missed, built) {
+        (None, _) => format!(
+            "kept, lines {:.2} voxels apart",
+            m.tried[m.n.max(1) - 1].spacing
+        ),
+        (Some(stop), _) => {
+            let why = match (stop, built) {
+                (Stop::Budget, false) => "the coarsest map would not pay",
+                (Stop::Cap, false) => "the coarsest map would pass the memory cap",
+                (Stop::Budget, true) => "a finer map would not pay",
+                (Stop::Cap, true) => "a finer map would pass the memory cap",
+                (Stop::WouldMiss, _) => "a finer map would still miss it",
+                (Stop::Finest, _) => "no finer spacing",
+            };
+            let missed = if built {
+                "missed its target"
+            } else {
+                "not built"
+            };
+            format!("{missed} ({why}); fell back to the world lattice")
+        }
+    };
+    format!("deep shadow map: {tried}{end}")
+}
+
+/// `describe`'s lines on the regions' lattices.
+fn describe_regions(outcomes: &[RegionOutcome]) -> Vec<String> {
     let total: usize = outcomes.iter().map(|r| r.lights.len()).sum();
     if total <= DESCRIBE_LINES {
         let mut lines = Vec::new();

@@ -88,21 +88,13 @@ impl Frame {
         }
     }
 
-    /// The point at depth `t` of line (a, b).
+    /// Line (a, b) as (o, d): its point at depth t is o + t·d, d its unit
+    /// direction away from the light.
     #[inline]
-    pub(super) fn point(&self, a: f32, b: f32, t: f32) -> Vec3A {
+    pub(super) fn line(&self, a: f32, b: f32) -> (Vec3A, Vec3A) {
         match *self {
-            Frame::Parallel { u, v, w } => a * u + b * v + t * w,
-            Frame::Radial { o, u, v, w } => o + (a * u + b * v + w).normalize() * t,
-        }
-    }
-
-    /// Line (a, b)'s direction, away from the light.
-    #[inline]
-    pub(super) fn dir(&self, a: f32, b: f32) -> Vec3A {
-        match *self {
-            Frame::Parallel { w, .. } => w,
-            Frame::Radial { u, v, w, .. } => (a * u + b * v + w).normalize(),
+            Frame::Parallel { u, v, w } => (a * u + b * v, w),
+            Frame::Radial { o, u, v, w } => (o, (a * u + b * v + w).normalize()),
         }
     }
 }

@@ -9,8 +9,64 @@ use super::deep_map::{DeepMap, Line, MAX_REGIONS, VALUES};
 use super::propagate::{jensen, segment, start_spread, BuildProgress};
 use crate::light::Light;
 use crate::math::Ray;
+use crate::volume::majorant::Dda;
 use crate::volume::{Medium, Step};
 use crate::Rgb;
+
+/// Where a line's σt is exactly 0, from each grid region's majorant cells
+/// along it (`MajorantGrid`'s DDA, queried at increasing depths).
+struct Empty<'a> {
+    medium: &'a Medium,
+    /// Per region: the line in its cell space and its extent's span on it.
+    rays: [Option<(Ray, f32, f32)>; MAX_REGIONS],
+    dda: [Option<Dda>; MAX_REGIONS],
+    /// Per region, the last answer: non-empty from `next` (up to `until`
+    /// when that is where the query started).
+    next: [f32; MAX_REGIONS],
+    until: [f32; MAX_REGIONS],
+}
+
+impl<'a> Empty<'a> {
+    fn along(medium: &'a Medium, ray: &Ray, len: f32) -> Empty<'a> {
+        let mut rays = [None; MAX_REGIONS];
+        for (r, out) in medium.regions.iter().zip(&mut rays) {
+            *out = r
+                .intersect(ray, 0.0, len)
+                .map(|(a, b)| (ray.transformed(&r.to_cell), a, b));
+        }
+        Empty {
+            medium,
+            rays,
+            dda: std::array::from_fn(|_| None),
+            next: [f32::NEG_INFINITY; MAX_REGIONS],
+            until: [f32::NEG_INFINITY; MAX_REGIONS],
+        }
+    }
+
+    /// Whether σt is 0 all over [s0, s1] (s0 never below an earlier query's).
+    fn on(&mut self, s0: f32, s1: f32) -> bool {
+        for (i, r) in self.medium.regions.iter().enumerate() {
+            let Some((cr, a, b)) = self.rays[i] else {
+                continue;
+            };
+            if s1 < a || s0 > b {
+                continue;
+            }
+            let t = s0.max(a);
+            if t < self.until[i] {
+                return false;
+            }
+            if !(self.next[i] > t && s1 < self.next[i]) {
+                let (ne, until) = r.next_nonempty_kept(&cr, &mut self.dda[i], t, b);
+                (self.next[i], self.until[i]) = (ne, until);
+                if ne <= s1 {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
 
 impl DeepMap {
     /// Marches every line towards `light` (σt of the whole medium,
@@ -49,7 +105,8 @@ impl DeepMap {
                     a0 + (*i as i32 % nx) as f32 * h,
                     b0 + (*i as i32 / nx) as f32 * h,
                 );
-                let at = |k: f32| frame.point(a, b, (l.m0 as f32 + k) * dt);
+                let (o, d) = frame.line(a, b);
+                let at = |k: f32| o + (l.m0 as f32 + k) * dt * d;
                 let mut tau = if all_grids {
                     Rgb::ZERO
                 } else {
@@ -57,7 +114,7 @@ impl DeepMap {
                 };
                 // Where the line crosses a region's face (a hard box's τ
                 // has a kink there), from its first sample.
-                let ray = Ray::new(at(0.0), frame.dir(a, b));
+                let ray = Ray::new(at(0.0), d);
                 let len = l.len as f32 * dt;
                 let mut faces = [f32::INFINITY; 2 * MAX_REGIONS];
                 let mut nf = 0;
@@ -72,14 +129,29 @@ impl DeepMap {
                     }
                 }
                 let faces = &faces[..nf];
-                let mut f = medium.sigma_t(at(0.0));
+                let e = 1e-3 * dt;
+                let mut zero = all_grids.then(|| Empty::along(medium, &ray, len));
+                let mut empty = |s0: f32, s1: f32| zero.as_mut().is_some_and(|z| z.on(s0, s1));
+                let mut f = if empty(-e, e) {
+                    Rgb::ZERO
+                } else {
+                    medium.sigma_t(at(0.0))
+                };
                 for k in 0..l.len as usize {
                     if k > 0 {
-                        let f1 = medium.sigma_t(at(k as f32));
                         let (s0, s1) = ((k - 1) as f32 * dt, k as f32 * dt);
+                        // Empty majorant cells hold σt = 0: nothing to look up.
+                        if empty(s0 - e, s1 + e) {
+                            f = Rgb::ZERO;
+                            for c in 0..ch {
+                                out[(k * ch + c) * 2] = tau[c].max(0.0);
+                                out[(k * ch + c) * 2 + 1] = 0.0;
+                            }
+                            continue;
+                        }
+                        let f1 = medium.sigma_t(at(k as f32));
                         // A face on a sample counts for both its intervals
                         // (the sample's σt is one side's).
-                        let e = 1e-3 * dt;
                         if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
                             // Simpson clipped to each region (`segment`).
                             let seg = Ray::new(at(k as f32 - 1.0), ray.d);
@@ -162,11 +234,12 @@ impl DeepMap {
     fn with_differences(&mut self, plain: &[f32], all_grids: bool) {
         let (ch, nx, ny) = (self.ch, self.nx, self.ny);
         let lines = &self.lines;
-        let get = |i: i32, j: i32, m: i32, c: usize| -> Option<f32> {
-            if i < 0 || j < 0 || i >= nx || j >= ny {
-                return None;
-            }
-            let l = lines[(j * nx + i) as usize];
+        // A neighbour texel's line (`None` off the grid) and its τ at depth m.
+        let line = |i: i32, j: i32| -> Option<Line> {
+            (i >= 0 && j >= 0 && i < nx && j < ny).then(|| lines[(j * nx + i) as usize])
+        };
+        let get = |l: Option<Line>, m: i32, c: usize| -> Option<f32> {
+            let l = l?;
             let k = m - l.m0;
             if k >= 0 && k < l.len as i32 {
                 Some(plain[((l.at as usize + k as usize) * ch + c) * 2])
@@ -178,13 +251,14 @@ impl DeepMap {
                 Some(plain[((l.at as usize + l.len as usize - 1) * ch + c) * 2])
             }
         };
-        let second = |i: i32, j: i32, m: i32, c: usize, (di, dj): (i32, i32)| -> f32 {
-            let at = |s: i32| get(i + s * di, j + s * dj, m, c);
-            match (at(-1), at(0), at(1), at(2), at(-2)) {
-                (Some(a), Some(b), Some(d), _, _) => a - 2.0 * b + d,
-                (None, Some(b), Some(d), Some(e), _) => b - 2.0 * d + e,
-                (Some(a), Some(b), None, _, Some(z)) => z - 2.0 * a + b,
-                _ => 0.0,
+        // Central where both neighbours hold τ, else one-sided (the far
+        // neighbour read only then), else 0; `nb`: lines at −2, −1, 1, 2.
+        let second = |nb: &[Option<Line>; 4], b: f32, m: i32, c: usize| -> f32 {
+            match (get(nb[1], m, c), get(nb[2], m, c)) {
+                (Some(a), Some(d)) => a - 2.0 * b + d,
+                (None, Some(d)) => get(nb[3], m, c).map_or(0.0, |e| b - 2.0 * d + e),
+                (Some(a), None) => get(nb[0], m, c).map_or(0.0, |z| z - 2.0 * a + b),
+                (None, None) => 0.0,
             }
         };
         self.tau = vec![0.0; self.total * ch * VALUES];
@@ -202,14 +276,16 @@ impl DeepMap {
         slices.par_iter_mut().for_each(|(n, out)| {
             let l = lines[*n];
             let (i, j) = (*n as i32 % nx, *n as i32 / nx);
+            let along_a = [-2, -1, 1, 2].map(|s| line(i + s, j));
+            let along_b = [-2, -1, 1, 2].map(|s| line(i, j + s));
             for k in 0..l.len as usize {
                 let m = l.m0 + k as i32;
                 for c in 0..ch {
                     let o = &mut out[(k * ch + c) * VALUES..][..VALUES];
                     let at = ((l.at as usize + k) * ch + c) * 2;
                     o[0] = plain[at];
-                    o[1] = second(i, j, m, c, (1, 0));
-                    o[2] = second(i, j, m, c, (0, 1));
+                    o[1] = second(&along_a, plain[at], m, c);
+                    o[2] = second(&along_b, plain[at], m, c);
                     o[3] = plain[at + 1];
                 }
             }

@@ -4,7 +4,7 @@
 
 use rayon::prelude::*;
 
-use super::budget::Budget;
+use super::budget::{Budget, MapSearch, Stop};
 use super::deep_map::{cells, Cells, DeepMap, DEPTH_VOXELS, MAX_REGIONS, OVERHEAD, VALUES};
 use super::propagate::BuildProgress;
 use super::{
@@ -23,8 +23,8 @@ pub const SPACINGS: [f32; 4] = [2.0, 1.0, 0.7, 0.5];
 const CHEAP_SAMPLES: usize = 1 << 21;
 
 /// Per light, its deep shadow map where one meets `TOLERANCE` within the
-/// render's shadow rays towards it and the memory cap, and (spacing in
-/// voxels, probed error) of the kept ones.
+/// render's shadow rays towards it and the memory cap, (spacing in voxels,
+/// probed error) of the kept ones, and what each delta light's search did.
 #[allow(clippy::type_complexity)]
 pub(super) fn per_light(
     medium: &Medium,
@@ -33,10 +33,15 @@ pub(super) fn per_light(
     budget: &Budget,
     ch: usize,
     progress: &BuildProgress,
-) -> (Vec<Option<DeepMap>>, Vec<Option<(f32, f32)>>) {
+) -> (
+    Vec<Option<DeepMap>>,
+    Vec<Option<(f32, f32)>>,
+    Vec<Option<MapSearch>>,
+) {
     let mut used = 0usize;
     let mut maps = Vec::with_capacity(lights.len());
     let mut mapped = vec![None; lights.len()];
+    let mut searches = vec![None; lights.len()];
     for (l, light) in lights.iter().enumerate() {
         if !light.is_delta() {
             maps.push(None);
@@ -62,23 +67,28 @@ pub(super) fn per_light(
             progress,
         );
         match found {
-            Found::Kept(m, err) => {
+            Found::Kept(m, record) => {
                 used += m.memory_bytes();
-                mapped[l] = Some((m.spacing, err));
+                mapped[l] = Some((m.spacing, record.tried[record.n - 1].err));
+                searches[l] = Some(record);
                 maps.push(Some(m));
             }
-            _ => maps.push(None),
+            Found::Missed(record) => {
+                searches[l] = Some(record);
+                maps.push(None);
+            }
+            Found::Unsuitable => maps.push(None),
         }
     }
-    (maps, mapped)
+    (maps, mapped, searches)
 }
 
 /// What became of one light's map.
 pub enum Found {
-    /// Kept, with its probed error.
-    Kept(DeepMap, f32),
+    /// Kept (the last spacing the record weighed).
+    Kept(DeepMap, MapSearch),
     /// Every spacing tried missed the target, or none was affordable.
-    Missed,
+    Missed(MapSearch),
     /// No map for this light (not delta, a point light among the cells).
     Unsuitable,
 }
@@ -108,26 +118,48 @@ pub fn search(
     let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
     let max_samples = cap / (4 * VALUES * ch);
     let layout = |s: f32| laid_out(&cells, s, voxel, ch, max_samples);
-    // Finer layouts are larger: the first too large ends the scan.
-    let start = SPACINGS
+    // Finer layouts are larger: the first too large ends the scan (each
+    // layout made once: the scan's are kept for the search).
+    let mut layouts: Vec<Option<DeepMap>> = Vec::with_capacity(SPACINGS.len());
+    for &s in &SPACINGS {
+        let m = layout(s);
+        let small = m.as_ref().is_some_and(|m| m.samples() <= CHEAP_SAMPLES);
+        layouts.push(m);
+        if !small {
+            break;
+        }
+    }
+    let start = layouts
         .iter()
-        .take_while(|&&s| layout(s).is_some_and(|m| m.samples() <= CHEAP_SAMPLES))
+        .take_while(|m| m.as_ref().is_some_and(|m| m.samples() <= CHEAP_SAMPLES))
         .count()
         .saturating_sub(1);
+    let mut record = MapSearch::default();
+    // The probe's points and their exact transmittance, the same at every spacing.
+    let mut exact: Option<Vec<ProbePoint>> = None;
     let mut spent = 0.0;
     let mut last: Option<(f32, f32)> = None;
-    for &s in &SPACINGS[start..] {
+    let mut stop = Stop::Finest;
+    for (i, &s) in SPACINGS.iter().enumerate().skip(start) {
         if let Some((ls, le)) = last {
-            if le * (s / ls).powi(2) > TOLERANCE && s != SPACINGS[SPACINGS.len() - 1] {
+            let predicted = le * (s / ls).powi(2);
+            if predicted > TOLERANCE && s != SPACINGS[SPACINGS.len() - 1] {
+                record.push(s, predicted, false);
                 continue;
             }
         }
-        let Some(mut map) = layout(s) else {
+        let Some(mut map) = layouts
+            .get_mut(i)
+            .and_then(Option::take)
+            .or_else(|| layout(s))
+        else {
+            stop = Stop::Cap;
             break;
         };
         // Two lookups a sample (Simpson's end and midpoint).
         let cost = map.samples() as f64 * 2.0 * OVERHEAD / ray_lookups + probe_cost;
         if spent + cost >= replaced {
+            stop = Stop::Budget;
             break;
         }
         spent += cost;
@@ -135,13 +167,16 @@ pub fn search(
             .total
             .fetch_add(map.samples() as u64, std::sync::atomic::Ordering::Relaxed);
         map.fill(medium, light, step, progress);
-        let err = probe(medium, light, &map, step);
+        let points = exact.get_or_insert_with(|| probe_points(medium, light, step));
+        let err = probe(&map, points);
+        record.push(s, err, true);
         if err <= TOLERANCE {
-            return Found::Kept(map, err);
+            return Found::Kept(map, record);
         }
         last = Some((s, err));
     }
-    Found::Missed
+    record.missed = Some(stop);
+    Found::Missed(record)
 }
 
 /// `light`'s map at `spacing` voxels of the finest grid (tests: no probe,
@@ -187,9 +222,13 @@ fn laid_out(
     Some(map)
 }
 
-/// The map's error (the lattice's measure, `TOLERANCE`) at `PROBES`
-/// deterministic points with σs > 0 in the grids' occupied cells.
-fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
+/// A probe point: where, its weight (luminance of σs) and its exact
+/// transmittance (luminance, `PROBE_OFFSETS` offsets).
+type ProbePoint = (glam::Vec3A, f64, f64);
+
+/// The probe's `PROBES` deterministic points with σs > 0 in the grids'
+/// occupied cells, with their exact transmittance towards `light`.
+fn probe_points(medium: &Medium, light: &Light, step: Step) -> Vec<ProbePoint> {
     let cells: Vec<(usize, usize)> = medium
         .regions
         .iter()
@@ -202,7 +241,7 @@ fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
                 .map(move |i| (ri, i))
         })
         .collect();
-    let rows: Vec<(f64, f64, f64)> = (0..PROBES as u64)
+    (0..PROBES as u64)
         .into_par_iter()
         .filter_map(|i| {
             let key = 0xdee9 << 40 | i << 2;
@@ -215,9 +254,19 @@ fn probe(medium: &Medium, light: &Light, map: &DeepMap, step: Step) -> f32 {
                 return None;
             }
             let exact = luminance(mean_tr(medium, light, p, step, PROBE_OFFSETS)) as f64;
+            Some((p, w, exact))
+        })
+        .collect()
+}
+
+/// The map's error at the probe's points (the lattice's measure, `TOLERANCE`).
+fn probe(map: &DeepMap, points: &[ProbePoint]) -> f32 {
+    let rows: Vec<(f64, f64, f64)> = points
+        .iter()
+        .map(|&(p, w, exact)| {
             // A point no line holds marches exactly: no error there.
             let cached = map.tau(p).map_or(exact, |tau| luminance(exp3(-tau)) as f64);
-            Some(probe_row(w, cached, exact))
+            probe_row(w, cached, exact)
         })
         .collect();
     probe_error(&rows)

@@ -43,7 +43,7 @@ fn maps_follow_exact_shadow_rays_on_a_smooth_blob() {
     let step = 0.1;
     let (cache, outcomes) = ShadowCache::build_mapped(&medium, &lights, step);
     let cache = cache.expect("a cache");
-    for (l, o) in outcomes[0].lights.iter().enumerate() {
+    for (l, o) in outcomes.regions[0].lights.iter().enumerate() {
         assert!(matches!(o, Outcome::Mapped { .. }), "light {l}: {o:?}");
     }
     for (l, light) in lights.iter().enumerate() {
@@ -79,9 +79,19 @@ fn a_map_that_misses_its_target_is_not_kept() {
         budget::MAX_BYTES,
         &progress,
     );
-    assert!(matches!(found, map_search::Found::Missed));
+    let map_search::Found::Missed(record) = found else {
+        panic!("kept a map")
+    };
+    // The search ran to the finest spacing (a small grid starts there).
+    let finest = map_search::SPACINGS[map_search::SPACINGS.len() - 1];
+    assert_eq!(record.missed, Some(Stop::Finest));
+    assert!(record.tried[record.n - 1].built && record.tried[record.n - 1].spacing == finest);
+    assert!(record.tried[..record.n].iter().all(|t| t.err > TOLERANCE));
     let (_, outcomes) = ShadowCache::build_mapped(&medium, &[light], 0.05);
-    assert!(!matches!(outcomes[0].lights[0], Outcome::Mapped { .. }));
+    assert!(!matches!(
+        outcomes.regions[0].lights[0],
+        Outcome::Mapped { .. }
+    ));
 }
 
 /// The maps are bit-identical built on 1 and 2 threads.
@@ -105,21 +115,50 @@ fn maps_are_the_same_at_any_thread_count() {
     assert_eq!(one, run(2));
 }
 
-/// `--stats`' line for a mapped light.
+/// `--stats`' lines for a mapped light: its search, then the region's
+/// line; and for a light whose map missed, the fallback.
 #[test]
-fn describe_names_the_map() {
-    let lines = budget::describe(&[RegionOutcome {
-        region: 0,
-        lights: vec![Outcome::Mapped {
-            spacing: 0.7,
-            err: 0.00091,
+fn describe_names_the_map_and_its_search() {
+    let mut kept = MapSearch::default();
+    kept.push(2.0, 0.00803, true);
+    kept.push(1.0, 0.00201, false);
+    kept.push(0.7, 0.00091, true);
+    let mut missed = MapSearch::default();
+    missed.push(2.0, 0.0301, true);
+    missed.push(0.5, 0.0019, true);
+    missed.missed = Some(Stop::Finest);
+    let lines = budget::describe(&Outcomes {
+        maps: vec![Some(kept), Some(missed), None],
+        regions: vec![RegionOutcome {
+            region: 0,
+            lights: vec![
+                Outcome::Mapped {
+                    spacing: 0.7,
+                    err: 0.00091,
+                },
+                Outcome::MissedTarget {
+                    k: 4,
+                    err: 0.002,
+                    stop: Stop::Budget,
+                },
+                Outcome::NotDelta,
+            ],
         }],
-    }]);
+    });
     assert_eq!(
         lines,
         [
+            "shadow cache light[0]: deep shadow map: 2.00 voxels probed 0.803 %, 1.00 skipped \
+             (predicted 0.201 %), 0.70 voxels probed 0.091 % (target 0.150 %): kept, lines 0.70 \
+             voxels apart",
+            "shadow cache light[1]: deep shadow map: 2.00 voxels probed 3.010 %, 0.50 voxels \
+             probed 0.190 % (target 0.150 %): missed its target (no finer spacing); fell back to \
+             the world lattice",
             "shadow cache volume[0] light[0]: cached in a light-aligned deep shadow map, \
-          lines 0.70 voxels apart, probed error 0.091 % (target 0.150 %)"
+             lines 0.70 voxels apart, probed error 0.091 % (target 0.150 %)",
+            "shadow cache volume[0] light[1]: exact shadows: missed its target (probed error \
+             0.200 % > 0.150 % at 4 per cell edge; a finer cache would not pay)",
+            "shadow cache volume[0] light[2]: exact shadows: not a delta light",
         ]
     );
 }

@@ -49,7 +49,7 @@ mod map_march;
 mod map_search;
 mod propagate;
 
-pub use budget::{Budget, Outcome, RegionOutcome, Stop};
+pub use budget::{Budget, MapSearch, MapTry, Outcome, Outcomes, RegionOutcome, Stop};
 
 pub use deep_map::DeepMap;
 pub use lattice::Cursor;
@@ -168,7 +168,7 @@ impl ShadowCache {
         medium: &Medium,
         lights: &[Light],
         step: impl Into<Step>,
-    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+    ) -> (Option<ShadowCache>, Outcomes) {
         let none = |_, _| {};
         let progress = propagate::BuildProgress::new(&none);
         let budget = Budget::unlimited();
@@ -198,7 +198,7 @@ impl ShadowCache {
         step: Step,
         budget: &Budget,
         progress: &(dyn Fn(u64, u64) + Sync),
-    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+    ) -> (Option<ShadowCache>, Outcomes) {
         let progress = propagate::BuildProgress::new(progress);
         Self::search(medium, lights, step, budget, (false, true), &progress)
     }
@@ -212,13 +212,13 @@ impl ShadowCache {
         budget: &Budget,
         (keep_missed, use_maps): (bool, bool),
         progress: &propagate::BuildProgress,
-    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+    ) -> (Option<ShadowCache>, Outcomes) {
         let mut outcomes = Vec::new();
         let all_delta: Vec<usize> = (0..lights.len())
             .filter(|&l| lights[l].is_delta())
             .collect();
         if all_delta.is_empty() {
-            return (None, outcomes);
+            return (None, Outcomes::default());
         }
         let grey = medium.regions.iter().all(|r| {
             let s = r.sigma_t;
@@ -227,10 +227,10 @@ impl ShadowCache {
         let ch = if grey { 1 } else { 3 };
         // Bytes the maps and the regions before this one keep.
         let mut used = 0usize;
-        let (maps, mapped) = if use_maps {
+        let (maps, mapped, searches) = if use_maps {
             map_search::per_light(medium, lights, step, budget, ch, progress)
         } else {
-            (Vec::new(), vec![None; lights.len()])
+            (Vec::new(), vec![None; lights.len()], Vec::new())
         };
         used += maps
             .iter()
@@ -437,6 +437,10 @@ impl ShadowCache {
             lattices.push(Some(lat));
         }
         let first = lattices.iter().position(|l| l.is_some());
+        let outcomes = Outcomes {
+            maps: searches,
+            regions: outcomes,
+        };
         if first.is_none() && maps.iter().all(|m| m.is_none()) {
             return (None, outcomes);
         }

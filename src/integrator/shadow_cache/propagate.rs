@@ -115,8 +115,13 @@ pub(super) fn lookups_per_point(
 /// carries h·σt·(½ − u) too much (see the module doc).
 pub(super) fn jensen(x: f32) -> f32 {
     let x = x as f64;
-    let g = if x < 1e-2 {
-        x * x / 6.0 - x.powi(4) / 180.0
+    let g = if x < 0.5 {
+        // Its Maclaurin series (the x²ⁿ term 2²ⁿ·B₂ₙ / (2n·(2n)!), B the
+        // Bernoulli numbers) to x¹⁰: below 5e-11 off here, where libm's
+        // sinh and ln cost the map's build a tenth of its time.
+        let y = x * x;
+        y * (1.0 / 6.0
+            + y * (-1.0 / 180.0 + y * (1.0 / 2835.0 + y * (-1.0 / 37800.0 + y / 467775.0))))
     } else if x < 20.0 {
         (x.sinh() / x).ln()
     } else {

@@ -265,7 +265,7 @@ fn propagation_is_the_same_at_any_thread_count() {
 /// keep a line each.
 #[test]
 fn describe_groups_many_volumes_by_light_and_outcome() {
-    use budget::{describe, Outcome, RegionOutcome, Stop};
+    use budget::{describe, Outcome, Outcomes, RegionOutcome, Stop};
     let outcomes: Vec<RegionOutcome> = (0..20)
         .map(|i| RegionOutcome {
             region: i + (i >= 10) as usize,
@@ -289,7 +289,11 @@ fn describe_groups_many_volumes_by_light_and_outcome() {
             ],
         })
         .collect();
-    let lines = describe(&outcomes);
+    let of = |regions: &[RegionOutcome]| Outcomes {
+        maps: Vec::new(),
+        regions: regions.to_vec(),
+    };
+    let lines = describe(&of(&outcomes));
     let want = [
         "shadow cache light[0], 16 volumes (volume[0–2, 4–7, 9, 11–13, 15–18, 20]): \
          exact shadows: not worth it (the coarsest cache costs about 1.00e3–2.00e4 shadow \
@@ -305,7 +309,7 @@ fn describe_groups_many_volumes_by_light_and_outcome() {
     ];
     assert_eq!(lines, want);
     // Within `DESCRIBE_LINES`, a line per volume and light as before.
-    let few = describe(&outcomes[..4]);
+    let few = describe(&of(&outcomes[..4]));
     assert_eq!(few.len(), 8);
     assert!(few[7].starts_with("shadow cache volume[3] light[1]: exact shadows: missed"));
 }
