@@ -158,7 +158,7 @@ def table(title, scene, ref, target, runs, variants=VARIANTS, baseline=None):
             sys.stdout.flush()
 
 
-def pbrt_v2_scene(path, exr, spp=16):
+def pbrt_v2_scene(path, image, spp=16):
     """smoke64.toml as a pbrt-v2 scene (the scene ../shared/bench/README.md
     timed): pbrt's LookAt is left-handed, as `--handedness left`; its
     VolumeGridDensity indexes x fastest, as the raw file."""
@@ -169,7 +169,7 @@ def pbrt_v2_scene(path, exr, spp=16):
     open(path, "w").write(
         f"""LookAt 0 0.3 -4.5  0 0 0  0 1 0
 Camera "perspective" "float fov" [26]
-Film "image" "integer xresolution" [256] "integer yresolution" [256] "string filename" ["{exr}"]
+Film "image" "integer xresolution" [256] "integer yresolution" [256] "string filename" ["{image}"]
 Sampler "lowdiscrepancy" "integer pixelsamples" [{spp}]
 VolumeIntegrator "single" "float stepsize" [0.02]
 WorldBegin
@@ -185,26 +185,32 @@ WorldEnd
     )
 
 
+def time_pbrt(pbrt, scene, cores, runs, cwd):
+    """Median (wall, CPU) seconds of `runs` pbrt-v2 renders of `scene` on
+    `cores` cores (CPU: user + sys of the process)."""
+    t = []
+    for _ in range(runs):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run([pbrt, "--quiet", "--ncores", str(cores), scene], check=True, cwd=cwd,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t.append((time.perf_counter() - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)))
+    return statistics.median(x[0] for x in t), statistics.median(x[1] for x in t)
+
+
 def pbrt_v2_row(pbrt, ref, runs):
     """Times a pbrt-v2 binary built elsewhere (never by this script) on the
     smoke64 scene at 16 spp, 1 and 2 cores; its error against `ref`."""
     with tempfile.TemporaryDirectory() as tmp:
-        sc, exr = os.path.join(tmp, "smoke64.pbrt"), os.path.join(tmp, "smoke64.exr")
-        pbrt_v2_scene(sc, exr)
+        # PFM: a pbrt-v2 built without OpenEXR writes it (benches/README.md).
+        sc, pfm = os.path.join(tmp, "smoke64.pbrt"), os.path.join(tmp, "smoke64.pfm")
+        pbrt_v2_scene(sc, pfm)
         cells = []
         for cores in (1, 2):
-            t = []
-            for _ in range(runs):
-                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                t0 = time.perf_counter()
-                subprocess.run([pbrt, "--quiet", "--ncores", str(cores), sc], check=True, cwd=tmp,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                t.append((time.perf_counter() - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)))
-            wall = statistics.median(x[0] for x in t)
-            cpu = statistics.median(x[1] for x in t)
+            wall, cpu = time_pbrt(pbrt, sc, cores, runs, tmp)
             cells.append(f"{wall:.2f} s ({cpu:.2f} s)")
-        e = rel_rmse(rgb(exr), ref)
+        e = rel_rmse(read_pfm(pfm), ref)
     return f"| pbrt-v2 `lowdiscrepancy`, timed here | 16 | {100 * e:.3f} % | {cells[0]} | {cells[1]} |"
 
 
@@ -451,18 +457,9 @@ def prod(a):
                            stdout=subprocess.DEVNULL)
         pb, pfm = os.path.join(d, "prod_smoke.pbrt"), os.path.join(d, "pbrt.pfm")
         pbrt_v2_prod_scene(scene, raw, pb, pfm)
-        t = []
-        for _ in range(a.runs):
-            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t0 = time.perf_counter()
-            subprocess.run([a.pbrt, "--quiet", "--ncores", "2", pb], check=True, cwd=d,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            t.append((time.perf_counter() - t0, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)))
+        wall, cpu = time_pbrt(a.pbrt, pb, 2, a.runs, d)
         img = read_pfm(pfm)[:, ::-1]
         target = rel_rmse(img, ref)
-        wall = statistics.median(x[0] for x in t)
-        cpu = statistics.median(x[1] for x in t)
         print(f"pbrt-v2 16 spp: mean / reference {img.mean() / ref.mean():.4f}")
         baseline = f"| pbrt-v2 `lowdiscrepancy`, step {voxel / 2:.3f}, timed here (2 cores only) | 16 | {100 * target:.3f} % | | {wall:.2f} s ({cpu:.2f} s) |"
     table(

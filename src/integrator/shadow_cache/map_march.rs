@@ -184,36 +184,43 @@ impl DeepMap {
 
     /// Grids only: each line's samples without its leading run of τ = σt = 0
     /// and its trailing run of σt = 0 at its last τ (what lookups clamp to
-    /// there), `plain` compacted to match.
-    fn trim(&mut self, plain: Vec<f32>) -> Vec<f32> {
+    /// there), `plain` compacted to match in place (lines only move down).
+    fn trim(&mut self, mut plain: Vec<f32>) -> Vec<f32> {
         let ch = self.ch;
-        let mut out = Vec::with_capacity(plain.len());
+        let mut to = 0usize;
         let mut used = 0;
         for l in self.lines.iter_mut() {
             if l.len == 0 {
                 continue;
             }
-            let s = &plain[l.at as usize * ch * 2..][..l.len as usize * ch * 2];
-            let k_of = |k: usize| &s[k * ch * 2..][..ch * 2];
-            let zero = |k: usize| k_of(k).iter().all(|v| *v == 0.0);
+            let from = l.at as usize * ch * 2;
             let n = l.len as usize;
-            // The last leading sample all zero, and the first of the tail.
-            let first = (0..n).take_while(|&k| zero(k)).last().unwrap_or(0);
-            let flat = |k: usize| {
-                (0..ch).all(|c| k_of(k)[c * 2 + 1] == 0.0 && k_of(k)[c * 2] == k_of(n - 1)[c * 2])
+            let (first, last) = {
+                let s = &plain[from..][..n * ch * 2];
+                let k_of = |k: usize| &s[k * ch * 2..][..ch * 2];
+                let zero = |k: usize| k_of(k).iter().all(|v| *v == 0.0);
+                // The last leading sample all zero, and the first of the tail.
+                let first = (0..n).take_while(|&k| zero(k)).last().unwrap_or(0);
+                let flat = |k: usize| {
+                    (0..ch)
+                        .all(|c| k_of(k)[c * 2 + 1] == 0.0 && k_of(k)[c * 2] == k_of(n - 1)[c * 2])
+                };
+                let last = (first..n)
+                    .rev()
+                    .take_while(|&k| flat(k))
+                    .last()
+                    .unwrap_or(n - 1);
+                (first, last)
             };
-            let last = (first..n)
-                .rev()
-                .take_while(|&k| flat(k))
-                .last()
-                .unwrap_or(n - 1);
             if first + 1 >= n {
                 // τ = 0 all along: the texel clamps to 0 as one without a line.
                 *l = Line::default();
                 continue;
             }
-            let at = out.len() / (ch * 2);
-            out.extend_from_slice(&s[first * ch * 2..(last + 1) * ch * 2]);
+            let at = to / (ch * 2);
+            let run = (last + 1 - first) * ch * 2;
+            plain.copy_within(from + first * ch * 2..from + first * ch * 2 + run, to);
+            to += run;
             *l = Line {
                 m0: l.m0 + first as i32,
                 len: (last + 1 - first) as u32,
@@ -221,9 +228,10 @@ impl DeepMap {
             };
             used += 1;
         }
+        plain.truncate(to);
         self.used_lines = used;
-        self.total = out.len() / (ch * 2);
-        out
+        self.total = to / (ch * 2);
+        plain
     }
 
     /// The stored values from (τ, σt) per sample and channel (`plain`):
