@@ -229,6 +229,8 @@ impl DeepMap {
             used += 1;
         }
         plain.truncate(to);
+        // Give back the untrimmed tail before the stored values are made.
+        plain.shrink_to_fit();
         self.used_lines = used;
         self.total = to / (ch * 2);
         plain
