@@ -45,10 +45,11 @@
 pub mod budget;
 mod deep_map;
 mod lattice;
+mod map_march;
 mod map_search;
 mod propagate;
 
-pub use budget::{Budget, Outcome, RegionOutcome, Stop};
+pub use budget::{Budget, MapSearch, MapTry, Outcome, Outcomes, RegionOutcome, Stop};
 
 pub use deep_map::DeepMap;
 pub use lattice::Cursor;
@@ -105,6 +106,25 @@ pub struct ShadowCache {
     pub maps: Vec<Option<DeepMap>>,
 }
 
+/// The (x, y, z) index of cell `i` of a grid of `d` cells, x fastest.
+pub(super) fn cell_of(i: usize, d: [i32; 3]) -> [i32; 3] {
+    let i = i as i32;
+    [i % d[0], i / d[0] % d[1], i / (d[0] * d[1])]
+}
+
+/// The item of `items` that probe `key`'s hash picks.
+pub(super) fn probe_pick<T: Copy>(key: u64, items: &[T]) -> T {
+    items[(hash01(key) * items.len() as f32) as usize % items.len()]
+}
+
+/// Probe `key`'s point in cell space: at hashed coordinates inside cell
+/// `cell` of a grid of `d` cells.
+pub(super) fn probe_in_cell(key: u64, cell: usize, d: [i32; 3]) -> Vec3A {
+    let c = cell_of(cell, d).map(|v| v as f32);
+    let u = [1, 2, 3].map(|j| hash01(key | j));
+    Vec3A::new(c[0] + u[0], c[1] + u[1], c[2] + u[2])
+}
+
 /// e^(−τ̂) towards `light` from `p`, averaged over `n` stratified offsets.
 fn mean_tr(medium: &Medium, light: &Light, p: Vec3A, step: Step, n: usize) -> Rgb {
     let ls = light.sample_li(p);
@@ -148,7 +168,7 @@ impl ShadowCache {
         medium: &Medium,
         lights: &[Light],
         step: impl Into<Step>,
-    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+    ) -> (Option<ShadowCache>, Outcomes) {
         let none = |_, _| {};
         let progress = propagate::BuildProgress::new(&none);
         let budget = Budget::unlimited();
@@ -178,7 +198,7 @@ impl ShadowCache {
         step: Step,
         budget: &Budget,
         progress: &(dyn Fn(u64, u64) + Sync),
-    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+    ) -> (Option<ShadowCache>, Outcomes) {
         let progress = propagate::BuildProgress::new(progress);
         Self::search(medium, lights, step, budget, (false, true), &progress)
     }
@@ -192,13 +212,13 @@ impl ShadowCache {
         budget: &Budget,
         (keep_missed, use_maps): (bool, bool),
         progress: &propagate::BuildProgress,
-    ) -> (Option<ShadowCache>, Vec<RegionOutcome>) {
+    ) -> (Option<ShadowCache>, Outcomes) {
         let mut outcomes = Vec::new();
         let all_delta: Vec<usize> = (0..lights.len())
             .filter(|&l| lights[l].is_delta())
             .collect();
         if all_delta.is_empty() {
-            return (None, outcomes);
+            return (None, Outcomes::default());
         }
         let grey = medium.regions.iter().all(|r| {
             let s = r.sigma_t;
@@ -207,10 +227,10 @@ impl ShadowCache {
         let ch = if grey { 1 } else { 3 };
         // Bytes the maps and the regions before this one keep.
         let mut used = 0usize;
-        let (maps, mapped) = if use_maps {
+        let (maps, mapped, searches) = if use_maps {
             map_search::per_light(medium, lights, step, budget, ch, progress)
         } else {
-            (Vec::new(), vec![None; lights.len()])
+            (Vec::new(), vec![None; lights.len()], Vec::new())
         };
         used += maps
             .iter()
@@ -417,6 +437,10 @@ impl ShadowCache {
             lattices.push(Some(lat));
         }
         let first = lattices.iter().position(|l| l.is_some());
+        let outcomes = Outcomes {
+            maps: searches,
+            regions: outcomes,
+        };
         if first.is_none() && maps.iter().all(|m| m.is_none()) {
             return (None, outcomes);
         }
@@ -546,14 +570,7 @@ fn probe(
                 .filter_map(|i| {
                     // The same points towards every light.
                     let key = (ri as u64) << 40 | i << 2;
-                    let cell = cells[(hash01(key) * cells.len() as f32) as usize % cells.len()];
-                    let c = [
-                        cell as i32 % d[0],
-                        cell as i32 / d[0] % d[1],
-                        cell as i32 / (d[0] * d[1]),
-                    ];
-                    let u = [1, 2, 3].map(|j| hash01(key | j));
-                    let q = Vec3A::new(c[0] as f32 + u[0], c[1] as f32 + u[1], c[2] as f32 + u[2]);
+                    let q = probe_in_cell(key, probe_pick(key, &cells), d);
                     let p = from_cell.transform_point3a(q);
                     let w = luminance(medium.sigma_s(p)) as f64;
                     if w <= 0.0 {
