@@ -388,7 +388,8 @@ fn owner() -> Option<String> {
         .find_map(|k| std::env::var(k).ok().filter(|v| !v.is_empty()))
 }
 
-/// `--stats`' line on the shadow cache.
+/// `--stats`' line on the shadow cache: its lattice and its deep shadow
+/// maps, whichever it holds.
 fn cache_stats(c: &CacheSummary) -> String {
     let levels: Vec<String> = c
         .levels
@@ -396,15 +397,22 @@ fn cache_stats(c: &CacheSummary) -> String {
         .map(|(k, e)| format!("{k} per cell edge, probed error {:.3} %", 100.0 * e))
         .collect();
     let (maps, lines, samples) = c.maps;
-    let mapped = if maps > 0 {
-        format!(", deep shadow maps for {maps} lights ({lines} lines, {samples} samples)")
+    let parts: Vec<String> = [
+        (c.points > 0).then(|| format!("{} points per light ({})", c.points, levels.join("; "))),
+        (maps > 0).then(|| {
+            format!("deep shadow maps for {maps} lights ({lines} lines, {samples} samples)")
+        }),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let held = if parts.is_empty() {
+        "empty".to_string()
     } else {
-        String::new()
+        parts.join(", ")
     };
     format!(
-        "murk: stats: shadow cache {} points per light ({}){mapped}, {:.1} MB",
-        c.points,
-        levels.join("; "),
+        "murk: stats: shadow cache {held}, {:.1} MB",
         c.memory_bytes as f64 / 1e6
     )
 }

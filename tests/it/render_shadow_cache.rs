@@ -253,7 +253,12 @@ fn render_stats_count_the_samples_and_the_cache() {
     // 32 × 32 pixels × 64 samples: both lights cached (here in deep shadow maps).
     let err = stats("64");
     assert!(err.contains("murk: stats: 65536 camera samples,"), "{err}");
-    assert!(err.contains("murk: stats: shadow cache "), "{err}");
+    // The summary names the maps, and no lattice that was not built.
+    let summary = err
+        .lines()
+        .find(|l| l.starts_with("murk: stats: shadow cache deep shadow maps for 2 lights ("))
+        .expect(&err);
+    assert!(summary.ends_with(" MB"), "{summary}");
     for light in [0, 1] {
         let what = cache_line(&err, light);
         assert!(
