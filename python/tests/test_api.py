@@ -69,8 +69,11 @@ def test_shadow_lights_are_the_cli_stats_lines(tmp_path, murk_bin, smoke_result)
     cli = subprocess.run([str(murk_bin), "render", str(SMOKE), "-o", str(tmp_path / "s.exr"), "--spp", str(SPP),
                           "--seed", "3", "--asset-root", str(FIXTURES), "--stats"],
                          capture_output=True, text=True, check=True)
-    lines = [l.split("murk: stats: ", 1)[1] for l in cli.stderr.splitlines() if "stats: shadow cache volume[" in l]
-    assert lines and smoke_result.stats["shadow_lights"] == lines
+    # Each delta light's deep-map search, then each volume and light's outcome.
+    heads = ("murk: stats: shadow cache light[", "murk: stats: shadow cache volume[")
+    lines = [l.split("murk: stats: ", 1)[1] for l in cli.stderr.splitlines() if l.startswith(heads)]
+    assert any(l.startswith("shadow cache volume[") for l in lines)
+    assert smoke_result.stats["shadow_lights"] == lines
 
 
 def test_motion_false_is_no_motion(tmp_path, murk_bin, smoke):
