@@ -12,17 +12,64 @@ use crate::math::Bounds3;
 use crate::scene::file::VolumeEntry;
 use crate::volume::{Density, Region};
 
-/// A TOML error as one line with its line number.
-pub(crate) fn toml_error(e: toml::de::Error, text: &str, path: &Path) -> Error {
+/// A TOML error as one line with its line number, naming the key it is at
+/// with `keyed` (`integrator.step`, `light[1].kind`), else (a syntax
+/// error, or no key to be told) `scene`.
+pub(crate) fn toml_error(e: toml::de::Error, text: &str, path: &Path, keyed: bool) -> Error {
     let msg = e.message().trim().replace('\n', "; ");
-    let loc = e
-        .span()
-        .map(|s| {
-            let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
-            format!(" (line {line})")
-        })
-        .unwrap_or_default();
-    Error::invalid(path, "scene", format!("{msg}{loc}"))
+    let Some(s) = e.span() else {
+        return Error::invalid(path, "scene", msg);
+    };
+    let at = s.start.min(text.len());
+    let line = text[..at].matches('\n').count() + 1;
+    let field = keyed.then(|| key_at(text, at)).flatten();
+    let field = field.unwrap_or_else(|| "scene".into());
+    Error::invalid(path, &field, format!("{msg} (line {line})"))
+}
+
+/// The dotted key of the line holding byte `at` of a TOML text: its table
+/// header's name (an array of tables with the element's index) and the
+/// line's own key. A plain scan, not a parser: for error messages only.
+fn key_at(text: &str, at: usize) -> Option<String> {
+    let start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+    let here = text[start..end].trim();
+    let mut table: Option<String> = None;
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for l in text[..start].lines().map(str::trim).chain([here]) {
+        // A line of a multi-line array is no header.
+        let Some(h) = l.strip_prefix('[').filter(|_| !l.contains(',')) else {
+            continue;
+        };
+        let (name, array) = match h.strip_prefix('[') {
+            Some(a) => (a.split("]]").next()?.trim().to_string(), true),
+            None => (h.split(']').next()?.trim().to_string(), false),
+        };
+        table = Some(if array {
+            let n = match counts.iter_mut().find(|(k, _)| *k == name) {
+                Some((_, n)) => {
+                    *n += 1;
+                    *n
+                }
+                None => {
+                    counts.push((name.clone(), 0));
+                    0
+                }
+            };
+            format!("{name}[{n}]")
+        } else {
+            name
+        });
+    }
+    let key = match here.split_once('=') {
+        Some((k, _)) if !here.starts_with('[') => Some(k.trim().trim_matches('"').to_string()),
+        _ => None,
+    };
+    match (table, key) {
+        (Some(t), Some(k)) => Some(format!("{t}.{k}")),
+        (None, Some(k)) => Some(k),
+        (t, None) => t,
+    }
 }
 
 /// Every key takes at most 3 numbers but a transform's `matrix` (16): serde
@@ -152,5 +199,22 @@ fn max_density(d: &Density, ext: &Bounds3) -> f32 {
                 .map(|c| e.density(ext, c))
                 .fold(0.0, f32::max)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::key_at;
+
+    #[test]
+    fn a_tomls_offset_names_its_table_and_key() {
+        let t = "[film]\nwidth = 8\n[[light]]\nkind = \"point\"\n[[light]]\nkind = \"sun\"\n[integrator]\nstep = -1\n";
+        let at = |needle: &str| key_at(t, t.find(needle).unwrap()).unwrap();
+        assert_eq!(at("8"), "film.width");
+        assert_eq!(at("\"point\""), "light[0].kind");
+        assert_eq!(at("\"sun\""), "light[1].kind");
+        assert_eq!(at("-1"), "integrator.step");
+        assert_eq!(at("[integrator]"), "integrator");
+        assert_eq!(key_at("spp = 0\n", 6).unwrap(), "spp");
     }
 }

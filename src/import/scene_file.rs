@@ -273,7 +273,8 @@ pub fn has_frame_patterns(text: &str, path: &Path) -> Result<bool> {
 /// The scene file's tables (`path` names it in errors), nothing read yet;
 /// arrays longer than their keys take are refused (`check_array_lengths`).
 pub fn parse_tables(text: &str, path: &Path) -> Result<SceneFile> {
-    let value: toml::Table = toml::from_str(text).map_err(|e| toml_error(e, text, path))?;
+    // A syntax error has no key to name; a value serde refuses has.
+    let value: toml::Table = toml::from_str(text).map_err(|e| toml_error(e, text, path, false))?;
     check_array_lengths(&toml::Value::Table(value), "", path)?;
-    toml::from_str(text).map_err(|e| toml_error(e, text, path))
+    toml::from_str(text).map_err(|e| toml_error(e, text, path, true))
 }

@@ -145,6 +145,21 @@ pub enum SubsurfaceMode {
     Mcrt,
 }
 
+/// Which lights a volpath vertex estimates directly (next-event
+/// estimation): pbrt-v3's `UniformSampleOneLight` or
+/// `UniformSampleAllLights` (Physically Based Rendering, 3rd ed., §14.3;
+/// docs/user/sampling.md#light-strategy).
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum LightStrategy {
+    /// One light per vertex, drawn by the light picker (pbrt-v4, Mitsuba 3).
+    #[default]
+    One,
+    /// Every light at every vertex, a shadow ray each (Arnold's way): less
+    /// noise where one light outshines the others, more work per vertex.
+    All,
+}
+
 /// `[integrator]`.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -178,6 +193,9 @@ pub struct IntegratorSettings {
     /// volpath: how translucent meshes are shaded.
     #[serde(default)]
     pub subsurface: SubsurfaceMode,
+    /// volpath: which lights each vertex samples.
+    #[serde(default)]
+    pub light_strategy: LightStrategy,
 }
 
 /// pbrt-v4's VolPathIntegrator default is 5; clouds need far more bounces.
@@ -215,6 +233,7 @@ impl Default for IntegratorSettings {
             shadow_cache: default_shadow_cache(),
             max_depth: default_max_depth(),
             subsurface: SubsurfaceMode::Dipole,
+            light_strategy: LightStrategy::One,
         }
     }
 }

@@ -160,6 +160,7 @@ mod velocity_shadows;
 mod volpath_emitters;
 mod volpath_env;
 mod volpath_furnace;
+mod volpath_light_strategy;
 mod volpath_many;
 mod volpath_mitsuba;
 mod volpath_semi_infinite;
@@ -268,6 +269,7 @@ fn main() {
         volpath_emitters::tests,
         volpath_env::tests,
         volpath_furnace::tests,
+        volpath_light_strategy::tests,
         volpath_many::tests,
         volpath_mitsuba::tests,
         volpath_semi_infinite::tests,

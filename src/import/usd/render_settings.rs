@@ -24,6 +24,8 @@ pub struct RenderSettingsPrim {
     pub background: Option<[f32; 3]>,
     pub max_depth: Option<u32>,
     pub subsurface: Option<String>,
+    pub light_strategy: Option<String>,
+    pub step_rate: Option<f32>,
     pub sampler: Option<String>,
     pub shadow_cache: Option<bool>,
 }
@@ -64,6 +66,8 @@ pub(super) fn render_settings(r: &Reader, p: &str) -> Result<RenderSettingsPrim>
         background: r.rgb(p, "murk:background")?,
         max_depth: count("murk:max_depth")?.map(|v| v.min(u32::MAX as u64) as u32),
         subsurface: r.token(p, "murk:subsurface")?,
+        light_strategy: r.token(p, "murk:light_strategy")?,
+        step_rate: r.f32(p, "murk:step_rate")?,
         sampler: r.token(p, "murk:sampler")?,
         shadow_cache: r.bool(p, "murk:shadow_cache")?,
     })

@@ -187,6 +187,16 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
             ))
         }
     };
+    let light_strategy = match rs.light_strategy.as_deref() {
+        None | Some("one") => LightStrategy::One,
+        Some("all") => LightStrategy::All,
+        Some(k) => {
+            return Err(r.err(
+                &format!("{}.murk:light_strategy", rs.path),
+                format!("{k:?}: want \"one\" or \"all\""),
+            ))
+        }
+    };
     let sampler = match rs.sampler.as_deref() {
         None | Some("stratified") => SamplerKind::Stratified,
         Some("independent") => SamplerKind::Independent,
@@ -203,11 +213,12 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
         // Without murk:step, the scene file's voxel-derived steps (volume::step).
         step: rs.step,
         shadow_step: rs.shadow_step,
-        step_rate: defaults.step_rate,
+        step_rate: rs.step_rate.unwrap_or(defaults.step_rate),
         max_error: rs.max_error.unwrap_or(defaults.max_error),
         min_sample_distance: rs.min_sample_distance,
         max_depth: rs.max_depth.unwrap_or(defaults.max_depth),
         subsurface,
+        light_strategy,
         shadow_cache: rs.shadow_cache.unwrap_or(defaults.shadow_cache),
     };
     let mut scene = Scene {

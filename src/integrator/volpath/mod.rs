@@ -40,7 +40,7 @@ use crate::integrator::View;
 use crate::integrator::VolumeResult;
 use crate::math::{luminance, Ray};
 use crate::sampler::Sampler;
-use crate::scene::{Material, Scene, SubsurfaceMode};
+use crate::scene::{LightStrategy, Material, Scene, SubsurfaceMode};
 use crate::volume::{Density, Medium, VolumeEmitters};
 use crate::Rgb;
 
@@ -86,6 +86,15 @@ pub mod dims {
     /// the translucent meshes' planes).
     pub const STREAM_EMITTER: u64 = 30;
     pub const STREAM_EMITTER_SHADOW: u64 = 31;
+    /// Number `k` of the shadow stream of a segment's draw `key` of a light
+    /// (`LightStrategy::All`): 2²⁴ numbers each, draw 0 the plain
+    /// `STREAM_SHADOW` (its tracker takes fewer steps than that).
+    #[inline]
+    pub fn shadow(path: u64, seg: u32, key: u64, k: u64) -> u64 {
+        stream(path, seg, STREAM_SHADOW, (key << 24) | (k & 0xff_ffff))
+    }
+    /// The point on light draw `key` ≥ 1 (a pair), atop its shadow stream.
+    pub const SHADOW_LIGHT_U0: u64 = 0xff_fffe;
     /// Shadow rays through face plane `i` of a translucent mesh.
     pub const fn stream_plane(i: u64) -> u64 {
         2 + i
@@ -120,6 +129,9 @@ pub struct VolpathState {
     /// The emitting volumes, for next-event estimation towards them
     /// (empty: paths alone find the emission).
     pub emitters: VolumeEmitters,
+    /// Every vertex outside translucent meshes samples every light
+    /// (`LightStrategy::All`), else one that `LightPick` draws.
+    pub all_lights: bool,
 }
 
 impl VolpathState {
@@ -188,6 +200,7 @@ impl VolpathState {
             tracks,
             interiors,
             emitters: VolumeEmitters::new(medium),
+            all_lights: it.light_strategy == LightStrategy::All,
         })
     }
 

@@ -167,17 +167,22 @@ pub fn pick_light(ctx: &Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Option<(
     ctx.world.light_pick.sample(u, n, p, sc.normal())
 }
 
-/// The probability with which `pick_light` drew light `j` at the path's
-/// last vertex.
+/// The probability with which the path's last vertex sampled light `j`:
+/// 1 where it sampled them all, else `pick_light`'s.
 #[inline]
 pub fn light_pmf(ctx: &Ctx, st: &PathState, j: usize) -> f32 {
+    if ctx.vs.all_lights {
+        return 1.0;
+    }
     let n = ctx.world.lights.len();
     ctx.world.light_pick.pmf(j, n, st.vertex, st.vertex_n)
 }
 
 /// Direct light from light `j`, drawn with probability `pmf`, at vertex
 /// `p` of a path outside translucent meshes, already weighted (pbrt-v4's
-/// SampleLd).
+/// SampleLd). `key` is the light's draw at the vertex (0: the first or
+/// only one), which keys its random numbers.
+#[allow(clippy::too_many_arguments)]
 pub fn light_outside(
     ctx: &mut Ctx,
     st: &PathState,
@@ -185,10 +190,17 @@ pub fn light_outside(
     sc: &Scatter,
     j: usize,
     pmf: f32,
+    key: u64,
 ) -> Rgb {
     let s = ctx.s;
     let light = &ctx.world.lights[j].at(ctx.at.frames);
-    let u = st.u2(s, dims::LIGHT_U0);
+    let (path, seg) = (st.path, st.seg);
+    // The first draw takes the segment's stratified slots; the others the
+    // top of their own shadow stream (`dims::shadow`).
+    let u = match key {
+        0 => st.u2(s, dims::LIGHT_U0),
+        _ => s.get_2d(dims::shadow(path, seg, key, dims::SHADOW_LIGHT_U0)),
+    };
     let ls = light.sample(p, u);
     if ls.pdf <= 0.0 || ls.li == Rgb::ZERO {
         return Rgb::ZERO;
@@ -213,9 +225,8 @@ pub fn light_outside(
     if blocked {
         return Rgb::ZERO;
     }
-    let (path, seg) = (st.path, st.seg);
     let (t_ray, mut r_l, mut r_u) = transmittance_to(ctx, j, &shadow, ls.dist, |k| {
-        dims::stream(path, seg, dims::STREAM_SHADOW, k)
+        dims::shadow(path, seg, key, k)
     });
     if t_ray == Rgb::ZERO {
         return Rgb::ZERO;

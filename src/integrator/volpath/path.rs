@@ -26,11 +26,19 @@ use crate::phase::orthonormal_basis;
 use crate::scene::{Material, SubsurfaceMode};
 use crate::Rgb;
 
-/// Direct light at vertex `p`, already weighted: add it to the radiance.
-/// Also returns the light drawn (its light group's), `usize::MAX` for none.
-pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> (Rgb, usize) {
+/// Direct light at vertex `p`, already weighted, into `out` by light
+/// group: every light (`VolpathState::all_lights`, outside translucent
+/// meshes), else the one `pick_light` draws.
+pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter, out: &mut Radiance) {
+    if ctx.vs.all_lights && st.inside.is_none() {
+        for j in 0..ctx.world.lights.len() {
+            let ld = light_outside(ctx, st, p, sc, j, 1.0, j as u64);
+            out.add(st.slot, st.depth, ld, ctx.film.group(j));
+        }
+        return;
+    }
     let Some((j, pmf)) = pick_light(ctx, st, p, sc) else {
-        return (Rgb::ZERO, usize::MAX);
+        return;
     };
     let ld = match st.inside {
         // Inside translucent mesh `m`: lit by the lights linked to it.
@@ -39,9 +47,9 @@ pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> (Rgb,
             let light = &ctx.world.lights[j].at(ctx.at.frames);
             super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf)
         }
-        None => light_outside(ctx, st, p, sc, j, pmf),
+        None => light_outside(ctx, st, p, sc, j, pmf, 0),
     };
-    (ld, j)
+    out.add(st.slot, st.depth, ld, ctx.film.group(j));
 }
 
 /// Volume emission at vertex `p` by next-event estimation, into the
@@ -135,8 +143,7 @@ pub fn medium_segment(
             }
             let mix = tr.phase_mix(c.p, st.u(ctx.s, dims::PICK));
             let sc = Scatter::Phase { mix, d: ray.d };
-            let (ld, j) = sample_ld(ctx, st, c.p, &sc);
-            out.add(st.slot, st.depth, ld, film.group(j));
+            sample_ld(ctx, st, c.p, &sc, out);
             sample_emission(ctx, st, c.p, &sc, out);
             let (wi, pdf) = mix.sample(ray.d, st.u(ctx.s, dims::PICK), st.u2(ctx.s, dims::DIR_U0));
             if !(pdf > 0.0) {
@@ -302,8 +309,7 @@ fn surface(
                 albedo,
                 mesh: hit.mesh,
             };
-            let (ld, j) = sample_ld(ctx, st, p, &sc);
-            out.add(st.slot, st.depth, ld, film.group(j));
+            sample_ld(ctx, st, p, &sc, out);
             sample_emission(ctx, st, p, &sc, out);
             let (wi, pdf) = cosine_hemisphere(ns, st.u2(ctx.s, dims::DIR_U0));
             if ng.dot(wi) <= 0.0 || !(pdf > 0.0) {

@@ -16,7 +16,9 @@ pub use super::volume::{GridField, ListGrids};
 use super::{extent, f, f3, quote, Header, Usda, FRAME};
 use crate::error::Result;
 use crate::scene::file::SceneFile;
-use crate::scene::{CameraSettings, FilmSettings, Material, Projection, Scene, TriangleMesh};
+use crate::scene::{
+    CameraSettings, FilmSettings, LightStrategy, Material, Projection, Scene, TriangleMesh,
+};
 
 /// The focal length murk writes; the film back sets the field of view.
 const FOCAL: f32 = 50.0;
@@ -355,6 +357,10 @@ fn render_settings(u: &mut Usda, s: &Scene) {
     let kind = token_of(&it.kind);
     u.attr("custom color3f murk:background", &f3(s.background.radiance));
     u.attr("custom token murk:integrator", &quote(&kind));
+    if it.light_strategy != LightStrategy::One {
+        let t = token_of(&it.light_strategy);
+        u.attr("custom token murk:light_strategy", &quote(&t));
+    }
     u.attr("custom float murk:max_error", &f(it.max_error));
     u.attr("custom int murk:max_depth", &it.max_depth.to_string());
     if let Some(m) = it.min_sample_distance {
