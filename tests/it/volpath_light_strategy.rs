@@ -1,7 +1,8 @@
 //! volpath's light strategies (docs/user/sampling.md#light-strategy):
 //! sampling every light at each vertex renders what picking one does, with
 //! less noise; a rect area light keeps its MIS weights under both; the
-//! setting round-trips through USD and a wrong value names its field.
+//! setting (and `step_rate`) round-trips through USD and a wrong value
+//! names its field.
 
 use murk::film::Film;
 
@@ -111,7 +112,9 @@ fn the_light_strategy_round_trips_through_usd() {
     let dir = tempfile::tempdir().unwrap();
     for strategy in ["one", "all"] {
         let src = dir.path().join(format!("{strategy}.toml"));
-        std::fs::write(&src, toml(strategy)).unwrap();
+        // `step_rate` rides along: convert wrote it, USD now reads it.
+        let src_text = toml(strategy).replace("max_depth = 16", "max_depth = 16\nstep_rate = 2");
+        std::fs::write(&src, &src_text).unwrap();
         let usda = dir.path().join(format!("{strategy}.usda"));
         run_ok(std::process::Command::new(murk_bin()).args(["convert", s(&src), s(&usda)]));
         let text = std::fs::read_to_string(&usda).unwrap();
@@ -124,8 +127,12 @@ fn the_light_strategy_round_trips_through_usd() {
         );
         let opts = murk::import::usd::UsdOptions::default();
         let back = murk::import::usd::load_stage(&usda, &opts).unwrap();
-        let want = scene(&toml(strategy)).integrator.light_strategy;
-        assert_eq!(back.integrator.light_strategy, want, "{strategy}");
+        let want = scene(&src_text).integrator;
+        assert_eq!(
+            back.integrator.light_strategy, want.light_strategy,
+            "{strategy}"
+        );
+        assert_eq!(back.integrator.step_rate, 2.0, "{strategy}");
     }
 }
 
