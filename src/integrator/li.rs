@@ -32,7 +32,7 @@ pub fn li<E: Extras>(
     let it = view.settings;
     let hit = w.accel.intersect_at(ray, tmax, view.time.frames);
     let tmax = hit.as_ref().map_or(tmax, |h| h.t);
-    let mut v = if w.medium.is_empty() {
+    let v = if w.medium.is_empty() {
         VolumeResult::VACUUM
     } else {
         match scatters {
@@ -42,6 +42,23 @@ pub fn li<E: Extras>(
             Some((cache, kernel)) => single::integrate(view, cache, kernel, ray, tmax, s, ex),
         }
     };
+    finish(view, ray, tmax, hit, v, s, ex)
+}
+
+/// `li` past the volume march: the AOVs of `ray`'s volume integral `v` up
+/// to `tmax` and its surface `hit`, shaded (packets march the volume of
+/// a pixel's samples together, then finish each here).
+#[inline]
+pub fn finish<E: Extras>(
+    view: &View,
+    ray: &Ray,
+    tmax: f32,
+    hit: Option<crate::accel::Hit>,
+    mut v: VolumeResult,
+    s: &mut Sampler,
+    ex: &mut E,
+) -> (AovSample, VolumeResult) {
+    let (w, it) = (view.world, view.settings);
     // A hit overwrites the beauty and alpha of a ray that meets no surface.
     let mut out = miss_sample(view, ray, &v);
     if let Some(h) = hit {

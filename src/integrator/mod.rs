@@ -40,9 +40,9 @@ pub enum Kernel {
     General,
     /// `single::grey`: one grid (grey or coloured) under cached delta lights.
     Grey,
-    /// The grey march over a grey sparse grid under one light, a pixel's
-    /// samples as packets (`single::packet`): no surfaces or clipping
-    /// planes either.
+    /// The grey march over a grey sparse or dense grid under one light, a
+    /// pixel's samples as packets (`single::packet`), surfaces and
+    /// clipping planes included.
     Packet,
 }
 
@@ -65,13 +65,11 @@ pub enum IntegratorState {
 
 impl IntegratorState {
     /// The state `scene`'s integrator needs over `world` for rendering its
-    /// frame at `spp` (the shadow cache's budget); `clip`: the camera has
-    /// clipping planes (packets do not clip); `progress(done, total)`
+    /// frame at `spp` (the shadow cache's budget); `progress(done, total)`
     /// counts the shadow cache's lattice points as they are built.
     pub fn prepare(
         scene: &Scene,
         world: &World,
-        clip: bool,
         spp: u32,
         progress: &(dyn Fn(u64, u64) + Sync),
     ) -> Result<IntegratorState> {
@@ -105,8 +103,7 @@ impl IntegratorState {
                 let kernel = match grey {
                     None => Kernel::General,
                     Some(g) => {
-                        let packets = !clip && world.accel.is_empty() && !world.medium.is_empty();
-                        if packets && single::packet::sparse_grid(&g).is_some() {
+                        if !world.medium.is_empty() && single::packet::grid(&g).is_some() {
                             Kernel::Packet
                         } else {
                             Kernel::Grey

@@ -1,16 +1,18 @@
 //! A pixel's camera samples marched as packets (`single::packet`) where the
 //! scene allows it: the single-scattering integrator's grey march over a
-//! sparse grid with no surfaces, clipping planes or extra outputs. Each
-//! sample gets the sampler, ray and result `sample_pixel` gives it, bit for
-//! bit (tests), so images do not depend on which path rendered them.
+//! sparse or dense grid, with no extra outputs. Each sample gets the
+//! sampler, ray and result `sample_pixel` gives it, bit for bit (tests), so
+//! images do not depend on which path rendered them: clipped as it clips,
+//! up to its surface hit, which is shaded lane by lane as `li` shades it.
 
+use crate::accel::Hit;
+use crate::film::extras::NoExtras;
 use crate::film::PixelAccumulator;
-use crate::integrator::li::miss_sample;
+use crate::integrator::li::finish;
 use crate::integrator::single::{grey, packet};
 use crate::integrator::{Kernel, VolumeResult};
 use crate::math::Ray;
 use crate::sampler::Sampler;
-use crate::volume::sparse::SparseGrid;
 
 use super::{Prepared, RenderStats};
 
@@ -18,7 +20,7 @@ use super::{Prepared, RenderStats};
 /// render.
 pub struct Plan<'a> {
     grey: grey::GreyScene<'a>,
-    grid: &'a SparseGrid,
+    grid: packet::Grid<'a>,
 }
 
 /// Whether `prep`'s camera samples can be marched as packets (`extras`:
@@ -31,17 +33,14 @@ impl<'a> Plan<'a> {
     /// The plan for `prep`, or `None` where packets do not apply (the
     /// kernel chosen when preparing is not `Packet`, or `extras`).
     pub fn new(prep: &'a Prepared, extras: bool) -> Option<Plan<'a>> {
-        // The packet kernel draws pinhole rays from a still camera only.
-        if extras
-            || prep.state.kernel() != Kernel::Packet
-            || prep.camera.has_lens()
-            || prep.camera.moves()
-        {
+        // The packet kernel draws pinhole rays at the frame only (no lens,
+        // and nothing moving: no sample time to draw).
+        if extras || prep.state.kernel() != Kernel::Packet || prep.camera.has_lens() || prep.moves {
             return None;
         }
         let w = &prep.world;
         let grey = grey::GreyScene::new(&w.medium, &w.lights, prep.shadow_cache())?;
-        let grid = packet::sparse_grid(&grey)?;
+        let grid = packet::grid(&grey)?;
         Some(Plan { grey, grid })
     }
 
@@ -61,31 +60,66 @@ impl<'a> Plan<'a> {
         let it = &prep.integrator;
         let (step, shadow_step) = self.grey.steps(it.march_step(), it.shadow_march_step());
         let view = prep.view();
+        let w = &prep.world;
+        let frames = view.time.frames;
+        let occluded = |r: &Ray, t: f32| w.accel.occluded_at(r, t, frames);
+        let surfaces = packet::Surfaces {
+            occluded: &occluded,
+            any: !w.accel.is_empty(),
+        };
         const L: usize = packet::LANES;
         let mut i = 0;
         while i < spp {
             let m = (spp - i).min(L as u32) as usize;
             let mut samplers: [Sampler; L] =
                 std::array::from_fn(|j| Sampler::with_kind(prep.sampler, seed, x, y, i + j as u32));
-            // `sample_pixel`'s jitter and ray, then `li`'s march to infinity.
-            let rays: [Ray; L] = std::array::from_fn(|j| {
+            // `sample_view`'s jitter, ray and clipping, then `li`'s surface
+            // hit, which ends the march.
+            let (mut rays, mut tmax, mut near) = (
+                [Ray::new(glam::Vec3A::ZERO, glam::Vec3A::X); L],
+                [0.0; L],
+                [0.0; L],
+            );
+            let mut hits: [Option<Hit>; L] = [None; L];
+            for j in 0..m {
                 let (jx, jy) = samplers[j].next_2d();
-                prep.camera.ray(x as f32 + jx, y as f32 + jy)
-            });
-            let tmax = [f32::INFINITY; L];
+                let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
+                (rays[j], tmax[j], near[j]) = match prep.clip {
+                    None => (ray, f32::INFINITY, 0.0),
+                    Some([n, f]) => {
+                        let c = ray.d.dot(prep.camera.forward());
+                        let (t0, t1) = (n / c, f / c);
+                        (Ray::new(ray.at(t0), ray.d), t1 - t0, n)
+                    }
+                };
+                if surfaces.any {
+                    hits[j] = w.accel.intersect_at(&rays[j], tmax[j], frames);
+                }
+            }
+            let t_end: [f32; L] = std::array::from_fn(|j| hits[j].map_or(tmax[j], |h| h.t));
             let mut out = [VolumeResult::VACUUM; L];
             packet::march(
                 &self.grey,
                 self.grid,
+                surfaces,
                 &rays[..m],
-                &tmax[..m],
-                step,
-                shadow_step,
+                &t_end[..m],
+                (step, shadow_step),
                 &samplers[..m],
                 &mut out[..m],
             );
-            for (ray, v) in rays.iter().zip(&out).take(m) {
-                acc.add(&miss_sample(&view, ray, v));
+            for j in 0..m {
+                let (mut px, v) = finish(
+                    &view,
+                    &rays[j],
+                    t_end[j],
+                    hits[j],
+                    out[j],
+                    &mut samplers[j],
+                    &mut NoExtras,
+                );
+                px.z += near[j];
+                acc.add(&px);
                 stats.steps += v.steps as u64;
                 stats.shadow_rays += v.shadow_rays as u64;
             }

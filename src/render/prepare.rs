@@ -78,8 +78,7 @@ impl Prepared {
         scene.validate()?;
         let world = World::new(scene);
         let extras = ExtrasSetup::new(scene)?;
-        let clip = scene.camera.clip.is_some();
-        let state = IntegratorState::prepare(scene, &world, clip, spp, progress)?;
+        let state = IntegratorState::prepare(scene, &world, spp, progress)?;
         // MCRT subsurface needs no irradiance pre-pass.
         let dipole = if scene.uses_dipole() {
             DipoleState::prepare(scene, &world, seed, prepass)?

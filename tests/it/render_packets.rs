@@ -4,48 +4,169 @@
 use crate::support::*;
 use murk::film::extras::NoExtras;
 use murk::film::PixelAccumulator;
-use murk::import::scene_file::load_scene;
+use murk::import::scene_file::parse_scene;
 use murk::render::{packets, sample_pixel, Prepared};
 use murk::sampler::Sampler;
 
 use crate::support::{trial, Test};
 
 pub(crate) fn tests() -> Vec<Test> {
-    vec![trial!(packets_give_the_scalar_paths_bits)]
+    vec![
+        trial!(packets_give_the_scalar_paths_bits),
+        trial!(packets_over_a_dense_grid_give_the_scalar_paths_bits),
+        trial!(packets_with_surfaces_and_clipping_give_the_scalar_paths_bits),
+    ]
 }
+
+/// The fixture scene `name`, its light moved to `light` (a point light's
+/// position line) when given.
+fn fixture(name: &str, light: Option<&str>) -> murk::scene::Scene {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes");
+    let mut text = std::fs::read_to_string(dir.join(name)).unwrap();
+    if let Some(l) = light {
+        let at = text.find("\nposition = ").expect("a point light") + 1;
+        let end = at + text[at..].find('\n').unwrap();
+        text.replace_range(at..end, &format!("position = {l}"));
+    }
+    parse_scene(&text, &dir.join(name), &dir).unwrap()
+}
+
+/// Whether `prep`'s shadow cache holds a world lattice, which packets
+/// march eight lanes wide (a deep shadow map's lights take the scalar
+/// march lane by lane).
+fn lattice(prep: &Prepared) -> bool {
+    prep.shadow_cache()
+        .and_then(|c| c.first_lattice(0))
+        .is_some()
+}
+
+/// A light at the cloud's top corner, too near for a deep shadow map: the
+/// world lattice is kept at 64 spp.
+const VDB_NEAR: &str = "[0.6, 1.7, -0.9]";
 
 /// The committed VDB cloud at 11 spp (a full packet and a part one), over
 /// a crop through its edge and core: film pixels against the scalar
-/// path's samples, accumulated in the same order.
+/// path's samples, accumulated in the same order; under its own light (a
+/// deep shadow map) and a near one (the lattice).
 fn packets_give_the_scalar_paths_bits() {
-    let path =
+    for light in [None, Some(VDB_NEAR)] {
+        let mut scene = fixture("vdb_smoke.toml", light);
+        // The budget of a 64-spp render: the shadow cache pays (at the
+        // film's 8 spp exact shadows are cheaper) and packets apply.
+        scene.film.spp = 64;
+        let prep = Prepared::new(&scene).unwrap();
+        assert_eq!(lattice(&prep), light.is_some(), "the cache under {light:?}");
+        assert!(packets::applies(&prep, false), "the cloud takes packets");
+        assert!(
+            !packets::applies(&prep, true),
+            "extra outputs keep the scalar path"
+        );
+        let [pixels, lit, _] = same_bits(&scene, &prep, [0.3, 0.7, 0.25, 0.75]);
+        // The crop crossed the cloud: most compared pixels saw it.
+        assert!(pixels > 100 && lit * 2 > pixels, "{lit} of {pixels}");
+    }
+}
+
+/// The golden raw smoke (a dense grid) takes packets, to the scalar
+/// path's bits, under its own light (a deep shadow map) and a near one
+/// (the lattice).
+fn packets_over_a_dense_grid_give_the_scalar_paths_bits() {
+    for light in [None, Some("[0.5, 0.5, -0.5]")] {
+        let mut scene = fixture("golden_smoke.toml", light);
+        scene.film.spp = 256;
+        let prep = Prepared::new(&scene).unwrap();
+        assert!(
+            matches!(scene.volumes[0].density, murk::volume::Density::Dense(_)),
+            "a raw grid is dense"
+        );
+        assert_eq!(lattice(&prep), light.is_some(), "the cache under {light:?}");
+        assert!(
+            packets::applies(&prep, false),
+            "the raw smoke takes packets"
+        );
+        let [pixels, lit, _] = same_bits(&scene, &prep, [0.2, 0.8, 0.2, 0.8]);
+        assert!(pixels > 50 && lit * 2 > pixels, "{lit} of {pixels}");
+    }
+}
+
+/// The VDB cloud over a ground quad with a ball in its
+/// base: camera rays end at the surfaces, shadow rays stop at them, and
+/// the surfaces are shaded through the cloud; then the same with clipping
+/// planes through the cloud; under the near light (the lattice) and the
+/// scene's own (a deep shadow map). Packets apply and give the scalar
+/// path's bits.
+fn packets_with_surfaces_and_clipping_give_the_scalar_paths_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let ground = "v -4 0.3 -4\nv 4 0.3 -4\nv 4 0.3 4\nv -4 0.3 4\nf 1 3 2\nf 1 4 3\n";
+    std::fs::write(dir.path().join("ground.obj"), ground).unwrap();
+    sphere_obj(&dir.path().join("ball.obj"), [0.35, 0.45, -0.3], 0.45);
+    let fixture =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/vdb_smoke.toml");
-    let mut scene = load_scene(&path).unwrap();
-    // The budget of a 64-spp render: the shadow cache pays (at the film's
-    // 8 spp exact shadows are cheaper) and the grey kernel takes packets.
-    scene.film.spp = 64;
-    let prep = Prepared::new(&scene).unwrap();
-    assert!(packets::applies(&prep, false), "the cloud takes packets");
-    assert!(
-        !packets::applies(&prep, true),
-        "extra outputs keep the scalar path"
+    let cloud = std::fs::read_to_string(&fixture).unwrap();
+    let vdb = fixture.parent().unwrap().join("../vdb/smoke_blob.vdb");
+    let cloud = cloud.replace("../vdb/smoke_blob.vdb", vdb.to_str().unwrap());
+    let meshes = r#"
+[[mesh]]
+file = "ground.obj"
+material = { kind = "diffuse", color = [0.6, 0.55, 0.5] }
+[[mesh]]
+file = "ball.obj"
+material = { kind = "diffuse", color = [0.3, 0.5, 0.8] }
+"#;
+    let near = cloud.replacen(
+        "position = [-2.0, 4.0, -3.0]",
+        &format!("position = {VDB_NEAR}"),
+        1,
     );
+    assert_ne!(near, cloud);
+    let cases = [
+        (&near, None),
+        (&near, Some("clip = [4.7, 5.4]\n")),
+        (&cloud, None),
+    ];
+    for (cloud, clip) in cases {
+        let mut text = cloud.clone() + meshes;
+        if let Some(c) = clip {
+            text = text.replacen("[camera]\n", &format!("[camera]\n{c}"), 1);
+        }
+        let mut scene = parse_scene(&text, &dir.path().join("s.toml"), dir.path()).unwrap();
+        assert_eq!(scene.meshes.len(), 2);
+        assert_eq!(scene.camera.clip.is_some(), clip.is_some());
+        scene.film.spp = 64;
+        let prep = Prepared::new(&scene).unwrap();
+        assert!(packets::applies(&prep, false), "surfaces take packets");
+        assert_eq!(lattice(&prep), std::ptr::eq(cloud, &near));
+        // The cloud's lower half, over the ball and the ground.
+        let [pixels, lit, surfaced] = same_bits(&scene, &prep, [0.25, 0.75, 0.35, 0.8]);
+        assert!(pixels > 150 && lit * 3 > pixels, "{lit} of {pixels} lit");
+        // Clipped, the far plane cuts off the ground beyond the cloud.
+        let want = if clip.is_some() { 10 } else { pixels / 4 };
+        assert!(surfaced > want, "{surfaced} of {pixels} show a surface");
+    }
+}
+
+/// `scene`'s film at 11 spp (a full packet and a part one) over `crop`,
+/// against the scalar path's samples accumulated in the same order, every
+/// third pixel. Returns how many it compared, how many of them the volume
+/// lit and how many show a surface.
+fn same_bits(scene: &murk::scene::Scene, prep: &Prepared, crop: [f32; 4]) -> [u32; 3] {
     let (spp, seed) = (11, 5);
-    let film = render_scene(&scene, spp, seed, Some([0.3, 0.7, 0.25, 0.75]));
+    let film = render_scene(scene, spp, seed, Some(crop));
     let mut pixels = 0;
-    let mut lit = 0;
+    let (mut lit, mut surfaced) = (0, 0);
     for y in (film.y0..film.y1).step_by(3) {
         for x in (film.x0..film.x1).step_by(3) {
             let mut acc = PixelAccumulator::default();
             for i in 0..spp {
                 let mut s = Sampler::with_kind(prep.sampler, seed, x, y, i);
-                acc.add(&sample_pixel(&prep, x, y, &mut s, &mut NoExtras).0);
+                acc.add(&sample_pixel(prep, x, y, &mut s, &mut NoExtras).0);
             }
             let (want, got) = (acc.mean(), film.get(x, y));
             for (name, a, b) in [
                 ("beauty", got.beauty, want.beauty),
                 ("transmittance", got.transmittance, want.transmittance),
                 ("single_scatter", got.single_scatter, want.single_scatter),
+                ("surface", got.surface, want.surface),
             ] {
                 assert_eq!(a.to_array(), b.to_array(), "{name} at ({x}, {y})");
             }
@@ -54,10 +175,11 @@ fn packets_give_the_scalar_paths_bits() {
                 want.alpha.to_bits(),
                 "alpha at ({x}, {y})"
             );
+            assert_eq!(got.z.to_bits(), want.z.to_bits(), "z at ({x}, {y})");
             pixels += 1;
             lit += (want.single_scatter.y > 0.0) as u32;
+            surfaced += (want.surface != murk::Rgb::ZERO) as u32;
         }
     }
-    // The crop crossed the cloud: most compared pixels saw it.
-    assert!(pixels > 100 && lit * 2 > pixels, "{lit} of {pixels}");
+    [pixels, lit, surfaced]
 }

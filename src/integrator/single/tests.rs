@@ -137,15 +137,12 @@ fn grey_march_refuses_what_it_does_not_handle() {
     assert!(grey::GreyScene::new(&medium, &lights, None).is_none());
     let two = [point(), point()];
     let g = grey::GreyScene::new(&medium, &two, Some(&cache)).expect("delta lights");
-    assert!(packet::sparse_grid(&g).is_none(), "packets march one light");
+    assert!(packet::grid(&g).is_none(), "packets march one light");
     let mut r = medium.regions[0].region.clone();
     r.sigma_a = Rgb::new(1.0, 2.0, 3.0);
     let coloured = Medium::new(vec![r]);
     let g = grey::GreyScene::new(&coloured, &lights, Some(&cache)).expect("coloured");
-    assert!(
-        packet::sparse_grid(&g).is_none(),
-        "packets march grey media"
-    );
+    assert!(packet::grid(&g).is_none(), "packets march grey media");
     let mut r = medium.regions[0].region.clone();
     r.emission = crate::volume::Emission::Density { le: Rgb::ONE };
     let glowing = Medium::new(vec![r]);
@@ -178,7 +175,8 @@ fn sparse_blob(scale: f32, light: Light, phase: PhaseFunction) -> (Medium, Vec<L
 /// Packets of up to eight rays (`packet::march`) against the grey march
 /// ray by ray: every lane's result bit for bit, for pixel-like bundles
 /// through thin and roulette-deep media, part packets, lanes that miss the
-/// medium, and the lane-by-lane light and phase paths.
+/// medium, and the lane-by-lane light and phase paths; over the sparse and
+/// the dense grid, with and without a wall shadowing part of the blob.
 #[test]
 fn packets_give_the_grey_marchs_bits() {
     let spot = Light::Spot {
@@ -189,17 +187,48 @@ fn packets_give_the_grey_marchs_bits() {
         cos_falloff_start: 0.9,
     };
     let hg = PhaseFunction::HenyeyGreenstein { g: 0.4 };
-    let no_surfaces = |_: &Ray, _: f32| false;
-    let (mut lanes, mut deep, mut missed) = (0, 0, 0);
-    for (scale, light, phase) in [
+    // A plane at x = 0.2 blocks shadow rays that cross it.
+    let wall = |r: &Ray, t: f32| {
+        let tx = (0.2 - r.o.x) / r.d.x;
+        tx > 0.0 && tx < t
+    };
+    let (mut lanes, mut deep, mut missed, mut dense_lanes, mut walled) = (0, 0, 0, 0, 0);
+    for (k, (scale, light, phase)) in [
+        (1.0, point(), hg),
+        (6.0, point(), hg),
+        (2.0, spot.clone(), PhaseFunction::Isotropic),
         (1.0, point(), hg),
         (6.0, point(), hg),
         (2.0, spot, PhaseFunction::Isotropic),
-    ] {
-        let (medium, lights) = sparse_blob(scale, light, phase);
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        // The first three over the sparse grid, the rest over the dense
+        // one; a wall in the second and fifth.
+        let (medium, lights) = match k < 3 {
+            true => sparse_blob(scale, light, phase),
+            false => {
+                let (m, l) = blob(scale, light);
+                let mut r = m.regions[0].region.clone();
+                r.phase = phase;
+                (Medium::new(vec![r]), l)
+            }
+        };
+        let any = k % 3 == 1;
         let cache = ShadowCache::build(&medium, &lights, 0.05).unwrap();
         let g = grey::GreyScene::new(&medium, &lights, Some(&cache)).expect("a grey scene");
-        let grid = packet::sparse_grid(&g).expect("a sparse grid");
+        let grid = packet::grid(&g).expect("a grid packets march");
+        assert!(
+            cache.first_lattice(0).is_some(),
+            "lanes share the lattice's slots"
+        );
+        assert_eq!(matches!(grid, packet::Grid::Dense(_)), k >= 3);
+        let occluded = |r: &Ray, t: f32| any && wall(r, t);
+        let surfaces = packet::Surfaces {
+            occluded: &occluded,
+            any,
+        };
         for iy in 0..7 {
             for ix in 0..7 {
                 // A pixel's rays: jittered origins within a small footprint;
@@ -222,11 +251,20 @@ fn packets_give_the_grey_marchs_bits() {
                     .collect();
                 let tmax = vec![f32::INFINITY; m];
                 let mut got = vec![VolumeResult::VACUUM; m];
-                packet::march(&g, grid, &rays, &tmax, 0.03, 0.05, &samplers, &mut got);
+                packet::march(
+                    &g,
+                    grid,
+                    surfaces,
+                    &rays,
+                    &tmax,
+                    (0.03, 0.05),
+                    &samplers,
+                    &mut got,
+                );
                 for l in 0..m {
                     let want = grey::march(
                         &g,
-                        &no_surfaces,
+                        &occluded,
                         &rays[l],
                         f32::INFINITY,
                         0.03,
@@ -257,11 +295,23 @@ fn packets_give_the_grey_marchs_bits() {
                     lanes += 1;
                     deep += (want.tr == Rgb::ZERO) as u32;
                     missed += (want.steps == 0) as u32;
+                    dense_lanes += (k >= 3) as u32;
+                    if any {
+                        // Lanes the wall shadowed in part: occlusion was compared.
+                        let open = |_: &Ray, _: f32| false;
+                        let s = &samplers[l];
+                        let lit = grey::march(&g, &open, &rays[l], f32::INFINITY, 0.03, 0.05, s);
+                        walled += (lit.scatter != want.scatter) as u32;
+                    }
                 }
             }
         }
     }
-    assert!(lanes > 500, "{lanes}");
+    assert!(
+        lanes > 1000 && dense_lanes > 500,
+        "{lanes}, {dense_lanes} dense"
+    );
+    assert!(walled > 50, "the wall shadowed {walled} lanes");
     assert!(deep > 10, "roulette ended {deep} lanes");
     assert!(missed > 0, "{missed} lanes missed the blob");
 }

@@ -1,5 +1,6 @@
-//! The packet's density lookups: `Density::at_lookup` of a sparse grid
-//! in every lane, read from a window of 2×2×2 bricks copied into one array.
+//! The packet's density lookups: `Density::at_lookup` in every lane, of a
+//! sparse grid read from a window of 2×2×2 bricks copied into one array
+//! (`Sparse`), or of a dense grid read by strides (`Dense`).
 
 use wide::bytemuck::cast;
 use wide::{f32x8, i32x8};
@@ -7,6 +8,130 @@ use wide::{f32x8, i32x8};
 use super::lanes::{lanes, V3, Z};
 use crate::math::Bounds3;
 use crate::volume::sparse::{BrickRef, Corners, SparseGrid};
+use crate::volume::DenseGrid;
+
+/// A grid's density in the packet's lanes (`Density::at_lookup` of the
+/// grid kind), one implementation per kind so the march stays monomorphic.
+pub(super) trait Lookups {
+    /// The `dense` lanes' density at lookup-space `p` (0 in the others).
+    fn at(&mut self, extent: &Bounds3, p: &V3, dense: f32x8) -> f32x8;
+}
+
+/// A sparse grid through a `Window`.
+pub(super) struct Sparse<'a> {
+    pub(super) grid: &'a SparseGrid,
+    pub(super) win: Window,
+}
+
+impl Lookups for Sparse<'_> {
+    #[inline(always)]
+    fn at(&mut self, extent: &Bounds3, p: &V3, dense: f32x8) -> f32x8 {
+        density(extent, self.grid, &mut self.win, p, dense)
+    }
+}
+
+/// A dense grid (`DenseGrid::density_voxel`): its voxels are one array
+/// already, so each lane reads its corners by strides, as the scalar
+/// lookup does (no window to fill).
+pub(super) struct Dense<'a> {
+    g: &'a DenseGrid,
+    /// The voxel box's upper face per axis, n − 0.5.
+    hi: [f32x8; 3],
+    /// n − 1 per axis: lanes below it on every axis are interior.
+    last: [i32x8; 3],
+}
+
+impl<'a> Dense<'a> {
+    pub(super) fn new(g: &'a DenseGrid) -> Dense<'a> {
+        let n = [g.nx, g.ny, g.nz];
+        // `density_voxel`'s bound, summed as it sums it (Vec3A − 0.5).
+        Dense {
+            g,
+            hi: n.map(|n| f32x8::splat(n as f32 - 0.5)),
+            last: n.map(|n| i32x8::splat(n as i32 - 1)),
+        }
+    }
+
+    /// The voxel at (x, y, z) clamped to the grid (`DenseGrid::d`).
+    #[inline(always)]
+    fn clamped(&self, x: i32, y: i32, z: i32) -> f32 {
+        let g = self.g;
+        let x = x.clamp(0, g.nx as i32 - 1) as usize;
+        let y = y.clamp(0, g.ny as i32 - 1) as usize;
+        let z = z.clamp(0, g.nz as i32 - 1) as usize;
+        g.data[(z * g.ny + y) * g.nx + x]
+    }
+}
+
+impl Lookups for Dense<'_> {
+    /// `density_voxel` in every lane: 0 outside [−0.5, n − 0.5], else
+    /// `DenseGrid::lookup`'s corners (by strides inside, clamped at the
+    /// border) and lerps.
+    #[inline(always)]
+    fn at(&mut self, _: &Bounds3, p: &V3, dense: f32x8) -> f32x8 {
+        let lo = f32x8::splat(-0.5);
+        let within = |v: f32x8, hi: f32x8| !v.simd_lt(lo) & !v.simd_gt(hi);
+        let ok =
+            dense & within(p.x, self.hi[0]) & within(p.y, self.hi[1]) & within(p.z, self.hi[2]);
+        let zero = f32x8::ZERO;
+        if ok.none() {
+            return zero;
+        }
+        let f = V3 {
+            x: p.x.floor(),
+            y: p.y.floor(),
+            z: p.z.floor(),
+        };
+        let w = V3 {
+            x: ok.select(p.x - f.x, zero),
+            y: ok.select(p.y - f.y, zero),
+            z: ok.select(p.z - f.z, zero),
+        };
+        // No `array::map` here: LLVM left its closures out of line.
+        let i = [
+            ok.select(f.x, zero).fast_trunc_int(),
+            ok.select(f.y, zero).fast_trunc_int(),
+            ok.select(f.z, zero).fast_trunc_int(),
+        ];
+        let mut inner = ok;
+        for (ia, last) in i.iter().zip(&self.last) {
+            let inside = !ia.simd_lt(i32x8::ZERO) & ia.simd_lt(*last);
+            inner &= cast::<i32x8, f32x8>(inside);
+        }
+        let (ix, iy, iz) = (i[0].to_array(), i[1].to_array(), i[2].to_array());
+        let g = self.g;
+        let (sy, sz) = (g.nx, g.nx * g.ny);
+        let mut c = [Z; 8];
+        for l in lanes(inner) {
+            let b = (iz[l] as usize * g.ny + iy[l] as usize) * g.nx + ix[l] as usize;
+            let v = &g.data[b..b + sz + sy + 2];
+            for (k, off) in [0, 1, sy, sy + 1, sz, sz + 1, sz + sy, sz + sy + 1]
+                .into_iter()
+                .enumerate()
+            {
+                c[k][l] = v[off];
+            }
+        }
+        for l in lanes(ok & !inner) {
+            let (x, y, z) = (ix[l], iy[l], iz[l]);
+            for (k, cn) in c.iter_mut().enumerate() {
+                let (dx, dy, dz) = ((k & 1) as i32, (k >> 1 & 1) as i32, (k >> 2) as i32);
+                cn[l] = self.clamped(x + dx, y + dy, z + dz);
+            }
+        }
+        let c = [
+            f32x8::from_array(c[0]),
+            f32x8::from_array(c[1]),
+            f32x8::from_array(c[2]),
+            f32x8::from_array(c[3]),
+            f32x8::from_array(c[4]),
+            f32x8::from_array(c[5]),
+            f32x8::from_array(c[6]),
+            f32x8::from_array(c[7]),
+        ];
+        ok.select(trilinear(&c, &w), zero)
+    }
+}
 
 /// Voxels per window edge (two bricks), and the strides of y and x.
 const EDGE: i32 = 16;

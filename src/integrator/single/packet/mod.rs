@@ -6,11 +6,12 @@
 //! - the lerps, the point light, Henyey–Greenstein, the cache's hit test
 //!   and interpolation, the exp and the sums run 8 lanes wide
 //!   (`wide::f32x8`: AVX2 and FMA on x86-64-v3);
-//! - the lanes read their density corners from a window of 2×2×2 bricks
-//!   copied into one array (`density::Window`), with scalar loads at fixed
-//!   offsets (gathers are slower here: docs/perf-log.md#2026-12-17-the-inlined-exp), whichever
+//! - over a sparse grid the lanes read their density corners from a window
+//!   of 2×2×2 bricks copied into one array (`density::Window`), with scalar
+//!   loads at fixed offsets (gathers are slower here: docs/perf-log.md#2026-12-17-the-inlined-exp), whichever
 //!   bricks the corners fall in; lanes too far from the others for one
-//!   window take `SparseGrid::corners_index`;
+//!   window take `SparseGrid::corners_index`; over a dense grid they read
+//!   them by strides (`density::Dense`);
 //! - the cache cursors are eight slots that lanes share: a lane entering a
 //!   sub-cell a slot already holds fetches nothing from the lattice (a fetch
 //!   waits on memory).
@@ -18,8 +19,8 @@
 //! Each lane takes the scalar march's operations in the scalar march's
 //! order, so with FMA every lane returns the scalar march's bits (tests).
 //! Roulette, the DDA's walk, other lights and phase functions and the
-//! exact-shadow fallback stay per lane, calling the scalar code. Scenes
-//! with surfaces keep the scalar march (`render::packets::applies`).
+//! exact-shadow fallback stay per lane, calling the scalar code, and so do
+//! the surface tests of the shadow rays in scenes with surfaces.
 
 mod density;
 mod lanes;
@@ -34,42 +35,119 @@ use crate::integrator::{MarchSteps, StepRandom, VolumeResult, RR_CONTINUE, RR_TH
 use crate::math::{exp_neg, Ray};
 use crate::sampler::{dim, Sampler};
 use crate::volume::sparse::SparseGrid;
-use crate::volume::{Density, MediumRay, Step};
+use crate::volume::{DenseGrid, Density, MediumRay, Step};
 use crate::Rgb;
-use density::{density, Window};
+use density::{Lookups, Window};
 pub use lanes::LANES;
 use lanes::{lanes, mask, V3, Z};
 use scatter::{in_scatter, Cursors, Lanes};
 
-/// The grid a packet can march: a grey scene's sparse density under one
-/// light, grey (several lights or colours take the scalar grey march).
+/// The grid a packet can march: a grey scene's sparse or dense density.
+#[derive(Clone, Copy)]
+pub enum Grid<'a> {
+    Sparse(&'a SparseGrid),
+    Dense(&'a DenseGrid),
+}
+
+/// The grid `g`'s packets march, under one light, grey (several lights or
+/// colours take the scalar grey march).
 #[inline]
-pub fn sparse_grid<'a>(g: &GreyScene<'a>) -> Option<&'a SparseGrid> {
+pub fn grid<'a>(g: &GreyScene<'a>) -> Option<Grid<'a>> {
+    if g.lights.len() != 1 || g.coloured {
+        return None;
+    }
     match g.density {
-        Density::Sparse(grid) if g.lights.len() == 1 && !g.coloured => Some(grid),
+        Density::Sparse(grid) => Some(Grid::Sparse(grid)),
+        Density::Dense(grid) => Some(Grid::Dense(grid)),
         _ => None,
     }
 }
 
-/// `grey::march(g, no surfaces, rays[l], tmax[l], step, shadow_step,
+/// The surfaces a packet's shadow rays test: `occluded` as the scalar
+/// march takes it, and whether there are any (without, the lanes skip it).
+pub struct Surfaces<'o, O> {
+    pub occluded: &'o O,
+    pub any: bool,
+}
+
+// By hand: a derive would ask `O: Copy` of the closure behind the reference.
+impl<O> Clone for Surfaces<'_, O> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<O> Copy for Surfaces<'_, O> {}
+
+/// `grey::march(g, surfaces.occluded, rays[l], tmax[l], step, shadow_step,
 /// samplers[l])` into `out[l]` for every lane `l` (at most `LANES`); `grid`
-/// is `g`'s density (`sparse_grid`).
+/// is `g`'s density (`grid`).
 #[allow(clippy::too_many_arguments)]
-pub fn march(
+pub fn march<O: Fn(&Ray, f32) -> bool>(
     g: &GreyScene,
-    grid: &SparseGrid,
+    grid: Grid,
+    surfaces: Surfaces<O>,
     rays: &[Ray],
     tmax: &[f32],
-    step: f32,
-    shadow_step: f32,
+    (step, shadow_step): (f32, f32),
+    samplers: &[Sampler],
+    out: &mut [VolumeResult],
+) {
+    let steps = (step, shadow_step);
+    // Without a first lattice (a deep shadow map's lights) there is no
+    // slot to share: the scalar march, before any lane's setup.
+    if g.cache.first_lattice(0).is_none() {
+        return scalar(g, surfaces, rays, tmax, steps, samplers, out);
+    }
+    match grid {
+        Grid::Sparse(grid) => {
+            let lookups = |d| density::Sparse {
+                grid,
+                win: Window::new(d),
+            };
+            march_in(g, lookups, surfaces, rays, tmax, steps, samplers, out)
+        }
+        Grid::Dense(grid) => {
+            let lookups = |_| density::Dense::new(grid);
+            march_in(g, lookups, surfaces, rays, tmax, steps, samplers, out)
+        }
+    }
+}
+
+/// `march` ray by ray, by the scalar grey march.
+#[inline(never)]
+fn scalar<O: Fn(&Ray, f32) -> bool>(
+    g: &GreyScene,
+    surfaces: Surfaces<O>,
+    rays: &[Ray],
+    tmax: &[f32],
+    (step, shadow_step): (f32, f32),
+    samplers: &[Sampler],
+    out: &mut [VolumeResult],
+) {
+    for (l, o) in out.iter_mut().enumerate() {
+        let (r, s) = (&rays[l], &samplers[l]);
+        *o = super::grey::march(g, surfaces.occluded, r, tmax[l], step, shadow_step, s);
+    }
+}
+
+/// `march` with the density `lookups` makes for the packet's lookup-space
+/// direction.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
+    g: &GreyScene,
+    lookups_for: impl FnOnce(Vec3A) -> L,
+    surfaces: Surfaces<O>,
+    rays: &[Ray],
+    tmax: &[f32],
+    (step, shadow_step): (f32, f32),
     samplers: &[Sampler],
     out: &mut [VolumeResult],
 ) {
     let m = rays.len();
     assert!(m <= LANES && tmax.len() == m && samplers.len() == m && out.len() == m);
-    let no_surfaces = |_: &Ray, _: f32| false;
     // Step counts past 2²⁴ are not exact in f32 lanes (no scene here
-    // comes near); without a first lattice there is no slot to share.
+    // comes near).
     let marches: [Option<MarchSteps>; LANES] = std::array::from_fn(|l| {
         (l < m)
             .then(|| {
@@ -86,11 +164,7 @@ pub fn march(
     let long = marches.iter().flatten().any(|s| s.n > 1 << 24);
     let lattice = g.cache.first_lattice(0).filter(|_| !long);
     let Some(lat) = lattice else {
-        for l in 0..m {
-            let (r, s) = (&rays[l], &samplers[l]);
-            out[l] = super::grey::march(g, &no_surfaces, r, tmax[l], step, shadow_step, s);
-        }
-        return;
+        return scalar(g, surfaces, rays, tmax, (step, shadow_step), samplers, out);
     };
     let mut live = 0u32;
     let (mut n, mut t0, mut t1, mut dt, mut u) = (Z, Z, Z, Z, Z);
@@ -125,8 +199,8 @@ pub fn march(
         f32x8::from_array(dt),
         f32x8::from_array(u),
     );
-    let mut win =
-        Window::new(lookups[(live.to_bitmask().trailing_zeros() as usize).min(LANES - 1)].d);
+    let mut look =
+        lookups_for(lookups[(live.to_bitmask().trailing_zeros() as usize).min(LANES - 1)].d);
     let mut depth = f32x8::ZERO;
     let mut weight = f32x8::ONE;
     let mut rr_depth = f32x8::splat((1.0f32 / RR_THRESHOLD).ln());
@@ -149,7 +223,7 @@ pub fn march(
         }
         let t = t0v + (uv + fi) * dtv;
         let mut dense = act & !t.simd_lt(next_dense);
-        let d = density(g.extent, grid, &mut win, &lo.at(&ld, t), dense);
+        let d = look.at(g.extent, &lo.at(&ld, t), dense);
         // Optical depth by the trapezoid rule (the first step's partial
         // segment by its midpoint, lane by lane).
         let st = sigma_t * d;
@@ -202,7 +276,8 @@ pub fn march(
                 wd: &wd,
             };
             let traced;
-            (scatter, traced) = in_scatter(g, samplers, &lane, lat, lit, &mut cur, scatter);
+            (scatter, traced) =
+                in_scatter(g, surfaces, samplers, &lane, lat, lit, &mut cur, scatter);
             shadow_rays -= cast::<f32x8, i32x8>(traced);
         }
         // `MediumRay::next_nonempty`'s inlined test in every lane; its

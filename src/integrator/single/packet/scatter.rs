@@ -5,6 +5,7 @@ use wide::bytemuck::cast;
 use wide::{f32x8, i32x8};
 
 use super::lanes::{bits, lanes, mask, A3, F, LANES, V3, Z};
+use super::Surfaces;
 use crate::integrator::shadow_cache::Cursor;
 use crate::integrator::single::grey::GreyScene;
 use crate::integrator::single::light_transmittance;
@@ -130,8 +131,9 @@ fn phase_eval(phase: &PhaseFunction, cos: f32x8, lit: f32x8) -> f32x8 {
 /// branch) added to `scatter`, and the lanes that traced a shadow ray.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn in_scatter(
+pub(super) fn in_scatter<O: Fn(&Ray, f32) -> bool>(
     g: &GreyScene,
+    surfaces: Surfaces<O>,
     samplers: &[Sampler],
     st: &Lanes,
     (to_cell, ext, k, tag): (&glam::Affine3A, &Bounds3, f32, u64),
@@ -239,21 +241,22 @@ pub(super) fn in_scatter(
     let mut tr = (st.weight * exp_neg_x8(-(st.depth + tau))).to_array();
     // Fresh lookups keep their own τ; no lattice point: exact shadows.
     let (wt, dp) = (st.weight.as_array(), st.depth.as_array());
+    let mut exact = 0u32;
     for l in bits(fresh_lanes) {
         match fresh[l] {
             Some(Some(t)) => tr[l] = wt[l] * exp_neg(-(dp[l] + t)),
             Some(None) => {
+                exact |= 1 << l;
                 let ls = LightSample {
                     wi: wi.lane(l),
                     li: li.lane(l),
                     dist: dist.as_array()[l],
                 };
                 let r = StepRandom::new(&samplers[l], dim::block(0), st.i);
-                let no_surfaces = |_: &Ray, _: f32| false;
                 let pl = p.lane(l);
                 let tl = light_transmittance(
                     g.medium,
-                    &no_surfaces,
+                    surfaces.occluded,
                     pl,
                     &ls,
                     st.shadow_step,
@@ -262,6 +265,16 @@ pub(super) fn in_scatter(
                 tr[l] = wt[l] * exp_neg(-dp[l]) * tl.x;
             }
             None => {}
+        }
+    }
+    // The cached lanes' shadow rays behind a surface carry nothing (the
+    // exact ones tested it on their way).
+    if surfaces.any {
+        for l in bits(lit.to_bitmask() & !exact) {
+            let r = Ray::new(p.lane(l), wi.lane(l));
+            if (surfaces.occluded)(&r, dist.as_array()[l]) {
+                tr[l] = 0.0;
+            }
         }
     }
     // pbrt-v2's p(w, −wo): cosθ = dot(ray.d, ωlight).
