@@ -50,8 +50,9 @@ pub struct CacheSummary {
     /// Per region with a lattice: points per cell edge and probed error.
     pub levels: Vec<(i32, f32)>,
     pub memory_bytes: usize,
-    /// Deep shadow maps: lights mapped, their lines and samples in all.
-    pub maps: (usize, usize, usize),
+    /// Deep shadow maps: lights mapped, then their lines and samples
+    /// filled by the render (they fill lazily) and in all.
+    pub maps: (usize, [usize; 2], [usize; 2]),
 }
 
 /// A rayon pool of `threads` workers (all cores when None).
@@ -93,9 +94,18 @@ pub fn render_frame(
         points: c.points,
         levels: c.levels.iter().flatten().copied().collect(),
         memory_bytes: c.memory_bytes(),
-        maps: c.maps.iter().flatten().fold((0, 0, 0), |(n, l, s), m| {
-            (n + 1, l + m.used_lines, s + m.samples())
-        }),
+        maps: c
+            .maps
+            .iter()
+            .flatten()
+            .fold((0, [0; 2], [0; 2]), |(n, l, s), m| {
+                let (fl, fs) = m.filled();
+                (
+                    n + 1,
+                    [l[0] + fl, l[1] + m.used_lines],
+                    [s[0] + fs, s[1] + m.samples()],
+                )
+            }),
     });
     Ok(Frame {
         film,

@@ -400,7 +400,10 @@ fn cache_stats(c: &CacheSummary) -> String {
     let parts: Vec<String> = [
         (c.points > 0).then(|| format!("{} points per light ({})", c.points, levels.join("; "))),
         (maps > 0).then(|| {
-            format!("deep shadow maps for {maps} lights ({lines} lines, {samples} samples)")
+            format!(
+                "deep shadow maps for {maps} lights (filled {} of {} lines, {} of {} samples)",
+                lines[0], lines[1], samples[0], samples[1]
+            )
         }),
     ]
     .into_iter()

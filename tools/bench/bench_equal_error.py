@@ -8,6 +8,7 @@ build (`cargo build --release`).
   $MURK_PY tools/bench/bench_equal_error.py cloud [--vdb /tmp/cloud300.vdb]
   $MURK_PY tools/bench/bench_equal_error.py bias       # shadow-cache bias vs exact shadow rays
   $MURK_PY tools/bench/bench_equal_error.py prod --pbrt PBRT [--prod-dir DIR] # the production asset vs pbrt-v2
+  $MURK_PY tools/bench/bench_equal_error.py prod --reuse-pbrt [--pbrt-times WALL,CPU] # the same, pbrt-v2 not rerun
 
 Error is rel-RMSE: the RMSE of the beauty's RGB against a reference over the
 reference's mean. For each variant (sampler × shadow cache) the script finds
@@ -16,6 +17,7 @@ whole `murk render` process at that spp on 1 and 2 threads (median of
 --runs). Wall-clock figures depend on the machine's load: say so with them.
 """
 import argparse
+import json
 import os
 import re
 import resource
@@ -450,14 +452,34 @@ def prod(a):
     ref = rgb(ref_path)
     baseline = None
     target = a.prod_target
-    if a.pbrt:
+    stored = os.path.join(d, "pbrt_times.json")
+    pb, pfm = os.path.join(d, "prod_smoke.pbrt"), os.path.join(d, "pbrt.pfm")
+    if a.reuse_pbrt:
+        # pbrt-v2's image from an earlier --pbrt run (its error does not
+        # change), its times from that run or from --pbrt-times.
+        if not os.path.exists(pfm):
+            sys.exit(f"{pfm} missing: run once with --pbrt PBRT")
+        if a.pbrt_times:
+            wall, cpu = (float(x) for x in a.pbrt_times.split(","))
+        elif os.path.exists(stored):
+            with open(stored) as f:
+                t = json.load(f)
+            wall, cpu = t["wall"], t["cpu"]
+        else:
+            sys.exit(f"{stored} missing: give --pbrt-times WALL,CPU")
+        img = read_pfm(pfm)[:, ::-1]
+        target = rel_rmse(img, ref)
+        print(f"pbrt-v2 16 spp (stored {pfm}): mean / reference {img.mean() / ref.mean():.4f}")
+        baseline = f"| pbrt-v2 `lowdiscrepancy`, step {voxel / 2:.3f}, stored run (2 cores only) | 16 | {100 * target:.3f} % | | {wall:.2f} s ({cpu:.2f} s) |"
+    elif a.pbrt:
         raw = os.path.join(d, "dense.raw")
         if not os.path.exists(raw):
             subprocess.run([MURK, "convert", os.path.join(d, "prod_smoke.vdb"), raw], check=True,
                            stdout=subprocess.DEVNULL)
-        pb, pfm = os.path.join(d, "prod_smoke.pbrt"), os.path.join(d, "pbrt.pfm")
         pbrt_v2_prod_scene(scene, raw, pb, pfm)
         wall, cpu = time_pbrt(a.pbrt, pb, 2, a.runs, d)
+        with open(stored, "w") as f:
+            json.dump({"wall": wall, "cpu": cpu}, f)
         img = read_pfm(pfm)[:, ::-1]
         target = rel_rmse(img, ref)
         print(f"pbrt-v2 16 spp: mean / reference {img.mean() / ref.mean():.4f}")
@@ -486,6 +508,9 @@ def main():
     p.add_argument("--prod-dir", default="/tmp/murk-bench-prod", help="prod: where the asset is written")
     p.add_argument("--prod-ref-spp", type=int, default=32, help="prod: reference spp")
     p.add_argument("--prod-target", type=float, default=0.03, help="prod: target error without --pbrt")
+    p.add_argument("--reuse-pbrt", action="store_true",
+                   help="prod: pbrt-v2's image and times from an earlier --pbrt run in --prod-dir")
+    p.add_argument("--pbrt-times", help="prod, with --reuse-pbrt: pbrt-v2's WALL,CPU seconds (else the stored run's)")
     a = p.parse_args()
     if not os.path.exists(MURK):
         sys.exit(f"{MURK} missing: cargo build --release")

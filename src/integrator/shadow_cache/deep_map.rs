@@ -21,8 +21,16 @@
 //! - *What is stored* is the exact shadow ray's expectation, as the lattice
 //!   stores it: τ by Simpson between samples, less the Jensen gap of the
 //!   exact march's first sample (`propagate` module doc).
-//! - *Built* in `map_march`; *deterministic*: each line is marched alone,
-//!   in parallel.
+//! - *Built* in `map_march`, lazily: a line is cut into chunks of `CHUNK`
+//!   depth samples, each marched on the first lookup that needs it (and
+//!   the chunks before it on its line), so a render pays only for the
+//!   lines and depths its shading points reach (a crop, a farm tile, the
+//!   far side of a medium camera rays never see). *Deterministic*: a
+//!   chunk's values depend only on its line and the chunks before it, not
+//!   on which thread or pixel asked first (`OnceLock` per chunk).
+
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
 
 use glam::Vec3A;
 
@@ -30,9 +38,12 @@ use crate::light::Light;
 use crate::volume::Medium;
 use crate::Rgb;
 
-/// Floats stored per sample and channel: τ, its second differences
-/// across lines, and σt (τ's derivative along the line).
+/// Floats stored per sample and channel: τ and σt (τ's derivative along
+/// the line) in a chunk's march, its second differences across lines in
+/// the chunk's differences.
 pub(super) const VALUES: usize = 4;
+/// Depth samples per chunk of a line.
+pub(super) const CHUNK: usize = 32;
 /// Depth samples' spacing at most, in voxels of the finest grid (at 2 the
 /// Hermite interpolation's error is about the 0.15 % target on the
 /// production asset).
@@ -43,6 +54,9 @@ const MAX_TEXELS: usize = 1 << 22;
 const MAX_RASTER: u64 = 1 << 26;
 /// Regions at most a map is tried over (every sample reads each).
 pub const MAX_REGIONS: usize = 8;
+/// Bytes a chunk costs besides its samples: its cell and the march's end
+/// state.
+const CHUNK_BYTES: usize = std::mem::size_of::<Chunk>() + 24;
 /// A point light's lines must stay within this cosine of the map's axis.
 const MIN_COS: f32 = 0.5;
 /// The build's time per density lookup over an exact shadow ray's (the
@@ -99,12 +113,67 @@ impl Frame {
     }
 }
 
-/// A texel's line: samples at depths (m0 + k)·dt, k < len, from `at`.
+/// A texel's line: samples at depths (m0 + k)·dt, k < len, from sample
+/// `at`, in chunks from `c0`.
 #[derive(Clone, Copy, Debug, Default)]
 pub(super) struct Line {
     pub(super) m0: i32,
     pub(super) len: u32,
     pub(super) at: u32,
+    pub(super) c0: u32,
+}
+
+impl Line {
+    /// Chunks of `CHUNK` samples (the last one shorter) its samples fill.
+    pub(super) fn chunks(&self) -> usize {
+        (self.len as usize).div_ceil(CHUNK)
+    }
+
+    /// Chunk `q`'s samples: `k0..=k1`.
+    pub(super) fn span(&self, q: usize) -> (usize, usize) {
+        (q * CHUNK, (q * CHUNK + CHUNK).min(self.len as usize) - 1)
+    }
+}
+
+/// A texel: its line, and a bit per chunk (the first 64) whose second
+/// differences are written (the lookup's test, in the line's cache line).
+#[derive(Debug, Default)]
+pub(super) struct Texel {
+    pub(super) l: Line,
+    pub(super) ready: AtomicU64,
+}
+
+/// A chunk's state. Its march writes τ less the Jensen gap and σt per
+/// sample and channel into the map's values, then its second differences
+/// across lines are written once the neighbour lines' marches reach its
+/// depths (atomics, so that neighbours read the first two while the last
+/// two are written); `OnceLock`s publish each.
+#[derive(Debug, Default)]
+pub(super) struct Chunk {
+    pub(super) marched: OnceLock<()>,
+    pub(super) diffs: OnceLock<()>,
+}
+
+/// A stored value.
+#[inline(always)]
+pub(super) fn val(v: &[AtomicU32], i: usize) -> f32 {
+    f32::from_bits(v[i].load(Ordering::Relaxed))
+}
+
+/// `n` zeros (the pages no chunk fills are never touched).
+fn zeros(n: usize) -> Box<[AtomicU32]> {
+    let z = vec![0u32; n].into_boxed_slice();
+    // SAFETY: AtomicU32 has the size, alignment and bit validity of u32.
+    unsafe { std::mem::transmute::<Box<[u32]>, Box<[AtomicU32]>>(z) }
+}
+
+/// What a lazy map marches: the medium (its grids shared, not copied),
+/// the light and the shadow step.
+#[derive(Debug)]
+pub(super) struct Source {
+    pub(super) medium: Arc<Medium>,
+    pub(super) light: Light,
+    pub(super) step: crate::volume::Step,
 }
 
 /// One light's map.
@@ -120,16 +189,21 @@ pub struct DeepMap {
     pub(super) ny: i32,
     pub(super) dt: f32,
     pub(super) inv_dt: f32,
-    pub(super) lines: Vec<Line>,
-    /// Per sample and channel, τ and its second differences across lines
-    /// along a and b (`VALUES` floats).
-    pub(super) tau: Vec<f32>,
+    pub(super) lines: Vec<Texel>,
+    /// Per sample and channel `VALUES` floats (`Chunk`), per chunk its
+    /// state and the march's state after its last sample (raw τ, then σt,
+    /// per channel), filled on first use.
+    pub(super) values: Box<[AtomicU32]>,
+    pub(super) chunks: Vec<Chunk>,
+    pub(super) ends: Box<[AtomicU32]>,
     pub(super) ch: usize,
     /// Samples over every line.
     pub(super) total: usize,
     /// Grids only: a line's τ is 0 before its samples and its last after
     /// them (no occupied cell there), so lookups there clamp.
     pub(super) clamp: bool,
+    /// Until every chunk is filled, what they are marched from.
+    pub(super) src: Option<Source>,
     /// Line spacing in voxels, and lines that hold samples.
     pub spacing: f32,
     pub used_lines: usize,
@@ -244,13 +318,13 @@ pub(super) fn cells(medium: &Medium, light: &Light) -> Option<Cells> {
 
 impl DeepMap {
     /// The map's lines at `h` world units apart (no samples yet), or `None`
-    /// past `MAX_TEXELS` or `max_samples`.
+    /// past `MAX_TEXELS` or, filled whole, `max_bytes`.
     pub(super) fn layout(
         cells: &Cells,
         h: f32,
         dt: f32,
         ch: usize,
-        max_samples: usize,
+        max_bytes: usize,
     ) -> Option<DeepMap> {
         let hm = match cells.frame {
             Frame::Parallel { .. } => h,
@@ -300,8 +374,8 @@ impl DeepMap {
                 }
             }
         }
-        let mut lines = vec![Line::default(); range.len()];
-        let mut at = 0usize;
+        let mut lines: Vec<Texel> = (0..range.len()).map(|_| Texel::default()).collect();
+        let (mut c0, mut at, mut bytes) = (0usize, 0usize, 0usize);
         let mut used = 0;
         for (line, &(t0, t1)) in lines.iter_mut().zip(&range) {
             if t0 > t1 {
@@ -314,14 +388,19 @@ impl DeepMap {
             }
             let m1 = (t1 / dt).ceil() as i32 + 1;
             let len = (m1 - m0 + 1) as usize;
+            let line = &mut line.l;
             *line = Line {
                 m0,
                 len: len as u32,
                 at: at as u32,
+                c0: c0 as u32,
             };
+            let n = line.chunks();
+            c0 += n;
             at += len;
+            bytes += len * ch * VALUES * 4 + n * CHUNK_BYTES;
             used += 1;
-            if at > max_samples {
+            if bytes > max_bytes || at.max(c0) > u32::MAX as usize {
                 return None;
             }
         }
@@ -336,10 +415,13 @@ impl DeepMap {
             dt,
             inv_dt: 1.0 / dt,
             lines,
-            tau: Vec::new(),
+            values: zeros(at * ch * VALUES),
+            chunks: (0..c0).map(|_| Chunk::default()).collect(),
+            ends: zeros(c0 * 2 * ch),
             ch,
             total: at,
             clamp: false,
+            src: None,
             spacing: 0.0,
             used_lines: used,
         })
@@ -350,9 +432,37 @@ impl DeepMap {
         self.total
     }
 
-    /// Bytes held.
+    /// Bytes held the whole map filled (what the memory cap weighs).
+    pub fn bound_bytes(&self) -> usize {
+        self.values.len() * 4 + self.ends.len() * 4 + self.tables()
+    }
+
+    /// Bytes held now (the chunks filled so far; pages no chunk touched
+    /// are never mapped).
     pub fn memory_bytes(&self) -> usize {
-        self.tau.len() * 4 + self.lines.len() * std::mem::size_of::<Line>()
+        self.filled().1 * self.ch * VALUES * 4 + self.ends.len() * 4 + self.tables()
+    }
+
+    /// The line index and the chunks' cells.
+    fn tables(&self) -> usize {
+        self.lines.len() * std::mem::size_of::<Texel>()
+            + self.chunks.len() * std::mem::size_of::<Chunk>()
+    }
+
+    /// What the lookups so far filled: (lines, samples) marched.
+    pub fn filled(&self) -> (usize, usize) {
+        let (mut lines, mut samples) = (0, 0);
+        for l in self.lines.iter().map(|t| &t.l).filter(|l| l.len > 0) {
+            let c0 = l.c0 as usize;
+            let n = (0..l.chunks())
+                .take_while(|&q| self.chunks[c0 + q].marched.get().is_some())
+                .count();
+            if n > 0 {
+                lines += 1;
+                samples += l.span(n - 1).1 + 1;
+            }
+        }
+        (lines, samples)
     }
 
     /// τ towards the map's light at world point `p`, or `None` where no
@@ -384,7 +494,8 @@ impl DeepMap {
         let mut out = [0.0f32; 3];
         for n in 0..4 {
             let (di, dj) = (n & 1, n >> 1);
-            let l = self.lines[((j + dj) * self.nx + i + di) as usize];
+            let at = ((j + dj) * self.nx + i + di) as usize;
+            let l = self.lines[at].l;
             let k = m - l.m0;
             let w = if di == 1 { wa } else { 1.0 - wa } * if dj == 1 { wb } else { 1.0 - wb };
             if k < 0 || k + 1 >= l.len as i32 {
@@ -393,20 +504,33 @@ impl DeepMap {
                 }
                 // Past the line's samples: τ = 0 before, its last after.
                 if l.len > 0 && k >= 0 {
-                    let s = (l.at as usize + l.len as usize - 1) * ch * VALUES;
                     for (c, o) in out.iter_mut().enumerate().take(ch) {
-                        *o += w * self.tau[s + c * VALUES];
+                        *o += w * self.plain(at, l, l.len as usize - 1, c).0;
                     }
                 }
                 continue;
             }
+            let q = k as usize / CHUNK;
+            // Both samples' chunks written: one bit test, else `ready`.
+            let next = (k as usize + 1) / CHUNK != q;
+            let both = (1u64 << q.min(62)) | ((next as u64) << (q + 1).min(63));
+            if q >= 63 || self.lines[at].ready.load(Ordering::Acquire) & both != both {
+                self.ready(at, l, q);
+                if next {
+                    self.ready(at, l, q + 1);
+                }
+            }
             let s = (l.at as usize + k as usize) * ch * VALUES;
+            let v = &self.values[s..][..2 * ch * VALUES];
             for (c, o) in out.iter_mut().enumerate().take(ch) {
-                let v0 = &self.tau[s + c * VALUES..][..VALUES];
-                let v1 = &self.tau[s + (ch + c) * VALUES..][..VALUES];
-                let v = |x: usize| v0[x] + wt * (v1[x] - v0[x]);
-                let t = v0[0] + h01 * (v1[0] - v0[0]) + h10 * v0[3] + h11 * v1[3];
-                *o += w * (t - ca * v(1) - cb * v(2));
+                let four = |i: usize| -> [f32; VALUES] {
+                    let x = &v[i..][..VALUES];
+                    std::array::from_fn(|n| f32::from_bits(x[n].load(Ordering::Relaxed)))
+                };
+                let (v0, v1) = (four(c * VALUES), four((ch + c) * VALUES));
+                let dv = |x: usize| v0[x] + wt * (v1[x] - v0[x]);
+                let t = v0[0] + h01 * (v1[0] - v0[0]) + h10 * v0[1] + h11 * v1[1];
+                *o += w * (t - ca * dv(2) - cb * dv(3));
             }
         }
         Some(if ch == 1 {

@@ -1,17 +1,23 @@
-//! Building a deep shadow map (`deep_map`): each line marched once from
-//! the light side (Simpson between depth samples, clipped at region faces),
-//! its empty ends trimmed, then τ's second differences across lines taken
-//! at each depth for the lookup's curvature term.
+//! Filling a deep shadow map (`deep_map`), one chunk of a line at a time:
+//! its march from the light side (Simpson between depth samples, clipped
+//! at region faces), continuing the chunk before it, then τ's second
+//! differences across lines at each of its depths for the lookup's
+//! curvature term (from the neighbour lines' marches there).
 
 use rayon::prelude::*;
 
-use super::deep_map::{DeepMap, Line, MAX_REGIONS, VALUES};
+use std::sync::atomic::Ordering;
+
+use super::deep_map::{val, DeepMap, Line, Source, CHUNK, MAX_REGIONS, VALUES};
 use super::propagate::{jensen, segment, start_spread, BuildProgress};
-use crate::light::Light;
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
-use crate::volume::{Medium, Step};
+use crate::volume::Medium;
 use crate::Rgb;
+
+/// Voxels of dense grids past which a map is filled whole at once (a
+/// lazy map keeps a copy of the medium; sparse grids share their voxels).
+const LAZY_DENSE_VOXELS: usize = 1 << 22;
 
 /// Where a line's σt is exactly 0, from each grid region's majorant cells
 /// along it (`MajorantGrid`'s DDA, queried at increasing depths).
@@ -69,236 +75,315 @@ impl<'a> Empty<'a> {
 }
 
 impl DeepMap {
-    /// Marches every line towards `light` (σt of the whole medium,
-    /// Simpson between samples), storing τ less the exact march's Jensen
-    /// gap at `step`.
-    pub(super) fn fill(
-        &mut self,
-        medium: &Medium,
-        light: &Light,
-        step: Step,
-        progress: &BuildProgress,
-    ) {
-        let ch = self.ch;
-        let mut plain = vec![0.0f32; self.samples() * ch * 2];
+    /// Marches from `src` from now on: lazily (`deep_map` module doc), or,
+    /// where the medium holds dense grids (a lazy map keeps the medium,
+    /// and a dense grid's copy costs its size), every chunk now, in
+    /// parallel, counted in `progress`.
+    pub(super) fn attach(&mut self, src: Source, progress: &BuildProgress) {
+        self.clamp = src.medium.regions.iter().all(|r| r.majorant.is_some());
+        self.src = Some(src);
+        let dense: usize = (self.src.as_ref().unwrap().medium.regions.iter())
+            .map(|r| match &r.region.density {
+                crate::volume::Density::Dense(g) => g.data.len(),
+                _ => 0,
+            })
+            .sum();
+        if dense <= LAZY_DENSE_VOXELS {
+            return;
+        }
+        progress
+            .total
+            .fetch_add(self.total as u64, std::sync::atomic::Ordering::Relaxed);
+        self.fill_whole_counted(progress);
+        self.src = None;
+    }
+
+    /// Every chunk filled now, in parallel.
+    #[cfg(test)]
+    pub(super) fn fill_whole(&self) {
+        let none = |_, _| {};
+        self.fill_whole_counted(&BuildProgress::new(&none));
+    }
+
+    fn fill_whole_counted(&self, progress: &BuildProgress) {
+        let used: Vec<usize> = (0..self.lines.len())
+            .filter(|&n| self.lines[n].l.len > 0)
+            .collect();
+        used.par_chunks(64).for_each(|ns| {
+            for &n in ns {
+                let l = self.lines[n].l;
+                for q in 0..l.chunks() {
+                    self.ready(n, l, q);
+                }
+                progress.add(l.len as u64);
+            }
+        });
+    }
+
+    fn source(&self) -> &Source {
+        self.src
+            .as_ref()
+            .expect("a map keeps its source until filled")
+    }
+
+    /// Marches chunk `q` of texel `n`'s line `l` on first use.
+    #[inline]
+    pub(super) fn chunk(&self, n: usize, l: Line, q: usize) {
+        self.chunks[l.c0 as usize + q].marched.get_or_init(|| {
+            let from = (q > 0).then(|| {
+                self.chunk(n, l, q - 1);
+                self.end(l.c0 as usize + q - 1)
+            });
+            self.march(n, l, q, from)
+        });
+    }
+
+    /// `chunk` with its second differences written (on first use).
+    #[inline]
+    pub(super) fn ready(&self, n: usize, l: Line, q: usize) {
+        (self.chunks[l.c0 as usize + q].diffs).get_or_init(|| {
+            self.differences(n, l, q);
+            if q < 64 {
+                // After the values: a lookup that sees the bit sees them.
+                self.lines[n].ready.fetch_or(1 << q, Ordering::Release);
+            }
+        });
+    }
+
+    /// (τ, σt) of channel `c` at sample `k` of texel `n`'s line `l`.
+    #[inline]
+    pub(super) fn plain(&self, n: usize, l: Line, k: usize, c: usize) -> (f32, f32) {
+        self.chunk(n, l, k / CHUNK);
+        let i = ((l.at as usize + k) * self.ch + c) * VALUES;
+        (val(&self.values, i), val(&self.values, i + 1))
+    }
+
+    /// The march's state after chunk `i`'s last sample.
+    fn end(&self, i: usize) -> (Rgb, Rgb) {
+        let (v, ch) = (&self.ends, self.ch);
+        let e = i * 2 * ch;
+        let rgb = |i: usize| match ch {
+            1 => Rgb::splat(val(v, i)),
+            _ => Rgb::new(val(v, i), val(v, i + 1), val(v, i + 2)),
+        };
+        (rgb(e), rgb(e + ch))
+    }
+
+    /// Chunk `q` of texel `n`'s line `l` (σt of the whole medium, Simpson
+    /// between samples), continuing the march's state `from` the chunk
+    /// before it: τ less the exact march's Jensen gap at the shadow step.
+    fn march(&self, n: usize, l: Line, q: usize, from: Option<(Rgb, Rgb)>) {
+        let Source {
+            medium,
+            light,
+            step,
+        } = self.source();
+        let (medium, step) = (&**medium, *step);
+        let (ch, dt) = (self.ch, self.dt);
         // Before its first sample a line crosses no occupied cell; only a
         // region without a majorant (a closed form) may lie there.
-        let all_grids = medium.regions.iter().all(|r| r.majorant.is_some());
+        let all_grids = self.clamp;
         let one = (medium.regions.len() == 1).then(|| step.in_region(&medium.regions[0]));
-        let mut slices: Vec<(usize, &mut [f32])> = Vec::with_capacity(self.used_lines);
-        let mut rest: &mut [f32] = &mut plain;
-        for (i, l) in self.lines.iter().enumerate() {
-            if l.len == 0 {
-                continue;
+        let (a, b) = (
+            self.a0 + (n as i32 % self.nx) as f32 * self.h,
+            self.b0 + (n as i32 / self.nx) as f32 * self.h,
+        );
+        let (o, d) = self.frame.line(a, b);
+        let at = |k: f32| o + (l.m0 as f32 + k) * dt * d;
+        let (k0, k1) = l.span(q);
+        // Where the line crosses a region's face (a hard box's τ has a
+        // kink there), from its first sample.
+        let ray = Ray::new(at(0.0), d);
+        let len = l.len as f32 * dt;
+        let mut faces = [f32::INFINITY; 2 * MAX_REGIONS];
+        let mut nf = 0;
+        for r in &medium.regions {
+            if let Some((s0, s1)) = r.intersect(&ray, 0.0, len) {
+                for s in [s0, s1] {
+                    if s > 0.0 && s < len && nf < faces.len() {
+                        faces[nf] = s;
+                        nf += 1;
+                    }
+                }
             }
-            let (a, b) = std::mem::take(&mut rest).split_at_mut(l.len as usize * ch * 2);
-            slices.push((i, a));
-            rest = b;
         }
-        let (frame, nx, a0, b0, h, dt) = (self.frame, self.nx, self.a0, self.b0, self.h, self.dt);
-        let lines = &self.lines;
-        slices.par_chunks_mut(64).for_each(|chunk| {
-            let mut done = 0u64;
-            for (i, out) in chunk.iter_mut() {
-                let l = lines[*i];
-                let (a, b) = (
-                    a0 + (*i as i32 % nx) as f32 * h,
-                    b0 + (*i as i32 / nx) as f32 * h,
-                );
-                let (o, d) = frame.line(a, b);
-                let at = |k: f32| o + (l.m0 as f32 + k) * dt * d;
-                let mut tau = if all_grids {
+        let faces = &faces[..nf];
+        let e = 1e-3 * dt;
+        let mut zero = all_grids.then(|| Empty::along(medium, &ray, len));
+        let mut empty = |s0: f32, s1: f32| zero.as_mut().is_some_and(|z| z.on(s0, s1));
+        let (mut tau, mut f) = match from {
+            Some(state) => state,
+            None => (
+                if all_grids {
                     Rgb::ZERO
                 } else {
                     super::propagate::marched(medium, light, at(0.0), step)
-                };
-                // Where the line crosses a region's face (a hard box's τ
-                // has a kink there), from its first sample.
-                let ray = Ray::new(at(0.0), d);
-                let len = l.len as f32 * dt;
-                let mut faces = [f32::INFINITY; 2 * MAX_REGIONS];
-                let mut nf = 0;
-                for r in &medium.regions {
-                    if let Some((s0, s1)) = r.intersect(&ray, 0.0, len) {
-                        for s in [s0, s1] {
-                            if s > 0.0 && s < len && nf < faces.len() {
-                                faces[nf] = s;
-                                nf += 1;
-                            }
-                        }
-                    }
-                }
-                let faces = &faces[..nf];
-                let e = 1e-3 * dt;
-                let mut zero = all_grids.then(|| Empty::along(medium, &ray, len));
-                let mut empty = |s0: f32, s1: f32| zero.as_mut().is_some_and(|z| z.on(s0, s1));
-                let mut f = if empty(-e, e) {
+                },
+                if empty(-e, e) {
                     Rgb::ZERO
                 } else {
                     medium.sigma_t(at(0.0))
-                };
-                for k in 0..l.len as usize {
-                    if k > 0 {
-                        let (s0, s1) = ((k - 1) as f32 * dt, k as f32 * dt);
-                        // Empty majorant cells hold σt = 0: nothing to look up.
-                        if empty(s0 - e, s1 + e) {
-                            f = Rgb::ZERO;
-                            for c in 0..ch {
-                                out[(k * ch + c) * 2] = tau[c].max(0.0);
-                                out[(k * ch + c) * 2 + 1] = 0.0;
-                            }
-                            continue;
-                        }
-                        let f1 = medium.sigma_t(at(k as f32));
-                        // A face on a sample counts for both its intervals
-                        // (the sample's σt is one side's).
-                        if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
-                            // Simpson clipped to each region (`segment`).
-                            let seg = Ray::new(at(k as f32 - 1.0), ray.d);
-                            tau += segment(medium, &seg, dt, step);
-                        } else {
-                            let g = medium.sigma_t(at(k as f32 - 0.5));
-                            tau += (f + g * 4.0 + f1) * (dt / 6.0);
-                        }
-                        f = f1;
-                    }
-                    let spread = match one {
-                        Some(hs) => f * hs,
-                        None => start_spread(medium, at(k as f32), step),
-                    };
+                },
+            ),
+        };
+        let put = |k: usize, c: usize, x: usize, v: f32| {
+            let i = ((l.at as usize + k) * ch + c) * VALUES + x;
+            self.values[i].store(v.to_bits(), Ordering::Relaxed);
+        };
+        for k in k0..=k1 {
+            if k > 0 {
+                let (s0, s1) = ((k - 1) as f32 * dt, k as f32 * dt);
+                // Empty majorant cells hold σt = 0: nothing to look up.
+                if empty(s0 - e, s1 + e) {
+                    f = Rgb::ZERO;
                     for c in 0..ch {
-                        out[(k * ch + c) * 2] = (tau[c] - jensen(0.5 * spread[c])).max(0.0);
-                        out[(k * ch + c) * 2 + 1] = f[c];
+                        put(k, c, 0, tau[c].max(0.0));
+                        put(k, c, 1, 0.0);
                     }
+                    continue;
                 }
-                done += l.len as u64;
+                let f1 = medium.sigma_t(at(k as f32));
+                // A face on a sample counts for both its intervals (the
+                // sample's σt is one side's).
+                if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
+                    // Simpson clipped to each region (`segment`).
+                    let seg = Ray::new(at(k as f32 - 1.0), ray.d);
+                    tau += segment(medium, &seg, dt, step);
+                } else {
+                    let g = medium.sigma_t(at(k as f32 - 0.5));
+                    tau += (f + g * 4.0 + f1) * (dt / 6.0);
+                }
+                f = f1;
             }
-            progress.add(done);
-        });
-        if all_grids {
-            plain = self.trim(plain);
+            let spread = match one {
+                Some(hs) => f * hs,
+                None => start_spread(medium, at(k as f32), step),
+            };
+            for c in 0..ch {
+                put(k, c, 0, (tau[c] - jensen(0.5 * spread[c])).max(0.0));
+                put(k, c, 1, f[c]);
+            }
         }
-        self.clamp = all_grids;
-        self.with_differences(&plain, all_grids);
+        let e = (l.c0 as usize + q) * 2 * ch;
+        for c in 0..ch {
+            self.ends[e + c].store(tau[c].to_bits(), Ordering::Relaxed);
+            self.ends[e + ch + c].store(f[c].to_bits(), Ordering::Relaxed);
+        }
     }
 
-    /// Grids only: each line's samples without its leading run of τ = σt = 0
-    /// and its trailing run of σt = 0 at its last τ (what lookups clamp to
-    /// there), `plain` compacted to match in place (lines only move down).
-    fn trim(&mut self, mut plain: Vec<f32>) -> Vec<f32> {
-        let ch = self.ch;
-        let mut to = 0usize;
-        let mut used = 0;
-        for l in self.lines.iter_mut() {
-            if l.len == 0 {
-                continue;
-            }
-            let from = l.at as usize * ch * 2;
-            let n = l.len as usize;
-            let (first, last) = {
-                let s = &plain[from..][..n * ch * 2];
-                let k_of = |k: usize| &s[k * ch * 2..][..ch * 2];
-                let zero = |k: usize| k_of(k).iter().all(|v| *v == 0.0);
-                // The last leading sample all zero, and the first of the tail.
-                let first = (0..n).take_while(|&k| zero(k)).last().unwrap_or(0);
-                let flat = |k: usize| {
-                    (0..ch)
-                        .all(|c| k_of(k)[c * 2 + 1] == 0.0 && k_of(k)[c * 2] == k_of(n - 1)[c * 2])
-                };
-                let last = (first..n)
-                    .rev()
-                    .take_while(|&k| flat(k))
-                    .last()
-                    .unwrap_or(n - 1);
-                (first, last)
-            };
-            if first + 1 >= n {
-                // τ = 0 all along: the texel clamps to 0 as one without a line.
-                *l = Line::default();
-                continue;
-            }
-            let at = to / (ch * 2);
-            let run = (last + 1 - first) * ch * 2;
-            plain.copy_within(from + first * ch * 2..from + first * ch * 2 + run, to);
-            to += run;
-            *l = Line {
-                m0: l.m0 + first as i32,
-                len: (last + 1 - first) as u32,
-                at: at as u32,
-            };
-            used += 1;
-        }
-        plain.truncate(to);
-        // Give back the untrimmed tail before the stored values are made.
-        plain.shrink_to_fit();
-        self.used_lines = used;
-        self.total = to / (ch * 2);
-        plain
-    }
-
-    /// The stored values from (τ, σt) per sample and channel (`plain`):
-    /// each τ and its second differences across lines at the same depth,
-    /// central where both neighbours hold it, else one-sided, else 0. With
-    /// grids only, a line holds τ = 0 before its samples (no occupied cell
-    /// there) and its last τ after them, and a texel without a line 0.
-    fn with_differences(&mut self, plain: &[f32], all_grids: bool) {
+    /// Writes chunk `q`'s second differences across lines at each of its
+    /// depths: central where both neighbours hold τ, else one-sided, else
+    /// 0. With grids only, a line holds τ = 0 before its samples (no
+    /// occupied cell there) and its last τ after them, and a texel without
+    /// a line 0.
+    fn differences(&self, n: usize, l: Line, q: usize) {
         let (ch, nx, ny) = (self.ch, self.nx, self.ny);
-        let lines = &self.lines;
-        // A neighbour texel's line (`None` off the grid) and its τ at depth m.
-        let line = |i: i32, j: i32| -> Option<Line> {
-            (i >= 0 && j >= 0 && i < nx && j < ny).then(|| lines[(j * nx + i) as usize])
+        // A neighbour texel's line (`None` off the grid).
+        let line = |i: i32, j: i32| -> Option<Near> {
+            let at = (j * nx + i) as usize;
+            (i >= 0 && j >= 0 && i < nx && j < ny).then(|| Near {
+                map: self,
+                at,
+                l: self.lines[at].l,
+                q: usize::MAX,
+            })
         };
-        let get = |l: Option<Line>, m: i32, c: usize| -> Option<f32> {
-            let l = l?;
-            let k = m - l.m0;
-            if k >= 0 && k < l.len as i32 {
-                Some(plain[((l.at as usize + k as usize) * ch + c) * 2])
-            } else if !all_grids {
-                None
-            } else if l.len == 0 || k < 0 {
-                Some(0.0)
-            } else {
-                Some(plain[((l.at as usize + l.len as usize - 1) * ch + c) * 2])
-            }
-        };
+        // Its τ at depth m.
+        let get = |nl: &mut Option<Near<'_>>, m: i32, c: usize| nl.as_mut()?.depth(m, c);
         // Central where both neighbours hold τ, else one-sided (the far
         // neighbour read only then), else 0; `nb`: lines at −2, −1, 1, 2.
-        let second = |nb: &[Option<Line>; 4], b: f32, m: i32, c: usize| -> f32 {
-            match (get(nb[1], m, c), get(nb[2], m, c)) {
+        let second = |nb: &mut [Option<Near<'_>>; 4], b: f32, m: i32, c: usize| -> f32 {
+            match (get(&mut nb[1], m, c), get(&mut nb[2], m, c)) {
                 (Some(a), Some(d)) => a - 2.0 * b + d,
-                (None, Some(d)) => get(nb[3], m, c).map_or(0.0, |e| b - 2.0 * d + e),
-                (Some(a), None) => get(nb[0], m, c).map_or(0.0, |z| z - 2.0 * a + b),
+                (None, Some(d)) => get(&mut nb[3], m, c).map_or(0.0, |e| b - 2.0 * d + e),
+                (Some(a), None) => get(&mut nb[0], m, c).map_or(0.0, |z| z - 2.0 * a + b),
                 (None, None) => 0.0,
             }
         };
-        self.tau = vec![0.0; self.total * ch * VALUES];
-        let lines = &self.lines;
-        let mut slices: Vec<(usize, &mut [f32])> = Vec::with_capacity(self.used_lines);
-        let mut rest: &mut [f32] = &mut self.tau;
-        for (n, l) in lines.iter().enumerate() {
-            if l.len == 0 {
-                continue;
+        let (i, j) = (n as i32 % nx, n as i32 / nx);
+        let mut along_a = [-2, -1, 1, 2].map(|s| line(i + s, j));
+        let mut along_b = [-2, -1, 1, 2].map(|s| line(i, j + s));
+        self.chunk(n, l, q);
+        let own = &self.values;
+        let (k0, k1) = l.span(q);
+        // The near neighbours' chunks over these depths, marched now (the
+        // far ones are read only past a near one's end).
+        let (d0, d1) = (l.m0 + k0 as i32, l.m0 + k1 as i32);
+        for near in [1, 2].into_iter().flat_map(|x| [x, x + 4]) {
+            let nb = if near < 4 {
+                &mut along_a[near]
+            } else {
+                &mut along_b[near - 4]
+            };
+            if let Some(nb) = nb {
+                nb.prepare(d0, d1);
             }
-            let (a, b) = std::mem::take(&mut rest).split_at_mut(l.len as usize * ch * VALUES);
-            slices.push((n, a));
-            rest = b;
         }
-        slices.par_iter_mut().for_each(|(n, out)| {
-            let l = lines[*n];
-            let (i, j) = (*n as i32 % nx, *n as i32 / nx);
-            let along_a = [-2, -1, 1, 2].map(|s| line(i + s, j));
-            let along_b = [-2, -1, 1, 2].map(|s| line(i, j + s));
-            for k in 0..l.len as usize {
-                let m = l.m0 + k as i32;
-                for c in 0..ch {
-                    let o = &mut out[(k * ch + c) * VALUES..][..VALUES];
-                    let at = ((l.at as usize + k) * ch + c) * 2;
-                    o[0] = plain[at];
-                    o[1] = second(&along_a, plain[at], m, c);
-                    o[2] = second(&along_b, plain[at], m, c);
-                    o[3] = plain[at + 1];
-                }
+        for k in k0..=k1 {
+            let m = l.m0 + k as i32;
+            for c in 0..ch {
+                let at = ((l.at as usize + k) * ch + c) * VALUES;
+                let b = val(own, at);
+                let da = second(&mut along_a, b, m, c);
+                let db = second(&mut along_b, b, m, c);
+                own[at + 2].store(da.to_bits(), Ordering::Relaxed);
+                own[at + 3].store(db.to_bits(), Ordering::Relaxed);
             }
-        });
+        }
+    }
+}
+
+/// A neighbour line read along depth in `differences`, its last chunk
+/// marched kept.
+struct Near<'a> {
+    map: &'a DeepMap,
+    at: usize,
+    l: Line,
+    q: usize,
+}
+
+impl Near<'_> {
+    /// Marches its chunks over depths `d0..=d1` (and its last, where they
+    /// pass its end with grids only): `tau` there needs no test.
+    fn prepare(&mut self, d0: i32, d1: i32) {
+        let l = self.l;
+        let (k0, k1) = ((d0 - l.m0).max(0), (d1 - l.m0).min(l.len as i32 - 1));
+        if k0 <= k1 {
+            for q in k0 as usize / CHUNK..=k1 as usize / CHUNK {
+                self.map.chunk(self.at, l, q);
+            }
+        }
+        if self.map.clamp && l.len > 0 && d1 - l.m0 >= l.len as i32 {
+            self.map.chunk(self.at, l, l.chunks() - 1);
+        }
+        self.q = usize::MAX - 1;
+    }
+
+    /// τ of channel `c` at its sample `k`.
+    #[inline(always)]
+    fn tau(&mut self, k: usize, c: usize) -> f32 {
+        let q = k / CHUNK;
+        if q != self.q && self.q != usize::MAX - 1 {
+            self.map.chunk(self.at, self.l, q);
+            self.q = q;
+        }
+        let m = self.map;
+        val(&m.values, ((self.l.at as usize + k) * m.ch + c) * VALUES)
+    }
+
+    /// τ of channel `c` at depth `m`: past its samples 0 before and its
+    /// last after with grids only (`None` otherwise).
+    #[inline(always)]
+    fn depth(&mut self, m: i32, c: usize) -> Option<f32> {
+        let k = m - self.l.m0;
+        if k >= 0 && k < self.l.len as i32 {
+            Some(self.tau(k as usize, c))
+        } else if !self.map.clamp {
+            None
+        } else if self.l.len == 0 || k < 0 {
+            Some(0.0)
+        } else {
+            Some(self.tau(self.l.len as usize - 1, c))
+        }
     }
 }

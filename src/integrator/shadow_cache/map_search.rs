@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 
 use super::budget::{Budget, MapSearch, Stop};
-use super::deep_map::{cells, Cells, DeepMap, DEPTH_VOXELS, MAX_REGIONS, OVERHEAD, VALUES};
+use super::deep_map::{cells, Cells, DeepMap, Source, DEPTH_VOXELS, MAX_REGIONS, OVERHEAD};
 use super::propagate::BuildProgress;
 use super::{
     mean_tr, probe_error, probe_in_cell, probe_pick, probe_row, PROBES, PROBE_OFFSETS, TOLERANCE,
@@ -68,10 +68,10 @@ pub(super) fn per_light(
         );
         match found {
             Found::Kept(m, record) => {
-                used += m.memory_bytes();
+                used += m.bound_bytes();
                 mapped[l] = Some((m.spacing, record.tried[record.n - 1].err));
                 searches[l] = Some(record);
-                maps.push(Some(m));
+                maps.push(Some(*m));
             }
             Found::Missed(record) => {
                 searches[l] = Some(record);
@@ -86,7 +86,7 @@ pub(super) fn per_light(
 /// What became of one light's map.
 pub enum Found {
     /// Kept (the last spacing the record weighed).
-    Kept(DeepMap, MapSearch),
+    Kept(Box<DeepMap>, MapSearch),
     /// Every spacing tried missed the target, or none was affordable.
     Missed(MapSearch),
     /// No map for this light (not delta, a point light among the cells).
@@ -116,8 +116,9 @@ pub fn search(
     };
     let voxel = grid_voxel(medium);
     let probe_cost = (PROBES * PROBE_OFFSETS) as f64;
-    let max_samples = cap / (4 * VALUES * ch);
-    let layout = |s: f32| laid_out(&cells, s, voxel, ch, max_samples);
+    let layout = |s: f32| laid_out(&cells, s, voxel, ch, cap);
+    // What the maps march, shared by the spacings tried.
+    let mut shared: Option<std::sync::Arc<Medium>> = None;
     // Finer layouts are larger: the first too large ends the scan (each
     // layout made once: the scan's are kept for the search).
     let mut layouts: Vec<Option<DeepMap>> = Vec::with_capacity(SPACINGS.len());
@@ -163,15 +164,18 @@ pub fn search(
             break;
         }
         spent += cost;
-        progress
-            .total
-            .fetch_add(map.samples() as u64, std::sync::atomic::Ordering::Relaxed);
-        map.fill(medium, light, step, progress);
+        let medium = shared.get_or_insert_with(|| std::sync::Arc::new(medium.clone()));
+        let src = Source {
+            medium: medium.clone(),
+            light: light.clone(),
+            step,
+        };
+        map.attach(src, progress);
         let points = exact.get_or_insert_with(|| probe_points(medium, light, step));
-        let err = probe(&map, points);
+        let err = probe(&map, points, progress);
         record.push(s, err, true);
         if err <= TOLERANCE {
-            return Found::Kept(map, record);
+            return Found::Kept(Box::new(map), record);
         }
         last = Some((s, err));
     }
@@ -197,27 +201,26 @@ pub(super) fn build_at(
         usize::MAX,
     )?;
     let none = |_, _| {};
-    map.fill(medium, light, step, &BuildProgress::new(&none));
+    let src = Source {
+        medium: std::sync::Arc::new(medium.clone()),
+        light: light.clone(),
+        step,
+    };
+    map.attach(src, &BuildProgress::new(&none));
     Some(map)
 }
 
 /// The map over `cells` with lines `spacing` voxels (of size `voxel`)
 /// apart and depth samples `DEPTH_VOXELS` apart, not yet filled (`None`
-/// past `max_samples`).
+/// past `max_bytes` filled whole).
 fn laid_out(
     cells: &Cells,
     spacing: f32,
     voxel: f32,
     ch: usize,
-    max_samples: usize,
+    max_bytes: usize,
 ) -> Option<DeepMap> {
-    let mut map = DeepMap::layout(
-        cells,
-        spacing * voxel,
-        DEPTH_VOXELS * voxel,
-        ch,
-        max_samples,
-    )?;
+    let mut map = DeepMap::layout(cells, spacing * voxel, DEPTH_VOXELS * voxel, ch, max_bytes)?;
     map.spacing = spacing;
     Some(map)
 }
@@ -259,14 +262,26 @@ fn probe_points(medium: &Medium, light: &Light, step: Step) -> Vec<ProbePoint> {
         .collect()
 }
 
-/// The map's error at the probe's points (the lattice's measure, `TOLERANCE`).
-fn probe(map: &DeepMap, points: &[ProbePoint]) -> f32 {
+/// The map's error at the probe's points (the lattice's measure,
+/// `TOLERANCE`), counted in `progress` (the lookups fill the chunks they
+/// reach: a lazy map's build).
+fn probe(map: &DeepMap, points: &[ProbePoint], progress: &BuildProgress) -> f32 {
+    progress
+        .total
+        .fetch_add(points.len() as u64, std::sync::atomic::Ordering::Relaxed);
     let rows: Vec<(f64, f64, f64)> = points
-        .iter()
-        .map(|&(p, w, exact)| {
-            // A point no line holds marches exactly: no error there.
-            let cached = map.tau(p).map_or(exact, |tau| luminance(exp3(-tau)) as f64);
-            probe_row(w, cached, exact)
+        .par_chunks(64)
+        .flat_map_iter(|some| {
+            let rows: Vec<_> = some
+                .iter()
+                .map(|&(p, w, exact)| {
+                    // A point no line holds marches exactly: no error there.
+                    let cached = map.tau(p).map_or(exact, |tau| luminance(exp3(-tau)) as f64);
+                    probe_row(w, cached, exact)
+                })
+                .collect();
+            progress.add(some.len() as u64);
+            rows
         })
         .collect();
     probe_error(&rows)

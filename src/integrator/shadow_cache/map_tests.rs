@@ -115,6 +115,49 @@ fn maps_are_the_same_at_any_thread_count() {
     assert_eq!(one, run(2));
 }
 
+/// A lazily filled map answers the same bits whichever points are looked
+/// up first and on however many threads: forwards on one thread, backwards
+/// in parallel, and after every chunk was filled first; a few points fill
+/// only part of it.
+#[test]
+fn lazy_fill_does_not_depend_on_the_lookup_order() {
+    use rayon::prelude::*;
+    let medium = wobbly_blob();
+    let mut s = Sampler::for_domain(8, 9, 10);
+    let points: Vec<Vec3A> = (0..3000)
+        .map(|_| Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE)
+        .collect();
+    for light in sweep_lights(false) {
+        let map = || map_search::build_at(&medium, &light, Step::World(0.1), 0.5, 1).unwrap();
+        let bits = |t: Option<Rgb>| t.map(|t| t.x.to_bits());
+        let few = map();
+        few.tau(points[0]);
+        let (lines, samples) = few.filled();
+        assert!(
+            lines > 0 && samples < few.samples() / 4,
+            "{lines} {samples}"
+        );
+        let first = map();
+        let forwards: Vec<_> = points.iter().map(|&p| bits(first.tau(p))).collect();
+        assert!(forwards.iter().filter(|t| t.is_some()).count() > 100);
+        let second = map();
+        let mut backwards: Vec<_> = on_threads(2, || {
+            points
+                .par_iter()
+                .rev()
+                .map(|&p| bits(second.tau(p)))
+                .collect()
+        });
+        backwards.reverse();
+        assert_eq!(forwards, backwards);
+        let whole = map();
+        whole.fill_whole();
+        assert_eq!(whole.filled().1, whole.samples());
+        let after: Vec<_> = points.iter().map(|&p| bits(whole.tau(p))).collect();
+        assert_eq!(forwards, after);
+    }
+}
+
 /// `--stats`' lines for a mapped light: its search, then the region's
 /// line; and for a light whose map missed, the fallback.
 #[test]

@@ -235,7 +235,7 @@ impl ShadowCache {
         used += maps
             .iter()
             .flatten()
-            .map(|m| m.memory_bytes())
+            .map(|m| m.bound_bytes())
             .sum::<usize>();
         // The lights the lattices are for: delta lights without a map.
         let want = |l: usize| lights[l].is_delta() && mapped[l].is_none();
