@@ -12,6 +12,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         trial!(sampling_every_light_renders_what_picking_one_does),
         trial!(sampling_every_light_lowers_the_noise_of_a_sun_and_a_sky),
+        #[cfg(feature = "usd")]
         trial!(the_light_strategy_round_trips_through_usd),
         trial!(a_wrong_light_strategy_names_its_field),
     ]
@@ -108,6 +109,7 @@ fn sampling_every_light_lowers_the_noise_of_a_sun_and_a_sky() {
     assert!(one > 1.15 * all, "all {all} against one {one}");
 }
 
+#[cfg(feature = "usd")]
 fn the_light_strategy_round_trips_through_usd() {
     let dir = tempfile::tempdir().unwrap();
     for strategy in ["one", "all"] {
