@@ -246,10 +246,20 @@ impl<'a> StepRandom<'a> {
         self.get(dim::STEP_ROULETTE)
     }
 
-    /// Picks the light.
+    /// Picks one of `n` lights: the ray's first step's number shifted by
+    /// i/n mod 1, systematic sampling along the ray (Cochran 1977, ch. 8;
+    /// docs/references.md#books): a ray's steps take the lights in turn
+    /// (by their shares of [0, 1) when picked by power), while each step's
+    /// draw stays uniform, so the sum stays unbiased.
     #[inline]
-    pub fn light(&self) -> f32 {
-        self.get(dim::STEP_LIGHT)
+    pub fn light(&self, n: usize) -> f32 {
+        let u = self.s.get(dim::step(self.block, 0, dim::STEP_LIGHT));
+        let v = u + (self.i as usize % n.max(1)) as f32 / n.max(1) as f32;
+        if v >= 1.0 {
+            v - 1.0
+        } else {
+            v
+        }
     }
 
     /// The shadow ray's march offset.

@@ -113,14 +113,17 @@ fn cached_shadows_follow_exact_shadow_rays() {
     assert!(Prepared::new(&exact).unwrap().shadow_cache().is_none());
     // Same seed, same camera samples: at 64 spp the difference is the
     // cache's bias plus what is left of the exact rays' shadow-offset noise,
-    // so it bounds the bias; it must stay under a third of the 16-spp noise
-    // (two seeds' difference over √2).
+    // so it bounds the bias; it must stay under half the 16-spp noise (two
+    // seeds' difference over √2). It was a third until the steps took the
+    // two lights in turn (`StepRandom::light`), which cut that noise to
+    // 0.41 % and left the bias (0.15 %, the cache's target) at 0.38 of it.
     let a = single_scatter(&render_scene(&cached, 64, 3, None));
     let b = single_scatter(&render_scene(&exact, 64, 3, None));
     let n0 = single_scatter(&render_scene(&exact, 16, 3, None));
     let n1 = single_scatter(&render_scene(&exact, 16, 4, None));
     let (bias, noise) = (rel_rmse(&a, &b), rel_rmse(&n1, &n0) / 2f64.sqrt());
-    assert!(bias < noise / 3.0, "bias {bias} vs 16-spp noise {noise}");
+    eprintln!("bias {bias:.3e} vs 16-spp noise {noise:.3e}");
+    assert!(bias < noise / 2.0, "bias {bias} vs 16-spp noise {noise}");
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     assert!((mean(&a) / mean(&b) - 1.0).abs() < 0.002);
 }

@@ -292,7 +292,7 @@ fn march_in<C: Chan, O: Fn(&Ray, f32) -> bool>(
                 // `SingleScatter::scatter`'s uniform pick (1/pmf = n).
                 let (j, inv_pmf) = match g.lights.len() {
                     1 => (0, 1.0),
-                    n => (((r.light() * n as f32) as usize).min(n - 1), n as f32),
+                    n => (((r.light(n) * n as f32) as usize).min(n - 1), n as f32),
                 };
                 let ls = g.lights[j].sample_li(p);
                 if ls.li != Rgb::ZERO {

@@ -292,14 +292,14 @@ impl<O: Fn(&Ray, f32) -> bool> Source for SingleScatter<'_, O> {
         let (j, inv_pmf) = match self.pick {
             Some(pk) if n > 1 => {
                 // A medium point: no normal.
-                let Some((j, pmf)) = pk.sample(r.light(), n, p, Vec3A::ZERO) else {
+                let Some((j, pmf)) = pk.sample(r.light(n), n, p, Vec3A::ZERO) else {
                     self.last_light = usize::MAX;
                     return (Rgb::ZERO, 0);
                 };
                 (j, if pk.is_uniform() { n as f32 } else { 1.0 / pmf })
             }
             _ if n == 1 => (0, 1.0),
-            _ => (((r.light() * n as f32) as usize).min(n - 1), n as f32),
+            _ => (((r.light(n) * n as f32) as usize).min(n - 1), n as f32),
         };
         self.last_light = j;
         if let Some(l) = self.linked {
