@@ -77,22 +77,7 @@ impl Lookups for Dense<'_> {
         if ok.none() {
             return zero;
         }
-        let f = V3 {
-            x: p.x.floor(),
-            y: p.y.floor(),
-            z: p.z.floor(),
-        };
-        let w = V3 {
-            x: ok.select(p.x - f.x, zero),
-            y: ok.select(p.y - f.y, zero),
-            z: ok.select(p.z - f.z, zero),
-        };
-        // No `array::map` here: LLVM left its closures out of line.
-        let i = [
-            ok.select(f.x, zero).fast_trunc_int(),
-            ok.select(f.y, zero).fast_trunc_int(),
-            ok.select(f.z, zero).fast_trunc_int(),
-        ];
+        let (w, i) = cell(p, ok);
         let mut inner = ok;
         for (ia, last) in i.iter().zip(&self.last) {
             let inside = !ia.simd_lt(i32x8::ZERO) & ia.simd_lt(*last);
@@ -306,22 +291,8 @@ pub(super) fn density(
     let big = f32x8::splat(1.0e9);
     let small = |v: f32x8| v.abs().simd_lt(big);
     let ok = dense & inside & small(p.x) & small(p.y) & small(p.z);
-    let f = V3 {
-        x: p.x.floor(),
-        y: p.y.floor(),
-        z: p.z.floor(),
-    };
     let zero = f32x8::ZERO;
-    let w = V3 {
-        x: ok.select(p.x - f.x, zero),
-        y: ok.select(p.y - f.y, zero),
-        z: ok.select(p.z - f.z, zero),
-    };
-    let i = [
-        ok.select(f.x, zero).fast_trunc_int(),
-        ok.select(f.y, zero).fast_trunc_int(),
-        ok.select(f.z, zero).fast_trunc_int(),
-    ];
+    let (w, i) = cell(p, ok);
     let (mut held, mut slots, mut o) = win.holds(&i, ok);
     if (ok & !held).any() {
         win.place(&i, ok);
@@ -350,6 +321,30 @@ pub(super) fn density(
     }
     // Lanes outside the grid read 0, as `corners_index` gives them.
     ok.select(trilinear(&c, &w), zero)
+}
+
+/// The voxel cell of `p` in the `ok` lanes: the weights within it and its
+/// lower corner's indices (zero in the other lanes, which index nothing).
+#[inline(always)]
+fn cell(p: &V3, ok: f32x8) -> (V3, [i32x8; 3]) {
+    let zero = f32x8::ZERO;
+    let f = V3 {
+        x: p.x.floor(),
+        y: p.y.floor(),
+        z: p.z.floor(),
+    };
+    let w = V3 {
+        x: ok.select(p.x - f.x, zero),
+        y: ok.select(p.y - f.y, zero),
+        z: ok.select(p.z - f.z, zero),
+    };
+    // No `array::map` here: LLVM left its closures out of line.
+    let i = [
+        ok.select(f.x, zero).fast_trunc_int(),
+        ok.select(f.y, zero).fast_trunc_int(),
+        ok.select(f.z, zero).fast_trunc_int(),
+    ];
+    (w, i)
 }
 
 /// The voxel at `off` in each lane's row.
