@@ -47,8 +47,9 @@ impl DenseGrid {
         Ok(DenseGrid { nx, ny, nz, data })
     }
 
+    /// The voxel at (x, y, z), clamped to the grid.
     #[inline(always)]
-    fn d(&self, x: i32, y: i32, z: i32) -> f32 {
+    pub(crate) fn d(&self, x: i32, y: i32, z: i32) -> f32 {
         // Clamped lookups (docs/dev/conventions.md#density-grid-lookup): the border voxel extends to the extent.
         let x = x.clamp(0, self.nx as i32 - 1) as usize;
         let y = y.clamp(0, self.ny as i32 - 1) as usize;

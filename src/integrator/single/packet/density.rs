@@ -51,16 +51,6 @@ impl<'a> Dense<'a> {
             last: n.map(|n| i32x8::splat(n as i32 - 1)),
         }
     }
-
-    /// The voxel at (x, y, z) clamped to the grid (`DenseGrid::d`).
-    #[inline(always)]
-    fn clamped(&self, x: i32, y: i32, z: i32) -> f32 {
-        let g = self.g;
-        let x = x.clamp(0, g.nx as i32 - 1) as usize;
-        let y = y.clamp(0, g.ny as i32 - 1) as usize;
-        let z = z.clamp(0, g.nz as i32 - 1) as usize;
-        g.data[(z * g.ny + y) * g.nx + x]
-    }
 }
 
 impl Lookups for Dense<'_> {
@@ -101,7 +91,7 @@ impl Lookups for Dense<'_> {
             let (x, y, z) = (ix[l], iy[l], iz[l]);
             for (k, cn) in c.iter_mut().enumerate() {
                 let (dx, dy, dz) = ((k & 1) as i32, (k >> 1 & 1) as i32, (k >> 2) as i32);
-                cn[l] = self.clamped(x + dx, y + dy, z + dz);
+                cn[l] = self.g.d(x + dx, y + dy, z + dz);
             }
         }
         let c = [
