@@ -84,14 +84,7 @@ impl<'a> Plan<'a> {
             for j in 0..m {
                 let (jx, jy) = samplers[j].next_2d();
                 let ray = prep.camera.ray(x as f32 + jx, y as f32 + jy);
-                (rays[j], tmax[j], near[j]) = match prep.clip {
-                    None => (ray, f32::INFINITY, 0.0),
-                    Some([n, f]) => {
-                        let c = ray.d.dot(prep.camera.forward());
-                        let (t0, t1) = (n / c, f / c);
-                        (Ray::new(ray.at(t0), ray.d), t1 - t0, n)
-                    }
-                };
+                (rays[j], tmax[j], near[j]) = prep.clipped(ray);
                 if surfaces.any {
                     hits[j] = w.accel.intersect_at(&rays[j], tmax[j], frames);
                 }

@@ -10,6 +10,7 @@ use crate::film::Aov;
 use crate::integrator::dipole::DipoleState;
 use crate::integrator::shadow_cache::ShadowCache;
 use crate::integrator::{IntegratorState, View};
+use crate::math::Ray;
 use crate::sampler::SamplerKind;
 use crate::scene::{IntegratorKind, IntegratorSettings, Scene};
 use crate::world::World;
@@ -41,6 +42,23 @@ pub struct Prepared {
 }
 
 impl Prepared {
+    /// A camera ray between the clipping planes: the ray from the near
+    /// plane, its length to the far one and the near plane's depth (no
+    /// planes: the ray, ∞ and 0). The planes are planar distances along
+    /// the view axis (for an orthographic camera, whose rays run along it,
+    /// c = 1).
+    #[inline]
+    pub fn clipped(&self, ray: Ray) -> (Ray, f32, f32) {
+        match self.clip {
+            None => (ray, f32::INFINITY, 0.0),
+            Some([near, far]) => {
+                let c = ray.d.dot(self.camera.forward());
+                let (t0, t1) = (near / c, far / c);
+                (Ray::new(ray.at(t0), ray.d), t1 - t0, near)
+            }
+        }
+    }
+
     pub fn new(scene: &Scene) -> Result<Prepared> {
         Prepared::with_prepass(scene, scene.film.seed, None)
     }

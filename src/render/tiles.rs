@@ -12,7 +12,6 @@ use crate::error::{Error, Result};
 use crate::film::extras::{Extras, ExtrasTile, NoExtras, PixelExtras};
 use crate::film::{AovSample, CryptoFilm, Film, PixelAccumulator, LIT_AOVS};
 use crate::integrator::{li, View, VolumeResult};
-use crate::math::Ray;
 use crate::output::deep::DeepImage;
 use crate::sampler::Sampler;
 use crate::scene::IntegratorKind;
@@ -268,16 +267,7 @@ fn sample_view<E: Extras>(
     } else {
         prep.camera.ray(rx, ry)
     };
-    // Clipping planes are planar distances along the view axis (for an
-    // orthographic camera, whose rays run along it, c = 1).
-    let (ray, tmax, near) = match prep.clip {
-        None => (ray, f32::INFINITY, 0.0),
-        Some([near, far]) => {
-            let c = ray.d.dot(prep.camera.forward());
-            let (t0, t1) = (near / c, far / c);
-            (Ray::new(ray.at(t0), ray.d), t1 - t0, near)
-        }
-    };
+    let (ray, tmax, near) = prep.clipped(ray);
     // Motion blur: the sample's time from its own dimension, drawn only
     // when something moves, so a still scene's samples stay the ones they
     // were (docs/dev/conventions.md#shutter). Clipping happened in the
