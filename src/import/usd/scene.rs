@@ -177,36 +177,28 @@ pub(super) fn to_scene(r: &mut Reader, info: &StageInfo, opts: &UsdOptions) -> R
             ))
         }
     };
-    let subsurface = match rs.subsurface.as_deref() {
-        None | Some("dipole") => SubsurfaceMode::Dipole,
-        Some("mcrt") => SubsurfaceMode::Mcrt,
-        Some(k) => {
-            return Err(r.err(
-                &format!("{}.murk:subsurface", rs.path),
-                format!("{k:?}: want \"dipole\" or \"mcrt\""),
-            ))
-        }
-    };
-    let light_strategy = match rs.light_strategy.as_deref() {
-        None | Some("one") => LightStrategy::One,
-        Some("all") => LightStrategy::All,
-        Some(k) => {
-            return Err(r.err(
-                &format!("{}.murk:light_strategy", rs.path),
-                format!("{k:?}: want \"one\" or \"all\""),
-            ))
-        }
-    };
-    let sampler = match rs.sampler.as_deref() {
-        None | Some("stratified") => SamplerKind::Stratified,
-        Some("independent") => SamplerKind::Independent,
-        Some(k) => {
-            return Err(r.err(
-                &format!("{}.murk:sampler", rs.path),
-                format!("{k:?}: want \"stratified\" or \"independent\""),
-            ))
-        }
-    };
+    // murk's own tokens name their scene-file values (serde's names).
+    let subsurface: SubsurfaceMode = token(
+        r,
+        &rs.path,
+        "subsurface",
+        &rs.subsurface,
+        "\"dipole\" or \"mcrt\"",
+    )?;
+    let light_strategy: LightStrategy = token(
+        r,
+        &rs.path,
+        "light_strategy",
+        &rs.light_strategy,
+        "\"one\" or \"all\"",
+    )?;
+    let sampler: SamplerKind = token(
+        r,
+        &rs.path,
+        "sampler",
+        &rs.sampler,
+        "\"stratified\" or \"independent\"",
+    )?;
     let defaults = IntegratorSettings::default();
     let integrator = IntegratorSettings {
         kind,
@@ -367,4 +359,25 @@ fn frame_stage(b: &Bounds3, up_axis: &str) -> CameraSettings {
         (Vec3A::NEG_Z, Vec3A::Y)
     };
     crate::camera::framing::frame_sphere(b, dir, up, crate::camera::framing::FRAMING_FOV)
+}
+
+/// RenderSettings prim `prim`'s token `murk:{name}` as its scene-file enum (`T`'s serde
+/// names), its default when unauthored; any other value names the
+/// attribute and the values it takes (`want`).
+fn token<T: serde::de::DeserializeOwned + Default>(
+    r: &Reader,
+    prim: &str,
+    name: &str,
+    value: &Option<String>,
+    want: &str,
+) -> Result<T> {
+    let Some(k) = value else {
+        return Ok(T::default());
+    };
+    serde_json::from_value(serde_json::Value::String(k.clone())).map_err(|_| {
+        r.err(
+            &format!("{prim}.murk:{name}"),
+            format!("{k:?}: want {want}"),
+        )
+    })
 }
