@@ -80,14 +80,15 @@ impl DeepMap {
     /// and a dense grid's copy costs its size), every chunk now, in
     /// parallel, counted in `progress`.
     pub(super) fn attach(&mut self, src: Source, progress: &BuildProgress) {
-        self.clamp = src.medium.regions.iter().all(|r| r.majorant.is_some());
-        self.src = Some(src);
-        let dense: usize = (self.src.as_ref().unwrap().medium.regions.iter())
+        let regions = &src.medium.regions;
+        self.clamp = regions.iter().all(|r| r.majorant.is_some());
+        let dense: usize = (regions.iter())
             .map(|r| match &r.region.density {
                 crate::volume::Density::Dense(g) => g.data.len(),
                 _ => 0,
             })
             .sum();
+        self.src = Some(src);
         if dense <= LAZY_DENSE_VOXELS {
             return;
         }
