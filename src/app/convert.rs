@@ -251,7 +251,7 @@ fn convert_into(a: &ConvertArgs, warnings: &mut Vec<String>) -> Result<String> {
             let r = raw::load_raw(&a.input, &spec, "sidecar")?;
             let d = DenseExtent {
                 dims: [r.grid.nx, r.grid.ny, r.grid.nz],
-                data: r.grid.data,
+                data: r.grid.data.to_vec(),
                 min: r.min,
                 max: r.max,
             };

@@ -142,7 +142,7 @@ fn raw_info(path: &Path) -> Result<RawFileInfo> {
     let d = &g.grid.data;
     let dims = [g.grid.nx, g.grid.ny, g.grid.nz];
     let (mut lo, mut hi, mut sum) = (f32::INFINITY, f32::NEG_INFINITY, 0f64);
-    for v in d {
+    for v in d.iter() {
         lo = lo.min(*v);
         hi = hi.max(*v);
         sum += *v as f64;

@@ -216,7 +216,7 @@ mod tests {
             ..Default::default()
         };
         let g = load_raw(&p, &spec, "density").unwrap();
-        assert_eq!(g.grid.data, xyz);
+        assert_eq!(*g.grid.data, xyz);
         // Same data, z fastest, big-endian u16.
         let zyx = [0u16, 2, 1, 3].map(|v| v * 1000);
         std::fs::write(
@@ -233,7 +233,7 @@ mod tests {
         };
         let g = load_raw(&p, &spec, "density").unwrap();
         let want: Vec<f32> = xyz.iter().map(|v| v * 1000.0 / 65535.0).collect();
-        assert_eq!(g.grid.data, want);
+        assert_eq!(*g.grid.data, *want);
         let err = load_raw(
             &p,
             &RawSpec {

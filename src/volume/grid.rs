@@ -12,7 +12,9 @@ pub struct DenseGrid {
     pub nx: usize,
     pub ny: usize,
     pub nz: usize,
-    pub data: Vec<f32>,
+    /// Shared, so a world's and a deep map's copies of the medium read one
+    /// buffer (cloning a region never copies voxels).
+    pub data: std::sync::Arc<[f32]>,
 }
 
 impl DenseGrid {
@@ -44,7 +46,12 @@ impl DenseGrid {
                 ),
             ));
         }
-        Ok(DenseGrid { nx, ny, nz, data })
+        Ok(DenseGrid {
+            nx,
+            ny,
+            nz,
+            data: data.into(),
+        })
     }
 
     /// The voxel at (x, y, z), clamped to the grid.
@@ -150,5 +157,20 @@ impl DenseGrid {
             }
         }
         m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DenseGrid;
+
+    /// A clone (the world's region, a deep map's source) reads the same
+    /// voxels, so a lazy map over a dense grid costs no copy of it.
+    #[test]
+    fn clones_share_their_voxels() {
+        let g = DenseGrid::new([2, 2, 2], (0..8).map(|i| i as f32).collect(), "density").unwrap();
+        let c = g.clone();
+        assert!(std::sync::Arc::ptr_eq(&g.data, &c.data));
+        assert_eq!(c.d(1, 1, 1), 7.0);
     }
 }

@@ -4,20 +4,14 @@
 //! differences across lines at each of its depths for the lookup's
 //! curvature term (from the neighbour lines' marches there).
 
-use rayon::prelude::*;
-
 use std::sync::atomic::Ordering;
 
 use super::deep_map::{val, DeepMap, Line, Source, CHUNK, MAX_REGIONS, VALUES};
-use super::propagate::{jensen, segment, start_spread, BuildProgress};
+use super::propagate::{jensen, segment, start_spread};
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
 use crate::volume::Medium;
 use crate::Rgb;
-
-/// Voxels of dense grids past which a map is filled whole at once (a
-/// lazy map keeps a copy of the medium; sparse grids share their voxels).
-const LAZY_DENSE_VOXELS: usize = 1 << 22;
 
 /// Where a line's σt is exactly 0, from each grid region's majorant cells
 /// along it (`MajorantGrid`'s DDA, queried at increasing depths).
@@ -75,38 +69,17 @@ impl<'a> Empty<'a> {
 }
 
 impl DeepMap {
-    /// Marches from `src` from now on: lazily (`deep_map` module doc), or,
-    /// where the medium holds dense grids (a lazy map keeps the medium,
-    /// and a dense grid's copy costs its size), every chunk now, in
-    /// parallel, counted in `progress`.
-    pub(super) fn attach(&mut self, src: Source, progress: &BuildProgress) {
-        let regions = &src.medium.regions;
-        self.clamp = regions.iter().all(|r| r.majorant.is_some());
-        let dense: usize = (regions.iter())
-            .map(|r| match &r.region.density {
-                crate::volume::Density::Dense(g) => g.data.len(),
-                _ => 0,
-            })
-            .sum();
+    /// Marches from `src` from now on, lazily (`deep_map` module doc): the
+    /// source's medium shares the world's voxels, so keeping it is cheap.
+    pub(super) fn attach(&mut self, src: Source) {
+        self.clamp = src.medium.regions.iter().all(|r| r.majorant.is_some());
         self.src = Some(src);
-        if dense <= LAZY_DENSE_VOXELS {
-            return;
-        }
-        progress
-            .total
-            .fetch_add(self.total as u64, std::sync::atomic::Ordering::Relaxed);
-        self.fill_whole_counted(progress);
-        self.src = None;
     }
 
     /// Every chunk filled now, in parallel.
     #[cfg(test)]
     pub(super) fn fill_whole(&self) {
-        let none = |_, _| {};
-        self.fill_whole_counted(&BuildProgress::new(&none));
-    }
-
-    fn fill_whole_counted(&self, progress: &BuildProgress) {
+        use rayon::prelude::*;
         let used: Vec<usize> = (0..self.lines.len())
             .filter(|&n| self.lines[n].l.len > 0)
             .collect();
@@ -116,7 +89,6 @@ impl DeepMap {
                 for q in 0..l.chunks() {
                     self.ready(n, l, q);
                 }
-                progress.add(l.len as u64);
             }
         });
     }

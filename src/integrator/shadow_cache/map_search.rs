@@ -170,7 +170,7 @@ pub fn search(
             light: light.clone(),
             step,
         };
-        map.attach(src, progress);
+        map.attach(src);
         let points = exact.get_or_insert_with(|| probe_points(medium, light, step));
         let err = probe(&map, points, progress);
         record.push(s, err, true);
@@ -200,13 +200,12 @@ pub(super) fn build_at(
         ch,
         usize::MAX,
     )?;
-    let none = |_, _| {};
     let src = Source {
         medium: std::sync::Arc::new(medium.clone()),
         light: light.clone(),
         step,
     };
-    map.attach(src, &BuildProgress::new(&none));
+    map.attach(src);
     Some(map)
 }
 
