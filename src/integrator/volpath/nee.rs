@@ -120,19 +120,25 @@ pub fn transmittance_to(
     let mut k = 0u64;
     let out = loop {
         match tr.next(ctx.s.get(dim(2 * k))) {
-            Step::End { t_maj_tracked, .. } => {
+            Step::End {
+                t_maj_tracked,
+                t_control,
+                ..
+            } => {
                 let th = t_maj_tracked[h];
                 let w = t_maj_tracked / th;
-                t_ray *= w;
+                // The control's e^(−∫σc) (residual ratio tracking) is a
+                // closed form: T_ray and r_u take it, r_l does not.
+                t_ray *= w * t_control;
                 r_l *= w;
-                r_u *= w;
+                r_u *= w * t_control;
                 break (t_ray, r_l, r_u);
             }
             Step::Collision(c) => {
                 let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
                 let wn = c.t_maj_tracked * c.sigma_n / pdf;
-                t_ray *= wn;
-                r_u *= wn;
+                t_ray *= wn * c.t_control;
+                r_u *= wn * c.t_control;
                 r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
                 // pbrt-v4's roulette on the MIS-weighted estimate.
                 let est = t_ray / avg(r_l + r_u);

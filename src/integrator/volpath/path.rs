@@ -102,6 +102,7 @@ pub fn medium_segment(
             Step::End {
                 t_maj,
                 t_maj_tracked,
+                ..
             } => {
                 let th = t_maj[h];
                 st.beta *= t_maj / th;

@@ -218,14 +218,18 @@ fn ratio_tracking_is_unbiased_per_channel() {
         let (mut t, mut r_l) = (te, Rgb::ONE);
         loop {
             match tr.next(s.next_1d()) {
-                Step::End { t_maj_tracked, .. } => {
-                    t *= t_maj_tracked / t_maj_tracked[h];
+                Step::End {
+                    t_maj_tracked,
+                    t_control,
+                    ..
+                } => {
+                    t *= t_maj_tracked / t_maj_tracked[h] * t_control;
                     r_l *= t_maj_tracked / t_maj_tracked[h];
                     break;
                 }
                 Step::Collision(c) => {
                     let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
-                    t *= c.t_maj_tracked * c.sigma_n / pdf;
+                    t *= c.t_maj_tracked * c.sigma_n / pdf * c.t_control;
                     r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
                 }
             }

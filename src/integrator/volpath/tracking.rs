@@ -75,6 +75,10 @@ pub struct Collision {
     pub sigma_n: Rgb,
     pub t_maj: Rgb,
     pub t_maj_tracked: Rgb,
+    /// e^(−∫σc) of the control that a residual ratio tracker leaves out of
+    /// its sampled process, over the same stretch (1: none;
+    /// `single_grid.rs`).
+    pub t_control: Rgb,
 }
 
 /// The outcome of one tracking step.
@@ -86,6 +90,7 @@ pub enum Step {
     End {
         t_maj: Rgb,
         t_maj_tracked: Rgb,
+        t_control: Rgb,
     },
 }
 
@@ -115,6 +120,9 @@ pub struct Tracker<'a> {
     /// The majorant grid of the one entry when the ray meets a single
     /// grid region (the common case): `next` walks its cells directly.
     grid: Option<&'a MajorantGrid>,
+    /// A ratio tracker (closed-form regions left out of the sampled
+    /// process): with a grid's control density it samples the residual.
+    ratio: bool,
 }
 
 /// How entries look up their regions: the medium, and the camera sample's
@@ -264,7 +272,11 @@ impl<'a> Tracker<'a> {
     /// the hero channel is −ln(1 − u)), or to the end of the ray.
     pub fn next(&mut self, u: f32) -> Step {
         if let Some(m) = self.grid {
-            return self.next_grid(m, u);
+            return if m.has_min() {
+                self.next_grid::<true>(m, u)
+            } else {
+                self.next_grid::<false>(m, u)
+            };
         }
         let h = self.hero;
         // u < 1 on the sampler's 2^-24 lattice, so 1 − u ≥ 2^-24: finite.
@@ -278,6 +290,7 @@ impl<'a> Tracker<'a> {
                 return Step::End {
                     t_maj,
                     t_maj_tracked,
+                    t_control: Rgb::ONE,
                 };
             }
             // `piece` would return the same constant piece for any t before
@@ -338,13 +351,23 @@ impl<'a> Tracker<'a> {
                 (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
             };
             self.steps += 1;
-            return Step::Collision(self.collide(te, maj, c_tr, tau, tau_tr));
+            let (t_maj, t_maj_tracked) = transmittances(tau, tau_tr);
+            let depths = (t_maj, t_maj_tracked, Rgb::ONE);
+            return Step::Collision(self.collide(te, (maj, c_tr, Rgb::ZERO), depths));
         }
     }
 
-    /// Coefficients at the collision at `t`.
+    /// Coefficients at the collision at `t`, whose majorants are `(σ̄,
+    /// σ̄ tracked, σc)` (σc: the control a residual tracker leaves out of
+    /// σ̄ tracked, `single_grid.rs`) and the transmittances `(T̄, T̄
+    /// tracked, T control)` since the last one.
     #[inline]
-    fn collide(&mut self, t: f32, maj: Rgb, maj_tr: Rgb, tau: Rgb, tau_tr: Rgb) -> Collision {
+    fn collide(
+        &mut self,
+        t: f32,
+        (maj, maj_tr, ctl): (Rgb, Rgb, Rgb),
+        (t_maj, t_maj_tracked, t_control): (Rgb, Rgb, Rgb),
+    ) -> Collision {
         let p = self.ray.at(t);
         let mut sigma_a = Rgb::ZERO;
         let mut sigma_s = Rgb::ZERO;
@@ -375,7 +398,6 @@ impl<'a> Tracker<'a> {
                 st_tracked += e.sigma_t * d;
             }
         }
-        let (t_maj, t_maj_tracked) = transmittances(tau, tau_tr);
         Collision {
             t,
             p,
@@ -383,9 +405,11 @@ impl<'a> Tracker<'a> {
             sigma_s,
             sigma_maj: maj,
             sigma_maj_tracked: maj_tr,
-            sigma_n: (maj_tr - st_tracked).max(Rgb::ZERO),
+            // The control is a part of the extinction with no nulls.
+            sigma_n: (maj_tr + ctl - st_tracked).max(Rgb::ZERO),
             t_maj,
             t_maj_tracked,
+            t_control,
         }
     }
 

@@ -2,6 +2,15 @@
 //! cloud): `Tracker::next` with the majorant cells walked in a loop of
 //! locals, the same pieces, depths and collisions as the general walk
 //! over entries (docs/dev/conventions.md#null-collision-tracking).
+//!
+//! Where the majorant grid keeps a lower bound per cell (`cell_min`, still
+//! dense grids), σ̄ = σc + σr splits into a control σc = σt·min, known in
+//! closed form over the cell, and a residual σr = σ̄ − σc: ratio trackers
+//! sample tentative collisions of σr alone and weigh the stretch between
+//! them by e^(−∫σc) (residual ratio tracking, Novák et al. 2014, §4,
+//! docs/references.md#papers); delta trackers still sample σ̄ and report
+//! σr as their tracked part, the density a ratio tracker would give their
+//! null collisions (for MIS).
 
 use super::super::entries::Kind;
 use super::super::optical_depth::{next_up, solve_depth, transmittances};
@@ -12,12 +21,18 @@ use crate::Rgb;
 impl Tracker<'_> {
     /// `next` for a tracker whose one entry is a grid walked over `m`:
     /// the same pieces, depths and collisions, its cells walked in a loop
-    /// of locals (the tracked rates are all the rates: τ_tracked = τ).
+    /// of locals; with `CONTROL` (`m.has_min()`) residual ratio tracking
+    /// as the module comment says, else the tracked rates are all the
+    /// rates (τ_tracked = τ).
     #[inline(always)]
-    pub(super) fn next_grid(&mut self, m: &MajorantGrid, u: f32) -> Step {
+    pub(super) fn next_grid<const CONTROL: bool>(&mut self, m: &MajorantGrid, u: f32) -> Step {
         let h = self.hero;
+        let ratio = CONTROL && self.ratio;
         let mut remaining = -((1.0 - u).max(f32::MIN_POSITIVE).ln()) as f64;
+        // Optical depth of the sampled rate, and of the control.
         let mut tau = Rgb::ZERO;
+        let mut tau_c = Rgb::ZERO;
+        // `last.2` holds the piece's control rate here.
         let (tmax, last) = (self.tmax, self.last);
         let e = &mut self.entries[0];
         let (t0, t1, sigma_t, floor) = (e.t0, e.t1, e.sigma_t, Rgb::splat(e.floor));
@@ -25,22 +40,23 @@ impl Tracker<'_> {
             unreachable!("`grid` is set for a grid entry only")
         };
         let mut t = self.t;
-        let (te, end, c) = loop {
+        let (te, end, c, ctl) = loop {
             if t >= tmax {
                 self.t = t;
-                let (t_maj, t_maj_tracked) = transmittances(tau, tau);
+                let (t_maj, t_maj_tracked, t_control) = outcome::<CONTROL>(ratio, tau, tau_c);
                 return Step::End {
                     t_maj,
                     t_maj_tracked,
+                    t_control,
                 };
             }
-            // `piece`, for this one entry.
-            let (end, c) = if t < last.0 {
-                (last.0, last.1)
+            // `piece`, for this one entry: the sampled rate and the control.
+            let (end, c, ctl) = if t < last.0 {
+                (last.0, last.1, last.2)
             } else if t < t0 {
-                (tmax.min(t0).max(t), Rgb::ZERO)
+                (tmax.min(t0).max(t), Rgb::ZERO, Rgb::ZERO)
             } else if t >= t1 {
-                (tmax.max(t), Rgb::ZERO)
+                (tmax.max(t), Rgb::ZERO, Rgb::ZERO)
             } else {
                 let mut exit = dda.exit();
                 while exit <= t {
@@ -51,17 +67,28 @@ impl Tracker<'_> {
                     }
                     exit = next;
                 }
-                let c = sigma_t * m.cell_max(dda.index(m)) + floor;
-                (tmax.min(t1).min(exit).max(t), c)
+                let i = dda.index(m);
+                let full = sigma_t * m.cell_max(i) + floor;
+                let ctl = if CONTROL {
+                    sigma_t * m.cell_min(i)
+                } else {
+                    Rgb::ZERO
+                };
+                let c = if ratio { full - ctl } else { full };
+                (tmax.min(t1).min(exit).max(t), c, ctl)
             };
             if c == Rgb::ZERO {
-                t = if end.is_finite() && end > t {
+                let next = if end.is_finite() && end > t {
                     end
                 } else if end.is_finite() {
                     next_up(t)
                 } else {
                     tmax
                 };
+                if CONTROL && end.is_finite() {
+                    tau_c += ctl * (next - t);
+                }
+                t = next;
                 continue;
             }
             let len = (end - t) as f64;
@@ -69,6 +96,9 @@ impl Tracker<'_> {
             if tau_h <= remaining {
                 remaining -= tau_h;
                 tau += c * len as f32;
+                if CONTROL {
+                    tau_c += ctl * len as f32;
+                }
                 t = if !end.is_finite() {
                     tmax
                 } else if end > t {
@@ -81,16 +111,44 @@ impl Tracker<'_> {
             let x = solve_depth(c[h] as f64, &[], h, remaining, len);
             let te = (t as f64 + x) as f32;
             let te = if te > t { te } else { next_up(t) }.min(end);
-            tau += c * (te - t) as f64 as f32;
-            break (te, end, c);
+            let x = (te - t) as f64 as f32;
+            tau += c * x;
+            if CONTROL {
+                tau_c += ctl * x;
+            }
+            break (te, end, c, ctl);
         };
         self.t = te;
         self.last = if te < end {
-            (end, c, c)
+            (end, c, ctl)
         } else {
             (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
         };
         self.steps += 1;
-        Step::Collision(self.collide(te, c, c, tau, tau))
+        let (t_maj, t_maj_tracked, t_control) = outcome::<CONTROL>(ratio, tau, tau_c);
+        // The tracked majorant: the residual, which is what a ratio
+        // tracker samples (σ̄ − σc for a delta tracker's null collisions).
+        let maj_tr = if CONTROL && !ratio { c - ctl } else { c };
+        let rates = (c, maj_tr, ctl);
+        Step::Collision(self.collide(te, rates, (t_maj, t_maj_tracked, t_control)))
+    }
+}
+
+/// `(T̄, T̄ tracked, T control)` of a stretch whose sampled rate has depth
+/// `tau` and whose control has depth `tau_c`: a ratio tracker (`ratio`)
+/// samples the residual (tracked = sampled) and weighs by e^(−τc); a delta
+/// tracker samples all of σ̄, of which the residual is tracked.
+#[inline(always)]
+fn outcome<const CONTROL: bool>(ratio: bool, tau: Rgb, tau_c: Rgb) -> (Rgb, Rgb, Rgb) {
+    if !CONTROL {
+        let (a, b) = transmittances(tau, tau);
+        return (a, b, Rgb::ONE);
+    }
+    if ratio {
+        let (a, c) = transmittances(tau, tau_c);
+        (a, a, c)
+    } else {
+        let (a, b) = transmittances(tau, (tau - tau_c).max(Rgb::ZERO));
+        (a, b, Rgb::ONE)
     }
 }
