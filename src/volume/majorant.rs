@@ -474,13 +474,20 @@ pub fn march_samples(
 
 /// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells
 /// extend to infinity, as lookups outside the grid clamp into them.
-/// Public for the volpath trackers, which walk the same cells.
+/// Public for the volpath trackers, which walk the same cells. The axis
+/// of the next exit and the linear cell index are kept as it moves (both
+/// were recomputed at every `exit` and `index`, several times a cell).
 #[derive(Clone, Copy, Debug)]
 pub struct Dda {
     ci: [i32; 3],
     t_next: [f32; 3],
     delta: [f32; 3],
     stepv: [i32; 3],
+    /// The axis whose `t_next` is the smallest (the first on ties).
+    axis: u8,
+    /// `index`'s value for `ci`, and what a step along each axis adds.
+    at: i32,
+    stride: [i32; 3],
 }
 
 impl Dda {
@@ -494,6 +501,9 @@ impl Dda {
             t_next: [f32::INFINITY; 3],
             delta: [f32::INFINITY; 3],
             stepv: [0; 3],
+            axis: 0,
+            at: 0,
+            stride: [1, g.dims[0], g.dims[0] * g.dims[1]],
         };
         for a in 0..3 {
             let ci = dda.ci[a].clamp(0, g.dims[a] - 1);
@@ -513,16 +523,18 @@ impl Dda {
                 }
             }
         }
+        dda.at = (dda.ci[2] * g.dims[1] + dda.ci[1]) * g.dims[0] + dda.ci[0];
+        dda.axis = dda.first_exit();
         dda
     }
 
     #[inline]
-    pub fn index(&self, g: &MajorantGrid) -> usize {
-        ((self.ci[2] * g.dims[1] + self.ci[1]) * g.dims[0] + self.ci[0]) as usize
+    pub fn index(&self, _g: &MajorantGrid) -> usize {
+        self.at as usize
     }
 
     #[inline]
-    fn axis(&self) -> usize {
+    fn first_exit(&self) -> u8 {
         let t = &self.t_next;
         if t[0] <= t[1] && t[0] <= t[2] {
             0
@@ -536,24 +548,26 @@ impl Dda {
     /// Where the ray leaves the current cell.
     #[inline]
     pub fn exit(&self) -> f32 {
-        self.t_next[self.axis()]
+        self.t_next[self.axis as usize]
     }
 
     /// Step into the next cell along the ray; false (and no move) past the
     /// last one.
     #[inline]
     pub fn advance(&mut self, g: &MajorantGrid) -> bool {
-        let a = self.axis();
+        let a = self.axis as usize;
         if self.t_next[a] == f32::INFINITY {
             return false;
         }
         self.ci[a] += self.stepv[a];
+        self.at += self.stepv[a] * self.stride[a];
         let border = if self.stepv[a] > 0 { g.dims[a] - 1 } else { 0 };
         self.t_next[a] = if self.ci[a] == border {
             f32::INFINITY
         } else {
             self.t_next[a] + self.delta[a]
         };
+        self.axis = self.first_exit();
         true
     }
 }

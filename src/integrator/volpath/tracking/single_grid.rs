@@ -129,7 +129,9 @@ impl Tracker<'_> {
         // The tracked majorant: the residual, which is what a ratio
         // tracker samples (σ̄ − σc for a delta tracker's null collisions).
         let maj_tr = if CONTROL && !ratio { c - ctl } else { c };
-        let rates = (c, maj_tr, ctl);
+        // `collide` takes σn = σ̄ tracked + σc − σt: σ̄ − σt for a delta
+        // tracker, λ − (σt − σc) for a ratio tracker sampling rate λ.
+        let rates = (c, maj_tr, if ratio { ctl } else { c - maj_tr });
         Step::Collision(self.collide(te, rates, (t_maj, t_maj_tracked, t_control)))
     }
 }
