@@ -134,22 +134,25 @@ pub fn transmittance_to(
                 r_u *= w * t_control;
                 break (t_ray, r_l, r_u);
             }
+            Step::Pause {
+                t_maj_tracked,
+                t_control,
+            } => {
+                let w = t_maj_tracked / t_maj_tracked[h];
+                t_ray *= w * t_control;
+                r_l *= w;
+                r_u *= w * t_control;
+                if roulette(ctx, &mut t_ray, r_l, r_u, dim(2 * k + 1)) {
+                    break (Rgb::ZERO, r_l, r_u);
+                }
+            }
             Step::Collision(c) => {
                 let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
                 let wn = c.t_maj_tracked * c.sigma_n / pdf;
                 t_ray *= wn * c.t_control;
                 r_u *= wn * c.t_control;
                 r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
-                // pbrt-v4's roulette on the MIS-weighted estimate.
-                let est = t_ray / avg(r_l + r_u);
-                if est.max_element() < 0.05 {
-                    if ctx.s.get(dim(2 * k + 1)) < 0.75 {
-                        t_ray = Rgb::ZERO;
-                    } else {
-                        t_ray /= 0.25;
-                    }
-                }
-                if t_ray == Rgb::ZERO {
+                if t_ray == Rgb::ZERO || roulette(ctx, &mut t_ray, r_l, r_u, dim(2 * k + 1)) {
                     break (Rgb::ZERO, r_l, r_u);
                 }
             }
@@ -158,6 +161,22 @@ pub fn transmittance_to(
     };
     ctx.steps += tr.steps;
     out
+}
+
+/// pbrt-v4's roulette on the MIS-weighted estimate T_ray/avg(r_l + r_u)
+/// below 0.05, with the number `dim`: true where it ends the ray, else
+/// `t_ray` carries the survivor's 1/0.25.
+#[inline]
+fn roulette(ctx: &Ctx, t_ray: &mut Rgb, r_l: Rgb, r_u: Rgb, dim: u64) -> bool {
+    let est = *t_ray / avg(r_l + r_u);
+    if est.max_element() >= 0.05 {
+        return false;
+    }
+    if ctx.s.get(dim) < 0.75 {
+        return true;
+    }
+    *t_ray /= 0.25;
+    false
 }
 
 /// The light vertex `p` scattering by `sc` samples, drawn by its `LIGHT`

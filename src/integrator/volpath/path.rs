@@ -111,6 +111,8 @@ pub fn medium_segment(
                 break Segment::Passed;
             }
             Step::Collision(c) => c,
+            // Only ratio trackers pause; a delta tracker's flight goes on.
+            Step::Pause { .. } => continue,
         };
         let pdf_event = c.t_maj[h] * c.sigma_maj[h];
         if emits && st.depth < max_depth {

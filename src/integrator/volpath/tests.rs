@@ -227,6 +227,13 @@ fn ratio_tracking_is_unbiased_per_channel() {
                     r_l *= t_maj_tracked / t_maj_tracked[h];
                     break;
                 }
+                Step::Pause {
+                    t_maj_tracked,
+                    t_control,
+                } => {
+                    t *= t_maj_tracked / t_maj_tracked[h] * t_control;
+                    r_l *= t_maj_tracked / t_maj_tracked[h];
+                }
                 Step::Collision(c) => {
                     let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
                     t *= c.t_maj_tracked * c.sigma_n / pdf * c.t_control;

@@ -92,6 +92,15 @@ pub enum Step {
         t_maj_tracked: Rgb,
         t_control: Rgb,
     },
+    /// A residual ratio tracker stopped without a collision once its
+    /// control's transmittance fell by e^(−PAUSE) (`single_grid.rs`), so
+    /// that its caller can roulette a ray the control has darkened; the
+    /// next call draws a new free flight (memoryless), with the
+    /// transmittances of the stretch walked.
+    Pause {
+        t_maj_tracked: Rgb,
+        t_control: Rgb,
+    },
 }
 
 /// A ray prepared against the medium's regions for tracking over `[tmin, tmax]`.

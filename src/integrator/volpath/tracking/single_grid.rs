@@ -18,6 +18,12 @@ use super::{Step, Tracker};
 use crate::volume::majorant::MajorantGrid;
 use crate::Rgb;
 
+/// The control's optical depth (hero channel) after which a residual ratio
+/// tracker pauses for its caller's roulette: without it, a shadow ray whose
+/// residual collides rarely walks on through dense cells long after the
+/// control has made it negligible.
+const PAUSE: f32 = 0.5;
+
 impl Tracker<'_> {
     /// `next` for a tracker whose one entry is a grid walked over `m`:
     /// the same pieces, depths and collisions, its cells walked in a loop
@@ -89,6 +95,9 @@ impl Tracker<'_> {
                     tau_c += ctl * (next - t);
                 }
                 t = next;
+                if ratio && tau_c[h] > PAUSE {
+                    return self.pause(t, tau, tau_c);
+                }
                 continue;
             }
             let len = (end - t) as f64;
@@ -106,6 +115,9 @@ impl Tracker<'_> {
                 } else {
                     next_up(t)
                 };
+                if ratio && tau_c[h] > PAUSE {
+                    return self.pause(t, tau, tau_c);
+                }
                 continue;
             }
             let x = solve_depth(c[h] as f64, &[], h, remaining, len);
@@ -133,6 +145,20 @@ impl Tracker<'_> {
         // tracker, λ − (σt − σc) for a ratio tracker sampling rate λ.
         let rates = (c, maj_tr, if ratio { ctl } else { c - maj_tr });
         Step::Collision(self.collide(te, rates, (t_maj, t_maj_tracked, t_control)))
+    }
+}
+
+impl Tracker<'_> {
+    /// Stop a residual ratio tracker at the piece boundary `t` (`Step::Pause`).
+    #[inline(never)]
+    fn pause(&mut self, t: f32, tau: Rgb, tau_c: Rgb) -> Step {
+        self.t = t;
+        self.last = (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO);
+        let (_, t_maj_tracked, t_control) = outcome::<true>(true, tau, tau_c);
+        Step::Pause {
+            t_maj_tracked,
+            t_control,
+        }
     }
 }
 
