@@ -13,7 +13,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Vec3, Vec3A};
 
 use crate::math::{Bounds3, Ray};
-use crate::volume::{Density, DenseGrid, PreparedRegion, Region, SparseGrid};
+use crate::volume::{DenseGrid, Density, PreparedRegion, Region, SparseGrid};
 
 /// Voxels per cell edge at the finest; coarsened for huge index boxes.
 const CELL: i32 = 8;
@@ -222,7 +222,9 @@ impl MajorantGrid {
             }
         }
         // Along y, then z: fold the (max, min) pairs of the cells' rows.
-        let fold = |src: &[(f32, f32)], k: std::ops::RangeInclusive<usize>, at: &dyn Fn(usize) -> usize| {
+        let fold = |src: &[(f32, f32)],
+                    k: std::ops::RangeInclusive<usize>,
+                    at: &dyn Fn(usize) -> usize| {
             k.fold((0.0f32, f32::INFINITY), |(a, b), i| {
                 let (x, y) = src[at(i)];
                 (a.max(x), b.min(y))
@@ -270,6 +272,15 @@ impl MajorantGrid {
     #[inline]
     pub fn cell_max(&self, index: usize) -> f32 {
         self.max[index]
+    }
+
+    /// The same cells without their lower bounds: trackers over it take
+    /// plain ratio tracking (to compare the residual tracker against).
+    pub fn without_min(&self) -> MajorantGrid {
+        MajorantGrid {
+            min: Vec::new(),
+            ..self.clone()
+        }
     }
 
     /// Whether cells keep a lower bound (`cell_min`); else it is 0.

@@ -163,6 +163,7 @@ mod volpath_furnace;
 mod volpath_light_strategy;
 mod volpath_many;
 mod volpath_mitsuba;
+mod volpath_residual;
 mod volpath_semi_infinite;
 mod volpath_single;
 mod volpath_subsurface;
@@ -272,6 +273,7 @@ fn main() {
         volpath_light_strategy::tests,
         volpath_many::tests,
         volpath_mitsuba::tests,
+        volpath_residual::tests,
         volpath_semi_infinite::tests,
         volpath_single::tests,
         volpath_subsurface::tests,

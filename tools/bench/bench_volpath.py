@@ -3,6 +3,7 @@
 
   /opt/murk-venv/bin/python tools/bench/bench_volpath.py [--res 128] [--size 96]
       [--mitsuba-spp 1024] [--ref-spp 8192] [--depth 128] [--out DIR]
+      [--murk BIN] [--also BIN ...]
 
 A `tools/fixtures/make_cloud.py` cloud (res³, albedo 0.99, HG g = 0.8, σt = 20 at
 density 1) under a sun and a constant sky, rendered at equal depth (murk
@@ -15,7 +16,11 @@ times are whole-process wall clock and CPU seconds (user + sys; scene
 loading included): on a shared host the wall ratio moves with the load,
 the CPU ratio far less. murk's
 paths/s and tracking steps/s come from `cargo bench --bench volpath` on the
-same scene (MURK_BENCH_SCENE). Nothing here is written into the repo."""
+same scene (MURK_BENCH_SCENE). `--also` runs the same equal-error search
+for other murk binaries against the same Mitsuba render (an A/B at equal
+error without a second Mitsuba run). The files of an earlier run in
+`--out` (grid, reference) are reused. Nothing here is written into the
+repo."""
 import argparse
 import json
 import math
@@ -123,6 +128,7 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=8192)
     ap.add_argument("--depth", type=int, default=128)
     ap.add_argument("--murk", default=os.path.join(ROOT, "target/release/murk"))
+    ap.add_argument("--also", action="append", default=[], help="another murk binary to compare")
     ap.add_argument("--out", default="/tmp/murk-bench-volpath")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
@@ -155,24 +161,29 @@ def main():
     mean_ratio = rgb(mi_out).mean() / r.mean()
     print(f"mitsuba {a.mitsuba_spp} spp: {t_mi:.1f} s ({c_mi:.1f} CPU s), rel-RMSE {e_mi * 100:.3f} %, mean / ref {mean_ratio:.4f}")
 
-    def murk_at(spp):
-        out = j(f"murk_{spp}.exr")
-        t, c = timed([a.murk, "render", scene, "-o", out, "--spp", str(spp), "--seed", "1"])
-        return t, c, rel_rmse(rgb(out), r), rgb(out).mean() / r.mean()
+    def equal_error(murk, tag):
+        def murk_at(spp):
+            out = j(f"murk{tag}_{spp}.exr")
+            t, c = timed([murk, "render", scene, "-o", out, "--spp", str(spp), "--seed", "1"])
+            return t, c, rel_rmse(rgb(out), r), rgb(out).mean() / r.mean()
 
-    probe = max(16, a.mitsuba_spp // 8)
-    t, c, e, m = murk_at(probe)
-    print(f"murk {probe} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
-    spp = max(1, math.ceil(probe * (e / e_mi) ** 2))
-    while True:
-        t, c, e, m = murk_at(spp)
-        print(f"murk {spp} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
-        if e <= e_mi:
-            break
-        spp = math.ceil(spp * 1.1)
-    print(f"\nequal error ({e_mi * 100:.3f} %): murk {spp} spp in {t:.1f} s, "
-          f"Mitsuba 3 scalar_rgb {a.mitsuba_spp} spp in {t_mi:.1f} s: {t_mi / t:.2f}x wall; "
-          f"CPU {c:.1f} s against {c_mi:.1f} s: {c_mi / c:.2f}x")
+        probe = max(16, a.mitsuba_spp // 8)
+        t, c, e, m = murk_at(probe)
+        print(f"{murk}: {probe} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
+        spp = max(1, math.ceil(probe * (e / e_mi) ** 2))
+        while True:
+            t, c, e, m = murk_at(spp)
+            print(f"{murk}: {spp} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
+            if e <= e_mi:
+                break
+            spp = math.ceil(spp * 1.1)
+        print(f"\nequal error ({e_mi * 100:.3f} %): {murk} {spp} spp in {t:.1f} s, "
+              f"Mitsuba 3 scalar_rgb {a.mitsuba_spp} spp in {t_mi:.1f} s: {t_mi / t:.2f}x wall; "
+              f"CPU {c:.1f} s against {c_mi:.1f} s: {c_mi / c:.2f}x\n")
+
+    equal_error(a.murk, "")
+    for k, other in enumerate(a.also):
+        equal_error(other, f"_also{k}")
     print("paths/s and steps/s: MURK_BENCH_SCENE=" + scene + " cargo bench --bench volpath")
 
 
