@@ -80,6 +80,7 @@ fn check_free_flight(medium: &Medium, tracks: &[RegionTrack], ray: &Ray, hero: u
         let t = loop {
             match tr.next(s.next_1d()) {
                 Step::End { .. } => break f32::INFINITY,
+                Step::Pause { .. } => {}
                 Step::Collision(c) => {
                     // A real collision with probability σt/σ̄ (hero).
                     let st = c.sigma_a[hero] + c.sigma_s[hero];

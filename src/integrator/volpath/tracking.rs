@@ -73,6 +73,10 @@ pub struct Collision {
     pub sigma_maj_tracked: Rgb,
     /// σn = σ̄ − σt ≥ 0 (only tracked regions have null collisions).
     pub sigma_n: Rgb,
+    /// T̄ of every region and of the tracked ones since the last step, up
+    /// to a factor common to both and to their channels (one-grid trackers
+    /// give them over the hero channel's T̄): weights take only their
+    /// ratios to a hero channel's.
     pub t_maj: Rgb,
     pub t_maj_tracked: Rgb,
     /// e^(−∫σc) of the control that a residual ratio tracker leaves out of

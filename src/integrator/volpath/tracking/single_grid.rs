@@ -49,7 +49,7 @@ impl Tracker<'_> {
         let (te, end, c, ctl) = loop {
             if t >= tmax {
                 self.t = t;
-                let (t_maj, t_maj_tracked, t_control) = outcome::<CONTROL>(ratio, tau, tau_c);
+                let (t_maj, t_maj_tracked, t_control) = outcome::<CONTROL>(ratio, h, tau, tau_c);
                 return Step::End {
                     t_maj,
                     t_maj_tracked,
@@ -137,7 +137,7 @@ impl Tracker<'_> {
             (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
         };
         self.steps += 1;
-        let (t_maj, t_maj_tracked, t_control) = outcome::<CONTROL>(ratio, tau, tau_c);
+        let (t_maj, t_maj_tracked, t_control) = outcome::<CONTROL>(ratio, h, tau, tau_c);
         // The tracked majorant: the residual, which is what a ratio
         // tracker samples (σ̄ − σc for a delta tracker's null collisions).
         let maj_tr = if CONTROL && !ratio { c - ctl } else { c };
@@ -154,7 +154,7 @@ impl Tracker<'_> {
     fn pause(&mut self, t: f32, tau: Rgb, tau_c: Rgb) -> Step {
         self.t = t;
         self.last = (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO);
-        let (_, t_maj_tracked, t_control) = outcome::<true>(true, tau, tau_c);
+        let (_, t_maj_tracked, t_control) = outcome::<true>(true, self.hero, tau, tau_c);
         Step::Pause {
             t_maj_tracked,
             t_control,
@@ -165,18 +165,29 @@ impl Tracker<'_> {
 /// `(T̄, T̄ tracked, T control)` of a stretch whose sampled rate has depth
 /// `tau` and whose control has depth `tau_c`: a ratio tracker (`ratio`)
 /// samples the residual (tracked = sampled) and weighs by e^(−τc); a delta
-/// tracker samples all of σ̄, of which the residual is tracked.
+/// tracker samples all of σ̄, of which the residual is tracked. T̄ and T̄
+/// tracked come over the hero channel's T̄, e^(−τ_h): every weight divides
+/// them by a hero pdf that holds it, and for grey media they are then 1
+/// without an `exp`.
 #[inline(always)]
-fn outcome<const CONTROL: bool>(ratio: bool, tau: Rgb, tau_c: Rgb) -> (Rgb, Rgb, Rgb) {
+fn outcome<const CONTROL: bool>(ratio: bool, h: usize, tau: Rgb, tau_c: Rgb) -> (Rgb, Rgb, Rgb) {
+    let hero = Rgb::splat(tau[h]);
+    let t = over_hero(tau, hero);
     if !CONTROL {
-        let (a, b) = transmittances(tau, tau);
-        return (a, b, Rgb::ONE);
-    }
-    if ratio {
-        let (a, c) = transmittances(tau, tau_c);
-        (a, a, c)
+        (t, t, Rgb::ONE)
+    } else if ratio {
+        (t, t, transmittances(tau_c, tau_c).0)
     } else {
-        let (a, b) = transmittances(tau, (tau - tau_c).max(Rgb::ZERO));
-        (a, b, Rgb::ONE)
+        (t, over_hero((tau - tau_c).max(Rgb::ZERO), hero), Rgb::ONE)
+    }
+}
+
+/// e^(−(τ − τ_h)) per channel: 1 where τ is grey and τ_h its value.
+#[inline(always)]
+fn over_hero(tau: Rgb, hero: Rgb) -> Rgb {
+    if tau == hero {
+        Rgb::ONE
+    } else {
+        transmittances(tau - hero, tau - hero).0
     }
 }
