@@ -2,9 +2,7 @@
 //!
 //! Each cell stores the largest voxel value that any trilinear lookup inside
 //! the cell (padded by a voxel, so rounding at cell faces cannot matter) can
-//! touch, and for still dense grids the smallest too: a lower bound of every
-//! lookup in the cell, the control density of residual ratio tracking
-//! (Novák et al. 2014, docs/references.md#papers). Marching jumps over cells whose maximum is 0 while keeping pbrt's
+//! touch. Marching jumps over cells whose maximum is 0 while keeping pbrt's
 //! sample lattice `t0 + (offset + i)·step`, so the sum — and the image — is
 //! bit-identical to the plain march; only the zero terms are not computed.
 
@@ -75,10 +73,6 @@ pub struct MajorantGrid {
     to_cell: Affine3A,
     dims: [i32; 3],
     max: Vec<f32>,
-    /// Per cell the smallest voxel any lookup in it touches (so ≤ every
-    /// trilinear lookup there); empty where no lower bound is kept (sparse
-    /// grids, whose inactive voxels make it 0 anyway, and moving lookups).
-    min: Vec<f32>,
 }
 
 impl MajorantGrid {
@@ -182,7 +176,6 @@ impl MajorantGrid {
             to_cell: Self::cell_map(origin, cell),
             dims,
             max,
-            min: Vec::new(),
         }
     }
 
@@ -192,10 +185,11 @@ impl MajorantGrid {
         Affine3A::from_scale(Vec3::splat(1.0 / cell as f32)) * Affine3A::from_translation(-o)
     }
 
-    /// The majorant grid of a still dense grid with each cell's minimum
-    /// too, over the same padded voxel ranges as `of` (the same maxima,
-    /// bit for bit: a max does not depend on the order). Separable: a
-    /// row's cells along x, then y, then z, each voxel read about once.
+    /// `of` for a still dense grid: the same padded voxel ranges and the
+    /// same maxima, bit for bit (a max does not depend on the order), in
+    /// three separable passes (a row's cells along x, then y, then z), so
+    /// each voxel is read about once instead of (10/8)³ times in
+    /// `DenseGrid::max_in`'s boxes.
     pub fn dense(g: &DenseGrid) -> MajorantGrid {
         let n = [g.nx, g.ny, g.nz];
         let mut cell = CELL as usize;
@@ -206,47 +200,38 @@ impl MajorantGrid {
         let d = count(cell);
         // Cell c's padded voxel range along an axis of n voxels, clamped.
         let span = |c: usize, n: usize| {
-            let lo = (c * cell).saturating_sub(1);
-            ((lo), ((c + 1) * cell + 1).min(n - 1))
+            (
+                (c * cell).saturating_sub(1),
+                ((c + 1) * cell + 1).min(n - 1),
+            )
         };
-        let minmax = |v: &[f32]| {
-            v.iter()
-                .fold((0.0f32, f32::INFINITY), |(a, b), &x| (a.max(x), b.min(x)))
+        let fold = |k: std::ops::RangeInclusive<usize>, at: &dyn Fn(usize) -> f32| {
+            k.fold(0.0f32, |m, i| m.max(at(i)))
         };
-        // Along x: (max, min) per (z, y, cx).
+        // Along x: the max per (z, y, cell x).
         let mut ax = Vec::with_capacity(n[2] * n[1] * d[0]);
         for row in g.data.chunks_exact(n[0]) {
             for cx in 0..d[0] {
                 let (lo, hi) = span(cx, n[0]);
-                ax.push(minmax(&row[lo..=hi]));
+                ax.push(row[lo..=hi].iter().fold(0.0f32, |m, &v| m.max(v)));
             }
         }
-        // Along y, then z: fold the (max, min) pairs of the cells' rows.
-        let fold = |src: &[(f32, f32)],
-                    k: std::ops::RangeInclusive<usize>,
-                    at: &dyn Fn(usize) -> usize| {
-            k.fold((0.0f32, f32::INFINITY), |(a, b), i| {
-                let (x, y) = src[at(i)];
-                (a.max(x), b.min(y))
-            })
-        };
+        // Along y, then z.
         let mut ay = Vec::with_capacity(n[2] * d[1] * d[0]);
         for z in 0..n[2] {
             for cy in 0..d[1] {
                 let (lo, hi) = span(cy, n[1]);
                 for cx in 0..d[0] {
-                    ay.push(fold(&ax, lo..=hi, &|y| (z * n[1] + y) * d[0] + cx));
+                    ay.push(fold(lo..=hi, &|y| ax[(z * n[1] + y) * d[0] + cx]));
                 }
             }
         }
-        let (mut max, mut min) = (Vec::new(), Vec::new());
+        let mut max = Vec::with_capacity(d.iter().product());
         for cz in 0..d[2] {
             let (lo, hi) = span(cz, n[2]);
             for cy in 0..d[1] {
                 for cx in 0..d[0] {
-                    let (a, b) = fold(&ay, lo..=hi, &|z| (z * d[1] + cy) * d[0] + cx);
-                    max.push(a);
-                    min.push(b);
+                    max.push(fold(lo..=hi, &|z| ay[(z * d[1] + cy) * d[0] + cx]));
                 }
             }
         }
@@ -254,7 +239,6 @@ impl MajorantGrid {
             to_cell: Self::cell_map([0; 3], cell as i32),
             dims: d.map(|v| v as i32),
             max,
-            min,
         }
     }
 
@@ -272,27 +256,6 @@ impl MajorantGrid {
     #[inline]
     pub fn cell_max(&self, index: usize) -> f32 {
         self.max[index]
-    }
-
-    /// The same cells without their lower bounds: trackers over it take
-    /// plain ratio tracking (to compare the residual tracker against).
-    pub fn without_min(&self) -> MajorantGrid {
-        MajorantGrid {
-            min: Vec::new(),
-            ..self.clone()
-        }
-    }
-
-    /// Whether cells keep a lower bound (`cell_min`); else it is 0.
-    #[inline]
-    pub fn has_min(&self) -> bool {
-        !self.min.is_empty()
-    }
-
-    /// A lower bound of every lookup in cell `index` (0 without `has_min`).
-    #[inline]
-    pub fn cell_min(&self, index: usize) -> f32 {
-        self.min.get(index).copied().unwrap_or(0.0)
     }
 
     /// Lookup space → continuous cell coordinates.
@@ -425,23 +388,17 @@ impl MajorantGrid {
         let d = self.dims;
         let stride = [1usize, d[0] as usize, (d[0] * d[1]) as usize];
         for a in (0..3).filter(|&a| r[a] > 0) {
-            // The maxima widen and the minima (the lower bounds) shrink alike.
-            let (src, low) = (self.max.clone(), self.min.clone());
-            for i in 0..self.max.len() {
+            let src = self.max.clone();
+            for (i, v) in self.max.iter_mut().enumerate() {
                 let c = (i / stride[a]) as i32 % d[a];
                 let lo = (c - r[a]).max(0);
                 let hi = (c + r[a]).min(d[a] - 1);
                 let base = i - c as usize * stride[a];
-                let (mut m, mut l) = (0.0f32, f32::INFINITY);
+                let mut m = 0.0f32;
                 for k in lo..=hi {
-                    let j = base + k as usize * stride[a];
-                    m = m.max(src[j]);
-                    l = l.min(low.get(j).copied().unwrap_or(0.0));
+                    m = m.max(src[base + k as usize * stride[a]]);
                 }
-                self.max[i] = m;
-                if let Some(v) = self.min.get_mut(i) {
-                    *v = l;
-                }
+                *v = m;
             }
         }
     }

@@ -163,10 +163,10 @@ mod volpath_furnace;
 mod volpath_light_strategy;
 mod volpath_many;
 mod volpath_mitsuba;
-mod volpath_residual;
 mod volpath_semi_infinite;
 mod volpath_single;
 mod volpath_subsurface;
+mod volpath_transmittance;
 
 fn main() {
     support::harness::main(&[
@@ -273,9 +273,9 @@ fn main() {
         volpath_light_strategy::tests,
         volpath_many::tests,
         volpath_mitsuba::tests,
-        volpath_residual::tests,
         volpath_semi_infinite::tests,
         volpath_single::tests,
         volpath_subsurface::tests,
+        volpath_transmittance::tests,
     ]);
 }

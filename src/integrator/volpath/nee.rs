@@ -120,39 +120,30 @@ pub fn transmittance_to(
     let mut k = 0u64;
     let out = loop {
         match tr.next(ctx.s.get(dim(2 * k))) {
-            Step::End {
-                t_maj_tracked,
-                t_control,
-                ..
-            } => {
+            Step::End { t_maj_tracked, .. } => {
                 let th = t_maj_tracked[h];
                 let w = t_maj_tracked / th;
-                // The control's e^(−∫σc) (residual ratio tracking) is a
-                // closed form: T_ray and r_u take it, r_l does not.
-                t_ray *= w * t_control;
+                t_ray *= w;
                 r_l *= w;
-                r_u *= w * t_control;
+                r_u *= w;
                 break (t_ray, r_l, r_u);
-            }
-            Step::Pause {
-                t_maj_tracked,
-                t_control,
-            } => {
-                let w = t_maj_tracked / t_maj_tracked[h];
-                t_ray *= w * t_control;
-                r_l *= w;
-                r_u *= w * t_control;
-                if roulette(ctx, &mut t_ray, r_l, r_u, dim(2 * k + 1)) {
-                    break (Rgb::ZERO, r_l, r_u);
-                }
             }
             Step::Collision(c) => {
                 let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
                 let wn = c.t_maj_tracked * c.sigma_n / pdf;
-                t_ray *= wn * c.t_control;
-                r_u *= wn * c.t_control;
+                t_ray *= wn;
+                r_u *= wn;
                 r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
-                if t_ray == Rgb::ZERO || roulette(ctx, &mut t_ray, r_l, r_u, dim(2 * k + 1)) {
+                // pbrt-v4's roulette on the MIS-weighted estimate.
+                let est = t_ray / avg(r_l + r_u);
+                if est.max_element() < 0.05 {
+                    if ctx.s.get(dim(2 * k + 1)) < 0.75 {
+                        t_ray = Rgb::ZERO;
+                    } else {
+                        t_ray /= 0.25;
+                    }
+                }
+                if t_ray == Rgb::ZERO {
                     break (Rgb::ZERO, r_l, r_u);
                 }
             }
@@ -161,22 +152,6 @@ pub fn transmittance_to(
     };
     ctx.steps += tr.steps;
     out
-}
-
-/// pbrt-v4's roulette on the MIS-weighted estimate T_ray/avg(r_l + r_u)
-/// below 0.05, with the number `dim`: true where it ends the ray, else
-/// `t_ray` carries the survivor's 1/0.25.
-#[inline]
-fn roulette(ctx: &Ctx, t_ray: &mut Rgb, r_l: Rgb, r_u: Rgb, dim: u64) -> bool {
-    let est = *t_ray / avg(r_l + r_u);
-    if est.max_element() >= 0.05 {
-        return false;
-    }
-    if ctx.s.get(dim) < 0.75 {
-        return true;
-    }
-    *t_ray /= 0.25;
-    false
 }
 
 /// The light vertex `p` scattering by `sc` samples, drawn by its `LIGHT`

@@ -102,7 +102,6 @@ pub fn medium_segment(
             Step::End {
                 t_maj,
                 t_maj_tracked,
-                ..
             } => {
                 let th = t_maj[h];
                 st.beta *= t_maj / th;
@@ -111,8 +110,6 @@ pub fn medium_segment(
                 break Segment::Passed;
             }
             Step::Collision(c) => c,
-            // Only ratio trackers pause; a delta tracker's flight goes on.
-            Step::Pause { .. } => continue,
         };
         let pdf_event = c.t_maj[h] * c.sigma_maj[h];
         if emits && st.depth < max_depth {

@@ -80,7 +80,6 @@ fn check_free_flight(medium: &Medium, tracks: &[RegionTrack], ray: &Ray, hero: u
         let t = loop {
             match tr.next(s.next_1d()) {
                 Step::End { .. } => break f32::INFINITY,
-                Step::Pause { .. } => {}
                 Step::Collision(c) => {
                     // A real collision with probability σt/σ̄ (hero).
                     let st = c.sigma_a[hero] + c.sigma_s[hero];
@@ -219,25 +218,14 @@ fn ratio_tracking_is_unbiased_per_channel() {
         let (mut t, mut r_l) = (te, Rgb::ONE);
         loop {
             match tr.next(s.next_1d()) {
-                Step::End {
-                    t_maj_tracked,
-                    t_control,
-                    ..
-                } => {
-                    t *= t_maj_tracked / t_maj_tracked[h] * t_control;
+                Step::End { t_maj_tracked, .. } => {
+                    t *= t_maj_tracked / t_maj_tracked[h];
                     r_l *= t_maj_tracked / t_maj_tracked[h];
                     break;
                 }
-                Step::Pause {
-                    t_maj_tracked,
-                    t_control,
-                } => {
-                    t *= t_maj_tracked / t_maj_tracked[h] * t_control;
-                    r_l *= t_maj_tracked / t_maj_tracked[h];
-                }
                 Step::Collision(c) => {
                     let pdf = c.t_maj_tracked[h] * c.sigma_maj_tracked[h];
-                    t *= c.t_maj_tracked * c.sigma_n / pdf * c.t_control;
+                    t *= c.t_maj_tracked * c.sigma_n / pdf;
                     r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
                 }
             }

@@ -79,10 +79,6 @@ pub struct Collision {
     /// ratios to a hero channel's.
     pub t_maj: Rgb,
     pub t_maj_tracked: Rgb,
-    /// e^(−∫σc) of the control that a residual ratio tracker leaves out of
-    /// its sampled process, over the same stretch (1: none;
-    /// `single_grid.rs`).
-    pub t_control: Rgb,
 }
 
 /// The outcome of one tracking step.
@@ -94,16 +90,6 @@ pub enum Step {
     End {
         t_maj: Rgb,
         t_maj_tracked: Rgb,
-        t_control: Rgb,
-    },
-    /// A residual ratio tracker stopped without a collision once its
-    /// control's transmittance fell by e^(−PAUSE) (`single_grid.rs`), so
-    /// that its caller can roulette a ray the control has darkened; the
-    /// next call draws a new free flight (memoryless), with the
-    /// transmittances of the stretch walked.
-    Pause {
-        t_maj_tracked: Rgb,
-        t_control: Rgb,
     },
 }
 
@@ -133,9 +119,6 @@ pub struct Tracker<'a> {
     /// The majorant grid of the one entry when the ray meets a single
     /// grid region (the common case): `next` walks its cells directly.
     grid: Option<&'a MajorantGrid>,
-    /// A ratio tracker (closed-form regions left out of the sampled
-    /// process): with a grid's control density it samples the residual.
-    ratio: bool,
 }
 
 /// How entries look up their regions: the medium, and the camera sample's
@@ -285,11 +268,7 @@ impl<'a> Tracker<'a> {
     /// the hero channel is −ln(1 − u)), or to the end of the ray.
     pub fn next(&mut self, u: f32) -> Step {
         if let Some(m) = self.grid {
-            return if m.has_min() {
-                self.next_grid::<true>(m, u)
-            } else {
-                self.next_grid::<false>(m, u)
-            };
+            return self.next_grid(m, u);
         }
         let h = self.hero;
         // u < 1 on the sampler's 2^-24 lattice, so 1 − u ≥ 2^-24: finite.
@@ -303,7 +282,6 @@ impl<'a> Tracker<'a> {
                 return Step::End {
                     t_maj,
                     t_maj_tracked,
-                    t_control: Rgb::ONE,
                 };
             }
             // `piece` would return the same constant piece for any t before
@@ -364,22 +342,19 @@ impl<'a> Tracker<'a> {
                 (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
             };
             self.steps += 1;
-            let (t_maj, t_maj_tracked) = transmittances(tau, tau_tr);
-            let depths = (t_maj, t_maj_tracked, Rgb::ONE);
-            return Step::Collision(self.collide(te, (maj, c_tr, Rgb::ZERO), depths));
+            let depths = transmittances(tau, tau_tr);
+            return Step::Collision(self.collide(te, (maj, c_tr), depths));
         }
     }
 
     /// Coefficients at the collision at `t`, whose majorants are `(σ̄,
-    /// σ̄ tracked, σc)` (σc: the control a residual tracker leaves out of
-    /// σ̄ tracked, `single_grid.rs`) and the transmittances `(T̄, T̄
-    /// tracked, T control)` since the last one.
+    /// σ̄ tracked)` and transmittances since the last step `(T̄, T̄ tracked)`.
     #[inline]
     fn collide(
         &mut self,
         t: f32,
-        (maj, maj_tr, ctl): (Rgb, Rgb, Rgb),
-        (t_maj, t_maj_tracked, t_control): (Rgb, Rgb, Rgb),
+        (maj, maj_tr): (Rgb, Rgb),
+        (t_maj, t_maj_tracked): (Rgb, Rgb),
     ) -> Collision {
         let p = self.ray.at(t);
         let mut sigma_a = Rgb::ZERO;
@@ -418,11 +393,9 @@ impl<'a> Tracker<'a> {
             sigma_s,
             sigma_maj: maj,
             sigma_maj_tracked: maj_tr,
-            // The control is a part of the extinction with no nulls.
-            sigma_n: (maj_tr + ctl - st_tracked).max(Rgb::ZERO),
+            sigma_n: (maj_tr - st_tracked).max(Rgb::ZERO),
             t_maj,
             t_maj_tracked,
-            t_control,
         }
     }
 

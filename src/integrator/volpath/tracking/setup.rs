@@ -149,7 +149,6 @@ impl<'a> Tracker<'a> {
             steps: 0,
             last: (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO),
             grid: None,
-            ratio: false,
         }
     }
 
@@ -182,7 +181,6 @@ impl<'a> Tracker<'a> {
         if !self.spill.is_empty() {
             self.spill.size_scratch();
         }
-        self.ratio = !exact_sampled;
         let e = &self.entries[0];
         self.grid = match e.kind {
             Kind::Grid { .. } if self.n == 1 && e.sampled => {

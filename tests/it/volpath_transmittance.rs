@@ -1,0 +1,157 @@
+//! volpath's ratio-tracked transmittance over a dense grid's majorant
+//! cells (`integrator/volpath/tracking/single_grid.rs`, Novák et al. 2014;
+//! docs/dev/conventions.md#null-collision-tracking): the camera
+//! transmittance AOV follows Beer's law through a uniform grid and a
+//! linear ramp's closed form, within noise; and each majorant cell of a
+//! dense grid holds the largest voxel of its padded box
+//! (`MajorantGrid::dense`, the separable build).
+
+use glam::Vec3A;
+
+use crate::support::*;
+use murk::render::{render, Prepared, RenderSettings};
+use murk::volume::majorant::MajorantGrid;
+use murk::volume::{DenseGrid, Density};
+
+use crate::support::{trial, Test};
+
+pub(crate) fn tests() -> Vec<Test> {
+    vec![
+        trial!(a_uniform_grid_follows_beers_law),
+        trial!(a_ramp_follows_its_closed_form),
+        trial!(dense_majorant_cells_hold_their_padded_boxes_max),
+    ]
+}
+
+/// A box [−1, 1]³ of a dense n³ grid whose voxel (i, j, k) holds
+/// `f(i, j, k)`, σa 0.4 and σs 1.6 at density 1, seen along +x by a
+/// narrow camera (every ray crosses the box's 2 units in x, within 2e-5
+/// of that length), with no light: the transmittance AOV is the camera
+/// ray's ratio tracking.
+fn box_scene(n: usize, f: impl Fn(usize, usize, usize) -> f32) -> murk::scene::Scene {
+    let mut s = scene(
+        r#"
+[camera]
+from = [-3, 0, 0]
+to = [0, 0, 0]
+fov = 0.5
+handedness = "right"
+[film]
+width = 4
+height = 4
+[integrator]
+kind = "volpath"
+max_depth = 4
+[[volume]]
+kind = "homogeneous"
+min = [-1, -1, -1]
+max = [1, 1, 1]
+sigma_a = [0.4, 0.4, 0.4]
+sigma_s = [1.6, 1.6, 1.6]
+"#,
+    );
+    s.volumes[0].density = Density::Dense(DenseGrid::new([n; 3], voxels(n, f), "test").unwrap());
+    s
+}
+
+/// n³ values, x fastest.
+fn voxels(n: usize, f: impl Fn(usize, usize, usize) -> f32) -> Vec<f32> {
+    let mut data = Vec::with_capacity(n * n * n);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                data.push(f(i, j, k));
+            }
+        }
+    }
+    data
+}
+
+fn settings(spp: u32, seed: u64) -> RenderSettings {
+    RenderSettings {
+        spp,
+        seed,
+        crop: None,
+        window: None,
+    }
+}
+
+/// The camera transmittance AOV of every pixel (grey: its y channel).
+fn transmittances(prep: &Prepared, spp: u32, seed: u64) -> Vec<f64> {
+    let film = render(prep, &settings(spp, seed), &|_, _| {}).unwrap().0;
+    film.pixels
+        .iter()
+        .map(|p| p.transmittance.y as f64)
+        .collect()
+}
+
+fn mean_and_error(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
+/// The image's mean transmittance is `want` within noise (4 standard
+/// errors across pixels, and the rays' obliquity), and not by luck of a
+/// noiseless estimate: the noise is well below the value.
+fn check(prep: &Prepared, want: f64, what: &str) {
+    let (m, e) = mean_and_error(&transmittances(prep, 2048, 7));
+    assert!(
+        (m - want).abs() < 4.0 * e + 1e-4 * want,
+        "{what}: {m} ± {e} vs e^-τ = {want}"
+    );
+    assert!(e < 0.02 * want, "{what}: noise {e} of {want}");
+}
+
+/// Density 0.7 everywhere: homogeneous Beer's law, e^(−σt·0.7·2), through
+/// the majorant cells' tentative collisions.
+fn a_uniform_grid_follows_beers_law() {
+    let prep = Prepared::new(&box_scene(16, |_, _, _| 0.7)).unwrap();
+    check(&prep, (-2.0f64 * 0.7 * 2.0).exp(), "uniform");
+}
+
+/// Density a + b·i along x (0.2 to 1.0): trilinear lookups follow the
+/// ramp between the voxel centres and clamp to the border voxels in the
+/// half voxels outside them, so with v = (x + 1)/2·n − ½ the optical depth
+/// across the box is σt·(2/n)·∫ a + b·clamp(v, 0, n − 1) dv over
+/// [−½, n − ½] = σt·(2a + b·(n − 1)).
+fn a_ramp_follows_its_closed_form() {
+    let n = 32;
+    let (a, b) = (0.2f64, 0.8 / (n - 1) as f64);
+    let prep = Prepared::new(&box_scene(n, |i, _, _| (a + b * i as f64) as f32)).unwrap();
+    check(&prep, (-2.0 * (2.0 * a + b * (n - 1) as f64)).exp(), "ramp");
+}
+
+/// A lumpy 37×29×21 grid (cells of 8 voxels, the last ones partial): every
+/// cell of `MajorantGrid::of` holds exactly the largest voxel of its box
+/// padded by a voxel (clamped to the grid), as `DenseGrid::max_in` gives.
+fn dense_majorant_cells_hold_their_padded_boxes_max() {
+    let dims = [37usize, 29, 21];
+    let mut data = Vec::new();
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let p = Vec3A::new(i as f32, j as f32, k as f32);
+                data.push((p.x * 0.37).sin().abs() * (p.y * 0.21 + p.z * 0.13).cos().abs());
+            }
+        }
+    }
+    let g = DenseGrid::new(dims, data, "test").unwrap();
+    let m = MajorantGrid::of(&Density::Dense(g.clone())).unwrap();
+    let d = m.dims();
+    assert_eq!(d, [5, 4, 3]);
+    let mut i = 0;
+    for cz in 0..d[2] {
+        for cy in 0..d[1] {
+            for cx in 0..d[0] {
+                let c = [cx, cy, cz];
+                let lo = c.map(|v| v * 8 - 1);
+                let hi = c.map(|v| v * 8 + 9);
+                let want = g.max_in(lo, hi);
+                assert_eq!(m.cell_max(i).to_bits(), want.to_bits(), "cell {c:?}");
+                i += 1;
+            }
+        }
+    }
+}
