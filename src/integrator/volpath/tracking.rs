@@ -86,7 +86,7 @@ pub struct Collision {
 pub enum Step {
     Collision(Collision),
     /// No collision before the end of the ray: majorant transmittances of
-    /// the final stretch.
+    /// the final stretch (up to a common factor, as `Collision`'s).
     End {
         t_maj: Rgb,
         t_maj_tracked: Rgb,
