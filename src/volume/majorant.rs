@@ -11,7 +11,7 @@ use std::sync::Arc;
 use glam::{Affine3A, Vec3, Vec3A};
 
 use crate::math::{Bounds3, Ray};
-use crate::volume::{Density, PreparedRegion, Region, SparseGrid};
+use crate::volume::{DenseGrid, Density, PreparedRegion, Region, SparseGrid};
 
 /// Voxels per cell edge at the finest; coarsened for huge index boxes.
 const CELL: i32 = 8;
@@ -84,7 +84,10 @@ impl MajorantGrid {
     /// The majorant grid of any grid field (an emission or intensity grid
     /// too); `None` for closed forms.
     pub fn of(density: &Density) -> Option<MajorantGrid> {
-        Self::over(density, |_, _, pad| pad)
+        match density {
+            Density::Dense(g) => Some(Self::dense(g)),
+            _ => Self::over(density, |_, _, pad| pad),
+        }
     }
 
     /// The majorant grid of a grid `density` whose lookups move (velocity
@@ -169,10 +172,74 @@ impl MajorantGrid {
                 }
             }
         }
+        MajorantGrid {
+            to_cell: Self::cell_map(origin, cell),
+            dims,
+            max,
+        }
+    }
+
+    /// Lookup space → cell coordinates of cells of `cell` voxels from `origin`.
+    fn cell_map(origin: [i32; 3], cell: i32) -> Affine3A {
         let o = Vec3::new(origin[0] as f32, origin[1] as f32, origin[2] as f32);
-        let to_cell =
-            Affine3A::from_scale(Vec3::splat(1.0 / cell as f32)) * Affine3A::from_translation(-o);
-        MajorantGrid { to_cell, dims, max }
+        Affine3A::from_scale(Vec3::splat(1.0 / cell as f32)) * Affine3A::from_translation(-o)
+    }
+
+    /// `of` for a still dense grid: the same padded voxel ranges and the
+    /// same maxima, bit for bit (a max does not depend on the order), in
+    /// three separable passes (a row's cells along x, then y, then z), so
+    /// each voxel is read about once instead of (10/8)³ times in
+    /// `DenseGrid::max_in`'s boxes.
+    pub fn dense(g: &DenseGrid) -> MajorantGrid {
+        let n = [g.nx, g.ny, g.nz];
+        let mut cell = CELL as usize;
+        let count = |c: usize| -> [usize; 3] { n.map(|v| v.div_ceil(c)) };
+        while count(cell).iter().product::<usize>() > MAX_CELLS {
+            cell *= 2;
+        }
+        let d = count(cell);
+        // Cell c's padded voxel range along an axis of n voxels, clamped.
+        let span = |c: usize, n: usize| {
+            (
+                (c * cell).saturating_sub(1),
+                ((c + 1) * cell + 1).min(n - 1),
+            )
+        };
+        let fold = |k: std::ops::RangeInclusive<usize>, at: &dyn Fn(usize) -> f32| {
+            k.fold(0.0f32, |m, i| m.max(at(i)))
+        };
+        // Along x: the max per (z, y, cell x).
+        let mut ax = Vec::with_capacity(n[2] * n[1] * d[0]);
+        for row in g.data.chunks_exact(n[0]) {
+            for cx in 0..d[0] {
+                let (lo, hi) = span(cx, n[0]);
+                ax.push(row[lo..=hi].iter().fold(0.0f32, |m, &v| m.max(v)));
+            }
+        }
+        // Along y, then z.
+        let mut ay = Vec::with_capacity(n[2] * d[1] * d[0]);
+        for z in 0..n[2] {
+            for cy in 0..d[1] {
+                let (lo, hi) = span(cy, n[1]);
+                for cx in 0..d[0] {
+                    ay.push(fold(lo..=hi, &|y| ax[(z * n[1] + y) * d[0] + cx]));
+                }
+            }
+        }
+        let mut max = Vec::with_capacity(d.iter().product());
+        for cz in 0..d[2] {
+            let (lo, hi) = span(cz, n[2]);
+            for cy in 0..d[1] {
+                for cx in 0..d[0] {
+                    max.push(fold(lo..=hi, &|z| ay[(z * d[1] + cy) * d[0] + cx]));
+                }
+            }
+        }
+        MajorantGrid {
+            to_cell: Self::cell_map([0; 3], cell as i32),
+            dims: d.map(|v| v as i32),
+            max,
+        }
     }
 
     /// Fraction of cells that are empty (for `murk info` and benchmarks).
@@ -375,13 +442,20 @@ pub fn march_samples(
 
 /// A 3D DDA over the majorant cells (Amanatides & Woo 1987). Border cells
 /// extend to infinity, as lookups outside the grid clamp into them.
-/// Public for the volpath trackers, which walk the same cells.
+/// Public for the volpath trackers, which walk the same cells. The axis
+/// of the next exit and the linear cell index are kept as it moves (both
+/// were recomputed at every `exit` and `index`, several times a cell).
 #[derive(Clone, Copy, Debug)]
 pub struct Dda {
     ci: [i32; 3],
     t_next: [f32; 3],
     delta: [f32; 3],
     stepv: [i32; 3],
+    /// The axis whose `t_next` is the smallest (the first on ties).
+    axis: u8,
+    /// `index`'s value for `ci`, and what a step along each axis adds.
+    at: i32,
+    stride: [i32; 3],
 }
 
 impl Dda {
@@ -395,6 +469,9 @@ impl Dda {
             t_next: [f32::INFINITY; 3],
             delta: [f32::INFINITY; 3],
             stepv: [0; 3],
+            axis: 0,
+            at: 0,
+            stride: [1, g.dims[0], g.dims[0] * g.dims[1]],
         };
         for a in 0..3 {
             let ci = dda.ci[a].clamp(0, g.dims[a] - 1);
@@ -414,16 +491,18 @@ impl Dda {
                 }
             }
         }
+        dda.at = (dda.ci[2] * g.dims[1] + dda.ci[1]) * g.dims[0] + dda.ci[0];
+        dda.axis = dda.first_exit();
         dda
     }
 
     #[inline]
-    pub fn index(&self, g: &MajorantGrid) -> usize {
-        ((self.ci[2] * g.dims[1] + self.ci[1]) * g.dims[0] + self.ci[0]) as usize
+    pub fn index(&self, _g: &MajorantGrid) -> usize {
+        self.at as usize
     }
 
     #[inline]
-    fn axis(&self) -> usize {
+    fn first_exit(&self) -> u8 {
         let t = &self.t_next;
         if t[0] <= t[1] && t[0] <= t[2] {
             0
@@ -437,24 +516,26 @@ impl Dda {
     /// Where the ray leaves the current cell.
     #[inline]
     pub fn exit(&self) -> f32 {
-        self.t_next[self.axis()]
+        self.t_next[self.axis as usize]
     }
 
     /// Step into the next cell along the ray; false (and no move) past the
     /// last one.
     #[inline]
     pub fn advance(&mut self, g: &MajorantGrid) -> bool {
-        let a = self.axis();
+        let a = self.axis as usize;
         if self.t_next[a] == f32::INFINITY {
             return false;
         }
         self.ci[a] += self.stepv[a];
+        self.at += self.stepv[a] * self.stride[a];
         let border = if self.stepv[a] > 0 { g.dims[a] - 1 } else { 0 };
         self.t_next[a] = if self.ci[a] == border {
             f32::INFINITY
         } else {
             self.t_next[a] + self.delta[a]
         };
+        self.axis = self.first_exit();
         true
     }
 }

@@ -166,6 +166,7 @@ mod volpath_mitsuba;
 mod volpath_semi_infinite;
 mod volpath_single;
 mod volpath_subsurface;
+mod volpath_transmittance;
 
 fn main() {
     support::harness::main(&[
@@ -275,5 +276,6 @@ fn main() {
         volpath_semi_infinite::tests,
         volpath_single::tests,
         volpath_subsurface::tests,
+        volpath_transmittance::tests,
     ]);
 }

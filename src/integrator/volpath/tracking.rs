@@ -73,6 +73,10 @@ pub struct Collision {
     pub sigma_maj_tracked: Rgb,
     /// σn = σ̄ − σt ≥ 0 (only tracked regions have null collisions).
     pub sigma_n: Rgb,
+    /// T̄ of every region and of the tracked ones since the last step, up
+    /// to a factor common to both and to their channels (one-grid trackers
+    /// give them over the hero channel's T̄): weights take only their
+    /// ratios to a hero channel's.
     pub t_maj: Rgb,
     pub t_maj_tracked: Rgb,
 }
@@ -82,7 +86,7 @@ pub struct Collision {
 pub enum Step {
     Collision(Collision),
     /// No collision before the end of the ray: majorant transmittances of
-    /// the final stretch.
+    /// the final stretch (up to a common factor, as `Collision`'s).
     End {
         t_maj: Rgb,
         t_maj_tracked: Rgb,
@@ -338,13 +342,20 @@ impl<'a> Tracker<'a> {
                 (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
             };
             self.steps += 1;
-            return Step::Collision(self.collide(te, maj, c_tr, tau, tau_tr));
+            let depths = transmittances(tau, tau_tr);
+            return Step::Collision(self.collide(te, (maj, c_tr), depths));
         }
     }
 
-    /// Coefficients at the collision at `t`.
+    /// Coefficients at the collision at `t`, whose majorants are `(σ̄,
+    /// σ̄ tracked)` and transmittances since the last step `(T̄, T̄ tracked)`.
     #[inline]
-    fn collide(&mut self, t: f32, maj: Rgb, maj_tr: Rgb, tau: Rgb, tau_tr: Rgb) -> Collision {
+    fn collide(
+        &mut self,
+        t: f32,
+        (maj, maj_tr): (Rgb, Rgb),
+        (t_maj, t_maj_tracked): (Rgb, Rgb),
+    ) -> Collision {
         let p = self.ray.at(t);
         let mut sigma_a = Rgb::ZERO;
         let mut sigma_s = Rgb::ZERO;
@@ -375,7 +386,6 @@ impl<'a> Tracker<'a> {
                 st_tracked += e.sigma_t * d;
             }
         }
-        let (t_maj, t_maj_tracked) = transmittances(tau, tau_tr);
         Collision {
             t,
             p,

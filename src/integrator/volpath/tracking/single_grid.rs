@@ -12,7 +12,8 @@ use crate::Rgb;
 impl Tracker<'_> {
     /// `next` for a tracker whose one entry is a grid walked over `m`:
     /// the same pieces, depths and collisions, its cells walked in a loop
-    /// of locals (the tracked rates are all the rates: τ_tracked = τ).
+    /// of locals (the tracked rates are all the rates: τ_tracked = τ). T̄
+    /// comes over the hero channel's value (`over_hero`).
     #[inline(always)]
     pub(super) fn next_grid(&mut self, m: &MajorantGrid, u: f32) -> Step {
         let h = self.hero;
@@ -28,10 +29,10 @@ impl Tracker<'_> {
         let (te, end, c) = loop {
             if t >= tmax {
                 self.t = t;
-                let (t_maj, t_maj_tracked) = transmittances(tau, tau);
+                let t_maj = over_hero(tau, h);
                 return Step::End {
                     t_maj,
-                    t_maj_tracked,
+                    t_maj_tracked: t_maj,
                 };
             }
             // `piece`, for this one entry.
@@ -91,6 +92,20 @@ impl Tracker<'_> {
             (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO)
         };
         self.steps += 1;
-        Step::Collision(self.collide(te, c, c, tau, tau))
+        let t_maj = over_hero(tau, h);
+        Step::Collision(self.collide(te, (c, c), (t_maj, t_maj)))
+    }
+}
+
+/// e^(−(τ − τ_h)) per channel, T̄ over the hero channel's T̄: every weight
+/// takes T̄ only over a hero pdf that holds e^(−τ_h), and for grey media
+/// this is exactly 1, without an `exp`.
+#[inline(always)]
+fn over_hero(tau: Rgb, h: usize) -> Rgb {
+    let d = tau - Rgb::splat(tau[h]);
+    if d == Rgb::ZERO {
+        Rgb::ONE
+    } else {
+        transmittances(d, d).0
     }
 }
