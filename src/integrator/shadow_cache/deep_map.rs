@@ -43,7 +43,7 @@ use crate::Rgb;
 /// the chunk's differences.
 pub(super) const VALUES: usize = 4;
 /// Depth samples per chunk of a line.
-pub(super) const CHUNK: usize = 32;
+pub(super) const CHUNK: usize = 16;
 /// Depth samples' spacing at most, in voxels of the finest grid (at 2 the
 /// Hermite interpolation's error is about the 0.15 % target on the
 /// production asset).
@@ -469,6 +469,17 @@ impl DeepMap {
     /// line holds it.
     #[inline]
     pub fn tau(&self, p: Vec3A) -> Option<Rgb> {
+        // One instance per channel count: fixed-size loops and reads.
+        if self.ch == 1 {
+            self.tau_in::<1>(p).map(|[t]| Rgb::splat(t))
+        } else {
+            self.tau_in::<3>(p).map(Rgb::from_array)
+        }
+    }
+
+    /// `tau` with `CH` (the map's `ch`) channels.
+    #[inline(always)]
+    fn tau_in<const CH: usize>(&self, p: Vec3A) -> Option<[f32; CH]> {
         let (a, b, t) = self.frame.coords(p)?;
         let fa = (a - self.a0) * self.inv_h;
         let fb = (b - self.b0) * self.inv_h;
@@ -481,7 +492,6 @@ impl DeepMap {
         let mf = ft.floor();
         let wt = ft - mf;
         let m = mf as i32;
-        let ch = self.ch;
         // Bilinear across lines less the curvature term, exact for
         // quadratics (the lattice's, `shadow_cache` module doc).
         let (ca, cb) = (0.5 * wa * (1.0 - wa), 0.5 * wb * (1.0 - wb));
@@ -491,11 +501,13 @@ impl DeepMap {
         let h01 = 3.0 * w2 - 2.0 * w3;
         let h10 = (w3 - 2.0 * w2 + wt) * self.dt;
         let h11 = (w3 - w2) * self.dt;
-        let mut out = [0.0f32; 3];
+        let mut out = [0.0f32; CH];
+        let row = (j * self.nx + i) as usize;
         for n in 0..4 {
             let (di, dj) = (n & 1, n >> 1);
-            let at = ((j + dj) * self.nx + i + di) as usize;
-            let l = self.lines[at].l;
+            let at = row + dj * self.nx as usize + di;
+            let texel = &self.lines[at];
+            let l = texel.l;
             let k = m - l.m0;
             let w = if di == 1 { wa } else { 1.0 - wa } * if dj == 1 { wb } else { 1.0 - wb };
             if k < 0 || k + 1 >= l.len as i32 {
@@ -504,39 +516,35 @@ impl DeepMap {
                 }
                 // Past the line's samples: τ = 0 before, its last after.
                 if l.len > 0 && k >= 0 {
-                    for (c, o) in out.iter_mut().enumerate().take(ch) {
+                    for (c, o) in out.iter_mut().enumerate() {
                         *o += w * self.plain(at, l, l.len as usize - 1, c).0;
                     }
                 }
                 continue;
             }
-            let q = k as usize / CHUNK;
+            let k = k as usize;
+            let q = k / CHUNK;
             // Both samples' chunks written: one bit test, else `ready`.
-            let next = (k as usize + 1) / CHUNK != q;
+            let next = (k + 1) / CHUNK != q;
             let both = (1u64 << q.min(62)) | ((next as u64) << (q + 1).min(63));
-            if q >= 63 || self.lines[at].ready.load(Ordering::Acquire) & both != both {
+            if q >= 63 || texel.ready.load(Ordering::Acquire) & both != both {
                 self.ready(at, l, q);
                 if next {
                     self.ready(at, l, q + 1);
                 }
             }
-            let s = (l.at as usize + k as usize) * ch * VALUES;
-            let v = &self.values[s..][..2 * ch * VALUES];
-            for (c, o) in out.iter_mut().enumerate().take(ch) {
+            let s = (l.at as usize + k) * CH * VALUES;
+            let v = &self.values[s..s + 2 * CH * VALUES];
+            for (c, o) in out.iter_mut().enumerate() {
                 let four = |i: usize| -> [f32; VALUES] {
-                    let x = &v[i..][..VALUES];
-                    std::array::from_fn(|n| f32::from_bits(x[n].load(Ordering::Relaxed)))
+                    std::array::from_fn(|n| f32::from_bits(v[i + n].load(Ordering::Relaxed)))
                 };
-                let (v0, v1) = (four(c * VALUES), four((ch + c) * VALUES));
+                let (v0, v1) = (four(c * VALUES), four((CH + c) * VALUES));
                 let dv = |x: usize| v0[x] + wt * (v1[x] - v0[x]);
                 let t = v0[0] + h01 * (v1[0] - v0[0]) + h10 * v0[1] + h11 * v1[1];
                 *o += w * (t - ca * dv(2) - cb * dv(3));
             }
         }
-        Some(if ch == 1 {
-            Rgb::splat(out[0])
-        } else {
-            Rgb::from_array(out)
-        })
+        Some(out)
     }
 }

@@ -6,6 +6,8 @@
 
 use std::sync::atomic::Ordering;
 
+use glam::Vec3A;
+
 use super::deep_map::{val, DeepMap, Line, Source, CHUNK, MAX_REGIONS, VALUES};
 use super::propagate::{jensen, segment, start_spread};
 use crate::math::Ray;
@@ -156,7 +158,13 @@ impl DeepMap {
         // Before its first sample a line crosses no occupied cell; only a
         // region without a majorant (a closed form) may lie there.
         let all_grids = self.clamp;
-        let one = (medium.regions.len() == 1).then(|| step.in_region(&medium.regions[0]));
+        // One region: its σt directly (`Medium::sigma_t`'s sum of one).
+        let single = (medium.regions.len() == 1).then(|| &medium.regions[0]);
+        let one = single.map(|r| step.in_region(r));
+        let sigma_t = |p: Vec3A| match single {
+            Some(r) => r.sigma_t_at(p),
+            None => medium.sigma_t(p),
+        };
         let (a, b) = (
             self.a0 + (n as i32 % self.nx) as f32 * self.h,
             self.b0 + (n as i32 / self.nx) as f32 * self.h,
@@ -195,7 +203,7 @@ impl DeepMap {
                 if empty(-e, e) {
                     Rgb::ZERO
                 } else {
-                    medium.sigma_t(at(0.0))
+                    sigma_t(at(0.0))
                 },
             ),
         };
@@ -215,7 +223,7 @@ impl DeepMap {
                     }
                     continue;
                 }
-                let f1 = medium.sigma_t(at(k as f32));
+                let f1 = sigma_t(at(k as f32));
                 // A face on a sample counts for both its intervals (the
                 // sample's σt is one side's).
                 if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
@@ -223,7 +231,7 @@ impl DeepMap {
                     let seg = Ray::new(at(k as f32 - 1.0), ray.d);
                     tau += segment(medium, &seg, dt, step);
                 } else {
-                    let g = medium.sigma_t(at(k as f32 - 0.5));
+                    let g = sigma_t(at(k as f32 - 0.5));
                     tau += (f + g * 4.0 + f1) * (dt / 6.0);
                 }
                 f = f1;
@@ -291,6 +299,29 @@ impl DeepMap {
             if let Some(nb) = nb {
                 nb.prepare(d0, d1);
             }
+        }
+        // Most chunks: the four near lines hold samples at all these depths
+        // (now marched), so each difference is central, read straight.
+        let from = |nb: &Option<Near<'_>>| {
+            let n = nb.as_ref()?;
+            let len = n.l.len as i32;
+            (d0 >= n.l.m0 && d1 < n.l.m0 + len).then(|| n.l.at as usize + (d0 - n.l.m0) as usize)
+        };
+        let near = [&along_a[1], &along_a[2], &along_b[1], &along_b[2]].map(from);
+        if let [Some(a1), Some(a2), Some(b1), Some(b2)] = near {
+            let s = l.at as usize + k0;
+            for c in 0..ch {
+                let v = |s: usize, i: usize| val(own, ((s + i) * ch + c) * VALUES);
+                for i in 0..=k1 - k0 {
+                    let at = ((s + i) * ch + c) * VALUES;
+                    let b = val(own, at);
+                    let da = v(a1, i) - 2.0 * b + v(a2, i);
+                    let db = v(b1, i) - 2.0 * b + v(b2, i);
+                    own[at + 2].store(da.to_bits(), Ordering::Relaxed);
+                    own[at + 3].store(db.to_bits(), Ordering::Relaxed);
+                }
+            }
+            return;
         }
         for k in k0..=k1 {
             let m = l.m0 + k as i32;

@@ -158,6 +158,67 @@ fn lazy_fill_does_not_depend_on_the_lookup_order() {
     }
 }
 
+/// Filled whole, every sample whose four near neighbour lines hold
+/// samples at its depth stores the central second differences of their τ
+/// (`differences`' straight path), bit for bit; the others hold a number.
+#[test]
+fn second_differences_are_central_where_the_near_lines_hold_samples() {
+    use super::deep_map::{val, VALUES};
+    let medium = wobbly_blob();
+    for light in sweep_lights(false) {
+        let map = map_search::build_at(&medium, &light, Step::World(0.1), 0.5, 1).unwrap();
+        map.fill_whole();
+        let line = |i: i32, j: i32| {
+            let ok = i >= 0 && j >= 0 && i < map.nx && j < map.ny;
+            ok.then(|| map.lines[(j * map.nx + i) as usize].l)
+        };
+        // τ of the line at (i, j) at depth m, where it holds a sample there.
+        let tau = |i: i32, j: i32, m: i32| {
+            let l = line(i, j)?;
+            let k = m - l.m0;
+            (k >= 0 && k < l.len as i32)
+                .then(|| val(&map.values, (l.at as usize + k as usize) * VALUES))
+        };
+        let (mut central, mut other) = (0, 0);
+        for j in 0..map.ny {
+            for i in 0..map.nx {
+                let l = line(i, j).unwrap();
+                for k in 0..l.len as usize {
+                    let (m, at) = (l.m0 + k as i32, (l.at as usize + k) * VALUES);
+                    let (b, da, db) = (
+                        val(&map.values, at),
+                        val(&map.values, at + 2),
+                        val(&map.values, at + 3),
+                    );
+                    let near = [
+                        tau(i - 1, j, m),
+                        tau(i + 1, j, m),
+                        tau(i, j - 1, m),
+                        tau(i, j + 1, m),
+                    ];
+                    if let [Some(a0), Some(a1), Some(b0), Some(b1)] = near {
+                        assert_eq!(
+                            da.to_bits(),
+                            (a0 - 2.0 * b + a1).to_bits(),
+                            "({i}, {j}) at {k}"
+                        );
+                        assert_eq!(
+                            db.to_bits(),
+                            (b0 - 2.0 * b + b1).to_bits(),
+                            "({i}, {j}) at {k}"
+                        );
+                        central += 1;
+                    } else {
+                        assert!(da.is_finite() && db.is_finite());
+                        other += 1;
+                    }
+                }
+            }
+        }
+        assert!(central > 1000 && other > 0, "{central} {other}");
+    }
+}
+
 /// `--stats`' lines for a mapped light: its search, then the region's
 /// line; and for a light whose map missed, the fallback.
 #[test]
