@@ -387,6 +387,12 @@ pub fn integrate<E: Extras>(
     if kernel != Kernel::General {
         if let Some(g) = grey::GreyScene::new(&w.medium, &w.lights, cache) {
             let (step, shadow_step) = g.steps(step, shadow_step);
+            // No surfaces block a shadow ray: the march without the test
+            // (as the packets skip it).
+            if w.accel.is_empty() {
+                let open = |_: &Ray, _: f32| false;
+                return grey::march(&g, &open, ray, tmax, step, shadow_step, s);
+            }
             return grey::march(&g, &occluded, ray, tmax, step, shadow_step, s);
         }
     }
