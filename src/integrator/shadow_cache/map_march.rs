@@ -148,13 +148,24 @@ impl DeepMap {
     /// between samples), continuing the march's state `from` the chunk
     /// before it: τ less the exact march's Jensen gap at the shadow step.
     fn march(&self, n: usize, l: Line, q: usize, from: Option<(Rgb, Rgb)>) {
+        // One instance per channel count: fixed-size stores per sample.
+        if self.ch == 1 {
+            self.march_in::<1>(n, l, q, from)
+        } else {
+            self.march_in::<3>(n, l, q, from)
+        }
+    }
+
+    /// `march` with `CH` (the map's `ch`) channels.
+    #[inline(always)]
+    fn march_in<const CH: usize>(&self, n: usize, l: Line, q: usize, from: Option<(Rgb, Rgb)>) {
         let Source {
             medium,
             light,
             step,
         } = self.source();
         let (medium, step) = (&**medium, *step);
-        let (ch, dt) = (self.ch, self.dt);
+        let (ch, dt) = (CH, self.dt);
         // Before its first sample a line crosses no occupied cell; only a
         // region without a majorant (a closed form) may lie there.
         let all_grids = self.clamp;
