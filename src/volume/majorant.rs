@@ -290,7 +290,7 @@ impl MajorantGrid {
     fn scan(&self, dda: &mut Dda, t: f32, tend: f32) -> f32 {
         let mut t_cur = t;
         loop {
-            if self.max[dda.index(self)] != 0.0 {
+            if self.max[dda.index()] != 0.0 {
                 return t_cur;
             }
             let exit = dda.exit();
@@ -345,7 +345,7 @@ impl MajorantGrid {
                 dda.advance(self);
             }
             let t_exit = dda.exit();
-            if self.max[dda.index(self)] == 0.0 {
+            if self.max[dda.index()] == 0.0 {
                 // First lattice sample at or past the exit; always advance.
                 let next = ((t_exit - t0) * inv_step - offset).ceil();
                 i = if next.is_finite() && next > (i + 1) as f32 {
@@ -496,8 +496,9 @@ impl Dda {
         dda
     }
 
+    /// The current cell's index in its grid's cells.
     #[inline]
-    pub fn index(&self, _g: &MajorantGrid) -> usize {
+    pub fn index(&self) -> usize {
         self.at as usize
     }
 

@@ -251,7 +251,7 @@ impl<'a> Tracker<'a> {
                         }
                     }
                     end = end.min(dda.exit());
-                    let r = e.sigma_t * m.cell_max(dda.index(m)) + floor;
+                    let r = e.sigma_t * m.cell_max(dda.index()) + floor;
                     c += r;
                     c_tr += r;
                 }

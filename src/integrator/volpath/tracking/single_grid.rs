@@ -52,7 +52,7 @@ impl Tracker<'_> {
                     }
                     exit = next;
                 }
-                let c = sigma_t * m.cell_max(dda.index(m)) + floor;
+                let c = sigma_t * m.cell_max(dda.index()) + floor;
                 (tmax.min(t1).min(exit).max(t), c)
             };
             if c == Rgb::ZERO {
