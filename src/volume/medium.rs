@@ -242,6 +242,10 @@ impl Medium {
     /// σt at a world point, summed over regions.
     #[inline]
     pub fn sigma_t(&self, p: Vec3A) -> Rgb {
+        // One region (the common case): its σt, without the sum's walk.
+        if let [r] = self.regions.as_slice() {
+            return r.sigma_t_at(p);
+        }
         let mut s = Rgb::ZERO;
         self.each_around(p, |r| s += r.sigma_t_at(p));
         s

@@ -6,8 +6,6 @@
 
 use std::sync::atomic::Ordering;
 
-use glam::Vec3A;
-
 use super::deep_map::{val, DeepMap, Line, Source, CHUNK, MAX_REGIONS, VALUES};
 use super::propagate::{jensen, segment, start_spread};
 use crate::math::Ray;
@@ -169,13 +167,7 @@ impl DeepMap {
         // Before its first sample a line crosses no occupied cell; only a
         // region without a majorant (a closed form) may lie there.
         let all_grids = self.clamp;
-        // One region: its σt directly (`Medium::sigma_t`'s sum of one).
-        let single = (medium.regions.len() == 1).then(|| &medium.regions[0]);
-        let one = single.map(|r| step.in_region(r));
-        let sigma_t = |p: Vec3A| match single {
-            Some(r) => r.sigma_t_at(p),
-            None => medium.sigma_t(p),
-        };
+        let one = (medium.regions.len() == 1).then(|| step.in_region(&medium.regions[0]));
         let (a, b) = (
             self.a0 + (n as i32 % self.nx) as f32 * self.h,
             self.b0 + (n as i32 / self.nx) as f32 * self.h,
@@ -214,7 +206,7 @@ impl DeepMap {
                 if empty(-e, e) {
                     Rgb::ZERO
                 } else {
-                    sigma_t(at(0.0))
+                    medium.sigma_t(at(0.0))
                 },
             ),
         };
@@ -234,7 +226,7 @@ impl DeepMap {
                     }
                     continue;
                 }
-                let f1 = sigma_t(at(k as f32));
+                let f1 = medium.sigma_t(at(k as f32));
                 // A face on a sample counts for both its intervals (the
                 // sample's σt is one side's).
                 if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
@@ -242,7 +234,7 @@ impl DeepMap {
                     let seg = Ray::new(at(k as f32 - 1.0), ray.d);
                     tau += segment(medium, &seg, dt, step);
                 } else {
-                    let g = sigma_t(at(k as f32 - 0.5));
+                    let g = medium.sigma_t(at(k as f32 - 0.5));
                     tau += (f + g * 4.0 + f1) * (dt / 6.0);
                 }
                 f = f1;
