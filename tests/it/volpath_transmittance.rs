@@ -9,7 +9,7 @@
 use glam::Vec3A;
 
 use crate::support::*;
-use murk::render::{render, Prepared, RenderSettings};
+use murk::scene::Scene;
 use murk::volume::majorant::MajorantGrid;
 use murk::volume::{DenseGrid, Density};
 
@@ -50,35 +50,26 @@ sigma_a = [0.4, 0.4, 0.4]
 sigma_s = [1.6, 1.6, 1.6]
 "#,
     );
-    s.volumes[0].density = Density::Dense(DenseGrid::new([n; 3], voxels(n, f), "test").unwrap());
+    s.volumes[0].density = Density::Dense(grid([n; 3], f));
     s
 }
 
-/// n³ values, x fastest.
-fn voxels(n: usize, f: impl Fn(usize, usize, usize) -> f32) -> Vec<f32> {
-    let mut data = Vec::with_capacity(n * n * n);
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
+/// The grid of `dims` whose voxel (i, j, k) holds `f(i, j, k)` (x fastest).
+fn grid(dims: [usize; 3], f: impl Fn(usize, usize, usize) -> f32) -> DenseGrid {
+    let mut data = Vec::with_capacity(dims.iter().product());
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
                 data.push(f(i, j, k));
             }
         }
     }
-    data
-}
-
-fn settings(spp: u32, seed: u64) -> RenderSettings {
-    RenderSettings {
-        spp,
-        seed,
-        crop: None,
-        window: None,
-    }
+    DenseGrid::new(dims, data, "test").unwrap()
 }
 
 /// The camera transmittance AOV of every pixel (grey: its y channel).
-fn transmittances(prep: &Prepared, spp: u32, seed: u64) -> Vec<f64> {
-    let film = render(prep, &settings(spp, seed), &|_, _| {}).unwrap().0;
+fn transmittances(scene: &Scene, spp: u32, seed: u64) -> Vec<f64> {
+    let film = render_scene(scene, spp, seed, None);
     film.pixels
         .iter()
         .map(|p| p.transmittance.y as f64)
@@ -95,8 +86,8 @@ fn mean_and_error(v: &[f64]) -> (f64, f64) {
 /// The image's mean transmittance is `want` within noise (4 standard
 /// errors across pixels, and the rays' obliquity), and not by luck of a
 /// noiseless estimate: the noise is well below the value.
-fn check(prep: &Prepared, want: f64, what: &str) {
-    let (m, e) = mean_and_error(&transmittances(prep, 2048, 7));
+fn check(scene: &Scene, want: f64, what: &str) {
+    let (m, e) = mean_and_error(&transmittances(scene, 2048, 7));
     assert!(
         (m - want).abs() < 4.0 * e + 1e-4 * want,
         "{what}: {m} ± {e} vs e^-τ = {want}"
@@ -107,8 +98,11 @@ fn check(prep: &Prepared, want: f64, what: &str) {
 /// Density 0.7 everywhere: homogeneous Beer's law, e^(−σt·0.7·2), through
 /// the majorant cells' tentative collisions.
 fn a_uniform_grid_follows_beers_law() {
-    let prep = Prepared::new(&box_scene(16, |_, _, _| 0.7)).unwrap();
-    check(&prep, (-2.0f64 * 0.7 * 2.0).exp(), "uniform");
+    check(
+        &box_scene(16, |_, _, _| 0.7),
+        (-2.0f64 * 0.7 * 2.0).exp(),
+        "uniform",
+    );
 }
 
 /// Density a + b·i along x (0.2 to 1.0): trilinear lookups follow the
@@ -119,25 +113,22 @@ fn a_uniform_grid_follows_beers_law() {
 fn a_ramp_follows_its_closed_form() {
     let n = 32;
     let (a, b) = (0.2f64, 0.8 / (n - 1) as f64);
-    let prep = Prepared::new(&box_scene(n, |i, _, _| (a + b * i as f64) as f32)).unwrap();
-    check(&prep, (-2.0 * (2.0 * a + b * (n - 1) as f64)).exp(), "ramp");
+    let scene = box_scene(n, |i, _, _| (a + b * i as f64) as f32);
+    check(
+        &scene,
+        (-2.0 * (2.0 * a + b * (n - 1) as f64)).exp(),
+        "ramp",
+    );
 }
 
 /// A lumpy 37×29×21 grid (cells of 8 voxels, the last ones partial): every
 /// cell of `MajorantGrid::of` holds exactly the largest voxel of its box
 /// padded by a voxel (clamped to the grid), as `DenseGrid::max_in` gives.
 fn dense_majorant_cells_hold_their_padded_boxes_max() {
-    let dims = [37usize, 29, 21];
-    let mut data = Vec::new();
-    for k in 0..dims[2] {
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                let p = Vec3A::new(i as f32, j as f32, k as f32);
-                data.push((p.x * 0.37).sin().abs() * (p.y * 0.21 + p.z * 0.13).cos().abs());
-            }
-        }
-    }
-    let g = DenseGrid::new(dims, data, "test").unwrap();
+    let g = grid([37, 29, 21], |i, j, k| {
+        let p = Vec3A::new(i as f32, j as f32, k as f32);
+        (p.x * 0.37).sin().abs() * (p.y * 0.21 + p.z * 0.13).cos().abs()
+    });
     let m = MajorantGrid::of(&Density::Dense(g.clone())).unwrap();
     let d = m.dims();
     assert_eq!(d, [5, 4, 3]);
