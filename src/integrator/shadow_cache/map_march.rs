@@ -10,8 +10,48 @@ use super::deep_map::{val, DeepMap, Line, Source, CHUNK, MAX_REGIONS, VALUES};
 use super::propagate::{jensen, segment, start_spread};
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
-use crate::volume::Medium;
+use crate::volume::sparse::Accessor;
+use crate::volume::{Density, Medium, PreparedRegion};
 use crate::Rgb;
+
+/// σt along one line: a lone sparse region's through an `Accessor` (a
+/// line's lookups stay in a few bricks a while), any other medium's by
+/// `Medium::sigma_t`. The same values either way.
+struct SigmaT<'a> {
+    medium: &'a Medium,
+    lone: Option<(&'a PreparedRegion, Accessor<'a>)>,
+}
+
+impl<'a> SigmaT<'a> {
+    fn of(medium: &'a Medium) -> SigmaT<'a> {
+        let lone = match medium.regions.as_slice() {
+            [r] => match &r.region.density {
+                Density::Sparse(g) => Some((r, g.accessor())),
+                _ => None,
+            },
+            _ => None,
+        };
+        SigmaT { medium, lone }
+    }
+
+    /// σt at the world point `p`.
+    #[inline(always)]
+    fn at(&mut self, p: glam::Vec3A) -> Rgb {
+        match &mut self.lone {
+            // `PreparedRegion::sigma_t_at` of a sparse density.
+            Some((r, acc)) => {
+                let q = r.to_lookup.transform_point3a(p);
+                let d = if r.lookup_extent.inside(q) {
+                    acc.sample_index(q)
+                } else {
+                    0.0
+                };
+                r.sigma_t * d
+            }
+            None => self.medium.sigma_t(p),
+        }
+    }
+}
 
 /// Where a line's σt is exactly 0, from each grid region's majorant cells
 /// along it (`MajorantGrid`'s DDA, queried at increasing depths).
@@ -194,6 +234,7 @@ impl DeepMap {
         let faces = &faces[..nf];
         let e = 1e-3 * dt;
         let mut zero = all_grids.then(|| Empty::along(medium, &ray, len));
+        let mut sigma_t = SigmaT::of(medium);
         let mut empty = |s0: f32, s1: f32| zero.as_mut().is_some_and(|z| z.on(s0, s1));
         let (mut tau, mut f) = match from {
             Some(state) => state,
@@ -206,7 +247,7 @@ impl DeepMap {
                 if empty(-e, e) {
                     Rgb::ZERO
                 } else {
-                    medium.sigma_t(at(0.0))
+                    sigma_t.at(at(0.0))
                 },
             ),
         };
@@ -226,17 +267,20 @@ impl DeepMap {
                     }
                     continue;
                 }
-                let f1 = medium.sigma_t(at(k as f32));
                 // A face on a sample counts for both its intervals (the
                 // sample's σt is one side's).
-                if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
+                let f1 = if faces.iter().any(|&s| s > s0 - e && s < s1 + e) {
                     // Simpson clipped to each region (`segment`).
                     let seg = Ray::new(at(k as f32 - 1.0), ray.d);
                     tau += segment(medium, &seg, dt, step);
+                    sigma_t.at(at(k as f32))
                 } else {
-                    let g = medium.sigma_t(at(k as f32 - 0.5));
+                    // The midpoint first: lookups in depth order.
+                    let g = sigma_t.at(at(k as f32 - 0.5));
+                    let f1 = sigma_t.at(at(k as f32));
                     tau += (f + g * 4.0 + f1) * (dt / 6.0);
-                }
+                    f1
+                };
                 f = f1;
             }
             let spread = match one {
@@ -392,5 +436,50 @@ impl Near<'_> {
         } else {
             Some(self.tau(self.l.len as usize - 1, c))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::SparseGrid;
+    use glam::{Affine3A, Vec3, Vec3A};
+
+    /// A lone sparse region's σt through the accessor is `Medium::sigma_t`
+    /// bit for bit, along lines in and out of the grid at half a voxel.
+    #[test]
+    fn lone_sparse_sigma_t_is_the_medium_s() {
+        let n = 24;
+        let mut r = crate::integrator::test_blob(n, 0.8, 0.05, Rgb::ONE, Rgb::new(1.0, 2.0, 3.0));
+        let Density::Dense(d) = &r.density else {
+            unreachable!("test_blob is dense")
+        };
+        let xf = Affine3A::from_scale_rotation_translation(
+            Vec3::splat(2.0 / n as f32),
+            glam::Quat::IDENTITY,
+            Vec3::splat(-1.0 + 1.0 / n as f32),
+        );
+        let g = SparseGrid::from_dense([n; 3], &d.data, [0; 3], xf).unwrap();
+        r.density = Density::Sparse(g);
+        let medium = Medium::new(vec![r]);
+        let mut s = crate::sampler::Sampler::for_domain(5, 1, 2);
+        let (mut nonzero, h) = (0, 1.0 / n as f32);
+        for _ in 0..200 {
+            let mut unit = || Vec3A::new(s.next_1d(), s.next_1d(), s.next_1d()) * 2.0 - Vec3A::ONE;
+            let (o, d) = (unit() * 1.2, unit().normalize_or_zero());
+            let mut sigma_t = SigmaT::of(&medium);
+            assert!(sigma_t.lone.is_some());
+            for k in 0..120 {
+                let p = o + d * (k as f32 * h);
+                let (want, got) = (medium.sigma_t(p), sigma_t.at(p));
+                assert_eq!(
+                    want.to_array().map(f32::to_bits),
+                    got.to_array().map(f32::to_bits),
+                    "{p}"
+                );
+                nonzero += (want.x > 0.0) as usize;
+            }
+        }
+        assert!(nonzero > 1000, "{nonzero}");
     }
 }

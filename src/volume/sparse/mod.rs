@@ -13,9 +13,11 @@ use glam::{Affine3A, Vec3A};
 use crate::error::{Error, Result};
 use crate::math::Bounds3;
 
+mod accessor;
 mod builder;
 mod storage;
 mod vec3;
+pub use accessor::Accessor;
 pub use builder::{GridBuilder, SparseGridBuilder};
 pub use storage::{mask_bbox, memory_estimate, BrickRef, Leaf, Tile, Voxel};
 pub(crate) use storage::{FxMap, Key};

@@ -9,9 +9,20 @@ use std::hash::{BuildHasherDefault, Hash, Hasher};
 use super::{leaf_offset, LEAF_VOXELS};
 
 /// A value a sparse grid can hold; `Default` is the background (0).
-pub trait Voxel: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static {}
-impl Voxel for f32 {}
-impl Voxel for [f32; 3] {}
+pub trait Voxel: Copy + Default + PartialEq + Send + Sync + std::fmt::Debug + 'static {
+    /// The background, `Default`, where a `Slab` can point at it.
+    fn background() -> &'static Self;
+}
+impl Voxel for f32 {
+    fn background() -> &'static f32 {
+        &0.0
+    }
+}
+impl Voxel for [f32; 3] {
+    fn background() -> &'static [f32; 3] {
+        &[0.0; 3]
+    }
+}
 
 /// Brick coordinate key; hashed with a multiply-xor (SipHash is too slow for
 /// one lookup per sample and DoS resistance is irrelevant here).
@@ -122,6 +133,19 @@ impl<V: Copy> BrickRef<'_, V> {
             BrickRef::Const(c) => c,
         }
     }
+}
+
+/// One brick as an accessor reads it: a leaf's values (`mask` 511) or a
+/// constant's one value (`mask` 0), so the voxel at offset `o` is
+/// `v[o & mask]` either way.
+#[derive(Clone, Copy)]
+pub(super) struct Slab<'a, V> {
+    pub v: &'a [V],
+    pub mask: usize,
+}
+
+impl Slab<'static, f32> {
+    pub const BACKGROUND: Slab<'static, f32> = Slab { v: &[0.0], mask: 0 };
 }
 
 #[derive(Debug)]
@@ -422,6 +446,27 @@ impl<V: Voxel> Storage<V> {
             return BrickRef::Const(V::default());
         }
         self.tile_brick(bx, by, bz)
+    }
+
+    /// `brick` as a `Slab` (the constant by reference, where it is stored).
+    pub fn slab(&self, bx: i32, by: i32, bz: i32) -> Slab<'_, V> {
+        let c = match self.slot(bx, by, bz) {
+            Some(slot) if slot & TILE_BIT == 0 => {
+                return Slab {
+                    v: &self.leaves[slot as usize].values,
+                    mask: LEAF_VOXELS - 1,
+                }
+            }
+            Some(slot) => &self.tile8[(slot & !TILE_BIT) as usize].0,
+            None if self.tile128.is_empty() && self.tile4096.is_empty() => V::background(),
+            None => (self.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)))
+                .or_else(|| self.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)))
+                .unwrap_or(V::background()),
+        };
+        Slab {
+            v: std::slice::from_ref(c),
+            mask: 0,
+        }
     }
 
     /// A brick no leaf or 8³ tile holds: inside a larger tile, or background
