@@ -15,7 +15,8 @@ use crate::volume::{Density, Medium, PreparedRegion};
 use crate::Rgb;
 
 /// σt along one line: a lone sparse region's through an `Accessor` (a
-/// line's lookups stay in a few bricks a while), any other medium's by
+/// line's lookups stay in a few bricks a while; inside a box within ±1e9,
+/// as every grid's is, without the lookup's guard), any other medium's by
 /// `Medium::sigma_t`. The same values either way.
 struct SigmaT<'a> {
     medium: &'a Medium,
@@ -26,7 +27,7 @@ impl<'a> SigmaT<'a> {
     fn of(medium: &'a Medium) -> SigmaT<'a> {
         let lone = match medium.regions.as_slice() {
             [r] => match &r.region.density {
-                Density::Sparse(g) => Some((r, g.accessor())),
+                Density::Sparse(g) if within(&r.lookup_extent) => Some((r, g.accessor())),
                 _ => None,
             },
             _ => None,
@@ -42,7 +43,7 @@ impl<'a> SigmaT<'a> {
             Some((r, acc)) => {
                 let q = r.to_lookup.transform_point3a(p);
                 let d = if r.lookup_extent.inside(q) {
-                    acc.sample_index(q)
+                    acc.sample_within(q)
                 } else {
                     0.0
                 };
@@ -51,6 +52,12 @@ impl<'a> SigmaT<'a> {
             None => self.medium.sigma_t(p),
         }
     }
+}
+
+/// Whether every point of `b` passes `SparseGrid::sample_index`'s guard.
+fn within(b: &crate::math::Bounds3) -> bool {
+    let m = b.min.abs().max(b.max.abs());
+    b.min.is_finite() && b.max.is_finite() && m.max_element() < 1.0e9
 }
 
 /// Where a line's σt is exactly 0, from each grid region's majorant cells

@@ -46,6 +46,14 @@ impl<'a> Accessor<'a> {
         if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
             return 0.0;
         }
+        self.sample_within(p)
+    }
+
+    /// `sample_index` at a `p` known to pass its guard (finite, every
+    /// coordinate within ±1e9: a point inside a box that is), without it.
+    #[inline(always)]
+    pub fn sample_within(&mut self, p: Vec3A) -> f32 {
+        debug_assert!(p.is_finite() && p.abs().max_element() < 1.0e9, "{p}");
         let (f, [x, y, z]) = crate::math::floor_i(p);
         let cross = ((x & 7) == 7) as usize
             | (((y & 7) == 7) as usize) << 1
@@ -179,7 +187,7 @@ mod tests {
     }
 
     fn same_as_sample_index(g: &SparseGrid) {
-        let mut acc = g.accessor();
+        let (mut acc, mut within) = (g.accessor(), g.accessor());
         let mut h = 0x2545_f491_4f6c_dd1du64;
         let mut unit = || {
             h ^= h << 13;
@@ -208,6 +216,7 @@ mod tests {
                 let p = o + d * (k as f32 * dt);
                 let (want, got) = (g.sample_index(p), acc.sample_index(p));
                 assert_eq!(want.to_bits(), got.to_bits(), "at {p}");
+                assert_eq!(want.to_bits(), within.sample_within(p).to_bits(), "at {p}");
                 n += (want != 0.0) as usize;
             }
         }
