@@ -40,9 +40,9 @@ pub enum Kernel {
     General,
     /// `single::grey`: one grid (grey or coloured) under cached delta lights.
     Grey,
-    /// The grey march over a grey sparse or dense grid under one light, a
-    /// pixel's samples as packets (`single::packet`), surfaces and
-    /// clipping planes included.
+    /// The grey march over a sparse or dense grid (grey or coloured, any
+    /// delta lights), a pixel's samples as packets (`single::packet`),
+    /// surfaces and clipping planes included.
     Packet,
 }
 

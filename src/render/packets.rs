@@ -1,6 +1,7 @@
 //! A pixel's camera samples marched as packets (`single::packet`) where the
 //! scene allows it: the single-scattering integrator's grey march over a
-//! sparse or dense grid, with no extra outputs. Each sample gets the
+//! sparse or dense grid (grey or coloured, under any delta lights), with no
+//! extra outputs. Each sample gets the
 //! sampler, ray and result `sample_pixel` gives it, bit for bit (tests), so
 //! images do not depend on which path rendered them: clipped as it clips,
 //! up to its surface hit, which is shaded lane by lane as `li` shades it.

@@ -15,6 +15,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(packets_give_the_scalar_paths_bits),
         trial!(packets_over_a_dense_grid_give_the_scalar_paths_bits),
         trial!(packets_with_surfaces_and_clipping_give_the_scalar_paths_bits),
+        trial!(packets_under_two_lights_and_in_colour_give_the_scalar_paths_bits),
     ]
 }
 
@@ -182,4 +183,59 @@ fn same_bits(scene: &murk::scene::Scene, prep: &Prepared, crop: [f32; 4]) -> [u3
         }
     }
     [pixels, lit, surfaced]
+}
+
+/// A distant fill light, appended to a scene file's text.
+const FILL: &str = "
+[[light]]
+kind = \"distant\"
+direction = [0.5, -1.0, 0.3]
+L = [0.9, 0.8, 0.7]
+";
+
+/// The VDB cloud under its own point light and a distant fill (each lane
+/// picks its light as the scalar march picks it), grey and with colours
+/// (σa and σs per channel: a depth per channel in every lane), and
+/// coloured under its own light alone; under deep shadow maps and, with
+/// the near light, the lattice looked up lane by lane. Packets apply and
+/// give the scalar path's bits.
+fn packets_under_two_lights_and_in_colour_give_the_scalar_paths_bits() {
+    let fixture =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/vdb_smoke.toml");
+    let cloud = std::fs::read_to_string(&fixture).unwrap();
+    let colour = |t: &str| {
+        t.replacen("sigma_a = [0.4, 0.4, 0.4]", "sigma_a = [0.9, 0.4, 0.2]", 1)
+            .replacen("sigma_s = [4.0, 4.0, 4.0]", "sigma_s = [3.0, 4.0, 5.0]", 1)
+    };
+    let near = cloud.replacen(
+        "position = [-2.0, 4.0, -3.0]",
+        &format!("position = {VDB_NEAR}"),
+        1,
+    );
+    assert!(near != cloud && colour(&cloud) != cloud);
+    let cases = [
+        (cloud.clone() + FILL, 2, false),
+        (near.clone() + FILL, 2, false),
+        (colour(&cloud) + FILL, 2, true),
+        (colour(&near), 1, true),
+        (colour(&near) + FILL, 2, true),
+    ];
+    let mut lattices = 0;
+    for (text, n, coloured) in cases {
+        let mut scene = parse_scene(&text, &fixture, fixture.parent().unwrap()).unwrap();
+        assert_eq!(scene.lights.len(), n);
+        let sa = scene.volumes[0].sigma_a;
+        assert_eq!(sa.x != sa.y, coloured);
+        scene.film.spp = 64;
+        let prep = Prepared::new(&scene).unwrap();
+        assert!(
+            packets::applies(&prep, false),
+            "{n} lights, coloured {coloured}"
+        );
+        lattices += lattice(&prep) as u32;
+        let [pixels, lit, _] = same_bits(&scene, &prep, [0.3, 0.7, 0.25, 0.75]);
+        assert!(pixels > 100 && lit * 2 > pixels, "{lit} of {pixels}");
+    }
+    // The near light's lattice was among the caches compared.
+    assert!(lattices > 0, "{lattices}");
 }

@@ -7,7 +7,8 @@
 //! march; it keeps the optical depth instead of the transmittance, so each
 //! step takes one exp instead of two, and its sums round differently
 //! (tests compare the two to 1e-5). `packet` marches it for a pixel's
-//! samples eight at a time, to the same bits. Measured on the 300³ cloud:
+//! samples eight at a time, grey or coloured, under any delta lights, to
+//! the same bits. Measured on the 300³ cloud:
 //! docs/perf-log.md#2026-12-17-the-grey-march.
 
 use super::light_transmittance;
@@ -23,7 +24,7 @@ use crate::Rgb;
 /// What the march needs of a medium it applies to (`GreyScene::new`).
 pub struct GreyScene<'a> {
     pub(super) medium: &'a Medium,
-    /// The first light (the packets march scenes of one light only).
+    /// The first light (the packets' shared cache slots serve one light).
     pub(super) light: &'a Light,
     /// Every light, all delta: a step picks one uniformly, as the general
     /// march does (`LightPick` is uniform without area lights).
@@ -36,9 +37,9 @@ pub struct GreyScene<'a> {
     pub(super) sigma_t: f32,
     pub(super) sigma_s: f32,
     /// σt and σs per channel; `coloured` where they differ between
-    /// channels (the march then keeps a depth per channel; packets refuse).
-    sigma_t3: Rgb,
-    sigma_s3: Rgb,
+    /// channels (the march then keeps a depth per channel, as do packets).
+    pub(super) sigma_t3: Rgb,
+    pub(super) sigma_s3: Rgb,
     pub(super) coloured: bool,
     /// The grid's voxel in world units (steps in voxels).
     voxel: f32,
@@ -102,15 +103,16 @@ pub(super) fn density(g: &GreyScene, lookup: &Ray, t: f32) -> f32 {
 }
 
 /// τ over a partial segment `[a, b]` at the medium's face, by its
-/// midpoint (`march`'s `partial_tau`).
-#[inline]
-pub(super) fn partial_depth(g: &GreyScene, lookup: &Ray, a: f32, b: f32) -> f32 {
-    partial_depth_in(g.sigma_t, g, lookup, a, b)
-}
-
-/// `partial_depth` with σt `sigma_t` (a channel or three).
+/// midpoint (`march`'s `partial_tau`), with σt `sigma_t` (a channel or
+/// three).
 #[inline(always)]
-fn partial_depth_in<C: Chan>(sigma_t: C, g: &GreyScene, lookup: &Ray, a: f32, b: f32) -> C {
+pub(super) fn partial_depth_in<C: Chan>(
+    sigma_t: C,
+    g: &GreyScene,
+    lookup: &Ray,
+    a: f32,
+    b: f32,
+) -> C {
     sigma_t * density(g, lookup, 0.5 * (a + b)) * (b - a)
 }
 
@@ -133,7 +135,7 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
 
 /// A march's per-channel quantity: `f32` for a grey medium, `Rgb` for a
 /// coloured one (three depths, three exps a step where the grey takes one).
-trait Chan:
+pub(super) trait Chan:
     Copy
     + std::ops::Add<Output = Self>
     + std::ops::AddAssign

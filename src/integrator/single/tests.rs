@@ -128,7 +128,7 @@ fn grey_march_matches_the_general_march() {
 }
 
 /// Emission or no cache take the general march; coloured media and two
-/// delta lights take the grey march, not packets.
+/// delta lights take the grey march, and packets.
 #[test]
 fn grey_march_refuses_what_it_does_not_handle() {
     let (medium, lights) = blob(1.0, point());
@@ -137,12 +137,12 @@ fn grey_march_refuses_what_it_does_not_handle() {
     assert!(grey::GreyScene::new(&medium, &lights, None).is_none());
     let two = [point(), point()];
     let g = grey::GreyScene::new(&medium, &two, Some(&cache)).expect("delta lights");
-    assert!(packet::grid(&g).is_none(), "packets march one light");
+    assert!(packet::grid(&g).is_some(), "packets march two lights");
     let mut r = medium.regions[0].region.clone();
     r.sigma_a = Rgb::new(1.0, 2.0, 3.0);
     let coloured = Medium::new(vec![r]);
     let g = grey::GreyScene::new(&coloured, &lights, Some(&cache)).expect("coloured");
-    assert!(packet::grid(&g).is_none(), "packets march grey media");
+    assert!(packet::grid(&g).is_some(), "packets march coloured media");
     let mut r = medium.regions[0].region.clone();
     r.emission = crate::volume::Emission::Density { le: Rgb::ONE };
     let glowing = Medium::new(vec![r]);
@@ -176,9 +176,15 @@ fn sparse_blob(scale: f32, light: Light, phase: PhaseFunction) -> (Medium, Vec<L
 /// ray by ray: every lane's result bit for bit, for pixel-like bundles
 /// through thin and roulette-deep media, part packets, lanes that miss the
 /// medium, and the lane-by-lane light and phase paths; over the sparse and
-/// the dense grid, with and without a wall shadowing part of the blob.
+/// the dense grid, with and without a wall shadowing part of the blob;
+/// under one light (the lattice's shared slots) and under a point and a
+/// distant light, grey and coloured (each lane's own lookups).
 #[test]
 fn packets_give_the_grey_marchs_bits() {
+    let distant = Light::Distant {
+        direction: Vec3A::new(0.3, -1.0, 0.2).normalize(),
+        l: Rgb::new(1.0, 0.9, 0.7),
+    };
     let spot = Light::Spot {
         position: Vec3A::new(-1.5, 2.5, -1.0),
         axis: Vec3A::new(0.5, -1.0, 0.4).normalize(),
@@ -192,21 +198,33 @@ fn packets_give_the_grey_marchs_bits() {
         let tx = (0.2 - r.o.x) / r.d.x;
         tx > 0.0 && tx < t
     };
+    let (red, blue) = (
+        Some((Rgb::new(3.0, 1.0, 0.5), Rgb::ONE)),
+        Some((Rgb::ONE, Rgb::new(0.5, 1.0, 2.0))),
+    );
     let (mut lanes, mut deep, mut missed, mut dense_lanes, mut walled) = (0, 0, 0, 0, 0);
-    for (k, (scale, light, phase)) in [
-        (1.0, point(), hg),
-        (6.0, point(), hg),
-        (2.0, spot.clone(), PhaseFunction::Isotropic),
-        (1.0, point(), hg),
-        (6.0, point(), hg),
-        (2.0, spot, PhaseFunction::Isotropic),
+    let (mut two_lights, mut coloured) = (0, 0);
+    // (σ scale, light, phase, a distant fill light, colours (σa, σs)).
+    for (k, (scale, light, phase, fill, colour)) in [
+        (1.0, point(), hg, false, None),
+        (6.0, point(), hg, false, None),
+        (2.0, spot.clone(), PhaseFunction::Isotropic, false, None),
+        (1.0, point(), hg, false, None),
+        (6.0, point(), hg, false, None),
+        (2.0, spot.clone(), PhaseFunction::Isotropic, false, None),
+        (1.0, point(), hg, true, None),
+        (6.0, point(), hg, true, red),
+        (2.0, spot, PhaseFunction::Isotropic, true, blue),
+        (4.0, point(), hg, false, red),
+        (6.0, point(), hg, true, None),
+        (1.5, distant.clone(), hg, true, blue),
     ]
     .into_iter()
     .enumerate()
     {
-        // The first three over the sparse grid, the rest over the dense
-        // one; a wall in the second and fifth.
-        let (medium, lights) = match k < 3 {
+        // Three over the sparse grid, three over the dense one, by turns;
+        // a wall in the second of each three.
+        let (mut medium, mut lights) = match k / 3 % 2 == 0 {
             true => sparse_blob(scale, light, phase),
             false => {
                 let (m, l) = blob(scale, light);
@@ -215,15 +233,24 @@ fn packets_give_the_grey_marchs_bits() {
                 (Medium::new(vec![r]), l)
             }
         };
+        if fill {
+            lights.push(distant.clone());
+        }
+        if let Some((a, s)) = colour {
+            let mut r = medium.regions[0].region.clone();
+            (r.sigma_a, r.sigma_s) = (r.sigma_a * a, r.sigma_s * s);
+            medium = Medium::new(vec![r]);
+        }
         let any = k % 3 == 1;
         let cache = ShadowCache::build(&medium, &lights, 0.05).unwrap();
         let g = grey::GreyScene::new(&medium, &lights, Some(&cache)).expect("a grey scene");
         let grid = packet::grid(&g).expect("a grid packets march");
         assert!(
             cache.first_lattice(0).is_some(),
-            "lanes share the lattice's slots"
+            "lanes share the lattice's slots, or look it up lane by lane"
         );
-        assert_eq!(matches!(grid, packet::Grid::Dense(_)), k >= 3);
+        assert_eq!(matches!(grid, packet::Grid::Dense(_)), k / 3 % 2 == 1);
+        assert_eq!(g.coloured, colour.is_some());
         let occluded = |r: &Ray, t: f32| any && wall(r, t);
         let surfaces = packet::Surfaces {
             occluded: &occluded,
@@ -295,7 +322,9 @@ fn packets_give_the_grey_marchs_bits() {
                     lanes += 1;
                     deep += (want.tr == Rgb::ZERO) as u32;
                     missed += (want.steps == 0) as u32;
-                    dense_lanes += (k >= 3) as u32;
+                    dense_lanes += (k / 3 % 2 == 1) as u32;
+                    two_lights += fill as u32;
+                    coloured += colour.is_some() as u32;
                     if any {
                         // Lanes the wall shadowed in part: occlusion was compared.
                         let open = |_: &Ray, _: f32| false;
@@ -312,6 +341,10 @@ fn packets_give_the_grey_marchs_bits() {
         "{lanes}, {dense_lanes} dense"
     );
     assert!(walled > 50, "the wall shadowed {walled} lanes");
+    assert!(
+        two_lights > 500 && coloured > 500,
+        "{two_lights} under two lights, {coloured} coloured"
+    );
     assert!(deep > 10, "roulette ended {deep} lanes");
     assert!(missed > 0, "{missed} lanes missed the blob");
 }

@@ -3,7 +3,7 @@
 //! coincide (at 512² the 300³ cloud's pixel is 0.6 voxels wide). Packets of
 //! coherent rays share their work (Wald et al. 2001, "Interactive rendering
 //! with coherent ray tracing"); here:
-//! - the lerps, the point light, Henyey–Greenstein, the cache's hit test
+//! - the lerps, point and distant lights, Henyey–Greenstein, the cache's hit test
 //!   and interpolation, the exp and the sums run 8 lanes wide
 //!   (`wide::f32x8`: AVX2 and FMA on x86-64-v3);
 //! - over a sparse grid the lanes read their density corners from a window
@@ -16,31 +16,41 @@
 //!   sub-cell a slot already holds fetches nothing from the lattice (a fetch
 //!   waits on memory).
 //!
+//! Under several lights, in a coloured medium (a depth per channel:
+//! `chan::Chan8`) or where a deep shadow map answers, each lane picks its
+//! light as the scalar march does, the lights are sampled in every lane,
+//! and each lane looks its τ up itself (`lights::PerLane`); the shared
+//! slots serve one grey light's lattice (`scatter::Slots`).
+//!
 //! Each lane takes the scalar march's operations in the scalar march's
 //! order, so with FMA every lane returns the scalar march's bits (tests).
-//! Roulette, the DDA's walk, other lights and phase functions and the
+//! Roulette, the DDA's walk, spot lights and other phase functions and the
 //! exact-shadow fallback stay per lane, calling the scalar code, and so do
 //! the surface tests of the shadow rays in scenes with surfaces.
 
+mod chan;
 mod density;
 mod lanes;
+mod lights;
 mod scatter;
 
 use glam::Vec3A;
 use wide::bytemuck::cast;
 use wide::{f32x8, i32x8};
 
-use super::grey::{partial_depth, GreyScene};
+use super::grey::{partial_depth_in, Chan, GreyScene};
 use crate::integrator::{MarchSteps, StepRandom, VolumeResult, RR_CONTINUE, RR_THRESHOLD};
-use crate::math::{exp_neg, Ray};
+use crate::math::Ray;
 use crate::sampler::{dim, Sampler};
 use crate::volume::sparse::SparseGrid;
 use crate::volume::{DenseGrid, Density, MediumRay, Step};
 use crate::Rgb;
+use chan::Chan8;
 use density::{Lookups, Window};
 pub use lanes::LANES;
 use lanes::{lanes, mask, V3, Z};
-use scatter::{in_scatter, Cursors, Lanes};
+use lights::PerLane;
+use scatter::{Lanes, Shade, Slots};
 
 /// The grid a packet can march: a grey scene's sparse or dense density.
 #[derive(Clone, Copy)]
@@ -49,13 +59,10 @@ pub enum Grid<'a> {
     Dense(&'a DenseGrid),
 }
 
-/// The grid `g`'s packets march, under one light, grey (several lights or
-/// colours take the scalar grey march).
+/// The grid `g`'s packets march (a sparse or dense one), grey or
+/// coloured, under any of `grey::march`'s delta lights.
 #[inline]
 pub fn grid<'a>(g: &GreyScene<'a>) -> Option<Grid<'a>> {
-    if g.lights.len() != 1 || g.coloured {
-        return None;
-    }
     match g.density {
         Density::Sparse(grid) => Some(Grid::Sparse(grid)),
         Density::Dense(grid) => Some(Grid::Dense(grid)),
@@ -93,25 +100,58 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     out: &mut [VolumeResult],
 ) {
     let steps = (step, shadow_step);
-    // Without a first lattice (a deep shadow map's lights) there is no
-    // slot to share: the scalar march, before any lane's setup.
-    if g.cache.first_lattice(0).is_none() {
-        return scalar(g, surfaces, rays, tmax, steps, samplers, out);
-    }
     match grid {
         Grid::Sparse(grid) => {
             let lookups = |d| density::Sparse {
                 grid,
                 win: Window::new(d),
             };
-            march_in(g, lookups, surfaces, rays, tmax, steps, samplers, out)
+            shaded(g, lookups, surfaces, rays, tmax, steps, samplers, out)
         }
         Grid::Dense(grid) => {
             let lookups = |_| density::Dense::new(grid);
-            march_in(g, lookups, surfaces, rays, tmax, steps, samplers, out)
+            shaded(g, lookups, surfaces, rays, tmax, steps, samplers, out)
         }
     }
 }
+
+/// `march` with the lanes' in-scattering found by the shared slots where
+/// one grey light has the first lattice, else lane by lane (several
+/// lights, a coloured medium, deep shadow maps).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn shaded<O: Fn(&Ray, f32) -> bool, L: Lookups>(
+    g: &GreyScene,
+    lookups_for: impl FnOnce(Vec3A) -> L,
+    surfaces: Surfaces<O>,
+    rays: &[Ray],
+    tmax: &[f32],
+    steps: (f32, f32),
+    samplers: &[Sampler],
+    out: &mut [VolumeResult],
+) {
+    if g.coloured {
+        let shade = PerLane::new(g, samplers);
+        let a = (surfaces, rays, tmax, steps, samplers, out);
+        return march_in::<V3, O, L, _>(g, lookups_for, shade, a);
+    }
+    let a = (surfaces, rays, tmax, steps, samplers, out);
+    match g.cache.first_lattice(0).filter(|_| g.lights.len() == 1) {
+        Some(lat) => march_in::<f32x8, O, L, _>(g, lookups_for, Slots::new(lat), a),
+        None => march_in::<f32x8, O, L, _>(g, lookups_for, PerLane::new(g, a.4), a),
+    }
+}
+
+/// `march`'s arguments after the grid: surfaces, rays, ends, steps,
+/// samplers and results.
+type Args<'s, 'o, O> = (
+    Surfaces<'o, O>,
+    &'s [Ray],
+    &'s [f32],
+    (f32, f32),
+    &'s [Sampler],
+    &'s mut [VolumeResult],
+);
 
 /// `march` ray by ray, by the scalar grey march.
 #[inline(never)]
@@ -131,18 +171,14 @@ fn scalar<O: Fn(&Ray, f32) -> bool>(
 }
 
 /// `march` with the density `lookups` makes for the packet's lookup-space
-/// direction.
-#[allow(clippy::too_many_arguments)]
+/// direction, a depth per channel in `C` and the in-scattering `shade`
+/// finds.
 #[inline(always)]
-fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
+fn march_in<C: Chan8, O: Fn(&Ray, f32) -> bool, L: Lookups, S: Shade<C>>(
     g: &GreyScene,
     lookups_for: impl FnOnce(Vec3A) -> L,
-    surfaces: Surfaces<O>,
-    rays: &[Ray],
-    tmax: &[f32],
-    (step, shadow_step): (f32, f32),
-    samplers: &[Sampler],
-    out: &mut [VolumeResult],
+    mut shade: S,
+    (surfaces, rays, tmax, (step, shadow_step), samplers, out): Args<O>,
 ) {
     let m = rays.len();
     assert!(m <= LANES && tmax.len() == m && samplers.len() == m && out.len() == m);
@@ -161,11 +197,9 @@ fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
             })
             .flatten()
     });
-    let long = marches.iter().flatten().any(|s| s.n > 1 << 24);
-    let lattice = g.cache.first_lattice(0).filter(|_| !long);
-    let Some(lat) = lattice else {
+    if marches.iter().flatten().any(|s| s.n > 1 << 24) {
         return scalar(g, surfaces, rays, tmax, (step, shadow_step), samplers, out);
-    };
+    }
     let mut live = 0u32;
     let (mut n, mut t0, mut t1, mut dt, mut u) = (Z, Z, Z, Z, Z);
     let mut lookups = [Ray::new(Vec3A::ZERO, Vec3A::X); LANES];
@@ -201,18 +235,14 @@ fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
     );
     let mut look =
         lookups_for(lookups[(live.to_bitmask().trailing_zeros() as usize).min(LANES - 1)].d);
-    let mut depth = f32x8::ZERO;
+    let mut depth = C::ZERO;
     let mut weight = f32x8::ONE;
     let mut rr_depth = f32x8::splat((1.0f32 / RR_THRESHOLD).ln());
     let mut scatter = V3::ZERO;
     let mut t_prev = t0v;
-    let mut st_prev = f32x8::ZERO;
-    let mut cur = Cursors {
-        slots: Default::default(),
-        os: [Z; 7],
-        of: std::array::from_fn(|l| l),
-    };
-    let (sigma_t, sigma_s) = (f32x8::splat(g.sigma_t), f32x8::splat(g.sigma_s));
+    let mut st_prev = C::ZERO;
+    let (sigma_t1, _) = C::One::sigmas(g);
+    let (sigma_t, sigma_s) = C::sigmas(g);
     let (mut steps, mut shadow_rays) = (i32x8::ZERO, i32x8::ZERO);
     let n_max = n.reduce_max() as u32;
     for i in 0..n_max {
@@ -226,22 +256,21 @@ fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
         let d = look.at(g.extent, &lo.at(&ld, t), dense);
         // Optical depth by the trapezoid rule (the first step's partial
         // segment by its midpoint, lane by lane).
-        let st = sigma_t * d;
+        let st = sigma_t.scale(d);
         if i == 0 {
-            let mut dp = depth.to_array();
-            for l in lanes(dense) {
-                dp[l] += partial_depth(g, &lookups[l], t0[l], t.as_array()[l]);
-            }
-            depth = f32x8::from_array(dp);
+            let ta = t.as_array();
+            depth = depth.map_lanes(dense.to_bitmask(), |l, dp| {
+                dp + partial_depth_in(sigma_t1, g, &lookups[l], t0[l], ta[l])
+            });
         } else {
-            let inc = f32x8::splat(0.5) * (st_prev + st) * (t - t_prev);
-            depth = dense.select(depth + inc, depth);
+            let inc = st_prev.add(st).scale(f32x8::splat(0.5)).scale(t - t_prev);
+            depth = C::select(dense, depth.add(inc), depth);
         }
-        st_prev = dense.select(st, f32x8::ZERO);
+        st_prev = C::select(dense, st, C::ZERO);
         // Counts: a mask lane is −1.
         steps -= cast::<f32x8, i32x8>(dense);
         // Russian roulette, per lane.
-        let rr = act & depth.simd_gt(rr_depth);
+        let rr = depth.below(weight, rr_depth, act);
         if rr.any() {
             let (mut wt, mut rd) = (weight.to_array(), rr_depth.to_array());
             let mut killed = 0u32;
@@ -262,8 +291,8 @@ fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
                 dense &= !mask(killed);
             }
         }
-        let ss = sigma_s * d;
-        let lit = dense & ss.simd_ne(f32x8::ZERO);
+        let ss = sigma_s.scale(d);
+        let lit = dense & ss.nonzero();
         if lit.any() {
             let lane = Lanes {
                 i,
@@ -276,8 +305,7 @@ fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
                 wd: &wd,
             };
             let traced;
-            (scatter, traced) =
-                in_scatter(g, surfaces, samplers, &lane, lat, lit, &mut cur, scatter);
+            (scatter, traced) = shade.in_scatter(g, surfaces, samplers, &lane, lit, scatter);
             shadow_rays -= cast::<f32x8, i32x8>(traced);
         }
         // `MediumRay::next_nonempty`'s inlined test in every lane; its
@@ -300,14 +328,14 @@ fn march_in<O: Fn(&Ray, f32) -> bool, L: Lookups>(
     for l in 0..m {
         (out[l].steps, out[l].shadow_rays) = (steps[l] as u32, shadow_rays[l] as u32);
     }
-    let (tp, dp, wt) = (t_prev.to_array(), depth.to_array(), weight.to_array());
+    let (tp, wt) = (t_prev.to_array(), weight.to_array());
     let next_dense = next_dense.to_array();
     for l in lanes(live) {
-        let mut depth = dp[l];
+        let mut depth = depth.lane(l);
         if tp[l] < t1[l] && next_dense[l] < t1[l] {
-            depth += partial_depth(g, &lookups[l], tp[l], t1[l]);
+            depth += partial_depth_in(sigma_t1, g, &lookups[l], tp[l], t1[l]);
         }
-        out[l].tr = Rgb::splat(wt[l] * exp_neg(-depth));
+        out[l].tr = ((-depth).exp() * wt[l]).rgb();
         out[l].scatter = scatter.lane(l) * dt[l];
     }
 }

@@ -66,21 +66,91 @@ fn corners(c: &Cursor) -> [f32; 32] {
     std::array::from_fn(|i| v[i % 8].to_array()[i / 8])
 }
 
-/// One step's lane values that `in_scatter` reads.
-pub(super) struct Lanes<'a> {
+/// One step's lane values that `in_scatter` reads; `C`: a depth per
+/// channel (`Chan8`).
+pub(super) struct Lanes<'a, C> {
     pub(super) i: u32,
     pub(super) shadow_step: f32,
     pub(super) t: f32x8,
-    pub(super) ss: f32x8,
-    pub(super) depth: f32x8,
+    pub(super) ss: C,
+    pub(super) depth: C,
     pub(super) weight: f32x8,
     pub(super) wo: &'a V3,
     pub(super) wd: &'a V3,
 }
 
-/// Point lights in every lane (`Light::sample_li`), else lane by lane.
+/// How a packet's lit lanes find their in-scattering at a step: the
+/// shared slots of one grey light's lattice (`Slots`), or each lane's own
+/// light and lookup (`lights::PerLane`).
+pub(super) trait Shade<C> {
+    /// The lit lanes' in-scattering added to `scatter`, and the lanes that
+    /// traced a shadow ray.
+    fn in_scatter<O: Fn(&Ray, f32) -> bool>(
+        &mut self,
+        g: &GreyScene,
+        surfaces: Surfaces<O>,
+        samplers: &[Sampler],
+        st: &Lanes<C>,
+        lit: f32x8,
+        scatter: V3,
+    ) -> (V3, f32x8);
+}
+
+/// One grey light's first lattice (`ShadowCache::first_lattice`) and the
+/// packet's slots in it.
+pub(super) struct Slots<'a> {
+    pub(super) lat: (&'a glam::Affine3A, &'a Bounds3, f32, u64),
+    pub(super) cur: Cursors,
+}
+
+impl<'a> Slots<'a> {
+    pub(super) fn new(lat: (&'a glam::Affine3A, &'a Bounds3, f32, u64)) -> Slots<'a> {
+        Slots {
+            lat,
+            cur: Cursors {
+                slots: Default::default(),
+                os: [Z; 7],
+                of: std::array::from_fn(|l| l),
+            },
+        }
+    }
+}
+
+impl Shade<f32x8> for Slots<'_> {
+    #[inline(always)]
+    fn in_scatter<O: Fn(&Ray, f32) -> bool>(
+        &mut self,
+        g: &GreyScene,
+        surfaces: Surfaces<O>,
+        samplers: &[Sampler],
+        st: &Lanes<f32x8>,
+        lit: f32x8,
+        scatter: V3,
+    ) -> (V3, f32x8) {
+        in_scatter(
+            g,
+            surfaces,
+            samplers,
+            st,
+            self.lat,
+            lit,
+            &mut self.cur,
+            scatter,
+        )
+    }
+}
+
+/// Point and distant lights in every lane (`Light::sample_li`), else
+/// lane by lane.
 #[inline(always)]
-fn sample_li(light: &Light, p: &V3, lit: f32x8) -> (V3, V3, f32x8) {
+pub(super) fn sample_li(light: &Light, p: &V3, lit: f32x8) -> (V3, V3, f32x8) {
+    if let Light::Distant { direction, l } = *light {
+        return (
+            V3::splat(-direction),
+            V3::splat(l),
+            f32x8::splat(f32::INFINITY),
+        );
+    }
     if let Light::Point { position, i } = *light {
         let d = V3 {
             x: f32x8::splat(position.x) - p.x,
@@ -114,7 +184,7 @@ fn sample_li(light: &Light, p: &V3, lit: f32x8) -> (V3, V3, f32x8) {
 /// Henyey–Greenstein in every lane (`PhaseFunction::eval`'s sums), else
 /// lane by lane.
 #[inline(always)]
-fn phase_eval(phase: &PhaseFunction, cos: f32x8, lit: f32x8) -> f32x8 {
+pub(super) fn phase_eval(phase: &PhaseFunction, cos: f32x8, lit: f32x8) -> f32x8 {
     if let PhaseFunction::HenyeyGreenstein { g } = *phase {
         let denom = f32x8::splat(1.0 + g * g) - f32x8::splat(2.0 * g) * cos;
         let num = f32x8::splat((1.0 - g * g) * crate::phase::INV_4PI);
@@ -131,11 +201,11 @@ fn phase_eval(phase: &PhaseFunction, cos: f32x8, lit: f32x8) -> f32x8 {
 /// branch) added to `scatter`, and the lanes that traced a shadow ray.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub(super) fn in_scatter<O: Fn(&Ray, f32) -> bool>(
+fn in_scatter<O: Fn(&Ray, f32) -> bool>(
     g: &GreyScene,
     surfaces: Surfaces<O>,
     samplers: &[Sampler],
-    st: &Lanes,
+    st: &Lanes<f32x8>,
     (to_cell, ext, k, tag): (&glam::Affine3A, &Bounds3, f32, u64),
     mut lit: f32x8,
     cur: &mut Cursors,
