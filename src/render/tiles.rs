@@ -207,29 +207,32 @@ fn render_tile<E: Extras>(
     mut finish: impl FnMut(&mut AovSample, &mut E),
 ) {
     let k = prep.camera.exposure_scale();
+    let mut done = |acc: PixelAccumulator, ex: &mut E| {
+        let mut px = acc.mean();
+        // Exposure: once per pixel, the one place it applies.
+        if k != 1.0 {
+            px.scale_radiance(k);
+        }
+        finish(&mut px, ex);
+    };
+    if let Some(plan) = plan {
+        let tile = [tx0, tx1, ty0, ty1];
+        plan.sample_tile(prep, rs.seed, rs.spp, tile, stats, |acc| done(acc, ex));
+        return;
+    }
     let view = prep.view();
     for y in ty0..ty1 {
         for x in tx0..tx1 {
             let mut acc = PixelAccumulator::default();
-            match plan {
-                Some(plan) => plan.sample_pixel(prep, x, y, rs.seed, rs.spp, &mut acc, stats),
-                None => {
-                    for i in 0..rs.spp {
-                        let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
-                        let (sample, v) = sample_view(prep, &view, x, y, &mut s, ex);
-                        acc.add(&sample);
-                        stats.steps += v.steps as u64;
-                        stats.shadow_rays += v.shadow_rays as u64;
-                    }
-                }
+            for i in 0..rs.spp {
+                let mut s = Sampler::with_kind(prep.sampler, rs.seed, x, y, i);
+                let (sample, v) = sample_view(prep, &view, x, y, &mut s, ex);
+                acc.add(&sample);
+                stats.steps += v.steps as u64;
+                stats.shadow_rays += v.shadow_rays as u64;
             }
             stats.samples += rs.spp as u64;
-            let mut px = acc.mean();
-            // Exposure: once per pixel, the one place it applies.
-            if k != 1.0 {
-                px.scale_radiance(k);
-            }
-            finish(&mut px, ex);
+            done(acc, ex);
         }
     }
 }

@@ -16,6 +16,7 @@ pub(crate) fn tests() -> Vec<Test> {
         trial!(packets_over_a_dense_grid_give_the_scalar_paths_bits),
         trial!(packets_with_surfaces_and_clipping_give_the_scalar_paths_bits),
         trial!(packets_under_two_lights_and_in_colour_give_the_scalar_paths_bits),
+        trial!(packets_across_neighbouring_pixels_give_the_scalar_paths_bits),
     ]
 }
 
@@ -151,12 +152,23 @@ material = { kind = "diffuse", color = [0.3, 0.5, 0.8] }
 /// third pixel. Returns how many it compared, how many of them the volume
 /// lit and how many show a surface.
 fn same_bits(scene: &murk::scene::Scene, prep: &Prepared, crop: [f32; 4]) -> [u32; 3] {
-    let (spp, seed) = (11, 5);
+    same_bits_at(scene, prep, crop, 11, 3)
+}
+
+/// `same_bits` at `spp`, every `every`th pixel.
+fn same_bits_at(
+    scene: &murk::scene::Scene,
+    prep: &Prepared,
+    crop: [f32; 4],
+    spp: u32,
+    every: usize,
+) -> [u32; 3] {
+    let seed = 5;
     let film = render_scene(scene, spp, seed, Some(crop));
     let mut pixels = 0;
     let (mut lit, mut surfaced) = (0, 0);
-    for y in (film.y0..film.y1).step_by(3) {
-        for x in (film.x0..film.x1).step_by(3) {
+    for y in (film.y0..film.y1).step_by(every) {
+        for x in (film.x0..film.x1).step_by(every) {
             let mut acc = PixelAccumulator::default();
             for i in 0..spp {
                 let mut s = Sampler::with_kind(prep.sampler, seed, x, y, i);
@@ -238,4 +250,39 @@ fn packets_under_two_lights_and_in_colour_give_the_scalar_paths_bits() {
     }
     // The near light's lattice was among the caches compared.
     assert!(lattices > 0, "{lattices}");
+}
+
+/// At 1 to 4 spp a packet holds neighbouring pixels' samples (2×2 pixels
+/// at 2 spp, 1×2 at 3 and 4, 4×2 at 1: `packets::block`), over crops whose
+/// odd edges cut blocks short: every pixel gets the scalar path's bits
+/// (its own samples, in sample order), under one light (the lattice's
+/// slots) and two (each lane's own lookups).
+fn packets_across_neighbouring_pixels_give_the_scalar_paths_bits() {
+    assert_eq!(packets::block(2), (2, 2));
+    assert_eq!(packets::block(3), (1, 2));
+    assert_eq!(packets::block(1), (4, 2));
+    assert_eq!(packets::block(5), (1, 1));
+    let fixture =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/vdb_smoke.toml");
+    let near = std::fs::read_to_string(&fixture).unwrap().replacen(
+        "position = [-2.0, 4.0, -3.0]",
+        &format!("position = {VDB_NEAR}"),
+        1,
+    );
+    for (text, spps) in [(near.clone(), [2, 3]), (near + FILL, [1, 4])] {
+        let mut scene = parse_scene(&text, &fixture, fixture.parent().unwrap()).unwrap();
+        scene.film.spp = 64;
+        let prep = Prepared::new(&scene).unwrap();
+        assert!(packets::applies(&prep, false));
+        assert!(lattice(&prep), "the near light's lattice");
+        for spp in spps {
+            // 128² film: 41 × 43 pixels, blocks cut at the odd edges.
+            let crop = [0.3, 0.62, 0.3, 0.635];
+            let [pixels, lit, _] = same_bits_at(&scene, &prep, crop, spp, 1);
+            assert!(
+                pixels > 1500 && lit * 2 > pixels,
+                "{lit} of {pixels} at {spp} spp"
+            );
+        }
+    }
 }
