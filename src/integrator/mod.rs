@@ -103,6 +103,8 @@ impl IntegratorState {
                 let kernel = match grey {
                     None => Kernel::General,
                     Some(g) => {
+                        // At any spp: from 1 to 4 a packet holds neighbouring
+                        // pixels' samples (benches/README.md#packets-for-several-lights-coloured-media-and-neighbouring-pixels-2026-12-25-pack30).
                         if !world.medium.is_empty() && single::packet::grid(&g).is_some() {
                             Kernel::Packet
                         } else {

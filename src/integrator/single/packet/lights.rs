@@ -50,9 +50,14 @@ impl PerLane {
         // `StepRandom::light`: u + (i mod n)/n, wrapped into [0, 1).
         let v = self.u + f32x8::splat((i as usize % n) as f32 / n as f32);
         let v = v.simd_ge(f32x8::ONE).select(v - f32x8::ONE, v);
-        (v * f32x8::splat(n as f32))
-            .to_array()
-            .map(|x| (x as usize).min(n - 1))
+        // By hand: `array::map` stayed out of line (167 M instructions on
+        // the production asset at 2 spp).
+        let v = (v * f32x8::splat(n as f32)).to_array();
+        let mut j = [0; LANES];
+        for l in 0..LANES {
+            j[l] = (v[l] as usize).min(n - 1);
+        }
+        j
     }
 }
 
