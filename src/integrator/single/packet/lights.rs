@@ -50,8 +50,8 @@ impl PerLane {
         // `StepRandom::light`: u + (i mod n)/n, wrapped into [0, 1).
         let v = self.u + f32x8::splat((i as usize % n) as f32 / n as f32);
         let v = v.simd_ge(f32x8::ONE).select(v - f32x8::ONE, v);
-        // By hand: `array::map` stayed out of line (167 M instructions on
-        // the production asset at 2 spp).
+        // By hand: `array::map`'s closures can stay out of line (3.5 M
+        // instructions on the production asset at 2 spp).
         let v = (v * f32x8::splat(n as f32)).to_array();
         let mut j = [0; LANES];
         for l in 0..LANES {
