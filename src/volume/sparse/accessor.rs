@@ -6,7 +6,7 @@
 
 use glam::Vec3A;
 
-use super::storage::{Slab, Storage};
+use super::storage::{face, Slab, Storage};
 use super::{leaf_offset, trilinear, SparseGrid};
 
 /// Trilinear lookups in one grid through the last bricks they read: one
@@ -104,25 +104,14 @@ impl<'a> Accessor<'a> {
         }
     }
 
-    /// `across` one face, the one up along axis `A`: the corners with bit
-    /// `1 << A` clear in the cell's brick, the others in the next one, at
-    /// the offset 8 strides back along `A`.
+    /// `across` one face, the one up along axis `A` (`storage::face`).
     #[inline(always)]
     fn face<const A: usize>(&mut self, x: i32, y: i32, z: i32) -> [f32; 8] {
         let b = [x >> 3, y >> 3, z >> 3];
         let mut up = b;
         up[A] += 1;
         let (lo, hi) = (self.slab(b), self.slab(up));
-        let o = leaf_offset(x, y, z);
-        let back = 8 * [64, 8, 1][A];
-        std::array::from_fn(|n| {
-            let off = o + (n & 1) * 64 + (n >> 1 & 1) * 8 + (n >> 2);
-            if n >> A & 1 == 0 {
-                lo.v[off & lo.mask]
-            } else {
-                hi.v[(off - back) & hi.mask]
-            }
-        })
+        face::<f32, A>(lo, hi, x, y, z)
     }
 
     /// `across` two or three faces: one brick per corner (shared where
@@ -186,6 +175,23 @@ mod tests {
         }
     }
 
+    /// `sample_index` from the eight corners' `voxel`s, one brick lookup
+    /// each (no gather): lerps of equal values give the value itself.
+    fn voxelwise(g: &SparseGrid, p: Vec3A) -> f32 {
+        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+            return 0.0;
+        }
+        let (f, [x, y, z]) = crate::math::floor_i(p);
+        let c = std::array::from_fn(|n| {
+            g.voxel(
+                x + (n & 1) as i32,
+                y + (n >> 1 & 1) as i32,
+                z + (n >> 2) as i32,
+            )
+        });
+        trilinear(&c, p - f)
+    }
+
     fn same_as_sample_index(g: &SparseGrid) {
         let (mut acc, mut within) = (g.accessor(), g.accessor());
         let mut h = 0x2545_f491_4f6c_dd1du64;
@@ -215,6 +221,7 @@ mod tests {
             for k in 0..60 {
                 let p = o + d * (k as f32 * dt);
                 let (want, got) = (g.sample_index(p), acc.sample_index(p));
+                assert_eq!(want.to_bits(), voxelwise(g, p).to_bits(), "at {p}");
                 assert_eq!(want.to_bits(), got.to_bits(), "at {p}");
                 assert_eq!(want.to_bits(), within.sample_within(p).to_bits(), "at {p}");
                 n += (want != 0.0) as usize;

@@ -259,53 +259,79 @@ impl<V: Voxel> Storage<V> {
     }
 
     /// `corners` where they span 2, 4 or 8 bricks (corner n is +(n & 1,
-    /// n >> 1 & 1, n >> 2) from (x, y, z)): two lookups across a face, one
-    /// per brick otherwise; out of line, so the common case stays small.
+    /// n >> 1 & 1, n >> 2) from (x, y, z)); out of line, so the common
+    /// case stays small.
     #[inline(never)]
     fn corners_across(&self, x: i32, y: i32, z: i32) -> Gather<V> {
         let cross = ((x & 7) == 7) as usize
             | (((y & 7) == 7) as usize) << 1
             | (((z & 7) == 7) as usize) << 2;
-        let c = if cross.is_power_of_two() {
-            // Across one face (nine in ten of these): the lower brick
-            // holds the corners with bit `cross` clear, the upper one
-            // the others, at the offset 8 strides back along that axis.
-            let (stride, up) = match cross {
-                1 => (64, self.brick((x >> 3) + 1, y >> 3, z >> 3)),
-                2 => (8, self.brick(x >> 3, (y >> 3) + 1, z >> 3)),
-                _ => (1, self.brick(x >> 3, y >> 3, (z >> 3) + 1)),
-            };
-            let lo = self.brick(x >> 3, y >> 3, z >> 3);
-            let o = leaf_offset(x, y, z);
-            let mut c = [V::default(); 8];
-            for (n, v) in c.iter_mut().enumerate() {
-                let off = o + (n & 1) * 64 + (n >> 1 & 1) * 8 + (n >> 2);
-                *v = if n & cross == 0 {
-                    lo.at(off)
-                } else {
-                    up.at(off - 8 * stride)
-                };
-            }
-            c
-        } else {
-            let mut bricks = [BrickRef::Const(V::default()); 8];
-            let mut c = [V::default(); 8];
-            for n in 0..8 {
-                let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
-                let (vx, vy, vz) = (x + dx, y + dy, z + dz);
-                // Corners differing only along axes that stay in the brick share it.
-                let first = n & cross;
-                if first == n {
-                    bricks[n] = self.brick(vx >> 3, vy >> 3, vz >> 3);
-                } else {
-                    bricks[n] = bricks[first];
+        let b = [x >> 3, y >> 3, z >> 3];
+        Gather::Mixed(match cross {
+            // Across one face (nine in ten of these).
+            1 => face::<V, 0>(
+                self.slab(b[0], b[1], b[2]),
+                self.slab(b[0] + 1, b[1], b[2]),
+                x,
+                y,
+                z,
+            ),
+            2 => face::<V, 1>(
+                self.slab(b[0], b[1], b[2]),
+                self.slab(b[0], b[1] + 1, b[2]),
+                x,
+                y,
+                z,
+            ),
+            4 => face::<V, 2>(
+                self.slab(b[0], b[1], b[2]),
+                self.slab(b[0], b[1], b[2] + 1),
+                x,
+                y,
+                z,
+            ),
+            _ => {
+                // One brick per corner, shared where corners differ only
+                // along axes that stay in the brick.
+                let mut bricks = [Slab {
+                    v: std::slice::from_ref(V::background()),
+                    mask: 0,
+                }; 8];
+                for n in (0..8).filter(|&n| n & cross == n) {
+                    let d = |a: usize| (n >> a & 1) as i32;
+                    bricks[n] = self.slab(b[0] + d(0), b[1] + d(1), b[2] + d(2));
                 }
-                c[n] = bricks[n].at(leaf_offset(vx, vy, vz));
+                std::array::from_fn(|n| {
+                    let s = bricks[n & cross];
+                    let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
+                    s.v[leaf_offset(x + dx, y + dy, z + dz) & s.mask]
+                })
             }
-            c
-        };
-        Gather::Mixed(c)
+        })
     }
+}
+
+/// The corners of cell (x, y, z) across the brick face up along axis `A`:
+/// those with bit `1 << A` clear in `lo`, the cell's brick, the others in
+/// `hi`, the next one, at the offset 8 strides back along `A`.
+#[inline(always)]
+pub(super) fn face<V: Voxel, const A: usize>(
+    lo: Slab<'_, V>,
+    hi: Slab<'_, V>,
+    x: i32,
+    y: i32,
+    z: i32,
+) -> [V; 8] {
+    let o = leaf_offset(x, y, z);
+    let back = 8 * [64, 8, 1][A];
+    std::array::from_fn(|n| {
+        let off = o + (n & 1) * 64 + (n >> 1 & 1) * 8 + (n >> 2);
+        if n >> A & 1 == 0 {
+            lo.v[off & lo.mask]
+        } else {
+            hi.v[(off - back) & hi.mask]
+        }
+    })
 }
 
 impl<V: Voxel> Storage<V> {
@@ -449,6 +475,7 @@ impl<V: Voxel> Storage<V> {
     }
 
     /// `brick` as a `Slab` (the constant by reference, where it is stored).
+    #[inline(always)]
     pub fn slab(&self, bx: i32, by: i32, bz: i32) -> Slab<'_, V> {
         let c = match self.slot(bx, by, bz) {
             Some(slot) if slot & TILE_BIT == 0 => {
