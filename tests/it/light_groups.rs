@@ -75,6 +75,10 @@ intensity = [6.0, 5.0, 4.0]
         true => toml.replace("light_groups = true", "light_groups = false"),
         false => toml,
     };
+    let toml = match extra.starts_with("#all") {
+        true => toml.replace("max_depth = 3", "max_depth = 3\nlight_strategy = \"all\""),
+        false => toml,
+    };
     let scene = dir.join(format!("{name}.toml"));
     std::fs::write(&scene, toml).unwrap();
     let out = dir.join(format!("{name}.exr"));
@@ -179,12 +183,14 @@ fn emission_integrator_groups_only_the_surface() {
 
 /// Moving the fill light changes the fill layers and leaves every key
 /// layer bit for bit (each sample's light choice does not depend on where
-/// the lights are).
+/// the lights are: volpath with every light sampled, since its one-light
+/// pick at medium vertices weighs the lights by what they bring there,
+/// `integrator/volpath/light_pick.rs`).
 fn moving_a_light_changes_only_its_layers() {
     let dir = tempfile::tempdir().unwrap();
-    for integrator in ["single", "volpath"] {
-        let a = render(dir.path(), "a", integrator, [2.0, 1.0, -2.0], "");
-        let b = render(dir.path(), "b", integrator, [-2.5, 0.5, -1.0], "");
+    for (integrator, extra) in [("single", ""), ("volpath", "#all")] {
+        let a = render(dir.path(), "a", integrator, [2.0, 1.0, -2.0], extra);
+        let b = render(dir.path(), "b", integrator, [-2.5, 0.5, -1.0], extra);
         for aov in ["single_scatter", "surface"] {
             for c in ["R", "G", "B"] {
                 let key = format!("{aov}.key.{c}");

@@ -160,6 +160,7 @@ mod velocity_shadows;
 mod volpath_emitters;
 mod volpath_env;
 mod volpath_furnace;
+mod volpath_light_pick;
 mod volpath_light_strategy;
 mod volpath_many;
 mod volpath_mitsuba;
@@ -270,6 +271,7 @@ fn main() {
         volpath_emitters::tests,
         volpath_env::tests,
         volpath_furnace::tests,
+        volpath_light_pick::tests,
         volpath_light_strategy::tests,
         volpath_many::tests,
         volpath_mitsuba::tests,

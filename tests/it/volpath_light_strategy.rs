@@ -1,6 +1,7 @@
 //! volpath's light strategies (docs/user/sampling.md#light-strategy):
-//! sampling every light at each vertex renders what picking one does, with
-//! less noise; a rect area light keeps its MIS weights under both; the
+//! sampling every light at each vertex renders what picking one does; under
+//! a sun and a sky, picking one by contribution (`light_pick.rs`) is nearly
+//! as quiet; a rect area light keeps its MIS weights under both; the
 //! setting (and `step_rate`) round-trips through USD and a wrong value
 //! names its field.
 
@@ -11,7 +12,7 @@ use crate::support::*;
 pub(crate) fn tests() -> Vec<Test> {
     vec![
         trial!(sampling_every_light_renders_what_picking_one_does),
-        trial!(sampling_every_light_lowers_the_noise_of_a_sun_and_a_sky),
+        trial!(one_light_picked_by_contribution_is_nearly_as_quiet_as_all),
         #[cfg(feature = "usd")]
         trial!(the_light_strategy_round_trips_through_usd),
         trial!(a_wrong_light_strategy_names_its_field),
@@ -89,9 +90,9 @@ fn sampling_every_light_renders_what_picking_one_does() {
     assert!(excess < 1.25, "difference {excess}x the noise");
 }
 
-fn sampling_every_light_lowers_the_noise_of_a_sun_and_a_sky() {
+fn one_light_picked_by_contribution_is_nearly_as_quiet_as_all() {
     // The bench cloud's two lights, the sky dim (4π·L below the sun's
-    // irradiance): a pick spends half the vertices on the weaker light.
+    // irradiance): a uniform pick spent half the vertices on the sky.
     let variance = |strategy: &str| {
         let t = toml(strategy);
         let cut = t.find("[[light]]\nkind = \"point\"").unwrap();
@@ -105,8 +106,9 @@ fn sampling_every_light_lowers_the_noise_of_a_sun_and_a_sky() {
     };
     let (one, all) = (variance("one"), variance("all"));
     eprintln!("variance: one {one:.4e}, all {all:.4e} ({:.2}x)", one / all);
-    // Measured 1.4x at 16², 128 spp (docs/perf-log.md).
-    assert!(one > 1.15 * all, "all {all} against one {one}");
+    // The uniform pick gave 1.40x here (1.63x on the bench cloud,
+    // docs/perf-log.md); by contribution 1.02x, for half the shadow rays.
+    assert!(one < 1.1 * all, "all {all} against one {one}");
 }
 
 #[cfg(feature = "usd")]

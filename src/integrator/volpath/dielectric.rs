@@ -159,7 +159,9 @@ pub fn interior_segment(
     let mix = super::tracking::PhaseMix::single(crate::phase::PhaseFunction::Isotropic);
     // `path::sample_ld` for a vertex inside mesh `m`.
     let sc = Scatter::Phase { mix, d: ray.d };
-    let (ld, j) = match pick_light(ctx, st, p, &sc) {
+    // Lights as `LightPick` draws them (isotropic: no phase to favour).
+    st.light_norm = None;
+    let (ld, j) = match pick_light(ctx, st, p, &sc, None) {
         // Lit by the lights linked to mesh `m`.
         Some((j, _)) if !ctx.world.links.lights_surface(j, m) => (Rgb::ZERO, j),
         Some((j, pmf)) => {

@@ -23,6 +23,7 @@
 
 pub mod dielectric;
 mod entries;
+pub mod light_pick;
 pub mod nee;
 mod optical_depth;
 pub mod path;
@@ -44,7 +45,10 @@ use crate::scene::{LightStrategy, Material, Scene, SubsurfaceMode};
 use crate::volume::{Density, Medium, VolumeEmitters};
 use crate::Rgb;
 
+use std::sync::OnceLock;
+
 pub use dielectric::Interior;
+use light_pick::PhasePick;
 use state::{Ctx, PathState, Radiance, Segment, Slot};
 use tracking::RegionTrack;
 
@@ -130,8 +134,12 @@ pub struct VolpathState {
     /// (empty: paths alone find the emission).
     pub emitters: VolumeEmitters,
     /// Every vertex outside translucent meshes samples every light
-    /// (`LightStrategy::All`), else one that `LightPick` draws.
+    /// (`LightStrategy::All`), else one that `LightPick` draws (or, at
+    /// medium vertices, `phase_pick`).
     pub all_lights: bool,
+    /// The medium vertices' light pick by contribution, made on first use
+    /// from the world's lights (`light_pick.rs`; None: `LightPick`'s).
+    pub phase_pick: OnceLock<Option<PhasePick>>,
 }
 
 impl VolpathState {
@@ -201,7 +209,21 @@ impl VolpathState {
             interiors,
             emitters: VolumeEmitters::new(medium),
             all_lights: it.light_strategy == LightStrategy::All,
+            phase_pick: OnceLock::new(),
         })
+    }
+
+    /// `light_pick::PhasePick` for `world`'s lights, unless the light BVH
+    /// picks.
+    #[inline]
+    pub fn phase_pick(&self, world: &crate::world::World) -> Option<&PhasePick> {
+        self.phase_pick
+            .get_or_init(|| {
+                (!world.light_pick.is_tree())
+                    .then(|| PhasePick::new(&world.lights))
+                    .flatten()
+            })
+            .as_ref()
     }
 
     #[inline]

@@ -9,6 +9,7 @@ use std::f32::consts::FRAC_1_PI;
 
 use glam::Vec3A;
 
+use super::light_pick::{Weights, MAX_LIGHTS};
 use super::state::{Ctx, PathState};
 use super::tracking::{PhaseMix, Step, Tracker};
 use super::{avg, dims};
@@ -155,24 +156,73 @@ pub fn transmittance_to(
 }
 
 /// The light vertex `p` scattering by `sc` samples, drawn by its `LIGHT`
-/// slot (`LightPick`), and its probability; None without lights (or, for
-/// the light BVH, none that can reach `p`).
+/// slot, and its probability; None without lights (or, for the light
+/// BVH, none that can reach `p`). By `light_pick::PhasePick`'s weights `w`
+/// where a medium vertex has them (`light_weights`), else by `LightPick`.
 #[inline]
-pub fn pick_light(ctx: &Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Option<(usize, f32)> {
+pub fn pick_light(
+    ctx: &Ctx,
+    st: &PathState,
+    p: Vec3A,
+    sc: &Scatter,
+    w: Option<&Weights>,
+) -> Option<(usize, f32)> {
     let n = ctx.world.lights.len();
     if n == 0 {
         return None;
     }
     let u = ctx.s.get(dims::slot(st.path, st.seg, dims::LIGHT));
-    ctx.world.light_pick.sample(u, n, p, sc.normal())
+    let Some(w) = w else {
+        return ctx.world.light_pick.sample(u, n, p, sc.normal());
+    };
+    let mut x = u * w.sum;
+    let mut last = None;
+    for (j, &wj) in w.w[..n].iter().enumerate() {
+        if wj > 0.0 {
+            last = Some((j, wj / w.sum));
+            if x < wj {
+                break;
+            }
+            x -= wj;
+        }
+    }
+    last
 }
 
-/// The probability with which the path's last vertex sampled light `j`:
-/// 1 where it sampled them all, else `pick_light`'s.
+/// `PhasePick`'s weights of the lights at medium vertex `p`, which
+/// `pick_light` draws by, or None where `LightPick` draws: at surfaces,
+/// with every light sampled, with the light BVH, where a light is not a
+/// point, spot, distant or environment light, and where no light reaches
+/// `p` unshadowed.
+pub fn light_weights(ctx: &Ctx, p: Vec3A, sc: &Scatter) -> Option<Weights> {
+    let Scatter::Phase { mix, d } = sc else {
+        return None;
+    };
+    if ctx.vs.all_lights {
+        return None;
+    }
+    let pp = ctx.vs.phase_pick(ctx.world)?;
+    let mut w = Weights {
+        w: [0.0; MAX_LIGHTS],
+        sum: 0.0,
+    };
+    for (j, l) in ctx.world.lights.iter().enumerate() {
+        w.w[j] = pp.weight(&l.at(ctx.at.frames), j, p, mix, *d);
+        w.sum += w.w[j];
+    }
+    (w.sum > 0.0 && w.sum.is_finite()).then_some(w)
+}
+
+/// The probability with which the path's last vertex sampled light `j`
+/// (one a path can hit): 1 where it sampled them all, else
+/// `pick_light`'s.
 #[inline]
 pub fn light_pmf(ctx: &Ctx, st: &PathState, j: usize) -> f32 {
     if ctx.vs.all_lights {
         return 1.0;
+    }
+    if let (Some(norm), Some(pp)) = (st.light_norm, ctx.vs.phase_pick(ctx.world)) {
+        return pp.env_weight(j) / norm;
     }
     let n = ctx.world.lights.len();
     ctx.world.light_pick.pmf(j, n, st.vertex, st.vertex_n)

@@ -13,8 +13,10 @@ use std::f32::consts::{FRAC_1_PI, PI};
 
 use glam::Vec3A;
 
+use super::light_pick::Weights;
 use super::nee::{
-    emission_nee, light_outside, light_pmf, pick_light, power_over, weigh_emission, Scatter,
+    emission_nee, light_outside, light_pmf, light_weights, pick_light, power_over, weigh_emission,
+    Scatter,
 };
 use super::state::{Ctx, PathState, Radiance, Segment};
 use super::tracking::{Step, Tracker};
@@ -29,7 +31,15 @@ use crate::Rgb;
 /// Direct light at vertex `p`, already weighted, into `out` by light
 /// group: every light (`VolpathState::all_lights`, outside translucent
 /// meshes), else the one `pick_light` draws.
-pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter, out: &mut Radiance) {
+/// `w`: the medium vertex's light weights (`nee::light_weights`).
+pub fn sample_ld(
+    ctx: &mut Ctx,
+    st: &PathState,
+    p: Vec3A,
+    sc: &Scatter,
+    w: Option<&Weights>,
+    out: &mut Radiance,
+) {
     if ctx.vs.all_lights && st.inside.is_none() {
         for j in 0..ctx.world.lights.len() {
             let ld = light_outside(ctx, st, p, sc, j, 1.0, j as u64);
@@ -37,7 +47,7 @@ pub fn sample_ld(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter, out: &mu
         }
         return;
     }
-    let Some((j, pmf)) = pick_light(ctx, st, p, sc) else {
+    let Some((j, pmf)) = pick_light(ctx, st, p, sc, w) else {
         return;
     };
     let ld = match st.inside {
@@ -143,7 +153,10 @@ pub fn medium_segment(
             }
             let mix = tr.phase_mix(c.p, st.u(ctx.s, dims::PICK));
             let sc = Scatter::Phase { mix, d: ray.d };
-            sample_ld(ctx, st, c.p, &sc, out);
+            let w = light_weights(ctx, c.p, &sc);
+            // Kept for the hits of the next segment (`light_pmf`).
+            st.light_norm = w.map(|w| w.sum);
+            sample_ld(ctx, st, c.p, &sc, w.as_ref(), out);
             sample_emission(ctx, st, c.p, &sc, out);
             let (wi, pdf) = mix.sample(ray.d, st.u(ctx.s, dims::PICK), st.u2(ctx.s, dims::DIR_U0));
             if !(pdf > 0.0) {
@@ -309,7 +322,8 @@ fn surface(
                 albedo,
                 mesh: hit.mesh,
             };
-            sample_ld(ctx, st, p, &sc, out);
+            st.light_norm = None;
+            sample_ld(ctx, st, p, &sc, None, out);
             sample_emission(ctx, st, p, &sc, out);
             let (wi, pdf) = cosine_hemisphere(ns, st.u2(ctx.s, dims::DIR_U0));
             if ng.dot(wi) <= 0.0 || !(pdf > 0.0) {

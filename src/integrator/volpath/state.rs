@@ -109,6 +109,9 @@ pub struct PathState {
     pub vertex: Vec3A,
     /// Its normal (zero in a medium), which the light BVH's pmf reads.
     pub vertex_n: Vec3A,
+    /// The sum of its light weights (`nee::light_weights`; None: it drew
+    /// by `LightPick`), which `nee::light_pmf` divides by.
+    pub light_norm: Option<f32>,
 }
 
 impl PathState {
@@ -127,6 +130,7 @@ impl PathState {
             first_surface: false,
             vertex: Vec3A::ZERO,
             vertex_n: Vec3A::ZERO,
+            light_norm: None,
         }
     }
 
