@@ -6,7 +6,7 @@
 
 use glam::Vec3A;
 
-use super::storage::{face, Slab, Storage};
+use super::storage::{across, Slab, Storage};
 use super::{leaf_offset, trilinear, SparseGrid};
 
 /// Trilinear lookups in one grid through the last bricks they read: one
@@ -33,7 +33,7 @@ impl SparseGrid {
             s: &self.s,
             // Never a lookup's brick (|index| < 1e9 there): nothing held.
             tags: [[i32::MIN; 3]; 8],
-            slabs: [Slab::BACKGROUND; 8],
+            slabs: [Slab::background(); 8],
         }
     }
 }
@@ -91,42 +91,10 @@ impl<'a> Accessor<'a> {
     }
 
     /// The corners of cell (x, y, z) where they cross the brick faces
-    /// `cross` (bit 0: +x, 1: +y, 2: +z; corner n lies in the brick
-    /// `n & cross` up from the cell's); out of line.
+    /// `cross` (`storage::across`), from the held bricks; out of line.
     #[inline(never)]
     fn across(&mut self, x: i32, y: i32, z: i32, cross: usize) -> [f32; 8] {
-        match cross {
-            // Across one face (nine in ten of these).
-            1 => self.face::<0>(x, y, z),
-            2 => self.face::<1>(x, y, z),
-            4 => self.face::<2>(x, y, z),
-            _ => self.edge(x, y, z, cross),
-        }
-    }
-
-    /// `across` one face, the one up along axis `A` (`storage::face`).
-    #[inline(always)]
-    fn face<const A: usize>(&mut self, x: i32, y: i32, z: i32) -> [f32; 8] {
-        let b = [x >> 3, y >> 3, z >> 3];
-        let mut up = b;
-        up[A] += 1;
-        let (lo, hi) = (self.slab(b), self.slab(up));
-        face::<f32, A>(lo, hi, x, y, z)
-    }
-
-    /// `across` two or three faces: one brick per corner (shared where
-    /// they differ only along axes that stay in the brick).
-    fn edge(&mut self, x: i32, y: i32, z: i32, cross: usize) -> [f32; 8] {
-        let mut bricks = [Slab::BACKGROUND; 8];
-        for n in (0..8).filter(|&n| n & cross == n) {
-            let d = |a: usize| (n >> a & 1) as i32;
-            bricks[n] = self.slab([(x >> 3) + d(0), (y >> 3) + d(1), (z >> 3) + d(2)]);
-        }
-        std::array::from_fn(|n| {
-            let s = bricks[n & cross];
-            let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
-            s.v[leaf_offset(x + dx, y + dy, z + dz) & s.mask]
-        })
+        across(x, y, z, cross, |b| self.slab(b))
     }
 }
 

@@ -144,8 +144,15 @@ pub(super) struct Slab<'a, V> {
     pub mask: usize,
 }
 
-impl Slab<'static, f32> {
-    pub const BACKGROUND: Slab<'static, f32> = Slab { v: &[0.0], mask: 0 };
+impl<V: Voxel> Slab<'static, V> {
+    /// The background brick (no leaf, no tile).
+    #[inline(always)]
+    pub fn background() -> Self {
+        Slab {
+            v: std::slice::from_ref(V::background()),
+            mask: 0,
+        }
+    }
 }
 
 #[derive(Debug)]
@@ -266,48 +273,42 @@ impl<V: Voxel> Storage<V> {
         let cross = ((x & 7) == 7) as usize
             | (((y & 7) == 7) as usize) << 1
             | (((z & 7) == 7) as usize) << 2;
-        let b = [x >> 3, y >> 3, z >> 3];
-        Gather::Mixed(match cross {
-            // Across one face (nine in ten of these).
-            1 => face::<V, 0>(
-                self.slab(b[0], b[1], b[2]),
-                self.slab(b[0] + 1, b[1], b[2]),
-                x,
-                y,
-                z,
-            ),
-            2 => face::<V, 1>(
-                self.slab(b[0], b[1], b[2]),
-                self.slab(b[0], b[1] + 1, b[2]),
-                x,
-                y,
-                z,
-            ),
-            4 => face::<V, 2>(
-                self.slab(b[0], b[1], b[2]),
-                self.slab(b[0], b[1], b[2] + 1),
-                x,
-                y,
-                z,
-            ),
-            _ => {
-                // One brick per corner, shared where corners differ only
-                // along axes that stay in the brick.
-                let mut bricks = [Slab {
-                    v: std::slice::from_ref(V::background()),
-                    mask: 0,
-                }; 8];
-                for n in (0..8).filter(|&n| n & cross == n) {
-                    let d = |a: usize| (n >> a & 1) as i32;
-                    bricks[n] = self.slab(b[0] + d(0), b[1] + d(1), b[2] + d(2));
-                }
-                std::array::from_fn(|n| {
-                    let s = bricks[n & cross];
-                    let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
-                    s.v[leaf_offset(x + dx, y + dy, z + dz) & s.mask]
-                })
+        Gather::Mixed(across(x, y, z, cross, |b| self.slab(b[0], b[1], b[2])))
+    }
+}
+
+/// The corners of cell (x, y, z) where they cross the brick faces `cross`
+/// (bit 0: +x, 1: +y, 2: +z; corner n lies in the brick `n & cross` up
+/// from the cell's), each brick from `slab`: the tree's (`corners_across`)
+/// or an accessor's held bricks (`Accessor`).
+#[inline(always)]
+pub(super) fn across<'a, V: Voxel>(
+    x: i32,
+    y: i32,
+    z: i32,
+    cross: usize,
+    mut slab: impl FnMut([i32; 3]) -> Slab<'a, V>,
+) -> [V; 8] {
+    let b = [x >> 3, y >> 3, z >> 3];
+    match cross {
+        // Across one face (nine in ten of these).
+        1 => face::<V, 0>(slab(b), slab([b[0] + 1, b[1], b[2]]), x, y, z),
+        2 => face::<V, 1>(slab(b), slab([b[0], b[1] + 1, b[2]]), x, y, z),
+        4 => face::<V, 2>(slab(b), slab([b[0], b[1], b[2] + 1]), x, y, z),
+        _ => {
+            // One brick per corner, shared where corners differ only
+            // along axes that stay in the brick.
+            let mut bricks = [Slab::background(); 8];
+            for n in (0..8).filter(|&n| n & cross == n) {
+                let d = |a: usize| (n >> a & 1) as i32;
+                bricks[n] = slab([b[0] + d(0), b[1] + d(1), b[2] + d(2)]);
             }
-        })
+            std::array::from_fn(|n| {
+                let s = bricks[n & cross];
+                let (dx, dy, dz) = ((n & 1) as i32, (n >> 1 & 1) as i32, (n >> 2) as i32);
+                s.v[leaf_offset(x + dx, y + dy, z + dz) & s.mask]
+            })
+        }
     }
 }
 
@@ -315,7 +316,7 @@ impl<V: Voxel> Storage<V> {
 /// those with bit `1 << A` clear in `lo`, the cell's brick, the others in
 /// `hi`, the next one, at the offset 8 strides back along `A`.
 #[inline(always)]
-pub(super) fn face<V: Voxel, const A: usize>(
+fn face<V: Voxel, const A: usize>(
     lo: Slab<'_, V>,
     hi: Slab<'_, V>,
     x: i32,
@@ -471,7 +472,7 @@ impl<V: Voxel> Storage<V> {
         if self.tile128.is_empty() && self.tile4096.is_empty() {
             return BrickRef::Const(V::default());
         }
-        self.tile_brick(bx, by, bz)
+        BrickRef::Const(*self.tile_value(bx, by, bz))
     }
 
     /// `brick` as a `Slab` (the constant by reference, where it is stored).
@@ -486,9 +487,7 @@ impl<V: Voxel> Storage<V> {
             }
             Some(slot) => &self.tile8[(slot & !TILE_BIT) as usize].0,
             None if self.tile128.is_empty() && self.tile4096.is_empty() => V::background(),
-            None => (self.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)))
-                .or_else(|| self.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)))
-                .unwrap_or(V::background()),
+            None => self.tile_value(bx, by, bz),
         };
         Slab {
             v: std::slice::from_ref(c),
@@ -496,21 +495,14 @@ impl<V: Voxel> Storage<V> {
         }
     }
 
-    /// A brick no leaf or 8³ tile holds: inside a larger tile, or background
-    /// (out of line: lookups in a dense grid's interior never get here).
+    /// The value of a brick no leaf or 8³ tile holds: its 128³ or 4096³
+    /// tile's, else the background (out of line: lookups in a dense grid's
+    /// interior never get here).
     #[inline(never)]
-    fn tile_brick(&self, bx: i32, by: i32, bz: i32) -> BrickRef<'_, V> {
-        if !self.tile128.is_empty() {
-            if let Some(v) = self.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)) {
-                return BrickRef::Const(*v);
-            }
-        }
-        if !self.tile4096.is_empty() {
-            if let Some(v) = self.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)) {
-                return BrickRef::Const(*v);
-            }
-        }
-        BrickRef::Const(V::default())
+    fn tile_value(&self, bx: i32, by: i32, bz: i32) -> &V {
+        (self.tile128.get(&Key(bx >> 4, by >> 4, bz >> 4)))
+            .or_else(|| self.tile4096.get(&Key(bx >> 9, by >> 9, bz >> 9)))
+            .unwrap_or(V::background())
     }
 }
 
