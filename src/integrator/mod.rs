@@ -126,7 +126,7 @@ impl IntegratorState {
                 }
             }
             IntegratorKind::Volpath => {
-                IntegratorState::Volpath(volpath::VolpathState::prepare(scene, &world.medium)?)
+                IntegratorState::Volpath(volpath::VolpathState::prepare(scene, world)?)
             }
         })
     }

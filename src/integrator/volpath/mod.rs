@@ -42,10 +42,8 @@ use crate::integrator::VolumeResult;
 use crate::math::{luminance, Ray};
 use crate::sampler::Sampler;
 use crate::scene::{LightStrategy, Material, Scene, SubsurfaceMode};
-use crate::volume::{Density, Medium, VolumeEmitters};
+use crate::volume::{Density, VolumeEmitters};
 use crate::Rgb;
-
-use std::sync::OnceLock;
 
 pub use dielectric::Interior;
 use light_pick::PhasePick;
@@ -137,16 +135,16 @@ pub struct VolpathState {
     /// (`LightStrategy::All`), else one that `LightPick` draws (or, at
     /// medium vertices, `phase_pick`).
     pub all_lights: bool,
-    /// The medium vertices' light pick by contribution, made on first use
-    /// from the world's lights (`light_pick.rs`; None: `LightPick`'s).
-    pub phase_pick: OnceLock<Option<PhasePick>>,
+    /// The medium vertices' light pick by contribution, from the world's
+    /// lights (`light_pick.rs`; None: `LightPick`'s, or the light BVH's).
+    pub phase_pick: Option<PhasePick>,
 }
 
 impl VolpathState {
     /// The tracking of `scene`'s `medium` and its translucent meshes'
     /// interiors.
-    pub fn prepare(scene: &Scene, medium: &Medium) -> Result<VolpathState> {
-        let it = &scene.integrator;
+    pub fn prepare(scene: &Scene, world: &crate::world::World) -> Result<VolpathState> {
+        let (it, medium) = (&scene.integrator, &world.medium);
         // Emission where σt·density does not bound it is found by null
         // collisions at one per march step (the region's own step).
         let step = it.march_step();
@@ -209,21 +207,10 @@ impl VolpathState {
             interiors,
             emitters: VolumeEmitters::new(medium),
             all_lights: it.light_strategy == LightStrategy::All,
-            phase_pick: OnceLock::new(),
+            phase_pick: (!world.light_pick.is_tree())
+                .then(|| PhasePick::new(&world.lights))
+                .flatten(),
         })
-    }
-
-    /// `light_pick::PhasePick` for `world`'s lights, unless the light BVH
-    /// picks.
-    #[inline]
-    pub fn phase_pick(&self, world: &crate::world::World) -> Option<&PhasePick> {
-        self.phase_pick
-            .get_or_init(|| {
-                (!world.light_pick.is_tree())
-                    .then(|| PhasePick::new(&world.lights))
-                    .flatten()
-            })
-            .as_ref()
     }
 
     #[inline]

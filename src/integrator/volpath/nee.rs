@@ -201,7 +201,7 @@ pub fn light_weights(ctx: &Ctx, p: Vec3A, sc: &Scatter) -> Option<Weights> {
     if ctx.vs.all_lights {
         return None;
     }
-    let pp = ctx.vs.phase_pick(ctx.world)?;
+    let pp = ctx.vs.phase_pick.as_ref()?;
     let mut w = Weights {
         w: [0.0; MAX_LIGHTS],
         sum: 0.0,
@@ -221,7 +221,7 @@ pub fn light_pmf(ctx: &Ctx, st: &PathState, j: usize) -> f32 {
     if ctx.vs.all_lights {
         return 1.0;
     }
-    if let (Some(norm), Some(pp)) = (st.light_norm, ctx.vs.phase_pick(ctx.world)) {
+    if let (Some(norm), Some(pp)) = (st.light_norm, &ctx.vs.phase_pick) {
         return pp.env_weight(j) / norm;
     }
     let n = ctx.world.lights.len();
