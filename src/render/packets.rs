@@ -63,6 +63,7 @@ impl<'a> Plan<'a> {
     ) {
         let (bw, bh) = block(spp);
         let w = (x1 - x0) as usize;
+        let mut scratch = packet::Scratch::default();
         // A band of `bh` rows, its pixels' accumulators row by row.
         let mut band = vec![PixelAccumulator::default(); w * bh as usize];
         let mut y = y0;
@@ -74,7 +75,7 @@ impl<'a> Plan<'a> {
                 let cols = bw.min(x1 - x);
                 if (bw, bh) == (1, 1) {
                     let acc = &mut band[(x - x0) as usize];
-                    self.sample_pixel(prep, x, y, seed, spp, acc, stats);
+                    self.sample_pixel(prep, x, y, seed, spp, acc, stats, &mut scratch);
                 } else {
                     // The block's samples (at most `LANES`), pixel by pixel
                     // (row-major), each pixel's in sample order.
@@ -88,9 +89,11 @@ impl<'a> Plan<'a> {
                             }
                         }
                     }
-                    self.march_samples(prep, seed, &items[..n], stats, |(px, py, _), s| {
+                    let band = &mut band;
+                    let add = |(px, py, _), s: &AovSample| {
                         band[(py - y) as usize * w + (px - x0) as usize].add(s);
-                    });
+                    };
+                    self.march_samples(prep, seed, &items[..n], stats, &mut scratch, add);
                 }
                 x += cols;
             }
@@ -114,13 +117,14 @@ impl<'a> Plan<'a> {
         spp: u32,
         acc: &mut PixelAccumulator,
         stats: &mut RenderStats,
+        scratch: &mut packet::Scratch,
     ) {
         const L: usize = packet::LANES;
         let mut i = 0;
         while i < spp {
             let m = (spp - i).min(L as u32) as usize;
             let items: [(u32, u32, u32); L] = std::array::from_fn(|j| (x, y, i + j as u32));
-            self.march_samples(prep, seed, &items[..m], stats, |_, s| acc.add(s));
+            self.march_samples(prep, seed, &items[..m], stats, scratch, |_, s| acc.add(s));
             i += m as u32;
         }
     }
@@ -134,6 +138,7 @@ impl<'a> Plan<'a> {
         seed: u64,
         items: &[(u32, u32, u32)],
         stats: &mut RenderStats,
+        scratch: &mut packet::Scratch,
         mut add: impl FnMut((u32, u32, u32), &AovSample),
     ) {
         let it = &prep.integrator;
@@ -181,6 +186,7 @@ impl<'a> Plan<'a> {
             (step, shadow_step),
             &samplers[..m],
             &mut out[..m],
+            scratch,
         );
         for j in 0..m {
             let (mut px, v) = finish(

@@ -256,6 +256,8 @@ fn packets_give_the_grey_marchs_bits() {
             occluded: &occluded,
             any,
         };
+        // One scratch for all the pixels, as a render's tile reuses it.
+        let mut scratch = packet::Scratch::default();
         for iy in 0..7 {
             for ix in 0..7 {
                 // A pixel's rays: jittered origins within a small footprint;
@@ -287,6 +289,7 @@ fn packets_give_the_grey_marchs_bits() {
                     (0.03, 0.05),
                     &samplers,
                     &mut got,
+                    &mut scratch,
                 );
                 for l in 0..m {
                     let want = grey::march(

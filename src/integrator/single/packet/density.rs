@@ -17,16 +17,16 @@ pub(super) trait Lookups {
     fn at(&mut self, extent: &Bounds3, p: &V3, dense: f32x8) -> f32x8;
 }
 
-/// A sparse grid through a `Window`.
-pub(super) struct Sparse<'a> {
+/// A sparse grid through a `Window` (the caller's, reset per packet).
+pub(super) struct Sparse<'a, 'w> {
     pub(super) grid: &'a SparseGrid,
-    pub(super) win: Window,
+    pub(super) win: &'w mut Window,
 }
 
-impl Lookups for Sparse<'_> {
+impl Lookups for Sparse<'_, '_> {
     #[inline(always)]
     fn at(&mut self, extent: &Bounds3, p: &V3, dense: f32x8) -> f32x8 {
-        density(extent, self.grid, &mut self.win, p, dense)
+        density(extent, self.grid, self.win, p, dense)
     }
 }
 
@@ -163,6 +163,15 @@ impl Window {
         }
     }
 
+    /// The window emptied for rays with direction `d`, its voxels left as
+    /// they are: only filled slots are read (a lane outside them reads a
+    /// value `density` selects away), so no 16 KB clear per packet.
+    pub(super) fn reset(&mut self, d: glam::Vec3A) {
+        self.lo = None;
+        self.filled = 0;
+        self.up = [d.x >= 0.0, d.y >= 0.0, d.z >= 0.0];
+    }
+
     /// The lanes among `ok` whose corners (`i` to `i + 1`) it holds, the
     /// slots they read and their offsets in `v` (0 in the other lanes).
     #[inline(always)]
@@ -291,11 +300,18 @@ pub(super) fn density(
     if slots & !win.filled != 0 {
         win.fill(grid, slots & !win.filled);
     }
-    let o = o.to_array().map(|o| o as usize);
-    // One bounds check per lane, then the corners.
-    let rows: [&[f32; REACH]; 8] =
-        std::array::from_fn(|l| win.v[o[l]..o[l] + REACH].try_into().expect("a window row"));
-    let mut c = CORNERS.map(|off| corner(&rows, off));
+    // One bounds check per lane, then the corners (loops, not
+    // `array::map`, which stays out of line in the march).
+    let o = o.to_array();
+    let mut rows: [&[f32; REACH]; 8] = [&[0.0; REACH]; 8];
+    for (row, &o) in rows.iter_mut().zip(&o) {
+        let o = o as usize;
+        *row = win.v[o..o + REACH].try_into().expect("a window row");
+    }
+    let mut c = [f32x8::ZERO; 8];
+    for (cn, &off) in c.iter_mut().zip(&CORNERS) {
+        *cn = corner(&rows, off);
+    }
     let rest = ok & !held;
     if rest.any() {
         let mut cs = [Z; 8];
@@ -370,7 +386,9 @@ mod tests {
 
     /// Bundles of eight points stepping along rays in all eight octants,
     /// a voxel apart or spread wider than a brick, over leaves, 8³ and
-    /// 128³ tiles and background: every lane `Density::at_lookup`'s bits.
+    /// 128³ tiles and background: every lane `Density::at_lookup`'s bits,
+    /// through one window reset per bundle (it starts full of NaN, so a
+    /// stale voxel read would show).
     #[test]
     fn window_lookups_give_the_grids_bits() {
         let mut b = SparseGridBuilder::new();
@@ -399,6 +417,8 @@ mod tests {
             (state >> 40) as f32 / (1u64 << 24) as f32
         };
         let mut lanes_seen = 0;
+        let mut win = Window::new(Vec3A::X);
+        win.v.fill(f32::NAN);
         for octant in 0..8 {
             for spread in [0.3, 1.0, 12.0] {
                 let s = |b: usize| if octant >> b & 1 == 0 { 1.0 } else { -1.0 };
@@ -406,7 +426,7 @@ mod tests {
                 let start = Vec3A::new(8.0, 24.0, 24.0) + Vec3A::new(20.0, 20.0, 20.0) * rnd();
                 let o: [Vec3A; 8] =
                     std::array::from_fn(|_| start + Vec3A::new(rnd(), rnd(), rnd()) * spread);
-                let mut win = Window::new(d);
+                win.reset(d);
                 for i in 0..90 {
                     let t = 0.7 * i as f32;
                     let pts = o.map(|o| o + d * t);

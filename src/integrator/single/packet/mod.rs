@@ -85,9 +85,23 @@ impl<O> Clone for Surfaces<'_, O> {
 }
 impl<O> Copy for Surfaces<'_, O> {}
 
+/// What a thread's packets reuse from one packet to the next: the sparse
+/// grid's density window (16 KB, cleared once, not per packet).
+pub struct Scratch {
+    win: Window,
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Scratch {
+            win: Window::new(Vec3A::X),
+        }
+    }
+}
+
 /// `grey::march(g, surfaces.occluded, rays[l], tmax[l], step, shadow_step,
 /// samplers[l])` into `out[l]` for every lane `l` (at most `LANES`); `grid`
-/// is `g`'s density (`grid`).
+/// is `g`'s density (`grid`). The result does not depend on `scratch`.
 #[allow(clippy::too_many_arguments)]
 pub fn march<O: Fn(&Ray, f32) -> bool>(
     g: &GreyScene,
@@ -98,13 +112,19 @@ pub fn march<O: Fn(&Ray, f32) -> bool>(
     (step, shadow_step): (f32, f32),
     samplers: &[Sampler],
     out: &mut [VolumeResult],
+    scratch: &mut Scratch,
 ) {
     let steps = (step, shadow_step);
     match grid {
         Grid::Sparse(grid) => {
-            let lookups = |d| density::Sparse {
-                grid,
-                win: Window::new(d),
+            let lookups = move |d| {
+                // Moved, not reborrowed: the lookups keep the window.
+                let s = scratch;
+                s.win.reset(d);
+                density::Sparse {
+                    grid,
+                    win: &mut s.win,
+                }
             };
             shaded(g, lookups, surfaces, rays, tmax, steps, samplers, out)
         }
