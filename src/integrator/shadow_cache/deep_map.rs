@@ -502,14 +502,23 @@ impl DeepMap {
         let h10 = (w3 - 2.0 * w2 + wt) * self.dt;
         let h11 = (w3 - w2) * self.dt;
         let mut out = [0.0f32; CH];
-        let row = (j * self.nx + i) as usize;
-        for n in 0..4 {
-            let (di, dj) = (n & 1, n >> 1);
-            let at = row + dj * self.nx as usize + di;
-            let texel = &self.lines[at];
+        let (row, nx) = ((j * self.nx + i) as usize, self.nx as usize);
+        // The four texels around (a, b) with their bilinear weights: two
+        // rows' pairs, one bounds check each.
+        let (lo, hi) = (
+            &self.lines[row..row + 2],
+            &self.lines[row + nx..row + nx + 2],
+        );
+        let (ua, ub) = (1.0 - wa, 1.0 - wb);
+        let around = [
+            (row, &lo[0], ua * ub),
+            (row + 1, &lo[1], wa * ub),
+            (row + nx, &hi[0], ua * wb),
+            (row + nx + 1, &hi[1], wa * wb),
+        ];
+        for (at, texel, w) in around {
             let l = texel.l;
             let k = m - l.m0;
-            let w = if di == 1 { wa } else { 1.0 - wa } * if dj == 1 { wb } else { 1.0 - wb };
             if k < 0 || k + 1 >= l.len as i32 {
                 if !self.clamp {
                     return None;
