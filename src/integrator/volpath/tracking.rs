@@ -25,7 +25,7 @@ use super::optical_depth::{exp_integral, next_up, solve_depth, transmittances};
 pub use super::phase_mix::{PhaseMix, MAX_REGIONS};
 
 use crate::volume::majorant::MajorantGrid;
-use crate::volume::{Instant, Medium, PreparedRegion};
+use crate::volume::{DenseGrid, Instant, Medium, PreparedRegion};
 use crate::Rgb;
 
 mod phase;
@@ -119,6 +119,9 @@ pub struct Tracker<'a> {
     /// The majorant grid of the one entry when the ray meets a single
     /// grid region (the common case): `next` walks its cells directly.
     grid: Option<&'a MajorantGrid>,
+    /// That one grid's voxels when it is dense, still and has no albedo
+    /// grid: `next` looks its collisions up directly (`collide_dense`).
+    dense: Option<&'a DenseGrid>,
 }
 
 /// How entries look up their regions: the medium, and the camera sample's

@@ -149,6 +149,7 @@ impl<'a> Tracker<'a> {
             steps: 0,
             last: (f32::NEG_INFINITY, Rgb::ZERO, Rgb::ZERO),
             grid: None,
+            dense: None,
         }
     }
 
@@ -186,6 +187,13 @@ impl<'a> Tracker<'a> {
             Kind::Grid { .. } if self.n == 1 && e.sampled => {
                 medium.regions[e.region as usize].majorant.as_deref()
             }
+            _ => None,
+        };
+        self.dense = match self.grid.map(|_| &medium.regions[e.region as usize]) {
+            Some(r) if !medium.moves && r.albedo.is_none() => match &r.region.density {
+                Density::Dense(g) => Some(g),
+                _ => None,
+            },
             _ => None,
         };
     }
