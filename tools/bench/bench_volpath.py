@@ -11,7 +11,8 @@ max_depth N = Mitsuba max_depth N + 1) by both renderers from the same
 dense grid (`murk convert` to raw; Mitsuba reads it as a .vol). Errors are
 rel-RMSE against a high-spp murk reference (another seed). Mitsuba renders
 `--mitsuba-spp` samples; murk then renders the spp that reaches Mitsuba's
-error (predicted from a short run by error ∝ 1/√spp, then checked). Both
+error (predicted from a short run by error ∝ 1/√spp, bracketed by steps of
+×1.1 and bisected to 1 % of the spp: the fewest spp found that reach it). Both
 times are whole-process wall clock and CPU seconds (user + sys; scene
 loading included): on a shared host the wall ratio moves with the load,
 the CPU ratio far less. murk's
@@ -170,16 +171,43 @@ def main():
         probe = max(16, a.mitsuba_spp // 8)
         t, c, e, m = murk_at(probe)
         print(f"{murk}: {probe} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
-        spp = max(1, math.ceil(probe * (e / e_mi) ** 2))
-        while True:
-            t, c, e, m = murk_at(spp)
-            print(f"{murk}: {spp} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
-            if e <= e_mi:
-                break
-            spp = math.ceil(spp * 1.1)
+        runs = {}
+
+        def at(spp):
+            if spp not in runs:
+                runs[spp] = murk_at(spp)
+                t, c, e, m = runs[spp]
+                print(f"{murk}: {spp} spp: {t:.1f} s ({c:.1f} CPU s), rel-RMSE {e * 100:.3f} %, mean / ref {m:.4f}")
+            return runs[spp][2] <= e_mi
+
+        # Bracket the crossing by steps of x1.1 from the prediction, then
+        # bisect it to 1 % of the spp: the first spp that reaches Mitsuba's
+        # error, not one up to 10 % past it.
+        hi = max(1, math.ceil(probe * (e / e_mi) ** 2))
+        lo = 0
+        if at(hi):
+            while hi > 1:
+                lo = max(1, math.floor(hi / 1.1))
+                if not at(lo):
+                    break
+                hi, lo = lo, 0
+        else:
+            while True:
+                lo, hi = hi, math.ceil(hi * 1.1)
+                if at(hi):
+                    break
+        while hi - lo > max(1, hi // 100):
+            mid = (lo + hi) // 2
+            if at(mid):
+                hi = mid
+            else:
+                lo = mid
+        spp = hi
+        t, c, e, m = runs[spp]
+        miss = f"; {lo} spp misses it ({runs[lo][2] * 100:.3f} %)" if lo in runs else ""
         print(f"\nequal error ({e_mi * 100:.3f} %): {murk} {spp} spp in {t:.1f} s, "
               f"Mitsuba 3 scalar_rgb {a.mitsuba_spp} spp in {t_mi:.1f} s: {t_mi / t:.2f}x wall; "
-              f"CPU {c:.1f} s against {c_mi:.1f} s: {c_mi / c:.2f}x\n")
+              f"CPU {c:.1f} s against {c_mi:.1f} s: {c_mi / c:.2f}x{miss}\n")
 
     equal_error(a.murk, "")
     for k, other in enumerate(a.also):
