@@ -4,7 +4,9 @@
 //! mean radiance. Single scattering from a sun and a point light through a
 //! forward-scattering box keeps its quadrature (the pick changes the
 //! noise, not the mean), and at the forward peak, where the pick favours
-//! the sun, one light per vertex is nearly as quiet as every light.
+//! the sun, one light per vertex is nearly as quiet as every light. The
+//! shadow rays' roulette scaled by what the drawn light is worth
+//! (`nee::transmittance_to`) keeps the mean of deep multiple scattering.
 
 use std::f64::consts::PI;
 
@@ -14,6 +16,7 @@ pub(crate) fn tests() -> Vec<Test> {
     vec![
         trial!(single_scattering_from_two_delta_lights_keeps_its_quadrature),
         trial!(the_pick_favours_the_sun_where_the_phase_peaks),
+        trial!(the_worth_scaled_roulette_keeps_the_mean_of_multiple_scattering),
     ]
 }
 
@@ -151,4 +154,46 @@ fn the_pick_favours_the_sun_where_the_phase_peaks() {
     // it was 4.1x as noisy as sampling every light; by contribution the
     // sun gets ~92 % of them.
     assert!(e_one < 1.5 * e_all, "one {e_one} against all {e_all}");
+}
+
+fn the_worth_scaled_roulette_keeps_the_mean_of_multiple_scattering() {
+    // An optically thick (τ = 20 across), albedo-0.99 HG box under a sun
+    // behind the camera (120° from its ray) and a sky: one light per vertex, drawn by
+    // contribution, plays its shadow ray's roulette on the estimate × the
+    // light's worth there (from ~1/15 in the phase's backward tail to ~45
+    // at its peak); every light per vertex plays it on the estimate alone.
+    // Two roulettes of one unbiased estimator: the same mean.
+    let t = |strategy: &str| {
+        toml(128, [0.3, 0.8, -0.5], true)
+            .replace(
+                "max_depth = 128",
+                &format!("max_depth = 128\nlight_strategy = \"{strategy}\""),
+            )
+            .replace("sigma_s = [0.9, 0.9, 0.9]", "sigma_s = [9.9, 9.9, 9.9]")
+    };
+    let beauty = |toml: &str| {
+        let s = scene(toml);
+        let v: Vec<f64> = (0..32)
+            .map(|seed| {
+                let p = &render_scene(&s, 4096, seed, None).pixels[0];
+                (p.single_scatter.y + p.multiple_scatter.y) as f64
+            })
+            .collect();
+        let n = v.len() as f64;
+        let m = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+        (m, (var / n).sqrt())
+    };
+    let ((one, e_one), (all, e_all)) = (beauty(&t("one")), beauty(&t("all")));
+    let e = (e_one * e_one + e_all * e_all).sqrt();
+    eprintln!(
+        "scatter: one {one:.5} ± {e_one:.5}, all {all:.5} ± {e_all:.5} ({:+.2} σ)",
+        (one - all) / e
+    );
+    assert!(
+        (one - all).abs() < 4.0 * e,
+        "{one} ± {e_one} vs {all} ± {e_all}"
+    );
+    // Tight enough that a 3 % bias fails.
+    assert!(e < 0.008 * all, "noise {e} of {all}");
 }

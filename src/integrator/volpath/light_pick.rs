@@ -13,7 +13,7 @@
 //! the vertex's sum of weights alone gives back (`PathState::light_norm`),
 //! for its MIS weight. Area, mesh and soft-sun lights keep `LightPick`'s.
 
-use std::f32::consts::PI;
+use std::f32::consts::{FRAC_1_PI, PI};
 
 use glam::Vec3A;
 
@@ -56,13 +56,23 @@ impl PhasePick {
 
     /// Light `j`'s weight at medium vertex `p` scattering by `mix` a path
     /// that arrived along `d`, `light` its pose at the sample's time.
+    /// With it, the weight an isotropic phase function would give (what
+    /// `Weights::iso` sums).
     #[inline]
-    pub fn weight(&self, light: &Light, j: usize, p: Vec3A, mix: &PhaseMix, d: Vec3A) -> f32 {
+    pub fn weight(
+        &self,
+        light: &Light,
+        j: usize,
+        p: Vec3A,
+        mix: &PhaseMix,
+        d: Vec3A,
+    ) -> (f32, f32) {
         if let Some(m) = self.env_mean[j] {
-            return m;
+            return (m, m);
         }
         let ls = light.sample_li(p);
-        mix.eval(d.dot(ls.wi)) * avg(ls.li)
+        let li = avg(ls.li);
+        (mix.eval(d.dot(ls.wi)) * li, li * (0.25 * FRAC_1_PI))
     }
 
     /// The weight of light `j` that a path can hit (an environment): the
@@ -94,6 +104,23 @@ fn mean_radiance(le: impl Fn(Vec3A) -> f32) -> f32 {
 pub struct Weights {
     pub w: [f32; MAX_LIGHTS],
     pub sum: f32,
+    /// The sum an isotropic phase function would give: `sum / iso` is how
+    /// much more than a typical vertex's the vertex's direct light is worth
+    /// (the phase function averages 1/4π over the sphere).
+    pub iso: f32,
+}
+
+impl Weights {
+    /// The vertex's direct light over a typical vertex's (`iso`), which
+    /// scales its shadow rays' roulette (`nee::transmittance_to`).
+    #[inline]
+    pub fn worth(&self) -> f32 {
+        if self.iso > 0.0 {
+            self.sum / self.iso
+        } else {
+            1.0
+        }
+    }
 }
 
 #[cfg(test)]

@@ -77,6 +77,16 @@ pub fn power_over(a: f32, b: f32) -> f32 {
     }
 }
 
+/// Below this estimate (×worth) a ratio-tracked ray plays roulette,
+/// surviving with probability estimate / this, a weight window (Vorba &
+/// Křivánek 2016, docs/references.md#papers; pbrt-v4's SampleLd plays it
+/// below 0.05 at 1 in 4, on the estimate alone). With the worth, 0.5
+/// gives the bench cloud 1.09× less squared error × instructions; without
+/// it, none (benches/README.md#contribution-scaled-shadow-roulette-2026-12-25-vol31).
+const ROULETTE_BELOW: f32 = 0.5;
+/// The least probability of surviving it: one roulette's weight ≤ 10.
+const ROULETTE_MIN_KEEP: f32 = 0.1;
+
 /// Ratio-tracking transmittance along `ray` over `[0, tmax]` through the
 /// global medium: `(T_ray, r_l, r_u)` as pbrt-v4's SampleLd keeps them
 /// (closed-form regions multiply T_ray and r_u by e^(−τ) and leave r_l).
@@ -87,16 +97,19 @@ pub fn transmittance(
     tmax: f32,
     dim: impl Fn(u64) -> u64,
 ) -> (Rgb, Rgb, Rgb) {
-    transmittance_to(ctx, usize::MAX, ray, tmax, dim)
+    transmittance_to(ctx, usize::MAX, ray, tmax, 1.0, dim)
 }
 
 /// `transmittance` towards light `j` (`usize::MAX`: through every
-/// volume): only the volumes in its shadow link attenuate.
+/// volume): only the volumes in its shadow link attenuate. `worth` scales
+/// the estimate its roulette judges: what the shadow ray's light is worth
+/// against a typical one's (`Weights::worth`; 1: unknown).
 pub fn transmittance_to(
     ctx: &mut Ctx,
     j: usize,
     ray: &Ray,
     tmax: f32,
+    worth: f32,
     dim: impl Fn(u64) -> u64,
 ) -> (Rgb, Rgb, Rgb) {
     let medium = &ctx.world.medium;
@@ -135,13 +148,16 @@ pub fn transmittance_to(
                 t_ray *= wn;
                 r_u *= wn;
                 r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
-                // pbrt-v4's roulette on the MIS-weighted estimate.
-                let est = t_ray / avg(r_l + r_u);
-                if est.max_element() < 0.05 {
-                    if ctx.s.get(dim(2 * k + 1)) < 0.75 {
-                        t_ray = Rgb::ZERO;
+                // Roulette on the MIS-weighted estimate × its worth, kept
+                // with probability ∝ it below `ROULETTE_BELOW` (a weight
+                // window: light worth little is tracked less).
+                let est = (t_ray * worth / avg(r_l + r_u)).max_element();
+                if est < ROULETTE_BELOW {
+                    let q = (est / ROULETTE_BELOW).max(ROULETTE_MIN_KEEP);
+                    if ctx.s.get(dim(2 * k + 1)) < q {
+                        t_ray /= q;
                     } else {
-                        t_ray /= 0.25;
+                        t_ray = Rgb::ZERO;
                     }
                 }
                 if t_ray == Rgb::ZERO {
@@ -205,10 +221,13 @@ pub fn light_weights(ctx: &Ctx, p: Vec3A, sc: &Scatter) -> Option<Weights> {
     let mut w = Weights {
         w: [0.0; MAX_LIGHTS],
         sum: 0.0,
+        iso: 0.0,
     };
     for (j, l) in ctx.world.lights.iter().enumerate() {
-        w.w[j] = pp.weight(&l.at(ctx.at.frames), j, p, mix, *d);
-        w.sum += w.w[j];
+        let (wj, iso) = pp.weight(&l.at(ctx.at.frames), j, p, mix, *d);
+        w.w[j] = wj;
+        w.sum += wj;
+        w.iso += iso;
     }
     (w.sum > 0.0 && w.sum.is_finite()).then_some(w)
 }
@@ -231,7 +250,8 @@ pub fn light_pmf(ctx: &Ctx, st: &PathState, j: usize) -> f32 {
 /// Direct light from light `j`, drawn with probability `pmf`, at vertex
 /// `p` of a path outside translucent meshes, already weighted (pbrt-v4's
 /// SampleLd). `key` is the light's draw at the vertex (0: the first or
-/// only one), which keys its random numbers.
+/// only one), which keys its random numbers; `worth` scales its shadow
+/// ray's roulette (`transmittance_to`).
 #[allow(clippy::too_many_arguments)]
 pub fn light_outside(
     ctx: &mut Ctx,
@@ -241,6 +261,7 @@ pub fn light_outside(
     j: usize,
     pmf: f32,
     key: u64,
+    worth: f32,
 ) -> Rgb {
     let s = ctx.s;
     let light = &ctx.world.lights[j].at(ctx.at.frames);
@@ -275,7 +296,7 @@ pub fn light_outside(
     if blocked {
         return Rgb::ZERO;
     }
-    let (t_ray, mut r_l, mut r_u) = transmittance_to(ctx, j, &shadow, ls.dist, |k| {
+    let (t_ray, mut r_l, mut r_u) = transmittance_to(ctx, j, &shadow, ls.dist, worth, |k| {
         dims::shadow(path, seg, key, k)
     });
     if t_ray == Rgb::ZERO {

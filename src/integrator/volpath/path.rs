@@ -42,7 +42,7 @@ pub fn sample_ld(
 ) {
     if ctx.vs.all_lights && st.inside.is_none() {
         for j in 0..ctx.world.lights.len() {
-            let ld = light_outside(ctx, st, p, sc, j, 1.0, j as u64);
+            let ld = light_outside(ctx, st, p, sc, j, 1.0, j as u64, 1.0);
             out.add(st.slot, st.depth, ld, ctx.film.group(j));
         }
         return;
@@ -57,7 +57,8 @@ pub fn sample_ld(
             let light = &ctx.world.lights[j].at(ctx.at.frames);
             super::dielectric::nee_inside(ctx, st, m, p, sc, light, pmf)
         }
-        None => light_outside(ctx, st, p, sc, j, pmf, 0),
+        // Drawn by contribution, any light's estimate is worth `worth`.
+        None => light_outside(ctx, st, p, sc, j, pmf, 0, w.map_or(1.0, Weights::worth)),
     };
     out.add(st.slot, st.depth, ld, ctx.film.group(j));
 }
