@@ -23,7 +23,7 @@
 
 use glam::Vec3A;
 
-use super::nee::{pick_light, transmittance, Scatter};
+use super::nee::{pick_light, transmittance, Roulette, Scatter};
 use super::state::{Ctx, PathState, Radiance, Segment, Slot};
 use super::{avg, dims};
 use crate::accel::Hit;
@@ -479,7 +479,7 @@ fn through(
         return Err(None);
     }
     let (path, sg) = (st.path, st.seg);
-    let (t_out, r_l, _) = transmittance(ctx, &out, c.out_dist, |j| {
+    let (t_out, r_l, _) = transmittance(ctx, &out, c.out_dist, Roulette::Window(1.0), |j| {
         dims::stream(path, sg, dims::stream_plane(k), j)
     });
     if t_out == Rgb::ZERO {

@@ -266,7 +266,7 @@ pub fn li<E: Extras>(
     };
     let hit = w.accel.intersect_at(ray, t_far, view.time.frames);
     let tmax = hit.as_ref().map_or(t_far, |h| h.t);
-    let (t_ray, r_l, _) = nee::transmittance(&mut ctx, ray, tmax, |k| {
+    let (t_ray, r_l, _) = nee::transmittance(&mut ctx, ray, tmax, nee::Roulette::Low, |k| {
         dims::stream(dims::PATH_CAMERA_TR, 0, dims::STREAM_TRACK, k)
     });
     let t_cam = if t_ray == Rgb::ZERO {

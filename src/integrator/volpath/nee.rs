@@ -87,29 +87,40 @@ const ROULETTE_BELOW: f32 = 0.5;
 /// The least probability of surviving it: one roulette's weight ≤ 10.
 const ROULETTE_MIN_KEEP: f32 = 0.1;
 
+/// How a ratio-tracked ray's roulette judges its estimate.
+#[derive(Clone, Copy, Debug)]
+pub enum Roulette {
+    /// A weight window on the estimate × what the ray's light is worth at
+    /// the vertex (`Weights::worth`; 1: unknown): shadow rays.
+    Window(f32),
+    /// pbrt-v4's SampleLd rule, 1 in 4 below 0.05: the camera ray, whose
+    /// T is the `transmittance` AOV (the compositor's alpha), which a
+    /// window would make noisy wherever T < 0.5.
+    Low,
+}
+
 /// Ratio-tracking transmittance along `ray` over `[0, tmax]` through the
 /// global medium: `(T_ray, r_l, r_u)` as pbrt-v4's SampleLd keeps them
 /// (closed-form regions multiply T_ray and r_u by e^(−τ) and leave r_l).
-/// `dim(k)` keys the k-th random number.
+/// `dim(k)` keys the k-th random number; `roulette` is its rule.
 pub fn transmittance(
     ctx: &mut Ctx,
     ray: &Ray,
     tmax: f32,
+    roulette: Roulette,
     dim: impl Fn(u64) -> u64,
 ) -> (Rgb, Rgb, Rgb) {
-    transmittance_to(ctx, usize::MAX, ray, tmax, 1.0, dim)
+    transmittance_to(ctx, usize::MAX, ray, tmax, roulette, dim)
 }
 
 /// `transmittance` towards light `j` (`usize::MAX`: through every
-/// volume): only the volumes in its shadow link attenuate. `worth` scales
-/// the estimate its roulette judges: what the shadow ray's light is worth
-/// against a typical one's (`Weights::worth`; 1: unknown).
+/// volume): only the volumes in its shadow link attenuate.
 pub fn transmittance_to(
     ctx: &mut Ctx,
     j: usize,
     ray: &Ray,
     tmax: f32,
-    worth: f32,
+    roulette: Roulette,
     dim: impl Fn(u64) -> u64,
 ) -> (Rgb, Rgb, Rgb) {
     let medium = &ctx.world.medium;
@@ -148,12 +159,19 @@ pub fn transmittance_to(
                 t_ray *= wn;
                 r_u *= wn;
                 r_l *= c.t_maj_tracked * c.sigma_maj_tracked / pdf;
-                // Roulette on the MIS-weighted estimate × its worth, kept
-                // with probability ∝ it below `ROULETTE_BELOW` (a weight
-                // window: light worth little is tracked less).
-                let est = (t_ray * worth / avg(r_l + r_u)).max_element();
-                if est < ROULETTE_BELOW {
-                    let q = (est / ROULETTE_BELOW).max(ROULETTE_MIN_KEEP);
+                // Roulette on the MIS-weighted estimate: for a shadow ray
+                // × its worth, kept with probability ∝ it below
+                // `ROULETTE_BELOW` (a weight window: light worth little is
+                // tracked less).
+                let est = (t_ray / avg(r_l + r_u)).max_element();
+                let q = match roulette {
+                    Roulette::Window(worth) if est * worth < ROULETTE_BELOW => {
+                        (est * worth / ROULETTE_BELOW).max(ROULETTE_MIN_KEEP)
+                    }
+                    Roulette::Low if est < 0.05 => 0.25,
+                    _ => 1.0,
+                };
+                if q < 1.0 {
                     if ctx.s.get(dim(2 * k + 1)) < q {
                         t_ray /= q;
                     } else {
@@ -296,7 +314,8 @@ pub fn light_outside(
     if blocked {
         return Rgb::ZERO;
     }
-    let (t_ray, mut r_l, mut r_u) = transmittance_to(ctx, j, &shadow, ls.dist, worth, |k| {
+    let roulette = Roulette::Window(worth);
+    let (t_ray, mut r_l, mut r_u) = transmittance_to(ctx, j, &shadow, ls.dist, roulette, |k| {
         dims::shadow(path, seg, key, k)
     });
     if t_ray == Rgb::ZERO {
@@ -421,7 +440,7 @@ pub fn emission_nee(ctx: &mut Ctx, st: &PathState, p: Vec3A, sc: &Scatter) -> Rg
         tr.take_regions(&ctx.vs.tracks, true, |_| true);
         tr.majorant_at(dist)
     };
-    let (t_ray, mut r_l, mut r_u) = transmittance(ctx, &shadow, dist, |k| {
+    let (t_ray, mut r_l, mut r_u) = transmittance(ctx, &shadow, dist, Roulette::Window(1.0), |k| {
         dims::stream(path, seg, dims::STREAM_EMITTER_SHADOW, k)
     });
     if t_ray == Rgb::ZERO {
