@@ -213,7 +213,7 @@ impl LevelSetPrim {
     #[inline]
     fn skip(&self, r: &IndexRay, t: f32, inside: bool) -> f32 {
         let p = r.o + r.d * t;
-        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+        if !crate::volume::sparse::in_guard(p) {
             return t;
         }
         if !inside {

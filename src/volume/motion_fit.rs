@@ -132,7 +132,7 @@ impl BrickFits {
     /// `p` not finite).
     #[inline(always)]
     pub fn at(&self, p: Vec3A, exact: impl FnOnce(Vec3A) -> Vec3A) -> Vec3A {
-        if p.is_finite() && p.abs().max_element() < 1.0e9 {
+        if crate::volume::sparse::in_guard(p) {
             let (_, i) = crate::math::floor_i(p);
             let inside = i[0] < self.hi[0] && i[1] < self.hi[1] && i[2] < self.hi[2];
             if let Some(s) = self.index_of(i.map(|c| c >> 3)).filter(|_| inside) {

@@ -10,7 +10,7 @@ use super::deep_map::{val, DeepMap, Line, Source, CHUNK, MAX_REGIONS, VALUES};
 use super::propagate::{jensen, segment, start_spread};
 use crate::math::Ray;
 use crate::volume::majorant::Dda;
-use crate::volume::sparse::Accessor;
+use crate::volume::sparse::{in_guard, Accessor};
 use crate::volume::{Density, Medium, PreparedRegion};
 use crate::Rgb;
 
@@ -56,8 +56,7 @@ impl<'a> SigmaT<'a> {
 
 /// Whether every point of `b` passes `SparseGrid::sample_index`'s guard.
 fn within(b: &crate::math::Bounds3) -> bool {
-    let m = b.min.abs().max(b.max.abs());
-    b.min.is_finite() && b.max.is_finite() && m.max_element() < 1.0e9
+    in_guard(b.min) && in_guard(b.max)
 }
 
 /// Where a line's σt is exactly 0, from each grid region's majorant cells

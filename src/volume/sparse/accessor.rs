@@ -7,7 +7,7 @@
 use glam::Vec3A;
 
 use super::storage::{across, Slab, Storage};
-use super::{leaf_offset, trilinear, SparseGrid};
+use super::{in_guard, leaf_offset, trilinear, SparseGrid};
 
 /// Trilinear lookups in one grid through the last bricks they read: one
 /// per parity of the brick coordinate (x & 1, y & 1, z & 1), so the up to
@@ -42,8 +42,7 @@ impl<'a> Accessor<'a> {
     /// `SparseGrid::sample_index` at `p` (index space).
     #[inline(always)]
     pub fn sample_index(&mut self, p: Vec3A) -> f32 {
-        // `corners_index`'s guard: beyond ±2^30 the corners would wrap.
-        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+        if !in_guard(p) {
             return 0.0;
         }
         self.sample_within(p)
@@ -53,7 +52,7 @@ impl<'a> Accessor<'a> {
     /// coordinate within ±1e9: a point inside a box that is), without it.
     #[inline(always)]
     pub fn sample_within(&mut self, p: Vec3A) -> f32 {
-        debug_assert!(p.is_finite() && p.abs().max_element() < 1.0e9, "{p}");
+        debug_assert!(in_guard(p), "{p}");
         let (f, [x, y, z]) = crate::math::floor_i(p);
         let cross = ((x & 7) == 7) as usize
             | (((y & 7) == 7) as usize) << 1
@@ -146,7 +145,7 @@ mod tests {
     /// `sample_index` from the eight corners' `voxel`s, one brick lookup
     /// each (no gather): lerps of equal values give the value itself.
     fn voxelwise(g: &SparseGrid, p: Vec3A) -> f32 {
-        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+        if !in_guard(p) {
             return 0.0;
         }
         let (f, [x, y, z]) = crate::math::floor_i(p);

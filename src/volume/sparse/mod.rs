@@ -24,6 +24,17 @@ pub(crate) use storage::{FxMap, Key};
 use storage::{Storage, TILE_BIT};
 pub use vec3::SparseVec3Grid;
 
+/// The bound on an index-space lookup point's coordinates: beyond ±2^30
+/// the i32 corner arithmetic would wrap, and no data lies past this.
+pub const GUARD: f32 = 1.0e9;
+
+/// Whether index-space `p` passes the lookups' guard (finite, each
+/// coordinate within ±`GUARD`); lookups outside it read 0.
+#[inline(always)]
+pub fn in_guard(p: Vec3A) -> bool {
+    p.is_finite() && p.abs().max_element() < GUARD
+}
+
 /// Leaf side (VDB LeafNode log2 = 3) and voxels per leaf.
 pub const LEAF_DIM: i32 = 8;
 pub const LEAF_VOXELS: usize = 512;
@@ -292,8 +303,7 @@ impl SparseGrid {
     /// packet of rays interpolates its lanes' corners together).
     #[inline(always)]
     pub fn corners_index(&self, p: Vec3A) -> Corners {
-        // Beyond ±2^30 the i32 corner arithmetic would wrap; no data there.
-        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+        if !in_guard(p) {
             return Corners::Const(0.0);
         }
         let (f, [x, y, z]) = crate::math::floor_i(p);

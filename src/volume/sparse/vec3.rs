@@ -143,7 +143,7 @@ impl SparseVec3Grid {
     /// per component; 0 away from active data.
     #[inline]
     pub fn sample_index(&self, p: Vec3A) -> Vec3A {
-        if !p.is_finite() || p.abs().max_element() >= 1.0e9 {
+        if !super::in_guard(p) {
             return Vec3A::ZERO;
         }
         let (f, [x, y, z]) = crate::math::floor_i(p);

@@ -287,7 +287,7 @@ pub(super) fn density(
 ) -> f32x8 {
     let inside = p.inside(extent);
     // `corners_index`'s guard (finite, |p| < 1e9) and floor.
-    let big = f32x8::splat(1.0e9);
+    let big = f32x8::splat(crate::volume::sparse::GUARD);
     let small = |v: f32x8| v.abs().simd_lt(big);
     let ok = dense & inside & small(p.x) & small(p.y) & small(p.z);
     let zero = f32x8::ZERO;
