@@ -112,10 +112,7 @@ fn single(toml: &str, spp: u32, seeds: std::ops::Range<u64>) -> (f64, f64) {
     let v: Vec<f64> = seeds
         .map(|seed| render_scene(&s, spp, seed, None).pixels[0].single_scatter.y as f64)
         .collect();
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
+    mean_and_error(&v)
 }
 
 fn single_scattering_from_two_delta_lights_keeps_its_quadrature() {
@@ -179,10 +176,7 @@ fn the_worth_scaled_roulette_keeps_the_mean_of_multiple_scattering() {
                 (p.single_scatter.y + p.multiple_scatter.y) as f64
             })
             .collect();
-        let n = v.len() as f64;
-        let m = v.iter().sum::<f64>() / n;
-        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-        (m, (var / n).sqrt())
+        mean_and_error(&v)
     };
     let ((one, e_one), (all, e_all)) = (beauty(&t("one")), beauty(&t("all")));
     let e = (e_one * e_one + e_all * e_all).sqrt();

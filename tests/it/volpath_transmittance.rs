@@ -76,13 +76,6 @@ fn transmittances(scene: &Scene, spp: u32, seed: u64) -> Vec<f64> {
         .collect()
 }
 
-fn mean_and_error(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let m = v.iter().sum::<f64>() / n;
-    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
-}
-
 /// The image's mean transmittance is `want` within noise (4 standard
 /// errors across pixels, and the rays' obliquity), and not by luck of a
 /// noiseless estimate: the noise is well below the value.

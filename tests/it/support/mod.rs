@@ -42,6 +42,15 @@ pub fn scene(toml: &str) -> Scene {
     parse_scene(toml, Path::new("test.toml"), Path::new(".")).expect("scene parses")
 }
 
+/// The mean of independent estimates `v` and its standard error (the
+/// sample variance with n − 1, over n).
+pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0);
+    (m, (var / n).sqrt())
+}
+
 pub fn render_scene(scene: &Scene, spp: u32, seed: u64, crop: Option<[f32; 4]>) -> Film {
     let prep = Prepared::new(scene).unwrap();
     let rs = RenderSettings {
