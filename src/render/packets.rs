@@ -108,7 +108,7 @@ impl<'a> Plan<'a> {
     /// Pixel (`x`, `y`)'s `spp` samples into `acc` and the step and
     /// shadow-ray counts of `stats`, `LANES` at a time, in sample order.
     #[allow(clippy::too_many_arguments)]
-    pub fn sample_pixel(
+    fn sample_pixel(
         &self,
         prep: &Prepared,
         x: u32,
